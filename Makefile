@@ -1,0 +1,37 @@
+# bha_advisor: the two commands a newcomer needs are `make demo` and `make test`.
+# Each creates .venv and installs everything on first use, and reuses it afterwards.
+
+PYTHON ?= $(shell command -v python3.11 || command -v python3)
+VENV   := .venv
+PY     := $(VENV)/bin/python
+STAMP  := $(VENV)/.installed
+OUT    := out
+export PIP_DISABLE_PIP_VERSION_CHECK := 1
+SHELL := /bin/bash
+.SHELLFLAGS := -o pipefail -ec
+
+.PHONY: demo test lint bench clean
+
+$(STAMP): setup.py setup.cfg package.xml Makefile
+	@$(PYTHON) -c 'import sys; assert sys.version_info[:2] == (3, 11), "bha_advisor needs CPython 3.11 (the ROS 2 Jazzy wheels are cp311); found " + sys.version' 
+	test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --editable '.[test]' 2>&1 | { grep -v "^WARNING: Location" || true; }
+	$(PY) -c 'import bha_advisor.model, rclpy, yaml'
+	touch $(STAMP)
+
+demo: $(STAMP)
+	mkdir -p $(OUT)
+	$(PY) -m bha_advisor.cli case-study --out $(OUT)/case_study.json
+
+lint: $(STAMP)
+	$(VENV)/bin/ruff check bha_advisor tests bench
+	$(VENV)/bin/mypy bha_advisor/model bha_advisor/errors.py bha_advisor/units.py bha_advisor/config.py
+
+test: lint
+	$(PY) -m pytest -q tests
+
+bench: $(STAMP)
+	$(PY) bench/model_throughput.py
+
+clean:
+	rm -rf $(VENV) $(OUT) build install log .pytest_cache .mypy_cache .ruff_cache

@@ -1,0 +1,464 @@
+"""The dimensional layer: assembly, bit and operating point in SI, to predictions and advice.
+
+Construct a :class:`StationaryModel` once per assembly/bit/options (it validates and caches
+every geometry-only term), then call :meth:`StationaryModel.predict` per operating point.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+from ..errors import InvalidInputError
+from ..units import (
+    DEG_PER_RAD,
+    DLS_COURSE_30M_M,
+    DLS_COURSE_100FT_M,
+    STANDARD_GRAVITY_M_PER_S2,
+    dls_deg_per_30m_to_curvature,
+)
+from .coefficients import FORMULATIONS, UPPER_CONDITIONS, matrix_terms
+from .stationary import ACTUATOR_POSITION_TOLERANCE, solve_core
+from .validity import EULER_BUCKLING_FACTOR, MAX_SMALL_BETA_RAD, MIN_K1, ValidityFlag, out_of_range
+
+STEEL_YOUNGS_MODULUS_PA = 210e9  # Pa (MODEL.md §1)
+STEEL_DENSITY_KG_M3 = 8000.0  # kg/m^3 (MODEL.md §1)
+LENGTH_SUM_RELATIVE_TOLERANCE = 1e-6  # |sum(lambda_i) - ell| / ell allowed
+HOLD_BAND_DEG_PER_30M = 0.01  # deg/30 m: |build rate| below this is reported as "hold"
+
+
+def _finite(name: str, value: float) -> float:
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise InvalidInputError(name, value, "a finite number") from None
+    if not math.isfinite(v):
+        raise InvalidInputError(name, v, "a finite number")
+    return v
+
+
+def _nonneg(name: str, value: float) -> float:
+    v = _finite(name, value)
+    if v < 0.0:
+        raise InvalidInputError(name, v, ">= 0", "negative")
+    return v
+
+
+def _positive(name: str, value: float) -> float:
+    v = _finite(name, value)
+    if v <= 0.0:
+        raise InvalidInputError(name, v, "> 0")
+    return v
+
+
+@dataclass(frozen=True)
+class Assembly:
+    """The near-bit assembly between the bit and the upper (second) stabilizer, SI units.
+
+    Segments run bit -> upper stabilizer as lambda1 (bit -> first stabilizer), lambda2
+    (first stabilizer -> lower housing bearing), lambda3 (between the housing bearings,
+    carrying the actuator) and lambda4 (upper housing bearing -> upper stabilizer).
+
+    Give either ``od_m`` (and ``id_m``) for a steel collar, or ``ei_n_m2`` and
+    ``weight_n_per_m`` directly.
+    """
+
+    length_m: float
+    lambda1_m: float
+    lambda2_m: float
+    lambda3_m: float
+    lambda4_m: float
+    actuator_from_upper_stabilizer_m: float | None = None  # None: the middle of lambda3
+    od_m: float | None = None
+    id_m: float = 0.0
+    ei_n_m2: float | None = None
+    weight_n_per_m: float | None = None
+    youngs_modulus_pa: float = STEEL_YOUNGS_MODULUS_PA
+    steel_density_kg_m3: float = STEEL_DENSITY_KG_M3
+    mud_density_kg_m3: float | None = None  # None: no buoyancy (reproduces Tables 3-5)
+    first_stabilizer: bool = True
+    actuator_force_max_n: float = 7.5e3
+
+    def __post_init__(self) -> None:
+        validate_assembly(self)
+
+    @property
+    def actuator_position_m(self) -> float:
+        """Actuator distance from the upper stabilizer (m)."""
+        if self.actuator_from_upper_stabilizer_m is None:
+            return self.lambda4_m + 0.5 * self.lambda3_m
+        return self.actuator_from_upper_stabilizer_m
+
+    @property
+    def bending_stiffness_n_m2(self) -> float:
+        """EI (N m^2)."""
+        if self.ei_n_m2 is not None:
+            return self.ei_n_m2
+        return self.youngs_modulus_pa * math.pi * (_od(self) ** 4 - self.id_m**4) / 64.0
+
+    @property
+    def weight_per_length_n_per_m(self) -> float:
+        """w (N/m), buoyed by 1 - rho_mud/rho_steel when a mud density is given."""
+        if self.weight_n_per_m is not None:
+            w = self.weight_n_per_m
+        else:
+            w = (self.steel_density_kg_m3 * STANDARD_GRAVITY_M_PER_S2 * math.pi
+                 * (_od(self) ** 2 - self.id_m**2) / 4.0)
+        if self.mud_density_kg_m3 is not None:
+            w *= 1.0 - self.mud_density_kg_m3 / self.steel_density_kg_m3
+        return w
+
+
+def _od(a: Assembly) -> float:
+    """The collar OD (m); validate_assembly guarantees it when EI and w are not given."""
+    if a.od_m is None:
+        raise InvalidInputError("od_m", None, "> 0 (or give ei_n_m2 and weight_n_per_m)")
+    return a.od_m
+
+
+def validate_assembly(a: Assembly) -> None:
+    """Raise InvalidInputError naming the field, value and allowed range."""
+    ell = _positive("length_m", a.length_m)
+    lengths = {}
+    for name in ("lambda1_m", "lambda2_m", "lambda3_m", "lambda4_m"):
+        lengths[name] = _nonneg(name, getattr(a, name))
+    total = sum(lengths.values())
+    if abs(total - ell) > LENGTH_SUM_RELATIVE_TOLERANCE * ell:
+        raise InvalidInputError(
+            "lambda1_m+lambda2_m+lambda3_m+lambda4_m", total, f"= length_m = {ell:g}",
+            "k1+k2+k3+k4 must equal 1")
+    if a.first_stabilizer and lengths["lambda1_m"] <= 0.0:
+        raise InvalidInputError("lambda1_m", lengths["lambda1_m"], "> 0 with a first stabilizer")
+    if a.actuator_from_upper_stabilizer_m is not None:
+        pos = _nonneg("actuator_from_upper_stabilizer_m", a.actuator_from_upper_stabilizer_m)
+        lo, hi = lengths["lambda4_m"], lengths["lambda4_m"] + lengths["lambda3_m"]
+        slack = ACTUATOR_POSITION_TOLERANCE * ell
+        if not lo - slack <= pos <= hi + slack:
+            raise InvalidInputError("actuator_from_upper_stabilizer_m", pos,
+                                    f"[{lo:g}, {hi:g}] (inside lambda3)")
+    if a.ei_n_m2 is not None or a.weight_n_per_m is not None:
+        if a.ei_n_m2 is None or a.weight_n_per_m is None:
+            missing = "ei_n_m2" if a.ei_n_m2 is None else "weight_n_per_m"
+            raise InvalidInputError(missing, None, "a number when the other of ei_n_m2 / "
+                                    "weight_n_per_m is given")
+        _positive("ei_n_m2", a.ei_n_m2)
+        _positive("weight_n_per_m", a.weight_n_per_m)
+    else:
+        if a.od_m is None:
+            raise InvalidInputError("od_m", None, "> 0 (or give ei_n_m2 and weight_n_per_m)")
+        od = _positive("od_m", a.od_m)
+        idm = _nonneg("id_m", a.id_m)
+        if idm >= od:
+            raise InvalidInputError("id_m", idm, f"[0, od_m={od:g})")
+        _positive("youngs_modulus_pa", a.youngs_modulus_pa)
+    rho = _positive("steel_density_kg_m3", a.steel_density_kg_m3)
+    if a.mud_density_kg_m3 is not None:
+        mud = _nonneg("mud_density_kg_m3", a.mud_density_kg_m3)
+        if mud >= rho:
+            raise InvalidInputError("mud_density_kg_m3", mud, f"[0, steel density {rho:g})")
+    _positive("actuator_force_max_n", a.actuator_force_max_n)
+
+
+@dataclass(frozen=True)
+class Bit:
+    """A simple PDC bit and its interaction with the rock (MODEL.md §1), SI units.
+
+    Attributes:
+        radius_m: Bit radius a.
+        gauge_height_m: Gauge height b (so nu = b/a).
+        xi: Ratio xi_r = zeta/zeta' (O(10) active gauge, O(100) passive).
+        g1_n: Frictional threshold force G1 (about 10 kN).
+        g0_n_m: Bit-rock moment offset G0 (0 in the thesis).
+        g2_n: Bit-rock lateral offset G2 (0 in the thesis).
+        overgauge0: Baseline overgauge Xi0 (dimensionless).
+    """
+
+    radius_m: float
+    gauge_height_m: float
+    xi: float
+    g1_n: float = 10e3
+    g0_n_m: float = 0.0
+    g2_n: float = 0.0
+    overgauge0: float = 0.0
+
+    def __post_init__(self) -> None:
+        _positive("radius_m", self.radius_m)
+        _nonneg("gauge_height_m", self.gauge_height_m)
+        _nonneg("xi", self.xi)
+        _nonneg("g1_n", self.g1_n)
+        _finite("g0_n_m", self.g0_n_m)
+        _finite("g2_n", self.g2_n)
+        _nonneg("overgauge0", self.overgauge0)
+
+
+@dataclass(frozen=True)
+class DimensionlessNumbers:
+    """The governing numbers of one prediction (MODEL.md §1)."""
+
+    upsilon: float
+    pi: float
+    gamma1: float
+    pi_c: float
+    psi: float
+    phi: float
+    eta: float
+    chi: float
+    gamma0: float
+    gamma2: float
+    kappa: float
+    beta: float
+
+
+@dataclass(frozen=True)
+class Prediction:
+    """One stationary prediction at one operating point. SI units, signed build rates.
+
+    ``build_rate_*`` are signed (> 0 builds inclination, < 0 drops); ``dls_*`` are their
+    magnitudes (planar model). ``region`` is the tendency region I-IV of thesis §3.1 (1-4),
+    0 on a region boundary.
+    """
+
+    curvature_per_m: float
+    build_rate_deg_per_30m: float
+    build_rate_deg_per_100ft: float
+    dls_deg_per_30m: float
+    dls_deg_per_100ft: float
+    tendency: str
+    bit_tilt_rad: float
+    penetration_inclination_rad: float
+    overgauge: float
+    region: int
+    flags: ValidityFlag
+    reasons: tuple[str, ...]
+    curvature_per_newton_force: float  # dK/dF (1/(m N)) at this WOB
+    curvature_per_newton_wob: float  # dK/dW (1/(m N)) at this force
+    dimensionless: DimensionlessNumbers
+    formulation: str
+    upper: str
+
+
+@dataclass(frozen=True)
+class SteeringAdvice:
+    """The RSS force that reaches a target build rate, clamped to the actuator limit."""
+
+    force_n: float
+    unclamped_force_n: float
+    clamped: bool
+    target_dls_deg_per_30m: float
+    achieved_dls_deg_per_30m: float
+    achievable_min_deg_per_30m: float
+    achievable_max_deg_per_30m: float
+    flags: ValidityFlag
+    reasons: tuple[str, ...] = field(default=())
+
+
+def tendency_of(build_rate_deg_per_30m: float, hold_band_deg_per_30m: float) -> str:
+    """'build', 'drop' or 'hold' for a signed build rate and a hold band."""
+    if build_rate_deg_per_30m > hold_band_deg_per_30m:
+        return "build"
+    if build_rate_deg_per_30m < -hold_band_deg_per_30m:
+        return "drop"
+    return "hold"
+
+
+def region_of(kappa_per_phi: float, kappa_per_sin: float) -> int:
+    """Tendency region of thesis §3.1 from the signs of C_Phi,kappa and C_w,kappa.
+
+    I: C_Phi>0, C_w>0; II: C_Phi>0, C_w<0; III: C_Phi<0, C_w<0; IV: C_Phi<0, C_w>0;
+    0 on a boundary.
+    """
+    if kappa_per_phi == 0.0 or kappa_per_sin == 0.0:
+        return 0
+    if kappa_per_phi > 0.0:
+        return 1 if kappa_per_sin > 0.0 else 2
+    return 3 if kappa_per_sin < 0.0 else 4
+
+
+class StationaryModel:
+    """A compiled stationary model of one assembly and bit, with its options.
+
+    Args:
+        assembly: The near-bit assembly.
+        bit: The bit.
+        formulation: "consistent" (default) or "thesis".
+        upper: "blocked" (default) or "free" upper-stabilizer rotation.
+        hold_band_deg_per_30m: |build rate| below which the tendency is "hold".
+
+    Raises:
+        InvalidInputError: for an unknown option (the dataclasses validated themselves).
+    """
+
+    def __init__(
+        self, assembly: Assembly, bit: Bit, *, formulation: str = "consistent",
+        upper: str = "blocked", hold_band_deg_per_30m: float = HOLD_BAND_DEG_PER_30M,
+    ) -> None:
+        if formulation not in FORMULATIONS:
+            raise InvalidInputError("formulation", formulation, " or ".join(FORMULATIONS))
+        if upper not in UPPER_CONDITIONS:
+            raise InvalidInputError("upper", upper, " or ".join(UPPER_CONDITIONS))
+        self.hold_band_deg_per_30m = _nonneg("hold_band_deg_per_30m", hold_band_deg_per_30m)
+        self.assembly = assembly
+        self.bit = bit
+        self.formulation = formulation
+        self.upper = upper
+        ell = assembly.length_m
+        self.length_m = ell
+        w = assembly.weight_per_length_n_per_m
+        ei = assembly.bending_stiffness_n_m2
+        self.w_ell_n = w * ell  # force scale (N)
+        self.upsilon = ei / (w * ell**3)
+        self.gamma1 = bit.g1_n / self.w_ell_n
+        self.gamma0 = bit.g0_n_m / (w * ell**2)
+        self.gamma2 = bit.g2_n / self.w_ell_n
+        nu = bit.gauge_height_m / bit.radius_m
+        self.nu = nu
+        self.eta = bit.xi * nu / 2.0
+        self.chi = (bit.radius_m / ell) ** 2 / 6.0 + (2.0 / 3.0) * (bit.gauge_height_m / ell) ** 2 * self.eta
+        self.k1 = assembly.lambda1_m / ell
+        self.k2 = assembly.lambda2_m / ell
+        self.k3 = assembly.lambda3_m / ell
+        self.k4 = 1.0 - self.k1 - self.k2 - self.k3  # exact sum; validated to 1e-6
+        self.lam = assembly.actuator_position_m / ell
+        self.terms = matrix_terms(self.k1, self.k2, self.k3, self.k4, self.lam, upper,
+                                  assembly.first_stabilizer, formulation)
+        self.force_max_n = assembly.actuator_force_max_n
+        static = {"eta": self.eta, "chi": self.chi, "gamma1": self.gamma1,
+                  "upsilon": self.upsilon, "k1": self.k1, "k2": self.k2, "lam": self.lam}
+        self._static_reasons = tuple(out_of_range(static))
+        self._static_flags = ValidityFlag.OUT_OF_FIELD_RANGE if self._static_reasons else ValidityFlag.NONE
+        if assembly.first_stabilizer and self.k1 < MIN_K1:
+            self._static_flags |= ValidityFlag.SHORT_BIT_TO_STABILIZER
+            self._static_reasons += (f"k1={self.k1:.4g} < {MIN_K1:g}: stabilizer and bit act as one tool",)
+        # kappa per unit sin(theta_m) and per unit Phi are geometry/WOB properties (region).
+
+    def _validate_point(self, wob_n: float, force_n: float, inclination_rad: float) -> None:
+        for name, v in (("wob_n", wob_n), ("force_n", force_n), ("inclination_rad", inclination_rad)):
+            if not math.isfinite(v):
+                raise InvalidInputError(name, v, "a finite number")
+        if wob_n < 0.0:
+            raise InvalidInputError("wob_n", wob_n, ">= 0 N", "negative weight on bit")
+        if not 0.0 <= inclination_rad <= math.pi:
+            raise InvalidInputError("inclination_rad", inclination_rad, "[0, pi] rad")
+
+    def _pi_c(self, wob_n: float) -> tuple[float, float]:
+        pi = wob_n / self.w_ell_n
+        return pi, max(pi - self.gamma1, 0.0)
+
+    def _solve(self, pi_c: float, phi: float, sin_t: float) -> tuple[float, float]:
+        return solve_core(self.terms, self.eta, self.chi, pi_c, self.upsilon, phi, sin_t,
+                          self.gamma0, self.gamma2)
+
+    def predict(self, wob_n: float, force_n: float, inclination_rad: float) -> Prediction:
+        """Predict the stationary curvature, tilt and overgauge at one operating point.
+
+        Args:
+            wob_n: Weight on bit W (N), >= 0. W <= G1 is flagged, and Pi_c is taken as 0.
+            force_n: Actuator force F (N), > 0 toward the low side (builds).
+            inclination_rad: BHA chord inclination theta_m from vertical (rad), [0, pi].
+
+        Raises:
+            InvalidInputError: non-finite input, negative WOB or inclination out of [0, pi].
+        """
+        self._validate_point(wob_n, force_n, inclination_rad)
+        pi, pi_c = self._pi_c(wob_n)
+        phi = force_n / self.w_ell_n
+        sin_t = math.sin(inclination_rad)
+        ups, t = self.upsilon, self.terms
+        # One factorisation of the 2x2 serves the solve, dK/dPhi, dK/dsin and dK/dPi_c.
+        a = ups * t.fb - self.eta * pi_c
+        c = ups * t.mb
+        d = ups * t.kk - self.chi * pi_c
+        b = ups * t.bk
+        det = a * d - b * c
+        nb = self.gamma2 + t.fw * sin_t + t.fr * phi
+        nk = self.gamma0 + t.mw * sin_t + t.mr * phi
+        kappa = (a * nk - c * nb) / det
+        beta = (d * nb - b * nk) / det
+        kappa_phi = (a * t.mr - c * t.fr) / det
+        kappa_sin = (a * t.mw - c * t.fw) / det
+        dkappa_dpic = (a * self.chi * kappa - c * self.eta * beta) / det
+        ell = self.length_m
+        k_per_m = kappa / ell
+        rate30 = k_per_m * DEG_PER_RAD * DLS_COURSE_30M_M
+        rate100 = k_per_m * DEG_PER_RAD * DLS_COURSE_100FT_M
+        flags = self._static_flags
+        reasons = list(self._static_reasons)
+        if pi <= self.gamma1:
+            flags |= ValidityFlag.WOB_AT_OR_BELOW_G1
+            reasons.append(f"wob_n={wob_n:.6g} <= G1={self.bit.g1_n:.6g} N: not in regime II, "
+                           "model does not apply (Pi_c taken as 0)")
+        if abs(beta) > MAX_SMALL_BETA_RAD:
+            flags |= ValidityFlag.LARGE_BIT_ANGLE
+            reasons.append(f"|beta|={abs(beta):.4g} rad > {MAX_SMALL_BETA_RAD:g}: small-angle model")
+        if pi_c >= EULER_BUCKLING_FACTOR * ups:
+            flags |= ValidityFlag.BUCKLING
+            reasons.append(f"wob_n={wob_n:.6g}: Pi_c={pi_c:.4g} >= pi^2 Upsilon="
+                           f"{EULER_BUCKLING_FACTOR * ups:.4g} (Euler buckling)")
+        if abs(force_n) > self.force_max_n:
+            flags |= ValidityFlag.FORCE_BEYOND_LIMIT
+            reasons.append(f"force_n={force_n:.6g} beyond actuator limit +/-{self.force_max_n:.6g} N")
+        psi = pi_c / ups
+        dyn = out_of_range({"pi": pi, "pi_c": pi_c, "psi": psi, "abs_phi": abs(phi)})
+        if dyn:
+            flags |= ValidityFlag.OUT_OF_FIELD_RANGE
+            reasons.extend(dyn)
+        return Prediction(
+            curvature_per_m=k_per_m,
+            build_rate_deg_per_30m=rate30,
+            build_rate_deg_per_100ft=rate100,
+            dls_deg_per_30m=abs(rate30),
+            dls_deg_per_100ft=abs(rate100),
+            tendency=tendency_of(rate30, self.hold_band_deg_per_30m),
+            bit_tilt_rad=-beta,
+            penetration_inclination_rad=beta,
+            overgauge=self.bit.overgauge0 + (2.0 / math.pi) * self.nu * abs(beta),
+            region=region_of(kappa_phi, kappa_sin),
+            flags=flags,
+            reasons=tuple(reasons),
+            curvature_per_newton_force=kappa_phi / (ell * self.w_ell_n),
+            curvature_per_newton_wob=0.0 if pi <= self.gamma1 else dkappa_dpic / (ell * self.w_ell_n),
+            dimensionless=DimensionlessNumbers(
+                upsilon=ups, pi=pi, gamma1=self.gamma1, pi_c=pi_c, psi=psi, phi=phi,
+                eta=self.eta, chi=self.chi, gamma0=self.gamma0, gamma2=self.gamma2,
+                kappa=kappa, beta=beta),
+            formulation=self.formulation,
+            upper=self.upper,
+        )
+
+    def steer(self, wob_n: float, inclination_rad: float, target_dls_deg_per_30m: float) -> SteeringAdvice:
+        """The force that reaches a target signed build rate (deg/30 m), clamped to +/-F_max.
+
+        kappa is affine in Phi (MODEL.md §4): Phi* = (kappa_target - kappa_w)/kappa_Phi.
+
+        Raises:
+            InvalidInputError: for a non-finite target, or as :meth:`predict`.
+        """
+        target = _finite("target_dls_deg_per_30m", target_dls_deg_per_30m)
+        self._validate_point(wob_n, 0.0, inclination_rad)
+        base = self.predict(wob_n, 0.0, inclination_rad)
+        k_w = base.curvature_per_m
+        k_f = base.curvature_per_newton_force
+        fmax = self.force_max_n
+        ends = sorted(((k_w - k_f * fmax), (k_w + k_f * fmax)))
+        to30 = DEG_PER_RAD * DLS_COURSE_30M_M
+        lo30, hi30 = ends[0] * to30, ends[1] * to30
+        flags = base.flags & ~ValidityFlag.FORCE_BEYOND_LIMIT
+        reasons = list(base.reasons)
+        k_target = dls_deg_per_30m_to_curvature(target)
+        if k_f == 0.0:
+            raw = 0.0 if k_target == k_w else math.copysign(math.inf, k_target - k_w)
+        else:
+            raw = (k_target - k_w) / k_f
+        force = min(max(raw, -fmax), fmax)
+        clamped = force != raw
+        if clamped:
+            flags |= ValidityFlag.TARGET_UNREACHABLE
+            reasons.append(f"target_dls_deg_per_30m={target:.4g} outside achievable "
+                           f"[{lo30:.4g}, {hi30:.4g}] at +/-{fmax:.6g} N: force clamped")
+        return SteeringAdvice(
+            force_n=force, unclamped_force_n=raw, clamped=clamped,
+            target_dls_deg_per_30m=target,
+            achieved_dls_deg_per_30m=(k_w + k_f * force) * to30,
+            achievable_min_deg_per_30m=lo30, achievable_max_deg_per_30m=hi30,
+            flags=flags, reasons=tuple(reasons),
+        )

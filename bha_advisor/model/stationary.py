@@ -1,0 +1,199 @@
+"""The dimensionless stationary solve (MODEL.md §4), vectorised over operating points.
+
+``solve_dimensionless`` validates its inputs once, then evaluates the 2x2 system in
+cache-sized blocks so that a million operating points stay close to numpy's memory roofline.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from ..errors import InvalidInputError
+from .coefficients import FORMULATIONS, UPPER_CONDITIONS, MatrixTerms, Num, matrix_terms
+
+GEOMETRY_SUM_TOLERANCE = 1e-9  # |k1+k2+k3+k4 - 1| allowed (dimensionless)
+ACTUATOR_POSITION_TOLERANCE = 1e-12  # slack on k4 <= Lambda <= k4+k3 (dimensionless)
+BLOCK_SIZE = 8192  # elements per block: ~64 KiB per float64 temporary, fits L2
+
+_ARG_NAMES = (
+    "k1", "k2", "k3", "k4", "lam", "eta", "chi", "pi_c", "upsilon", "phi", "theta_m",
+    "gamma0", "gamma2",
+)
+
+
+@dataclass(frozen=True)
+class StationarySolution:
+    """Dimensionless stationary solution.
+
+    Attributes:
+        kappa: Dimensionless borehole curvature K*ell (> 0 builds).
+        beta: Penetration inclination on the bit axis (rad).
+    """
+
+    kappa: Any
+    beta: Any
+
+    @property
+    def psi(self) -> Any:
+        """Bit tilt psi = -beta (rad)."""
+        return -self.beta
+
+
+def solve_core(
+    terms: MatrixTerms, eta: Num, chi: Num, pi_c: Num, upsilon: Num, phi: Num, sin_theta: Num,
+    gamma0: Num = 0.0, gamma2: Num = 0.0,
+) -> tuple[Num, Num]:
+    """Solve the 2x2 system for (kappa, beta); inputs trusted, floats or arrays."""
+    a = upsilon * terms.fb - eta * pi_c
+    c = upsilon * terms.mb
+    d = upsilon * terms.kk - chi * pi_c
+    nb = terms.fw * sin_theta + terms.fr * phi
+    nk = terms.mw * sin_theta + terms.mr * phi
+    if not (isinstance(gamma2, float) and gamma2 == 0.0):
+        nb = nb + gamma2
+    if not (isinstance(gamma0, float) and gamma0 == 0.0):
+        nk = nk + gamma0
+    bk = terms.bk
+    if isinstance(bk, float) and bk == 0.0:
+        # Mbk = 0 (consistent blocked, or no first stabilizer blocked): triangular system.
+        beta = nb / a
+        kappa = (nk - c * beta) / d
+        return kappa, beta
+    b = upsilon * bk
+    det = a * d - b * c
+    kappa = (a * nk - c * nb) / det
+    beta = (d * nb - b * nk) / det
+    return kappa, beta
+
+
+def _check_options(upper: str, first_stabilizer: bool, formulation: str) -> None:
+    if upper not in UPPER_CONDITIONS:
+        raise InvalidInputError("upper", upper, " or ".join(UPPER_CONDITIONS))
+    if formulation not in FORMULATIONS:
+        raise InvalidInputError("formulation", formulation, " or ".join(FORMULATIONS))
+    if not isinstance(first_stabilizer, (bool, np.bool_)):
+        raise InvalidInputError("first_stabilizer", first_stabilizer, "True or False")
+
+
+def _first_bad(name: str, x: np.ndarray, bad: np.ndarray, allowed: str, detail: str = "") -> None:
+    if np.any(bad):
+        idx = np.unravel_index(int(np.argmax(bad)), bad.shape) if bad.ndim else ()
+        value = x[idx] if x.ndim else x
+        where = f" at index {tuple(int(i) for i in idx)}" if bad.ndim else ""
+        raise InvalidInputError(name, float(value), allowed, (detail + where).strip())
+
+
+def validate_dimensionless(args: dict[str, np.ndarray], first_stabilizer: bool) -> None:
+    """Raise InvalidInputError naming the first offending field, value and allowed range.
+
+    Rules (MODEL.md §1, §6): every input finite; k_i >= 0; k1+k2+k3+k4 = 1;
+    k4 <= Lambda <= k4+k3; k1 > 0 with a first stabilizer; eta, chi, Pi_c >= 0; Upsilon > 0.
+    """
+    for name, x in args.items():
+        # One reduction per array: a finite sum means no NaN/inf (overflow is flagged too).
+        with np.errstate(over="ignore", invalid="ignore"):
+            total = np.sum(x)
+        if not math.isfinite(float(total)):
+            _first_bad(name, x, ~np.isfinite(x), "a finite number")
+            raise InvalidInputError(name, float(total), "values whose sum is finite", "overflow")
+    for name in ("k1", "k2", "k3", "k4"):
+        x = args[name]
+        if float(np.min(x)) < 0.0:
+            _first_bad(name, x, x < 0.0, ">= 0", "negative length")
+    k1, k3, k4, lam = args["k1"], args["k3"], args["k4"], args["lam"]
+    if first_stabilizer and float(np.min(k1)) <= 0.0:
+        _first_bad("k1", k1, k1 <= 0.0, "> 0 with a first stabilizer", "first_stabilizer=True")
+    total = k1 + args["k2"] + k3 + k4
+    err = np.abs(total - 1.0)
+    if float(np.max(err)) > GEOMETRY_SUM_TOLERANCE:
+        _first_bad("k1+k2+k3+k4", total, err > GEOMETRY_SUM_TOLERANCE, "1 (to 1e-9)")
+    lo = lam - k4
+    if float(np.min(lo)) < -ACTUATOR_POSITION_TOLERANCE:
+        _first_bad("lam", np.broadcast_to(lam, lo.shape), lo < -ACTUATOR_POSITION_TOLERANCE,
+                   "[k4, k4+k3]", "actuator above the upper housing bearing")
+    hi = k4 + k3 - lam
+    if float(np.min(hi)) < -ACTUATOR_POSITION_TOLERANCE:
+        _first_bad("lam", np.broadcast_to(lam, hi.shape), hi < -ACTUATOR_POSITION_TOLERANCE,
+                   "[k4, k4+k3]", "actuator below the lower housing bearing")
+    for name in ("eta", "chi", "pi_c"):
+        x = args[name]
+        if float(np.min(x)) < 0.0:
+            _first_bad(name, x, x < 0.0, ">= 0")
+    ups = args["upsilon"]
+    if float(np.min(ups)) <= 0.0:
+        _first_bad("upsilon", ups, ups <= 0.0, "> 0 (stiffness EI/(w ell^3))")
+
+
+def solve_dimensionless(
+    k1: Any, k2: Any, k3: Any, k4: Any, lam: Any, eta: Any, chi: Any, pi_c: Any,
+    upsilon: Any, phi: Any, theta_m: Any, *, gamma0: Any = 0.0, gamma2: Any = 0.0,
+    upper: str = "blocked", first_stabilizer: bool = True, formulation: str = "consistent",
+) -> StationarySolution:
+    """Stationary borehole curvature and penetration inclination (MODEL.md §4).
+
+    Every numeric argument broadcasts as a numpy array. Scalars in give floats out.
+
+    Args:
+        k1, k2, k3, k4: Dimensionless segment lengths lambda_i/ell (sum 1).
+        lam: Dimensionless actuator position Lambda in [k4, k4+k3].
+        eta, chi: Lateral and angular steering resistances (>= 0).
+        pi_c: Pi_c = Pi - Gamma1, WOB taken by cutting (>= 0).
+        upsilon: Dimensionless stiffness EI/(w ell^3) (> 0).
+        phi: Dimensionless actuator force F/(w ell), > 0 toward the low side.
+        theta_m: BHA chord inclination from vertical (rad).
+        gamma0, gamma2: Bit-rock offsets Gamma0, Gamma2 (0 in the thesis).
+        upper: "blocked" or "free" upper-stabilizer rotation.
+        first_stabilizer: Whether the first (near-bit) stabilizer exists.
+        formulation: "consistent" (default) or "thesis" (printed closed forms).
+
+    Returns:
+        A StationarySolution with ``kappa``, ``beta`` and ``psi``.
+
+    Raises:
+        InvalidInputError: naming the field, the value and the allowed range, for a
+            non-finite input, invalid geometry or a negative resistance/stiffness/WOB.
+    """
+    _check_options(upper, first_stabilizer, formulation)
+    raw = (k1, k2, k3, k4, lam, eta, chi, pi_c, upsilon, phi, theta_m, gamma0, gamma2)
+    arrays = {n: np.asarray(v, dtype=np.float64) for n, v in zip(_ARG_NAMES, raw)}
+    validate_dimensionless(arrays, first_stabilizer)
+    shape = np.broadcast_shapes(*(a.shape for a in arrays.values()))
+    if shape == ():
+        vals = [float(a) for a in arrays.values()]
+        terms = matrix_terms(*vals[:5], upper, first_stabilizer, formulation)
+        kappa, beta = solve_core(terms, *vals[5:10], math.sin(vals[10]), vals[11], vals[12])
+        return StationarySolution(kappa=float(kappa), beta=float(beta))
+    return _solve_blocked(arrays, shape, upper, first_stabilizer, formulation)
+
+
+def _solve_blocked(
+    arrays: dict[str, np.ndarray], shape: tuple[int, ...], upper: str,
+    first_stabilizer: bool, formulation: str,
+) -> StationarySolution:
+    size = math.prod(shape)
+    flat: list[Any] = []
+    for a in arrays.values():
+        if a.ndim == 0:
+            flat.append(float(a))  # scalars stay scalars: no broadcast copy, cheaper ops
+        elif a.shape == shape:
+            flat.append(a.reshape(-1))
+        else:
+            flat.append(np.broadcast_to(a, shape).reshape(-1))
+    kappa = np.empty(size)
+    beta = np.empty(size)
+    scalar_geometry = all(not isinstance(v, np.ndarray) for v in flat[:5])
+    terms = matrix_terms(*flat[:5], upper, first_stabilizer, formulation) if scalar_geometry else None
+    for start in range(0, size, BLOCK_SIZE):
+        sl = slice(start, min(start + BLOCK_SIZE, size))
+        blk = [v[sl] if isinstance(v, np.ndarray) else v for v in flat]
+        t = terms if terms is not None else matrix_terms(
+            *blk[:5], upper, first_stabilizer, formulation)
+        s = np.sin(blk[10]) if isinstance(blk[10], np.ndarray) else math.sin(blk[10])
+        kb, bb = solve_core(t, *blk[5:10], s, blk[11], blk[12])
+        kappa[sl] = kb
+        beta[sl] = bb
+    return StationarySolution(kappa=kappa.reshape(shape), beta=beta.reshape(shape))

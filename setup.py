@@ -1,0 +1,47 @@
+"""bha_advisor: an ament_python package (colcon-buildable) and a pip-installable project."""
+
+from glob import glob
+
+from setuptools import find_packages, setup
+
+PACKAGE = "bha_advisor"
+
+setup(
+    name=PACKAGE,
+    version="0.1.0",
+    description="ROS 2 digital-twin drilling advisor for point-the-bit rotary steerable systems",
+    license="Apache-2.0",
+    python_requires=">=3.11,<3.12",  # the ROS 2 Jazzy PyPI wheels are cp311
+    packages=find_packages(exclude=["tests", "tests.*", "bench"]),
+    package_data={PACKAGE: ["py.typed", "config/*.yaml"]},
+    data_files=[
+        ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
+        (f"share/{PACKAGE}", ["package.xml"]),
+        (f"share/{PACKAGE}/config", glob(f"{PACKAGE}/config/*.yaml")),
+    ],
+    install_requires=[
+        "numpy>=1.26,<3",
+        "pyyaml>=6,<7",
+        "ros-jazzy-rclpy[fastrtps]>=7.1.6,<8",
+        "ros-jazzy-common-interfaces>=5.3.6,<6",
+        "mcap>=1.6,<2",
+        "mcap-ros2-support>=0.6,<0.7",
+        "rerun-sdk==0.41.0",  # pinned: the Rerun API changes between releases
+    ],
+    extras_require={
+        "test": [
+            "pytest>=8,<10",
+            "ruff==0.17.7",
+            "mypy==2.4.1",
+            "types-PyYAML>=6,<7",
+            "rosbags==0.11.9",
+            "colcon-common-extensions>=0.3,<0.4",
+        ],
+    },
+    zip_safe=True,
+    entry_points={
+        "console_scripts": [
+            "bha-advisor = bha_advisor.cli:main",
+        ],
+    },
+)
