@@ -161,7 +161,8 @@ def _steer(args: argparse.Namespace) -> int:
     _print_table([
         ("config", cfg.source),
         ("command force", f"{s.force_n / N_PER_KN:+.3f} kN" + ("  (clamped)" if s.clamped else "")),
-        ("target / achieved", f"{s.target_dls_deg_per_30m:+.4f} / {s.achieved_dls_deg_per_30m:+.4f} deg/30 m"),
+        ("target / achieved",
+         f"{s.target_dls_deg_per_30m:+.4f} / {s.achieved_dls_deg_per_30m:+.4f} deg/30 m"),
         ("achievable range", f"[{s.achievable_min_deg_per_30m:+.4f}, "
                              f"{s.achievable_max_deg_per_30m:+.4f}] deg/30 m"),
         ("validity", ", ".join(s.reasons) or "ok"),

@@ -12,6 +12,7 @@ residual at the bit's displacement DOF is f2 = -u'''(1) and at its rotation DOF 
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -39,7 +40,7 @@ def solve_beam(p: BeamProblem) -> tuple[float, float]:
         keys.add(p.support)
     stations = sorted(keys)
     nodes: list[float] = []
-    for a, b in zip(stations[:-1], stations[1:]):
+    for a, b in itertools.pairwise(stations):
         if b - a < 1e-14:
             continue
         nodes.extend(np.linspace(a, b, ELEMENTS_PER_SPAN + 1)[:-1].tolist())

@@ -21,7 +21,7 @@ def grid(**axes: list[float]) -> dict[str, np.ndarray]:
     """A dense grid over named axes, as broadcastable flat arrays."""
     names = list(axes)
     mesh = np.meshgrid(*[np.asarray(axes[n], dtype=float) for n in names], indexing="ij")
-    return {n: m.ravel() for n, m in zip(names, mesh)}
+    return {n: m.ravel() for n, m in zip(names, mesh, strict=False)}
 
 
 def rss_geometry(k1: np.ndarray, k2: np.ndarray | float) -> tuple:
@@ -260,10 +260,11 @@ def test_eq115_118_corrected_blocked() -> None:
                                atol=EXACT * np.abs(sol.beta).max())
 
 
-def test_eqG1_G4_free() -> None:
+def test_eq_g1_g4_free() -> None:
     k1, k2, eta, chi, ups, phi, psi = R["k1"], R["k2"], R["eta"], R["chi"], R["ups"], R["phi"], R_PSI
     s = np.sin(R["theta"])
-    den = 8 * (eta * psi**2 * chi * (4 - k1) * k1**2 + 3 * psi * (eta * (2 - k1) * k1 + 2 * chi * (k1 + 2)) + 18)
+    den = 8 * (eta * psi**2 * chi * (4 - k1) * k1**2
+               + 3 * psi * (eta * (2 - k1) * k1 + 2 * chi * (k1 + 2)) + 18)
     c_phi_k = 3 * (1 - k1 - 2 * k2) ** 2 * (6 - eta * psi * k1**2)  # (G.2)
     c_w_k = -2 * (eta * psi * (k1**2 - 3 * k1 + 1) * k1**2 + 6 * (k1**2 + 3 * k1 - 1))
     c_phi_b = 9 * (1 - k1 - 2 * k2) ** 2 * (chi * psi * k1 + 1)  # (G.4)
@@ -297,7 +298,7 @@ def test_eq120_122_gravity_boundary() -> None:
         assert abs(k) < 1e-10 * abs(ref)
 
 
-def test_eq125_126_G7_G8_corrected_short_k1_limits() -> None:
+def test_eq125_126_g7_g8_corrected_short_k1_limits() -> None:
     """k1 = 1e-9 (neglected O(eta Psi k1) < 5e-7), with 3(1-2 k2)^2 Phi for the printed term."""
     g = grid(k2=[0.0, 0.1, 0.3], chi=[1e-3, 1.0], pi_c=[0.5, 30.0], ups=[5.0, 200.0], phi=[-2.0, 1.0],
              theta=[0.3, 1.5])

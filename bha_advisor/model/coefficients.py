@@ -124,9 +124,9 @@ def matrix_terms(
     if not first_stabilizer:
         c = table_c1(k3, k4, lam, upper)
         # Both formulations coincide: s1 = U(k/2 - b), s0 = -U k/2, no kink.
-        bk = 0.0 if upper == "blocked" else 1.5
-        kk = -1.0 if upper == "blocked" else -1.5
-        return MatrixTerms(c.fb, bk, c.mb, kk, c.fw, c.fr, c.mw, c.mr)
+        blocked = upper == "blocked"
+        return MatrixTerms(c.fb, 0.0 if blocked else 1.5, c.mb, -1.0 if blocked else -1.5,
+                           c.fw, c.fr, c.mw, c.mr)
     r = 1.0 / k1
     if upper == "blocked":
         t = (lam - k4) * (lam - k3 - k4) * (lam - k2 + k4) / (k1 - 1.0)
@@ -144,13 +144,13 @@ def matrix_terms(
     d = r / (k1 - 4.0)  # 1/((k1-4) k1)
     t = (lam - k4) * (lam - k3 - k4) * (lam + k3 + 2.0 * k4) / ((k1 - 1.0) * (k1 - 4.0))
     if formulation == "thesis":
-        bk = 6.0 * (k1 - 1.0) * d * r
-        kk = 3.0 * (2.0 - k1) * d
+        bk_free: Num = 6.0 * (k1 - 1.0) * d * r
+        kk_free: Num = 3.0 * (2.0 - k1) * d
     else:
-        bk = 3.0 * (1.0 - k1) * d
-        kk = 3.0 / (k1 - 4.0)
+        bk_free = 3.0 * (1.0 - k1) * d
+        kk_free = 3.0 / (k1 - 4.0)
     return MatrixTerms(
-        fb=6.0 * (k1 + 2.0) * d * r, bk=bk, mb=-12.0 * d, kk=kk,
+        fb=6.0 * (k1 + 2.0) * d * r, bk=bk_free, mb=-12.0 * d, kk=kk_free,
         fw=(((k1 - 1.0) * k1 - 9.0) * k1 + 3.0) * d * 0.25, fr=3.0 * t * r,
         mw=((k1 - 3.0) * k1 + 1.0) / (16.0 - 4.0 * k1), mr=-t,
     )

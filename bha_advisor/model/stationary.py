@@ -159,13 +159,13 @@ def solve_dimensionless(
     """
     _check_options(upper, first_stabilizer, formulation)
     raw = (k1, k2, k3, k4, lam, eta, chi, pi_c, upsilon, phi, theta_m, gamma0, gamma2)
-    arrays = {n: np.asarray(v, dtype=np.float64) for n, v in zip(_ARG_NAMES, raw)}
+    arrays = {n: np.asarray(v, dtype=np.float64) for n, v in zip(_ARG_NAMES, raw, strict=False)}
     validate_dimensionless(arrays, first_stabilizer)
     shape = np.broadcast_shapes(*(a.shape for a in arrays.values()))
     if shape == ():
-        vals = [float(a) for a in arrays.values()]
-        terms = matrix_terms(*vals[:5], upper, first_stabilizer, formulation)
-        kappa, beta = solve_core(terms, *vals[5:10], math.sin(vals[10]), vals[11], vals[12])
+        v = [float(a) for a in arrays.values()]
+        terms = matrix_terms(v[0], v[1], v[2], v[3], v[4], upper, first_stabilizer, formulation)
+        kappa, beta = solve_core(terms, v[5], v[6], v[7], v[8], v[9], math.sin(v[10]), v[11], v[12])
         return StationarySolution(kappa=float(kappa), beta=float(beta))
     return _solve_blocked(arrays, shape, upper, first_stabilizer, formulation)
 
@@ -186,14 +186,15 @@ def _solve_blocked(
     kappa = np.empty(size)
     beta = np.empty(size)
     scalar_geometry = all(not isinstance(v, np.ndarray) for v in flat[:5])
-    terms = matrix_terms(*flat[:5], upper, first_stabilizer, formulation) if scalar_geometry else None
+    terms = (matrix_terms(flat[0], flat[1], flat[2], flat[3], flat[4], upper, first_stabilizer,
+                          formulation) if scalar_geometry else None)
     for start in range(0, size, BLOCK_SIZE):
         sl = slice(start, min(start + BLOCK_SIZE, size))
-        blk = [v[sl] if isinstance(v, np.ndarray) else v for v in flat]
+        b = [v[sl] if isinstance(v, np.ndarray) else v for v in flat]
         t = terms if terms is not None else matrix_terms(
-            *blk[:5], upper, first_stabilizer, formulation)
-        s = np.sin(blk[10]) if isinstance(blk[10], np.ndarray) else math.sin(blk[10])
-        kb, bb = solve_core(t, *blk[5:10], s, blk[11], blk[12])
+            b[0], b[1], b[2], b[3], b[4], upper, first_stabilizer, formulation)
+        s = np.sin(b[10]) if isinstance(b[10], np.ndarray) else math.sin(b[10])
+        kb, bb = solve_core(t, b[5], b[6], b[7], b[8], b[9], s, b[11], b[12])
         kappa[sl] = kb
         beta[sl] = bb
     return StationarySolution(kappa=kappa.reshape(shape), beta=beta.reshape(shape))
