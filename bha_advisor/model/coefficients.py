@@ -120,7 +120,11 @@ def matrix_terms(
     k1: Num, k2: Num, k3: Num, k4: Num, lam: Num,
     upper: str, first_stabilizer: bool, formulation: str,
 ) -> MatrixTerms:
-    """The per-unit matrix terms for one (upper, first stabilizer, formulation) case."""
+    """The per-unit matrix terms for one (upper, first stabilizer, formulation) case.
+
+    Written with in-place updates of fresh temporaries (never of an argument), so that the
+    same code runs on floats and, with fewer allocations, on numpy blocks.
+    """
     if not first_stabilizer:
         c = table_c1(k3, k4, lam, upper)
         # Both formulations coincide: s1 = U(k/2 - b), s0 = -U k/2, no kink.
@@ -128,32 +132,67 @@ def matrix_terms(
         return MatrixTerms(c.fb, 0.0 if blocked else 1.5, c.mb, -1.0 if blocked else -1.5,
                            c.fw, c.fr, c.mw, c.mr)
     r = 1.0 / k1
+    q = lam - k4  # Lambda - k4
+    p = q - k3
+    p *= q  # P = (Lambda - k4)(Lambda - k3 - k4)
     if upper == "blocked":
-        t = (lam - k4) * (lam - k3 - k4) * (lam - k2 + k4) / (k1 - 1.0)
-        fb = -3.0 * (k1 + 1.0) * r * r
+        t = lam + k4
+        t -= k2
+        t *= p
+        t /= k1 - 1.0  # t = P (Lambda - k2 + k4)/(k1 - 1)
+        fb = k1 + 1.0
+        fb *= -3.0
+        fb *= r
+        fb *= r  # -3(k1+1)/k1^2
         if formulation == "thesis":
-            bk: Num = 1.5 * r * r
+            bk: Num = 1.5 * r
+            bk *= r
             kk: Num = -1.5 * r
         else:
             bk, kk = 0.0, -1.0
-        return MatrixTerms(
-            fb=fb, bk=bk, mb=3.0 * r + 1.0, kk=kk,
-            fw=(2.0 * k1 + 3.0 - r) * 0.125, fr=-1.5 * t * r,
-            mw=(1.0 - 3.0 * k1) * (1.0 / 24.0), mr=0.5 * t,
-        )
+        mb = 3.0 * r
+        mb += 1.0
+        fw = 2.0 * k1
+        fw += 3.0
+        fw -= r
+        fw *= 0.125  # (2k1^2 + 3k1 - 1)/(8 k1)
+        fr = -1.5 * t
+        fr *= r
+        mw = -0.125 * k1
+        mw += 1.0 / 24.0  # (1 - 3k1)/24
+        return MatrixTerms(fb=fb, bk=bk, mb=mb, kk=kk, fw=fw, fr=fr, mw=mw, mr=0.5 * t)
     d = r / (k1 - 4.0)  # 1/((k1-4) k1)
-    t = (lam - k4) * (lam - k3 - k4) * (lam + k3 + 2.0 * k4) / ((k1 - 1.0) * (k1 - 4.0))
+    t = 2.0 * k4
+    t += k3
+    t += lam
+    t *= p
+    t /= (k1 - 1.0) * (k1 - 4.0)  # P (Lambda + k3 + 2k4)/((k1-1)(k1-4))
     if formulation == "thesis":
-        bk_free: Num = 6.0 * (k1 - 1.0) * d * r
-        kk_free: Num = 3.0 * (2.0 - k1) * d
+        bk_free: Num = 6.0 * (k1 - 1.0)
+        bk_free *= d
+        bk_free *= r
+        kk_free: Num = 3.0 * (2.0 - k1)
+        kk_free *= d
     else:
-        bk_free = 3.0 * (1.0 - k1) * d
+        bk_free = 3.0 * (1.0 - k1)
+        bk_free *= d
         kk_free = 3.0 / (k1 - 4.0)
-    return MatrixTerms(
-        fb=6.0 * (k1 + 2.0) * d * r, bk=bk_free, mb=-12.0 * d, kk=kk_free,
-        fw=(((k1 - 1.0) * k1 - 9.0) * k1 + 3.0) * d * 0.25, fr=3.0 * t * r,
-        mw=((k1 - 3.0) * k1 + 1.0) / (16.0 - 4.0 * k1), mr=-t,
-    )
+    fb = 6.0 * (k1 + 2.0)
+    fb *= d
+    fb *= r
+    fw = k1 - 1.0
+    fw *= k1
+    fw -= 9.0
+    fw *= k1
+    fw += 3.0
+    fw *= 0.25 * d  # (k1^3 - k1^2 - 9k1 + 3)/(4 (k1-4) k1)
+    fr = 3.0 * t
+    fr *= r
+    mw = k1 - 3.0
+    mw *= k1
+    mw += 1.0
+    mw /= 16.0 - 4.0 * k1
+    return MatrixTerms(fb=fb, bk=bk_free, mb=-12.0 * d, kk=kk_free, fw=fw, fr=fr, mw=mw, mr=-t)
 
 
 def generic_matrix_terms(

@@ -47,27 +47,41 @@ def solve_core(
     terms: MatrixTerms, eta: Num, chi: Num, pi_c: Num, upsilon: Num, phi: Num, sin_theta: Num,
     gamma0: Num = 0.0, gamma2: Num = 0.0,
 ) -> tuple[Num, Num]:
-    """Solve the 2x2 system for (kappa, beta); inputs trusted, floats or arrays."""
-    a = upsilon * terms.fb - eta * pi_c
-    c = upsilon * terms.mb
-    d = upsilon * terms.kk - chi * pi_c
-    nb = terms.fw * sin_theta + terms.fr * phi
-    nk = terms.mw * sin_theta + terms.mr * phi
+    """Solve the 2x2 system for (kappa, beta); inputs trusted, floats or arrays.
+
+    In-place updates touch only fresh temporaries, never an argument or a term.
+    """
+    a = upsilon * terms.fb
+    a -= eta * pi_c  # Mbb
+    c = upsilon * terms.mb  # Mkb
+    d = upsilon * terms.kk
+    d -= chi * pi_c  # Mkk
+    nb = terms.fw * sin_theta
+    nb += terms.fr * phi
+    nk = terms.mw * sin_theta
+    nk += terms.mr * phi
     if not (isinstance(gamma2, float) and gamma2 == 0.0):
-        nb = nb + gamma2
+        nb += gamma2
     if not (isinstance(gamma0, float) and gamma0 == 0.0):
-        nk = nk + gamma0
+        nk += gamma0
     bk = terms.bk
     if isinstance(bk, float) and bk == 0.0:
         # Mbk = 0 (consistent blocked, or no first stabilizer blocked): triangular system.
-        beta = nb / a
-        kappa = (nk - c * beta) / d
-        return kappa, beta
-    b = upsilon * bk
-    det = a * d - b * c
-    kappa = (a * nk - c * nb) / det
-    beta = (d * nb - b * nk) / det
-    return kappa, beta
+        nb /= a  # beta
+        c *= nb
+        nk -= c
+        nk /= d  # kappa
+        return nk, nb
+    b = upsilon * bk  # Mbk
+    det = a * d
+    det -= b * c
+    kappa = a * nk
+    kappa -= c * nb
+    kappa /= det
+    d *= nb
+    d -= b * nk
+    d /= det  # beta
+    return kappa, d
 
 
 def _check_options(upper: str, first_stabilizer: bool, formulation: str) -> None:
@@ -79,53 +93,83 @@ def _check_options(upper: str, first_stabilizer: bool, formulation: str) -> None
         raise InvalidInputError("first_stabilizer", first_stabilizer, "True or False")
 
 
-def _first_bad(name: str, x: np.ndarray, bad: np.ndarray, allowed: str, detail: str = "") -> None:
+def _first_bad(name: str, x: np.ndarray, bad: np.ndarray, allowed: str, detail: str = "",
+               offset: int = 0) -> None:
+    """Raise for the first element where ``bad`` holds (no-op if none)."""
     if np.any(bad):
-        idx = np.unravel_index(int(np.argmax(bad)), bad.shape) if bad.ndim else ()
-        value = x[idx] if x.ndim else x
-        where = f" at index {tuple(int(i) for i in idx)}" if bad.ndim else ""
-        raise InvalidInputError(name, float(value), allowed, (detail + where).strip())
+        if bad.ndim:
+            idx = np.unravel_index(int(np.argmax(bad)), bad.shape)
+            value = float(np.broadcast_to(x, bad.shape)[idx])
+            if offset:
+                idx = (int(idx[0]) + offset,)
+            detail = f"{detail} at index {tuple(int(i) for i in idx)}".strip()
+        else:
+            value = float(x)
+        raise InvalidInputError(name, value, allowed, detail)
+
+
+def _is_finite_fast(x: np.ndarray) -> bool:
+    """True when x has no NaN/inf: one BLAS dot product instead of an elementwise mask.
+
+    x.x is finite iff every element is finite, except that |x| > ~1e154 overflows; that
+    rare case falls back to the exact elementwise test.
+    """
+    flat = x.reshape(-1)
+    with np.errstate(over="ignore", invalid="ignore"):
+        if math.isfinite(float(np.dot(flat, flat))):
+            return True
+    return bool(np.isfinite(flat).all())
 
 
 def validate_dimensionless(args: dict[str, np.ndarray], first_stabilizer: bool) -> None:
-    """Raise InvalidInputError naming the first offending field, value and allowed range.
+    """Elementwise rules that need no arithmetic between arguments.
 
-    Rules (MODEL.md §1, §6): every input finite; k_i >= 0; k1+k2+k3+k4 = 1;
-    k4 <= Lambda <= k4+k3; k1 > 0 with a first stabilizer; eta, chi, Pi_c >= 0; Upsilon > 0.
+    Every input finite; k_i >= 0; k1 > 0 with a first stabilizer; eta, chi, Pi_c >= 0;
+    Upsilon > 0. The geometry identities are checked by :func:`validate_geometry`.
+
+    Raises:
+        InvalidInputError: naming the first offending field, value and index.
     """
     for name, x in args.items():
-        # One reduction per array: a finite sum means no NaN/inf (overflow is flagged too).
-        with np.errstate(over="ignore", invalid="ignore"):
-            total = np.sum(x)
-        if not math.isfinite(float(total)):
+        if not _is_finite_fast(x):
             _first_bad(name, x, ~np.isfinite(x), "a finite number")
-            raise InvalidInputError(name, float(total), "values whose sum is finite", "overflow")
-    for name in ("k1", "k2", "k3", "k4"):
+    for name in ("k1", "k2", "k3", "k4", "eta", "chi", "pi_c"):
         x = args[name]
         if float(np.min(x)) < 0.0:
-            _first_bad(name, x, x < 0.0, ">= 0", "negative length")
-    k1, k3, k4, lam = args["k1"], args["k3"], args["k4"], args["lam"]
+            _first_bad(name, x, x < 0.0, ">= 0", "negative length" if name[0] == "k" else "")
+    k1 = args["k1"]
     if first_stabilizer and float(np.min(k1)) <= 0.0:
         _first_bad("k1", k1, k1 <= 0.0, "> 0 with a first stabilizer", "first_stabilizer=True")
-    total = k1 + args["k2"] + k3 + k4
-    err = np.abs(total - 1.0)
-    if float(np.max(err)) > GEOMETRY_SUM_TOLERANCE:
-        _first_bad("k1+k2+k3+k4", total, err > GEOMETRY_SUM_TOLERANCE, "1 (to 1e-9)")
-    lo = lam - k4
-    if float(np.min(lo)) < -ACTUATOR_POSITION_TOLERANCE:
-        _first_bad("lam", np.broadcast_to(lam, lo.shape), lo < -ACTUATOR_POSITION_TOLERANCE,
-                   "[k4, k4+k3]", "actuator above the upper housing bearing")
-    hi = k4 + k3 - lam
-    if float(np.min(hi)) < -ACTUATOR_POSITION_TOLERANCE:
-        _first_bad("lam", np.broadcast_to(lam, hi.shape), hi < -ACTUATOR_POSITION_TOLERANCE,
-                   "[k4, k4+k3]", "actuator below the lower housing bearing")
-    for name in ("eta", "chi", "pi_c"):
-        x = args[name]
-        if float(np.min(x)) < 0.0:
-            _first_bad(name, x, x < 0.0, ">= 0")
     ups = args["upsilon"]
     if float(np.min(ups)) <= 0.0:
         _first_bad("upsilon", ups, ups <= 0.0, "> 0 (stiffness EI/(w ell^3))")
+
+
+def validate_geometry(k1: Num, k2: Num, k3: Num, k4: Num, lam: Num, offset: int = 0) -> None:
+    """k1+k2+k3+k4 = 1 (to GEOMETRY_SUM_TOLERANCE) and k4 <= Lambda <= k4+k3.
+
+    Takes floats or equally shaped flat blocks (``offset`` = index of the block's first
+    element, for the message).
+
+    Raises:
+        InvalidInputError: naming the identity, the value and the index.
+    """
+    upper_bearing = k3 + k4
+    total = k1 + k2
+    total += upper_bearing
+    if not (1.0 - GEOMETRY_SUM_TOLERANCE <= float(np.min(total))
+            and float(np.max(total)) <= 1.0 + GEOMETRY_SUM_TOLERANCE):
+        total = np.asarray(total)
+        _first_bad("k1+k2+k3+k4", total, np.abs(total - 1.0) > GEOMETRY_SUM_TOLERANCE, "1 (to 1e-9)",
+                   offset=offset)
+    lo = lam - k4
+    if float(np.min(lo)) < -ACTUATOR_POSITION_TOLERANCE:
+        _first_bad("lam", np.asarray(lam), np.asarray(lo) < -ACTUATOR_POSITION_TOLERANCE,
+                   "[k4, k4+k3]", "actuator above the upper housing bearing", offset)
+    upper_bearing -= lam
+    if float(np.min(upper_bearing)) < -ACTUATOR_POSITION_TOLERANCE:
+        _first_bad("lam", np.asarray(lam), np.asarray(upper_bearing) < -ACTUATOR_POSITION_TOLERANCE,
+                   "[k4, k4+k3]", "actuator below the lower housing bearing", offset)
 
 
 def solve_dimensionless(
@@ -164,6 +208,7 @@ def solve_dimensionless(
     shape = np.broadcast_shapes(*(a.shape for a in arrays.values()))
     if shape == ():
         v = [float(a) for a in arrays.values()]
+        validate_geometry(v[0], v[1], v[2], v[3], v[4])
         terms = matrix_terms(v[0], v[1], v[2], v[3], v[4], upper, first_stabilizer, formulation)
         kappa, beta = solve_core(terms, v[5], v[6], v[7], v[8], v[9], math.sin(v[10]), v[11], v[12])
         return StationarySolution(kappa=float(kappa), beta=float(beta))
@@ -186,11 +231,15 @@ def _solve_blocked(
     kappa = np.empty(size)
     beta = np.empty(size)
     scalar_geometry = all(not isinstance(v, np.ndarray) for v in flat[:5])
+    if scalar_geometry:
+        validate_geometry(flat[0], flat[1], flat[2], flat[3], flat[4])
     terms = (matrix_terms(flat[0], flat[1], flat[2], flat[3], flat[4], upper, first_stabilizer,
                           formulation) if scalar_geometry else None)
     for start in range(0, size, BLOCK_SIZE):
         sl = slice(start, min(start + BLOCK_SIZE, size))
         b = [v[sl] if isinstance(v, np.ndarray) else v for v in flat]
+        if not scalar_geometry:
+            validate_geometry(b[0], b[1], b[2], b[3], b[4], offset=start)
         t = terms if terms is not None else matrix_terms(
             b[0], b[1], b[2], b[3], b[4], upper, first_stabilizer, formulation)
         s = np.sin(b[10]) if isinstance(b[10], np.ndarray) else math.sin(b[10])
