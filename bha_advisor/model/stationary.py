@@ -98,11 +98,12 @@ def _first_bad(name: str, x: np.ndarray, bad: np.ndarray, allowed: str, detail: 
     """Raise for the first element where ``bad`` holds (no-op if none)."""
     if np.any(bad):
         if bad.ndim:
-            idx = np.unravel_index(int(np.argmax(bad)), bad.shape)
-            value = float(np.broadcast_to(x, bad.shape)[idx])
+            raw_idx = np.unravel_index(int(np.argmax(bad)), bad.shape)
+            value = float(np.broadcast_to(x, bad.shape)[raw_idx])
+            idx = tuple(int(i) for i in raw_idx)
             if offset:
-                idx = (int(idx[0]) + offset,)
-            detail = f"{detail} at index {tuple(int(i) for i in idx)}".strip()
+                idx = (idx[0] + offset,)
+            detail = f"{detail} at index {idx}".strip()
         else:
             value = float(x)
         raise InvalidInputError(name, value, allowed, detail)
