@@ -1,0 +1,397 @@
+"""The pure advisory logic (no rclpy): latest inputs with their stamps, in; Advisory, out.
+
+Time comes only from the message stamps, never from the wall clock, so that a replay gives
+the same advisories as the live run: "now" is the newest stamp accepted on any input, and
+an input is stale when its own stamp is older than "now" by more than its limit.
+
+Bad samples (non-finite, out of range, out of order, survey md going backwards) are
+rejected: the last good value of that input stays in use, and every advisory carries
+FLAG_INPUT_REJECTED with a reason naming the field and the value until a good sample of
+that input arrives.
+
+Chord inclination theta_m: without projection it is the latest survey inclination. With
+``project_survey_to_bit``, the hole is taken as the predicted circular arc ahead of the
+survey station: theta(s) = theta_survey + K (s - md_survey). The BHA chord spans the last
+ell metres behind the bit, so its inclination is that of the arc's midpoint,
+theta_m = theta_survey + K (d - ell/2), with d the survey-to-bit distance (the bit depth of
+the latest WOB sample minus the survey md when the bit depth is known, else
+``sensor_to_bit_m``). K depends on theta_m, so the prediction runs twice: first at the
+survey inclination, then at the projected theta_m (K is O(1e-4)/m, one step is enough).
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+from dataclasses import dataclass, field
+from typing import Generic, TypeVar
+
+from .errors import InvalidInputError
+from .model.dimensional import Prediction, StationaryModel, SteeringAdvice
+from .model.validity import ValidityFlag
+from .params import AdvisorSettings
+from .units import DEG_PER_RAD, DLS_COURSE_30M_M
+
+NS_PER_S = 1_000_000_000  # ns per s
+TWO_PI = 2.0 * math.pi
+RATE_WINDOW_NS = NS_PER_S  # ns, the window over which the input rate is counted
+
+
+class AdvisoryFlag(enum.IntFlag):
+    """Validity bits of an advisory: the model's (bits 0-6) plus the inputs' (16+).
+
+    The values equal the FLAG_* constants of bha_advisor_msgs/Advisory.
+    """
+
+    NONE = 0
+    WOB_AT_OR_BELOW_G1 = int(ValidityFlag.WOB_AT_OR_BELOW_G1)
+    LARGE_BIT_ANGLE = int(ValidityFlag.LARGE_BIT_ANGLE)
+    SHORT_BIT_TO_STABILIZER = int(ValidityFlag.SHORT_BIT_TO_STABILIZER)
+    BUCKLING = int(ValidityFlag.BUCKLING)
+    OUT_OF_FIELD_RANGE = int(ValidityFlag.OUT_OF_FIELD_RANGE)
+    FORCE_BEYOND_LIMIT = int(ValidityFlag.FORCE_BEYOND_LIMIT)
+    TARGET_UNREACHABLE = int(ValidityFlag.TARGET_UNREACHABLE)
+    INPUT_REJECTED = 1 << 16
+    INPUT_MISSING = 1 << 17
+    INPUT_STALE = 1 << 18
+    STAMP_OUT_OF_ORDER = 1 << 19
+    SURVEY_MD_BACKWARDS = 1 << 20
+    INPUT_RATE_HIGH = 1 << 21
+    NO_PREDICTION = 1 << 22
+
+
+# Conditions under which the model does not apply: the advisory is an ERROR.
+_ERROR_FLAGS = AdvisoryFlag.NO_PREDICTION | AdvisoryFlag.WOB_AT_OR_BELOW_G1 | AdvisoryFlag.BUCKLING
+
+
+class Status(enum.IntEnum):
+    """Advisory level, the same numbers as diagnostic_msgs/DiagnosticStatus."""
+
+    OK = 0
+    WARN = 1
+    ERROR = 2
+
+
+@dataclass(frozen=True, slots=True)
+class WobSample:
+    """Weight on bit (N) at a stamp (ns); bit depth (m) NaN when unknown."""
+
+    stamp_ns: int
+    wob_n: float
+    bit_depth_m: float = math.nan
+
+
+@dataclass(frozen=True, slots=True)
+class SteeringSample:
+    """Signed RSS actuator force (N, > 0 builds) at a stamp (ns); toolface NaN if absent."""
+
+    stamp_ns: int
+    force_n: float
+    toolface_rad: float = math.nan
+
+
+@dataclass(frozen=True, slots=True)
+class SurveySample:
+    """One survey station: md (m), inclination and azimuth (rad), at a stamp (ns)."""
+
+    stamp_ns: int
+    md_m: float
+    inclination_rad: float
+    azimuth_rad: float
+
+
+NAN = math.nan
+S = TypeVar("S", WobSample, SteeringSample, SurveySample)
+
+
+@dataclass(frozen=True, slots=True)
+class InputsUsed:
+    """The inputs an advisory was computed from, with stamps (ns) and ages (s).
+
+    Ages are relative to the newest stamp accepted on any input; None for an input never
+    received.
+    """
+
+    wob: WobSample | None
+    steering: SteeringSample | None
+    survey: SurveySample | None
+    wob_age_s: float = NAN
+    force_age_s: float = NAN
+    survey_age_s: float = NAN
+
+
+@dataclass(frozen=True)
+class Advisory:
+    """One advisory: status, flags and reasons, the prediction and the steering advice.
+
+    ``prediction`` and ``steering`` are None when NO_PREDICTION is set (WOB or survey never
+    received). ``measured_build_rate_deg_per_30m`` is the build rate between the last two
+    survey stations, ``predicted_build_rate_at_survey_deg_per_30m`` the predicted one in
+    force when the newest station arrived (NaN until known): their difference is the drift.
+    """
+
+    stamp_ns: int
+    status: Status
+    flags: AdvisoryFlag
+    reasons: tuple[str, ...]
+    formulation: str
+    upper: str
+    target_build_rate_deg_per_30m: float
+    actuator_force_max_n: float
+    inputs: InputsUsed
+    prediction: Prediction | None = None
+    steering: SteeringAdvice | None = None
+    chord_inclination_rad: float = NAN
+    measured_build_rate_deg_per_30m: float = NAN
+    predicted_build_rate_at_survey_deg_per_30m: float = NAN
+
+    def content_key(self) -> tuple[object, ...]:
+        """What a consumer acts on: flags, reasons, prediction, advice and input values.
+
+        Stamps and ages are left out, so a new input with the same effect is not a change.
+        """
+        i = self.inputs
+        return (self.flags, self.reasons, self.formulation, self.upper, self.target_build_rate_deg_per_30m,
+                self.prediction, self.steering, self.chord_inclination_rad,
+                self.measured_build_rate_deg_per_30m,
+                i.wob.wob_n if i.wob else None, i.steering.force_n if i.steering else None,
+                (i.survey.md_m, i.survey.inclination_rad, i.survey.azimuth_rad) if i.survey else None)
+
+
+def _fmt(value: float) -> str:
+    return f"{value:.6g}"
+
+
+@dataclass
+class _RateTracker:
+    """Counts samples per stamp window; ``rate_hz`` is the worst recent window."""
+
+    start_ns: int | None = None
+    count: int = 0
+    last_rate_hz: float = 0.0
+
+    def add(self, stamp_ns: int) -> None:
+        if self.start_ns is None or stamp_ns - self.start_ns >= RATE_WINDOW_NS or stamp_ns < self.start_ns:
+            if self.start_ns is not None and stamp_ns > self.start_ns:
+                self.last_rate_hz = self.count * NS_PER_S / max(stamp_ns - self.start_ns, 1)
+            self.start_ns = stamp_ns
+            self.count = 1
+            return
+        self.count += 1
+
+    def rate_hz(self) -> float:
+        return max(self.last_rate_hz, float(self.count))  # a window is 1 s: count = rate
+
+
+@dataclass
+class _Input(Generic[S]):
+    """The state of one input: last accepted sample, rejection and rate."""
+
+    name: str
+    sample: S | None = None
+    rejection: str = ""
+    rejection_flag: AdvisoryFlag = AdvisoryFlag.NONE
+    rate: _RateTracker = field(default_factory=_RateTracker)
+    received: int = 0
+    rejected: int = 0
+
+
+class Advisor:
+    """Keeps the latest inputs and turns them into advisories (pure, deterministic).
+
+    Args:
+        model: The compiled stationary model of the assembly and bit.
+        settings: Target, projection, staleness and rate limits.
+    """
+
+    def __init__(self, model: StationaryModel, settings: AdvisorSettings) -> None:
+        self.model = model
+        self.settings = settings
+        self._wob: _Input[WobSample] = _Input("wob")
+        self._steer: _Input[SteeringSample] = _Input("steering")
+        self._survey: _Input[SurveySample] = _Input("survey")
+        self._prev_survey: SurveySample | None = None
+        self._now_ns: int | None = None
+        self._measured_rate = NAN
+        self._predicted_at_survey = NAN
+        self._last: Advisory | None = None
+
+    # -- configuration ------------------------------------------------------------------------
+
+    def reconfigure(self, model: StationaryModel, settings: AdvisorSettings) -> Advisory:
+        """Swap the model and settings, keeping every input; returns the new advisory."""
+        self.model = model
+        self.settings = settings
+        return self._advise()
+
+    @property
+    def counters(self) -> dict[str, tuple[int, int]]:
+        """(received, rejected) sample counts per input."""
+        return {i.name: (i.received, i.rejected) for i in (self._wob, self._steer, self._survey)}
+
+    @property
+    def last(self) -> Advisory | None:
+        """The latest advisory produced."""
+        return self._last
+
+    # -- inputs -------------------------------------------------------------------------------
+
+    def _admit(self, inp: _Input[S], stamp_ns: int, problem: str,
+               flag: AdvisoryFlag = AdvisoryFlag.INPUT_REJECTED) -> bool:
+        """Common admission: count, order check, record rejection. True if accepted."""
+        inp.received += 1
+        if not problem and inp.sample is not None and stamp_ns < inp.sample.stamp_ns:
+            problem = (f"{inp.name}.header.stamp={stamp_ns} ns is older than the last accepted "
+                       f"{inp.sample.stamp_ns} ns (out of order)")
+            flag = AdvisoryFlag.STAMP_OUT_OF_ORDER
+        if not problem and stamp_ns < 0:
+            problem = f"{inp.name}.header.stamp={stamp_ns} ns is negative"
+        if problem:
+            inp.rejected += 1
+            inp.rejection = problem + "; sample rejected, last good value kept"
+            inp.rejection_flag = flag | AdvisoryFlag.INPUT_REJECTED
+            return False
+        inp.rejection = ""
+        inp.rejection_flag = AdvisoryFlag.NONE
+        inp.rate.add(stamp_ns)
+        if self._now_ns is None or stamp_ns > self._now_ns:
+            self._now_ns = stamp_ns
+        return True
+
+    def on_wob(self, s: WobSample) -> Advisory:
+        """Take one WOB sample; returns the advisory after it."""
+        problem = ""
+        if not math.isfinite(s.wob_n):
+            problem = f"wob_n={_fmt(s.wob_n)} is not finite"
+        elif s.wob_n < 0.0:
+            problem = f"wob_n={_fmt(s.wob_n)} N is negative (allowed >= 0 N)"
+        elif math.isinf(s.bit_depth_m) or (math.isfinite(s.bit_depth_m) and s.bit_depth_m < 0.0):
+            problem = f"bit_depth_m={_fmt(s.bit_depth_m)} m is invalid (allowed >= 0, or NaN if unknown)"
+        if self._admit(self._wob, s.stamp_ns, problem):
+            self._wob.sample = s
+        return self._advise()
+
+    def on_steering(self, s: SteeringSample) -> Advisory:
+        """Take one steering command; returns the advisory after it."""
+        problem = ""
+        if not math.isfinite(s.force_n):
+            problem = f"force_n={_fmt(s.force_n)} is not finite"
+        elif math.isinf(s.toolface_rad):
+            problem = f"toolface_rad={_fmt(s.toolface_rad)} is not finite (NaN when not given)"
+        if self._admit(self._steer, s.stamp_ns, problem):
+            self._steer.sample = s
+        return self._advise()
+
+    def on_survey(self, s: SurveySample) -> Advisory:
+        """Take one survey station; returns the advisory after it."""
+        problem = ""
+        flag = AdvisoryFlag.INPUT_REJECTED
+        last = self._survey.sample
+        for name, value in (("md_m", s.md_m), ("inclination_rad", s.inclination_rad),
+                            ("azimuth_rad", s.azimuth_rad)):
+            if not math.isfinite(value):
+                problem = f"survey.{name}={_fmt(value)} is not finite"
+                break
+        if not problem:
+            if not 0.0 <= s.inclination_rad <= math.pi:
+                problem = f"survey.inclination_rad={_fmt(s.inclination_rad)} outside [0, pi] rad"
+                if math.pi < s.inclination_rad <= 180.0:
+                    problem += (f" (degrees sent as radians? {_fmt(s.inclination_rad)} deg = "
+                                f"{_fmt(s.inclination_rad / DEG_PER_RAD)} rad)")
+            elif not 0.0 <= s.azimuth_rad <= TWO_PI:
+                problem = f"survey.azimuth_rad={_fmt(s.azimuth_rad)} outside [0, 2 pi] rad"
+                if TWO_PI < s.azimuth_rad <= 360.0:
+                    problem += " (degrees sent as radians?)"
+            elif s.md_m < 0.0:
+                problem = f"survey.md_m={_fmt(s.md_m)} m is negative"
+            elif last is not None and s.md_m <= last.md_m and s.stamp_ns >= last.stamp_ns:
+                problem = (f"survey.md_m={_fmt(s.md_m)} m does not increase "
+                           f"(last station md_m={_fmt(last.md_m)} m)")
+                flag = AdvisoryFlag.SURVEY_MD_BACKWARDS
+        before = self._last
+        if self._admit(self._survey, s.stamp_ns, problem, flag):
+            if last is not None:
+                self._prev_survey = last
+                self._measured_rate = ((s.inclination_rad - last.inclination_rad) / (s.md_m - last.md_m)
+                                       * DEG_PER_RAD * DLS_COURSE_30M_M)
+            self._predicted_at_survey = (before.prediction.build_rate_deg_per_30m
+                                         if before is not None and before.prediction else NAN)
+            self._survey.sample = s
+        return self._advise()
+
+    # -- the advisory -------------------------------------------------------------------------
+
+    def _age_s(self, sample: WobSample | SteeringSample | SurveySample | None) -> float:
+        if sample is None or self._now_ns is None:
+            return NAN
+        return (self._now_ns - sample.stamp_ns) / NS_PER_S
+
+    def _chord_inclination(self, survey: SurveySample, wob: WobSample, p: Prediction) -> float:
+        if math.isfinite(wob.bit_depth_m) and wob.bit_depth_m >= survey.md_m:
+            dist = wob.bit_depth_m - survey.md_m
+        else:
+            dist = self.settings.sensor_to_bit_m
+        theta = survey.inclination_rad + p.curvature_per_m * (dist - 0.5 * self.model.length_m)
+        return min(max(theta, 0.0), math.pi)
+
+    def _advise(self) -> Advisory:
+        st = self.settings
+        model = self.model
+        flags = AdvisoryFlag.NONE
+        reasons: list[str] = []
+        wob, steer, survey = self._wob.sample, self._steer.sample, self._survey.sample
+        inputs = InputsUsed(wob=wob, steering=steer, survey=survey, wob_age_s=self._age_s(wob),
+                            force_age_s=self._age_s(steer), survey_age_s=self._age_s(survey))
+        for inp, limit, age in ((self._wob, st.wob_stale_s, inputs.wob_age_s),
+                                (self._steer, st.force_stale_s, inputs.force_age_s),
+                                (self._survey, st.survey_stale_s, inputs.survey_age_s)):
+            if inp.rejection:
+                flags |= inp.rejection_flag
+                reasons.append(inp.rejection)
+            rate = inp.rate.rate_hz()
+            if rate > st.max_input_rate_hz:
+                flags |= AdvisoryFlag.INPUT_RATE_HIGH
+                reasons.append(f"{inp.name} input rate {rate:.0f} Hz (by stamps) exceeds "
+                               f"{st.max_input_rate_hz:.0f} Hz")
+            if inp.sample is None:
+                flags |= AdvisoryFlag.INPUT_MISSING
+                extra = ", 0 N assumed" if inp is self._steer else ": no prediction"
+                reasons.append(f"{inp.name} never received{extra}")
+            elif age > limit:
+                flags |= AdvisoryFlag.INPUT_STALE
+                reasons.append(f"{inp.name} stale: stamp {age:.3f} s older than the newest input "
+                               f"(limit {limit:g} s)")
+        prediction: Prediction | None = None
+        advice: SteeringAdvice | None = None
+        theta_m = NAN
+        if wob is None or survey is None:
+            flags |= AdvisoryFlag.NO_PREDICTION
+        else:
+            force = steer.force_n if steer else 0.0
+            try:
+                prediction = model.predict(wob.wob_n, force, survey.inclination_rad)
+                theta_m = survey.inclination_rad
+                if st.project_survey_to_bit:
+                    theta_m = self._chord_inclination(survey, wob, prediction)
+                    prediction = model.predict(wob.wob_n, force, theta_m)
+                advice = model.steer(wob.wob_n, theta_m, st.target_build_rate_deg_per_30m)
+            except InvalidInputError as exc:  # inputs are screened above; a last line of defence
+                prediction = advice = None
+                flags |= AdvisoryFlag.NO_PREDICTION | AdvisoryFlag.INPUT_REJECTED
+                reasons.append(str(exc))
+        if prediction is not None and advice is not None:
+            flags |= AdvisoryFlag(int(prediction.flags) | int(advice.flags & ValidityFlag.TARGET_UNREACHABLE))
+            reasons.extend(prediction.reasons)
+            if advice.clamped:
+                reasons.append(advice.reasons[-1])
+        status = Status.ERROR if flags & _ERROR_FLAGS else (Status.WARN if flags else Status.OK)
+        adv = Advisory(
+            stamp_ns=self._now_ns or 0, status=status, flags=flags, reasons=tuple(reasons),
+            formulation=model.formulation, upper=model.upper,
+            target_build_rate_deg_per_30m=st.target_build_rate_deg_per_30m,
+            actuator_force_max_n=model.force_max_n, inputs=inputs, prediction=prediction, steering=advice,
+            chord_inclination_rad=theta_m, measured_build_rate_deg_per_30m=self._measured_rate,
+            predicted_build_rate_at_survey_deg_per_30m=self._predicted_at_survey,
+        )
+        self._last = adv
+        return adv

@@ -1,0 +1,49 @@
+# Parameters of bha_advisor_node for the thesis case study (Gyrodata Well-Guide 7-100 in an
+# 8 1/2 in hole, ../shared/MODEL.md §7), in SI units. Load with
+#   bha_advisor_node --ros-args --params-file bha_advisor/config/advisor_params.yaml
+# Floating-point parameters must be written with a decimal point (ROS parameters are typed).
+bha_advisor:
+  ros__parameters:
+    assembly:
+      length_m: 7.62                  # 25 ft, bit -> upper stabilizer
+      lambda1_m: 1.143                # 3.75 ft, bit -> first stabilizer (k1 = 0.15)
+      lambda2_m: 1.143                # 3.75 ft, first stabilizer -> lower housing bearing
+      lambda3_m: 4.191                # 13.75 ft, between the housing bearings
+      lambda4_m: 1.143                # 3.75 ft, upper housing bearing -> upper stabilizer
+      actuator_fraction_of_lambda3: 0.5   # actuator mid-housing: Lambda = 0.425
+      od_m: 0.18415                   # 7 1/4 in equivalent collar
+      id_m: 0.05715                   # 2 1/4 in
+      youngs_modulus_pa: 210.0e9
+      steel_density_kg_m3: 8000.0
+      mud_density_kg_m3: 0.0          # no buoyancy (reproduces the thesis tables)
+      first_stabilizer: true
+    actuator:
+      force_max_n: 7500.0             # Table 7: max RSS force 7.5 kN
+    bit:
+      radius_m: 0.10795               # 4.25 in (8 1/2 in bit)
+      gauge_height_m: 0.2159          # 8.5 in (MODEL.md §7 reading of Table 7)
+      xi: 75.0
+      g1_n: 10000.0                   # frictional threshold G1 = 10 kN
+      g0_n_m: 0.0
+      g2_n: 0.0
+      overgauge0: 0.0
+    model:
+      formulation: consistent         # or thesis
+      upper: blocked                  # or free
+      hold_band_deg_per_30m: 0.01
+    advisor:
+      target_build_rate_deg_per_30m: 0.2
+      project_survey_to_bit: false
+      sensor_to_bit_m: 15.0
+      wob_stale_s: 10.0
+      force_stale_s: 10.0
+      survey_stale_s: 7200.0
+      max_input_rate_hz: 5000.0
+    topics:
+      wob: wob
+      steering: rss_command
+      survey: survey
+      advisory: advisory
+    qos:
+      input_depth: 100
+    executor: single                  # SingleThreadedExecutor (see README on EventsExecutor)

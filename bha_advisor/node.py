@@ -1,0 +1,203 @@
+"""The ``bha_advisor_node``: live rig inputs in, advisories and diagnostics out.
+
+Callbacks stay thin: convert the message, call the pure :class:`~bha_advisor.advisor.Advisor`,
+publish when the advisory changed. Every parameter is declared with a description and a
+range from :data:`bha_advisor.params.PARAMS`; runtime changes are validated as a whole set
+and a bad one is rejected with a reason, keeping the old values.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from collections.abc import Sequence
+from typing import Any
+
+import rclpy
+from bha_advisor_msgs.msg import Advisory as AdvisoryMsg
+from bha_advisor_msgs.msg import SteeringCommand, SurveyStation, WeightOnBit
+from diagnostic_msgs.msg import DiagnosticArray
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
+from rclpy.context import Context
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from .advisor import Advisor, Advisory
+from .errors import BhaAdvisorError
+from .params import PARAMS, SPECS, ParameterError, build_from_params, check_value
+from .ros_convert import (
+    advisory_to_msg,
+    diagnostics_msg,
+    steering_from_msg,
+    survey_from_msg,
+    wob_from_msg,
+)
+
+NODE_NAME = "bha_advisor"
+DIAGNOSTICS_TOPIC = "/diagnostics"
+DIAGNOSTICS_PERIOD_S = 1.0  # s, the 1 Hz diagnostics heartbeat
+WARN_THROTTLE_S = 5.0  # s between repeated warnings of one kind
+EXECUTORS = ("single", "events")
+
+# Latched: the newest survey / advisory reaches late joiners.
+LATCHED_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+SURVEY_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE,
+                        durability=DurabilityPolicy.TRANSIENT_LOCAL)
+DIAGNOSTICS_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE)
+
+
+def input_qos(depth: int) -> QoSProfile:
+    """Sensor-like inputs (WOB, steering): reliable, volatile, a bounded queue."""
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth, reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.VOLATILE)
+
+
+def _descriptor(name: str) -> ParameterDescriptor:
+    spec = SPECS[name]
+    d = ParameterDescriptor(name=name, description=f"{spec.description} [{spec.unit}]".replace(" []", ""),
+                            read_only=spec.read_only)
+    if spec.choices:
+        d.additional_constraints = "one of: " + ", ".join(spec.choices)
+    if spec.low is not None and spec.high is not None:
+        if isinstance(spec.default, int) and not isinstance(spec.default, bool):
+            d.integer_range = [IntegerRange(from_value=int(spec.low), to_value=int(spec.high), step=1)]
+        elif isinstance(spec.default, float):
+            d.floating_point_range = [FloatingPointRange(from_value=spec.low, to_value=spec.high, step=0.0)]
+    return d
+
+
+class AdvisorNode(Node):
+    """The advisor node. Raises ParameterError at construction for a bad parameter set."""
+
+    def __init__(self, *, context: Context | None = None, cli_args: list[str] | None = None,
+                 parameter_overrides: list[Parameter] | None = None) -> None:
+        super().__init__(NODE_NAME, context=context, cli_args=cli_args,
+                         parameter_overrides=parameter_overrides)
+        self._started = time.monotonic()
+        for spec in PARAMS:
+            self.declare_parameter(spec.name, spec.default, _descriptor(spec.name))
+        self.declare_parameter("executor", "single", ParameterDescriptor(
+            description="executor of bha_advisor_node: single (SingleThreadedExecutor) or events "
+                        "(rclpy.experimental.EventsExecutor; see the README before using it)",
+            additional_constraints="one of: single, events", read_only=True))
+        unknown = sorted(set(getattr(self, "_parameter_overrides", {})) - set(SPECS) - {"executor", "use_sim_time"})
+        if unknown:  # a typo in a params file would otherwise be ignored silently
+            raise ParameterError(unknown[0], self._parameter_overrides[unknown[0]].value, "unknown parameter")
+        if self.get_parameter("executor").value not in EXECUTORS:
+            raise ParameterError("executor", self.get_parameter("executor").value, "must be single or events")
+        model, settings = build_from_params(self._values())
+        self.advisor = Advisor(model, settings)
+        self._last_key: tuple[object, ...] | None = None
+        self._last_input_wall: float | None = None
+        self._published = 0
+
+        def topic(name: str) -> str:
+            return str(self.get_parameter(f"topics.{name}").value)
+
+        depth = int(self.get_parameter("qos.input_depth").value)
+        self._pub = self.create_publisher(AdvisoryMsg, topic("advisory"), LATCHED_QOS)
+        self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, DIAGNOSTICS_QOS)
+        self.create_subscription(WeightOnBit, topic("wob"), self._on_wob, input_qos(depth))
+        self.create_subscription(SteeringCommand, topic("steering"), self._on_steering, input_qos(depth))
+        self.create_subscription(SurveyStation, topic("survey"), self._on_survey, SURVEY_QOS)
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self.create_timer(DIAGNOSTICS_PERIOD_S, self._publish_diagnostics)
+        self._emit(self.advisor.reconfigure(model, settings))
+        self.get_logger().info(
+            f"ready: {model.formulation} formulation, {model.upper} upper stabilizer, "
+            f"inputs {topic('wob')}, {topic('steering')}, {topic('survey')} -> {topic('advisory')}")
+
+    def _values(self, changes: Sequence[Parameter] = ()) -> dict[str, Any]:
+        values = {spec.name: self.get_parameter(spec.name).value for spec in PARAMS}
+        values.update({p.name: p.value for p in changes})
+        return values
+
+    # -- callbacks: convert, call the pure layer, publish ---------------------------------------
+
+    def _on_wob(self, msg: WeightOnBit) -> None:
+        self._emit(self.advisor.on_wob(wob_from_msg(msg)))
+
+    def _on_steering(self, msg: SteeringCommand) -> None:
+        self._emit(self.advisor.on_steering(steering_from_msg(msg)))
+
+    def _on_survey(self, msg: SurveyStation) -> None:
+        self._emit(self.advisor.on_survey(survey_from_msg(msg)))
+
+    def _emit(self, adv: Advisory) -> None:
+        self._last_input_wall = time.monotonic()
+        key = adv.content_key()
+        if key == self._last_key:
+            return
+        self._last_key = key
+        self._pub.publish(advisory_to_msg(adv))
+        self._published += 1
+        self._publish_diagnostics()
+        if adv.reasons:
+            self.get_logger().warn("; ".join(adv.reasons), throttle_duration_sec=WARN_THROTTLE_S)
+
+    def _publish_diagnostics(self) -> None:
+        adv = self.advisor.last
+        if adv is None:
+            return
+        idle = ("never" if self._last_input_wall is None
+                else f"{time.monotonic() - self._last_input_wall:.1f}")
+        extra = {"advisories_published": str(self._published), "wall_s_since_last_input": idle}
+        self._diag_pub.publish(diagnostics_msg(adv, self.get_clock().now().to_msg(),
+                                               self.advisor.counters, extra))
+
+    def _on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
+        try:
+            for p in params:
+                if p.name in SPECS:
+                    check_value(SPECS[p.name], p.value)
+            model, settings = build_from_params(self._values(params))
+        except BhaAdvisorError as exc:
+            self.get_logger().warn(f"rejected parameter change: {exc}")
+            return SetParametersResult(successful=False, reason=str(exc))
+        self._emit(self.advisor.reconfigure(model, settings))
+        return SetParametersResult(successful=True)
+
+
+def main(args: list[str] | None = None) -> int:
+    """Entry point of the ``bha_advisor_node`` console script."""
+    try:
+        rclpy.init(args=args)
+    except Exception as exc:  # rcl reports a malformed --params-file here
+        print(f"bha_advisor_node: error: cannot parse the ROS arguments: {exc}", file=sys.stderr)
+        return 2
+    node: AdvisorNode | None = None
+    try:
+        try:
+            node = AdvisorNode()
+        except (BhaAdvisorError, rclpy.exceptions.ParameterException) as exc:
+            print(f"bha_advisor_node: error: {exc}", file=sys.stderr)
+            return 2
+        if node.get_parameter("executor").value == "events":
+            from rclpy.experimental import EventsExecutor
+
+            executor: Any = EventsExecutor()
+        else:
+            executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        try:
+            executor.spin()
+        except (KeyboardInterrupt, ExternalShutdownException):
+            pass
+        finally:
+            executor.shutdown()
+        return 0
+    finally:
+        if node is not None:
+            if node.context.ok():
+                node.get_logger().info("shutting down")
+            else:  # the signal handler already shut the context down: rosout is gone
+                print("bha_advisor_node: shutting down", file=sys.stderr)
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    sys.exit(main())
