@@ -22,7 +22,9 @@ survey inclination, then at the projected theta_m (K is O(1e-4)/m, one step is e
 from __future__ import annotations
 
 import enum
+import itertools
 import math
+from collections import deque
 from dataclasses import dataclass, field
 from typing import Generic, TypeVar
 
@@ -34,7 +36,9 @@ from .units import DEG_PER_RAD, DLS_COURSE_30M_M
 
 NS_PER_S = 1_000_000_000  # ns per s
 TWO_PI = 2.0 * math.pi
-RATE_WINDOW_NS = NS_PER_S  # ns, the window over which the input rate is counted
+RATE_SAMPLES = 33  # latest stamps kept per input for its rate
+RATE_WINDOW_NS = NS_PER_S  # ns: only stamps this close to the newest count for the rate
+RATE_MIN_INTERVALS = 5  # intervals needed within the window before a rate is estimated
 
 
 class AdvisoryFlag(enum.IntFlag):
@@ -164,23 +168,29 @@ def _fmt(value: float) -> str:
 
 @dataclass
 class _RateTracker:
-    """Counts samples per stamp window; ``rate_hz`` is the worst recent window."""
+    """Input rate from the median stamp interval of the last samples within one second.
 
-    start_ns: int | None = None
-    count: int = 0
-    last_rate_hz: float = 0.0
+    The median is robust to the gaps a bounded queue leaves when it drops samples under a
+    burst: runs of consecutive samples still show their true spacing. Samples older than
+    RATE_WINDOW_NS before the newest do not count, so the rate falls back as soon as the
+    burst is over. Identical stamps give an infinite rate.
+    """
+
+    stamps: deque[int] = field(default_factory=lambda: deque(maxlen=RATE_SAMPLES))
+    rate: float = 0.0
 
     def add(self, stamp_ns: int) -> None:
-        if self.start_ns is None or stamp_ns - self.start_ns >= RATE_WINDOW_NS or stamp_ns < self.start_ns:
-            if self.start_ns is not None and stamp_ns > self.start_ns:
-                self.last_rate_hz = self.count * NS_PER_S / max(stamp_ns - self.start_ns, 1)
-            self.start_ns = stamp_ns
-            self.count = 1
+        self.stamps.append(stamp_ns)
+        recent = [t for t in self.stamps if stamp_ns - t <= RATE_WINDOW_NS]
+        if len(recent) <= RATE_MIN_INTERVALS:
+            self.rate = 0.0
             return
-        self.count += 1
+        intervals = sorted(b - a for a, b in itertools.pairwise(recent))
+        mid = intervals[len(intervals) // 2]
+        self.rate = math.inf if mid <= 0 else NS_PER_S / mid
 
     def rate_hz(self) -> float:
-        return max(self.last_rate_hz, float(self.count))  # a window is 1 s: count = rate
+        return self.rate
 
 
 @dataclass

@@ -8,7 +8,9 @@ and a bad one is rejected with a reason, keeping the old values.
 
 from __future__ import annotations
 
+import signal
 import sys
+import threading
 import time
 from collections.abc import Sequence
 from typing import Any
@@ -19,14 +21,15 @@ from bha_advisor_msgs.msg import SteeringCommand, SurveyStation, WeightOnBit
 from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
 from rclpy.context import Context
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
 
 from .advisor import Advisor, Advisory
 from .errors import BhaAdvisorError
-from .params import PARAMS, SPECS, ParameterError, build_from_params, check_value
+from .params import NODE_ONLY_PARAMS, PARAMS, SPECS, ParameterError, build_from_params, check_value
 from .ros_convert import (
     advisory_to_msg,
     diagnostics_msg,
@@ -46,7 +49,8 @@ LATCHED_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=R
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
 SURVEY_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE,
                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
-DIAGNOSTICS_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE)
+DIAGNOSTICS_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
+                             reliability=ReliabilityPolicy.RELIABLE)
 
 
 def input_qos(depth: int) -> QoSProfile:
@@ -83,9 +87,10 @@ class AdvisorNode(Node):
             description="executor of bha_advisor_node: single (SingleThreadedExecutor) or events "
                         "(rclpy.experimental.EventsExecutor; see the README before using it)",
             additional_constraints="one of: single, events", read_only=True))
-        unknown = sorted(set(getattr(self, "_parameter_overrides", {})) - set(SPECS) - {"executor", "use_sim_time"})
+        overrides = getattr(self, "_parameter_overrides", {})  # rclpy keeps them privately
+        unknown = sorted(set(overrides) - set(SPECS) - NODE_ONLY_PARAMS)
         if unknown:  # a typo in a params file would otherwise be ignored silently
-            raise ParameterError(unknown[0], self._parameter_overrides[unknown[0]].value, "unknown parameter")
+            raise ParameterError(unknown[0], overrides[unknown[0]].value, "unknown parameter")
         if self.get_parameter("executor").value not in EXECUTORS:
             raise ParameterError("executor", self.get_parameter("executor").value, "must be single or events")
         model, settings = build_from_params(self._values())
@@ -161,14 +166,25 @@ class AdvisorNode(Node):
         return SetParametersResult(successful=True)
 
 
+SPIN_SLICE_S = 0.1  # s: the longest a stop request (SIGINT/SIGTERM) waits for the executor
+
+
 def main(args: list[str] | None = None) -> int:
-    """Entry point of the ``bha_advisor_node`` console script."""
+    """Entry point of the ``bha_advisor_node`` console script.
+
+    SIGINT and SIGTERM set a stop flag that the spin loop checks every SPIN_SLICE_S; rclpy's
+    own handlers are not installed, so shutdown never races a callback in progress.
+    """
+    stop = threading.Event()
     try:
-        rclpy.init(args=args)
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     except Exception as exc:  # rcl reports a malformed --params-file here
         print(f"bha_advisor_node: error: cannot parse the ROS arguments: {exc}", file=sys.stderr)
         return 2
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.set())
     node: AdvisorNode | None = None
+    executor: Any = None
     try:
         try:
             node = AdvisorNode()
@@ -178,23 +194,18 @@ def main(args: list[str] | None = None) -> int:
         if node.get_parameter("executor").value == "events":
             from rclpy.experimental import EventsExecutor
 
-            executor: Any = EventsExecutor()
+            executor = EventsExecutor()
         else:
             executor = SingleThreadedExecutor()
         executor.add_node(node)
-        try:
-            executor.spin()
-        except (KeyboardInterrupt, ExternalShutdownException):
-            pass
-        finally:
-            executor.shutdown()
+        while not stop.is_set() and rclpy.ok():
+            executor.spin_once(timeout_sec=SPIN_SLICE_S)
+        node.get_logger().info("shutting down")
         return 0
     finally:
+        if executor is not None:
+            executor.shutdown()
         if node is not None:
-            if node.context.ok():
-                node.get_logger().info("shutting down")
-            else:  # the signal handler already shut the context down: rosout is gone
-                print("bha_advisor_node: shutting down", file=sys.stderr)
             node.destroy_node()
         rclpy.try_shutdown()
 

@@ -9,7 +9,10 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
+
+import yaml
 
 from .errors import BhaAdvisorError, InvalidInputError
 from .model.coefficients import FORMULATIONS, UPPER_CONDITIONS
@@ -146,6 +149,7 @@ PARAMS: tuple[ParamSpec, ...] = (
     ),
 )
 SPECS: dict[str, ParamSpec] = {p.name: p for p in PARAMS}
+NODE_ONLY_PARAMS = frozenset({"executor", "use_sim_time"})  # process settings, not the advisor's
 
 
 @dataclass(frozen=True)
@@ -214,17 +218,45 @@ _FIELD_TO_PARAM = {
 }
 
 
+def params_from_yaml(path: str | Path, node_name: str = "bha_advisor") -> dict[str, Any]:
+    """The parameters of one node in a ROS params file, flattened to dotted names.
+
+    Raises:
+        ParameterError: the file cannot be read, is not YAML, or has no section for the node.
+    """
+    try:
+        doc = yaml.safe_load(Path(path).read_text(encoding="utf-8"))
+    except (OSError, yaml.YAMLError) as exc:
+        raise ParameterError(str(path), None, f"cannot read the params file: {exc}") from None
+    section = doc.get(node_name, {}) if isinstance(doc, dict) else None
+    params = section.get("ros__parameters") if isinstance(section, dict) else None
+    if not isinstance(params, dict):
+        raise ParameterError(f"{node_name}.ros__parameters", None, f"missing in {path}")
+    flat: dict[str, Any] = {}
+
+    def walk(prefix: str, d: dict[str, Any]) -> None:
+        for k, v in d.items():
+            name = f"{prefix}{k}"
+            if isinstance(v, dict):
+                walk(name + ".", v)
+            else:
+                flat[name] = v
+
+    walk("", params)
+    return flat
+
+
 def build_from_params(values: Mapping[str, Any]) -> tuple[StationaryModel, AdvisorSettings]:
     """Validate a full parameter set and build the model and the advisor settings.
 
     Raises:
         ParameterError: naming the parameter, the value and the reason.
     """
-    unknown = set(values) - set(SPECS)
+    unknown = set(values) - set(SPECS) - NODE_ONLY_PARAMS
     if unknown:
         name = sorted(unknown)[0]
         raise ParameterError(name, values[name], "unknown parameter")
-    v = {**defaults(), **values}
+    v = {**defaults(), **{k: x for k, x in values.items() if k in SPECS}}
     for spec in PARAMS:
         check_value(spec, v[spec.name])
     lam3 = float(v["assembly.lambda3_m"])

@@ -13,7 +13,7 @@ bha_advisor:
       actuator_fraction_of_lambda3: 0.5   # actuator mid-housing: Lambda = 0.425
       od_m: 0.18415                   # 7 1/4 in equivalent collar
       id_m: 0.05715                   # 2 1/4 in
-      youngs_modulus_pa: 210.0e9
+      youngs_modulus_pa: 2.1e+11       # 210 GPa
       steel_density_kg_m3: 8000.0
       mud_density_kg_m3: 0.0          # no buoyancy (reproduces the thesis tables)
       first_stabilizer: true

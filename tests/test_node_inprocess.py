@@ -1,0 +1,77 @@
+"""The advisor node in-process: real rclpy, real DDS, each test with its own context."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterator
+
+import pytest
+from rclpy.parameter import Parameter
+from rosutil import Harness
+
+from bha_advisor.advisor import AdvisoryFlag
+from bha_advisor.node import AdvisorNode
+from bha_advisor.params import build_from_params
+
+INC = math.pi / 8
+
+
+@pytest.fixture
+def rig() -> Iterator[tuple[Harness, AdvisorNode]]:
+    h = Harness()
+    node = AdvisorNode(context=h.context, parameter_overrides=[
+        Parameter("advisor.target_build_rate_deg_per_30m", value=0.15)])
+    h.add(node)
+    yield h, node
+    node.destroy_node()
+    h.close()
+
+
+def test_initial_advisory_is_latched_and_says_why(rig: tuple[Harness, AdvisorNode]) -> None:
+    h, _ = rig
+    adv = h.wait_advisory(lambda a: True)
+    assert adv.status == 2 and adv.validity_mask & AdvisoryFlag.NO_PREDICTION
+    assert math.isnan(adv.build_rate_deg_per_30m)
+    assert any("wob never received" in r for r in adv.reasons)
+
+
+def test_advisory_matches_model(rig: tuple[Harness, AdvisorNode]) -> None:
+    h, _ = rig
+    h.wait_subscribers()
+    h.send_wob(1.0, 150e3)
+    h.send_steer(1.1, 4e3)
+    h.send_survey(1.2, 1500.0, INC, 2.0)
+    adv = h.wait_advisory(lambda a: a.force_n == 4e3 and a.survey_md_m == 1500.0)
+    model, _ = build_from_params({})
+    p = model.predict(150e3, 4e3, INC)
+    assert adv.status == 0 and adv.validity_mask == 0
+    assert adv.build_rate_deg_per_30m == p.build_rate_deg_per_30m
+    assert adv.dls_deg_per_100ft == p.dls_deg_per_100ft and adv.bit_tilt_rad == p.bit_tilt_rad
+    assert adv.recommended_force_n == pytest.approx(model.steer(150e3, INC, 0.15).force_n, rel=1e-12)
+    assert adv.wob_stamp.sec == 1 and adv.survey_stamp.nanosec == 200_000_000
+    assert adv.wob_age_s == pytest.approx(0.2) and adv.formulation == "consistent"
+    assert h.wait_for(lambda: any(d.status[0].level == b"\x00" for d in h.diagnostics))
+
+
+def test_runtime_parameter_change_accepted_and_rejected(rig: tuple[Harness, AdvisorNode]) -> None:
+    h, node = rig
+    h.wait_subscribers()
+    h.send_wob(1.0, 150e3)
+    h.send_survey(1.2, 1500.0, INC)
+    before = h.wait_advisory(lambda a: a.survey_md_m == 1500.0)
+    ok = node.set_parameters([Parameter("model.formulation", value="thesis")])[0]
+    assert ok.successful
+    after = h.wait_advisory(lambda a: a.formulation == "thesis")
+    thesis, _ = build_from_params({"model.formulation": "thesis"})
+    assert after.build_rate_deg_per_30m == thesis.predict(150e3, 0.0, INC).build_rate_deg_per_30m
+    assert after.build_rate_deg_per_30m != before.build_rate_deg_per_30m
+    bad = node.set_parameters([Parameter("assembly.lambda3_m", value=2.0)])[0]
+    assert not bad.successful and "k1+k2+k3+k4" in bad.reason
+    assert node.get_parameter("assembly.lambda3_m").value == pytest.approx(4.191)
+    out_of_range = node.set_parameters([Parameter("bit.xi", value=-5.0)])[0]
+    assert not out_of_range.successful
+    choice = node.set_parameters([Parameter("model.upper", value="hinged")])[0]
+    assert not choice.successful and "model.upper" in choice.reason
+    read_only = node.set_parameters([Parameter("topics.wob", value="other")])[0]
+    assert not read_only.successful
+    assert node.advisor.model.formulation == "thesis"  # the accepted change is kept

@@ -1,0 +1,168 @@
+"""bha_advisor_node as a separate process with the shipped parameters, on real DDS.
+
+The test process publishes the inputs and checks the advisories against the model, then
+sends the whole bad-rig-data list and checks that the node stays up, flags each case with
+the field and value, and answers a good input correctly afterwards.
+"""
+
+from __future__ import annotations
+
+import math
+import signal
+import subprocess
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+from rosutil import PARAMS_FILE, Harness, start_node, stop_node
+
+from bha_advisor.advisor import AdvisoryFlag
+from bha_advisor.params import build_from_params, params_from_yaml
+
+INC = math.pi / 8
+SHIPPED = params_from_yaml(PARAMS_FILE)
+MODEL, SETTINGS = build_from_params(SHIPPED)
+TARGET = SETTINGS.target_build_rate_deg_per_30m
+
+
+@pytest.fixture(scope="module")
+def live() -> Iterator[tuple[Harness, subprocess.Popen[str]]]:
+    proc = start_node()
+    h = Harness("mp_harness")
+    try:
+        h.wait_subscribers(timeout_s=20.0)
+        yield h, proc
+    finally:
+        h.close()
+        code, out = stop_node(proc, signal.SIGINT)
+        assert code == 0, out
+        assert "Traceback" not in out, out
+
+
+def md_at(t: float) -> float:
+    """Survey md (m) for a stamp t (s): increasing with the stamps across all tests."""
+    return 1000.0 + 10.0 * t
+
+
+def _good(h: Harness, t: float, wob: float = 150e3, force: float = 3e3, md: float | None = None):
+    md = md_at(t) if md is None else md
+    h.send_wob(t, wob)
+    h.send_steer(t + 0.01, force)
+    h.send_survey(t + 0.02, md, INC)
+    return h.wait_advisory(lambda a: a.wob_n == wob and a.force_n == force and a.survey_md_m == md
+                           and a.survey_stamp.sec == int(t + 0.02) and a.validity_mask == 0)
+
+
+def test_advisory_equals_model(live: tuple[Harness, subprocess.Popen[str]]) -> None:
+    h, proc = live
+    adv = _good(h, 10.0)
+    p = MODEL.predict(150e3, 3e3, INC)
+    assert adv.status == 0
+    assert adv.build_rate_deg_per_30m == p.build_rate_deg_per_30m
+    assert adv.curvature_per_m == p.curvature_per_m and adv.overgauge == p.overgauge
+    assert adv.tendency == p.tendency and adv.region == p.region
+    s = MODEL.steer(150e3, INC, TARGET)
+    assert adv.recommended_force_n == s.force_n
+    assert (adv.achievable_min_deg_per_30m, adv.achievable_max_deg_per_30m) == (
+        s.achievable_min_deg_per_30m, s.achievable_max_deg_per_30m)
+    assert proc.poll() is None
+
+
+# (input, value(s), expected flag, a substring of the reason). Stamps run forward from 100 s.
+BAD = [
+    ("wob", (math.nan,), AdvisoryFlag.INPUT_REJECTED, "wob_n=nan"),
+    ("wob", (math.inf,), AdvisoryFlag.INPUT_REJECTED, "wob_n=inf"),
+    ("wob", (-2e4,), AdvisoryFlag.INPUT_REJECTED, "wob_n=-20000"),
+    ("wob", (8e3,), AdvisoryFlag.WOB_AT_OR_BELOW_G1, "wob_n=8000"),
+    ("steer", (math.nan,), AdvisoryFlag.INPUT_REJECTED, "force_n=nan"),
+    ("steer", (9e3,), AdvisoryFlag.FORCE_BEYOND_LIMIT, "force_n=9000"),
+    ("survey", (5.0, math.nan), AdvisoryFlag.INPUT_REJECTED, "survey.inclination_rad=nan"),
+    ("survey", (5.0, -0.2), AdvisoryFlag.INPUT_REJECTED, "survey.inclination_rad=-0.2"),
+    ("survey", (5.0, 45.0), AdvisoryFlag.INPUT_REJECTED, "degrees sent as radians"),
+    ("survey", (math.inf, INC), AdvisoryFlag.INPUT_REJECTED, "survey.md_m=inf"),
+    ("survey", (-5.0, INC), AdvisoryFlag.SURVEY_MD_BACKWARDS, "does not increase"),
+    ("wob_old_stamp", (150e3,), AdvisoryFlag.STAMP_OUT_OF_ORDER, "out of order"),
+    ("stale", (), AdvisoryFlag.INPUT_STALE, "steering stale"),
+]
+
+
+@pytest.mark.parametrize(("kind", "values", "flag", "needle"), BAD, ids=[f"{b[0]}-{b[3]}" for b in BAD])
+def test_bad_rig_data_is_flagged_and_node_recovers(live: tuple[Harness, subprocess.Popen[str]], kind: str,
+                                                   values: tuple[float, ...], flag: AdvisoryFlag,
+                                                   needle: str) -> None:
+    h, proc = live
+    t = 100.0 + 100.0 * BAD.index(next(b for b in BAD if b[0] == kind and b[3] == needle))
+    _good(h, t)
+    if kind == "wob":
+        h.send_wob(t + 1, values[0])
+    elif kind == "steer":
+        h.send_steer(t + 1, values[0])
+    elif kind == "survey":
+        dmd, inc = values  # md offset from the last good station
+        h.send_survey(t + 1, md_at(t + 0.02) + dmd, inc)
+    elif kind == "wob_old_stamp":
+        h.send_wob(t - 50, values[0])
+    else:  # stale: advance WOB stamps 30 s past the steering command (limit 10 s)
+        h.send_wob(t + 30, 150e3)
+    adv = h.wait_advisory(lambda a: bool(a.validity_mask & flag))
+    assert any(needle in r for r in adv.reasons), adv.reasons
+    assert adv.status >= 1
+    assert proc.poll() is None, "the node died"
+    good = _good(h, t + 50, wob=151e3)  # recovery: a correct advisory again
+    assert good.build_rate_deg_per_30m == MODEL.predict(151e3, 3e3, INC).build_rate_deg_per_30m
+
+
+def test_never_received_input_is_flagged() -> None:
+    proc = start_node("-r", "__node:=fresh", "-r", "wob:=wob_fresh", "-r", "advisory:=advisory_fresh")
+    h = Harness("fresh_harness")
+    try:
+        from bha_advisor_msgs.msg import Advisory
+
+        from bha_advisor.node import LATCHED_QOS
+        got: list[Advisory] = []
+        h.node.create_subscription(Advisory, "advisory_fresh", got.append, LATCHED_QOS)
+        assert h.wait_for(lambda: bool(got), 20.0)
+        assert got[0].validity_mask & AdvisoryFlag.INPUT_MISSING and got[0].status == 2
+        assert "wob never received: no prediction" in got[0].reasons
+    finally:
+        h.close()
+        code, out = stop_node(proc, signal.SIGTERM)
+    assert code == 0 and "Traceback" not in out, out  # SIGTERM: clean shutdown
+
+
+def test_burst_of_10000_messages(live: tuple[Harness, subprocess.Popen[str]]) -> None:
+    h, proc = live
+    _good(h, 5000.0)
+    t0 = time.monotonic()
+    for k in range(10_000):
+        h.send_wob(5001.0 + k * 1e-4, 150e3 + k)
+    sent_s = time.monotonic() - t0
+    assert sent_s < 5.0
+    flagged = h.wait_advisory(lambda a: bool(a.validity_mask & AdvisoryFlag.INPUT_RATE_HIGH), 20.0)
+    assert any("wob input rate" in r for r in flagged.reasons)
+    h.spin_for(1.0)
+    assert proc.poll() is None
+    good = _good(h, 5100.0, wob=152e3)
+    assert good.build_rate_deg_per_30m == MODEL.predict(152e3, 3e3, INC).build_rate_deg_per_30m
+
+
+@pytest.mark.parametrize(("content", "needle"), [
+    ("bha_advisor:\n  ros__parameters:\n    assembly: [unclosed\n", "Couldn't parse params file"),
+    ("bha_advisor:\n  ros__parameters:\n    bit:\n      xi: 75\n", "'bit.xi'"),
+    ("bha_advisor:\n  ros__parameters:\n    assembly:\n      length_m: 500.0\n", "assembly.length_m"),
+    ("bha_advisor:\n  ros__parameters:\n    assembly:\n      lambda3_m: 2.0\n", "k1+k2+k3+k4"),
+    ("bha_advisor:\n  ros__parameters:\n    assembly:\n      lenght_m: 7.0\n", "'assembly.lenght_m'"),
+    ("bha_advisor:\n  ros__parameters:\n    model:\n      upper: hinged\n", "'model.upper'"),
+])
+def test_malformed_params_file_exits_with_clear_message(tmp_path: Path, content: str, needle: str) -> None:
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(content)
+    proc = start_node(params_file=bad)
+    try:
+        out, err = proc.communicate(timeout=20)
+    finally:
+        proc.kill()
+    assert proc.returncode == 2, out + err
+    out = err
+    assert needle in out and "Traceback" not in out, out
