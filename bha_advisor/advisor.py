@@ -384,7 +384,7 @@ class Advisor:
                 if st.project_survey_to_bit:
                     theta_m = self._chord_inclination(survey, wob, prediction)
                     prediction = model.predict(wob.wob_n, force, theta_m)
-                advice = model.steer(wob.wob_n, theta_m, st.target_build_rate_deg_per_30m)
+                advice = model.steer_from(prediction, st.target_build_rate_deg_per_30m)
             except InvalidInputError as exc:  # inputs are screened above; a last line of defence
                 prediction = advice = None
                 flags |= AdvisoryFlag.NO_PREDICTION | AdvisoryFlag.INPUT_REJECTED

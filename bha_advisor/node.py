@@ -42,11 +42,17 @@ NODE_NAME = "bha_advisor"
 DIAGNOSTICS_TOPIC = "/diagnostics"
 DIAGNOSTICS_PERIOD_S = 1.0  # s, the 1 Hz diagnostics heartbeat
 WARN_THROTTLE_S = 5.0  # s between repeated warnings of one kind
-EXECUTORS = ("single", "events")
+EXECUTORS = ("events", "single")
 
-# Latched: the newest survey / advisory reaches late joiners.
-LATCHED_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+def advisory_qos(depth: int = 1) -> QoSProfile:
+    """Advisories: reliable and transient-local; depth 1 latches the newest for late joiners."""
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth, reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+LATCHED_QOS = advisory_qos(1)
 SURVEY_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE,
                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
 DIAGNOSTICS_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
@@ -83,19 +89,20 @@ class AdvisorNode(Node):
         self._started = time.monotonic()
         for spec in PARAMS:
             self.declare_parameter(spec.name, spec.default, _descriptor(spec.name))
-        self.declare_parameter("executor", "single", ParameterDescriptor(
-            description="executor of bha_advisor_node: single (SingleThreadedExecutor) or events "
-                        "(rclpy.experimental.EventsExecutor; see the README before using it)",
-            additional_constraints="one of: single, events", read_only=True))
+        self.declare_parameter("executor", "events", ParameterDescriptor(
+            description="executor of bha_advisor_node: events (rclpy.experimental.EventsExecutor, "
+                        "about 3x the throughput) or single (SingleThreadedExecutor)",
+            additional_constraints="one of: events, single", read_only=True))
         overrides = getattr(self, "_parameter_overrides", {})  # rclpy keeps them privately
         unknown = sorted(set(overrides) - set(SPECS) - NODE_ONLY_PARAMS)
         if unknown:  # a typo in a params file would otherwise be ignored silently
             raise ParameterError(unknown[0], overrides[unknown[0]].value, "unknown parameter")
         if self.get_parameter("executor").value not in EXECUTORS:
-            raise ParameterError("executor", self.get_parameter("executor").value, "must be single or events")
+            raise ParameterError("executor", self.get_parameter("executor").value, "must be events or single")
         model, settings = build_from_params(self._values())
         self.advisor = Advisor(model, settings)
         self._last_key: tuple[object, ...] | None = None
+        self._last_status_key: tuple[object, ...] | None = None
         self._last_input_wall: float | None = None
         self._published = 0
 
@@ -103,7 +110,8 @@ class AdvisorNode(Node):
             return str(self.get_parameter(f"topics.{name}").value)
 
         depth = int(self.get_parameter("qos.input_depth").value)
-        self._pub = self.create_publisher(AdvisoryMsg, topic("advisory"), LATCHED_QOS)
+        adv_depth = int(self.get_parameter("qos.advisory_depth").value)
+        self._pub = self.create_publisher(AdvisoryMsg, topic("advisory"), advisory_qos(adv_depth))
         self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, DIAGNOSTICS_QOS)
         self.create_subscription(WeightOnBit, topic("wob"), self._on_wob, input_qos(depth))
         self.create_subscription(SteeringCommand, topic("steering"), self._on_steering, input_qos(depth))
@@ -132,6 +140,7 @@ class AdvisorNode(Node):
         self._emit(self.advisor.on_survey(survey_from_msg(msg)))
 
     def _emit(self, adv: Advisory) -> None:
+        """Publish the advisory if it changed; diagnostics too if its status changed."""
         self._last_input_wall = time.monotonic()
         key = adv.content_key()
         if key == self._last_key:
@@ -139,9 +148,12 @@ class AdvisorNode(Node):
         self._last_key = key
         self._pub.publish(advisory_to_msg(adv))
         self._published += 1
-        self._publish_diagnostics()
-        if adv.reasons:
-            self.get_logger().warn("; ".join(adv.reasons), throttle_duration_sec=WARN_THROTTLE_S)
+        status_key = (adv.status, adv.flags, adv.reasons)
+        if status_key != self._last_status_key:
+            self._last_status_key = status_key
+            self._publish_diagnostics()
+            if adv.reasons:
+                self.get_logger().warn("; ".join(adv.reasons), throttle_duration_sec=WARN_THROTTLE_S)
 
     def _publish_diagnostics(self) -> None:
         adv = self.advisor.last

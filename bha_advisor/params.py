@@ -139,6 +139,15 @@ PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec("topics.survey", "survey", "", "input: bha_advisor_msgs/SurveyStation", read_only=True),
     ParamSpec("topics.advisory", "advisory", "", "output: bha_advisor_msgs/Advisory", read_only=True),
     ParamSpec(
+        "qos.advisory_depth",
+        1,
+        "messages",
+        "advisory history depth (1: the newest is latched for late joiners)",
+        1,
+        100000,
+        read_only=True,
+    ),
+    ParamSpec(
         "qos.input_depth",
         100,
         "messages",

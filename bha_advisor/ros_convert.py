@@ -65,7 +65,11 @@ NAN = math.nan
 
 
 def advisory_to_msg(a: Advisory, frame_id: str = "") -> AdvisoryMsg:
-    """The Advisory message of an advisory (NaN where a value is unknown)."""
+    """The Advisory message of an advisory (NaN where a value is unknown).
+
+    Every float field goes through float(): the generated C converter aborts the process on
+    an int in a float64 field, and the pure layer may carry ints from other sources.
+    """
     m = AdvisoryMsg()
     m.header.stamp = time_msg(a.stamp_ns)
     m.header.frame_id = frame_id
@@ -76,48 +80,48 @@ def advisory_to_msg(a: Advisory, frame_id: str = "") -> AdvisoryMsg:
     m.upper_condition = a.upper
     p = a.prediction
     if p is not None:
-        m.curvature_per_m = p.curvature_per_m
-        m.build_rate_deg_per_30m = p.build_rate_deg_per_30m
-        m.build_rate_deg_per_100ft = p.build_rate_deg_per_100ft
-        m.dls_deg_per_30m = p.dls_deg_per_30m
-        m.dls_deg_per_100ft = p.dls_deg_per_100ft
+        m.curvature_per_m = float(p.curvature_per_m)
+        m.build_rate_deg_per_30m = float(p.build_rate_deg_per_30m)
+        m.build_rate_deg_per_100ft = float(p.build_rate_deg_per_100ft)
+        m.dls_deg_per_30m = float(p.dls_deg_per_30m)
+        m.dls_deg_per_100ft = float(p.dls_deg_per_100ft)
         m.tendency = p.tendency
         m.region = p.region
-        m.bit_tilt_rad = p.bit_tilt_rad
-        m.penetration_inclination_rad = p.penetration_inclination_rad
-        m.overgauge = p.overgauge
+        m.bit_tilt_rad = float(p.bit_tilt_rad)
+        m.penetration_inclination_rad = float(p.penetration_inclination_rad)
+        m.overgauge = float(p.overgauge)
     else:
         m.curvature_per_m = m.build_rate_deg_per_30m = m.build_rate_deg_per_100ft = NAN
         m.dls_deg_per_30m = m.dls_deg_per_100ft = NAN
         m.bit_tilt_rad = m.penetration_inclination_rad = m.overgauge = NAN
-    m.chord_inclination_rad = a.chord_inclination_rad
-    m.target_build_rate_deg_per_30m = a.target_build_rate_deg_per_30m
-    m.actuator_force_max_n = a.actuator_force_max_n
+    m.chord_inclination_rad = float(a.chord_inclination_rad)
+    m.target_build_rate_deg_per_30m = float(a.target_build_rate_deg_per_30m)
+    m.actuator_force_max_n = float(a.actuator_force_max_n)
     s = a.steering
     if s is not None:
-        m.recommended_force_n = s.force_n
+        m.recommended_force_n = float(s.force_n)
         m.recommended_force_clamped = s.clamped
-        m.achievable_min_deg_per_30m = s.achievable_min_deg_per_30m
-        m.achievable_max_deg_per_30m = s.achievable_max_deg_per_30m
+        m.achievable_min_deg_per_30m = float(s.achievable_min_deg_per_30m)
+        m.achievable_max_deg_per_30m = float(s.achievable_max_deg_per_30m)
     else:
         m.recommended_force_n = m.achievable_min_deg_per_30m = m.achievable_max_deg_per_30m = NAN
-    m.measured_build_rate_deg_per_30m = a.measured_build_rate_deg_per_30m
-    m.predicted_build_rate_at_survey_deg_per_30m = a.predicted_build_rate_at_survey_deg_per_30m
+    m.measured_build_rate_deg_per_30m = float(a.measured_build_rate_deg_per_30m)
+    m.predicted_build_rate_at_survey_deg_per_30m = float(a.predicted_build_rate_at_survey_deg_per_30m)
     i = a.inputs
-    m.wob_n = i.wob.wob_n if i.wob else NAN
+    m.wob_n = float(i.wob.wob_n if i.wob else NAN)
     m.wob_stamp = time_msg(i.wob.stamp_ns) if i.wob else Time()
-    m.wob_age_s = i.wob_age_s
-    m.force_n = i.steering.force_n if i.steering else NAN
+    m.wob_age_s = float(i.wob_age_s)
+    m.force_n = float(i.steering.force_n if i.steering else NAN)
     m.force_stamp = time_msg(i.steering.stamp_ns) if i.steering else Time()
-    m.force_age_s = i.force_age_s
+    m.force_age_s = float(i.force_age_s)
     if i.survey:
-        m.survey_md_m = i.survey.md_m
-        m.survey_inclination_rad = i.survey.inclination_rad
-        m.survey_azimuth_rad = i.survey.azimuth_rad
+        m.survey_md_m = float(i.survey.md_m)
+        m.survey_inclination_rad = float(i.survey.inclination_rad)
+        m.survey_azimuth_rad = float(i.survey.azimuth_rad)
         m.survey_stamp = time_msg(i.survey.stamp_ns)
     else:
         m.survey_md_m = m.survey_inclination_rad = m.survey_azimuth_rad = NAN
-    m.survey_age_s = i.survey_age_s
+    m.survey_age_s = float(i.survey_age_s)
     return m
 
 

@@ -41,7 +41,10 @@ def test_advisory_equals_model_prediction() -> None:
     p = MODEL.predict(WOB, FORCE, INC)
     assert adv.prediction == p
     steer = MODEL.steer(WOB, INC, 0.2)
-    assert adv.steering == steer and adv.steering.force_n == pytest.approx(steer.force_n)
+    assert adv.steering is not None
+    assert adv.steering.force_n == pytest.approx(steer.force_n, rel=1e-12)
+    assert adv.steering.achievable_max_deg_per_30m == pytest.approx(
+        steer.achievable_max_deg_per_30m, rel=1e-12)
     assert adv.chord_inclination_rad == INC
     assert adv.inputs.wob is not None and adv.inputs.wob.wob_n == WOB
     assert adv.inputs.wob_age_s == pytest.approx(1.0) and adv.inputs.survey_age_s == 0.0

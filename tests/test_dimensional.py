@@ -78,6 +78,17 @@ def test_steer_reaches_target_and_range_matches_predict(model: StationaryModel) 
     assert under.clamped and under.force_n == -model.force_max_n
 
 
+def test_steer_from_any_force_equals_steer(model: StationaryModel) -> None:
+    wob = 15 * N_PER_TONNE_FORCE
+    ref = model.steer(wob, INC, 0.1)
+    for force in (-7e3, 0.0, 2.5e3, 9e3):
+        s = model.steer_from(model.predict(wob, force, INC), 0.1)
+        assert s.force_n == pytest.approx(ref.force_n, rel=1e-10)
+        assert s.achievable_min_deg_per_30m == pytest.approx(ref.achievable_min_deg_per_30m, rel=1e-10)
+        assert s.achievable_max_deg_per_30m == pytest.approx(ref.achievable_max_deg_per_30m, rel=1e-10)
+        assert not s.flags & ValidityFlag.FORCE_BEYOND_LIMIT
+
+
 def test_wob_and_force_sensitivities_match_finite_differences(model: StationaryModel) -> None:
     wob, force, h_w, h_f = 15 * N_PER_TONNE_FORCE, 2.5e3, 10.0, 1.0
     p = model.predict(wob, force, INC)

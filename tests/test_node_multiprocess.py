@@ -26,9 +26,10 @@ MODEL, SETTINGS = build_from_params(SHIPPED)
 TARGET = SETTINGS.target_build_rate_deg_per_30m
 
 
-@pytest.fixture(scope="module")
-def live() -> Iterator[tuple[Harness, subprocess.Popen[str]]]:
-    proc = start_node()
+@pytest.fixture(scope="module", params=["events", "single"])
+def live(request: pytest.FixtureRequest) -> Iterator[tuple[Harness, subprocess.Popen[str]]]:
+    """The node with the shipped params, once per executor."""
+    proc = start_node("-p", f"executor:={request.param}")
     h = Harness("mp_harness")
     try:
         h.wait_subscribers(timeout_s=20.0)
@@ -62,10 +63,10 @@ def test_advisory_equals_model(live: tuple[Harness, subprocess.Popen[str]]) -> N
     assert adv.build_rate_deg_per_30m == p.build_rate_deg_per_30m
     assert adv.curvature_per_m == p.curvature_per_m and adv.overgauge == p.overgauge
     assert adv.tendency == p.tendency and adv.region == p.region
-    s = MODEL.steer(150e3, INC, TARGET)
-    assert adv.recommended_force_n == s.force_n
-    assert (adv.achievable_min_deg_per_30m, adv.achievable_max_deg_per_30m) == (
-        s.achievable_min_deg_per_30m, s.achievable_max_deg_per_30m)
+    s = MODEL.steer(150e3, INC, TARGET)  # the inverse: equal to round-off (rel 1e-12)
+    assert adv.recommended_force_n == pytest.approx(s.force_n, rel=1e-12)
+    assert (adv.achievable_min_deg_per_30m, adv.achievable_max_deg_per_30m) == pytest.approx(
+        (s.achievable_min_deg_per_30m, s.achievable_max_deg_per_30m), rel=1e-12)
     assert proc.poll() is None
 
 

@@ -46,4 +46,5 @@ bha_advisor:
       advisory: advisory
     qos:
       input_depth: 100
-    executor: single                  # SingleThreadedExecutor (see README on EventsExecutor)
+      advisory_depth: 1               # the newest advisory is latched for late joiners
+    executor: events                  # EventsExecutor (about 3x the throughput); or single

@@ -433,17 +433,24 @@ class StationaryModel:
         Raises:
             InvalidInputError: for a non-finite target, or as :meth:`predict`.
         """
+        return self.steer_from(self.predict(wob_n, 0.0, inclination_rad), target_dls_deg_per_30m)
+
+    def steer_from(self, p: Prediction, target_dls_deg_per_30m: float) -> SteeringAdvice:
+        """As :meth:`steer`, from a prediction at the same WOB and inclination (any force).
+
+        The curvature without force is K(F) - (dK/dF) F, so no second solve is needed.
+
+        Raises:
+            InvalidInputError: for a non-finite target.
+        """
         target = _finite("target_dls_deg_per_30m", target_dls_deg_per_30m)
-        self._validate_point(wob_n, 0.0, inclination_rad)
-        base = self.predict(wob_n, 0.0, inclination_rad)
-        k_w = base.curvature_per_m
-        k_f = base.curvature_per_newton_force
+        k_f = p.curvature_per_newton_force
+        k_w = p.curvature_per_m - k_f * p.dimensionless.phi * self.w_ell_n
         fmax = self.force_max_n
-        ends = sorted(((k_w - k_f * fmax), (k_w + k_f * fmax)))
         to30 = DEG_PER_RAD * DLS_COURSE_30M_M
-        lo30, hi30 = ends[0] * to30, ends[1] * to30
-        flags = base.flags & ~ValidityFlag.FORCE_BEYOND_LIMIT
-        reasons = list(base.reasons)
+        lo30, hi30 = sorted(((k_w - k_f * fmax) * to30, (k_w + k_f * fmax) * to30))
+        flags = p.flags & ~ValidityFlag.FORCE_BEYOND_LIMIT
+        reasons = [r for r in p.reasons if not r.startswith("force_n=")]
         k_target = dls_deg_per_30m_to_curvature(target)
         if k_f == 0.0:
             raw = 0.0 if k_target == k_w else math.copysign(math.inf, k_target - k_w)
