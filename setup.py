@@ -18,6 +18,7 @@ setup(
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),
         (f"share/{PACKAGE}/config", glob(f"{PACKAGE}/config/*.yaml")),
+        (f"share/{PACKAGE}/msg_defs/bha_advisor_msgs/msg", glob("msg_defs/bha_advisor_msgs/msg/*.msg")),
     ],
     install_requires=[
         "numpy>=1.26,<3",

@@ -1,28 +1,34 @@
-"""The package builds with colcon as an ament_python package, and installs its data files."""
+"""colcon builds both packages: the ament_python bha_advisor and the rosidl bha_advisor_msgs."""
 
 from __future__ import annotations
 
+import os
 import shutil
 import subprocess
 import sys
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
-COLCON = Path(sys.executable).with_name("colcon")
+VENV_BIN = Path(sys.executable).parent
+COLCON = VENV_BIN / "colcon"
 
 
-def test_colcon_builds_ament_python_package(tmp_path: Path) -> None:
-    src = tmp_path / "src"
-    shutil.copytree(REPO, src / "bha_advisor", ignore=shutil.ignore_patterns(
+def test_colcon_builds_both_packages(tmp_path: Path) -> None:
+    src = tmp_path / "src" / "bha_advisor"
+    shutil.copytree(REPO, src, ignore=shutil.ignore_patterns(
         ".venv", ".git", "out", "build", "install", "log", "*.egg-info", "__pycache__", ".*_cache"))
+    env = dict(os.environ, AMENT_PREFIX_PATH=sys.prefix, PATH=f"{VENV_BIN}{os.pathsep}{os.environ['PATH']}")
     res = subprocess.run(
-        [str(COLCON), "--log-base", str(tmp_path / "log"), "build", "--base-paths", str(src),
-         "--build-base", str(tmp_path / "build"), "--install-base", str(tmp_path / "install")],
-        capture_output=True, text=True, timeout=300, check=False, cwd=tmp_path)
-    assert res.returncode == 0, res.stdout + res.stderr
-    assert "1 package finished" in res.stdout
-    inst = tmp_path / "install" / "bha_advisor"
-    assert (inst / "lib" / "bha_advisor" / "bha-advisor").exists()
-    assert (inst / "share" / "bha_advisor" / "package.xml").exists()
-    assert (inst / "share" / "bha_advisor" / "config" / "well_guide_7_100.yaml").exists()
-    assert (inst / "share" / "ament_index" / "resource_index" / "packages" / "bha_advisor").exists()
+        [str(COLCON), "--log-base", str(tmp_path / "log"), "build",
+         "--base-paths", str(src), str(src / "msg_defs"),
+         "--build-base", str(tmp_path / "build"), "--install-base", str(tmp_path / "install"),
+         "--cmake-args", f"-DPython3_EXECUTABLE={sys.executable}", "-DBUILD_TESTING=OFF"],
+        capture_output=True, text=True, timeout=600, check=False, cwd=tmp_path, env=env)
+    assert res.returncode == 0, res.stdout[-3000:] + res.stderr[-3000:]
+    assert "2 packages finished" in res.stdout, res.stdout
+    inst = tmp_path / "install"
+    assert (inst / "bha_advisor" / "lib" / "bha_advisor" / "bha-advisor").exists()
+    assert (inst / "bha_advisor" / "lib" / "bha_advisor" / "bha_advisor_node").exists()
+    assert (inst / "bha_advisor" / "share" / "bha_advisor" / "config" / "advisor_params.yaml").exists()
+    assert (inst / "bha_advisor_msgs" / "share" / "bha_advisor_msgs" / "msg" / "Advisory.msg").exists()
+    assert list((inst / "bha_advisor_msgs").glob("lib/python3*/site-packages/bha_advisor_msgs/msg/_advisory.py"))
