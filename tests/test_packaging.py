@@ -31,4 +31,5 @@ def test_colcon_builds_both_packages(tmp_path: Path) -> None:
     assert (inst / "bha_advisor" / "lib" / "bha_advisor" / "bha_advisor_node").exists()
     assert (inst / "bha_advisor" / "share" / "bha_advisor" / "config" / "advisor_params.yaml").exists()
     assert (inst / "bha_advisor_msgs" / "share" / "bha_advisor_msgs" / "msg" / "Advisory.msg").exists()
-    assert list((inst / "bha_advisor_msgs").glob("lib/python3*/site-packages/bha_advisor_msgs/msg/_advisory.py"))
+    generated = "lib/python3*/site-packages/bha_advisor_msgs/msg/_advisory.py"
+    assert list((inst / "bha_advisor_msgs").glob(generated))
