@@ -13,13 +13,14 @@ from collections.abc import Sequence
 from dataclasses import asdict
 from typing import Any
 
-from .config import CASE_STUDY_CONFIG, load_config
+from .config import CASE_STUDY_CONFIG, PACKAGE_CONFIG_DIR, load_config
 from .errors import BhaAdvisorError, InvalidInputError
 from .model.coefficients import FORMULATIONS, UPPER_CONDITIONS
 from .model.dimensional import Prediction, SteeringAdvice
 from .units import N_PER_KN, N_PER_TONNE_FORCE, RAD_PER_DEG
 
 EXIT_USAGE = 2  # bad input or configuration
+PARAMS_FILE = PACKAGE_CONFIG_DIR / "advisor_params.yaml"
 
 
 def _finite_float(text: str) -> float:
@@ -87,6 +88,39 @@ def build_parser() -> argparse.ArgumentParser:
     _add_common(st)
     st.add_argument("--target-dls-deg-per-30m", type=_finite_float, required=True,
                     help="target signed build rate (deg/30 m; < 0 drops)")
+    sim = sub.add_parser("simulate", help="write the deterministic synthetic truth bag")
+    sim.add_argument("--out", required=True, help="output .mcap")
+    sim.add_argument("--params", default=None, help="ROS params file of the true assembly "
+                     "(default: bha_advisor/config/advisor_params.yaml)")
+    sim.add_argument("--truth", default=None, help="also write the truth at every sample as JSON")
+    sim.add_argument("--seed", type=int, default=7, help="noise seed (default 7)")
+    vb = sub.add_parser("volve-bag", help="build a replay bag from the Volve F-9 A CSVs")
+    vb.add_argument("--log", required=True, help="USROP_A_0_F-9A_depth.csv")
+    vb.add_argument("--surveys", required=True, help="F-9A_trajectory.csv")
+    vb.add_argument("--md-from", type=_finite_float, default=0.0, help="first MD (m)")
+    vb.add_argument("--md-to", type=_finite_float, default=1e9, help="MD limit (m, exclusive)")
+    vb.add_argument("--out", required=True, help="output .mcap")
+    rp = sub.add_parser("replay", help="replay a bag offline through the advisor")
+    rp.add_argument("bag")
+    rp.add_argument("--out", required=True, help="output folder (advisories.mcap, summary.json)")
+    rp.add_argument("--params", default=None, help="ROS params file (default: the shipped one)")
+    rp.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
+                    help="progress bar (default: on a terminal, for long bags)")
+    rp.add_argument("--json", action="store_true", help="print the summary as JSON")
+    pl = sub.add_parser("play", help="publish a bag into the ROS graph with its timing")
+    pl.add_argument("bag")
+    pl.add_argument("--rate", type=_finite_float, default=1.0, help="time scale (2 = twice as fast)")
+    pl.add_argument("--topics", nargs="*", default=None, help="only these topics")
+    pl.add_argument("--wait-subscribers", type=_finite_float, default=5.0,
+                    help="seconds to wait for subscribers before playing")
+    rc = sub.add_parser("record", help="record topics of the live graph into an MCAP bag")
+    rc.add_argument("--topics", nargs="+", required=True)
+    rc.add_argument("--out", required=True, help="output .mcap")
+    rc.add_argument("--duration", type=_finite_float, default=None, help="stop after this many seconds")
+    rc.add_argument("--flush-period", type=_finite_float, default=1.0, help="seconds between chunk flushes")
+    rv = sub.add_parser("recover", help="copy the readable part of a damaged bag into a clean one")
+    rv.add_argument("bag")
+    rv.add_argument("--out", required=True)
     cs = sub.add_parser("case-study", help="the thesis case study table (MODEL.md §7)")
     cs.add_argument("--config", default=str(CASE_STUDY_CONFIG), help="assembly/bit YAML")
     cs.add_argument("--out", default=None, help="also write the table as JSON here")
@@ -122,6 +156,81 @@ def _case_study(args: argparse.Namespace) -> int:
         with open(args.out, "w", encoding="utf-8") as fh:
             json.dump(result, fh, indent=2)
         print(f"wrote {args.out}")
+    return 0
+
+
+def _params(path: str | None) -> dict[str, Any]:
+    from .params import params_from_yaml
+
+    return params_from_yaml(path or PARAMS_FILE)
+
+
+def _simulate(args: argparse.Namespace) -> int:
+    from .bags import BagWriter
+    from .messages import sample_to_dict
+    from .params import build_from_params
+    from .simulate import SimulationSpec, simulate
+    from .volve import TOPICS
+
+    model, _ = build_from_params(_params(args.params))
+    sim = simulate(model, SimulationSpec(seed=args.seed))
+    with BagWriter(args.out) as w:
+        for smp in sim.samples:
+            type_name, d = sample_to_dict(smp)
+            w.write(TOPICS[type_name], type_name, d, smp.stamp_ns)
+    if args.truth:
+        with open(args.truth, "w", encoding="utf-8") as fh:
+            json.dump(sim.truth, fh)
+    print(f"wrote {args.out}: {len(sim.samples)} messages")
+    return 0
+
+
+def _volve_bag(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from .volve import build_volve_bag
+
+    info = build_volve_bag(Path(args.log), Path(args.surveys), Path(args.out), args.md_from, args.md_to)
+    print(f"wrote {args.out}: MD {info.md_from_m:.1f}-{info.md_to_m:.1f} m, {info.wob_messages} WOB, "
+          f"{info.survey_messages} surveys, {info.steering_messages} zero steering commands, "
+          f"{info.duration_s / 3600:.1f} h of ROP time base")
+    return 0
+
+
+def _replay(args: argparse.Namespace) -> int:
+    from .replay import replay
+
+    result = replay(args.bag, args.out, _params(args.params), progress=args.progress)
+    if args.json:
+        print(json.dumps(result.to_json()))
+    else:
+        print(result.table())
+    return 0
+
+
+def _play(args: argparse.Namespace) -> int:
+    from .live import play
+
+    n = play(args.bag, rate=args.rate, topics=set(args.topics) if args.topics else None,
+             wait_subscribers_s=args.wait_subscribers)
+    print(f"played {n} messages from {args.bag}")
+    return 0
+
+
+def _record(args: argparse.Namespace) -> int:
+    from .live import record
+
+    n = record(args.topics, args.out, duration_s=args.duration, flush_period_s=args.flush_period)
+    print(f"recorded {n} messages into {args.out}")
+    return 0
+
+
+def _recover(args: argparse.Namespace) -> int:
+    from .bags import recover
+
+    rep = recover(args.bag, args.out)
+    state = "complete" if rep.complete else str(rep.damage)
+    print(f"recovered {rep.messages} messages into {args.out} ({state})")
     return 0
 
 
@@ -173,12 +282,16 @@ def _steer(args: argparse.Namespace) -> int:
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``bha-advisor`` console script."""
     args = build_parser().parse_args(argv)
-    handlers = {"predict": _predict, "steer": _steer, "case-study": _case_study}
+    handlers = {"predict": _predict, "steer": _steer, "case-study": _case_study, "simulate": _simulate,
+                "volve-bag": _volve_bag, "replay": _replay, "play": _play, "record": _record,
+                "recover": _recover}
     try:
         return handlers[args.command](args)
     except BhaAdvisorError as exc:
         print(f"bha-advisor: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
+    except KeyboardInterrupt:
+        return 130
 
 
 if __name__ == "__main__":

@@ -2,41 +2,24 @@
 
 from __future__ import annotations
 
-import math
-
 from bha_advisor_msgs.msg import Advisory as AdvisoryMsg
 from bha_advisor_msgs.msg import SteeringCommand, SurveyStation, WeightOnBit
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 
 from .advisor import Advisory, SteeringSample, SurveySample, WobSample
+from .messages import NS_PER_S, advisory_fields, stamp_ns, steering_from_msg, survey_from_msg, wob_from_msg
 
-NS_PER_S = 1_000_000_000
+__all__ = ["advisory_to_msg", "diagnostics_msg", "stamp_ns", "steering_from_msg", "steering_to_msg",
+           "survey_from_msg", "survey_to_msg", "time_msg", "wob_from_msg", "wob_to_msg"]
 DIAGNOSTIC_NAME = "bha_advisor: advisory"
 HARDWARE_ID = "bha_advisor"
-
-
-def stamp_ns(t: Time) -> int:
-    """A builtin_interfaces/Time as integer nanoseconds (sec may be negative)."""
-    return int(t.sec) * NS_PER_S + int(t.nanosec)
 
 
 def time_msg(ns: int) -> Time:
     """Integer nanoseconds as builtin_interfaces/Time."""
     sec, nsec = divmod(int(ns), NS_PER_S)
     return Time(sec=sec, nanosec=nsec)
-
-
-def wob_from_msg(m: WeightOnBit) -> WobSample:
-    return WobSample(stamp_ns(m.header.stamp), m.wob_n, m.bit_depth_m)
-
-
-def steering_from_msg(m: SteeringCommand) -> SteeringSample:
-    return SteeringSample(stamp_ns(m.header.stamp), m.force_n, m.toolface_rad)
-
-
-def survey_from_msg(m: SurveyStation) -> SurveySample:
-    return SurveySample(stamp_ns(m.header.stamp), m.md_m, m.inclination_rad, m.azimuth_rad)
 
 
 def wob_to_msg(s: WobSample, frame_id: str = "") -> WeightOnBit:
@@ -61,67 +44,24 @@ def survey_to_msg(s: SurveySample, frame_id: str = "") -> SurveyStation:
     return m
 
 
-NAN = math.nan
-
 
 def advisory_to_msg(a: Advisory, frame_id: str = "") -> AdvisoryMsg:
-    """The Advisory message of an advisory (NaN where a value is unknown).
+    """The Advisory message of an advisory, from :func:`messages.advisory_fields`.
 
-    Every float field goes through float(): the generated C converter aborts the process on
-    an int in a float64 field, and the pure layer may carry ints from other sources.
+    The fields are plain floats (never ints): the generated C converter aborts the process on
+    an int in a float64 field.
     """
+    fields = advisory_fields(a)
     m = AdvisoryMsg()
-    m.header.stamp = time_msg(a.stamp_ns)
-    m.header.frame_id = frame_id
-    m.status = int(a.status)
-    m.validity_mask = int(a.flags)
-    m.reasons = list(a.reasons)
-    m.formulation = a.formulation
-    m.upper_condition = a.upper
-    p = a.prediction
-    if p is not None:
-        m.curvature_per_m = float(p.curvature_per_m)
-        m.build_rate_deg_per_30m = float(p.build_rate_deg_per_30m)
-        m.build_rate_deg_per_100ft = float(p.build_rate_deg_per_100ft)
-        m.dls_deg_per_30m = float(p.dls_deg_per_30m)
-        m.dls_deg_per_100ft = float(p.dls_deg_per_100ft)
-        m.tendency = p.tendency
-        m.region = p.region
-        m.bit_tilt_rad = float(p.bit_tilt_rad)
-        m.penetration_inclination_rad = float(p.penetration_inclination_rad)
-        m.overgauge = float(p.overgauge)
-    else:
-        m.curvature_per_m = m.build_rate_deg_per_30m = m.build_rate_deg_per_100ft = NAN
-        m.dls_deg_per_30m = m.dls_deg_per_100ft = NAN
-        m.bit_tilt_rad = m.penetration_inclination_rad = m.overgauge = NAN
-    m.chord_inclination_rad = float(a.chord_inclination_rad)
-    m.target_build_rate_deg_per_30m = float(a.target_build_rate_deg_per_30m)
-    m.actuator_force_max_n = float(a.actuator_force_max_n)
-    s = a.steering
-    if s is not None:
-        m.recommended_force_n = float(s.force_n)
-        m.recommended_force_clamped = s.clamped
-        m.achievable_min_deg_per_30m = float(s.achievable_min_deg_per_30m)
-        m.achievable_max_deg_per_30m = float(s.achievable_max_deg_per_30m)
-    else:
-        m.recommended_force_n = m.achievable_min_deg_per_30m = m.achievable_max_deg_per_30m = NAN
-    m.measured_build_rate_deg_per_30m = float(a.measured_build_rate_deg_per_30m)
-    m.predicted_build_rate_at_survey_deg_per_30m = float(a.predicted_build_rate_at_survey_deg_per_30m)
-    i = a.inputs
-    m.wob_n = float(i.wob.wob_n if i.wob else NAN)
-    m.wob_stamp = time_msg(i.wob.stamp_ns) if i.wob else Time()
-    m.wob_age_s = float(i.wob_age_s)
-    m.force_n = float(i.steering.force_n if i.steering else NAN)
-    m.force_stamp = time_msg(i.steering.stamp_ns) if i.steering else Time()
-    m.force_age_s = float(i.force_age_s)
-    if i.survey:
-        m.survey_md_m = float(i.survey.md_m)
-        m.survey_inclination_rad = float(i.survey.inclination_rad)
-        m.survey_azimuth_rad = float(i.survey.azimuth_rad)
-        m.survey_stamp = time_msg(i.survey.stamp_ns)
-    else:
-        m.survey_md_m = m.survey_inclination_rad = m.survey_azimuth_rad = NAN
-    m.survey_age_s = float(i.survey_age_s)
+    for name, value in fields.items():
+        if isinstance(value, dict):
+            if name == "header":
+                m.header.stamp = Time(**value["stamp"])
+                m.header.frame_id = frame_id
+            else:
+                setattr(m, name, Time(**value))
+        else:
+            setattr(m, name, value)
     return m
 
 

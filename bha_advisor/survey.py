@@ -64,7 +64,8 @@ def validate_stations(md_m: np.ndarray, inclination_rad: np.ndarray, azimuth_rad
 def dogleg_rad(inc1: np.ndarray, azi1: np.ndarray, inc2: np.ndarray, azi2: np.ndarray) -> np.ndarray:
     """Dogleg angle between two directions (haversine form), rad."""
     h = np.sin(0.5 * (inc2 - inc1)) ** 2 + np.sin(inc1) * np.sin(inc2) * np.sin(0.5 * (azi2 - azi1)) ** 2
-    return 2.0 * np.arcsin(np.sqrt(np.clip(h, 0.0, 1.0)))
+    out: np.ndarray = 2.0 * np.arcsin(np.sqrt(np.clip(h, 0.0, 1.0)))
+    return out
 
 
 def ratio_factor(dogleg: np.ndarray) -> np.ndarray:

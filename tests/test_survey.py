@@ -54,7 +54,8 @@ def test_haversine_dogleg_is_accurate_for_tiny_angles() -> None:
     assert b[0] == pytest.approx(1e-9, rel=1e-6)
     assert ratio_factor(np.array([0.0]))[0] == 1.0
     b_small = 0.999e-4  # just below the series switch: the series equals the closed form
-    assert ratio_factor(np.array([b_small]))[0] == pytest.approx(2 / b_small * math.tan(b_small / 2), rel=1e-14)
+    closed = 2 / b_small * math.tan(b_small / 2)
+    assert ratio_factor(np.array([b_small]))[0] == pytest.approx(closed, rel=1e-14)
 
 
 @pytest.mark.parametrize(("md", "inc", "azi", "needle"), [

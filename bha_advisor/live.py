@@ -1,0 +1,171 @@
+"""Live bag tools on the ROS graph: ``play`` (like ``ros2 bag play``) and ``record``.
+
+The ``ros2`` CLI and rosbag2 are not available from the PyPI wheels, so these are ours.
+Both move raw CDR bytes: play publishes the bag's serialized messages as they are, record
+subscribes in raw mode and writes what arrives, so no message is re-encoded.
+"""
+
+from __future__ import annotations
+
+import importlib
+import signal
+import threading
+import time
+from collections.abc import Iterable
+from pathlib import Path
+from typing import Any
+
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
+
+from .bags import BagError, BagReadReport, BagWriter, read_messages
+from .node import SURVEY_QOS, advisory_qos, input_qos
+
+NS_PER_S = 1_000_000_000
+DISCOVERY_POLL_S = 0.05  # s between graph polls while waiting for topics or subscribers
+MAX_SLEEP_S = 0.1  # s: the longest sleep between messages, so a stop request is seen quickly
+
+
+def message_class(type_name: str) -> Any:
+    """The generated Python class of ``pkg/msg/Name``.
+
+    Raises:
+        BagError: the package is not importable (not built into this environment).
+    """
+    pkg, _, name = type_name.split("/")
+    try:
+        return getattr(importlib.import_module(f"{pkg}.msg"), name)
+    except (ImportError, AttributeError):
+        raise BagError(f"message type {type_name} is not available in this environment") from None
+
+
+def qos_for(topic: str, type_name: str) -> QoSProfile:
+    """The QoS the advisor node uses for a topic of this type (keep-last 100 otherwise)."""
+    if type_name.endswith("/SurveyStation"):
+        return SURVEY_QOS
+    if type_name.endswith("/Advisory"):
+        return advisory_qos(1)
+    return input_qos(100)
+
+
+def _stop_event() -> threading.Event:
+    stop = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.set())
+    return stop
+
+
+def play(bag: str | Path, *, rate: float = 1.0, topics: set[str] | None = None,
+         wait_subscribers_s: float = 5.0) -> int:
+    """Publish a bag with its original timing scaled by ``rate``; returns messages sent.
+
+    Messages go out in log-time order. Publishing starts once every topic has a subscriber
+    or ``wait_subscribers_s`` has passed. A damaged bag plays its readable part and warns.
+
+    Raises:
+        BagError: the bag cannot be read, or a type is not available.
+    """
+    if rate <= 0.0:
+        raise BagError(f"--rate {rate}: must be > 0")
+    report = BagReadReport(str(bag))
+    msgs = sorted(read_messages(bag, report, topics), key=lambda m: m.log_time_ns)
+    if report.damage is not None:
+        print(f"bha-advisor play: warning: {report.damage}; playing the {len(msgs)} messages read")
+    stop = _stop_event()
+    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
+    node = Node("bha_advisor_player")
+    try:
+        pubs = {}
+        for m in msgs:
+            if m.topic not in pubs:
+                pubs[m.topic] = node.create_publisher(message_class(m.type_name), m.topic,
+                                                      qos_for(m.topic, m.type_name))
+        end = time.monotonic() + wait_subscribers_s
+        while time.monotonic() < end and not stop.is_set():
+            if all(p.get_subscription_count() > 0 for p in pubs.values()):
+                break
+            time.sleep(DISCOVERY_POLL_S)
+        if not msgs:
+            return 0
+        t0_bag = msgs[0].log_time_ns
+        t0 = time.monotonic()
+        sent = 0
+        for m in msgs:
+            due = t0 + (m.log_time_ns - t0_bag) / NS_PER_S / rate
+            while not stop.is_set():
+                delay = due - time.monotonic()
+                if delay <= 0:
+                    break
+                time.sleep(min(delay, MAX_SLEEP_S))
+            if stop.is_set():
+                break
+            pubs[m.topic].publish(m.data)  # rclpy publishes serialized bytes as they are
+            sent += 1
+        time.sleep(0.2)  # let reliable writers deliver the tail before the node goes away
+        return sent
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+
+
+def _matching_qos(node: Node, topic: str) -> QoSProfile:
+    """Reliable if every publisher is; transient-local only if every publisher is."""
+    infos = node.get_publishers_info_by_topic(topic)
+    reliable = all(i.qos_profile.reliability == ReliabilityPolicy.RELIABLE for i in infos)
+    latched = bool(infos) and all(i.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL for i in infos)
+    return QoSProfile(depth=1000,
+                      reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
+
+
+def record(topics: Iterable[str], out: str | Path, *, duration_s: float | None = None,
+           flush_period_s: float = 1.0, discovery_timeout_s: float = 10.0) -> int:
+    """Record topics into an MCAP bag until SIGINT/SIGTERM or ``duration_s``; returns count.
+
+    Log time is the receive time (as rosbag2 does). The open chunk is flushed to disk every
+    ``flush_period_s``, so a recorder killed with SIGKILL loses at most the last chunk:
+    ``bha-advisor recover`` copies the rest into a clean bag.
+
+    Raises:
+        BagError: a topic's type cannot be found within the discovery timeout.
+    """
+    wanted = [t if t.startswith("/") else f"/{t}" for t in topics]
+    stop = _stop_event()
+    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
+    node = Node("bha_advisor_recorder")
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    writer = BagWriter(out, chunk_bytes=64 * 1024)
+    try:
+        types: dict[str, str] = {}
+        end = time.monotonic() + discovery_timeout_s
+        while len(types) < len(wanted) and time.monotonic() < end and not stop.is_set():
+            for name, tlist in node.get_topic_names_and_types():
+                if name in wanted and tlist:
+                    types[name] = tlist[0]
+            if len(types) < len(wanted):
+                executor.spin_once(timeout_sec=DISCOVERY_POLL_S)
+        missing = [t for t in wanted if t not in types]
+        if missing:
+            raise BagError(f"no publisher of {', '.join(missing)} found within {discovery_timeout_s:g} s")
+        for topic, type_name in types.items():
+            cls = message_class(type_name)
+
+            def on_raw(data: bytes, topic: str = topic, type_name: str = type_name) -> None:
+                writer.write_raw(topic, type_name, data, time.time_ns())
+
+            node.create_subscription(cls, topic, on_raw, _matching_qos(node, topic), raw=True)
+        node.create_timer(flush_period_s, writer.flush_chunk)
+        print(f"recording {', '.join(f'{t} ({types[t]})' for t in wanted)} into {out}", flush=True)
+        stop_at = None if duration_s is None else time.monotonic() + duration_s
+        while not stop.is_set() and (stop_at is None or time.monotonic() < stop_at):
+            executor.spin_once(timeout_sec=0.05)
+        return writer.count
+    finally:
+        writer.close()
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown()

@@ -1,0 +1,109 @@
+"""Duck-typed message -> sample conversions, shared by the node and the bag reader.
+
+They read attributes only, so they take rclpy messages and the objects decoded from MCAP
+alike, and import nothing from ROS.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+from .advisor import SteeringSample, SurveySample, WobSample
+
+NS_PER_S = 1_000_000_000
+
+WOB_TYPE = "bha_advisor_msgs/msg/WeightOnBit"
+STEERING_TYPE = "bha_advisor_msgs/msg/SteeringCommand"
+SURVEY_TYPE = "bha_advisor_msgs/msg/SurveyStation"
+ADVISORY_TYPE = "bha_advisor_msgs/msg/Advisory"
+
+
+def stamp_ns(t: Any) -> int:
+    """A builtin_interfaces/Time as integer nanoseconds (sec may be negative)."""
+    return int(t.sec) * NS_PER_S + int(t.nanosec)
+
+
+def wob_from_msg(m: Any) -> WobSample:
+    return WobSample(stamp_ns(m.header.stamp), float(m.wob_n), float(m.bit_depth_m))
+
+
+def steering_from_msg(m: Any) -> SteeringSample:
+    return SteeringSample(stamp_ns(m.header.stamp), float(m.force_n), float(m.toolface_rad))
+
+
+def survey_from_msg(m: Any) -> SurveySample:
+    return SurveySample(stamp_ns(m.header.stamp), float(m.md_m), float(m.inclination_rad),
+                        float(m.azimuth_rad))
+
+
+def header_dict(stamp: int, frame_id: str = "") -> dict[str, Any]:
+    sec, nsec = divmod(int(stamp), NS_PER_S)
+    return {"stamp": {"sec": sec, "nanosec": nsec}, "frame_id": frame_id}
+
+
+def sample_to_dict(s: WobSample | SteeringSample | SurveySample) -> tuple[str, dict[str, Any]]:
+    """(type name, message as a dict) for writing a sample into a bag."""
+    if isinstance(s, WobSample):
+        return WOB_TYPE, {"header": header_dict(s.stamp_ns), "wob_n": float(s.wob_n),
+                          "bit_depth_m": float(s.bit_depth_m)}
+    if isinstance(s, SteeringSample):
+        return STEERING_TYPE, {"header": header_dict(s.stamp_ns), "force_n": float(s.force_n),
+                               "toolface_rad": float(s.toolface_rad)}
+    return SURVEY_TYPE, {"header": header_dict(s.stamp_ns), "md_m": float(s.md_m),
+                         "inclination_rad": float(s.inclination_rad), "azimuth_rad": float(s.azimuth_rad)}
+
+
+def time_dict(ns: int) -> dict[str, int]:
+    sec, nsec = divmod(int(ns), NS_PER_S)
+    return {"sec": sec, "nanosec": nsec}
+
+
+def advisory_fields(a: Any) -> dict[str, Any]:
+    """The fields of bha_advisor_msgs/Advisory for an Advisory, as plain values.
+
+    Nested header and stamps are dicts; every float field is a float (never an int), and
+    unknown values are NaN. ``ros_convert.advisory_to_msg`` and the bag writer both use it.
+    """
+    nan = math.nan
+    p = a.prediction
+    s = a.steering
+    i = a.inputs
+    return {
+        "header": header_dict(a.stamp_ns),
+        "status": int(a.status),
+        "validity_mask": int(a.flags),
+        "reasons": list(a.reasons),
+        "formulation": a.formulation,
+        "upper_condition": a.upper,
+        "curvature_per_m": float(p.curvature_per_m) if p else nan,
+        "build_rate_deg_per_30m": float(p.build_rate_deg_per_30m) if p else nan,
+        "build_rate_deg_per_100ft": float(p.build_rate_deg_per_100ft) if p else nan,
+        "dls_deg_per_30m": float(p.dls_deg_per_30m) if p else nan,
+        "dls_deg_per_100ft": float(p.dls_deg_per_100ft) if p else nan,
+        "tendency": p.tendency if p else "",
+        "region": int(p.region) if p else 0,
+        "bit_tilt_rad": float(p.bit_tilt_rad) if p else nan,
+        "penetration_inclination_rad": float(p.penetration_inclination_rad) if p else nan,
+        "overgauge": float(p.overgauge) if p else nan,
+        "chord_inclination_rad": float(a.chord_inclination_rad),
+        "target_build_rate_deg_per_30m": float(a.target_build_rate_deg_per_30m),
+        "recommended_force_n": float(s.force_n) if s else nan,
+        "recommended_force_clamped": bool(s.clamped) if s else False,
+        "achievable_min_deg_per_30m": float(s.achievable_min_deg_per_30m) if s else nan,
+        "achievable_max_deg_per_30m": float(s.achievable_max_deg_per_30m) if s else nan,
+        "actuator_force_max_n": float(a.actuator_force_max_n),
+        "measured_build_rate_deg_per_30m": float(a.measured_build_rate_deg_per_30m),
+        "predicted_build_rate_at_survey_deg_per_30m": float(a.predicted_build_rate_at_survey_deg_per_30m),
+        "wob_n": float(i.wob.wob_n) if i.wob else nan,
+        "wob_stamp": time_dict(i.wob.stamp_ns if i.wob else 0),
+        "wob_age_s": float(i.wob_age_s),
+        "force_n": float(i.steering.force_n) if i.steering else nan,
+        "force_stamp": time_dict(i.steering.stamp_ns if i.steering else 0),
+        "force_age_s": float(i.force_age_s),
+        "survey_md_m": float(i.survey.md_m) if i.survey else nan,
+        "survey_inclination_rad": float(i.survey.inclination_rad) if i.survey else nan,
+        "survey_azimuth_rad": float(i.survey.azimuth_rad) if i.survey else nan,
+        "survey_stamp": time_dict(i.survey.stamp_ns if i.survey else 0),
+        "survey_age_s": float(i.survey_age_s),
+    }

@@ -1,0 +1,281 @@
+"""Offline replay: a bag's inputs, in stamp order, through the same pure Advisor as the node.
+
+Deterministic and as fast as the reader allows. Writes ``advisories.mcap`` (Advisory
+messages on ``/advisory``, readable by rosbags), ``summary.json`` and a readable table:
+message counts, advisories, flags, and the predicted build rate against the build rate
+measured between consecutive surveys (MAE, RMS and bias, by steering section).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+import time
+from collections import Counter
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, TextIO
+
+from .advisor import Advisor, Advisory, AdvisoryFlag, SteeringSample, SurveySample, WobSample
+from .bags import BagReadReport, BagWriter, read_messages
+from .messages import (
+    ADVISORY_TYPE,
+    STEERING_TYPE,
+    SURVEY_TYPE,
+    WOB_TYPE,
+    advisory_fields,
+    steering_from_msg,
+    survey_from_msg,
+    wob_from_msg,
+)
+from .params import build_from_params
+
+ADVISORY_TOPIC = "/advisory"
+INPUT_TYPES: dict[str, Callable[[Any], WobSample | SteeringSample | SurveySample]] = {
+    WOB_TYPE: wob_from_msg,
+    STEERING_TYPE: steering_from_msg,
+    SURVEY_TYPE: survey_from_msg,
+}
+SECTION_FORCE_N = 100.0  # N: |mean force| below this is the "neutral" steering section
+PROGRESS_MIN_MESSAGES = 20000  # show a progress bar for bags at least this long
+
+
+@dataclass
+class IntervalScore:
+    """Predicted vs measured build rate over one survey interval (deg/30 m)."""
+
+    md_from_m: float
+    md_to_m: float
+    measured: float
+    predicted: float
+    mean_force_n: float
+    section: str
+
+    @property
+    def error(self) -> float:
+        return self.predicted - self.measured
+
+
+@dataclass
+class ReplayResult:
+    """Everything a replay produced (the advisories themselves are in the MCAP)."""
+
+    bag: str
+    messages: dict[str, int] = field(default_factory=dict)
+    advisories: int = 0
+    flags: dict[str, int] = field(default_factory=dict)
+    status: dict[str, int] = field(default_factory=dict)
+    intervals: list[IntervalScore] = field(default_factory=list)
+    damage: str | None = None
+    elapsed_s: float = 0.0
+    inputs: int = 0
+
+    def scores(self) -> dict[str, dict[str, float]]:
+        out: dict[str, dict[str, float]] = {}
+        groups: dict[str, list[IntervalScore]] = {"all": []}
+        for iv in self.intervals:
+            if math.isfinite(iv.predicted):
+                groups["all"].append(iv)
+                groups.setdefault(iv.section, []).append(iv)
+        for name, ivs in groups.items():
+            if not ivs:
+                continue
+            e = [iv.error for iv in ivs]
+            out[name] = {
+                "intervals": len(ivs),
+                "mean_measured_deg_per_30m": sum(iv.measured for iv in ivs) / len(ivs),
+                "mean_predicted_deg_per_30m": sum(iv.predicted for iv in ivs) / len(ivs),
+                "mae_deg_per_30m": sum(abs(x) for x in e) / len(e),
+                "rms_deg_per_30m": math.sqrt(sum(x * x for x in e) / len(e)),
+                "bias_deg_per_30m": sum(e) / len(e),
+            }
+        return out
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "bag": self.bag,
+            "messages": self.messages,
+            "inputs": self.inputs,
+            "advisories": self.advisories,
+            "flags": self.flags,
+            "status": self.status,
+            "damage": self.damage,
+            "scores": self.scores(),
+            "intervals": [
+                {
+                    "md_from_m": iv.md_from_m,
+                    "md_to_m": iv.md_to_m,
+                    "measured_deg_per_30m": iv.measured,
+                    "predicted_deg_per_30m": iv.predicted,
+                    "mean_force_n": iv.mean_force_n,
+                    "section": iv.section,
+                }
+                for iv in self.intervals
+            ],
+            "elapsed_s": self.elapsed_s,
+        }
+
+    def table(self) -> str:
+        lines = [f"bag: {self.bag}"]
+        lines.append(
+            "messages: "
+            + ", ".join(f"{t} {n}" for t, n in sorted(self.messages.items()))
+            + f"; advisories written: {self.advisories}"
+        )
+        if self.damage:
+            lines.append(f"WARNING: {self.damage}; replay continued from the readable part")
+        if self.flags:
+            lines.append(
+                "flags (advisories raising each): "
+                + ", ".join(f"{k} {v}" for k, v in sorted(self.flags.items()))
+            )
+        lines.append(
+            f"{'section':<12}{'n':>4}{'measured':>11}{'predicted':>11}{'MAE':>9}{'RMS':>9}"
+            f"{'bias':>9}   (build rate, deg/30 m)"
+        )
+        for name, s in self.scores().items():
+            lines.append(
+                f"{name:<12}{s['intervals']:>4}{s['mean_measured_deg_per_30m']:>11.3f}"
+                f"{s['mean_predicted_deg_per_30m']:>11.3f}{s['mae_deg_per_30m']:>9.3f}"
+                f"{s['rms_deg_per_30m']:>9.3f}{s['bias_deg_per_30m']:>+9.3f}"
+            )
+        return "\n".join(lines)
+
+
+class _Progress:
+    def __init__(self, total: int, stream: TextIO, enabled: bool) -> None:
+        self.total, self.stream, self.enabled = max(total, 1), stream, enabled
+        self.last = -1
+
+    def update(self, k: int) -> None:
+        if not self.enabled:
+            return
+        pct = 100 * k // self.total
+        if pct != self.last:
+            self.last = pct
+            bar = "#" * (pct // 4)
+            self.stream.write(f"\rreplay [{bar:<25}] {pct:3d}% ({k}/{self.total})")
+            if k >= self.total:
+                self.stream.write("\n")
+            self.stream.flush()
+
+
+def load_inputs(
+    bag: str | Path, report: BagReadReport
+) -> tuple[list[WobSample | SteeringSample | SurveySample], Counter[str]]:
+    """Decode the input messages of a bag (tolerating damage), sorted by stamp (stable)."""
+    samples: list[WobSample | SteeringSample | SurveySample] = []
+    counts: Counter[str] = Counter()
+    for m in read_messages(bag, report):
+        counts[m.topic] += 1
+        conv = INPUT_TYPES.get(m.type_name)
+        if conv is not None:
+            samples.append(conv(m.decode()))
+    samples.sort(key=lambda s: s.stamp_ns)
+    return samples, counts
+
+
+def feed(
+    advisor: Advisor,
+    samples: list[WobSample | SteeringSample | SurveySample],
+    on_advisory: Callable[[Advisory], None],
+    progress: _Progress | None = None,
+) -> None:
+    """Feed samples through the advisor; call back on every advisory that changed (as the node)."""
+    last_key: tuple[object, ...] | None = None
+    handlers = {
+        WobSample: advisor.on_wob,
+        SteeringSample: advisor.on_steering,
+        SurveySample: advisor.on_survey,
+    }
+    for k, s in enumerate(samples, 1):
+        adv = handlers[type(s)](s)  # type: ignore[operator]
+        key = adv.content_key()
+        if key != last_key:
+            last_key = key
+            on_advisory(adv)
+        if progress is not None and k % 1000 == 0:
+            progress.update(k)
+    if progress is not None:
+        progress.update(len(samples))
+
+
+def replay(
+    bag: str | Path,
+    out_dir: str | Path,
+    params: dict[str, Any] | None = None,
+    *,
+    progress: bool | None = None,
+    stream: TextIO = sys.stderr,
+    advisories_name: str = "advisories.mcap",
+) -> ReplayResult:
+    """Replay a bag offline; write the advisories and the summary into ``out_dir``.
+
+    Raises:
+        BagError: the bag cannot be opened or is not MCAP at all.
+        ParameterError: a bad parameter set.
+    """
+    t0 = time.perf_counter()
+    model, settings = build_from_params(params or {})
+    advisor = Advisor(model, settings)
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    report = BagReadReport(str(bag))
+    samples, counts = load_inputs(bag, report)
+    result = ReplayResult(bag=str(bag), messages=dict(counts), inputs=len(samples))
+    if report.damage is not None:
+        result.damage = str(report.damage)
+        stream.write(
+            f"bha-advisor replay: warning: {report.damage}; "
+            f"continuing with the {report.messages} messages read\n"
+        )
+    flags: Counter[str] = Counter()
+    status: Counter[str] = Counter()
+    intervals: list[IntervalScore] = []
+    state: dict[str, Any] = {"prev_survey": None, "rates": [], "forces": []}
+
+    with BagWriter(out / advisories_name) as writer:
+
+        def on_advisory(adv: Advisory) -> None:
+            writer.write(ADVISORY_TOPIC, ADVISORY_TYPE, advisory_fields(adv), adv.stamp_ns)
+            result.advisories += 1
+            for f in AdvisoryFlag:
+                if f.value and f in adv.flags and f.name:
+                    flags[f.name] += 1
+            status[adv.status.name] += 1
+            survey = adv.inputs.survey
+            prev = state["prev_survey"]
+            if survey is not None and (prev is None or survey.md_m != prev.md_m):
+                if prev is not None and state["rates"]:
+                    measured = adv.measured_build_rate_deg_per_30m
+                    mean_f = sum(state["forces"]) / len(state["forces"])
+                    section = (
+                        "neutral" if abs(mean_f) < SECTION_FORCE_N else "force +" if mean_f > 0 else "force -"
+                    )
+                    intervals.append(
+                        IntervalScore(
+                            prev.md_m,
+                            survey.md_m,
+                            measured,
+                            sum(state["rates"]) / len(state["rates"]),
+                            mean_f,
+                            section,
+                        )
+                    )
+                state["prev_survey"] = survey
+                state["rates"], state["forces"] = [], []
+            if adv.prediction is not None and survey is not None:
+                state["rates"].append(adv.prediction.build_rate_deg_per_30m)
+                state["forces"].append(adv.inputs.steering.force_n if adv.inputs.steering else 0.0)
+
+        show = (len(samples) >= PROGRESS_MIN_MESSAGES and stream.isatty()) if progress is None else progress
+        feed(advisor, samples, on_advisory, _Progress(len(samples), stream, show))
+    result.flags = dict(flags)
+    result.status = dict(status)
+    result.intervals = intervals
+    result.elapsed_s = time.perf_counter() - t0
+    (out / "summary.json").write_text(json.dumps(result.to_json(), indent=2, allow_nan=True))
+    (out / "summary.txt").write_text(result.table() + "\n")
+    return result

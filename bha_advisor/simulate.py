@@ -1,0 +1,98 @@
+"""A deterministic synthetic well: the stationary model drills forward with known parameters.
+
+The true hole follows the model exactly: at each step the inclination changes by K ds, with K
+the stationary curvature for the true (applied) WOB and steering force at the current chord
+inclination. The published inputs carry sensor noise and a few dropouts; surveys every
+``survey_interval_m`` carry survey noise. Because the truth is known, advisories can be
+scored exactly against it (``truth`` in the result).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .advisor import SteeringSample, SurveySample, WobSample
+from .model.dimensional import StationaryModel
+from .units import DEG_PER_RAD, RAD_PER_DEG
+
+NS_PER_S = 1_000_000_000
+START_STAMP_S = 1_800_000_000  # s: 2027-01-15, a fixed epoch for reproducible stamps
+
+
+@dataclass(frozen=True)
+class SimulationSpec:
+    """What the synthetic well drills (SI; degrees only in names that say so)."""
+
+    seed: int = 7
+    start_md_m: float = 1000.0
+    length_m: float = 600.0
+    start_inclination_deg: float = 30.0
+    azimuth_rad: float = 1.0
+    rop_m_per_h: float = 60.0
+    sample_period_s: float = 10.0
+    survey_interval_m: float = 30.0
+    wob_noise_n: float = 2e3
+    force_noise_n: float = 100.0
+    survey_inc_noise_deg: float = 0.005
+    survey_azi_noise_deg: float = 0.05
+    # (fraction of the length, WOB N, steering force N): the force changes sign mid-way.
+    schedule: tuple[tuple[float, float, float], ...] = (
+        (0.0, 130e3, 5e3), (0.2, 160e3, 5e3), (0.35, 150e3, 0.0), (0.5, 140e3, -5e3), (0.8, 170e3, -5e3))
+    dropouts_s: tuple[tuple[float, float], ...] = ((3000.0, 3300.0), (21000.0, 21180.0))  # no inputs
+
+
+@dataclass
+class Simulation:
+    """The published samples (in stamp order) and the truth at every sample."""
+
+    samples: list[WobSample | SteeringSample | SurveySample] = field(default_factory=list)
+    truth: list[dict[str, float]] = field(default_factory=list)
+
+
+def _applied(spec: SimulationSpec, frac: float) -> tuple[float, float]:
+    wob, force = spec.schedule[0][1], spec.schedule[0][2]
+    for start, w, f in spec.schedule:
+        if frac >= start:
+            wob, force = w, f
+    return wob, force
+
+
+def simulate(model: StationaryModel, spec: SimulationSpec = SimulationSpec()) -> Simulation:
+    """Drill the synthetic well. Deterministic for a given model and spec."""
+    rng = np.random.default_rng(spec.seed)
+    sim = Simulation()
+    dt = spec.sample_period_s
+    ds = spec.rop_m_per_h / 3600.0 * dt  # m drilled per sample
+    steps = round(spec.length_m / ds)
+    md = spec.start_md_m
+    inc = spec.start_inclination_deg * RAD_PER_DEG
+    next_survey = spec.start_md_m
+    ell = model.length_m
+    for k in range(steps + 1):
+        t_s = k * dt
+        stamp = START_STAMP_S * NS_PER_S + round(t_s * NS_PER_S)
+        wob, force = _applied(spec, (md - spec.start_md_m) / spec.length_m)
+        # Chord inclination: the arc's midpoint, ell/2 behind the bit.
+        k_true = model.predict(wob, force, inc).curvature_per_m
+        theta_m = inc - 0.5 * k_true * ell
+        k_true = model.predict(wob, force, theta_m).curvature_per_m
+        if md >= next_survey - 1e-9:
+            sim.samples.append(SurveySample(
+                stamp + 2_000_000, md,
+                min(max(inc + rng.normal(0.0, spec.survey_inc_noise_deg) * RAD_PER_DEG, 0.0), math.pi),
+                spec.azimuth_rad + rng.normal(0.0, spec.survey_azi_noise_deg) * RAD_PER_DEG))
+            next_survey += spec.survey_interval_m
+        dropped = any(a <= t_s < b for a, b in spec.dropouts_s)
+        if not dropped:
+            sim.samples.append(WobSample(stamp, max(wob + rng.normal(0.0, spec.wob_noise_n), 0.0), md))
+            sim.samples.append(SteeringSample(stamp + 1_000_000, force + rng.normal(0.0, spec.force_noise_n)))
+        sim.truth.append({"stamp_ns": stamp, "md_m": md, "inclination_deg": inc * DEG_PER_RAD,
+                          "wob_n": wob, "force_n": force, "curvature_per_m": k_true,
+                          "build_rate_deg_per_30m": k_true * DEG_PER_RAD * 30.0, "dropout": dropped})
+        inc += k_true * ds
+        md += ds
+    sim.samples.sort(key=lambda s: s.stamp_ns)
+    return sim
