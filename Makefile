@@ -27,7 +27,13 @@ $(STAMP): setup.py setup.cfg package.xml Makefile $(MSGS)
 
 demo: $(STAMP)
 	mkdir -p $(OUT)
-	$(PY) -m bha_advisor.cli case-study --out $(OUT)/case_study.json
+	$(PY) -m bha_advisor.cli case-study --out $(OUT)/case_study.json > $(OUT)/case_study.txt
+	$(PY) -m bha_advisor.cli replay bags/synthetic.mcap --out $(OUT)/synthetic
+	$(PY) -m bha_advisor.cli replay bags/volve_f9a_12in.mcap --out $(OUT)/volve_f9a_12in \
+	  --params bags/volve_f9a_12in_params.yaml
+	$(PY) -m bha_advisor.cli replay bags/volve_f9a_8in.mcap --out $(OUT)/volve_f9a_8in \
+	  --params bags/volve_f9a_8in_params.yaml
+	@echo "advisories and summaries written to $(OUT)/ (case study: $(OUT)/case_study.txt)"
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check bha_advisor tests bench tools

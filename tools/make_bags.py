@@ -1,0 +1,99 @@
+"""Regenerate the bundled bags in bags/ (deterministic) and the golden advisories.
+
+Usage: .venv/bin/python tools/make_bags.py [--golden]
+
+- bags/synthetic.mcap: `bha-advisor simulate` with the shipped case-study params.
+- bags/volve_f9a_12in.mcap, bags/volve_f9a_8in.mcap: `bha-advisor volve-bag` from
+  ../shared/data/real (split at the 12 1/4 -> 8 1/2 in bit change at 883 m MD).
+- bags/damaged.mcap: the synthetic bag rewritten in small uncompressed chunks, 64 bytes
+  flipped inside the chunk that ends past 70 % of the file, and the file truncated at 90 %.
+- with --golden: tests/golden/synthetic_advisories.json from an offline replay.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+BAGS = REPO / "bags"
+REAL = REPO.parent / "shared" / "data" / "real"
+CLI = Path(sys.executable).with_name("bha-advisor")
+VOLVE_SPLIT_MD_M = 883.0  # m: the bit changes from 12 1/4 in to 8 1/2 in here
+GOLDEN_EVERY = 50  # keep every 50th advisory in the golden file
+CORRUPT_AT = 0.70  # fraction of the file where one chunk is corrupted
+TRUNCATE_AT = 0.90  # fraction of the file kept
+
+
+def run(*args: str) -> None:
+    subprocess.run([str(CLI), *args], check=True)
+
+
+def make_damaged(src: Path, dst: Path) -> None:
+    from mcap.records import Chunk
+    from mcap.stream_reader import StreamReader
+
+    from bha_advisor.bags import BagWriter, read_all
+
+    msgs, _ = read_all(src)
+    with tempfile.TemporaryDirectory() as tmp:
+        small = Path(tmp) / "small.mcap"
+        with BagWriter(small, chunk_bytes=16 * 1024, compression="none") as w:
+            for m in msgs:
+                w._channel(m.topic, m.type_name, m.schema)
+                w.write_raw(m.topic, m.type_name, m.data, m.log_time_ns, m.publish_time_ns)
+        data = bytearray(small.read_bytes())
+        chunk_ends = []
+        with open(small, "rb") as fh:
+            reader = StreamReader(fh, emit_chunks=True)
+            for rec in reader.records:
+                if isinstance(rec, Chunk):
+                    chunk_ends.append(reader._stream.count)
+    end = next(e for e in chunk_ends if e >= CORRUPT_AT * len(data))
+    for k in range(end - 264, end - 200):  # flip message bytes inside that chunk: its CRC fails
+        data[k] ^= 0xFF
+    dst.write_bytes(bytes(data[: int(len(data) * TRUNCATE_AT)]))
+
+
+def main() -> int:
+    BAGS.mkdir(exist_ok=True)
+    run("simulate", "--out", str(BAGS / "synthetic.mcap"))
+    log = REAL / "volve-usrop" / "USROP_A_0_F-9A_depth.csv"
+    surveys = REAL / "volve-f0nzie" / "F-9A_trajectory.csv"
+    run("volve-bag", "--log", str(log), "--surveys", str(surveys), "--md-to", str(VOLVE_SPLIT_MD_M),
+        "--out", str(BAGS / "volve_f9a_12in.mcap"))
+    run("volve-bag", "--log", str(log), "--surveys", str(surveys), "--md-from", str(VOLVE_SPLIT_MD_M),
+        "--out", str(BAGS / "volve_f9a_8in.mcap"))
+    make_damaged(BAGS / "synthetic.mcap", BAGS / "damaged.mcap")
+    if "--golden" in sys.argv:
+        from bha_advisor.bags import read_all
+        from bha_advisor.params import params_from_yaml
+        from bha_advisor.replay import replay
+
+        params = params_from_yaml(REPO / "bha_advisor" / "config" / "advisor_params.yaml")
+        with tempfile.TemporaryDirectory() as tmp:
+            replay(BAGS / "synthetic.mcap", tmp, params, progress=False)
+            msgs, _ = read_all(Path(tmp) / "advisories.mcap")
+            rows = []
+            for k, m in enumerate(msgs):
+                if k % GOLDEN_EVERY and k != len(msgs) - 1:
+                    continue
+                d = m.decode()
+                rows.append({"index": k, "stamp_ns": m.log_time_ns, "status": d.status,
+                             "validity_mask": d.validity_mask, "tendency": d.tendency,
+                             "build_rate_deg_per_30m": d.build_rate_deg_per_30m,
+                             "bit_tilt_rad": d.bit_tilt_rad, "overgauge": d.overgauge,
+                             "recommended_force_n": d.recommended_force_n,
+                             "wob_n": d.wob_n, "survey_md_m": d.survey_md_m})
+        golden = REPO / "tests" / "golden"
+        golden.mkdir(exist_ok=True)
+        (golden / "synthetic_advisories.json").write_text(json.dumps(
+            {"advisories": len(msgs), "every": GOLDEN_EVERY, "rows": rows}, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
