@@ -22,10 +22,17 @@ REPO = Path(__file__).resolve().parents[1]
 MSGS = REPO / "msg_defs" / "bha_advisor_msgs" / "msg"
 BAGS = REPO / "bags"
 RERUN = Path(sys.executable).with_name("rerun")
-SAMPLES = [WobSample(1_000_000_000, 150e3, 1234.5), SteeringSample(1_100_000_000, -3e3, math.nan),
-           SurveySample(1_200_000_000, 1235.0, 0.4, 5.9), WobSample(2_000_000_000, 151e3)]
-TOPIC = {"bha_advisor_msgs/msg/WeightOnBit": "/wob", "bha_advisor_msgs/msg/SteeringCommand": "/rss_command",
-         "bha_advisor_msgs/msg/SurveyStation": "/survey"}
+SAMPLES = [
+    WobSample(1_000_000_000, 150e3, 1234.5),
+    SteeringSample(1_100_000_000, -3e3, math.nan),
+    SurveySample(1_200_000_000, 1235.0, 0.4, 5.9),
+    WobSample(2_000_000_000, 151e3),
+]
+TOPIC = {
+    "bha_advisor_msgs/msg/WeightOnBit": "/wob",
+    "bha_advisor_msgs/msg/SteeringCommand": "/rss_command",
+    "bha_advisor_msgs/msg/SurveyStation": "/survey",
+}
 
 
 def write_samples(path: Path) -> None:
@@ -50,8 +57,7 @@ def test_round_trip_through_rosbags(tmp_path: Path) -> None:
     bag = tmp_path / "b.mcap"
     write_samples(bag)
     with AnyReader([bag]) as reader:
-        got = [(c.topic, c.msgtype, reader.deserialize(raw, c.msgtype), t)
-               for c, t, raw in reader.messages()]
+        got = [(c.topic, c.msgtype, reader.deserialize(raw, c.msgtype), t) for c, t, raw in reader.messages()]
     assert [g[0] for g in got] == ["/wob", "/rss_command", "/survey", "/wob"]
     assert got[0][1] == "bha_advisor_msgs/msg/WeightOnBit" and got[0][2].wob_n == 150e3
     assert got[2][2].md_m == 1235.0 and got[2][2].header.stamp.nanosec == 200_000_000
@@ -90,8 +96,12 @@ def test_bytes_equal_rclpy_serialization(tmp_path: Path) -> None:
     bag = tmp_path / "c.mcap"
     write_samples(bag)
     msgs, _ = read_all(bag)
-    expected = [serialize_message(wob_to_msg(SAMPLES[0])), serialize_message(steering_to_msg(SAMPLES[1])),
-                serialize_message(survey_to_msg(SAMPLES[2])), serialize_message(wob_to_msg(SAMPLES[3]))]
+    expected = [
+        serialize_message(wob_to_msg(SAMPLES[0])),
+        serialize_message(steering_to_msg(SAMPLES[1])),
+        serialize_message(survey_to_msg(SAMPLES[2])),
+        serialize_message(wob_to_msg(SAMPLES[3])),
+    ]
     for m, e in zip(msgs, expected, strict=True):
         assert_same_cdr(m.data, e, m.type_name)
     model, settings = build_from_params({})
@@ -128,8 +138,14 @@ def test_bundled_bags_open_in_rosbags() -> None:
 
 def test_rerun_mcap_check_accepts_our_bags(tmp_path: Path) -> None:
     env = dict(os.environ, XDG_CONFIG_HOME=str(tmp_path))
-    res = subprocess.run([str(RERUN), "mcap", "check", str(BAGS / "synthetic.mcap")], capture_output=True,
-                         text=True, timeout=120, env=env, check=False)
+    res = subprocess.run(
+        [str(RERUN), "mcap", "check", str(BAGS / "synthetic.mcap")],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        env=env,
+        check=False,
+    )
     assert res.returncode == 0, res.stderr
     assert "/survey" in res.stdout and "ok" in res.stdout
 

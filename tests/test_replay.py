@@ -41,9 +41,19 @@ def test_golden_advisories(synthetic: tuple[Path, object]) -> None:
     for row in GOLDEN["rows"]:
         d = msgs[row["index"]].decode()
         assert msgs[row["index"]].log_time_ns == row["stamp_ns"]
-        assert (d.status, d.validity_mask, d.tendency) == (row["status"], row["validity_mask"], row["tendency"])
-        for key in ("build_rate_deg_per_30m", "bit_tilt_rad", "overgauge", "recommended_force_n", "wob_n",
-                    "survey_md_m"):
+        assert (d.status, d.validity_mask, d.tendency) == (
+            row["status"],
+            row["validity_mask"],
+            row["tendency"],
+        )
+        for key in (
+            "build_rate_deg_per_30m",
+            "bit_tilt_rad",
+            "overgauge",
+            "recommended_force_n",
+            "wob_n",
+            "survey_md_m",
+        ):
             want = row[key]
             if want is None or (isinstance(want, float) and math.isnan(want)):
                 assert math.isnan(getattr(d, key)), key
@@ -89,8 +99,9 @@ def test_predictions_match_the_synthetic_truth() -> None:
     schedule change, where the hole behind the bit was drilled at the old curvature.
     """
     model, settings = build_from_params({**PARAMS, "advisor.project_survey_to_bit": True})
-    quiet = SimulationSpec(wob_noise_n=0.0, force_noise_n=0.0, survey_inc_noise_deg=0.0,
-                           survey_azi_noise_deg=0.0, dropouts_s=())
+    quiet = SimulationSpec(
+        wob_noise_n=0.0, force_noise_n=0.0, survey_inc_noise_deg=0.0, survey_azi_noise_deg=0.0, dropouts_s=()
+    )
     sim = simulate(model, quiet)
     truth = {t["stamp_ns"]: t for t in sim.truth}
     a = Advisor(model, settings)
@@ -106,8 +117,14 @@ def test_predictions_match_the_synthetic_truth() -> None:
             if adv.prediction is None:  # only before the first survey (it trails by 2 ms)
                 assert checked == 0
                 continue
-            since = min((t["md_m"] - (quiet.start_md_m + f * quiet.length_m) for f, _, _ in quiet.schedule
-                         if t["md_m"] >= quiet.start_md_m + f * quiet.length_m), default=math.inf)
+            since = min(
+                (
+                    t["md_m"] - (quiet.start_md_m + f * quiet.length_m)
+                    for f, _, _ in quiet.schedule
+                    if t["md_m"] >= quiet.start_md_m + f * quiet.length_m
+                ),
+                default=math.inf,
+            )
             rel = 1e-5 if since > quiet.survey_interval_m + 1.0 else 1e-2
             assert adv.prediction.curvature_per_m == pytest.approx(t["curvature_per_m"], rel=rel), t["md_m"]
             checked += 1
@@ -115,8 +132,13 @@ def test_predictions_match_the_synthetic_truth() -> None:
 
 
 def test_damaged_bag_replays_the_readable_part_with_a_warning(tmp_path: Path) -> None:
-    res = subprocess.run([str(CLI), "replay", str(BAGS / "damaged.mcap"), "--out", str(tmp_path), "--json"],
-                         capture_output=True, text=True, timeout=120, check=False)
+    res = subprocess.run(
+        [str(CLI), "replay", str(BAGS / "damaged.mcap"), "--out", str(tmp_path), "--json"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        check=False,
+    )
     assert res.returncode == 0, res.stderr
     assert "Traceback" not in res.stderr
     assert "damaged.mcap: unreadable from byte offset" in res.stderr and "continuing with" in res.stderr
@@ -125,6 +147,13 @@ def test_damaged_bag_replays_the_readable_part_with_a_warning(tmp_path: Path) ->
 
 
 def test_bad_bag_path_is_a_clear_error(tmp_path: Path) -> None:
-    res = subprocess.run([str(CLI), "replay", str(tmp_path / "nope.mcap"), "--out", str(tmp_path)],
-                         capture_output=True, text=True, timeout=60, check=False)
-    assert res.returncode == 2 and "nope.mcap: cannot be opened" in res.stderr and "Traceback" not in res.stderr
+    res = subprocess.run(
+        [str(CLI), "replay", str(tmp_path / "nope.mcap"), "--out", str(tmp_path)],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        check=False,
+    )
+    assert (
+        res.returncode == 2 and "nope.mcap: cannot be opened" in res.stderr and "Traceback" not in res.stderr
+    )
