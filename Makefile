@@ -10,6 +10,7 @@ OUT    := out
 MSGS   := $(wildcard msg_defs/bha_advisor_msgs/msg/*.msg) msg_defs/bha_advisor_msgs/CMakeLists.txt \
           msg_defs/bha_advisor_msgs/package.xml tools/build_msgs.py
 export PIP_DISABLE_PIP_VERSION_CHECK := 1
+export XDG_CONFIG_HOME ?= $(CURDIR)/.venv/xdg
 SHELL := /bin/bash
 .SHELLFLAGS := -o pipefail -ec
 
@@ -28,12 +29,13 @@ $(STAMP): setup.py setup.cfg package.xml Makefile $(MSGS)
 demo: $(STAMP)
 	mkdir -p $(OUT)
 	$(PY) -m bha_advisor.cli case-study --out $(OUT)/case_study.json > $(OUT)/case_study.txt
-	$(PY) -m bha_advisor.cli replay bags/synthetic.mcap --out $(OUT)/synthetic
+	$(PY) -m bha_advisor.cli replay bags/synthetic.mcap --out $(OUT)/synthetic --rerun $(OUT)/synthetic.rrd
 	$(PY) -m bha_advisor.cli replay bags/volve_f9a_12in.mcap --out $(OUT)/volve_f9a_12in \
-	  --params bags/volve_f9a_12in_params.yaml
+	  --params bags/volve_f9a_12in_params.yaml --rerun $(OUT)/volve_f9a_12in.rrd
 	$(PY) -m bha_advisor.cli replay bags/volve_f9a_8in.mcap --out $(OUT)/volve_f9a_8in \
-	  --params bags/volve_f9a_8in_params.yaml
-	@echo "advisories and summaries written to $(OUT)/ (case study: $(OUT)/case_study.txt)"
+	  --params bags/volve_f9a_8in_params.yaml --rerun $(OUT)/volve_f9a_8in.rrd
+	@echo "advisories, summaries and Rerun recordings (*.rrd) written to $(OUT)/;" \
+	  "view one with: .venv/bin/rerun --serve-web $(OUT)/synthetic.rrd"
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check bha_advisor tests bench tools

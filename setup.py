@@ -52,6 +52,8 @@ setup(
             "types-PyYAML>=6,<7",
             "rosbags==0.11.9",
             "colcon-common-extensions>=0.3,<0.4",
+            "websocket-client>=1.8,<2",  # the DevTools protocol, for the real-browser test
+            "pillow>=10,<14",  # decode the browser screenshot
         ],
     },
     zip_safe=True,

@@ -104,6 +104,7 @@ def build_parser() -> argparse.ArgumentParser:
     rp.add_argument("bag")
     rp.add_argument("--out", required=True, help="output folder (advisories.mcap, summary.json)")
     rp.add_argument("--params", default=None, help="ROS params file (default: the shipped one)")
+    rp.add_argument("--rerun", default=None, help="also write a Rerun recording here (.rrd)")
     rp.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
                     help="progress bar (default: on a terminal, for long bags)")
     rp.add_argument("--json", action="store_true", help="print the summary as JSON")
@@ -200,7 +201,7 @@ def _volve_bag(args: argparse.Namespace) -> int:
 def _replay(args: argparse.Namespace) -> int:
     from .replay import replay
 
-    result = replay(args.bag, args.out, _params(args.params), progress=args.progress)
+    result = replay(args.bag, args.out, _params(args.params), progress=args.progress, rerun_path=args.rerun)
     if args.json:
         print(json.dumps(result.to_json()))
     else:

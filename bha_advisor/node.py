@@ -116,6 +116,13 @@ class AdvisorNode(Node):
         self.create_subscription(WeightOnBit, topic("wob"), self._on_wob, input_qos(depth))
         self.create_subscription(SteeringCommand, topic("steering"), self._on_steering, input_qos(depth))
         self.create_subscription(SurveyStation, topic("survey"), self._on_survey, SURVEY_QOS)
+        self._rerun: Any = None
+        mode = str(self.get_parameter("rerun.mode").value)
+        if mode != "off":
+            from .rerun_sink import LiveRerun  # rerun-sdk is heavy: imported only when asked
+
+            target = str(self.get_parameter("rerun.url" if mode == "connect" else "rerun.path").value)
+            self._rerun = LiveRerun(model, mode, target, warn=self.get_logger().warn)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.create_timer(DIAGNOSTICS_PERIOD_S, self._publish_diagnostics)
         self._emit(self.advisor.reconfigure(model, settings))
@@ -148,6 +155,8 @@ class AdvisorNode(Node):
         self._last_key = key
         self._pub.publish(advisory_to_msg(adv))
         self._published += 1
+        if self._rerun is not None:
+            self._rerun.submit(adv)  # never blocks; drops (and counts) when the view lags
         status_key = (adv.status, adv.flags, adv.reasons)
         if status_key != self._last_status_key:
             self._last_status_key = status_key
@@ -162,6 +171,8 @@ class AdvisorNode(Node):
         idle = ("never" if self._last_input_wall is None
                 else f"{time.monotonic() - self._last_input_wall:.1f}")
         extra = {"advisories_published": str(self._published), "wall_s_since_last_input": idle}
+        if self._rerun is not None:
+            extra["rerun"] = "failed" if self._rerun.failed else f"on ({self._rerun.dropped} dropped)"
         self._diag_pub.publish(diagnostics_msg(adv, self.get_clock().now().to_msg(),
                                                self.advisor.counters, extra))
 
@@ -174,8 +185,15 @@ class AdvisorNode(Node):
         except BhaAdvisorError as exc:
             self.get_logger().warn(f"rejected parameter change: {exc}")
             return SetParametersResult(successful=False, reason=str(exc))
+        if self._rerun is not None:
+            self._rerun.submit(model)
         self._emit(self.advisor.reconfigure(model, settings))
         return SetParametersResult(successful=True)
+
+    def destroy_node(self) -> None:
+        if self._rerun is not None:
+            self._rerun.close()
+        super().destroy_node()
 
 
 SPIN_SLICE_S = 0.1  # s: the longest a stop request (SIGINT/SIGTERM) waits for the executor

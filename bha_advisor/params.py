@@ -139,6 +139,17 @@ PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec("topics.survey", "survey", "", "input: bha_advisor_msgs/SurveyStation", read_only=True),
     ParamSpec("topics.advisory", "advisory", "", "output: bha_advisor_msgs/Advisory", read_only=True),
     ParamSpec(
+        "rerun.mode",
+        "off",
+        "",
+        "live Rerun view: off, connect (stream to a running viewer at rerun.url) or save (to rerun.path)",
+        choices=("off", "connect", "save"),
+        read_only=True,
+    ),
+    ParamSpec("rerun.url", "rerun+http://127.0.0.1:9876/proxy", "", "viewer gRPC URL for rerun.mode connect",
+              read_only=True),
+    ParamSpec("rerun.path", "bha_advisor_live.rrd", "", "recording file for rerun.mode save", read_only=True),
+    ParamSpec(
         "qos.advisory_depth",
         1,
         "messages",

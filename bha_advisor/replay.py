@@ -210,8 +210,11 @@ def replay(
     progress: bool | None = None,
     stream: TextIO = sys.stderr,
     advisories_name: str = "advisories.mcap",
+    rerun_path: str | Path | None = None,
 ) -> ReplayResult:
     """Replay a bag offline; write the advisories and the summary into ``out_dir``.
+
+    With ``rerun_path``, also write a Rerun recording (with its blueprint) of the replay.
 
     Raises:
         BagError: the bag cannot be opened or is not MCAP at all.
@@ -236,9 +239,16 @@ def replay(
     intervals: list[IntervalScore] = []
     state: dict[str, Any] = {"prev_survey": None, "rates": [], "forces": []}
 
+    sink = None
+    if rerun_path is not None:
+        from .rerun_sink import RerunSink  # rerun-sdk is heavy: import only when asked
+
+        sink = RerunSink.to_file(model, rerun_path, recording_id=Path(bag).stem)
     with BagWriter(out / advisories_name) as writer:
 
         def on_advisory(adv: Advisory) -> None:
+            if sink is not None:
+                sink.add(adv)
             writer.write(ADVISORY_TOPIC, ADVISORY_TYPE, advisory_fields(adv), adv.stamp_ns)
             result.advisories += 1
             for f in AdvisoryFlag:
@@ -272,6 +282,8 @@ def replay(
 
         show = (len(samples) >= PROGRESS_MIN_MESSAGES and stream.isatty()) if progress is None else progress
         feed(advisor, samples, on_advisory, _Progress(len(samples), stream, show))
+    if sink is not None:
+        sink.close()
     result.flags = dict(flags)
     result.status = dict(status)
     result.intervals = intervals

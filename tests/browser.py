@@ -1,0 +1,151 @@
+"""Real-browser helper: serve an .rrd with ``rerun --serve-web`` and screenshot it in Chromium.
+
+Headless Debian Chromium on the software rasterizer, driven over the DevTools protocol
+(``Page.captureScreenshot`` after the viewer has rendered; Chromium's own --screenshot fires
+too early). Only loopback addresses are used. Chromium is installed with apt-get if missing.
+"""
+
+from __future__ import annotations
+
+import base64
+import json
+import os
+import shutil
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+import urllib.request
+from contextlib import closing
+from pathlib import Path
+from typing import Any
+
+import websocket
+
+RERUN = Path(sys.executable).with_name("rerun")
+CHROMIUM_FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--enable-unsafe-swiftshader", "--disable-quic",
+                  "--no-first-run", "--disable-background-networking", "--disable-component-update",
+                  "--disable-sync", "--window-size=1600,1000"]
+RENDER_WAIT_S = 20.0  # s the viewer gets to load and draw before the screenshot
+STARTUP_TIMEOUT_S = 30.0
+
+
+def ensure_chromium() -> str:
+    """The chromium executable, installed from Debian's packages if missing (needs root)."""
+    exe = shutil.which("chromium")
+    if exe:
+        return exe
+    env = dict(os.environ, DEBIAN_FRONTEND="noninteractive")
+    subprocess.run(["apt-get", "update", "-qq"], check=True, env=env, timeout=600)
+    subprocess.run(["apt-get", "install", "-y", "-qq", "chromium"], check=True, env=env, timeout=1200,
+                   stdout=subprocess.DEVNULL)
+    exe = shutil.which("chromium")
+    if not exe:
+        raise RuntimeError("chromium is not installed and apt-get could not install it")
+    return exe
+
+
+def free_port() -> int:
+    with closing(socket.socket(socket.AF_INET, socket.SOCK_STREAM)) as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def wait_http(url: str, timeout_s: float = STARTUP_TIMEOUT_S) -> None:
+    end = time.monotonic() + timeout_s
+    while time.monotonic() < end:
+        try:
+            with urllib.request.urlopen(url, timeout=2):
+                return
+        except OSError:
+            time.sleep(0.2)
+    raise TimeoutError(f"{url} did not answer within {timeout_s} s")
+
+
+class DevTools:
+    """A minimal DevTools-protocol client over one page's WebSocket."""
+
+    def __init__(self, ws_url: str) -> None:
+        self.ws = websocket.create_connection(ws_url, timeout=30, suppress_origin=True)
+        self._id = 0
+        self.events: list[dict[str, Any]] = []
+
+    def call(self, method: str, **params: Any) -> dict[str, Any]:
+        self._id += 1
+        self.ws.send(json.dumps({"id": self._id, "method": method, "params": params}))
+        while True:
+            msg = json.loads(self.ws.recv())
+            if msg.get("id") == self._id:
+                if "error" in msg:
+                    raise RuntimeError(f"{method}: {msg['error']}")
+                return dict(msg.get("result", {}))
+            self.events.append(msg)
+
+    def pump(self, seconds: float) -> None:
+        end = time.monotonic() + seconds
+        self.ws.settimeout(0.5)
+        while time.monotonic() < end:
+            try:
+                self.events.append(json.loads(self.ws.recv()))
+            except websocket.WebSocketTimeoutException:
+                continue
+        self.ws.settimeout(30)
+
+    def console_errors(self) -> list[str]:
+        out = []
+        for e in self.events:
+            if e.get("method") == "Runtime.exceptionThrown":
+                out.append(json.dumps(e["params"]["exceptionDetails"])[:500])
+            elif e.get("method") == "Runtime.consoleAPICalled" and e["params"].get("type") == "error":
+                out.append(" ".join(str(a.get("value", a.get("description", ""))) for a in e["params"]["args"]))
+            elif e.get("method") == "Log.entryAdded" and e["params"]["entry"].get("level") == "error":
+                out.append(e["params"]["entry"].get("text", ""))
+        return out
+
+    def close(self) -> None:
+        self.ws.close()
+
+
+def screenshot(rrd: Path | None, png: Path, log_dir: Path) -> list[str]:
+    """Serve ``rrd`` (or nothing: the empty viewer), render it, save ``png``; return console errors."""
+    chromium = ensure_chromium()
+    web_port, grpc_port, dbg_port = free_port(), free_port(), free_port()
+    env = dict(os.environ, XDG_CONFIG_HOME=str(log_dir / "xdg"))
+    args = [str(RERUN), "--serve-web", "--bind", "127.0.0.1", "--web-viewer-port", str(web_port), "--port",
+            str(grpc_port)] + ([str(rrd)] if rrd else [])
+    server = subprocess.Popen(args, stdout=open(log_dir / "rerun.log", "w"), stderr=subprocess.STDOUT, env=env)
+    profile = tempfile.mkdtemp(prefix="chromium_", dir=log_dir)
+    browser = None
+    try:
+        wait_http(f"http://127.0.0.1:{web_port}/")
+        browser = subprocess.Popen([chromium, *CHROMIUM_FLAGS, f"--user-data-dir={profile}",
+                                    f"--remote-debugging-port={dbg_port}", "about:blank"],
+                                   stdout=open(log_dir / "chromium.log", "w"), stderr=subprocess.STDOUT)
+        wait_http(f"http://127.0.0.1:{dbg_port}/json/version")
+        with urllib.request.urlopen(f"http://127.0.0.1:{dbg_port}/json/list", timeout=10) as r:
+            pages = [p for p in json.loads(r.read()) if p.get("type") == "page"]
+        dt = DevTools(pages[0]["webSocketDebuggerUrl"])
+        try:
+            dt.call("Runtime.enable")
+            dt.call("Log.enable")
+            dt.call("Page.enable")
+            url = f"http://127.0.0.1:{web_port}/"
+            if rrd:
+                url += f"?url=rerun%2Bhttp%3A%2F%2F127.0.0.1%3A{grpc_port}%2Fproxy"
+            dt.call("Page.navigate", url=url)
+            dt.pump(RENDER_WAIT_S)
+            shot = dt.call("Page.captureScreenshot", format="png")
+            png.write_bytes(base64.b64decode(shot["data"]))
+            return dt.console_errors()
+        finally:
+            dt.close()
+    finally:
+        for proc in (browser, server):
+            if proc is not None:
+                proc.terminate()
+                try:
+                    proc.wait(10)
+                except subprocess.TimeoutExpired:
+                    proc.kill()
+        shutil.rmtree(profile, ignore_errors=True)
