@@ -74,10 +74,10 @@ MAP_LOG_ETA_PSI = (-1.0, 3.0)  # log10(eta Psi) axis, 0.1 to 1000
 REGION_COLORS = np.array(
     [[90, 90, 90], [46, 139, 87], [70, 130, 180], [205, 92, 92], [218, 165, 32]], dtype=np.uint8
 )  # boundary, I, II, III, IV
-LEVEL = {
-    Status.OK: rr.TextLogLevel.INFO,
-    Status.WARN: rr.TextLogLevel.WARN,
-    Status.ERROR: rr.TextLogLevel.ERROR,
+LEVEL: dict[Status, str] = {  # Rerun's TextLogLevel values
+    Status.OK: "INFO",
+    Status.WARN: "WARN",
+    Status.ERROR: "ERROR",
 }
 
 
@@ -148,12 +148,15 @@ def tendency_map(model: StationaryModel) -> np.ndarray:
     k3 = 1.0 - k1 - k2 - k4
     lam = k4 + (model.lam - model.k4) / model.k3 * k3
     pi_c = eta_psi / model.eta * model.upsilon
-    kw = dict(
-        upper=model.upper, formulation=model.formulation, first_stabilizer=model.assembly.first_stabilizer
-    )
-    args = (k1, k2, k3, k4, lam, model.eta, model.chi, pi_c, model.upsilon)
-    by_phi = solve_dimensionless(*args, 1.0, 0.0, **kw).kappa
-    by_sin = solve_dimensionless(*args, 0.0, math.pi / 2, **kw).kappa
+    first = model.assembly.first_stabilizer
+
+    def kappa(phi: float, theta: float) -> np.ndarray:
+        sol = solve_dimensionless(k1, k2, k3, k4, lam, model.eta, model.chi, pi_c, model.upsilon, phi, theta,
+                                  upper=model.upper, formulation=model.formulation, first_stabilizer=first)
+        return np.asarray(sol.kappa)
+
+    by_phi = kappa(1.0, 0.0)  # the force term alone: sign of C_Phi,kappa
+    by_sin = kappa(0.0, math.pi / 2)  # the gravity term alone: sign of C_w,kappa
     region = np.where(by_phi > 0, np.where(by_sin > 0, 1, 2), np.where(by_sin < 0, 3, 4))
     region = np.where((by_phi == 0) | (by_sin == 0), 0, region)
     return REGION_COLORS[region]

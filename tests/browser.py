@@ -11,12 +11,14 @@ import base64
 import json
 import os
 import shutil
+import signal
 import socket
 import subprocess
 import sys
 import tempfile
 import time
 import urllib.request
+from collections.abc import Callable
 from contextlib import closing
 from pathlib import Path
 from typing import Any
@@ -24,10 +26,21 @@ from typing import Any
 import websocket
 
 RERUN = Path(sys.executable).with_name("rerun")
-CHROMIUM_FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--enable-unsafe-swiftshader", "--disable-quic",
-                  "--no-first-run", "--disable-background-networking", "--disable-component-update",
-                  "--disable-sync", "--window-size=1600,1000"]
-RENDER_WAIT_S = 20.0  # s the viewer gets to load and draw before the screenshot
+CHROMIUM_FLAGS = [
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--enable-unsafe-swiftshader",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--window-size=1600,1000",
+]
+RENDER_WAIT_S = 15.0  # s the viewer gets to load and draw before the first screenshot
+MAX_RENDER_WAIT_S = 120.0  # s at most, when waiting for a predicate
+RETRY_PERIOD_S = 5.0
 STARTUP_TIMEOUT_S = 30.0
 
 
@@ -38,12 +51,34 @@ def ensure_chromium() -> str:
         return exe
     env = dict(os.environ, DEBIAN_FRONTEND="noninteractive")
     subprocess.run(["apt-get", "update", "-qq"], check=True, env=env, timeout=600)
-    subprocess.run(["apt-get", "install", "-y", "-qq", "chromium"], check=True, env=env, timeout=1200,
-                   stdout=subprocess.DEVNULL)
+    subprocess.run(
+        ["apt-get", "install", "-y", "-qq", "chromium"],
+        check=True,
+        env=env,
+        timeout=1200,
+        stdout=subprocess.DEVNULL,
+    )
     exe = shutil.which("chromium")
     if not exe:
         raise RuntimeError("chromium is not installed and apt-get could not install it")
     return exe
+
+
+def kill_group(proc: subprocess.Popen[Any], sig: int = signal.SIGKILL) -> None:
+    """Signal a process started with start_new_session=True and all its children, then reap it.
+
+    ``.venv/bin/rerun`` is a Python wrapper that runs the real binary as a child, so killing
+    the wrapper alone would leave the server running.
+    """
+    try:
+        os.killpg(proc.pid, sig)
+    except ProcessLookupError:
+        pass
+    try:
+        proc.wait(10)
+    except subprocess.TimeoutExpired:
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait(10)
 
 
 def free_port() -> int:
@@ -98,7 +133,9 @@ class DevTools:
             if e.get("method") == "Runtime.exceptionThrown":
                 out.append(json.dumps(e["params"]["exceptionDetails"])[:500])
             elif e.get("method") == "Runtime.consoleAPICalled" and e["params"].get("type") == "error":
-                out.append(" ".join(str(a.get("value", a.get("description", ""))) for a in e["params"]["args"]))
+                out.append(
+                    " ".join(str(a.get("value", a.get("description", ""))) for a in e["params"]["args"])
+                )
             elif e.get("method") == "Log.entryAdded" and e["params"]["entry"].get("level") == "error":
                 out.append(e["params"]["entry"].get("text", ""))
         return out
@@ -107,21 +144,51 @@ class DevTools:
         self.ws.close()
 
 
-def screenshot(rrd: Path | None, png: Path, log_dir: Path) -> list[str]:
-    """Serve ``rrd`` (or nothing: the empty viewer), render it, save ``png``; return console errors."""
+def screenshot(
+    rrd: Path | None, png: Path, log_dir: Path, until: Callable[[Path], bool] | None = None
+) -> list[str]:
+    """Serve ``rrd`` (or nothing: the empty viewer), render it, save ``png``; return console errors.
+
+    With ``until``, screenshots are retaken every RETRY_PERIOD_S (up to MAX_RENDER_WAIT_S)
+    until the predicate accepts one: the viewer streams the recording in before drawing it,
+    which takes longer on a loaded machine.
+    """
     chromium = ensure_chromium()
     web_port, grpc_port, dbg_port = free_port(), free_port(), free_port()
     env = dict(os.environ, XDG_CONFIG_HOME=str(log_dir / "xdg"))
-    args = [str(RERUN), "--serve-web", "--bind", "127.0.0.1", "--web-viewer-port", str(web_port), "--port",
-            str(grpc_port)] + ([str(rrd)] if rrd else [])
-    server = subprocess.Popen(args, stdout=open(log_dir / "rerun.log", "w"), stderr=subprocess.STDOUT, env=env)
+    args = [
+        str(RERUN),
+        "--serve-web",
+        "--bind",
+        "127.0.0.1",
+        "--web-viewer-port",
+        str(web_port),
+        "--port",
+        str(grpc_port),
+    ] + ([str(rrd)] if rrd else [])
+    server = subprocess.Popen(
+        args,
+        stdout=open(log_dir / "rerun.log", "w"),
+        stderr=subprocess.STDOUT,
+        env=env,
+        start_new_session=True,
+    )
     profile = tempfile.mkdtemp(prefix="chromium_", dir=log_dir)
     browser = None
     try:
         wait_http(f"http://127.0.0.1:{web_port}/")
-        browser = subprocess.Popen([chromium, *CHROMIUM_FLAGS, f"--user-data-dir={profile}",
-                                    f"--remote-debugging-port={dbg_port}", "about:blank"],
-                                   stdout=open(log_dir / "chromium.log", "w"), stderr=subprocess.STDOUT)
+        browser = subprocess.Popen(
+            [
+                chromium,
+                *CHROMIUM_FLAGS,
+                f"--user-data-dir={profile}",
+                f"--remote-debugging-port={dbg_port}",
+                "about:blank",
+            ],
+            stdout=open(log_dir / "chromium.log", "w"),
+            stderr=subprocess.STDOUT,
+            start_new_session=True,
+        )
         wait_http(f"http://127.0.0.1:{dbg_port}/json/version")
         with urllib.request.urlopen(f"http://127.0.0.1:{dbg_port}/json/list", timeout=10) as r:
             pages = [p for p in json.loads(r.read()) if p.get("type") == "page"]
@@ -135,17 +202,17 @@ def screenshot(rrd: Path | None, png: Path, log_dir: Path) -> list[str]:
                 url += f"?url=rerun%2Bhttp%3A%2F%2F127.0.0.1%3A{grpc_port}%2Fproxy"
             dt.call("Page.navigate", url=url)
             dt.pump(RENDER_WAIT_S)
-            shot = dt.call("Page.captureScreenshot", format="png")
-            png.write_bytes(base64.b64decode(shot["data"]))
-            return dt.console_errors()
+            deadline = time.monotonic() + MAX_RENDER_WAIT_S - RENDER_WAIT_S
+            while True:
+                shot = dt.call("Page.captureScreenshot", format="png")
+                png.write_bytes(base64.b64decode(shot["data"]))
+                if until is None or until(png) or time.monotonic() > deadline:
+                    return dt.console_errors()
+                dt.pump(RETRY_PERIOD_S)
         finally:
             dt.close()
     finally:
         for proc in (browser, server):
             if proc is not None:
-                proc.terminate()
-                try:
-                    proc.wait(10)
-                except subprocess.TimeoutExpired:
-                    proc.kill()
+                kill_group(proc)
         shutil.rmtree(profile, ignore_errors=True)

@@ -28,8 +28,12 @@ PLAY_RATE = 3000.0  # 10 h of synthetic drilling in 12 s: about 600 messages/s
 def test_recorder_killed_with_sigkill_loses_at_most_the_last_chunk(tmp_path: Path) -> None:
     out = tmp_path / "rec.mcap"
     h = Harness("rec_harness")
-    rec = subprocess.Popen([str(CLI), "record", "--topics", "wob", "--out", str(out), "--flush-period",
-                            str(FLUSH_PERIOD_S)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    rec = subprocess.Popen(
+        [str(CLI), "record", "--topics", "wob", "--out", str(out), "--flush-period", str(FLUSH_PERIOD_S)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     try:
         assert h.wait_for(lambda: h.wob.get_subscription_count() > 0, 20.0), "recorder did not subscribe"
         sent = 0
@@ -52,8 +56,13 @@ def test_recorder_killed_with_sigkill_loses_at_most_the_last_chunk(tmp_path: Pat
     # Everything but the last chunk: at most one flush period of messages may be missing.
     assert len(values) >= sent - PUBLISH_HZ * FLUSH_PERIOD_S - 5, (len(values), sent)
     fixed = tmp_path / "fixed.mcap"
-    res = subprocess.run([str(CLI), "recover", str(out), "--out", str(fixed)], capture_output=True, text=True,
-                         timeout=60, check=False)
+    res = subprocess.run(
+        [str(CLI), "recover", str(out), "--out", str(fixed)],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        check=False,
+    )
     assert res.returncode == 0 and f"recovered {len(values)} messages" in res.stdout, res.stdout + res.stderr
     again, rep2 = read_all(fixed)
     assert rep2.complete and len(again) == len(values)
@@ -79,17 +88,30 @@ def test_live_replay_equals_offline_replay(tmp_path: Path) -> None:
     replay(BAG, offline_dir, params_from_yaml(PARAMS_FILE), progress=False)
     offline_msgs, _ = read_all(offline_dir / "advisories.mcap")
     offline = {_key(d): d for d in (m.decode() for m in offline_msgs)}
-    node = start_node("-p", "qos.advisory_depth:=100000", "-r", "wob:=/wob", "-r", "survey:=/survey",
-                      "-r", "rss_command:=/rss_command")
+    node = start_node(
+        "-p",
+        "qos.advisory_depth:=100000",
+        "-r",
+        "wob:=/wob",
+        "-r",
+        "survey:=/survey",
+        "-r",
+        "rss_command:=/rss_command",
+    )
     h = Harness("live_harness")
     live: list[Advisory] = []
-    deep = QoSProfile(depth=100000, reliability=ReliabilityPolicy.RELIABLE,
-                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    deep = QoSProfile(
+        depth=100000, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL
+    )
     h.node.create_subscription(Advisory, "advisory", live.append, deep)
     try:
         assert h.wait_for(lambda: bool(live), 20.0)
-        play = subprocess.Popen([str(CLI), "play", str(BAG), "--rate", str(PLAY_RATE)], stdout=subprocess.PIPE,
-                                stderr=subprocess.PIPE, text=True)
+        play = subprocess.Popen(
+            [str(CLI), "play", str(BAG), "--rate", str(PLAY_RATE)],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
         while play.poll() is None:
             h.spin_for(0.1)
         assert play.returncode == 0, play.stderr.read() if play.stderr else ""
