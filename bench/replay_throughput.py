@@ -15,11 +15,10 @@ from pathlib import Path
 from rosbags.highlevel import AnyReader
 
 from bha_advisor.bags import BagWriter
-from bha_advisor.messages import sample_to_dict
+from bha_advisor.messages import INPUT_TOPICS, sample_to_dict
 from bha_advisor.params import build_from_params, params_from_yaml
 from bha_advisor.replay import replay
 from bha_advisor.simulate import SimulationSpec, simulate
-from bha_advisor.volve import TOPICS
 
 REPO = Path(__file__).resolve().parents[1]
 PARAMS = REPO / "bha_advisor" / "config" / "advisor_params.yaml"
@@ -37,7 +36,7 @@ def main() -> int:
         with BagWriter(bag) as w:
             for s in sim.samples:
                 type_name, d = sample_to_dict(s)
-                w.write(TOPICS[type_name], type_name, d, s.stamp_ns)
+                w.write(INPUT_TOPICS[type_name], type_name, d, s.stamp_ns)
         n = len(sim.samples)
         t_replay = []
         advisories = 0

@@ -168,17 +168,16 @@ def _params(path: str | None) -> dict[str, Any]:
 
 def _simulate(args: argparse.Namespace) -> int:
     from .bags import BagWriter
-    from .messages import sample_to_dict
+    from .messages import INPUT_TOPICS, sample_to_dict
     from .params import build_from_params
     from .simulate import SimulationSpec, simulate
-    from .volve import TOPICS
 
     model, _ = build_from_params(_params(args.params))
     sim = simulate(model, SimulationSpec(seed=args.seed))
     with BagWriter(args.out) as w:
         for smp in sim.samples:
             type_name, d = sample_to_dict(smp)
-            w.write(TOPICS[type_name], type_name, d, smp.stamp_ns)
+            w.write(INPUT_TOPICS[type_name], type_name, d, smp.stamp_ns)
     if args.truth:
         with open(args.truth, "w", encoding="utf-8") as fh:
             json.dump(sim.truth, fh)

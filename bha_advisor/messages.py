@@ -17,6 +17,8 @@ WOB_TYPE = "bha_advisor_msgs/msg/WeightOnBit"
 STEERING_TYPE = "bha_advisor_msgs/msg/SteeringCommand"
 SURVEY_TYPE = "bha_advisor_msgs/msg/SurveyStation"
 ADVISORY_TYPE = "bha_advisor_msgs/msg/Advisory"
+# The topics of the inputs in the bundled bags (the node's defaults, absolute).
+INPUT_TOPICS = {WOB_TYPE: "/wob", STEERING_TYPE: "/rss_command", SURVEY_TYPE: "/survey"}
 
 
 def stamp_ns(t: Any) -> int:

@@ -21,7 +21,7 @@ from pathlib import Path
 from .advisor import SteeringSample, SurveySample, WobSample
 from .bags import BagWriter
 from .errors import InvalidInputError
-from .messages import sample_to_dict
+from .messages import INPUT_TOPICS, sample_to_dict
 from .units import RAD_PER_DEG
 
 N_PER_KKGF = 9806.65  # N per kilo-kilogram-force (1 kkgf = 9.80665 kN)
@@ -31,8 +31,6 @@ SENSOR_TO_BIT_M = 15.0  # m, assumed MWD survey sensor to bit distance
 STEER_PERIOD_S = 5.0  # s between the zero steering commands
 START_STAMP_S = 1_475_107_200  # s: 2016-09-29 00:00 UTC, the trajectory's survey date
 NS_PER_S = 1_000_000_000
-TOPICS = {"bha_advisor_msgs/msg/WeightOnBit": "/wob", "bha_advisor_msgs/msg/SteeringCommand": "/rss_command",
-          "bha_advisor_msgs/msg/SurveyStation": "/survey"}
 
 
 @dataclass(frozen=True)
@@ -116,6 +114,6 @@ def build_volve_bag(log_csv: Path, survey_csv: Path, out: Path, md_from_m: float
     with BagWriter(out) as w:
         for s in samples:
             type_name, d = sample_to_dict(s)
-            w.write(TOPICS[type_name], type_name, d, s.stamp_ns)
+            w.write(INPUT_TOPICS[type_name], type_name, d, s.stamp_ns)
     return VolveBagInfo(rows[0][0], rows[-1][0], sum(isinstance(s, WobSample) for s in samples),
                         n_survey, n_steer, times[-1])

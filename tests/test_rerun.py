@@ -44,6 +44,20 @@ ALL_ENTITIES = {
 EXTERNAL_FETCH_ERRORS = ("net::ERR_NAME_NOT_RESOLVED", "TypeError: Failed to fetch")
 
 
+def assert_rrd_verifies(path: Path, tmp: Path) -> None:
+    """`rerun rrd verify` accepts the file."""
+    res = subprocess.run(
+        [str(RERUN), "rrd", "verify", str(path)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        env=dict(os.environ, XDG_CONFIG_HOME=str(tmp)),
+        check=False,
+    )
+    assert res.returncode == 0, res.stdout + res.stderr
+    assert "verified without error" in res.stdout + res.stderr
+
+
 def read_rrd(path: Path) -> dict[str, list[object]]:
     """Chunks of an .rrd by entity path (without the leading slash)."""
     out: dict[str, list[object]] = {}
@@ -72,16 +86,7 @@ def recording(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
 
 def test_rrd_verifies(recording: tuple[Path, Path], tmp_path: Path) -> None:
     rrd, _ = recording
-    res = subprocess.run(
-        [str(RERUN), "rrd", "verify", str(rrd)],
-        capture_output=True,
-        text=True,
-        timeout=120,
-        env=dict(os.environ, XDG_CONFIG_HOME=str(tmp_path)),
-        check=False,
-    )
-    assert res.returncode == 0, res.stdout + res.stderr
-    assert "verified without error" in res.stdout + res.stderr
+    assert_rrd_verifies(rrd, tmp_path)
 
 
 def test_rrd_reads_back_with_entities_rows_and_values(recording: tuple[Path, Path]) -> None:
@@ -224,13 +229,5 @@ def test_live_node_saves_a_recording(tmp_path: Path) -> None:
         h.close()
         code, out = stop_node(node, signal.SIGINT)
     assert code == 0, out
-    res = subprocess.run(
-        [str(RERUN), "rrd", "verify", str(path)],
-        capture_output=True,
-        text=True,
-        timeout=120,
-        env=dict(os.environ, XDG_CONFIG_HOME=str(tmp_path)),
-        check=False,
-    )
-    assert res.returncode == 0, res.stdout + res.stderr
+    assert_rrd_verifies(path, tmp_path)
     assert rs.BUILD_PREDICTED in read_rrd(path)
