@@ -12,7 +12,7 @@ import pytest
 from bha_advisor.errors import InvalidInputError
 from bha_advisor.survey import dogleg_rad, minimum_curvature, minimum_curvature_deg, ratio_factor
 
-REAL = Path(__file__).resolve().parents[2] / "shared" / "data" / "real" / "volve-f0nzie"
+REAL = Path(__file__).resolve().parent / "data" / "volve"  # copies of shared/data/real/volve-f0nzie
 
 
 def load(name: str) -> dict[str, np.ndarray]:
