@@ -138,17 +138,19 @@ class AdvisorNode(Node):
     # -- callbacks: convert, call the pure layer, publish ---------------------------------------
 
     def _on_wob(self, msg: WeightOnBit) -> None:
+        self._last_input_wall = time.monotonic()
         self._emit(self.advisor.on_wob(wob_from_msg(msg)))
 
     def _on_steering(self, msg: SteeringCommand) -> None:
+        self._last_input_wall = time.monotonic()
         self._emit(self.advisor.on_steering(steering_from_msg(msg)))
 
     def _on_survey(self, msg: SurveyStation) -> None:
+        self._last_input_wall = time.monotonic()
         self._emit(self.advisor.on_survey(survey_from_msg(msg)))
 
     def _emit(self, adv: Advisory) -> None:
         """Publish the advisory if it changed; diagnostics too if its status changed."""
-        self._last_input_wall = time.monotonic()
         key = adv.content_key()
         if key == self._last_key:
             return
