@@ -24,8 +24,9 @@ from mcap.records import Channel, Chunk, Footer, Message, Schema
 from mcap.stream_reader import StreamReader, breakup_chunk
 from mcap.writer import CompressionType
 from mcap.writer import Writer as McapWriter
-from mcap_ros2._dynamic import generate_dynamic, serialize_dynamic
+from mcap_ros2._dynamic import generate_dynamic
 
+from .cdr import compile_encoder
 from .errors import BhaAdvisorError
 
 PROFILE = "ros2"
@@ -93,8 +94,9 @@ def _dependencies(pkg: str, text: str) -> list[str]:
         line = line.split("#", 1)[0].strip()
         if not line:
             continue
-        ftype = line.split()[0]
-        if "=" in line.split()[1] if len(line.split()) > 1 else False:
+        parts = line.split()
+        ftype = parts[0]
+        if len(parts) > 1 and ("=" in parts[1] or (len(parts) > 2 and parts[2].startswith("="))):
             continue  # a constant
         base = re.sub(r"\[.*\]$", "", ftype)
         base = re.sub(r"<=\d+$", "", base)
@@ -144,10 +146,14 @@ def _codec(type_name: str, text: str | None = None) -> _Codec:
 
 
 def encode(type_name: str, message: Any) -> bytes:
-    """CDR bytes of a message (a dict or an object with the fields) of ``pkg/msg/Name``."""
+    """CDR bytes of a message (a dict or an object with the fields) of ``pkg/msg/Name``.
+
+    Uses the compiled encoder of :mod:`bha_advisor.cdr` (the same bytes as
+    mcap-ros2-support's, about ten times faster).
+    """
     c = _codec(type_name)
     if c.encode is None:
-        c.encode = serialize_dynamic(type_name, c.text)[type_name]
+        c.encode = compile_encoder(type_name, c.text)
     return c.encode(message)
 
 
