@@ -42,7 +42,7 @@ lint: $(STAMP)
 	$(VENV)/bin/mypy bha_advisor/model bha_advisor/errors.py bha_advisor/units.py bha_advisor/config.py \
 	  bha_advisor/params.py bha_advisor/advisor.py bha_advisor/messages.py bha_advisor/survey.py \
 	  bha_advisor/bags.py bha_advisor/simulate.py bha_advisor/volve.py bha_advisor/replay.py \
-	  bha_advisor/rerun_sink.py
+	  bha_advisor/rerun_sink.py bha_advisor/cdr.py
 
 test: lint
 	$(PY) -m pytest -q tests

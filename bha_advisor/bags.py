@@ -2,8 +2,9 @@
 
 Schemas are the ``.msg`` texts of ``msg_defs/`` with their dependencies appended the way
 rosbag2 does it (a line of 80 ``=``, then ``MSG: pkg/Name`` and that message's text).
-Messages are encoded and decoded by mcap-ros2-support from those schemas; the bytes equal
-what rclpy serializes (``tests/test_bags.py`` checks it).
+Messages are encoded by the compiled encoder of :mod:`bha_advisor.cdr` and decoded by
+mcap-ros2-support, both from those schemas; the bytes equal what rclpy serializes but for the
+alignment padding, which Fast-CDR leaves uninitialized (``tests/test_bags.py`` checks it).
 
 Reading is sequential and tolerant: a truncated file or a corrupt chunk stops the read with a
 :class:`BagDamage` that names the file, the byte offset and the cause, and every message read
