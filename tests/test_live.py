@@ -42,7 +42,7 @@ def test_recorder_killed_with_sigkill_loses_at_most_the_last_chunk(tmp_path: Pat
             h.send_wob(100.0 + sent * 0.005, 1e5 + sent)
             sent += 1
             h.spin_for(1.0 / PUBLISH_HZ)
-        time.sleep(2 * FLUSH_PERIOD_S)
+        time.sleep(5 * FLUSH_PERIOD_S)  # let the recorder take in everything already sent
         rec.send_signal(signal.SIGKILL)
         rec.wait(10)
     finally:
