@@ -208,9 +208,13 @@ class BagWriter:
         return cid
 
     def write_raw(self, topic: str, type_name: str, data: bytes, log_time_ns: int,
-                  publish_time_ns: int | None = None) -> None:
-        """Write CDR bytes (for example from an rclpy raw subscription)."""
-        cid = self._channel(topic, type_name)
+                  publish_time_ns: int | None = None, schema: str | None = None) -> None:
+        """Write CDR bytes (for example from an rclpy raw subscription).
+
+        ``schema``: the schema text to register for a new type (default: from msg_defs/),
+        for copying messages between bags with their own schemas.
+        """
+        cid = self._channel(topic, type_name, schema)
         self._seq[cid] += 1
         self._w.add_message(cid, log_time=int(log_time_ns), data=data,
                             publish_time=int(publish_time_ns if publish_time_ns is not None else log_time_ns),
@@ -344,6 +348,5 @@ def recover(src: str | Path, dst: str | Path) -> BagReadReport:
     rep = BagReadReport(str(src))
     with BagWriter(dst) as w:
         for m in read_messages(src, rep):
-            w._channel(m.topic, m.type_name, m.schema)
-            w.write_raw(m.topic, m.type_name, m.data, m.log_time_ns, m.publish_time_ns)
+            w.write_raw(m.topic, m.type_name, m.data, m.log_time_ns, m.publish_time_ns, m.schema)
     return rep

@@ -2,13 +2,23 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 from bha_advisor_msgs.msg import Advisory as AdvisoryMsg
 from bha_advisor_msgs.msg import SteeringCommand, SurveyStation, WeightOnBit
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 
 from .advisor import Advisory, SteeringSample, SurveySample, WobSample
-from .messages import NS_PER_S, advisory_fields, stamp_ns, steering_from_msg, survey_from_msg, wob_from_msg
+from .messages import (
+    NS_PER_S,
+    advisory_fields,
+    sample_to_dict,
+    stamp_ns,
+    steering_from_msg,
+    survey_from_msg,
+    wob_from_msg,
+)
 
 __all__ = ["advisory_to_msg", "diagnostics_msg", "stamp_ns", "steering_from_msg", "steering_to_msg",
            "survey_from_msg", "survey_to_msg", "time_msg", "wob_from_msg", "wob_to_msg"]
@@ -22,47 +32,40 @@ def time_msg(ns: int) -> Time:
     return Time(sec=sec, nanosec=nsec)
 
 
-def wob_to_msg(s: WobSample, frame_id: str = "") -> WeightOnBit:
-    m = WeightOnBit(wob_n=float(s.wob_n), bit_depth_m=float(s.bit_depth_m))
-    m.header.stamp = time_msg(s.stamp_ns)
-    m.header.frame_id = frame_id
-    return m
+def msg_from_fields(cls: Any, fields: dict[str, Any], frame_id: str = "") -> Any:
+    """A generated message of ``cls`` from plain fields (as :mod:`messages` builds them).
 
-
-def steering_to_msg(s: SteeringSample, frame_id: str = "") -> SteeringCommand:
-    m = SteeringCommand(force_n=float(s.force_n), toolface_rad=float(s.toolface_rad))
-    m.header.stamp = time_msg(s.stamp_ns)
-    m.header.frame_id = frame_id
-    return m
-
-
-def survey_to_msg(s: SurveySample, frame_id: str = "") -> SurveyStation:
-    m = SurveyStation(md_m=float(s.md_m), inclination_rad=float(s.inclination_rad),
-                      azimuth_rad=float(s.azimuth_rad))
-    m.header.stamp = time_msg(s.stamp_ns)
-    m.header.frame_id = frame_id
-    return m
-
-
-
-def advisory_to_msg(a: Advisory, frame_id: str = "") -> AdvisoryMsg:
-    """The Advisory message of an advisory, from :func:`messages.advisory_fields`.
-
-    The fields are plain floats (never ints): the generated C converter aborts the process on
-    an int in a float64 field.
+    Nested dicts are the header and builtin_interfaces/Time stamps. The fields are plain
+    floats (never ints): the generated C converter aborts the process on an int in a float64
+    field.
     """
-    fields = advisory_fields(a)
-    m = AdvisoryMsg()
+    m = cls()
     for name, value in fields.items():
-        if isinstance(value, dict):
-            if name == "header":
-                m.header.stamp = Time(**value["stamp"])
-                m.header.frame_id = frame_id
-            else:
-                setattr(m, name, Time(**value))
+        if name == "header":
+            m.header.stamp = Time(**value["stamp"])
+            m.header.frame_id = frame_id or value.get("frame_id", "")
+        elif isinstance(value, dict):
+            setattr(m, name, Time(**value))
         else:
             setattr(m, name, value)
     return m
+
+
+def wob_to_msg(s: WobSample, frame_id: str = "") -> WeightOnBit:
+    return msg_from_fields(WeightOnBit, sample_to_dict(s)[1], frame_id)
+
+
+def steering_to_msg(s: SteeringSample, frame_id: str = "") -> SteeringCommand:
+    return msg_from_fields(SteeringCommand, sample_to_dict(s)[1], frame_id)
+
+
+def survey_to_msg(s: SurveySample, frame_id: str = "") -> SurveyStation:
+    return msg_from_fields(SurveyStation, sample_to_dict(s)[1], frame_id)
+
+
+def advisory_to_msg(a: Advisory, frame_id: str = "") -> AdvisoryMsg:
+    """The Advisory message of an advisory, from :func:`messages.advisory_fields`."""
+    return msg_from_fields(AdvisoryMsg, advisory_fields(a), frame_id)
 
 
 def diagnostics_msg(a: Advisory, now: Time, counters: dict[str, tuple[int, int]],

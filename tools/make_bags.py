@@ -43,8 +43,7 @@ def make_damaged(src: Path, dst: Path) -> None:
         small = Path(tmp) / "small.mcap"
         with BagWriter(small, chunk_bytes=16 * 1024, compression="none") as w:
             for m in msgs:
-                w._channel(m.topic, m.type_name, m.schema)
-                w.write_raw(m.topic, m.type_name, m.data, m.log_time_ns, m.publish_time_ns)
+                w.write_raw(m.topic, m.type_name, m.data, m.log_time_ns, m.publish_time_ns, m.schema)
         data = bytearray(small.read_bytes())
         chunk_ends = []
         with open(small, "rb") as fh:

@@ -18,7 +18,7 @@ from ..units import (
     dls_deg_per_30m_to_curvature,
 )
 from .coefficients import FORMULATIONS, UPPER_CONDITIONS, matrix_terms
-from .stationary import ACTUATOR_POSITION_TOLERANCE, solve_core
+from .stationary import ACTUATOR_POSITION_TOLERANCE
 from .validity import EULER_BUCKLING_FACTOR, MAX_SMALL_BETA_RAD, MIN_K1, ValidityFlag, out_of_range
 
 STEEL_YOUNGS_MODULUS_PA = 210e9  # Pa (MODEL.md §1)
@@ -329,7 +329,6 @@ class StationaryModel:
         if assembly.first_stabilizer and self.k1 < MIN_K1:
             self._static_flags |= ValidityFlag.SHORT_BIT_TO_STABILIZER
             self._static_reasons += (f"k1={self.k1:.4g} < {MIN_K1:g}: stabilizer and bit act as one tool",)
-        # kappa per unit sin(theta_m) and per unit Phi are geometry/WOB properties (region).
 
     def _validate_point(self, wob_n: float, force_n: float, inclination_rad: float) -> None:
         for name, v in (("wob_n", wob_n), ("force_n", force_n), ("inclination_rad", inclination_rad)):
@@ -343,10 +342,6 @@ class StationaryModel:
     def _pi_c(self, wob_n: float) -> tuple[float, float]:
         pi = wob_n / self.w_ell_n
         return pi, max(pi - self.gamma1, 0.0)
-
-    def _solve(self, pi_c: float, phi: float, sin_t: float) -> tuple[float, float]:
-        return solve_core(self.terms, self.eta, self.chi, pi_c, self.upsilon, phi, sin_t,
-                          self.gamma0, self.gamma2)
 
     def predict(self, wob_n: float, force_n: float, inclination_rad: float) -> Prediction:
         """Predict the stationary curvature, tilt and overgauge at one operating point.
