@@ -39,10 +39,8 @@ demo: $(STAMP)
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check bha_advisor tests bench tools
-	$(VENV)/bin/mypy bha_advisor/model bha_advisor/errors.py bha_advisor/units.py bha_advisor/config.py \
-	  bha_advisor/params.py bha_advisor/advisor.py bha_advisor/messages.py bha_advisor/survey.py \
-	  bha_advisor/bags.py bha_advisor/simulate.py bha_advisor/volve.py bha_advisor/replay.py \
-	  bha_advisor/rerun_sink.py bha_advisor/cdr.py
+	$(VENV)/bin/mypy bha_advisor/model bha_advisor/well bha_advisor/twin bha_advisor/io bha_advisor/jobs \
+	  bha_advisor/view bha_advisor/errors.py bha_advisor/units.py
 
 test: lint
 	$(PY) -m pytest -q tests

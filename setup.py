@@ -60,7 +60,7 @@ setup(
     entry_points={
         "console_scripts": [
             "bha-advisor = bha_advisor.cli:main",
-            "bha_advisor_node = bha_advisor.node:main",
+            "bha_advisor_node = bha_advisor.ros.node:main",
         ],
     },
 )

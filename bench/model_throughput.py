@@ -18,7 +18,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from bha_advisor.config import CASE_STUDY_CONFIG, load_config
+from bha_advisor.io.config import CASE_STUDY_CONFIG, load_config
 from bha_advisor.model import solve_dimensionless
 
 N_POINTS = 10**6

@@ -14,11 +14,11 @@ from pathlib import Path
 
 from rosbags.highlevel import AnyReader
 
-from bha_advisor.bags import BagWriter
-from bha_advisor.messages import INPUT_TOPICS, sample_to_dict
-from bha_advisor.params import build_from_params, params_from_yaml
-from bha_advisor.replay import replay
-from bha_advisor.simulate import SimulationSpec, simulate
+from bha_advisor.io.bags import BagWriter
+from bha_advisor.io.messages import INPUT_TOPICS, sample_to_dict
+from bha_advisor.io.params import build_from_params, params_from_yaml
+from bha_advisor.io.simulate import SimulationSpec, simulate
+from bha_advisor.jobs.replay import replay
 
 REPO = Path(__file__).resolve().parents[1]
 PARAMS = REPO / "bha_advisor" / "config" / "advisor_params.yaml"

@@ -13,11 +13,11 @@ from collections.abc import Sequence
 from dataclasses import asdict
 from typing import Any
 
-from .config import CASE_STUDY_CONFIG, PACKAGE_CONFIG_DIR, load_config
-from .errors import BhaAdvisorError, InvalidInputError
-from .model.coefficients import FORMULATIONS, UPPER_CONDITIONS
-from .model.dimensional import Prediction, SteeringAdvice
-from .units import N_PER_KN, N_PER_TONNE_FORCE, RAD_PER_DEG
+from bha_advisor.errors import BhaAdvisorError, InvalidInputError
+from bha_advisor.io.config import CASE_STUDY_CONFIG, PACKAGE_CONFIG_DIR, load_config
+from bha_advisor.model.coefficients import FORMULATIONS, UPPER_CONDITIONS
+from bha_advisor.model.dimensional import Prediction, SteeringAdvice
+from bha_advisor.units import N_PER_KN, N_PER_TONNE_FORCE, RAD_PER_DEG
 
 EXIT_USAGE = 2  # bad input or configuration
 PARAMS_FILE = PACKAGE_CONFIG_DIR / "advisor_params.yaml"
@@ -161,16 +161,16 @@ def _case_study(args: argparse.Namespace) -> int:
 
 
 def _params(path: str | None) -> dict[str, Any]:
-    from .params import params_from_yaml
+    from bha_advisor.io.params import params_from_yaml
 
     return params_from_yaml(path or PARAMS_FILE)
 
 
 def _simulate(args: argparse.Namespace) -> int:
-    from .bags import BagWriter
-    from .messages import INPUT_TOPICS, sample_to_dict
-    from .params import build_from_params
-    from .simulate import SimulationSpec, simulate
+    from bha_advisor.io.bags import BagWriter
+    from bha_advisor.io.messages import INPUT_TOPICS, sample_to_dict
+    from bha_advisor.io.params import build_from_params
+    from bha_advisor.io.simulate import SimulationSpec, simulate
 
     model, _ = build_from_params(_params(args.params))
     sim = simulate(model, SimulationSpec(seed=args.seed))
@@ -188,7 +188,7 @@ def _simulate(args: argparse.Namespace) -> int:
 def _volve_bag(args: argparse.Namespace) -> int:
     from pathlib import Path
 
-    from .volve import build_volve_bag
+    from bha_advisor.io.volve import build_volve_bag
 
     info = build_volve_bag(Path(args.log), Path(args.surveys), Path(args.out), args.md_from, args.md_to)
     print(f"wrote {args.out}: MD {info.md_from_m:.1f}-{info.md_to_m:.1f} m, {info.wob_messages} WOB, "
@@ -198,7 +198,7 @@ def _volve_bag(args: argparse.Namespace) -> int:
 
 
 def _replay(args: argparse.Namespace) -> int:
-    from .replay import replay
+    from bha_advisor.jobs.replay import replay
 
     result = replay(args.bag, args.out, _params(args.params), progress=args.progress, rerun_path=args.rerun)
     if args.json:
@@ -209,7 +209,7 @@ def _replay(args: argparse.Namespace) -> int:
 
 
 def _play(args: argparse.Namespace) -> int:
-    from .live import play
+    from bha_advisor.ros.live import play
 
     n = play(args.bag, rate=args.rate, topics=set(args.topics) if args.topics else None,
              wait_subscribers_s=args.wait_subscribers)
@@ -218,7 +218,7 @@ def _play(args: argparse.Namespace) -> int:
 
 
 def _record(args: argparse.Namespace) -> int:
-    from .live import record
+    from bha_advisor.ros.live import record
 
     n = record(args.topics, args.out, duration_s=args.duration, flush_period_s=args.flush_period)
     print(f"recorded {n} messages into {args.out}")
@@ -226,7 +226,7 @@ def _record(args: argparse.Namespace) -> int:
 
 
 def _recover(args: argparse.Namespace) -> int:
-    from .bags import recover
+    from bha_advisor.io.bags import recover
 
     rep = recover(args.bag, args.out)
     state = "complete" if rep.complete else str(rep.damage)

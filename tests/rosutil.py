@@ -18,9 +18,9 @@ from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 
-from bha_advisor.advisor import SteeringSample, SurveySample, WobSample
-from bha_advisor.node import DIAGNOSTICS_QOS, LATCHED_QOS, SURVEY_QOS, input_qos
-from bha_advisor.ros_convert import steering_to_msg, survey_to_msg, wob_to_msg
+from bha_advisor.ros.convert import steering_to_msg, survey_to_msg, wob_to_msg
+from bha_advisor.ros.qos import DIAGNOSTICS_QOS, LATCHED_QOS, SURVEY_QOS, input_qos
+from bha_advisor.twin.advisor import SteeringSample, SurveySample, WobSample
 
 REPO = Path(__file__).resolve().parents[1]
 PARAMS_FILE = REPO / "bha_advisor" / "config" / "advisor_params.yaml"

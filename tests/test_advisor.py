@@ -6,7 +6,8 @@ import math
 
 import pytest
 
-from bha_advisor.advisor import (
+from bha_advisor.io.params import build_from_params
+from bha_advisor.twin.advisor import (
     NS_PER_S,
     Advisor,
     AdvisoryFlag,
@@ -15,7 +16,7 @@ from bha_advisor.advisor import (
     SurveySample,
     WobSample,
 )
-from bha_advisor.params import AdvisorSettings, build_from_params
+from bha_advisor.twin.settings import AdvisorSettings
 
 MODEL, SETTINGS = build_from_params({"advisor.target_build_rate_deg_per_30m": 0.2})
 INC = math.pi / 8

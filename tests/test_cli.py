@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from bha_advisor.config import CASE_STUDY_CONFIG
+from bha_advisor.io.config import CASE_STUDY_CONFIG
 
 CLI = Path(sys.executable).with_name("bha-advisor")
 # MODEL.md §7: DLS (deg/100 ft), thesis formulation, blocked, theta_m = pi/8.

@@ -7,8 +7,8 @@ from pathlib import Path
 import pytest
 import yaml
 
-from bha_advisor.config import CASE_STUDY_CONFIG, load_config, parse_config
 from bha_advisor.errors import ConfigError
+from bha_advisor.io.config import CASE_STUDY_CONFIG, load_config, parse_config
 from bha_advisor.units import M_PER_FT, M_PER_IN
 
 BASE = yaml.safe_load(CASE_STUDY_CONFIG.read_text())

@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from bha_advisor.config import CASE_STUDY_CONFIG, load_config
+from bha_advisor.io.config import CASE_STUDY_CONFIG, load_config
 from bha_advisor.model import StationaryModel, ValidityFlag, solve_dimensionless
 from bha_advisor.model.stationary import BLOCK_SIZE
 from bha_advisor.units import DEG_PER_RAD, N_PER_TONNE_FORCE

@@ -13,9 +13,9 @@ from bha_advisor_msgs.msg import Advisory
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rosutil import PARAMS_FILE, Harness, start_node, stop_node
 
-from bha_advisor.bags import read_all
-from bha_advisor.params import params_from_yaml
-from bha_advisor.replay import replay
+from bha_advisor.io.bags import read_all
+from bha_advisor.io.params import params_from_yaml
+from bha_advisor.jobs.replay import replay
 
 REPO = Path(__file__).resolve().parents[1]
 CLI = Path(sys.executable).with_name("bha-advisor")

@@ -9,9 +9,9 @@ import pytest
 from rclpy.parameter import Parameter
 from rosutil import Harness
 
-from bha_advisor.advisor import AdvisoryFlag
-from bha_advisor.node import AdvisorNode
-from bha_advisor.params import build_from_params
+from bha_advisor.io.params import build_from_params
+from bha_advisor.ros.node import AdvisorNode
+from bha_advisor.twin.advisor import AdvisoryFlag
 
 INC = math.pi / 8
 

@@ -6,7 +6,7 @@ import math
 
 import pytest
 
-from bha_advisor.params import PARAMS, SPECS, ParameterError, build_from_params, defaults
+from bha_advisor.io.params import PARAMS, SPECS, ParameterError, build_from_params, defaults
 
 # Parameters that are not SI-unit-suffixed by nature: strings, booleans and pure numbers.
 UNITLESS = {"1", "bool", "", "messages"}

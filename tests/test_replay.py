@@ -11,11 +11,11 @@ from pathlib import Path
 import pytest
 from rosbags.highlevel import AnyReader
 
-from bha_advisor.advisor import Advisor, SurveySample, WobSample
-from bha_advisor.bags import read_all
-from bha_advisor.params import build_from_params, params_from_yaml
-from bha_advisor.replay import replay
-from bha_advisor.simulate import SimulationSpec, simulate
+from bha_advisor.io.bags import read_all
+from bha_advisor.io.params import build_from_params, params_from_yaml
+from bha_advisor.io.simulate import SimulationSpec, simulate
+from bha_advisor.jobs.replay import replay
+from bha_advisor.twin.advisor import Advisor, SurveySample, WobSample
 
 REPO = Path(__file__).resolve().parents[1]
 BAGS = REPO / "bags"

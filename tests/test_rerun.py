@@ -19,10 +19,10 @@ from PIL import Image
 from rerun.chunk import RrdReader
 from rosutil import Harness, start_node, stop_node
 
-from bha_advisor import rerun_sink as rs
-from bha_advisor.bags import read_all
-from bha_advisor.params import build_from_params, params_from_yaml
-from bha_advisor.replay import replay
+from bha_advisor.io.bags import read_all
+from bha_advisor.io.params import build_from_params, params_from_yaml
+from bha_advisor.jobs.replay import replay
+from bha_advisor.view import rerun_sink as rs
 
 REPO = Path(__file__).resolve().parents[1]
 BAG = REPO / "bags" / "synthetic.mcap"

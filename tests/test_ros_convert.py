@@ -7,9 +7,8 @@ import math
 from bha_advisor_msgs.msg import Advisory as AdvisoryMsg
 from rclpy.serialization import deserialize_message, serialize_message
 
-from bha_advisor.advisor import Advisor, SteeringSample, SurveySample, WobSample
-from bha_advisor.params import build_from_params
-from bha_advisor.ros_convert import (
+from bha_advisor.io.params import build_from_params
+from bha_advisor.ros.convert import (
     advisory_to_msg,
     stamp_ns,
     steering_from_msg,
@@ -20,6 +19,7 @@ from bha_advisor.ros_convert import (
     wob_from_msg,
     wob_to_msg,
 )
+from bha_advisor.twin.advisor import Advisor, SteeringSample, SurveySample, WobSample
 
 
 def test_stamp_round_trip_including_negative() -> None:

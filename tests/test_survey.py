@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from bha_advisor.errors import InvalidInputError
-from bha_advisor.survey import dogleg_rad, minimum_curvature, minimum_curvature_deg, ratio_factor
+from bha_advisor.well.survey import dogleg_rad, minimum_curvature, minimum_curvature_deg, ratio_factor
 
 REAL = Path(__file__).resolve().parent / "data" / "volve"  # copies of shared/data/real/volve-f0nzie
 

@@ -36,7 +36,7 @@ def make_damaged(src: Path, dst: Path) -> None:
     from mcap.records import Chunk
     from mcap.stream_reader import StreamReader
 
-    from bha_advisor.bags import BagWriter, read_all
+    from bha_advisor.io.bags import BagWriter, read_all
 
     msgs, _ = read_all(src)
     with tempfile.TemporaryDirectory() as tmp:
@@ -68,9 +68,9 @@ def main() -> int:
         "--out", str(BAGS / "volve_f9a_8in.mcap"))
     make_damaged(BAGS / "synthetic.mcap", BAGS / "damaged.mcap")
     if "--golden" in sys.argv:
-        from bha_advisor.bags import read_all
-        from bha_advisor.params import params_from_yaml
-        from bha_advisor.replay import replay
+        from bha_advisor.io.bags import read_all
+        from bha_advisor.io.params import params_from_yaml
+        from bha_advisor.jobs.replay import replay
 
         params = params_from_yaml(REPO / "bha_advisor" / "config" / "advisor_params.yaml")
         with tempfile.TemporaryDirectory() as tmp:

@@ -14,10 +14,11 @@ from typing import Any
 
 import yaml
 
-from .errors import BhaAdvisorError, InvalidInputError
-from .model.coefficients import FORMULATIONS, UPPER_CONDITIONS
-from .model.dimensional import Assembly, Bit, StationaryModel
-from .units import M_PER_FT, M_PER_IN
+from bha_advisor.errors import BhaAdvisorError, InvalidInputError
+from bha_advisor.model.coefficients import FORMULATIONS, UPPER_CONDITIONS
+from bha_advisor.model.dimensional import Assembly, Bit, StationaryModel
+from bha_advisor.twin.settings import AdvisorSettings
+from bha_advisor.units import M_PER_FT, M_PER_IN
 
 ParamValue = float | int | bool | str
 
@@ -171,18 +172,6 @@ PARAMS: tuple[ParamSpec, ...] = (
 SPECS: dict[str, ParamSpec] = {p.name: p for p in PARAMS}
 NODE_ONLY_PARAMS = frozenset({"executor", "use_sim_time"})  # process settings, not the advisor's
 
-
-@dataclass(frozen=True)
-class AdvisorSettings:
-    """Settings of the pure advisor (SI units, stamp-based times)."""
-
-    target_build_rate_deg_per_30m: float = 0.0
-    project_survey_to_bit: bool = False
-    sensor_to_bit_m: float = 15.0
-    wob_stale_s: float = 10.0
-    force_stale_s: float = 10.0
-    survey_stale_s: float = 7200.0
-    max_input_rate_hz: float = 5000.0
 
 
 def defaults() -> dict[str, ParamValue]:

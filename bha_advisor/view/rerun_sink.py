@@ -24,11 +24,11 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
-from .advisor import Advisory, Status
-from .model.dimensional import StationaryModel
-from .model.stationary import solve_dimensionless
-from .survey import minimum_curvature
-from .units import DEG_PER_RAD, N_PER_KN
+from bha_advisor.model.dimensional import StationaryModel
+from bha_advisor.model.stationary import solve_dimensionless
+from bha_advisor.twin.advisor import Advisory, Status
+from bha_advisor.units import DEG_PER_RAD, N_PER_KN
+from bha_advisor.well.survey import minimum_curvature
 
 APP_ID = "bha_advisor"
 MM_PER_M = 1000  # the md timeline counts millimetres

@@ -28,11 +28,11 @@ from collections import deque
 from dataclasses import dataclass, field
 from typing import Generic, TypeVar
 
-from .errors import InvalidInputError
-from .model.dimensional import Prediction, StationaryModel, SteeringAdvice
-from .model.validity import ValidityFlag
-from .params import AdvisorSettings
-from .units import DEG_PER_RAD, DLS_COURSE_30M_M
+from bha_advisor.errors import InvalidInputError
+from bha_advisor.model.dimensional import Prediction, StationaryModel, SteeringAdvice
+from bha_advisor.model.validity import ValidityFlag
+from bha_advisor.twin.settings import AdvisorSettings
+from bha_advisor.units import DEG_PER_RAD, DLS_COURSE_30M_M
 
 NS_PER_S = 1_000_000_000  # ns per s
 TWO_PI = 2.0 * math.pi

@@ -1,8 +1,8 @@
 """The ``bha_advisor_node``: live rig inputs in, advisories and diagnostics out.
 
-Callbacks stay thin: convert the message, call the pure :class:`~bha_advisor.advisor.Advisor`,
+Callbacks stay thin: convert the message, call the pure :class:`~bha_advisor.twin.advisor.Advisor`,
 publish when the advisory changed. Every parameter is declared with a description and a
-range from :data:`bha_advisor.params.PARAMS`; runtime changes are validated as a whole set
+range from :data:`bha_advisor.io.params.PARAMS`; runtime changes are validated as a whole set
 and a bad one is rejected with a reason, keeping the old values.
 """
 
@@ -24,19 +24,26 @@ from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 
-from .advisor import Advisor, Advisory
-from .errors import BhaAdvisorError
-from .params import NODE_ONLY_PARAMS, PARAMS, SPECS, ParameterError, build_from_params, check_value
-from .ros_convert import (
+from bha_advisor.errors import BhaAdvisorError
+from bha_advisor.io.params import (
+    NODE_ONLY_PARAMS,
+    PARAMS,
+    SPECS,
+    ParameterError,
+    build_from_params,
+    check_value,
+)
+from bha_advisor.ros.convert import (
     advisory_to_msg,
     diagnostics_msg,
     steering_from_msg,
     survey_from_msg,
     wob_from_msg,
 )
+from bha_advisor.ros.qos import DIAGNOSTICS_QOS, SURVEY_QOS, advisory_qos, input_qos
+from bha_advisor.twin.advisor import Advisor, Advisory
 
 NODE_NAME = "bha_advisor"
 DIAGNOSTICS_TOPIC = "/diagnostics"
@@ -45,24 +52,6 @@ WARN_THROTTLE_S = 5.0  # s between repeated warnings of one kind
 EXECUTORS = ("events", "single")
 
 
-
-def advisory_qos(depth: int = 1) -> QoSProfile:
-    """Advisories: reliable and transient-local; depth 1 latches the newest for late joiners."""
-    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth, reliability=ReliabilityPolicy.RELIABLE,
-                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
-
-
-LATCHED_QOS = advisory_qos(1)
-SURVEY_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE,
-                        durability=DurabilityPolicy.TRANSIENT_LOCAL)
-DIAGNOSTICS_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
-                             reliability=ReliabilityPolicy.RELIABLE)
-
-
-def input_qos(depth: int) -> QoSProfile:
-    """Sensor-like inputs (WOB, steering): reliable, volatile, a bounded queue."""
-    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth, reliability=ReliabilityPolicy.RELIABLE,
-                      durability=DurabilityPolicy.VOLATILE)
 
 
 def _descriptor(name: str) -> ParameterDescriptor:
@@ -119,7 +108,7 @@ class AdvisorNode(Node):
         self._rerun: Any = None
         mode = str(self.get_parameter("rerun.mode").value)
         if mode != "off":
-            from .rerun_sink import LiveRerun  # rerun-sdk is heavy: imported only when asked
+            from bha_advisor.view.rerun_sink import LiveRerun  # rerun-sdk is heavy: imported only when asked
 
             target = str(self.get_parameter("rerun.url" if mode == "connect" else "rerun.path").value)
             self._rerun = LiveRerun(model, mode, target, warn=self.get_logger().warn)

@@ -14,12 +14,12 @@ from typing import Any
 
 import yaml
 
-from .errors import ConfigError, InvalidInputError
-from .model.coefficients import FORMULATIONS, UPPER_CONDITIONS
-from .model.dimensional import Assembly, Bit, StationaryModel
-from .units import M_PER_FT, M_PER_IN, N_PER_KN
+from bha_advisor.errors import ConfigError, InvalidInputError
+from bha_advisor.model.coefficients import FORMULATIONS, UPPER_CONDITIONS
+from bha_advisor.model.dimensional import Assembly, Bit, StationaryModel
+from bha_advisor.units import M_PER_FT, M_PER_IN, N_PER_KN
 
-PACKAGE_CONFIG_DIR = Path(__file__).resolve().parent / "config"
+PACKAGE_CONFIG_DIR = Path(__file__).resolve().parents[1] / "config"
 CASE_STUDY_CONFIG = PACKAGE_CONFIG_DIR / "well_guide_7_100.yaml"
 
 _LENGTH_UNITS = {"_m": 1.0, "_ft": M_PER_FT, "_in": M_PER_IN}

@@ -21,8 +21,8 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 
-from .bags import BagError, BagReadReport, BagWriter, read_messages
-from .node import SURVEY_QOS, advisory_qos, input_qos
+from bha_advisor.io.bags import BagError, BagReadReport, BagWriter, read_messages
+from bha_advisor.ros.qos import SURVEY_QOS, advisory_qos, input_qos
 
 NS_PER_S = 1_000_000_000
 DISCOVERY_POLL_S = 0.05  # s between graph polls while waiting for topics or subscribers

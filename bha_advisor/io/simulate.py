@@ -14,9 +14,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .advisor import SteeringSample, SurveySample, WobSample
-from .model.dimensional import StationaryModel
-from .units import DEG_PER_RAD, RAD_PER_DEG
+from bha_advisor.model.dimensional import StationaryModel
+from bha_advisor.twin.advisor import SteeringSample, SurveySample, WobSample
+from bha_advisor.units import DEG_PER_RAD, RAD_PER_DEG
 
 NS_PER_S = 1_000_000_000
 START_STAMP_S = 1_800_000_000  # s: 2027-01-15, a fixed epoch for reproducible stamps

@@ -18,11 +18,11 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
-from .advisor import SteeringSample, SurveySample, WobSample
-from .bags import BagWriter
-from .errors import InvalidInputError
-from .messages import INPUT_TOPICS, sample_to_dict
-from .units import RAD_PER_DEG
+from bha_advisor.errors import InvalidInputError
+from bha_advisor.io.bags import BagWriter
+from bha_advisor.io.messages import INPUT_TOPICS, sample_to_dict
+from bha_advisor.twin.advisor import SteeringSample, SurveySample, WobSample
+from bha_advisor.units import RAD_PER_DEG
 
 N_PER_KKGF = 9806.65  # N per kilo-kilogram-force (1 kkgf = 9.80665 kN)
 M_PER_H_TO_M_PER_S = 1.0 / 3600.0

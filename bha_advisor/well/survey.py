@@ -13,8 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import InvalidInputError
-from .units import DEG_PER_RAD, DLS_COURSE_30M_M, DLS_COURSE_100FT_M, RAD_PER_DEG
+from bha_advisor.errors import InvalidInputError
+from bha_advisor.units import DEG_PER_RAD, DLS_COURSE_30M_M, DLS_COURSE_100FT_M, RAD_PER_DEG
 
 SMALL_DOGLEG_RAD = 1e-4  # below this the ratio factor uses its series 1 + b^2/12 + b^4/120
 

@@ -18,9 +18,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, TextIO
 
-from .advisor import Advisor, Advisory, AdvisoryFlag, SteeringSample, SurveySample, WobSample
-from .bags import BagReadReport, BagWriter, read_messages
-from .messages import (
+from bha_advisor.io.bags import BagReadReport, BagWriter, read_messages
+from bha_advisor.io.messages import (
     ADVISORY_TYPE,
     STEERING_TYPE,
     SURVEY_TYPE,
@@ -30,7 +29,8 @@ from .messages import (
     survey_from_msg,
     wob_from_msg,
 )
-from .params import build_from_params
+from bha_advisor.io.params import build_from_params
+from bha_advisor.twin.advisor import Advisor, Advisory, AdvisoryFlag, SteeringSample, SurveySample, WobSample
 
 ADVISORY_TOPIC = "/advisory"
 INPUT_TYPES: dict[str, Callable[[Any], WobSample | SteeringSample | SurveySample]] = {
@@ -241,7 +241,7 @@ def replay(
 
     sink = None
     if rerun_path is not None:
-        from .rerun_sink import RerunSink  # rerun-sdk is heavy: import only when asked
+        from bha_advisor.view.rerun_sink import RerunSink  # rerun-sdk is heavy: import only when asked
 
         sink = RerunSink.to_file(model, rerun_path, recording_id=Path(bag).stem)
     with BagWriter(out / advisories_name) as writer:

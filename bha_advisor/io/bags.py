@@ -2,7 +2,7 @@
 
 Schemas are the ``.msg`` texts of ``msg_defs/`` with their dependencies appended the way
 rosbag2 does it (a line of 80 ``=``, then ``MSG: pkg/Name`` and that message's text).
-Messages are encoded by the compiled encoder of :mod:`bha_advisor.cdr` and decoded by
+Messages are encoded by the compiled encoder of :mod:`bha_advisor.io.cdr` and decoded by
 mcap-ros2-support, both from those schemas; the bytes equal what rclpy serializes but for the
 alignment padding, which Fast-CDR leaves uninitialized (``tests/test_bags.py`` checks it).
 
@@ -27,8 +27,8 @@ from mcap.writer import CompressionType
 from mcap.writer import Writer as McapWriter
 from mcap_ros2._dynamic import generate_dynamic
 
-from .cdr import compile_encoder
-from .errors import BhaAdvisorError
+from bha_advisor.errors import BhaAdvisorError
+from bha_advisor.io.cdr import compile_encoder
 
 PROFILE = "ros2"
 MESSAGE_ENCODING = "cdr"
@@ -41,7 +41,7 @@ _PRIMITIVES = {"bool", "byte", "char", "float32", "float64", "int8", "uint8", "i
 
 
 def _msg_search_path() -> list[Path]:
-    here = Path(__file__).resolve().parent
+    here = Path(__file__).resolve().parents[1]  # the bha_advisor package
     roots = [here.parent / "msg_defs", Path(sys.prefix) / "share" / "bha_advisor" / "msg_defs"]
     out = []
     for root in roots:
@@ -149,7 +149,7 @@ def _codec(type_name: str, text: str | None = None) -> _Codec:
 def encode(type_name: str, message: Any) -> bytes:
     """CDR bytes of a message (a dict or an object with the fields) of ``pkg/msg/Name``.
 
-    Uses the compiled encoder of :mod:`bha_advisor.cdr` (the same bytes as
+    Uses the compiled encoder of :mod:`bha_advisor.io.cdr` (the same bytes as
     mcap-ros2-support's, about ten times faster).
     """
     c = _codec(type_name)

@@ -9,8 +9,7 @@ from bha_advisor_msgs.msg import SteeringCommand, SurveyStation, WeightOnBit
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 
-from .advisor import Advisory, SteeringSample, SurveySample, WobSample
-from .messages import (
+from bha_advisor.io.messages import (
     NS_PER_S,
     advisory_fields,
     sample_to_dict,
@@ -19,6 +18,7 @@ from .messages import (
     survey_from_msg,
     wob_from_msg,
 )
+from bha_advisor.twin.advisor import Advisory, SteeringSample, SurveySample, WobSample
 
 __all__ = ["advisory_to_msg", "diagnostics_msg", "stamp_ns", "steering_from_msg", "steering_to_msg",
            "survey_from_msg", "survey_to_msg", "time_msg", "wob_from_msg", "wob_to_msg"]

@@ -9,7 +9,7 @@ from __future__ import annotations
 import math
 from typing import Any
 
-from .advisor import SteeringSample, SurveySample, WobSample
+from bha_advisor.twin.advisor import SteeringSample, SurveySample, WobSample
 
 NS_PER_S = 1_000_000_000
 
