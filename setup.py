@@ -45,6 +45,8 @@ setup(
             "ros-jazzy-python-cmake-module>=0.11,<1",
             "catkin-pkg>=1.0,<2",
         ],
+        # Optional: a WITS0 serial line for bha_advisor_wits_bridge (wits.source: serial).
+        "serial": ["pyserial>=3.5,<4"],
         "test": [
             "pytest>=8,<10",
             "ruff==0.17.7",
@@ -54,6 +56,8 @@ setup(
             "colcon-common-extensions>=0.3,<0.4",
             "websocket-client>=1.8,<2",  # the DevTools protocol, for the real-browser test
             "pillow>=10,<14",  # decode the browser screenshot
+            "hypothesis>=6.100,<7",  # property tests of the WITS codec
+            "pyserial>=3.5,<4",  # the bridge's serial source, tested on a pseudo-terminal
         ],
     },
     zip_safe=True,

@@ -30,3 +30,8 @@ def curvature_to_dls_deg_per_100ft(curvature_per_m: float) -> float:
 def dls_deg_per_30m_to_curvature(dls_deg_per_30m: float) -> float:
     """Dog-leg severity (deg/30 m) to curvature (1/m)."""
     return dls_deg_per_30m / (DEG_PER_RAD * DLS_COURSE_30M_M)
+
+# WITS units (WITS.md): the kilo-decanewton and the kilopound-force.
+N_PER_KDN: float = 10.0 * N_PER_KN  # N / kDN (1 kDN = 10 kN)
+N_PER_LBF: float = 4.4482216152605  # N / lbf (exact, from the pound and standard gravity)
+N_PER_KLB: float = 1000.0 * N_PER_LBF  # N / klbf
