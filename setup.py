@@ -56,7 +56,7 @@ setup(
             "colcon-common-extensions>=0.3,<0.4",
             "websocket-client>=1.8,<2",  # the DevTools protocol, for the real-browser test
             "pillow>=10,<14",  # decode the browser screenshot
-            "hypothesis>=6.100,<7",  # property tests of the WITS codec
+            "hypothesis>=6.100,<7",  # property tests of the WITS codec, the config reader and the parsers
             "pyserial>=3.5,<4",  # the bridge's serial source, tested on a pseudo-terminal
         ],
     },

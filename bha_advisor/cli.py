@@ -14,13 +14,13 @@ from dataclasses import asdict
 from typing import Any
 
 from bha_advisor.errors import BhaAdvisorError, InvalidInputError
-from bha_advisor.io.config import CASE_STUDY_CONFIG, PACKAGE_CONFIG_DIR, load_config
+from bha_advisor.io.config import CASE_STUDY_CONFIG, load_config
 from bha_advisor.model.coefficients import FORMULATIONS, UPPER_CONDITIONS
 from bha_advisor.model.dimensional import Prediction, SteeringAdvice
 from bha_advisor.units import N_PER_KN, N_PER_TONNE_FORCE, RAD_PER_DEG
 
 EXIT_USAGE = 2  # bad input or configuration
-PARAMS_FILE = PACKAGE_CONFIG_DIR / "advisor_params.yaml"
+PARAMS_FILE = CASE_STUDY_CONFIG  # one configuration file for every command (bha_advisor/io/config.py)
 
 
 def _finite_float(text: str) -> float:
@@ -65,8 +65,9 @@ def _print_table(rows: list[tuple[str, str]]) -> None:
 
 
 def _add_common(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--config", default=str(CASE_STUDY_CONFIG),
-                   help="assembly/bit YAML (default: the shipped thesis case study)")
+    p.add_argument("--config", "--params", dest="config", default=str(CASE_STUDY_CONFIG),
+                   help="configuration file, ROS params or engineer form (default: the shipped "
+                        "thesis case study, bha_advisor/config/advisor_params.yaml)")
     p.add_argument("--wob-kn", type=_finite_float, required=True, help="weight on bit (kN)")
     p.add_argument("--inclination-deg", type=_finite_float, required=True,
                    help="BHA chord inclination from vertical (deg)")
@@ -90,8 +91,9 @@ def build_parser() -> argparse.ArgumentParser:
                     help="target signed build rate (deg/30 m; < 0 drops)")
     sim = sub.add_parser("simulate", help="write the deterministic synthetic truth bag")
     sim.add_argument("--out", required=True, help="output .mcap")
-    sim.add_argument("--params", default=None, help="ROS params file of the true assembly "
-                     "(default: bha_advisor/config/advisor_params.yaml)")
+    sim.add_argument("--params", "--config", dest="params", default=None,
+                     help="configuration file of the true assembly (default: "
+                          "bha_advisor/config/advisor_params.yaml)")
     sim.add_argument("--truth", default=None, help="also write the truth at every sample as JSON")
     sim.add_argument("--seed", type=int, default=7, help="noise seed (default 7)")
     vb = sub.add_parser("volve-bag", help="build a replay bag from the Volve F-9 A CSVs")
@@ -103,7 +105,8 @@ def build_parser() -> argparse.ArgumentParser:
     rp = sub.add_parser("replay", help="replay a bag offline through the advisor")
     rp.add_argument("bag")
     rp.add_argument("--out", required=True, help="output folder (advisories.mcap, summary.json)")
-    rp.add_argument("--params", default=None, help="ROS params file (default: the shipped one)")
+    rp.add_argument("--params", "--config", dest="params", default=None,
+                    help="configuration file, ROS params or engineer form (default: the shipped one)")
     rp.add_argument("--rerun", default=None, help="also write a Rerun recording here (.rrd)")
     rp.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
                     help="progress bar (default: on a terminal, for long bags)")
@@ -123,7 +126,8 @@ def build_parser() -> argparse.ArgumentParser:
     rv.add_argument("bag")
     rv.add_argument("--out", required=True)
     cs = sub.add_parser("case-study", help="the thesis case study table (MODEL.md §7)")
-    cs.add_argument("--config", default=str(CASE_STUDY_CONFIG), help="assembly/bit YAML")
+    cs.add_argument("--config", "--params", dest="config", default=str(CASE_STUDY_CONFIG),
+                    help="configuration file (default: the shipped case study)")
     cs.add_argument("--out", default=None, help="also write the table as JSON here")
     return parser
 

@@ -6,6 +6,18 @@ message read off a rig log says what to fix.
 
 from __future__ import annotations
 
+import reprlib
+
+_REPR = reprlib.Repr()
+_REPR.maxstring = 80  # characters of a string value shown in a message
+_REPR.maxother = 80
+_REPR.maxlong = 40  # digits of an integer value shown in a message
+
+
+def bounded_repr(value: object) -> str:
+    """``repr(value)`` cut to a few dozen characters, so an error message stays one short line."""
+    return _REPR.repr(value)
+
 
 class BhaAdvisorError(Exception):
     """Base class of every error raised on purpose by bha_advisor."""
@@ -24,7 +36,7 @@ class InvalidInputError(BhaAdvisorError, ValueError):
         self.field = field
         self.value = value
         self.allowed = allowed
-        msg = f"{field} = {value!r} is invalid: allowed {allowed}"
+        msg = f"{field} = {bounded_repr(value)} is invalid: allowed {allowed}"
         if detail:
             msg += f" ({detail})"
         super().__init__(msg)
@@ -38,4 +50,4 @@ class ConfigError(BhaAdvisorError, ValueError):
         self.key = key
         self.value = value
         self.reason = reason
-        super().__init__(f"{source}: key '{key}' = {value!r}: {reason}")
+        super().__init__(f"{source}: key '{key}' = {bounded_repr(value)}: {reason}")

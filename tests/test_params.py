@@ -2,11 +2,29 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import pytest
 
-from bha_advisor.io.params import PARAMS, SPECS, ParameterError, build_from_params, defaults
+from bha_advisor.io.config import CASE_STUDY_CONFIG
+from bha_advisor.io.params import (
+    PARAMS,
+    SPECS,
+    ParameterError,
+    build_from_params,
+    check_value,
+    params_from_yaml,
+)
+from bha_advisor.model.coefficients import FORMULATIONS, UPPER_CONDITIONS
+from bha_advisor.model.dimensional import (
+    HOLD_BAND_DEG_PER_30M,
+    STEEL_DENSITY_KG_M3,
+    STEEL_YOUNGS_MODULUS_PA,
+    Assembly,
+    Bit,
+)
+from bha_advisor.twin.settings import AdvisorSettings
 
 # Parameters that are not SI-unit-suffixed by nature: strings, booleans and pure numbers.
 UNITLESS = {"1", "bool", "", "messages"}
@@ -50,4 +68,33 @@ def test_invalid_parameters_are_named(name: str, value: object, reason: str) -> 
 
 
 def test_specs_and_defaults_agree() -> None:
-    assert set(defaults()) == set(SPECS) and len(SPECS) == len(PARAMS)
+    """The table's defaults are the pure layer's defaults, each inside its own range."""
+    assert len(SPECS) == len(PARAMS)  # no name declared twice
+    for spec in PARAMS:
+        check_value(spec, spec.default)  # raises if a default is outside its range or choices
+    _, settings = build_from_params({})
+    for f in dataclasses.fields(AdvisorSettings):
+        spec = SPECS[f"advisor.{f.name}"]  # every setting has its parameter
+        assert spec.default == f.default == getattr(settings, f.name), f.name
+    model, _ = build_from_params({})
+    hold_band = SPECS["model.hold_band_deg_per_30m"].default
+    assert hold_band == HOLD_BAND_DEG_PER_30M == model.hold_band_deg_per_30m
+    assert SPECS["assembly.youngs_modulus_pa"].default == STEEL_YOUNGS_MODULUS_PA
+    assert SPECS["assembly.steel_density_kg_m3"].default == STEEL_DENSITY_KG_M3
+    assert SPECS["model.formulation"].choices == FORMULATIONS
+    assert SPECS["model.upper"].choices == UPPER_CONDITIONS
+    for name, value in (("bit.g0_n_m", "g0_n_m"), ("bit.g2_n", "g2_n"), ("bit.overgauge0", "overgauge0"),
+                        ("assembly.first_stabilizer", "first_stabilizer")):
+        owner = Bit if name.startswith("bit.") else Assembly
+        default = {f.name: f.default for f in dataclasses.fields(owner)}[value]
+        assert SPECS[name].default == default, name
+
+
+def test_shipped_file_differs_from_the_defaults_only_where_it_says() -> None:
+    """The shipped case study is the table's defaults, except the target build rate and the executor."""
+    shipped = params_from_yaml(CASE_STUDY_CONFIG)
+    changed = {k for k, v in shipped.items()
+               if k in SPECS and (v != SPECS[k].default if isinstance(v, (str, bool))
+                                  else v != pytest.approx(SPECS[k].default, rel=1e-12))}
+    assert changed == {"advisor.target_build_rate_deg_per_30m"}
+    assert set(shipped) - set(SPECS) == {"executor"}

@@ -1,7 +1,10 @@
-# Parameters of bha_advisor_node for the thesis case study (Gyrodata Well-Guide 7-100 in an
-# 8 1/2 in hole, ../shared/MODEL.md §7), in SI units. Load with
+# The thesis case study (Part IV): Gyrodata Well-Guide 7-100 Series in an 8 1/2 in hole, read
+# per docs/model.md ("The case study"), in SI units. This one file is the configuration of every
+# command: `bha-advisor predict/steer/case-study --config`, `simulate/replay --params`, and
 #   bha_advisor_node --ros-args --params-file bha_advisor/config/advisor_params.yaml
 # Floating-point parameters must be written with a decimal point (ROS parameters are typed).
+# The CLI also reads an engineer form of the same table (no node section; lengths in _m, _ft or
+# _in, forces in _n or _kn): see bha_advisor/io/config.py and README "Configuration".
 bha_advisor:
   ros__parameters:
     assembly:
@@ -21,7 +24,7 @@ bha_advisor:
       force_max_n: 7500.0             # Table 7: max RSS force 7.5 kN
     bit:
       radius_m: 0.10795               # 4.25 in (8 1/2 in bit)
-      gauge_height_m: 0.2159          # 8.5 in (MODEL.md §7 reading of Table 7)
+      gauge_height_m: 0.2159          # 8.5 in (docs/model.md reading of Table 7)
       xi: 75.0
       g1_n: 10000.0                   # frictional threshold G1 = 10 kN
       g0_n_m: 0.0

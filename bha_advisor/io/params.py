@@ -12,13 +12,12 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import yaml
-
-from bha_advisor.errors import BhaAdvisorError, InvalidInputError
+from bha_advisor.errors import BhaAdvisorError, ConfigError, InvalidInputError, bounded_repr
+from bha_advisor.io.safeyaml import read_yaml
 from bha_advisor.model.coefficients import FORMULATIONS, UPPER_CONDITIONS
 from bha_advisor.model.dimensional import Assembly, Bit, StationaryModel
 from bha_advisor.twin.settings import AdvisorSettings
-from bha_advisor.units import M_PER_FT, M_PER_IN
+from bha_advisor.units import M_PER_FT, M_PER_IN, N_PER_KN
 
 ParamValue = float | int | bool | str
 
@@ -44,7 +43,7 @@ class ParameterError(BhaAdvisorError, ValueError):
         self.name = name
         self.value = value
         self.reason = reason
-        super().__init__(f"parameter '{name}' = {value!r}: {reason}")
+        super().__init__(f"parameter '{name}' = {bounded_repr(value)}: {reason}")
 
 
 _CASE_FT = 3.75 * M_PER_FT  # m, lambda1 = lambda2 = lambda4 of the thesis case study
@@ -198,7 +197,11 @@ def check_value(spec: ParamSpec, value: Any) -> None:
         raise ParameterError(spec.name, value, f"must be a number ({spec.unit})")
     if isinstance(d, int) and not isinstance(value, int):
         raise ParameterError(spec.name, value, "must be an integer")
-    if not math.isfinite(float(value)):
+    try:
+        finite = math.isfinite(float(value))
+    except OverflowError:  # an integer beyond the float range
+        raise ParameterError(spec.name, value, "too large for a number") from None
+    if not finite:
         raise ParameterError(spec.name, value, "must be finite")
     if spec.low is not None and spec.high is not None and not spec.low <= value <= spec.high:
         raise ParameterError(spec.name, value, f"outside [{spec.low:g}, {spec.high:g}] {spec.unit}")
@@ -227,32 +230,203 @@ _FIELD_TO_PARAM = {
 }
 
 
-def params_from_yaml(path: str | Path, node_name: str = "bha_advisor") -> dict[str, Any]:
-    """The parameters of one node in a ROS params file, flattened to dotted names.
+NODE_NAME = "bha_advisor"  # the node's name, and the section a params file gives it
+_ROS_KEY = "ros__parameters"
+
+# The engineer-friendly form: the same table, with a length in m, ft or in and a force in N or kN.
+# The key suffix replaces the SI suffix of the parameter name (``bit.radius_m`` -> ``bit.radius_in``).
+UNIT_ALTERNATIVES: dict[str, dict[str, float]] = {
+    "m": {"_m": 1.0, "_ft": M_PER_FT, "_in": M_PER_IN},
+    "N": {"_n": 1.0, "_kn": N_PER_KN},
+}
+
+
+def engineer_keys() -> dict[str, tuple[str, float]]:
+    """Every key of the engineer form -> (parameter name, factor to SI), generated from PARAMS."""
+    keys: dict[str, tuple[str, float]] = {}
+    for spec in PARAMS:
+        alternatives = UNIT_ALTERNATIVES.get(spec.unit, {})
+        si_suffix = next((s for s in alternatives if spec.name.endswith(s) and alternatives[s] == 1.0), None)
+        if si_suffix is None:
+            keys[spec.name] = (spec.name, 1.0)
+            continue
+        stem = spec.name[: -len(si_suffix)]
+        for suffix, factor in alternatives.items():
+            keys[stem + suffix] = (spec.name, factor)
+    return keys
+
+
+def to_engineer_form(values: Mapping[str, Any], units: Mapping[str, str]) -> dict[str, Any]:
+    """A nested engineer-form document of ``values``, with the unit of each kind chosen by ``units``.
+
+    ``units`` maps a table unit to a key suffix, e.g. ``{"m": "_ft", "N": "_kn"}``; this is the
+    inverse of :func:`params_from_document` on that form.
+    """
+    doc: dict[str, Any] = {}
+    for spec in PARAMS:
+        if spec.name not in values:
+            continue
+        value = values[spec.name]
+        key = spec.name
+        suffix = units.get(spec.unit)
+        alternatives = UNIT_ALTERNATIVES.get(spec.unit, {})
+        if suffix is not None and suffix in alternatives:
+            si_suffix = next(s for s in alternatives if alternatives[s] == 1.0)
+            key = spec.name[: -len(si_suffix)] + suffix
+            value = float(value) / alternatives[suffix]
+        section, _, rest = key.partition(".")
+        doc.setdefault(section, {})[rest] = value
+    return doc
+
+
+def _flatten(prefix: str, d: Mapping[Any, Any], out: dict[str, Any], source: str) -> None:
+    for k, v in d.items():
+        if not isinstance(k, str):
+            raise ConfigError(source, f"{prefix}{k!r}", k, "a parameter name must be a string")
+        name = f"{prefix}{k}"
+        if isinstance(v, dict):
+            _flatten(name + ".", v, out, source)
+        elif name in out:
+            raise ConfigError(source, name, v, "given twice")
+        else:
+            out[name] = v
+
+
+def _section_matches(key: str, node_fqn: str) -> bool:
+    """Whether a params-file section key applies to the node, by rcl's rules.
+
+    A key without a leading ``/`` is taken from the root namespace; ``*`` matches one name
+    token and ``**`` any number of tokens (``/**`` is every node).
+    """
+    pattern = [t for t in (key if key.startswith("/") else "/" + key).split("/") if t]
+    tokens = [t for t in node_fqn.split("/") if t]
+
+    def match(i: int, j: int) -> bool:
+        if i == len(pattern):
+            return j == len(tokens)
+        if pattern[i] == "**":
+            return any(match(i + 1, k) for k in range(j, len(tokens) + 1))
+        if j < len(tokens) and pattern[i] in ("*", tokens[j]):
+            return match(i + 1, j + 1)
+        return False
+
+    return match(0, 0)
+
+
+def ros_sections(doc: Any, node_fqn: str, source: str) -> list[tuple[str, dict[str, Any]]]:
+    """The ``ros__parameters`` sections of a ROS params document that apply to the node.
+
+    In the order rcl applies them: wildcard sections first, then the node's own, each in file
+    order (a later value wins).
 
     Raises:
-        ParameterError: the file cannot be read, is not YAML, or has no section for the node.
+        ConfigError: the document is not a params file, or no section applies to the node.
     """
-    try:
-        doc = yaml.safe_load(Path(path).read_text(encoding="utf-8"))
-    except (OSError, yaml.YAMLError) as exc:
-        raise ParameterError(str(path), None, f"cannot read the params file: {exc}") from None
-    section = doc.get(node_name, {}) if isinstance(doc, dict) else None
-    params = section.get("ros__parameters") if isinstance(section, dict) else None
-    if not isinstance(params, dict):
-        raise ParameterError(f"{node_name}.ros__parameters", None, f"missing in {path}")
+    if not isinstance(doc, dict):
+        raise ConfigError(source, "<document>", type(doc).__name__, "must be a mapping of node names")
+    found: list[tuple[str, dict[str, Any]]] = []
+    for key, section in doc.items():
+        if not (isinstance(section, dict) and _ROS_KEY in section):
+            raise ConfigError(source, str(key), type(section).__name__,
+                              f"a node section must hold '{_ROS_KEY}'")
+        extra = sorted(map(str, set(section) - {_ROS_KEY}))
+        if extra:
+            raise ConfigError(source, f"{key}.{extra[0]}", section[extra[0]],
+                              f"unexpected beside '{_ROS_KEY}'")
+        params = section[_ROS_KEY]
+        if not isinstance(params, dict):
+            raise ConfigError(source, f"{key}.{_ROS_KEY}", params, "must be a mapping of parameters")
+        if _section_matches(str(key), node_fqn):
+            found.append((str(key), params))
+    if not found:
+        names = ", ".join(map(str, doc)) or "none"
+        raise ConfigError(source, "<sections>", names, f"no section applies to node {node_fqn} "
+                          f"(give '{node_fqn.rsplit('/', 1)[-1]}:', '{node_fqn}:' or '/**:')")
+    found.sort(key=lambda kv: "*" not in kv[0])  # stable: wildcards first, then the node's own
+    return found
+
+
+def _check_ros_type(name: str, value: Any, source: str) -> None:
+    """ROS parameters are typed: a float parameter written as ``7500`` is an integer to rcl."""
+    spec = SPECS.get(name)
+    if spec is None or isinstance(spec.default, (bool, str)):
+        return
+    if isinstance(spec.default, float) and isinstance(value, int) and not isinstance(value, bool):
+        raise ConfigError(source, name, value, f"write {value}.0: a ROS parameter of type double "
+                          "needs a decimal point (the node would refuse an integer)")
+
+
+def is_ros_document(doc: Any) -> bool:
+    """Whether a parsed document is in the ROS params form (node -> ros__parameters)."""
+    return isinstance(doc, dict) and any(isinstance(v, dict) and _ROS_KEY in v for v in doc.values())
+
+
+def params_from_document(doc: Any, source: str = "<memory>", node_name: str = NODE_NAME) -> dict[str, Any]:
+    """The node's parameters, flattened to dotted names, from either form of the configuration.
+
+    - ROS form: ``bha_advisor:`` (or ``/bha_advisor:``, ``/**:``) -> ``ros__parameters:`` ->
+      the parameters, nested by their dotted names, SI units, as the node reads it.
+    - Engineer form: the same nesting without the node section, lengths and forces in any of
+      the units of :data:`UNIT_ALTERNATIVES` (``length_ft``, ``g1_kn``).
+
+    Names are checked against the table; values are checked by :func:`build_from_params`.
+
+    Raises:
+        ConfigError: an unknown key, a key given twice (in two units), a mistyped value.
+    """
+    node_fqn = node_name if node_name.startswith("/") else "/" + node_name
     flat: dict[str, Any] = {}
-
-    def walk(prefix: str, d: dict[str, Any]) -> None:
-        for k, v in d.items():
-            name = f"{prefix}{k}"
-            if isinstance(v, dict):
-                walk(name + ".", v)
-            else:
-                flat[name] = v
-
-    walk("", params)
+    if is_ros_document(doc):
+        for _, params in ros_sections(doc, node_fqn, source):
+            section: dict[str, Any] = {}
+            _flatten("", params, section, source)
+            for name, value in section.items():
+                _check_ros_type(name, value, source)
+            flat.update(section)
+        return flat
+    if not isinstance(doc, dict):
+        raise ConfigError(source, "<document>", type(doc).__name__,
+                          f"must be a mapping: '{node_name}: {_ROS_KEY}: ...' or the engineer form")
+    raw: dict[str, Any] = {}
+    _flatten("", doc, raw, source)
+    keys = engineer_keys()
+    for key, value in raw.items():
+        if key not in keys:
+            if key in NODE_ONLY_PARAMS:
+                flat[key] = value
+                continue
+            raise ConfigError(source, key, value, "unknown key" + _suggest(key, keys))
+        name, factor = keys[key]
+        if name in flat:
+            raise ConfigError(source, key, value, f"'{name}' given twice (in two units)")
+        if factor != 1.0:
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise ConfigError(source, key, value, f"must be a number ({key.rsplit('_', 1)[-1]})")
+            try:
+                value = float(value) * factor
+            except OverflowError:
+                raise ConfigError(source, key, value, "too large") from None
+        flat[name] = value
     return flat
+
+
+def _suggest(key: str, keys: Mapping[str, object]) -> str:
+    import difflib
+
+    close = difflib.get_close_matches(key, list(keys), n=1)
+    return f"; did you mean '{close[0]}'?" if close else ""
+
+
+def params_from_yaml(path: str | Path, node_name: str = NODE_NAME) -> dict[str, Any]:
+    """The node's parameters from a configuration file (either form), flattened to dotted names.
+
+    The file is read by :func:`bha_advisor.io.safeyaml.read_yaml` (UTF-8, no aliases, no
+    duplicate keys, bounded size and depth).
+
+    Raises:
+        ConfigError: the file cannot be read, is not acceptable YAML, or has no section for the node.
+    """
+    return params_from_document(read_yaml(path), str(path), node_name)
 
 
 def build_from_params(values: Mapping[str, Any]) -> tuple[StationaryModel, AdvisorSettings]:
