@@ -50,4 +50,4 @@ class ConfigError(BhaAdvisorError, ValueError):
         self.key = key
         self.value = value
         self.reason = reason
-        super().__init__(f"{source}: key '{key}' = {bounded_repr(value)}: {reason}")
+        super().__init__(f"{source}: key {bounded_repr(key)} = {bounded_repr(value)}: {reason}")

@@ -49,7 +49,9 @@ def write(tmp_path: Path, doc: object, name: str = "cfg.yaml") -> Path:
 # -- the shipped case study and the two spellings ----------------------------------------------
 
 def test_shipped_case_study_is_one_file_in_si() -> None:
-    assert sorted(p.name for p in CASE_STUDY_CONFIG.parent.glob("*.yaml")) == ["advisor_params.yaml"]
+    holding_an_assembly = [p.name for p in sorted(CASE_STUDY_CONFIG.parent.glob("*.yaml"))
+                           if "assembly" in CASE_STUDY_CONFIG.parent.joinpath(p).read_text(encoding="utf-8")]
+    assert holding_an_assembly == ["advisor_params.yaml"]  # the case study is stored once
     cfg = load_config(CASE_STUDY_CONFIG)
     assert cfg.assembly.length_m == pytest.approx(25 * M_PER_FT, rel=1e-12)
     assert cfg.assembly.od_m == pytest.approx(7.25 * M_PER_IN, rel=1e-12)

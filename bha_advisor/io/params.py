@@ -43,7 +43,7 @@ class ParameterError(BhaAdvisorError, ValueError):
         self.name = name
         self.value = value
         self.reason = reason
-        super().__init__(f"parameter '{name}' = {bounded_repr(value)}: {reason}")
+        super().__init__(f"parameter {bounded_repr(name)} = {bounded_repr(value)}: {reason}")
 
 
 _CASE_FT = 3.75 * M_PER_FT  # m, lambda1 = lambda2 = lambda4 of the thesis case study
