@@ -78,6 +78,20 @@ def _add_common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--json", action="store_true", help="print one JSON object")
 
 
+def _add_import_parser(sub: Any) -> None:
+    """The ``import`` subcommand (logic in bha_advisor/io/importers)."""
+    im = sub.add_parser("import", help="build an input bag from a real well's surveys and drilling log")
+    im.add_argument("--surveys", required=True, help="WITSML 1.4.1 trajectory XML or survey CSV")
+    im.add_argument("--log", required=True, help="drilling log: CSV (with --log-map), LAS 2.0 or WITSML log")
+    im.add_argument("--log-map", default=None, help="column map YAML (e.g. bags/volve_usrop_map.yaml)")
+    im.add_argument("--params", default=None, help="ROS params file: actuator.force_max_n for steer ratios")
+    im.add_argument("--surveys-format", choices=("auto", "witsml", "csv"), default="auto")
+    im.add_argument("--log-format", choices=("auto", "csv", "las", "witsml"), default="auto")
+    im.add_argument("--md-from", type=_finite_float, default=-math.inf, help="first log MD kept (m)")
+    im.add_argument("--md-to", type=_finite_float, default=math.inf, help="MD limit (m, exclusive)")
+    im.add_argument("--out", required=True, help="output .mcap (written atomically, never an input)")
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="bha-advisor", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -96,12 +110,6 @@ def build_parser() -> argparse.ArgumentParser:
                           "bha_advisor/config/advisor_params.yaml)")
     sim.add_argument("--truth", default=None, help="also write the truth at every sample as JSON")
     sim.add_argument("--seed", type=int, default=7, help="noise seed (default 7)")
-    vb = sub.add_parser("volve-bag", help="build a replay bag from the Volve F-9 A CSVs")
-    vb.add_argument("--log", required=True, help="USROP_A_0_F-9A_depth.csv")
-    vb.add_argument("--surveys", required=True, help="F-9A_trajectory.csv")
-    vb.add_argument("--md-from", type=_finite_float, default=0.0, help="first MD (m)")
-    vb.add_argument("--md-to", type=_finite_float, default=1e9, help="MD limit (m, exclusive)")
-    vb.add_argument("--out", required=True, help="output .mcap")
     rp = sub.add_parser("replay", help="replay a bag offline through the advisor")
     rp.add_argument("bag")
     rp.add_argument("--out", required=True, help="output folder (advisories.mcap, summary.json)")
@@ -125,6 +133,7 @@ def build_parser() -> argparse.ArgumentParser:
     rv = sub.add_parser("recover", help="copy the readable part of a damaged bag into a clean one")
     rv.add_argument("bag")
     rv.add_argument("--out", required=True)
+    _add_import_parser(sub)
     cs = sub.add_parser("case-study", help="the thesis case study table (MODEL.md §7)")
     cs.add_argument("--config", "--params", dest="config", default=str(CASE_STUDY_CONFIG),
                     help="configuration file (default: the shipped case study)")
@@ -189,15 +198,20 @@ def _simulate(args: argparse.Namespace) -> int:
     return 0
 
 
-def _volve_bag(args: argparse.Namespace) -> int:
-    from pathlib import Path
+def _import(args: argparse.Namespace) -> int:
+    from bha_advisor.io.importers.importer import import_well
+    from bha_advisor.io.params import build_from_params
 
-    from bha_advisor.io.volve import build_volve_bag
-
-    info = build_volve_bag(Path(args.log), Path(args.surveys), Path(args.out), args.md_from, args.md_to)
-    print(f"wrote {args.out}: MD {info.md_from_m:.1f}-{info.md_to_m:.1f} m, {info.wob_messages} WOB, "
-          f"{info.survey_messages} surveys, {info.steering_messages} zero steering commands, "
-          f"{info.duration_s / 3600:.1f} h of ROP time base")
+    force_max_n = None
+    if args.params:
+        model, _ = build_from_params(_params(args.params))
+        force_max_n = model.force_max_n
+    rep = import_well(args.surveys, args.log, args.out, log_map=args.log_map,
+                      surveys_format=args.surveys_format, log_format=args.log_format,
+                      force_max_n=force_max_n, md_from_m=args.md_from, md_to_m=args.md_to)
+    print(f"wrote {args.out}")
+    for line in rep.lines():
+        print("  " + line)
     return 0
 
 
@@ -287,8 +301,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``bha-advisor`` console script."""
     args = build_parser().parse_args(argv)
     handlers = {"predict": _predict, "steer": _steer, "case-study": _case_study, "simulate": _simulate,
-                "volve-bag": _volve_bag, "replay": _replay, "play": _play, "record": _record,
-                "recover": _recover}
+                "replay": _replay, "play": _play, "record": _record,
+                "recover": _recover, "import": _import}
     try:
         return handlers[args.command](args)
     except BhaAdvisorError as exc:

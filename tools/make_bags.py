@@ -3,8 +3,9 @@
 Usage: .venv/bin/python tools/make_bags.py [--golden]
 
 - bags/synthetic.mcap: `bha-advisor simulate` with the shipped case-study params.
-- bags/volve_f9a_12in.mcap, bags/volve_f9a_8in.mcap: `bha-advisor volve-bag` from
-  ../shared/data/real (split at the 12 1/4 -> 8 1/2 in bit change at 883 m MD).
+- bags/volve_f9a_12in.mcap, bags/volve_f9a_8in.mcap: `bha-advisor import` of the raw WITSML
+  1.4.1 trajectory and the USROP depth log from ../shared/data/real with the log map
+  bags/volve_usrop_map.yaml (split at the 12 1/4 -> 8 1/2 in bit change at 883 m MD).
 - bags/damaged.mcap: the synthetic bag rewritten in small uncompressed chunks, 64 bytes
   flipped inside the chunk that ends past 70 % of the file, and the file truncated at 90 %.
 - with --golden: tests/golden/synthetic_advisories.json from an offline replay.
@@ -20,7 +21,9 @@ from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
 BAGS = REPO / "bags"
-REAL = REPO.parent / "shared" / "data" / "real"
+# ../shared/data/real beside the checkout (a worktree may sit one folder deeper)
+REAL = next((p / "shared" / "data" / "real" for p in REPO.parents
+             if (p / "shared" / "data" / "real").is_dir()), REPO.parent / "shared" / "data" / "real")
 CLI = Path(sys.executable).with_name("bha-advisor")
 VOLVE_SPLIT_MD_M = 883.0  # m: the bit changes from 12 1/4 in to 8 1/2 in here
 GOLDEN_EVERY = 50  # keep every 50th advisory in the golden file
@@ -61,11 +64,11 @@ def main() -> int:
     BAGS.mkdir(exist_ok=True)
     run("simulate", "--out", str(BAGS / "synthetic.mcap"))
     log = REAL / "volve-usrop" / "USROP_A_0_F-9A_depth.csv"
-    surveys = REAL / "volve-f0nzie" / "F-9A_trajectory.csv"
-    run("volve-bag", "--log", str(log), "--surveys", str(surveys), "--md-to", str(VOLVE_SPLIT_MD_M),
-        "--out", str(BAGS / "volve_f9a_12in.mcap"))
-    run("volve-bag", "--log", str(log), "--surveys", str(surveys), "--md-from", str(VOLVE_SPLIT_MD_M),
-        "--out", str(BAGS / "volve_f9a_8in.mcap"))
+    surveys = REAL / "volve-f0nzie" / "F-9A_trajectory_witsml141.xml"
+    volve = ["import", "--surveys", str(surveys), "--log", str(log),
+             "--log-map", str(BAGS / "volve_usrop_map.yaml")]
+    run(*volve, "--md-to", str(VOLVE_SPLIT_MD_M), "--out", str(BAGS / "volve_f9a_12in.mcap"))
+    run(*volve, "--md-from", str(VOLVE_SPLIT_MD_M), "--out", str(BAGS / "volve_f9a_8in.mcap"))
     make_damaged(BAGS / "synthetic.mcap", BAGS / "damaged.mcap")
     if "--golden" in sys.argv:
         from bha_advisor.io.bags import read_all

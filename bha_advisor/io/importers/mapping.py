@@ -1,0 +1,392 @@
+"""The log map: which column of a drilling log holds which input, in which unit (a YAML file).
+
+A map names, for each field (``md``, ``wob``, ``rop``, ``time``, ``steer_force``,
+``steer_ratio``, ``toolface``), the column or curve mnemonic that holds it, optionally a list
+of candidates (the first present wins), and the unit when the file declares none. Units
+the file declares (LAS curve units, WITSML ``unitList``/``logCurveInfo``, CSV headers with
+``header_units``) are used and must agree with a unit the map also gives. The shipped
+example is ``bags/volve_usrop_map.yaml``; :data:`DEFAULT_MAP` is used without one.
+
+The map is read with ``yaml.safe_load`` semantics and refuses duplicate and unknown keys.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+import yaml
+
+from bha_advisor.errors import ConfigError, InvalidInputError
+from bha_advisor.io.importers.common import NS_PER_S, Column, FloatArray, RawTable, parse_utc_ns
+from bha_advisor.io.importers.units import ANGLE, FORCE, LENGTH, RATIO, SPEED, TIME, factor_to_si
+
+# field -> dimension; "time" is a date-time or an elapsed time
+FIELDS: dict[str, str] = {"md": LENGTH, "wob": FORCE, "rop": SPEED, "time": TIME,
+                          "steer_force": FORCE, "steer_ratio": RATIO, "toolface": ANGLE}
+REQUIRED_FIELDS = ("md", "wob")
+HEADER_UNITS = ("none", "last_word", "brackets")
+INDEX_KINDS = ("auto", "depth", "time")
+FORMATS = ("auto", "csv", "las", "witsml")
+MAX_LISTED_COLUMNS = 12  # columns named in a "missing column" error
+M_PER_S_PER_M_PER_H = 1.0 / 3600.0  # (m/s) per (m/h)
+DEFAULT_START_UTC = "2000-01-01T00:00:00Z"  # ROP-clock origin when the map gives none
+DEFAULT_MIN_ROP_M_PER_H = 1.0  # m/h: floor of the ROP clock (a zero ROP must not stop time)
+DEFAULT_SENSOR_TO_BIT_M = 15.0  # m: assumed MWD survey sensor to bit distance
+DEFAULT_STEER_PERIOD_S = 5.0  # s between zero steering commands when the log has no steering
+
+
+@dataclass(frozen=True)
+class FieldMap:
+    """Where one field is: candidate column names (first present wins) and an optional unit."""
+
+    columns: tuple[str, ...]
+    unit: str | None = None
+
+
+@dataclass(frozen=True)
+class LogMap:
+    """A parsed log map (see the module docstring)."""
+
+    source: str
+    fields: Mapping[str, FieldMap]
+    format: str = "auto"
+    delimiter: str = ","
+    header_units: str = "none"
+    null_values: tuple[str, ...] = ("", "nan", "NaN", "-999.25", "-9999", "-8888")
+    index: str = "auto"
+    time_assume_utc: bool = False
+    start_ns: int = field(default_factory=lambda: parse_utc_ns(DEFAULT_START_UTC, "start_utc"))
+    min_rop_m_per_s: float = DEFAULT_MIN_ROP_M_PER_H * M_PER_S_PER_M_PER_H
+    sensor_to_bit_m: float = DEFAULT_SENSOR_TO_BIT_M
+    steer_period_s: float = DEFAULT_STEER_PERIOD_S
+
+
+DEFAULT_FIELDS: dict[str, FieldMap] = {
+    "md": FieldMap(("DEPT", "DEPTH", "MD", "BITDEP", "DMEA", "md", "Measured Depth", "Bit Depth")),
+    "wob": FieldMap(("WOB", "SWOB", "WOBA", "wob", "Weight on Bit")),
+    "rop": FieldMap(("ROP", "ROPA", "ROP5", "rop", "Rate of Penetration")),
+    "time": FieldMap(("TIME", "DATETIME", "time", "Time")),
+    "steer_force": FieldMap(("RSS_FORCE", "steer_force")),
+    "steer_ratio": FieldMap(("RSS_RATIO", "steer_ratio")),
+    "toolface": FieldMap(("RSS_TF", "TOOLFACE", "toolface")),
+}
+DEFAULT_MAP = LogMap("<default map>", DEFAULT_FIELDS)
+
+
+class _UniqueKeyLoader(yaml.SafeLoader):
+    """SafeLoader that refuses a mapping with the same key twice."""
+
+
+def _construct_mapping(loader: yaml.SafeLoader, node: yaml.MappingNode) -> dict[Any, Any]:
+    seen: set[Any] = set()
+    for key_node, _ in node.value:
+        key = loader.construct_object(key_node)
+        try:
+            duplicate = key in seen
+        except TypeError:
+            raise yaml.constructor.ConstructorError(None, None, f"unhashable key {key!r}",
+                                                    key_node.start_mark) from None
+        if duplicate:
+            raise yaml.constructor.ConstructorError(None, None, f"duplicate key {key!r}", key_node.start_mark)
+        seen.add(key)
+    return loader.construct_mapping(node)
+
+
+_UniqueKeyLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _construct_mapping)
+
+
+def safe_load_unique(text: str, source: str) -> Any:
+    """``yaml.safe_load`` that refuses duplicate keys. Raises ConfigError."""
+    try:
+        return yaml.load(text, Loader=_UniqueKeyLoader)
+    except yaml.YAMLError as exc:
+        raise ConfigError(source, "<yaml>", getattr(exc, "problem", None), f"not valid YAML: {exc}") from None
+
+
+def _field_map(source: str, name: str, raw: Any) -> FieldMap:
+    if isinstance(raw, str):
+        return FieldMap((raw,))
+    if isinstance(raw, list) and raw and all(isinstance(c, str) for c in raw):
+        return FieldMap(tuple(raw))
+    if isinstance(raw, dict):
+        unknown = set(raw) - {"column", "unit"}
+        if unknown:
+            raise ConfigError(source, f"fields.{name}", sorted(unknown), "allowed keys: column, unit")
+        col = raw.get("column")
+        unit = raw.get("unit")
+        cols = [col] if isinstance(col, str) else col
+        if not (isinstance(cols, list) and cols and all(isinstance(c, str) for c in cols)):
+            raise ConfigError(source, f"fields.{name}.column", col, "a column name or a list of names")
+        if unit is not None and not isinstance(unit, str):
+            raise ConfigError(source, f"fields.{name}.unit", unit, "a unit name (string)")
+        if unit is not None:
+            factor_to_si(unit, FIELDS[name], f"{source} fields.{name}")  # refuse unknown units early
+        return FieldMap(tuple(cols), unit)
+    raise ConfigError(source, f"fields.{name}", raw, "a column name, a list of names, or {column, unit}")
+
+
+def _positive(source: str, raw: dict[str, Any], key: str, default: float) -> float:
+    v = raw.get(key, default)
+    if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v) or v <= 0:
+        raise ConfigError(source, key, v, "a finite number > 0")
+    return float(v)
+
+
+def _choice(source: str, raw: dict[str, Any], key: str, choices: Sequence[str], default: str) -> str:
+    v = raw.get(key, default)
+    if v not in choices:
+        raise ConfigError(source, key, v, f"one of {', '.join(choices)}")
+    return str(v)
+
+
+MAP_KEYS = {"format", "delimiter", "header_units", "null_values", "index", "time_assume_utc", "start_utc",
+            "min_rop_m_per_h", "sensor_to_bit_m", "steer_period_s", "fields", "description"}
+
+
+def parse_log_map(raw: Any, source: str) -> LogMap:
+    """Validate a loaded map document. Raises ConfigError naming the key and value."""
+    if not isinstance(raw, dict):
+        raise ConfigError(source, "<document>", type(raw).__name__, "a mapping of keys")
+    unknown = set(raw) - MAP_KEYS
+    if unknown:
+        raise ConfigError(source, sorted(map(str, unknown))[0], None,
+                          f"unknown key; allowed {sorted(MAP_KEYS)}")
+    fields_raw = raw.get("fields")
+    if not isinstance(fields_raw, dict) or not fields_raw:
+        raise ConfigError(source, "fields", fields_raw, f"a mapping of fields ({', '.join(FIELDS)})")
+    fields = {}
+    for name, spec in fields_raw.items():
+        if name not in FIELDS:
+            raise ConfigError(source, f"fields.{name}", spec, f"unknown field; allowed {', '.join(FIELDS)}")
+        fields[name] = _field_map(source, name, spec)
+    for name in REQUIRED_FIELDS:
+        if name not in fields:
+            raise ConfigError(source, f"fields.{name}", None, "required")
+    if "steer_force" in fields and "steer_ratio" in fields:
+        raise ConfigError(source, "fields.steer_ratio", None, "give steer_force or steer_ratio, not both")
+    delimiter = raw.get("delimiter", ",")
+    if not (isinstance(delimiter, str) and len(delimiter) == 1 and delimiter not in "\"\r\n"):
+        raise ConfigError(source, "delimiter", delimiter, "one character (not a quote or newline)")
+    nulls = raw.get("null_values", list(LogMap.null_values))
+    if not (isinstance(nulls, list) and all(isinstance(n, str | int | float) for n in nulls)):
+        raise ConfigError(source, "null_values", nulls, "a list of cell texts")
+    assume_utc = raw.get("time_assume_utc", False)
+    if not isinstance(assume_utc, bool):
+        raise ConfigError(source, "time_assume_utc", assume_utc, "true or false")
+    start = raw.get("start_utc", DEFAULT_START_UTC)
+    try:
+        start_ns = parse_utc_ns(str(start), "start_utc")
+    except InvalidInputError as exc:
+        raise ConfigError(source, "start_utc", start, f"allowed {exc.allowed}") from None
+    return LogMap(
+        source=source, fields=fields,
+        format=_choice(source, raw, "format", FORMATS, "auto"),
+        delimiter=delimiter,
+        header_units=_choice(source, raw, "header_units", HEADER_UNITS, "none"),
+        null_values=tuple(str(n) for n in nulls),
+        index=_choice(source, raw, "index", INDEX_KINDS, "auto"),
+        time_assume_utc=assume_utc, start_ns=start_ns,
+        min_rop_m_per_s=_positive(source, raw, "min_rop_m_per_h", DEFAULT_MIN_ROP_M_PER_H)
+        * M_PER_S_PER_M_PER_H,
+        sensor_to_bit_m=_positive(source, raw, "sensor_to_bit_m", DEFAULT_SENSOR_TO_BIT_M),
+        steer_period_s=_positive(source, raw, "steer_period_s", DEFAULT_STEER_PERIOD_S),
+    )
+
+
+def load_log_map(path: str | Path) -> LogMap:
+    """Read and validate a log map file. Raises ConfigError."""
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ConfigError(str(p), "<file>", str(p), f"cannot be read: {exc}") from None
+    return parse_log_map(safe_load_unique(text, str(p)), str(p))
+
+
+_BRACKETS = re.compile(r"^(.*?)\s*[\[(]([^\[\]()]*)[\])]\s*$")
+
+
+def split_header_unit(header: str, style: str) -> tuple[str, str | None]:
+    """(name, unit) of a CSV header: ``"Weight on Bit kkgf"`` (last_word) or ``"WOB [kN]"`` (brackets)."""
+    h = header.strip()
+    if style == "last_word":
+        parts = h.rsplit(None, 1)
+        return (parts[0], parts[1]) if len(parts) == 2 else (h, None)
+    if style == "brackets":
+        m = _BRACKETS.match(h)
+        return (m.group(1), m.group(2)) if m else (h, None)
+    return h, None
+
+
+@dataclass(frozen=True)
+class LogChannels:
+    """The mapped inputs of a log, in SI, one value per row (NaN where missing)."""
+
+    source: str
+    index: str  # "depth" or "time"
+    md_m: FloatArray
+    wob_n: FloatArray
+    time_ns: npt.NDArray[np.int64] | None = None
+    rop_m_per_s: FloatArray | None = None
+    steer_force_n: FloatArray | None = None
+    steer_ratio: FloatArray | None = None
+    toolface_rad: FloatArray | None = None
+    used: Mapping[str, str] = field(default_factory=dict)  # field -> "column [unit]"
+    skipped: Mapping[str, int] = field(default_factory=dict)
+
+
+def _find(table: RawTable, fm: FieldMap, header_units: str) -> Column | None:
+    for cand in fm.columns:
+        if cand in table.columns:
+            return table.columns[cand]
+    lower = {k.lower(): c for k, c in table.columns.items()}
+    for cand in fm.columns:
+        if cand.lower() in lower:
+            return lower[cand.lower()]
+    if header_units != "none":
+        base = {split_header_unit(k, header_units)[0].lower(): c for k, c in table.columns.items()}
+        for cand in fm.columns:
+            if cand.lower() in base:
+                return base[cand.lower()]
+    return None
+
+
+def _unit_of(table: RawTable, col: Column, fm: FieldMap, name: str, lmap: LogMap) -> str:
+    declared = col.unit
+    if declared is None and lmap.header_units != "none":
+        declared = split_header_unit(col.name, lmap.header_units)[1]
+    where = f"{table.source} column '{col.name}' ({name})"
+    dim = FIELDS[name]
+    if declared is not None and declared.strip() != "":
+        f_file = factor_to_si(declared, dim, where)
+        if fm.unit is not None and factor_to_si(fm.unit, dim, where) != f_file:
+            raise InvalidInputError(f"{where} unit", declared, f"the map's unit '{fm.unit}'",
+                                    "the file and the map disagree")
+        return declared
+    if fm.unit is None:
+        raise InvalidInputError(f"{where} unit", None, f"a {dim} unit",
+                                "the file declares none; give 'unit:' for this field in the log map")
+    return fm.unit
+
+
+def _numbers(table: RawTable, col: Column, name: str, skipped: dict[str, int]) -> FloatArray:
+    if col.numbers is not None:
+        v = np.array(col.numbers, dtype=np.float64)
+    else:
+        assert col.cells is not None
+        nulls = set(table.null_values)
+        v = np.empty(len(col.cells), dtype=np.float64)
+        for k, cell in enumerate(col.cells):
+            c = cell.strip()
+            if c in nulls:
+                v[k] = math.nan
+                continue
+            try:
+                v[k] = float(c)
+            except ValueError:
+                raise InvalidInputError(f"{table.source} row {k + 1} column '{col.name}' ({name})", cell,
+                                        "a number or a null value") from None
+    bad = ~np.isfinite(v) & ~np.isnan(v)
+    if bad.any():
+        skipped[f"{name}: infinite value"] = int(bad.sum())
+        v[bad] = math.nan
+    return v
+
+
+def _times(table: RawTable, col: Column, lmap: LogMap, skipped: dict[str, int]) -> npt.NDArray[np.int64]:
+    where = f"{table.source} column '{col.name}' (time)"
+    cells = col.cells
+    first = next((c.strip() for c in cells if c.strip() not in table.null_values), None) if cells else None
+    numeric = col.numbers is not None
+    if not numeric and first is not None:
+        try:
+            float(first)
+            numeric = True
+        except ValueError:
+            numeric = False
+    out = np.full(table.rows, np.iinfo(np.int64).min, dtype=np.int64)  # min = missing
+    if numeric:
+        unit = _unit_of(table, col, lmap.fields["time"], "time", lmap)
+        factor = factor_to_si(unit, TIME, where)
+        v = _numbers(table, col, "time", skipped)
+        ok = np.isfinite(v)
+        out[ok] = lmap.start_ns + np.round(v[ok] * factor * NS_PER_S).astype(np.int64)
+        return out
+    assert cells is not None
+    nulls = set(table.null_values)
+    for k, c in enumerate(cells):
+        if c.strip() not in nulls:
+            out[k] = parse_utc_ns(c, f"{table.source} row {k + 1} column '{col.name}' (time)",
+                                  lmap.time_assume_utc)
+    return out
+
+
+MISSING_NS = int(np.iinfo(np.int64).min)  # a missing time in LogChannels.time_ns
+
+
+def map_log(table: RawTable, lmap: LogMap) -> LogChannels:
+    """Find the mapped columns, convert them to SI from their declared units.
+
+    Raises:
+        InvalidInputError: a required column missing (naming the candidates and what the file
+            has), an unknown or contradictory unit, a non-numeric cell, a column without any
+            value.
+    """
+    skipped = dict(table.skipped)
+    found: dict[str, Column] = {}
+    for name, fm in lmap.fields.items():
+        col = _find(table, fm, lmap.header_units)
+        if col is not None:
+            found[name] = col
+    index_field = {"depth": "md", "time": "time"}.get(table.index_kind or "")
+    if index_field and index_field not in found and table.index_name is not None:
+        found[index_field] = table.columns[table.index_name]  # the file's own index curve
+    for name in REQUIRED_FIELDS:
+        if name not in found:
+            have = list(table.columns)
+            listed = ", ".join(repr(h) for h in have[:MAX_LISTED_COLUMNS])
+            more = f" and {len(have) - MAX_LISTED_COLUMNS} more" if len(have) > MAX_LISTED_COLUMNS else ""
+            named = " or ".join(repr(c) for c in lmap.fields[name].columns)
+            raise InvalidInputError(f"{table.source} field '{name}'", None, f"a column named {named}",
+                                    f"the file has {listed}{more}")
+    index = lmap.index
+    if index == "auto":
+        index = table.index_kind or ("time" if "time" in found else "depth")
+    if index == "time" and "time" not in found:
+        raise InvalidInputError(f"{table.source} field 'time'", None,
+                                f"a column named {' or '.join(map(repr, lmap.fields['time'].columns))}",
+                                "the map says the log is time-indexed")
+    values: dict[str, FloatArray] = {}
+    used: dict[str, str] = {}
+    for name, col in found.items():
+        if name == "time":
+            continue
+        unit = _unit_of(table, col, lmap.fields[name], name, lmap)
+        v = _numbers(table, col, name, skipped) * factor_to_si(unit, FIELDS[name], table.source)
+        if not np.isfinite(v).any():
+            raise InvalidInputError(f"{table.source} column '{col.name}' ({name})", "all missing",
+                                    "at least one finite value",
+                                    f"{table.rows} rows, every one empty or null")
+        values[name] = v
+        used[name] = f"{col.name} [{unit}]"
+    time_ns = None
+    if index == "time":
+        time_ns = _times(table, found["time"], lmap, skipped)
+        if not (time_ns != MISSING_NS).any():
+            raise InvalidInputError(f"{table.source} column '{found['time'].name}' (time)", "all missing",
+                                    "at least one time")
+        used["time"] = found["time"].name
+    elif "rop" not in values:
+        raise InvalidInputError(f"{table.source} field 'rop'", None,
+                                f"a column named {' or '.join(map(repr, lmap.fields['rop'].columns))}",
+                                "a depth-indexed log needs the rate of penetration for its time base")
+    return LogChannels(table.source, index, values["md"], values["wob"], time_ns, values.get("rop"),
+                       values.get("steer_force"), values.get("steer_ratio"), values.get("toolface"),
+                       used, skipped)
