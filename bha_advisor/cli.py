@@ -17,7 +17,7 @@ from bha_advisor.errors import BhaAdvisorError, InvalidInputError
 from bha_advisor.io.config import CASE_STUDY_CONFIG, load_config
 from bha_advisor.model.coefficients import FORMULATIONS, UPPER_CONDITIONS
 from bha_advisor.model.dimensional import Prediction, SteeringAdvice
-from bha_advisor.units import N_PER_KN, N_PER_TONNE_FORCE, RAD_PER_DEG
+from bha_advisor.units import DEG_PER_RAD, N_PER_KN, N_PER_TONNE_FORCE, RAD_PER_DEG
 
 EXIT_USAGE = 2  # bad input or configuration
 PARAMS_FILE = CASE_STUDY_CONFIG  # one configuration file for every command (bha_advisor/io/config.py)
@@ -39,9 +39,18 @@ def _inclination_rad(deg: float) -> float:
     return deg * RAD_PER_DEG
 
 
+def _strict_json(value: Any) -> Any:
+    """NaN/inf floats (an undefined turn rate, a planar toolface) to None: strict JSON null."""
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, dict):
+        return {k: _strict_json(v) for k, v in value.items()}
+    return value
+
+
 def prediction_to_dict(p: Prediction) -> dict[str, Any]:
-    """A JSON-ready dict of a prediction (flags as int mask and names)."""
-    d = asdict(p)
+    """A JSON-ready dict of a prediction (flags as int mask and names; NaN as null)."""
+    d: dict[str, Any] = _strict_json(asdict(p))
     d["flags"] = int(p.flags)
     d["flag_names"] = [f.name for f in type(p.flags) if f.value and f in p.flags]
     d["reasons"] = list(p.reasons)
@@ -49,8 +58,8 @@ def prediction_to_dict(p: Prediction) -> dict[str, Any]:
 
 
 def steering_to_dict(s: SteeringAdvice) -> dict[str, Any]:
-    """A JSON-ready dict of steering advice, forces also in kN."""
-    d = asdict(s)
+    """A JSON-ready dict of steering advice, forces also in kN (NaN as null)."""
+    d: dict[str, Any] = _strict_json(asdict(s))
     d["flags"] = int(s.flags)
     d["flag_names"] = [f.name for f in type(s.flags) if f.value and f in s.flags]
     d["reasons"] = list(s.reasons)
@@ -99,10 +108,16 @@ def build_parser() -> argparse.ArgumentParser:
     _add_common(pr)
     pr.add_argument("--rss-force-kn", type=_finite_float, required=True,
                     help="RSS actuator force (kN), > 0 toward the low side (builds)")
+    pr.add_argument("--toolface-deg", type=_finite_float, default=None,
+                    help="steering toolface (deg; 0 high side, 90 right): 3D toolface "
+                         "superposition (default: planar, the force in the build plane)")
     st = sub.add_parser("steer", help="force that reaches a target build rate")
     _add_common(st)
     st.add_argument("--target-dls-deg-per-30m", type=_finite_float, required=True,
                     help="target signed build rate (deg/30 m; < 0 drops)")
+    st.add_argument("--target-turn-deg-per-30m", type=_finite_float, default=None,
+                    help="target turn rate (deg/30 m; > 0 right): the 3D inverse gives force "
+                         "and toolface (default: planar, signed force)")
     sim = sub.add_parser("simulate", help="write the deterministic synthetic truth bag")
     sim.add_argument("--out", required=True, help="output .mcap")
     sim.add_argument("--params", "--config", dest="params", default=None,
@@ -255,11 +270,22 @@ def _recover(args: argparse.Namespace) -> int:
 def _predict(args: argparse.Namespace) -> int:
     cfg = load_config(args.config)
     model = cfg.build_model(args.formulation, args.upper)
+    toolface = math.nan if args.toolface_deg is None else args.toolface_deg * RAD_PER_DEG
     p = model.predict(args.wob_kn * N_PER_KN, args.rss_force_kn * N_PER_KN,
-                      _inclination_rad(args.inclination_deg))
+                      _inclination_rad(args.inclination_deg), toolface)
     if args.json:
         print(json.dumps(prediction_to_dict(p)))
         return 0
+    rows_3d = [] if math.isnan(toolface) else [
+        ("model", p.model_label),
+        ("turn rate", f"{p.turn_rate_deg_per_30m:+.4f} deg/30 m  "
+                      f"{p.turn_rate_deg_per_100ft:+.4f} deg/100 ft  (> 0 right)"),
+        ("total DLS", f"{p.dls_deg_per_30m:.4f} deg/30 m  {p.dls_deg_per_100ft:.4f} deg/100 ft"),
+        ("build / right curvature", f"{p.build_curvature_per_m:+.4e} / "
+                                    f"{p.right_curvature_per_m:+.4e} 1/m"),
+        ("curvature toolface", f"{p.curvature_toolface_rad * DEG_PER_RAD:+.2f} deg"),
+        ("bit tilt magnitude", f"{p.bit_tilt_magnitude_rad:.4e} rad"),
+    ]
     _print_table([
         ("config", cfg.source),
         ("formulation / upper", f"{p.formulation} / {p.upper}"),
@@ -273,6 +299,7 @@ def _predict(args: argparse.Namespace) -> int:
         ("dK/dF", f"{p.curvature_per_newton_force * N_PER_KN:+.4e} 1/m per kN"),
         ("dK/dW", f"{p.curvature_per_newton_wob * N_PER_KN:+.4e} 1/m per kN"),
         ("validity", ", ".join(p.reasons) or "ok"),
+        *rows_3d,
     ])
     return 0
 
@@ -280,11 +307,19 @@ def _predict(args: argparse.Namespace) -> int:
 def _steer(args: argparse.Namespace) -> int:
     cfg = load_config(args.config)
     model = cfg.build_model(args.formulation, args.upper)
+    turn = math.nan if args.target_turn_deg_per_30m is None else args.target_turn_deg_per_30m
     s = model.steer(args.wob_kn * N_PER_KN, _inclination_rad(args.inclination_deg),
-                    args.target_dls_deg_per_30m)
+                    args.target_dls_deg_per_30m, turn)
     if args.json:
         print(json.dumps(steering_to_dict(s)))
         return 0
+    rows_3d = [] if math.isnan(turn) else [
+        ("model", s.model_label),
+        ("command toolface", f"{s.toolface_rad * DEG_PER_RAD:+.2f} deg  (build / right force "
+                             f"{s.build_force_n / N_PER_KN:+.3f} / {s.right_force_n / N_PER_KN:+.3f} kN)"),
+        ("target / achieved turn",
+         f"{s.target_turn_deg_per_30m:+.4f} / {s.achieved_turn_deg_per_30m:+.4f} deg/30 m"),
+    ]
     _print_table([
         ("config", cfg.source),
         ("command force", f"{s.force_n / N_PER_KN:+.3f} kN" + ("  (clamped)" if s.clamped else "")),
@@ -293,6 +328,7 @@ def _steer(args: argparse.Namespace) -> int:
         ("achievable range", f"[{s.achievable_min_deg_per_30m:+.4f}, "
                              f"{s.achievable_max_deg_per_30m:+.4f}] deg/30 m"),
         ("validity", ", ".join(s.reasons) or "ok"),
+        *rows_3d,
     ])
     return 0
 

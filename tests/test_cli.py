@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 import subprocess
 import sys
 from pathlib import Path
@@ -71,6 +72,36 @@ def test_steer_returns_force_and_range() -> None:
     back = run("predict", "--wob-kn", "150", "--inclination-deg", "22.5", "--rss-force-kn",
                repr(out["force_kn"]), "--json")
     assert json.loads(back.stdout)["build_rate_deg_per_30m"] == pytest.approx(0.1, rel=1e-9)
+
+
+def test_steer_3d_round_trips_through_predict_toolface() -> None:
+    """steer --target-turn gives force + toolface; predict --toolface-deg lands build and turn."""
+    res = run("steer", "--wob-kn", "150", "--inclination-deg", "22.5", "--target-dls-deg-per-30m", "0.1",
+              "--target-turn-deg-per-30m", "-0.2", "--json")
+    assert res.returncode == 0, res.stderr
+    out = json.loads(res.stdout)
+    assert out["clamped"] is False and out["model_label"].startswith("3D (toolface superposition")
+    assert out["force_kn"] > 0 and out["toolface_rad"] < 0  # a left turn
+    back = run("predict", "--wob-kn", "150", "--inclination-deg", "22.5", "--rss-force-kn",
+               repr(out["force_kn"]), "--toolface-deg", repr(out["toolface_rad"] * 180 / math.pi), "--json")
+    p = json.loads(back.stdout)
+    assert p["build_rate_deg_per_30m"] == pytest.approx(0.1, rel=1e-9)
+    assert p["turn_rate_deg_per_30m"] == pytest.approx(-0.2, rel=1e-9)
+    assert p["dls_deg_per_30m"] > abs(p["build_rate_deg_per_30m"])
+    text = run("predict", "--wob-kn", "150", "--inclination-deg", "22.5", "--rss-force-kn", "5",
+               "--toolface-deg", "90")
+    assert "turn rate" in text.stdout and "curvature toolface" in text.stdout
+    planar = run("predict", "--wob-kn", "150", "--inclination-deg", "22.5", "--rss-force-kn", "5")
+    assert "turn rate" not in planar.stdout  # the planar table is unchanged
+
+
+def test_predict_json_is_strict_near_vertical() -> None:
+    res = run("predict", "--wob-kn", "150", "--inclination-deg", "0", "--rss-force-kn", "5",
+              "--toolface-deg", "45", "--json")
+    assert res.returncode == 0, res.stderr
+    out = json.loads(res.stdout, parse_constant=lambda c: pytest.fail(f"non-JSON constant {c}"))
+    assert out["turn_rate_deg_per_30m"] is None and out["right_curvature_per_m"] > 0
+    assert any("turn rate undefined" in r for r in out["reasons"])
 
 
 @pytest.mark.parametrize(("args", "needle"), [

@@ -18,6 +18,7 @@ from .coefficients import (
 from .dimensional import (
     Assembly,
     Bit,
+    CurvatureTerms,
     DimensionlessNumbers,
     Prediction,
     StationaryModel,
@@ -26,12 +27,25 @@ from .dimensional import (
     tendency_of,
 )
 from .stationary import StationarySolution, solve_core, solve_dimensionless
+from .toolface import (
+    NEAR_VERTICAL_SIN,
+    PLANAR_LABEL,
+    TOOLFACE_SUPERPOSITION_LABEL,
+    ForceSplit,
+    ToolfaceSolution,
+    invert_toolface,
+    split_force,
+    turn_rate_deg_per_30m,
+    turn_rate_target_curvature,
+)
 from .validity import FIELD_RANGES, ValidityFlag
 
 __all__ = [
-    "FIELD_RANGES", "FORMULATIONS", "UPPER_CONDITIONS", "Assembly", "BeamCoefficients", "Bit",
-    "DimensionlessNumbers", "MatrixTerms", "Prediction", "StationaryModel",
-    "StationarySolution", "SteeringAdvice", "ValidityFlag", "generic_matrix_terms",
-    "matrix_terms", "region_of", "solve_core", "solve_dimensionless", "table1", "table_c1",
-    "tendency_of",
+    "FIELD_RANGES", "FORMULATIONS", "NEAR_VERTICAL_SIN", "PLANAR_LABEL",
+    "TOOLFACE_SUPERPOSITION_LABEL", "UPPER_CONDITIONS", "Assembly", "BeamCoefficients", "Bit",
+    "CurvatureTerms", "DimensionlessNumbers", "ForceSplit", "MatrixTerms", "Prediction",
+    "StationaryModel", "StationarySolution", "SteeringAdvice", "ToolfaceSolution",
+    "ValidityFlag", "generic_matrix_terms", "invert_toolface", "matrix_terms", "region_of",
+    "solve_core", "solve_dimensionless", "split_force", "table1", "table_c1", "tendency_of",
+    "turn_rate_deg_per_30m", "turn_rate_target_curvature",
 ]

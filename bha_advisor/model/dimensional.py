@@ -8,6 +8,9 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import Any, NamedTuple
+
+import numpy as np
 
 from ..errors import InvalidInputError
 from ..units import (
@@ -19,6 +22,13 @@ from ..units import (
 )
 from .coefficients import FORMULATIONS, UPPER_CONDITIONS, matrix_terms
 from .stationary import ACTUATOR_POSITION_TOLERANCE
+from .toolface import (
+    NEAR_VERTICAL_SIN,
+    PLANAR_LABEL,
+    TOOLFACE_SUPERPOSITION_LABEL,
+    invert_toolface,
+    turn_rate_target_curvature,
+)
 from .validity import EULER_BUCKLING_FACTOR, MAX_SMALL_BETA_RAD, MIN_K1, ValidityFlag, out_of_range
 
 STEEL_YOUNGS_MODULUS_PA = 210e9  # Pa (MODEL.md §1)
@@ -207,15 +217,40 @@ class DimensionlessNumbers:
     gamma2: float
     kappa: float
     beta: float
+    phi_build: float  # Phi cos(tau) (= phi when planar)
+    phi_right: float  # Phi sin(tau) (0 when planar)
+    kappa_right: float  # right-plane kappa = kappa_Phi * phi_right
+    beta_right: float  # right-plane beta = beta_Phi * phi_right
+
+
+class CurvatureTerms(NamedTuple):
+    """The force-affine split of the build curvature: K_b = weight_per_m + per_force_per_m_n * F_b.
+
+    Floats for scalar inputs, arrays for array inputs. The right plane has no weight term:
+    K_r = per_force_per_m_n * F_r (MODEL.md §9).
+    """
+
+    weight_per_m: Any  # K_w (1/m): the build curvature at zero force (gravity, Gamma terms)
+    per_force_per_m_n: Any  # K_Phi = dK/dF (1/(m N)), the same in both planes
+    in_regime_ii: Any  # W > G1 (else Pi_c is taken as 0 and the model does not apply)
 
 
 @dataclass(frozen=True)
 class Prediction:
     """One stationary prediction at one operating point. SI units, signed build rates.
 
-    ``build_rate_*`` are signed (> 0 builds inclination, < 0 drops); ``dls_*`` are their
-    magnitudes (planar model). ``region`` is the tendency region I-IV of thesis §3.1 (1-4),
-    0 on a region boundary.
+    ``build_rate_*`` are signed (> 0 builds inclination, < 0 drops); ``dls_*`` are the total
+    dog-leg severity sqrt(K_b^2 + K_r^2) (the build magnitude when planar). ``region`` is the
+    tendency region I-IV of thesis §3.1 (1-4), 0 on a region boundary.
+
+    ``curvature_per_m``, ``penetration_inclination_rad`` and ``bit_tilt_rad`` are the build
+    plane's (signed, as in the planar model); ``build_curvature_per_m`` equals
+    ``curvature_per_m``. With a toolface (MODEL.md §9) the right plane adds
+    ``right_curvature_per_m`` (> 0 turns right) and ``turn_rate_*`` = K_r / sin(theta) (NaN near
+    vertical, with a reason); ``curvature_toolface_rad`` = atan2(K_r, K_b) is the toolface of
+    the hole curvature; the overgauge and the small-angle flag use
+    ``bit_tilt_magnitude_rad`` = sqrt(beta_b^2 + beta_r^2). ``curvature_per_newton_wob`` is
+    the build plane's.
     """
 
     curvature_per_m: float
@@ -235,11 +270,28 @@ class Prediction:
     dimensionless: DimensionlessNumbers
     formulation: str
     upper: str
+    steering_toolface_rad: float  # the commanded toolface tau (NaN: planar)
+    build_curvature_per_m: float  # K_b (1/m), signed, > 0 builds
+    right_curvature_per_m: float  # K_r (1/m), signed, > 0 turns right (0 when planar)
+    turn_rate_deg_per_30m: float  # K_r / sin(theta), > 0 turns right; NaN near vertical
+    turn_rate_deg_per_100ft: float
+    curvature_toolface_rad: float  # atan2(K_r, K_b): toolface of the hole curvature
+    right_penetration_inclination_rad: float  # beta_r (0 when planar)
+    bit_tilt_magnitude_rad: float  # sqrt(beta_b^2 + beta_r^2)
+    model_label: str  # PLANAR_LABEL or TOOLFACE_SUPERPOSITION_LABEL
+    inclination_rad: float  # the chord inclination theta_m of this prediction
 
 
 @dataclass(frozen=True)
 class SteeringAdvice:
-    """The RSS force that reaches a target build rate, clamped to the actuator limit."""
+    """The RSS command that reaches a target, clamped to the actuator limit.
+
+    Planar (no turn target, ``toolface_rad`` NaN): ``force_n`` is the signed build-plane force,
+    as a SteeringCommand with no toolface. 3D (a turn target, MODEL.md §9): ``force_n`` is the
+    magnitude (>= 0) at ``toolface_rad``; ``build_force_n``/``right_force_n`` are its signed
+    components; when clamped the toolface is kept (the closest achievable build and turn).
+    ``achievable_*`` is the build-rate range at zero turn.
+    """
 
     force_n: float
     unclamped_force_n: float
@@ -250,6 +302,12 @@ class SteeringAdvice:
     achievable_max_deg_per_30m: float
     flags: ValidityFlag
     reasons: tuple[str, ...] = field(default=())
+    toolface_rad: float = math.nan  # NaN: planar command (signed force_n)
+    build_force_n: float = math.nan  # F cos(tau) (= force_n when planar)
+    right_force_n: float = 0.0  # F sin(tau)
+    target_turn_deg_per_30m: float = math.nan  # NaN: planar inverse
+    achieved_turn_deg_per_30m: float = math.nan
+    model_label: str = PLANAR_LABEL
 
 
 def tendency_of(build_rate_deg_per_30m: float, hold_band_deg_per_30m: float) -> str:
@@ -330,7 +388,8 @@ class StationaryModel:
             self._static_flags |= ValidityFlag.SHORT_BIT_TO_STABILIZER
             self._static_reasons += (f"k1={self.k1:.4g} < {MIN_K1:g}: stabilizer and bit act as one tool",)
 
-    def _validate_point(self, wob_n: float, force_n: float, inclination_rad: float) -> None:
+    def _validate_point(self, wob_n: float, force_n: float, inclination_rad: float,
+                        toolface_rad: float = math.nan) -> None:
         for name, v in (("wob_n", wob_n), ("force_n", force_n), ("inclination_rad", inclination_rad)):
             if not math.isfinite(v):
                 raise InvalidInputError(name, v, "a finite number")
@@ -338,25 +397,39 @@ class StationaryModel:
             raise InvalidInputError("wob_n", wob_n, ">= 0 N", "negative weight on bit")
         if not 0.0 <= inclination_rad <= math.pi:
             raise InvalidInputError("inclination_rad", inclination_rad, "[0, pi] rad")
+        if math.isinf(toolface_rad):
+            raise InvalidInputError("toolface_rad", toolface_rad, "a finite number or NaN (planar)")
 
     def _pi_c(self, wob_n: float) -> tuple[float, float]:
         pi = wob_n / self.w_ell_n
         return pi, max(pi - self.gamma1, 0.0)
 
-    def predict(self, wob_n: float, force_n: float, inclination_rad: float) -> Prediction:
+    def predict(self, wob_n: float, force_n: float, inclination_rad: float,
+                toolface_rad: float = math.nan) -> Prediction:
         """Predict the stationary curvature, tilt and overgauge at one operating point.
 
         Args:
             wob_n: Weight on bit W (N), >= 0. W <= G1 is flagged, and Pi_c is taken as 0.
-            force_n: Actuator force F (N), > 0 toward the low side (builds).
+            force_n: Actuator force F (N). Planar: signed, > 0 toward the low side (builds).
+                With a toolface: the force along the toolface direction.
             inclination_rad: BHA chord inclination theta_m from vertical (rad), [0, pi].
+            toolface_rad: Steering toolface tau (rad; 0 high side, pi/2 right). NaN (the
+                default) is the planar model, bit-identical to it; a number splits the force
+                into the build plane (F cos tau, with gravity) and the right plane (F sin tau,
+                no gravity, Gamma0 = Gamma2 = 0) per MODEL.md §9.
 
         Raises:
-            InvalidInputError: non-finite input, negative WOB or inclination out of [0, pi].
+            InvalidInputError: non-finite input, negative WOB, inclination out of [0, pi] or
+                an infinite toolface.
         """
-        self._validate_point(wob_n, force_n, inclination_rad)
+        self._validate_point(wob_n, force_n, inclination_rad, toolface_rad)
+        planar = math.isnan(toolface_rad)
         pi, pi_c = self._pi_c(wob_n)
         phi = force_n / self.w_ell_n
+        if planar:
+            phi_b, phi_r = phi, 0.0
+        else:
+            phi_b, phi_r = phi * math.cos(toolface_rad), phi * math.sin(toolface_rad)
         sin_t = math.sin(inclination_rad)
         ups, t = self.upsilon, self.terms
         # One factorisation of the 2x2 serves the solve, dK/dPhi, dK/dsin and dK/dPi_c.
@@ -365,8 +438,8 @@ class StationaryModel:
         d = ups * t.kk - self.chi * pi_c
         b = ups * t.bk
         det = a * d - b * c
-        nb = self.gamma2 + t.fw * sin_t + t.fr * phi
-        nk = self.gamma0 + t.mw * sin_t + t.mr * phi
+        nb = self.gamma2 + t.fw * sin_t + t.fr * phi_b
+        nk = self.gamma0 + t.mw * sin_t + t.mr * phi_b
         kappa = (a * nk - c * nb) / det
         beta = (d * nb - b * nk) / det
         kappa_phi = (a * t.mr - c * t.fr) / det
@@ -378,13 +451,38 @@ class StationaryModel:
         rate100 = k_per_m * DEG_PER_RAD * DLS_COURSE_100FT_M
         flags = self._static_flags
         reasons = list(self._static_reasons)
+        if planar:
+            kappa_r = beta_r = kr_per_m = 0.0
+            tilt = abs(beta)
+            dls30, dls100 = abs(rate30), abs(rate100)
+            turn30 = turn100 = 0.0
+            label = PLANAR_LABEL
+        else:
+            beta_phi = (d * t.fr - b * t.mr) / det
+            kappa_r = kappa_phi * phi_r + 0.0  # + 0.0: no signed zeros
+            beta_r = beta_phi * phi_r + 0.0
+            kr_per_m = kappa_r / ell
+            tilt = math.hypot(beta, beta_r)
+            dls30 = math.hypot(k_per_m, kr_per_m) * DEG_PER_RAD * DLS_COURSE_30M_M
+            dls100 = math.hypot(k_per_m, kr_per_m) * DEG_PER_RAD * DLS_COURSE_100FT_M
+            if abs(sin_t) < NEAR_VERTICAL_SIN:
+                turn30 = turn100 = math.nan
+                reasons.append(f"inclination_rad={inclination_rad:.4g}: turn rate undefined near "
+                               "vertical (azimuth undefined); see right_curvature_per_m")
+            else:
+                turn30 = kr_per_m / sin_t * DEG_PER_RAD * DLS_COURSE_30M_M
+                turn100 = kr_per_m / sin_t * DEG_PER_RAD * DLS_COURSE_100FT_M
+            label = TOOLFACE_SUPERPOSITION_LABEL
+            if self.gamma0 != 0.0 or self.gamma2 != 0.0:
+                reasons.append("bit offsets G0/G2 act in the build plane only: the toolface "
+                               "superposition assumes Gamma0 = Gamma2 = 0")
         if pi <= self.gamma1:
             flags |= ValidityFlag.WOB_AT_OR_BELOW_G1
             reasons.append(f"wob_n={wob_n:.6g} <= G1={self.bit.g1_n:.6g} N: not in regime II, "
                            "model does not apply (Pi_c taken as 0)")
-        if abs(beta) > MAX_SMALL_BETA_RAD:
+        if tilt > MAX_SMALL_BETA_RAD:
             flags |= ValidityFlag.LARGE_BIT_ANGLE
-            reasons.append(f"|beta|={abs(beta):.4g} rad > {MAX_SMALL_BETA_RAD:g}: small-angle model")
+            reasons.append(f"|beta|={tilt:.4g} rad > {MAX_SMALL_BETA_RAD:g}: small-angle model")
         if pi_c >= EULER_BUCKLING_FACTOR * ups:
             flags |= ValidityFlag.BUCKLING
             reasons.append(f"wob_n={wob_n:.6g}: Pi_c={pi_c:.4g} >= pi^2 Upsilon="
@@ -401,12 +499,12 @@ class StationaryModel:
             curvature_per_m=k_per_m,
             build_rate_deg_per_30m=rate30,
             build_rate_deg_per_100ft=rate100,
-            dls_deg_per_30m=abs(rate30),
-            dls_deg_per_100ft=abs(rate100),
+            dls_deg_per_30m=dls30,
+            dls_deg_per_100ft=dls100,
             tendency=tendency_of(rate30, self.hold_band_deg_per_30m),
             bit_tilt_rad=-beta,
             penetration_inclination_rad=beta,
-            overgauge=self.bit.overgauge0 + (2.0 / math.pi) * self.nu * abs(beta),
+            overgauge=self.bit.overgauge0 + (2.0 / math.pi) * self.nu * tilt,
             region=region_of(kappa_phi, kappa_sin),
             flags=flags,
             reasons=tuple(reasons),
@@ -415,38 +513,105 @@ class StationaryModel:
             dimensionless=DimensionlessNumbers(
                 upsilon=ups, pi=pi, gamma1=self.gamma1, pi_c=pi_c, psi=psi, phi=phi,
                 eta=self.eta, chi=self.chi, gamma0=self.gamma0, gamma2=self.gamma2,
-                kappa=kappa, beta=beta),
+                kappa=kappa, beta=beta, phi_build=phi_b, phi_right=phi_r, kappa_right=kappa_r,
+                beta_right=beta_r),
             formulation=self.formulation,
             upper=self.upper,
+            steering_toolface_rad=toolface_rad,
+            build_curvature_per_m=k_per_m,
+            right_curvature_per_m=kr_per_m,
+            turn_rate_deg_per_30m=turn30,
+            turn_rate_deg_per_100ft=turn100,
+            curvature_toolface_rad=math.atan2(kr_per_m, k_per_m),
+            right_penetration_inclination_rad=beta_r,
+            bit_tilt_magnitude_rad=tilt,
+            model_label=label,
+            inclination_rad=inclination_rad,
         )
 
-    def steer(self, wob_n: float, inclination_rad: float, target_dls_deg_per_30m: float) -> SteeringAdvice:
-        """The force that reaches a target signed build rate (deg/30 m), clamped to +/-F_max.
+    def curvature_terms(self, wob_n: Any, inclination_rad: Any) -> CurvatureTerms:
+        """(K_w, K_Phi): the build curvature at zero force and dK/dF, vectorised.
+
+        K_b = K_w + K_Phi F_b and K_r = K_Phi F_r (MODEL.md §9). Floats in, floats out;
+        arrays (which broadcast) in, arrays out. The arithmetic is :meth:`predict`'s, so
+        ``K_w + K_Phi F`` reproduces its curvature to round-off.
+
+        Raises:
+            InvalidInputError: a non-finite or negative WOB, or an inclination outside
+                [0, pi], naming the first offending index.
+        """
+        w = np.asarray(wob_n, dtype=np.float64)
+        inc = np.asarray(inclination_rad, dtype=np.float64)
+        for name, x, bad, allowed in (
+            ("wob_n", w, ~(w >= 0.0) | np.isinf(w), "a finite number >= 0 N"),
+            ("inclination_rad", inc, ~((inc >= 0.0) & (inc <= math.pi)), "[0, pi] rad"),
+        ):
+            if np.any(bad):
+                idx = np.unravel_index(int(np.argmax(bad)), bad.shape) if bad.ndim else ()
+                where = f"at index {tuple(int(i) for i in idx)}" if bad.ndim else ""
+                raise InvalidInputError(name, float(x[idx]), allowed, where)
+        pi = w / self.w_ell_n
+        pi_c = np.maximum(pi - self.gamma1, 0.0)
+        sin_t = np.sin(inc)
+        ups, t = self.upsilon, self.terms
+        a = ups * t.fb - self.eta * pi_c
+        c = ups * t.mb
+        d = ups * t.kk - self.chi * pi_c
+        det = a * d - (ups * t.bk) * c
+        nb = self.gamma2 + t.fw * sin_t
+        nk = self.gamma0 + t.mw * sin_t
+        kappa_w = (a * nk - c * nb) / det
+        kappa_phi = (a * t.mr - c * t.fr) / det
+        ell = self.length_m
+        k_w = kappa_w / ell
+        k_f = kappa_phi / (ell * self.w_ell_n)
+        regime = pi > self.gamma1
+        if k_w.ndim == 0:
+            return CurvatureTerms(float(k_w), float(k_f), bool(regime))
+        return CurvatureTerms(k_w, np.broadcast_to(k_f, k_w.shape).copy(), regime)
+
+    def steer(self, wob_n: float, inclination_rad: float, target_dls_deg_per_30m: float,
+              target_turn_deg_per_30m: float = math.nan) -> SteeringAdvice:
+        """The command that reaches a target build rate (and turn rate), clamped to F_max.
 
         kappa is affine in Phi (MODEL.md §4): Phi* = (kappa_target - kappa_w)/kappa_Phi.
+        With a turn target (deg/30 m, > 0 right) the 3D inverse of MODEL.md §9 gives the
+        force magnitude and the toolface; NaN (the default) keeps the planar inverse and its
+        signed force, bit-identical to it. Pass 0.0 for "build only, as a toolface command".
 
         Raises:
             InvalidInputError: for a non-finite target, or as :meth:`predict`.
         """
-        return self.steer_from(self.predict(wob_n, 0.0, inclination_rad), target_dls_deg_per_30m)
+        return self.steer_from(self.predict(wob_n, 0.0, inclination_rad), target_dls_deg_per_30m,
+                               target_turn_deg_per_30m)
 
-    def steer_from(self, p: Prediction, target_dls_deg_per_30m: float) -> SteeringAdvice:
+    def steer_from(self, p: Prediction, target_dls_deg_per_30m: float,
+                   target_turn_deg_per_30m: float = math.nan) -> SteeringAdvice:
         """As :meth:`steer`, from a prediction at the same WOB and inclination (any force).
 
         The curvature without force is K(F) - (dK/dF) F, so no second solve is needed.
 
         Raises:
-            InvalidInputError: for a non-finite target.
+            InvalidInputError: for a non-finite target build rate, or an infinite turn target.
         """
         target = _finite("target_dls_deg_per_30m", target_dls_deg_per_30m)
+        if math.isinf(target_turn_deg_per_30m):
+            raise InvalidInputError("target_turn_deg_per_30m", target_turn_deg_per_30m,
+                                    "a finite number or NaN (planar)")
         k_f = p.curvature_per_newton_force
-        k_w = p.curvature_per_m - k_f * p.dimensionless.phi * self.w_ell_n
+        if math.isnan(p.steering_toolface_rad):
+            k_w = p.curvature_per_m - k_f * p.dimensionless.phi * self.w_ell_n
+        else:
+            k_w = p.curvature_per_m - k_f * p.dimensionless.phi_build * self.w_ell_n
         fmax = self.force_max_n
         to30 = DEG_PER_RAD * DLS_COURSE_30M_M
         lo30, hi30 = sorted(((k_w - k_f * fmax) * to30, (k_w + k_f * fmax) * to30))
         flags = p.flags & ~ValidityFlag.FORCE_BEYOND_LIMIT
         reasons = [r for r in p.reasons if not r.startswith("force_n=")]
         k_target = dls_deg_per_30m_to_curvature(target)
+        if not math.isnan(target_turn_deg_per_30m):
+            return self._steer_3d(p, k_w, k_f, target, target_turn_deg_per_30m, lo30, hi30,
+                                  flags, reasons)
         if k_f == 0.0:
             raw = 0.0 if k_target == k_w else math.copysign(math.inf, k_target - k_w)
         else:
@@ -462,5 +627,36 @@ class StationaryModel:
             target_dls_deg_per_30m=target,
             achieved_dls_deg_per_30m=(k_w + k_f * force) * to30,
             achievable_min_deg_per_30m=lo30, achievable_max_deg_per_30m=hi30,
-            flags=flags, reasons=tuple(reasons),
+            flags=flags, reasons=tuple(reasons), build_force_n=force,
+        )
+
+    def _steer_3d(self, p: Prediction, k_w: float, k_f: float, target: float, turn: float,
+                  lo30: float, hi30: float, flags: ValidityFlag, reasons: list[str]) -> SteeringAdvice:
+        """The 3D inverse of MODEL.md §9 for :meth:`steer_from`."""
+        inc = p.inclination_rad
+        sin_t = math.sin(inc)
+        kb_target = dls_deg_per_30m_to_curvature(target)
+        kr_target = float(turn_rate_target_curvature(turn, inc))
+        if abs(sin_t) < NEAR_VERTICAL_SIN:
+            reasons.append(f"target_turn_deg_per_30m={turn:.4g} at inclination_rad={inc:.4g}: "
+                           "azimuth undefined near vertical, right curvature target taken as 0")
+        sol = invert_toolface(kb_target, kr_target, k_w, k_f, self.force_max_n)
+        to30 = DEG_PER_RAD * DLS_COURSE_30M_M
+        kb = k_w + k_f * sol.build_n
+        kr = k_f * sol.right_n
+        achieved_turn = math.nan if abs(sin_t) < NEAR_VERTICAL_SIN else kr / sin_t * to30
+        if sol.clamped:
+            flags |= ValidityFlag.TARGET_UNREACHABLE
+            reasons.append(
+                f"target build {target:.4g} / turn {turn:.4g} deg/30 m needs "
+                f"{sol.unclamped_force_n:.6g} N > {self.force_max_n:.6g} N: force clamped at "
+                f"toolface {math.degrees(sol.toolface_rad):.1f} deg, closest achievable build "
+                f"{kb * to30:.4g} / turn {achieved_turn:.4g} deg/30 m")
+        return SteeringAdvice(
+            force_n=sol.force_n, unclamped_force_n=sol.unclamped_force_n, clamped=sol.clamped,
+            target_dls_deg_per_30m=target, achieved_dls_deg_per_30m=kb * to30,
+            achievable_min_deg_per_30m=lo30, achievable_max_deg_per_30m=hi30,
+            flags=flags, reasons=tuple(reasons), toolface_rad=sol.toolface_rad,
+            build_force_n=sol.build_n, right_force_n=sol.right_n, target_turn_deg_per_30m=turn,
+            achieved_turn_deg_per_30m=achieved_turn, model_label=TOOLFACE_SUPERPOSITION_LABEL,
         )
