@@ -46,10 +46,13 @@ def test_witsml_and_csv_surveys_agree_to_the_csv_rounding() -> None:
         assert abs(a.azimuth_rad - b.azimuth_rad) / RAD_PER_DEG <= 5.1e-7
 
 
-@pytest.mark.parametrize(("bag", "md_from", "md_to"), [("volve_f9a_12in.mcap", -math.inf, SPLIT_MD_M),
-                                                       ("volve_f9a_8in.mcap", SPLIT_MD_M, math.inf)])
-def test_bundled_volve_bags_are_the_general_import(tmp_path: Path, bag: str, md_from: float,
-                                                   md_to: float) -> None:
+@pytest.mark.parametrize(
+    ("bag", "md_from", "md_to"),
+    [("volve_f9a_12in.mcap", -math.inf, SPLIT_MD_M), ("volve_f9a_8in.mcap", SPLIT_MD_M, math.inf)],
+)
+def test_bundled_volve_bags_are_the_general_import(
+    tmp_path: Path, bag: str, md_from: float, md_to: float
+) -> None:
     """The bundled bags are exactly what the importer makes of the real files + the shipped map."""
     out = tmp_path / bag
     rep = import_well(XML, USROP, out, log_map=VOLVE_MAP, md_from_m=md_from, md_to_m=md_to)
@@ -114,8 +117,19 @@ def run_cli(*args: str) -> subprocess.CompletedProcess[str]:
 
 def test_cli_import_writes_the_bag_and_reports(tmp_path: Path) -> None:
     out = tmp_path / "v8.mcap"
-    res = run_cli("import", "--surveys", str(XML), "--log", str(USROP), "--log-map", str(VOLVE_MAP),
-                  "--md-from", "883", "--out", str(out))
+    res = run_cli(
+        "import",
+        "--surveys",
+        str(XML),
+        "--log",
+        str(USROP),
+        "--log-map",
+        str(VOLVE_MAP),
+        "--md-from",
+        "883",
+        "--out",
+        str(out),
+    )
     assert res.returncode == 0, res.stderr
     assert "5944 WOB, 8 surveys" in res.stdout and "ROP clock" in res.stdout
     assert out.read_bytes() == (BAGS / "volve_f9a_8in.mcap").read_bytes()
@@ -125,8 +139,9 @@ def test_cli_import_writes_the_bag_and_reports(tmp_path: Path) -> None:
 def test_cli_refuses_to_overwrite_an_input(tmp_path: Path) -> None:
     log = tmp_path / "log.csv"
     log.write_bytes(USROP.read_bytes())
-    res = run_cli("import", "--surveys", str(XML), "--log", str(log), "--log-map", str(VOLVE_MAP),
-                  "--out", str(log))
+    res = run_cli(
+        "import", "--surveys", str(XML), "--log", str(log), "--log-map", str(VOLVE_MAP), "--out", str(log)
+    )
     assert res.returncode == 2 and "Traceback" not in res.stderr
     assert "never overwritten" in res.stderr
     assert log.read_bytes() == USROP.read_bytes()
@@ -136,8 +151,17 @@ def test_cli_bad_unit_is_exit_2_naming_file_column_and_unit(tmp_path: Path) -> N
     log = tmp_path / "bad_unit.csv"
     text = USROP.read_text().replace("Weight on Bit kkgf", "Weight on Bit furlongs", 1)
     log.write_text(text)
-    res = run_cli("import", "--surveys", str(XML), "--log", str(log), "--log-map", str(VOLVE_MAP),
-                  "--out", str(tmp_path / "o.mcap"))
+    res = run_cli(
+        "import",
+        "--surveys",
+        str(XML),
+        "--log",
+        str(log),
+        "--log-map",
+        str(VOLVE_MAP),
+        "--out",
+        str(tmp_path / "o.mcap"),
+    )
     assert res.returncode == 2 and "Traceback" not in res.stderr
     assert "bad_unit.csv" in res.stderr and "furlongs" in res.stderr and not (tmp_path / "o.mcap").exists()
 
@@ -153,7 +177,7 @@ def test_missing_column_names_file_field_and_what_is_there(tmp_path: Path) -> No
 def test_log_map_refuses_duplicate_and_unknown_keys(tmp_path: Path) -> None:
     p = tmp_path / "m.yaml"
     p.write_text("fields:\n  md: DEPT\n  md: MD\n  wob: WOB\n")
-    with pytest.raises(ConfigError, match="duplicate key 'md'"):
+    with pytest.raises(ConfigError, match=r"md.*duplicate key"):
         load_log_map(p)
     p.write_text("fields: {md: DEPT, wob: WOB}\nsensor_to_bit: 15\n")
     with pytest.raises(ConfigError, match="sensor_to_bit"):
@@ -161,4 +185,3 @@ def test_log_map_refuses_duplicate_and_unknown_keys(tmp_path: Path) -> None:
     p.write_text("fields: {md: DEPT, wob: {column: WOB, unit: parsec}}\n")
     with pytest.raises(InvalidInputError, match="parsec"):
         load_log_map(p)
-

@@ -7,7 +7,8 @@ the file declares (LAS curve units, WITSML ``unitList``/``logCurveInfo``, CSV he
 ``header_units``) are used and must agree with a unit the map also gives. The shipped
 example is ``bags/volve_usrop_map.yaml``; :data:`DEFAULT_MAP` is used without one.
 
-The map is read with ``yaml.safe_load`` semantics and refuses duplicate and unknown keys.
+The map is read with :mod:`bha_advisor.io.safeyaml` (no aliases, no duplicate keys, bounded)
+and unknown keys are refused.
 """
 
 from __future__ import annotations
@@ -21,11 +22,11 @@ from typing import Any
 
 import numpy as np
 import numpy.typing as npt
-import yaml
 
 from bha_advisor.errors import ConfigError, InvalidInputError
 from bha_advisor.io.importers.common import NS_PER_S, Column, FloatArray, RawTable, parse_utc_ns
 from bha_advisor.io.importers.units import ANGLE, FORCE, LENGTH, RATIO, SPEED, TIME, factor_to_si
+from bha_advisor.io.safeyaml import read_yaml
 
 # field -> dimension; "time" is a date-time or an elapsed time
 FIELDS: dict[str, str] = {"md": LENGTH, "wob": FORCE, "rop": SPEED, "time": TIME,
@@ -80,36 +81,6 @@ DEFAULT_FIELDS: dict[str, FieldMap] = {
 DEFAULT_MAP = LogMap("<default map>", DEFAULT_FIELDS)
 
 
-class _UniqueKeyLoader(yaml.SafeLoader):
-    """SafeLoader that refuses a mapping with the same key twice."""
-
-
-def _construct_mapping(loader: yaml.SafeLoader, node: yaml.MappingNode) -> dict[Any, Any]:
-    seen: set[Any] = set()
-    for key_node, _ in node.value:
-        key = loader.construct_object(key_node)
-        try:
-            duplicate = key in seen
-        except TypeError:
-            raise yaml.constructor.ConstructorError(None, None, f"unhashable key {key!r}",
-                                                    key_node.start_mark) from None
-        if duplicate:
-            raise yaml.constructor.ConstructorError(None, None, f"duplicate key {key!r}", key_node.start_mark)
-        seen.add(key)
-    return loader.construct_mapping(node)
-
-
-_UniqueKeyLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _construct_mapping)
-
-
-def safe_load_unique(text: str, source: str) -> Any:
-    """``yaml.safe_load`` that refuses duplicate keys. Raises ConfigError."""
-    try:
-        return yaml.load(text, Loader=_UniqueKeyLoader)
-    except yaml.YAMLError as exc:
-        raise ConfigError(source, "<yaml>", getattr(exc, "problem", None), f"not valid YAML: {exc}") from None
-
-
 def _field_map(source: str, name: str, raw: Any) -> FieldMap:
     if isinstance(raw, str):
         return FieldMap((raw,))
@@ -132,10 +103,11 @@ def _field_map(source: str, name: str, raw: Any) -> FieldMap:
     raise ConfigError(source, f"fields.{name}", raw, "a column name, a list of names, or {column, unit}")
 
 
-def _positive(source: str, raw: dict[str, Any], key: str, default: float) -> float:
+def _positive(source: str, raw: dict[str, Any], key: str, default: float, zero_ok: bool = False) -> float:
     v = raw.get(key, default)
-    if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v) or v <= 0:
-        raise ConfigError(source, key, v, "a finite number > 0")
+    if (isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v) or v < 0
+            or (v == 0 and not zero_ok)):
+        raise ConfigError(source, key, v, "a finite number >= 0" if zero_ok else "a finite number > 0")
     return float(v)
 
 
@@ -195,19 +167,14 @@ def parse_log_map(raw: Any, source: str) -> LogMap:
         time_assume_utc=assume_utc, start_ns=start_ns,
         min_rop_m_per_s=_positive(source, raw, "min_rop_m_per_h", DEFAULT_MIN_ROP_M_PER_H)
         * M_PER_S_PER_M_PER_H,
-        sensor_to_bit_m=_positive(source, raw, "sensor_to_bit_m", DEFAULT_SENSOR_TO_BIT_M),
+        sensor_to_bit_m=_positive(source, raw, "sensor_to_bit_m", DEFAULT_SENSOR_TO_BIT_M, zero_ok=True),
         steer_period_s=_positive(source, raw, "steer_period_s", DEFAULT_STEER_PERIOD_S),
     )
 
 
 def load_log_map(path: str | Path) -> LogMap:
     """Read and validate a log map file. Raises ConfigError."""
-    p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ConfigError(str(p), "<file>", str(p), f"cannot be read: {exc}") from None
-    return parse_log_map(safe_load_unique(text, str(p)), str(p))
+    return parse_log_map(read_yaml(path), str(path))
 
 
 _BRACKETS = re.compile(r"^(.*?)\s*[\[(]([^\[\]()]*)[\])]\s*$")
@@ -371,9 +338,12 @@ def map_log(table: RawTable, lmap: LogMap) -> LogChannels:
         unit = _unit_of(table, col, lmap.fields[name], name, lmap)
         v = _numbers(table, col, name, skipped) * factor_to_si(unit, FIELDS[name], table.source)
         if not np.isfinite(v).any():
-            raise InvalidInputError(f"{table.source} column '{col.name}' ({name})", "all missing",
-                                    "at least one finite value",
-                                    f"{table.rows} rows, every one empty or null")
+            if name in REQUIRED_FIELDS or (name == "rop" and index == "depth"):
+                raise InvalidInputError(f"{table.source} column '{col.name}' ({name})", "all missing",
+                                        "at least one finite value",
+                                        f"{table.rows} rows, every one empty or null")
+            skipped[f"{name}: column '{col.name}' all missing, ignored"] = table.rows
+            continue
         values[name] = v
         used[name] = f"{col.name} [{unit}]"
     time_ns = None
