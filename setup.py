@@ -68,6 +68,7 @@ setup(
         "console_scripts": [
             "bha-advisor = bha_advisor.cli:main",
             "bha_advisor_node = bha_advisor.ros.node:main",
+            "bha_advisor_wits_bridge = bha_advisor.ros.wits_bridge:main",
         ],
     },
 )

@@ -153,6 +153,7 @@ def build_parser() -> argparse.ArgumentParser:
     cs.add_argument("--config", "--params", dest="config", default=str(CASE_STUDY_CONFIG),
                     help="configuration file (default: the shipped case study)")
     cs.add_argument("--out", default=None, help="also write the table as JSON here")
+    _add_wits_serve(sub)
     return parser
 
 
@@ -267,6 +268,29 @@ def _recover(args: argparse.Namespace) -> int:
     return 0
 
 
+def _add_wits_serve(sub: Any) -> None:
+    ws = sub.add_parser("wits-serve", help="serve a bag's inputs as a WITS0 TCP stream (rig simulator)")
+    ws.add_argument("bag")
+    ws.add_argument("--host", default="127.0.0.1", help="address to bind (default loopback only)")
+    ws.add_argument("--port", type=int, default=5000, help="TCP port (0: any free one; default 5000)")
+    ws.add_argument("--rate", type=_finite_float, default=1.0, help="time scale (60 = a minute per second)")
+    ws.add_argument("--map", default=None, help="WITS mapping YAML (default: the shipped one)")
+    ws.add_argument("--params", default=None, help="ROS params file for actuator.force_max_n")
+    ws.add_argument("--split", action="store_true", help="fault: send every frame in pieces")
+    ws.add_argument("--garbage-every", type=int, default=0, help="fault: garbage before every n-th frame")
+    ws.add_argument("--drop-every", type=int, default=0, help="fault: drop the connection every n frames")
+    ws.add_argument("--null-every", type=int, default=0, help="fault: a -9999 value in every n-th frame")
+    ws.add_argument("--seed", type=int, default=1, help="seed of the injected faults")
+
+
+def _wits_serve(args: argparse.Namespace) -> int:
+    from bha_advisor.jobs.wits_serve import run_wits_serve
+
+    return run_wits_serve(args.bag, host=args.host, port=args.port, rate=args.rate, map_file=args.map,
+                          params=_params(args.params), split=args.split, garbage_every=args.garbage_every,
+                          drop_every=args.drop_every, null_every=args.null_every, seed=args.seed)
+
+
 def _predict(args: argparse.Namespace) -> int:
     cfg = load_config(args.config)
     model = cfg.build_model(args.formulation, args.upper)
@@ -338,7 +362,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     handlers = {"predict": _predict, "steer": _steer, "case-study": _case_study, "simulate": _simulate,
                 "replay": _replay, "play": _play, "record": _record,
-                "recover": _recover, "import": _import}
+                "recover": _recover, "import": _import, "wits-serve": _wits_serve}
     try:
         return handlers[args.command](args)
     except BhaAdvisorError as exc:

@@ -35,7 +35,7 @@ def _write(tmp_path: Path, text: str) -> Path:
 
 
 @pytest.mark.parametrize("text,key,words", [
-    ('codes:\n  "0116": {field: wob, unit: KDN}\n  "0116": {field: wob, unit: KLB}\n', "<yaml>",
+    ('codes:\n  "0116": {field: wob, unit: KDN}\n  "0116": {field: wob, unit: KLB}\n', "0116",
      "duplicate key"),
     ('codes:\n  "0116": {field: wob, unit: TONNES}\n', "codes.0116.unit", "unknown unit for wob"),
     ('codes:\n  "0713": {field: inclination, unit: GRAD}\n', "codes.0713.unit", "DEG, RAD"),
@@ -48,7 +48,7 @@ def _write(tmp_path: Path, text: str) -> Path:
     ('codes:\n  "8010": {field: steering_ratio, unit: PCT}\n  "8012": {field: steering_force, unit: KN}\n',
      "codes", "not both"),
     ("- just\n- a list\n", "<document>", "one key 'codes'"),
-    ("codes: [\n", "<yaml>", "not valid YAML"),
+    ("codes: [\n", "line 2, column 1", "not valid YAML"),
 ])
 def test_bad_maps_are_refused_by_name(tmp_path: Path, text: str, key: str, words: str) -> None:
     with pytest.raises(ConfigError) as ei:

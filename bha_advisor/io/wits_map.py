@@ -1,6 +1,7 @@
 """The WITS0 mapping (code -> field, unit, scale) and the frame <-> sample conversion (pure).
 
-A mapping file is YAML (read with ``safe_load``; a duplicate key is refused)::
+A mapping file is YAML (read by :mod:`bha_advisor.io.safeyaml`: ``safe_load`` with duplicate keys,
+aliases and oversized files refused)::
 
     codes:
       "0116": {field: wob, unit: KDN}          # weight on bit, surface average
@@ -24,9 +25,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import yaml
-
 from bha_advisor.errors import ConfigError
+from bha_advisor.io.safeyaml import read_yaml
 from bha_advisor.io.wits import DATE_ITEM, TIME_ITEM, WitsFrame, WitsItem, time_values
 from bha_advisor.twin.advisor import SteeringSample, SurveySample, WobSample
 from bha_advisor.units import M_PER_FT, N_PER_KDN, N_PER_KLB, N_PER_KN, RAD_PER_DEG
@@ -93,29 +93,6 @@ class WitsMap:
         return frozenset(self.channels)
 
 
-class _UniqueKeyLoader(yaml.SafeLoader):
-    """``yaml.SafeLoader`` that refuses a mapping with a duplicate key."""
-
-
-def _construct_unique(loader: _UniqueKeyLoader, node: yaml.MappingNode, deep: bool = False) -> dict[Any, Any]:
-    seen: set[Any] = set()
-    for key_node, _ in node.value:
-        key = loader.construct_object(key_node, deep=deep)
-        if key in seen:
-            raise yaml.constructor.ConstructorError(
-                None, None, f"duplicate key {key!r}", key_node.start_mark)
-        seen.add(key)
-    return loader.construct_mapping(node, deep)
-
-
-_UniqueKeyLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _construct_unique)
-
-
-def safe_load_unique(text: str) -> Any:
-    """``yaml.safe_load`` that refuses duplicate keys. Raises yaml.YAMLError."""
-    return yaml.load(text, Loader=_UniqueKeyLoader)  # a SafeLoader subclass: safe
-
-
 def parse_map(raw: Any, source: str = "<memory>") -> WitsMap:
     """Validate a parsed mapping document.
 
@@ -165,21 +142,13 @@ def parse_map(raw: Any, source: str = "<memory>") -> WitsMap:
 
 
 def load_map(path: str | Path = DEFAULT_MAP_FILE) -> WitsMap:
-    """Read and validate a mapping file.
+    """Read and validate a mapping file with the project's strict YAML reader (:mod:`safeyaml`).
 
     Raises:
         ConfigError: unreadable file, YAML error (a duplicate key included), or bad content.
     """
-    p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ConfigError(str(p), "<file>", str(p), f"cannot be read: {exc}") from None
-    try:
-        raw = safe_load_unique(text)
-    except yaml.YAMLError as exc:
-        raise ConfigError(str(p), "<yaml>", getattr(exc, "problem", None), f"not valid YAML: {exc}") from None
-    return parse_map(raw, str(p))
+    return parse_map(read_yaml(path), str(path))
+
 
 
 @dataclass

@@ -1,0 +1,243 @@
+"""The WITS bridge node on real DDS with real TCP sockets, a real file and a real pseudo-terminal."""
+
+from __future__ import annotations
+
+import calendar
+import math
+import os
+import socket
+import subprocess
+import sys
+import threading
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+from bha_advisor_msgs.msg import SteeringCommand, SurveyStation, WeightOnBit
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.parameter import Parameter
+from rosutil import Harness
+
+from bha_advisor.io.wits import NS_PER_S, WitsItem, serialize, time_values
+from bha_advisor.ros.qos import SURVEY_QOS, input_qos
+from bha_advisor.ros.wits_bridge import DIAGNOSTIC_NAME, WitsBridge, heartbeat_frame
+
+BRIDGE_EXE = Path(sys.executable).with_name("bha_advisor_wits_bridge")
+T0_NS = calendar.timegm((2026, 12, 13, 8, 0, 0, 0, 0, 0)) * NS_PER_S
+
+
+def _timed(code_rec: str, stamp_ns: int, *items: tuple[str, float | None]) -> bytes:
+    d, t = time_values(stamp_ns)
+    return serialize([WitsItem(code_rec + "05", d), WitsItem(code_rec + "06", t),
+                      *(WitsItem(c, v) for c, v in items)])
+
+
+def rig_frames() -> bytes:
+    """A stream with good frames, a vendor header, garbage, an unknown code and nulls."""
+    return b"".join([
+        b"1984PASON/EDR\r\n",
+        _timed("01", T0_NS, ("0108", 3650.4), ("0116", 12.5), ("0121", 20000.0)),  # 0121 SPPA: unmapped
+        _timed("80", T0_NS + NS_PER_S, ("8010", 40.0), ("8011", 90.0)),
+        b"&&\r\n0116abc\r\n!!\r\n",  # garbled: a non-numeric value
+        _timed("01", T0_NS + 2 * NS_PER_S, ("0108", 3650.5), ("0116", None)),  # WOB missing
+        _timed("07", T0_NS + 3 * NS_PER_S, ("0708", 3600.0), ("0713", 30.0), ("0715", 45.0)),
+        _timed("07", T0_NS + 4 * NS_PER_S, ("0708", 3600.0), ("0713", 30.0), ("0715", 45.0)),  # repeat
+        _timed("01", T0_NS + 5 * NS_PER_S, ("0108", 3650.6), ("0116", 13.0)),
+    ]).replace(b"-9999\r\n", b"-9999.00\r\n")
+
+
+class Collector:
+    """Subscriptions of the bridge's outputs on a harness node."""
+
+    def __init__(self, h: Harness) -> None:
+        self.wob: list[WeightOnBit] = []
+        self.steer: list[SteeringCommand] = []
+        self.survey: list[SurveyStation] = []
+        self.diag: list[DiagnosticArray] = h.diagnostics
+        h.node.create_subscription(WeightOnBit, "wob", self.wob.append, input_qos(100))
+        h.node.create_subscription(SteeringCommand, "rss_command", self.steer.append, input_qos(100))
+        h.node.create_subscription(SurveyStation, "survey", self.survey.append, SURVEY_QOS)
+
+    def bridge_status(self) -> list[tuple[int, str, dict[str, str]]]:
+        return [(st.level[0], st.message, {kv.key: kv.value for kv in st.values})
+                for d in self.diag for st in d.status if st.name == DIAGNOSTIC_NAME]
+
+
+class OneShotServer:
+    """A real TCP server on loopback: sends ``data`` to each client, records what it receives."""
+
+    def __init__(self, data: bytes, hold_s: float = 0.5, port: int = 0) -> None:
+        self.data = data
+        self.hold_s = hold_s
+        self.received = b""
+        self.clients = 0
+        self.sock = socket.socket()
+        self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        self.sock.bind(("127.0.0.1", port))
+        self.sock.listen(1)
+        self.sock.settimeout(0.1)
+        self.port = self.sock.getsockname()[1]
+        self.stop = threading.Event()
+        self.thread = threading.Thread(target=self._run, daemon=True)
+        self.thread.start()
+
+    def _run(self) -> None:
+        while not self.stop.is_set():
+            try:
+                conn, _ = self.sock.accept()
+            except TimeoutError:
+                continue
+            self.clients += 1
+            conn.settimeout(0.05)
+            conn.sendall(self.data)
+            end = time.monotonic() + self.hold_s
+            while time.monotonic() < end and not self.stop.is_set():
+                try:
+                    got = conn.recv(4096)
+                except TimeoutError:
+                    continue
+                if not got:
+                    break
+                self.received += got
+            conn.close()
+
+    def close(self) -> None:
+        self.stop.set()
+        self.thread.join(5)
+        self.sock.close()
+
+
+@pytest.fixture
+def harness() -> Iterator[Harness]:
+    h = Harness("wits_harness")
+    yield h
+    h.close()
+
+
+def _bridge(h: Harness, **params: object) -> WitsBridge:
+    b = WitsBridge(context=h.context, parameter_overrides=[Parameter(k.replace("__", "."), value=v)
+                                                           for k, v in params.items()])
+    h.add(b)
+    return b
+
+
+def test_tcp_frames_become_si_samples_with_wits_stamps_and_counted_skips(harness: Harness) -> None:
+    h = harness
+    col = Collector(h)
+    srv = OneShotServer(rig_frames(), hold_s=30.0)
+    bridge = _bridge(h, wits__port=srv.port)
+    try:
+        assert h.wait_for(lambda: len(col.wob) >= 2 and len(col.steer) >= 1 and len(col.survey) >= 1, 20.0)
+        h.spin_for(0.5)
+        assert h.wait_for(lambda: any(v.get("frames") == "6" for _, _, v in col.bridge_status()), 5.0)
+    finally:
+        bridge.destroy_node()
+        srv.close()
+    w0, w1 = col.wob
+    assert (w0.header.stamp.sec, w0.header.stamp.nanosec) == (T0_NS // NS_PER_S, 0)
+    assert w0.wob_n == pytest.approx(125_000.0, rel=1e-12) and w0.bit_depth_m == pytest.approx(3650.4)
+    assert w1.wob_n == pytest.approx(130_000.0, rel=1e-12) and w1.header.stamp.sec == T0_NS // NS_PER_S + 5
+    (s,) = col.steer
+    assert s.force_n == pytest.approx(0.40 * 7500.0, rel=1e-12)
+    assert s.toolface_rad == pytest.approx(math.pi / 2)
+    assert s.header.stamp.sec == T0_NS // NS_PER_S + 1
+    (sv,) = col.survey  # the repeated survey depth is not published again
+    assert sv.md_m == 3600.0 and sv.inclination_rad == pytest.approx(math.radians(30.0), rel=1e-15)
+    assert sv.header.stamp.sec == T0_NS // NS_PER_S + 3
+    level, _, v = [x for x in col.bridge_status() if x[2].get("frames") == "6"][-1]
+    assert level == 0 and v["connected"] == "true"
+    assert v["garbled"] == "1" and v["unknown_items"] == "1" and v["unknown_codes"] == "0121"
+    assert v["stray_lines"] == "1" and v["missing.wob"] == "1" and v["survey_repeats"] == "1"
+    assert float(v["last_frame_age_s"]) >= 0.0
+
+
+def test_lost_link_is_warn_then_error_then_reconnects(harness: Harness) -> None:
+    h = harness
+    col = Collector(h)
+    probe = socket.socket()
+    probe.bind(("127.0.0.1", 0))
+    port = probe.getsockname()[1]
+    probe.close()  # a port with nobody listening
+    bridge = _bridge(h, wits__port=port, wits__error_after_s=1.5, wits__reconnect_min_s=0.1,
+                     wits__reconnect_max_s=0.4)
+    srv = None
+    try:
+        assert h.wait_for(lambda: any(lv == 1 and "down" in m for lv, m, _ in col.bridge_status()), 10.0)
+        assert h.wait_for(lambda: any(lv == 2 and "down" in m for lv, m, _ in col.bridge_status()), 10.0)
+        srv = OneShotServer(_timed("01", T0_NS, ("0116", 10.0)), hold_s=0.3, port=port)
+        assert h.wait_for(lambda: len(col.wob) >= 2, 20.0)  # served, dropped, reconnected, served again
+        assert h.wait_for(lambda: any(v.get("connected") == "true" for _, _, v in col.bridge_status()), 5.0)
+        assert h.wait_for(lambda: any(int(v.get("reconnects", "0")) >= 1 for _, _, v in col.bridge_status()),
+                          5.0)
+    finally:
+        bridge.destroy_node()
+        if srv is not None:
+            srv.close()
+    assert srv is not None and srv.clients >= 2
+    assert all(m.wob_n == pytest.approx(100_000.0) for m in col.wob)
+
+
+def test_heartbeat_frame_is_sent_periodically(harness: Harness) -> None:
+    h = harness
+    srv = OneShotServer(b"", hold_s=30.0)
+    bridge = _bridge(h, wits__port=srv.port, wits__heartbeat_period_s=0.2)
+    try:
+        assert h.wait_for(lambda: srv.received.count(b"&&\r\n0111-9999\r\n!!\r\n") >= 3, 10.0)
+    finally:
+        bridge.destroy_node()
+        srv.close()
+    assert heartbeat_frame("0111-9999") == b"&&\r\n0111-9999\r\n!!\r\n"
+
+
+def test_file_source_reads_through_the_same_parser(harness: Harness, tmp_path: Path) -> None:
+    h = harness
+    col = Collector(h)
+    f = tmp_path / "rig.wits"
+    f.write_bytes(rig_frames())
+    bridge = _bridge(h, wits__source="file", wits__file=str(f))
+    try:
+        assert h.wait_for(lambda: len(col.wob) == 2 and len(col.steer) == 1 and len(col.survey) == 1, 20.0)
+        assert h.wait_for(lambda: any("end" in m for _, m, _ in col.bridge_status()), 5.0)
+    finally:
+        bridge.destroy_node()
+
+
+def test_serial_source_on_a_pseudo_terminal(harness: Harness) -> None:
+    h = harness
+    col = Collector(h)
+    master, slave = os.openpty()
+    try:
+        bridge = _bridge(h, wits__source="serial", wits__serial_port=os.ttyname(slave), wits__baud=9600)
+        try:
+            time.sleep(0.5)
+            os.write(master, rig_frames())
+            assert h.wait_for(lambda: len(col.wob) == 2 and len(col.survey) == 1, 20.0)
+        finally:
+            bridge.destroy_node()
+    finally:
+        os.close(master)
+        os.close(slave)
+    assert col.wob[0].wob_n == pytest.approx(125_000.0, rel=1e-12)
+
+
+@pytest.mark.parametrize("args,words", [
+    (["-p", "wits.source:=carrier_pigeon"], "wits.source"),
+    (["-p", "wits.heartbeat_items:=hello"], "wits.heartbeat_items"),
+    (["-p", "wits.port:=70000"], "wits.port"),
+    (["-p", "wits.map_file:=/nonexistent/map.yaml"], "cannot be read"),
+])
+def test_bad_settings_exit_2_with_one_line(args: list[str], words: str) -> None:
+    r = subprocess.run([str(BRIDGE_EXE), "--ros-args", *args], capture_output=True, text=True, timeout=60,
+                       env=dict(os.environ), check=False)
+    assert r.returncode == 2, r.stdout + r.stderr
+    assert words in r.stderr and "Traceback" not in r.stderr
+
+
+def test_bad_map_content_exits_2_naming_the_key(tmp_path: Path) -> None:
+    m = tmp_path / "map.yaml"
+    m.write_text('codes:\n  "0116": {field: wob, unit: PSI}\n', encoding="utf-8")
+    r = subprocess.run([str(BRIDGE_EXE), "--ros-args", "-p", f"wits.map_file:={m}"], capture_output=True,
+                       text=True, timeout=60, env=dict(os.environ), check=False)
+    assert r.returncode == 2 and "codes.0116.unit" in r.stderr and "'PSI'" in r.stderr, r.stderr
+    assert "Traceback" not in r.stderr
