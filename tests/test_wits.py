@@ -88,6 +88,7 @@ def test_time_without_date_uses_receive_time() -> None:
     assert f.stamp_ns == RECV_NS and not f.time_from_wits
 
 
+@settings(deadline=None)  # the machine is shared: no per-example time limit
 @given(st.integers(0, calendar.timegm((2069, 12, 31, 23, 59, 59, 0, 0, 0)) * NS_PER_S))
 def test_time_values_round_trip_to_the_microsecond(stamp_ns: int) -> None:
     d, t = time_values(stamp_ns)
@@ -204,6 +205,7 @@ def _expected(its: list[WitsItem]) -> WitsFrame:
     return parse_all(serialize(its), receive_ns=RECV_NS)[0]
 
 
+@settings(deadline=None)  # the machine is shared: no per-example time limit
 @given(frame_items)
 def test_frame_text_frame_is_identity(its: list[WitsItem]) -> None:
     (f,) = parse_all(serialize(its), receive_ns=RECV_NS)
@@ -212,7 +214,7 @@ def test_frame_text_frame_is_identity(its: list[WitsItem]) -> None:
     assert again == [f]
 
 
-@settings(max_examples=200)
+@settings(max_examples=200, deadline=None)
 @given(st.lists(frame_items, min_size=1, max_size=8), st.data(), st.booleans(), st.booleans())
 def test_any_cut_of_a_valid_stream_parses_to_the_same_frames(
         frames: list[list[WitsItem]], data: st.DataObject, lf_only: bool, blank_lines: bool) -> None:
@@ -230,7 +232,7 @@ def test_any_cut_of_a_valid_stream_parses_to_the_same_frames(
     assert p.stats.garbled == 0 and p.buffered_bytes == 0
 
 
-@settings(max_examples=300)
+@settings(max_examples=300, deadline=None)
 @given(st.binary(max_size=4096), st.lists(st.integers(1, 512), max_size=16))
 def test_random_bytes_never_raise(blob: bytes, sizes: list[int]) -> None:
     p = WitsParser(known={"0108", "0116"}, max_line_bytes=64, max_frame_items=8)
@@ -243,7 +245,7 @@ def test_random_bytes_never_raise(blob: bytes, sizes: list[int]) -> None:
     p.reset()
 
 
-@settings(max_examples=200)
+@settings(max_examples=200, deadline=None)
 @given(st.lists(frame_items, min_size=1, max_size=5), st.binary(max_size=200).filter(lambda b: b"&&" not in b
                                                                                      and b"!!" not in b))
 def test_garbage_between_frames_does_not_lose_frames(frames: list[list[WitsItem]], junk: bytes) -> None:

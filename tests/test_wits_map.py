@@ -6,7 +6,7 @@ import math
 from pathlib import Path
 
 import pytest
-from hypothesis import given
+from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from bha_advisor.errors import ConfigError
@@ -129,6 +129,7 @@ def _close(a: float, b: float) -> bool:
     return (math.isnan(a) and math.isnan(b)) or abs(a - b) <= 1e-12 * max(1.0, abs(b))
 
 
+@settings(deadline=None)  # the machine is shared: no per-example time limit
 @given(samples)
 def test_sample_to_wire_to_sample_round_trips(s: WobSample | SteeringSample | SurveySample) -> None:
     m = load_map()
