@@ -49,6 +49,8 @@ setup(
         ],
         # Optional: a WITS0 serial line for bha_advisor_wits_bridge (wits.source: serial).
         "serial": ["pyserial>=3.5,<4"],
+        # Optional: many bags on a dask.distributed cluster (bha-advisor replay --dask).
+        "fleet": ["dask[distributed]>=2026.8,<2027"],
         "test": [
             "pytest>=8,<10",
             "ruff==0.17.7",
@@ -61,6 +63,7 @@ setup(
             "hypothesis>=6.100,<7",  # property tests: WITS codec, config reader, parsers, model 3D
             "pyserial>=3.5,<4",  # the bridge's serial source, tested on a pseudo-terminal
             "types-defusedxml>=0.7,<0.8",
+            "dask[distributed]>=2026.8,<2027",  # the fleet extra, for the LocalCluster test
         ],
     },
     zip_safe=True,

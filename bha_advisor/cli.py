@@ -125,11 +125,14 @@ def build_parser() -> argparse.ArgumentParser:
                           "bha_advisor/config/advisor_params.yaml)")
     sim.add_argument("--truth", default=None, help="also write the truth at every sample as JSON")
     sim.add_argument("--seed", type=int, default=7, help="noise seed (default 7)")
-    rp = sub.add_parser("replay", help="replay a bag offline through the advisor")
-    rp.add_argument("bag")
+    rp = sub.add_parser("replay", help="replay bags offline through the advisor")
+    rp.add_argument("bags", nargs="+", metavar="BAG",
+                    help="one bag, or several: then one folder per bag under --out and a fleet summary")
     rp.add_argument("--out", required=True, help="output folder (advisories.mcap, summary.json)")
+    _add_fleet(rp)
     rp.add_argument("--params", "--config", dest="params", default=None,
-                    help="configuration file, ROS params or engineer form (default: the shipped one)")
+                    help="configuration file, ROS params or engineer form (default: the bag's own "
+                         "<stem>_params.yaml beside it if there is one, else the shipped one)")
     rp.add_argument("--rerun", default=None, help="also write a Rerun recording here (.rrd)")
     rp.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
                     help="progress bar (default: on a terminal, for long bags)")
@@ -231,10 +234,57 @@ def _import(args: argparse.Namespace) -> int:
     return 0
 
 
+def _positive_int(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"{text!r}: at least 1")
+    return v
+
+
+def _add_fleet(p: argparse.ArgumentParser) -> None:
+    """The fleet options of ``replay`` (bha_advisor.jobs.fleet)."""
+    p.add_argument("--jobs", type=_positive_int, default=1,
+                   help="worker processes for several bags (local pool; Dask workers of --dask local)")
+    p.add_argument("--dask", default=None, metavar="ADDRESS|local",
+                   help="run the bags on a dask.distributed scheduler (tcp://host:port), or on a "
+                        "LocalCluster of --jobs workers with 'local' (needs the [fleet] extra)")
+    p.add_argument("--connect-timeout", type=_finite_float, default=None, metavar="S",
+                   help="seconds to try to reach the Dask scheduler (default 5)")
+
+
+def _replay_fleet(args: argparse.Namespace) -> int:
+    """Several bags (or --jobs/--dask): one folder per bag and a fleet summary; 1 if any failed."""
+    from bha_advisor.jobs.fleet import CONNECT_TIMEOUT_S, FleetError, params_for_bag, run_fleet
+
+    if args.rerun:
+        raise FleetError("--rerun writes one recording: give it with a single bag")
+    if args.connect_timeout is not None and not args.connect_timeout > 0:
+        raise FleetError(f"--connect-timeout={args.connect_timeout:g}: must be > 0 s")
+    result = run_fleet(args.bags, args.out, params=lambda bag: params_for_bag(bag, args.params, PARAMS_FILE),
+                       jobs=args.jobs, dask=args.dask,
+                       connect_timeout_s=args.connect_timeout or CONNECT_TIMEOUT_S)
+    for o in result.outcomes:
+        if o.warnings:
+            sys.stderr.write(o.warnings)
+        if not o.ok:
+            print(f"bha-advisor replay: {o.error}", file=sys.stderr)
+    print(json.dumps(result.to_json()) if args.json else result.table())
+    return 1 if result.failed else 0
+
+
 def _replay(args: argparse.Namespace) -> int:
     from bha_advisor.jobs.replay import replay
 
-    result = replay(args.bag, args.out, _params(args.params), progress=args.progress, rerun_path=args.rerun)
+    if len(args.bags) > 1 or args.jobs > 1 or args.dask is not None:
+        return _replay_fleet(args)
+    from bha_advisor.jobs.fleet import params_for_bag
+
+    bag = args.bags[0]
+    result = replay(bag, args.out, _params(params_for_bag(bag, args.params, PARAMS_FILE)),
+                    progress=args.progress, rerun_path=args.rerun)
     if args.json:
         print(json.dumps(result.to_json()))
     else:

@@ -1,0 +1,394 @@
+"""Fleet replay: many bags, one output folder each, and a fleet summary of all their scores.
+
+The bags run sequentially, in a local process pool (``jobs`` > 1) or on a ``dask.distributed``
+cluster (``dask`` = a scheduler address, or ``"local"`` for a :class:`LocalCluster` on this
+machine, bound to the loopback). Dask is an optional extra (``pip install .[fleet]``) and is
+imported only when asked for.
+
+Each bag is replayed by :func:`replay_one`, which never raises: a bag that is missing, a
+directory, not MCAP, or that fails for any other reason gives a failed :class:`BagOutcome`
+with the error text, and the other bags go on. A duplicate in the list is reported and not
+replayed twice. The fleet summary (``fleet_summary.json`` and ``fleet_summary.txt`` in the
+output folder) lists every bag in the order given: its scores, and the ``calibration`` and
+``hindcast`` blocks of its summary when the replay wrote them.
+
+On a cluster, the workers must see the bags and the output folder at the same paths (a
+shared file system) and have bha_advisor installed.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import math
+import os
+import tempfile
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from bha_advisor.errors import BhaAdvisorError
+
+FLEET_JSON = "fleet_summary.json"
+FLEET_TEXT = "fleet_summary.txt"
+LOCAL = "local"  # --dask local: a LocalCluster on this machine
+CONNECT_TIMEOUT_S = 5.0  # s: how long to try to reach a Dask scheduler before giving up
+MCAP_MAGIC = b"\x89MCAP0\r\n"
+PARAMS_SUFFIX = "_params.yaml"  # a bag's own parameter file beside it: <stem>_params.yaml
+BLOCKS = ("calibration", "hindcast")  # optional summary blocks copied into the fleet summary
+
+
+class FleetError(BhaAdvisorError):
+    """The fleet cannot run at all (bad engine choice, unreachable scheduler, Dask missing)."""
+
+
+@dataclass(frozen=True)
+class BagJob:
+    """One bag to replay: the bag as given, its output folder and its parameter file."""
+
+    bag: str
+    out_dir: str
+    params_path: str | None
+    duplicate_of: str | None = None
+
+
+@dataclass(frozen=True)
+class BagOutcome:
+    """What became of one bag: its summary (as in its summary.json) or the error."""
+
+    bag: str
+    out_dir: str
+    params_path: str | None
+    ok: bool
+    error: str | None = None
+    summary: dict[str, Any] | None = None
+    warnings: str = ""
+    elapsed_s: float = 0.0
+
+    def row(self) -> dict[str, Any]:
+        """The bag's entry of the fleet summary."""
+        d: dict[str, Any] = {"bag": self.bag, "out_dir": self.out_dir, "params": self.params_path,
+                             "ok": self.ok, "error": self.error, "elapsed_s": self.elapsed_s}
+        s = self.summary or {}
+        d["inputs"] = s.get("inputs")
+        d["advisories"] = s.get("advisories")
+        d["damage"] = s.get("damage")
+        d["scores"] = s.get("scores", {})
+        for name in BLOCKS:
+            if name in s:
+                d[name] = s[name]
+        return d
+
+
+@dataclass(frozen=True)
+class FleetResult:
+    """All outcomes in the order the bags were given, with the engine used."""
+
+    outcomes: tuple[BagOutcome, ...]
+    engine: str
+    workers: int
+    elapsed_s: float = 0.0
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def failed(self) -> list[BagOutcome]:
+        return [o for o in self.outcomes if not o.ok]
+
+    @property
+    def inputs(self) -> int:
+        return sum(int((o.summary or {}).get("inputs") or 0) for o in self.outcomes)
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "engine": self.engine,
+            "workers": self.workers,
+            "bags": len(self.outcomes),
+            "replayed": len(self.outcomes) - len(self.failed),
+            "failed": len(self.failed),
+            "inputs": self.inputs,
+            "elapsed_s": self.elapsed_s,
+            "results": [o.row() for o in self.outcomes],
+        }
+
+    def table(self) -> str:
+        """The fleet summary as text: one line per bag, then its blocks and errors."""
+        lines = [f"fleet replay: {len(self.outcomes)} bags, {len(self.failed)} failed, "
+                 f"{self.inputs} input messages, engine {self.engine} ({self.workers} workers), "
+                 f"{self.elapsed_s:.2f} s"]
+        head = (f"{'bag':<28}{'result':<8}{'inputs':>8}{'advis.':>8}{'n':>4}{'measured':>10}"
+                f"{'predicted':>10}{'MAE':>8}{'RMS':>8}{'bias':>8}   (all intervals, deg/30 m)")
+        lines.append(head)
+        for o in self.outcomes:
+            name = Path(o.bag).name
+            if not o.ok:
+                lines.append(f"{name:<28}{'FAILED':<8}  {o.error}")
+                continue
+            s = o.summary or {}
+            result = "damaged" if s.get("damage") else "ok"
+            a = s.get("scores", {}).get("all")
+            cells = "   - no scored interval"
+            if a:
+                cells = (f"{a['intervals']:>4}{a['mean_measured_deg_per_30m']:>10.3f}"
+                         f"{a['mean_predicted_deg_per_30m']:>10.3f}{a['mae_deg_per_30m']:>8.3f}"
+                         f"{a['rms_deg_per_30m']:>8.3f}{a['bias_deg_per_30m']:>+8.3f}")
+            lines.append(f"{name:<28}{result:<8}{s.get('inputs', 0):>8}{s.get('advisories', 0):>8}{cells}")
+            for section, sc in s.get("scores", {}).items():
+                if section != "all":
+                    lines.append(f"{'':<28}{section:<8}{'':>16}{sc['intervals']:>4}"
+                                 f"{sc['mean_measured_deg_per_30m']:>10.3f}"
+                                 f"{sc['mean_predicted_deg_per_30m']:>10.3f}{sc['mae_deg_per_30m']:>8.3f}"
+                                 f"{sc['rms_deg_per_30m']:>8.3f}{sc['bias_deg_per_30m']:>+8.3f}")
+            for block in BLOCKS:
+                if block in s:
+                    lines.append(f"{'':<28}{block}: {_flat(s[block])}")
+            if s.get("damage"):
+                lines.append(f"{'':<28}damage: {s['damage']}")
+        return "\n".join(lines)
+
+
+def _flat(value: Any, prefix: str = "") -> str:
+    """The scalar leaves of a summary block as ``key=value`` (lists summarised by length)."""
+    parts: list[str] = []
+
+    def walk(v: Any, key: str) -> None:
+        if isinstance(v, dict):
+            for k, x in v.items():
+                walk(x, f"{key}.{k}" if key else str(k))
+        elif isinstance(v, list):
+            if v and all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in v) and len(v) <= 8:
+                parts.append(f"{key}=[{', '.join(_num(x) for x in v)}]")
+            else:
+                parts.append(f"{key}=<{len(v)} items>")
+        elif isinstance(v, float):
+            parts.append(f"{key}={_num(v)}")
+        else:
+            parts.append(f"{key}={v}")
+
+    walk(value, prefix)
+    return ", ".join(parts)
+
+
+def _num(x: float) -> str:
+    return f"{x:.4g}" if isinstance(x, float) and math.isfinite(x) else str(x)
+
+
+def params_for_bag(bag: str | Path, explicit: str | None, default: str | Path) -> str:
+    """The parameter file of a bag: ``explicit`` if given, else ``<stem>_params.yaml`` beside
+    the bag if there is one, else ``default`` (the shipped parameters)."""
+    if explicit is not None:
+        return explicit
+    own = Path(bag).with_name(Path(bag).stem + PARAMS_SUFFIX)
+    return str(own) if own.is_file() else str(default)
+
+
+def plan(bags: Sequence[str | Path], out_dir: str | Path,
+         params: Callable[[str], str | None]) -> list[BagJob]:
+    """One job per bag, in order: output folder ``out_dir/<stem>`` (``<stem>-2``... when two
+    different bags share a stem); a bag given twice is marked as a duplicate of the first."""
+    jobs: list[BagJob] = []
+    seen: dict[str, str] = {}
+    used: set[str] = {FLEET_JSON, FLEET_TEXT}
+    for b in bags:
+        bag = str(b)
+        key = os.path.realpath(bag)
+        if key in seen:
+            jobs.append(BagJob(bag, "", None, duplicate_of=seen[key]))
+            continue
+        seen[key] = bag
+        stem = Path(bag).stem.lstrip(".") or "bag"  # never ".", ".." or a hidden folder
+        name, k = stem, 1
+        while name in used:
+            k += 1
+            name = f"{stem}-{k}"
+        used.add(name)
+        jobs.append(BagJob(bag, str(Path(out_dir) / name), params(bag)))
+    return jobs
+
+
+def _check_bag(bag: str) -> str | None:
+    p = Path(bag)
+    if not p.exists():
+        return f"{bag}: no such file"
+    if p.is_dir():
+        return f"{bag}: is a directory, not a bag"
+    try:
+        with open(p, "rb") as fh:
+            head = fh.read(len(MCAP_MAGIC))
+    except OSError as exc:
+        return f"{bag}: cannot be opened: {exc.strerror}"
+    if head != MCAP_MAGIC:
+        return f"{bag}: not an MCAP file (starts with {head[:8]!r}, not the MCAP magic)"
+    return None
+
+
+def replay_one(job: BagJob) -> BagOutcome:
+    """Replay one bag into its folder; never raises (a failure is a failed outcome).
+
+    Runs in a worker process: imports inside, warnings captured into the outcome.
+    """
+    t0 = time.perf_counter()
+    if job.duplicate_of is not None:
+        return BagOutcome(job.bag, "", None, False,
+                          f"{job.bag}: duplicate of {job.duplicate_of}, replayed once")
+    problem = _check_bag(job.bag)
+    if problem is not None:
+        return BagOutcome(job.bag, job.out_dir, job.params_path, False, problem)
+    warnings = io.StringIO()
+    try:
+        from bha_advisor.io.params import params_from_yaml
+        from bha_advisor.jobs.replay import replay
+
+        params = params_from_yaml(job.params_path) if job.params_path else {}
+        result = replay(job.bag, job.out_dir, params, progress=False, stream=warnings)
+        summary = json.loads((Path(job.out_dir) / "summary.json").read_text(encoding="utf-8"))
+        del result
+    except BhaAdvisorError as exc:
+        return BagOutcome(job.bag, job.out_dir, job.params_path, False, str(exc),
+                          warnings=warnings.getvalue(), elapsed_s=time.perf_counter() - t0)
+    except Exception as exc:  # any other failure of one bag is reported, the fleet goes on
+        return BagOutcome(job.bag, job.out_dir, job.params_path, False,
+                          f"{job.bag}: {type(exc).__name__}: {exc}", warnings=warnings.getvalue(),
+                          elapsed_s=time.perf_counter() - t0)
+    return BagOutcome(job.bag, job.out_dir, job.params_path, True, summary=summary,
+                      warnings=warnings.getvalue(), elapsed_s=time.perf_counter() - t0)
+
+
+def _run_sequential(jobs: list[BagJob]) -> list[BagOutcome]:
+    return [replay_one(j) for j in jobs]
+
+
+def _run_pool(jobs: list[BagJob], workers: int) -> list[BagOutcome]:
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    # spawn: a clean interpreter per worker (no forked threads or locks of the caller)
+    ctx = multiprocessing.get_context("spawn")
+    out: list[BagOutcome] = []
+    with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
+        futures = [pool.submit(replay_one, j) for j in jobs]
+        for j, f in zip(jobs, futures, strict=True):
+            try:
+                out.append(f.result())
+            except Exception as exc:  # a worker died (e.g. killed): that bag fails, report it
+                out.append(BagOutcome(j.bag, j.out_dir, j.params_path, False,
+                                      f"{j.bag}: worker failed: {type(exc).__name__}: {exc}"))
+    return out
+
+
+def _dask_client(address: str, workers: int, connect_timeout_s: float) -> tuple[Any, Any]:
+    try:
+        import dask.distributed
+    except ImportError:
+        raise FleetError("--dask needs the optional dask[distributed] package: "
+                         "pip install 'bha_advisor[fleet]'") from None
+    dd: Any = dask.distributed  # untyped library: its objects are Any here
+    Client, LocalCluster = dd.Client, dd.LocalCluster
+    if address == LOCAL:
+        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                               host="127.0.0.1", dashboard_address=None)
+        return Client(cluster), cluster
+    try:
+        client = Client(address, timeout=connect_timeout_s)
+    except (OSError, TimeoutError, ValueError) as exc:
+        raise FleetError(f"cannot reach the Dask scheduler at {address!r} within "
+                         f"{connect_timeout_s:g} s: {type(exc).__name__}: {exc}") from None
+    try:  # a scheduler without workers would queue the bags for ever
+        client.wait_for_workers(1, timeout=connect_timeout_s)
+    except (OSError, TimeoutError) as exc:
+        client.close()
+        raise FleetError(f"the Dask scheduler at {address!r} has no workers after "
+                         f"{connect_timeout_s:g} s ({type(exc).__name__})") from None
+    return client, None
+
+
+def _run_dask(jobs: list[BagJob], client: Any) -> list[BagOutcome]:
+    futures = client.map(replay_one, jobs, pure=False)
+    out: list[BagOutcome] = []
+    for j, f in zip(jobs, futures, strict=True):
+        try:
+            out.append(f.result())
+        except Exception as exc:  # the worker died or the task was lost: that bag fails
+            out.append(BagOutcome(j.bag, j.out_dir, j.params_path, False,
+                                  f"{j.bag}: dask task failed: {type(exc).__name__}: {exc}"))
+    return out
+
+
+def run_fleet(
+    bags: Sequence[str | Path],
+    out_dir: str | Path,
+    *,
+    params: Callable[[str], str | None] = lambda _bag: None,
+    jobs: int = 1,
+    dask: str | None = None,
+    client: Any = None,
+    connect_timeout_s: float = CONNECT_TIMEOUT_S,
+) -> FleetResult:
+    """Replay every bag into ``out_dir/<stem>`` and write the fleet summary into ``out_dir``.
+
+    Args:
+        bags: The bags, in the order of the summary.
+        out_dir: The fleet's output folder (created).
+        params: The parameter file of a bag (None: the built-in defaults).
+        jobs: Worker processes (local pool when > 1; Dask workers of ``dask="local"``).
+        dask: A scheduler address (``tcp://host:port``) or ``"local"``.
+        client: An existing ``dask.distributed.Client`` to use (overrides ``dask``).
+        connect_timeout_s: How long to try to reach the scheduler.
+
+    Raises:
+        FleetError: bad ``jobs``, Dask asked for but not installed, or scheduler unreachable.
+    """
+    if jobs < 1:
+        raise FleetError(f"jobs={jobs}: need at least 1 worker")
+    if not bags:
+        raise FleetError("no bags given")
+    t0 = time.perf_counter()
+    out = Path(out_dir)
+    plan_ = plan(bags, out, params)
+    if client is None and dask is not None:
+        client, cluster = _dask_client(dask, jobs, connect_timeout_s)
+        try:
+            workers = len(client.scheduler_info().get("workers", {}))
+            outcomes = _run_dask(plan_, client)
+        finally:
+            client.close()
+            if cluster is not None:
+                cluster.close()
+        engine = f"dask {dask}"
+    elif client is not None:
+        workers = len(client.scheduler_info().get("workers", {}))
+        outcomes = _run_dask(plan_, client)
+        engine = "dask client"
+    elif jobs > 1:
+        workers = jobs
+        outcomes = _run_pool(plan_, jobs)
+        engine = "process pool"
+    else:
+        workers = 1
+        outcomes = _run_sequential(plan_)
+        engine = "sequential"
+    result = FleetResult(tuple(outcomes), engine, workers, time.perf_counter() - t0)
+    write_summary(result, out)
+    return result
+
+
+def _write_atomic(path: Path, text: str) -> None:
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            fh.write(text)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def write_summary(result: FleetResult, out_dir: Path) -> None:
+    """Write ``fleet_summary.json`` and ``fleet_summary.txt`` (each atomically)."""
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+        _write_atomic(out_dir / FLEET_JSON, json.dumps(result.to_json(), indent=2, allow_nan=True))
+        _write_atomic(out_dir / FLEET_TEXT, result.table() + "\n")
+    except OSError as exc:
+        raise FleetError(f"{out_dir}: cannot write the fleet summary: {exc.strerror}") from None

@@ -1,0 +1,222 @@
+"""Fleet replay: sequential, process pool and a real Dask LocalCluster give the same outputs;
+bad bags in the list are reported per bag while the rest complete; an unreachable scheduler
+is one clear error."""
+
+from __future__ import annotations
+
+import json
+import os
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from bha_advisor.jobs.fleet import (
+    FLEET_JSON,
+    FLEET_TEXT,
+    BagOutcome,
+    FleetError,
+    FleetResult,
+    params_for_bag,
+    plan,
+    run_fleet,
+)
+
+REPO = Path(__file__).resolve().parents[1]
+BAGS = REPO / "bags"
+PARAMS_FILE = REPO / "bha_advisor" / "config" / "advisor_params.yaml"
+CLI = Path(sys.executable).with_name("bha-advisor")
+BUNDLED = sorted(BAGS.glob("*.mcap"))  # damaged, synthetic, volve 12 1/4 in, volve 8 1/2 in
+
+
+def _params(bag: str) -> str:
+    return params_for_bag(bag, None, PARAMS_FILE)
+
+
+def _not_mcap(tmp: Path) -> Path:
+    p = tmp / "notes.mcap"
+    p.write_text("this is not a bag\n")
+    return p
+
+
+def _summary(out_dir: str) -> dict[str, Any]:
+    s: dict[str, Any] = json.loads((Path(out_dir) / "summary.json").read_text())
+    s.pop("elapsed_s")  # the only field that depends on the run
+    return s
+
+
+def _same_outputs(a: FleetResult, b: FleetResult) -> None:
+    assert [o.bag for o in a.outcomes] == [o.bag for o in b.outcomes]
+    for x, y in zip(a.outcomes, b.outcomes, strict=True):
+        assert (x.ok, x.error) == (y.ok, y.error), x.bag
+        if x.ok:
+            assert Path(x.out_dir).name == Path(y.out_dir).name
+            assert (Path(x.out_dir) / "advisories.mcap").read_bytes() == \
+                (Path(y.out_dir) / "advisories.mcap").read_bytes(), x.bag
+            assert _summary(x.out_dir) == _summary(y.out_dir), x.bag
+
+
+@pytest.fixture(scope="module")
+def sequential(tmp_path_factory: pytest.TempPathFactory) -> tuple[list[Path], FleetResult]:
+    tmp = tmp_path_factory.mktemp("seq")
+    bags = [*BUNDLED, _not_mcap(tmp)]
+    return bags, run_fleet(bags, tmp / "out", params=_params)
+
+
+def test_sequential_fleet_reports_every_bag(sequential: tuple[list[Path], FleetResult]) -> None:
+    bags, res = sequential
+    by_name = {Path(o.bag).name: o for o in res.outcomes}
+    assert [o.bag for o in res.outcomes] == [str(b) for b in bags]
+    assert not by_name["notes.mcap"].ok and "not an MCAP file" in str(by_name["notes.mcap"].error)
+    damaged = by_name["damaged.mcap"]
+    assert damaged.ok and damaged.summary is not None
+    assert "unreadable from byte offset" in damaged.summary["damage"]
+    assert "unreadable from byte offset" in damaged.warnings
+    for name in ("synthetic.mcap", "volve_f9a_12in.mcap", "volve_f9a_8in.mcap"):
+        o = by_name[name]
+        assert o.ok and o.summary is not None and o.summary["damage"] is None
+        assert o.summary["scores"]["all"]["intervals"] > 0
+    # the Volve bags were replayed with their own parameter files
+    assert by_name["volve_f9a_8in.mcap"].params_path == str(BAGS / "volve_f9a_8in_params.yaml")
+    assert by_name["synthetic.mcap"].params_path == str(PARAMS_FILE)
+    fleet = json.loads((Path(res.outcomes[0].out_dir).parent / FLEET_JSON).read_text())
+    assert fleet["bags"] == 5 and fleet["failed"] == 1 and fleet["replayed"] == 4
+    assert fleet["inputs"] == sum(o.summary["inputs"] for o in res.outcomes if o.summary)
+    rows = {Path(r["bag"]).name: r for r in fleet["results"]}
+    assert rows["synthetic.mcap"]["scores"] == by_name["synthetic.mcap"].summary["scores"]  # type: ignore[index]
+    text = (Path(res.outcomes[0].out_dir).parent / FLEET_TEXT).read_text()
+    assert "notes.mcap" in text and "FAILED" in text and "damaged" in text
+
+
+def test_dask_local_cluster_equals_sequential(sequential: tuple[list[Path], FleetResult],
+                                              tmp_path: Path) -> None:
+    from dask.distributed import Client, LocalCluster
+
+    bags, seq = sequential
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
+                      dashboard_address=None) as cluster, Client(cluster) as client:
+        res = run_fleet(bags, tmp_path / "out", params=_params, client=client)
+    assert res.workers == 2 and res.engine == "dask client"
+    _same_outputs(seq, res)
+
+
+def test_process_pool_equals_sequential_and_reports_bad_paths(tmp_path: Path) -> None:
+    syn = BAGS / "synthetic.mcap"
+    folder = tmp_path / "a_folder"
+    folder.mkdir()
+    bags = [syn, tmp_path / "missing.mcap", folder, Path(str(syn)), _not_mcap(tmp_path),
+            BAGS / "volve_f9a_8in.mcap"]
+    seq = run_fleet(bags, tmp_path / "seq", params=_params)
+    pool = run_fleet(bags, tmp_path / "pool", params=_params, jobs=2)
+    assert pool.engine == "process pool" and pool.workers == 2
+    _same_outputs(seq, pool)
+    errors = [o.error for o in pool.outcomes]
+    assert errors[0] is None and errors[5] is None
+    assert "no such file" in str(errors[1])
+    assert "is a directory" in str(errors[2])
+    assert "duplicate of" in str(errors[3])
+    assert "not an MCAP file" in str(errors[4])
+    assert sorted(p.name for p in (tmp_path / "pool").iterdir()) == [
+        FLEET_JSON, FLEET_TEXT, "synthetic", "volve_f9a_8in"]
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port: int = s.getsockname()[1]
+    return port
+
+
+def test_unreachable_scheduler_is_one_clear_error(tmp_path: Path) -> None:
+    t0 = time.monotonic()
+    res = subprocess.run(
+        [str(CLI), "replay", str(BAGS / "synthetic.mcap"), "--out", str(tmp_path / "o"),
+         "--dask", f"tcp://127.0.0.1:{_free_port()}", "--connect-timeout", "1"],
+        capture_output=True, text=True, timeout=60, check=False)
+    waited = time.monotonic() - t0
+    assert res.returncode == 2, res.stderr
+    assert "Traceback" not in res.stderr and len(res.stderr.strip().splitlines()) == 1
+    assert "cannot reach the Dask scheduler" in res.stderr and "within 1 s" in res.stderr
+    assert waited < 30  # bounded by the connect timeout, not a hang (60 s would kill it)
+    assert not (tmp_path / "o").exists()
+
+
+def test_scheduler_without_workers_is_an_error_not_a_hang(tmp_path: Path) -> None:
+    from dask.distributed import LocalCluster
+
+    with LocalCluster(n_workers=0, processes=False, protocol="tcp", host="127.0.0.1",
+                      dashboard_address=None) as cluster, pytest.raises(FleetError, match="has no workers"):
+        run_fleet([BAGS / "synthetic.mcap"], tmp_path, dask=cluster.scheduler_address, connect_timeout_s=1.0)
+
+
+def test_dask_not_installed_is_a_clear_error(tmp_path: Path) -> None:
+    code = ("import sys; sys.modules['dask'] = None; sys.modules['dask.distributed'] = None\n"
+            "from bha_advisor.cli import main\n"
+            f"sys.exit(main(['replay', {str(BAGS / 'synthetic.mcap')!r}, '--out', {str(tmp_path)!r},"
+            " '--dask', 'local']))\n")
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60,
+                         check=False)
+    assert res.returncode == 2 and "Traceback" not in res.stderr
+    assert "needs the optional dask[distributed] package" in res.stderr
+
+
+def test_cli_fleet_exit_status_and_summary(tmp_path: Path) -> None:
+    ok = subprocess.run([str(CLI), "replay", str(BAGS / "synthetic.mcap"), str(BAGS / "volve_f9a_12in.mcap"),
+                         "--out", str(tmp_path / "ok"), "--json"],
+                        capture_output=True, text=True, timeout=120, check=False)
+    assert ok.returncode == 0, ok.stderr
+    summary = json.loads(ok.stdout)
+    assert summary["failed"] == 0 and summary["engine"] == "sequential"
+    assert [Path(r["out_dir"]).name for r in summary["results"]] == ["synthetic", "volve_f9a_12in"]
+    assert summary == json.loads((tmp_path / "ok" / FLEET_JSON).read_text())
+    bad = subprocess.run([str(CLI), "replay", str(BAGS / "synthetic.mcap"), str(tmp_path / "gone.mcap"),
+                          "--out", str(tmp_path / "bad")],
+                         capture_output=True, text=True, timeout=120, check=False)
+    assert bad.returncode == 1 and "Traceback" not in bad.stderr
+    assert "gone.mcap: no such file" in bad.stderr and "gone.mcap" in bad.stdout
+    assert (tmp_path / "bad" / "synthetic" / "summary.json").is_file()
+    rr = subprocess.run([str(CLI), "replay", str(BAGS / "synthetic.mcap"), str(BAGS / "damaged.mcap"),
+                         "--out", str(tmp_path / "rr"), "--rerun", str(tmp_path / "x.rrd")],
+                        capture_output=True, text=True, timeout=60, check=False)
+    assert rr.returncode == 2 and "--rerun writes one recording" in rr.stderr
+    jobs = subprocess.run([str(CLI), "replay", str(BAGS / "synthetic.mcap"), "--out", str(tmp_path / "j"),
+                           "--jobs", "0"], capture_output=True, text=True, timeout=60, check=False)
+    assert jobs.returncode == 2 and "--jobs" in jobs.stderr
+
+
+def test_fleet_table_shows_calibration_and_hindcast_blocks(tmp_path: Path) -> None:
+    summary = {"inputs": 10, "advisories": 3, "damage": None, "scores": {},
+               "calibration": {"steering_gain": 0.81234, "n_updates": 4},
+               "hindcast": {"mae_deg_per_30m": 0.5}}
+    outcome = BagOutcome("w.mcap", str(tmp_path / "w"), None, True, summary=summary)
+    res = FleetResult((outcome,), "sequential", 1)
+    text = res.table()
+    assert "calibration: steering_gain=0.8123, n_updates=4" in text
+    assert "hindcast: mae_deg_per_30m=0.5" in text
+    row = res.to_json()["results"][0]
+    assert row["calibration"] == summary["calibration"] and row["hindcast"] == summary["hindcast"]
+
+
+names = st.text(alphabet="ab/._", min_size=1, max_size=6).map(lambda s: s.strip("/") or "a")
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.lists(names, min_size=1, max_size=12))
+def test_plan_gives_distinct_folders_and_marks_duplicates(bags: list[str]) -> None:
+    jobs = plan(bags, "/out", lambda b: None)
+    assert [j.bag for j in jobs] == bags
+    real = [os.path.realpath(b) for b in bags]
+    firsts = [j for j, r in zip(jobs, real, strict=True) if j.duplicate_of is None]
+    assert len(firsts) == len(set(real))  # exactly one job per distinct file
+    assert len({j.out_dir for j in firsts}) == len(firsts)  # no two bags share a folder
+    assert all(Path(j.out_dir).parent == Path("/out") and not Path(j.out_dir).name.startswith(".")
+               and Path(j.out_dir).name not in (FLEET_JSON, FLEET_TEXT) for j in firsts)
+    for j, r in zip(jobs, real, strict=True):
+        if j.duplicate_of is not None:
+            assert os.path.realpath(j.duplicate_of) == r and j.out_dir == ""
