@@ -4,12 +4,22 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import re
+import typing
 
 import numpy as np
 import pytest
 
+from bha_advisor.errors import InvalidInputError
 from bha_advisor.io.config import CASE_STUDY_CONFIG, load_config
-from bha_advisor.model import StationaryModel, ValidityFlag, solve_dimensionless
+from bha_advisor.model import StationaryModel, ValidityFlag, region_of, solve_dimensionless
+from bha_advisor.model.coefficients import (
+    FORMULATIONS,
+    UPPER_CONDITIONS,
+    Formulation,
+    UpperCondition,
+    check_options,
+)
 from bha_advisor.model.stationary import BLOCK_SIZE
 from bha_advisor.units import DEG_PER_RAD, N_PER_TONNE_FORCE
 
@@ -192,3 +202,56 @@ def test_blocked_array_path_equals_scalar_path(upper: str, formulation: str) -> 
                                   upper=upper, formulation=formulation)
         assert sol.kappa[i] == pytest.approx(one.kappa, rel=1e-12)
         assert sol.beta[i] == pytest.approx(one.beta, rel=1e-12)
+
+
+@pytest.mark.parametrize("upper", ["blocked", "free"])
+@pytest.mark.parametrize("formulation", ["consistent", "thesis"])
+@pytest.mark.parametrize("first", [True, False])
+def test_predict_and_vectorised_solve_share_one_factorisation(upper: str, formulation: str,
+                                                              first: bool) -> None:
+    """predict and solve_dimensionless run the same arithmetic: equal bit for bit (not approx)."""
+    asm = CFG.assembly if first else dataclasses.replace(
+        CFG.assembly, lambda1_m=CFG.assembly.lambda1_m + CFG.assembly.lambda2_m, lambda2_m=0.0,
+        first_stabilizer=False)
+    m = StationaryModel(asm, CFG.bit, formulation=formulation, upper=upper)
+    rng = np.random.default_rng(11)
+    n = BLOCK_SIZE + 5
+    wob, force, inc = rng.uniform(20e3, 250e3, n), rng.uniform(-7.5e3, 7.5e3, n), rng.uniform(0.01, 3.1, n)
+    pi_c = np.maximum(wob / m.w_ell_n - m.gamma1, 0.0)
+    sol = solve_dimensionless(m.k1, m.k2, m.k3, m.k4, m.lam, m.eta, m.chi, pi_c, m.upsilon,
+                              force / m.w_ell_n, inc, upper=upper, formulation=formulation,
+                              first_stabilizer=first)
+    for i in range(0, n, 97):
+        d = m.predict(float(wob[i]), float(force[i]), float(inc[i])).dimensionless
+        assert (d.kappa, d.beta) == (sol.kappa[i], sol.beta[i])
+
+
+def test_region_of_vectorised_equals_scalar() -> None:
+    values = [-2.0, -1e-300, 0.0, 1e-300, 3.0]
+    by_phi, by_sin = np.meshgrid(values, values)
+    grid = region_of(by_phi, by_sin)
+    assert grid.dtype.kind == "i" and grid.shape == (5, 5)
+    for i, j in np.ndindex(5, 5):
+        assert grid[i, j] == region_of(float(by_phi[i, j]), float(by_sin[i, j]))
+    assert {region_of(1.0, 1.0), region_of(1.0, -1.0), region_of(-1.0, -1.0), region_of(-1.0, 1.0),
+            region_of(0.0, 1.0)} == {1, 2, 3, 4, 0}
+
+
+@pytest.mark.parametrize(("kwargs", "needle"), [
+    ({"formulation": "Consistent"}, "formulation = 'Consistent'"),
+    ({"upper": "pinned"}, "upper = 'pinned'"),
+    ({"first_stabilizer": 1}, "first_stabilizer = 1"),
+])
+def test_options_checked_in_one_place(kwargs: dict[str, object], needle: str) -> None:
+    opts: dict[str, object] = {"formulation": "consistent", "upper": "blocked", "first_stabilizer": True}
+    opts.update(kwargs)
+    with pytest.raises(InvalidInputError, match=re.escape(needle)):
+        check_options(opts["formulation"], opts["upper"], opts["first_stabilizer"])
+    with pytest.raises(InvalidInputError, match=re.escape(needle)):
+        solve_dimensionless(0.15, 0.15, 0.55, 0.15, 0.425, 75.0, 0.04, 6.0, 14.0, 0.5, 0.4,
+                            **kwargs)  # type: ignore[arg-type]
+    if "first_stabilizer" not in kwargs:
+        with pytest.raises(InvalidInputError, match=re.escape(needle)):
+            StationaryModel(CFG.assembly, CFG.bit, **kwargs)  # type: ignore[arg-type]
+    assert FORMULATIONS == typing.get_args(Formulation)
+    assert UPPER_CONDITIONS == typing.get_args(UpperCondition)

@@ -9,12 +9,35 @@ Symbols follow MODEL.md: ``k1..k4`` are the dimensionless segment lengths varkap
 
 from __future__ import annotations
 
-from typing import Any, NamedTuple
+from typing import Any, Literal, NamedTuple, get_args
+
+import numpy as np
+
+from ..errors import InvalidInputError
 
 Num = Any  # a float or a numpy array; kept loose so both backends share one implementation
 
-UPPER_CONDITIONS = ("blocked", "free")
-FORMULATIONS = ("consistent", "thesis")
+UpperCondition = Literal["blocked", "free"]  # upper-stabilizer rotation (MODEL.md §3)
+Formulation = Literal["consistent", "thesis"]  # end-rotation formulation (MODEL.md §4)
+UPPER_CONDITIONS: tuple[UpperCondition, ...] = get_args(UpperCondition)
+FORMULATIONS: tuple[Formulation, ...] = get_args(Formulation)
+
+
+def check_options(
+    formulation: object, upper: object, first_stabilizer: object = True,
+) -> tuple[Formulation, UpperCondition, bool]:
+    """The one check of the model options; returns them typed.
+
+    Raises:
+        InvalidInputError: naming the option, the value and the allowed values.
+    """
+    if upper not in UPPER_CONDITIONS:
+        raise InvalidInputError("upper", upper, " or ".join(UPPER_CONDITIONS))
+    if formulation not in FORMULATIONS:
+        raise InvalidInputError("formulation", formulation, " or ".join(FORMULATIONS))
+    if not isinstance(first_stabilizer, (bool, np.bool_)):
+        raise InvalidInputError("first_stabilizer", first_stabilizer, "True or False")
+    return formulation, upper, bool(first_stabilizer)
 
 
 class BeamCoefficients(NamedTuple):
@@ -41,7 +64,7 @@ def housing_product(k3: Num, k4: Num, lam: Num) -> Num:
     return (lam - k4) * (lam - k3 - k4)
 
 
-def table1(k1: Num, k2: Num, k3: Num, k4: Num, lam: Num, upper: str) -> BeamCoefficients:
+def table1(k1: Num, k2: Num, k3: Num, k4: Num, lam: Num, upper: UpperCondition) -> BeamCoefficients:
     """Table 1 of the thesis (with first stabilizer), correct as printed (MODEL.md §3)."""
     p = housing_product(k3, k4, lam)
     if upper == "blocked":
@@ -73,7 +96,7 @@ def table1(k1: Num, k2: Num, k3: Num, k4: Num, lam: Num, upper: str) -> BeamCoef
     )
 
 
-def table_c1(k3: Num, k4: Num, lam: Num, upper: str) -> BeamCoefficients:
+def table_c1(k3: Num, k4: Num, lam: Num, upper: UpperCondition) -> BeamCoefficients:
     """Table C.1 (no first stabilizer: no kink, no support), correct as printed."""
     p = housing_product(k3, k4, lam)
     if upper == "blocked":
@@ -118,7 +141,7 @@ class MatrixTerms(NamedTuple):
 
 def matrix_terms(
     k1: Num, k2: Num, k3: Num, k4: Num, lam: Num,
-    upper: str, first_stabilizer: bool, formulation: str,
+    upper: UpperCondition, first_stabilizer: bool, formulation: Formulation,
 ) -> MatrixTerms:
     """The per-unit matrix terms for one (upper, first stabilizer, formulation) case.
 
@@ -196,7 +219,7 @@ def matrix_terms(
 
 
 def generic_matrix_terms(
-    c: BeamCoefficients, k1: Num, formulation: str, first_stabilizer: bool
+    c: BeamCoefficients, k1: Num, formulation: Formulation, first_stabilizer: bool
 ) -> MatrixTerms:
     """The matrix terms built literally from MODEL.md §4 (reference for the simplified form)."""
     if not first_stabilizer or formulation == "thesis":

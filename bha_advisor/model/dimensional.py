@@ -8,9 +8,10 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any, NamedTuple
+from typing import Any, NamedTuple, overload
 
 import numpy as np
+import numpy.typing as npt
 
 from ..errors import InvalidInputError
 from ..units import (
@@ -20,8 +21,8 @@ from ..units import (
     STANDARD_GRAVITY_M_PER_S2,
     dls_deg_per_30m_to_curvature,
 )
-from .coefficients import FORMULATIONS, UPPER_CONDITIONS, matrix_terms
-from .stationary import ACTUATOR_POSITION_TOLERANCE
+from .coefficients import check_options, matrix_terms
+from .stationary import ACTUATOR_POSITION_TOLERANCE, factorise, solve_factored
 from .toolface import (
     NEAR_VERTICAL_SIN,
     PLANAR_LABEL,
@@ -319,17 +320,28 @@ def tendency_of(build_rate_deg_per_30m: float, hold_band_deg_per_30m: float) -> 
     return "hold"
 
 
-def region_of(kappa_per_phi: float, kappa_per_sin: float) -> int:
+@overload
+def region_of(kappa_per_phi: float, kappa_per_sin: float) -> int: ...
+@overload
+def region_of(kappa_per_phi: np.ndarray, kappa_per_sin: np.ndarray | float) -> npt.NDArray[np.int_]: ...
+@overload
+def region_of(kappa_per_phi: float, kappa_per_sin: np.ndarray) -> npt.NDArray[np.int_]: ...
+def region_of(kappa_per_phi: Any, kappa_per_sin: Any) -> Any:
     """Tendency region of thesis §3.1 from the signs of C_Phi,kappa and C_w,kappa.
 
     I: C_Phi>0, C_w>0; II: C_Phi>0, C_w<0; III: C_Phi<0, C_w<0; IV: C_Phi<0, C_w>0;
-    0 on a boundary.
+    0 on a boundary. Floats give an int; arrays (which broadcast) give an int array.
     """
-    if kappa_per_phi == 0.0 or kappa_per_sin == 0.0:
-        return 0
-    if kappa_per_phi > 0.0:
-        return 1 if kappa_per_sin > 0.0 else 2
-    return 3 if kappa_per_sin < 0.0 else 4
+    if isinstance(kappa_per_phi, float) and isinstance(kappa_per_sin, float):
+        if kappa_per_phi == 0.0 or kappa_per_sin == 0.0:
+            return 0
+        if kappa_per_phi > 0.0:
+            return 1 if kappa_per_sin > 0.0 else 2
+        return 3 if kappa_per_sin < 0.0 else 4
+    by_phi = np.asarray(kappa_per_phi, dtype=np.float64)
+    by_sin = np.asarray(kappa_per_sin, dtype=np.float64)
+    region = np.where(by_phi > 0.0, np.where(by_sin > 0.0, 1, 2), np.where(by_sin < 0.0, 3, 4))
+    return np.where((by_phi == 0.0) | (by_sin == 0.0), 0, region)
 
 
 class StationaryModel:
@@ -350,15 +362,12 @@ class StationaryModel:
         self, assembly: Assembly, bit: Bit, *, formulation: str = "consistent",
         upper: str = "blocked", hold_band_deg_per_30m: float = HOLD_BAND_DEG_PER_30M,
     ) -> None:
-        if formulation not in FORMULATIONS:
-            raise InvalidInputError("formulation", formulation, " or ".join(FORMULATIONS))
-        if upper not in UPPER_CONDITIONS:
-            raise InvalidInputError("upper", upper, " or ".join(UPPER_CONDITIONS))
+        form, up, _ = check_options(formulation, upper)
         self.hold_band_deg_per_30m = _nonneg("hold_band_deg_per_30m", hold_band_deg_per_30m)
         self.assembly = assembly
         self.bit = bit
-        self.formulation = formulation
-        self.upper = upper
+        self.formulation = form
+        self.upper = up
         ell = assembly.length_m
         self.length_m = ell
         w = assembly.weight_per_length_n_per_m
@@ -377,8 +386,8 @@ class StationaryModel:
         self.k3 = assembly.lambda3_m / ell
         self.k4 = 1.0 - self.k1 - self.k2 - self.k3  # exact sum; validated to 1e-6
         self.lam = assembly.actuator_position_m / ell
-        self.terms = matrix_terms(self.k1, self.k2, self.k3, self.k4, self.lam, upper,
-                                  assembly.first_stabilizer, formulation)
+        self.terms = matrix_terms(self.k1, self.k2, self.k3, self.k4, self.lam, up,
+                                  assembly.first_stabilizer, form)
         self.force_max_n = assembly.actuator_force_max_n
         static = {"eta": self.eta, "chi": self.chi, "gamma1": self.gamma1,
                   "upsilon": self.upsilon, "k1": self.k1, "k2": self.k2, "lam": self.lam}
@@ -433,18 +442,14 @@ class StationaryModel:
         sin_t = math.sin(inclination_rad)
         ups, t = self.upsilon, self.terms
         # One factorisation of the 2x2 serves the solve, dK/dPhi, dK/dsin and dK/dPi_c.
-        a = ups * t.fb - self.eta * pi_c
-        c = ups * t.mb
-        d = ups * t.kk - self.chi * pi_c
-        b = ups * t.bk
-        det = a * d - b * c
+        m = factorise(t, self.eta, self.chi, pi_c, ups)
         nb = self.gamma2 + t.fw * sin_t + t.fr * phi_b
         nk = self.gamma0 + t.mw * sin_t + t.mr * phi_b
-        kappa = (a * nk - c * nb) / det
-        beta = (d * nb - b * nk) / det
-        kappa_phi = (a * t.mr - c * t.fr) / det
-        kappa_sin = (a * t.mw - c * t.fw) / det
-        dkappa_dpic = (a * self.chi * kappa - c * self.eta * beta) / det
+        kappa, beta = solve_factored(m, nb, nk)
+        kappa_phi, beta_phi = solve_factored(m, t.fr, t.mr)
+        kappa_sin, _ = solve_factored(m, t.fw, t.mw)
+        # d(kappa)/d(Pi_c) = M^-1 (eta beta, chi kappa): dM/dPi_c = -diag(eta, chi).
+        dkappa_dpic, _ = solve_factored(m, self.eta * beta, self.chi * kappa)
         ell = self.length_m
         k_per_m = kappa / ell
         rate30 = k_per_m * DEG_PER_RAD * DLS_COURSE_30M_M
@@ -458,7 +463,6 @@ class StationaryModel:
             turn30 = turn100 = 0.0
             label = PLANAR_LABEL
         else:
-            beta_phi = (d * t.fr - b * t.mr) / det
             kappa_r = kappa_phi * phi_r + 0.0  # + 0.0: no signed zeros
             beta_r = beta_phi * phi_r + 0.0
             kr_per_m = kappa_r / ell
@@ -553,15 +557,10 @@ class StationaryModel:
         pi = w / self.w_ell_n
         pi_c = np.maximum(pi - self.gamma1, 0.0)
         sin_t = np.sin(inc)
-        ups, t = self.upsilon, self.terms
-        a = ups * t.fb - self.eta * pi_c
-        c = ups * t.mb
-        d = ups * t.kk - self.chi * pi_c
-        det = a * d - (ups * t.bk) * c
-        nb = self.gamma2 + t.fw * sin_t
-        nk = self.gamma0 + t.mw * sin_t
-        kappa_w = (a * nk - c * nb) / det
-        kappa_phi = (a * t.mr - c * t.fr) / det
+        t = self.terms
+        m = factorise(t, self.eta, self.chi, pi_c, self.upsilon)
+        kappa_w, _ = solve_factored(m, self.gamma2 + t.fw * sin_t, self.gamma0 + t.mw * sin_t)
+        kappa_phi, _ = solve_factored(m, t.fr, t.mr)
         ell = self.length_m
         k_w = kappa_w / ell
         k_f = kappa_phi / (ell * self.w_ell_n)

@@ -8,12 +8,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
 from ..errors import InvalidInputError
-from .coefficients import FORMULATIONS, UPPER_CONDITIONS, MatrixTerms, Num, matrix_terms
+from .coefficients import Formulation, MatrixTerms, Num, UpperCondition, check_options, matrix_terms
 
 GEOMETRY_SUM_TOLERANCE = 1e-9  # |k1+k2+k3+k4 - 1| allowed (dimensionless)
 ACTUATOR_POSITION_TOLERANCE = 1e-12  # slack on k4 <= Lambda <= k4+k3 (dimensionless)
@@ -43,11 +43,22 @@ class StationarySolution:
         return -self.beta
 
 
-def solve_core(
-    terms: MatrixTerms, eta: Num, chi: Num, pi_c: Num, upsilon: Num, phi: Num, sin_theta: Num,
-    gamma0: Num = 0.0, gamma2: Num = 0.0,
-) -> tuple[Num, Num]:
-    """Solve the 2x2 system for (kappa, beta); inputs trusted, floats or arrays.
+class Factorisation(NamedTuple):
+    """The 2x2 matrix of MODEL.md §4 at one (or each) operating point, and its determinant.
+
+    One factorisation serves every right-hand side: the solution, and the per-unit responses
+    to Phi, sin(theta_m) and Pi_c (Cramer's rule, :func:`solve_factored`).
+    """
+
+    mbb: Num  # Upsilon Fb - eta Pi_c
+    mbk: Num  # Upsilon bk (0.0 exactly in the triangular cases)
+    mkb: Num  # Upsilon Mb
+    mkk: Num  # Upsilon kk - chi Pi_c
+    det: Num  # Mbb Mkk - Mbk Mkb (> 0 for physical inputs)
+
+
+def factorise(terms: MatrixTerms, eta: Num, chi: Num, pi_c: Num, upsilon: Num) -> Factorisation:
+    """The matrix of the stationary system; inputs trusted, floats or arrays.
 
     In-place updates touch only fresh temporaries, never an argument or a term.
     """
@@ -56,41 +67,53 @@ def solve_core(
     c = upsilon * terms.mb  # Mkb
     d = upsilon * terms.kk
     d -= chi * pi_c  # Mkk
+    bk = terms.bk
+    det = a * d
+    if isinstance(bk, float) and bk == 0.0:
+        # Mbk = 0 (consistent blocked, or no first stabilizer blocked): a*d - 0*c == a*d.
+        return Factorisation(a, 0.0, c, d, det)
+    b = upsilon * bk  # Mbk
+    det -= b * c
+    return Factorisation(a, b, c, d, det)
+
+
+def solve_factored(m: Factorisation, nb: Num, nk: Num) -> tuple[Num, Num]:
+    """(kappa, beta) = M^-1 (nb, nk) by Cramer's rule; floats or arrays.
+
+    The same arithmetic for floats and arrays, so that the vectorised solve equals the scalar
+    prediction bit for bit. ``nb`` and ``nk`` are not modified.
+    """
+    kappa = m.mbb * nk
+    kappa -= m.mkb * nb
+    kappa /= m.det
+    beta = m.mkk * nb
+    b = m.mbk
+    if not (isinstance(b, float) and b == 0.0):
+        beta -= b * nk
+    beta /= m.det
+    return kappa, beta
+
+
+def solve_core(
+    terms: MatrixTerms, eta: Num, chi: Num, pi_c: Num, upsilon: Num, phi: Num, sin_theta: Num,
+    gamma0: Num = 0.0, gamma2: Num = 0.0,
+) -> tuple[Num, Num]:
+    """Solve the 2x2 system for (kappa, beta); inputs trusted, floats or arrays.
+
+    The arithmetic of :meth:`StationaryModel.predict` (one :func:`factorise`, then
+    :func:`solve_factored`), so both give the same bits for the same inputs (up to the sign
+    of an exact zero: Gamma terms equal to 0.0 are not added).
+    """
+    m = factorise(terms, eta, chi, pi_c, upsilon)
     nb = terms.fw * sin_theta
-    nb += terms.fr * phi
     nk = terms.mw * sin_theta
-    nk += terms.mr * phi
     if not (isinstance(gamma2, float) and gamma2 == 0.0):
         nb += gamma2
     if not (isinstance(gamma0, float) and gamma0 == 0.0):
         nk += gamma0
-    bk = terms.bk
-    if isinstance(bk, float) and bk == 0.0:
-        # Mbk = 0 (consistent blocked, or no first stabilizer blocked): triangular system.
-        nb /= a  # beta
-        c *= nb
-        nk -= c
-        nk /= d  # kappa
-        return nk, nb
-    b = upsilon * bk  # Mbk
-    det = a * d
-    det -= b * c
-    kappa = a * nk
-    kappa -= c * nb
-    kappa /= det
-    d *= nb
-    d -= b * nk
-    d /= det  # beta
-    return kappa, d
-
-
-def _check_options(upper: str, first_stabilizer: bool, formulation: str) -> None:
-    if upper not in UPPER_CONDITIONS:
-        raise InvalidInputError("upper", upper, " or ".join(UPPER_CONDITIONS))
-    if formulation not in FORMULATIONS:
-        raise InvalidInputError("formulation", formulation, " or ".join(FORMULATIONS))
-    if not isinstance(first_stabilizer, (bool, np.bool_)):
-        raise InvalidInputError("first_stabilizer", first_stabilizer, "True or False")
+    nb += terms.fr * phi
+    nk += terms.mr * phi
+    return solve_factored(m, nb, nk)
 
 
 def _first_bad(name: str, x: np.ndarray, bad: np.ndarray, allowed: str, detail: str = "",
@@ -202,23 +225,23 @@ def solve_dimensionless(
         InvalidInputError: naming the field, the value and the allowed range, for a
             non-finite input, invalid geometry or a negative resistance/stiffness/WOB.
     """
-    _check_options(upper, first_stabilizer, formulation)
+    form, up, first = check_options(formulation, upper, first_stabilizer)
     raw = (k1, k2, k3, k4, lam, eta, chi, pi_c, upsilon, phi, theta_m, gamma0, gamma2)
     arrays = {n: np.asarray(v, dtype=np.float64) for n, v in zip(_ARG_NAMES, raw, strict=False)}
-    validate_dimensionless(arrays, first_stabilizer)
+    validate_dimensionless(arrays, first)
     shape = np.broadcast_shapes(*(a.shape for a in arrays.values()))
     if shape == ():
         v = [float(a) for a in arrays.values()]
         validate_geometry(v[0], v[1], v[2], v[3], v[4])
-        terms = matrix_terms(v[0], v[1], v[2], v[3], v[4], upper, first_stabilizer, formulation)
+        terms = matrix_terms(v[0], v[1], v[2], v[3], v[4], up, first, form)
         kappa, beta = solve_core(terms, v[5], v[6], v[7], v[8], v[9], math.sin(v[10]), v[11], v[12])
         return StationarySolution(kappa=float(kappa), beta=float(beta))
-    return _solve_blocked(arrays, shape, upper, first_stabilizer, formulation)
+    return _solve_blocked(arrays, shape, up, first, form)
 
 
 def _solve_blocked(
-    arrays: dict[str, np.ndarray], shape: tuple[int, ...], upper: str,
-    first_stabilizer: bool, formulation: str,
+    arrays: dict[str, np.ndarray], shape: tuple[int, ...], upper: UpperCondition,
+    first_stabilizer: bool, formulation: Formulation,
 ) -> StationarySolution:
     size = math.prod(shape)
     flat: list[Any] = []

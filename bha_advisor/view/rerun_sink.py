@@ -24,7 +24,7 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
-from bha_advisor.model.dimensional import StationaryModel
+from bha_advisor.model.dimensional import StationaryModel, region_of
 from bha_advisor.model.stationary import solve_dimensionless
 from bha_advisor.twin.advisor import Advisory, Status
 from bha_advisor.units import DEG_PER_RAD, N_PER_KN
@@ -157,9 +157,7 @@ def tendency_map(model: StationaryModel) -> np.ndarray:
 
     by_phi = kappa(1.0, 0.0)  # the force term alone: sign of C_Phi,kappa
     by_sin = kappa(0.0, math.pi / 2)  # the gravity term alone: sign of C_w,kappa
-    region = np.where(by_phi > 0, np.where(by_sin > 0, 1, 2), np.where(by_sin < 0, 3, 4))
-    region = np.where((by_phi == 0) | (by_sin == 0), 0, region)
-    return REGION_COLORS[region]
+    return REGION_COLORS[region_of(by_phi, by_sin)]
 
 
 def map_pixel(model: StationaryModel, pi_c: float) -> tuple[float, float]:
