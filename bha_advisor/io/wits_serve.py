@@ -40,8 +40,8 @@ from bha_advisor.io.messages import (
     survey_from_msg,
     wob_from_msg,
 )
-from bha_advisor.io.wits import DATE_ITEM, NS_PER_S, TIME_ITEM, WitsItem, serialize
-from bha_advisor.io.wits_map import Sample, WitsMap, encode_sample
+from bha_advisor.io.wits import DATE_ITEM, NS_PER_S, TIME_ITEM, WitsFrame, WitsItem, WitsParser, serialize
+from bha_advisor.io.wits_map import Sample, WitsDecoder, WitsMap, encode_sample
 
 UNKNOWN_CODE = "9999"  # the code of the injected unknown item (record 99 is unused by the spec)
 ACCEPT_POLL_S = 0.2  # s between checks of the stop flag while waiting for a client
@@ -142,6 +142,22 @@ def build_units(samples: Sequence[Sample], wits_map: WitsMap, force_max_n: float
             raise ServeError(f"sample {k} ({type(s).__name__}): {exc}") from None
         units.append(Unit((s.stamp_ns - t0) / NS_PER_S, prefix + frame, len(prefix)))
     return units
+
+
+def decode_units(units: Sequence[Unit], wits_map: WitsMap, force_max_n: float) -> list[Sample]:
+    """What a receiver makes of these units offline: the codec and the mapping, no socket.
+
+    Every unit is whole here; a frame cut by a dropped connection is sent again whole, so a
+    live receiver gets the same frames.
+    """
+    parser = WitsParser(wits_map.known)
+    decoder = WitsDecoder(wits_map, force_max_n)
+    out: list[Sample] = []
+    for u in units:
+        for e in parser.feed(u.data):
+            if isinstance(e, WitsFrame):
+                out += decoder.decode(e)
+    return out
 
 
 class WitsServer:
