@@ -34,6 +34,7 @@ demo: $(STAMP)
 	  --params bags/volve_f9a_12in_params.yaml --rerun $(OUT)/volve_f9a_12in.rrd
 	$(PY) -m bha_advisor.cli replay bags/volve_f9a_8in.mcap --out $(OUT)/volve_f9a_8in \
 	  --params bags/volve_f9a_8in_params.yaml --rerun $(OUT)/volve_f9a_8in.rrd
+	for b in synthetic volve_f9a_12in volve_f9a_8in; do $(PY) -m bha_advisor.cli report $(OUT)/$$b; done
 	@echo "advisories, summaries and Rerun recordings (*.rrd) written to $(OUT)/;" \
 	  "view one with: .venv/bin/rerun --serve-web $(OUT)/synthetic.rrd"
 
