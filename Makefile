@@ -14,7 +14,7 @@ export XDG_CONFIG_HOME ?= $(CURDIR)/.venv/xdg
 SHELL := /bin/bash
 .SHELLFLAGS := -o pipefail -ec
 
-.PHONY: demo test lint bench clean
+.PHONY: demo demo-live test lint bench clean
 
 $(STAMP): setup.py setup.cfg package.xml Makefile $(MSGS)
 	@$(PYTHON) -c 'import sys; assert sys.version_info[:2] == (3, 11), "bha_advisor needs CPython 3.11 (the ROS 2 Jazzy wheels are cp311); found " + sys.version'
@@ -38,6 +38,11 @@ demo: $(STAMP)
 	@echo "advisories, summaries and Rerun recordings (*.rrd) written to $(OUT)/;" \
 	  "view one with: .venv/bin/rerun --serve-web $(OUT)/synthetic.rrd"
 
+# The live WITS demo: rig simulator (wits-serve) -> WITS bridge -> advisor node, three real
+# processes on loopback; prints the advisories as they come (tools/demo_live.py; --faults too).
+demo-live: $(STAMP)
+	$(PY) tools/demo_live.py --every 50
+
 lint: $(STAMP)
 	$(VENV)/bin/ruff check bha_advisor tests bench tools
 	$(VENV)/bin/mypy bha_advisor/model bha_advisor/well bha_advisor/twin bha_advisor/io bha_advisor/jobs \
@@ -50,6 +55,7 @@ bench: $(STAMP)
 	$(PY) bench/model_throughput.py
 	$(PY) bench/node_latency.py
 	$(PY) bench/replay_throughput.py
+	$(PY) bench/wits_throughput.py
 	$(PY) bench/fleet_throughput.py
 
 clean:
