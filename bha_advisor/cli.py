@@ -108,6 +108,9 @@ def _add_view_parsers(sub: Any) -> None:
     rp.add_argument("--out", default=None, help="report folder (default: REPLAY_DIR/report)")
     rp.add_argument("--units", choices=UNIT_SYSTEMS, default="si",
                     help="si (m, kN, deg/30 m) or field (ft, klbf, deg/100 ft)")
+    fg = sub.add_parser("figures", help="the thesis's Part III/IV figures reproduced (PNG + JSON)")
+    fg.add_argument("--out", required=True, help="output folder")
+    fg.add_argument("--only", nargs="+", default=None, help="only these figure numbers (e.g. 19 32 F.1)")
 
 
 def _report(args: argparse.Namespace) -> int:
@@ -120,7 +123,22 @@ def _report(args: argparse.Namespace) -> int:
     return 0
 
 
-VIEW_HANDLERS = {"report": _report}
+def _figures(args: argparse.Namespace) -> int:
+    from bha_advisor.view.figures import NOT_DONE, write_figures
+
+    try:
+        written = write_figures(args.out, args.only)
+    except ValueError as exc:
+        print(f"bha-advisor: error: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    for f in written:
+        print(f"wrote {f.png} and {f.data.name}")
+    if not args.only:
+        print(f"not reproduced: Fig. {', '.join(NOT_DONE)} (see bha_advisor/view/figures.py)")
+    return 0
+
+
+VIEW_HANDLERS = {"report": _report, "figures": _figures}
 
 
 def build_parser() -> argparse.ArgumentParser:
