@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import math
+import struct
 import sys
 import time
 from collections import Counter
@@ -25,6 +26,7 @@ from bha_advisor.io.messages import (
     SURVEY_TYPE,
     WOB_TYPE,
     advisory_fields,
+    sample_decoder,
     steering_from_msg,
     survey_from_msg,
     wob_from_msg,
@@ -40,6 +42,7 @@ INPUT_TYPES: dict[str, Callable[[Any], WobSample | SteeringSample | SurveySample
 }
 SECTION_FORCE_N = 100.0  # N: |mean force| below this is the "neutral" steering section
 PROGRESS_MIN_MESSAGES = 20000  # show a progress bar for bags at least this long
+_FLAG_BITS = tuple((f.name, int(f)) for f in AdvisoryFlag if f.value and f.name)  # in enum order
 
 
 @dataclass
@@ -168,11 +171,19 @@ def load_inputs(
     """Decode the input messages of a bag (tolerating damage), sorted by stamp (stable)."""
     samples: list[WobSample | SteeringSample | SurveySample] = []
     counts: Counter[str] = Counter()
+    fast: dict[tuple[str, str], Callable[[bytes], Any] | None] = {}
     for m in read_messages(bag, report):
         counts[m.topic] += 1
         conv = INPUT_TYPES.get(m.type_name)
         if conv is not None:
-            samples.append(conv(m.decode()))
+            key = (m.type_name, m.schema)
+            if key not in fast:
+                fast[key] = sample_decoder(*key)
+            dec = fast[key]
+            try:  # bulk-friendly struct decode of the known layouts; else the generic decoder
+                samples.append(dec(m.data) if dec is not None else conv(m.decode()))
+            except (struct.error, UnicodeDecodeError):
+                samples.append(conv(m.decode()))
     samples.sort(key=lambda s: s.stamp_ns)
     return samples, counts
 
@@ -251,9 +262,10 @@ def replay(
                 sink.add(adv)
             writer.write(ADVISORY_TOPIC, ADVISORY_TYPE, advisory_fields(adv), adv.stamp_ns)
             result.advisories += 1
-            for f in AdvisoryFlag:
-                if f.value and f in adv.flags and f.name:
-                    flags[f.name] += 1
+            mask = int(adv.flags)
+            for name, bit in _FLAG_BITS:
+                if mask & bit:
+                    flags[name] += 1
             status[adv.status.name] += 1
             survey = adv.inputs.survey
             prev = state["prev_survey"]
