@@ -14,7 +14,7 @@ export XDG_CONFIG_HOME ?= $(CURDIR)/.venv/xdg
 SHELL := /bin/bash
 .SHELLFLAGS := -o pipefail -ec
 
-.PHONY: demo demo-live test lint bench clean
+.PHONY: demo test lint bench clean
 
 $(STAMP): setup.py setup.cfg package.xml Makefile $(MSGS)
 	@$(PYTHON) -c 'import sys; assert sys.version_info[:2] == (3, 11), "bha_advisor needs CPython 3.11 (the ROS 2 Jazzy wheels are cp311); found " + sys.version'
@@ -29,19 +29,13 @@ $(STAMP): setup.py setup.cfg package.xml Makefile $(MSGS)
 demo: $(STAMP)
 	mkdir -p $(OUT)
 	$(PY) -m bha_advisor.cli case-study --out $(OUT)/case_study.json > $(OUT)/case_study.txt
-	$(PY) -m bha_advisor.cli replay bags/synthetic.mcap --out $(OUT)/synthetic --rerun $(OUT)/synthetic.rrd
-	$(PY) -m bha_advisor.cli replay bags/volve_f9a_12in.mcap --out $(OUT)/volve_f9a_12in \
+	$(PY) -m bha_advisor.cli replay bags/synthetic.mcap --calibration online --out $(OUT)/synthetic --rerun $(OUT)/synthetic.rrd
+	$(PY) -m bha_advisor.cli replay bags/volve_f9a_12in.mcap --calibration online --out $(OUT)/volve_f9a_12in \
 	  --params bags/volve_f9a_12in_params.yaml --rerun $(OUT)/volve_f9a_12in.rrd
-	$(PY) -m bha_advisor.cli replay bags/volve_f9a_8in.mcap --out $(OUT)/volve_f9a_8in \
+	$(PY) -m bha_advisor.cli replay bags/volve_f9a_8in.mcap --calibration online --out $(OUT)/volve_f9a_8in \
 	  --params bags/volve_f9a_8in_params.yaml --rerun $(OUT)/volve_f9a_8in.rrd
-	for b in synthetic volve_f9a_12in volve_f9a_8in; do $(PY) -m bha_advisor.cli report $(OUT)/$$b; done
 	@echo "advisories, summaries and Rerun recordings (*.rrd) written to $(OUT)/;" \
 	  "view one with: .venv/bin/rerun --serve-web $(OUT)/synthetic.rrd"
-
-# The live WITS demo: rig simulator (wits-serve) -> WITS bridge -> advisor node, three real
-# processes on loopback; prints the advisories as they come (tools/demo_live.py; --faults too).
-demo-live: $(STAMP)
-	$(PY) tools/demo_live.py --every 50
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check bha_advisor tests bench tools
@@ -55,7 +49,6 @@ bench: $(STAMP)
 	$(PY) bench/model_throughput.py
 	$(PY) bench/node_latency.py
 	$(PY) bench/replay_throughput.py
-	$(PY) bench/wits_throughput.py
 	$(PY) bench/fleet_throughput.py
 
 clean:

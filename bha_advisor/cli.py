@@ -17,7 +17,7 @@ from bha_advisor.errors import BhaAdvisorError, InvalidInputError
 from bha_advisor.io.config import CASE_STUDY_CONFIG, load_config
 from bha_advisor.model.coefficients import FORMULATIONS, UPPER_CONDITIONS
 from bha_advisor.model.dimensional import Prediction, SteeringAdvice
-from bha_advisor.units import DEG_PER_RAD, N_PER_KN, N_PER_TONNE_FORCE, RAD_PER_DEG, UNIT_SYSTEMS
+from bha_advisor.units import DEG_PER_RAD, N_PER_KN, N_PER_TONNE_FORCE, RAD_PER_DEG
 
 EXIT_USAGE = 2  # bad input or configuration
 PARAMS_FILE = CASE_STUDY_CONFIG  # one configuration file for every command (bha_advisor/io/config.py)
@@ -101,46 +101,6 @@ def _add_import_parser(sub: Any) -> None:
     im.add_argument("--out", required=True, help="output .mcap (written atomically, never an input)")
 
 
-def _add_view_parsers(sub: Any) -> None:
-    """The ``report`` and ``figures`` subcommands (logic in bha_advisor/view)."""
-    rp = sub.add_parser("report", help="well report (HTML + PNGs) from a replay's output folder")
-    rp.add_argument("replay_dir", help="a replay's --out folder (advisories.mcap, summary.json)")
-    rp.add_argument("--out", default=None, help="report folder (default: REPLAY_DIR/report)")
-    rp.add_argument("--units", choices=UNIT_SYSTEMS, default="si",
-                    help="si (m, kN, deg/30 m) or field (ft, klbf, deg/100 ft)")
-    fg = sub.add_parser("figures", help="the thesis's Part III/IV figures reproduced (PNG + JSON)")
-    fg.add_argument("--out", required=True, help="output folder")
-    fg.add_argument("--only", nargs="+", default=None, help="only these figure numbers (e.g. 19 32 F.1)")
-
-
-def _report(args: argparse.Namespace) -> int:
-    from bha_advisor.view.report import build_report
-
-    res = build_report(args.replay_dir, args.out, args.units)
-    for m in res.missing:
-        print(f"bha-advisor report: not in the report: {m}", file=sys.stderr)
-    print(f"wrote {res.html_path} ({len(res.images)} images beside it, units {args.units})")
-    return 0
-
-
-def _figures(args: argparse.Namespace) -> int:
-    from bha_advisor.view.figures import NOT_DONE, write_figures
-
-    try:
-        written = write_figures(args.out, args.only)
-    except ValueError as exc:
-        print(f"bha-advisor: error: {exc}", file=sys.stderr)
-        return EXIT_USAGE
-    for f in written:
-        print(f"wrote {f.png} and {f.data.name}")
-    if not args.only:
-        print(f"not reproduced: Fig. {', '.join(NOT_DONE)} (see bha_advisor/view/figures.py)")
-    return 0
-
-
-VIEW_HANDLERS = {"report": _report, "figures": _figures}
-
-
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="bha-advisor", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -165,6 +125,19 @@ def build_parser() -> argparse.ArgumentParser:
                           "bha_advisor/config/advisor_params.yaml)")
     sim.add_argument("--truth", default=None, help="also write the truth at every sample as JSON")
     sim.add_argument("--seed", type=int, default=7, help="noise seed (default 7)")
+    sim.add_argument("--steering-gain", type=_finite_float, default=1.0,
+                     help="truth mismatch: the true steering gain (default 1, the physics)")
+    sim.add_argument("--gravity-gain", type=_finite_float, default=1.0,
+                     help="truth mismatch: the true gravity gain (default 1)")
+    sim.add_argument("--build-bias-deg-per-30m", type=_finite_float, default=0.0,
+                     help="truth mismatch: the true build bias (deg/30 m, default 0)")
+    sim.add_argument("--walk-bias-deg-per-30m", type=_finite_float, default=0.0,
+                     help="truth mismatch: the true walk bias (deg/30 m, > 0 right, default 0)")
+    sim.add_argument("--survey-noise-deg", type=_finite_float, default=None,
+                     help="survey noise sigma (deg): inclination, and cross-axial for the azimuth "
+                          "(default: 0.005 deg inclination, 0.05 deg azimuth)")
+    sim.add_argument("--toolface-deg", type=_finite_float, default=None,
+                     help="steering toolface of every command (deg, 0 = high side; default: none, planar)")
     rp = sub.add_parser("replay", help="replay bags offline through the advisor")
     rp.add_argument("bags", nargs="+", metavar="BAG",
                     help="one bag, or several: then one folder per bag under --out and a fleet summary")
@@ -177,6 +150,14 @@ def build_parser() -> argparse.ArgumentParser:
     rp.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
                     help="progress bar (default: on a terminal, for long bags)")
     rp.add_argument("--json", action="store_true", help="print the summary as JSON")
+    rp.add_argument("--calibration", choices=("online", "off"), default=None,
+                    help="learn from the surveys (online) or physics only (off); default: the params'")
+    rp.add_argument("--calibration-state", default=None,
+                    help="start the calibration from this state file (bha-advisor calibrate --out)")
+    cb = sub.add_parser("calibrate", help="batch-fit the calibration over a bag; write the state")
+    cb.add_argument("bag")
+    cb.add_argument("--params", default=None, help="ROS params file (default: the shipped one)")
+    cb.add_argument("--out", required=True, help="output state file (YAML)")
     pl = sub.add_parser("play", help="publish a bag into the ROS graph with its timing")
     pl.add_argument("bag")
     pl.add_argument("--rate", type=_finite_float, default=1.0, help="time scale (2 = twice as fast)")
@@ -192,7 +173,6 @@ def build_parser() -> argparse.ArgumentParser:
     rv.add_argument("bag")
     rv.add_argument("--out", required=True)
     _add_import_parser(sub)
-    _add_view_parsers(sub)
     cs = sub.add_parser("case-study", help="the thesis case study table (MODEL.md §7)")
     cs.add_argument("--config", "--params", dest="config", default=str(CASE_STUDY_CONFIG),
                     help="configuration file (default: the shipped case study)")
@@ -246,14 +226,22 @@ def _simulate(args: argparse.Namespace) -> int:
     from bha_advisor.io.simulate import SimulationSpec, simulate
 
     model, _ = build_from_params(_params(args.params))
-    sim = simulate(model, SimulationSpec(seed=args.seed))
+    if args.survey_noise_deg is not None and args.survey_noise_deg < 0.0:
+        raise InvalidInputError("survey_noise_deg", args.survey_noise_deg, ">= 0 deg")
+    spec = SimulationSpec(seed=args.seed, steering_gain=args.steering_gain, gravity_gain=args.gravity_gain,
+                          build_bias_deg_per_30m=args.build_bias_deg_per_30m,
+                          walk_bias_deg_per_30m=args.walk_bias_deg_per_30m,
+                          survey_noise_deg=args.survey_noise_deg,
+                          toolface_rad=(math.nan if args.toolface_deg is None
+                                        else args.toolface_deg * RAD_PER_DEG))
+    sim = simulate(model, spec)
     with BagWriter(args.out) as w:
         for smp in sim.samples:
             type_name, d = sample_to_dict(smp)
             w.write(INPUT_TOPICS[type_name], type_name, d, smp.stamp_ns)
     if args.truth:
         with open(args.truth, "w", encoding="utf-8") as fh:
-            json.dump(sim.truth, fh)
+            json.dump({"mismatch": spec.mismatch(), "seed": spec.seed, "samples": sim.truth}, fh)
     print(f"wrote {args.out}: {len(sim.samples)} messages")
     return 0
 
@@ -324,12 +312,28 @@ def _replay(args: argparse.Namespace) -> int:
     from bha_advisor.jobs.fleet import params_for_bag
 
     bag = args.bags[0]
-    result = replay(bag, args.out, _params(params_for_bag(bag, args.params, PARAMS_FILE)),
-                    progress=args.progress, rerun_path=args.rerun)
+    params = _params(params_for_bag(bag, args.params, PARAMS_FILE))
+    if args.calibration is not None:
+        params["calibration.mode"] = args.calibration
+    result = replay(bag, args.out, params, progress=args.progress, rerun_path=args.rerun,
+                    calibration_state=args.calibration_state)
     if args.json:
         print(json.dumps(result.to_json()))
     else:
         print(result.table())
+    return 0
+
+
+def _calibrate(args: argparse.Namespace) -> int:
+    from bha_advisor.jobs.replay import calibrate
+    from bha_advisor.twin.hindcast import table
+
+    result = calibrate(args.bag, args.out, _params(args.params))
+    c = result.calibration
+    print(f"calibrated over {c['updates']} surveys ({c['outliers']} outliers); state written to {args.out}")
+    for name, pv in c["parameters"].items():
+        print(f"  {name:<26}{pv['value']:>+10.4f} +/- {pv['sigma']:.4f}")
+    print(table(result.hindcast))
     return 0
 
 
@@ -453,7 +457,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     handlers = {"predict": _predict, "steer": _steer, "case-study": _case_study, "simulate": _simulate,
                 "replay": _replay, "play": _play, "record": _record,
-                "recover": _recover, "import": _import, "wits-serve": _wits_serve, **VIEW_HANDLERS}
+                "recover": _recover, "import": _import, "wits-serve": _wits_serve, "calibrate": _calibrate}
     try:
         return handlers[args.command](args)
     except BhaAdvisorError as exc:

@@ -88,7 +88,19 @@ def test_engineer_form_equals_ros_form(units: dict[str, str], tmp_path: Path) ->
         a, b = ros.model.predict(wob_n, force_n, inc), eng.model.predict(wob_n, force_n, inc)
         assert b.curvature_per_m == pytest.approx(a.curvature_per_m, rel=1e-10)
         assert b.bit_tilt_rad == pytest.approx(a.bit_tilt_rad, rel=1e-10)
-    assert dataclasses.astuple(eng.settings) == pytest.approx(dataclasses.astuple(ros.settings), rel=1e-13)
+    a_set, b_set = _flat(ros.settings), _flat(eng.settings)
+    assert [v for v in b_set if isinstance(v, str)] == [v for v in a_set if isinstance(v, str)]
+    assert [v for v in b_set if not isinstance(v, str)] == pytest.approx(
+        [v for v in a_set if not isinstance(v, str)], rel=1e-13)
+
+
+def _flat(obj: object) -> tuple[object, ...]:
+    """The fields of a (nested) settings dataclass as one flat tuple."""
+    out: list[object] = []
+    for f in dataclasses.fields(obj):  # type: ignore[arg-type]
+        v = getattr(obj, f.name)
+        out.extend(_flat(v) if dataclasses.is_dataclass(v) else (v,))
+    return tuple(out)
 
 
 def test_engineer_form_in_feet_reads_as_written(tmp_path: Path) -> None:

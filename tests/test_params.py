@@ -10,6 +10,7 @@ import pytest
 from bha_advisor.io.config import CASE_STUDY_CONFIG
 from bha_advisor.io.params import (
     PARAMS,
+    SETTING_PARAMS,
     SPECS,
     ParameterError,
     build_from_params,
@@ -24,6 +25,8 @@ from bha_advisor.model.dimensional import (
     Assembly,
     Bit,
 )
+from bha_advisor.twin.assimilation import TwinConfig
+from bha_advisor.twin.calibration import CalibrationConfig
 from bha_advisor.twin.settings import AdvisorSettings
 
 # Parameters that are not SI-unit-suffixed by nature: strings, booleans and pure numbers.
@@ -44,7 +47,8 @@ def test_every_spec_has_description_unit_and_range() -> None:
             assert spec.low is not None and spec.high is not None and spec.low <= spec.default <= spec.high
             assert spec.unit not in ("",), spec.name
         if spec.unit not in UNITLESS:
-            suffixes = ("_m", "_n", "_pa", "_kg_m3", "_s", "_hz", "_deg_per_30m", "_n_m")
+            suffixes = ("_m", "_n", "_pa", "_kg_m3", "_s", "_hz", "_deg_per_30m", "_n_m", "_deg",
+                        "_per_sqrt_m")
             assert spec.name.endswith(suffixes), spec.name
 
 
@@ -74,8 +78,19 @@ def test_specs_and_defaults_agree() -> None:
         check_value(spec, spec.default)  # raises if a default is outside its range or choices
     _, settings = build_from_params({})
     for f in dataclasses.fields(AdvisorSettings):
-        spec = SPECS[f"advisor.{f.name}"]  # every setting has its parameter
-        assert spec.default == f.default == getattr(settings, f.name), f.name
+        if f.name == "twin":  # built from calibration.* and projection.*: checked below
+            continue
+        name, factor = SETTING_PARAMS.get(f.name, (f"advisor.{f.name}", 1.0))
+        spec = SPECS[name]  # every setting has its parameter
+        default = spec.default * factor if factor != 1.0 else spec.default  # type: ignore[operator]
+        assert default == f.default == getattr(settings, f.name), f.name
+    cal = CalibrationConfig()
+    for f in dataclasses.fields(CalibrationConfig):
+        assert SPECS[f"calibration.{f.name}"].default == getattr(cal, f.name), f.name
+        assert getattr(settings.twin.calibration, f.name) == getattr(cal, f.name), f.name
+    twin = TwinConfig()
+    assert (twin.ahead_m, twin.tie_in_tvd_m) == (SPECS["projection.ahead_m"].default,
+                                                 SPECS["projection.tie_in_tvd_m"].default)
     model, _ = build_from_params({})
     hold_band = SPECS["model.hold_band_deg_per_30m"].default
     assert hold_band == HOLD_BAND_DEG_PER_30M == model.hold_band_deg_per_30m

@@ -20,6 +20,8 @@ from bha_advisor.twin.advisor import Advisor, SurveySample, WobSample
 REPO = Path(__file__).resolve().parents[1]
 BAGS = REPO / "bags"
 PARAMS = params_from_yaml(REPO / "bha_advisor" / "config" / "advisor_params.yaml")
+# Calibration off: today's physics-only advisories, which the golden file holds.
+OFF = {**PARAMS, "calibration.mode": "off"}
 GOLDEN = json.loads((REPO / "tests" / "golden" / "synthetic_advisories.json").read_text())
 CLI = Path(sys.executable).with_name("bha-advisor")
 # Tolerance of the golden advisories: relative 1e-9 (float64 round-off across numpy/CPU
@@ -31,7 +33,7 @@ STEER_OFFSET_NS = 1_000_000  # the simulator stamps the steering command 1 ms af
 @pytest.fixture(scope="module")
 def synthetic(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, object]:
     out = tmp_path_factory.mktemp("syn")
-    return out, replay(BAGS / "synthetic.mcap", out, PARAMS, progress=False)
+    return out, replay(BAGS / "synthetic.mcap", out, OFF, progress=False)
 
 
 def test_golden_advisories(synthetic: tuple[Path, object]) -> None:
@@ -63,7 +65,7 @@ def test_golden_advisories(synthetic: tuple[Path, object]) -> None:
 
 def test_replay_is_deterministic(synthetic: tuple[Path, object], tmp_path: Path) -> None:
     out, _ = synthetic
-    replay(BAGS / "synthetic.mcap", tmp_path, PARAMS, progress=False)
+    replay(BAGS / "synthetic.mcap", tmp_path, OFF, progress=False)
     assert (tmp_path / "advisories.mcap").read_bytes() == (out / "advisories.mcap").read_bytes()
 
 
@@ -98,7 +100,7 @@ def test_predictions_match_the_synthetic_truth() -> None:
     where WOB and force have been steady since the last survey; rel 1e-2 in the 30 m after a
     schedule change, where the hole behind the bit was drilled at the old curvature.
     """
-    model, settings = build_from_params({**PARAMS, "advisor.project_survey_to_bit": True})
+    model, settings = build_from_params({**OFF, "advisor.project_survey_to_bit": True})
     quiet = SimulationSpec(
         wob_noise_n=0.0, force_noise_n=0.0, survey_inc_noise_deg=0.0, survey_azi_noise_deg=0.0, dropouts_s=()
     )

@@ -16,8 +16,10 @@ from bha_advisor.errors import BhaAdvisorError, ConfigError, InvalidInputError, 
 from bha_advisor.io.safeyaml import read_yaml
 from bha_advisor.model.coefficients import FORMULATIONS, UPPER_CONDITIONS
 from bha_advisor.model.dimensional import Assembly, Bit, StationaryModel
-from bha_advisor.twin.settings import AdvisorSettings
-from bha_advisor.units import M_PER_FT, M_PER_IN, N_PER_KN
+from bha_advisor.twin.assimilation import TwinConfig
+from bha_advisor.twin.calibration import CalibrationConfig
+from bha_advisor.twin.settings import CALIBRATION_MODES, TARGET_MODES, AdvisorSettings
+from bha_advisor.units import M_PER_FT, M_PER_IN, N_PER_KN, RAD_PER_DEG
 
 ParamValue = float | int | bool | str
 
@@ -34,6 +36,7 @@ class ParamSpec:
     high: float | None = None
     choices: tuple[str, ...] = ()
     read_only: bool = False
+    may_be_empty: bool = False
 
 
 class ParameterError(BhaAdvisorError, ValueError):
@@ -168,6 +171,60 @@ PARAMS: tuple[ParamSpec, ...] = (
         read_only=True,
     ),
 )
+# The twin (MODEL.md §9-10): calibration against surveys, projection ahead of the bit, target.
+# The priors are physical (see CalibrationConfig), not fitted to any well.
+TWIN_PARAMS: tuple[ParamSpec, ...] = (
+    ParamSpec("calibration.mode", "off", "", "online: learn from every survey; off: physics only "
+              "(today's advisories)", choices=CALIBRATION_MODES),
+    ParamSpec("calibration.state_path", "", "", "calibration state file, loaded at start and saved after "
+              "each "
+              "update and at shutdown ('' = none)", read_only=True, may_be_empty=True),
+    ParamSpec("calibration.prior_steering_gain", 1.0, "1", "prior steering gain g_Phi (tool yield)",
+              -10.0, 10.0),
+    ParamSpec("calibration.prior_gravity_gain", 1.0, "1", "prior gravity gain g_w", -10.0, 10.0),
+    ParamSpec("calibration.prior_build_bias_deg_per_30m", 0.0, "deg/30 m", "prior build bias (formation)",
+              -30.0, 30.0),
+    ParamSpec("calibration.prior_walk_bias_deg_per_30m", 0.0, "deg/30 m", "prior walk bias (> 0 right)",
+              -30.0, 30.0),
+    ParamSpec("calibration.sigma_steering_gain", 1.0, "1", "prior 1 sigma of the steering gain", 1e-6, 10.0),
+    ParamSpec("calibration.sigma_gravity_gain", 1.0, "1", "prior 1 sigma of the gravity gain", 1e-6, 10.0),
+    ParamSpec("calibration.sigma_build_bias_deg_per_30m", 2.0, "deg/30 m", "prior 1 sigma of the build bias",
+              1e-6, 30.0),
+    ParamSpec("calibration.sigma_walk_bias_deg_per_30m", 2.0, "deg/30 m", "prior 1 sigma of the walk bias",
+              1e-6, 30.0),
+    ParamSpec("calibration.process_gain_per_sqrt_m", 0.005, "1/sqrt(m)", "random walk of the gains per metre "
+              "drilled (1 sigma after 1 m)", 0.0, 1.0),
+    ParamSpec("calibration.process_bias_deg_per_30m_per_sqrt_m", 0.02, "deg/30 m/sqrt(m)",
+              "random walk of the biases per metre drilled (formations change)", 0.0, 10.0),
+    ParamSpec("calibration.survey_inclination_sigma_deg", 0.1, "deg", "survey inclination noise (ISCWSA MWD "
+              "order)", 1e-4, 10.0),
+    ParamSpec("calibration.survey_azimuth_sigma_deg", 0.1, "deg", "survey cross-axial direction noise (the "
+              "azimuth sigma is this / sin(inclination))", 1e-4, 10.0),
+    ParamSpec("calibration.gate_sigma", 4.0, "1", "innovations beyond this many sigma are outliers",
+              1.0, 100.0),
+    ParamSpec("projection.ahead_m", 30.0, "m", "projection length ahead of the bit", 0.0, 1000.0),
+    ParamSpec("projection.tie_in_tvd_m", 0.0, "m", "TVD of the first survey station received", -1e5, 1e5),
+    ParamSpec("projection.tie_in_north_m", 0.0, "m", "north of the first survey station received", -1e6, 1e6),
+    ParamSpec("projection.tie_in_east_m", 0.0, "m", "east of the first survey station received", -1e6, 1e6),
+    ParamSpec("target.mode", "rate", "", "rate: the build and turn rates; attitude: inclination and azimuth "
+              "at target.md_m", choices=TARGET_MODES),
+    ParamSpec("target.turn_rate_deg_per_30m", 0.0, "deg/30 m", "target turn rate (> 0 turns right)",
+              -30.0, 30.0),
+    ParamSpec("target.md_m", 0.0, "m", "md of the attitude target", 0.0, 1e5),
+    ParamSpec("target.inclination_deg", 0.0, "deg", "inclination of the attitude target", 0.0, 180.0),
+    ParamSpec("target.azimuth_deg", 0.0, "deg", "azimuth of the attitude target", 0.0, 360.0),
+)
+PARAMS = PARAMS + TWIN_PARAMS
+# AdvisorSettings fields set by a parameter outside advisor.*: field -> (parameter, factor to SI).
+# The field ``twin`` is built from calibration.* and projection.* (see _twin_settings).
+SETTING_PARAMS: dict[str, tuple[str, float]] = {
+    "calibration_mode": ("calibration.mode", 1.0),
+    "target_mode": ("target.mode", 1.0),
+    "target_turn_rate_deg_per_30m": ("target.turn_rate_deg_per_30m", 1.0),
+    "target_md_m": ("target.md_m", 1.0),
+    "target_inclination_rad": ("target.inclination_deg", RAD_PER_DEG),
+    "target_azimuth_rad": ("target.azimuth_deg", RAD_PER_DEG),
+}
 SPECS: dict[str, ParamSpec] = {p.name: p for p in PARAMS}
 NODE_ONLY_PARAMS = frozenset({"executor", "use_sim_time"})  # process settings, not the advisor's
 
@@ -190,7 +247,7 @@ def check_value(spec: ParamSpec, value: Any) -> None:
             raise ParameterError(spec.name, value, "must be a string")
         if spec.choices and value not in spec.choices:
             raise ParameterError(spec.name, value, "must be one of " + ", ".join(spec.choices))
-        if not spec.choices and not value:
+        if not spec.choices and not value and not spec.may_be_empty:
             raise ParameterError(spec.name, value, "must not be empty")
         return
     if isinstance(value, bool) or not isinstance(value, (int, float)):
@@ -487,5 +544,35 @@ def build_from_params(values: Mapping[str, Any]) -> tuple[StationaryModel, Advis
         force_stale_s=float(v["advisor.force_stale_s"]),
         survey_stale_s=float(v["advisor.survey_stale_s"]),
         max_input_rate_hz=float(v["advisor.max_input_rate_hz"]),
+        **_twin_settings(v),
     )
     return model, settings
+
+
+def calibration_config(v: Mapping[str, Any]) -> CalibrationConfig:
+    """The filter's configuration from a full, checked parameter set."""
+    names = ("prior_steering_gain", "prior_gravity_gain", "prior_build_bias_deg_per_30m",
+             "prior_walk_bias_deg_per_30m", "sigma_steering_gain", "sigma_gravity_gain",
+             "sigma_build_bias_deg_per_30m", "sigma_walk_bias_deg_per_30m", "process_gain_per_sqrt_m",
+             "process_bias_deg_per_30m_per_sqrt_m", "survey_inclination_sigma_deg",
+             "survey_azimuth_sigma_deg",
+             "gate_sigma")
+    return CalibrationConfig(**{n: float(v[f"calibration.{n}"]) for n in names})
+
+
+def _twin_settings(v: Mapping[str, Any]) -> dict[str, Any]:
+    twin = TwinConfig(
+        online=v["calibration.mode"] == "online", ahead_m=float(v["projection.ahead_m"]),
+        tie_in_tvd_m=float(v["projection.tie_in_tvd_m"]),
+        tie_in_north_m=float(v["projection.tie_in_north_m"]),
+        tie_in_east_m=float(v["projection.tie_in_east_m"]), calibration=calibration_config(v))
+    mode = str(v["target.mode"])
+    if mode == "attitude" and float(v["target.md_m"]) <= 0.0:
+        raise ParameterError("target.md_m", v["target.md_m"], "must be > 0 m with target.mode attitude")
+    return {
+        "calibration_mode": str(v["calibration.mode"]), "twin": twin, "target_mode": mode,
+        "target_turn_rate_deg_per_30m": float(v["target.turn_rate_deg_per_30m"]),
+        "target_md_m": float(v["target.md_m"]),
+        "target_inclination_rad": float(v["target.inclination_deg"]) * RAD_PER_DEG,
+        "target_azimuth_rad": float(v["target.azimuth_deg"]) * RAD_PER_DEG,
+    }

@@ -5,6 +5,13 @@ the stationary curvature for the true (applied) WOB and steering force at the cu
 inclination. The published inputs carry sensor noise and a few dropouts; surveys every
 ``survey_interval_m`` carry survey noise. Because the truth is known, advisories can be
 scored exactly against it (``truth`` in the result).
+
+A *mismatch* makes the truth differ from the advisor's physics the way MODEL.md §10's
+calibrated model says a real well does: Kb = g_w Kw + g_Phi KPhi Phi_b + b_b and
+Kr = g_Phi KPhi Phi_r + b_r, with the azimuth following d(alpha)/ds = Kr / sin(theta).
+With ``survey_noise_deg`` set, the station noise follows the filter's model: that sigma on
+the inclination, and that sigma over sin(theta) on the azimuth (cross-axial noise). The
+defaults (no mismatch) drill exactly the well they always drilled.
 """
 
 from __future__ import annotations
@@ -16,7 +23,8 @@ import numpy as np
 
 from bha_advisor.model.dimensional import StationaryModel
 from bha_advisor.twin.advisor import SteeringSample, SurveySample, WobSample
-from bha_advisor.units import DEG_PER_RAD, RAD_PER_DEG
+from bha_advisor.units import DEG_PER_RAD, DLS_COURSE_30M_M, RAD_PER_DEG
+from bha_advisor.well.projection import MIN_SIN_INCLINATION
 
 NS_PER_S = 1_000_000_000
 START_STAMP_S = 1_800_000_000  # s: 2027-01-15, a fixed epoch for reproducible stamps
@@ -42,6 +50,21 @@ class SimulationSpec:
     schedule: tuple[tuple[float, float, float], ...] = (
         (0.0, 130e3, 5e3), (0.2, 160e3, 5e3), (0.35, 150e3, 0.0), (0.5, 140e3, -5e3), (0.8, 170e3, -5e3))
     dropouts_s: tuple[tuple[float, float], ...] = ((3000.0, 3300.0), (21000.0, 21180.0))  # no inputs
+    # The truth mismatch (MODEL.md §10): what the advisor's physics does not know.
+    steering_gain: float = 1.0
+    gravity_gain: float = 1.0
+    build_bias_deg_per_30m: float = 0.0
+    walk_bias_deg_per_30m: float = 0.0
+    survey_noise_deg: float | None = None  # None: survey_inc_noise_deg / survey_azi_noise_deg as given
+    toolface_rad: float = math.nan  # steering toolface of every command (NaN: planar, as before)
+
+    def mismatch(self) -> dict[str, float | None]:
+        """The mismatch, as recorded in the truth JSON."""
+        return {"steering_gain": self.steering_gain, "gravity_gain": self.gravity_gain,
+                "build_bias_deg_per_30m": self.build_bias_deg_per_30m,
+                "walk_bias_deg_per_30m": self.walk_bias_deg_per_30m,
+                "survey_noise_deg": self.survey_noise_deg,
+                "toolface_rad": self.toolface_rad}
 
 
 @dataclass
@@ -69,30 +92,54 @@ def simulate(model: StationaryModel, spec: SimulationSpec = SimulationSpec()) ->
     steps = round(spec.length_m / ds)
     md = spec.start_md_m
     inc = spec.start_inclination_deg * RAD_PER_DEG
+    azi = spec.azimuth_rad
     next_survey = spec.start_md_m
     ell = model.length_m
+    g_f, g_w = spec.steering_gain, spec.gravity_gain
+    b_b = spec.build_bias_deg_per_30m / (DEG_PER_RAD * DLS_COURSE_30M_M)
+    b_r = spec.walk_bias_deg_per_30m / (DEG_PER_RAD * DLS_COURSE_30M_M)
+    tf = spec.toolface_rad
+    cos_tf, sin_tf = (1.0, 0.0) if math.isnan(tf) else (math.cos(tf), math.sin(tf))
+
+    def curvature(wob: float, force: float, theta: float) -> tuple[float, float]:
+        p = model.predict(wob, force * cos_tf, theta)
+        k_f = p.curvature_per_newton_force
+        k_w = p.curvature_per_m - k_f * force * cos_tf
+        # Exactly the physics when there is no mismatch (the terms added are zeros).
+        k_b = p.curvature_per_m + (g_w - 1.0) * k_w + (g_f - 1.0) * k_f * force * cos_tf + b_b
+        return k_b, g_f * k_f * force * sin_tf + b_r
+
     for k in range(steps + 1):
         t_s = k * dt
         stamp = START_STAMP_S * NS_PER_S + round(t_s * NS_PER_S)
         wob, force = _applied(spec, (md - spec.start_md_m) / spec.length_m)
         # Chord inclination: the arc's midpoint, ell/2 behind the bit.
-        k_true = model.predict(wob, force, inc).curvature_per_m
+        k_true, _ = curvature(wob, force, inc)
         theta_m = inc - 0.5 * k_true * ell
-        k_true = model.predict(wob, force, theta_m).curvature_per_m
+        k_true, k_right = curvature(wob, force, theta_m)
         if md >= next_survey - 1e-9:
+            if spec.survey_noise_deg is None:
+                inc_noise, azi_noise = spec.survey_inc_noise_deg, spec.survey_azi_noise_deg
+            else:
+                inc_noise = spec.survey_noise_deg
+                azi_noise = spec.survey_noise_deg / max(math.sin(inc), MIN_SIN_INCLINATION)
             sim.samples.append(SurveySample(
                 stamp + 2_000_000, md,
-                min(max(inc + rng.normal(0.0, spec.survey_inc_noise_deg) * RAD_PER_DEG, 0.0), math.pi),
-                spec.azimuth_rad + rng.normal(0.0, spec.survey_azi_noise_deg) * RAD_PER_DEG))
+                min(max(inc + rng.normal(0.0, inc_noise) * RAD_PER_DEG, 0.0), math.pi),
+                (azi + rng.normal(0.0, azi_noise) * RAD_PER_DEG) % (2.0 * math.pi)))
             next_survey += spec.survey_interval_m
         dropped = any(a <= t_s < b for a, b in spec.dropouts_s)
         if not dropped:
             sim.samples.append(WobSample(stamp, max(wob + rng.normal(0.0, spec.wob_noise_n), 0.0), md))
-            sim.samples.append(SteeringSample(stamp + 1_000_000, force + rng.normal(0.0, spec.force_noise_n)))
+            sim.samples.append(SteeringSample(stamp + 1_000_000, force + rng.normal(0.0, spec.force_noise_n),
+                                              tf))
         sim.truth.append({"stamp_ns": stamp, "md_m": md, "inclination_deg": inc * DEG_PER_RAD,
+                          "azimuth_deg": azi * DEG_PER_RAD,
                           "wob_n": wob, "force_n": force, "curvature_per_m": k_true,
+                          "right_curvature_per_m": k_right,
                           "build_rate_deg_per_30m": k_true * DEG_PER_RAD * 30.0, "dropout": dropped})
         inc += k_true * ds
+        azi += k_right / max(math.sin(theta_m), MIN_SIN_INCLINATION) * ds
         md += ds
     sim.samples.sort(key=lambda s: s.stamp_ns)
     return sim

@@ -3,14 +3,15 @@
 Deterministic and as fast as the reader allows. Writes ``advisories.mcap`` (Advisory
 messages on ``/advisory``, readable by rosbags), ``summary.json`` and a readable table:
 message counts, advisories, flags, and the predicted build rate against the build rate
-measured between consecutive surveys (MAE, RMS and bias, by steering section).
+measured between consecutive surveys (MAE, RMS and bias, by steering section). The
+``calibration`` and ``hindcast`` blocks (names fixed: other tools read them) hold the learnt
+parameters with their sigma and the honest score of the twin (MODEL.md §10).
 """
 
 from __future__ import annotations
 
 import json
 import math
-import struct
 import sys
 import time
 from collections import Counter
@@ -20,19 +21,21 @@ from pathlib import Path
 from typing import Any, TextIO
 
 from bha_advisor.io.bags import BagReadReport, BagWriter, read_messages
+from bha_advisor.io.calibration_state import CalibrationStateError, assembly_hash, load_state, write_state
 from bha_advisor.io.messages import (
     ADVISORY_TYPE,
     STEERING_TYPE,
     SURVEY_TYPE,
     WOB_TYPE,
     advisory_fields,
-    sample_decoder,
     steering_from_msg,
     survey_from_msg,
     wob_from_msg,
 )
-from bha_advisor.io.params import build_from_params
+from bha_advisor.io.params import build_from_params, defaults
+from bha_advisor.twin import hindcast
 from bha_advisor.twin.advisor import Advisor, Advisory, AdvisoryFlag, SteeringSample, SurveySample, WobSample
+from bha_advisor.twin.assimilation import SurveyAssimilator
 
 ADVISORY_TOPIC = "/advisory"
 INPUT_TYPES: dict[str, Callable[[Any], WobSample | SteeringSample | SurveySample]] = {
@@ -42,7 +45,6 @@ INPUT_TYPES: dict[str, Callable[[Any], WobSample | SteeringSample | SurveySample
 }
 SECTION_FORCE_N = 100.0  # N: |mean force| below this is the "neutral" steering section
 PROGRESS_MIN_MESSAGES = 20000  # show a progress bar for bags at least this long
-_FLAG_BITS = tuple((f.name, int(f)) for f in AdvisoryFlag if f.value and f.name)  # in enum order
 
 
 @dataclass
@@ -74,6 +76,9 @@ class ReplayResult:
     damage: str | None = None
     elapsed_s: float = 0.0
     inputs: int = 0
+    calibration: dict[str, Any] = field(default_factory=dict)
+    hindcast: dict[str, Any] = field(default_factory=dict)
+    hindcast_intervals: list[dict[str, Any]] = field(default_factory=list)
 
     def scores(self) -> dict[str, dict[str, float]]:
         out: dict[str, dict[str, float]] = {}
@@ -117,6 +122,9 @@ class ReplayResult:
                 }
                 for iv in self.intervals
             ],
+            "calibration": self.calibration,
+            "hindcast": self.hindcast,
+            "hindcast_intervals": self.hindcast_intervals,
             "elapsed_s": self.elapsed_s,
         }
 
@@ -144,6 +152,13 @@ class ReplayResult:
                 f"{s['mean_predicted_deg_per_30m']:>11.3f}{s['mae_deg_per_30m']:>9.3f}"
                 f"{s['rms_deg_per_30m']:>9.3f}{s['bias_deg_per_30m']:>+9.3f}"
             )
+        if self.calibration:
+            c = self.calibration
+            lines.append(f"calibration ({c['mode']}): {c['updates']} updates, {c['outliers']} outliers")
+            for name, pv in c["parameters"].items():
+                lines.append(f"  {name:<26}{pv['value']:>+10.4f} +/- {pv['sigma']:.4f}")
+        if self.hindcast:
+            lines.append(hindcast.table(self.hindcast))
         return "\n".join(lines)
 
 
@@ -171,19 +186,11 @@ def load_inputs(
     """Decode the input messages of a bag (tolerating damage), sorted by stamp (stable)."""
     samples: list[WobSample | SteeringSample | SurveySample] = []
     counts: Counter[str] = Counter()
-    fast: dict[tuple[str, str], Callable[[bytes], Any] | None] = {}
     for m in read_messages(bag, report):
         counts[m.topic] += 1
         conv = INPUT_TYPES.get(m.type_name)
         if conv is not None:
-            key = (m.type_name, m.schema)
-            if key not in fast:
-                fast[key] = sample_decoder(*key)
-            dec = fast[key]
-            try:  # bulk-friendly struct decode of the known layouts; else the generic decoder
-                samples.append(dec(m.data) if dec is not None else conv(m.decode()))
-            except (struct.error, UnicodeDecodeError):
-                samples.append(conv(m.decode()))
+            samples.append(conv(m.decode()))
     samples.sort(key=lambda s: s.stamp_ns)
     return samples, counts
 
@@ -213,6 +220,14 @@ def feed(
         progress.update(len(samples))
 
 
+def calibration_blocks(twin: SurveyAssimilator, mode: str) -> tuple[dict[str, Any], dict[str, Any]]:
+    """The ``calibration`` and ``hindcast`` blocks of summary.json (the names are fixed)."""
+    st = twin.state
+    return ({"mode": mode, "parameters": st.parameters(), "updates": st.updates, "outliers": st.outliers,
+             "approximate": st.approximate, "skipped": st.skipped},
+            hindcast.summarize(twin.hindcasts))
+
+
 def replay(
     bag: str | Path,
     out_dir: str | Path,
@@ -222,18 +237,31 @@ def replay(
     stream: TextIO = sys.stderr,
     advisories_name: str = "advisories.mcap",
     rerun_path: str | Path | None = None,
+    calibration_state: str | Path | None = None,
+    state_out: str | Path | None = None,
 ) -> ReplayResult:
     """Replay a bag offline; write the advisories and the summary into ``out_dir``.
 
     With ``rerun_path``, also write a Rerun recording (with its blueprint) of the replay.
+    With ``calibration_state``, start the calibration from that state file (refused, with
+    a warning on ``stream``, when corrupt or of another assembly: the prior is used);
+    with ``state_out``, write the final calibration state there.
 
     Raises:
         BagError: the bag cannot be opened or is not MCAP at all.
         ParameterError: a bad parameter set.
     """
     t0 = time.perf_counter()
+    values = {**defaults(), **(params or {})}
     model, settings = build_from_params(params or {})
-    advisor = Advisor(model, settings)
+    key = assembly_hash(values)
+    start = None
+    if calibration_state is not None:
+        try:
+            start = load_state(calibration_state, key)
+        except CalibrationStateError as exc:
+            stream.write(f"bha-advisor replay: warning: {exc}\n")
+    advisor = Advisor(model, settings, start)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     report = BagReadReport(str(bag))
@@ -262,10 +290,9 @@ def replay(
                 sink.add(adv)
             writer.write(ADVISORY_TOPIC, ADVISORY_TYPE, advisory_fields(adv), adv.stamp_ns)
             result.advisories += 1
-            mask = int(adv.flags)
-            for name, bit in _FLAG_BITS:
-                if mask & bit:
-                    flags[name] += 1
+            for f in AdvisoryFlag:
+                if f.value and f in adv.flags and f.name:
+                    flags[f.name] += 1
             status[adv.status.name] += 1
             survey = adv.inputs.survey
             prev = state["prev_survey"]
@@ -299,7 +326,42 @@ def replay(
     result.flags = dict(flags)
     result.status = dict(status)
     result.intervals = intervals
+    result.calibration, result.hindcast = calibration_blocks(advisor.twin, settings.calibration_mode)
+    result.hindcast_intervals = [r.to_json() for r in advisor.twin.hindcasts]
+    if state_out is not None:
+        write_state(state_out, advisor.twin.state, key)
     result.elapsed_s = time.perf_counter() - t0
     (out / "summary.json").write_text(json.dumps(result.to_json(), indent=2, allow_nan=True))
     (out / "summary.txt").write_text(result.table() + "\n")
+    return result
+
+
+def calibrate(bag: str | Path, out: str | Path, params: dict[str, Any] | None = None,
+              stream: TextIO = sys.stderr) -> ReplayResult:
+    """Batch fit: run the online calibration over a whole bag and write the final state.
+
+    The same filter as the live twin, one update per survey, in stamp order; no advisories
+    are written. Returns a result whose ``calibration`` and ``hindcast`` blocks are filled.
+
+    Raises:
+        BagError: the bag cannot be opened or is not MCAP at all.
+        ParameterError: a bad parameter set.
+    """
+    t0 = time.perf_counter()
+    merged = {**(params or {}), "calibration.mode": "online"}
+    values = {**defaults(), **merged}
+    model, settings = build_from_params(merged)
+    advisor = Advisor(model, settings)
+    report = BagReadReport(str(bag))
+    samples, counts = load_inputs(bag, report)
+    if report.damage is not None:
+        stream.write(f"bha-advisor calibrate: warning: {report.damage}; "
+                     f"continuing with the {report.messages} messages read\n")
+    feed(advisor, samples, lambda _adv: None)
+    result = ReplayResult(bag=str(bag), messages=dict(counts), inputs=len(samples),
+                          damage=None if report.damage is None else str(report.damage))
+    result.calibration, result.hindcast = calibration_blocks(advisor.twin, "online")
+    result.hindcast_intervals = [r.to_json() for r in advisor.twin.hindcasts]
+    write_state(out, advisor.twin.state, assembly_hash(values))
+    result.elapsed_s = time.perf_counter() - t0
     return result

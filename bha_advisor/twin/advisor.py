@@ -25,20 +25,26 @@ import enum
 import itertools
 import math
 from collections import deque
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Generic, TypeVar
 
 from bha_advisor.errors import InvalidInputError
-from bha_advisor.model.dimensional import Prediction, StationaryModel, SteeringAdvice
+from bha_advisor.model.dimensional import Prediction, StationaryModel, SteeringAdvice, tendency_of
 from bha_advisor.model.validity import ValidityFlag
+from bha_advisor.twin.assimilation import Projection, SurveyAssimilator, TwinConfig
+from bha_advisor.twin.calibration import CalibrationState, Station
+from bha_advisor.twin.projection import NAN_STATION, ProjectedStation, Row
 from bha_advisor.twin.settings import AdvisorSettings
-from bha_advisor.units import DEG_PER_RAD, DLS_COURSE_30M_M
+from bha_advisor.units import DEG_PER_RAD, DLS_COURSE_30M_M, DLS_COURSE_100FT_M
+from bha_advisor.well.projection import MIN_SIN_INCLINATION, wrap_angle
 
 NS_PER_S = 1_000_000_000  # ns per s
 TWO_PI = 2.0 * math.pi
 RATE_SAMPLES = 33  # latest stamps kept per input for its rate
 RATE_WINDOW_NS = NS_PER_S  # ns: only stamps this close to the newest count for the rate
 RATE_MIN_INTERVALS = 5  # intervals needed within the window before a rate is estimated
+SIN_EXACT_SPLIT = 1e-6  # sin(theta_m) above which Kw/sin(theta) gives the gravity coefficient directly
+MIN_TARGET_DISTANCE_M = 1.0  # m: an attitude target closer than this ahead of the bit is not steered to
 
 
 class AdvisoryFlag(enum.IntFlag):
@@ -62,6 +68,8 @@ class AdvisoryFlag(enum.IntFlag):
     SURVEY_MD_BACKWARDS = 1 << 20
     INPUT_RATE_HIGH = 1 << 21
     NO_PREDICTION = 1 << 22
+    CALIBRATION_OUTLIER = 1 << 24
+    CALIBRATION_APPROXIMATE = 1 << 25
 
 
 # Conditions under which the model does not apply: the advisory is an ERROR.
@@ -124,6 +132,40 @@ class InputsUsed:
     survey_age_s: float = NAN
 
 
+@dataclass(frozen=True, slots=True)
+class TwinView:
+    """What the twin adds to an advisory (MODEL.md §9-10). Rates in deg/30 m, angles in rad.
+
+    ``build_rate_sigma_deg_per_30m`` is the 1 sigma of the calibrated build rate; the
+    right rate is the right curvature (> 0 turns right), the turn rate d(azimuth)/ds (NaN
+    near the vertical). ``parameters``/``sigmas`` are in the order of
+    :data:`bha_advisor.twin.calibration.PARAMETER_NAMES`, reported units. The recommendation
+    is the force magnitude and toolface that reach the target build and right rates with the
+    calibrated model, clamped to the actuator limit.
+    """
+
+    calibration_mode: str
+    physics_build_rate_deg_per_30m: float
+    build_rate_sigma_deg_per_30m: float
+    right_rate_deg_per_30m: float
+    turn_rate_deg_per_30m: float
+    total_dls_deg_per_30m: float
+    effective_toolface_rad: float
+    bit: ProjectedStation
+    ahead: ProjectedStation
+    parameters: tuple[float, ...]
+    sigmas: tuple[float, ...]
+    updates: int
+    outliers: int
+    target_build_rate_deg_per_30m: float
+    target_turn_rate_deg_per_30m: float
+    recommended_force_magnitude_n: float
+    recommended_toolface_rad: float
+    recommended_clamped: bool
+    achieved_build_rate_deg_per_30m: float
+    achieved_right_rate_deg_per_30m: float
+
+
 @dataclass(frozen=True)
 class Advisory:
     """One advisory: status, flags and reasons, the prediction and the steering advice.
@@ -148,6 +190,8 @@ class Advisory:
     chord_inclination_rad: float = NAN
     measured_build_rate_deg_per_30m: float = NAN
     predicted_build_rate_at_survey_deg_per_30m: float = NAN
+    physics: Prediction | None = None
+    twin: TwinView | None = None
 
     def content_key(self) -> tuple[object, ...]:
         """What a consumer acts on: flags, reasons, prediction, advice and input values.
@@ -157,7 +201,7 @@ class Advisory:
         i = self.inputs
         return (self.flags, self.reasons, self.formulation, self.upper, self.target_build_rate_deg_per_30m,
                 self.prediction, self.steering, self.chord_inclination_rad,
-                self.measured_build_rate_deg_per_30m,
+                self.measured_build_rate_deg_per_30m, self.twin,
                 i.wob.wob_n if i.wob else None, i.steering.force_n if i.steering else None,
                 (i.survey.md_m, i.survey.inclination_rad, i.survey.azimuth_rad) if i.survey else None)
 
@@ -214,9 +258,11 @@ class Advisor:
         settings: Target, projection, staleness and rate limits.
     """
 
-    def __init__(self, model: StationaryModel, settings: AdvisorSettings) -> None:
+    def __init__(self, model: StationaryModel, settings: AdvisorSettings,
+                 calibration: CalibrationState | None = None) -> None:
         self.model = model
         self.settings = settings
+        self.twin = SurveyAssimilator(self._twin_config(model, settings), calibration)
         self._wob: _Input[WobSample] = _Input("wob")
         self._steer: _Input[SteeringSample] = _Input("steering")
         self._survey: _Input[SurveySample] = _Input("survey")
@@ -232,6 +278,17 @@ class Advisor:
         """Swap the model and settings, keeping every input; returns the new advisory."""
         self.model = model
         self.settings = settings
+        self.twin.reconfigure(self._twin_config(model, settings))
+        return self._advise()
+
+    @staticmethod
+    def _twin_config(model: StationaryModel, settings: AdvisorSettings) -> TwinConfig:
+        return replace(settings.twin, online=settings.calibration_mode == "online",
+                       chord_offset_m=0.5 * model.length_m)
+
+    def reset_calibration(self) -> Advisory:
+        """Forget what the twin learnt (back to the prior); returns the new advisory."""
+        self.twin.reset()
         return self._advise()
 
     @property
@@ -327,6 +384,7 @@ class Advisor:
             self._predicted_at_survey = (before.prediction.build_rate_deg_per_30m
                                          if before is not None and before.prediction else NAN)
             self._survey.sample = s
+            self.twin.on_survey(Station(s.md_m, s.inclination_rad, s.azimuth_rad, s.stamp_ns))
         return self._advise()
 
     # -- the advisory -------------------------------------------------------------------------
@@ -343,6 +401,116 @@ class Advisor:
             dist = self.settings.sensor_to_bit_m
         theta = survey.inclination_rad + p.curvature_per_m * (dist - 0.5 * self.model.length_m)
         return min(max(theta, 0.0), math.pi)
+
+    def _terms(self, p: Prediction, wob_n: float, force_b: float,
+               theta_m: float) -> tuple[float, float, float]:
+        """(Kw, kw0, ks): the weight curvature at theta_m and its split Kw = kw0 + ks sin(theta)."""
+        model = self.model
+        k_w = p.curvature_per_m - p.curvature_per_newton_force * force_b
+        kw0 = 0.0
+        if model.gamma0 != 0.0 or model.gamma2 != 0.0:
+            kw0 = model.predict(wob_n, 0.0, 0.0).curvature_per_m
+        sin_t = math.sin(theta_m)
+        if sin_t > SIN_EXACT_SPLIT:
+            ks = (k_w - kw0) / sin_t
+        else:
+            ks = model.predict(wob_n, 0.0, 0.5 * math.pi).curvature_per_m - kw0
+        return k_w, kw0, ks
+
+    def _calibrated(self, p: Prediction, force_b: float, theta_m: float) -> Prediction:
+        """The prediction with the calibrated build curvature (exactly p at the prior)."""
+        g_f, g_w, b_b, _ = self.twin.x
+        k_f = p.curvature_per_newton_force
+        k_w = p.curvature_per_m - k_f * force_b
+        k_b = p.curvature_per_m + (g_w - 1.0) * k_w + (g_f - 1.0) * k_f * force_b + b_b
+        if k_b == p.curvature_per_m and g_f == 1.0:
+            return p
+        rate30 = k_b * DEG_PER_RAD * DLS_COURSE_30M_M
+        rate100 = k_b * DEG_PER_RAD * DLS_COURSE_100FT_M
+        return replace(p, curvature_per_m=k_b, build_rate_deg_per_30m=rate30,
+                       build_rate_deg_per_100ft=rate100,
+                       dls_deg_per_30m=abs(rate30), dls_deg_per_100ft=abs(rate100),
+                       tendency=tendency_of(rate30, self.model.hold_band_deg_per_30m),
+                       curvature_per_newton_force=g_f * k_f)
+
+    def _twin_view(self, physics: Prediction, wob: WobSample, survey: SurveySample, force_b: float,
+                   force_r: float, theta_m: float) -> tuple[TwinView, Prediction, float, list[str]]:
+        """The twin's part of an advisory: calibrated rates, projection, target and 3D advice."""
+        st = self.settings
+        twin = self.twin
+        online = twin.config.online
+        k_w, kw0, ks = self._terms(physics, wob.wob_n, force_b, theta_m)
+        k_f = physics.curvature_per_newton_force
+        row = Row(self._now_ns or 0, wob.bit_depth_m, kw0, ks, k_f * force_b, k_f * force_r)
+        twin.add_row(row)
+        prediction = self._calibrated(physics, force_b, theta_m) if online else physics
+        g_f, _, _, b_r = twin.x
+        k_b = prediction.curvature_per_m
+        k_r = g_f * k_f * force_r + b_r
+        bit_md = wob.bit_depth_m if math.isfinite(wob.bit_depth_m) else survey.md_m + st.sensor_to_bit_m
+        proj: Projection = twin.project(row, bit_md)
+        extra = max(bit_md - twin.state.md_m, 0.0) if math.isfinite(twin.state.md_m) else 0.0
+        var_b = twin.quad((k_f * force_b, k_w, 1.0, 0.0), extra)
+        to30 = DEG_PER_RAD * DLS_COURSE_30M_M
+        bit = proj.bit
+        theta_bit = bit.inclination_rad if math.isfinite(bit.inclination_rad) else theta_m
+        sin_bit = math.sin(theta_bit)
+        turn = k_r / sin_bit * to30 if sin_bit > MIN_SIN_INCLINATION else NAN
+        reasons: list[str] = []
+        # The target as build and right curvature.
+        if st.target_mode == "attitude":
+            remaining = st.target_md_m - (bit.md_m if math.isfinite(bit.md_m) else bit_md)
+            if not math.isfinite(bit.md_m) or remaining < MIN_TARGET_DISTANCE_M:
+                reasons.append(f"target md_m={st.target_md_m:.6g} is not ahead of the bit (md "
+                               f"{bit_md:.6g} m): no attitude target, holding the current direction")
+                kb_t, kr_t = 0.0, 0.0
+            else:
+                kb_t = (st.target_inclination_rad - bit.inclination_rad) / remaining
+                mean = 0.5 * (st.target_inclination_rad + bit.inclination_rad)
+                kr_t = math.sin(mean) * wrap_angle(st.target_azimuth_rad - bit.azimuth_rad) / remaining
+            target_build = kb_t * to30
+            target_turn = kr_t / max(sin_bit, MIN_SIN_INCLINATION) * to30
+        else:
+            target_build = st.target_build_rate_deg_per_30m
+            target_turn = st.target_turn_rate_deg_per_30m
+            kb_t = target_build / to30
+            kr_t = target_turn / to30 * sin_bit
+        # The 3D inverse with the calibrated model: Phi_b, Phi_r, clamped on the magnitude.
+        k_fc = g_f * k_f if online else k_f
+        k_wc = k_b - k_fc * force_b
+        fmax = self.model.force_max_n
+        if k_fc != 0.0:
+            f_b = (kb_t - k_wc) / k_fc
+            f_r = (kr_t - (b_r if online else 0.0)) / k_fc
+        else:
+            f_b = f_r = math.inf
+        mag = math.hypot(f_b, f_r)
+        clamped = not mag <= fmax
+        if clamped and math.isfinite(mag):
+            f_b, f_r = f_b * fmax / mag, f_r * fmax / mag
+        elif clamped:
+            f_b, f_r = fmax, 0.0
+        ach_b = (k_wc + k_fc * f_b) * to30
+        ach_r = ((b_r if online else 0.0) + k_fc * f_r) * to30
+        if clamped and f_r != 0.0:
+            reasons.append(f"target build {target_build:+.4g}, turn {target_turn:+.4g} deg/30 m beyond the "
+                           f"actuator at {fmax:.6g} N: closest achievable build {ach_b:+.4g}, right "
+                           f"{ach_r:+.4g} deg/30 m at toolface {math.degrees(math.atan2(f_r, f_b)):.1f} deg")
+        values, sigmas = twin.reported
+        view = TwinView(
+            calibration_mode="online" if online else "off",
+            physics_build_rate_deg_per_30m=physics.build_rate_deg_per_30m,
+            build_rate_sigma_deg_per_30m=math.sqrt(max(var_b, 0.0)) * to30,
+            right_rate_deg_per_30m=k_r * to30, turn_rate_deg_per_30m=turn,
+            total_dls_deg_per_30m=math.hypot(k_b, k_r) * to30,
+            effective_toolface_rad=math.atan2(k_r, k_b),
+            bit=bit if math.isfinite(bit.md_m) else NAN_STATION, ahead=proj.ahead,
+            parameters=values, sigmas=sigmas, updates=twin.state.updates, outliers=twin.state.outliers,
+            target_build_rate_deg_per_30m=target_build, target_turn_rate_deg_per_30m=target_turn,
+            recommended_force_magnitude_n=math.hypot(f_b, f_r),
+            recommended_toolface_rad=math.atan2(f_r, f_b), recommended_clamped=clamped,
+            achieved_build_rate_deg_per_30m=ach_b, achieved_right_rate_deg_per_30m=ach_r)
+        return view, prediction, target_build, reasons
 
     def _advise(self) -> Advisory:
         st = self.settings
@@ -372,21 +540,32 @@ class Advisor:
                 reasons.append(f"{inp.name} stale: stamp {age:.3f} s older than the newest input "
                                f"(limit {limit:g} s)")
         prediction: Prediction | None = None
+        physics: Prediction | None = None
         advice: SteeringAdvice | None = None
+        twin: TwinView | None = None
+        target_build = st.target_build_rate_deg_per_30m
         theta_m = NAN
         if wob is None or survey is None:
             flags |= AdvisoryFlag.NO_PREDICTION
         else:
             force = steer.force_n if steer else 0.0
+            toolface = steer.toolface_rad if steer else NAN
+            force_b, force_r = ((force, 0.0) if math.isnan(toolface)
+                                else (force * math.cos(toolface), force * math.sin(toolface)))
             try:
-                prediction = model.predict(wob.wob_n, force, survey.inclination_rad)
+                physics = model.predict(wob.wob_n, force_b, survey.inclination_rad)
                 theta_m = survey.inclination_rad
                 if st.project_survey_to_bit:
-                    theta_m = self._chord_inclination(survey, wob, prediction)
-                    prediction = model.predict(wob.wob_n, force, theta_m)
-                advice = model.steer_from(prediction, st.target_build_rate_deg_per_30m)
+                    first = (self._calibrated(physics, force_b, theta_m) if self.twin.config.online
+                             else physics)
+                    theta_m = self._chord_inclination(survey, wob, first)
+                    physics = model.predict(wob.wob_n, force_b, theta_m)
+                twin, prediction, target_build, twin_reasons = self._twin_view(
+                    physics, wob, survey, force_b, force_r, theta_m)
+                advice = model.steer_from(prediction, target_build)
             except InvalidInputError as exc:  # inputs are screened above; a last line of defence
-                prediction = advice = None
+                prediction = advice = physics = None
+                twin = None
                 flags |= AdvisoryFlag.NO_PREDICTION | AdvisoryFlag.INPUT_REJECTED
                 reasons.append(str(exc))
         if prediction is not None and advice is not None:
@@ -394,14 +573,26 @@ class Advisor:
             reasons.extend(prediction.reasons)
             if advice.clamped:
                 reasons.append(advice.reasons[-1])
+            if twin is not None:
+                reasons.extend(twin_reasons)
+                if twin.recommended_clamped and twin_reasons:
+                    flags |= AdvisoryFlag.TARGET_UNREACHABLE
+        rep = self.twin.last_report
+        if rep is not None and rep.reason and self.twin.config.online:
+            if rep.status == "outlier":
+                flags |= AdvisoryFlag.CALIBRATION_OUTLIER
+            if rep.approximate:
+                flags |= AdvisoryFlag.CALIBRATION_APPROXIMATE
+            reasons.append(rep.reason)
         status = Status.ERROR if flags & _ERROR_FLAGS else (Status.WARN if flags else Status.OK)
         adv = Advisory(
             stamp_ns=self._now_ns or 0, status=status, flags=flags, reasons=tuple(reasons),
             formulation=model.formulation, upper=model.upper,
-            target_build_rate_deg_per_30m=st.target_build_rate_deg_per_30m,
+            target_build_rate_deg_per_30m=target_build,
             actuator_force_max_n=model.force_max_n, inputs=inputs, prediction=prediction, steering=advice,
             chord_inclination_rad=theta_m, measured_build_rate_deg_per_30m=self._measured_rate,
             predicted_build_rate_at_survey_deg_per_30m=self._predicted_at_survey,
+            physics=physics, twin=twin,
         )
         self._last = adv
         return adv

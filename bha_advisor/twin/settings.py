@@ -6,7 +6,12 @@ the settings know nothing of parameters or files.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+
+from bha_advisor.twin.assimilation import TwinConfig
+
+CALIBRATION_MODES = ("off", "online")  # off: the physics-only advisories of before the twin
+TARGET_MODES = ("rate", "attitude")  # rate: build + turn rate; attitude: inclination + azimuth at an md
 
 
 @dataclass(frozen=True)
@@ -20,3 +25,11 @@ class AdvisorSettings:
     force_stale_s: float = 10.0
     survey_stale_s: float = 7200.0
     max_input_rate_hz: float = 5000.0
+    # The twin (MODEL.md §9-10): calibration mode, its configuration, and the target.
+    calibration_mode: str = "off"
+    twin: TwinConfig = field(default_factory=TwinConfig)
+    target_mode: str = "rate"
+    target_turn_rate_deg_per_30m: float = 0.0
+    target_md_m: float = 0.0
+    target_inclination_rad: float = 0.0
+    target_azimuth_rad: float = 0.0

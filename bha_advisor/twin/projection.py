@@ -1,0 +1,166 @@
+"""Projection of the well with the (calibrated) model: from a survey, to the bit, and ahead.
+
+MODEL.md §10. The inputs recorded at each bit depth are kept as *regressor rows*: for the
+sample in force while the bit drilled from one depth to the next, the weight curvature
+Kw(theta) = kw0 + ks sin(theta) (exactly affine in sin theta, MODEL.md §4) and the force terms
+KPhi Phi_b and KPhi Phi_r (1/m). For parameters x = (g_Phi, g_w, b_b, b_r) a row gives the
+stretch coefficients of :func:`bha_advisor.well.projection.march`:
+
+    a = g_w kw0 + g_Phi KPhi Phi_b + b_b,   b = g_w ks,   c = g_Phi KPhi Phi_r + b_r
+
+The uncertainty is propagated linearly: the sensitivities of theta and alpha to x are the
+integrals of the regressors along the path (the feedback of theta on the gravity term,
+b cos(theta) L = O(1e-3), is neglected), combined with the parameter covariance grown by the
+random walk over a third of the projected length (the mean of a random walk over L), plus
+the noise of the start station.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from bha_advisor.well.projection import MIN_SIN_INCLINATION, march, wrap_azimuth
+
+
+@dataclass(frozen=True, slots=True)
+class Row:
+    """One regressor row: where and when, and the model terms in force (1/m)."""
+
+    stamp_ns: int
+    bit_depth_m: float
+    kw0: float
+    ks: float
+    k_force_build: float
+    k_force_right: float
+
+
+@dataclass(frozen=True, slots=True)
+class ProjectedStation:
+    """A projected station with 1 sigma (rad) and its position (m, NaN when unknown)."""
+
+    md_m: float
+    inclination_rad: float
+    inclination_sigma_rad: float
+    azimuth_rad: float
+    azimuth_sigma_rad: float
+    tvd_m: float = math.nan
+    north_m: float = math.nan
+    east_m: float = math.nan
+
+
+NAN_STATION = ProjectedStation(math.nan, math.nan, math.nan, math.nan, math.nan)
+
+
+@dataclass
+class Path:
+    """A path being integrated: attitude and the integrals the sensitivities need.
+
+    s_fb, s_w, s_len: integrals of KPhi Phi_b, Kw(theta) and 1 along the md (theta row);
+    s_fr, s_inv: integrals of KPhi Phi_r / sin(theta) and 1 / sin(theta) (azimuth row).
+    """
+
+    md_m: float
+    inclination_rad: float
+    azimuth_rad: float
+    s_fb: float = 0.0
+    s_w: float = 0.0
+    s_len: float = 0.0
+    s_fr: float = 0.0
+    s_inv: float = 0.0
+
+    def copy(self) -> Path:
+        return Path(
+            self.md_m,
+            self.inclination_rad,
+            self.azimuth_rad,
+            self.s_fb,
+            self.s_w,
+            self.s_len,
+            self.s_fr,
+            self.s_inv,
+        )
+
+    def advance(
+        self, to_md_m: float, x: np.ndarray | tuple[float, ...], kw0: float, ks: float, kfb: float, kfr: float
+    ) -> None:
+        """Integrate from ``md_m`` to ``to_md_m`` under one row's terms and parameters x."""
+        length = to_md_m - self.md_m
+        if length <= 0.0:
+            return
+        g_f, g_w, b_b, b_r = x[0], x[1], x[2], x[3]
+        th, az, i_sin, i_inv = march(
+            self.inclination_rad,
+            self.azimuth_rad,
+            length,
+            g_w * kw0 + g_f * kfb + b_b,
+            g_w * ks,
+            g_f * kfr + b_r,
+        )
+        self.inclination_rad, self.azimuth_rad, self.md_m = th, az, to_md_m
+        self.s_fb += kfb * length
+        self.s_w += kw0 * length + ks * i_sin
+        self.s_len += length
+        self.s_fr += kfr * i_inv
+        self.s_inv += i_inv
+
+    def sigmas(
+        self, covariance: np.ndarray, start_inclination_sigma_rad: float, start_azimuth_sigma_rad: float
+    ) -> tuple[float, float]:
+        """1 sigma of inclination and azimuth (rad) at the end, from the parameter covariance."""
+        jt = np.array([self.s_fb, self.s_w, self.s_len, 0.0])
+        ja = np.array([self.s_fr, 0.0, 0.0, self.s_inv])
+        var_t = float(jt @ covariance @ jt) + start_inclination_sigma_rad**2
+        var_a = float(ja @ covariance @ ja) + start_azimuth_sigma_rad**2
+        return math.sqrt(max(var_t, 0.0)), math.sqrt(max(var_a, 0.0))
+
+
+def azimuth_sigma(cross_axial_sigma_rad: float, inclination_rad: float) -> float:
+    """The azimuth sigma of a station (rad): the cross-axial noise over sin(theta)."""
+    return cross_axial_sigma_rad / max(math.sin(inclination_rad), MIN_SIN_INCLINATION)
+
+
+def march_rows(
+    path: Path, rows: list[Row], x: np.ndarray | tuple[float, ...], to_md_m: float, floor_m: float
+) -> None:
+    """Advance ``path`` to ``to_md_m`` through the rows (the inputs at each bit depth).
+
+    Row i is in force from the deepest depth reached up to it to the next row's (as
+    :func:`bha_advisor.twin.calibration.depth_weights`). Stretches the rows do not cover
+    (before the first, after the last) use the nearest row's terms.
+    """
+    if not rows:
+        return
+    deepest = floor_m
+    for k, row in enumerate(rows):
+        d = row.bit_depth_m
+        if d == d and d > deepest:  # d == d: not NaN
+            deepest = d
+        if k == 0 and path.md_m < deepest:  # the first row also covers the stretch before it
+            path.advance(min(deepest, to_md_m), x, row.kw0, row.ks, row.k_force_build, row.k_force_right)
+        nxt = rows[k + 1].bit_depth_m if k + 1 < len(rows) else math.nan
+        end = min(max(deepest, nxt) if nxt == nxt else deepest, to_md_m)
+        if end > path.md_m:
+            path.advance(end, x, row.kw0, row.ks, row.k_force_build, row.k_force_right)
+        if path.md_m >= to_md_m:
+            return
+    last = rows[-1]
+    if path.md_m < to_md_m:
+        path.advance(to_md_m, x, last.kw0, last.ks, last.k_force_build, last.k_force_right)
+
+
+def station(
+    path: Path,
+    covariance: np.ndarray,
+    start_inclination_sigma_rad: float,
+    start_azimuth_sigma_rad: float,
+    position: tuple[float, float, float] | None = None,
+) -> ProjectedStation:
+    """The end of a path as a projected station."""
+    st, sa = path.sigmas(covariance, start_inclination_sigma_rad, start_azimuth_sigma_rad)
+    tvd, north, east = position if position is not None else (math.nan, math.nan, math.nan)
+    return ProjectedStation(
+        path.md_m, path.inclination_rad, st, wrap_azimuth(path.azimuth_rad), sa, tvd, north, east
+    )

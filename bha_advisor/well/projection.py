@@ -1,0 +1,142 @@
+"""Projection of the hole direction along the md (pure numpy/math, SI: metres and radians).
+
+The hole tangent is carried as (inclination, azimuth). Over a stretch of md the curvature
+splits into a build part Kb (in the vertical plane) and a right part Kr (normal to it); for
+the stationary model the build part is affine in sin(theta) (MODEL.md §4, §9), so one stretch
+is described by three numbers:
+
+    d(theta)/ds = a + b sin(theta)          (build curvature, 1/m)
+    d(alpha)/ds = c / sin(theta)            (right curvature c, 1/m)
+
+:func:`march` integrates that in steps of at most ``max_step_m`` with the midpoint rule (the
+gravity term depends on theta: integrate, don't extrapolate). Near the vertical the azimuth
+rate is bounded by flooring sin(theta) at :data:`MIN_SIN_INCLINATION` (the azimuth is not
+defined there). Positions (TVD, north, east) of projected stations follow by minimum
+curvature, :func:`min_curvature_step`, the same arithmetic as :mod:`bha_advisor.well.survey`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+MAX_STEP_M = 1.0  # m: the longest integration step of a projection
+MIN_SIN_INCLINATION = math.sin(math.radians(0.5))  # sin(theta) floor of the azimuth rate (0.5 deg)
+SMALL_DOGLEG_RAD = 1e-4  # below this the ratio factor uses its series (as well/survey.py)
+TWO_PI = 2.0 * math.pi
+
+
+def wrap_angle(delta_rad: float) -> float:
+    """An angle difference wrapped into (-pi, pi]: a turn across north stays small."""
+    d = math.fmod(delta_rad + math.pi, TWO_PI)
+    if d <= 0.0:
+        d += TWO_PI
+    return d - math.pi
+
+
+def wrap_azimuth(azimuth_rad: float) -> float:
+    """An azimuth into [0, 2 pi)."""
+    a = math.fmod(azimuth_rad, TWO_PI)
+    return a + TWO_PI if a < 0.0 else a
+
+
+@dataclass(frozen=True, slots=True)
+class Attitude:
+    """A projected station: md (m), inclination and azimuth (rad)."""
+
+    md_m: float
+    inclination_rad: float
+    azimuth_rad: float
+
+
+def march(
+    inclination_rad: float,
+    azimuth_rad: float,
+    length_m: float,
+    a_per_m: float,
+    b_per_m: float,
+    c_per_m: float,
+    max_step_m: float = MAX_STEP_M,
+) -> tuple[float, float, float, float]:
+    """Integrate theta' = a + b sin(theta), alpha' = c / sin(theta) over ``length_m``.
+
+    Returns (inclination, azimuth, integral of sin(theta) ds, integral of 1/sin(theta) ds);
+    the two integrals are what a linear sensitivity to a, b and c needs. The inclination is
+    kept in [0, pi]; the azimuth is not wrapped (wrap it once at the end).
+    """
+    if length_m <= 0.0:
+        return inclination_rad, azimuth_rad, 0.0, 0.0
+    n = max(1, math.ceil(length_m / max_step_m - 1e-9))
+    h = length_m / n
+    th, az = inclination_rad, azimuth_rad
+    int_sin = int_inv = 0.0
+    floor = MIN_SIN_INCLINATION
+    for _ in range(n):
+        mid = th + 0.5 * h * (a_per_m + b_per_m * math.sin(th))
+        s = math.sin(mid)
+        th += h * (a_per_m + b_per_m * s)
+        if th < 0.0:
+            th = 0.0
+        elif th > math.pi:
+            th = math.pi
+        inv = 1.0 / max(s, floor)
+        az += h * c_per_m * inv
+        int_sin += h * s
+        int_inv += h * inv
+    return th, az, int_sin, int_inv
+
+
+def min_curvature_step(
+    tvd_m: float,
+    north_m: float,
+    east_m: float,
+    md1_m: float,
+    inc1_rad: float,
+    azi1_rad: float,
+    md2_m: float,
+    inc2_rad: float,
+    azi2_rad: float,
+) -> tuple[float, float, float]:
+    """Position (TVD, north, east) of station 2 from station 1 by minimum curvature (m)."""
+    h = (
+        math.sin(0.5 * (inc2_rad - inc1_rad)) ** 2
+        + math.sin(inc1_rad) * math.sin(inc2_rad) * math.sin(0.5 * (azi2_rad - azi1_rad)) ** 2
+    )
+    dog = 2.0 * math.asin(math.sqrt(min(max(h, 0.0), 1.0)))
+    rf = (
+        1.0 + dog * dog / 12.0 + dog**4 / 120.0 if dog < SMALL_DOGLEG_RAD else 2.0 / dog * math.tan(0.5 * dog)
+    )
+    half = 0.5 * (md2_m - md1_m) * rf
+    s1, s2 = math.sin(inc1_rad), math.sin(inc2_rad)
+    return (
+        tvd_m + half * (math.cos(inc1_rad) + math.cos(inc2_rad)),
+        north_m + half * (s1 * math.cos(azi1_rad) + s2 * math.cos(azi2_rad)),
+        east_m + half * (s1 * math.sin(azi1_rad) + s2 * math.sin(azi2_rad)),
+    )
+
+
+def interval_rates(
+    md1_m: float,
+    inc1_rad: float,
+    azi1_rad: float,
+    md2_m: float,
+    inc2_rad: float,
+    azi2_rad: float,
+    small_inclination_rad: float,
+) -> tuple[float, float]:
+    """Measured build and right curvature (1/m) between two stations.
+
+    Build: (theta2 - theta1)/dmd. Right: sin(mean theta) wrap(alpha2 - alpha1)/dmd, the turn
+    across north wrapped. Where the mean inclination is below ``small_inclination_rad`` the
+    right part comes from the minimum-curvature dogleg instead, sqrt(dogleg^2 - dtheta^2)/dmd
+    with the sign of the wrapped azimuth change (the azimuth alone is ill-defined there).
+    """
+    dmd = md2_m - md1_m
+    dth = inc2_rad - inc1_rad
+    daz = wrap_angle(azi2_rad - azi1_rad)
+    mean = 0.5 * (inc1_rad + inc2_rad)
+    if mean >= small_inclination_rad:
+        return dth / dmd, math.sin(mean) * daz / dmd
+    h = math.sin(0.5 * dth) ** 2 + math.sin(inc1_rad) * math.sin(inc2_rad) * math.sin(0.5 * daz) ** 2
+    dog = 2.0 * math.asin(math.sqrt(min(max(h, 0.0), 1.0)))
+    return dth / dmd, math.copysign(math.sqrt(max(dog * dog - dth * dth, 0.0)), daz) / dmd
