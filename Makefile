@@ -50,6 +50,7 @@ bench: $(STAMP)
 	$(PY) bench/node_latency.py
 	$(PY) bench/replay_throughput.py
 	$(PY) bench/fleet_throughput.py
+	$(PY) bench/import_throughput.py
 
 clean:
 	rm -rf $(VENV) $(OUT) build install log .pytest_cache .mypy_cache .ruff_cache

@@ -185,3 +185,38 @@ def test_log_map_refuses_duplicate_and_unknown_keys(tmp_path: Path) -> None:
     p.write_text("fields: {md: DEPT, wob: {column: WOB, unit: parsec}}\n")
     with pytest.raises(InvalidInputError, match="parsec"):
         load_log_map(p)
+
+
+def test_cli_steer_ratio_uses_the_params_force_limit(tmp_path: Path) -> None:
+    log = tmp_path / "ratio.csv"
+    log.write_text("MD [m],WOB [kN],ROP [m/h],RSS [%]\n500,100,20,50\n500.5,110,20,-25\n")
+    lmap = tmp_path / "m.yaml"
+    lmap.write_text("header_units: brackets\nfields: {md: MD, wob: WOB, rop: ROP, steer_ratio: RSS}\n")
+    base = ["import", "--surveys", str(XML), "--log", str(log), "--log-map", str(lmap)]
+    res = run_cli(*base, "--out", str(tmp_path / "a.mcap"))
+    assert res.returncode == 2 and "actuator.force_max_n" in res.stderr and "Traceback" not in res.stderr
+    params = REPO / "bha_advisor" / "config" / "advisor_params.yaml"
+    res = run_cli(*base, "--params", str(params), "--out", str(tmp_path / "b.mcap"))
+    assert res.returncode == 0, res.stderr
+    forces = [m.decode().force_n for m in read_all(tmp_path / "b.mcap")[0] if m.topic == "/rss_command"]
+    from bha_advisor.io.params import build_from_params, params_from_yaml
+
+    f_max = build_from_params(params_from_yaml(params))[0].force_max_n
+    assert forces == [pytest.approx(0.5 * f_max), pytest.approx(-0.25 * f_max)]
+
+
+def test_cli_malformed_map_is_exit_2(tmp_path: Path) -> None:
+    lmap = tmp_path / "m.yaml"
+    lmap.write_text("fields: {md: MD, wob: WOB}\nsteer_period_s: -5\n")
+    res = run_cli(
+        "import",
+        "--surveys",
+        str(XML),
+        "--log",
+        str(USROP),
+        "--log-map",
+        str(lmap),
+        "--out",
+        str(tmp_path / "o.mcap"),
+    )
+    assert res.returncode == 2 and "steer_period_s" in res.stderr and "Traceback" not in res.stderr

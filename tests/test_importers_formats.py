@@ -275,7 +275,7 @@ def test_non_monotonic_depth_is_a_counted_skip(tmp_path: Path) -> None:
     log = tmp_path / "swap.csv"
     log.write_text("".join(lines))
     rep = import_well(XML, log, tmp_path / "a.mcap", log_map=VOLVE_MAP, md_to_m=883.0)
-    assert rep.skipped == {"non-monotonic depth (row shallower than a previous one)": 1}
+    assert rep.skipped == {"non-monotonic depth (row shallower than a previous one; see sort_rows)": 1}
     assert rep.wob_messages == 7801
 
 
@@ -367,3 +367,67 @@ def test_import_of_a_generated_las_log_replays_like_the_simulated_bag(tmp_path: 
         for key in ("mean_measured_deg_per_30m", "mean_predicted_deg_per_30m", "mae_deg_per_30m"):
             assert got[section][key] == pytest.approx(want[section][key], abs=2e-3), (section, key)
     assert got["all"]["mae_deg_per_30m"] < 0.02  # against the survey-measured truth of the simulation
+
+
+def test_sort_rows_merges_a_concatenated_depth_log(tmp_path: Path) -> None:
+    """A file holding the deeper log first (like Volve's raw F-9 file): skipped rows are counted
+    without sort_rows; with it the bag equals the import of the ordered file."""
+    header, *rows = USROP.read_text().splitlines(keepends=True)
+    half = len(rows) // 2
+    log = tmp_path / "concatenated.csv"
+    log.write_text(header + "".join(rows[half:] + rows[:half]))
+    rep = import_well(XML, log, tmp_path / "a.mcap", log_map=VOLVE_MAP)
+    assert rep.skipped == {"non-monotonic depth (row shallower than a previous one; see sort_rows)": half}
+    lmap = tmp_path / "sorted.yaml"
+    lmap.write_text(VOLVE_MAP.read_text() + "sort_rows: true\n")
+    rep = import_well(XML, log, tmp_path / "b.mcap", log_map=lmap)
+    assert rep.skipped == {"row out of depth order, sorted (sort_rows; not skipped)": half}
+    import_well(XML, USROP, tmp_path / "c.mcap", log_map=VOLVE_MAP)
+    assert (tmp_path / "b.mcap").read_bytes() == (tmp_path / "c.mcap").read_bytes()
+
+
+def test_time_csv_with_steering_force_and_toolface(tmp_path: Path) -> None:
+    log = tmp_path / "rig.csv"
+    log.write_text(
+        "Time;Bit Depth (ft);WOB (klbf);RSS force (kN);RSS TF (deg)\n"
+        "2024-03-01T10:00:00;3000.0;20;2.5;90\n"
+        "2024-03-01T10:00:05;3000.5;21;-1.0;180\n"
+    )
+    lmap = tmp_path / "rig.yaml"
+    lmap.write_text(
+        "delimiter: ';'\nheader_units: brackets\n"
+        "fields: {time: Time, md: Bit Depth, wob: WOB, steer_force: RSS force, toolface: RSS TF}\n"
+    )
+    with pytest.raises(InvalidInputError, match="UTC offset"):
+        import_well(SURVEY_CSV, log, tmp_path / "a.mcap", log_map=lmap)
+    lmap.write_text(lmap.read_text() + "time_assume_utc: true\n")
+    out = tmp_path / "a.mcap"
+    rep = import_well(SURVEY_CSV, log, out, log_map=lmap)
+    assert rep.steering == "from the log (RSS force (kN) [kN])" and rep.wob_messages == 2
+    t0 = int(datetime(2024, 3, 1, 10, tzinfo=UTC).timestamp()) * NS
+    steer = [(m.log_time_ns - t0, m.decode()) for m in read_all(out)[0] if m.topic == "/rss_command"]
+    assert [(t, d.force_n, d.toolface_rad * DEG_PER_RAD) for t, d in steer] == [
+        (1, pytest.approx(2500.0), pytest.approx(90.0)),
+        (5 * NS + 1, pytest.approx(-1000.0), pytest.approx(180.0)),
+    ]
+    (_, w0, d0), _ = wob_msgs(out)
+    assert w0 == pytest.approx(20 * 1000 * N_PER_LBF) and d0 == pytest.approx(3000.0 * M_PER_FT)
+
+
+def test_a_time_base_of_years_is_refused_not_written(tmp_path: Path) -> None:
+    """7 km at the 1 m/h ROP floor is 2.9 years: 5 million zero steering messages are refused."""
+    log = tmp_path / "slow.csv"
+    log.write_text("MD [m],WOB [kN],ROP [m/h]\n0,100,\n7000,100,0.5\n")
+    lmap = tmp_path / "m.yaml"
+    lmap.write_text("header_units: brackets\nfields: {md: MD, wob: WOB, rop: ROP}\n")
+    with pytest.raises(InvalidInputError, match=r"steer_period_s.*the time base spans 7000 h"):
+        import_well(XML, log, tmp_path / "o.mcap", log_map=lmap)
+    assert not (tmp_path / "o.mcap").exists()
+
+
+def test_out_folder_or_unwritable_is_a_clear_error(tmp_path: Path) -> None:
+    with pytest.raises(InvalidInputError, match="it is a folder"):
+        import_well(XML, USROP, tmp_path, log_map=VOLVE_MAP)
+    (tmp_path / "file").write_text("x")
+    with pytest.raises(InvalidInputError, match="a writable path"):
+        import_well(XML, USROP, tmp_path / "file" / "o.mcap", log_map=VOLVE_MAP)

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import io
 import math
+import tempfile
 from collections.abc import Callable
 from pathlib import Path
 
@@ -15,8 +16,10 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from bha_advisor.errors import InvalidInputError
+from bha_advisor.io.bags import read_all
 from bha_advisor.io.importers.common import decode_text
 from bha_advisor.io.importers.csv_log import parse_csv_log
+from bha_advisor.io.importers.importer import import_well
 from bha_advisor.io.importers.las import parse_las
 from bha_advisor.io.importers.mapping import DEFAULT_MAP, LogMap, load_log_map, map_log
 from bha_advisor.io.importers.surveys_csv import parse_surveys_csv
@@ -226,3 +229,42 @@ def test_every_unit_is_found_in_any_case_and_refused_for_another_dimension(
     if other != dim and unit not in UNITS[other]:
         with pytest.raises(InvalidInputError, match=f"is a {dim} unit"):
             factor_to_si(unit, other, "t")
+
+
+extreme = st.one_of(st.floats(allow_nan=True, allow_infinity=True), st.floats(-1e4, 1e5), st.just(math.nan))
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(
+    st.lists(st.tuples(extreme, extreme, extreme, extreme), min_size=1, max_size=25),
+    st.booleans(),
+    st.booleans(),
+)
+def test_any_numeric_log_imports_or_raises_a_project_error(
+    rows: list[tuple[float, float, float, float]], time_indexed: bool, sort_rows: bool
+) -> None:
+    """Whole pipeline (map, time base, samples, bag): NaN, inf, huge and disordered values give a
+    bag with ordered stamps and non-negative WOB, or an InvalidInputError; never anything else."""
+    head = "TIME [s],MD [m],WOB [kN],ROP [m/h]\n" if time_indexed else "MD [m],WOB [kN],ROP [m/h],X [m]\n"
+    body = "".join(",".join(repr(v) for v in r) + "\n" for r in rows)
+    fields = "{time: TIME, md: MD, wob: WOB}" if time_indexed else "{md: MD, wob: WOB, rop: ROP}"
+    with tempfile.TemporaryDirectory() as tmp:
+        d = Path(tmp)
+        (d / "log.csv").write_text(head + body)
+        (d / "map.yaml").write_text(
+            f"header_units: brackets\nsort_rows: {str(sort_rows).lower()}\n"
+            f"steer_period_s: 1000000.0\nfields: {fields}\n"
+        )
+        try:
+            rep = import_well(
+                DATA / "F-9A_trajectory.csv", d / "log.csv", d / "o.mcap", log_map=d / "map.yaml"
+            )
+        except InvalidInputError:
+            assert not (d / "o.mcap").exists()
+            return
+        msgs, info = read_all(d / "o.mcap")
+        assert info.complete
+        stamps = [m.log_time_ns for m in msgs]
+        assert stamps == sorted(stamps)
+        wob = [m.decode().wob_n for m in msgs if m.topic == "/wob"]
+        assert len(wob) == rep.wob_messages <= len(rows) and all(w >= 0 and math.isfinite(w) for w in wob)

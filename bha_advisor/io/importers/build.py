@@ -6,10 +6,12 @@ sum of d(md) / ROP over the log rows, from the map's ``start_utc`` at the first 
 below ``min_rop_m_per_h`` (default 1 m/h) or missing holds the last valid value (the first
 rows use the floor). The stamps are a reconstruction, not the rig clock.
 
-**Rows.** One WeightOnBit per row with a finite WOB, bit depth = the row's md; a negative
-WOB (a zeroing offset of the hookload sensor) is clipped to 0; rows without md, with a
-depth below the deepest one so far (depth-indexed) or a time not after the last one
-(time-indexed) are skipped. Every skip and clip is counted in the report.
+**Rows.** With the map's ``sort_rows: true`` the rows of a depth-indexed log are first
+sorted by md (stable), for files that concatenate several logs. One WeightOnBit per row
+with a finite WOB, bit depth = the row's md; a negative WOB (a zeroing offset of the
+hookload sensor) is clipped to 0; rows without md, with a depth below the deepest one so
+far (depth-indexed) or a time not after the last one (time-indexed) are skipped. Every
+skip, clip and sort is counted in the report.
 
 **Surveys.** Each station is published when the bit has drilled ``sensor_to_bit_m`` past
 it (the MWD sensor reaches the station), stations above the log at the start; the last
@@ -43,6 +45,9 @@ from bha_advisor.io.messages import INPUT_TOPICS, sample_to_dict
 from bha_advisor.twin.advisor import SteeringSample, SurveySample, WobSample
 
 Sample = WobSample | SteeringSample | SurveySample
+MIN_MD_M = -100.0  # m: above the rig floor by more than this is not a bit depth
+MAX_MD_M = 50_000.0  # m: deeper than any well (the deepest are about 12 km), so the ROP clock stays bounded
+MAX_STEERING_MESSAGES = 5_000_000  # zero steering placeholders (about a minute of writing): beyond, refuse
 STEER_STAMP_OFFSET_NS = 1  # steering after a WOB of the same stamp
 SURVEY_STAMP_OFFSET_NS = 2  # survey after both
 
@@ -69,7 +74,8 @@ class ImportReport:
                f"time base: {self.time_base}, {self.duration_s / 3600:.2f} h",
                "columns: " + ", ".join(f"{k} = {v}" for k, v in self.used.items())]
         if self.skipped:
-            out.append("skipped: " + ", ".join(f"{v} {k}" for k, v in sorted(self.skipped.items())))
+            out.append("skipped or flagged (counted): "
+                       + ", ".join(f"{v} {k}" for k, v in sorted(self.skipped.items())))
         return out
 
 
@@ -97,6 +103,10 @@ def build_samples(surveys: SurveyList, log: LogChannels, lmap: LogMap, *, md_fro
         has_t = log.time_ns != MISSING_NS
         _count(skipped, "row without time", int((keep & ~has_t).sum()))
         keep &= has_t
+    with np.errstate(invalid="ignore"):
+        sane = (md >= MIN_MD_M) & (md <= MAX_MD_M)
+    _count(skipped, f"md out of [{MIN_MD_M:g}, {MAX_MD_M:g}] m", int((keep & ~sane).sum()))
+    keep &= sane
     keep &= (md >= md_from_m) & (md < md_to_m)
     idx = [int(k) for k in np.flatnonzero(keep)]
     if len(idx) == 0:
@@ -104,6 +114,11 @@ def build_samples(surveys: SurveyList, log: LogChannels, lmap: LogMap, *, md_fro
                                 f"{n} rows")
     rows: list[int] = []
     times_s: list[float] = []
+    if log.time_ns is None and lmap.sort_rows:
+        depths = md[idx]
+        _count(skipped, "row out of depth order, sorted (sort_rows; not skipped)",
+               int((depths < np.maximum.accumulate(depths)).sum()))
+        idx = [idx[o] for o in np.argsort(depths, kind="stable")]  # equal depths keep the file order
     if log.time_ns is None:
         assert log.rop_m_per_s is not None
         rop_col = log.rop_m_per_s
@@ -123,7 +138,7 @@ def build_samples(surveys: SurveyList, log: LogChannels, lmap: LogMap, *, md_fro
             prev_md = m
             rows.append(k)
             times_s.append(t)
-        _count(skipped, "non-monotonic depth (row shallower than a previous one)", back)
+        _count(skipped, "non-monotonic depth (row shallower than a previous one; see sort_rows)", back)
         t0_ns = lmap.start_ns
         time_base = (f"ROP clock from {lmap.source} start_utc (sum of d(md)/ROP, ROP floor "
                      f"{lmap.min_rop_m_per_s * 3600:g} m/h)")
@@ -179,6 +194,11 @@ def build_samples(surveys: SurveyList, log: LogChannels, lmap: LogMap, *, md_fro
         steering = f"from the log ({log.used.get('steer_force') or log.used.get('steer_ratio')})"
     else:
         n_steer = int(times_s[-1] // lmap.steer_period_s) + 1
+        if n_steer > MAX_STEERING_MESSAGES:
+            raise InvalidInputError("steer_period_s", lmap.steer_period_s,
+                                    f"at most {MAX_STEERING_MESSAGES} zero steering messages",
+                                    f"the time base spans {times_s[-1] / 3600:.0f} h; raise steer_period_s "
+                                    "or check the ROP column")
         samples += [SteeringSample(t0_ns + round(j * lmap.steer_period_s * NS_PER_S) + STEER_STAMP_OFFSET_NS,
                                    0.0) for j in range(n_steer)]
         steering = f"none in the log: 0 N every {lmap.steer_period_s:g} s"
@@ -186,10 +206,10 @@ def build_samples(surveys: SurveyList, log: LogChannels, lmap: LogMap, *, md_fro
     row_md = [float(md[k]) for k in rows]
     first_md = row_md[0]
 
-    row_md_arr = np.asarray(row_md)
+    deepest = np.maximum.accumulate(np.asarray(row_md))  # a time log's bit goes up and down on trips
 
     def time_at(depth: float) -> float:
-        j = int(np.searchsorted(row_md_arr, depth, side="left"))  # the first row at or below depth
+        j = int(np.searchsorted(deepest, depth, side="left"))  # the first row at or below depth
         return times_s[min(j, len(times_s) - 1)]
 
     offset = lmap.sensor_to_bit_m
@@ -214,9 +234,18 @@ def build_samples(surveys: SurveyList, log: LogChannels, lmap: LogMap, *, md_fro
 
 
 def write_bag_atomic(samples: list[Sample], out: Path) -> None:
-    """Write the samples into ``out`` through a temporary file in the same folder + os.replace."""
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp_name = tempfile.mkstemp(prefix=f".{out.name}.", suffix=".tmp", dir=out.parent)
+    """Write the samples into ``out`` through a temporary file in the same folder + os.replace.
+
+    Raises:
+        InvalidInputError: ``out`` is a folder or cannot be written.
+    """
+    if out.is_dir():
+        raise InvalidInputError("--out", str(out), "a file path", "it is a folder")
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp_name = tempfile.mkstemp(prefix=f".{out.name}.", suffix=".tmp", dir=out.parent)
+    except OSError as exc:
+        raise InvalidInputError("--out", str(out), "a writable path", exc.strerror or str(exc)) from None
     os.close(fd)
     tmp = Path(tmp_name)
     try:
@@ -225,5 +254,7 @@ def write_bag_atomic(samples: list[Sample], out: Path) -> None:
                 type_name, d = sample_to_dict(s)
                 w.write(INPUT_TOPICS[type_name], type_name, d, s.stamp_ns)
         os.replace(tmp, out)
+    except OSError as exc:
+        raise InvalidInputError("--out", str(out), "a writable path", exc.strerror or str(exc)) from None
     finally:
         tmp.unlink(missing_ok=True)

@@ -19,10 +19,11 @@ import numpy.typing as npt
 
 from bha_advisor.errors import InvalidInputError
 
-MAX_FILE_BYTES = 512 * 1024 * 1024  # refuse larger inputs: a log of 10 million rows is far below this
+MAX_FILE_BYTES = 256 * 1024 * 1024  # refuse larger inputs (memory: about 4x the file for the mapped columns)
 NS_PER_S = 1_000_000_000
 NS_PER_US = 1000
 EPOCH = datetime(1970, 1, 1, tzinfo=UTC)
+MIN_YEAR, MAX_YEAR = 1900, 2200  # date-times outside are refused (and int64 ns cannot hold all years)
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -148,4 +149,6 @@ def parse_utc_ns(text: str, where: str, assume_utc: bool = False) -> int:
             raise InvalidInputError(where, text, "a date-time with a UTC offset (Z or +hh:mm)",
                                     "or set time_assume_utc: true in the log map")
         dt = dt.replace(tzinfo=UTC)
+    if not MIN_YEAR <= dt.astimezone(UTC).year <= MAX_YEAR:
+        raise InvalidInputError(where, text, f"a date-time in the years {MIN_YEAR}-{MAX_YEAR}")
     return ((dt - EPOCH) // timedelta(microseconds=1)) * NS_PER_US

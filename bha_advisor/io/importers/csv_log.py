@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import csv
 import io
+from collections.abc import Callable, Sequence
 
 from bha_advisor.errors import InvalidInputError
 from bha_advisor.io.importers.common import Column, RawTable
@@ -16,9 +17,12 @@ from bha_advisor.io.importers.common import Column, RawTable
 MAX_CSV_FIELD_CHARS = 4096  # a longer cell is not a number or a date: refuse it (bounded memory)
 
 
-def parse_csv_log(text: str, source: str, delimiter: str = ",",
-                  null_values: tuple[str, ...] = ()) -> RawTable:
+def parse_csv_log(text: str, source: str, delimiter: str = ",", null_values: tuple[str, ...] = (),
+                  select: Callable[[Sequence[str]], set[str]] | None = None) -> RawTable:
     """Parse CSV text into named text columns.
+
+    ``select`` picks, from the header, the columns whose cells are kept (the mapped ones);
+    the others keep only their name, for error messages. Default: all.
 
     Raises:
         InvalidInputError: no header, repeated column names, an over-long cell, no data row.
@@ -26,7 +30,8 @@ def parse_csv_log(text: str, source: str, delimiter: str = ",",
     reader = csv.reader(io.StringIO(text, newline=""), delimiter=delimiter)
     csv.field_size_limit(MAX_CSV_FIELD_CHARS)
     header: list[str] | None = None
-    rows: list[list[str]] = []
+    kept: list[tuple[int, list[str]]] = []  # (position, cells) of the kept columns
+    rows = 0
     skipped: dict[str, int] = {}
     try:
         for line in reader:
@@ -34,6 +39,8 @@ def parse_csv_log(text: str, source: str, delimiter: str = ",",
                 continue
             if header is None:
                 header = [c.strip() or f"<column {k + 1}>" for k, c in enumerate(line)]
+                chosen = set(header) if select is None else select(header)
+                kept = [(k, []) for k, h in enumerate(header) if h in chosen]
                 continue
             if len(line) < len(header):
                 skipped["short row (truncated?)"] = skipped.get("short row (truncated?)", 0) + 1
@@ -41,7 +48,9 @@ def parse_csv_log(text: str, source: str, delimiter: str = ",",
             if len(line) > len(header):
                 skipped["row with extra cells"] = skipped.get("row with extra cells", 0) + 1
                 continue
-            rows.append(line)
+            for k, cells in kept:
+                cells.append(line[k])
+            rows += 1
     except csv.Error as exc:
         raise InvalidInputError(f"{source} line {reader.line_num}", str(exc), "well-formed CSV") from None
     if header is None:
@@ -53,5 +62,7 @@ def parse_csv_log(text: str, source: str, delimiter: str = ",",
         seen.add(h)
     if not rows:
         raise InvalidInputError(f"{source} rows", 0, "at least one data row")
-    columns = {h: Column(h, None, tuple(r[k] for r in rows)) for k, h in enumerate(header)}
-    return RawTable(source, columns, len(rows), null_values, skipped)
+    cells_of = dict(kept)
+    columns = {h: Column(h, None, tuple(cells_of[k]) if k in cells_of else None)
+               for k, h in enumerate(header)}
+    return RawTable(source, columns, rows, null_values, skipped)

@@ -10,7 +10,7 @@ from pathlib import Path
 from bha_advisor.errors import InvalidInputError
 from bha_advisor.io.importers.build import ImportReport, build_samples, write_bag_atomic
 from bha_advisor.io.importers.common import RawTable, SurveyList, read_text
-from bha_advisor.io.importers.mapping import DEFAULT_MAP, LogMap, load_log_map, map_log
+from bha_advisor.io.importers.mapping import DEFAULT_MAP, LogMap, load_log_map, map_log, wanted_columns
 
 SURVEY_FORMATS = ("auto", "witsml", "csv")
 LOG_FORMATS = ("auto", "csv", "las", "witsml")
@@ -57,7 +57,8 @@ def read_log(path: str | Path, fmt: str = "auto", lmap: LogMap = DEFAULT_MAP) ->
     if fmt == "auto":
         fmt = lmap.format if lmap.format != "auto" else detect_log_format(text)
     if fmt == "csv":
-        return parse_csv_log(text, p.name, lmap.delimiter, lmap.null_values)
+        return parse_csv_log(text, p.name, lmap.delimiter, lmap.null_values,
+                             select=lambda headers: wanted_columns(headers, lmap))
     if fmt == "las":
         return parse_las(text, p.name)
     if fmt == "witsml":

@@ -35,6 +35,7 @@ REQUIRED_FIELDS = ("md", "wob")
 HEADER_UNITS = ("none", "last_word", "brackets")
 INDEX_KINDS = ("auto", "depth", "time")
 FORMATS = ("auto", "csv", "las", "witsml")
+MAX_ELAPSED_S = 100 * 365.25 * 86400.0  # s: a time-indexed log longer than a century is not a log
 MAX_LISTED_COLUMNS = 12  # columns named in a "missing column" error
 M_PER_S_PER_M_PER_H = 1.0 / 3600.0  # (m/s) per (m/h)
 DEFAULT_START_UTC = "2000-01-01T00:00:00Z"  # ROP-clock origin when the map gives none
@@ -67,6 +68,7 @@ class LogMap:
     min_rop_m_per_s: float = DEFAULT_MIN_ROP_M_PER_H * M_PER_S_PER_M_PER_H
     sensor_to_bit_m: float = DEFAULT_SENSOR_TO_BIT_M
     steer_period_s: float = DEFAULT_STEER_PERIOD_S
+    sort_rows: bool = False  # depth-indexed: sort the rows by md first (concatenated logs)
 
 
 DEFAULT_FIELDS: dict[str, FieldMap] = {
@@ -119,7 +121,7 @@ def _choice(source: str, raw: dict[str, Any], key: str, choices: Sequence[str], 
 
 
 MAP_KEYS = {"format", "delimiter", "header_units", "null_values", "index", "time_assume_utc", "start_utc",
-            "min_rop_m_per_h", "sensor_to_bit_m", "steer_period_s", "fields", "description"}
+            "min_rop_m_per_h", "sensor_to_bit_m", "steer_period_s", "sort_rows", "fields", "description"}
 
 
 def parse_log_map(raw: Any, source: str) -> LogMap:
@@ -152,6 +154,9 @@ def parse_log_map(raw: Any, source: str) -> LogMap:
     assume_utc = raw.get("time_assume_utc", False)
     if not isinstance(assume_utc, bool):
         raise ConfigError(source, "time_assume_utc", assume_utc, "true or false")
+    sort_rows = raw.get("sort_rows", False)
+    if not isinstance(sort_rows, bool):
+        raise ConfigError(source, "sort_rows", sort_rows, "true or false")
     start = raw.get("start_utc", DEFAULT_START_UTC)
     try:
         start_ns = parse_utc_ns(str(start), "start_utc")
@@ -169,6 +174,7 @@ def parse_log_map(raw: Any, source: str) -> LogMap:
         * M_PER_S_PER_M_PER_H,
         sensor_to_bit_m=_positive(source, raw, "sensor_to_bit_m", DEFAULT_SENSOR_TO_BIT_M, zero_ok=True),
         steer_period_s=_positive(source, raw, "steer_period_s", DEFAULT_STEER_PERIOD_S),
+        sort_rows=sort_rows,
     )
 
 
@@ -225,6 +231,12 @@ def _find(table: RawTable, fm: FieldMap, header_units: str) -> Column | None:
     return None
 
 
+def wanted_columns(headers: Sequence[str], lmap: LogMap) -> set[str]:
+    """The headers :func:`map_log` will use under this map (a parser keeps only their cells)."""
+    stub = RawTable("", {h: Column(h, None) for h in headers}, 0)
+    return {c.name for fm in lmap.fields.values() if (c := _find(stub, fm, lmap.header_units)) is not None}
+
+
 def _unit_of(table: RawTable, col: Column, fm: FieldMap, name: str, lmap: LogMap) -> str:
     declared = col.unit
     if declared is None and lmap.header_units != "none":
@@ -243,7 +255,9 @@ def _unit_of(table: RawTable, col: Column, fm: FieldMap, name: str, lmap: LogMap
     return fm.unit
 
 
-def _numbers(table: RawTable, col: Column, name: str, skipped: dict[str, int]) -> FloatArray:
+def _numbers(table: RawTable, col: Column, name: str, skipped: dict[str, int], factor: float = 1.0
+             ) -> FloatArray:
+    """The column's values times ``factor``; infinite ones (also after scaling) become NaN, counted."""
     if col.numbers is not None:
         v = np.array(col.numbers, dtype=np.float64)
     else:
@@ -260,6 +274,8 @@ def _numbers(table: RawTable, col: Column, name: str, skipped: dict[str, int]) -
             except ValueError:
                 raise InvalidInputError(f"{table.source} row {k + 1} column '{col.name}' ({name})", cell,
                                         "a number or a null value") from None
+    with np.errstate(over="ignore"):
+        v = v * factor
     bad = ~np.isfinite(v) & ~np.isnan(v)
     if bad.any():
         skipped[f"{name}: infinite value"] = int(bad.sum())
@@ -282,9 +298,12 @@ def _times(table: RawTable, col: Column, lmap: LogMap, skipped: dict[str, int]) 
     if numeric:
         unit = _unit_of(table, col, lmap.fields["time"], "time", lmap)
         factor = factor_to_si(unit, TIME, where)
-        v = _numbers(table, col, "time", skipped)
+        v = _numbers(table, col, "time", skipped, factor)
         ok = np.isfinite(v)
-        out[ok] = lmap.start_ns + np.round(v[ok] * factor * NS_PER_S).astype(np.int64)
+        too_big = ok & (np.abs(v) > MAX_ELAPSED_S)
+        if too_big.any():
+            raise InvalidInputError(f"{where} elapsed_s", float(v[too_big][0]), f"|t| <= {MAX_ELAPSED_S:g} s")
+        out[ok] = lmap.start_ns + np.round(v[ok] * NS_PER_S).astype(np.int64)
         return out
     assert cells is not None
     nulls = set(table.null_values)
@@ -336,7 +355,7 @@ def map_log(table: RawTable, lmap: LogMap) -> LogChannels:
         if name == "time":
             continue
         unit = _unit_of(table, col, lmap.fields[name], name, lmap)
-        v = _numbers(table, col, name, skipped) * factor_to_si(unit, FIELDS[name], table.source)
+        v = _numbers(table, col, name, skipped, factor_to_si(unit, FIELDS[name], table.source))
         if not np.isfinite(v).any():
             if name in REQUIRED_FIELDS or (name == "rop" and index == "depth"):
                 raise InvalidInputError(f"{table.source} column '{col.name}' ({name})", "all missing",
