@@ -14,7 +14,7 @@ export XDG_CONFIG_HOME ?= $(CURDIR)/.venv/xdg
 SHELL := /bin/bash
 .SHELLFLAGS := -o pipefail -ec
 
-.PHONY: demo test lint bench clean
+.PHONY: demo demo-live test lint bench clean
 
 $(STAMP): setup.py setup.cfg package.xml Makefile $(MSGS)
 	@$(PYTHON) -c 'import sys; assert sys.version_info[:2] == (3, 11), "bha_advisor needs CPython 3.11 (the ROS 2 Jazzy wheels are cp311); found " + sys.version'
@@ -34,8 +34,14 @@ demo: $(STAMP)
 	  --params bags/volve_f9a_12in_params.yaml --rerun $(OUT)/volve_f9a_12in.rrd
 	$(PY) -m bha_advisor.cli replay bags/volve_f9a_8in.mcap --calibration online --out $(OUT)/volve_f9a_8in \
 	  --params bags/volve_f9a_8in_params.yaml --rerun $(OUT)/volve_f9a_8in.rrd
+	for b in synthetic volve_f9a_12in volve_f9a_8in; do $(PY) -m bha_advisor.cli report $(OUT)/$$b; done
 	@echo "advisories, summaries and Rerun recordings (*.rrd) written to $(OUT)/;" \
 	  "view one with: .venv/bin/rerun --serve-web $(OUT)/synthetic.rrd"
+
+# The live WITS demo: rig simulator (wits-serve) -> WITS bridge -> advisor node, three real
+# processes on loopback; prints the advisories as they come (tools/demo_live.py; --faults too).
+demo-live: $(STAMP)
+	$(PY) tools/demo_live.py --every 50
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check bha_advisor tests bench tools
@@ -49,6 +55,7 @@ bench: $(STAMP)
 	$(PY) bench/model_throughput.py
 	$(PY) bench/node_latency.py
 	$(PY) bench/replay_throughput.py
+	$(PY) bench/wits_throughput.py
 	$(PY) bench/fleet_throughput.py
 	$(PY) bench/import_throughput.py
 

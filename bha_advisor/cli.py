@@ -17,7 +17,7 @@ from bha_advisor.errors import BhaAdvisorError, InvalidInputError
 from bha_advisor.io.config import CASE_STUDY_CONFIG, load_config
 from bha_advisor.model.coefficients import FORMULATIONS, UPPER_CONDITIONS
 from bha_advisor.model.dimensional import Prediction, SteeringAdvice
-from bha_advisor.units import DEG_PER_RAD, N_PER_KN, N_PER_TONNE_FORCE, RAD_PER_DEG
+from bha_advisor.units import DEG_PER_RAD, N_PER_KN, N_PER_TONNE_FORCE, RAD_PER_DEG, UNIT_SYSTEMS
 
 EXIT_USAGE = 2  # bad input or configuration
 PARAMS_FILE = CASE_STUDY_CONFIG  # one configuration file for every command (bha_advisor/io/config.py)
@@ -101,6 +101,46 @@ def _add_import_parser(sub: Any) -> None:
     im.add_argument("--out", required=True, help="output .mcap (written atomically, never an input)")
 
 
+def _add_view_parsers(sub: Any) -> None:
+    """The ``report`` and ``figures`` subcommands (logic in bha_advisor/view)."""
+    rp = sub.add_parser("report", help="well report (HTML + PNGs) from a replay's output folder")
+    rp.add_argument("replay_dir", help="a replay's --out folder (advisories.mcap, summary.json)")
+    rp.add_argument("--out", default=None, help="report folder (default: REPLAY_DIR/report)")
+    rp.add_argument("--units", choices=UNIT_SYSTEMS, default="si",
+                    help="si (m, kN, deg/30 m) or field (ft, klbf, deg/100 ft)")
+    fg = sub.add_parser("figures", help="the thesis's Part III/IV figures reproduced (PNG + JSON)")
+    fg.add_argument("--out", required=True, help="output folder")
+    fg.add_argument("--only", nargs="+", default=None, help="only these figure numbers (e.g. 19 32 F.1)")
+
+
+def _report(args: argparse.Namespace) -> int:
+    from bha_advisor.view.report import build_report
+
+    res = build_report(args.replay_dir, args.out, args.units)
+    for m in res.missing:
+        print(f"bha-advisor report: not in the report: {m}", file=sys.stderr)
+    print(f"wrote {res.html_path} ({len(res.images)} images beside it, units {args.units})")
+    return 0
+
+
+def _figures(args: argparse.Namespace) -> int:
+    from bha_advisor.view.figures import NOT_DONE, write_figures
+
+    try:
+        written = write_figures(args.out, args.only)
+    except ValueError as exc:
+        print(f"bha-advisor: error: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    for f in written:
+        print(f"wrote {f.png} and {f.data.name}")
+    if not args.only:
+        print(f"not reproduced: Fig. {', '.join(NOT_DONE)} (see bha_advisor/view/figures.py)")
+    return 0
+
+
+VIEW_HANDLERS = {"report": _report, "figures": _figures}
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="bha-advisor", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -173,6 +213,7 @@ def build_parser() -> argparse.ArgumentParser:
     rv.add_argument("bag")
     rv.add_argument("--out", required=True)
     _add_import_parser(sub)
+    _add_view_parsers(sub)
     cs = sub.add_parser("case-study", help="the thesis case study table (MODEL.md §7)")
     cs.add_argument("--config", "--params", dest="config", default=str(CASE_STUDY_CONFIG),
                     help="configuration file (default: the shipped case study)")
@@ -457,7 +498,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     handlers = {"predict": _predict, "steer": _steer, "case-study": _case_study, "simulate": _simulate,
                 "replay": _replay, "play": _play, "record": _record,
-                "recover": _recover, "import": _import, "wits-serve": _wits_serve, "calibrate": _calibrate}
+                "recover": _recover, "import": _import, "wits-serve": _wits_serve, **VIEW_HANDLERS,
+                "calibrate": _calibrate}
     try:
         return handlers[args.command](args)
     except BhaAdvisorError as exc:

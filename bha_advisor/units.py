@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 M_PER_FT: float = 0.3048  # m / ft (exact)
 M_PER_IN: float = 0.0254  # m / in (exact)
@@ -35,3 +36,37 @@ def dls_deg_per_30m_to_curvature(dls_deg_per_30m: float) -> float:
 N_PER_KDN: float = 10.0 * N_PER_KN  # N / kDN (1 kDN = 10 kN)
 N_PER_LBF: float = 4.4482216152605  # N / lbf (exact, from the pound and standard gravity)
 N_PER_KLB: float = 1000.0 * N_PER_LBF  # N / klbf
+
+
+# --- Unit systems of the command-line outputs and reports (--units si|field) ---
+DEG_PER_100FT_PER_DEG_PER_30M: float = DLS_COURSE_100FT_M / DLS_COURSE_30M_M  # same curvature
+UNIT_SYSTEMS = ("si", "field")
+
+
+@dataclass(frozen=True)
+class UnitSystem:
+    """How a report or a command prints depth, force and dog-leg rates (SI inside)."""
+
+    name: str
+    depth: str  # unit label of depths and positions
+    depth_per_m: float
+    force: str  # unit label of the weight on bit
+    force_per_n: float
+    steer_force: str  # unit label of the RSS actuator force
+    steer_force_per_n: float
+    rate: str  # unit label of build, turn and dog-leg rates
+    rate_per_deg_per_30m: float
+
+
+def unit_system(name: str) -> UnitSystem:
+    """``si`` (m, kN, deg/30 m) or ``field`` (ft, klbf, deg/100 ft).
+
+    Raises:
+        ValueError: another name.
+    """
+    if name == "si":
+        return UnitSystem("si", "m", 1.0, "kN", 1.0 / N_PER_KN, "kN", 1.0 / N_PER_KN, "deg/30 m", 1.0)
+    if name == "field":
+        return UnitSystem("field", "ft", FT_PER_M, "klbf", 1.0 / N_PER_KLB, "klbf", 1.0 / N_PER_KLB,
+                          "deg/100 ft", DEG_PER_100FT_PER_DEG_PER_30M)
+    raise ValueError(f"units {name!r}: expected one of {', '.join(UNIT_SYSTEMS)}")

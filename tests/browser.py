@@ -39,7 +39,7 @@ CHROMIUM_FLAGS = [
     "--window-size=1600,1000",
 ]
 RENDER_WAIT_S = 15.0  # s the viewer gets to load and draw before the first screenshot
-MAX_RENDER_WAIT_S = 120.0  # s at most, when waiting for a predicate
+MAX_RENDER_WAIT_S = 300.0  # s at most, when waiting for a predicate (a loaded machine is slow)
 RETRY_PERIOD_S = 5.0
 STARTUP_TIMEOUT_S = 30.0
 

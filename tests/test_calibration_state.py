@@ -175,12 +175,17 @@ def test_calibrate_cli_writes_a_state_that_replay_takes(tmp_path: Path) -> None:
         check=False,
     )
     assert res.returncode == 0 and "warning" not in res.stderr, res.stderr
+    summary = json.loads(res.stdout)
+    # Re-anchored at the first station (before the state's last one), then learning on from it.
+    assert summary["calibration"]["updates"] > 7 and summary["hindcast"]["intervals"] > 0
     # The shipped (other) assembly's replay refuses the state with a warning and uses the prior.
     res = subprocess.run(
         [
             str(CLI),
             "replay",
             str(bag),
+            "--params",
+            str(REPO / "bha_advisor" / "config" / "advisor_params.yaml"),  # another assembly
             "--out",
             str(tmp_path / "o"),
             "--calibration",

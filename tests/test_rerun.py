@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 import os
 import shutil
@@ -29,12 +30,32 @@ BAG = REPO / "bags" / "synthetic.mcap"
 PARAMS_FILE = REPO / "bha_advisor" / "config" / "advisor_params.yaml"
 RERUN = Path(sys.executable).with_name("rerun")
 ALL_ENTITIES = {
-    *rs.SCALAR_ENTITIES,
+    rs.WOB,
+    rs.FORCE,
+    rs.FORCE_RECOMMENDED,
+    rs.FORCE_MAX,
+    rs.FORCE_MIN,
+    rs.BUILD_PREDICTED,
+    rs.BUILD_TARGET,
     rs.BUILD_MEASURED,
+    rs.TURN_MEASURED,
+    rs.INC_SURVEYED,
+    rs.INC_CHORD,
+    rs.TILT,
+    rs.OVERGAUGE,
     rs.SECTION_SURVEYED,
     rs.SECTION_AHEAD,
+    rs.PLAN_SURVEYED,
+    rs.PLAN_AHEAD,
     rs.PATH_SURVEYED,
     rs.PATH_AHEAD,
+    f"{rs.SECTION}/grid",
+    f"{rs.SECTION}/depth_labels",
+    f"{rs.PLAN}/grid",
+    f"{rs.PATH3D}/grid",
+    f"{rs.PATH3D}/north",
+    f"{rs.SECTION}/band",
+    f"{rs.SECTION}/target",
     rs.MAP_IMAGE,
     rs.MAP_POINT,
     rs.LOG,
@@ -95,8 +116,11 @@ def test_rrd_reads_back_with_entities_rows_and_values(recording: tuple[Path, Pat
     assert ALL_ENTITIES <= set(chunks), ALL_ENTITIES - set(chunks)
     advisories = [m.decode() for m in read_all(mcap)[0]]
     pred = chunks[rs.BUILD_PREDICTED]
-    md = column(pred, "md")
-    assert len(md) == len(advisories)  # one row per advisory on the md timeline
+    md = column(pred, rs.MD_TIMELINE)
+    # one row per advisory with a depth; the synthetic bag's WOB carries the bit depth, so all
+    with_depth = [a for a in advisories if math.isfinite(a.survey_md_m) or a.wob_n == a.wob_n]
+    assert len(md) == len(with_depth) == len(advisories)
+    assert min(md) > 0  # never md 0 (the synthetic well starts at 1000 m)
     got = [v[0] for v in column(pred, "Scalars:scalars")]  # type: ignore[index]
     want = [a.build_rate_deg_per_30m for a in advisories]
     assert all((math.isnan(g) and math.isnan(w)) or g == w for g, w in zip(got, want, strict=True))
@@ -104,34 +128,93 @@ def test_rrd_reads_back_with_entities_rows_and_values(recording: tuple[Path, Pat
     assert wob == pytest.approx([a.wob_n / 1000.0 for a in advisories], rel=1e-12, nan_ok=True)
     measured = column(chunks[rs.BUILD_MEASURED], "Scalars:scalars")
     assert len(measured) == 20  # one point per survey interval
+    surveyed = column(chunks[rs.INC_SURVEYED], "Scalars:scalars")
+    assert len(surveyed) == 21  # one point per station
+
+
+def test_log_has_one_short_entry_per_change_of_status_or_flags(recording: tuple[Path, Path]) -> None:
+    rrd, mcap = recording
+    advisories = [m.decode() for m in read_all(mcap)[0]]
+    changes = sum(
+        1
+        for k, (prev, a) in enumerate(zip([None, *advisories], advisories, strict=False))
+        if k == 0 or (a.status, a.validity_mask) != (prev.status, prev.validity_mask)
+    )
+    chunks = read_rrd(rrd)
     texts = [v[0] for v in column(chunks[rs.LOG], "TextLog:text")]  # type: ignore[index]
-    assert any(t.startswith("[ERROR] ") for t in texts) and any("command +" in t for t in texts)
+    details = [v[0] for v in column(chunks[rs.LOG], "details")]  # type: ignore[index]
+    assert len(texts) == changes < len(advisories) / 100
+    assert texts[0].startswith("ERROR: +") and all(len(t) <= 80 for t in texts), texts
+    assert any("command +" in d for d in details) and len(details) == len(texts)
+    assert all(a != b for a, b in itertools.pairwise(texts))  # never the same row twice in a row
 
 
 def test_tendency_map_marks_the_case_study_in_region_one() -> None:
     model, _ = build_from_params(params_from_yaml(PARAMS_FILE))
-    img = rs.tendency_map(model)
-    assert img.shape == (rs.MAP_SIZE, rs.MAP_SIZE, 3)
-    x, y = rs.map_pixel(model, 6.0)
-    assert tuple(img[int(y), int(x)]) == tuple(rs.REGION_COLORS[1])  # the case study is in Region I
-    assert len({tuple(c) for c in img.reshape(-1, 3)}) >= 3  # several regions are drawn
+    tmap = rs.tendency_map(model)
+    regions = rs.tendency_regions(model)
+    assert regions.shape == (rs.MAP_SIZE, rs.MAP_SIZE)
+    assert len(set(regions.ravel().tolist())) >= 3  # several regions are drawn
+    x, y = tmap.pixel(*rs.operating_point(model, 6.0))
+    assert tuple(tmap.image[int(y), int(x)]) == tuple(rs.REGION_COLORS[1])  # the case study is in Region I
+    # the axes' corners map to the plot's corners: the region colours lie inside them, not outside
+    x0, y0 = tmap.pixel(rs.MAP_K1[0], 10 ** rs.MAP_LOG_ETA_PSI[0])
+    x1, y1 = tmap.pixel(rs.MAP_K1[1], 10 ** rs.MAP_LOG_ETA_PSI[1])
+    inside = tmap.image[int(y1) + 2 : int(y0) - 2, int(x0) + 2 : int(x1) - 2].reshape(-1, 3)
+    colours = {tuple(c) for c in rs.REGION_COLORS[1:].tolist()}
+    share = np.mean([tuple(c) in colours for c in inside[:: 37].tolist()])
+    assert share > 0.8  # the legend covers a corner
+    assert tuple(tmap.image[int(y0) + 30, int(x0) + 30]) not in colours  # below the plot: the axis label area
 
 
-def _crop_stats(png: Path, box: tuple[float, float, float, float]) -> np.ndarray:
-    im = np.asarray(Image.open(png).convert("L"), dtype=float)
-    h, w = im.shape
+def test_grid_and_nice_step() -> None:
+    assert [rs.nice_step(s, 5) for s in (7.0, 120.0, 900.0, 4000.0)] == [2.0, 50.0, 200.0, 1000.0]
+    lines, pos, labels = rs.grid_2d(np.array([12.0, 480.0]), np.array([-30.0, 260.0]))
+    assert labels[0] == "0" and "500" in labels and len(lines) == len(labels) == len(pos)
+
+
+# Plot areas of the blueprint (fractions of the 1600 x 1000 page) and a colour each one must
+# show: the data drawn inside the view's visible range, not only a non-empty panel.
+ROW1, ROW2, ROW3 = (0.08, 0.26), (0.32, 0.48), (0.56, 0.80)
+BOTTOM = (0.0, 0.1875, 0.375, 0.5625, 0.75, 1.0)  # column shares 3:3:3:3:4
+
+
+def _track(col: int, row: tuple[float, float]) -> tuple[float, float, float, float]:
+    return (0.25 * col + 0.02, row[0], 0.25 * (col + 1) - 0.01, row[1])
+
+
+def _bottom(col: int) -> tuple[float, float, float, float]:
+    return (BOTTOM[col] + 0.01, ROW3[0], BOTTOM[col + 1] - 0.01, ROW3[1])
+
+
+PANELS: dict[str, tuple[tuple[float, float, float, float], list[int]]] = {
+    "WOB": (_track(0, ROW1), rs.ORANGE),
+    "RSS force": (_track(1, ROW1), rs.BLUE),
+    "build rate": (_track(2, ROW1), rs.RED),
+    "turn rate": (_track(3, ROW1), rs.RED),
+    "inclination": (_track(0, ROW2), rs.RED),
+    "bit tilt": (_track(1, ROW2), rs.PURPLE),
+    "overgauge": (_track(2, ROW2), rs.BROWN),
+    "alarms": (_track(3, ROW2), rs.ALARM_COLORS[rs.Status.WARN]),
+    "vertical section": (_bottom(0), rs.BLUE),
+    "plan view": (_bottom(1), rs.BLUE),
+    "3D path": (_bottom(2), rs.BLUE),
+    "tendency map": (_bottom(3), [int(c) for c in rs.REGION_COLORS[1]]),
+}
+MIN_DATA_PIXELS = 25  # pixels of the panel's data colour (within COLOUR_TOLERANCE)
+COLOUR_TOLERANCE = 40.0
+
+
+def _crop(png: Path, box: tuple[float, float, float, float]) -> np.ndarray:
+    im = np.asarray(Image.open(png).convert("RGB"), dtype=float)
+    h, w, _ = im.shape
     x0, y0, x1, y1 = box
     return im[int(y0 * h) : int(y1 * h), int(x0 * w) : int(x1 * w)]
 
 
-# Plot areas of the blueprint, as fractions of the page: the three time series on top, the
-# vertical section, 3D path and tendency map below.
-PANELS = {
-    "inputs": (0.02, 0.08, 0.32, 0.40),
-    "curvature": (0.35, 0.08, 0.65, 0.40),
-    "bit": (0.68, 0.08, 0.98, 0.40),
-    "tendency": (0.52, 0.50, 0.72, 0.72),
-}
+def _data_pixels(png: Path, box: tuple[float, float, float, float], colour: list[int]) -> int:
+    d = np.linalg.norm(_crop(png, box) - np.array(colour, dtype=float), axis=2)
+    return int((d < COLOUR_TOLERANCE).sum())
 
 
 def test_view_renders_in_a_real_browser(recording: tuple[Path, Path], tmp_path: Path) -> None:
@@ -139,7 +222,7 @@ def test_view_renders_in_a_real_browser(recording: tuple[Path, Path], tmp_path: 
     view, empty = tmp_path / "view.png", tmp_path / "empty.png"
 
     def drawn(png: Path) -> bool:
-        return all(_crop_stats(png, box).std() > 10.0 for box in PANELS.values())
+        return all(_data_pixels(png, box, c) >= MIN_DATA_PIXELS for box, c in PANELS.values())
 
     errors = screenshot(rrd, view, tmp_path, until=drawn)
     screenshot(None, empty, tmp_path)
@@ -147,10 +230,12 @@ def test_view_renders_in_a_real_browser(recording: tuple[Path, Path], tmp_path: 
         shutil.copy(view, os.environ["BHA_ADVISOR_SCREENSHOT"])
     unexpected = [e for e in errors if not any(k in e for k in EXTERNAL_FETCH_ERRORS)]
     assert not unexpected, unexpected
-    for name, box in PANELS.items():
-        drawn, blank = _crop_stats(view, box), _crop_stats(empty, box)
-        assert drawn.std() > 10.0, f"{name}: nothing drawn (std {drawn.std():.1f})"
-        assert np.abs(drawn - blank).mean() > 5.0, f"{name}: same as the empty viewer"
+    for name, (box, colour) in PANELS.items():
+        n, blank = _data_pixels(view, box, colour), _data_pixels(empty, box, colour)
+        assert n >= MIN_DATA_PIXELS, f"{name}: no data drawn in its visible range ({n} pixels of {colour})"
+        assert blank < MIN_DATA_PIXELS, f"{name}: the empty viewer has the colour too ({blank})"
+    log = _crop(view, (BOTTOM[4] + 0.01, ROW3[0], 0.99, ROW3[1]))
+    assert log.std() > 10.0, "advisory log: nothing drawn"
 
 
 def _start_sink(path: Path, port: int, tmp: Path) -> subprocess.Popen[bytes]:

@@ -9,9 +9,12 @@ bytes equal mcap-ros2-support's (``tests/test_cdr.py``), alignment padding inclu
 
 from __future__ import annotations
 
+import itertools
+import operator
 import re
 import struct
 from collections.abc import Callable
+from dataclasses import dataclass
 from typing import Any
 
 ENCAPSULATION_CDR_LE = b"\x00\x01\x00\x00"  # CDR, little endian, options 0
@@ -85,10 +88,116 @@ def _get(v: Any, name: str) -> Any:
     return v[name] if isinstance(v, dict) else getattr(v, name)
 
 
+Getter = Callable[[Any], Any]
+
+
+def _getter(path: tuple[str, ...]) -> Getter:
+    """A field reader along a path of names, for dicts and attribute objects alike."""
+    if len(path) == 1:
+        (n,) = path
+
+        def get1(v: Any) -> Any:
+            return v[n] if type(v) is dict else getattr(v, n)
+
+        return get1
+
+    def get(v: Any) -> Any:
+        for n in path:
+            v = v[n] if type(v) is dict else getattr(v, n)
+        return v
+
+    return get
+
+
+def _field(w: Writer, get: Getter) -> Writer:
+    def write(buf: bytearray, v: Any) -> None:
+        w(buf, get(v))
+
+    return write
+
+
+class _Run:
+    """Consecutive primitive fields, packed with one struct call per message.
+
+    Alignment counts from the stream position, which strings before the run move, so the
+    run keeps one Struct (with its padding bytes) per start phase modulo 8.
+    """
+
+    def __init__(self) -> None:
+        self.getters: list[Getter] = []
+        self.paths: list[tuple[str, ...]] = []
+        self.codes: list[tuple[str, int]] = []
+        self.convs: list[Callable[[Any], Any]] = []
+        self._structs: dict[int, struct.Struct] = {}
+        self._attrs: Callable[[Any], Any] | None = None
+        self._groups: list[tuple[tuple[str, ...], Callable[[Any], Any], int]] = []
+
+    def add(self, path: tuple[str, ...], code: str, size: int) -> None:
+        self.getters.append(_getter(path))
+        self.paths.append(path)
+        self.codes.append((code, size))
+        self.convs.append(float if code in "fd" else (bool if code == "?" else int))
+
+    def _compile(self) -> None:
+        # objects: one attrgetter over dotted paths; dicts: one itemgetter per parent dict
+        self._attrs = operator.attrgetter(*(".".join(p) for p in self.paths))
+        for parent, names in itertools.groupby(self.paths, key=lambda p: p[:-1]):
+            keys = [p[-1] for p in names]
+            self._groups.append((parent, operator.itemgetter(*keys), len(keys)))
+
+    def values(self, v: Any) -> list[Any] | tuple[Any, ...]:
+        """The run's field values of message ``v``, in order (one C call per parent dict)."""
+        if self._attrs is None:
+            self._compile()
+        assert self._attrs is not None
+        try:
+            if type(v) is not dict:
+                got = self._attrs(v)
+                return got if len(self.paths) > 1 else (got,)
+            out: list[Any] = []
+            for parent, items, n in self._groups:
+                d = v
+                for name in parent:
+                    d = d[name]
+                got = items(d)
+                if n == 1:
+                    out.append(got)
+                else:
+                    out.extend(got)
+            return out
+        except (TypeError, KeyError, AttributeError):  # mixed dicts and objects: field by field
+            return [g(v) for g in self.getters]
+
+    def struct_at(self, phase: int) -> struct.Struct:
+        """The Struct of this run (padding included) when it starts at ``phase`` modulo 8."""
+        st = self._structs.get(phase)
+        if st is None:
+            fmt, pos = ["<"], phase
+            for code, size in self.codes:
+                pad = (-pos) % size
+                fmt.append("x" * pad + code)
+                pos += pad + size
+            st = struct.Struct("".join(fmt))
+            self._structs[phase] = st
+        return st
+
+    def write(self, buf: bytearray, v: Any) -> None:
+        st = self.struct_at((len(buf) - 4) % 8)
+        vals = self.values(v)
+        try:
+            buf.extend(st.pack(*vals))
+        except (struct.error, TypeError):  # e.g. an int field given as 3.0: convert as one field would
+            buf.extend(st.pack(*[c(x) for c, x in zip(self.convs, vals, strict=True)]))
+
+
 def compile_encoder(root: str, text: str) -> Callable[[Any], bytes]:
-    """An encoder (dict or object -> CDR bytes) for the schema of type ``root``."""
+    """An encoder (dict or object -> CDR bytes) for the schema of type ``root``.
+
+    Nested messages are flattened at compile time: runs of consecutive primitive fields
+    (across message boundaries) are packed by one struct call (:class:`_Run`); strings and
+    arrays are written field by field.
+    """
     types = parse_schema(root, text)
-    cache: dict[str, Writer] = {}
     pkg_of_root = root.split("/")[0]
 
     def element(tname: str, pkg: str) -> Writer:
@@ -97,15 +206,10 @@ def compile_encoder(root: str, text: str) -> Callable[[Any], bytes]:
         if tname == "string" or tname.startswith("string<="):
             return _write_string
         full = tname if "/" in tname else f"{pkg}/{tname}"
-        return message(_short(full))
+        return flat(_short(full), (), [])
 
-    def field_writer(ftype: str, pkg: str) -> Writer:
-        m = _ARRAY.match(ftype)
-        if m is None:
-            raise ValueError(f"unsupported field type {ftype!r}")
+    def array_writer(m: re.Match[str], pkg: str) -> Writer:
         elem = element(m["base"], pkg)
-        if m.group(2) is None:
-            return elem
         fixed = m["n"] and not m["bound"]
 
         def write_array(buf: bytearray, v: Any) -> None:
@@ -118,21 +222,42 @@ def compile_encoder(root: str, text: str) -> Callable[[Any], bytes]:
 
         return write_array
 
-    def message(short: str) -> Writer:
-        if short in cache:
-            return cache[short]
+    def flat(short: str, prefix: tuple[str, ...], ops: list[Writer | _Run], top: bool = True) -> Writer:
+        """Append the writers of message ``short`` (fields under ``prefix``) to ``ops``."""
         pkg = short.split("/")[0]
-        ops: list[tuple[str, Writer]] = []
+        for ftype, fname in types[short]:
+            path = (*prefix, fname)
+            m = _ARRAY.match(ftype)
+            if m is None:
+                raise ValueError(f"unsupported field type {ftype!r}")
+            base = m["base"]
+            if m.group(2) is not None:
+                w: Writer = array_writer(m, pkg)
+            elif base in _PRIM:
+                run = ops[-1] if ops and isinstance(ops[-1], _Run) else None
+                if run is None:
+                    run = _Run()
+                    ops.append(run)
+                run.add(path, *_PRIM[base])
+                continue
+            elif base == "string" or base.startswith("string<="):
+                w = _write_string
+            else:
+                full = base if "/" in base else f"{pkg}/{base}"
+                flat(_short(full), path, ops, top=False)
+                continue
+            ops.append(_field(w, _getter(path)))
+        if not top:
+            return _write_string  # unused: nested messages write through the caller's ops
+        steps = [op.write if isinstance(op, _Run) else op for op in ops]
 
         def write_msg(buf: bytearray, v: Any) -> None:
-            for name, w in ops:
-                w(buf, _get(v, name))
+            for step in steps:
+                step(buf, v)
 
-        cache[short] = write_msg
-        ops.extend((fname, field_writer(ftype, pkg)) for ftype, fname in types[short])
         return write_msg
 
-    top = message(_short(root if "/" in root else f"{pkg_of_root}/{root}"))
+    top = flat(_short(root if "/" in root else f"{pkg_of_root}/{root}"), (), [])
 
     def encode(v: Any) -> bytes:
         buf = bytearray(ENCAPSULATION_CDR_LE)
@@ -140,3 +265,76 @@ def compile_encoder(root: str, text: str) -> Callable[[Any], bytes]:
         return bytes(buf)
 
     return encode
+
+
+@dataclass(frozen=True)
+class FlatDecoder:
+    """Decodes CDR bytes of a schema without arrays into the tuple of its leaf values.
+
+    ``paths`` names the leaves in order, dotted (``header.stamp.sec``); ``decode`` raises
+    ``struct.error`` or ``UnicodeDecodeError`` for bytes too short or malformed.
+    """
+
+    paths: tuple[str, ...]
+    decode: Callable[[bytes], tuple[Any, ...]]
+
+
+def compile_flat_decoder(root: str, text: str) -> FlatDecoder | None:
+    """A :class:`FlatDecoder` for ``root``, or None if its schema has arrays.
+
+    Primitives and strings, nested messages flattened; each run of primitives is unpacked by
+    one struct call (one Struct per start phase modulo 8, as the encoder's runs).
+    """
+    types_ = parse_schema(root, text)
+    leaves: list[tuple[tuple[str, ...], tuple[str, int] | None]] = []  # None: a string
+
+    def walk(short: str, prefix: tuple[str, ...]) -> bool:
+        pkg = short.split("/")[0]
+        for ftype, fname in types_.get(short, ()):
+            m = _ARRAY.match(ftype)
+            if m is None or m.group(2) is not None:
+                return False
+            base, path = m["base"], (*prefix, fname)
+            if base in _PRIM:
+                leaves.append((path, _PRIM[base]))
+            elif base == "string" or base.startswith("string<="):
+                leaves.append((path, None))
+            else:
+                full = _short(base if "/" in base else f"{pkg}/{base}")
+                if full not in types_ or not walk(full, path):
+                    return False
+        return True
+
+    if not walk(_short(root if "/" in root else f"{root.split('/')[0]}/{root}"), ()) or not leaves:
+        return None
+    runs: list[_Run | None] = []  # None: a string
+    for path, code in leaves:
+        if code is None:
+            runs.append(None)
+            continue
+        run = runs[-1] if runs else None
+        if run is None:
+            run = _Run()
+            runs.append(run)
+        run.add(path, *code)
+
+    def decode(data: bytes) -> tuple[Any, ...]:
+        if data[:4] != ENCAPSULATION_CDR_LE:
+            raise struct.error(f"not little-endian CDR (encapsulation {bytes(data[:4])!r})")
+        pos = 4
+        vals: list[Any] = []
+        for run in runs:
+            if run is None:
+                pos += (-(pos - 4)) % 4
+                (n,) = _U32.unpack_from(data, pos)
+                if n < 1 or pos + 4 + n > len(data):
+                    raise struct.error(f"string length {n} at byte {pos} out of bounds")
+                vals.append(bytes(data[pos + 4:pos + 3 + n]).decode("utf-8"))
+                pos += 4 + n
+            else:
+                st = run.struct_at((pos - 4) % 8)
+                vals.extend(st.unpack_from(data, pos))
+                pos += st.size
+        return tuple(vals)
+
+    return FlatDecoder(tuple(".".join(p) for p, _ in leaves), decode)

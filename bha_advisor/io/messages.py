@@ -7,8 +7,10 @@ alike, and import nothing from ROS.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from typing import Any
 
+from bha_advisor.io.cdr import compile_flat_decoder
 from bha_advisor.twin.advisor import SteeringSample, SurveySample, WobSample
 
 NS_PER_S = 1_000_000_000
@@ -37,6 +39,41 @@ def steering_from_msg(m: Any) -> SteeringSample:
 def survey_from_msg(m: Any) -> SurveySample:
     return SurveySample(stamp_ns(m.header.stamp), float(m.md_m), float(m.inclination_rad),
                         float(m.azimuth_rad))
+
+
+_SAMPLE_LEAVES: dict[str, tuple[tuple[str, ...], Callable[[tuple[Any, ...]], Any]]] = {
+    # the leaves of each input message, in CDR order, and the sample made from them: the same
+    # fields and conversions as wob_from_msg, steering_from_msg, survey_from_msg (tested)
+    WOB_TYPE: (("header.stamp.sec", "header.stamp.nanosec", "header.frame_id", "wob_n", "bit_depth_m"),
+               lambda t: WobSample(t[0] * NS_PER_S + t[1], t[3], t[4])),
+    STEERING_TYPE: (("header.stamp.sec", "header.stamp.nanosec", "header.frame_id", "force_n",
+                     "toolface_rad"),
+                    lambda t: SteeringSample(t[0] * NS_PER_S + t[1], t[3], t[4])),
+    SURVEY_TYPE: (("header.stamp.sec", "header.stamp.nanosec", "header.frame_id", "md_m", "inclination_rad",
+                   "azimuth_rad"),
+                  lambda t: SurveySample(t[0] * NS_PER_S + t[1], t[3], t[4], t[5])),
+}
+
+
+def sample_decoder(type_name: str, schema: str) -> Callable[[bytes], Any] | None:
+    """A fast CDR bytes -> sample decoder for an input type whose bag schema has exactly the
+    expected fields (else None: decode the message and use ``*_from_msg``).
+
+    It raises ``struct.error``/``UnicodeDecodeError`` on malformed bytes; the caller then
+    falls back to the generic decoder, so errors stay the generic decoder's.
+    """
+    want = _SAMPLE_LEAVES.get(type_name)
+    if want is None:
+        return None
+    flat = compile_flat_decoder(type_name, schema)
+    if flat is None or flat.paths != want[0]:
+        return None
+    make, dec = want[1], flat.decode
+
+    def decode_sample(data: bytes) -> Any:
+        return make(dec(data))
+
+    return decode_sample
 
 
 def header_dict(stamp: int, frame_id: str = "") -> dict[str, Any]:

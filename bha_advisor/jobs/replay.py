@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import json
 import math
+import struct
 import sys
 import time
 from collections import Counter
@@ -28,6 +29,7 @@ from bha_advisor.io.messages import (
     SURVEY_TYPE,
     WOB_TYPE,
     advisory_fields,
+    sample_decoder,
     steering_from_msg,
     survey_from_msg,
     wob_from_msg,
@@ -45,6 +47,7 @@ INPUT_TYPES: dict[str, Callable[[Any], WobSample | SteeringSample | SurveySample
 }
 SECTION_FORCE_N = 100.0  # N: |mean force| below this is the "neutral" steering section
 PROGRESS_MIN_MESSAGES = 20000  # show a progress bar for bags at least this long
+_FLAG_BITS = tuple((f.name, int(f)) for f in AdvisoryFlag if f.value and f.name)  # in enum order
 
 
 @dataclass
@@ -122,9 +125,8 @@ class ReplayResult:
                 }
                 for iv in self.intervals
             ],
-            "calibration": self.calibration,
-            "hindcast": self.hindcast,
-            "hindcast_intervals": self.hindcast_intervals,
+            **({"calibration": self.calibration, "hindcast": self.hindcast,
+                "hindcast_intervals": self.hindcast_intervals} if self.calibration else {}),
             "elapsed_s": self.elapsed_s,
         }
 
@@ -186,11 +188,19 @@ def load_inputs(
     """Decode the input messages of a bag (tolerating damage), sorted by stamp (stable)."""
     samples: list[WobSample | SteeringSample | SurveySample] = []
     counts: Counter[str] = Counter()
+    fast: dict[tuple[str, str], Callable[[bytes], Any] | None] = {}
     for m in read_messages(bag, report):
         counts[m.topic] += 1
         conv = INPUT_TYPES.get(m.type_name)
         if conv is not None:
-            samples.append(conv(m.decode()))
+            key = (m.type_name, m.schema)
+            if key not in fast:
+                fast[key] = sample_decoder(*key)
+            dec = fast[key]
+            try:  # bulk-friendly struct decode of the known layouts; else the generic decoder
+                samples.append(dec(m.data) if dec is not None else conv(m.decode()))
+            except (struct.error, UnicodeDecodeError):
+                samples.append(conv(m.decode()))
     samples.sort(key=lambda s: s.stamp_ns)
     return samples, counts
 
@@ -290,9 +300,10 @@ def replay(
                 sink.add(adv)
             writer.write(ADVISORY_TOPIC, ADVISORY_TYPE, advisory_fields(adv), adv.stamp_ns)
             result.advisories += 1
-            for f in AdvisoryFlag:
-                if f.value and f in adv.flags and f.name:
-                    flags[f.name] += 1
+            mask = int(adv.flags)
+            for name, bit in _FLAG_BITS:
+                if mask & bit:
+                    flags[name] += 1
             status[adv.status.name] += 1
             survey = adv.inputs.survey
             prev = state["prev_survey"]
@@ -326,8 +337,9 @@ def replay(
     result.flags = dict(flags)
     result.status = dict(status)
     result.intervals = intervals
-    result.calibration, result.hindcast = calibration_blocks(advisor.twin, settings.calibration_mode)
-    result.hindcast_intervals = [r.to_json() for r in advisor.twin.hindcasts]
+    if settings.calibration_mode == "online":  # the blocks are the twin's: none with calibration off
+        result.calibration, result.hindcast = calibration_blocks(advisor.twin, settings.calibration_mode)
+        result.hindcast_intervals = [r.to_json() for r in advisor.twin.hindcasts]
     if state_out is not None:
         write_state(state_out, advisor.twin.state, key)
     result.elapsed_s = time.perf_counter() - t0

@@ -324,6 +324,17 @@ def update(
             UpdateReport(math.nan, new.md_m, "skipped", "first survey station: anchors the calibration"),
         )
     dmd = new.md_m - prev.md_m
+    if dmd <= 0.0:  # a saved state meets an earlier station: another run of the well, or a replay
+        return (
+            replace(state, last_station=new, md_m=new.md_m, skipped=state.skipped + 1),
+            UpdateReport(
+                math.nan,
+                new.md_m,
+                "skipped",
+                f"survey md {new.md_m:.1f} m is not beyond the state's last station {prev.md_m:.1f} m: "
+                "the calibration is re-anchored here (parameters kept)",
+            ),
+        )
     if dmd < MIN_INTERVAL_M:
         return (
             replace(state, skipped=state.skipped + 1),

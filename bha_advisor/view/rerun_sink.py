@@ -1,11 +1,26 @@
-"""The Rerun view of the advisor: a thin sink with named entity paths and a saved blueprint.
+"""The Rerun view of the advisor: depth tracks, well path, alarms, tendency map, advisory log.
 
 Advisories are buffered and sent in columns (``send_columns``) on :meth:`RerunSink.flush`,
 so a replay of thousands of advisories costs a few calls, and the live node flushes from a
 background thread (:class:`LiveRerun`) so that Rerun can never slow or stop it.
 
-Timelines: ``md`` (sequence, the bit's measured depth in millimetres; the survey md when
-the bit depth is unknown) and ``time`` (timestamp, the advisory stamp).
+Depth. Rerun 0.41 timelines are integer sequences or times and carry no unit, so the depth
+timeline is ``md_cm``: the bit's measured depth in **centimetres** (1234.56 m reads
+``#123 456``), and every depth-indexed panel says "over md (cm)" in its title. An advisory
+is placed at the bit depth of its WOB sample, else at the latest survey md; an advisory with
+neither (before any depth is known) is logged on the ``time`` timeline only, never at md 0.
+``time`` (timestamp, the advisory stamp) is the second timeline.
+
+Panels (one quantity per axis, units in every title): WOB; RSS force with the actuator
+limits; build rate and turn rate; inclination; bit tilt; overgauge; an alarm strip with one
+row per raised flag; vertical section and plan view with grid, depth labels, the projection
+with its band and the target path; a 3D path (east, north, up) with a reference grid and a
+north arrow; the tendency map with labelled axes, region legend and operating point; and a
+log with one entry per change of status or flag set.
+
+Quantities that other parts of the twin add to the advisory (calibrated build rate and its
+sigma, turn rate, projected inclination) are drawn when the advisory carries them; until
+then their series are simply absent (see :func:`optional`).
 """
 
 from __future__ import annotations
@@ -26,115 +41,219 @@ import rerun.blueprint as rrb
 
 from bha_advisor.model.dimensional import StationaryModel, region_of
 from bha_advisor.model.stationary import solve_dimensionless
-from bha_advisor.twin.advisor import Advisory, Status
-from bha_advisor.units import DEG_PER_RAD, N_PER_KN
+from bha_advisor.twin.advisor import Advisory, AdvisoryFlag, Status
+from bha_advisor.units import DEG_PER_RAD, DLS_COURSE_30M_M, N_PER_KN
 from bha_advisor.well.survey import minimum_curvature
 
 APP_ID = "bha_advisor"
-MM_PER_M = 1000  # the md timeline counts millimetres
+MD_TIMELINE = "md_cm"
+CM_PER_M = 100  # the md timeline counts centimetres
 NS_PER_S = 1_000_000_000
 
-# Entity paths (one constant per thing drawn).
-WOB = "inputs/wob_kn"
-FORCE = "inputs/force_kn"
-FORCE_MAX = "inputs/force_limit_plus_kn"
-FORCE_MIN = "inputs/force_limit_minus_kn"
-BUILD_PREDICTED = "curvature/predicted_deg_per_30m"
-BUILD_MIN = "curvature/achievable_min_deg_per_30m"
-BUILD_MAX = "curvature/achievable_max_deg_per_30m"
-BUILD_MEASURED = "curvature/measured_deg_per_30m"
-BUILD_TARGET = "curvature/target_deg_per_30m"
-TILT = "bit/tilt_deg"
-OVERGAUGE = "bit/overgauge_x1000"
-SECTION_SURVEYED = "well/vertical_section/surveyed"
-SECTION_AHEAD = "well/vertical_section/projected"
-PATH_SURVEYED = "well/path3d/surveyed"
-PATH_AHEAD = "well/path3d/projected"
+# Entity paths (one constant per thing drawn), grouped by panel (the group is the view origin).
+WOB = "tracks/wob/wob_kn"
+FORCE = "tracks/force/command_kn"
+FORCE_RECOMMENDED = "tracks/force/recommended_kn"
+FORCE_MAX = "tracks/force/limit_plus_kn"
+FORCE_MIN = "tracks/force/limit_minus_kn"
+BUILD_PREDICTED = "tracks/build/predicted_deg_per_30m"
+BUILD_PHYSICS = "tracks/build/physics_deg_per_30m"
+BUILD_CAL_HI = "tracks/build/calibrated_plus_sigma_deg_per_30m"
+BUILD_CAL_LO = "tracks/build/calibrated_minus_sigma_deg_per_30m"
+BUILD_MEASURED = "tracks/build/measured_deg_per_30m"
+BUILD_TARGET = "tracks/build/target_deg_per_30m"
+TURN_PREDICTED = "tracks/turn/predicted_deg_per_30m"
+TURN_MEASURED = "tracks/turn/measured_deg_per_30m"
+TURN_TARGET = "tracks/turn/target_deg_per_30m"
+INC_SURVEYED = "tracks/inclination/surveyed_deg"
+INC_CHORD = "tracks/inclination/chord_deg"
+INC_PROJECTED = "tracks/inclination/projected_at_bit_deg"
+INC_PROJ_HI = "tracks/inclination/projected_plus_sigma_deg"
+INC_PROJ_LO = "tracks/inclination/projected_minus_sigma_deg"
+TILT = "tracks/tilt/bit_tilt_deg"
+OVERGAUGE = "tracks/overgauge/overgauge"
+ALARMS = "alarms"
+SECTION = "well/section"
+PLAN = "well/plan"
+PATH3D = "well/path3d"
+SECTION_SURVEYED = f"{SECTION}/surveyed"
+SECTION_AHEAD = f"{SECTION}/projected"
+PLAN_SURVEYED = f"{PLAN}/surveyed"
+PLAN_AHEAD = f"{PLAN}/projected"
+PATH_SURVEYED = f"{PATH3D}/surveyed"
+PATH_AHEAD = f"{PATH3D}/projected"
 MAP_IMAGE = "tendency/regions"
 MAP_POINT = "tendency/operating_point"
 LOG = "advisories/log"
-SCALAR_ENTITIES = (
-    WOB,
-    FORCE,
-    FORCE_MAX,
-    FORCE_MIN,
-    BUILD_PREDICTED,
-    BUILD_MIN,
-    BUILD_MAX,
-    BUILD_TARGET,
-    TILT,
-    OVERGAUGE,
-)
 
-PROJECTION_AHEAD_M = 100.0  # m drawn ahead of the bit along the predicted curvature
+# Advisory series: entity -> (legend name, colour, kind). Sent in columns at each flush.
+BLUE, ORANGE, RED, GREEN, GREY, PURPLE, BROWN = (
+    [31, 119, 180],
+    [255, 127, 14],
+    [214, 39, 40],
+    [44, 160, 44],
+    [150, 150, 150],
+    [148, 103, 189],
+    [140, 86, 75],
+)
+SERIES: dict[str, tuple[str, list[int]]] = {
+    WOB: ("WOB", ORANGE),
+    FORCE: ("commanded", BLUE),
+    FORCE_RECOMMENDED: ("recommended", GREEN),
+    FORCE_MAX: ("+F max", GREY),
+    FORCE_MIN: ("-F max", GREY),
+    BUILD_PREDICTED: ("predicted", BLUE),
+    BUILD_PHYSICS: ("physics only", GREY),
+    BUILD_CAL_HI: ("calibrated +1 sigma", PURPLE),
+    BUILD_CAL_LO: ("calibrated -1 sigma", PURPLE),
+    BUILD_TARGET: ("target", GREEN),
+    TURN_PREDICTED: ("predicted", BLUE),
+    TURN_TARGET: ("target", GREEN),
+    INC_CHORD: ("model chord theta_m", BLUE),
+    INC_PROJECTED: ("projected at bit", ORANGE),
+    INC_PROJ_HI: ("projected +1 sigma", GREY),
+    INC_PROJ_LO: ("projected -1 sigma", GREY),
+    TILT: ("bit tilt", PURPLE),
+    OVERGAUGE: ("overgauge", BROWN),
+}
+SCALAR_ENTITIES = tuple(SERIES)
+# Survey-indexed points (one per station or interval).
+POINT_SERIES: dict[str, tuple[str, list[int]]] = {
+    BUILD_MEASURED: ("measured (surveys)", RED),
+    TURN_MEASURED: ("measured (surveys)", RED),
+    INC_SURVEYED: ("surveyed", RED),
+}
+# One alarm-strip row per flag, in bit order.
+ALARM_FLAGS = tuple(f for f in AdvisoryFlag if f.value and f.name)
+ALARM_COLORS = {Status.OK: [120, 120, 120], Status.WARN: [218, 165, 32], Status.ERROR: [214, 39, 40]}
+
+PROJECTION_AHEAD_M = 100.0  # m drawn ahead of the last survey along the predicted curvature
 PROJECTION_STEP_M = 5.0
+DEPTH_LABEL_STEP_M = 100.0  # m: md labels on the well path at multiples of this (or more)
+DEPTH_LABELS = 4  # about this many md labels along the path
+UI_LINE, UI_THIN, UI_POINT = -1.5, -0.5, -3.0  # negative radii are UI points in Rerun
+BAND = [255, 200, 150]  # colour of the projection band
+GRID_LINES = 6  # about this many grid lines per axis of the section and plan views
 MAP_SIZE = 160  # pixels per side of the tendency map
 MAP_K1 = (0.0, 0.4)  # k1 axis (Table 5 range)
 MAP_LOG_ETA_PSI = (-1.0, 3.0)  # log10(eta Psi) axis, 0.1 to 1000
 REGION_COLORS = np.array(
     [[90, 90, 90], [46, 139, 87], [70, 130, 180], [205, 92, 92], [218, 165, 32]], dtype=np.uint8
 )  # boundary, I, II, III, IV
+REGION_NAMES = (
+    "boundary",
+    "I: C_Phi>0, C_w>0",
+    "II: C_Phi>0, C_w<0",
+    "III: C_Phi<0, C_w<0",
+    "IV: C_Phi<0, C_w>0",
+)
 LEVEL: dict[Status, str] = {  # Rerun's TextLogLevel values
     Status.OK: "INFO",
     Status.WARN: "WARN",
     Status.ERROR: "ERROR",
 }
+LEGEND_HEADROOM = 0.45  # fraction of the data span kept free above the data for the legend
 
 
-def _series(origin: str, name: str) -> rrb.TimeSeriesView:
-    """A time series over the whole recording (not a window around the time cursor)."""
-    whole = rrb.TimeRange(start=rrb.TimeRangeBoundary.infinite(), end=rrb.TimeRangeBoundary.infinite())
+def optional(obj: object, *names: str) -> float:
+    """The first of ``names`` that ``obj`` carries as a number, else NaN.
+
+    The twin's calibration and projection add fields to advisories and predictions; the
+    view draws them when they are there and leaves their series empty otherwise.
+    """
+    for n in names:
+        v = getattr(obj, n, None)
+        if isinstance(v, int | float) and not isinstance(v, bool):
+            return float(v)
+    return math.nan
+
+
+def _whole() -> list[rrb.VisibleTimeRange]:
+    inf = rrb.TimeRangeBoundary.infinite
+    return [
+        rrb.VisibleTimeRange(MD_TIMELINE, start=inf(), end=inf()),
+        rrb.VisibleTimeRange("time", start=inf(), end=inf()),
+    ]
+
+
+def _series(
+    origin: str, name: str, y_range: tuple[float, float] | None = None, legend: bool = True
+) -> rrb.TimeSeriesView:
+    """A depth track over the whole recording; legend top-left, above the data when y_range leaves room."""
+    inf = rrb.TimeRangeBoundary.infinite
     return rrb.TimeSeriesView(
         origin=origin,
         name=name,
-        axis_x=rrb.TimeAxis(view_range=whole),
-        time_ranges=[
-            rrb.VisibleTimeRange(
-                "md", start=rrb.TimeRangeBoundary.infinite(), end=rrb.TimeRangeBoundary.infinite()
-            ),
-            rrb.VisibleTimeRange(
-                "time", start=rrb.TimeRangeBoundary.infinite(), end=rrb.TimeRangeBoundary.infinite()
-            ),
-        ],
+        axis_x=rrb.TimeAxis(view_range=rrb.TimeRange(start=inf(), end=inf())),
+        axis_y=rrb.ScalarAxis(range=y_range) if y_range is not None else None,
+        plot_legend=rrb.PlotLegend(rrb.Corner2D.LeftTop, visible=legend),
+        time_ranges=_whole(),
     )
 
 
-def blueprint() -> rrb.Blueprint:
-    """The saved layout: inputs, curvature and bit over depth; the well; the map; the log."""
+TRACK_TITLES = {  # view origin -> title (units in every one)
+    "tracks/wob": "WOB (kN) over md (cm)",
+    "tracks/force": "RSS force (kN), limits ±F max, over md (cm)",
+    "tracks/build": "Build rate (deg/30 m) over md (cm)",
+    "tracks/turn": "Turn rate (deg/30 m, > 0 right) over md (cm)",
+    "tracks/inclination": "Inclination (deg) over md (cm)",
+    "tracks/tilt": "Bit tilt (deg) over md (cm)",
+    "tracks/overgauge": "Overgauge (dimensionless) over md (cm)",
+    ALARMS: "Alarms: one row per raised flag, over md (cm)",
+}
+SINGLE_SERIES = {"tracks/wob", "tracks/tilt", "tracks/overgauge"}  # the title says it all: no legend
+
+
+def blueprint(y_ranges: dict[str, tuple[float, float]] | None = None) -> rrb.Blueprint:
+    """The layout: two rows of depth tracks, then the well views, the map and the log.
+
+    ``y_ranges`` (view origin -> (min, max)) fixes the vertical range of tracks so that the
+    legend sits in free space above the data; without it, Rerun fits the data.
+    """
+    yr = y_ranges or {}
+
+    def track(origin: str) -> rrb.TimeSeriesView:
+        return _series(origin, TRACK_TITLES[origin], yr.get(origin), legend=origin not in SINGLE_SERIES)
+
     return rrb.Blueprint(
         rrb.Vertical(
             rrb.Horizontal(
-                _series("inputs", "WOB and RSS force (kN), with actuator limits"),
-                _series("curvature", "Build rate (deg/30 m): predicted, achievable band, surveys, target"),
-                _series("bit", "Bit tilt (deg) and overgauge (x1000)"),
+                *(track(o) for o in ("tracks/wob", "tracks/force", "tracks/build", "tracks/turn"))
+            ),
+            rrb.Horizontal(
+                *(track(o) for o in ("tracks/inclination", "tracks/tilt", "tracks/overgauge", ALARMS))
             ),
             rrb.Horizontal(
                 rrb.Spatial2DView(
-                    origin="well/vertical_section",
-                    name="Vertical section (TVD down, m): surveyed blue, projected orange",
+                    origin=SECTION, name="Vertical section (m): VS right, TVD down", time_ranges=None
                 ),
-                rrb.Spatial3DView(origin="well/path3d", name="Well path (N, E, -TVD)"),
-                rrb.Spatial2DView(
-                    origin="tendency", name="Regions: green I, blue II, red III, gold IV (k1 ->, eta Psi up)"
+                rrb.Spatial2DView(origin=PLAN, name="Plan view (m): east right, north up"),
+                rrb.Spatial3DView(
+                    origin=PATH3D,
+                    name="Well path 3D (m): east, north, up",
+                    line_grid=rrb.LineGrid3D(visible=False),
                 ),
-                rrb.TextLogView(origin="advisories", name="Advisory log"),
+                rrb.Spatial2DView(origin="tendency", name="Tendency map: k1 right, eta Psi up (log)"),
+                rrb.TextLogView(origin="advisories", name="Advisory log (changes only)"),
+                column_shares=[3, 3, 3, 3, 4],
             ),
-            row_shares=[3, 2],
+            row_shares=[3, 3, 4],
         ),
-        rrb.TimePanel(timeline="md"),
+        rrb.TimePanel(timeline=MD_TIMELINE),
         collapse_panels=True,
     )
 
 
-def _md_of(a: Advisory) -> float:
+def md_of(a: Advisory) -> float:
+    """The depth an advisory is drawn at (m): bit depth, else survey md, else NaN."""
     i = a.inputs
     if i.wob is not None and math.isfinite(i.wob.bit_depth_m):
         return i.wob.bit_depth_m
-    return i.survey.md_m if i.survey is not None else 0.0
+    return i.survey.md_m if i.survey is not None else math.nan
 
 
-def tendency_map(model: StationaryModel) -> np.ndarray:
-    """RGB image of the regions I-IV over (k1, eta Psi) for the model's other parameters.
+def tendency_regions(model: StationaryModel) -> np.ndarray:
+    """Region (0-4) on the MAP_SIZE^2 grid over (k1, eta Psi); rows from the top (largest eta Psi).
 
     The region is the sign pair of d(kappa)/d(Phi) and d(kappa)/d(sin theta_m) (thesis §3.1),
     computed with the model's own formulation and upper condition; k2, k4 and the actuator
@@ -151,33 +270,129 @@ def tendency_map(model: StationaryModel) -> np.ndarray:
     first = model.assembly.first_stabilizer
 
     def kappa(phi: float, theta: float) -> np.ndarray:
-        sol = solve_dimensionless(k1, k2, k3, k4, lam, model.eta, model.chi, pi_c, model.upsilon, phi, theta,
-                                  upper=model.upper, formulation=model.formulation, first_stabilizer=first)
+        sol = solve_dimensionless(
+            k1, k2, k3, k4, lam, model.eta, model.chi, pi_c, model.upsilon, phi, theta,
+            upper=model.upper, formulation=model.formulation, first_stabilizer=first,
+        )  # fmt: skip
         return np.asarray(sol.kappa)
 
     by_phi = kappa(1.0, 0.0)  # the force term alone: sign of C_Phi,kappa
     by_sin = kappa(0.0, math.pi / 2)  # the gravity term alone: sign of C_w,kappa
-    return REGION_COLORS[region_of(by_phi, by_sin)]
+    return np.asarray(region_of(by_phi, by_sin))  # the model's vectorised region_of
 
 
-def map_pixel(model: StationaryModel, pi_c: float) -> tuple[float, float]:
-    """Pixel (x, y) of the operating point (k1, eta Psi) on the tendency map."""
-    x = (model.k1 - MAP_K1[0]) / (MAP_K1[1] - MAP_K1[0]) * MAP_SIZE
-    eta_psi = max(model.eta * pi_c / model.upsilon, 10 ** MAP_LOG_ETA_PSI[0])
-    y = (MAP_LOG_ETA_PSI[1] - math.log10(eta_psi)) / (MAP_LOG_ETA_PSI[1] - MAP_LOG_ETA_PSI[0]) * MAP_SIZE
-    return x, min(max(y, 0.0), float(MAP_SIZE))
+@dataclass(frozen=True)
+class TendencyMap:
+    """The tendency map as an RGB image with its axes, and the data-to-pixel mapping."""
+
+    image: np.ndarray  # (H, W, 3) uint8
+    origin_px: tuple[float, float]  # pixel of (MAP_K1[0], 10**MAP_LOG_ETA_PSI[0])
+    px_per_k1: float
+    px_per_decade: float  # pixels per decade of eta Psi, upwards (pixel y decreases)
+
+    def pixel(self, k1: float, eta_psi: float) -> tuple[float, float]:
+        """Pixel (x, y) of an operating point; eta Psi clamped to the map's range."""
+        e = min(max(math.log10(max(eta_psi, 1e-300)), MAP_LOG_ETA_PSI[0]), MAP_LOG_ETA_PSI[1])
+        return (
+            self.origin_px[0] + (k1 - MAP_K1[0]) * self.px_per_k1,
+            self.origin_px[1] - (e - MAP_LOG_ETA_PSI[0]) * self.px_per_decade,
+        )
+
+
+def tendency_map(model: StationaryModel) -> TendencyMap:
+    """The regions I-IV drawn by matplotlib with labelled axes (k1, eta Psi) and a region legend."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+    from matplotlib.patches import Patch
+
+    region = tendency_regions(model)
+    fig = Figure(figsize=(4.4, 3.6), dpi=100)
+    canvas = FigureCanvasAgg(fig)
+    ax = fig.add_axes((0.17, 0.14, 0.78, 0.76))
+    ax.imshow(
+        REGION_COLORS[region],
+        extent=(MAP_K1[0], MAP_K1[1], *MAP_LOG_ETA_PSI),
+        aspect="auto",
+        interpolation="nearest",
+    )
+    ax.set_xlim(*MAP_K1)
+    ax.set_ylim(*MAP_LOG_ETA_PSI)
+    decades = list(range(int(MAP_LOG_ETA_PSI[0]), int(MAP_LOG_ETA_PSI[1]) + 1))
+    ax.set_yticks(decades, [f"$10^{{{e}}}$" for e in decades])
+    ax.set_xlabel("k1 = l1 / l  (bit to first stabilizer)")
+    ax.set_ylabel("eta Psi (log)")
+    ax.set_title(f"{model.formulation} formulation, upper stabilizer {model.upper}", fontsize=9)
+    ax.legend(
+        handles=[Patch(color=REGION_COLORS[r] / 255.0, label=REGION_NAMES[r]) for r in range(1, 5)],
+        loc="upper right",
+        fontsize=7,
+        framealpha=0.9,
+    )
+    canvas.draw()  # type: ignore[no-untyped-call]
+    rgba = canvas.buffer_rgba()  # type: ignore[no-untyped-call]
+    img = np.asarray(rgba)[..., :3].copy()
+    h = img.shape[0]
+    x0, y0 = ax.transData.transform((MAP_K1[0], MAP_LOG_ETA_PSI[0]))
+    x1, y1 = ax.transData.transform((MAP_K1[1], MAP_LOG_ETA_PSI[1]))
+    return TendencyMap(
+        img,
+        (float(x0), float(h - y0)),
+        float((x1 - x0) / (MAP_K1[1] - MAP_K1[0])),
+        float((y1 - y0) / (MAP_LOG_ETA_PSI[1] - MAP_LOG_ETA_PSI[0])),
+    )
+
+
+def operating_point(model: StationaryModel, pi_c: float) -> tuple[float, float]:
+    """The operating point (k1, eta Psi) of the model at a steering number Pi_c."""
+    return model.k1, model.eta * pi_c / model.upsilon
+
+
+def nice_step(span: float, lines: int = GRID_LINES) -> float:
+    """A 1-2-5 grid step giving about ``lines`` lines over ``span`` (m)."""
+    raw = max(span, 1.0) / lines
+    mag = 10 ** math.floor(math.log10(raw))
+    return float(next(m * mag for m in (1, 2, 5, 10) if m * mag >= raw))
+
+
+def grid_2d(
+    x: np.ndarray, y: np.ndarray, y_sign: float = 1.0
+) -> tuple[list[np.ndarray], np.ndarray, list[str]]:
+    """Grid lines covering the points (x, y) with a 1-2-5 step, and their value labels.
+
+    The x labels go below the grid (image y grows down), the y labels left of it; a y label
+    shows ``y_sign * y`` (the plan view draws -north).
+    """
+    x0, x1, y0, y1 = float(np.min(x)), float(np.max(x)), float(np.min(y)), float(np.max(y))
+    step = nice_step(max(x1 - x0, y1 - y0))
+    xs = np.arange(math.floor(x0 / step), math.ceil(x1 / step) + 1) * step
+    ys = np.arange(math.floor(y0 / step), math.ceil(y1 / step) + 1) * step
+    lines = [np.array([[gx, ys[0]], [gx, ys[-1]]]) for gx in xs]
+    lines += [np.array([[xs[0], gy], [xs[-1], gy]]) for gy in ys]
+    pos = np.array([[gx, ys[-1] + 0.3 * step] for gx in xs] + [[xs[0] - 0.3 * step, gy] for gy in ys])
+    labels = [f"{gx:.0f}" for gx in xs] + [f"{y_sign * gy:.0f}" for gy in ys]
+    return lines, pos, labels
 
 
 @dataclass
 class _Buffer:
-    md: list[int] = field(default_factory=list)
+    md: list[float] = field(default_factory=list)  # cm, NaN without a depth
     t: list[float] = field(default_factory=list)
     values: dict[str, list[float]] = field(default_factory=lambda: {e: [] for e in SCALAR_ENTITIES})
+    alarms: dict[AdvisoryFlag, list[float]] = field(default_factory=lambda: {f: [] for f in ALARM_FLAGS})
     map_points: list[tuple[float, float]] = field(default_factory=list)
-    log_md: list[int] = field(default_factory=list)
-    log_t: list[float] = field(default_factory=list)
-    log_text: list[str] = field(default_factory=list)
-    log_level: list[str] = field(default_factory=list)
+
+
+@dataclass(frozen=True)
+class _Station:
+    md_m: float
+    inclination_rad: float
+    azimuth_rad: float
+    t_s: float
+
+
+def wrap_angle(a: float) -> float:
+    """An angle difference wrapped to (-pi, pi]."""
+    return math.remainder(a, 2.0 * math.pi)
 
 
 class RerunSink:
@@ -186,16 +401,26 @@ class RerunSink:
     Args:
         model: The model in use (limits, tendency map).
         recording: A RecordingStream already connected or saving.
+        fit_legends: At close, send a blueprint whose track ranges leave room for the
+            legends above the data (for recordings written to a file).
     """
 
-    def __init__(self, model: StationaryModel, recording: rr.RecordingStream) -> None:
+    def __init__(
+        self, model: StationaryModel, recording: rr.RecordingStream, fit_legends: bool = False
+    ) -> None:
         self.rec = recording
         self.model = model
+        self.fit_legends = fit_legends
         self._buf = _Buffer()
-        self._last_reasons: tuple[str, ...] | None = None
-        self._surveys: list[tuple[float, float, float]] = []  # md, inc, azi
-        self._measured: list[tuple[int, float, float]] = []
+        self._last_state: tuple[Status, AdvisoryFlag] | None = None
+        self._stations: list[_Station] = []
+        self._errors: list[float] = []  # predicted - measured build rate per interval (deg/30 m)
+        self._last_predicted = math.nan
+        self._seen_flags: set[AdvisoryFlag] = set()
+        self._extent: dict[str, list[float]] = {}
         self.rows = 0
+        self.log_entries = 0
+        self._map = tendency_map(model)
         self._log_static()
 
     @classmethod
@@ -203,137 +428,343 @@ class RerunSink:
         rec = rr.RecordingStream(APP_ID, recording_id=recording_id)
         Path(path).parent.mkdir(parents=True, exist_ok=True)
         rec.save(str(path), default_blueprint=blueprint())
-        return cls(model, rec)
+        return cls(model, rec, fit_legends=True)
 
     def _log_static(self) -> None:
         r = self.rec
-        grey, blue, red, green = [150, 150, 150], [31, 119, 180], [214, 39, 40], [44, 160, 44]
-        styles = {
-            WOB: ("WOB", [255, 127, 14]),
-            FORCE: ("RSS force", blue),
-            FORCE_MAX: ("+F max", grey),
-            FORCE_MIN: ("-F max", grey),
-            BUILD_PREDICTED: ("predicted", blue),
-            BUILD_MIN: ("achievable min", grey),
-            BUILD_MAX: ("achievable max", grey),
-            BUILD_TARGET: ("target", green),
-            TILT: ("bit tilt", [148, 103, 189]),
-            OVERGAUGE: ("overgauge x1000", [140, 86, 75]),
-        }
-        for entity, (name, color) in styles.items():
-            r.log(entity, rr.SeriesLines(colors=[color], names=[name], widths=[2.0]), static=True)
-        r.log(
-            BUILD_MEASURED,
-            rr.SeriesPoints(colors=[red], names=["measured (surveys)"], marker_sizes=[5.0]),
+        for entity, (name, color) in SERIES.items():
+            width = 1.0 if "sigma" in entity or "limit" in entity else 2.0
+            r.log(entity, rr.SeriesLines(colors=[color], names=[name], widths=[width]), static=True)
+        for entity, (name, color) in POINT_SERIES.items():
+            r.log(entity, rr.SeriesPoints(colors=[color], names=[name], marker_sizes=[4.0]), static=True)
+        r.log(MAP_IMAGE, rr.Image(self._map.image), static=True)
+        r.log(PATH3D, rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+
+    def _alarm_style(self, f: AdvisoryFlag) -> None:
+        level = (
+            Status.ERROR
+            if f & (AdvisoryFlag.NO_PREDICTION | AdvisoryFlag.WOB_AT_OR_BELOW_G1 | AdvisoryFlag.BUCKLING)
+            else Status.WARN
+        )
+        k = ALARM_FLAGS.index(f)
+        self.rec.log(
+            f"{ALARMS}/{f.name}",
+            rr.SeriesLines(colors=[ALARM_COLORS[level]], names=[f"{k}: {f.name}"], widths=[6.0]),
             static=True,
         )
-        r.log(MAP_IMAGE, rr.Image(tendency_map(self.model)), static=True)
 
     def add(self, a: Advisory) -> None:
         """Buffer one advisory (sent at the next flush)."""
         b = self._buf
-        md = round(_md_of(a) * MM_PER_M)
+        md_m = md_of(a)
         t = a.stamp_ns / NS_PER_S
         p, s, i = a.prediction, a.steering, a.inputs
+        b.md.append(float(round(md_m * CM_PER_M)) if math.isfinite(md_m) else math.nan)
+        b.t.append(t)
         nan = math.nan
         fmax = a.actuator_force_max_n / N_PER_KN
-        b.md.append(md)
-        b.t.append(t)
-        v = b.values
-        v[WOB].append(i.wob.wob_n / N_PER_KN if i.wob else nan)
-        v[FORCE].append(i.steering.force_n / N_PER_KN if i.steering else nan)
-        v[FORCE_MAX].append(fmax)
-        v[FORCE_MIN].append(-fmax)
-        v[BUILD_PREDICTED].append(p.build_rate_deg_per_30m if p else nan)
-        v[BUILD_MIN].append(s.achievable_min_deg_per_30m if s else nan)
-        v[BUILD_MAX].append(s.achievable_max_deg_per_30m if s else nan)
-        v[BUILD_TARGET].append(a.target_build_rate_deg_per_30m)
-        v[TILT].append(p.bit_tilt_rad * DEG_PER_RAD if p else nan)
-        v[OVERGAUGE].append(p.overgauge * 1000.0 if p else nan)
-        b.map_points.append(map_pixel(self.model, p.dimensionless.pi_c) if p else (nan, nan))
-        if a.reasons != self._last_reasons:
-            self._last_reasons = a.reasons
-            text = "; ".join(a.reasons) if a.reasons else "all inputs valid"
-            if s is not None:
-                text = (
-                    f"command {s.force_n / N_PER_KN:+.2f} kN for {a.target_build_rate_deg_per_30m:+.2f} "
-                    f"deg/30 m ({'clamped' if s.clamped else 'reachable'}); " + text
-                )
-            b.log_md.append(md)
-            b.log_t.append(t)
-            b.log_text.append(f"[{a.status.name}] {text}")
-            b.log_level.append(LEVEL[a.status])
-        if i.survey is not None and (not self._surveys or i.survey.md_m > self._surveys[-1][0]):
-            self._surveys.append((i.survey.md_m, i.survey.inclination_rad, i.survey.azimuth_rad))
-            if math.isfinite(a.measured_build_rate_deg_per_30m):
-                self._measured.append((round(i.survey.md_m * MM_PER_M), t, a.measured_build_rate_deg_per_30m))
-            self._log_path(md, t, p.curvature_per_m if p else 0.0)
+        cal = optional(a, "calibrated_build_rate_deg_per_30m")
+        cal_sigma = optional(a, "calibrated_build_rate_sigma_deg_per_30m", "build_rate_sigma_deg_per_30m")
+        proj = optional(a, "projected_inclination_at_bit_rad") * DEG_PER_RAD
+        proj_sigma = optional(a, "projected_inclination_at_bit_sigma_rad") * DEG_PER_RAD
+        row = {
+            WOB: i.wob.wob_n / N_PER_KN if i.wob else nan,
+            FORCE: i.steering.force_n / N_PER_KN if i.steering else nan,
+            FORCE_RECOMMENDED: s.force_n / N_PER_KN if s else nan,
+            FORCE_MAX: fmax,
+            FORCE_MIN: -fmax,
+            BUILD_PREDICTED: p.build_rate_deg_per_30m if p else nan,
+            BUILD_PHYSICS: optional(
+                a, "physics_build_rate_deg_per_30m", "uncalibrated_build_rate_deg_per_30m"
+            ),
+            BUILD_CAL_HI: cal + cal_sigma,
+            BUILD_CAL_LO: cal - cal_sigma,
+            BUILD_TARGET: a.target_build_rate_deg_per_30m,
+            TURN_PREDICTED: optional(p, "turn_rate_deg_per_30m") if p else nan,
+            TURN_TARGET: optional(a, "target_turn_rate_deg_per_30m"),
+            INC_CHORD: a.chord_inclination_rad * DEG_PER_RAD,
+            INC_PROJECTED: proj,
+            INC_PROJ_HI: proj + proj_sigma,
+            INC_PROJ_LO: proj - proj_sigma,
+            TILT: p.bit_tilt_rad * DEG_PER_RAD if p else nan,
+            OVERGAUGE: p.overgauge if p else nan,
+        }
+        for entity, v in row.items():
+            b.values[entity].append(v)
+            if math.isfinite(md_m):
+                self._widen(entity, v)
+        for k, f in enumerate(ALARM_FLAGS):
+            raised = f in a.flags
+            b.alarms[f].append(float(k) if raised else nan)
+            if raised and f not in self._seen_flags:
+                self._seen_flags.add(f)
+                self._alarm_style(f)
+        b.map_points.append(
+            self._map.pixel(*operating_point(self.model, p.dimensionless.pi_c)) if p else (nan, nan)
+        )
+        state = (a.status, a.flags)
+        if state != self._last_state:
+            self._log_change(a, md_m, t)
+            self._last_state = state
+        if i.survey is not None and (not self._stations or i.survey.md_m > self._stations[-1].md_m):
+            self._on_survey(a, t)
+        if p is not None:
+            self._last_predicted = p.build_rate_deg_per_30m
         self.rows += 1
 
-    def _log_path(self, md: int, t: float, curvature_per_m: float) -> None:
-        if len(self._surveys) < 2:
-            return
-        mds, incs, azis = (np.array(x) for x in zip(*self._surveys, strict=True))
-        path = minimum_curvature(mds, incs, azis)
-        ahead_md = mds[-1] + np.arange(0.0, PROJECTION_AHEAD_M + 1e-9, PROJECTION_STEP_M)
-        ahead_inc = np.clip(incs[-1] + curvature_per_m * (ahead_md - mds[-1]), 0.0, math.pi * 0.999)
-        ahead = minimum_curvature(
+    def _widen(self, entity: str, v: float) -> None:
+        if math.isfinite(v):
+            lo_hi = self._extent.setdefault(entity.rsplit("/", 1)[0], [v, v])
+            lo_hi[0], lo_hi[1] = min(lo_hi[0], v), max(lo_hi[1], v)
+
+    def _log_change(self, a: Advisory, md_m: float, t: float) -> None:
+        """One log entry for a change of status or flags: a short body, the details beside it."""
+        before = self._last_state[1] if self._last_state else AdvisoryFlag.NONE
+        raised = [f.name for f in ALARM_FLAGS if f in a.flags and f not in before]
+        cleared = [f.name for f in ALARM_FLAGS if f in before and f not in a.flags]
+        parts = [f"+{n}" for n in raised] + [f"-{n}" for n in cleared]
+        body = f"{a.status.name}: " + (" ".join(parts) if parts else "status change")
+        if not a.flags:
+            body = f"{a.status.name}: all flags clear"
+        s = a.steering
+        details = "; ".join(a.reasons) or "all inputs valid"
+        if s is not None:
+            details = (
+                f"command {s.force_n / N_PER_KN:+.2f} kN for {a.target_build_rate_deg_per_30m:+.2f} "
+                f"deg/30 m ({'clamped' if s.clamped else 'reachable'}); " + details
+            )
+        r = self.rec
+        if math.isfinite(md_m):
+            r.set_time(MD_TIMELINE, sequence=round(md_m * CM_PER_M))
+        else:
+            r.reset_time()
+        r.set_time("time", timestamp=t)
+        r.log(LOG, rr.TextLog(body, level=LEVEL[a.status]), rr.AnyValues(details=details))
+        self.log_entries += 1
+
+    def _on_survey(self, a: Advisory, t: float) -> None:
+        sv = a.inputs.survey
+        assert sv is not None
+        st = _Station(sv.md_m, sv.inclination_rad, sv.azimuth_rad, t)
+        prev = self._stations[-1] if self._stations else None
+        self._stations.append(st)
+        r = self.rec
+        r.set_time(MD_TIMELINE, sequence=round(st.md_m * CM_PER_M))
+        r.set_time("time", timestamp=t)
+        r.log(INC_SURVEYED, rr.Scalars(st.inclination_rad * DEG_PER_RAD))
+        self._widen(INC_SURVEYED, st.inclination_rad * DEG_PER_RAD)
+        if prev is not None:
+            dmd = st.md_m - prev.md_m
+            measured = a.measured_build_rate_deg_per_30m
+            if math.isfinite(measured):
+                r.log(BUILD_MEASURED, rr.Scalars(measured))
+                self._widen(BUILD_MEASURED, measured)
+                if math.isfinite(self._last_predicted):
+                    self._errors.append(self._last_predicted - measured)
+            mean_inc = 0.5 * (st.inclination_rad + prev.inclination_rad)
+            turn = math.sin(mean_inc) * wrap_angle(st.azimuth_rad - prev.azimuth_rad) / dmd
+            r.log(TURN_MEASURED, rr.Scalars(turn * DEG_PER_RAD * DLS_COURSE_30M_M))
+            self._widen(TURN_MEASURED, turn * DEG_PER_RAD * DLS_COURSE_30M_M)
+        p = a.prediction
+        self._log_path(p.curvature_per_m if p else 0.0, a)
+
+    def curvature_sigma_per_m(self, a: Advisory) -> float:
+        """1-sigma of the curvature drawn as the projection band (1/m).
+
+        The calibrated sigma when the advisory carries one; else the RMS of the predicted
+        minus measured build rate over the survey intervals so far (an honest empirical
+        spread); NaN before two intervals.
+        """
+        sigma = optional(a, "calibrated_build_rate_sigma_deg_per_30m", "build_rate_sigma_deg_per_30m")
+        if not math.isfinite(sigma) and len(self._errors) >= 2:
+            sigma = math.sqrt(sum(e * e for e in self._errors) / len(self._errors))
+        return sigma / (DEG_PER_RAD * DLS_COURSE_30M_M)
+
+    def _ahead(self, path: Any, last: _Station, curvature_per_m: float) -> Any:
+        ahead_md = last.md_m + np.arange(0.0, PROJECTION_AHEAD_M + 1e-9, PROJECTION_STEP_M)
+        ahead_inc = np.clip(
+            last.inclination_rad + curvature_per_m * (ahead_md - last.md_m), 0.0, math.pi * 0.999
+        )
+        return minimum_curvature(
             ahead_md,
             ahead_inc,
-            np.full_like(ahead_md, azis[-1]),
+            np.full_like(ahead_md, last.azimuth_rad),
             tie_in=(path.tvd_m[-1], path.north_m[-1], path.east_m[-1]),
         )
-        az = azis[-1]  # vertical section along the current azimuth
+
+    def _log_path(self, curvature_per_m: float, a: Advisory) -> None:
+        if len(self._stations) < 2:
+            return
+        mds = np.array([s.md_m for s in self._stations])
+        incs = np.array([s.inclination_rad for s in self._stations])
+        azis = np.array([s.azimuth_rad for s in self._stations])
+        path = minimum_curvature(mds, incs, azis)
+        last = self._stations[-1]
+        ahead = self._ahead(path, last, curvature_per_m)
+        sigma = self.curvature_sigma_per_m(a)
+        band = (
+            [self._ahead(path, last, curvature_per_m + k * sigma) for k in (-1.0, 1.0)]
+            if math.isfinite(sigma)
+            else []
+        )
+        target = self._ahead(path, last, a.target_build_rate_deg_per_30m / (DEG_PER_RAD * DLS_COURSE_30M_M))
+        az = float(azis[-1])  # vertical section along the current azimuth
 
         def vs(p: Any) -> np.ndarray:
             return np.column_stack([p.north_m * math.cos(az) + p.east_m * math.sin(az), p.tvd_m])
 
-        def xyz(p: Any) -> np.ndarray:
-            return np.column_stack([p.north_m, p.east_m, -p.tvd_m])
+        def plan(p: Any) -> np.ndarray:
+            return np.column_stack([p.east_m, -p.north_m])  # image y grows down: north up
 
+        def enu(p: Any) -> np.ndarray:
+            return np.column_stack([p.east_m, p.north_m, -p.tvd_m])
+
+        label_step = max(DEPTH_LABEL_STEP_M, nice_step(float(mds[-1] - mds[0]), DEPTH_LABELS))
+        labels_at = np.searchsorted(
+            mds, np.arange(math.ceil(mds[0] / label_step) * label_step, mds[-1] + 1e-9, label_step)
+        )
+        labels_at = np.unique(np.append(np.clip(labels_at, 0, len(mds) - 1), len(mds) - 1))
+        label_text = [f"md {mds[k]:.0f} m" for k in labels_at]
         r = self.rec
-        r.set_time("md", sequence=md)
-        r.set_time("time", timestamp=t)
-        r.log(SECTION_SURVEYED, rr.LineStrips2D([vs(path)], colors=[[31, 119, 180]], radii=[0.8]))
-        r.log(SECTION_AHEAD, rr.LineStrips2D([vs(ahead)], colors=[[255, 127, 14]], radii=[0.8]))
-        r.log(PATH_SURVEYED, rr.LineStrips3D([xyz(path)], colors=[[31, 119, 180]], radii=[0.8]))
-        r.log(PATH_AHEAD, rr.LineStrips3D([xyz(ahead)], colors=[[255, 127, 14]], radii=[0.8]))
+        r.set_time(MD_TIMELINE, sequence=round(last.md_m * CM_PER_M))
+        r.set_time("time", timestamp=last.t_s)
+        for origin, proj, y_sign in ((SECTION, vs, 1.0), (PLAN, plan, -1.0)):
+            pts = [proj(path), proj(ahead), proj(target), *(proj(x) for x in band)]
+            allp = np.vstack(pts)
+            lines, gpos, glabels = grid_2d(allp[:, 0], allp[:, 1], y_sign)
+            r.log(
+                f"{origin}/grid",
+                rr.LineStrips2D(lines, colors=[[70, 70, 70]], radii=[UI_THIN], draw_order=0.0),
+            )
+            r.log(
+                f"{origin}/grid_labels",
+                rr.Points2D(
+                    gpos, labels=glabels, radii=[UI_THIN], colors=[[160, 160, 160]], show_labels=True
+                ),
+            )
+            r.log(
+                f"{origin}/surveyed",
+                rr.LineStrips2D([proj(path)], colors=[BLUE], radii=[UI_LINE]),
+            )
+            r.log(
+                f"{origin}/projected",
+                rr.LineStrips2D([proj(ahead)], colors=[ORANGE], radii=[UI_LINE]),
+            )
+            r.log(
+                f"{origin}/target",
+                rr.LineStrips2D([proj(target)], colors=[GREEN], radii=[UI_THIN]),
+            )
+            if band:
+                r.log(
+                    f"{origin}/band",
+                    rr.LineStrips2D([proj(x) for x in band], colors=[BAND], radii=[UI_THIN]),
+                )
+            r.log(
+                f"{origin}/depth_labels",
+                rr.Points2D(
+                    proj(path)[labels_at],
+                    labels=label_text,
+                    radii=[UI_POINT],
+                    colors=[BLUE],
+                    show_labels=True,
+                ),
+            )
+        p3 = enu(path)
+        r.log(f"{PATH3D}/surveyed", rr.LineStrips3D([p3], colors=[BLUE], radii=[UI_LINE]))
+        r.log(f"{PATH3D}/projected", rr.LineStrips3D([enu(ahead)], colors=[ORANGE], radii=[UI_LINE]))
+        r.log(f"{PATH3D}/target", rr.LineStrips3D([enu(target)], colors=[GREEN], radii=[UI_THIN]))
+        if band:
+            r.log(
+                f"{PATH3D}/band",
+                rr.LineStrips3D([enu(x) for x in band], colors=[BAND], radii=[UI_THIN]),
+            )
+        r.log(
+            f"{PATH3D}/depth_labels",
+            rr.Points3D(p3[labels_at], labels=label_text, radii=[UI_POINT], colors=[BLUE]),
+        )
+        allp = np.vstack([p3, enu(ahead)])
+        lo, hi = allp.min(axis=0), allp.max(axis=0)
+        step = nice_step(float(max(hi[0] - lo[0], hi[1] - lo[1], 1.0)))
+        xs = np.arange(math.floor(lo[0] / step), math.ceil(hi[0] / step) + 1) * step
+        ys = np.arange(math.floor(lo[1] / step), math.ceil(hi[1] / step) + 1) * step
+        z = float(lo[2])  # the reference grid lies at the deepest point drawn
+        grid = [np.array([[x, ys[0], z], [x, ys[-1], z]]) for x in xs] + [
+            np.array([[xs[0], y, z], [xs[-1], y, z]]) for y in ys
+        ]
+        r.log(f"{PATH3D}/grid", rr.LineStrips3D(grid, colors=[[90, 90, 90]], radii=[UI_THIN]))
+        r.log(
+            f"{PATH3D}/north",
+            rr.Arrows3D(
+                origins=[[xs[0], ys[0], z]],
+                vectors=[[0.0, step, 0.0]],
+                colors=[RED],
+                labels=["N"],
+                radii=[0.02 * step],
+            ),
+        )
 
     def flush(self) -> None:
         """Send everything buffered since the last flush."""
         b = self._buf
-        if b.md:
-            idx = [rr.TimeColumn("md", sequence=b.md), rr.TimeColumn("time", timestamp=b.t)]
-            for entity, values in b.values.items():
-                self.rec.send_columns(entity, indexes=idx, columns=rr.Scalars.columns(scalars=values))
-            pts = np.array(b.map_points, dtype=float)
-            self.rec.send_columns(
-                MAP_POINT,
-                indexes=idx,
-                columns=rr.Points2D.columns(
-                    positions=pts,
-                    radii=np.full(len(pts), 3.0),
-                    colors=np.tile([255, 255, 255], (len(pts), 1)),
-                ),
-            )
-        if b.log_md:
-            self.rec.send_columns(
-                LOG,
-                indexes=[rr.TimeColumn("md", sequence=b.log_md), rr.TimeColumn("time", timestamp=b.log_t)],
-                columns=rr.TextLog.columns(text=b.log_text, level=b.log_level),
-            )
-        if self._measured:
-            md, t, v = zip(*self._measured, strict=True)
-            self.rec.send_columns(
-                BUILD_MEASURED,
-                indexes=[rr.TimeColumn("md", sequence=md), rr.TimeColumn("time", timestamp=t)],
-                columns=rr.Scalars.columns(scalars=v),
-            )
-            self._measured = []
+        if b.t:
+            md = np.asarray(b.md, dtype=float)
+            t = np.asarray(b.t, dtype=float)
+            on_md = np.flatnonzero(np.isfinite(md))
+            timeless = np.flatnonzero(~np.isfinite(md))
+            if len(on_md):
+                self._send(
+                    b,
+                    on_md,
+                    [
+                        rr.TimeColumn(MD_TIMELINE, sequence=md[on_md].astype(np.int64)),
+                        rr.TimeColumn("time", timestamp=t[on_md]),
+                    ],
+                )
+            if len(timeless):
+                self._send(b, timeless, [rr.TimeColumn("time", timestamp=t[timeless])])
         self._buf = _Buffer()
+
+    def _send(self, b: _Buffer, sel: np.ndarray, idx: list[rr.TimeColumn]) -> None:
+        for entity, values in b.values.items():
+            col = np.asarray(values, dtype=float)[sel]
+            if np.isfinite(col).any():
+                self.rec.send_columns(entity, indexes=idx, columns=rr.Scalars.columns(scalars=col))
+        for f, values in b.alarms.items():
+            col = np.asarray(values, dtype=float)[sel]
+            if f in self._seen_flags:
+                self.rec.send_columns(
+                    f"{ALARMS}/{f.name}", indexes=idx, columns=rr.Scalars.columns(scalars=col)
+                )
+        pts = np.array(b.map_points, dtype=float)[sel]
+        self.rec.send_columns(
+            MAP_POINT,
+            indexes=idx,
+            columns=rr.Points2D.columns(
+                positions=pts,
+                radii=np.full(len(pts), 5.0),
+                colors=np.tile([255, 255, 255], (len(pts), 1)),
+            ),
+        )
+
+    def y_ranges(self) -> dict[str, tuple[float, float]]:
+        """Track ranges with LEGEND_HEADROOM free above the data (view origin -> range)."""
+        out: dict[str, tuple[float, float]] = {}
+        for origin, (lo, hi) in self._extent.items():
+            if origin in SINGLE_SERIES:
+                continue
+            span = max(hi - lo, 1e-9 + 0.1 * abs(hi))
+            out[origin] = (lo - 0.05 * span, hi + LEGEND_HEADROOM / (1.0 - LEGEND_HEADROOM) * span)
+        if self._seen_flags:
+            top = max(ALARM_FLAGS.index(f) for f in self._seen_flags)
+            bottom = min(ALARM_FLAGS.index(f) for f in self._seen_flags)
+            span = max(top - bottom, 1)
+            out[ALARMS] = (bottom - 0.5, top + 0.5 + LEGEND_HEADROOM / (1.0 - LEGEND_HEADROOM) * (span + 1))
+        return out
 
     def close(self) -> None:
         self.flush()
+        if self.fit_legends:
+            self.rec.send_blueprint(blueprint(self.y_ranges()), make_active=True, make_default=True)
         self.rec.flush()
         self.rec.disconnect()
 

@@ -1,0 +1,400 @@
+"""The thesis's parametric figures, reproduced from the model: one PNG and one JSON per figure.
+
+``write_figures(out_dir)`` draws each figure at the parameters of its caption, the thesis
+and the consistent formulation side by side (MODEL.md §4), titled with the figure number, and
+writes the numbers behind it as JSON beside the PNG. Part III (a BHA without RSS, Φ = 0) uses
+the general solve with the first stabilizer at k1 and the rest of the beam split as the RSS
+geometry (k4 = k2, Λ = k2 + k3/2); with Φ = 0 only k1 matters. Where a caption does not state a
+value (the curve family of Fig. 20-23, k2 of Fig. 25/26), the value used is in the JSON and in
+the panel's legend.
+
+Done: Fig. 19-26, 31, 32, 34 and F.1. Not done: Fig. 27-29, 33 and G.1-G.3 (the coefficient
+magnitudes need the thesis's normalisation of the C coefficients for each formulation and
+upper condition, which MODEL.md does not state).
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import math
+import os
+import tempfile
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from bha_advisor.io.config import CASE_STUDY_CONFIG, load_config
+from bha_advisor.model.coefficients import FORMULATIONS
+from bha_advisor.model.stationary import solve_dimensionless
+from bha_advisor.units import N_PER_KN, N_PER_TONNE_FORCE
+
+FORMS = ("thesis", "consistent")  # left, right
+UPPERS = ("blocked", "free")
+# Part III caption parameters (Fig. 20-24, F.1)
+CHI, ETA, UPSILON, PI_C, THETA_M = 1.0, 50.0, 100.0, 25.0, math.pi / 4
+BHA_LENGTH_M = 6.0  # "given for a BHA length ell = 6 m"
+K1 = np.linspace(0.005, 0.6, 400)
+LOG_ETA_PSI = np.linspace(-1.0, 4.0, 300)
+RSS_K2 = 0.15  # k2 of the region maps (Fig. 25/26 do not state it; the boundaries do not depend on it)
+FAMILIES: dict[str, tuple[str, tuple[float, ...]]] = {  # figure -> (parameter, values drawn)
+    "20": ("pi_c", (5.0, 10.0, 25.0, 50.0, 100.0)),
+    "21": ("upsilon", (25.0, 50.0, 100.0, 200.0, 400.0)),
+    "22": ("eta", (10.0, 25.0, 50.0, 100.0, 200.0)),
+    "23": ("chi", (0.1, 1.0, 5.0, 10.0, 50.0)),
+}
+CASE_WOB_T = np.linspace(11.0, 20.0, 91)  # t, Fig. 32 abscissa
+CASE_FORCES_KN = (0.0, 2.5, 5.0, 7.5)
+CASE_THETA_M = math.pi / 8
+CASE_WOB_FIG34_T = 17.5
+
+
+def no_rss_geometry(k1: Any) -> tuple[Any, Any, Any, Any]:
+    """k2, k3, k4, Λ of the beam beyond the first stabilizer (RSS proportions; irrelevant at Φ = 0)."""
+    rest = 1.0 - np.asarray(k1, dtype=float)
+    return rest / 4, rest / 2, rest / 4, rest / 2
+
+
+def rss_geometry(k1: Any, k2: float) -> tuple[Any, Any, Any, Any]:
+    """k2, k3, k4, Λ of the RSS geometry k4 = k2, Λ = k2 + k3/2."""
+    k1 = np.asarray(k1, dtype=float)
+    k3 = 1.0 - k1 - 2 * k2
+    return np.full_like(k1, k2), k3, np.full_like(k1, k2), k2 + k3 / 2
+
+
+def kappa_no_rss(
+    k1: Any,
+    *,
+    eta: Any = ETA,
+    chi: Any = CHI,
+    upsilon: Any = UPSILON,
+    pi_c: Any = PI_C,
+    theta_m: float = THETA_M,
+    upper: str = "blocked",
+    formulation: str = "thesis",
+) -> np.ndarray:
+    """Dimensionless curvature κ (and β) of the BHA without RSS (Φ = 0)."""
+    k2, k3, k4, lam = no_rss_geometry(k1)
+    sol = solve_dimensionless(
+        k1, k2, k3, k4, lam, eta, chi, pi_c, upsilon, 0.0, theta_m, upper=upper, formulation=formulation
+    )
+    return np.asarray(sol.kappa)
+
+
+def beta_no_rss(
+    k1: Any, *, pi_c: Any = PI_C, upsilon: Any = UPSILON, upper: str = "blocked", formulation: str = "thesis"
+) -> np.ndarray:
+    k2, k3, k4, lam = no_rss_geometry(k1)
+    sol = solve_dimensionless(
+        k1, k2, k3, k4, lam, ETA, CHI, pi_c, upsilon, 0.0, THETA_M, upper=upper, formulation=formulation
+    )
+    return np.asarray(sol.beta)
+
+
+def hold_eta_psi(k1: Any, upper: str) -> np.ndarray:
+    """The closed-form holding line ηΨ(k1) at Φ = 0: (80) blocked, (82) free."""
+    k = np.asarray(k1, dtype=float)
+    if upper == "blocked":
+        return np.asarray(6 * (k**3 + 3 * k**2 + 3 * k - 1) / (k**2 * (3 * k - 1)))
+    return np.asarray(-6 * (k**2 + 3 * k - 1) / (k**2 * (k**2 - 3 * k + 1)))
+
+
+def force_hold_eta_psi(k1: Any) -> np.ndarray:
+    """The C_Φ,κ = 0 line ηΨ = 6/k1² ((119) corrected, = (121); MODEL.md §5)."""
+    return np.asarray(6.0 / np.asarray(k1, dtype=float) ** 2)
+
+
+def sign_map(upper: str, formulation: str) -> np.ndarray:
+    """sign κ(Φ = 0) over (LOG_ETA_PSI rows, K1 columns) (Fig. 19)."""
+    eta_psi = 10 ** LOG_ETA_PSI[:, None]
+    kap = kappa_no_rss(K1[None, :], pi_c=eta_psi * UPSILON / ETA, upper=upper, formulation=formulation)
+    return np.asarray(np.sign(kap))
+
+
+def coefficient_signs(upper: str, formulation: str, k2: float = RSS_K2) -> tuple[np.ndarray, np.ndarray]:
+    """sign C_Φ,κ and sign C_w,κ over (LOG_ETA_PSI, k1 < 1 - 2 k2) (Fig. 25/26)."""
+    k1 = K1[K1 < 1.0 - 2 * k2 - 1e-3][None, :]
+    eta_psi = 10 ** LOG_ETA_PSI[:, None]
+    g = rss_geometry(k1, k2)
+    pi_c = eta_psi * UPSILON / ETA
+
+    def kap(phi: float, theta: float) -> np.ndarray:
+        return np.asarray(
+            solve_dimensionless(
+                k1, *g, ETA, CHI, pi_c, UPSILON, phi, theta, upper=upper, formulation=formulation
+            ).kappa
+        )
+
+    return np.sign(kap(1.0, 0.0)), np.sign(kap(0.0, math.pi / 2))
+
+
+@dataclass(frozen=True)
+class FigureOutput:
+    """One reproduced figure: its PNG and the JSON of its numbers."""
+
+    number: str
+    png: Path
+    data: Path
+
+
+def _atomic(path: Path, data: bytes) -> None:
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def _figure(rows: int, cols: int, title: str) -> tuple[Any, Any]:
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(5.2 * cols, 4.0 * rows), layout="constrained")
+    axes = np.atleast_2d(fig.subplots(rows, cols, squeeze=False))
+    fig.suptitle(title)
+    return fig, axes
+
+
+def _write(out: Path, number: str, fig: Any, data: dict[str, Any]) -> FigureOutput:
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    FigureCanvasAgg(fig)
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=100)
+    png, js = out / f"fig_{number}.png", out / f"fig_{number}.json"
+    _atomic(png, buf.getvalue())
+    _atomic(js, json.dumps({"figure": number, **data}, allow_nan=True).encode())
+    return FigureOutput(number, png, js)
+
+
+def fig19(out: Path) -> FigureOutput:
+    fig, axes = _figure(
+        2, 2, "Fig. 19: sign of κ at Φ = 0 in (k1, ηΨ); blue build, red drop; dashed: (80) blocked, (82) free"
+    )
+    data: dict[str, Any] = {"k1": K1.tolist(), "log10_eta_psi": LOG_ETA_PSI.tolist(), "sign_kappa": {}}
+    for r, upper in enumerate(UPPERS):
+        for c, form in enumerate(FORMS):
+            s = sign_map(upper, form)
+            data["sign_kappa"][f"{upper}/{form}"] = s.astype(int).tolist()
+            ax = axes[r, c]
+            ax.pcolormesh(K1, LOG_ETA_PSI, s, cmap="coolwarm_r", vmin=-1, vmax=1, shading="nearest")
+            with np.errstate(all="ignore"):
+                h = hold_eta_psi(K1, upper)
+            ax.plot(K1, np.log10(np.where(h > 0, h, np.nan)), "k--", lw=1)
+            ax.set_ylim(LOG_ETA_PSI[0], LOG_ETA_PSI[-1])
+            ax.set_title(f"({'ab'[r]}) upper {upper}, {form} formulation", fontsize=9)
+            ax.set_xlabel("k1")
+            ax.set_ylabel("log10 ηΨ")
+    return _write(out, "19", fig, data)
+
+
+def _family(out: Path, number: str) -> FigureOutput:
+    name, values = FAMILIES[number]
+    base = {"pi_c": PI_C, "upsilon": UPSILON, "eta": ETA, "chi": CHI}
+    fig, axes = _figure(
+        2,
+        2,
+        f"Fig. {number}: κ over k1 for various {name} (χ={CHI:g}, η={ETA:g}, "
+        f"Υ={UPSILON:g}, Πc={PI_C:g}, θm=π/4 unless varied); top axis λ1 for ℓ = 6 m",
+    )
+    data: dict[str, Any] = {
+        "k1": K1.tolist(),
+        "varied": name,
+        "values": list(values),
+        "base": base,
+        "kappa": {},
+    }
+    for r, upper in enumerate(UPPERS):
+        for c, form in enumerate(FORMS):
+            ax = axes[r, c]
+            for v in values:
+                kap = kappa_no_rss(K1, **{**base, name: v}, upper=upper, formulation=form)
+                data["kappa"][f"{upper}/{form}/{v:g}"] = kap.tolist()
+                ax.plot(K1, kap, label=f"{name} = {v:g}")
+            ax.axhline(0.0, color="black", lw=0.6)
+            ax.set_title(f"({'ab'[r]}) upper {upper}, {form} formulation", fontsize=9)
+            ax.set_xlabel("k1")
+            ax.set_ylabel("κ = K ℓ")
+            ax.legend(fontsize=7)
+            top = ax.secondary_xaxis(
+                "top", functions=(lambda k: k * BHA_LENGTH_M, lambda m: m / BHA_LENGTH_M)
+            )
+            top.set_xlabel("λ1 (m)")
+    return _write(out, number, fig, data)
+
+
+def _tilt(out: Path, number: str, upper: str) -> FigureOutput:
+    fig, axes = _figure(
+        2,
+        2,
+        f"Fig. {number}: bit tilt ψ = −β over κ as k1 runs, upper {upper} "
+        f"(χ={CHI:g}, η={ETA:g}, Πc={PI_C:g}, Υ={UPSILON:g}, θm=π/4 unless varied)",
+    )
+    data: dict[str, Any] = {"k1": K1.tolist(), "curves": {}}
+    for r, (name, values) in enumerate((("pi_c", (10.0, 25.0, 50.0)), ("upsilon", (50.0, 100.0, 200.0)))):
+        for c, form in enumerate(FORMS):
+            ax = axes[r, c]
+            for v in values:
+                kw = {"pi_c": PI_C, "upsilon": UPSILON, name: v}
+                kap = kappa_no_rss(K1, upper=upper, formulation=form, **kw)
+                psi = -beta_no_rss(K1, upper=upper, formulation=form, **kw)
+                data["curves"][f"{form}/{name}={v:g}"] = {"kappa": kap.tolist(), "psi": psi.tolist()}
+                ax.plot(kap, psi, label=f"{name} = {v:g}")
+            ax.set_title(f"({'ab'[r]}) {form} formulation, varying {name}", fontsize=9)
+            ax.set_xlabel("κ")
+            ax.set_ylabel("ψ = −β")
+            ax.legend(fontsize=7)
+            ax.grid(True, alpha=0.3)
+    return _write(out, number, fig, data)
+
+
+def _regions(out: Path, number: str, upper: str) -> FigureOutput:
+    fig, axes = _figure(
+        1,
+        2,
+        f"Fig. {number}: regions I-IV (signs of C_Φ,κ, C_w,κ), upper {upper}, k2 = "
+        f"{RSS_K2:g}; dashed C_Φ,κ = 0 (ηΨ = 6/k1²), dotted C_w,κ = 0 "
+        f"({'(120)' if upper == 'blocked' else '(122)'})",
+    )
+    k1 = K1[K1 < 1.0 - 2 * RSS_K2 - 1e-3]
+    data: dict[str, Any] = {
+        "k1": k1.tolist(),
+        "log10_eta_psi": LOG_ETA_PSI.tolist(),
+        "k2": RSS_K2,
+        "region": {},
+    }
+    for c, form in enumerate(FORMS):
+        sp, sw = coefficient_signs(upper, form)
+        region = np.where(sp > 0, np.where(sw > 0, 1, 2), np.where(sw < 0, 3, 4))
+        region = np.where((sp == 0) | (sw == 0), 0, region)
+        data["region"][form] = region.astype(int).tolist()
+        ax = axes[0, c]
+        ax.pcolormesh(k1, LOG_ETA_PSI, region, cmap="tab10", vmin=0, vmax=9, shading="nearest")
+        ax.plot(k1, np.log10(force_hold_eta_psi(k1)), "k--", lw=1)
+        with np.errstate(all="ignore"):
+            h = hold_eta_psi(k1, upper)
+        ax.plot(k1, np.log10(np.where(h > 0, h, np.nan)), "k:", lw=1.5)
+        ax.set_ylim(LOG_ETA_PSI[0], LOG_ETA_PSI[-1])
+        ax.set_title(f"{form} formulation (colour = region 1-4)", fontsize=9)
+        ax.set_xlabel("k1")
+        ax.set_ylabel("log10 ηΨ")
+    return _write(out, number, fig, data)
+
+
+def _case_models() -> dict[str, Any]:
+    cfg = load_config(CASE_STUDY_CONFIG)
+    return {f: cfg.build_model(f, "blocked") for f in FORMULATIONS}
+
+
+def fig31(out: Path) -> FigureOutput:
+    from bha_advisor.view.rerun_sink import operating_point, tendency_map
+
+    fig, axes = _figure(
+        1, 2, "Fig. 31: drilling tendency of the case-study assembly, WOB 17.5 t, upper blocked"
+    )
+    data: dict[str, Any] = {"wob_t": CASE_WOB_FIG34_T, "operating_point": {}}
+    models = _case_models()
+    for c, form in enumerate(FORMS):
+        m = models[form]
+        p = m.predict(CASE_WOB_FIG34_T * N_PER_TONNE_FORCE, 0.0, CASE_THETA_M)
+        tm = tendency_map(m)
+        k1, eta_psi = operating_point(m, p.dimensionless.pi_c)
+        data["operating_point"][form] = {"k1": k1, "eta_psi": eta_psi, "region": p.region}
+        ax = axes[0, c]
+        ax.imshow(tm.image)
+        ax.plot(*tm.pixel(k1, eta_psi), "wo", mec="k", ms=8)
+        ax.set_axis_off()
+        ax.set_title(f"{form}: region {p.region} at k1 = {k1:.3f}, ηΨ = {eta_psi:.3g}", fontsize=9)
+    return _write(out, "31", fig, data)
+
+
+def case_dls(form: str, wob_t: Any, force_kn: float, theta_m: float = CASE_THETA_M) -> np.ndarray:
+    m = _case_models()[form]
+    return np.array(
+        [
+            m.predict(float(w) * N_PER_TONNE_FORCE, force_kn * N_PER_KN, theta_m).dls_deg_per_100ft
+            for w in np.atleast_1d(wob_t)
+        ]
+    )
+
+
+def fig32(out: Path) -> FigureOutput:
+    fig, axes = _figure(
+        1,
+        2,
+        "Fig. 32: DLS (deg/100 ft) of the case-study assembly over WOB, θm = π/8, "
+        "λ1 = λ2 = 3.75 ft, upper blocked",
+    )
+    data: dict[str, Any] = {"wob_t": CASE_WOB_T.tolist(), "dls_deg_per_100ft": {}}
+    for c, form in enumerate(FORMS):
+        ax = axes[0, c]
+        for f in CASE_FORCES_KN:
+            d = case_dls(form, CASE_WOB_T, f)
+            data["dls_deg_per_100ft"][f"{form}/{f:g}"] = d.tolist()
+            ax.plot(CASE_WOB_T, d, label=f"F = {f:g} kN")
+        ax.set_title(f"{form} formulation", fontsize=9)
+        ax.set_xlabel("WOB (t)")
+        ax.set_ylabel("DLS (deg/100 ft)")
+        ax.legend(fontsize=7)
+        ax.grid(True, alpha=0.3)
+    return _write(out, "32", fig, data)
+
+
+def fig34(out: Path) -> FigureOutput:
+    forces = np.linspace(-7.5, 7.5, 61)
+    fig, axes = _figure(1, 2, "Fig. 34: influence of the RSS force, WOB 17.5 t, θm = π/8, upper blocked")
+    data: dict[str, Any] = {"force_kn": forces.tolist(), "build_rate_deg_per_100ft": {}}
+    for c, form in enumerate(FORMS):
+        m = _case_models()[form]
+        b = [
+            m.predict(
+                CASE_WOB_FIG34_T * N_PER_TONNE_FORCE, f * N_PER_KN, CASE_THETA_M
+            ).build_rate_deg_per_100ft
+            for f in forces
+        ]
+        data["build_rate_deg_per_100ft"][form] = b
+        ax = axes[0, c]
+        ax.plot(forces, b)
+        ax.axhline(0.0, color="black", lw=0.6)
+        ax.set_title(f"{form} formulation", fontsize=9)
+        ax.set_xlabel("RSS force F (kN)")
+        ax.set_ylabel("build rate (deg/100 ft)")
+        ax.grid(True, alpha=0.3)
+    return _write(out, "34", fig, data)
+
+
+FIGURES: dict[str, Callable[[Path], FigureOutput]] = {
+    "19": fig19,
+    "20": lambda o: _family(o, "20"),
+    "21": lambda o: _family(o, "21"),
+    "22": lambda o: _family(o, "22"),
+    "23": lambda o: _family(o, "23"),
+    "24": lambda o: _tilt(o, "24", "blocked"),
+    "25": lambda o: _regions(o, "25", "blocked"),
+    "26": lambda o: _regions(o, "26", "free"),
+    "31": fig31,
+    "32": fig32,
+    "34": fig34,
+    "F.1": lambda o: _tilt(o, "F.1", "free"),
+}
+NOT_DONE = ("27", "28", "29", "33", "G.1", "G.2", "G.3")
+
+
+def write_figures(out_dir: str | Path, only: list[str] | None = None) -> list[FigureOutput]:
+    """Write the figures (all, or ``only``) into ``out_dir``; returns what was written.
+
+    Raises:
+        ValueError: an unknown figure number in ``only``.
+    """
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    names = only or list(FIGURES)
+    unknown = [n for n in names if n not in FIGURES]
+    if unknown:
+        raise ValueError(f"figure {', '.join(unknown)}: not reproduced (available: {', '.join(FIGURES)})")
+    return [FIGURES[n](out) for n in names]

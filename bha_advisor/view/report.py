@@ -1,0 +1,656 @@
+"""The well report: a self-contained HTML page and its PNGs, from a replay's outputs.
+
+``build_report(replay_dir)`` reads ``advisories.mcap`` and ``summary.json`` of a replay and
+writes ``report.html`` with drilling-log depth tracks (depth down: WOB, force and toolface,
+build and turn rate, inclination, flags), the vertical section and plan view with the
+projection, the interval scores and the hindcast, the calibration parameters over depth and a
+header (well, bag, assembly, formulation, software version). matplotlib draws the PNGs (Agg,
+no display); the HTML has no external resources and references the PNGs beside it.
+
+Whatever is missing (no summary, a corrupt one, no advisories, a bag without surveys, no
+calibration yet) is said in the report where the section would be: never a traceback.
+Quantities other parts of the twin add to the advisory messages are drawn when present.
+Every file is written to a temporary name in the same folder and renamed.
+"""
+
+from __future__ import annotations
+
+import html
+import json
+import math
+import os
+import tempfile
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass, field
+from importlib.metadata import PackageNotFoundError, version
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from bha_advisor.errors import BhaAdvisorError
+from bha_advisor.io.bags import BagError, read_all, read_messages
+from bha_advisor.io.messages import ADVISORY_TYPE, WOB_TYPE, stamp_ns
+from bha_advisor.twin.advisor import AdvisoryFlag
+from bha_advisor.units import DEG_PER_RAD, DLS_COURSE_30M_M, UnitSystem, unit_system
+from bha_advisor.well.survey import minimum_curvature
+
+REPORT_NAME = "report.html"
+ADVISORIES_NAME = "advisories.mcap"
+SUMMARY_NAME = "summary.json"
+DPI = 110
+TRACK_HEIGHT_IN = 8.0
+PROJECTION_AHEAD_M = 100.0  # m projected ahead of the last survey
+PROJECTION_STEP_M = 5.0
+CALIBRATION_PARAMETERS = ("steering_gain", "gravity_gain", "build_bias_deg_per_30m", "walk_bias_deg_per_30m")
+HINDCAST_PREDICTORS = ("calibrated", "uncalibrated", "constant_rate")
+FLAG_NAMES = tuple(f.name for f in AdvisoryFlag if f.value and f.name)
+
+
+class ReportError(BhaAdvisorError):
+    """The report cannot be written at all (the replay folder does not exist)."""
+
+
+def software_version() -> str:
+    try:
+        return version("bha_advisor")
+    except PackageNotFoundError:
+        from bha_advisor import __version__
+
+        return __version__
+
+
+def _num(m: Any, *names: str) -> float:
+    """The first of the message attributes ``names`` that is a number, else NaN."""
+    for n in names:
+        v = getattr(m, n, None)
+        if isinstance(v, int | float) and not isinstance(v, bool):
+            return float(v)
+    return math.nan
+
+
+@dataclass
+class Tracks:
+    """The advisories as columns (SI, and the message's deg/30 m fields), with their depth."""
+
+    md_m: np.ndarray
+    depth_source: str
+    columns: dict[str, np.ndarray]
+    flags: np.ndarray  # uint32 validity masks
+    formulation: str
+    upper: str
+    surveys: np.ndarray  # (n, 3): md (m), inclination (rad), azimuth (rad), unique increasing md
+
+    def has(self, name: str) -> bool:
+        c = self.columns.get(name)
+        return c is not None and bool(np.isfinite(c).any())
+
+
+ADVISORY_COLUMNS: dict[str, tuple[str, ...]] = {  # column -> message fields, first present wins
+    "wob_n": ("wob_n",),
+    "force_n": ("force_n",),
+    "recommended_force_n": ("recommended_force_n",),
+    "force_max_n": ("actuator_force_max_n",),
+    "toolface_rad": ("toolface_rad", "recommended_toolface_rad", "command_toolface_rad"),
+    "build": ("build_rate_deg_per_30m",),
+    "physics_build": ("physics_build_rate_deg_per_30m", "uncalibrated_build_rate_deg_per_30m"),
+    "calibrated_build": ("calibrated_build_rate_deg_per_30m",),
+    "calibrated_build_sigma": ("calibrated_build_rate_sigma_deg_per_30m", "build_rate_sigma_deg_per_30m"),
+    "turn": ("turn_rate_deg_per_30m",),
+    "target_build": ("target_build_rate_deg_per_30m",),
+    "target_turn": ("target_turn_rate_deg_per_30m",),
+    "measured_build": ("measured_build_rate_deg_per_30m",),
+    "chord_inclination_rad": ("chord_inclination_rad",),
+    "projected_inclination_rad": ("projected_inclination_at_bit_rad", "projected_inclination_rad"),
+    "projected_inclination_sigma_rad": (
+        "projected_inclination_at_bit_sigma_rad",
+        "projected_inclination_sigma_rad",
+    ),
+    "survey_md_m": ("survey_md_m",),
+    "bit_depth_m": ("bit_depth_m",),
+    **{f"cal_{p}": (p, f"calibration_{p}") for p in CALIBRATION_PARAMETERS},
+    **{f"cal_{p}_sigma": (f"{p}_sigma", f"calibration_{p}_sigma") for p in CALIBRATION_PARAMETERS},
+}
+
+
+def bit_depths_from_bag(bag: Path) -> dict[int, float]:
+    """WOB stamp (ns) -> bit depth (m) from the replay's input bag (empty if unreadable)."""
+    out: dict[int, float] = {}
+    try:
+        for m in read_messages(bag, topics=None):
+            if m.type_name == WOB_TYPE:
+                d = m.decode()
+                out[stamp_ns(d.header.stamp)] = float(d.bit_depth_m)
+    except (BagError, OSError, ValueError):
+        return {}
+    return out
+
+
+def load_tracks(advisories: Path, bag: Path | None) -> Tracks:
+    """Columns of every advisory in the MCAP; depth = bit depth (from the message or the input bag).
+
+    Raises:
+        BagError: the advisories file cannot be read.
+    """
+    msgs, _ = read_all(advisories)
+    decoded = [m.decode() for m in msgs if m.type_name == ADVISORY_TYPE]
+    cols = {
+        c: np.array([_num(d, *names) for d in decoded], dtype=float) for c, names in ADVISORY_COLUMNS.items()
+    }
+    flags = np.array([int(getattr(d, "validity_mask", 0)) for d in decoded], dtype=np.uint32)
+    md = cols["bit_depth_m"].copy()
+    source = "bit depth (advisory)"
+    if not np.isfinite(md).any() and bag is not None and bag.exists():
+        depth_of = bit_depths_from_bag(bag)
+        md = np.array([depth_of.get(stamp_ns(d.wob_stamp), math.nan) for d in decoded], dtype=float)
+        source = f"bit depth of the WOB sample (from {bag.name})"
+    if not np.isfinite(md).any():
+        md = cols["survey_md_m"].copy()
+        source = "latest survey md (no bit depth available)"
+    else:
+        md = np.where(np.isfinite(md), md, cols["survey_md_m"])
+    seen: dict[float, tuple[float, float, float]] = {}
+    for d in decoded:
+        s = float(d.survey_md_m)
+        if math.isfinite(s) and s not in seen:
+            seen[s] = (s, float(d.survey_inclination_rad), float(d.survey_azimuth_rad))
+    stations = sorted(seen.values())
+    surveys = np.array(stations, dtype=float).reshape(-1, 3)
+    if len(surveys) > 1:  # a survey md going backwards is not a station of the path
+        keep = np.concatenate([[True], np.diff(surveys[:, 0]) > 0])
+        surveys = surveys[keep]
+    first = decoded[0] if decoded else None
+    return Tracks(
+        md,
+        source,
+        cols,
+        flags,
+        str(getattr(first, "formulation", "")) if first else "",
+        str(getattr(first, "upper_condition", "")) if first else "",
+        surveys,
+    )
+
+
+@dataclass
+class Section:
+    """One part of the report: a title, HTML body and the PNGs it shows."""
+
+    title: str
+    body: str
+    images: list[str] = field(default_factory=list)
+
+
+def _atomic_write(path: Path, data: bytes) -> None:
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def _save(fig: Any, path: Path) -> str:
+    import io
+
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    FigureCanvasAgg(fig)
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=DPI)
+    _atomic_write(path, buf.getvalue())
+    return path.name
+
+
+def _figure(w: float, h: float) -> Any:
+    from matplotlib.figure import Figure
+
+    return Figure(figsize=(w, h), layout="constrained")
+
+
+def _na(what: str) -> str:
+    return f'<p class="na">not available: {html.escape(what)}</p>'
+
+
+def _table(header: Iterable[str], rows: Iterable[Iterable[object]], cls: str = "") -> str:
+    def cell(v: object) -> str:
+        if isinstance(v, float):
+            return f"{v:.4g}" if math.isfinite(v) else "n/a"
+        return html.escape(str(v))
+
+    head = "".join(f"<th>{html.escape(h)}</th>" for h in header)
+    body = "".join("<tr>" + "".join(f"<td>{cell(v)}</td>" for v in r) + "</tr>" for r in rows)
+    return f'<table class="{cls}"><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>'
+
+
+def depth_tracks(t: Tracks, u: UnitSystem, out: Path) -> Section:
+    """WOB, force/toolface, build, turn, inclination and flags side by side, depth down."""
+    ok = np.isfinite(t.md_m)
+    if not ok.any():
+        return Section("Depth tracks", _na("no advisory has a depth (no WOB bit depth and no survey)"))
+    md = t.md_m[ok] * u.depth_per_m
+    c = {k: v[ok] for k, v in t.columns.items()}
+    flags = t.flags[ok]
+    fig = _figure(15.0, TRACK_HEIGHT_IN)
+    axes = fig.subplots(1, 6, sharey=True)
+    rate = u.rate_per_deg_per_30m
+    notes: list[str] = []
+
+    ax = axes[0]
+    ax.plot(c["wob_n"] * u.force_per_n, md, color="tab:orange", lw=1)
+    ax.set_xlabel(f"WOB ({u.force})")
+    ax.set_ylabel(f"md ({u.depth}), bit depth")
+
+    ax = axes[1]
+    ax.plot(c["force_n"] * u.steer_force_per_n, md, color="tab:blue", lw=1, label="commanded")
+    ax.plot(c["recommended_force_n"] * u.steer_force_per_n, md, color="tab:green", lw=1, label="recommended")
+    fmax = c["force_max_n"] * u.steer_force_per_n
+    ax.plot(fmax, md, color="grey", lw=0.8, ls="--", label="±F max")
+    ax.plot(-fmax, md, color="grey", lw=0.8, ls="--")
+    ax.set_xlabel(f"RSS force ({u.steer_force})")
+    _legend(ax)
+    if t.has("toolface_rad"):
+        tw = ax.twiny()
+        tw.plot(c["toolface_rad"] * DEG_PER_RAD, md, color="tab:purple", lw=0.8, ls=":")
+        tw.set_xlabel("toolface (deg)", color="tab:purple")
+    else:
+        notes.append("toolface: not in the advisories (planar steering)")
+
+    ax = axes[2]
+    ax.plot(c["build"] * rate, md, color="tab:blue", lw=1, label="predicted")
+    if t.has("physics_build"):
+        ax.plot(c["physics_build"] * rate, md, color="grey", lw=1, label="physics only")
+    if t.has("calibrated_build") and t.has("calibrated_build_sigma"):
+        lo = (c["calibrated_build"] - c["calibrated_build_sigma"]) * rate
+        hi = (c["calibrated_build"] + c["calibrated_build_sigma"]) * rate
+        ax.fill_betweenx(md, lo, hi, color="tab:purple", alpha=0.25, label="calibrated ±1σ")
+    else:
+        notes.append("calibrated build rate ±σ: not in the advisories (calibration off or not available)")
+    meas = _measured_points(c["measured_build"], c["survey_md_m"] * u.depth_per_m)
+    if meas is not None:
+        ax.plot(meas[1] * rate, meas[0], "o", color="tab:red", ms=4, label="measured (surveys)")
+    ax.plot(c["target_build"] * rate, md, color="tab:green", lw=1, label="target")
+    ax.set_xlabel(f"build rate ({u.rate})")
+    _legend(ax)
+
+    ax = axes[3]
+    if t.has("turn"):
+        ax.plot(c["turn"] * rate, md, color="tab:blue", lw=1, label="predicted")
+    else:
+        notes.append("predicted turn rate: not in the advisories (planar model)")
+    turn = measured_turn(t.surveys)
+    if len(turn):
+        ax.plot(turn[:, 1] * rate, turn[:, 0] * u.depth_per_m, "o", color="tab:red", ms=4, label="measured")
+    ax.axvline(0.0, color="grey", lw=0.5)
+    ax.set_xlabel(f"turn rate ({u.rate}, > 0 right)")
+    _legend(ax)
+
+    ax = axes[4]
+    ax.plot(c["chord_inclination_rad"] * DEG_PER_RAD, md, color="tab:blue", lw=1, label="model chord θm")
+    if t.has("projected_inclination_rad"):
+        p = c["projected_inclination_rad"] * DEG_PER_RAD
+        ax.plot(p, md, color="tab:orange", lw=1, label="projected at bit")
+        if t.has("projected_inclination_sigma_rad"):
+            s = c["projected_inclination_sigma_rad"] * DEG_PER_RAD
+            ax.fill_betweenx(md, p - s, p + s, color="tab:orange", alpha=0.25, label="±1σ")
+    else:
+        notes.append("projected inclination: not in the advisories")
+    if len(t.surveys):
+        ax.plot(
+            t.surveys[:, 1] * DEG_PER_RAD,
+            t.surveys[:, 0] * u.depth_per_m,
+            "o",
+            color="tab:red",
+            ms=4,
+            label="surveyed",
+        )
+    ax.set_xlabel("inclination (deg)")
+    _legend(ax)
+
+    ax = axes[5]
+    raised = [k for k, _ in enumerate(FLAG_NAMES) if np.any(flags & np.uint32(_flag_value(k)))]
+    for row, k in enumerate(raised):
+        on = (flags & np.uint32(_flag_value(k))) != 0
+        ax.scatter(np.full(on.sum(), row), md[on], marker="s", s=6, color="tab:red")
+    ax.set_xticks(range(len(raised)), [FLAG_NAMES[k] for k in raised], rotation=90, fontsize=7)
+    ax.set_xlim(-0.5, max(len(raised), 1) - 0.5)
+    ax.set_xlabel("flags raised")
+    if not raised:
+        ax.text(0.5, 0.5, "no flag raised", transform=ax.transAxes, ha="center")
+    for a in axes:
+        a.grid(True, alpha=0.3)
+    axes[0].invert_yaxis()
+    name = _save(fig, out / "tracks.png")
+    body = f'<img src="{name}" alt="depth tracks">'
+    body += f"<p>Depth: {html.escape(t.depth_source)}.</p>"
+    body += "".join(_na(n) for n in notes)
+    return Section("Depth tracks", body, [name])
+
+
+def _legend(ax: Any) -> None:
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(loc="best", fontsize=7)
+
+
+def _flag_value(k: int) -> int:
+    return int(AdvisoryFlag[FLAG_NAMES[k]].value)
+
+
+def _measured_points(measured: np.ndarray, survey_md: np.ndarray) -> np.ndarray | None:
+    """(survey md, measured build rate) at each new survey station among the advisories."""
+    new = np.concatenate([[False], np.diff(survey_md) != 0]) & np.isfinite(measured)
+    if not new.any():
+        return None
+    return np.vstack([survey_md[new], measured[new]])
+
+
+def measured_turn(surveys: np.ndarray) -> np.ndarray:
+    """(md at the interval's end, right-curvature turn rate deg/30 m) per survey interval."""
+    if len(surveys) < 2:
+        return np.zeros((0, 2))
+    dmd = np.diff(surveys[:, 0])
+    mean_inc = 0.5 * (surveys[1:, 1] + surveys[:-1, 1])
+    dazi = np.remainder(np.diff(surveys[:, 2]) + math.pi, 2 * math.pi) - math.pi
+    rate = np.sin(mean_inc) * dazi / dmd * DEG_PER_RAD * DLS_COURSE_30M_M
+    return np.column_stack([surveys[1:, 0], rate])
+
+
+def well_path(t: Tracks, u: UnitSystem, out: Path) -> Section:
+    """Vertical section and plan view of the surveyed path, with the projection ahead."""
+    if len(t.surveys) < 2:
+        return Section(
+            "Well path", _na(f"{len(t.surveys)} survey station(s) in the advisories: a path needs two")
+        )
+    s = t.surveys
+    path = minimum_curvature(s[:, 0], s[:, 1], s[:, 2])
+    k = np.flatnonzero(np.isfinite(t.columns["build"]))
+    curv = t.columns["build"][k[-1]] / (DEG_PER_RAD * DLS_COURSE_30M_M) if len(k) else 0.0
+    ahead_md = s[-1, 0] + np.arange(0.0, PROJECTION_AHEAD_M + 1e-9, PROJECTION_STEP_M)
+    ahead_inc = np.clip(s[-1, 1] + curv * (ahead_md - s[-1, 0]), 0.0, math.pi * 0.999)
+    ahead = minimum_curvature(
+        ahead_md,
+        ahead_inc,
+        np.full_like(ahead_md, s[-1, 2]),
+        tie_in=(path.tvd_m[-1], path.north_m[-1], path.east_m[-1]),
+    )
+    az = float(s[-1, 2])
+    f = u.depth_per_m
+
+    def vs(p: Any) -> np.ndarray:
+        return np.asarray((p.north_m * math.cos(az) + p.east_m * math.sin(az)) * f)
+
+    fig = _figure(11.0, 5.0)
+    a1, a2 = fig.subplots(1, 2)
+    a1.plot(vs(path), path.tvd_m * f, color="tab:blue", label="surveyed")
+    a1.plot(
+        vs(ahead), ahead.tvd_m * f, color="tab:orange", ls="--", label=f"projected {PROJECTION_AHEAD_M:.0f} m"
+    )
+    a1.plot(vs(path), path.tvd_m * f, "o", color="tab:blue", ms=3)
+    a1.invert_yaxis()
+    a1.set_xlabel(f"vertical section along {az * DEG_PER_RAD:.1f} deg ({u.depth})")
+    a1.set_ylabel(f"TVD below the first station ({u.depth})")
+    a1.set_title("Vertical section")
+    a2.plot(path.east_m * f, path.north_m * f, color="tab:blue", label="surveyed")
+    a2.plot(ahead.east_m * f, ahead.north_m * f, color="tab:orange", ls="--", label="projected")
+    a2.set_xlabel(f"east ({u.depth})")
+    a2.set_ylabel(f"north ({u.depth})")
+    a2.set_title("Plan view")
+    a2.set_aspect("equal", adjustable="datalim")
+    for a in (a1, a2):
+        a.grid(True, alpha=0.3)
+        a.legend(loc="best", fontsize=8)
+    step = max(1, len(s) // 6)
+    for i in range(0, len(s), step):
+        a1.annotate(
+            f"{s[i, 0] * f:.0f}",
+            (vs(path)[i], path.tvd_m[i] * f),
+            fontsize=7,
+            xytext=(4, 0),
+            textcoords="offset points",
+        )
+    name = _save(fig, out / "well_path.png")
+    body = f'<img src="{name}" alt="vertical section and plan">'
+    body += (
+        f"<p>{len(s)} stations, md {s[0, 0] * f:.1f} to {s[-1, 0] * f:.1f} {u.depth}; projection from the "
+        f"last station at the last predicted build rate.</p>"
+    )
+    return Section("Well path", body, [name])
+
+
+def scores(summary: dict[str, Any], u: UnitSystem, out: Path) -> Section:
+    """The interval scores of the replay and the plot of the errors per interval."""
+    rate = u.rate_per_deg_per_30m
+    sc = summary.get("scores")
+    body = ""
+    if isinstance(sc, dict) and sc:
+        rows = [
+            (
+                name,
+                s.get("intervals"),
+                *(
+                    float(s.get(k, math.nan)) * rate
+                    for k in (
+                        "mean_measured_deg_per_30m",
+                        "mean_predicted_deg_per_30m",
+                        "mae_deg_per_30m",
+                        "rms_deg_per_30m",
+                        "bias_deg_per_30m",
+                    )
+                ),
+            )
+            for name, s in sc.items()
+            if isinstance(s, dict)
+        ]
+        body += _table(
+            ["section", "intervals", f"measured ({u.rate})", f"predicted ({u.rate})", "MAE", "RMS", "bias"],
+            rows,
+            "scores",
+        )
+    else:
+        body += _na("summary.json has no interval scores (no two surveys with predictions)")
+    iv = [x for x in summary.get("intervals", []) if isinstance(x, dict)]
+    pts = [
+        (float(x["md_to_m"]), float(x["predicted_deg_per_30m"]) - float(x["measured_deg_per_30m"]))
+        for x in iv
+        if all(k in x for k in ("md_to_m", "predicted_deg_per_30m", "measured_deg_per_30m"))
+    ]
+    images = []
+    pts = [p for p in pts if math.isfinite(p[1])]
+    if pts:
+        arr = np.array(pts)
+        fig = _figure(8.0, 3.2)
+        ax = fig.subplots()
+        ax.bar(
+            arr[:, 0] * u.depth_per_m,
+            arr[:, 1] * rate,
+            width=max(np.ptp(arr[:, 0]) * u.depth_per_m / 60, 1.0),
+            color="tab:blue",
+        )
+        ax.axhline(0.0, color="black", lw=0.6)
+        ax.set_xlabel(f"survey interval end md ({u.depth})")
+        ax.set_ylabel(f"predicted − measured ({u.rate})")
+        ax.set_title("Build-rate error per survey interval")
+        ax.grid(True, alpha=0.3)
+        images.append(_save(fig, out / "interval_errors.png"))
+        body += f'<img src="{images[0]}" alt="errors per interval">'
+    return Section("Scores per survey interval", body, images)
+
+
+def hindcast(summary: dict[str, Any]) -> Section:
+    """The hindcast block of summary.json (RMS errors of three predictors, 2σ coverage)."""
+    h = summary.get("hindcast")
+    if not isinstance(h, dict):
+        return Section("Hindcast", _na("summary.json has no hindcast block (calibration not in this replay)"))
+    rows = []
+    for p in HINDCAST_PREDICTORS:
+        inc = h.get("rms_inclination_error_deg", {})
+        azi = h.get("rms_azimuth_error_deg", {})
+        rows.append(
+            (
+                p,
+                float(inc.get(p, math.nan)) if isinstance(inc, dict) else math.nan,
+                float(azi.get(p, math.nan)) if isinstance(azi, dict) else math.nan,
+            )
+        )
+    body = _table(["predictor", "RMS inclination error (deg)", "RMS azimuth error (deg)"], rows, "hindcast")
+    body += f"<p>intervals: {html.escape(str(h.get('intervals', 'n/a')))}; 2σ coverage: "
+    body += f"{html.escape(str(h.get('coverage_2sigma', 'n/a')))}</p>"
+    return Section("Hindcast", body)
+
+
+def calibration(summary: dict[str, Any], t: Tracks | None, u: UnitSystem, out: Path) -> Section:
+    """The final calibration parameters (summary.json) and their course over depth (advisories)."""
+    cal = summary.get("calibration")
+    body = ""
+    if isinstance(cal, dict) and isinstance(cal.get("parameters"), dict):
+        params = cal["parameters"]
+        rows = [
+            (
+                p,
+                float(params.get(p, {}).get("value", math.nan)),
+                float(params.get(p, {}).get("sigma", math.nan)),
+            )
+            for p in CALIBRATION_PARAMETERS
+            if isinstance(params.get(p, {}), dict)
+        ]
+        body += _table(["parameter", "value", "σ"], rows, "calibration")
+        body += f"<p>updates: {html.escape(str(cal.get('updates', 'n/a')))}; outliers: "
+        body += f"{html.escape(str(cal.get('outliers', 'n/a')))}</p>"
+    else:
+        body += _na("summary.json has no calibration block (calibration off or not available)")
+    images = []
+    have = [p for p in CALIBRATION_PARAMETERS if t is not None and t.has(f"cal_{p}")]
+    if t is not None and have:
+        md = t.md_m * u.depth_per_m
+        fig = _figure(3.0 * len(have), TRACK_HEIGHT_IN * 0.7)
+        axes = np.atleast_1d(fig.subplots(1, len(have), sharey=True))
+        for ax, p in zip(axes, have, strict=True):
+            v = t.columns[f"cal_{p}"]
+            ax.plot(v, md, color="tab:purple")
+            if t.has(f"cal_{p}_sigma"):
+                s = t.columns[f"cal_{p}_sigma"]
+                ax.fill_betweenx(md, v - s, v + s, color="tab:purple", alpha=0.25)
+            ax.set_xlabel(p)
+            ax.grid(True, alpha=0.3)
+        axes[0].invert_yaxis()
+        axes[0].set_ylabel(f"md ({u.depth})")
+        images.append(_save(fig, out / "calibration.png"))
+        body += f'<img src="{images[0]}" alt="calibration over depth">'
+    elif t is not None:
+        body += _na("the advisories carry no calibration parameters over depth")
+    return Section("Calibration", body, images)
+
+
+CSS = """body{font-family:sans-serif;margin:1.5em;max-width:1400px}img{max-width:100%;border:1px solid #ccc}
+table{border-collapse:collapse;margin:.5em 0}td,th{border:1px solid #bbb;padding:.2em .6em;text-align:right}
+th{background:#eee}.na{color:#a05a00}.missing{color:#b00;font-weight:bold}"""
+
+
+@dataclass
+class ReportResult:
+    """Where the report went and what it had to leave out."""
+
+    html_path: Path
+    images: list[Path]
+    missing: list[str]
+
+
+def load_summary(path: Path) -> tuple[dict[str, Any], str | None]:
+    """The summary as a dict, or an empty dict and what is wrong with it."""
+    if not path.exists():
+        return {}, f"{path.name} is missing"
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        return {}, f"{path.name} is unreadable ({type(exc).__name__}: {exc})"
+    if not isinstance(data, dict):
+        return {}, f"{path.name} is not a JSON object"
+    return data, None
+
+
+def _guarded(missing: list[str], title: str, make: Callable[[], Section]) -> Section:
+    try:
+        return make()
+    except (BhaAdvisorError, ValueError, KeyError, TypeError, IndexError, OSError) as exc:
+        missing.append(f"{title}: {type(exc).__name__}: {exc}")
+        return Section(
+            title,
+            f'<p class="missing">could not be drawn: {html.escape(type(exc).__name__)}: '
+            f"{html.escape(str(exc))}</p>",
+        )
+
+
+def build_report(
+    replay_dir: str | Path, out_dir: str | Path | None = None, units: str = "si"
+) -> ReportResult:
+    """Write ``report.html`` and its PNGs for a replay folder; returns where and what is missing.
+
+    Raises:
+        ReportError: ``replay_dir`` is not a folder.
+        InvalidInputError: an unknown unit system.
+    """
+    src = Path(replay_dir)
+    if not src.is_dir():
+        raise ReportError(f"{src}: not a replay folder (expected {ADVISORIES_NAME} and {SUMMARY_NAME})")
+    u = unit_system(units)
+    out = Path(out_dir) if out_dir is not None else src / "report"
+    out.mkdir(parents=True, exist_ok=True)
+    missing: list[str] = []
+    summary, problem = load_summary(src / SUMMARY_NAME)
+    if problem:
+        missing.append(problem)
+    bag_text = str(summary.get("bag", ""))
+    bag = Path(bag_text) if bag_text else None
+    tracks: Tracks | None = None
+    adv = src / ADVISORIES_NAME
+    if not adv.exists():
+        missing.append(f"{ADVISORIES_NAME} is missing")
+    else:
+        try:
+            tracks = load_tracks(adv, bag)
+        except (BhaAdvisorError, ValueError, OSError) as exc:
+            missing.append(f"{ADVISORIES_NAME} is unreadable ({exc})")
+    if tracks is not None and not len(tracks.md_m):
+        missing.append(f"{ADVISORIES_NAME} holds no advisory")
+        tracks = None
+    if tracks is not None and len(tracks.surveys) == 0:
+        missing.append("the bag has no survey station: no well path, no measured build or turn rate")
+    sections: list[Section] = []
+    if tracks is not None:
+        tk = tracks
+        sections.append(_guarded(missing, "Depth tracks", lambda: depth_tracks(tk, u, out)))
+        sections.append(_guarded(missing, "Well path", lambda: well_path(tk, u, out)))
+    else:
+        sections.append(Section("Depth tracks and well path", _na("no advisories to draw")))
+    sections.append(_guarded(missing, "Scores", lambda: scores(summary, u, out)))
+    sections.append(_guarded(missing, "Hindcast", lambda: hindcast(summary)))
+    sections.append(_guarded(missing, "Calibration", lambda: calibration(summary, tracks, u, out)))
+    well = Path(bag_text).stem if bag_text else src.name
+    header = [
+        ("well", well),
+        ("bag", bag_text or "unknown (no summary)"),
+        ("assembly", str(summary.get("assembly", summary.get("params", "not recorded in summary.json")))),
+        (
+            "formulation / upper stabilizer",
+            f"{tracks.formulation} / {tracks.upper}" if tracks is not None else "unknown (no advisories)",
+        ),
+        ("advisories", str(summary.get("advisories", len(tracks.md_m) if tracks is not None else "n/a"))),
+        ("units", u.name),
+        ("software", f"bha_advisor {software_version()}"),
+    ]
+    parts = [
+        f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>Well report: {html.escape(well)}</title>",
+        f"<style>{CSS}</style></head><body><h1>Well report: {html.escape(well)}</h1>",
+        _table(["", ""], header, "header"),
+    ]
+    if missing:
+        parts.append('<div class="missing"><p>Missing from this report:</p><ul>')
+        parts += [f"<li>{html.escape(m)}</li>" for m in missing]
+        parts.append("</ul></div>")
+    for s in sections:
+        parts.append(f"<h2>{html.escape(s.title)}</h2>{s.body}")
+    parts.append("</body></html>")
+    html_path = out / REPORT_NAME
+    _atomic_write(html_path, "\n".join(parts).encode("utf-8"))
+    return ReportResult(html_path, [out / i for s in sections for i in s.images], missing)
