@@ -241,3 +241,24 @@ def test_bad_map_content_exits_2_naming_the_key(tmp_path: Path) -> None:
                        text=True, timeout=60, env=dict(os.environ), check=False)
     assert r.returncode == 2 and "codes.0116.unit" in r.stderr and "'PSI'" in r.stderr, r.stderr
     assert "Traceback" not in r.stderr
+
+
+def test_nan_full_binary_and_truncated_stream_is_counted_never_raised(harness: Harness,
+                                                                      tmp_path: Path) -> None:
+    h = harness
+    col = Collector(h)
+    nan_frame = b"&&\r\n0105261213\r\n0106080000\r\n0116nan\r\n0108NaN\r\n!!\r\n"
+    noise = bytes(b for b in os.urandom(20000) if b not in b"&!")
+    f = tmp_path / "bad.wits"
+    f.write_bytes(nan_frame * 50 + noise + b"\r\n"
+                  + _timed("01", T0_NS, ("0116", 10.0)) + b"&&\r\n0116")  # truncated at the end
+    bridge = _bridge(h, wits__source="file", wits__file=str(f))
+    try:
+        assert h.wait_for(lambda: any("end" in m for _, m, _ in col.bridge_status()), 20.0)
+        h.spin_for(0.3)
+    finally:
+        bridge.destroy_node()
+    assert [m.wob_n for m in col.wob] == [pytest.approx(100_000.0)]  # only the one good frame
+    _, _, v = [x for x in col.bridge_status() if "end" in x[1]][-1]
+    assert int(v["garbled"]) >= 51  # 50 NaN frames and the truncated one (plus what the noise held)
+    assert v["frames"] == "1" and v["publish_errors"] == "0"

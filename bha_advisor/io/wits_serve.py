@@ -89,15 +89,17 @@ class ServeReport:
     bytes_received: int = 0  # heartbeat/request bytes the client sent
 
 
-def samples_from_bag(path: str | Path) -> list[Sample]:
-    """The bag's WOB, steering and survey samples in log-time order.
+def samples_from_bag(path: str | Path, report: BagReadReport | None = None) -> list[Sample]:
+    """The bag's WOB, steering and survey samples in log-time order (of a damaged bag: the
+    readable part, with ``report.damage`` saying where it ends).
 
     Raises:
-        ServeError: the bag is damaged before its first message, or holds no inputs.
+        ServeError: the bag is damaged before its first input, or holds no inputs.
+        BagError: the file is not a readable MCAP bag.
     """
     convert: dict[str, Callable[[Any], Sample]] = {WOB_TYPE: wob_from_msg, STEERING_TYPE: steering_from_msg,
                                                    SURVEY_TYPE: survey_from_msg}
-    report = BagReadReport(str(path))
+    report = report or BagReadReport(str(path))
     msgs = [m for m in read_messages(path, report) if m.type_name in convert]
     if not msgs:
         raise ServeError(f"{path}: no WOB, steering or survey messages"
@@ -130,9 +132,11 @@ def build_units(samples: Sequence[Sample], wits_map: WitsMap, force_max_n: float
             raise ServeError(f"sample {k} ({type(s).__name__}): {exc}") from None
         prefix = b""
         if faults.null_every and k % faults.null_every == 0:
-            data_idx = [i for i, it in enumerate(items) if it.code[2:] not in (DATE_ITEM, TIME_ITEM)]
-            i = rng.choice(data_idx)
-            items[i] = WitsItem(items[i].code, None)
+            data_idx = [i for i, it in enumerate(items)
+                        if it.code[2:] not in (DATE_ITEM, TIME_ITEM) and it.value is not None]
+            if data_idx:
+                i = rng.choice(data_idx)
+                items[i] = WitsItem(items[i].code, None)
         if faults.garbage_every and k % faults.garbage_every == 0:
             prefix = _garbage_line(rng)
             items.insert(rng.randint(0, len(items)), WitsItem(UNKNOWN_CODE, float(rng.randint(0, 99))))

@@ -8,6 +8,7 @@ import threading
 from pathlib import Path
 from typing import Any
 
+from bha_advisor.io.bags import BagReadReport
 from bha_advisor.io.wits_map import DEFAULT_MAP_FILE, load_map
 from bha_advisor.io.wits_serve import (
     Faults,
@@ -34,7 +35,11 @@ def run_wits_serve(bag: str | Path, *, host: str = "127.0.0.1", port: int = 5000
     wits_map = load_map(map_file or DEFAULT_MAP_FILE)
     faults = Faults(split=split, garbage_every=garbage_every, drop_every=drop_every, null_every=null_every,
                     seed=seed)
-    units = build_units(samples_from_bag(bag), wits_map, force_max_n, faults)
+    report = BagReadReport(str(bag))
+    units = build_units(samples_from_bag(bag, report), wits_map, force_max_n, faults)
+    if report.damage is not None:
+        print(f"bha-advisor wits-serve: warning: {report.damage}; serving the {len(units)} inputs read",
+              file=sys.stderr)
     if not is_loopback(host):
         print(f"bha-advisor wits-serve: warning: listening on {host}, not loopback: anyone who can reach "
               "this address can read the stream", file=sys.stderr)
