@@ -178,12 +178,15 @@ def test_lost_link_is_warn_then_error_then_reconnects(harness: Harness) -> None:
     assert all(m.wob_n == pytest.approx(100_000.0) for m in col.wob)
 
 
-def test_heartbeat_frame_is_sent_periodically(harness: Harness) -> None:
+def test_heartbeat_is_sent_periodically_and_a_silent_link_is_warn(harness: Harness) -> None:
     h = harness
+    col = Collector(h)
     srv = OneShotServer(b"", hold_s=30.0)
-    bridge = _bridge(h, wits__port=srv.port, wits__heartbeat_period_s=0.2)
+    bridge = _bridge(h, wits__port=srv.port, wits__heartbeat_period_s=0.2, wits__stale_after_s=0.5)
     try:
         assert h.wait_for(lambda: srv.received.count(b"&&\r\n0111-9999\r\n!!\r\n") >= 3, 10.0)
+        assert h.wait_for(lambda: any(lv == 1 and v["connected"] == "true" and "no WITS frame" in m
+                                      for lv, m, v in col.bridge_status()), 10.0)
     finally:
         bridge.destroy_node()
         srv.close()

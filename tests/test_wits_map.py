@@ -11,7 +11,7 @@ from hypothesis import strategies as st
 
 from bha_advisor.errors import ConfigError
 from bha_advisor.io.wits import NS_PER_S, WitsFrame, WitsItem, parse_all, serialize
-from bha_advisor.io.wits_map import DEFAULT_MAP_FILE, WitsDecoder, encode_sample, load_map, parse_map
+from bha_advisor.io.wits_map import DEFAULT_MAP_FILE, FIELDS, WitsDecoder, encode_sample, load_map, parse_map
 from bha_advisor.twin.advisor import SteeringSample, SurveySample, WobSample
 
 FORCE_MAX_N = 7500.0
@@ -142,3 +142,38 @@ def test_sample_to_wire_to_sample_round_trips(s: WobSample | SteeringSample | Su
         if name != "stamp_ns":
             x, y = getattr(back, name), getattr(s, name)
             assert _close(x, y), (name, x, y)
+
+
+codes4 = st.from_regex(r"\A[0-9]{4}\Z", fullmatch=True)
+yaml_scalars = st.one_of(st.none(), st.booleans(), st.integers(), st.floats(), st.text(max_size=8))
+docs = st.recursive(
+    yaml_scalars,
+    lambda inner: st.one_of(st.lists(inner, max_size=4),
+                            st.dictionaries(st.text(max_size=6), inner, max_size=4)),
+    max_leaves=12)
+spec_like = st.dictionaries(
+    st.sampled_from(["field", "unit", "scale", "other"]),
+    st.one_of(st.sampled_from([*FIELDS, "KDN", "DEG", "M", "PCT", "PSI", "deg"]), docs), max_size=4)
+code_maps = st.dictionaries(st.one_of(codes4, st.integers()), st.one_of(spec_like, docs), max_size=6)
+
+
+@settings(max_examples=500, deadline=None)
+@given(st.one_of(docs, st.fixed_dictionaries({"codes": code_maps})))
+def test_any_document_is_a_map_or_a_config_error(raw: object) -> None:
+    try:
+        m = parse_map(raw)
+    except ConfigError as exc:
+        assert exc.source == "<memory>" and str(exc)  # this error class, never another exception
+        return
+    for ch in m.channels.values():
+        assert ch.field in FIELDS and math.isfinite(ch.scale * ch.factor) and ch.scale != 0.0
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.lists(st.builds(WitsItem, st.sampled_from([*sorted(load_map().known), "9999"]),
+                          st.one_of(st.none(), st.floats(allow_nan=False, allow_infinity=False))),
+                max_size=12))
+def test_decoding_any_frame_never_raises_and_gives_typed_samples(items: list[WitsItem]) -> None:
+    dec = WitsDecoder(load_map(), FORCE_MAX_N)
+    for s in dec.decode(WitsFrame(tuple(items), T0_NS, True)):
+        assert isinstance(s, (WobSample, SteeringSample, SurveySample)) and s.stamp_ns == T0_NS

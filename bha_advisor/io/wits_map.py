@@ -115,7 +115,7 @@ def parse_map(raw: Any, source: str = "<memory>") -> WitsMap:
             raise ConfigError(source, key, spec, "must be {field: ..., unit: ..., scale: ...} (scale "
                               "optional)")
         name = spec["field"]
-        if name not in FIELDS:
+        if not isinstance(name, str) or name not in FIELDS:
             raise ConfigError(source, f"{key}.field", name, "unknown field; expected one of "
                               + ", ".join(FIELDS))
         units, _ = FIELDS[name]
