@@ -17,7 +17,7 @@ from bha_advisor.errors import BhaAdvisorError, InvalidInputError
 from bha_advisor.io.config import CASE_STUDY_CONFIG, load_config
 from bha_advisor.model.coefficients import FORMULATIONS, UPPER_CONDITIONS
 from bha_advisor.model.dimensional import Prediction, SteeringAdvice
-from bha_advisor.units import DEG_PER_RAD, N_PER_KN, N_PER_TONNE_FORCE, RAD_PER_DEG, UNIT_SYSTEMS
+from bha_advisor.units import DEG_PER_RAD, N_PER_KN, N_PER_TONNE_FORCE, RAD_PER_DEG, UNIT_SYSTEMS, unit_system
 
 EXIT_USAGE = 2  # bad input or configuration
 PARAMS_FILE = CASE_STUDY_CONFIG  # one configuration file for every command (bha_advisor/io/config.py)
@@ -108,6 +108,12 @@ def _add_view_parsers(sub: Any) -> None:
     rp.add_argument("--out", default=None, help="report folder (default: REPLAY_DIR/report)")
     rp.add_argument("--units", choices=UNIT_SYSTEMS, default="si",
                     help="si (m, kN, deg/30 m) or field (ft, klbf, deg/100 ft)")
+    for name in ("play", "record"):
+        sub.choices[name].add_argument("--quiet", action="store_true",
+                                       help="no progress line (default: shown on a terminal)")
+    for name in ("predict", "steer", "replay"):
+        sub.choices[name].add_argument("--units", choices=UNIT_SYSTEMS, default="si",
+                                       help="printed units: si (kN, deg/30 m) or field (klbf, deg/100 ft)")
     fg = sub.add_parser("figures", help="the thesis's Part III/IV figures reproduced (PNG + JSON)")
     fg.add_argument("--out", required=True, help="output folder")
     fg.add_argument("--only", nargs="+", default=None, help="only these figure numbers (e.g. 19 32 F.1)")
@@ -139,6 +145,38 @@ def _figures(args: argparse.Namespace) -> int:
 
 
 VIEW_HANDLERS = {"report": _report, "figures": _figures}
+
+
+def _in_units(rows: list[tuple[str, str]], units: str, overrides: dict[str, str]) -> list[tuple[str, str]]:
+    """The table rows with the rate and force rows restated in ``units`` (si: unchanged)."""
+    if units == "si":
+        return rows
+    u = unit_system(units)
+    out = [(k, overrides.get(k, v)) for k, v in rows]
+    return [*out, ("units", f"{u.name}: {u.depth}, {u.force}, {u.rate}")]
+
+
+def _rate(v_deg_per_30m: float, units: str) -> str:
+    u = unit_system(units)
+    return f"{v_deg_per_30m * u.rate_per_deg_per_30m:+.4f} {u.rate}"
+
+
+def _force(force_n: float, units: str) -> str:
+    u = unit_system(units)
+    return f"{force_n * u.steer_force_per_n:+.3f} {u.steer_force}"
+
+
+def _scores_in_units(result: Any, units: str) -> str:
+    """The replay's score table restated in ``units``."""
+    u = unit_system(units)
+    f = u.rate_per_deg_per_30m
+    lines = [f"{'section':<12}{'n':>4}{'measured':>11}{'predicted':>11}{'MAE':>9}{'RMS':>9}{'bias':>9}"
+             f"   (build rate, {u.rate})"]
+    for name, sc in result.scores().items():
+        lines.append(f"{name:<12}{sc['intervals']:>4}{sc['mean_measured_deg_per_30m'] * f:>11.3f}"
+                     f"{sc['mean_predicted_deg_per_30m'] * f:>11.3f}{sc['mae_deg_per_30m'] * f:>9.3f}"
+                     f"{sc['rms_deg_per_30m'] * f:>9.3f}{sc['bias_deg_per_30m'] * f:>+9.3f}")
+    return "\n".join(lines)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -361,7 +399,10 @@ def _replay(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(result.to_json()))
     else:
-        print(result.table())
+        print(result.table() if args.units == "si" else _scores_in_units(result, args.units))
+    written = f"{args.out}/advisories.mcap, summary.json, summary.txt"
+    written += f" and {args.rerun}" if args.rerun else ""
+    print(f"wrote {written}", file=sys.stderr if args.json else sys.stdout)
     return 0
 
 
@@ -382,7 +423,7 @@ def _play(args: argparse.Namespace) -> int:
     from bha_advisor.ros.live import play
 
     n = play(args.bag, rate=args.rate, topics=set(args.topics) if args.topics else None,
-             wait_subscribers_s=args.wait_subscribers)
+             wait_subscribers_s=args.wait_subscribers, progress=False if args.quiet else None)
     print(f"played {n} messages from {args.bag}")
     return 0
 
@@ -390,7 +431,8 @@ def _play(args: argparse.Namespace) -> int:
 def _record(args: argparse.Namespace) -> int:
     from bha_advisor.ros.live import record
 
-    n = record(args.topics, args.out, duration_s=args.duration, flush_period_s=args.flush_period)
+    n = record(args.topics, args.out, duration_s=args.duration, flush_period_s=args.flush_period,
+               progress=False if args.quiet else None)
     print(f"recorded {n} messages into {args.out}")
     return 0
 
@@ -446,7 +488,9 @@ def _predict(args: argparse.Namespace) -> int:
         ("curvature toolface", f"{p.curvature_toolface_rad * DEG_PER_RAD:+.2f} deg"),
         ("bit tilt magnitude", f"{p.bit_tilt_magnitude_rad:.4e} rad"),
     ]
-    _print_table([
+    u = unit_system(args.units)
+    per_force = 1.0 / u.steer_force_per_n  # N per printed force unit
+    _print_table(_in_units([
         ("config", cfg.source),
         ("formulation / upper", f"{p.formulation} / {p.upper}"),
         ("tendency (region)", f"{p.tendency} (region {p.region or 'boundary'})"),
@@ -460,7 +504,13 @@ def _predict(args: argparse.Namespace) -> int:
         ("dK/dW", f"{p.curvature_per_newton_wob * N_PER_KN:+.4e} 1/m per kN"),
         ("validity", ", ".join(p.reasons) or "ok"),
         *rows_3d,
-    ])
+    ], args.units, {
+        "build rate": _rate(p.build_rate_deg_per_30m, args.units),
+        "turn rate": _rate(p.turn_rate_deg_per_30m, args.units) + "  (> 0 right)",
+        "total DLS": _rate(p.dls_deg_per_30m, args.units).lstrip("+"),
+        "dK/dF": f"{p.curvature_per_newton_force * per_force:+.4e} 1/m per {u.steer_force}",
+        "dK/dW": f"{p.curvature_per_newton_wob * per_force:+.4e} 1/m per {u.force}",
+    }))
     return 0
 
 
@@ -480,7 +530,7 @@ def _steer(args: argparse.Namespace) -> int:
         ("target / achieved turn",
          f"{s.target_turn_deg_per_30m:+.4f} / {s.achieved_turn_deg_per_30m:+.4f} deg/30 m"),
     ]
-    _print_table([
+    _print_table(_in_units([
         ("config", cfg.source),
         ("command force", f"{s.force_n / N_PER_KN:+.3f} kN" + ("  (clamped)" if s.clamped else "")),
         ("target / achieved",
@@ -489,7 +539,15 @@ def _steer(args: argparse.Namespace) -> int:
                              f"{s.achievable_max_deg_per_30m:+.4f}] deg/30 m"),
         ("validity", ", ".join(s.reasons) or "ok"),
         *rows_3d,
-    ])
+    ], args.units, {
+        "command force": _force(s.force_n, args.units) + ("  (clamped)" if s.clamped else ""),
+        "target / achieved": f"{_rate(s.target_dls_deg_per_30m, args.units)} / "
+                             f"{_rate(s.achieved_dls_deg_per_30m, args.units)}",
+        "achievable range": f"[{_rate(s.achievable_min_deg_per_30m, args.units)}, "
+                            f"{_rate(s.achievable_max_deg_per_30m, args.units)}]",
+        "target / achieved turn": f"{_rate(s.target_turn_deg_per_30m, args.units)} / "
+                                  f"{_rate(s.achieved_turn_deg_per_30m, args.units)}",
+    }))
     return 0
 
 

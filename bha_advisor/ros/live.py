@@ -8,12 +8,14 @@ subscribes in raw mode and writes what arrives, so no message is re-encoded.
 from __future__ import annotations
 
 import importlib
+import math
 import signal
+import sys
 import threading
 import time
 from collections.abc import Iterable
 from pathlib import Path
-from typing import Any
+from typing import Any, TextIO
 
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
@@ -51,6 +53,49 @@ def qos_for(topic: str, type_name: str) -> QoSProfile:
     return input_qos(100)
 
 
+PROGRESS_PERIOD_S = 0.5  # s between refreshes of the progress line
+
+
+class LiveProgress:
+    """One status line (messages, rate, elapsed; for play the bag position), refreshed in place.
+
+    On by default only when ``stream`` is a terminal; ``enabled=False`` (``--quiet``) silences it.
+    """
+
+    def __init__(self, verb: str, *, bag_span_s: float | None = None, total: int | None = None,
+                 stream: TextIO | None = None, enabled: bool | None = None) -> None:
+        self.stream = stream if stream is not None else sys.stderr
+        self.enabled = self.stream.isatty() if enabled is None else enabled
+        self.verb, self.bag_span_s, self.total = verb, bag_span_s, total
+        self.t0 = time.monotonic()
+        self._last = -math.inf
+        self.lines = 0
+
+    def line(self, n: int, position_s: float | None = None) -> str:
+        elapsed = time.monotonic() - self.t0
+        rate = n / elapsed if elapsed > 0 else 0.0
+        text = f"{self.verb} {n}" + (f"/{self.total}" if self.total is not None else "") + " messages"
+        text += f", {rate:.1f} msg/s, elapsed {elapsed:.1f} s"
+        if position_s is not None and self.bag_span_s is not None:
+            text += f", bag position {position_s:.1f}/{self.bag_span_s:.1f} s"
+        return text
+
+    def update(self, n: int, position_s: float | None = None, force: bool = False) -> None:
+        now = time.monotonic()
+        if not self.enabled or (not force and now - self._last < PROGRESS_PERIOD_S):
+            return
+        self._last = now
+        self.stream.write("\r" + self.line(n, position_s) + "   ")
+        self.stream.flush()
+        self.lines += 1
+
+    def close(self, n: int, position_s: float | None = None) -> None:
+        if self.enabled:
+            self.update(n, position_s, force=True)
+            self.stream.write("\n")
+            self.stream.flush()
+
+
 def _stop_event() -> threading.Event:
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
@@ -59,7 +104,7 @@ def _stop_event() -> threading.Event:
 
 
 def play(bag: str | Path, *, rate: float = 1.0, topics: set[str] | None = None,
-         wait_subscribers_s: float = 5.0) -> int:
+         wait_subscribers_s: float = 5.0, progress: bool | None = None) -> int:
     """Publish a bag with its original timing scaled by ``rate``; returns messages sent.
 
     Messages go out in log-time order. Publishing starts once every topic has a subscriber
@@ -93,6 +138,8 @@ def play(bag: str | Path, *, rate: float = 1.0, topics: set[str] | None = None,
         t0_bag = msgs[0].log_time_ns
         t0 = time.monotonic()
         sent = 0
+        shown = LiveProgress("played", bag_span_s=(msgs[-1].log_time_ns - t0_bag) / NS_PER_S, total=len(msgs),
+                             enabled=progress)
         for m in msgs:
             due = t0 + (m.log_time_ns - t0_bag) / NS_PER_S / rate
             while not stop.is_set():
@@ -104,6 +151,8 @@ def play(bag: str | Path, *, rate: float = 1.0, topics: set[str] | None = None,
                 break
             pubs[m.topic].publish(m.data)  # rclpy publishes serialized bytes as they are
             sent += 1
+            shown.update(sent, (m.log_time_ns - t0_bag) / NS_PER_S)
+        shown.close(sent, (msgs[sent - 1].log_time_ns - t0_bag) / NS_PER_S if sent else 0.0)
         time.sleep(0.2)  # let reliable writers deliver the tail before the node goes away
         return sent
     finally:
@@ -122,7 +171,8 @@ def _matching_qos(node: Node, topic: str) -> QoSProfile:
 
 
 def record(topics: Iterable[str], out: str | Path, *, duration_s: float | None = None,
-           flush_period_s: float = 1.0, discovery_timeout_s: float = 10.0) -> int:
+           flush_period_s: float = 1.0, discovery_timeout_s: float = 10.0,
+           progress: bool | None = None) -> int:
     """Record topics into an MCAP bag until SIGINT/SIGTERM or ``duration_s``; returns count.
 
     Log time is the receive time (as rosbag2 does). The open chunk is flushed to disk every
@@ -161,8 +211,11 @@ def record(topics: Iterable[str], out: str | Path, *, duration_s: float | None =
         node.create_timer(flush_period_s, writer.flush_chunk)
         print(f"recording {', '.join(f'{t} ({types[t]})' for t in wanted)} into {out}", flush=True)
         stop_at = None if duration_s is None else time.monotonic() + duration_s
+        shown = LiveProgress("recorded", enabled=progress)
         while not stop.is_set() and (stop_at is None or time.monotonic() < stop_at):
             executor.spin_once(timeout_sec=0.05)
+            shown.update(writer.count)
+        shown.close(writer.count)
         return writer.count
     finally:
         writer.close()

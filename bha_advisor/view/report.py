@@ -30,7 +30,7 @@ import numpy as np
 
 from bha_advisor.errors import BhaAdvisorError
 from bha_advisor.io.bags import BagError, read_all, read_messages
-from bha_advisor.io.messages import ADVISORY_TYPE, WOB_TYPE, stamp_ns
+from bha_advisor.io.messages import ADVISORY_TYPE, STEERING_TYPE, WOB_TYPE, stamp_ns
 from bha_advisor.twin.advisor import AdvisoryFlag
 from bha_advisor.units import DEG_PER_RAD, DLS_COURSE_30M_M, UnitSystem, unit_system
 from bha_advisor.well.survey import minimum_curvature
@@ -113,17 +113,24 @@ ADVISORY_COLUMNS: dict[str, tuple[str, ...]] = {  # column -> message fields, fi
 }
 
 
-def bit_depths_from_bag(bag: Path) -> dict[int, float]:
-    """WOB stamp (ns) -> bit depth (m) from the replay's input bag (empty if unreadable)."""
-    out: dict[int, float] = {}
+def inputs_from_bag(bag: Path) -> tuple[dict[int, float], dict[int, float]]:
+    """WOB stamp -> bit depth (m) and steering stamp -> toolface (rad) from the input bag.
+
+    Empty maps when the bag cannot be read (the report then says what it used instead).
+    """
+    depth: dict[int, float] = {}
+    toolface: dict[int, float] = {}
     try:
         for m in read_messages(bag, topics=None):
             if m.type_name == WOB_TYPE:
                 d = m.decode()
-                out[stamp_ns(d.header.stamp)] = float(d.bit_depth_m)
+                depth[stamp_ns(d.header.stamp)] = float(d.bit_depth_m)
+            elif m.type_name == STEERING_TYPE:
+                d = m.decode()
+                toolface[stamp_ns(d.header.stamp)] = float(d.toolface_rad)
     except (BagError, OSError, ValueError):
-        return {}
-    return out
+        return {}, {}
+    return depth, toolface
 
 
 def load_tracks(advisories: Path, bag: Path | None) -> Tracks:
@@ -140,10 +147,15 @@ def load_tracks(advisories: Path, bag: Path | None) -> Tracks:
     flags = np.array([int(getattr(d, "validity_mask", 0)) for d in decoded], dtype=np.uint32)
     md = cols["bit_depth_m"].copy()
     source = "bit depth (advisory)"
-    if not np.isfinite(md).any() and bag is not None and bag.exists():
-        depth_of = bit_depths_from_bag(bag)
-        md = np.array([depth_of.get(stamp_ns(d.wob_stamp), math.nan) for d in decoded], dtype=float)
-        source = f"bit depth of the WOB sample (from {bag.name})"
+    if bag is not None and bag.exists():
+        depth_of, toolface_of = inputs_from_bag(bag)
+        if not np.isfinite(md).any():
+            md = np.array([depth_of.get(stamp_ns(d.wob_stamp), math.nan) for d in decoded], dtype=float)
+            source = f"bit depth of the WOB sample (from {bag.name})"
+        if not np.isfinite(cols["toolface_rad"]).any():
+            cols["toolface_rad"] = np.array(
+                [toolface_of.get(stamp_ns(d.force_stamp), math.nan) for d in decoded], dtype=float
+            )
     if not np.isfinite(md).any():
         md = cols["survey_md_m"].copy()
         source = "latest survey md (no bit depth available)"
@@ -253,9 +265,9 @@ def depth_tracks(t: Tracks, u: UnitSystem, out: Path) -> Section:
     if t.has("toolface_rad"):
         tw = ax.twiny()
         tw.plot(c["toolface_rad"] * DEG_PER_RAD, md, color="tab:purple", lw=0.8, ls=":")
-        tw.set_xlabel("toolface (deg)", color="tab:purple")
+        tw.set_xlabel("commanded toolface (deg)", color="tab:purple")
     else:
-        notes.append("toolface: not in the advisories (planar steering)")
+        notes.append("toolface: none commanded (planar steering, NaN toolface in the bag)")
 
     ax = axes[2]
     ax.plot(c["build"] * rate, md, color="tab:blue", lw=1, label="predicted")
@@ -346,13 +358,12 @@ def _measured_points(measured: np.ndarray, survey_md: np.ndarray) -> np.ndarray 
 
 
 def measured_turn(surveys: np.ndarray) -> np.ndarray:
-    """(md at the interval's end, right-curvature turn rate deg/30 m) per survey interval."""
+    """(md at the interval's end, turn rate d(azimuth)/ds in deg/30 m) per survey interval."""
     if len(surveys) < 2:
         return np.zeros((0, 2))
     dmd = np.diff(surveys[:, 0])
-    mean_inc = 0.5 * (surveys[1:, 1] + surveys[:-1, 1])
     dazi = np.remainder(np.diff(surveys[:, 2]) + math.pi, 2 * math.pi) - math.pi
-    rate = np.sin(mean_inc) * dazi / dmd * DEG_PER_RAD * DLS_COURSE_30M_M
+    rate = dazi / dmd * DEG_PER_RAD * DLS_COURSE_30M_M  # d(azimuth)/ds, as the model's turn rate
     return np.column_stack([surveys[1:, 0], rate])
 
 

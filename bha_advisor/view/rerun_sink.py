@@ -195,7 +195,7 @@ TRACK_TITLES = {  # view origin -> title (units in every one)
     "tracks/wob": "WOB (kN) over md (cm)",
     "tracks/force": "RSS force (kN), limits ±F max, over md (cm)",
     "tracks/build": "Build rate (deg/30 m) over md (cm)",
-    "tracks/turn": "Turn rate (deg/30 m, > 0 right) over md (cm)",
+    "tracks/turn": "Turn rate d(azimuth)/ds (deg/30 m, > 0 right) over md (cm)",
     "tracks/inclination": "Inclination (deg) over md (cm)",
     "tracks/tilt": "Bit tilt (deg) over md (cm)",
     "tracks/overgauge": "Overgauge (dimensionless) over md (cm)",
@@ -481,7 +481,9 @@ class RerunSink:
             BUILD_CAL_LO: cal - cal_sigma,
             BUILD_TARGET: a.target_build_rate_deg_per_30m,
             TURN_PREDICTED: optional(p, "turn_rate_deg_per_30m") if p else nan,
-            TURN_TARGET: optional(a, "target_turn_rate_deg_per_30m"),
+            TURN_TARGET: optional(a, "target_turn_rate_deg_per_30m")
+            if s is None or not math.isfinite(optional(s, "target_turn_deg_per_30m"))
+            else optional(s, "target_turn_deg_per_30m"),
             INC_CHORD: a.chord_inclination_rad * DEG_PER_RAD,
             INC_PROJECTED: proj,
             INC_PROJ_HI: proj + proj_sigma,
@@ -561,8 +563,7 @@ class RerunSink:
                 self._widen(BUILD_MEASURED, measured)
                 if math.isfinite(self._last_predicted):
                     self._errors.append(self._last_predicted - measured)
-            mean_inc = 0.5 * (st.inclination_rad + prev.inclination_rad)
-            turn = math.sin(mean_inc) * wrap_angle(st.azimuth_rad - prev.azimuth_rad) / dmd
+            turn = wrap_angle(st.azimuth_rad - prev.azimuth_rad) / dmd  # d(azimuth)/ds, as the model's
             r.log(TURN_MEASURED, rr.Scalars(turn * DEG_PER_RAD * DLS_COURSE_30M_M))
             self._widen(TURN_MEASURED, turn * DEG_PER_RAD * DLS_COURSE_30M_M)
         p = a.prediction
