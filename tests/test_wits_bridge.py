@@ -265,3 +265,28 @@ def test_nan_full_binary_and_truncated_stream_is_counted_never_raised(harness: H
     _, _, v = [x for x in col.bridge_status() if "end" in x[1]][-1]
     assert int(v["garbled"]) >= 51  # 50 NaN frames and the truncated one (plus what the noise held)
     assert v["frames"] == "1" and v["publish_errors"] == "0"
+
+
+def test_stdin_source_in_the_console_script(harness: Harness) -> None:
+    h = harness
+    col = Collector(h)
+    proc = subprocess.Popen([str(BRIDGE_EXE), "--ros-args", "-p", "wits.source:=file"], stdin=subprocess.PIPE,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=dict(os.environ))
+    try:
+        # the harness publishes on these topics too: wait for the bridge's own publishers
+        assert h.wait_for(lambda: h.node.count_publishers("/wob") >= 2
+                          and h.node.count_publishers("/survey") >= 2, 20.0)
+        h.spin_for(1.0)  # let the bridge's publishers match this subscriber
+        assert proc.stdin is not None
+        proc.stdin.write(rig_frames())
+        proc.stdin.flush()
+        assert h.wait_for(lambda: len(col.wob) == 2 and len(col.steer) == 1 and len(col.survey) == 1, 20.0)
+        assert proc.stdin is not None
+        proc.stdin.close()  # the end of the stream
+        assert h.wait_for(lambda: any("end" in m for _, m, _ in col.bridge_status()), 10.0)
+    finally:
+        proc.send_signal(2)
+        proc.wait(20)
+    assert proc.stderr is not None
+    err = proc.stderr.read()
+    assert proc.returncode == 0 and b"Traceback" not in err, err
