@@ -2,11 +2,15 @@
 
 Prints the offline replay rate (input messages per second, including decoding, the model
 and writing the advisories) for a synthetic bag of >= 100k messages, rosbags' AnyReader
-read + deserialize rate of the same bag, and their ratio (target >= 0.5). Best of 3.
+read + deserialize rate of the same bag, and their ratio (target >= 0.5). The two run
+interleaved, best of 3 each, timed by the wall clock and by this process's CPU time: on a
+machine shared with other jobs the CPU-time ratio is the stable one (the wall-clock ratio
+moves with the load between the runs).
 """
 
 from __future__ import annotations
 
+import os
 import sys
 import tempfile
 import time
@@ -38,31 +42,34 @@ def main() -> int:
                 type_name, d = sample_to_dict(s)
                 w.write(INPUT_TOPICS[type_name], type_name, d, s.stamp_ns)
         n = len(sim.samples)
-        t_replay = []
-        advisories = 0
+        t_replay: list[tuple[float, float]] = []
+        t_rosbags: list[tuple[float, float]] = []
+        advisories = count = 0
         for _ in range(REPEATS):
-            t0 = time.perf_counter()
+            w0, c0 = time.perf_counter(), time.process_time()
             r = replay(bag, Path(tmp) / "out", params, progress=False)
-            t_replay.append(time.perf_counter() - t0)
+            t_replay.append((time.perf_counter() - w0, time.process_time() - c0))
             advisories = r.advisories
-        t_rosbags = []
-        for _ in range(REPEATS):
-            t0 = time.perf_counter()
+            w0, c0 = time.perf_counter(), time.process_time()
             with AnyReader([bag]) as reader:
                 count = 0
                 for conn, _t, raw in reader.messages():
                     reader.deserialize(raw, conn.msgtype)
                     count += 1
-            t_rosbags.append(time.perf_counter() - t0)
-        assert count == n
-    ours = n / min(t_replay)
-    theirs = n / min(t_rosbags)
-    ratio = ours / theirs
-    print(f"bag: {n} input messages, {advisories} advisories written")
-    print(f"offline replay (decode + model + write advisories): {ours:10.0f} msg/s ({min(t_replay):.2f} s)")
-    print(f"rosbags AnyReader read + deserialize:              {theirs:10.0f} msg/s ({min(t_rosbags):.2f} s)")
-    print(f"ratio replay / rosbags: {ratio:.3f} ({'meets' if ratio >= RATIO_TARGET else 'MISSES'} "
-          f"target >= {RATIO_TARGET})")
+            t_rosbags.append((time.perf_counter() - w0, time.process_time() - c0))
+            assert count == n
+    ours = n / min(t for t, _ in t_replay)
+    theirs = n / min(t for t, _ in t_rosbags)
+    ours_cpu = n / min(c for _, c in t_replay)
+    theirs_cpu = n / min(c for _, c in t_rosbags)
+    ratio, ratio_cpu = ours / theirs, ours_cpu / theirs_cpu
+    print(f"bag: {n} input messages, {advisories} advisories written; load average {os.getloadavg()[0]:.1f}")
+    print(f"{'':52}{'wall clock':>16}{'CPU time':>16}")
+    print(f"{'offline replay (decode + model + write advisories)':<52}{ours:>12.0f}/s{ours_cpu:>14.0f}/s")
+    print(f"{'rosbags AnyReader read + deserialize':<52}{theirs:>12.0f}/s{theirs_cpu:>14.0f}/s")
+    verdict = "meets" if ratio_cpu >= RATIO_TARGET else "MISSES"
+    print(f"ratio replay / rosbags: wall {ratio:.3f}, CPU {ratio_cpu:.3f} "
+          f"({verdict} target >= {RATIO_TARGET})")
     return 0
 
 
