@@ -89,7 +89,12 @@ def test_sequential_fleet_reports_every_bag(sequential: tuple[list[Path], FleetR
     assert fleet["bags"] == 5 and fleet["failed"] == 1 and fleet["replayed"] == 4
     assert fleet["inputs"] == sum(o.summary["inputs"] for o in res.outcomes if o.summary)
     rows = {Path(r["bag"]).name: r for r in fleet["results"]}
-    assert rows["synthetic.mcap"]["scores"] == by_name["synthetic.mcap"].summary["scores"]  # type: ignore[index]
+    for name, o in by_name.items():
+        if o.ok:  # every row carries its bag's scores and calibration/hindcast blocks, as written
+            written = json.loads((Path(o.out_dir) / "summary.json").read_text())
+            assert rows[name]["scores"] == written["scores"]
+            for block in ("calibration", "hindcast"):
+                assert rows[name].get(block) == written.get(block), (name, block)
     text = (Path(res.outcomes[0].out_dir).parent / FLEET_TEXT).read_text()
     assert "notes.mcap" in text and "FAILED" in text and "damaged" in text
 
@@ -124,6 +129,22 @@ def test_process_pool_equals_sequential_and_reports_bad_paths(tmp_path: Path) ->
     assert "not an MCAP file" in str(errors[4])
     assert sorted(p.name for p in (tmp_path / "pool").iterdir()) == [
         FLEET_JSON, FLEET_TEXT, "synthetic", "volve_f9a_8in"]
+
+
+def test_a_bag_whose_own_parameters_are_bad_fails_alone(tmp_path: Path) -> None:
+    bad = tmp_path / "well_b.mcap"
+    bad.write_bytes((BAGS / "synthetic.mcap").read_bytes())
+    (tmp_path / "well_b_params.yaml").write_text("bha_advisor:\n  ros__parameters:\n    assembly:\n"
+                                                 "      length_m: -3.0\n")
+    good = tmp_path / "well_a.mcap"
+    good.write_bytes((BAGS / "synthetic.mcap").read_bytes())
+    res = run_fleet([good, bad], tmp_path / "out", params=_params, jobs=2)
+    assert res.outcomes[0].ok and not res.outcomes[1].ok
+    assert res.outcomes[1].params_path == str(tmp_path / "well_b_params.yaml")
+    assert "length_m" in str(res.outcomes[1].error) and "Traceback" not in str(res.outcomes[1].error)
+    assert (tmp_path / "out" / "well_a" / "advisories.mcap").read_bytes() == \
+        (Path(run_fleet([good], tmp_path / "ref", params=_params).outcomes[0].out_dir)
+         / "advisories.mcap").read_bytes()
 
 
 def _free_port() -> int:
