@@ -141,7 +141,8 @@ def test_a_bag_whose_own_parameters_are_bad_fails_alone(tmp_path: Path) -> None:
     res = run_fleet([good, bad], tmp_path / "out", params=_params, jobs=2)
     assert res.outcomes[0].ok and not res.outcomes[1].ok
     assert res.outcomes[1].params_path == str(tmp_path / "well_b_params.yaml")
-    assert "length_m" in str(res.outcomes[1].error) and "Traceback" not in str(res.outcomes[1].error)
+    err = str(res.outcomes[1].error)
+    assert err.startswith(f"{bad}: {tmp_path / 'well_b_params.yaml'}: ") and "length_m" in err
     assert (tmp_path / "out" / "well_a" / "advisories.mcap").read_bytes() == \
         (Path(run_fleet([good], tmp_path / "ref", params=_params).outcomes[0].out_dir)
          / "advisories.mcap").read_bytes()

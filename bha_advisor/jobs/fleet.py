@@ -29,7 +29,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from bha_advisor.errors import BhaAdvisorError
+from bha_advisor.errors import BhaAdvisorError, ConfigError
 
 FLEET_JSON = "fleet_summary.json"
 FLEET_TEXT = "fleet_summary.txt"
@@ -245,7 +245,14 @@ def replay_one(job: BagJob) -> BagOutcome:
         summary = json.loads((Path(job.out_dir) / "summary.json").read_text(encoding="utf-8"))
         del result
     except BhaAdvisorError as exc:
-        return BagOutcome(job.bag, job.out_dir, job.params_path, False, str(exc),
+        from bha_advisor.io.params import ParameterError
+
+        msg = str(exc)
+        if isinstance(exc, (ParameterError, ConfigError)) and str(job.params_path) not in msg:
+            msg = f"{job.params_path}: {msg}"  # name the parameter file the error is in
+        if job.bag not in msg:
+            msg = f"{job.bag}: {msg}"
+        return BagOutcome(job.bag, job.out_dir, job.params_path, False, msg,
                           warnings=warnings.getvalue(), elapsed_s=time.perf_counter() - t0)
     except Exception as exc:  # any other failure of one bag is reported, the fleet goes on
         return BagOutcome(job.bag, job.out_dir, job.params_path, False,
