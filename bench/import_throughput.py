@@ -1,6 +1,7 @@
 """Importer throughput: the same 13,746 Volve F-9 A log rows as CSV, LAS 2.0 and WITSML 1.4.1 log.
 
-Prints, best of 3, the rows per second of parsing + mapping to SI for each format, side by
+Prints, best of 7 interleaved runs (each round times every candidate once, so a load burst
+on a shared machine hits all of them), the rows per second of parsing + mapping to SI for each format, side by
 side with ``csv.reader`` alone on the CSV (the floor any CSV parser pays), and the ratios;
 then the time of a whole ``import_well`` (parse, time base, samples, MCAP writing) of the
 12 1/4 in section. Figures only, never pass/fail.
@@ -30,16 +31,18 @@ DATA = REPO / "tests" / "data" / "volve"
 USROP = DATA / "USROP_A_0_F-9A_depth_md_wob_rop.csv"
 XML = DATA / "F-9A_trajectory_witsml141.xml"
 VOLVE_MAP = REPO / "bags" / "volve_usrop_map.yaml"
-REPEATS = 3
+REPEATS = 7
 
 
-def best(fn: Callable[[], object]) -> float:
-    times = []
+def best_interleaved(fns: dict[str, Callable[[], object]]) -> dict[str, float]:
+    """The best time of each candidate over REPEATS rounds, one run of each per round."""
+    best = dict.fromkeys(fns, float("inf"))
     for _ in range(REPEATS):
-        t = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t)
-    return min(times)
+        for name, fn in fns.items():
+            t = time.perf_counter()
+            fn()
+            best[name] = min(best[name], time.perf_counter() - t)
+    return best
 
 
 def main() -> int:
@@ -64,22 +67,23 @@ def main() -> int:
                 + "</logData></log></logs>")
     n = len(rows)
     plain: LogMap = DEFAULT_MAP
-    floor = best(lambda: list(csv.reader(io.StringIO(csv_text))))
-    results = {
-        "CSV (csv_log + map)": best(
-            lambda: map_log(parse_csv_log(csv_text, "c", ",", lmap.null_values), lmap)),
-        "LAS 2.0 (lasio + map)": best(lambda: map_log(parse_las(las_text, "l"), plain)),
-        "WITSML log (defusedxml + map)": best(lambda: map_log(parse_log(xml_text, "x"), plain)),
-    }
-    print(f"{n} rows, best of {REPEATS}")
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / "v.mcap"
+        results = best_interleaved({
+            "floor": lambda: list(csv.reader(io.StringIO(csv_text))),
+            "CSV (csv_log + map)": lambda: map_log(parse_csv_log(csv_text, "c", ",", lmap.null_values), lmap),
+            "LAS 2.0 (lasio + map)": lambda: map_log(parse_las(las_text, "l"), plain),
+            "WITSML log (defusedxml + map)": lambda: map_log(parse_log(xml_text, "x"), plain),
+            "import": lambda: import_well(XML, USROP, out, log_map=VOLVE_MAP, md_to_m=883.0),
+        })
+    floor = results.pop("floor")
+    t_all = results.pop("import")
+    print(f"{n} rows, best of {REPEATS} interleaved rounds")
     print(f"  {'csv.reader alone':32s} {n / floor:12,.0f} rows/s")
     for name, t in results.items():
         print(f"  {name:32s} {n / t:12,.0f} rows/s   {floor / t:5.2f} x csv.reader")
-    with tempfile.TemporaryDirectory() as tmp:
-        out = Path(tmp) / "v.mcap"
-        t_all = best(lambda: import_well(XML, USROP, out, log_map=VOLVE_MAP, md_to_m=883.0))
-        print(f"  whole import of the 12 1/4 in section (7,802 WOB + 6,986 steering + 10 surveys): "
-              f"{t_all:.2f} s")
+    print(f"  whole import of the 12 1/4 in section (7,802 WOB + 6,986 steering + 10 surveys): "
+          f"{t_all:.2f} s")
     return 0
 
 

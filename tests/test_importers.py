@@ -220,3 +220,14 @@ def test_cli_malformed_map_is_exit_2(tmp_path: Path) -> None:
         str(tmp_path / "o.mcap"),
     )
     assert res.returncode == 2 and "steer_period_s" in res.stderr and "Traceback" not in res.stderr
+
+
+def test_cli_named_formats_override_detection(tmp_path: Path) -> None:
+    """--log-format las on a CSV is read as LAS (and refused clearly); --surveys-format csv on
+    the WITSML file is read as CSV (no md column)."""
+    base = ["import", "--log-map", str(VOLVE_MAP), "--out", str(tmp_path / "o.mcap")]
+    res = run_cli(*base, "--surveys", str(XML), "--log", str(USROP), "--log-format", "las")
+    assert res.returncode == 2 and "USROP_A_0_F-9A_depth_md_wob_rop.csv LAS" in res.stderr
+    res = run_cli(*base, "--surveys", str(XML), "--surveys-format", "csv", "--log", str(USROP))
+    assert res.returncode == 2 and "F-9A_trajectory_witsml141.xml column 'md'" in res.stderr
+    assert "Traceback" not in res.stderr and not (tmp_path / "o.mcap").exists()
