@@ -61,7 +61,7 @@ setup(
             "colcon-common-extensions>=0.3,<0.4",
             "websocket-client>=1.8,<2",  # the DevTools protocol, for the real-browser test
             "pillow>=10,<14",  # decode the browser screenshot
-            "hypothesis>=6.100,<7",  # property tests: WITS codec, config reader, parsers, model 3D
+            "hypothesis>=6.100,<7",  # property tests: WITS codec, config, parsers, model 3D, bags, admission
             "pyserial>=3.5,<4",  # the bridge's serial source, tested on a pseudo-terminal
             "types-defusedxml>=0.7,<0.8",
             "dask[distributed]>=2026.8,<2027",  # the fleet extra, for the LocalCluster test

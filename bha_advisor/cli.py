@@ -6,14 +6,17 @@ Units at this edge are the rig's (kN, degrees); everything inside is SI.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import math
+import os
 import sys
 from collections.abc import Sequence
 from dataclasses import asdict
 from typing import Any
 
 from bha_advisor.errors import BhaAdvisorError, InvalidInputError
+from bha_advisor.io.atomic import refuse_same_file, write_text
 from bha_advisor.io.config import CASE_STUDY_CONFIG, load_config
 from bha_advisor.model.coefficients import FORMULATIONS, UPPER_CONDITIONS
 from bha_advisor.model.dimensional import Prediction, SteeringAdvice
@@ -266,6 +269,8 @@ CASE_STUDY_INCLINATION_RAD = math.pi / 8  # theta_m of the case study
 
 
 def _case_study(args: argparse.Namespace) -> int:
+    if args.out:
+        refuse_same_file([args.config], args.out)
     cfg = load_config(args.config)
     result: dict[str, Any] = {"config": cfg.source, "inclination_rad": CASE_STUDY_INCLINATION_RAD,
                               "force_kn": list(CASE_STUDY_FORCE_KN), "tables": {}}
@@ -286,8 +291,7 @@ def _case_study(args: argparse.Namespace) -> int:
     print("The thesis's '~7.5 deg/100 ft' does not follow from its equations (MODEL.md §7);"
           " calibration against surveys closes the model-field gap.")
     if args.out:
-        with open(args.out, "w", encoding="utf-8") as fh:
-            json.dump(result, fh, indent=2)
+        write_text(args.out, json.dumps(result, indent=2))
         print(f"wrote {args.out}")
     return 0
 
@@ -304,6 +308,10 @@ def _simulate(args: argparse.Namespace) -> int:
     from bha_advisor.io.params import build_from_params
     from bha_advisor.io.simulate import SimulationSpec, simulate
 
+    outputs = (args.out, *([args.truth] if args.truth else []))
+    refuse_same_file([args.params or PARAMS_FILE], *outputs)
+    if args.truth:
+        refuse_same_file([args.out], args.truth)
     model, _ = build_from_params(_params(args.params))
     if args.survey_noise_deg is not None and args.survey_noise_deg < 0.0:
         raise InvalidInputError("survey_noise_deg", args.survey_noise_deg, ">= 0 deg")
@@ -319,8 +327,8 @@ def _simulate(args: argparse.Namespace) -> int:
             type_name, d = sample_to_dict(smp)
             w.write(INPUT_TOPICS[type_name], type_name, d, smp.stamp_ns)
     if args.truth:
-        with open(args.truth, "w", encoding="utf-8") as fh:
-            json.dump({"mismatch": spec.mismatch(), "seed": spec.seed, "samples": sim.truth}, fh)
+        write_text(args.truth, json.dumps({"mismatch": spec.mismatch(), "seed": spec.seed,
+                                           "samples": sim.truth}))
     print(f"wrote {args.out}: {len(sim.samples)} messages")
     return 0
 
@@ -333,6 +341,7 @@ def _import(args: argparse.Namespace) -> int:
     if args.params:
         model, _ = build_from_params(_params(args.params))
         force_max_n = model.force_max_n
+    refuse_same_file([p for p in (args.surveys, args.log, args.log_map, args.params) if p], args.out)
     rep = import_well(args.surveys, args.log, args.out, log_map=args.log_map,
                       surveys_format=args.surveys_format, log_format=args.log_format,
                       force_max_n=force_max_n, md_from_m=args.md_from, md_to_m=args.md_to)
@@ -397,7 +406,7 @@ def _replay(args: argparse.Namespace) -> int:
     result = replay(bag, args.out, params, progress=args.progress, rerun_path=args.rerun,
                     calibration_state=args.calibration_state)
     if args.json:
-        print(json.dumps(result.to_json()))
+        print(finite_json(result.to_json()))
     else:
         print(result.table() if args.units == "si" else _scores_in_units(result, args.units))
     written = f"{args.out}/advisories.mcap, summary.json, summary.txt"
@@ -476,7 +485,7 @@ def _predict(args: argparse.Namespace) -> int:
     p = model.predict(args.wob_kn * N_PER_KN, args.rss_force_kn * N_PER_KN,
                       _inclination_rad(args.inclination_deg), toolface)
     if args.json:
-        print(json.dumps(prediction_to_dict(p)))
+        print(finite_json(prediction_to_dict(p)))
         return 0
     rows_3d = [] if math.isnan(toolface) else [
         ("model", p.model_label),
@@ -521,7 +530,7 @@ def _steer(args: argparse.Namespace) -> int:
     s = model.steer(args.wob_kn * N_PER_KN, _inclination_rad(args.inclination_deg),
                     args.target_dls_deg_per_30m, turn)
     if args.json:
-        print(json.dumps(steering_to_dict(s)))
+        print(finite_json(steering_to_dict(s)))
         return 0
     rows_3d = [] if math.isnan(turn) else [
         ("model", s.model_label),
@@ -551,20 +560,121 @@ def _steer(args: argparse.Namespace) -> int:
     return 0
 
 
+# -- argument fixes and the top-level error wrapper ---------------------------------------------
+
+def _join_negative_values(argv: Sequence[str]) -> list[str]:
+    """``--opt -1e-1`` as ``--opt=-1e-1``: argparse takes a token like ``-1e-1`` for an option.
+
+    Only a token that parses as a number and follows a ``--long`` option without ``=`` is
+    joined; no positional argument of this CLI is a negative number.
+    """
+    out: list[str] = []
+    k = 0
+    while k < len(argv):
+        tok = argv[k]
+        nxt = argv[k + 1] if k + 1 < len(argv) else None
+        if (tok.startswith("--") and "=" not in tok and tok != "--" and nxt is not None
+                and nxt.startswith("-") and _is_number(nxt)):
+            out.append(f"{tok}={nxt}")
+            k += 2
+            continue
+        out.append(tok)
+        k += 1
+    return out
+
+
+def _is_number(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
+
+
+JSON_NULL_REASONS_MAX = 20  # reasons listed for non-finite values printed as null
+
+
+def finite_json(obj: Any) -> str:
+    """JSON text with every NaN or infinity as ``null``, each named in ``reasons``.
+
+    Strict JSON has no NaN or Infinity; a consumer must not receive them. The reasons list
+    (top level; created if absent) says which field was not finite and what it was.
+    """
+    notes: list[str] = []
+
+    def walk(v: Any, path: str) -> Any:
+        if isinstance(v, float) and not math.isfinite(v):
+            notes.append(f"{path} = {v} is not finite: printed as null")
+            return None
+        if isinstance(v, dict):
+            return {k: walk(x, f"{path}.{k}" if path else str(k)) for k, x in v.items()}
+        if isinstance(v, (list, tuple)):
+            return [walk(x, f"{path}[{i}]") for i, x in enumerate(v)]
+        return v
+
+    clean = walk(obj, "")
+    if notes and isinstance(clean, dict):
+        reasons = clean.get("reasons")
+        if not isinstance(reasons, list):
+            reasons = clean["reasons"] = []
+        reasons.extend(notes[:JSON_NULL_REASONS_MAX])
+        if len(notes) > JSON_NULL_REASONS_MAX:
+            reasons.append(f"{len(notes) - JSON_NULL_REASONS_MAX} more non-finite values printed as null")
+    return json.dumps(clean, allow_nan=False)
+
+
+ERROR_MAX_CHARS = 300  # an error line is cut here: a crafted input cannot flood the terminal
+
+
+def _one_line(text: str) -> str:
+    line = " ".join(text.split())
+    return line if len(line) <= ERROR_MAX_CHARS else line[:ERROR_MAX_CHARS] + "..."
+
+
+def _fail(message: str, status: int = EXIT_USAGE) -> int:
+    print(f"bha-advisor: error: {_one_line(message)}", file=sys.stderr)
+    return status
+
+
+def _silence_stdout() -> None:
+    """After a broken pipe: point stdout at /dev/null so the exit flush cannot fail again."""
+    with contextlib.suppress(OSError, ValueError):
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of the ``bha-advisor`` console script."""
-    args = build_parser().parse_args(argv)
+    """Entry point of the ``bha-advisor`` console script.
+
+    Every failure is one line on stderr and exit status 2 (130 on Ctrl-C): bad input,
+    unreadable or unwritable files, a closed output pipe. No traceback.
+    """
+    raw = list(sys.argv[1:] if argv is None else argv)
+    args = build_parser().parse_args(_join_negative_values(raw))
     handlers = {"predict": _predict, "steer": _steer, "case-study": _case_study, "simulate": _simulate,
                 "replay": _replay, "play": _play, "record": _record,
                 "recover": _recover, "import": _import, "wits-serve": _wits_serve, **VIEW_HANDLERS,
                 "calibrate": _calibrate}
     try:
-        return handlers[args.command](args)
+        status = handlers[args.command](args)
+        sys.stdout.flush()  # a closed pipe shows here, not in the interpreter's exit
+        return status
     except BhaAdvisorError as exc:
-        print(f"bha-advisor: error: {exc}", file=sys.stderr)
-        return EXIT_USAGE
+        return _fail(str(exc))
     except KeyboardInterrupt:
         return 130
+    except BrokenPipeError:
+        _silence_stdout()
+        return _fail("output pipe closed (broken pipe)")
+    except OSError as exc:
+        where = f"{exc.filename}: " if exc.filename else ""
+        return _fail(f"{where}{exc.strerror or exc}")
+    except UnicodeDecodeError as exc:
+        return _fail(f"input is not valid {exc.encoding} text (byte offset {exc.start}: {exc.reason})")
+    except (OverflowError, RecursionError, MemoryError) as exc:
+        return _fail(f"input too large or too deeply nested: {type(exc).__name__}: {exc}")
+    except Exception as exc:  # the last line of defence: one line, never a traceback
+        return _fail(f"unexpected {type(exc).__name__}: {exc}")
 
 
 if __name__ == "__main__":

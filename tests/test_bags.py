@@ -157,7 +157,17 @@ def test_damaged_bag_keeps_the_readable_part_and_names_the_offset() -> None:
     assert "damaged.mcap" in str(rep.damage) and str(rep.damage.offset) in str(rep.damage)
     good, _ = read_all(BAGS / "synthetic.mcap")
     assert 0.5 * len(good) < len(msgs) < len(good)
-    assert [m.data for m in msgs] == [m.data for m in good[: len(msgs)]]  # nothing readable lost
+    # Nothing readable lost: the 5,083 messages before the bad chunk (bags/README.md), then,
+    # the framing being intact, the chunks after it up to the truncation at 90 %.
+    before = sum(1 for m in msgs if m.offset < rep.damage.offset)
+    assert before == 5083
+    assert [m.data for m in msgs[:before]] == [m.data for m in good[:before]]
+    after = [m.data for m in msgs[before:]]
+    start = next(k for k in range(before, len(good)) if good[k].data == after[0])
+    assert 0 < start - before < 400  # only the bad chunk (16 KiB, about 245 messages) is missing
+    assert after == [m.data for m in good[start:start + len(after)]]
+    assert rep.damaged_regions == 2 and rep.skipped == 0  # the bad chunk and the truncation
+    assert "EndOfFile" in rep.damages[1].reason
 
 
 def test_truncated_bag_and_recover(tmp_path: Path) -> None:

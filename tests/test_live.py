@@ -49,7 +49,12 @@ def test_recorder_killed_with_sigkill_loses_at_most_the_last_chunk(tmp_path: Pat
         h.close()
         if rec.poll() is None:
             rec.kill()
-    msgs, rep = read_all(out)
+    # The bag grows in a temporary file beside --out, renamed onto it only when the recording
+    # ends: after SIGKILL, --out does not exist and the temporary holds what was flushed.
+    assert not out.exists()
+    (partial,) = tmp_path.glob(".rec.mcap.*.tmp")
+    assert str(partial) in rec.stdout.read() if rec.stdout else False  # the recorder named it
+    msgs, rep = read_all(partial)
     assert not rep.complete and rep.damage is not None  # no footer: killed mid-write
     values = [m.decode().wob_n for m in msgs]
     assert values == [1e5 + k for k in range(len(values))]  # an exact prefix, in order
@@ -57,7 +62,7 @@ def test_recorder_killed_with_sigkill_loses_at_most_the_last_chunk(tmp_path: Pat
     assert len(values) >= sent - PUBLISH_HZ * FLUSH_PERIOD_S - 5, (len(values), sent)
     fixed = tmp_path / "fixed.mcap"
     res = subprocess.run(
-        [str(CLI), "recover", str(out), "--out", str(fixed)],
+        [str(CLI), "recover", str(partial), "--out", str(fixed)],
         capture_output=True,
         text=True,
         timeout=60,

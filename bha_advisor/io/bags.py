@@ -13,27 +13,29 @@ before it is kept. :func:`recover` rewrites the readable part into a clean bag.
 
 from __future__ import annotations
 
+import os
 import re
 import sys
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import IO, Any
+from typing import IO, Any, cast
 
-from mcap.exceptions import McapError
-from mcap.records import Channel, Chunk, Footer, Message, Schema
+from mcap.records import Channel, Chunk, Message, Schema
 from mcap.stream_reader import StreamReader, breakup_chunk
 from mcap.writer import CompressionType
 from mcap.writer import Writer as McapWriter
-from mcap_ros2._dynamic import generate_dynamic
+from mcap_ros2.decoder import DecoderFactory
 
 from bha_advisor.errors import BhaAdvisorError
+from bha_advisor.io.atomic import AtomicFile, OutputError, refuse_same_file
 from bha_advisor.io.cdr import compile_encoder
 
 PROFILE = "ros2"
 MESSAGE_ENCODING = "cdr"
 SCHEMA_ENCODING = "ros2msg"
 SEPARATOR = "=" * 80
+MCAP_MAGIC = b"\x89MCAP0\r\n"
 LIBRARY = "bha_advisor"
 DEFAULT_CHUNK_BYTES = 256 * 1024  # bytes of messages per chunk before it is written
 _PRIMITIVES = {"bool", "byte", "char", "float32", "float64", "int8", "uint8", "int16", "uint16", "int32",
@@ -162,29 +164,48 @@ def decode(type_name: str, data: bytes, text: str | None = None) -> Any:
     """The message decoded from CDR bytes (attributes like an rclpy message)."""
     c = _codec(type_name, text)
     if c.decode is None:
-        c.decode = generate_dynamic(type_name, c.text)[type_name]
+        schema = Schema(id=1, name=type_name, encoding=SCHEMA_ENCODING, data=c.text.encode("utf-8"))
+        decoder = DecoderFactory().decoder_for(MESSAGE_ENCODING, schema)  # mcap-ros2-support's public API
+        if decoder is None:
+            raise BagError(f"mcap-ros2-support has no decoder for {type_name} ({SCHEMA_ENCODING}, "
+                           f"{MESSAGE_ENCODING})")
+        c.decode = decoder
     return c.decode(data)
 
 
 class BagWriter:
-    """Write a ROS 2 MCAP bag. Use as a context manager, or call :meth:`close`.
+    """Write a ROS 2 MCAP bag atomically. Use as a context manager, or call :meth:`close`.
+
+    Messages go to a temporary file beside ``path`` (:attr:`partial`); :meth:`close` finishes
+    the bag and renames it onto ``path``, :meth:`abort` (or leaving the ``with`` block by an
+    exception) removes it, so ``path`` is never half-written and an existing file stays until
+    the new one is complete.
 
     Args:
         path: Output file; an existing file is not overwritten unless ``overwrite``.
         chunk_bytes: Message bytes per chunk before it is written out.
         compression: "zstd", "lz4" or "none".
+        inputs: Files this bag is made from; writing onto one of them is refused.
     """
 
     def __init__(self, path: str | Path, *, chunk_bytes: int = DEFAULT_CHUNK_BYTES,
-                 compression: str = "zstd", overwrite: bool = True) -> None:
+                 compression: str = "zstd", overwrite: bool = True,
+                 inputs: tuple[str | Path, ...] = ()) -> None:
         self.path = Path(path)
         if self.path.exists() and not overwrite:
             raise BagError(f"{self.path} exists already, not overwriting.")
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._fh: IO[bytes] = open(self.path, "wb")
         comp = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none": CompressionType.NONE}
         if compression not in comp:
             raise BagError(f"compression {compression!r}: allowed zstd, lz4, none")
+        refuse_same_file(inputs, self.path)
+        try:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise OutputError(f"{self.path}: cannot create its directory: {exc.strerror}") from None
+        self._file = AtomicFile(self.path, "wb")
+        self.partial = self._file.partial
+        self._fh = cast(IO[bytes], self._file.file)
+        self._chunk_bytes = chunk_bytes
         self._w = McapWriter(self._fh, chunk_size=chunk_bytes, compression=comp[compression])
         self._w.start(profile=PROFILE, library=LIBRARY)
         self._schemas: dict[str, int] = {}
@@ -226,28 +247,47 @@ class BagWriter:
         self.write_raw(topic, type_name, encode(type_name, message), log_time_ns)
 
     def flush_chunk(self) -> None:
-        """Write the open chunk out now and flush the file (bounds what a crash can lose)."""
-        finalize = getattr(self._w, "_Writer__finalize_chunk", None)  # mcap < 2 has no public call
-        if finalize is not None:
-            finalize()
-        self._fh.flush()
+        """Write the open chunk out now and flush the file (bounds what a crash can lose).
+
+        ``mcap.writer.Writer.flush`` (public since mcap 1.6, which setup.py requires) finishes
+        the chunk in progress and flushes the stream.
+        """
+        if not self._closed:
+            self._w.flush()  # type: ignore[no-untyped-call]
 
     def close(self) -> None:
+        """Finish the bag and rename it onto :attr:`path`."""
         if not self._closed:
             self._closed = True
-            self._w.finish()  # type: ignore[no-untyped-call]
-            self._fh.close()
+            try:
+                self._w.finish()  # type: ignore[no-untyped-call]
+            except BaseException:
+                self._file.discard()
+                raise
+            self._file.commit()
+
+    def abort(self) -> None:
+        """Drop what was written; :attr:`path` stays as it was."""
+        if not self._closed:
+            self._closed = True
+            self._file.discard()
 
     def __enter__(self) -> BagWriter:
         return self
 
-    def __exit__(self, *exc: object) -> None:
-        self.close()
+    def __exit__(self, exc_type: type[BaseException] | None, *exc: object) -> None:
+        if exc_type is None:
+            self.close()
+        else:
+            self.abort()
 
 
 @dataclass(frozen=True)
 class BagMessage:
-    """One message read from a bag: the raw CDR bytes, decoded on demand."""
+    """One message read from a bag: the raw CDR bytes, decoded on demand.
+
+    ``offset`` is the byte offset of the record holding it (the message, or its chunk).
+    """
 
     topic: str
     type_name: str
@@ -255,28 +295,116 @@ class BagMessage:
     publish_time_ns: int
     data: bytes
     schema: str
+    offset: int = 0
 
     def decode(self) -> Any:
         return decode(self.type_name, self.data, self.schema)
 
 
+@dataclass(frozen=True)
+class SkippedMessage:
+    """A message left out of a read: where it was, on which topic, and why."""
+
+    path: str
+    offset: int
+    topic: str
+    reason: str
+
+    def __str__(self) -> str:
+        return f"{self.path}: skipped a message on {self.topic} at byte offset {self.offset}: {self.reason}"
+
+
+MAX_KEPT_WARNINGS = 20  # damages and skipped messages kept as examples; all are counted
+MAX_CHUNK_UNCOMPRESSED_BYTES = 1 << 30  # a chunk claiming more than 1 GiB is damage, not data
+_TYPE_NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_]*/msg/[A-Za-z][A-Za-z0-9_]*$")
+
+
 @dataclass
 class BagReadReport:
-    """What a read found: message count, topics, and the damage if any."""
+    """What a read found: messages, topics, damage and skipped messages.
+
+    ``damage`` is the first damaged region (a record or chunk that cannot be read);
+    ``damages`` keeps up to MAX_KEPT_WARNINGS of them and ``damaged_regions`` counts all.
+    ``skipped`` counts the messages left out because they cannot be used (unknown channel or
+    schema, not CDR, not a ``pkg/msg/Name`` type, or not decodable), with examples.
+    """
 
     path: str
     messages: int = 0
     topics: dict[str, str] = field(default_factory=dict)
     damage: BagDamage | None = None
     complete: bool = False
+    damages: list[BagDamage] = field(default_factory=list)
+    damaged_regions: int = 0
+    skipped: int = 0
+    skipped_examples: list[SkippedMessage] = field(default_factory=list)
+
+    def add_damage(self, offset: int, reason: str) -> BagDamage:
+        d = BagDamage(self.path, offset, reason)
+        if self.damage is None:
+            self.damage = d
+        self.damaged_regions += 1
+        if len(self.damages) < MAX_KEPT_WARNINGS:
+            self.damages.append(d)
+        return d
+
+    def skip(self, offset: int, topic: str, reason: str) -> SkippedMessage:
+        w = SkippedMessage(self.path, offset, topic, reason)
+        self.skipped += 1
+        if len(self.skipped_examples) < MAX_KEPT_WARNINGS:
+            self.skipped_examples.append(w)
+        return w
+
+    def warnings(self) -> list[str]:
+        """One line per kept damage and skipped message, and a count of those not kept."""
+        out = [str(d) for d in self.damages] + [str(w) for w in self.skipped_examples]
+        more = (self.damaged_regions - len(self.damages)) + (self.skipped - len(self.skipped_examples))
+        if more > 0:
+            out.append(f"{self.path}: {more} more damaged regions or skipped messages not listed")
+        return out
+
+
+class _CountingFile:
+    """A read-only file wrapper that counts the bytes handed out (the damage offset)."""
+
+    def __init__(self, fh: IO[bytes]) -> None:
+        self._fh = fh
+        self.count = 0
+
+    def read(self, n: int = -1) -> bytes:
+        data = self._fh.read(n)
+        self.count += len(data)
+        return data
+
+
+def why(exc: BaseException) -> str:
+    """``Type: message`` of an exception, the message cut to 200 characters."""
+    text = str(exc).strip()
+    text = text if len(text) <= 200 else text[:200] + "..."
+    name = type(exc).__name__
+    if name == "error":  # struct.error, zlib.error: name the module
+        name = f"{type(exc).__module__}.error"
+    return f"{name}: {text}" if text else name
+
+
+def _chunk_records(chunk: Chunk) -> list[Any]:
+    if chunk.uncompressed_size > MAX_CHUNK_UNCOMPRESSED_BYTES:
+        raise BagError(f"chunk claims {chunk.uncompressed_size} uncompressed bytes "
+                       f"(limit {MAX_CHUNK_UNCOMPRESSED_BYTES})")
+    return breakup_chunk(chunk, validate_crc=True)
 
 
 def read_messages(path: str | Path, report: BagReadReport | None = None,
                   topics: set[str] | None = None) -> Iterator[BagMessage]:
-    """Yield the messages of a bag in file order; stop cleanly at damage.
+    """Yield the messages of a bag in file order; tolerate damage and crafted records.
 
-    A truncated file or a corrupt chunk ends the iteration; ``report.damage`` then names the
-    byte offset and the cause, and ``report.complete`` stays False.
+    Whatever the mcap reader raises inside a damaged record ends the read there (the record
+    framing is lost); a chunk that fails its CRC or cannot be decompressed or parsed is
+    skipped and the read goes on with the next record. Each becomes a :class:`BagDamage`
+    with its byte offset in ``report``; ``report.complete`` is True only for an undamaged
+    file read to its footer. Messages that cannot be used (no or unknown schema or channel,
+    an encoding other than ``cdr``, a type name that is not ``pkg/msg/Name``) are skipped
+    and counted in ``report`` with their topic and offset.
 
     Raises:
         BagError: the file cannot be opened or is not an MCAP file at all.
@@ -285,34 +413,36 @@ def read_messages(path: str | Path, report: BagReadReport | None = None,
     rep = report if report is not None else BagReadReport(str(p))
     try:
         fh = open(p, "rb")
+        size = os.fstat(fh.fileno()).st_size
     except OSError as exc:
         raise BagError(f"{p}: cannot be opened: {exc.strerror}") from None
     with fh:
-        reader = StreamReader(fh, emit_chunks=True, validate_crcs=True)
-        stream = reader._stream  # ReadDataStream: its byte count gives the damage offset
+        if fh.read(len(MCAP_MAGIC)) != MCAP_MAGIC:
+            raise BagError(f"{p}: not an MCAP file (no MCAP magic at the start)")
+        fh.seek(0)
+        counted = _CountingFile(fh)
+        reader = StreamReader(counted, emit_chunks=True, validate_crcs=True,  # type: ignore[arg-type]
+                              record_size_limit=max(size, 1))
         schemas: dict[int, Schema] = {}
         channels: dict[int, Channel] = {}
-        offset = 0
         records = reader.records
         while True:
-            offset = stream.count
+            offset = counted.count
             try:
                 record = next(records)
             except StopIteration:
-                rep.complete = True
+                rep.complete = rep.damage is None
                 return
-            except (McapError, ValueError, EOFError, OSError, KeyError) as exc:
-                if offset == 0:
-                    raise BagError(f"{p}: not an MCAP file ({type(exc).__name__}: {exc})") from None
-                rep.damage = BagDamage(str(p), offset, f"{type(exc).__name__}: {exc}".strip(": "))
+            except Exception as exc:  # whatever the reader raises inside a damaged record
+                rep.add_damage(max(offset, len(MCAP_MAGIC)), why(exc))
                 return
             inner: list[Any]
             if isinstance(record, Chunk):
                 try:
-                    inner = breakup_chunk(record, validate_crc=True)
-                except Exception as exc:  # corrupt/undecompressable chunk: stop here
-                    rep.damage = BagDamage(str(p), offset, f"corrupt chunk: {type(exc).__name__}: {exc}")
-                    return
+                    inner = _chunk_records(record)
+                except Exception as exc:  # a corrupt chunk: skip it, the framing is intact
+                    rep.add_damage(offset, f"corrupt chunk: {why(exc)}")
+                    continue
             else:
                 inner = [record]
             for r in inner:
@@ -320,20 +450,48 @@ def read_messages(path: str | Path, report: BagReadReport | None = None,
                     schemas[r.id] = r
                 elif isinstance(r, Channel):
                     channels[r.id] = r
-                    if r.schema_id in schemas:
-                        rep.topics[r.topic] = schemas[r.schema_id].name
+                    sc = schemas.get(r.schema_id)
+                    if sc is not None:
+                        rep.topics[r.topic] = sc.name
                 elif isinstance(r, Message):
-                    ch = channels.get(r.channel_id)
-                    if ch is None:
-                        continue
-                    sc = schemas[ch.schema_id]
-                    if topics is not None and ch.topic not in topics:
-                        continue
-                    rep.messages += 1
-                    yield BagMessage(ch.topic, sc.name, r.log_time, r.publish_time, r.data,
-                                     sc.data.decode("utf-8"))
-                elif isinstance(r, Footer):
-                    pass
+                    m = _checked(rep, offset, r, channels, schemas, topics)
+                    if m is not None:
+                        rep.messages += 1
+                        yield m
+
+
+def _checked(rep: BagReadReport, offset: int, r: Message, channels: dict[int, Channel],
+             schemas: dict[int, Schema], topics: set[str] | None) -> BagMessage | None:
+    """The message as a BagMessage, or None (skipped and counted) if it cannot be used."""
+    ch = channels.get(r.channel_id)
+    if ch is None:
+        rep.skip(offset, f"<channel {r.channel_id}>", f"unknown channel id {r.channel_id}")
+        return None
+    if topics is not None and ch.topic not in topics:
+        return None
+    sc = schemas.get(ch.schema_id)
+    problem = ""
+    if sc is None:
+        problem = ("no schema (schema id 0)" if ch.schema_id == 0
+                   else f"unknown schema id {ch.schema_id}")
+    elif ch.message_encoding != MESSAGE_ENCODING:
+        problem = f"message encoding {ch.message_encoding!r} (only {MESSAGE_ENCODING!r} is read)"
+    elif sc.encoding != SCHEMA_ENCODING:
+        problem = f"schema encoding {sc.encoding!r} (only {SCHEMA_ENCODING!r} is read)"
+    elif not _TYPE_NAME.match(sc.name):
+        problem = f"type name {sc.name[:80]!r} is not pkg/msg/Name"
+    if not problem and sc is not None:
+        try:
+            text = sc.data.decode("utf-8")
+        except UnicodeDecodeError:
+            problem = "schema text is not UTF-8"
+        else:
+            if not text.strip():
+                problem = "empty schema text"
+    if problem or sc is None:
+        rep.skip(offset, ch.topic, problem)
+        return None
+    return BagMessage(ch.topic, sc.name, r.log_time, r.publish_time, r.data, text, offset)
 
 
 def read_all(path: str | Path) -> tuple[list[BagMessage], BagReadReport]:
@@ -344,9 +502,20 @@ def read_all(path: str | Path) -> tuple[list[BagMessage], BagReadReport]:
 
 
 def recover(src: str | Path, dst: str | Path) -> BagReadReport:
-    """Copy every readable message of a damaged bag into a clean bag at ``dst``."""
+    """Copy every usable message of a damaged bag into a clean bag at ``dst``.
+
+    A message is copied when its record is readable and it decodes with its own schema;
+    the others are skipped and counted in the report. ``dst`` is written atomically and may
+    not be ``src``.
+    """
     rep = BagReadReport(str(src))
-    with BagWriter(dst) as w:
+    with BagWriter(dst, inputs=(src,)) as w:
         for m in read_messages(src, rep):
+            try:
+                m.decode()
+            except Exception as exc:  # a crafted payload or schema: whatever the decoder raises
+                rep.skip(m.offset, m.topic, f"cannot be decoded as {m.type_name}: {why(exc)}")
+                rep.messages -= 1
+                continue
             w.write_raw(m.topic, m.type_name, m.data, m.log_time_ns, m.publish_time_ns, m.schema)
     return rep

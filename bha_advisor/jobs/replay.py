@@ -10,6 +10,7 @@ parameters with their sigma and the honest score of the twin (MODEL.md §10).
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import struct
@@ -21,7 +22,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, TextIO
 
+from bha_advisor.io.atomic import atomic_dir, refuse_same_file, staged_path
 from bha_advisor.io.bags import BagReadReport, BagWriter, read_messages
+from bha_advisor.io.bags import why as _why
 from bha_advisor.io.calibration_state import CalibrationStateError, assembly_hash, load_state, write_state
 from bha_advisor.io.messages import (
     ADVISORY_TYPE,
@@ -77,6 +80,8 @@ class ReplayResult:
     status: dict[str, int] = field(default_factory=dict)
     intervals: list[IntervalScore] = field(default_factory=list)
     damage: str | None = None
+    skipped: int = 0  # messages left out: unknown channel/schema, not CDR, or not decodable
+    warnings: list[str] = field(default_factory=list)  # damages and skipped messages (bounded)
     elapsed_s: float = 0.0
     inputs: int = 0
     calibration: dict[str, Any] = field(default_factory=dict)
@@ -113,6 +118,8 @@ class ReplayResult:
             "flags": self.flags,
             "status": self.status,
             "damage": self.damage,
+            "skipped_messages": self.skipped,
+            "warnings": self.warnings,
             "scores": self.scores(),
             "intervals": [
                 {
@@ -139,6 +146,8 @@ class ReplayResult:
         )
         if self.damage:
             lines.append(f"WARNING: {self.damage}; replay continued from the readable part")
+        if self.skipped:
+            lines.append(f"WARNING: {self.skipped} messages skipped (unusable records; see summary.json)")
         if self.flags:
             lines.append(
                 "flags (advisories raising each): "
@@ -197,10 +206,13 @@ def load_inputs(
             if key not in fast:
                 fast[key] = sample_decoder(*key)
             dec = fast[key]
-            try:  # bulk-friendly struct decode of the known layouts; else the generic decoder
-                samples.append(dec(m.data) if dec is not None else conv(m.decode()))
-            except (struct.error, UnicodeDecodeError):
-                samples.append(conv(m.decode()))
+            try:
+                try:  # bulk-friendly struct decode of the known layouts; else the generic decoder
+                    samples.append(dec(m.data) if dec is not None else conv(m.decode()))
+                except (struct.error, UnicodeDecodeError):
+                    samples.append(conv(m.decode()))
+            except Exception as exc:  # a crafted payload or schema: whatever the decoder raises
+                report.skip(m.offset, m.topic, f"cannot be decoded as {m.type_name}: {_why(exc)}")
     samples.sort(key=lambda s: s.stamp_ns)
     return samples, counts
 
@@ -238,6 +250,9 @@ def calibration_blocks(twin: SurveyAssimilator, mode: str) -> tuple[dict[str, An
             hindcast.summarize(twin.hindcasts))
 
 
+SUMMARY_NAME = "summary.json"  # written last: its presence marks a complete replay folder
+
+
 def replay(
     bag: str | Path,
     out_dir: str | Path,
@@ -257,10 +272,46 @@ def replay(
     a warning on ``stream``, when corrupt or of another assembly: the prior is used);
     with ``state_out``, write the final calibration state there.
 
+    Everything is written into a temporary folder beside ``out_dir`` and swapped in when the
+    replay has succeeded (:func:`bha_advisor.io.atomic.atomic_dir`), so a replay that fails
+    halfway leaves the previous results as they were; the Rerun recording is renamed into
+    place likewise. The bag is never overwritten.
+
     Raises:
         BagError: the bag cannot be opened or is not MCAP at all.
         ParameterError: a bad parameter set.
+        OutputError: an output would be the bag, or cannot be written.
     """
+    out = Path(out_dir)
+    owned = [advisories_name, SUMMARY_NAME, "summary.txt"]
+    refuse_same_file((bag,), *(out / n for n in owned), *(p for p in (rerun_path, state_out) if p is not None))
+    rerun_inside = rerun_path is not None and Path(rerun_path).resolve().parent == out.resolve()
+    if rerun_inside:
+        owned.append(Path(str(rerun_path)).name)
+    with contextlib.ExitStack() as stack:
+        tmp = stack.enter_context(atomic_dir(out, owned, commit_last=SUMMARY_NAME))
+        rr: Path | None = None
+        if rerun_path is not None:
+            rr = tmp / Path(rerun_path).name if rerun_inside else stack.enter_context(staged_path(rerun_path))
+        return _replay_into(bag, tmp, params, progress=progress, stream=stream,
+                            advisories_name=advisories_name, rerun_path=rr,
+                            calibration_state=calibration_state, state_out=state_out)
+    raise AssertionError("unreachable")  # pragma: no cover  (mypy: ExitStack may swallow)
+
+
+def _replay_into(
+    bag: str | Path,
+    out_dir: str | Path,
+    params: dict[str, Any] | None = None,
+    *,
+    progress: bool | None = None,
+    stream: TextIO = sys.stderr,
+    advisories_name: str = "advisories.mcap",
+    rerun_path: str | Path | None = None,
+    calibration_state: str | Path | None = None,
+    state_out: str | Path | None = None,
+) -> ReplayResult:
+    """The replay proper, writing into ``out_dir`` (the staging folder of :func:`replay`)."""
     t0 = time.perf_counter()
     values = {**defaults(), **(params or {})}
     model, settings = build_from_params(params or {})
@@ -277,6 +328,11 @@ def replay(
     report = BagReadReport(str(bag))
     samples, counts = load_inputs(bag, report)
     result = ReplayResult(bag=str(bag), messages=dict(counts), inputs=len(samples))
+    result.skipped = report.skipped
+    result.warnings = report.warnings()
+    for w in result.warnings:
+        if report.damage is None or w != str(report.damage):
+            stream.write(f"bha-advisor replay: warning: {w}\n")
     if report.damage is not None:
         result.damage = str(report.damage)
         stream.write(
@@ -343,7 +399,7 @@ def replay(
     if state_out is not None:
         write_state(state_out, advisor.twin.state, key)
     result.elapsed_s = time.perf_counter() - t0
-    (out / "summary.json").write_text(json.dumps(result.to_json(), indent=2, allow_nan=True))
+    (out / SUMMARY_NAME).write_text(json.dumps(result.to_json(), indent=2, allow_nan=True))
     (out / "summary.txt").write_text(result.table() + "\n")
     return result
 

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import importlib
 import math
+import re
 import signal
 import sys
 import threading
@@ -31,17 +32,38 @@ DISCOVERY_POLL_S = 0.05  # s between graph polls while waiting for topics or sub
 MAX_SLEEP_S = 0.1  # s: the longest sleep between messages, so a stop request is seen quickly
 
 
+# The message packages play and record may import: bha_advisor's own and the ROS 2 common
+# interfaces of the Jazzy wheels. A bag's schema name or a graph's topic type is untrusted
+# input, so no other module is ever imported because of one.
+KNOWN_MESSAGE_PACKAGES = frozenset({
+    "bha_advisor_msgs", "builtin_interfaces", "std_msgs", "diagnostic_msgs", "geometry_msgs",
+    "sensor_msgs", "nav_msgs", "rcl_interfaces", "rosgraph_msgs", "std_srvs", "trajectory_msgs",
+    "visualization_msgs", "shape_msgs", "actionlib_msgs", "stereo_msgs",
+})
+_TYPE_NAME = re.compile(r"^(?P<pkg>[a-z][a-z0-9_]*)/msg/(?P<name>[A-Z][A-Za-z0-9]*)$")
+
+
 def message_class(type_name: str) -> Any:
-    """The generated Python class of ``pkg/msg/Name``.
+    """The generated Python class of ``pkg/msg/Name``, for a package of KNOWN_MESSAGE_PACKAGES.
 
     Raises:
-        BagError: the package is not importable (not built into this environment).
+        BagError: the name is not ``pkg/msg/Name``, the package is not a known message
+            package, or it is not importable (not built into this environment).
     """
-    pkg, _, name = type_name.split("/")
+    m = _TYPE_NAME.match(type_name)
+    if m is None:
+        raise BagError(f"message type {type_name[:80]!r} is not pkg/msg/Name")
+    pkg, name = m["pkg"], m["name"]
+    if pkg not in KNOWN_MESSAGE_PACKAGES:
+        raise BagError(f"message type {type_name}: package {pkg!r} is not a known message package "
+                       f"(known: {', '.join(sorted(KNOWN_MESSAGE_PACKAGES))})")
     try:
-        return getattr(importlib.import_module(f"{pkg}.msg"), name)
+        cls = getattr(importlib.import_module(f"{pkg}.msg"), name)
     except (ImportError, AttributeError):
         raise BagError(f"message type {type_name} is not available in this environment") from None
+    if not hasattr(cls, "_TYPE_SUPPORT") and not hasattr(type(cls), "_TYPE_SUPPORT"):
+        raise BagError(f"message type {type_name}: {pkg}.msg.{name} is not a generated message class")
+    return cls
 
 
 def qos_for(topic: str, type_name: str) -> QoSProfile:
@@ -182,13 +204,17 @@ def record(topics: Iterable[str], out: str | Path, *, duration_s: float | None =
     Raises:
         BagError: a topic's type cannot be found within the discovery timeout.
     """
+    if not (math.isfinite(flush_period_s) and flush_period_s > 0.0):
+        raise BagError(f"--flush-period {flush_period_s:g}: must be a finite number of seconds > 0")
+    if duration_s is not None and not (math.isfinite(duration_s) and duration_s >= 0.0):
+        raise BagError(f"--duration {duration_s:g}: must be a finite number of seconds >= 0")
     wanted = [t if t.startswith("/") else f"/{t}" for t in topics]
     stop = _stop_event()
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     node = Node("bha_advisor_recorder")
     executor = SingleThreadedExecutor()
     executor.add_node(node)
-    writer = BagWriter(out, chunk_bytes=64 * 1024)
+    writer: BagWriter | None = None
     try:
         types: dict[str, str] = {}
         end = time.monotonic() + discovery_timeout_s
@@ -201,24 +227,31 @@ def record(topics: Iterable[str], out: str | Path, *, duration_s: float | None =
         missing = [t for t in wanted if t not in types]
         if missing:
             raise BagError(f"no publisher of {', '.join(missing)} found within {discovery_timeout_s:g} s")
+        classes = {topic: message_class(type_name) for topic, type_name in types.items()}
+        # Only now, with every topic found: the bag grows in a temporary file beside ``out``
+        # and replaces it when the recording ends; ``out`` is untouched until then.
+        w = writer = BagWriter(out, chunk_bytes=64 * 1024)
         for topic, type_name in types.items():
-            cls = message_class(type_name)
 
             def on_raw(data: bytes, topic: str = topic, type_name: str = type_name) -> None:
-                writer.write_raw(topic, type_name, data, time.time_ns())
+                w.write_raw(topic, type_name, data, time.time_ns())
 
-            node.create_subscription(cls, topic, on_raw, _matching_qos(node, topic), raw=True)
-        node.create_timer(flush_period_s, writer.flush_chunk)
-        print(f"recording {', '.join(f'{t} ({types[t]})' for t in wanted)} into {out}", flush=True)
+            node.create_subscription(classes[topic], topic, on_raw, _matching_qos(node, topic), raw=True)
+        node.create_timer(flush_period_s, w.flush_chunk)
+        print(f"recording {', '.join(f'{t} ({types[t]})' for t in wanted)} into {out} "
+              f"(in progress: {w.partial}; recover it from there after a crash)", flush=True)
         stop_at = None if duration_s is None else time.monotonic() + duration_s
         shown = LiveProgress("recorded", enabled=progress)
         while not stop.is_set() and (stop_at is None or time.monotonic() < stop_at):
             executor.spin_once(timeout_sec=0.05)
-            shown.update(writer.count)
-        shown.close(writer.count)
-        return writer.count
+            shown.update(w.count)
+        shown.close(w.count)
+        executor.shutdown()  # no callback may write while the bag is finished
+        w.close()
+        return w.count
     finally:
-        writer.close()
+        if writer is not None:
+            writer.abort()  # a no-op after close(); drops a bag that failed part-way
         executor.shutdown()
         node.destroy_node()
         rclpy.try_shutdown()

@@ -1,0 +1,263 @@
+"""Atomic file and directory writers: a temporary in the same directory, renamed on success.
+
+Every output of bha_advisor goes through these, so a failed or interrupted command never
+leaves a half-written file where a good one was, and never overwrites its own input:
+
+- :func:`atomic_file` yields a file object on ``.<name>.<random>.tmp`` beside the target;
+  on a clean exit the data is flushed, fsynced and ``os.replace``-d onto the target (atomic
+  on POSIX within one file system); on an exception the temporary is removed and the target
+  is untouched.
+- :func:`atomic_dir` yields a temporary directory beside the target folder; on success it is
+  swapped in. A target that holds only files the writer owns is replaced as a whole (renamed
+  aside, the new one renamed in, the old one removed). A target that also holds other files
+  (``--out .``) is never deleted: the new files are moved in one by one with ``os.replace``,
+  the ``commit_last`` file (a summary) removed first and moved in last, so a reader never
+  sees a new result beside an old summary.
+- :func:`refuse_same_file` raises when an output would be one of the inputs (also through a
+  symlink or a hard link).
+
+Pure standard library; no ROS, no file formats.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import shutil
+import tempfile
+from collections.abc import Iterable, Iterator
+from pathlib import Path
+from typing import IO, Any, Literal
+
+from bha_advisor.errors import BhaAdvisorError
+
+TMP_SUFFIX = ".tmp"
+
+
+class OutputError(BhaAdvisorError):
+    """An output cannot be written (names the path and the cause), or would overwrite an input."""
+
+
+def _describe(exc: OSError) -> str:
+    return exc.strerror or type(exc).__name__
+
+
+def _umask() -> int:
+    old = os.umask(0)
+    os.umask(old)
+    return old
+
+
+def _parent(target: Path) -> Path:
+    parent = target.parent
+    if not parent.exists():
+        raise OutputError(f"{target}: cannot write: directory {parent} does not exist")
+    if not parent.is_dir():
+        raise OutputError(f"{target}: cannot write: {parent} is not a directory")
+    return parent
+
+
+def _same(a: Path, b: Path) -> bool:
+    try:
+        if a.resolve() == b.resolve():
+            return True
+        return a.exists() and b.exists() and os.path.samefile(a, b)
+    except OSError:
+        return False
+
+
+def refuse_same_file(inputs: Iterable[str | Path], *outputs: str | Path) -> None:
+    """Raise :class:`OutputError` if an output is one of the inputs.
+
+    Compares resolved paths (symlinks followed) and, for existing files, device and inode
+    (hard links).
+    """
+    for i in inputs:
+        for o in outputs:
+            if _same(Path(i), Path(o)):
+                raise OutputError(f"{o}: the output is the input {i}; refusing to overwrite it")
+
+
+class AtomicFile:
+    """A file being written atomically (see :func:`atomic_file`); usable outside a ``with``.
+
+    ``partial`` is the temporary's path while open. :meth:`commit` renames it onto ``target``;
+    :meth:`discard` removes it.
+    """
+
+    def __init__(self, target: str | Path, mode: Literal["wb", "w"] = "wb",
+                 encoding: str | None = None) -> None:
+        self.target = Path(target)
+        if self.target.is_dir():
+            raise OutputError(f"{self.target}: cannot write: it is a directory")
+        parent = _parent(self.target)
+        try:
+            fd, name = tempfile.mkstemp(prefix=f".{self.target.name}.", suffix=TMP_SUFFIX, dir=parent)
+        except OSError as exc:
+            raise OutputError(f"{self.target}: cannot write in {parent}: {_describe(exc)}") from None
+        self.partial = Path(name)
+        try:
+            os.chmod(fd, 0o666 & ~_umask())  # the mode a plain open() would give
+        except OSError:
+            pass  # some file systems (e.g. /proc-like) refuse chmod; the mode is cosmetic
+        self.file: IO[bytes] | IO[str]
+        if mode == "wb":
+            self.file = os.fdopen(fd, "wb")
+        else:
+            self.file = os.fdopen(fd, "w", encoding=encoding or "utf-8", newline="")
+        self.done = False
+
+    def commit(self) -> None:
+        """Flush, fsync and rename the temporary onto the target."""
+        if self.done:
+            return
+        self.done = True
+        try:
+            self.file.flush()
+            os.fsync(self.file.fileno())
+            self.file.close()
+            os.replace(self.partial, self.target)
+        except OSError as exc:
+            self._remove()
+            raise OutputError(f"{self.target}: cannot write: {_describe(exc)}") from None
+
+    def discard(self) -> None:
+        """Close and remove the temporary; the target stays as it was."""
+        if self.done:
+            return
+        self.done = True
+        with contextlib.suppress(OSError):
+            self.file.close()
+        self._remove()
+
+    def _remove(self) -> None:
+        with contextlib.suppress(OSError):
+            self.partial.unlink()
+
+
+@contextlib.contextmanager
+def atomic_file(target: str | Path, mode: Literal["wb", "w"] = "wb") -> Iterator[IO[Any]]:
+    """A context manager yielding a file whose content replaces ``target`` on a clean exit.
+
+    Mode ``"w"`` is UTF-8 text. On an exception the temporary is removed, ``target`` untouched.
+
+    Raises:
+        OutputError: the directory is missing, not writable, or the target is a directory.
+    """
+    f = AtomicFile(target, mode)
+    try:
+        yield f.file
+    except BaseException:
+        f.discard()
+        raise
+    f.commit()
+
+
+def write_bytes(target: str | Path, data: bytes) -> None:
+    """Write ``data`` to ``target`` atomically."""
+    with atomic_file(target, "wb") as fh:
+        fh.write(data)
+
+
+def write_text(target: str | Path, text: str) -> None:
+    """Write UTF-8 ``text`` to ``target`` atomically."""
+    with atomic_file(target, "w") as fh:
+        fh.write(text)
+
+
+def _swap_dir(tmp: Path, target: Path, owned: frozenset[str], commit_last: str | None) -> None:
+    if not target.exists():
+        os.rename(tmp, target)
+        return
+    if not target.is_dir():
+        raise OutputError(f"{target}: cannot write the output folder: it is a file")
+    present = set(os.listdir(target))
+    if present <= owned:  # only our own earlier outputs: swap the whole folder
+        old = Path(tempfile.mkdtemp(prefix=f".{target.name}.old.", dir=target.parent))
+        os.rename(target, old / target.name)
+        try:
+            os.rename(tmp, target)
+        except OSError:
+            os.rename(old / target.name, target)
+            raise
+        shutil.rmtree(old, ignore_errors=True)
+        return
+    # Foreign files in the folder: never delete them. Summary out first, in last.
+    names = sorted(os.listdir(tmp), key=lambda n: (n == commit_last, n))
+    if commit_last is not None:
+        with contextlib.suppress(FileNotFoundError):
+            (target / commit_last).unlink()
+    for n in names:
+        dst = target / n
+        if dst.is_dir() and not (tmp / n).is_dir():
+            raise OutputError(f"{dst}: cannot write: it is a directory")
+        os.replace(tmp / n, dst)
+    shutil.rmtree(tmp, ignore_errors=True)
+
+
+@contextlib.contextmanager
+def atomic_dir(target: str | Path, owned: Iterable[str], commit_last: str | None = None) -> Iterator[Path]:
+    """Yield a temporary directory beside ``target``; swap it in on a clean exit.
+
+    Args:
+        target: The output folder (created if missing; its parent must exist or is created).
+        owned: File names this writer produces. A target holding only these is replaced whole.
+        commit_last: The file that marks a complete result (moved in last, removed first).
+
+    Raises:
+        OutputError: the folder cannot be written.
+    """
+    t = Path(target)
+    owned_set = frozenset(owned)
+    try:
+        t.parent.mkdir(parents=True, exist_ok=True)
+        if t.exists() and not t.is_dir():
+            raise OutputError(f"{t}: cannot write the output folder: it is a file")
+        tmp = Path(tempfile.mkdtemp(prefix=f".{t.name}.", suffix=TMP_SUFFIX, dir=t.parent))
+    except OSError as exc:
+        raise OutputError(f"{t}: cannot create the output folder: {_describe(exc)}") from None
+    try:
+        yield tmp
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    try:
+        _swap_dir(tmp, t, owned_set, commit_last)
+    except OSError as exc:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise OutputError(f"{t}: cannot write the output folder: {_describe(exc)}") from None
+
+
+@contextlib.contextmanager
+def staged_path(target: str | Path) -> Iterator[Path]:
+    """Yield a temporary path beside ``target`` for a library that writes a file itself.
+
+    On a clean exit the file at the temporary path is renamed onto ``target``; on an
+    exception (or if nothing was written there) it is removed and ``target`` is untouched.
+
+    Raises:
+        OutputError: the directory is missing or not writable, or the target is a directory.
+    """
+    t = Path(target)
+    if t.is_dir():
+        raise OutputError(f"{t}: cannot write: it is a directory")
+    parent = _parent(t)
+    try:
+        fd, name = tempfile.mkstemp(prefix=f".{t.name}.", suffix=TMP_SUFFIX, dir=parent)
+    except OSError as exc:
+        raise OutputError(f"{t}: cannot write in {parent}: {_describe(exc)}") from None
+    os.close(fd)
+    tmp = Path(name)
+    try:
+        yield tmp
+    except BaseException:
+        with contextlib.suppress(OSError):
+            tmp.unlink()
+        raise
+    try:
+        os.chmod(tmp, 0o666 & ~_umask())
+        os.replace(tmp, t)
+    except OSError as exc:
+        with contextlib.suppress(OSError):
+            tmp.unlink()
+        raise OutputError(f"{t}: cannot write: {_describe(exc)}") from None
