@@ -21,6 +21,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Any, cast
 
+from mcap.reader import SeekingReader
 from mcap.records import Channel, Chunk, Message, Schema
 from mcap.stream_reader import StreamReader, breakup_chunk
 from mcap.writer import CompressionType
@@ -394,6 +395,23 @@ def _chunk_records(chunk: Chunk) -> list[Any]:
     return breakup_chunk(chunk, validate_crc=True)
 
 
+def _summary_records(fh: IO[bytes], size: int) -> tuple[dict[int, Schema], dict[int, Channel]]:
+    """Schemas and channels of the summary section, if the file has an intact one.
+
+    They let the messages of later chunks be read when the chunk that first defined their
+    channel is damaged. A missing or damaged summary gives nothing (the data section's own
+    records are used as read).
+    """
+    try:
+        fh.seek(0)
+        summary = SeekingReader(fh, record_size_limit=max(size, 1)).get_summary()
+    except Exception:  # a truncated or damaged tail: no summary to help
+        return {}, {}
+    if summary is None:
+        return {}, {}
+    return dict(summary.schemas), dict(summary.channels)
+
+
 def read_messages(path: str | Path, report: BagReadReport | None = None,
                   topics: set[str] | None = None) -> Iterator[BagMessage]:
     """Yield the messages of a bag in file order; tolerate damage and crafted records.
@@ -419,12 +437,11 @@ def read_messages(path: str | Path, report: BagReadReport | None = None,
     with fh:
         if fh.read(len(MCAP_MAGIC)) != MCAP_MAGIC:
             raise BagError(f"{p}: not an MCAP file (no MCAP magic at the start)")
+        schemas, channels = _summary_records(fh, size)
         fh.seek(0)
         counted = _CountingFile(fh)
         reader = StreamReader(counted, emit_chunks=True, validate_crcs=True,  # type: ignore[arg-type]
                               record_size_limit=max(size, 1))
-        schemas: dict[int, Schema] = {}
-        channels: dict[int, Channel] = {}
         records = reader.records
         while True:
             offset = counted.count
