@@ -341,7 +341,6 @@ def _import(args: argparse.Namespace) -> int:
     if args.params:
         model, _ = build_from_params(_params(args.params))
         force_max_n = model.force_max_n
-    refuse_same_file([p for p in (args.surveys, args.log, args.log_map, args.params) if p], args.out)
     rep = import_well(args.surveys, args.log, args.out, log_map=args.log_map,
                       surveys_format=args.surveys_format, log_format=args.log_format,
                       force_max_n=force_max_n, md_from_m=args.md_from, md_to_m=args.md_to)
