@@ -284,7 +284,8 @@ def replay(
     """
     out = Path(out_dir)
     owned = [advisories_name, SUMMARY_NAME, "summary.txt"]
-    refuse_same_file((bag,), *(out / n for n in owned), *(p for p in (rerun_path, state_out) if p is not None))
+    extra = [p for p in (rerun_path, state_out) if p is not None]
+    refuse_same_file((bag,), *(out / n for n in owned), *extra)
     rerun_inside = rerun_path is not None and Path(rerun_path).resolve().parent == out.resolve()
     if rerun_inside:
         owned.append(Path(str(rerun_path)).name)
