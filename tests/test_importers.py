@@ -36,14 +36,23 @@ def test_witsml_trajectory_of_f9a_parses_every_station() -> None:
     assert max(st.inclination_rad for st in s.stations) / RAD_PER_DEG == pytest.approx(59.1, abs=0.05)
 
 
-def test_witsml_and_csv_surveys_agree_to_the_csv_rounding() -> None:
-    """The CSV is the XML converted to degrees with 6 decimals: they agree to that rounding."""
-    x, c = read_surveys(XML), read_surveys(SURVEY_CSV)
-    assert len(x.stations) == len(c.stations)
+@pytest.mark.parametrize(
+    ("well", "stations", "max_inc_deg"), [("F-4", 87, 55.2), ("F-7", 42, 9.5), ("F-9A", 25, 59.1)]
+)
+def test_witsml_and_csv_surveys_agree_to_the_csv_rounding(
+    well: str, stations: int, max_inc_deg: float
+) -> None:
+    """The three raw Volve WITSML trajectories; the CSVs are the XML converted to degrees with
+    6 decimals (SOURCE.md gives the station counts and maximum inclinations)."""
+    x = read_surveys(DATA / f"{well}_trajectory_witsml141.xml")
+    c = read_surveys(DATA / f"{well}_trajectory.csv")
+    assert len(x.stations) == len(c.stations) == stations and x.azimuth_reference == "true north"
+    assert max(s.inclination_rad for s in x.stations) / RAD_PER_DEG == pytest.approx(max_inc_deg, abs=0.05)
     for a, b in zip(x.stations, c.stations, strict=True):
         assert abs(a.md_m - b.md_m) <= 5.1e-7
         assert abs(a.inclination_rad - b.inclination_rad) / RAD_PER_DEG <= 5.1e-7
-        assert abs(a.azimuth_rad - b.azimuth_rad) / RAD_PER_DEG <= 5.1e-7
+        d_azi = math.remainder(a.azimuth_rad - b.azimuth_rad, 2 * math.pi)
+        assert abs(d_azi) / RAD_PER_DEG <= 5.1e-7
 
 
 @pytest.mark.parametrize(
