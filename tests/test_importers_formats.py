@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from bha_advisor.errors import InvalidInputError
+from bha_advisor.io.atomic import OutputError
 from bha_advisor.io.bags import read_all
 from bha_advisor.io.importers.importer import import_well, read_log, read_surveys
 from bha_advisor.io.importers.mapping import DEFAULT_MAP, map_log
@@ -426,8 +427,8 @@ def test_a_time_base_of_years_is_refused_not_written(tmp_path: Path) -> None:
 
 
 def test_out_folder_or_unwritable_is_a_clear_error(tmp_path: Path) -> None:
-    with pytest.raises(InvalidInputError, match="it is a folder"):
+    with pytest.raises(OutputError, match="is a directory"):
         import_well(XML, USROP, tmp_path, log_map=VOLVE_MAP)
     (tmp_path / "file").write_text("x")
-    with pytest.raises(InvalidInputError, match="a writable path"):
+    with pytest.raises(OutputError, match="cannot"):
         import_well(XML, USROP, tmp_path / "file" / "o.mcap", log_map=VOLVE_MAP)

@@ -29,8 +29,6 @@ At equal stamps the order is WOB, steering, survey (1 ns and 2 ns offsets).
 from __future__ import annotations
 
 import math
-import os
-import tempfile
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -233,28 +231,14 @@ def build_samples(surveys: SurveyList, log: LogChannels, lmap: LogMap, *, md_fro
                                  time_base, steering, used, skipped)
 
 
-def write_bag_atomic(samples: list[Sample], out: Path) -> None:
-    """Write the samples into ``out`` through a temporary file in the same folder + os.replace.
+def write_bag_atomic(samples: list[Sample], out: Path, inputs: tuple[str | Path, ...] = ()) -> None:
+    """Write the samples into ``out``: :class:`BagWriter` writes a temporary file beside it
+    (:mod:`bha_advisor.io.atomic`) and renames it when complete, and refuses ``inputs``.
 
     Raises:
-        InvalidInputError: ``out`` is a folder or cannot be written.
+        OutputError: ``out`` is a folder, cannot be written, or is one of ``inputs``.
     """
-    if out.is_dir():
-        raise InvalidInputError("--out", str(out), "a file path", "it is a folder")
-    try:
-        out.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp_name = tempfile.mkstemp(prefix=f".{out.name}.", suffix=".tmp", dir=out.parent)
-    except OSError as exc:
-        raise InvalidInputError("--out", str(out), "a writable path", exc.strerror or str(exc)) from None
-    os.close(fd)
-    tmp = Path(tmp_name)
-    try:
-        with BagWriter(tmp) as w:
-            for s in samples:
-                type_name, d = sample_to_dict(s)
-                w.write(INPUT_TOPICS[type_name], type_name, d, s.stamp_ns)
-        os.replace(tmp, out)
-    except OSError as exc:
-        raise InvalidInputError("--out", str(out), "a writable path", exc.strerror or str(exc)) from None
-    finally:
-        tmp.unlink(missing_ok=True)
+    with BagWriter(out, inputs=inputs) as w:
+        for s in samples:
+            type_name, d = sample_to_dict(s)
+            w.write(INPUT_TOPICS[type_name], type_name, d, s.stamp_ns)

@@ -82,6 +82,7 @@ def import_well(surveys: str | Path, log: str | Path, out: str | Path, *, log_ma
         InvalidInputError: any bad input, naming the file and the field; ``out`` equal to an
             input (never overwritten).
         ConfigError: a malformed log map.
+        OutputError: ``out`` cannot be written.
     """
     out_p = Path(out)
     for name, src in (("surveys", surveys), ("log", log), ("log map", log_map)):
@@ -93,5 +94,5 @@ def import_well(surveys: str | Path, log: str | Path, out: str | Path, *, log_ma
     channels = map_log(read_log(log, log_format, lmap), lmap)
     samples, report = build_samples(stations, channels, lmap, md_from_m=md_from_m, md_to_m=md_to_m,
                                     force_max_n=force_max_n)
-    write_bag_atomic(samples, out_p)
+    write_bag_atomic(samples, out_p, tuple(p for p in (surveys, log, log_map) if p is not None))
     return report
