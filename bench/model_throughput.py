@@ -1,13 +1,18 @@
 """Model throughput against numpy's memory roofline, measured in the same run.
 
 Prints:
-  1. points/s of solve_dimensionless over 10^6 points (every one of its 11 numeric
-     arguments a distinct 10^6 float64 array; gamma0/gamma2 at their default 0);
+  1. points/s of solve_dimensionless over 10^6 points in three cases, each with 11 distinct
+     10^6 float64 input arrays (gamma0/gamma2 at their default 0):
+     a. every argument varying, theta_m given (the sine computed inside);
+     b. the same with sin(theta_m) given instead (``sin_theta_m=``);
+     c. a fleet: 50 assemblies in runs of 20,000 points (the geometry arrays constant within
+        a run, so the geometry terms are computed once per assembly), sin(theta_m) given;
   2. points/s of the roofline: read 12 float64 arrays of 10^6 and write one (a 12-term sum
      accumulated in place, the cheapest numpy way to touch that memory);
-  3. the ratio (target >= 1/3);
+  3. each case's ratio to the roofline (target >= 1/3);
   4. microseconds for one scalar dimensional prediction (target <= 20 us).
-Best of N repetitions for each figure (least disturbed by the machine).
+The cases and the roofline are interleaved, best of N repetitions each (least disturbed by
+the other jobs of a shared machine).
 """
 
 from __future__ import annotations
@@ -22,19 +27,11 @@ from bha_advisor.io.config import CASE_STUDY_CONFIG, load_config
 from bha_advisor.model import solve_dimensionless
 
 N_POINTS = 10**6
-REPEATS = 7
+REPEATS = 9
 SCALAR_CALLS = 20000
 RATIO_TARGET = 1.0 / 3.0
 SCALAR_TARGET_US = 20.0
-
-
-def best_of(fn: Callable[[], object], repeats: int = REPEATS) -> float:
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return min(times)
+FLEET_ASSEMBLIES = 50
 
 
 def main() -> None:
@@ -45,9 +42,12 @@ def main() -> None:
     k4 = rng.uniform(0.0, 0.25, n)
     k3 = 1.0 - k1 - k2 - k4
     lam = k4 + rng.uniform(0.0, 1.0, n) * k3
-    args = [k1, k2, k3, k4, lam, rng.uniform(1, 100, n), rng.uniform(1e-3, 1.5, n),
-            rng.uniform(0.5, 60, n), rng.uniform(3, 400, n), rng.uniform(-3, 3, n),
-            rng.uniform(0, math.pi, n)]
+    geometry = [k1, k2, k3, k4, lam]
+    point = [rng.uniform(1, 100, n), rng.uniform(1e-3, 1.5, n), rng.uniform(0.5, 60, n),
+             rng.uniform(3, 400, n), rng.uniform(-3, 3, n)]
+    theta = rng.uniform(0, math.pi, n)
+    sin_theta = np.sin(theta)
+    fleet = [np.repeat(g[:FLEET_ASSEMBLIES], n // FLEET_ASSEMBLIES) for g in geometry]
     roof_inputs = [rng.uniform(0, 1, n) for _ in range(12)]
     out = np.empty(n)
 
@@ -56,35 +56,41 @@ def main() -> None:
         for a in roof_inputs[2:]:
             np.add(out, a, out=out)
 
-    def solve() -> None:
-        solve_dimensionless(*args)
-
-    solve()
-    roofline()
-    t_solve = best_of(solve)
-    t_roof = best_of(roofline)
-    ratio = t_roof / t_solve
+    cases: dict[str, Callable[[], object]] = {
+        "a. all varying, theta_m given": lambda: solve_dimensionless(*geometry, *point, theta),
+        "b. all varying, sin(theta_m) given": lambda: solve_dimensionless(
+            *geometry, *point, None, sin_theta_m=sin_theta),
+        f"c. {FLEET_ASSEMBLIES} assemblies in runs, sin given": lambda: solve_dimensionless(
+            *fleet, *point, None, sin_theta_m=sin_theta),
+    }
+    best = dict.fromkeys(["roofline", *cases], math.inf)
+    for _ in range(REPEATS):
+        for name, fn in [("roofline", roofline), *cases.items()]:
+            t0 = time.perf_counter()
+            fn()
+            best[name] = min(best[name], time.perf_counter() - t0)
 
     model = load_config(CASE_STUDY_CONFIG).build_model()
     wob, force, inc = 147e3, 5e3, math.pi / 8
-    model.predict(wob, force, inc)
-
-    def scalar() -> None:
+    t_scalar = math.inf
+    for _ in range(5):
+        t0 = time.perf_counter()
         for _ in range(SCALAR_CALLS):
             model.predict(wob, force, inc)
+        t_scalar = min(t_scalar, time.perf_counter() - t0)
+    t_scalar_us = t_scalar / SCALAR_CALLS * 1e6
 
-    t_scalar_us = best_of(scalar, 5) / SCALAR_CALLS * 1e6
-
-    print(f"solve_dimensionless, {n:.0e} points (11 array args): {n / t_solve / 1e6:8.2f} M points/s "
-          f"({t_solve * 1e3:.1f} ms)")
-    print(f"numpy roofline, read 12 x {n:.0e} f64 + write 1:      {n / t_roof / 1e6:8.2f} M points/s "
+    t_roof = best.pop("roofline")
+    print(f"numpy roofline, read 12 x {n:.0e} f64 + write 1:  {n / t_roof / 1e6:8.2f} M points/s "
           f"({t_roof * 1e3:.1f} ms)")
-    status = "meets" if ratio >= RATIO_TARGET else "MISSES"
-    print(f"ratio solve / roofline:                              {ratio:8.3f}   "
-          f"({status} target >= {RATIO_TARGET:.3f})")
+    for name, t in best.items():
+        ratio = t_roof / t
+        status = "meets" if ratio >= RATIO_TARGET else "MISSES"
+        print(f"solve_dimensionless {name:<38s} {n / t / 1e6:8.2f} M points/s ({t * 1e3:6.1f} ms)"
+              f"  ratio {ratio:.3f} ({status} >= {RATIO_TARGET:.3f})")
     status = "meets" if t_scalar_us <= SCALAR_TARGET_US else "MISSES"
-    print(f"one scalar dimensional prediction:                   {t_scalar_us:8.2f} us "
-          f"({status} target <= {SCALAR_TARGET_US:g} us)")
+    print(f"one scalar dimensional prediction: {t_scalar_us:8.2f} us ({status} target <= "
+          f"{SCALAR_TARGET_US:g} us)")
 
 
 if __name__ == "__main__":

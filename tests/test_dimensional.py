@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import math
 import re
 import typing
@@ -255,3 +256,24 @@ def test_options_checked_in_one_place(kwargs: dict[str, object], needle: str) ->
             StationaryModel(CFG.assembly, CFG.bit, **kwargs)  # type: ignore[arg-type]
     assert FORMULATIONS == typing.get_args(Formulation)
     assert UPPER_CONDITIONS == typing.get_args(UpperCondition)
+
+
+def test_grouped_geometry_equals_per_point_solve() -> None:
+    """Runs of one assembly (constant blocks reuse that assembly's terms) give the same bits as
+    the per-point solve, across block boundaries and in mixed blocks."""
+    rng = np.random.default_rng(21)
+    runs = [5000, 12000, 3000, BLOCK_SIZE]
+    geoms = []
+    for _ in runs:
+        k1, k2, k4 = rng.uniform(0.05, 0.3), rng.uniform(0.0, 0.2), rng.uniform(0.0, 0.2)
+        k3 = 1 - k1 - k2 - k4
+        geoms.append((k1, k2, k3, k4, k4 + rng.uniform(0, 1) * k3))
+    g = [np.repeat([geo[i] for geo in geoms], runs) for i in range(5)]
+    n = sum(runs)
+    rest = [rng.uniform(1, 100, n), rng.uniform(1e-3, 1.5, n), rng.uniform(0.5, 60, n),
+            rng.uniform(3, 400, n), rng.uniform(-3, 3, n), rng.uniform(0, math.pi, n)]
+    for upper, formulation in itertools.product(("blocked", "free"), ("consistent", "thesis")):
+        sol = solve_dimensionless(*g, *rest, upper=upper, formulation=formulation)
+        for i in [*range(0, n, 331), 4999, 5000, 8191, 8192, n - 1]:
+            one = solve_dimensionless(*(float(a[i]) for a in g + rest), upper=upper, formulation=formulation)
+            assert (sol.kappa[i], sol.beta[i]) == (one.kappa, one.beta), (i, upper, formulation)

@@ -177,3 +177,75 @@ def test_unknown_model_options() -> None:
         StationaryModel(ASM, BIT, formulation="printed")
     with pytest.raises(InvalidInputError, match="upper"):
         StationaryModel(ASM, BIT, upper="hinged")
+
+
+# The blocked solve validates each block while it is in cache and runs the exact validation of
+# every input only on a failure: the error must name the same field, value and index as the
+# exact validation, wherever the bad element sits (first block, a later block, the last one).
+BIG = (3, 7000)  # 21,000 points: three blocks of BLOCK_SIZE, a 2-D index in the message
+
+
+def _big(over: dict[str, float], flat_index: int) -> dict[str, object]:
+    kw: dict[str, object] = {k: np.full(BIG, v) for k, v in GOOD.items()}
+    for name, value in over.items():
+        arr = np.array(kw[name], dtype=float)
+        arr.reshape(-1)[flat_index] = value
+        kw[name] = arr
+    return kw
+
+
+@pytest.mark.parametrize("name", list(GOOD))
+@pytest.mark.parametrize("bad", [math.nan, math.inf, -math.inf])
+@pytest.mark.parametrize("flat_index", [0, 9000, 20999])
+def test_blocked_validation_names_the_element(name: str, bad: float, flat_index: int) -> None:
+    with pytest.raises(InvalidInputError) as info:
+        call(**_big({name: bad}, flat_index))
+    idx = np.unravel_index(flat_index, BIG)
+    assert info.value.field == name and "finite" in info.value.allowed
+    assert f"index ({idx[0]}, {idx[1]})" in str(info.value)
+
+
+@pytest.mark.parametrize(("name", "value", "field"), [
+    ("eta", -1.0, "eta"), ("chi", -1e-3, "chi"), ("pi_c", -0.5, "pi_c"), ("upsilon", 0.0, "upsilon"),
+    ("k2", -0.01, "k2"), ("k1", 0.0, "k1"), ("lam", 0.05, "lam"), ("k3", 0.6, "k1+k2+k3+k4"),
+])
+@pytest.mark.parametrize("flat_index", [5, 16400])
+def test_blocked_rules_name_the_element(name: str, value: float, field: str, flat_index: int) -> None:
+    with pytest.raises(InvalidInputError) as info:
+        call(**_big({name: value}, flat_index))
+    assert info.value.field == field
+    assert str(flat_index % BIG[1] if name not in ("lam", "k3") else "index") in str(info.value)
+
+
+@pytest.mark.parametrize("name", ["k1", "k3", "lam"])
+def test_one_assembly_block_with_bad_geometry_names_the_index(name: str) -> None:
+    bad = {"k1": -0.01, "k3": 0.7, "lam": 0.9}[name]
+    kw: dict[str, object] = {k: np.full(20000, v) for k, v in GOOD.items()}
+    geometry = np.array(kw[name])
+    geometry[8192:] = bad  # the second block is one (bad) assembly
+    kw[name] = geometry
+    with pytest.raises(InvalidInputError) as info:
+        call(**kw)
+    assert "index (8192,)" in str(info.value)
+
+
+def test_sin_theta_given_equals_theta_and_is_checked() -> None:
+    rng = np.random.default_rng(8)
+    theta = rng.uniform(0.0, math.pi, 20000)
+    args = [np.full(20000, v) for v in list(GOOD.values())[:10]]
+    args[9] = rng.uniform(-3, 3, 20000)
+    a = solve_dimensionless(*args, theta)
+    b = solve_dimensionless(*args, None, sin_theta_m=np.sin(theta))
+    assert np.array_equal(a.kappa, b.kappa) and np.array_equal(a.beta, b.beta)
+    one = solve_dimensionless(*(float(x[7]) for x in args), None, sin_theta_m=math.sin(theta[7]))
+    assert (one.kappa, one.beta) == (a.kappa[7], a.beta[7])
+    s = np.sin(theta)
+    s[12345] = 1.5
+    with pytest.raises(InvalidInputError, match=r"sin_theta_m = 1\.5.*index \(12345,\)"):
+        solve_dimensionless(*args, None, sin_theta_m=s)
+    with pytest.raises(InvalidInputError, match="sin_theta_m"):
+        solve_dimensionless(*args, None, sin_theta_m=-1.01)
+    with pytest.raises(InvalidInputError, match="exactly one of theta_m and sin_theta_m"):
+        solve_dimensionless(*args, theta, sin_theta_m=s)
+    with pytest.raises(InvalidInputError, match="exactly one of theta_m and sin_theta_m"):
+        solve_dimensionless(*args, None)

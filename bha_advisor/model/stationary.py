@@ -77,16 +77,22 @@ def factorise(terms: MatrixTerms, eta: Num, chi: Num, pi_c: Num, upsilon: Num) -
     return Factorisation(a, b, c, d, det)
 
 
-def solve_factored(m: Factorisation, nb: Num, nk: Num) -> tuple[Num, Num]:
+def solve_factored(m: Factorisation, nb: Num, nk: Num,
+                   out: tuple[np.ndarray, np.ndarray] | None = None) -> tuple[Num, Num]:
     """(kappa, beta) = M^-1 (nb, nk) by Cramer's rule; floats or arrays.
 
     The same arithmetic for floats and arrays, so that the vectorised solve equals the scalar
-    prediction bit for bit. ``nb`` and ``nk`` are not modified.
+    prediction bit for bit. ``nb`` and ``nk`` are not modified. With ``out`` (two arrays of
+    the broadcast shape) the results are written there.
     """
-    kappa = m.mbb * nk
+    if out is None:
+        kappa = m.mbb * nk
+        beta = m.mkk * nb
+    else:
+        kappa = np.multiply(m.mbb, nk, out=out[0])
+        beta = np.multiply(m.mkk, nb, out=out[1])
     kappa -= m.mkb * nb
     kappa /= m.det
-    beta = m.mkk * nb
     b = m.mbk
     if not (isinstance(b, float) and b == 0.0):
         beta -= b * nk
@@ -96,7 +102,7 @@ def solve_factored(m: Factorisation, nb: Num, nk: Num) -> tuple[Num, Num]:
 
 def solve_core(
     terms: MatrixTerms, eta: Num, chi: Num, pi_c: Num, upsilon: Num, phi: Num, sin_theta: Num,
-    gamma0: Num = 0.0, gamma2: Num = 0.0,
+    gamma0: Num = 0.0, gamma2: Num = 0.0, out: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> tuple[Num, Num]:
     """Solve the 2x2 system for (kappa, beta); inputs trusted, floats or arrays.
 
@@ -113,7 +119,7 @@ def solve_core(
         nk += gamma0
     nb += terms.fr * phi
     nk += terms.mr * phi
-    return solve_factored(m, nb, nk)
+    return solve_factored(m, nb, nk, out)
 
 
 def _first_bad(name: str, x: np.ndarray, bad: np.ndarray, allowed: str, detail: str = "",
@@ -146,7 +152,7 @@ def _is_finite_fast(x: np.ndarray) -> bool:
 
 
 def validate_dimensionless(args: dict[str, np.ndarray], first_stabilizer: bool) -> None:
-    """Elementwise rules that need no arithmetic between arguments.
+    """Elementwise rules that need no arithmetic between arguments (of those present).
 
     Every input finite; k_i >= 0; k1 > 0 with a first stabilizer; eta, chi, Pi_c >= 0;
     Upsilon > 0. The geometry identities are checked by :func:`validate_geometry`.
@@ -158,14 +164,14 @@ def validate_dimensionless(args: dict[str, np.ndarray], first_stabilizer: bool) 
         if not _is_finite_fast(x):
             _first_bad(name, x, ~np.isfinite(x), "a finite number")
     for name in ("k1", "k2", "k3", "k4", "eta", "chi", "pi_c"):
-        x = args[name]
-        if float(np.min(x)) < 0.0:
-            _first_bad(name, x, x < 0.0, ">= 0", "negative length" if name[0] == "k" else "")
-    k1 = args["k1"]
-    if first_stabilizer and float(np.min(k1)) <= 0.0:
+        y = args.get(name)
+        if y is not None and float(np.min(y)) < 0.0:
+            _first_bad(name, y, y < 0.0, ">= 0", "negative length" if name[0] == "k" else "")
+    k1 = args.get("k1")
+    if k1 is not None and first_stabilizer and float(np.min(k1)) <= 0.0:
         _first_bad("k1", k1, k1 <= 0.0, "> 0 with a first stabilizer", "first_stabilizer=True")
-    ups = args["upsilon"]
-    if float(np.min(ups)) <= 0.0:
+    ups = args.get("upsilon")
+    if ups is not None and float(np.min(ups)) <= 0.0:
         _first_bad("upsilon", ups, ups <= 0.0, "> 0 (stiffness EI/(w ell^3))")
 
 
@@ -200,6 +206,7 @@ def solve_dimensionless(
     k1: Any, k2: Any, k3: Any, k4: Any, lam: Any, eta: Any, chi: Any, pi_c: Any,
     upsilon: Any, phi: Any, theta_m: Any, *, gamma0: Any = 0.0, gamma2: Any = 0.0,
     upper: str = "blocked", first_stabilizer: bool = True, formulation: str = "consistent",
+    sin_theta_m: Any = None,
 ) -> StationarySolution:
     """Stationary borehole curvature and penetration inclination (MODEL.md §4).
 
@@ -212,11 +219,13 @@ def solve_dimensionless(
         pi_c: Pi_c = Pi - Gamma1, WOB taken by cutting (>= 0).
         upsilon: Dimensionless stiffness EI/(w ell^3) (> 0).
         phi: Dimensionless actuator force F/(w ell), > 0 toward the low side.
-        theta_m: BHA chord inclination from vertical (rad).
+        theta_m: BHA chord inclination from vertical (rad); None when ``sin_theta_m`` is given.
         gamma0, gamma2: Bit-rock offsets Gamma0, Gamma2 (0 in the thesis).
         upper: "blocked" or "free" upper-stabilizer rotation.
         first_stabilizer: Whether the first (near-bit) stabilizer exists.
         formulation: "consistent" (default) or "thesis" (printed closed forms).
+        sin_theta_m: sin(theta_m) in [-1, 1], when the caller has it (saves the sine, about
+            a fifth of the time); give it or ``theta_m``, not both.
 
     Returns:
         A StationarySolution with ``kappa``, ``beta`` and ``psi``.
@@ -226,24 +235,82 @@ def solve_dimensionless(
             non-finite input, invalid geometry or a negative resistance/stiffness/WOB.
     """
     form, up, first = check_options(formulation, upper, first_stabilizer)
-    raw = (k1, k2, k3, k4, lam, eta, chi, pi_c, upsilon, phi, theta_m, gamma0, gamma2)
-    arrays = {n: np.asarray(v, dtype=np.float64) for n, v in zip(_ARG_NAMES, raw, strict=False)}
-    validate_dimensionless(arrays, first)
+    if (theta_m is None) == (sin_theta_m is None):
+        raise InvalidInputError("theta_m", theta_m, "a number or None, with sin_theta_m the other",
+                                "give exactly one of theta_m and sin_theta_m")
+    given_sin = sin_theta_m is not None
+    names = _ARG_NAMES if not given_sin else (*_ARG_NAMES[:10], "sin_theta_m", *_ARG_NAMES[11:])
+    raw = (k1, k2, k3, k4, lam, eta, chi, pi_c, upsilon, phi,
+           sin_theta_m if given_sin else theta_m, gamma0, gamma2)
+    arrays = {n: np.asarray(v, dtype=np.float64) for n, v in zip(names, raw, strict=True)}
     shape = np.broadcast_shapes(*(a.shape for a in arrays.values()))
     if shape == ():
+        validate_dimensionless(arrays, first)
         v = [float(a) for a in arrays.values()]
         validate_geometry(v[0], v[1], v[2], v[3], v[4])
         terms = matrix_terms(v[0], v[1], v[2], v[3], v[4], up, first, form)
-        kappa, beta = solve_core(terms, v[5], v[6], v[7], v[8], v[9], math.sin(v[10]), v[11], v[12])
+        kappa, beta = solve_core(terms, v[5], v[6], v[7], v[8], v[9],
+                                 v[10] if given_sin else math.sin(v[10]), v[11], v[12])
         return StationarySolution(kappa=float(kappa), beta=float(beta))
-    return _solve_blocked(arrays, shape, up, first, form)
+    return _solve_blocked(arrays, shape, up, first, form, given_sin)
+
+
+# Inputs with a lower bound, checked per block by one min reduction: (index, bound, strict).
+_LOWER_BOUNDS = ((0, 0.0, False), (1, 0.0, False), (2, 0.0, False), (3, 0.0, False),
+                 (5, 0.0, False), (6, 0.0, False), (7, 0.0, False), (8, 0.0, True))
+
+
+def _block_ok(b: list[Any], first_stabilizer: bool, given_sin: bool) -> bool:
+    """The sign rules of one block, one reduction per array input (NaN fails, -inf fails).
+
+    False sends the caller to the exact, message-naming validation; +inf is caught by the
+    finiteness of the outputs (a non-finite input always gives a non-finite kappa or beta).
+    """
+    for i, bound, strict in _LOWER_BOUNDS:
+        x = b[i]
+        if isinstance(x, np.ndarray):
+            lo = float(x.min())
+            if not (lo > bound if strict or (i == 0 and first_stabilizer) else lo >= bound):
+                return False
+    s = b[10]
+    if given_sin and isinstance(s, np.ndarray):
+        return bool(s.min() >= -1.0) and bool(s.max() <= 1.0)
+    return True
+
+
+Geometry = tuple[float, float, float, float, float]  # k1, k2, k3, k4, Lambda
+
+
+def _constant_geometry(g: list[Any]) -> Geometry | None:
+    """The block's geometry as floats when it is one assembly (each entry constant), else None."""
+    out = []
+    for x in g:
+        if isinstance(x, np.ndarray):
+            first = float(x[0])
+            if x[-1] != first or not (x.min() == first == x.max()):  # x[-1]: a cheap first test
+                return None
+            out.append(first)
+        else:
+            out.append(x)
+    return out[0], out[1], out[2], out[3], out[4]
 
 
 def _solve_blocked(
     arrays: dict[str, np.ndarray], shape: tuple[int, ...], upper: UpperCondition,
-    first_stabilizer: bool, formulation: Formulation,
+    first_stabilizer: bool, formulation: Formulation, given_sin: bool,
 ) -> StationarySolution:
+    """The vectorised solve in cache-sized blocks, validating each input while it is in cache.
+
+    Each block is checked by one reduction per input (signs), the geometry identities and
+    the finiteness of its outputs; only a failure runs the exact validation of every input,
+    which names the first offending field and index as before. A block whose geometry is one
+    assembly (each of k1..k4, Lambda constant) reuses that assembly's terms.
+    """
     size = math.prod(shape)
+    scalars = {n: a for n, a in arrays.items() if a.ndim == 0}
+    validate_dimensionless(scalars, first_stabilizer)
+    if given_sin and "sin_theta_m" in scalars and not abs(float(scalars["sin_theta_m"])) <= 1.0:
+        raise InvalidInputError("sin_theta_m", float(scalars["sin_theta_m"]), "[-1, 1]")
     flat: list[Any] = []
     for a in arrays.values():
         if a.ndim == 0:
@@ -254,20 +321,51 @@ def _solve_blocked(
             flat.append(np.broadcast_to(a, shape).reshape(-1))
     kappa = np.empty(size)
     beta = np.empty(size)
-    scalar_geometry = all(not isinstance(v, np.ndarray) for v in flat[:5])
-    if scalar_geometry:
-        validate_geometry(flat[0], flat[1], flat[2], flat[3], flat[4])
-    terms = (matrix_terms(flat[0], flat[1], flat[2], flat[3], flat[4], upper, first_stabilizer,
-                          formulation) if scalar_geometry else None)
-    for start in range(0, size, BLOCK_SIZE):
-        sl = slice(start, min(start + BLOCK_SIZE, size))
-        b = [v[sl] if isinstance(v, np.ndarray) else v for v in flat]
-        if not scalar_geometry:
-            validate_geometry(b[0], b[1], b[2], b[3], b[4], offset=start)
-        t = terms if terms is not None else matrix_terms(
-            b[0], b[1], b[2], b[3], b[4], upper, first_stabilizer, formulation)
-        s = np.sin(b[10]) if isinstance(b[10], np.ndarray) else math.sin(b[10])
-        kb, bb = solve_core(t, b[5], b[6], b[7], b[8], b[9], s, b[11], b[12])
-        kappa[sl] = kb
-        beta[sl] = bb
+    cached_key: Geometry | None = None
+    cached_terms: MatrixTerms | None = None
+    validated = False  # the exact validation of everything ran (and passed)
+
+    def validate_all() -> None:
+        nonlocal validated
+        if not validated:
+            validate_dimensionless(arrays, first_stabilizer)
+            if given_sin:
+                s = arrays["sin_theta_m"]
+                _first_bad("sin_theta_m", s, ~(np.abs(s) <= 1.0), "[-1, 1]")
+            validated = True
+
+    # A bad input is refused when its block is checked; until then a NaN/inf flows through
+    # the arithmetic without floating-point warnings.
+    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+        for start in range(0, size, BLOCK_SIZE):
+            stop = min(start + BLOCK_SIZE, size)
+            b = [v[start:stop] if isinstance(v, np.ndarray) else v for v in flat]
+            if not _block_ok(b, first_stabilizer, given_sin):
+                validate_all()
+            key = _constant_geometry(b[:5])
+            if key is not None:
+                if key != cached_key or cached_terms is None:
+                    try:
+                        validate_geometry(*key)
+                    except InvalidInputError:
+                        validate_all()  # a non-finite input is named first, as the exact validation does
+                        # then the first offending index, as for varying geometry
+                        validate_geometry(b[0], b[1], b[2], b[3], b[4], offset=start)
+                        raise
+                    cached_terms = matrix_terms(key[0], key[1], key[2], key[3], key[4], upper,
+                                                first_stabilizer, formulation)
+                    cached_key = key
+                terms = cached_terms
+            else:
+                try:
+                    validate_geometry(b[0], b[1], b[2], b[3], b[4], offset=start)
+                except InvalidInputError:
+                    validate_all()
+                    raise
+                terms = matrix_terms(b[0], b[1], b[2], b[3], b[4], upper, first_stabilizer, formulation)
+            s = b[10] if given_sin else (np.sin(b[10]) if isinstance(b[10], np.ndarray) else math.sin(b[10]))
+            kb, bb = kappa[start:stop], beta[start:stop]
+            solve_core(terms, b[5], b[6], b[7], b[8], b[9], s, b[11], b[12], out=(kb, bb))
+            if not (_is_finite_fast(kb) and _is_finite_fast(bb)):
+                validate_all()  # names a non-finite input; finite inputs (det = 0) keep the result
     return StationarySolution(kappa=kappa.reshape(shape), beta=beta.reshape(shape))
