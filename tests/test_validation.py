@@ -249,3 +249,23 @@ def test_sin_theta_given_equals_theta_and_is_checked() -> None:
         solve_dimensionless(*args, theta, sin_theta_m=s)
     with pytest.raises(InvalidInputError, match="exactly one of theta_m and sin_theta_m"):
         solve_dimensionless(*args, None)
+
+
+def test_out_buffers_receive_the_same_bits_and_are_checked() -> None:
+    rng = np.random.default_rng(9)
+    args = [np.full((4, 5000), v) for v in GOOD.values()]
+    args[9] = rng.uniform(-3, 3, (4, 5000))
+    want = solve_dimensionless(*args)
+    out = (np.empty((4, 5000)), np.empty((4, 5000)))
+    got = solve_dimensionless(*args, out=out)
+    assert got.kappa is out[0] and got.beta is out[1]
+    assert np.array_equal(out[0], want.kappa) and np.array_equal(out[1], want.beta)
+    for bad, needle in [((np.empty((4, 5000)), np.empty(5)), "out\\[1\\]"),
+                        ((np.empty((5000, 4)).T, np.empty((4, 5000))), "out\\[0\\]"),
+                        ((np.empty((4, 5000), dtype=np.float32), np.empty((4, 5000))), "out\\[0\\]"),
+                        ((args[9], np.empty((4, 5000))), "overlapping"),
+                        ((out[0], out[0]), "overlapping")]:
+        with pytest.raises(InvalidInputError, match=needle):
+            solve_dimensionless(*args, out=bad)  # type: ignore[arg-type]
+    with pytest.raises(InvalidInputError, match="None for scalar inputs"):
+        solve_dimensionless(*GOOD.values(), out=out)

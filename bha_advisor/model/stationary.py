@@ -139,14 +139,15 @@ def _first_bad(name: str, x: np.ndarray, bad: np.ndarray, allowed: str, detail: 
 
 
 def _is_finite_fast(x: np.ndarray) -> bool:
-    """True when x has no NaN/inf: one BLAS dot product instead of an elementwise mask.
+    """True when x has no NaN/inf: one single-threaded sum instead of an elementwise mask.
 
-    x.x is finite iff every element is finite, except that |x| > ~1e154 overflows; that
-    rare case falls back to the exact elementwise test.
+    The sum of x is finite iff every element is, except that a sum beyond ~1.8e308
+    overflows; that rare case falls back to the exact elementwise test. (A BLAS dot product
+    was used before: faster on an idle machine, but its threads stall on a loaded one.)
     """
     flat = x.reshape(-1)
     with np.errstate(over="ignore", invalid="ignore"):
-        if math.isfinite(float(np.dot(flat, flat))):
+        if math.isfinite(float(np.add.reduce(flat))):
             return True
     return bool(np.isfinite(flat).all())
 
@@ -206,7 +207,7 @@ def solve_dimensionless(
     k1: Any, k2: Any, k3: Any, k4: Any, lam: Any, eta: Any, chi: Any, pi_c: Any,
     upsilon: Any, phi: Any, theta_m: Any, *, gamma0: Any = 0.0, gamma2: Any = 0.0,
     upper: str = "blocked", first_stabilizer: bool = True, formulation: str = "consistent",
-    sin_theta_m: Any = None,
+    sin_theta_m: Any = None, out: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> StationarySolution:
     """Stationary borehole curvature and penetration inclination (MODEL.md §4).
 
@@ -226,6 +227,8 @@ def solve_dimensionless(
         formulation: "consistent" (default) or "thesis" (printed closed forms).
         sin_theta_m: sin(theta_m) in [-1, 1], when the caller has it (saves the sine, about
             a fifth of the time); give it or ``theta_m``, not both.
+        out: Two float64 arrays of the broadcast shape, C-contiguous, to receive kappa and
+            beta (a batch caller reuses them: no fresh memory to fault in). Array inputs only.
 
     Returns:
         A StationarySolution with ``kappa``, ``beta`` and ``psi``.
@@ -245,6 +248,8 @@ def solve_dimensionless(
     arrays = {n: np.asarray(v, dtype=np.float64) for n, v in zip(names, raw, strict=True)}
     shape = np.broadcast_shapes(*(a.shape for a in arrays.values()))
     if shape == ():
+        if out is not None:
+            raise InvalidInputError("out", "given", "None for scalar inputs (floats are returned)")
         validate_dimensionless(arrays, first)
         v = [float(a) for a in arrays.values()]
         validate_geometry(v[0], v[1], v[2], v[3], v[4])
@@ -252,16 +257,16 @@ def solve_dimensionless(
         kappa, beta = solve_core(terms, v[5], v[6], v[7], v[8], v[9],
                                  v[10] if given_sin else math.sin(v[10]), v[11], v[12])
         return StationarySolution(kappa=float(kappa), beta=float(beta))
-    return _solve_blocked(arrays, shape, up, first, form, given_sin)
+    return _solve_blocked(arrays, shape, up, first, form, given_sin, out)
 
 
-# Inputs with a lower bound, checked per block by one min reduction: (index, bound, strict).
+# Inputs with a lower bound, checked by one min reduction each: (index, bound, strict).
 _LOWER_BOUNDS = ((0, 0.0, False), (1, 0.0, False), (2, 0.0, False), (3, 0.0, False),
                  (5, 0.0, False), (6, 0.0, False), (7, 0.0, False), (8, 0.0, True))
 
 
-def _block_ok(b: list[Any], first_stabilizer: bool, given_sin: bool) -> bool:
-    """The sign rules of one block, one reduction per array input (NaN fails, -inf fails).
+def _signs_ok(b: list[Any], first_stabilizer: bool, given_sin: bool) -> bool:
+    """The sign rules, one reduction per array input (NaN fails, -inf fails).
 
     False sends the caller to the exact, message-naming validation; +inf is caught by the
     finiteness of the outputs (a non-finite input always gives a non-finite kappa or beta).
@@ -298,13 +303,15 @@ def _constant_geometry(g: list[Any]) -> Geometry | None:
 def _solve_blocked(
     arrays: dict[str, np.ndarray], shape: tuple[int, ...], upper: UpperCondition,
     first_stabilizer: bool, formulation: Formulation, given_sin: bool,
+    out: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> StationarySolution:
-    """The vectorised solve in cache-sized blocks, validating each input while it is in cache.
+    """The vectorised solve in cache-sized blocks, with a validation that reads each input once.
 
-    Each block is checked by one reduction per input (signs), the geometry identities and
-    the finiteness of its outputs; only a failure runs the exact validation of every input,
-    which names the first offending field and index as before. A block whose geometry is one
-    assembly (each of k1..k4, Lambda constant) reuses that assembly's terms.
+    Each block is checked while in cache: one reduction per input (signs), the geometry
+    identities; then the outputs for finiteness (a non-finite input always gives a non-finite
+    kappa or beta). Only a failure runs the exact validation of every input, which names the
+    first offending field and index as before. A block whose geometry is one assembly (each
+    of k1..k4, Lambda constant) reuses that assembly's terms.
     """
     size = math.prod(shape)
     scalars = {n: a for n, a in arrays.items() if a.ndim == 0}
@@ -319,8 +326,19 @@ def _solve_blocked(
             flat.append(a.reshape(-1))
         else:
             flat.append(np.broadcast_to(a, shape).reshape(-1))
-    kappa = np.empty(size)
-    beta = np.empty(size)
+    if out is None:
+        kappa, beta = np.empty(size), np.empty(size)
+    else:
+        for name, o in zip(("out[0]", "out[1]"), out, strict=True):
+            if not (isinstance(o, np.ndarray) and o.shape == shape and o.dtype == np.float64
+                    and o.flags.c_contiguous and o.flags.writeable):
+                raise InvalidInputError(name, getattr(o, "shape", o), f"a writeable C-contiguous "
+                                        f"float64 array of shape {shape}")
+        if np.may_share_memory(out[0], out[1]) or any(np.may_share_memory(o, a) for o in out
+                                                       for a in arrays.values()):
+            raise InvalidInputError("out", "overlapping arrays", "two arrays sharing no memory "
+                                    "with each other or with an input")
+        kappa, beta = out[0].reshape(-1), out[1].reshape(-1)
     cached_key: Geometry | None = None
     cached_terms: MatrixTerms | None = None
     validated = False  # the exact validation of everything ran (and passed)
@@ -340,7 +358,7 @@ def _solve_blocked(
         for start in range(0, size, BLOCK_SIZE):
             stop = min(start + BLOCK_SIZE, size)
             b = [v[start:stop] if isinstance(v, np.ndarray) else v for v in flat]
-            if not _block_ok(b, first_stabilizer, given_sin):
+            if not _signs_ok(b, first_stabilizer, given_sin):
                 validate_all()
             key = _constant_geometry(b[:5])
             if key is not None:
@@ -364,8 +382,10 @@ def _solve_blocked(
                     raise
                 terms = matrix_terms(b[0], b[1], b[2], b[3], b[4], upper, first_stabilizer, formulation)
             s = b[10] if given_sin else (np.sin(b[10]) if isinstance(b[10], np.ndarray) else math.sin(b[10]))
-            kb, bb = kappa[start:stop], beta[start:stop]
-            solve_core(terms, b[5], b[6], b[7], b[8], b[9], s, b[11], b[12], out=(kb, bb))
-            if not (_is_finite_fast(kb) and _is_finite_fast(bb)):
-                validate_all()  # names a non-finite input; finite inputs (det = 0) keep the result
+            solve_core(terms, b[5], b[6], b[7], b[8], b[9], s, b[11], b[12],
+                       out=(kappa[start:stop], beta[start:stop]))
+    if not (_is_finite_fast(kappa) and _is_finite_fast(beta)):
+        validate_all()  # names a non-finite input; finite inputs (det = 0) keep the result
+    if out is not None:
+        return StationarySolution(kappa=out[0], beta=out[1])
     return StationarySolution(kappa=kappa.reshape(shape), beta=beta.reshape(shape))
