@@ -98,8 +98,17 @@ def test_report_images_exist_and_tables_match_the_summary(replayed: Path, tmp_pa
     for r in rows:
         s = summary["scores"][r[0]]
         assert int(r[1]) == s["intervals"]
-        for cell, key in zip(r[2:], ("mean_measured_deg_per_30m", "mean_predicted_deg_per_30m",
-                                     "mae_deg_per_30m", "rms_deg_per_30m", "bias_deg_per_30m"), strict=True):
+        for cell, key in zip(
+            r[2:],
+            (
+                "mean_measured_deg_per_30m",
+                "mean_predicted_deg_per_30m",
+                "mae_deg_per_30m",
+                "rms_deg_per_30m",
+                "bias_deg_per_30m",
+            ),
+            strict=True,
+        ):
             assert float(cell) == pytest.approx(s[key], rel=1e-3, abs=1e-4), (r[0], key)
     header = dict((r[0], r[1]) for r in page.tables["header"][1:])
     assert header["bag"] == str(BAG) and header["well"] == "synthetic"
@@ -115,8 +124,9 @@ def test_field_units_scale_the_tables(replayed: Path, tmp_path: Path) -> None:
     summary = json.loads((replayed / "summary.json").read_text())
     assert "deg/100 ft" in page.tables["scores"][0][2]
     mae = float(page.tables["scores"][1][4])
-    assert mae == pytest.approx(summary["scores"]["all"]["mae_deg_per_30m"] * DEG_PER_100FT_PER_DEG_PER_30M,
-                                rel=1e-3)
+    assert mae == pytest.approx(
+        summary["scores"]["all"]["mae_deg_per_30m"] * DEG_PER_100FT_PER_DEG_PER_30M, rel=1e-3
+    )
     assert dict((r[0], r[1]) for r in page.tables["header"][1:])["units"] == "field"
 
 
@@ -144,8 +154,10 @@ def test_hindcast_and_calibration_blocks_are_tabled_when_present(replayed: Path,
     page = parse(build_report(folder).html_path)
     hc = {r[0]: (float(r[1]), float(r[2])) for r in page.tables["hindcast"][1:]}
     for p in ("calibrated", "uncalibrated", "constant_rate"):
-        assert hc[p] == (pytest.approx(summary["hindcast"]["rms_inclination_error_deg"][p]),
-                         pytest.approx(summary["hindcast"]["rms_azimuth_error_deg"][p]))
+        assert hc[p] == (
+            pytest.approx(summary["hindcast"]["rms_inclination_error_deg"][p]),
+            pytest.approx(summary["hindcast"]["rms_azimuth_error_deg"][p]),
+        )
     cal = {r[0]: (float(r[1]), float(r[2])) for r in page.tables["calibration"][1:]}
     for name, v in summary["calibration"]["parameters"].items():
         assert cal[name] == (pytest.approx(v["value"]), pytest.approx(v["sigma"]))
@@ -195,12 +207,18 @@ def test_bag_without_surveys_and_missing_advisories(tmp_path: Path) -> None:
 
 def test_cli_report_says_where_and_refuses_a_missing_folder(replayed: Path, tmp_path: Path) -> None:
     cli = [sys.executable, "-m", "bha_advisor.cli", "report"]
-    ok = subprocess.run([*cli, str(replayed), "--out", str(tmp_path / "r")], capture_output=True, text=True,
-                        timeout=300, check=False)
+    ok = subprocess.run(
+        [*cli, str(replayed), "--out", str(tmp_path / "r")],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        check=False,
+    )
     assert ok.returncode == 0, ok.stderr
     assert f"wrote {tmp_path / 'r' / 'report.html'}" in ok.stdout
-    bad = subprocess.run([*cli, str(tmp_path / "nowhere")], capture_output=True, text=True, timeout=300,
-                         check=False)
+    bad = subprocess.run(
+        [*cli, str(tmp_path / "nowhere")], capture_output=True, text=True, timeout=300, check=False
+    )
     assert bad.returncode == 2 and "Traceback" not in bad.stderr and "not a replay folder" in bad.stderr
 
 
@@ -213,3 +231,25 @@ def test_report_output_is_atomic_and_never_the_input(replayed: Path, tmp_path: P
     assert before == after  # the replay's own files are untouched
     assert not [p for p in res.html_path.parent.iterdir() if p.name.endswith(".tmp")]
     assert math.isfinite(res.html_path.stat().st_size)
+
+
+def test_online_calibration_report_tables_the_twin(tmp_path: Path) -> None:
+    out = tmp_path / "online"
+    replay(BAG, out, {**PARAMS, "calibration.mode": "online"}, progress=False)
+    summary = json.loads((out / "summary.json").read_text())
+    res = build_report(out)
+    page = parse(res.html_path)
+    assert "hindcast_errors.png" in page.images
+    _assert_images_drawn(page, res.html_path.parent)
+    hc = {r[0]: (float(r[1]), float(r[2])) for r in page.tables["hindcast"][1:]}
+    for p in ("calibrated", "uncalibrated", "constant_rate"):
+        assert hc[p] == (
+            pytest.approx(summary["hindcast"]["rms_inclination_error_deg"][p], rel=1e-3),
+            pytest.approx(summary["hindcast"]["rms_azimuth_error_deg"][p], rel=1e-3),
+        )
+    cal = {r[0]: (float(r[1]), float(r[2])) for r in page.tables["calibration"][1:]}
+    for name, v in summary["calibration"]["parameters"].items():
+        assert cal[name] == (
+            pytest.approx(v["value"], rel=1e-3, abs=1e-6),
+            pytest.approx(v["sigma"], rel=1e-3),
+        )

@@ -43,6 +43,12 @@ ALL_ENTITIES = {
     rs.INC_CHORD,
     rs.TILT,
     rs.OVERGAUGE,
+    rs.BUILD_PHYSICS,
+    rs.BUILD_CAL_HI,
+    rs.INC_PROJECTED,
+    rs.TURN_PREDICTED,
+    f"{rs.CALIBRATION}/steering_gain",
+    f"{rs.CALIBRATION}/gravity_gain_plus_sigma",
     rs.SECTION_SURVEYED,
     rs.SECTION_AHEAD,
     rs.PLAN_SURVEYED,
@@ -101,7 +107,8 @@ def column(chunks: list[object], name: str) -> list[object]:
 @pytest.fixture(scope="module")
 def recording(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
     out = tmp_path_factory.mktemp("rr")
-    replay(BAG, out, params_from_yaml(PARAMS_FILE), progress=False, rerun_path=out / "replay.rrd")
+    params = {**params_from_yaml(PARAMS_FILE), "calibration.mode": "online"}  # the twin's panels too
+    replay(BAG, out, params, progress=False, rerun_path=out / "replay.rrd")
     return out / "replay.rrd", out / "advisories.mcap"
 
 
@@ -162,7 +169,7 @@ def test_tendency_map_marks_the_case_study_in_region_one() -> None:
     x1, y1 = tmap.pixel(rs.MAP_K1[1], 10 ** rs.MAP_LOG_ETA_PSI[1])
     inside = tmap.image[int(y1) + 2 : int(y0) - 2, int(x0) + 2 : int(x1) - 2].reshape(-1, 3)
     colours = {tuple(c) for c in rs.REGION_COLORS[1:].tolist()}
-    share = np.mean([tuple(c) in colours for c in inside[:: 37].tolist()])
+    share = np.mean([tuple(c) in colours for c in inside[::37].tolist()])
     assert share > 0.8  # the legend covers a corner
     assert tuple(tmap.image[int(y0) + 30, int(x0) + 30]) not in colours  # below the plot: the axis label area
 
@@ -179,8 +186,9 @@ ROW1, ROW2, ROW3 = (0.08, 0.26), (0.32, 0.48), (0.56, 0.80)
 BOTTOM = (0.0, 0.1875, 0.375, 0.5625, 0.75, 1.0)  # column shares 3:3:3:3:4
 
 
-def _track(col: int, row: tuple[float, float]) -> tuple[float, float, float, float]:
-    return (0.25 * col + 0.02, row[0], 0.25 * (col + 1) - 0.01, row[1])
+def _track(col: int, row: tuple[float, float], cols: int = 4) -> tuple[float, float, float, float]:
+    w = 1.0 / cols
+    return (w * col + 0.02, row[0], w * (col + 1) - 0.01, row[1])
 
 
 def _bottom(col: int) -> tuple[float, float, float, float]:
@@ -192,10 +200,11 @@ PANELS: dict[str, tuple[tuple[float, float, float, float], list[int]]] = {
     "RSS force": (_track(1, ROW1), rs.BLUE),
     "build rate": (_track(2, ROW1), rs.RED),
     "turn rate": (_track(3, ROW1), rs.RED),
-    "inclination": (_track(0, ROW2), rs.RED),
-    "bit tilt": (_track(1, ROW2), rs.PURPLE),
-    "overgauge": (_track(2, ROW2), rs.BROWN),
-    "alarms": (_track(3, ROW2), rs.ALARM_COLORS[rs.Status.WARN]),
+    "inclination": (_track(0, ROW2, 5), rs.RED),
+    "bit tilt": (_track(1, ROW2, 5), rs.PURPLE),
+    "overgauge": (_track(2, ROW2, 5), rs.BROWN),
+    "calibration": (_track(3, ROW2, 5), rs.PURPLE),  # the walk bias (the gains overlap near 1)
+    "alarms": (_track(4, ROW2, 5), rs.ALARM_COLORS[rs.Status.WARN]),
     "vertical section": (_bottom(0), rs.BLUE),
     "plan view": (_bottom(1), rs.BLUE),
     "3D path": (_bottom(2), rs.BLUE),
@@ -316,3 +325,29 @@ def test_live_node_saves_a_recording(tmp_path: Path) -> None:
     assert code == 0, out
     assert_rrd_verifies(path, tmp_path)
     assert rs.BUILD_PREDICTED in read_rrd(path)
+
+
+def test_calibrated_band_and_projection_are_the_twins(recording: tuple[Path, Path]) -> None:
+    from bha_advisor.io.bags import BagReadReport
+    from bha_advisor.jobs.replay import feed, load_inputs
+    from bha_advisor.twin.advisor import Advisor
+
+    rrd, _ = recording
+    model, settings = build_from_params({**params_from_yaml(PARAMS_FILE), "calibration.mode": "online"})
+    advisories: list[object] = []
+    samples, _ = load_inputs(BAG, BagReadReport(str(BAG)))
+    feed(Advisor(model, settings), samples, advisories.append)
+    twins = [a.twin for a in advisories]  # type: ignore[attr-defined]
+    assert sum(t is not None for t in twins) > 0.99 * len(twins)  # all but the first, before any input
+    nan = math.nan
+    chunks = read_rrd(rrd)
+    hi = [v[0] for v in column(chunks[rs.BUILD_CAL_HI], "Scalars:scalars")]  # type: ignore[index]
+    pred = [a.prediction.build_rate_deg_per_30m if a.prediction else math.nan for a in advisories]  # type: ignore[attr-defined]
+    want = [p + t.build_rate_sigma_deg_per_30m if t else nan for p, t in zip(pred, twins, strict=True)]  # type: ignore[union-attr]
+    assert hi == pytest.approx(want, rel=1e-12, nan_ok=True)
+    inc = [v[0] for v in column(chunks[rs.INC_PROJECTED], "Scalars:scalars")]  # type: ignore[index]
+    assert inc == pytest.approx(
+        [t.bit.inclination_rad * 180 / math.pi if t else nan for t in twins], rel=1e-12, nan_ok=True
+    )  # type: ignore[union-attr]
+    gain = [v[0] for v in column(chunks[f"{rs.CALIBRATION}/steering_gain"], "Scalars:scalars")]  # type: ignore[index]
+    assert gain == pytest.approx([t.parameters[0] if t else nan for t in twins], rel=1e-12, nan_ok=True)  # type: ignore[union-attr]

@@ -488,8 +488,9 @@ def scores(summary: dict[str, Any], u: UnitSystem, out: Path) -> Section:
     return Section("Scores per survey interval", body, images)
 
 
-def hindcast(summary: dict[str, Any]) -> Section:
-    """The hindcast block of summary.json (RMS errors of three predictors, 2σ coverage)."""
+def hindcast(summary: dict[str, Any], u: UnitSystem, out: Path) -> Section:
+    """The hindcast block of summary.json (RMS errors of three predictors, 2σ coverage) and
+    the inclination and azimuth errors per interval (``hindcast_intervals``) with the ±2σ band."""
     h = summary.get("hindcast")
     if not isinstance(h, dict):
         return Section("Hindcast", _na("summary.json has no hindcast block (calibration not in this replay)"))
@@ -507,7 +508,32 @@ def hindcast(summary: dict[str, Any]) -> Section:
     body = _table(["predictor", "RMS inclination error (deg)", "RMS azimuth error (deg)"], rows, "hindcast")
     body += f"<p>intervals: {html.escape(str(h.get('intervals', 'n/a')))}; 2σ coverage: "
     body += f"{html.escape(str(h.get('coverage_2sigma', 'n/a')))}</p>"
-    return Section("Hindcast", body)
+    recs = [r for r in summary.get("hindcast_intervals", []) if isinstance(r, dict) and "md_to_m" in r]
+    images: list[str] = []
+    if recs:
+        md = np.array([float(r["md_to_m"]) for r in recs]) * u.depth_per_m
+        fig = _figure(11.0, 3.6)
+        axes = fig.subplots(1, 2)
+        for ax, key, sig, title in (
+            (axes[0], "inclination_error_deg", "inclination_sigma_deg", "inclination"),
+            (axes[1], "azimuth_error_deg", "azimuth_sigma_deg", "azimuth"),
+        ):
+            two = 2.0 * np.array([float(r.get(sig, math.nan)) for r in recs])
+            ax.fill_between(md, -two, two, color="tab:purple", alpha=0.2, label="±2σ (calibrated)")
+            for p, style in zip(HINDCAST_PREDICTORS, ("o-", "s--", "^:"), strict=True):
+                e = [float(r.get(key, {}).get(p, math.nan)) for r in recs]
+                ax.plot(md, e, style, ms=3, lw=1, label=p)
+            ax.axhline(0.0, color="black", lw=0.6)
+            ax.set_xlabel(f"survey md ({u.depth})")
+            ax.set_ylabel(f"{title} error (deg)")
+            ax.set_title(f"Hindcast {title} error per interval (projected − measured)", fontsize=9)
+            ax.grid(True, alpha=0.3)
+            _legend(ax)
+        images.append(_save(fig, out / "hindcast_errors.png"))
+        body += f'<img src="{images[0]}" alt="hindcast errors per interval">'
+    else:
+        body += _na("summary.json has no hindcast_intervals (no survey interval scored)")
+    return Section("Hindcast", body, images)
 
 
 def calibration(summary: dict[str, Any], t: Tracks | None, u: UnitSystem, out: Path) -> Section:
@@ -635,7 +661,7 @@ def build_report(
     else:
         sections.append(Section("Depth tracks and well path", _na("no advisories to draw")))
     sections.append(_guarded(missing, "Scores", lambda: scores(summary, u, out)))
-    sections.append(_guarded(missing, "Hindcast", lambda: hindcast(summary)))
+    sections.append(_guarded(missing, "Hindcast", lambda: hindcast(summary, u, out)))
     sections.append(_guarded(missing, "Calibration", lambda: calibration(summary, tracks, u, out)))
     well = Path(bag_text).stem if bag_text else src.name
     header = [

@@ -116,6 +116,13 @@ SERIES: dict[str, tuple[str, list[int]]] = {
     TILT: ("bit tilt", PURPLE),
     OVERGAUGE: ("overgauge", BROWN),
 }
+CALIBRATION = "tracks/calibration"
+CAL_NAMES = ("steering_gain", "gravity_gain", "build_bias_deg_per_30m", "walk_bias_deg_per_30m")
+CAL_COLORS = (BLUE, ORANGE, GREEN, PURPLE)
+for _name, _color in zip(CAL_NAMES, CAL_COLORS, strict=True):
+    SERIES[f"{CALIBRATION}/{_name}"] = (_name, _color)
+    SERIES[f"{CALIBRATION}/{_name}_plus_sigma"] = (f"{_name} +1 sigma", GREY)
+    SERIES[f"{CALIBRATION}/{_name}_minus_sigma"] = (f"{_name} -1 sigma", GREY)
 SCALAR_ENTITIES = tuple(SERIES)
 # Survey-indexed points (one per station or interval).
 POINT_SERIES: dict[str, tuple[str, list[int]]] = {
@@ -152,6 +159,7 @@ LEVEL: dict[Status, str] = {  # Rerun's TextLogLevel values
     Status.WARN: "WARN",
     Status.ERROR: "ERROR",
 }
+RANGE_PERCENTILES = (1.0, 99.0)  # the track ranges cover these percentiles of the values drawn
 LEGEND_HEADROOM = 0.45  # fraction of the data span kept free above the data for the legend
 
 
@@ -200,8 +208,11 @@ TRACK_TITLES = {  # view origin -> title (units in every one)
     "tracks/tilt": "Bit tilt (deg) over md (cm)",
     "tracks/overgauge": "Overgauge (dimensionless) over md (cm)",
     ALARMS: "Alarms: one row per raised flag, over md (cm)",
+    CALIBRATION: "Calibration ±1σ grey: steering gain blue, gravity gain orange, build bias green, "
+    "walk bias purple (deg/30 m), over md (cm)",
 }
 SINGLE_SERIES = {"tracks/wob", "tracks/tilt", "tracks/overgauge"}  # the title says it all: no legend
+NO_LEGEND = SINGLE_SERIES | {CALIBRATION}  # the calibration title names its colours
 
 
 def blueprint(y_ranges: dict[str, tuple[float, float]] | None = None) -> rrb.Blueprint:
@@ -213,7 +224,7 @@ def blueprint(y_ranges: dict[str, tuple[float, float]] | None = None) -> rrb.Blu
     yr = y_ranges or {}
 
     def track(origin: str) -> rrb.TimeSeriesView:
-        return _series(origin, TRACK_TITLES[origin], yr.get(origin), legend=origin not in SINGLE_SERIES)
+        return _series(origin, TRACK_TITLES[origin], yr.get(origin), legend=origin not in NO_LEGEND)
 
     return rrb.Blueprint(
         rrb.Vertical(
@@ -221,7 +232,10 @@ def blueprint(y_ranges: dict[str, tuple[float, float]] | None = None) -> rrb.Blu
                 *(track(o) for o in ("tracks/wob", "tracks/force", "tracks/build", "tracks/turn"))
             ),
             rrb.Horizontal(
-                *(track(o) for o in ("tracks/inclination", "tracks/tilt", "tracks/overgauge", ALARMS))
+                *(
+                    track(o)
+                    for o in ("tracks/inclination", "tracks/tilt", "tracks/overgauge", CALIBRATION, ALARMS)
+                )
             ),
             rrb.Horizontal(
                 rrb.Spatial2DView(
@@ -417,7 +431,7 @@ class RerunSink:
         self._errors: list[float] = []  # predicted - measured build rate per interval (deg/30 m)
         self._last_predicted = math.nan
         self._seen_flags: set[AdvisoryFlag] = set()
-        self._extent: dict[str, list[float]] = {}
+        self._extent: dict[str, list[float]] = {}  # view origin -> finite values drawn (for the ranges)
         self.rows = 0
         self.log_entries = 0
         self._map = tendency_map(model)
@@ -463,37 +477,55 @@ class RerunSink:
         b.t.append(t)
         nan = math.nan
         fmax = a.actuator_force_max_n / N_PER_KN
-        cal = optional(a, "calibrated_build_rate_deg_per_30m")
-        cal_sigma = optional(a, "calibrated_build_rate_sigma_deg_per_30m", "build_rate_sigma_deg_per_30m")
-        proj = optional(a, "projected_inclination_at_bit_rad") * DEG_PER_RAD
-        proj_sigma = optional(a, "projected_inclination_at_bit_sigma_rad") * DEG_PER_RAD
+        tw = a.twin  # the twin's calibration and projection (None: physics only, as before)
+        cal = p.build_rate_deg_per_30m if (p is not None and tw is not None) else nan
+        cal_sigma = tw.build_rate_sigma_deg_per_30m if tw is not None else nan
+        proj = tw.bit.inclination_rad * DEG_PER_RAD if tw is not None else nan
+        proj_sigma = tw.bit.inclination_sigma_rad * DEG_PER_RAD if tw is not None else nan
+        if tw is not None and math.isfinite(tw.target_turn_rate_deg_per_30m):
+            turn_target = tw.target_turn_rate_deg_per_30m
+        else:
+            turn_target = optional(s, "target_turn_deg_per_30m") if s is not None else nan
         row = {
             WOB: i.wob.wob_n / N_PER_KN if i.wob else nan,
             FORCE: i.steering.force_n / N_PER_KN if i.steering else nan,
-            FORCE_RECOMMENDED: s.force_n / N_PER_KN if s else nan,
+            FORCE_RECOMMENDED: (
+                tw.recommended_force_magnitude_n if tw is not None else s.force_n if s else nan
+            )
+            / N_PER_KN,
             FORCE_MAX: fmax,
             FORCE_MIN: -fmax,
             BUILD_PREDICTED: p.build_rate_deg_per_30m if p else nan,
-            BUILD_PHYSICS: optional(
-                a, "physics_build_rate_deg_per_30m", "uncalibrated_build_rate_deg_per_30m"
-            ),
+            BUILD_PHYSICS: tw.physics_build_rate_deg_per_30m if tw is not None else nan,
             BUILD_CAL_HI: cal + cal_sigma,
             BUILD_CAL_LO: cal - cal_sigma,
             BUILD_TARGET: a.target_build_rate_deg_per_30m,
-            TURN_PREDICTED: optional(p, "turn_rate_deg_per_30m") if p else nan,
-            TURN_TARGET: optional(a, "target_turn_rate_deg_per_30m")
-            if s is None or not math.isfinite(optional(s, "target_turn_deg_per_30m"))
-            else optional(s, "target_turn_deg_per_30m"),
+            TURN_PREDICTED: tw.turn_rate_deg_per_30m
+            if tw is not None
+            else optional(p, "turn_rate_deg_per_30m"),
+            TURN_TARGET: turn_target,
             INC_CHORD: a.chord_inclination_rad * DEG_PER_RAD,
             INC_PROJECTED: proj,
             INC_PROJ_HI: proj + proj_sigma,
             INC_PROJ_LO: proj - proj_sigma,
+            **{
+                f"{CALIBRATION}/{n}": (tw.parameters[k] if tw is not None else nan)
+                for k, n in enumerate(CAL_NAMES)
+            },
+            **{
+                f"{CALIBRATION}/{n}_plus_sigma": (tw.parameters[k] + tw.sigmas[k] if tw is not None else nan)
+                for k, n in enumerate(CAL_NAMES)
+            },
+            **{
+                f"{CALIBRATION}/{n}_minus_sigma": (tw.parameters[k] - tw.sigmas[k] if tw is not None else nan)
+                for k, n in enumerate(CAL_NAMES)
+            },
             TILT: p.bit_tilt_rad * DEG_PER_RAD if p else nan,
             OVERGAUGE: p.overgauge if p else nan,
         }
         for entity, v in row.items():
             b.values[entity].append(v)
-            if math.isfinite(md_m):
+            if math.isfinite(md_m) and "sigma" not in entity:  # bands may run off the range
                 self._widen(entity, v)
         for k, f in enumerate(ALARM_FLAGS):
             raised = f in a.flags
@@ -516,8 +548,7 @@ class RerunSink:
 
     def _widen(self, entity: str, v: float) -> None:
         if math.isfinite(v):
-            lo_hi = self._extent.setdefault(entity.rsplit("/", 1)[0], [v, v])
-            lo_hi[0], lo_hi[1] = min(lo_hi[0], v), max(lo_hi[1], v)
+            self._extent.setdefault(entity.rsplit("/", 1)[0], []).append(v)
 
     def _log_change(self, a: Advisory, md_m: float, t: float) -> None:
         """One log entry for a change of status or flags: a short body, the details beside it."""
@@ -748,13 +779,18 @@ class RerunSink:
         )
 
     def y_ranges(self) -> dict[str, tuple[float, float]]:
-        """Track ranges with LEGEND_HEADROOM free above the data (view origin -> range)."""
+        """Track ranges over the central values drawn, with LEGEND_HEADROOM free above them
+        where a legend sits (view origin -> range)."""
         out: dict[str, tuple[float, float]] = {}
-        for origin, (lo, hi) in self._extent.items():
-            if origin in SINGLE_SERIES:
+        for origin, values in self._extent.items():
+            if not values:
                 continue
+            # the central 98 % of what is drawn, so that a prior's broad sigma at the first
+            # advisories does not flatten the rest of the track
+            lo, hi = (float(x) for x in np.percentile(values, RANGE_PERCENTILES))
             span = max(hi - lo, 1e-9 + 0.1 * abs(hi))
-            out[origin] = (lo - 0.05 * span, hi + LEGEND_HEADROOM / (1.0 - LEGEND_HEADROOM) * span)
+            room = 0.05 if origin in NO_LEGEND else LEGEND_HEADROOM / (1.0 - LEGEND_HEADROOM)
+            out[origin] = (lo - 0.05 * span, hi + room * span)
         if self._seen_flags:
             top = max(ALARM_FLAGS.index(f) for f in self._seen_flags)
             bottom = min(ALARM_FLAGS.index(f) for f in self._seen_flags)
