@@ -21,7 +21,7 @@ UPPER_POLES = {"blocked": (1.0 / 3.0,), "free": ((3.0 - math.sqrt(5.0)) / 2.0,)}
 def out(tmp_path_factory: pytest.TempPathFactory) -> Path:
     d = tmp_path_factory.mktemp("figs")
     written = fg.write_figures(d)
-    assert [f.number for f in written] == list(fg.FIGURES)
+    assert [f.number for f in written] == list(fg.FIGURES) and "33" in fg.FIGURES
     for f in written:
         assert f.png.stat().st_size > 20_000 and f.data.stat().st_size > 100
     return d
@@ -163,3 +163,13 @@ def test_cli_figures_says_where_and_refuses_unknown_numbers(tmp_path: Path) -> N
     assert f"wrote {tmp_path / 'fig_32.png'}" in ok.stdout and (tmp_path / "fig_34.json").is_file()
     bad = subprocess.run([*cli, "--only", "99"], capture_output=True, text=True, timeout=300, check=False)
     assert bad.returncode == 2 and "Traceback" not in bad.stderr and "figure 99" in bad.stderr
+
+
+def test_fig33_half_gauge_steers_more_double_gauge_less(out: Path) -> None:
+    d33, d32 = load(out, "33"), load(out, "32")
+    for form in fg.FORMS:
+        for f in fg.CASE_FORCES_KN:
+            half = np.array(d33["dls_deg_per_100ft"][f"{form}/0.5/{f:g}"])  # type: ignore[index]
+            double = np.array(d33["dls_deg_per_100ft"][f"{form}/2/{f:g}"])  # type: ignore[index]
+            nominal = np.array(d32["dls_deg_per_100ft"][f"{form}/{f:g}"])  # type: ignore[index]
+            assert (half > nominal).all() and (nominal > double).all(), (form, f)  # thesis Part IV §3

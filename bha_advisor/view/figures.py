@@ -8,7 +8,7 @@ geometry (k4 = k2, Λ = k2 + k3/2); with Φ = 0 only k1 matters. Where a caption
 value (the curve family of Fig. 20-23, k2 of Fig. 25/26), the value used is in the JSON and in
 the panel's legend.
 
-Done: Fig. 19-26, 31, 32, 34 and F.1. Not done: Fig. 27-29, 33 and G.1-G.3 (the coefficient
+Done: Fig. 19-26, 31-34 and F.1. Not done: Fig. 27-29 and G.1-G.3 (the coefficient
 magnitudes need the thesis's normalisation of the C coefficients for each formulation and
 upper condition, which MODEL.md does not state).
 """
@@ -368,6 +368,57 @@ def fig34(out: Path) -> FigureOutput:
     return _write(out, "34", fig, data)
 
 
+GAUGE_FACTORS = (0.5, 2.0)  # Fig. 33 (a) half and (b) double the bit gauge height
+
+
+def gauge_dls(form: str, factor: float, wob_t: Any, force_kn: float) -> np.ndarray:
+    """DLS (deg/100 ft) of the case-study assembly with its bit gauge height scaled by ``factor``."""
+    from dataclasses import replace
+
+    from bha_advisor.model.dimensional import StationaryModel
+
+    m = _case_models()[form]
+    scaled = StationaryModel(
+        m.assembly,
+        replace(m.bit, gauge_height_m=m.bit.gauge_height_m * factor),
+        formulation=m.formulation,
+        upper=m.upper,
+    )
+    return np.array(
+        [
+            scaled.predict(float(w) * N_PER_TONNE_FORCE, force_kn * N_PER_KN, CASE_THETA_M).dls_deg_per_100ft
+            for w in np.atleast_1d(wob_t)
+        ]
+    )
+
+
+def fig33(out: Path) -> FigureOutput:
+    fig, axes = _figure(
+        2,
+        2,
+        "Fig. 33: DLS (deg/100 ft) with (a) half and (b) double the bit gauge height, "
+        "θm = π/8, λ1 = λ2 = 3.75 ft, upper blocked",
+    )
+    data: dict[str, Any] = {
+        "wob_t": CASE_WOB_T.tolist(),
+        "gauge_factor": list(GAUGE_FACTORS),
+        "dls_deg_per_100ft": {},
+    }
+    for r, factor in enumerate(GAUGE_FACTORS):
+        for c, form in enumerate(FORMS):
+            ax = axes[r, c]
+            for f in CASE_FORCES_KN:
+                d = gauge_dls(form, factor, CASE_WOB_T, f)
+                data["dls_deg_per_100ft"][f"{form}/{factor:g}/{f:g}"] = d.tolist()
+                ax.plot(CASE_WOB_T, d, label=f"F = {f:g} kN")
+            ax.set_title(f"({'ab'[r]}) gauge height x{factor:g}, {form} formulation", fontsize=9)
+            ax.set_xlabel("WOB (t)")
+            ax.set_ylabel("DLS (deg/100 ft)")
+            ax.legend(fontsize=7)
+            ax.grid(True, alpha=0.3)
+    return _write(out, "33", fig, data)
+
+
 FIGURES: dict[str, Callable[[Path], FigureOutput]] = {
     "19": fig19,
     "20": lambda o: _family(o, "20"),
@@ -379,10 +430,11 @@ FIGURES: dict[str, Callable[[Path], FigureOutput]] = {
     "26": lambda o: _regions(o, "26", "free"),
     "31": fig31,
     "32": fig32,
+    "33": fig33,
     "34": fig34,
     "F.1": lambda o: _tilt(o, "F.1", "free"),
 }
-NOT_DONE = ("27", "28", "29", "33", "G.1", "G.2", "G.3")
+NOT_DONE = ("27", "28", "29", "G.1", "G.2", "G.3")
 
 
 def write_figures(out_dir: str | Path, only: list[str] | None = None) -> list[FigureOutput]:
