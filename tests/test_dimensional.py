@@ -262,7 +262,7 @@ def test_grouped_geometry_equals_per_point_solve() -> None:
     """Runs of one assembly (constant blocks reuse that assembly's terms) give the same bits as
     the per-point solve, across block boundaries and in mixed blocks."""
     rng = np.random.default_rng(21)
-    runs = [5000, 12000, 3000, BLOCK_SIZE]
+    runs = [5000, 12000, 3000, 500, 700, 40, BLOCK_SIZE]  # runs shorter than MIN_RUN too
     geoms = []
     for _ in runs:
         k1, k2, k4 = rng.uniform(0.05, 0.3), rng.uniform(0.0, 0.2), rng.uniform(0.0, 0.2)
@@ -274,6 +274,7 @@ def test_grouped_geometry_equals_per_point_solve() -> None:
             rng.uniform(3, 400, n), rng.uniform(-3, 3, n), rng.uniform(0, math.pi, n)]
     for upper, formulation in itertools.product(("blocked", "free"), ("consistent", "thesis")):
         sol = solve_dimensionless(*g, *rest, upper=upper, formulation=formulation)
-        for i in [*range(0, n, 331), 4999, 5000, 8191, 8192, n - 1]:
+        edges = np.cumsum(runs)
+        for i in [*range(0, n, 331), *edges[:-1] - 1, *edges[:-1], 8191, 8192, n - 1]:
             one = solve_dimensionless(*(float(a[i]) for a in g + rest), upper=upper, formulation=formulation)
             assert (sol.kappa[i], sol.beta[i]) == (one.kappa, one.beta), (i, upper, formulation)

@@ -286,18 +286,30 @@ def _signs_ok(b: list[Any], first_stabilizer: bool, given_sin: bool) -> bool:
 Geometry = tuple[float, float, float, float, float]  # k1, k2, k3, k4, Lambda
 
 
-def _constant_geometry(g: list[Any]) -> Geometry | None:
-    """The block's geometry as floats when it is one assembly (each entry constant), else None."""
+MIN_RUN = 1024  # points: a shorter leading run of one assembly is solved as varying geometry
+
+
+def _geometry_run(g: list[Any], length: int) -> tuple[Geometry | None, int]:
+    """The assembly of the block's leading run and the run's length (<= length).
+
+    (None, 0) when the geometry varies from point to point (or the run is shorter than
+    MIN_RUN). Exact: every element of the run equals the first, for each of k1..k4, Lambda.
+    """
     out = []
+    run = length
     for x in g:
         if isinstance(x, np.ndarray):
             first = float(x[0])
             if x[-1] != first or not (x.min() == first == x.max()):  # x[-1]: a cheap first test
-                return None
+                if length < 2 or x[1] != first:
+                    return None, 0
+                run = min(run, int(np.argmax(x != first)))  # the first point of another value
+                if run < MIN_RUN:
+                    return None, 0
             out.append(first)
         else:
             out.append(x)
-    return out[0], out[1], out[2], out[3], out[4]
+    return (out[0], out[1], out[2], out[3], out[4]), run
 
 
 def _solve_blocked(
@@ -311,7 +323,8 @@ def _solve_blocked(
     identities; then the outputs for finiteness (a non-finite input always gives a non-finite
     kappa or beta). Only a failure runs the exact validation of every input, which names the
     first offending field and index as before. A block whose geometry is one assembly (each
-    of k1..k4, Lambda constant) reuses that assembly's terms.
+    of k1..k4, Lambda constant) reuses that assembly's terms; a block is cut where a run of
+    one assembly ends, so runs of any length keep that saving.
     """
     size = math.prod(shape)
     scalars = {n: a for n, a in arrays.items() if a.ndim == 0}
@@ -355,12 +368,16 @@ def _solve_blocked(
     # A bad input is refused when its block is checked; until then a NaN/inf flows through
     # the arithmetic without floating-point warnings.
     with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
-        for start in range(0, size, BLOCK_SIZE):
+        start = 0
+        while start < size:
             stop = min(start + BLOCK_SIZE, size)
+            key, run = _geometry_run([v[start:stop] if isinstance(v, np.ndarray) else v
+                                      for v in flat[:5]], stop - start)
+            if key is not None:
+                stop = start + run  # one assembly up to here: the next block starts the next
             b = [v[start:stop] if isinstance(v, np.ndarray) else v for v in flat]
             if not _signs_ok(b, first_stabilizer, given_sin):
                 validate_all()
-            key = _constant_geometry(b[:5])
             if key is not None:
                 if key != cached_key or cached_terms is None:
                     try:
@@ -384,6 +401,7 @@ def _solve_blocked(
             s = b[10] if given_sin else (np.sin(b[10]) if isinstance(b[10], np.ndarray) else math.sin(b[10]))
             solve_core(terms, b[5], b[6], b[7], b[8], b[9], s, b[11], b[12],
                        out=(kappa[start:stop], beta[start:stop]))
+            start = stop
     if not (_is_finite_fast(kappa) and _is_finite_fast(beta)):
         validate_all()  # names a non-finite input; finite inputs (det = 0) keep the result
     if out is not None:
