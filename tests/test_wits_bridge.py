@@ -206,6 +206,17 @@ def test_file_source_reads_through_the_same_parser(harness: Harness, tmp_path: P
         bridge.destroy_node()
 
 
+def test_a_missing_file_is_error_not_a_crash(harness: Harness, tmp_path: Path) -> None:
+    h = harness
+    col = Collector(h)
+    bridge = _bridge(h, wits__source="file", wits__file=str(tmp_path / "missing.wits"))
+    try:
+        assert h.wait_for(lambda: any(lv == 2 and "cannot open the WITS source" in m and "missing.wits" in m
+                                      for lv, m, _ in col.bridge_status()), 10.0)
+    finally:
+        bridge.destroy_node()
+
+
 def test_serial_source_on_a_pseudo_terminal(harness: Harness) -> None:
     h = harness
     col = Collector(h)

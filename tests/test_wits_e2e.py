@@ -33,7 +33,12 @@ REPO = Path(__file__).resolve().parents[1]
 CLI = Path(sys.executable).with_name("bha-advisor")
 BRIDGE_EXE = Path(sys.executable).with_name("bha_advisor_wits_bridge")
 BAG = REPO / "bags" / "synthetic.mcap"
-RATE = 3000.0  # 10 h of synthetic drilling in 12 s: about 600 frames/s
+# 10 h of synthetic drilling in 36 s: about 200 frames/s. At 3000x (600 frames/s, test_live's
+# rate) a node starved of CPU on a loaded 2-core machine (load average 15+, with the bridge as
+# a third busy process) falls behind, its two input queues are served in bursts and a WOB and
+# the steering command of one step swap places 5-18 % of the time, so fewer than 95 % of the
+# offline input combinations occur live; at 1000x all 7,127 did, at load average 22.
+RATE = 1000.0
 FAULTS = Faults(split=True, garbage_every=7, drop_every=1500, null_every=13, seed=5)
 NS = 1_000_000_000
 

@@ -221,6 +221,7 @@ class WitsBridge(Node):
         self._lock = threading.Lock()
         self.connected = False
         self.ended = False  # a file source reached its end
+        self.open_failed = False  # ... or could not be opened
         self.reconnects = 0
         self.publish_errors = 0
         self.last_error = ""
@@ -271,6 +272,7 @@ class WitsBridge(Node):
             except (OSError, ValueError) as exc:  # pyserial raises SerialException (an OSError)
                 self._note_error(f"cannot open the WITS source: {exc}")
                 if self.cfg.source == "file":
+                    self.open_failed = True
                     self.ended = True
                     return
                 self._stop.wait(backoff)
@@ -357,7 +359,7 @@ class WitsBridge(Node):
         """(level, message) of the link now."""
         now = time.monotonic()
         if self.ended:
-            return OK, "WITS file read to its end"
+            return (ERROR, self.last_error) if self.open_failed else (OK, "WITS file read to its end")
         if not self.connected:
             down = now - (self._down_since or now)
             level = ERROR if down >= self.cfg.error_after_s else WARN
