@@ -173,3 +173,22 @@ def test_fig33_half_gauge_steers_more_double_gauge_less(out: Path) -> None:
             double = np.array(d33["dls_deg_per_100ft"][f"{form}/2/{f:g}"])  # type: ignore[index]
             nominal = np.array(d32["dls_deg_per_100ft"][f"{form}/{f:g}"])  # type: ignore[index]
             assert (half > nominal).all() and (nominal > double).all(), (form, f)  # thesis Part IV §3
+
+
+def test_fig27_is_the_corrected_116_and_fig28_changes_sign_on_120(out: Path) -> None:
+    d27, d28 = load(out, "27"), load(out, "28")
+    eta_psi = 10 ** np.array(d27["log10_eta_psi"])[:, None]
+    for k2 in fg.COEF_K2:
+        m = d27["maps"][f"thesis/{k2:g}"]  # type: ignore[index]
+        k1 = np.array(m["k1"])[None, :]
+        want = 3 * (1 - k1 - 2 * k2) ** 2 * (6 - eta_psi * k1**2)  # (116) corrected, MODEL.md §5
+        assert np.array(m["c"]) == pytest.approx(want, rel=1e-8, abs=1e-9)
+        for form in fg.FORMS:
+            w = d28["maps"][f"{form}/{k2:g}"]  # type: ignore[index]
+            kk, c = np.array(w["k1"]), np.array(w["c"])
+            for row in range(0, len(eta_psi), 40):
+                got = sign_changes(kk, c[row])
+                assert got == pytest.approx(
+                    closed_form_roots(kk, float(eta_psi[row, 0]), "blocked"), abs=STEP
+                )
+    assert set(load(out, "29")["maps"]) == {"0.2", "0.8"}  # type: ignore[arg-type]
