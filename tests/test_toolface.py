@@ -277,3 +277,17 @@ def test_invert_toolface_properties(kb: float, kr: float, kw: float, kf: float, 
         tb, tr = kb - kw, kr
         assert ab * tr - ar * tb == pytest.approx(0.0, abs=1e-9 * math.hypot(ab, ar) * math.hypot(tb, tr))
         assert ab * tb + ar * tr > 0.0
+
+
+def test_invert_toolface_with_a_right_bias() -> None:
+    """K_r = K_r0 + K_Phi F_r (a calibrated walk bias K_r0): the inverse lands the target and
+    clamps toward it from the disc's centre (K_w, K_r0)."""
+    kw, kf, kr0, fmax = 1e-4, 2e-8, -3e-5, 7.5e3
+    sol = invert_toolface(1.2e-4, 4e-5, kw, kf, fmax, right_weight_per_m=kr0)
+    assert not sol.clamped
+    assert kw + kf * sol.build_n == pytest.approx(1.2e-4, rel=1e-12)
+    assert kr0 + kf * sol.right_n == pytest.approx(4e-5, rel=1e-12)
+    far = invert_toolface(1e-4, 1.0, kw, kf, fmax, right_weight_per_m=kr0)
+    assert far.clamped and far.force_n == fmax and far.toolface_rad == pytest.approx(math.pi / 2)
+    assert invert_toolface(1e-4, 0.0, kw, kf, fmax, right_weight_per_m=kr0).right_n == pytest.approx(
+        -kr0 / kf, rel=1e-12)  # zero turn needs the force that cancels the bias

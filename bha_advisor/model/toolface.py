@@ -45,7 +45,7 @@ class ToolfaceSolution(NamedTuple):
     ``build_n``/``right_n`` are its signed components. When the target needs more than
     ``force_max_n`` the magnitude is clamped and the toolface kept: that is the closest
     achievable (K_b, K_r), since the achievable set is a disc of radius |K_Phi| F_max about
-    (K_w, 0).
+    (K_w, K_r0) (K_r0 = 0 in the physics).
     """
 
     force_n: Any
@@ -94,9 +94,9 @@ def split_force(force_n: Any, toolface_rad: Any) -> ForceSplit:
 
 def invert_toolface(
     target_build_curvature_per_m: Any, target_right_curvature_per_m: Any,
-    weight_per_m: Any, per_force_per_m_n: Any, force_max_n: Any,
+    weight_per_m: Any, per_force_per_m_n: Any, force_max_n: Any, right_weight_per_m: Any = 0.0,
 ) -> ToolfaceSolution:
-    """The 3D inverse (MODEL.md §9): F_b = (K_b* - K_w)/K_Phi, F_r = K_r*/K_Phi, |F| <= F_max.
+    """The 3D inverse (MODEL.md §9): F_b = (K_b* - K_w)/K_Phi, F_r = (K_r* - K_r0)/K_Phi, |F| <= F_max.
 
     Args:
         target_build_curvature_per_m: K_b*, signed (> 0 builds), 1/m.
@@ -104,6 +104,8 @@ def invert_toolface(
         weight_per_m: K_w, the build curvature at zero force (1/m).
         per_force_per_m_n: K_Phi = dK/dF (1/(m N)), the same in both planes.
         force_max_n: The actuator limit F_max (N, > 0).
+        right_weight_per_m: K_r0, the right curvature at zero force: 0 in the physics (no
+            gravity in the right plane); a calibrated walk bias (1/m) where there is one.
 
     Returns:
         A :class:`ToolfaceSolution`. With K_Phi = 0 no force moves the hole: the force is
@@ -117,11 +119,12 @@ def invert_toolface(
     kw = _check("weight_per_m", weight_per_m)
     kf = _check("per_force_per_m_n", per_force_per_m_n)
     fmax = _check("force_max_n", force_max_n)
+    kr0 = _check("right_weight_per_m", right_weight_per_m)
     if np.any(fmax <= 0.0):
         raise InvalidInputError("force_max_n", float(np.min(fmax)), "> 0")
-    scalar = all(a.ndim == 0 for a in (kb, kr, kw, kf, fmax))
+    scalar = all(a.ndim == 0 for a in (kb, kr, kw, kf, fmax, kr0))
     nb = kb - kw
-    nr = kr
+    nr = kr - kr0
     n_mag = np.hypot(nb, nr)
     abs_kf = np.abs(kf)
     with np.errstate(divide="ignore", invalid="ignore"):
