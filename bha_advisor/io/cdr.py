@@ -17,6 +17,8 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
+from bha_advisor.errors import BhaAdvisorError
+
 ENCAPSULATION_CDR_LE = b"\x00\x01\x00\x00"  # CDR, little endian, options 0
 SEPARATOR = "=" * 80
 _PRIM = {  # name: (struct code, size)
@@ -58,6 +60,37 @@ def _short(type_name: str) -> str:
     return f"{parts[0]}/{parts[-1]}"
 
 
+class EncodeError(BhaAdvisorError, ValueError):
+    """A value does not fit its field (a stamp beyond int32, 300 in a uint8, a wrong-length array).
+
+    Names the field path (``header.stamp.sec``), the value and why; raised before the message
+    is complete, so a bag never receives it.
+    """
+
+    def __init__(self, path: str, value: object, reason: str) -> None:
+        self.path, self.value, self.reason = path, value, reason
+        shown = repr(value)
+        shown = shown if len(shown) <= 60 else shown[:60] + "..."
+        super().__init__(f"field {path or '<element>'} = {shown}: {reason}")
+
+    def within(self, path: str) -> EncodeError:
+        inner = self.path if not self.path or self.path.startswith("[") else f".{self.path}"
+        return EncodeError(f"{path}{inner}", self.value, self.reason)
+
+
+_CODE_NAME = {code: name for name, (code, _) in reversed(list(_PRIM.items()))}
+
+
+def _checked(code: str, conv: Callable[[Any], Any], v: Any, path: str) -> Any:
+    """``conv(v)`` if it packs as ``code``, else an EncodeError naming the field."""
+    try:
+        x = conv(v)
+        struct.pack("<" + code, x)
+    except (struct.error, TypeError, ValueError, OverflowError) as exc:
+        raise EncodeError(path, v, f"does not fit {_CODE_NAME.get(code, code)} ({exc})") from None
+    return x
+
+
 def _align(buf: bytearray, n: int) -> None:
     pad = (-(len(buf) - 4)) % n  # alignment counts from after the encapsulation header
     if pad:
@@ -69,15 +102,22 @@ def _prim_writer(code: str, size: int) -> Writer:
     conv: Callable[[Any], Any] = float if code in "fd" else (bool if code == "?" else int)
 
     def write(buf: bytearray, v: Any) -> None:
+        try:
+            data = st.pack(conv(v))
+        except (struct.error, TypeError, ValueError, OverflowError):
+            data = st.pack(_checked(code, conv, v, ""))  # raises EncodeError
         if size > 1:
             _align(buf, size)
-        buf.extend(st.pack(conv(v)))
+        buf.extend(data)
 
     return write
 
 
 def _write_string(buf: bytearray, v: Any) -> None:
-    data = str(v).encode("utf-8")
+    try:
+        data = str(v).encode("utf-8")
+    except UnicodeEncodeError as exc:
+        raise EncodeError("", v, f"not encodable as UTF-8 ({exc.reason})") from None
     _align(buf, 4)
     buf.extend(_U32.pack(len(data) + 1))
     buf.extend(data)
@@ -109,9 +149,14 @@ def _getter(path: tuple[str, ...]) -> Getter:
     return get
 
 
-def _field(w: Writer, get: Getter) -> Writer:
+def _field(w: Writer, get: Getter, path: tuple[str, ...]) -> Writer:
+    name = ".".join(path)
+
     def write(buf: bytearray, v: Any) -> None:
-        w(buf, get(v))
+        try:
+            w(buf, get(v))
+        except EncodeError as exc:
+            raise exc.within(name) from None
 
     return write
 
@@ -187,7 +232,9 @@ class _Run:
         try:
             buf.extend(st.pack(*vals))
         except (struct.error, TypeError):  # e.g. an int field given as 3.0: convert as one field would
-            buf.extend(st.pack(*[c(x) for c, x in zip(self.convs, vals, strict=True)]))
+            # (and name the field that does not fit: EncodeError)
+            buf.extend(st.pack(*[_checked(code, c, x, ".".join(p)) for p, (code, _), c, x
+                                 in zip(self.paths, self.codes, self.convs, vals, strict=True)]))
 
 
 def compile_encoder(root: str, text: str) -> Callable[[Any], bytes]:
@@ -210,15 +257,22 @@ def compile_encoder(root: str, text: str) -> Callable[[Any], bytes]:
 
     def array_writer(m: re.Match[str], pkg: str) -> Writer:
         elem = element(m["base"], pkg)
-        fixed = m["n"] and not m["bound"]
+        fixed = bool(m["n"]) and not m["bound"]
+        limit = int(m["n"]) if m["n"] else None
 
         def write_array(buf: bytearray, v: Any) -> None:
             seq = list(v)
+            if limit is not None and (len(seq) > limit or (fixed and len(seq) != limit)):
+                need = f"exactly {limit}" if fixed else f"at most {limit}"
+                raise EncodeError("", f"<{len(seq)} elements>", f"the array takes {need} elements")
             if not fixed:
                 _align(buf, 4)
                 buf.extend(_U32.pack(len(seq)))
-            for x in seq:
-                elem(buf, x)
+            for k, x in enumerate(seq):
+                try:
+                    elem(buf, x)
+                except EncodeError as exc:
+                    raise exc.within(f"[{k}]") from None
 
         return write_array
 
@@ -246,7 +300,7 @@ def compile_encoder(root: str, text: str) -> Callable[[Any], bytes]:
                 full = base if "/" in base else f"{pkg}/{base}"
                 flat(_short(full), path, ops, top=False)
                 continue
-            ops.append(_field(w, _getter(path)))
+            ops.append(_field(w, _getter(path), path))
         if not top:
             return _write_string  # unused: nested messages write through the caller's ops
         steps = [op.write if isinstance(op, _Run) else op for op in ops]

@@ -23,35 +23,61 @@ ADVISORY_TYPE = "bha_advisor_msgs/msg/Advisory"
 INPUT_TOPICS = {WOB_TYPE: "/wob", STEERING_TYPE: "/rss_command", SURVEY_TYPE: "/survey"}
 
 
+INT32_MIN, INT32_MAX = -(2**31), 2**31 - 1
+
+
 def stamp_ns(t: Any) -> int:
     """A builtin_interfaces/Time as integer nanoseconds (sec may be negative)."""
     return int(t.sec) * NS_PER_S + int(t.nanosec)
 
 
+def stamp_problem(t: Any, topic: str) -> str:
+    """Why a header stamp is not a valid builtin_interfaces/Time ("" if it is).
+
+    ``nanosec`` must be below 1e9 (else the stamp shifts by seconds) and ``sec`` an int32.
+    """
+    return stamp_parts_problem(int(t.sec), int(t.nanosec), topic)
+
+
+def stamp_parts_problem(sec: int, nsec: int, topic: str) -> str:
+    """:func:`stamp_problem` of the two fields as integers."""
+    if not 0 <= nsec < NS_PER_S:
+        return f"{topic}.header.stamp.nanosec={nsec} is outside [0, 999999999]"
+    if not INT32_MIN <= sec <= INT32_MAX:
+        return f"{topic}.header.stamp.sec={sec} is outside the int32 range"
+    return ""
+
+
 def wob_from_msg(m: Any) -> WobSample:
-    return WobSample(stamp_ns(m.header.stamp), float(m.wob_n), float(m.bit_depth_m))
+    t = m.header.stamp
+    return WobSample(stamp_ns(t), float(m.wob_n), float(m.bit_depth_m), stamp_problem(t, "wob"))
 
 
 def steering_from_msg(m: Any) -> SteeringSample:
-    return SteeringSample(stamp_ns(m.header.stamp), float(m.force_n), float(m.toolface_rad))
+    t = m.header.stamp
+    return SteeringSample(stamp_ns(t), float(m.force_n), float(m.toolface_rad), stamp_problem(t, "steering"))
 
 
 def survey_from_msg(m: Any) -> SurveySample:
-    return SurveySample(stamp_ns(m.header.stamp), float(m.md_m), float(m.inclination_rad),
-                        float(m.azimuth_rad))
+    t = m.header.stamp
+    return SurveySample(stamp_ns(t), float(m.md_m), float(m.inclination_rad), float(m.azimuth_rad),
+                        stamp_problem(t, "survey"))
 
 
 _SAMPLE_LEAVES: dict[str, tuple[tuple[str, ...], Callable[[tuple[Any, ...]], Any]]] = {
     # the leaves of each input message, in CDR order, and the sample made from them: the same
     # fields and conversions as wob_from_msg, steering_from_msg, survey_from_msg (tested)
     WOB_TYPE: (("header.stamp.sec", "header.stamp.nanosec", "header.frame_id", "wob_n", "bit_depth_m"),
-               lambda t: WobSample(t[0] * NS_PER_S + t[1], t[3], t[4])),
+               lambda t: WobSample(t[0] * NS_PER_S + t[1], t[3], t[4],
+                                   stamp_parts_problem(t[0], t[1], "wob"))),
     STEERING_TYPE: (("header.stamp.sec", "header.stamp.nanosec", "header.frame_id", "force_n",
                      "toolface_rad"),
-                    lambda t: SteeringSample(t[0] * NS_PER_S + t[1], t[3], t[4])),
+                    lambda t: SteeringSample(t[0] * NS_PER_S + t[1], t[3], t[4],
+                                             stamp_parts_problem(t[0], t[1], "steering"))),
     SURVEY_TYPE: (("header.stamp.sec", "header.stamp.nanosec", "header.frame_id", "md_m", "inclination_rad",
                    "azimuth_rad"),
-                  lambda t: SurveySample(t[0] * NS_PER_S + t[1], t[3], t[4], t[5])),
+                  lambda t: SurveySample(t[0] * NS_PER_S + t[1], t[3], t[4], t[5],
+                                        stamp_parts_problem(t[0], t[1], "survey"))),
 }
 
 

@@ -134,6 +134,14 @@ PARAMS: tuple[ParamSpec, ...] = (
         1.0,
         1e7,
     ),
+    # Stamp plausibility (issue 9): a poisoned stamp must not freeze the advisor.
+    ParamSpec("advisor.max_stamp_lead_s", 3600.0, "s",
+              "a stamp further ahead of the newest input is rejected as implausible", 1.0, 1e9),
+    ParamSpec("advisor.max_wall_clock_lead_s", 31_622_400.0, "s",
+              "live node only: a stamp further ahead of the wall clock is rejected (0: no check)", 0.0, 1e10),
+    ParamSpec("advisor.stamp_resync_after", 10, "messages",
+              "consecutive out-of-order or too-far-ahead stamps on one input before 'now' is "
+              "resynchronised to that input's stamps", 1, 1000000),
     # Topics and QoS: fixed at start-up.
     ParamSpec("topics.wob", "wob", "", "input: bha_advisor_msgs/WeightOnBit", read_only=True),
     ParamSpec(
@@ -544,6 +552,9 @@ def build_from_params(values: Mapping[str, Any]) -> tuple[StationaryModel, Advis
         force_stale_s=float(v["advisor.force_stale_s"]),
         survey_stale_s=float(v["advisor.survey_stale_s"]),
         max_input_rate_hz=float(v["advisor.max_input_rate_hz"]),
+        max_stamp_lead_s=float(v["advisor.max_stamp_lead_s"]),
+        max_wall_clock_lead_s=float(v["advisor.max_wall_clock_lead_s"]),
+        stamp_resync_after=int(v["advisor.stamp_resync_after"]),
         **_twin_settings(v),
     )
     return model, settings

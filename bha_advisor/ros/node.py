@@ -8,6 +8,7 @@ and a bad one is rejected with a reason, keeping the old values.
 
 from __future__ import annotations
 
+import os
 import signal
 import sys
 import threading
@@ -90,6 +91,7 @@ class AdvisorNode(Node):
             raise ParameterError("executor", self.get_parameter("executor").value, "must be events or single")
         model, settings = build_from_params(self._values())
         self.advisor = Advisor(model, settings)
+        self.advisor.wall_clock_ns = time.time_ns  # live: stamps far ahead of the wall clock are refused
         self._last_key: tuple[object, ...] | None = None
         self._last_status_key: tuple[object, ...] | None = None
         self._last_input_wall: float | None = None
@@ -162,6 +164,10 @@ class AdvisorNode(Node):
         idle = ("never" if self._last_input_wall is None
                 else f"{time.monotonic() - self._last_input_wall:.1f}")
         extra = {"advisories_published": str(self._published), "wall_s_since_last_input": idle}
+        for name, (count, note) in self.advisor.resyncs.items():  # stamp resynchronisations
+            extra[f"{name}.resyncs"] = str(count)
+            if note:
+                extra[f"{name}.last_resync"] = note
         if self._rerun is not None:
             extra["rerun"] = "failed" if self._rerun.failed else f"on ({self._rerun.dropped} dropped)"
         self._diag_pub.publish(diagnostics_msg(adv, self.get_clock().now().to_msg(),
@@ -190,12 +196,49 @@ class AdvisorNode(Node):
 SPIN_SLICE_S = 0.1  # s: the longest a stop request (SIGINT/SIGTERM) waits for the executor
 
 
+def usage() -> str:
+    """The node's --help text: what it does, its topics, every parameter, an example."""
+    lines = [
+        "usage: bha_advisor_node [-h] [--ros-args [--params-file FILE] [-p NAME:=VALUE] ...]",
+        "",
+        "The BHA steering advisor: live rig inputs in, advisories and diagnostics out.",
+        "",
+        "topics (names are parameters, relative to the node's namespace):",
+        "  in   wob          bha_advisor_msgs/msg/WeightOnBit",
+        "  in   rss_command  bha_advisor_msgs/msg/SteeringCommand",
+        "  in   survey       bha_advisor_msgs/msg/SurveyStation (latched)",
+        "  out  advisory     bha_advisor_msgs/msg/Advisory (latched)",
+        f"  out  {DIAGNOSTICS_TOPIC}  diagnostic_msgs/msg/DiagnosticArray (1 Hz)",
+        "",
+        "parameters (name, default, unit, range, description):",
+    ]
+    for spec in PARAMS:
+        rng = (f" [{spec.low:g}, {spec.high:g}]" if spec.low is not None and spec.high is not None
+               else (" {" + ", ".join(spec.choices) + "}" if spec.choices else ""))
+        unit = f" {spec.unit}" if spec.unit else ""
+        ro = " (read-only)" if spec.read_only else ""
+        lines.append(f"  {spec.name} = {spec.default!r}{unit}{rng}{ro}: {spec.description}")
+    lines.append("  executor = 'events' {events, single} (read-only): the executor")
+    lines += ["", "example:",
+              "  bha_advisor_node --ros-args --params-file bha_advisor/config/advisor_params.yaml \\",
+              "      -p advisor.target_build_rate_deg_per_30m:=2.0"]
+    return "\n".join(lines)
+
+
 def main(args: list[str] | None = None) -> int:
     """Entry point of the ``bha_advisor_node`` console script.
 
     SIGINT and SIGTERM set a stop flag that the spin loop checks every SPIN_SLICE_S; rclpy's
     own handlers are not installed, so shutdown never races a callback in progress.
     """
+    argv = list(sys.argv[1:] if args is None else args)
+    user = argv[: argv.index("--ros-args")] if "--ros-args" in argv else argv
+    if "-h" in user or "--help" in user:
+        try:
+            print(usage(), flush=True)
+        except BrokenPipeError:  # `bha_advisor_node --help | head`
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
     stop = threading.Event()
     try:
         rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)

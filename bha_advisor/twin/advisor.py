@@ -25,6 +25,7 @@ import enum
 import itertools
 import math
 from collections import deque
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from typing import Generic, TypeVar
 
@@ -43,6 +44,9 @@ TWO_PI = 2.0 * math.pi
 RATE_SAMPLES = 33  # latest stamps kept per input for its rate
 RATE_WINDOW_NS = NS_PER_S  # ns: only stamps this close to the newest count for the rate
 RATE_MIN_INTERVALS = 5  # intervals needed within the window before a rate is estimated
+INT32_MAX = 2**31 - 1  # builtin_interfaces/Time.sec is an int32
+STAMP_MIN_NS = 0  # negative stamps are rejected separately, with their own reason
+STAMP_MAX_NS = INT32_MAX * NS_PER_S + NS_PER_S - 1  # the last representable Time
 SIN_EXACT_SPLIT = 1e-6  # sin(theta_m) above which Kw/sin(theta) gives the gravity coefficient directly
 MIN_TARGET_DISTANCE_M = 1.0  # m: an attitude target closer than this ahead of the bit is not steered to
 
@@ -91,6 +95,7 @@ class WobSample:
     stamp_ns: int
     wob_n: float
     bit_depth_m: float = math.nan
+    stamp_problem: str = ""  # set by the conversion: a header stamp out of range (rejected)
 
 
 @dataclass(frozen=True, slots=True)
@@ -100,6 +105,7 @@ class SteeringSample:
     stamp_ns: int
     force_n: float
     toolface_rad: float = math.nan
+    stamp_problem: str = ""  # set by the conversion: a header stamp out of range (rejected)
 
 
 @dataclass(frozen=True, slots=True)
@@ -110,6 +116,7 @@ class SurveySample:
     md_m: float
     inclination_rad: float
     azimuth_rad: float
+    stamp_problem: str = ""  # set by the conversion: a header stamp out of range (rejected)
 
 
 NAN = math.nan
@@ -248,6 +255,10 @@ class _Input(Generic[S]):
     rate: _RateTracker = field(default_factory=_RateTracker)
     received: int = 0
     rejected: int = 0
+    stamp_rejections: int = 0  # consecutive rejections for the stamp (order or lead)
+    resyncs: int = 0
+    resync_note: str = ""  # why "now" was resynchronised on this input (shown while recent)
+    resync_at_ns: int = 0
 
 
 class Advisor:
@@ -271,6 +282,9 @@ class Advisor:
         self._measured_rate = NAN
         self._predicted_at_survey = NAN
         self._last: Advisory | None = None
+        # Live only: the node sets this to the wall clock (ns since the epoch); the pure
+        # advisor never reads a clock itself, so a replay stays deterministic.
+        self.wall_clock_ns: Callable[[], int] | None = None
 
     # -- configuration ------------------------------------------------------------------------
 
@@ -297,33 +311,101 @@ class Advisor:
         return {i.name: (i.received, i.rejected) for i in (self._wob, self._steer, self._survey)}
 
     @property
+    def resyncs(self) -> dict[str, tuple[int, str]]:
+        """(resynchronisations, the latest one's note) per input."""
+        return {i.name: (i.resyncs, i.resync_note) for i in (self._wob, self._steer, self._survey)}
+
+    @property
     def last(self) -> Advisory | None:
         """The latest advisory produced."""
         return self._last
 
     # -- inputs -------------------------------------------------------------------------------
 
+    def _stamp_problem(self, inp: _Input[S], stamp_ns: int) -> tuple[str, AdvisoryFlag]:
+        """Why a stamp cannot be accepted on this input ("" if it can), and the flag."""
+        st = self.settings
+        if not STAMP_MIN_NS <= stamp_ns <= STAMP_MAX_NS:
+            return (f"{inp.name}.header.stamp={stamp_ns} ns is outside builtin_interfaces/Time "
+                    f"(sec in [0, {INT32_MAX}])", AdvisoryFlag.INPUT_REJECTED)
+        lead_ns = int(st.max_stamp_lead_s * NS_PER_S)
+        if self._now_ns is not None and stamp_ns - self._now_ns > lead_ns:
+            return (f"{inp.name}.header.stamp={stamp_ns} ns is {(stamp_ns - self._now_ns) / NS_PER_S:.6g} s "
+                    f"ahead of the newest input (limit advisor.max_stamp_lead_s = {st.max_stamp_lead_s:g} s)",
+                    AdvisoryFlag.STAMP_OUT_OF_ORDER)
+        if self.wall_clock_ns is not None and st.max_wall_clock_lead_s > 0.0:
+            ahead_s = (stamp_ns - self.wall_clock_ns()) / NS_PER_S
+            if ahead_s > st.max_wall_clock_lead_s:
+                return (f"{inp.name}.header.stamp={stamp_ns} ns is {ahead_s:.6g} s ahead of the wall clock "
+                        f"(limit advisor.max_wall_clock_lead_s = {st.max_wall_clock_lead_s:g} s)",
+                        AdvisoryFlag.STAMP_OUT_OF_ORDER)
+        if inp.sample is not None and stamp_ns < inp.sample.stamp_ns:
+            return (f"{inp.name}.header.stamp={stamp_ns} ns is older than the last accepted "
+                    f"{inp.sample.stamp_ns} ns (out of order)", AdvisoryFlag.STAMP_OUT_OF_ORDER)
+        return "", AdvisoryFlag.NONE
+
+    def _resync(self, inp: _Input[S], stamp_ns: int, cause: str) -> None:
+        """Take this input's stamps as the truth: drop its history and recompute "now"."""
+        old_now = self._now_ns
+        inp.sample = None
+        inp.rate = _RateTracker()
+        stamps = [i.sample.stamp_ns for i in (self._wob, self._steer, self._survey)
+                  if i is not inp and i.sample is not None]
+        # The other inputs keep their values, but a stamp far ahead of this one (the poisoned
+        # "now") no longer defines "now": only stamps within the lead limit of this one count.
+        lead_ns = int(self.settings.max_stamp_lead_s * NS_PER_S)
+        self._now_ns = max([stamp_ns] + [t for t in stamps if t - stamp_ns <= lead_ns])
+        inp.resyncs += 1
+        inp.resync_at_ns = stamp_ns
+        jump = "" if old_now is None else f", 'now' moved by {(self._now_ns - old_now) / NS_PER_S:+.6g} s"
+        inp.resync_note = (f"{inp.name}: stamps resynchronised after {inp.stamp_rejections} consecutive "
+                           f"{cause} rejections (advisor.stamp_resync_after = "
+                           f"{self.settings.stamp_resync_after}){jump}")
+
     def _admit(self, inp: _Input[S], stamp_ns: int, problem: str,
-               flag: AdvisoryFlag = AdvisoryFlag.INPUT_REJECTED) -> bool:
-        """Common admission: count, order check, record rejection. True if accepted."""
+               flag: AdvisoryFlag = AdvisoryFlag.INPUT_REJECTED, stamp_problem: str = "") -> bool:
+        """Common admission: count, stamp checks, record rejection. True if accepted.
+
+        A stamp is rejected when it is outside builtin_interfaces/Time (or the conversion found
+        nanosec >= 1e9), more than ``max_stamp_lead_s`` ahead of "now" (or live, of the wall
+        clock by ``max_wall_clock_lead_s``), or older than the input's last accepted stamp.
+        After ``stamp_resync_after`` consecutive order or lead rejections on one input its
+        stamps are taken as the truth ("now" is resynchronised; said in the reasons), so a
+        single poisoned stamp cannot freeze the advisor.
+        """
         inp.received += 1
-        if not problem and inp.sample is not None and stamp_ns < inp.sample.stamp_ns:
-            problem = (f"{inp.name}.header.stamp={stamp_ns} ns is older than the last accepted "
-                       f"{inp.sample.stamp_ns} ns (out of order)")
-            flag = AdvisoryFlag.STAMP_OUT_OF_ORDER
+        if not problem and stamp_problem:
+            problem = stamp_problem
         if not problem and stamp_ns < 0:
             problem = f"{inp.name}.header.stamp={stamp_ns} ns is negative"
+        if not problem:
+            sp, sflag = self._stamp_problem(inp, stamp_ns)
+            if sp and sflag & AdvisoryFlag.STAMP_OUT_OF_ORDER:
+                inp.stamp_rejections += 1
+                due = inp.stamp_rejections >= self.settings.stamp_resync_after
+                if due and not self._beyond_wall(stamp_ns):
+                    self._resync(inp, stamp_ns, "out-of-order" if "older" in sp else "stamp-lead")
+                    sp = ""
+            if sp:
+                problem, flag = sp, sflag
         if problem:
             inp.rejected += 1
             inp.rejection = problem + "; sample rejected, last good value kept"
             inp.rejection_flag = flag | AdvisoryFlag.INPUT_REJECTED
             return False
+        inp.stamp_rejections = 0
         inp.rejection = ""
         inp.rejection_flag = AdvisoryFlag.NONE
         inp.rate.add(stamp_ns)
         if self._now_ns is None or stamp_ns > self._now_ns:
             self._now_ns = stamp_ns
         return True
+
+    def _beyond_wall(self, stamp_ns: int) -> bool:
+        st = self.settings
+        if self.wall_clock_ns is None or st.max_wall_clock_lead_s <= 0.0:
+            return False
+        return (stamp_ns - self.wall_clock_ns()) / NS_PER_S > st.max_wall_clock_lead_s
 
     def on_wob(self, s: WobSample) -> Advisory:
         """Take one WOB sample; returns the advisory after it."""
@@ -334,7 +416,7 @@ class Advisor:
             problem = f"wob_n={_fmt(s.wob_n)} N is negative (allowed >= 0 N)"
         elif math.isinf(s.bit_depth_m) or (math.isfinite(s.bit_depth_m) and s.bit_depth_m < 0.0):
             problem = f"bit_depth_m={_fmt(s.bit_depth_m)} m is invalid (allowed >= 0, or NaN if unknown)"
-        if self._admit(self._wob, s.stamp_ns, problem):
+        if self._admit(self._wob, s.stamp_ns, problem, stamp_problem=s.stamp_problem):
             self._wob.sample = s
         return self._advise()
 
@@ -345,7 +427,7 @@ class Advisor:
             problem = f"force_n={_fmt(s.force_n)} is not finite"
         elif math.isinf(s.toolface_rad):
             problem = f"toolface_rad={_fmt(s.toolface_rad)} is not finite (NaN when not given)"
-        if self._admit(self._steer, s.stamp_ns, problem):
+        if self._admit(self._steer, s.stamp_ns, problem, stamp_problem=s.stamp_problem):
             self._steer.sample = s
         return self._advise()
 
@@ -376,7 +458,7 @@ class Advisor:
                            f"(last station md_m={_fmt(last.md_m)} m)")
                 flag = AdvisoryFlag.SURVEY_MD_BACKWARDS
         before = self._last
-        if self._admit(self._survey, s.stamp_ns, problem, flag):
+        if self._admit(self._survey, s.stamp_ns, problem, flag, stamp_problem=s.stamp_problem):
             if last is not None:
                 self._prev_survey = last
                 self._measured_rate = ((s.inclination_rad - last.inclination_rad) / (s.md_m - last.md_m)
@@ -526,6 +608,10 @@ class Advisor:
             if inp.rejection:
                 flags |= inp.rejection_flag
                 reasons.append(inp.rejection)
+            if inp.resync_note and self._now_ns is not None and (
+                    self._now_ns - inp.resync_at_ns <= limit * NS_PER_S):
+                flags |= AdvisoryFlag.STAMP_OUT_OF_ORDER  # a WARN while the resync is recent
+                reasons.append(inp.resync_note)
             rate = inp.rate.rate_hz()
             if rate > st.max_input_rate_hz:
                 flags |= AdvisoryFlag.INPUT_RATE_HIGH
