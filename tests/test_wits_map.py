@@ -139,7 +139,7 @@ def test_sample_to_wire_to_sample_round_trips(s: WobSample | SteeringSample | Su
     (back,) = WitsDecoder(m, FORCE_MAX_N).decode(f)
     assert type(back) is type(s)
     for name in type(s).__dataclass_fields__:
-        if name != "stamp_ns":
+        if name not in ("stamp_ns", "stamp_problem"):  # the stamp is checked above
             x, y = getattr(back, name), getattr(s, name)
             assert _close(x, y), (name, x, y)
 

@@ -608,8 +608,8 @@ class Advisor:
             if inp.rejection:
                 flags |= inp.rejection_flag
                 reasons.append(inp.rejection)
-            if inp.resync_note and self._now_ns is not None and (
-                    self._now_ns - inp.resync_at_ns <= limit * NS_PER_S):
+            if inp.resync_note and inp.sample is not None and (  # recent by the input's own stamps
+                    inp.sample.stamp_ns - inp.resync_at_ns <= limit * NS_PER_S):
                 flags |= AdvisoryFlag.STAMP_OUT_OF_ORDER  # a WARN while the resync is recent
                 reasons.append(inp.resync_note)
             rate = inp.rate.rate_hz()

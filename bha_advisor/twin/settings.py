@@ -25,7 +25,7 @@ class AdvisorSettings:
     force_stale_s: float = 10.0
     survey_stale_s: float = 7200.0
     max_input_rate_hz: float = 5000.0
-    max_stamp_lead_s: float = 3600.0  # a stamp further ahead of "now" is implausible
+    max_stamp_lead_s: float = 86400.0  # a stamp further ahead of "now" is implausible
     max_wall_clock_lead_s: float = 31_622_400.0  # live only: ahead of the wall clock (366 d; 0 off)
     stamp_resync_after: int = 10  # consecutive order/lead rejections on one input before a resync
     # The twin (MODEL.md §9-10): calibration mode, its configuration, and the target.
