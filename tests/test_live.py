@@ -22,7 +22,8 @@ CLI = Path(sys.executable).with_name("bha-advisor")
 BAG = REPO / "bags" / "synthetic.mcap"
 PUBLISH_HZ = 200.0
 FLUSH_PERIOD_S = 0.2
-PLAY_RATE = 3000.0  # 10 h of synthetic drilling in 12 s: about 600 messages/s
+PLAY_RATE = 1000.0  # 10 h of synthetic drilling in 36 s: about 200 messages/s (at 3000x a CPU-starved node
+# on a loaded 2-core machine sees a WOB and the steering command of one step swapped, see test_wits_e2e)
 
 
 def test_recorder_killed_with_sigkill_loses_at_most_the_last_chunk(tmp_path: Path) -> None:
