@@ -142,7 +142,7 @@ def _figures(args: argparse.Namespace) -> int:
         return EXIT_USAGE
     for f in written:
         print(f"wrote {f.png} and {f.data.name}")
-    if not args.only:
+    if not args.only and NOT_DONE:
         print(f"not reproduced: Fig. {', '.join(NOT_DONE)} (see bha_advisor/view/figures.py)")
     return 0
 

@@ -192,3 +192,16 @@ def test_fig27_is_the_corrected_116_and_fig28_changes_sign_on_120(out: Path) -> 
                     closed_form_roots(kk, float(eta_psi[row, 0]), "blocked"), abs=STEP
                 )
     assert set(load(out, "29")["maps"]) == {"0.2", "0.8"}  # type: ignore[arg-type]
+
+
+def test_g1_g2_are_the_closed_forms_of_appendix_g(out: Path) -> None:
+    g1, g2 = load(out, "G.1"), load(out, "G.2")
+    eta_psi = 10 ** np.array(g1["log10_eta_psi"])[:, None]
+    for k2 in fg.COEF_K2:
+        m1, m2 = g1["maps"][f"thesis/{k2:g}"], g2["maps"][f"thesis/{k2:g}"]  # type: ignore[index]
+        k1 = np.array(m1["k1"])[None, :]
+        c_phi = 3 * (1 - k1 - 2 * k2) ** 2 * (6 - eta_psi * k1**2)  # (G.2)
+        c_w = -2 * (eta_psi * (k1**2 - 3 * k1 + 1) * k1**2 + 6 * (k1**2 + 3 * k1 - 1))  # (G.2)
+        assert np.array(m1["c"]) == pytest.approx(c_phi, rel=1e-8, abs=1e-9)
+        assert np.array(m2["c"]) == pytest.approx(c_w, rel=1e-8, abs=1e-9)
+    assert set(load(out, "G.3")["maps"]) == {"0.2", "0.8"}  # type: ignore[arg-type]

@@ -8,9 +8,9 @@ geometry (k4 = k2, Λ = k2 + k3/2); with Φ = 0 only k1 matters. Where a caption
 value (the curve family of Fig. 20-23, k2 of Fig. 25/26), the value used is in the JSON and in
 the panel's legend.
 
-Done: Fig. 19-29, 31-34 and F.1. Fig. 27/28 scale dκ/dΦ and dκ/d(sin θm) by Υ·C_Υ,κ of (131),
-the thesis's blocked normalisation (exact for its formulation; applied unchanged to the
-consistent one). Not done: G.1-G.3 (the free-stabilizer C_Υ,κ is not in MODEL.md).
+Done: Fig. 19-29, 31-34, F.1 and G.1-G.3. Fig. 27/28 and G.1/G.2 scale dκ/dΦ and dκ/d(sin θm)
+by Υ·C_Υ,κ of (131) (blocked) or (G.2) (free), the thesis's normalisation (exact for its
+formulation; applied unchanged to the consistent one); Fig. 29 and G.3 draw C_Υ,κ itself.
 """
 
 from __future__ import annotations
@@ -424,19 +424,28 @@ COEF_ALPHA = (0.2, 0.8)  # Fig. 29 (a) and (b): alpha = chi / eta
 COEF_LOG_ETA_PSI = np.linspace(-1.0, 4.0, 200)
 
 
-def c_upsilon_blocked(k1: Any, eta_psi: Any, eta: float = ETA, chi: float = CHI) -> np.ndarray:
-    """C_Upsilon,kappa of (116)/(131), upper stabilizer blocked (the thesis's normalisation)."""
+def c_upsilon(k1: Any, eta_psi: Any, upper: str, eta: float = ETA, chi: float = CHI) -> np.ndarray:
+    """C_Upsilon,kappa, the thesis's normalisation: (116)/(131) blocked, (G.2) free."""
     k1 = np.asarray(k1, dtype=float)
     psi = np.asarray(eta_psi, dtype=float) / eta
-    return np.asarray(24 * (2 * eta * psi**2 * chi * k1**2 + 3 * psi * (eta * k1 + 2 * chi * (k1 + 1)) + 6))
+    if upper == "blocked":
+        return np.asarray(
+            24 * (2 * eta * psi**2 * chi * k1**2 + 3 * psi * (eta * k1 + 2 * chi * (k1 + 1)) + 6)
+        )
+    return np.asarray(
+        8
+        * (eta * psi**2 * chi * (4 - k1) * k1**2 + 3 * psi * (eta * (2 - k1) * k1 + 2 * chi * (k1 + 2)) + 18)
+    )
 
 
-def coefficient_maps(k2: float, formulation: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(k1, C_Phi,kappa, C_w,kappa) over (COEF_LOG_ETA_PSI rows, k1 columns), upper blocked.
+def coefficient_maps(
+    k2: float, formulation: str, upper: str = "blocked"
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(k1, C_Phi,kappa, C_w,kappa) over (COEF_LOG_ETA_PSI rows, k1 columns).
 
     C = (d kappa / d Phi or d sin theta_m) * Upsilon * C_Upsilon,kappa with C_Upsilon,kappa of
-    (131): the thesis's own normalisation, exact for its formulation, applied unchanged to
-    the consistent one (whose kappa has no printed decomposition).
+    (131) or (G.2): the thesis's own normalisation, exact for its formulation, applied
+    unchanged to the consistent one (whose kappa has no printed decomposition).
     """
     k1 = K1[K1 < 1.0 - 2 * k2 - 1e-3][None, :]
     eta_psi = 10 ** COEF_LOG_ETA_PSI[:, None]
@@ -446,26 +455,26 @@ def coefficient_maps(k2: float, formulation: str) -> tuple[np.ndarray, np.ndarra
     def kap(phi: float, theta: float) -> np.ndarray:
         return np.asarray(
             solve_dimensionless(
-                k1, *g, ETA, CHI, pi_c, UPSILON, phi, theta, upper="blocked", formulation=formulation
+                k1, *g, ETA, CHI, pi_c, UPSILON, phi, theta, upper=upper, formulation=formulation
             ).kappa
         )
 
-    cu = c_upsilon_blocked(k1, eta_psi) * UPSILON
+    cu = c_upsilon(k1, eta_psi, upper) * UPSILON
     return k1[0], kap(1.0, 0.0) * cu, kap(0.0, math.pi / 2) * cu
 
 
-def _coef(out: Path, number: str, which: int) -> FigureOutput:
+def _coef(out: Path, number: str, which: int, upper: str = "blocked") -> FigureOutput:
     label = ("C_Φ,κ", "C_w,κ")[which]
     fig, axes = _figure(
         2,
         2,
-        f"Fig. {number}: {label} in (k1, ηΨ), upper blocked (χ={CHI:g}, η={ETA:g}, "
-        f"Υ={UPSILON:g}; C_Υ,κ of (131) as the normalisation)",
+        f"Fig. {number}: {label} in (k1, ηΨ), upper {upper} (χ={CHI:g}, η={ETA:g}, "
+        f"Υ={UPSILON:g}; C_Υ,κ of {'(131)' if upper == 'blocked' else '(G.2)'} as the normalisation)",
     )
     data: dict[str, Any] = {"log10_eta_psi": COEF_LOG_ETA_PSI.tolist(), "k2": list(COEF_K2), "maps": {}}
     for r, k2 in enumerate(COEF_K2):
         for c, form in enumerate(FORMS):
-            k1, cp, cw = coefficient_maps(k2, form)
+            k1, cp, cw = coefficient_maps(k2, form, upper)
             z = (cp, cw)[which]
             data["maps"][f"{form}/{k2:g}"] = {"k1": k1.tolist(), "c": z.tolist()}
             ax = axes[r, c]
@@ -481,16 +490,17 @@ def _coef(out: Path, number: str, which: int) -> FigureOutput:
     return _write(out, number, fig, data)
 
 
-def fig29(out: Path) -> FigureOutput:
+def fig29(out: Path, number: str = "29", upper: str = "blocked") -> FigureOutput:
     fig, axes = _figure(
         1,
         2,
-        "Fig. 29: C_Υ,κ of (131) in (k1, ηΨ), upper blocked, for α = χ/η "
+        f"Fig. {number}: C_Υ,κ of {'(131)' if upper == 'blocked' else '(G.2)'} in (k1, ηΨ), upper {upper}, "
+        "for α = χ/η "
         f"(η = {ETA:g}); the same in both formulations by construction",
     )
     data: dict[str, Any] = {"k1": K1.tolist(), "log10_eta_psi": COEF_LOG_ETA_PSI.tolist(), "maps": {}}
     for c, alpha in enumerate(COEF_ALPHA):
-        z = c_upsilon_blocked(K1[None, :], 10 ** COEF_LOG_ETA_PSI[:, None], ETA, alpha * ETA)
+        z = c_upsilon(K1[None, :], 10 ** COEF_LOG_ETA_PSI[:, None], upper, ETA, alpha * ETA)
         data["maps"][f"{alpha:g}"] = z.tolist()
         ax = axes[0, c]
         mesh = ax.pcolormesh(K1, COEF_LOG_ETA_PSI, np.log10(z), cmap="viridis", shading="nearest")
@@ -498,7 +508,7 @@ def fig29(out: Path) -> FigureOutput:
         ax.set_title(f"({'ab'[c]}) α = {alpha:g}", fontsize=9)
         ax.set_xlabel("k1")
         ax.set_ylabel("log10 ηΨ")
-    return _write(out, "29", fig, data)
+    return _write(out, number, fig, data)
 
 
 FIGURES: dict[str, Callable[[Path], FigureOutput]] = {
@@ -518,8 +528,11 @@ FIGURES: dict[str, Callable[[Path], FigureOutput]] = {
     "33": fig33,
     "34": fig34,
     "F.1": lambda o: _tilt(o, "F.1", "free"),
+    "G.1": lambda o: _coef(o, "G.1", 0, "free"),
+    "G.2": lambda o: _coef(o, "G.2", 1, "free"),
+    "G.3": lambda o: fig29(o, "G.3", "free"),
 }
-NOT_DONE = ("G.1", "G.2", "G.3")
+NOT_DONE: tuple[str, ...] = ()
 
 
 def write_figures(out_dir: str | Path, only: list[str] | None = None) -> list[FigureOutput]:
