@@ -253,3 +253,9 @@ def test_online_calibration_report_tables_the_twin(tmp_path: Path) -> None:
             pytest.approx(v["value"], rel=1e-3, abs=1e-6),
             pytest.approx(v["sigma"], rel=1e-3),
         )
+
+
+def test_report_files_are_readable(replayed: Path, tmp_path: Path) -> None:
+    res = build_report(replayed, tmp_path / "rep")
+    for p in [res.html_path, *res.images]:
+        assert p.stat().st_mode & 0o444 == 0o444, p  # not mkstemp's 0600

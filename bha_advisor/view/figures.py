@@ -33,6 +33,7 @@ from bha_advisor.model.stationary import solve_dimensionless
 from bha_advisor.units import N_PER_KN, N_PER_TONNE_FORCE
 
 FORMS = ("thesis", "consistent")  # left, right
+FILE_MODE = 0o644  # the PNG and JSON files are for reading
 UPPERS = ("blocked", "free")
 # Part III caption parameters (Fig. 20-24, F.1)
 CHI, ETA, UPSILON, PI_C, THETA_M = 1.0, 50.0, 100.0, 25.0, math.pi / 4
@@ -145,6 +146,7 @@ def _atomic(path: Path, data: bytes) -> None:
     try:
         with os.fdopen(fd, "wb") as fh:
             fh.write(data)
+        os.chmod(tmp, FILE_MODE)  # mkstemp makes 0600; a report is for reading
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)

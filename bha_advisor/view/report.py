@@ -39,6 +39,7 @@ REPORT_NAME = "report.html"
 ADVISORIES_NAME = "advisories.mcap"
 SUMMARY_NAME = "summary.json"
 DPI = 110
+FILE_MODE = 0o644
 TRACK_HEIGHT_IN = 8.0
 PROJECTION_AHEAD_M = 100.0  # m projected ahead of the last survey
 PROJECTION_STEP_M = 5.0
@@ -197,6 +198,7 @@ def _atomic_write(path: Path, data: bytes) -> None:
     try:
         with os.fdopen(fd, "wb") as fh:
             fh.write(data)
+        os.chmod(tmp, FILE_MODE)  # mkstemp makes 0600; a report is for reading
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
