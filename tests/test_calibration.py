@@ -54,7 +54,8 @@ def mismatch_run() -> tuple[Advisor, Advisor]:
     learner = Advisor(model, settings_)
     feed(learner, sim.samples, lambda _a: None)
     told = {f"calibration.prior_{k}": v for k, v in TRUTH.items()}
-    model2, settings2 = build_from_params({**BASE, **told, "calibration.mode": "off"})
+    # The oracle's prior is the truth (its "uncalibrated" predictor projects with it).
+    model2, settings2 = build_from_params({**BASE, **told})
     oracle = Advisor(model2, settings2)
     feed(oracle, sim.samples, lambda _a: None)
     return learner, oracle

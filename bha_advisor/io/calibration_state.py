@@ -44,7 +44,10 @@ class CalibrationStateError(BhaAdvisorError, ValueError):
 
 def assembly_hash(values: Mapping[str, Any]) -> str:
     """SHA-256 of the assembly, actuator, bit and model parameters (hex)."""
-    chosen = {k: values[k] for k in sorted(values) if k.startswith(HASHED_PREFIXES)}
+    def norm(v: Any) -> Any:  # 25 and 25.0 are the same length, whoever read the file
+        return float(v) if isinstance(v, (int, float)) and not isinstance(v, bool) else v
+
+    chosen = {k: norm(values[k]) for k in sorted(values) if k.startswith(HASHED_PREFIXES)}
     return hashlib.sha256(json.dumps(chosen, sort_keys=True).encode()).hexdigest()
 
 

@@ -171,4 +171,79 @@ def advisory_fields(a: Any) -> dict[str, Any]:
         "survey_azimuth_rad": float(i.survey.azimuth_rad) if i.survey else nan,
         "survey_stamp": time_dict(i.survey.stamp_ns if i.survey else 0),
         "survey_age_s": float(i.survey_age_s),
+        **twin_fields(a),
+    }
+
+
+TWIN_PARAMETER_FIELDS = ("calibration_steering_gain", "calibration_gravity_gain",
+                         "calibration_build_bias_deg_per_30m", "calibration_walk_bias_deg_per_30m")
+
+
+def twin_fields(a: Any) -> dict[str, Any]:
+    """The twin's fields of bha_advisor_msgs/Advisory (MODEL.md §9-10): NaN/0 when it is off."""
+    nan = math.nan
+    t = a.twin
+    p = a.physics
+    wob = a.inputs.wob
+    out: dict[str, Any] = {
+        "calibration_mode": t.calibration_mode if t else "off",
+        "physics_build_rate_deg_per_30m": float(p.build_rate_deg_per_30m) if p else nan,
+        "calibrated_build_rate_deg_per_30m": float(a.prediction.build_rate_deg_per_30m) if t else nan,
+        "calibrated_build_rate_sigma_deg_per_30m": float(t.build_rate_sigma_deg_per_30m) if t else nan,
+        "right_rate_deg_per_30m": float(t.right_rate_deg_per_30m) if t else nan,
+        "turn_rate_deg_per_30m": float(t.turn_rate_deg_per_30m) if t else nan,
+        "total_dls_deg_per_30m": float(t.total_dls_deg_per_30m) if t else nan,
+        "curvature_toolface_rad": float(t.effective_toolface_rad) if t else nan,
+        "target_turn_rate_deg_per_30m": float(t.target_turn_rate_deg_per_30m) if t else nan,
+        "recommended_force_magnitude_n": float(t.recommended_force_magnitude_n) if t else nan,
+        "recommended_toolface_rad": float(t.recommended_toolface_rad) if t else nan,
+        "recommended_3d_clamped": bool(t.recommended_clamped) if t else False,
+        "achieved_build_rate_deg_per_30m": float(t.achieved_build_rate_deg_per_30m) if t else nan,
+        "achieved_right_rate_deg_per_30m": float(t.achieved_right_rate_deg_per_30m) if t else nan,
+        "bit_depth_m": float(wob.bit_depth_m) if wob else nan,
+        "calibration_updates": int(t.updates) if t else 0,
+        "calibration_outliers": int(t.outliers) if t else 0,
+    }
+    for where, st in (("at_bit", t.bit if t else None), ("ahead", t.ahead if t else None)):
+        out[f"projected_md_{where}_m"] = float(st.md_m) if st else nan
+        out[f"projected_inclination_{where}_rad"] = float(st.inclination_rad) if st else nan
+        out[f"projected_inclination_{where}_sigma_rad"] = float(st.inclination_sigma_rad) if st else nan
+        out[f"projected_azimuth_{where}_rad"] = float(st.azimuth_rad) if st else nan
+        out[f"projected_azimuth_{where}_sigma_rad"] = float(st.azimuth_sigma_rad) if st else nan
+        out[f"projected_tvd_{where}_m"] = float(st.tvd_m) if st else nan
+        out[f"projected_north_{where}_m"] = float(st.north_m) if st else nan
+        out[f"projected_east_{where}_m"] = float(st.east_m) if st else nan
+    for k, name in enumerate(TWIN_PARAMETER_FIELDS):
+        out[name] = float(t.parameters[k]) if t else nan
+        out[f"{name}_sigma"] = float(t.sigmas[k]) if t else nan
+    return out
+
+
+def calibration_fields(state: Any, mode: str, assembly_hash: str, state_path: str = "",
+                       load_error: str = "", last_status: str = "", last_reason: str = "",
+                       stamp_ns: int = 0) -> dict[str, Any]:
+    """The fields of bha_advisor_msgs/CalibrationState for a CalibrationState."""
+    nan = math.nan
+    st = state.last_station
+    return {
+        "header": header_dict(stamp_ns),
+        "mode": mode,
+        "names": ["steering_gain", "gravity_gain", "build_bias_deg_per_30m", "walk_bias_deg_per_30m"],
+        "values": [float(v) for v in state.values()],
+        "sigmas": [float(v) for v in state.sigmas()],
+        "covariance": [float(v) for v in state.covariance.ravel()],
+        "md_m": float(state.md_m),
+        "last_station_md_m": float(st.md_m) if st else nan,
+        "last_station_inclination_rad": float(st.inclination_rad) if st else nan,
+        "last_station_azimuth_rad": float(st.azimuth_rad) if st else nan,
+        "last_station_stamp": time_dict(st.stamp_ns if st else 0),
+        "updates": int(state.updates),
+        "outliers": int(state.outliers),
+        "approximate": int(state.approximate),
+        "skipped": int(state.skipped),
+        "last_status": last_status,
+        "last_reason": last_reason,
+        "assembly_hash": assembly_hash,
+        "state_path": state_path,
+        "load_error": load_error,
     }

@@ -14,10 +14,12 @@ import sys
 import threading
 import time
 from collections.abc import Sequence
+from pathlib import Path
 from typing import Any
 
 import rclpy
 from bha_advisor_msgs.msg import Advisory as AdvisoryMsg
+from bha_advisor_msgs.msg import CalibrationState as CalibrationStateMsg
 from bha_advisor_msgs.msg import SteeringCommand, SurveyStation, WeightOnBit
 from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
@@ -26,8 +28,11 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.signals import SignalHandlerOptions
+from std_srvs.srv import Trigger
 
 from bha_advisor.errors import BhaAdvisorError
+from bha_advisor.io.calibration_state import CalibrationStateError, assembly_hash, load_state, write_state
+from bha_advisor.io.messages import calibration_fields
 from bha_advisor.io.params import (
     NODE_ONLY_PARAMS,
     PARAMS,
@@ -39,14 +44,18 @@ from bha_advisor.io.params import (
 from bha_advisor.ros.convert import (
     advisory_to_msg,
     diagnostics_msg,
+    msg_from_fields,
     steering_from_msg,
     survey_from_msg,
     wob_from_msg,
 )
-from bha_advisor.ros.qos import DIAGNOSTICS_QOS, SURVEY_QOS, advisory_qos, input_qos
+from bha_advisor.ros.qos import DIAGNOSTICS_QOS, LATCHED_QOS, SURVEY_QOS, advisory_qos, input_qos
 from bha_advisor.twin.advisor import Advisor, Advisory
 
 NODE_NAME = "bha_advisor"
+CALIBRATION_TOPIC = "calibration"  # bha_advisor_msgs/CalibrationState, reliable + transient local
+RESET_SERVICE = "~/reset_calibration"  # std_srvs/Trigger: back to the prior
+REFUSED_SUFFIX = ".refused"  # a refused state file is moved aside under this suffix
 DIAGNOSTICS_TOPIC = "/diagnostics"
 DIAGNOSTICS_PERIOD_S = 1.0  # s, the 1 Hz diagnostics heartbeat
 WARN_THROTTLE_S = 5.0  # s between repeated warnings of one kind
@@ -90,8 +99,23 @@ class AdvisorNode(Node):
         if self.get_parameter("executor").value not in EXECUTORS:
             raise ParameterError("executor", self.get_parameter("executor").value, "must be events or single")
         model, settings = build_from_params(self._values())
-        self.advisor = Advisor(model, settings)
+        self._assembly = assembly_hash(self._values())
+        self._state_path = str(self.get_parameter("calibration.state_path").value)
+        self._load_error = ""
+        start = None
+        if self._state_path and Path(self._state_path).exists():
+            try:
+                start = load_state(self._state_path, self._assembly)
+                self.get_logger().info(f"calibration state loaded from {self._state_path}: "
+                                       f"{start.updates} updates")
+            except CalibrationStateError as exc:  # refused, never used silently: start from the prior
+                refused = Path(self._state_path + REFUSED_SUFFIX)
+                Path(self._state_path).replace(refused)  # kept for a look, never overwritten by ours
+                self._load_error = f"{exc} (the file was moved to {refused})"
+                self.get_logger().error(self._load_error)
+        self.advisor = Advisor(model, settings, start)
         self.advisor.wall_clock_ns = time.time_ns  # live: stamps far ahead of the wall clock are refused
+        self._cal_seen: tuple[object, ...] | None = None
         self._last_key: tuple[object, ...] | None = None
         self._last_status_key: tuple[object, ...] | None = None
         self._last_input_wall: float | None = None
@@ -104,6 +128,8 @@ class AdvisorNode(Node):
         adv_depth = int(self.get_parameter("qos.advisory_depth").value)
         self._pub = self.create_publisher(AdvisoryMsg, topic("advisory"), advisory_qos(adv_depth))
         self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, DIAGNOSTICS_QOS)
+        self._cal_pub = self.create_publisher(CalibrationStateMsg, CALIBRATION_TOPIC, LATCHED_QOS)
+        self.create_service(Trigger, RESET_SERVICE, self._on_reset)
         self.create_subscription(WeightOnBit, topic("wob"), self._on_wob, input_qos(depth))
         self.create_subscription(SteeringCommand, topic("steering"), self._on_steering, input_qos(depth))
         self.create_subscription(SurveyStation, topic("survey"), self._on_survey, SURVEY_QOS)
@@ -117,6 +143,7 @@ class AdvisorNode(Node):
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.create_timer(DIAGNOSTICS_PERIOD_S, self._publish_diagnostics)
         self._emit(self.advisor.reconfigure(model, settings))
+        self._calibration_changed(force=True, save=False)
         self.get_logger().info(
             f"ready: {model.formulation} formulation, {model.upper} upper stabilizer, "
             f"inputs {topic('wob')}, {topic('steering')}, {topic('survey')} -> {topic('advisory')}")
@@ -139,6 +166,43 @@ class AdvisorNode(Node):
     def _on_survey(self, msg: SurveyStation) -> None:
         self._last_input_wall = time.monotonic()
         self._emit(self.advisor.on_survey(survey_from_msg(msg)))
+        self._calibration_changed()
+
+    # -- calibration: the topic, the state file, the reset ---------------------------------------
+
+    def _calibration_changed(self, force: bool = False, save: bool = True) -> None:
+        """Publish the calibration state (latched) and save it, when it changed."""
+        twin = self.advisor.twin
+        st = twin.state
+        rep = twin.last_report
+        seen = (st.updates, st.outliers, st.skipped, st.md_m, rep)
+        if seen == self._cal_seen and not force:
+            return
+        self._cal_seen = seen
+        mode = "online" if twin.config.online else "off"
+        fields = calibration_fields(st, mode, self._assembly, self._state_path, self._load_error,
+                                    rep.status if rep else "", rep.reason if rep else "",
+                                    self.advisor.last.stamp_ns if self.advisor.last else 0)
+        if save:  # first the file, then the message: a listener may read the file on it
+            self._save_state()
+        self._cal_pub.publish(msg_from_fields(CalibrationStateMsg, fields))
+
+    def _save_state(self) -> None:
+        if not self._state_path:
+            return
+        try:
+            write_state(self._state_path, self.advisor.twin.state, self._assembly)
+        except OSError as exc:
+            self.get_logger().warn(f"calibration state not saved to {self._state_path}: {exc}",
+                                   throttle_duration_sec=WARN_THROTTLE_S)
+
+    def _on_reset(self, _request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        self._emit(self.advisor.reset_calibration())
+        self._calibration_changed(force=True)
+        response.success = True
+        response.message = "calibration reset to the prior (rows and stations kept)"
+        self.get_logger().info(response.message)
+        return response
 
     def _emit(self, adv: Advisory) -> None:
         """Publish the advisory if it changed; diagnostics too if its status changed."""
@@ -185,9 +249,15 @@ class AdvisorNode(Node):
         if self._rerun is not None:
             self._rerun.submit(model)
         self._emit(self.advisor.reconfigure(model, settings))
+        new_assembly = assembly_hash(self._values(params))
+        if new_assembly != self._assembly:  # what was learnt belongs to the old assembly
+            self._assembly = new_assembly
+            self._emit(self.advisor.reset_calibration())
+            self._calibration_changed(force=True)
         return SetParametersResult(successful=True)
 
     def destroy_node(self) -> None:
+        self._save_state()
         if self._rerun is not None:
             self._rerun.close()
         super().destroy_node()

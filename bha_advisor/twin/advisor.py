@@ -200,6 +200,31 @@ class Advisory:
     physics: Prediction | None = None
     twin: TwinView | None = None
 
+    # What the twin adds, under the names the views and the message use (NaN when off).
+    @property
+    def calibrated_build_rate_deg_per_30m(self) -> float:
+        return self.prediction.build_rate_deg_per_30m if self.twin and self.prediction else NAN
+
+    @property
+    def calibrated_build_rate_sigma_deg_per_30m(self) -> float:
+        return self.twin.build_rate_sigma_deg_per_30m if self.twin else NAN
+
+    @property
+    def physics_build_rate_deg_per_30m(self) -> float:
+        return self.physics.build_rate_deg_per_30m if self.physics else NAN
+
+    @property
+    def target_turn_rate_deg_per_30m(self) -> float:
+        return self.twin.target_turn_rate_deg_per_30m if self.twin else NAN
+
+    @property
+    def projected_inclination_at_bit_rad(self) -> float:
+        return self.twin.bit.inclination_rad if self.twin else NAN
+
+    @property
+    def projected_inclination_at_bit_sigma_rad(self) -> float:
+        return self.twin.bit.inclination_sigma_rad if self.twin else NAN
+
     def content_key(self) -> tuple[object, ...]:
         """What a consumer acts on: flags, reasons, prediction, advice and input values.
 
@@ -466,7 +491,8 @@ class Advisor:
             self._predicted_at_survey = (before.prediction.build_rate_deg_per_30m
                                          if before is not None and before.prediction else NAN)
             self._survey.sample = s
-            self.twin.on_survey(Station(s.md_m, s.inclination_rad, s.azimuth_rad, s.stamp_ns))
+            if self.twin.config.online:
+                self.twin.on_survey(Station(s.md_m, s.inclination_rad, s.azimuth_rad, s.stamp_ns))
         return self._advise()
 
     # -- the advisory -------------------------------------------------------------------------
@@ -630,6 +656,7 @@ class Advisor:
         advice: SteeringAdvice | None = None
         twin: TwinView | None = None
         target_build = st.target_build_rate_deg_per_30m
+        twin_reasons: list[str] = []
         theta_m = NAN
         if wob is None or survey is None:
             flags |= AdvisoryFlag.NO_PREDICTION
@@ -646,8 +673,11 @@ class Advisor:
                              else physics)
                     theta_m = self._chord_inclination(survey, wob, first)
                     physics = model.predict(wob.wob_n, force_b, theta_m)
-                twin, prediction, target_build, twin_reasons = self._twin_view(
-                    physics, wob, survey, force_b, force_r, theta_m)
+                if self.twin.config.online:
+                    twin, prediction, target_build, twin_reasons = self._twin_view(
+                        physics, wob, survey, force_b, force_r, theta_m)
+                else:  # calibration off: the physics-only advisory, as before the twin
+                    prediction, twin_reasons = physics, []
                 advice = model.steer_from(prediction, target_build)
             except InvalidInputError as exc:  # inputs are screened above; a last line of defence
                 prediction = advice = physics = None

@@ -42,6 +42,7 @@ RATE_PER_CURVATURE = DEG_PER_RAD * DLS_COURSE_30M_M  # (deg/30 m) per (1/m)
 REPORT_SCALE = np.array([1.0, 1.0, RATE_PER_CURVATURE, RATE_PER_CURVATURE])
 MIN_INTERVAL_M = 1.0  # m: a survey interval shorter than this gives no update (named)
 SMALL_INCLINATION_RAD = 5.0 * RAD_PER_DEG  # below: the right curvature from the dogleg split
+REOPEN_AFTER_OUTLIERS = 2  # a row gated out this many surveys in a row re-opens its bias
 MIN_DEPTH_COVERAGE = 0.5  # fraction of an interval the bit-depth samples must cover, else stamps
 
 
@@ -98,8 +99,14 @@ class CalibrationConfig:
 
     def prior_mean(self) -> np.ndarray:
         """The prior state (internal units: biases in 1/m)."""
-        reported = np.array([self.prior_steering_gain, self.prior_gravity_gain,
-                             self.prior_build_bias_deg_per_30m, self.prior_walk_bias_deg_per_30m])
+        reported = np.array(
+            [
+                self.prior_steering_gain,
+                self.prior_gravity_gain,
+                self.prior_build_bias_deg_per_30m,
+                self.prior_walk_bias_deg_per_30m,
+            ]
+        )
         out: np.ndarray = reported / REPORT_SCALE
         return out
 
@@ -159,6 +166,7 @@ class CalibrationState:
     approximate: int = 0
     skipped: int = 0
     history: tuple[tuple[float, tuple[float, ...], tuple[float, ...]], ...] = field(default=())
+    streak: tuple[int, int] = (0, 0)  # consecutive gated-out surveys of the build and right rows
 
     def values(self) -> np.ndarray:
         """Parameter values in reported units (gains, deg/30 m)."""
@@ -364,14 +372,31 @@ def update(
     k_gate = config.gate_sigma
     nis = [math.nan, math.nan]
     rejected: list[str] = []
+    reopened: list[str] = []
+    streak = list(state.streak)
+    prior_cov = config.prior_covariance()
     for j in range(2):
         hj = h[j]
         s = float(hj @ p @ hj) + sig[j] ** 2
         nu = float(z[j] - hj @ x)
         nis[j] = nu / math.sqrt(s)
+        row = "build" if j == 0 else "right"
         if abs(nis[j]) > k_gate:
-            rejected.append(("build" if j == 0 else "right") + f" innovation {nis[j]:+.2f} sigma")
-            continue
+            if streak[j] + 1 < REOPEN_AFTER_OUTLIERS:
+                streak[j] += 1
+                rejected.append(f"{row} innovation {nis[j]:+.2f} sigma")
+                continue
+            # The same row gated out again: the behaviour changed (a formation, the assembly,
+            # an unrecorded steering change). Re-open its bias to the prior sigma, then use it.
+            b = 2 + j
+            p[b, :] = 0.0
+            p[:, b] = 0.0
+            p[b, b] = prior_cov[b, b]
+            s = float(hj @ p @ hj) + sig[j] ** 2
+            reopened.append(
+                f"{row} innovation {nis[j]:+.2f} sigma, gated out {streak[j] + 1} surveys in a row"
+            )
+        streak[j] = 0
         gain = p @ hj / s
         x = x + gain * nu
         ikh = np.eye(N_PARAMETERS) - np.outer(gain, hj)
@@ -395,6 +420,7 @@ def update(
         outliers=state.outliers + (1 if outlier else 0),
         approximate=state.approximate + (1 if reg.approximate else 0),
         history=history,
+        streak=(streak[0], streak[1]),
     )
     reason = ""
     if outlier:
@@ -402,6 +428,12 @@ def update(
             f"survey at md {new.md_m:.1f} m: "
             + ", ".join(rejected)
             + f" beyond the {k_gate:g} sigma gate: outlier, not used"
+        )
+    elif reopened:
+        reason = (
+            f"survey at md {new.md_m:.1f} m: "
+            + ", ".join(reopened)
+            + ": taken as a change of behaviour, the bias re-opened to its prior sigma and updated"
         )
     elif reg.approximate:
         reason = (

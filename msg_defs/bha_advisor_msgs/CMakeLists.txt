@@ -11,6 +11,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/SteeringCommand.msg"
   "msg/SurveyStation.msg"
   "msg/Advisory.msg"
+  "msg/CalibrationState.msg"
   DEPENDENCIES std_msgs builtin_interfaces
 )
 

@@ -77,3 +77,58 @@ float64 survey_inclination_rad
 float64 survey_azimuth_rad
 builtin_interfaces/Time survey_stamp
 float64 survey_age_s
+
+# The twin (MODEL.md §9-10): calibration against surveys, projection ahead of the bit, target.
+# With calibration_mode "off" these are NaN (counts 0) and the fields above are the physics.
+# With "online", build_rate_*, curvature_per_m, dls_*, tendency, the achievable range and
+# the recommended force above are the calibrated model's.
+uint32 FLAG_CALIBRATION_OUTLIER=16777216
+uint32 FLAG_CALIBRATION_APPROXIMATE=33554432
+string calibration_mode
+float64 physics_build_rate_deg_per_30m
+float64 calibrated_build_rate_deg_per_30m
+float64 calibrated_build_rate_sigma_deg_per_30m
+# Right curvature as a rate (> 0 turns right), the turn rate d(azimuth)/ds (NaN near the
+# vertical), the total DLS and the toolface of the hole curvature (rad, 0 high side).
+float64 right_rate_deg_per_30m
+float64 turn_rate_deg_per_30m
+float64 total_dls_deg_per_30m
+float64 curvature_toolface_rad
+# The 3D recommendation: force magnitude and toolface that land the target build and turn.
+float64 target_turn_rate_deg_per_30m
+float64 recommended_force_magnitude_n
+float64 recommended_toolface_rad
+bool recommended_3d_clamped
+float64 achieved_build_rate_deg_per_30m
+float64 achieved_right_rate_deg_per_30m
+# Projection from the latest survey to the bit (through the recorded inputs) and
+# projection_ahead_m beyond it (under the current inputs), with 1 sigma; positions by minimum
+# curvature from the tie-in of the first survey station received (m).
+float64 bit_depth_m
+float64 projected_md_at_bit_m
+float64 projected_inclination_at_bit_rad
+float64 projected_inclination_at_bit_sigma_rad
+float64 projected_azimuth_at_bit_rad
+float64 projected_azimuth_at_bit_sigma_rad
+float64 projected_tvd_at_bit_m
+float64 projected_north_at_bit_m
+float64 projected_east_at_bit_m
+float64 projected_md_ahead_m
+float64 projected_inclination_ahead_rad
+float64 projected_inclination_ahead_sigma_rad
+float64 projected_azimuth_ahead_rad
+float64 projected_azimuth_ahead_sigma_rad
+float64 projected_tvd_ahead_m
+float64 projected_north_ahead_m
+float64 projected_east_ahead_m
+# The calibration parameters in use with their 1 sigma (reported units; see CalibrationState).
+float64 calibration_steering_gain
+float64 calibration_steering_gain_sigma
+float64 calibration_gravity_gain
+float64 calibration_gravity_gain_sigma
+float64 calibration_build_bias_deg_per_30m
+float64 calibration_build_bias_deg_per_30m_sigma
+float64 calibration_walk_bias_deg_per_30m
+float64 calibration_walk_bias_deg_per_30m_sigma
+uint32 calibration_updates
+uint32 calibration_outliers

@@ -1,0 +1,147 @@
+"""The running node's calibration: the latched topic, the state file across restarts, reset.
+
+Real bha_advisor_node subprocesses on real DDS (tests/rosutil.py). Each test remaps its own
+topics so that nothing leaks between them.
+"""
+
+from __future__ import annotations
+
+import math
+import signal
+from pathlib import Path
+
+import pytest
+from bha_advisor_msgs.msg import CalibrationState
+from rosutil import Harness, start_node, stop_node
+from std_srvs.srv import Trigger
+
+from bha_advisor.io.calibration_state import load_state
+from bha_advisor.ros.qos import LATCHED_QOS
+
+INC = 0.6
+WOB = 150e3
+
+
+def _remaps(tag: str) -> list[str]:
+    pairs = (("__node", f"cal_{tag}"), ("wob", f"wob_{tag}"), ("rss_command", f"rss_{tag}"),
+             ("survey", f"survey_{tag}"), ("advisory", f"advisory_{tag}"),
+             ("calibration", f"calibration_{tag}"))
+    return [x for a, b in pairs for x in ("-r", f"{a}:={b}")]
+
+
+class CalHarness(Harness):
+    """The harness on one test's topics, also listening to the calibration topic."""
+
+    def __init__(self, tag: str) -> None:
+        super().__init__(f"cal_harness_{tag}")
+        from bha_advisor_msgs.msg import SteeringCommand, SurveyStation, WeightOnBit
+
+        from bha_advisor.ros.qos import SURVEY_QOS, input_qos
+
+        n = self.node
+        self.wob = n.create_publisher(WeightOnBit, f"wob_{tag}", input_qos(100))
+        self.steer = n.create_publisher(SteeringCommand, f"rss_{tag}", input_qos(100))
+        self.survey = n.create_publisher(SurveyStation, f"survey_{tag}", SURVEY_QOS)
+        self.states: list[CalibrationState] = []
+        n.create_subscription(CalibrationState, f"calibration_{tag}", self.states.append, LATCHED_QOS)
+        self.reset = n.create_client(Trigger, f"/cal_{tag}/reset_calibration")
+
+    def wait_state(self, pred, timeout_s: float = 15.0) -> CalibrationState:  # type: ignore[no-untyped-def]
+        assert self.wait_for(lambda: any(pred(s) for s in self.states), timeout_s), [
+            (s.updates, s.load_error) for s in self.states]
+        return next(s for s in reversed(self.states) if pred(s))
+
+    def drill(self, t0: float, md0: float, n: int, force: float) -> None:
+        """n WOB samples, 1 m apart in bit depth, with a steering command each."""
+        for k in range(n):
+            self.send_wob(t0 + k, WOB, md0 + k)
+            self.send_steer(t0 + k + 0.5, force)
+            self.spin_for(0.005)
+
+
+def _learn(h: CalHarness) -> None:
+    """Two survey intervals that build far more than the physics: the twin must learn."""
+    h.send_survey(1.0, 1000.0, INC)
+    h.drill(2.0, 1000.0, 35, 5e3)
+    h.send_survey(40.0, 1030.0, INC + math.radians(1.5))
+    h.drill(41.0, 1035.0, 30, 5e3)
+    h.send_survey(80.0, 1060.0, INC + math.radians(3.0))
+
+
+@pytest.mark.parametrize("executor", ["events"])
+def test_calibration_topic_state_file_restart_and_reset(tmp_path: Path, executor: str) -> None:
+    state_file = tmp_path / "state.yaml"
+    args = [*_remaps("a"), "-p", f"executor:={executor}", "-p", "calibration.mode:=online",
+            "-p", f"calibration.state_path:={state_file}"]
+    proc = start_node(*args)
+    h = CalHarness("a")
+    try:
+        h.wait_subscribers(timeout_s=20.0)
+        first = h.wait_state(lambda s: True)  # latched at start: the prior
+        assert first.updates == 0 and first.mode == "online" and first.load_error == ""
+        assert list(first.names) == ["steering_gain", "gravity_gain", "build_bias_deg_per_30m",
+                                     "walk_bias_deg_per_30m"]
+        _learn(h)
+        learnt = h.wait_state(lambda s: s.updates == 2)
+        assert learnt.values[2] > 0.5  # the build bias took up the unexplained build (deg/30 m)
+        assert learnt.last_station_md_m == 1060.0 and len(learnt.covariance) == 16
+        saved = load_state(state_file, learnt.assembly_hash)
+        assert saved.updates == 2
+    finally:
+        h.close()
+        code, out = stop_node(proc, signal.SIGINT)
+    assert code == 0 and "Traceback" not in out, out
+    assert load_state(state_file, learnt.assembly_hash).updates == 2  # saved at shutdown too
+
+    # A restart does not forget the well.
+    proc = start_node(*args)
+    h = CalHarness("a")
+    try:
+        h.wait_subscribers(timeout_s=20.0)
+        again = h.wait_state(lambda s: s.updates == 2)
+        assert again.values[2] == pytest.approx(learnt.values[2], rel=1e-12)
+        assert h.reset.wait_for_service(timeout_sec=10.0)
+        fut = h.reset.call_async(Trigger.Request())
+        assert h.wait_for(fut.done, 10.0) and fut.result().success
+        reset = h.wait_state(lambda s: s.updates == 0)
+        assert reset.values[2] == 0.0 and reset.values[0] == 1.0
+    finally:
+        h.close()
+        code, out = stop_node(proc, signal.SIGINT)
+    assert code == 0 and "Traceback" not in out, out
+    assert load_state(state_file, learnt.assembly_hash).updates == 0
+
+
+@pytest.mark.parametrize(("content", "extra", "needle"), [
+    ("format: [\n", [], "is not valid YAML"),
+    (None, ["-p", "assembly.od_m:=0.2"], "belongs to another assembly"),
+])
+def test_bad_state_file_is_refused_and_the_node_starts_from_the_prior(
+        tmp_path: Path, content: str | None, extra: list[str], needle: str) -> None:
+    state_file = tmp_path / "state.yaml"
+    tag = "b" if content else "c"
+    base = [*_remaps(tag), "-p", "calibration.mode:=online", "-p", f"calibration.state_path:={state_file}"]
+    if content is not None:
+        state_file.write_text(content)
+    else:  # learn a state with the shipped assembly, then start another assembly with it
+        proc = start_node(*base)
+        h = CalHarness(tag)
+        try:
+            h.wait_subscribers(timeout_s=20.0)
+            _learn(h)
+            h.wait_state(lambda s: s.updates == 2)
+        finally:
+            h.close()
+            stop_node(proc, signal.SIGINT)
+    proc = start_node(*base, *extra)
+    h = CalHarness(tag)
+    try:
+        h.wait_subscribers(timeout_s=20.0)
+        st = h.wait_state(lambda s: needle in s.load_error)
+        assert st.updates == 0 and "starting from the prior" in st.load_error
+        assert Path(str(state_file) + ".refused").exists()  # moved aside, not overwritten
+        assert proc.poll() is None
+    finally:
+        h.close()
+        code, out = stop_node(proc, signal.SIGINT)
+    assert code == 0 and needle in out and "Traceback" not in out, out
