@@ -16,7 +16,6 @@ from bha_advisor.io.atomic import OutputError
 from bha_advisor.io.bags import read_all
 from bha_advisor.io.importers.importer import import_well, read_log, read_surveys
 from bha_advisor.io.importers.mapping import DEFAULT_MAP, map_log
-from bha_advisor.io.importers.units import N_PER_LBF
 from bha_advisor.io.params import build_from_params, params_from_yaml
 from bha_advisor.io.simulate import START_STAMP_S, SimulationSpec, simulate
 from bha_advisor.jobs.replay import replay
@@ -31,6 +30,7 @@ USROP = DATA / "USROP_A_0_F-9A_depth_md_wob_rop.csv"
 VOLVE_MAP = REPO / "bags" / "volve_usrop_map.yaml"
 PARAMS = REPO / "bha_advisor" / "config" / "advisor_params.yaml"
 KKGF_N = 9806.65
+N_PER_LBF = 0.45359237 * 9.80665  # the definition of the pound-force (lb x standard gravity)
 NS = 1_000_000_000
 
 

@@ -9,12 +9,10 @@ field and the unit.
 from __future__ import annotations
 
 from bha_advisor.errors import InvalidInputError
-from bha_advisor.units import M_PER_FT, M_PER_IN, N_PER_KN, RAD_PER_DEG
+from bha_advisor.units import M_PER_FT, M_PER_IN, N_PER_KDN, N_PER_KLB, N_PER_KN, N_PER_LBF, RAD_PER_DEG
 
 STANDARD_GRAVITY_EXACT_M_PER_S2 = 9.80665  # m/s^2, the CGPM value that defines kgf and lbf
 N_PER_KGF = STANDARD_GRAVITY_EXACT_M_PER_S2  # N per kilogram-force (exact)
-KG_PER_LB = 0.45359237  # kg per avoirdupois pound (exact)
-N_PER_LBF = KG_PER_LB * STANDARD_GRAVITY_EXACT_M_PER_S2  # N per pound-force (exact)
 N_PER_DAN = 10.0  # N per decanewton
 M_PER_US_SURVEY_FT = 1200.0 / 3937.0  # m per US survey foot (exact)
 S_PER_MIN = 60.0
@@ -37,12 +35,11 @@ _LENGTH = {"m": 1.0, "meter": 1.0, "meters": 1.0, "metre": 1.0, "metres": 1.0,
 _ANGLE = {"rad": 1.0, "radian": 1.0, "radians": 1.0,
           "deg": RAD_PER_DEG, "dega": RAD_PER_DEG, "degree": RAD_PER_DEG, "degrees": RAD_PER_DEG,
           "dd": RAD_PER_DEG, "°": RAD_PER_DEG, "gon": RAD_PER_GON, "grad": RAD_PER_GON}
-_FORCE = {"n": 1.0, "newton": 1.0, "dan": N_PER_DAN, "kn": N_PER_KN, "kdan": 1000.0 * N_PER_DAN,
-          "kdn": 1000.0 * N_PER_DAN, "mn": 1e6,
+_FORCE = {"n": 1.0, "newton": 1.0, "dan": N_PER_DAN, "kn": N_PER_KN, "kdan": N_PER_KDN,
+          "kdn": N_PER_KDN, "mn": 1e6,
           "kgf": N_PER_KGF, "kkgf": 1000.0 * N_PER_KGF, "tf": 1000.0 * N_PER_KGF,
           "tonf[metric]": 1000.0 * N_PER_KGF,
-          "lbf": N_PER_LBF, "klbf": 1000.0 * N_PER_LBF, "klb": 1000.0 * N_PER_LBF,
-          "1000 lbf": 1000.0 * N_PER_LBF, "kip": 1000.0 * N_PER_LBF}
+          "lbf": N_PER_LBF, "klbf": N_PER_KLB, "klb": N_PER_KLB, "1000 lbf": N_PER_KLB, "kip": N_PER_KLB}
 _SPEED = {"m/s": 1.0, "m/h": 1.0 / S_PER_H, "m/hr": 1.0 / S_PER_H, "m/min": 1.0 / S_PER_MIN,
           "ft/h": M_PER_FT / S_PER_H, "ft/hr": M_PER_FT / S_PER_H, "f/hr": M_PER_FT / S_PER_H,
           "f/h": M_PER_FT / S_PER_H, "ft/min": M_PER_FT / S_PER_MIN, "ft/s": M_PER_FT}
