@@ -58,6 +58,7 @@ bench: $(STAMP)
 	$(PY) bench/wits_throughput.py
 	$(PY) bench/fleet_throughput.py
 	$(PY) bench/import_throughput.py
+	$(PY) bench/twin_cost.py
 
 clean:
 	rm -rf $(VENV) $(OUT) build install log .pytest_cache .mypy_cache .ruff_cache

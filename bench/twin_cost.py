@@ -32,16 +32,20 @@ TARGET_US = 50.0
 
 
 def run(advisor: Advisor, samples: list[WobSample | SteeringSample | SurveySample]) -> float:
-    """Seconds to feed every sample (one advisory per sample)."""
+    """CPU seconds of this process to feed every sample (one advisory per sample).
+
+    CPU time, not wall clock: the machine is shared, and another process's burst should not
+    count against either side.
+    """
     handlers = {
         WobSample: advisor.on_wob,
         SteeringSample: advisor.on_steering,
         SurveySample: advisor.on_survey,
     }
-    t0 = time.perf_counter()
+    t0 = time.process_time()
     for s in samples:
         handlers[type(s)](s)  # type: ignore[operator]
-    return time.perf_counter() - t0
+    return time.process_time() - t0
 
 
 def main() -> int:

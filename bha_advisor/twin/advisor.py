@@ -502,12 +502,14 @@ class Advisor:
             return NAN
         return (self._now_ns - sample.stamp_ns) / NS_PER_S
 
-    def _chord_inclination(self, survey: SurveySample, wob: WobSample, p: Prediction) -> float:
+    def _chord_inclination(self, survey: SurveySample, wob: WobSample, p: Prediction,
+                           curvature_per_m: float | None = None) -> float:
         if math.isfinite(wob.bit_depth_m) and wob.bit_depth_m >= survey.md_m:
             dist = wob.bit_depth_m - survey.md_m
         else:
             dist = self.settings.sensor_to_bit_m
-        theta = survey.inclination_rad + p.curvature_per_m * (dist - 0.5 * self.model.length_m)
+        k = p.curvature_per_m if curvature_per_m is None else curvature_per_m
+        theta = survey.inclination_rad + k * (dist - 0.5 * self.model.length_m)
         return min(max(theta, 0.0), math.pi)
 
     def _terms(self, p: Prediction, wob_n: float, force_b: float,
@@ -525,21 +527,30 @@ class Advisor:
             ks = model.predict(wob_n, 0.0, 0.5 * math.pi).curvature_per_m - kw0
         return k_w, kw0, ks
 
-    def _calibrated(self, p: Prediction, force_b: float, theta_m: float) -> Prediction:
-        """The prediction with the calibrated build curvature (exactly p at the prior)."""
+    def _calibrated_curvature(self, p: Prediction, force_b: float) -> float:
+        """The calibrated build curvature (1/m): exactly p's at the prior."""
         g_f, g_w, b_b, _ = self.twin.x
         k_f = p.curvature_per_newton_force
         k_w = p.curvature_per_m - k_f * force_b
-        k_b = p.curvature_per_m + (g_w - 1.0) * k_w + (g_f - 1.0) * k_f * force_b + b_b
+        return p.curvature_per_m + (g_w - 1.0) * k_w + (g_f - 1.0) * k_f * force_b + b_b
+
+    def _calibrated(self, p: Prediction, force_b: float, theta_m: float) -> Prediction:
+        """The prediction with the calibrated build curvature (exactly p at the prior)."""
+        g_f = self.twin.x[0]
+        k_b = self._calibrated_curvature(p, force_b)
         if k_b == p.curvature_per_m and g_f == 1.0:
             return p
         rate30 = k_b * DEG_PER_RAD * DLS_COURSE_30M_M
         rate100 = k_b * DEG_PER_RAD * DLS_COURSE_100FT_M
-        return replace(p, curvature_per_m=k_b, build_rate_deg_per_30m=rate30,
-                       build_rate_deg_per_100ft=rate100,
-                       dls_deg_per_30m=abs(rate30), dls_deg_per_100ft=abs(rate100),
-                       tendency=tendency_of(rate30, self.model.hold_band_deg_per_30m),
-                       curvature_per_newton_force=g_f * k_f)
+        # A field-for-field copy with the calibrated values: dataclasses.replace costs 10 us here.
+        out: Prediction = object.__new__(Prediction)
+        out.__dict__.update(p.__dict__)
+        out.__dict__.update(curvature_per_m=k_b, build_rate_deg_per_30m=rate30,
+                            build_rate_deg_per_100ft=rate100,
+                            dls_deg_per_30m=abs(rate30), dls_deg_per_100ft=abs(rate100),
+                            tendency=tendency_of(rate30, self.model.hold_band_deg_per_30m),
+                            curvature_per_newton_force=g_f * p.curvature_per_newton_force)
+        return out
 
     def _twin_view(self, physics: Prediction, wob: WobSample, survey: SurveySample, force_b: float,
                    force_r: float, theta_m: float) -> tuple[TwinView, Prediction, float, list[str]]:
@@ -669,9 +680,9 @@ class Advisor:
                 physics = model.predict(wob.wob_n, force_b, survey.inclination_rad)
                 theta_m = survey.inclination_rad
                 if st.project_survey_to_bit:
-                    first = (self._calibrated(physics, force_b, theta_m) if self.twin.config.online
-                             else physics)
-                    theta_m = self._chord_inclination(survey, wob, first)
+                    k_first = (self._calibrated_curvature(physics, force_b) if self.twin.config.online
+                               else None)
+                    theta_m = self._chord_inclination(survey, wob, physics, k_first)
                     physics = model.predict(wob.wob_n, force_b, theta_m)
                 if self.twin.config.online:
                     twin, prediction, target_build, twin_reasons = self._twin_view(

@@ -331,34 +331,39 @@ class SurveyAssimilator:
             current.k_force_build,
             current.k_force_right,
         )
-        pos1 = (
+        ahead = self._station(
+            ahead_path,
+            st0,
+            sig_i0,
+            sig_a0,
+            None,
             None
             if pos0 is None
-            else min_curvature_step(
-                bit.tvd_m,
-                bit.north_m,
-                bit.east_m,
-                path.md_m,
-                path.inclination_rad,
-                path.azimuth_rad,
-                ahead_path.md_m,
-                ahead_path.inclination_rad,
-                ahead_path.azimuth_rad,
-            )
+            else (path.md_m, path.inclination_rad, path.azimuth_rad, bit.tvd_m, bit.north_m, bit.east_m),
         )
-        ahead = self._station(ahead_path, st0, sig_i0, sig_a0, None)
-        if pos1 is not None:
-            ahead = replace(ahead, tvd_m=pos1[0], north_m=pos1[1], east_m=pos1[2])
         return Projection(bit, ahead)
 
     def _station(
-        self, path: Path, st0: Station, sig_i0: float, sig_a0: float, pos0: tuple[float, float, float] | None
+        self,
+        path: Path,
+        st0: Station,
+        sig_i0: float,
+        sig_a0: float,
+        pos0: tuple[float, float, float] | None,
+        start: tuple[float, float, float, float, float, float] | None = None,
     ) -> ProjectedStation:
+        """A projected station; its position by minimum curvature from the survey at pos0, or from
+        ``start`` = (md, inc, azi, tvd, north, east)."""
         third = max(path.md_m - st0.md_m, 0.0) / 3.0 + max(st0.md_m - self.state.md_m, 0.0)
         var_i = self.quad((path.s_fb, path.s_w, path.s_len, 0.0), third) + sig_i0 * sig_i0
         var_a = self.quad((path.s_fr, 0.0, 0.0, path.s_inv), third) + sig_a0 * sig_a0
         pos = (math.nan, math.nan, math.nan)
-        if pos0 is not None:
+        if start is not None:
+            md1, i1, a1, tvd, north, east = start
+            pos = min_curvature_step(
+                tvd, north, east, md1, i1, a1, path.md_m, path.inclination_rad, path.azimuth_rad
+            )
+        elif pos0 is not None:
             pos = min_curvature_step(
                 *pos0,
                 st0.md_m,

@@ -66,24 +66,31 @@ def march(
     """
     if length_m <= 0.0:
         return inclination_rad, azimuth_rad, 0.0, 0.0
+    if length_m <= max_step_m:  # one step: the common case of a new sample a few cm deeper
+        s = math.sin(inclination_rad + 0.5 * length_m * (a_per_m + b_per_m * math.sin(inclination_rad)))
+        th = min(max(inclination_rad + length_m * (a_per_m + b_per_m * s), 0.0), math.pi)
+        inv = 1.0 / max(s, MIN_SIN_INCLINATION)
+        return th, azimuth_rad + length_m * c_per_m * inv, length_m * s, length_m * inv
     n = max(1, math.ceil(length_m / max_step_m - 1e-9))
     h = length_m / n
-    th, az = inclination_rad, azimuth_rad
+    th = inclination_rad
     int_sin = int_inv = 0.0
     floor = MIN_SIN_INCLINATION
+    ha, hb, half_a, half_b = h * a_per_m, h * b_per_m, 0.5 * h * a_per_m, 0.5 * h * b_per_m
+    sin = math.sin
+    pi = math.pi
     for _ in range(n):
-        mid = th + 0.5 * h * (a_per_m + b_per_m * math.sin(th))
-        s = math.sin(mid)
-        th += h * (a_per_m + b_per_m * s)
+        s = sin(th + half_a + half_b * sin(th))  # sin(theta) at the step's midpoint
+        th += ha + hb * s
         if th < 0.0:
             th = 0.0
-        elif th > math.pi:
-            th = math.pi
-        inv = 1.0 / max(s, floor)
-        az += h * c_per_m * inv
-        int_sin += h * s
-        int_inv += h * inv
-    return th, az, int_sin, int_inv
+        elif th > pi:
+            th = pi
+        int_sin += s
+        int_inv += 1.0 / (s if s > floor else floor)
+    int_sin *= h
+    int_inv *= h
+    return th, azimuth_rad + c_per_m * int_inv, int_sin, int_inv
 
 
 def min_curvature_step(
