@@ -115,8 +115,10 @@ def test_process_pool_equals_sequential_and_reports_bad_paths(tmp_path: Path) ->
     syn = BAGS / "synthetic.mcap"
     folder = tmp_path / "a_folder"
     folder.mkdir()
+    fifo = tmp_path / "pipe.mcap"
+    os.mkfifo(fifo)  # opening it would block until a writer comes: must be refused, not hang
     bags = [syn, tmp_path / "missing.mcap", folder, Path(str(syn)), _not_mcap(tmp_path),
-            BAGS / "volve_f9a_8in.mcap"]
+            BAGS / "volve_f9a_8in.mcap", fifo]
     seq = run_fleet(bags, tmp_path / "seq", params=_params)
     pool = run_fleet(bags, tmp_path / "pool", params=_params, jobs=2)
     assert pool.engine == "process pool" and pool.workers == 2
@@ -127,7 +129,8 @@ def test_process_pool_equals_sequential_and_reports_bad_paths(tmp_path: Path) ->
     assert "is a directory" in str(errors[2])
     assert "duplicate of" in str(errors[3])
     assert "not an MCAP file" in str(errors[4])
-    assert sorted(p.name for p in (tmp_path / "pool").iterdir()) == [
+    assert "not a regular file" in str(errors[6])
+    assert sorted(p.name for p in (tmp_path / "pool").iterdir()) == [  # nothing for the bad ones
         FLEET_JSON, FLEET_TEXT, "synthetic", "volve_f9a_8in"]
 
 
@@ -207,6 +210,11 @@ def test_cli_fleet_exit_status_and_summary(tmp_path: Path) -> None:
                          "--out", str(tmp_path / "rr"), "--rerun", str(tmp_path / "x.rrd")],
                         capture_output=True, text=True, timeout=60, check=False)
     assert rr.returncode == 2 and "--rerun writes one recording" in rr.stderr
+    fifo = tmp_path / "pipe.mcap"
+    os.mkfifo(fifo)
+    one = subprocess.run([str(CLI), "replay", str(fifo), "--out", str(tmp_path / "f")],
+                         capture_output=True, text=True, timeout=60, check=False)
+    assert one.returncode == 2 and "not a regular file" in one.stderr and "Traceback" not in one.stderr
     jobs = subprocess.run([str(CLI), "replay", str(BAGS / "synthetic.mcap"), "--out", str(tmp_path / "j"),
                            "--jobs", "0"], capture_output=True, text=True, timeout=60, check=False)
     assert jobs.returncode == 2 and "--jobs" in jobs.stderr

@@ -213,6 +213,8 @@ def _check_bag(bag: str) -> str | None:
         return f"{bag}: no such file"
     if p.is_dir():
         return f"{bag}: is a directory, not a bag"
+    if not p.is_file():  # a FIFO or a device would block the open or never end
+        return f"{bag}: not a regular file, not a bag"
     try:
         with open(p, "rb") as fh:
             head = fh.read(len(MCAP_MAGIC))
