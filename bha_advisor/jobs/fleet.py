@@ -66,11 +66,13 @@ class BagOutcome:
     summary: dict[str, Any] | None = None
     warnings: str = ""
     elapsed_s: float = 0.0
+    cpu_s: float = 0.0  # CPU time of the replay in its worker (wall time minus waiting for a core)
 
     def row(self) -> dict[str, Any]:
         """The bag's entry of the fleet summary."""
         d: dict[str, Any] = {"bag": self.bag, "out_dir": self.out_dir, "params": self.params_path,
-                             "ok": self.ok, "error": self.error, "elapsed_s": self.elapsed_s}
+                             "ok": self.ok, "error": self.error, "elapsed_s": self.elapsed_s,
+                             "cpu_s": self.cpu_s}
         s = self.summary or {}
         d["inputs"] = s.get("inputs")
         d["advisories"] = s.get("advisories")
@@ -230,7 +232,7 @@ def replay_one(job: BagJob) -> BagOutcome:
 
     Runs in a worker process: imports inside, warnings captured into the outcome.
     """
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     if job.duplicate_of is not None:
         return BagOutcome(job.bag, "", None, False,
                           f"{job.bag}: duplicate of {job.duplicate_of}, replayed once")
@@ -261,7 +263,8 @@ def replay_one(job: BagJob) -> BagOutcome:
                           f"{job.bag}: {type(exc).__name__}: {exc}", warnings=warnings.getvalue(),
                           elapsed_s=time.perf_counter() - t0)
     return BagOutcome(job.bag, job.out_dir, job.params_path, True, summary=summary,
-                      warnings=warnings.getvalue(), elapsed_s=time.perf_counter() - t0)
+                      warnings=warnings.getvalue(), elapsed_s=time.perf_counter() - t0,
+                      cpu_s=time.process_time() - c0)
 
 
 def _run_sequential(jobs: list[BagJob]) -> list[BagOutcome]:
