@@ -379,15 +379,17 @@ def _replay_fleet(args: argparse.Namespace) -> int:
         raise FleetError("--rerun writes one recording: give it with a single bag")
     if args.connect_timeout is not None and not args.connect_timeout > 0:
         raise FleetError(f"--connect-timeout={args.connect_timeout:g}: must be > 0 s")
+    overrides = {} if args.calibration is None else {"calibration.mode": args.calibration}
     result = run_fleet(args.bags, args.out, params=lambda bag: params_for_bag(bag, args.params, PARAMS_FILE),
                        jobs=args.jobs, dask=args.dask,
-                       connect_timeout_s=args.connect_timeout or CONNECT_TIMEOUT_S)
+                       connect_timeout_s=args.connect_timeout or CONNECT_TIMEOUT_S,
+                       overrides=overrides, calibration_state=args.calibration_state)
     for o in result.outcomes:
         if o.warnings:
             sys.stderr.write(o.warnings)
         if not o.ok:
             print(f"bha-advisor replay: {o.error}", file=sys.stderr)
-    print(json.dumps(result.to_json()) if args.json else result.table())
+    print(finite_json(result.to_json()) if args.json else result.table())
     return 1 if result.failed else 0
 
 

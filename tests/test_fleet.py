@@ -250,3 +250,26 @@ def test_plan_gives_distinct_folders_and_marks_duplicates(bags: list[str]) -> No
     for j, r in zip(jobs, real, strict=True):
         if j.duplicate_of is not None:
             assert os.path.realpath(j.duplicate_of) == r and j.out_dir == ""
+
+
+def test_cli_fleet_with_online_calibration_equals_single_replays(tmp_path: Path) -> None:
+    bags = [BAGS / "synthetic.mcap", BAGS / "volve_f9a_8in.mcap"]
+    fleet = subprocess.run([str(CLI), "replay", *map(str, bags), "--out", str(tmp_path / "fleet"),
+                            "--calibration", "online", "--jobs", "2", "--json"],
+                           capture_output=True, text=True, timeout=300, check=False)
+    assert fleet.returncode == 0, fleet.stderr
+    rows = json.loads(fleet.stdout)["results"]
+    for bag, row in zip(bags, rows, strict=True):
+        single = subprocess.run([str(CLI), "replay", str(bag), "--out", str(tmp_path / bag.stem),
+                                 "--calibration", "online"],
+                                capture_output=True, text=True, timeout=300, check=False)
+        assert single.returncode == 0, single.stderr
+        want = _summary(str(tmp_path / bag.stem))
+        assert _summary(row["out_dir"]) == want
+        assert (Path(row["out_dir"]) / "advisories.mcap").read_bytes() == \
+            (tmp_path / bag.stem / "advisories.mcap").read_bytes()
+        assert want["calibration"]["mode"] == "online" and "hindcast" in want
+        assert json.loads(json.dumps(row["calibration"])) == json.loads(
+            json.dumps(want["calibration"]).replace("NaN", "null"))
+    text = (tmp_path / "fleet" / FLEET_TEXT).read_text()
+    assert text.count("calibration: mode=online") == 2 and text.count("hindcast: intervals=") == 2

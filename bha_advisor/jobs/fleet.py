@@ -24,7 +24,7 @@ import math
 import os
 import tempfile
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -52,6 +52,8 @@ class BagJob:
     out_dir: str
     params_path: str | None
     duplicate_of: str | None = None
+    overrides: tuple[tuple[str, Any], ...] = ()  # parameters set over the file's (--calibration)
+    calibration_state: str | None = None  # start the calibration from this state file
 
 
 @dataclass(frozen=True)
@@ -185,8 +187,8 @@ def params_for_bag(bag: str | Path, explicit: str | None, default: str | Path) -
     return str(own) if own.is_file() else str(default)
 
 
-def plan(bags: Sequence[str | Path], out_dir: str | Path,
-         params: Callable[[str], str | None]) -> list[BagJob]:
+def plan(bags: Sequence[str | Path], out_dir: str | Path, params: Callable[[str], str | None],
+         overrides: Mapping[str, Any] | None = None, calibration_state: str | None = None) -> list[BagJob]:
     """One job per bag, in order: output folder ``out_dir/<stem>`` (``<stem>-2``... when two
     different bags share a stem); a bag given twice is marked as a duplicate of the first."""
     jobs: list[BagJob] = []
@@ -205,7 +207,9 @@ def plan(bags: Sequence[str | Path], out_dir: str | Path,
             k += 1
             name = f"{stem}-{k}"
         used.add(name)
-        jobs.append(BagJob(bag, str(Path(out_dir) / name), params(bag)))
+        jobs.append(BagJob(bag, str(Path(out_dir) / name), params(bag),
+                           overrides=tuple(sorted((overrides or {}).items())),
+                           calibration_state=calibration_state))
     return jobs
 
 
@@ -245,7 +249,9 @@ def replay_one(job: BagJob) -> BagOutcome:
         from bha_advisor.jobs.replay import replay
 
         params = params_from_yaml(job.params_path) if job.params_path else {}
-        result = replay(job.bag, job.out_dir, params, progress=False, stream=warnings)
+        params.update(job.overrides)
+        result = replay(job.bag, job.out_dir, params, progress=False, stream=warnings,
+                        calibration_state=job.calibration_state)
         summary = json.loads((Path(job.out_dir) / "summary.json").read_text(encoding="utf-8"))
         del result
     except BhaAdvisorError as exc:
@@ -336,6 +342,8 @@ def run_fleet(
     dask: str | None = None,
     client: Any = None,
     connect_timeout_s: float = CONNECT_TIMEOUT_S,
+    overrides: Mapping[str, Any] | None = None,
+    calibration_state: str | None = None,
 ) -> FleetResult:
     """Replay every bag into ``out_dir/<stem>`` and write the fleet summary into ``out_dir``.
 
@@ -347,6 +355,8 @@ def run_fleet(
         dask: A scheduler address (``tcp://host:port``) or ``"local"``.
         client: An existing ``dask.distributed.Client`` to use (overrides ``dask``).
         connect_timeout_s: How long to try to reach the scheduler.
+        overrides: Parameters set over every bag's file (e.g. ``calibration.mode``).
+        calibration_state: Start every bag's calibration from this state file.
 
     Raises:
         FleetError: bad ``jobs``, Dask asked for but not installed, or scheduler unreachable.
@@ -357,7 +367,7 @@ def run_fleet(
         raise FleetError("no bags given")
     t0 = time.perf_counter()
     out = Path(out_dir)
-    plan_ = plan(bags, out, params)
+    plan_ = plan(bags, out, params, overrides, calibration_state)
     if client is None and dask is not None:
         client, cluster = _dask_client(dask, jobs, connect_timeout_s)
         try:
