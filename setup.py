@@ -13,11 +13,11 @@ setup(
     license="Apache-2.0",
     python_requires=">=3.11,<3.12",  # the ROS 2 Jazzy PyPI wheels are cp311
     packages=find_packages(exclude=["tests", "tests.*", "bench"]),
-    package_data={PACKAGE: ["py.typed", "config/*.yaml"]},
+    package_data={PACKAGE: ["py.typed", "config/*.yaml", "config/*.xml"]},
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),
-        (f"share/{PACKAGE}/config", glob(f"{PACKAGE}/config/*.yaml")),
+        (f"share/{PACKAGE}/config", glob(f"{PACKAGE}/config/*.yaml") + glob(f"{PACKAGE}/config/*.xml")),
         (f"share/{PACKAGE}/msg_defs/bha_advisor_msgs/msg", glob("msg_defs/bha_advisor_msgs/msg/*.msg")),
     ],
     install_requires=[

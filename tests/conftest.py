@@ -19,3 +19,8 @@ os.environ["ROS_DOMAIN_ID"] = str(1 + os.getpid() % 100)
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 os.environ["ROS_LOG_DIR"] = str(_TMP / "ros_log")
 os.environ["XDG_CONFIG_HOME"] = str(_TMP / "xdg")
+# Every DDS socket of the tests and the processes they start on 127.0.0.1 (the shipped
+# loopback profile, as the node, play and record use it by default; test_network.py checks).
+from bha_advisor.ros.dds import use_loopback_by_default  # noqa: E402  (no rclpy import)
+
+use_loopback_by_default()

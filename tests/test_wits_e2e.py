@@ -137,7 +137,7 @@ def test_wits_serve_bridge_node_equals_offline_replay(tmp_path: Path, faults: Fa
         for msg in msgs:
             s = by_stamp[(kinds[kind].__name__, _ns(msg.header.stamp))]
             for name in type(s).__dataclass_fields__:
-                if name != "stamp_ns":
+                if name not in ("stamp_ns", "stamp_problem"):  # stamps matched above
                     x, y = getattr(msg, name), getattr(s, name)
                     assert (math.isnan(x) and math.isnan(y)) or x == y, (kind, name, x, y)
     if faults.drop_every:

@@ -25,6 +25,7 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 
 from bha_advisor.io.bags import BagError, BagReadReport, BagWriter, read_messages
+from bha_advisor.ros.dds import use_loopback_by_default
 from bha_advisor.ros.qos import SURVEY_QOS, advisory_qos, input_qos
 
 NS_PER_S = 1_000_000_000
@@ -142,6 +143,7 @@ def play(bag: str | Path, *, rate: float = 1.0, topics: set[str] | None = None,
     if report.damage is not None:
         print(f"bha-advisor play: warning: {report.damage}; playing the {len(msgs)} messages read")
     stop = _stop_event()
+    use_loopback_by_default()  # before the first DDS participant: sockets on 127.0.0.1
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     node = Node("bha_advisor_player")
     try:
@@ -210,6 +212,7 @@ def record(topics: Iterable[str], out: str | Path, *, duration_s: float | None =
         raise BagError(f"--duration {duration_s:g}: must be a finite number of seconds >= 0")
     wanted = [t if t.startswith("/") else f"/{t}" for t in topics]
     stop = _stop_event()
+    use_loopback_by_default()  # before the first DDS participant: sockets on 127.0.0.1
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     node = Node("bha_advisor_recorder")
     executor = SingleThreadedExecutor()

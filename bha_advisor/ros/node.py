@@ -49,6 +49,7 @@ from bha_advisor.ros.convert import (
     survey_from_msg,
     wob_from_msg,
 )
+from bha_advisor.ros.dds import use_loopback_by_default
 from bha_advisor.ros.qos import DIAGNOSTICS_QOS, LATCHED_QOS, SURVEY_QOS, advisory_qos, input_qos
 from bha_advisor.twin.advisor import Advisor, Advisory
 
@@ -310,6 +311,7 @@ def main(args: list[str] | None = None) -> int:
             os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0
     stop = threading.Event()
+    use_loopback_by_default()  # before the first DDS participant: sockets on 127.0.0.1
     try:
         rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     except Exception as exc:  # rcl reports a malformed --params-file here
