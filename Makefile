@@ -36,7 +36,7 @@ demo: $(STAMP)
 	  --params bags/volve_f9a_8in_params.yaml --rerun $(OUT)/volve_f9a_8in.rrd
 	for b in synthetic volve_f9a_12in volve_f9a_8in; do $(PY) -m bha_advisor.cli report $(OUT)/$$b; done
 	@echo "advisories, summaries and Rerun recordings (*.rrd) written to $(OUT)/;" \
-	  "view one with: .venv/bin/rerun --serve-web $(OUT)/synthetic.rrd"
+	  "view one with: .venv/bin/rerun --serve-web --bind 127.0.0.1 $(OUT)/synthetic.rrd"
 
 # The live WITS demo: rig simulator (wits-serve) -> WITS bridge -> advisor node, three real
 # processes on loopback; prints the advisories as they come (tools/demo_live.py; --faults too).

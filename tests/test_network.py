@@ -7,6 +7,7 @@ Reads the processes' own sockets: the socket inodes of /proc/<pid>/fd matched ag
 from __future__ import annotations
 
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -130,3 +131,21 @@ def test_play_and_record_sockets_are_on_loopback(tmp_path: Path, cmd: list[str])
         _assert_loopback_only(proc.pid, cmd[0])
     finally:
         stop_node(proc, signal.SIGINT)
+
+
+VIEWER_CMD = re.compile(r"(?:bin/|`)rerun(?=[ `])((?: [^`\n\"]*)?)")
+OFFLINE_TOOLS = ("rrd", "mcap")  # `rerun rrd verify`, `rerun mcap check`: no socket
+
+
+def test_every_documented_rerun_viewer_command_binds_loopback() -> None:
+    docs = [REPO / "README.md", REPO / "Makefile", REPO / "bags" / "README.md",
+            *sorted((REPO / "docs").glob("*.md"))]
+    seen = 0
+    for doc in docs:
+        for m in VIEWER_CMD.finditer(doc.read_text(encoding="utf-8")):
+            args = m.group(1).split()
+            if args and args[0] in OFFLINE_TOOLS:
+                continue
+            seen += 1
+            assert "--bind 127.0.0.1" in m.group(0), f"{doc.name}: {m.group(0)!r}"
+    assert seen >= 4
