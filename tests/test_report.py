@@ -239,7 +239,7 @@ def test_online_calibration_report_tables_the_twin(tmp_path: Path) -> None:
     summary = json.loads((out / "summary.json").read_text())
     res = build_report(out)
     page = parse(res.html_path)
-    assert "hindcast_errors.png" in page.images
+    assert {"hindcast_errors.png", "calibration.png"} <= set(page.images)  # the advisories carry the twin
     _assert_images_drawn(page, res.html_path.parent)
     hc = {r[0]: (float(r[1]), float(r[2])) for r in page.tables["hindcast"][1:]}
     for p in ("calibrated", "uncalibrated", "constant_rate"):

@@ -92,7 +92,7 @@ ADVISORY_COLUMNS: dict[str, tuple[str, ...]] = {  # column -> message fields, fi
     "force_n": ("force_n",),
     "recommended_force_n": ("recommended_force_n",),
     "force_max_n": ("actuator_force_max_n",),
-    "toolface_rad": ("toolface_rad", "recommended_toolface_rad", "command_toolface_rad"),
+    "toolface_rad": ("command_toolface_rad",),  # else the commanded toolface from the input bag
     "build": ("build_rate_deg_per_30m",),
     "physics_build": ("physics_build_rate_deg_per_30m", "uncalibrated_build_rate_deg_per_30m"),
     "calibrated_build": ("calibrated_build_rate_deg_per_30m",),
