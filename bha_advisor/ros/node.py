@@ -234,7 +234,7 @@ class AdvisorNode(Node):
             if note:
                 extra[f"{name}.last_resync"] = note
         if self._rerun is not None:
-            extra["rerun"] = "failed" if self._rerun.failed else f"on ({self._rerun.dropped} dropped)"
+            extra["rerun"] = self._rerun.status()  # "failed: why (N dropped)" once the viewer is gone
         self._diag_pub.publish(diagnostics_msg(adv, self.get_clock().now().to_msg(),
                                                self.advisor.counters, extra))
 

@@ -29,6 +29,7 @@ import math
 import queue
 import socket
 import threading
+import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -824,25 +825,37 @@ class LiveRerun:
 
     ``submit`` never blocks: when the queue is full the advisory is dropped and counted.
     Any Rerun failure is reported once through ``warn`` and disables the sink; the node
-    carries on.
+    carries on. In ``connect`` mode the viewer is probed every VIEWER_CHECK_PERIOD_S (the
+    gRPC stream itself buffers silently when the viewer dies): a viewer gone is such a
+    failure, and every advisory submitted after it counts as dropped (:meth:`status`).
     """
 
     QUEUE_DEPTH = 10000
     FLUSH_PERIOD_S = 0.5
+    VIEWER_CHECK_PERIOD_S = 1.0  # s between probes of a connected viewer
 
     def __init__(self, model: StationaryModel, mode: str, target: str, warn: Callable[[str], None]) -> None:
         self._q: queue.Queue[Advisory | StationaryModel | None] = queue.Queue(self.QUEUE_DEPTH)
         self._warn = warn
         self.dropped = 0
         self.failed = False
+        self.failure = ""
         self._sink: RerunSink | None = None
         self._thread = threading.Thread(
             target=self._run, args=(model, mode, target), daemon=True, name="rerun-sink"
         )
         self._thread.start()
 
+    def status(self) -> str:
+        """For /diagnostics: ``on (N dropped)`` or ``failed: why (N dropped)``."""
+        if self.failed:
+            return f"failed: {self.failure} ({self.dropped} dropped)"
+        return f"on ({self.dropped} dropped)"
+
     def submit(self, item: Advisory | StationaryModel) -> None:
         if self.failed:
+            if isinstance(item, Advisory):
+                self.dropped += 1  # nothing reaches the view any more
             return
         try:
             self._q.put_nowait(item)
@@ -859,7 +872,14 @@ class LiveRerun:
                 Path(target).parent.mkdir(parents=True, exist_ok=True)
                 rec.save(target, default_blueprint=blueprint())
             self._sink = RerunSink(model, rec)
+            next_check = time.monotonic() + self.VIEWER_CHECK_PERIOD_S
             while True:
+                if mode == "connect" and time.monotonic() >= next_check:
+                    try:
+                        probe_viewer(target)
+                    except ConnectionError as exc:
+                        raise ConnectionError(f"the viewer went away: {exc}") from None
+                    next_check = time.monotonic() + self.VIEWER_CHECK_PERIOD_S
                 try:
                     item = self._q.get(timeout=self.FLUSH_PERIOD_S)
                 except queue.Empty:
@@ -876,8 +896,10 @@ class LiveRerun:
                     self._sink.flush()
             self._sink.close()
         except Exception as exc:  # Rerun must never take the node down
+            self.failure = f"{type(exc).__name__}: {exc}"
             self.failed = True
-            self._warn(f"rerun {mode} {target!r} failed, live view disabled: {type(exc).__name__}: {exc}")
+            self.dropped += self._q.qsize()  # queued, never to be shown
+            self._warn(f"rerun {mode} {target!r} failed, live view disabled: {self.failure}")
 
     def close(self, timeout_s: float = 5.0) -> None:
         if self._thread.is_alive():
