@@ -174,3 +174,13 @@ def test_generated_params_files_never_raise(tmp_path_factory: pytest.TempPathFac
     assert status in (0, 2)
     if status == 2:
         assert err.count("\n") == 1 and err.startswith("bha-advisor: error: ") and "Traceback" not in err
+
+
+def test_record_with_a_mistyped_topic_leaves_the_existing_bag(tmp_path: Path) -> None:
+    """Issue 9: this replaced the existing bag with a 301-byte file before failing."""
+    out = tmp_path / "existing.mcap"
+    out.write_bytes(BAG.read_bytes())
+    res = run("record", "--topics", "no_such_topic_here", "--out", str(out), timeout=60)
+    _one_line_error(res, "no publisher of /no_such_topic_here")
+    assert out.read_bytes() == BAG.read_bytes()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["existing.mcap"]  # no temporary left
