@@ -149,8 +149,8 @@ def test_generated_cuts_and_flips_read_and_recover(tmp_path_factory: pytest.Temp
         assert not (d / "fixed.mcap").exists()
         return
     msgs = list(read_messages(path, rep))
-    if first < len(data):
-        assert not rep.complete
+    if rep.complete:  # possible only if the damage hit bytes no reader needs (a message index)
+        assert [m.data for m in msgs] == [m.data for m in _original(name)[1]]
     _check_prefix(name, msgs, first)
     rec = recover(path, d / "fixed.mcap")
     again, rep2 = read_all(d / "fixed.mcap")
