@@ -45,8 +45,7 @@ demo-live: $(STAMP)
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check bha_advisor tests bench tools
-	$(VENV)/bin/mypy bha_advisor/model bha_advisor/well bha_advisor/twin bha_advisor/io bha_advisor/jobs \
-	  bha_advisor/view bha_advisor/errors.py bha_advisor/units.py
+	$(VENV)/bin/mypy bha_advisor
 
 test: lint
 	$(PY) -m pytest -q tests

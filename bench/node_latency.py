@@ -31,6 +31,7 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
 from bha_advisor.ros.qos import SURVEY_QOS, input_qos
+from bha_advisor.units import NS_PER_S
 
 REPO = Path(__file__).resolve().parents[1]
 NODE = Path(sys.executable).with_name("bha_advisor_node")
@@ -75,14 +76,14 @@ class Bench:
         now = time.time_ns()
         if self.first_advisory_ns is None:
             self.first_advisory_ns = now
-        sent = m.wob_stamp.sec * 1_000_000_000 + m.wob_stamp.nanosec
+        sent = m.wob_stamp.sec * NS_PER_S + m.wob_stamp.nanosec
         with self.lock:
             self.recv.append((now, sent))
 
     def _on_echo(self, m: WeightOnBit) -> None:
         now = time.time_ns()
         with self.lock:
-            self.recv.append((now, m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec))
+            self.recv.append((now, m.header.stamp.sec * NS_PER_S + m.header.stamp.nanosec))
 
     def spin_until(self, pred, timeout_s: float) -> bool:  # type: ignore[no-untyped-def]
         end = time.monotonic() + timeout_s
@@ -95,7 +96,7 @@ class Bench:
     def _msg(self, k: int) -> WeightOnBit:
         now = time.time_ns()
         m = WeightOnBit(wob_n=150e3 + (k % 1000), bit_depth_m=float("nan"))
-        m.header.stamp.sec, m.header.stamp.nanosec = divmod(now, 1_000_000_000)
+        m.header.stamp.sec, m.header.stamp.nanosec = divmod(now, NS_PER_S)
         return m
 
     def run(self, pub, rate_hz: float, n: int) -> tuple[list[float], int]:  # type: ignore[no-untyped-def]
@@ -119,7 +120,7 @@ class Bench:
             self.ex.spin_once(timeout_sec=0.01)
         self.spin_until(lambda: len(self.recv) >= n, 2.0)
         with self.lock:
-            lat = [(r - s) / 1e9 for r, s in self.recv]
+            lat = [(r - s) / NS_PER_S for r, s in self.recv]
         return lat, len(lat)
 
     def close(self) -> None:
@@ -169,7 +170,7 @@ def measure_executor(b: Bench, executor: str) -> dict[str, object]:
                          daemon=True).start()  # drain the node's log
         b.spin_until(lambda: b.wob.get_subscription_count() > 0, 10.0)
         s = SurveyStation(md_m=1000.0, inclination_rad=0.3927, azimuth_rad=1.0)
-        s.header.stamp.sec, s.header.stamp.nanosec = divmod(time.time_ns(), 1_000_000_000)
+        s.header.stamp.sec, s.header.stamp.nanosec = divmod(time.time_ns(), NS_PER_S)
         b.survey.publish(s)
         lat, n = b.run(b.wob, 20.0, 20)  # warm-up
         lat, n = b.run(b.wob, LAT_RATE_HZ, LAT_SAMPLES)

@@ -4,13 +4,15 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterator
+from pathlib import Path
 
 import pytest
 from rclpy.parameter import Parameter
 from rosutil import Harness
 
-from bha_advisor.io.params import build_from_params
-from bha_advisor.ros.node import AdvisorNode
+from bha_advisor.errors import ConfigError
+from bha_advisor.io.params import ParameterError, build_from_params
+from bha_advisor.ros.node import AdvisorNode, ros_parameter_arguments
 from bha_advisor.twin.advisor import AdvisoryFlag
 
 INC = math.pi / 8
@@ -75,3 +77,64 @@ def test_runtime_parameter_change_accepted_and_rejected(rig: tuple[Harness, Advi
     read_only = node.set_parameters([Parameter("topics.wob", value="other")])[0]
     assert not read_only.successful
     assert node.advisor.model.formulation == "thesis"  # the accepted change is kept
+
+
+# -- what the node is given is what it declares (no rclpy private state is read) ---------------
+
+def _params_file(tmp_path: Path, text: str) -> str:
+    p = tmp_path / "p.yaml"
+    p.write_text(text, encoding="utf-8")
+    return str(p)
+
+
+@pytest.mark.parametrize("section", ["/**", "/bha_advisor", "bha_advisor"])
+def test_params_file_sections_the_node_reads(section: str, tmp_path: Path) -> None:
+    path = _params_file(tmp_path, f"{section}:\n  ros__parameters:\n    bit:\n      xi: 12.0\n")
+    h = Harness()
+    try:
+        node = AdvisorNode(context=h.context, cli_args=["--ros-args", "--params-file", path], argv=[])
+        assert node.get_parameter("bit.xi").value == 12.0 and node.advisor.model.eta == pytest.approx(12.0)
+        node.destroy_node()
+    finally:
+        h.close()
+
+
+@pytest.mark.parametrize(("text", "error", "needle"), [
+    ("other_node:\n  ros__parameters:\n    bit:\n      xi: 12.0\n", ConfigError,
+     "no section applies to node /bha_advisor"),
+    ("bha_advisor:\n  ros__parameters:\n    bit:\n      xii: 12.0\n", ParameterError, "'bit.xii'"),
+    ("bha_advisor:\n  ros__parameters:\n    bit:\n      xi: 12.0\n      xi: 13.0\n", ConfigError,
+     "duplicate key"),
+])
+def test_params_file_refused_by_the_node(text: str, error: type[Exception], needle: str,
+                                         tmp_path: Path) -> None:
+    path = _params_file(tmp_path, text)
+    h = Harness()
+    try:
+        with pytest.raises(error, match=needle):
+            AdvisorNode(context=h.context, cli_args=["--ros-args", "--params-file", path], argv=[])
+    finally:
+        h.close()
+
+
+def test_unknown_override_and_p_argument_are_refused() -> None:
+    h = Harness()
+    try:
+        with pytest.raises(ParameterError, match=r"'advisor\.target_build_rate'"):
+            AdvisorNode(context=h.context, argv=[],
+                        parameter_overrides=[Parameter("advisor.target_build_rate", value=0.1)])
+        with pytest.raises(ParameterError, match=r"'bit\.xii'"):
+            AdvisorNode(context=h.context, argv=[], cli_args=["--ros-args", "-p", "bit.xii:=3.0"])
+        node = AdvisorNode(context=h.context, argv=[], cli_args=["--ros-args", "-p", "other_node:speed:=3.0",
+                                                                 "-p", "bha_advisor:bit.xi:=3.0"])
+        assert node.get_parameter("bit.xi").value == 3.0  # a -p for another node is not ours to check
+        node.destroy_node()
+    finally:
+        h.close()
+
+
+def test_ros_parameter_arguments() -> None:
+    files, names = ros_parameter_arguments(
+        ["prog", "--params-file", "not_ros.yaml", "--ros-args", "--params-file", "a.yaml", "-p", "x.y:=1",
+         "--param", "n:z:=2", "-r", "a:=b", "--", "--params-file", "after.yaml"])
+    assert files == ["a.yaml"] and names == ["x.y", "n:z"]

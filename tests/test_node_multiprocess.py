@@ -149,7 +149,11 @@ def test_burst_of_10000_messages(live: tuple[Harness, subprocess.Popen[str]]) ->
 
 
 @pytest.mark.parametrize(("content", "needle"), [
-    ("bha_advisor:\n  ros__parameters:\n    assembly: [unclosed\n", "Couldn't parse params file"),
+    ("bha_advisor:\n  ros__parameters:\n    assembly: [unclosed\n", "not valid YAML"),
+    ("bha_advisor:\n  ros__parameters:\n    bit:\n      xi: 75.0\n      xi: 10.0\n", "duplicate key"),
+    ("a: &a [1, 1]\nb: &b [*a, *a]\nbha_advisor:\n  ros__parameters: {}\n", "aliases are not accepted"),
+    ("other_node:\n  ros__parameters:\n    bit:\n      xi: 12.0\n",
+     "no section applies to node /bha_advisor"),
     ("bha_advisor:\n  ros__parameters:\n    bit:\n      xi: 75\n", "'bit.xi'"),
     ("bha_advisor:\n  ros__parameters:\n    assembly:\n      length_m: 500.0\n", "assembly.length_m"),
     ("bha_advisor:\n  ros__parameters:\n    assembly:\n      lambda3_m: 2.0\n", "k1+k2+k3+k4"),
@@ -167,3 +171,13 @@ def test_malformed_params_file_exits_with_clear_message(tmp_path: Path, content:
     assert proc.returncode == 2, out + err
     out = err
     assert needle in out and "Traceback" not in out, out
+    assert len(out.strip().splitlines()) == 1, out  # one line
+
+
+def test_unknown_p_argument_exits_with_clear_message() -> None:
+    proc = start_node("-p", "assembly.lenght_m:=7.0")
+    try:
+        out, err = proc.communicate(timeout=20)
+    finally:
+        proc.kill()
+    assert proc.returncode == 2 and "'assembly.lenght_m'" in err and "unknown parameter" in err, out + err

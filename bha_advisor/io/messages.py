@@ -12,8 +12,7 @@ from typing import Any
 
 from bha_advisor.io.cdr import compile_flat_decoder
 from bha_advisor.twin.advisor import SteeringSample, SurveySample, WobSample
-
-NS_PER_S = 1_000_000_000
+from bha_advisor.units import NS_PER_S
 
 WOB_TYPE = "bha_advisor_msgs/msg/WeightOnBit"
 STEERING_TYPE = "bha_advisor_msgs/msg/SteeringCommand"

@@ -23,10 +23,15 @@ import numpy as np
 
 from bha_advisor.model.dimensional import StationaryModel
 from bha_advisor.twin.advisor import SteeringSample, SurveySample, WobSample
-from bha_advisor.units import DEG_PER_RAD, DLS_COURSE_30M_M, RAD_PER_DEG
+from bha_advisor.units import (
+    DEG_PER_RAD,
+    DLS_COURSE_30M_M,
+    NS_PER_S,
+    RAD_PER_DEG,
+    curvature_to_dls_deg_per_30m,
+)
 from bha_advisor.well.projection import MIN_SIN_INCLINATION
 
-NS_PER_S = 1_000_000_000
 START_STAMP_S = 1_800_000_000  # s: 2027-01-15, a fixed epoch for reproducible stamps
 
 
@@ -137,7 +142,7 @@ def simulate(model: StationaryModel, spec: SimulationSpec = SimulationSpec()) ->
                           "azimuth_deg": azi * DEG_PER_RAD,
                           "wob_n": wob, "force_n": force, "curvature_per_m": k_true,
                           "right_curvature_per_m": k_right,
-                          "build_rate_deg_per_30m": k_true * DEG_PER_RAD * 30.0, "dropout": dropped})
+                          "build_rate_deg_per_30m": curvature_to_dls_deg_per_30m(k_true), "dropout": dropped})
         inc += k_true * ds
         azi += k_right / max(math.sin(theta_m), MIN_SIN_INCLINATION) * ds
         md += ds

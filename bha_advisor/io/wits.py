@@ -28,7 +28,8 @@ from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from decimal import Decimal
 
-NS_PER_S = 1_000_000_000
+from bha_advisor.units import NS_PER_S
+
 FRAME_START = b"&&"
 FRAME_END = b"!!"
 NULL_VALUES: frozenset[float] = frozenset({-9999.0, -8888.0})  # WITS "no value" markers

@@ -41,6 +41,7 @@ from bha_advisor.io.params import build_from_params, defaults
 from bha_advisor.twin import hindcast
 from bha_advisor.twin.advisor import Advisor, Advisory, AdvisoryFlag, SteeringSample, SurveySample, WobSample
 from bha_advisor.twin.assimilation import SurveyAssimilator
+from bha_advisor.twin.publish import ChangeGate
 
 ADVISORY_TOPIC = "/advisory"
 INPUT_TYPES: dict[str, Callable[[Any], WobSample | SteeringSample | SurveySample]] = {
@@ -224,7 +225,7 @@ def feed(
     progress: _Progress | None = None,
 ) -> None:
     """Feed samples through the advisor; call back on every advisory that changed (as the node)."""
-    last_key: tuple[object, ...] | None = None
+    gate = ChangeGate()
     handlers = {
         WobSample: advisor.on_wob,
         SteeringSample: advisor.on_steering,
@@ -232,9 +233,7 @@ def feed(
     }
     for k, s in enumerate(samples, 1):
         adv = handlers[type(s)](s)  # type: ignore[operator]
-        key = adv.content_key()
-        if key != last_key:
-            last_key = key
+        if gate.changed(adv):
             on_advisory(adv)
         if progress is not None and k % 1000 == 0:
             progress.update(k)

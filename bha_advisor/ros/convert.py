@@ -10,7 +10,6 @@ from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 
 from bha_advisor.io.messages import (
-    NS_PER_S,
     advisory_fields,
     sample_to_dict,
     stamp_ns,
@@ -19,6 +18,7 @@ from bha_advisor.io.messages import (
     wob_from_msg,
 )
 from bha_advisor.twin.advisor import Advisory, SteeringSample, SurveySample, WobSample
+from bha_advisor.units import NS_PER_S
 
 __all__ = ["advisory_to_msg", "diagnostics_msg", "stamp_ns", "steering_from_msg", "steering_to_msg",
            "survey_from_msg", "survey_to_msg", "time_msg", "wob_from_msg", "wob_to_msg"]

@@ -23,12 +23,13 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
+from rclpy.utilities import try_shutdown
 
 from bha_advisor.io.bags import BagError, BagReadReport, BagWriter, read_messages
 from bha_advisor.ros.dds import use_loopback_by_default
 from bha_advisor.ros.qos import SURVEY_QOS, advisory_qos, input_qos
+from bha_advisor.units import NS_PER_S
 
-NS_PER_S = 1_000_000_000
 DISCOVERY_POLL_S = 0.05  # s between graph polls while waiting for topics or subscribers
 MAX_SLEEP_S = 0.1  # s: the longest sleep between messages, so a stop request is seen quickly
 
@@ -180,8 +181,8 @@ def play(bag: str | Path, *, rate: float = 1.0, topics: set[str] | None = None,
         time.sleep(0.2)  # let reliable writers deliver the tail before the node goes away
         return sent
     finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
+        node.destroy_node()  # type: ignore[no-untyped-call]  # rclpy: untyped
+        try_shutdown()
 
 
 def _matching_qos(node: Node, topic: str) -> QoSProfile:
@@ -189,7 +190,7 @@ def _matching_qos(node: Node, topic: str) -> QoSProfile:
     infos = node.get_publishers_info_by_topic(topic)
     reliable = all(i.qos_profile.reliability == ReliabilityPolicy.RELIABLE for i in infos)
     latched = bool(infos) and all(i.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL for i in infos)
-    return QoSProfile(depth=1000,
+    return QoSProfile(depth=1000,  # type: ignore[no-untyped-call]  # rclpy: QoSProfile(**kwargs)
                       reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
                       durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
 
@@ -256,5 +257,5 @@ def record(topics: Iterable[str], out: str | Path, *, duration_s: float | None =
         if writer is not None:
             writer.abort()  # a no-op after close(); drops a bag that failed part-way
         executor.shutdown()
-        node.destroy_node()
-        rclpy.try_shutdown()
+        node.destroy_node()  # type: ignore[no-untyped-call]  # rclpy: untyped
+        try_shutdown()

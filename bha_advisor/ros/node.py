@@ -1,9 +1,13 @@
 """The ``bha_advisor_node``: live rig inputs in, advisories and diagnostics out.
 
 Callbacks stay thin: convert the message, call the pure :class:`~bha_advisor.twin.advisor.Advisor`,
-publish when the advisory changed. Every parameter is declared with a description and a
-range from :data:`bha_advisor.io.params.PARAMS`; runtime changes are validated as a whole set
-and a bad one is rejected with a reason, keeping the old values.
+publish when the advisory changed (:class:`~bha_advisor.twin.publish.ChangeGate`, the rule the
+replay uses too). Every parameter is declared with a description and a range from
+:data:`bha_advisor.io.params.PARAMS`. A params file is read by the project's own strict reader
+as well as by rcl: a name the table does not know, or a file with no section for this node, is
+refused (rcl would ignore both silently). A runtime change is validated as a whole set by the
+on-set-parameters callback, which only validates; the reconfiguration happens in the
+post-set-parameters callback, once the values are set.
 """
 
 from __future__ import annotations
@@ -15,7 +19,7 @@ import threading
 import time
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 import rclpy
 from bha_advisor_msgs.msg import Advisory as AdvisoryMsg
@@ -24,23 +28,28 @@ from bha_advisor_msgs.msg import SteeringCommand, SurveyStation, WeightOnBit
 from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
 from rclpy.context import Context
+from rclpy.exceptions import ParameterException
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.signals import SignalHandlerOptions
+from rclpy.utilities import ok, try_shutdown
 from std_srvs.srv import Trigger
 
 from bha_advisor.errors import BhaAdvisorError
 from bha_advisor.io.calibration_state import CalibrationStateError, assembly_hash, load_state, write_state
 from bha_advisor.io.messages import calibration_fields
 from bha_advisor.io.params import (
+    NODE_NAME,
     NODE_ONLY_PARAMS,
     PARAMS,
     SPECS,
     ParameterError,
     build_from_params,
     check_value,
+    params_from_yaml,
 )
+from bha_advisor.io.safeyaml import read_yaml
 from bha_advisor.ros.convert import (
     advisory_to_msg,
     diagnostics_msg,
@@ -52,8 +61,8 @@ from bha_advisor.ros.convert import (
 from bha_advisor.ros.dds import use_loopback_by_default
 from bha_advisor.ros.qos import DIAGNOSTICS_QOS, LATCHED_QOS, SURVEY_QOS, advisory_qos, input_qos
 from bha_advisor.twin.advisor import Advisor, Advisory
+from bha_advisor.twin.publish import ChangeGate
 
-NODE_NAME = "bha_advisor"
 CALIBRATION_TOPIC = "calibration"  # bha_advisor_msgs/CalibrationState, reliable + transient local
 RESET_SERVICE = "~/reset_calibration"  # std_srvs/Trigger: back to the prior
 REFUSED_SUFFIX = ".refused"  # a refused state file is moved aside under this suffix
@@ -63,6 +72,44 @@ WARN_THROTTLE_S = 5.0  # s between repeated warnings of one kind
 EXECUTORS = ("events", "single")
 
 
+class _Logger(Protocol):
+    """The part of rclpy's (untyped) RcutilsLogger the node uses."""
+
+    def info(self, message: str, **kwargs: Any) -> bool: ...
+
+    def warn(self, message: str, **kwargs: Any) -> bool: ...
+
+    def error(self, message: str, **kwargs: Any) -> bool: ...
+
+
+def ros_parameter_arguments(argv: Sequence[str]) -> tuple[list[str], list[str]]:
+    """The ``--params-file`` paths and the ``-p name:=value`` names among ROS arguments.
+
+    Only tokens between ``--ros-args`` and ``--`` (or the end) count, as for rcl. A ``-p``
+    name may carry a node prefix (``bha_advisor:xi:=1.0``); it is returned as written.
+    """
+    files: list[str] = []
+    names: list[str] = []
+    in_ros = False
+    tokens = list(argv)
+    for i, tok in enumerate(tokens):
+        if tok == "--ros-args":
+            in_ros = True
+        elif tok == "--":
+            in_ros = False
+        elif in_ros and i + 1 < len(tokens):
+            if tok == "--params-file":
+                files.append(tokens[i + 1])
+            elif tok in ("-p", "--param"):
+                names.append(tokens[i + 1].split(":=", 1)[0])
+    return files, names
+
+
+def check_parameter_names(names: Sequence[str], source: str) -> None:
+    """Refuse a parameter name the table does not know (rcl would ignore a typo silently)."""
+    unknown = sorted(set(names) - set(SPECS) - NODE_ONLY_PARAMS)
+    if unknown:
+        raise ParameterError(unknown[0], source, "unknown parameter")
 
 
 def _descriptor(name: str) -> ParameterDescriptor:
@@ -83,9 +130,13 @@ class AdvisorNode(Node):
     """The advisor node. Raises ParameterError at construction for a bad parameter set."""
 
     def __init__(self, *, context: Context | None = None, cli_args: list[str] | None = None,
-                 parameter_overrides: list[Parameter] | None = None) -> None:
+                 parameter_overrides: list[Parameter] | None = None,
+                 argv: Sequence[str] | None = None) -> None:
+        """``argv``: the process arguments rclpy was initialised with (default ``sys.argv``),
+        searched with ``cli_args`` for params files and ``-p`` names to check."""
         super().__init__(NODE_NAME, context=context, cli_args=cli_args,
                          parameter_overrides=parameter_overrides)
+        self._log: _Logger = self.get_logger()  # type: ignore[no-untyped-call]
         self._started = time.monotonic()
         for spec in PARAMS:
             self.declare_parameter(spec.name, spec.default, _descriptor(spec.name))
@@ -93,10 +144,8 @@ class AdvisorNode(Node):
             description="executor of bha_advisor_node: events (rclpy.experimental.EventsExecutor, "
                         "about 3x the throughput) or single (SingleThreadedExecutor)",
             additional_constraints="one of: events, single", read_only=True))
-        overrides = getattr(self, "_parameter_overrides", {})  # rclpy keeps them privately
-        unknown = sorted(set(overrides) - set(SPECS) - NODE_ONLY_PARAMS)
-        if unknown:  # a typo in a params file would otherwise be ignored silently
-            raise ParameterError(unknown[0], overrides[unknown[0]].value, "unknown parameter")
+        self._check_given_parameters([*(cli_args or []), *(sys.argv if argv is None else argv)],
+                                     parameter_overrides or [])
         if self.get_parameter("executor").value not in EXECUTORS:
             raise ParameterError("executor", self.get_parameter("executor").value, "must be events or single")
         model, settings = build_from_params(self._values())
@@ -107,17 +156,17 @@ class AdvisorNode(Node):
         if self._state_path and Path(self._state_path).exists():
             try:
                 start = load_state(self._state_path, self._assembly)
-                self.get_logger().info(f"calibration state loaded from {self._state_path}: "
-                                       f"{start.updates} updates")
+                self._log.info(f"calibration state loaded from {self._state_path}: "
+                               f"{start.updates} updates")
             except CalibrationStateError as exc:  # refused, never used silently: start from the prior
                 refused = Path(self._state_path + REFUSED_SUFFIX)
                 Path(self._state_path).replace(refused)  # kept for a look, never overwritten by ours
                 self._load_error = f"{exc} (the file was moved to {refused})"
-                self.get_logger().error(self._load_error)
+                self._log.error(self._load_error)
         self.advisor = Advisor(model, settings, start)
         self.advisor.wall_clock_ns = time.time_ns  # live: stamps far ahead of the wall clock are refused
         self._cal_seen: tuple[object, ...] | None = None
-        self._last_key: tuple[object, ...] | None = None
+        self._gate = ChangeGate()
         self._last_status_key: tuple[object, ...] | None = None
         self._last_input_wall: float | None = None
         self._published = 0
@@ -140,14 +189,31 @@ class AdvisorNode(Node):
             from bha_advisor.view.rerun_sink import LiveRerun  # rerun-sdk is heavy: imported only when asked
 
             target = str(self.get_parameter("rerun.url" if mode == "connect" else "rerun.path").value)
-            self._rerun = LiveRerun(model, mode, target, warn=self.get_logger().warn)
-        self.add_on_set_parameters_callback(self._on_set_parameters)
+            self._rerun = LiveRerun(model, mode, target, warn=self._log.warn)
+        self.add_on_set_parameters_callback(self._validate_parameters)
+        self.add_post_set_parameters_callback(self._apply_parameters)
         self.create_timer(DIAGNOSTICS_PERIOD_S, self._publish_diagnostics)
         self._emit(self.advisor.reconfigure(model, settings))
         self._calibration_changed(force=True, save=False)
-        self.get_logger().info(
+        self._log.info(
             f"ready: {model.formulation} formulation, {model.upper} upper stabilizer, "
             f"inputs {topic('wob')}, {topic('steering')}, {topic('survey')} -> {topic('advisory')}")
+
+    def _check_given_parameters(self, argv: Sequence[str], overrides: Sequence[Parameter]) -> None:
+        """Every name given in a params file, a ``-p`` or an override must be one the node declares.
+
+        Raises:
+            ConfigError: a params file that cannot be read or has no section for this node.
+            ParameterError: an unknown name.
+        """
+        files, names = ros_parameter_arguments(argv)
+        fqn = self.get_fully_qualified_name()
+        for path in files:
+            check_parameter_names(list(params_from_yaml(path, fqn)), path)
+        own = [n.split(":", 1)[1] if ":" in n and n.split(":", 1)[0] in (self.get_name(), fqn) else n
+               for n in names if ":" not in n or n.split(":", 1)[0] in (self.get_name(), fqn)]
+        check_parameter_names(own, "--ros-args -p")
+        check_parameter_names([p.name for p in overrides], "parameter_overrides")
 
     def _values(self, changes: Sequence[Parameter] = ()) -> dict[str, Any]:
         values = {spec.name: self.get_parameter(spec.name).value for spec in PARAMS}
@@ -194,7 +260,7 @@ class AdvisorNode(Node):
         try:
             write_state(self._state_path, self.advisor.twin.state, self._assembly)
         except OSError as exc:
-            self.get_logger().warn(f"calibration state not saved to {self._state_path}: {exc}",
+            self._log.warn(f"calibration state not saved to {self._state_path}: {exc}",
                                    throttle_duration_sec=WARN_THROTTLE_S)
 
     def _on_reset(self, _request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
@@ -202,15 +268,13 @@ class AdvisorNode(Node):
         self._calibration_changed(force=True)
         response.success = True
         response.message = "calibration reset to the prior (rows and stations kept)"
-        self.get_logger().info(response.message)
+        self._log.info(response.message)
         return response
 
     def _emit(self, adv: Advisory) -> None:
         """Publish the advisory if it changed; diagnostics too if its status changed."""
-        key = adv.content_key()
-        if key == self._last_key:
+        if not self._gate.changed(adv):
             return
-        self._last_key = key
         self._pub.publish(advisory_to_msg(adv))
         self._published += 1
         if self._rerun is not None:
@@ -220,7 +284,7 @@ class AdvisorNode(Node):
             self._last_status_key = status_key
             self._publish_diagnostics()
             if adv.reasons:
-                self.get_logger().warn("; ".join(adv.reasons), throttle_duration_sec=WARN_THROTTLE_S)
+                self._log.warn("; ".join(adv.reasons), throttle_duration_sec=WARN_THROTTLE_S)
 
     def _publish_diagnostics(self) -> None:
         adv = self.advisor.last
@@ -238,30 +302,36 @@ class AdvisorNode(Node):
         self._diag_pub.publish(diagnostics_msg(adv, self.get_clock().now().to_msg(),
                                                self.advisor.counters, extra))
 
-    def _on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
+    def _validate_parameters(self, params: list[Parameter]) -> SetParametersResult:
+        """The on-set-parameters callback: validate the whole new set, change nothing."""
         try:
             for p in params:
                 if p.name in SPECS:
                     check_value(SPECS[p.name], p.value)
-            model, settings = build_from_params(self._values(params))
+            build_from_params(self._values(params))
         except BhaAdvisorError as exc:
-            self.get_logger().warn(f"rejected parameter change: {exc}")
+            self._log.warn(f"rejected parameter change: {exc}")
             return SetParametersResult(successful=False, reason=str(exc))
+        return SetParametersResult(successful=True)
+
+    def _apply_parameters(self, params: list[Parameter]) -> None:
+        """The post-set-parameters callback: the values are set; reconfigure and publish."""
+        model, settings = build_from_params(self._values())  # validated by _validate_parameters
         if self._rerun is not None:
             self._rerun.submit(model)
         self._emit(self.advisor.reconfigure(model, settings))
-        new_assembly = assembly_hash(self._values(params))
+        new_assembly = assembly_hash(self._values())
         if new_assembly != self._assembly:  # what was learnt belongs to the old assembly
             self._assembly = new_assembly
             self._emit(self.advisor.reset_calibration())
             self._calibration_changed(force=True)
-        return SetParametersResult(successful=True)
 
     def destroy_node(self) -> None:
+        """Save the calibration state, close the live Rerun sink, then destroy the node."""
         self._save_state()
         if self._rerun is not None:
             self._rerun.close()
-        super().destroy_node()
+        super().destroy_node()  # type: ignore[no-untyped-call]
 
 
 SPIN_SLICE_S = 0.1  # s: the longest a stop request (SIGINT/SIGTERM) waits for the executor
@@ -312,6 +382,12 @@ def main(args: list[str] | None = None) -> int:
         return 0
     stop = threading.Event()
     use_loopback_by_default()  # before the first DDS participant: sockets on 127.0.0.1
+    try:  # the project's strict reader first: rcl keeps duplicate keys and expands aliases
+        for path in ros_parameter_arguments(sys.argv if args is None else args)[0]:
+            read_yaml(path)
+    except BhaAdvisorError as exc:
+        print(f"bha_advisor_node: error: {exc}", file=sys.stderr)
+        return 2
     try:
         rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     except Exception as exc:  # rcl reports a malformed --params-file here
@@ -323,27 +399,27 @@ def main(args: list[str] | None = None) -> int:
     executor: Any = None
     try:
         try:
-            node = AdvisorNode()
-        except (BhaAdvisorError, rclpy.exceptions.ParameterException) as exc:
+            node = AdvisorNode(argv=sys.argv if args is None else args)
+        except (BhaAdvisorError, ParameterException) as exc:
             print(f"bha_advisor_node: error: {exc}", file=sys.stderr)
             return 2
         if node.get_parameter("executor").value == "events":
-            from rclpy.experimental import EventsExecutor
+            from rclpy.experimental.events_executor import EventsExecutor
 
             executor = EventsExecutor()
         else:
             executor = SingleThreadedExecutor()
         executor.add_node(node)
-        while not stop.is_set() and rclpy.ok():
+        while not stop.is_set() and ok():
             executor.spin_once(timeout_sec=SPIN_SLICE_S)
-        node.get_logger().info("shutting down")
+        node._log.info("shutting down")
         return 0
     finally:
         if executor is not None:
             executor.shutdown()
         if node is not None:
             node.destroy_node()
-        rclpy.try_shutdown()
+        try_shutdown()
 
 
 if __name__ == "__main__":

@@ -36,10 +36,9 @@ from bha_advisor.twin.assimilation import Projection, SurveyAssimilator, TwinCon
 from bha_advisor.twin.calibration import CalibrationState, Station
 from bha_advisor.twin.projection import NAN_STATION, ProjectedStation, Row
 from bha_advisor.twin.settings import AdvisorSettings
-from bha_advisor.units import DEG_PER_RAD, DLS_COURSE_30M_M, DLS_COURSE_100FT_M
+from bha_advisor.units import DEG_PER_RAD, DLS_COURSE_30M_M, DLS_COURSE_100FT_M, NS_PER_S
 from bha_advisor.well.projection import MIN_SIN_INCLINATION, wrap_angle
 
-NS_PER_S = 1_000_000_000  # ns per s
 TWO_PI = 2.0 * math.pi
 RATE_SAMPLES = 33  # latest stamps kept per input for its rate
 RATE_WINDOW_NS = NS_PER_S  # ns: only stamps this close to the newest count for the rate

@@ -43,13 +43,12 @@ import rerun.blueprint as rrb
 from bha_advisor.model.dimensional import StationaryModel, region_of
 from bha_advisor.model.stationary import solve_dimensionless
 from bha_advisor.twin.advisor import Advisory, AdvisoryFlag, Status
-from bha_advisor.units import DEG_PER_RAD, DLS_COURSE_30M_M, N_PER_KN
+from bha_advisor.units import DEG_PER_RAD, DLS_COURSE_30M_M, NS_PER_S, N_PER_KN
 from bha_advisor.well.survey import minimum_curvature
 
 APP_ID = "bha_advisor"
 MD_TIMELINE = "md_cm"
 CM_PER_M = 100  # the md timeline counts centimetres
-NS_PER_S = 1_000_000_000
 
 # Entity paths (one constant per thing drawn), grouped by panel (the group is the view origin).
 WOB = "tracks/wob/wob_kn"
