@@ -1,6 +1,6 @@
 # ASSUMED 8 1/2 in rotary point-the-bit assembly for the Volve F-9 A section 883-1206 m:
 # the thesis case-study tool (Gyrodata Well-Guide 7-100, made for 8 3/8-9 7/8 in holes;
-# MODEL.md §7), with buoyancy in the logged mud. The Volve data hold no BHA description
+# docs/model.md §5), with buoyancy in the logged mud. The Volve data hold no BHA description
 # for this run. The steering force is unknown (published as 0 N): gravity-only advisories.
 bha_advisor:
   ros__parameters:
@@ -21,7 +21,7 @@ bha_advisor:
       force_max_n: 7500.0             # Table 7: max RSS force 7.5 kN
     bit:
       radius_m: 0.10795               # 4.25 in (8 1/2 in bit)
-      gauge_height_m: 0.2159          # 8.5 in (MODEL.md §7 reading of Table 7)
+      gauge_height_m: 0.2159          # 8.5 in (docs/model.md §5 reading of Table 7)
       xi: 75.0
       g1_n: 10000.0                   # frictional threshold G1 = 10 kN
       g0_n_m: 0.0

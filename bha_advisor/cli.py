@@ -255,7 +255,7 @@ def build_parser() -> argparse.ArgumentParser:
     rv.add_argument("--out", required=True)
     _add_import_parser(sub)
     _add_view_parsers(sub)
-    cs = sub.add_parser("case-study", help="the thesis case study table (MODEL.md §7)")
+    cs = sub.add_parser("case-study", help="the thesis case study table (docs/model.md §5)")
     cs.add_argument("--config", "--params", dest="config", default=str(CASE_STUDY_CONFIG),
                     help="configuration file (default: the shipped case study)")
     cs.add_argument("--out", default=None, help="also write the table as JSON here")
@@ -263,7 +263,7 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-CASE_STUDY_WOB_TONNES = (13.5, 15.0, 17.5, 18.0)  # t (tonne-force), MODEL.md §7
+CASE_STUDY_WOB_TONNES = (13.5, 15.0, 17.5, 18.0)  # t (tonne-force), docs/model.md §5
 CASE_STUDY_FORCE_KN = (0.0, 2.5, 5.0, 7.5)  # kN
 CASE_STUDY_INCLINATION_RAD = math.pi / 8  # theta_m of the case study
 
@@ -274,7 +274,7 @@ def _case_study(args: argparse.Namespace) -> int:
     cfg = load_config(args.config)
     result: dict[str, Any] = {"config": cfg.source, "inclination_rad": CASE_STUDY_INCLINATION_RAD,
                               "force_kn": list(CASE_STUDY_FORCE_KN), "tables": {}}
-    for formulation in FORMULATIONS[::-1]:  # thesis first, as printed in MODEL.md §7
+    for formulation in FORMULATIONS[::-1]:  # thesis first, as printed in docs/model.md §5
         model = cfg.build_model(formulation)
         print(f"DLS (deg/100 ft), {formulation} formulation, {model.upper} upper stabilizer, "
               f"theta_m = pi/8")
@@ -288,7 +288,7 @@ def _case_study(args: argparse.Namespace) -> int:
             print(f"{tonnes:5.1f} t   " + "".join(f"{v:12.4f}" for v in row))
         result["tables"][formulation] = rows
         print()
-    print("The thesis's '~7.5 deg/100 ft' does not follow from its equations (MODEL.md §7);"
+    print("The thesis's '~7.5 deg/100 ft' does not follow from its equations (docs/model.md §5);"
           " calibration against surveys closes the model-field gap.")
     if args.out:
         write_text(args.out, json.dumps(result, indent=2))

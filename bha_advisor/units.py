@@ -12,7 +12,7 @@ DEG_PER_RAD: float = 180.0 / math.pi  # deg / rad
 RAD_PER_DEG: float = math.pi / 180.0  # rad / deg
 N_PER_KN: float = 1000.0  # N / kN
 NS_PER_S: int = 1_000_000_000  # ns / s, of message stamps and bag log times
-STANDARD_GRAVITY_M_PER_S2: float = 9.81  # m/s^2, the value MODEL.md uses (reproduces Tables 3-5)
+STANDARD_GRAVITY_M_PER_S2: float = 9.81  # m/s^2, the value docs/model.md uses (reproduces Tables 3-5)
 N_PER_TONNE_FORCE: float = 1000.0 * STANDARD_GRAVITY_M_PER_S2  # N per metric tonne-force
 
 DLS_COURSE_30M_M: float = 30.0  # m, course length of the deg/30 m dog-leg severity

@@ -104,7 +104,7 @@ class Geometry:
 
 
 def housing_loads(g: Geometry, phi: float) -> list[tuple[float, float]]:
-    """Loads on the shaft from the housing (MODEL.md §2): +Phi_l, -Phi, +Phi_r."""
+    """Loads on the shaft from the housing (docs/model.md §2): +Phi_l, -Phi, +Phi_r."""
     phil = phi * (g.k3 + g.k4 - g.lam) / g.k3
     phir = phi * (g.lam - g.k4) / g.k3
     return [(g.k4, phil), (g.lam, -phi), (g.k3 + g.k4, phir)]

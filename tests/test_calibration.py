@@ -1,4 +1,4 @@
-"""Calibration against surveys (MODEL.md §10): a truth it was not given, gating, bad input.
+"""Calibration against surveys (docs/model.md §7): a truth it was not given, gating, bad input.
 
 The synthetic truth drills with a mismatch the advisor's physics does not know (steering
 gain 1.8, gravity gain 1.5, build bias +0.5, walk bias -0.4 deg/30 m) and survey noise of

@@ -13,7 +13,7 @@ import pytest
 from bha_advisor.io.config import CASE_STUDY_CONFIG
 
 CLI = Path(sys.executable).with_name("bha-advisor")
-# MODEL.md §7: DLS (deg/100 ft), thesis formulation, blocked, theta_m = pi/8.
+# docs/model.md §5: DLS (deg/100 ft), thesis formulation, blocked, theta_m = pi/8.
 CASE_STUDY = {
     13.5: (0.0451, 0.0652, 0.0852, 0.1052),
     15.0: (0.0401, 0.0579, 0.0758, 0.0936),
@@ -21,7 +21,7 @@ CASE_STUDY = {
     18.0: (0.0322, 0.0466, 0.0611, 0.0756),
 }
 FORCES_KN = (0.0, 2.5, 5.0, 7.5)
-TONNE_FORCE_KN = 9.81  # kN per tonne-force, with g = 9.81 as in MODEL.md
+TONNE_FORCE_KN = 9.81  # kN per tonne-force, with g = 9.81 as in docs/model.md
 
 
 def run(*args: str) -> subprocess.CompletedProcess[str]:
@@ -51,7 +51,7 @@ def test_predict_json_keys_and_default_formulation() -> None:
                 "penetration_inclination_rad", "overgauge", "tendency", "region", "flags"):
         assert key in out
     assert out["formulation"] == "consistent" and out["tendency"] == "build" and out["flags"] == 0
-    # consistent gives 0.26-0.31 deg/100 ft at 7.5 kN (MODEL.md §7); 5 kN is lower
+    # consistent gives 0.26-0.31 deg/100 ft at 7.5 kN (docs/model.md §5); 5 kN is lower
     assert 0.2 < out["dls_deg_per_100ft"] < 0.26
 
 

@@ -1,4 +1,4 @@
-"""The thesis's closed forms come out of the general solve (MODEL.md §4-§5).
+"""The thesis's closed forms come out of the general solve (docs/model.md §3-§4).
 
 Tolerances: exact identities are checked to rtol 1e-10 (float64 round-off of rational
 functions); limits are evaluated at a small/large parameter value and checked to a tolerance
@@ -314,7 +314,7 @@ def test_eq125_126_g7_g8_corrected_short_k1_limits() -> None:
     np.testing.assert_allclose(f.beta, num / (16 * ups * (2 * chi * psi + 3)), rtol=1e-6, atol=1e-7 * scale)
 
 
-# --- Consistent formulation, MODEL.md §5 -------------------------------------------------------
+# --- Consistent formulation, docs/model.md §4 -------------------------------------------------------
 
 def test_consistent_blocked_closed_form() -> None:
     ep = ETA * PSI
@@ -327,7 +327,7 @@ def test_consistent_blocked_closed_form() -> None:
 
 
 def test_formulations_share_tendency_boundaries() -> None:
-    """MODEL.md §4: the sign boundaries are the same in both formulations."""
+    """docs/model.md §3: the sign boundaries are the same in both formulations."""
     cons = solve(K1, 0.1, ETA, CHI, PIC, UPS, 0.0, TH, formulation="consistent").kappa
     thes = solve(K1, 0.1, ETA, CHI, PIC, UPS, 0.0, TH, formulation="thesis").kappa
     np.testing.assert_array_equal(np.sign(cons), np.sign(thes))

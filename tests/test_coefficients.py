@@ -57,7 +57,7 @@ def test_table_c1_matches_fem(geom: tuple[float, ...], upper: str) -> None:
 @pytest.mark.parametrize("formulation", ["consistent", "thesis"])
 @pytest.mark.parametrize("first", [True, False])
 def test_simplified_terms_equal_generic_combination(upper: str, formulation: str, first: bool) -> None:
-    """The hand-simplified Mbk/Mkk terms equal MODEL.md §4's literal combinations."""
+    """The hand-simplified Mbk/Mkk terms equal docs/model.md §3's literal combinations."""
     rng = np.random.default_rng(7)
     k1 = rng.uniform(0.01, 0.45, 200)
     k2 = rng.uniform(0.0, 0.25, 200)
@@ -85,7 +85,7 @@ def test_bent_shaft_invariant_consistent(k1: float) -> None:
     m = c.mb * s1 + c.ms * s0 + c.mk * kink
     assert f2 == pytest.approx(0.0, abs=1e-12)
     assert m == pytest.approx(upsilon * kappa, rel=1e-12)
-    # The thesis formulation does not have this property (MODEL.md §4).
+    # The thesis formulation does not have this property (docs/model.md §3).
     s1t, s0t = upsilon * kappa / 2.0, -upsilon * kappa / 2.0
     f2t = c.fb * s1t + c.fs * s0t + c.fk * kink
     mt = c.mb * s1t + c.ms * s0t + c.mk * kink

@@ -34,7 +34,7 @@ def model(request: pytest.FixtureRequest) -> StationaryModel:
 
 
 def test_case_study_dimensionless_numbers() -> None:
-    """MODEL.md §7: w = 1888.9 N/m, EI = 1.1744e7 N m^2, Upsilon = 14.05, Gamma1 = 0.695,
+    """docs/model.md §5: w = 1888.9 N/m, EI = 1.1744e7 N m^2, Upsilon = 14.05, Gamma1 = 0.695,
     eta = 75, chi = 0.0402 (to the digits printed)."""
     m = CFG.build_model()
     assert CFG.assembly.weight_per_length_n_per_m == pytest.approx(1888.9, abs=0.05)

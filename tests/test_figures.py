@@ -151,7 +151,7 @@ def test_fig34_is_affine_in_the_force(out: Path) -> None:
     f = np.array(d["force_kn"])
     for form, b in d["build_rate_deg_per_100ft"].items():  # type: ignore[attr-defined]
         fit = np.polyfit(f, b, 1)
-        assert np.abs(np.polyval(fit, f) - b).max() < 1e-9 * max(1.0, np.abs(b).max()), form  # MODEL.md §4
+        assert np.abs(np.polyval(fit, f) - b).max() < 1e-9 * max(1.0, np.abs(b).max()), form  # docs/model.md §3
 
 
 def test_cli_figures_says_where_and_refuses_unknown_numbers(tmp_path: Path) -> None:
@@ -181,7 +181,7 @@ def test_fig27_is_the_corrected_116_and_fig28_changes_sign_on_120(out: Path) -> 
     for k2 in fg.COEF_K2:
         m = d27["maps"][f"thesis/{k2:g}"]  # type: ignore[index]
         k1 = np.array(m["k1"])[None, :]
-        want = 3 * (1 - k1 - 2 * k2) ** 2 * (6 - eta_psi * k1**2)  # (116) corrected, MODEL.md §5
+        want = 3 * (1 - k1 - 2 * k2) ** 2 * (6 - eta_psi * k1**2)  # (116) corrected, docs/model.md §4
         assert np.array(m["c"]) == pytest.approx(want, rel=1e-8, abs=1e-9)
         for form in fg.FORMS:
             w = d28["maps"][f"{form}/{k2:g}"]  # type: ignore[index]

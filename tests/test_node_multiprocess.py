@@ -114,8 +114,22 @@ def test_bad_rig_data_is_flagged_and_node_recovers(live: tuple[Harness, subproce
     assert good.build_rate_deg_per_30m == MODEL.predict(151e3, 3e3, INC).build_rate_deg_per_30m
 
 
-def test_never_received_input_is_flagged() -> None:
-    proc = start_node("-r", "__node:=fresh", "-r", "wob:=wob_fresh", "-r", "advisory:=advisory_fresh")
+def test_renamed_node_refuses_a_file_for_the_old_name() -> None:
+    """rcl would silently run a node renamed to 'fresh' on defaults; ours says why and stops."""
+    proc = start_node("-r", "__node:=fresh")
+    try:
+        out, err = proc.communicate(timeout=20)
+    finally:
+        proc.kill()
+    assert proc.returncode == 2 and "no section applies to node /fresh" in err, out + err
+
+
+def test_never_received_input_is_flagged(tmp_path: Path) -> None:
+    every_node = tmp_path / "every_node.yaml"  # the shipped file, for any node name (/**)
+    every_node.write_text(PARAMS_FILE.read_text(encoding="utf-8").replace("\nbha_advisor:\n", "\n/**:\n"),
+                          encoding="utf-8")
+    proc = start_node("-r", "__node:=fresh", "-r", "wob:=wob_fresh", "-r", "advisory:=advisory_fresh",
+                      params_file=every_node)
     h = Harness("fresh_harness")
     try:
         from bha_advisor_msgs.msg import Advisory

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import ast
 import os
 import shutil
 import subprocess
@@ -33,3 +34,29 @@ def test_colcon_builds_both_packages(tmp_path: Path) -> None:
     assert (inst / "bha_advisor_msgs" / "share" / "bha_advisor_msgs" / "msg" / "Advisory.msg").exists()
     generated = "lib/python3*/site-packages/bha_advisor_msgs/msg/_advisory.py"
     assert list((inst / "bha_advisor_msgs").glob(generated))
+
+
+def _exec_depends() -> set[str]:
+    from defusedxml import ElementTree
+
+    root = ElementTree.parse(REPO / "package.xml").getroot()
+    return {e.text.strip() for e in root.iter("exec_depend") if e.text}
+
+
+def test_package_xml_declares_every_ros_package_the_code_imports() -> None:
+    """Every ``pkg.msg`` (and rclpy) imported by the package is an exec_depend of package.xml."""
+    imported: set[str] = set()
+    for path in (REPO / "bha_advisor").rglob("*.py"):
+        tree = ast.parse(path.read_text(encoding="utf-8"))
+        for node in ast.walk(tree):
+            if isinstance(node, ast.ImportFrom) and node.module and node.module.endswith(".msg"):
+                imported.add(node.module.split(".")[0])
+            if isinstance(node, (ast.Import, ast.ImportFrom)):
+                names = [a.name for a in node.names] if isinstance(node, ast.Import) else [node.module or ""]
+                imported.update(n.split(".")[0] for n in names if n.split(".")[0] == "rclpy")
+    # builtin_interfaces and std_msgs come in through the messages (Time, Header) the node uses
+    required = imported | {"bha_advisor_msgs", "rcl_interfaces", "builtin_interfaces", "diagnostic_msgs",
+                           "std_msgs"}
+    missing = required - _exec_depends()
+    assert not missing, f"package.xml lacks exec_depend {sorted(missing)}"
+    assert {"rclpy", "bha_advisor_msgs", "rcl_interfaces", "diagnostic_msgs"} <= imported

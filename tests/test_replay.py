@@ -9,6 +9,7 @@ import sys
 from pathlib import Path
 
 import pytest
+from golden_rows import advisory_row, read_golden
 from rosbags.highlevel import AnyReader
 
 from bha_advisor.io.bags import read_all
@@ -22,7 +23,7 @@ BAGS = REPO / "bags"
 PARAMS = params_from_yaml(REPO / "bha_advisor" / "config" / "advisor_params.yaml")
 # Calibration off: today's physics-only advisories, which the golden file holds.
 OFF = {**PARAMS, "calibration.mode": "off"}
-GOLDEN = json.loads((REPO / "tests" / "golden" / "synthetic_advisories.json").read_text())
+GOLDEN = read_golden()
 CLI = Path(sys.executable).with_name("bha-advisor")
 # Tolerance of the golden advisories: relative 1e-9 (float64 round-off across numpy/CPU
 # versions; the replay itself is deterministic), absolute 1e-12 for values near zero.
@@ -37,30 +38,21 @@ def synthetic(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, object]:
 
 
 def test_golden_advisories(synthetic: tuple[Path, object]) -> None:
+    """Every advisory of the replay, every field and every reason, equals the golden one."""
     out, _ = synthetic
     msgs, rep = read_all(out / "advisories.mcap")
-    assert rep.complete and len(msgs) == GOLDEN["advisories"]
-    for row in GOLDEN["rows"]:
-        d = msgs[row["index"]].decode()
-        assert msgs[row["index"]].log_time_ns == row["stamp_ns"]
-        assert (d.status, d.validity_mask, d.tendency) == (
-            row["status"],
-            row["validity_mask"],
-            row["tendency"],
-        )
-        for key in (
-            "build_rate_deg_per_30m",
-            "bit_tilt_rad",
-            "overgauge",
-            "recommended_force_n",
-            "wob_n",
-            "survey_md_m",
-        ):
-            want = row[key]
-            if want is None or (isinstance(want, float) and math.isnan(want)):
-                assert math.isnan(getattr(d, key)), key
-            else:
-                assert getattr(d, key) == pytest.approx(want, rel=GOLDEN_RTOL, abs=GOLDEN_ATOL), key
+    assert rep.complete and len(msgs) == len(GOLDEN)
+    for k, (m, want) in enumerate(zip(msgs, GOLDEN, strict=True)):
+        got = advisory_row(m.log_time_ns, m.decode())
+        assert set(want) <= set(got), sorted(set(want) - set(got))
+        for key, value in want.items():
+            if isinstance(value, float):
+                if math.isnan(value):
+                    assert math.isnan(got[key]), (k, key)
+                else:
+                    assert got[key] == pytest.approx(value, rel=GOLDEN_RTOL, abs=GOLDEN_ATOL), (k, key)
+            else:  # stamps, status, flags, strings and the reasons: exactly
+                assert got[key] == value, (k, key)
 
 
 def test_replay_is_deterministic(synthetic: tuple[Path, object], tmp_path: Path) -> None:

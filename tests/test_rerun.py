@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from bha_advisor_msgs.msg import Advisory
 from browser import free_port, kill_group, screenshot
 from PIL import Image
 from rerun.chunk import RrdReader
@@ -268,14 +269,16 @@ def _start_sink(path: Path, port: int, tmp: Path) -> subprocess.Popen[bytes]:
     raise TimeoutError("rerun --save did not listen")
 
 
-def _drive(h: Harness) -> None:
+def _drive(h: Harness) -> Advisory:
+    """Send five WOB/steering pairs and a survey; the advisory that used all of the last ones."""
     h.wait_subscribers(20.0)
     for k in range(5):
         h.send_wob(10.0 + k, 140e3 + 5e3 * k)
         h.send_steer(10.1 + k, 2e3)
     h.send_survey(15.0, 1200.0, math.pi / 8)
-    h.wait_advisory(lambda a: a.survey_md_m == 1200.0, 20.0)
+    adv = h.wait_advisory(lambda a: a.survey_md_m == 1200.0 and a.wob_n == 160e3, 20.0)
     h.spin_for(1.5)  # the sink flushes every 0.5 s
+    return adv
 
 
 def test_live_node_streams_to_a_running_viewer(tmp_path: Path) -> None:
@@ -303,9 +306,11 @@ def test_live_node_without_viewer_logs_once_and_carries_on(tmp_path: Path) -> No
     node = start_node("-p", "rerun.mode:=connect", "-p", f"rerun.url:=rerun+http://127.0.0.1:{port}/proxy")
     h = Harness("rerun_absent")
     try:
-        _drive(h)
-        adv = h.advisories[-1] if h.advisories else None
-        assert adv is None or adv.status in (0, 1)
+        adv = _drive(h)
+        # a missing viewer does not degrade the advisory: OK, and the model's prediction
+        model, _ = build_from_params(params_from_yaml(PARAMS_FILE))
+        assert adv.status == 0 and adv.validity_mask == 0, adv.reasons
+        assert adv.build_rate_deg_per_30m == model.predict(160e3, 2e3, math.pi / 8).build_rate_deg_per_30m
     finally:
         h.close()
         code, out = stop_node(node, signal.SIGINT)

@@ -1,4 +1,4 @@
-"""3D by toolface superposition (MODEL.md §9): planar limit, planes, FEM in two planes, inverse."""
+"""3D by toolface superposition (docs/model.md §8): planar limit, planes, FEM in two planes, inverse."""
 
 from __future__ import annotations
 

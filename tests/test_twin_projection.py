@@ -1,4 +1,4 @@
-"""The twin's projection and 3D recommendation against a known truth (MODEL.md §9-10).
+"""The twin's projection and 3D recommendation against a known truth (docs/model.md §8-10).
 
 Noise-free synthetic wells with a mismatch the twin was told (its prior is the truth), so the
 projection must reproduce the true hole: tolerances are the integration and chord-model

@@ -1,6 +1,6 @@
 """Regenerate the bundled bags in bags/ (deterministic) and the golden advisories.
 
-Usage: .venv/bin/python tools/make_bags.py [--golden]
+Usage: .venv/bin/python tools/make_bags.py [--golden | --golden-only]
 
 - bags/synthetic.mcap: `bha-advisor simulate` with the shipped case-study params.
 - bags/volve_f9a_12in.mcap, bags/volve_f9a_8in.mcap: `bha-advisor import` of the raw WITSML
@@ -8,12 +8,12 @@ Usage: .venv/bin/python tools/make_bags.py [--golden]
   bags/volve_usrop_map.yaml (split at the 12 1/4 -> 8 1/2 in bit change at 883 m MD).
 - bags/damaged.mcap: the synthetic bag rewritten in small uncompressed chunks, 64 bytes
   flipped inside the chunk that ends past 70 % of the file, and the file truncated at 90 %.
-- with --golden: tests/golden/synthetic_advisories.json from an offline replay.
+- with --golden: tests/golden/synthetic_advisories.json.gz (every field of every advisory)
+  from an offline replay; --golden-only writes just that, from the bags as they are.
 """
 
 from __future__ import annotations
 
-import json
 import subprocess
 import sys
 import tempfile
@@ -26,7 +26,6 @@ REAL = next((p / "shared" / "data" / "real" for p in REPO.parents
              if (p / "shared" / "data" / "real").is_dir()), REPO.parent / "shared" / "data" / "real")
 CLI = Path(sys.executable).with_name("bha-advisor")
 VOLVE_SPLIT_MD_M = 883.0  # m: the bit changes from 12 1/4 in to 8 1/2 in here
-GOLDEN_EVERY = 50  # keep every 50th advisory in the golden file
 CORRUPT_AT = 0.70  # fraction of the file where one chunk is corrupted
 TRUNCATE_AT = 0.90  # fraction of the file kept
 
@@ -60,7 +59,26 @@ def make_damaged(src: Path, dst: Path) -> None:
     dst.write_bytes(bytes(data[: int(len(data) * TRUNCATE_AT)]))
 
 
+def write_golden_advisories() -> None:
+    """tests/golden/synthetic_advisories.json.gz: every field of every advisory of the replay."""
+    sys.path.insert(0, str(REPO / "tests"))
+    from golden_rows import advisory_row, write_golden
+
+    from bha_advisor.io.bags import read_all
+    from bha_advisor.io.params import params_from_yaml
+    from bha_advisor.jobs.replay import replay
+
+    params = params_from_yaml(REPO / "bha_advisor" / "config" / "advisor_params.yaml")
+    with tempfile.TemporaryDirectory() as tmp:
+        replay(BAGS / "synthetic.mcap", tmp, params, progress=False)
+        msgs, _ = read_all(Path(tmp) / "advisories.mcap")
+        write_golden([advisory_row(m.log_time_ns, m.decode()) for m in msgs])
+
+
 def main() -> int:
+    if "--golden-only" in sys.argv:  # the bags as they are; only the golden advisories
+        write_golden_advisories()
+        return 0
     BAGS.mkdir(exist_ok=True)
     run("simulate", "--out", str(BAGS / "synthetic.mcap"))
     log = REAL / "volve-usrop" / "USROP_A_0_F-9A_depth.csv"
@@ -71,29 +89,7 @@ def main() -> int:
     run(*volve, "--md-from", str(VOLVE_SPLIT_MD_M), "--out", str(BAGS / "volve_f9a_8in.mcap"))
     make_damaged(BAGS / "synthetic.mcap", BAGS / "damaged.mcap")
     if "--golden" in sys.argv:
-        from bha_advisor.io.bags import read_all
-        from bha_advisor.io.params import params_from_yaml
-        from bha_advisor.jobs.replay import replay
-
-        params = params_from_yaml(REPO / "bha_advisor" / "config" / "advisor_params.yaml")
-        with tempfile.TemporaryDirectory() as tmp:
-            replay(BAGS / "synthetic.mcap", tmp, params, progress=False)
-            msgs, _ = read_all(Path(tmp) / "advisories.mcap")
-            rows = []
-            for k, m in enumerate(msgs):
-                if k % GOLDEN_EVERY and k != len(msgs) - 1:
-                    continue
-                d = m.decode()
-                rows.append({"index": k, "stamp_ns": m.log_time_ns, "status": d.status,
-                             "validity_mask": d.validity_mask, "tendency": d.tendency,
-                             "build_rate_deg_per_30m": d.build_rate_deg_per_30m,
-                             "bit_tilt_rad": d.bit_tilt_rad, "overgauge": d.overgauge,
-                             "recommended_force_n": d.recommended_force_n,
-                             "wob_n": d.wob_n, "survey_md_m": d.survey_md_m})
-        golden = REPO / "tests" / "golden"
-        golden.mkdir(exist_ok=True)
-        (golden / "synthetic_advisories.json").write_text(json.dumps(
-            {"advisories": len(msgs), "every": GOLDEN_EVERY, "rows": rows}, indent=1))
+        write_golden_advisories()
     return 0
 
 

@@ -179,7 +179,7 @@ TWIN_PARAMETER_FIELDS = ("calibration_steering_gain", "calibration_gravity_gain"
 
 
 def twin_fields(a: Any) -> dict[str, Any]:
-    """The twin's fields of bha_advisor_msgs/Advisory (MODEL.md §9-10): NaN/0 when it is off."""
+    """The twin's fields of bha_advisor_msgs/Advisory (docs/model.md §8-10): NaN/0 when it is off."""
     nan = math.nan
     t = a.twin
     p = a.physics

@@ -51,7 +51,7 @@ class ParameterError(BhaAdvisorError, ValueError):
 
 _CASE_FT = 3.75 * M_PER_FT  # m, lambda1 = lambda2 = lambda4 of the thesis case study
 PARAMS: tuple[ParamSpec, ...] = (
-    # The assembly (defaults: the thesis case study, Gyrodata Well-Guide 7-100, MODEL.md §7).
+    # The assembly (defaults: the thesis case study, Gyrodata Well-Guide 7-100, docs/model.md §5).
     ParamSpec("assembly.length_m", 25 * M_PER_FT, "m", "ell: bit to upper (second) stabilizer", 0.5, 100.0),
     ParamSpec("assembly.lambda1_m", _CASE_FT, "m", "bit to first stabilizer", 0.0, 100.0),
     ParamSpec("assembly.lambda2_m", _CASE_FT, "m", "first stabilizer to lower housing bearing", 0.0, 100.0),
@@ -87,14 +87,15 @@ PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec("assembly.first_stabilizer", True, "bool", "whether the near-bit stabilizer exists"),
     ParamSpec("actuator.force_max_n", 7.5e3, "N", "actuator limit |F| (Table 7: 7.5 kN)", 1.0, 1e6),
     ParamSpec("bit.radius_m", 4.25 * M_PER_IN, "m", "bit radius a", 0.01, 1.0),
-    ParamSpec("bit.gauge_height_m", 8.5 * M_PER_IN, "m", "gauge height b (MODEL.md §7 reading)", 0.0, 1.0),
+    ParamSpec("bit.gauge_height_m", 8.5 * M_PER_IN, "m", "gauge height b (docs/model.md §5)", 0.0, 1.0),
     ParamSpec("bit.xi", 75.0, "1", "xi_r = zeta/zeta' (O(10) active, O(100) passive gauge)", 0.0, 1e4),
     ParamSpec("bit.g1_n", 10e3, "N", "frictional threshold G1", 0.0, 1e6),
     ParamSpec("bit.g0_n_m", 0.0, "N m", "bit-rock moment offset G0 (0 in the thesis)", -1e6, 1e6),
     ParamSpec("bit.g2_n", 0.0, "N", "bit-rock lateral offset G2 (0 in the thesis)", -1e6, 1e6),
     ParamSpec("bit.overgauge0", 0.0, "1", "baseline overgauge Xi0", 0.0, 1.0),
     ParamSpec(
-        "model.formulation", "consistent", "", "end-rotation formulation (MODEL.md §4)", choices=FORMULATIONS
+        "model.formulation", "consistent", "", "end-rotation formulation (docs/model.md §3)",
+        choices=FORMULATIONS
     ),
     ParamSpec("model.upper", "blocked", "", "upper-stabilizer rotation", choices=UPPER_CONDITIONS),
     ParamSpec(
@@ -179,7 +180,7 @@ PARAMS: tuple[ParamSpec, ...] = (
         read_only=True,
     ),
 )
-# The twin (MODEL.md §9-10): calibration against surveys, projection ahead of the bit, target.
+# The twin (docs/model.md §8-10): calibration against surveys, projection ahead of the bit, target.
 # The priors are physical (see CalibrationConfig), not fitted to any well.
 TWIN_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec("calibration.mode", "off", "", "online: learn from every survey; off: physics only "

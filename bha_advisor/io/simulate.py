@@ -6,7 +6,7 @@ inclination. The published inputs carry sensor noise and a few dropouts; surveys
 ``survey_interval_m`` carry survey noise. Because the truth is known, advisories can be
 scored exactly against it (``truth`` in the result).
 
-A *mismatch* makes the truth differ from the advisor's physics the way MODEL.md §10's
+A *mismatch* makes the truth differ from the advisor's physics the way docs/model.md §7's
 calibrated model says a real well does: Kb = g_w Kw + g_Phi KPhi Phi_b + b_b and
 Kr = g_Phi KPhi Phi_r + b_r, with the azimuth following d(alpha)/ds = Kr / sin(theta).
 With ``survey_noise_deg`` set, the station noise follows the filter's model: that sigma on
@@ -55,7 +55,7 @@ class SimulationSpec:
     schedule: tuple[tuple[float, float, float], ...] = (
         (0.0, 130e3, 5e3), (0.2, 160e3, 5e3), (0.35, 150e3, 0.0), (0.5, 140e3, -5e3), (0.8, 170e3, -5e3))
     dropouts_s: tuple[tuple[float, float], ...] = ((3000.0, 3300.0), (21000.0, 21180.0))  # no inputs
-    # The truth mismatch (MODEL.md §10): what the advisor's physics does not know.
+    # The truth mismatch (docs/model.md §7): what the advisor's physics does not know.
     steering_gain: float = 1.0
     gravity_gain: float = 1.0
     build_bias_deg_per_30m: float = 0.0

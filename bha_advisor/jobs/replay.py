@@ -5,7 +5,7 @@ messages on ``/advisory``, readable by rosbags), ``summary.json`` and a readable
 message counts, advisories, flags, and the predicted build rate against the build rate
 measured between consecutive surveys (MAE, RMS and bias, by steering section). The
 ``calibration`` and ``hindcast`` blocks (names fixed: other tools read them) hold the learnt
-parameters with their sigma and the honest score of the twin (MODEL.md §10).
+parameters with their sigma and the honest score of the twin (docs/model.md §7).
 """
 
 from __future__ import annotations

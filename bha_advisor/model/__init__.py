@@ -1,6 +1,6 @@
 """The stationary model of a BHA with a point-the-bit RSS (numpy only, no ROS imports).
 
-See ``../shared/MODEL.md`` (the verified statement) for every equation used here.
+See ``docs/model.md`` (the verified statement) for every equation used here.
 """
 
 from __future__ import annotations

@@ -1,9 +1,9 @@
-"""Beam coefficients of the near-bit assembly (MODEL.md §3) and the solve's matrix terms (§4).
+"""Beam coefficients of the near-bit assembly (docs/model.md §2) and the solve's matrix terms (§3).
 
 Every function here is pure arithmetic on its arguments: they accept Python floats or numpy
 arrays (which broadcast) and trust them (validation happens once, in the public entry points).
 
-Symbols follow MODEL.md: ``k1..k4`` are the dimensionless segment lengths varkappa_1..4 and
+Symbols follow docs/model.md: ``k1..k4`` are the dimensionless segment lengths varkappa_1..4 and
 ``lam`` is the dimensionless actuator position Lambda, measured from the upper stabilizer.
 """
 
@@ -17,8 +17,8 @@ from ..errors import InvalidInputError
 
 Num = Any  # a float or a numpy array; kept loose so both backends share one implementation
 
-UpperCondition = Literal["blocked", "free"]  # upper-stabilizer rotation (MODEL.md §3)
-Formulation = Literal["consistent", "thesis"]  # end-rotation formulation (MODEL.md §4)
+UpperCondition = Literal["blocked", "free"]  # upper-stabilizer rotation (docs/model.md §2)
+Formulation = Literal["consistent", "thesis"]  # end-rotation formulation (docs/model.md §3)
 UPPER_CONDITIONS: tuple[UpperCondition, ...] = get_args(UpperCondition)
 FORMULATIONS: tuple[Formulation, ...] = get_args(Formulation)
 
@@ -65,7 +65,7 @@ def housing_product(k3: Num, k4: Num, lam: Num) -> Num:
 
 
 def table1(k1: Num, k2: Num, k3: Num, k4: Num, lam: Num, upper: UpperCondition) -> BeamCoefficients:
-    """Table 1 of the thesis (with first stabilizer), correct as printed (MODEL.md §3)."""
+    """Table 1 of the thesis (with first stabilizer), correct as printed (docs/model.md §2)."""
     p = housing_product(k3, k4, lam)
     if upper == "blocked":
         q = lam - k2 + k4
@@ -116,7 +116,7 @@ def table_c1(k3: Num, k4: Num, lam: Num, upper: UpperCondition) -> BeamCoefficie
 
 
 class MatrixTerms(NamedTuple):
-    """Per-unit terms of the 2x2 stationary system (MODEL.md §4).
+    """Per-unit terms of the 2x2 stationary system (docs/model.md §3).
 
     Mbb = Upsilon*fb - eta*Pi_c      Mbk = Upsilon*bk
     Mkb = Upsilon*mb                 Mkk = Upsilon*kk - chi*Pi_c
@@ -221,7 +221,7 @@ def matrix_terms(
 def generic_matrix_terms(
     c: BeamCoefficients, k1: Num, formulation: Formulation, first_stabilizer: bool
 ) -> MatrixTerms:
-    """The matrix terms built literally from MODEL.md §4 (reference for the simplified form)."""
+    """The matrix terms built literally from docs/model.md §3 (reference for the simplified form)."""
     if not first_stabilizer or formulation == "thesis":
         bk = (c.fs - c.fb - c.fk) / 2.0
         kk = (c.ms - c.mb - c.mk) / 2.0

@@ -32,8 +32,8 @@ from .toolface import (
 )
 from .validity import EULER_BUCKLING_FACTOR, MAX_SMALL_BETA_RAD, MIN_K1, ValidityFlag, out_of_range
 
-STEEL_YOUNGS_MODULUS_PA = 210e9  # Pa (MODEL.md §1)
-STEEL_DENSITY_KG_M3 = 8000.0  # kg/m^3 (MODEL.md §1)
+STEEL_YOUNGS_MODULUS_PA = 210e9  # Pa (docs/model.md §1)
+STEEL_DENSITY_KG_M3 = 8000.0  # kg/m^3 (docs/model.md §1)
 LENGTH_SUM_RELATIVE_TOLERANCE = 1e-6  # |sum(lambda_i) - ell| / ell allowed
 HOLD_BAND_DEG_PER_30M = 0.01  # deg/30 m: |build rate| below this is reported as "hold"
 
@@ -172,7 +172,7 @@ def validate_assembly(a: Assembly) -> None:
 
 @dataclass(frozen=True)
 class Bit:
-    """A simple PDC bit and its interaction with the rock (MODEL.md §1), SI units.
+    """A simple PDC bit and its interaction with the rock (docs/model.md §1), SI units.
 
     Attributes:
         radius_m: Bit radius a.
@@ -204,7 +204,7 @@ class Bit:
 
 @dataclass(frozen=True)
 class DimensionlessNumbers:
-    """The governing numbers of one prediction (MODEL.md §1)."""
+    """The governing numbers of one prediction (docs/model.md §1)."""
 
     upsilon: float
     pi: float
@@ -228,7 +228,7 @@ class CurvatureTerms(NamedTuple):
     """The force-affine split of the build curvature: K_b = weight_per_m + per_force_per_m_n * F_b.
 
     Floats for scalar inputs, arrays for array inputs. The right plane has no weight term:
-    K_r = per_force_per_m_n * F_r (MODEL.md §9).
+    K_r = per_force_per_m_n * F_r (docs/model.md §8).
     """
 
     weight_per_m: Any  # K_w (1/m): the build curvature at zero force (gravity, Gamma terms)
@@ -246,7 +246,7 @@ class Prediction:
 
     ``curvature_per_m``, ``penetration_inclination_rad`` and ``bit_tilt_rad`` are the build
     plane's (signed, as in the planar model); ``build_curvature_per_m`` equals
-    ``curvature_per_m``. With a toolface (MODEL.md §9) the right plane adds
+    ``curvature_per_m``. With a toolface (docs/model.md §8) the right plane adds
     ``right_curvature_per_m`` (> 0 turns right) and ``turn_rate_*`` = K_r / sin(theta) (NaN near
     vertical, with a reason); ``curvature_toolface_rad`` = atan2(K_r, K_b) is the toolface of
     the hole curvature; the overgauge and the small-angle flag use
@@ -288,7 +288,7 @@ class SteeringAdvice:
     """The RSS command that reaches a target, clamped to the actuator limit.
 
     Planar (no turn target, ``toolface_rad`` NaN): ``force_n`` is the signed build-plane force,
-    as a SteeringCommand with no toolface. 3D (a turn target, MODEL.md §9): ``force_n`` is the
+    as a SteeringCommand with no toolface. 3D (a turn target, docs/model.md §8): ``force_n`` is the
     magnitude (>= 0) at ``toolface_rad``; ``build_force_n``/``right_force_n`` are its signed
     components; when clamped the toolface is kept (the closest achievable build and turn).
     ``achievable_*`` is the build-rate range at zero turn.
@@ -425,7 +425,7 @@ class StationaryModel:
             toolface_rad: Steering toolface tau (rad; 0 high side, pi/2 right). NaN (the
                 default) is the planar model, bit-identical to it; a number splits the force
                 into the build plane (F cos tau, with gravity) and the right plane (F sin tau,
-                no gravity, Gamma0 = Gamma2 = 0) per MODEL.md §9.
+                no gravity, Gamma0 = Gamma2 = 0) per docs/model.md §8.
 
         Raises:
             InvalidInputError: non-finite input, negative WOB, inclination out of [0, pi] or
@@ -536,7 +536,7 @@ class StationaryModel:
     def curvature_terms(self, wob_n: Any, inclination_rad: Any) -> CurvatureTerms:
         """(K_w, K_Phi): the build curvature at zero force and dK/dF, vectorised.
 
-        K_b = K_w + K_Phi F_b and K_r = K_Phi F_r (MODEL.md §9). Floats in, floats out;
+        K_b = K_w + K_Phi F_b and K_r = K_Phi F_r (docs/model.md §8). Floats in, floats out;
         arrays (which broadcast) in, arrays out. The arithmetic is :meth:`predict`'s, so
         ``K_w + K_Phi F`` reproduces its curvature to round-off.
 
@@ -573,8 +573,8 @@ class StationaryModel:
               target_turn_deg_per_30m: float = math.nan) -> SteeringAdvice:
         """The command that reaches a target build rate (and turn rate), clamped to F_max.
 
-        kappa is affine in Phi (MODEL.md §4): Phi* = (kappa_target - kappa_w)/kappa_Phi.
-        With a turn target (deg/30 m, > 0 right) the 3D inverse of MODEL.md §9 gives the
+        kappa is affine in Phi (docs/model.md §3): Phi* = (kappa_target - kappa_w)/kappa_Phi.
+        With a turn target (deg/30 m, > 0 right) the 3D inverse of docs/model.md §8 gives the
         force magnitude and the toolface; NaN (the default) keeps the planar inverse and its
         signed force, bit-identical to it. Pass 0.0 for "build only, as a toolface command".
 
@@ -631,7 +631,7 @@ class StationaryModel:
 
     def _steer_3d(self, p: Prediction, k_w: float, k_f: float, target: float, turn: float,
                   lo30: float, hi30: float, flags: ValidityFlag, reasons: list[str]) -> SteeringAdvice:
-        """The 3D inverse of MODEL.md §9 for :meth:`steer_from`."""
+        """The 3D inverse of docs/model.md §8 for :meth:`steer_from`."""
         inc = p.inclination_rad
         sin_t = math.sin(inc)
         kb_target = dls_deg_per_30m_to_curvature(target)

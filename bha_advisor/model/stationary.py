@@ -1,4 +1,4 @@
-"""The dimensionless stationary solve (MODEL.md §4), vectorised over operating points.
+"""The dimensionless stationary solve (docs/model.md §3), vectorised over operating points.
 
 ``solve_dimensionless`` validates its inputs once, then evaluates the 2x2 system in
 cache-sized blocks so that a million operating points stay close to numpy's memory roofline.
@@ -44,7 +44,7 @@ class StationarySolution:
 
 
 class Factorisation(NamedTuple):
-    """The 2x2 matrix of MODEL.md §4 at one (or each) operating point, and its determinant.
+    """The 2x2 matrix of docs/model.md §3 at one (or each) operating point, and its determinant.
 
     One factorisation serves every right-hand side: the solution, and the per-unit responses
     to Phi, sin(theta_m) and Pi_c (Cramer's rule, :func:`solve_factored`).
@@ -209,7 +209,7 @@ def solve_dimensionless(
     upper: str = "blocked", first_stabilizer: bool = True, formulation: str = "consistent",
     sin_theta_m: Any = None, out: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> StationarySolution:
-    """Stationary borehole curvature and penetration inclination (MODEL.md §4).
+    """Stationary borehole curvature and penetration inclination (docs/model.md §3).
 
     Every numeric argument broadcasts as a numpy array. Scalars in give floats out.
 

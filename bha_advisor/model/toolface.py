@@ -1,4 +1,4 @@
-"""Toolface superposition (MODEL.md §9): the force split into build and right planes, and its inverse.
+"""Toolface superposition (docs/model.md §8): the force split into build and right planes, and its inverse.
 
 The beam is axisymmetric, the model linear and, with Gamma0 = Gamma2 = 0, the bit-rock laws
 isotropic, so the two transverse planes decouple exactly within the linear theory:
@@ -96,7 +96,7 @@ def invert_toolface(
     target_build_curvature_per_m: Any, target_right_curvature_per_m: Any,
     weight_per_m: Any, per_force_per_m_n: Any, force_max_n: Any, right_weight_per_m: Any = 0.0,
 ) -> ToolfaceSolution:
-    """The 3D inverse (MODEL.md §9): F_b = (K_b* - K_w)/K_Phi, F_r = (K_r* - K_r0)/K_Phi, |F| <= F_max.
+    """The 3D inverse (docs/model.md §8): F_b = (K_b* - K_w)/K_Phi, F_r = (K_r* - K_r0)/K_Phi, |F| <= F_max.
 
     Args:
         target_build_curvature_per_m: K_b*, signed (> 0 builds), 1/m.

@@ -1,4 +1,4 @@
-"""Validity limits of the stationary model (MODEL.md §6), reported as flags, never raised."""
+"""Validity limits of the stationary model (docs/model.md §6), reported as flags, never raised."""
 
 from __future__ import annotations
 
@@ -6,8 +6,8 @@ import enum
 import math
 from typing import NamedTuple
 
-MAX_SMALL_BETA_RAD = 0.05  # rad: beta is meant to be << 1 (MODEL.md §6)
-MIN_K1 = 0.02  # below this the first stabilizer and the bit act as one tool (MODEL.md §6)
+MAX_SMALL_BETA_RAD = 0.05  # rad: beta is meant to be << 1 (docs/model.md §6)
+MIN_K1 = 0.02  # below this the first stabilizer and the bit act as one tool (docs/model.md §6)
 EULER_BUCKLING_FACTOR = math.pi**2  # Pi_c >= pi^2 Upsilon <=> W_c >= pi^2 EI / ell^2
 
 
@@ -32,7 +32,7 @@ class FieldRange(NamedTuple):
 
 
 # Table 5 of the thesis, union over the 6 1/4, 8 1/2 and 12 1/4 in hole sizes. The chi range
-# printed there is wrong: (71) gives about 1e-5 to 1.6 (MODEL.md §6).
+# printed there is wrong: (71) gives about 1e-5 to 1.6 (docs/model.md §6).
 FIELD_RANGES: dict[str, FieldRange] = {
     "eta": FieldRange(1.0, 100.0),
     "chi": FieldRange(1e-5, 1.6),

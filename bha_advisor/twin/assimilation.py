@@ -1,6 +1,6 @@
 """The twin's memory of the well: regressor rows, calibration, hindcast and bit projection.
 
-Pure and deterministic (MODEL.md §10). The advisor adds one regressor row per advisory (the
+Pure and deterministic (docs/model.md §7). The advisor adds one regressor row per advisory (the
 model terms in force at the current bit depth) and one station per survey. On a survey the
 assimilator, in this order:
 

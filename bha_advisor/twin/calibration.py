@@ -1,6 +1,6 @@
 """Calibration of the twin against surveys: a linear Kalman filter over four named parameters.
 
-MODEL.md §10. The calibrated model is
+docs/model.md §7. The calibrated model is
 
     Kb = g_w Kw + g_Phi KPhi Phi_b + b_b        (build curvature, 1/m)
     Kr =          g_Phi KPhi Phi_r + b_r        (right curvature, 1/m)
@@ -51,7 +51,7 @@ class CalibrationConfig:
     """Priors, process noise, survey noise and the gate of the filter (reported units).
 
     The defaults are physical, not fitted to any well: gains of 1 +/- 1 (the model is off by
-    an unknown factor of order one, MODEL.md §7), biases 0 +/- 2 deg/30 m (formation tendency
+    an unknown factor of order one, docs/model.md §5), biases 0 +/- 2 deg/30 m (formation tendency
     and walk of a few deg/30 m at most), gains that drift 5 % and biases 0.2 deg/30 m per
     100 m (wear, formations), MWD survey
     noise of 0.1 deg (ISCWSA MWD order of magnitude).

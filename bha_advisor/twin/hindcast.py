@@ -1,4 +1,4 @@
-"""Hindcast: the honest score of the twin, one survey interval at a time (MODEL.md §10).
+"""Hindcast: the honest score of the twin, one survey interval at a time (docs/model.md §7).
 
 At each new survey, *before* the calibration update, the inclination and azimuth projected
 from the previous survey are compared with the measured ones, for three predictors on the

@@ -1,8 +1,8 @@
 """Projection of the well with the (calibrated) model: from a survey, to the bit, and ahead.
 
-MODEL.md §10. The inputs recorded at each bit depth are kept as *regressor rows*: for the
+docs/model.md §7. The inputs recorded at each bit depth are kept as *regressor rows*: for the
 sample in force while the bit drilled from one depth to the next, the weight curvature
-Kw(theta) = kw0 + ks sin(theta) (exactly affine in sin theta, MODEL.md §4) and the force terms
+Kw(theta) = kw0 + ks sin(theta) (exactly affine in sin theta, docs/model.md §3) and the force terms
 KPhi Phi_b and KPhi Phi_r (1/m). For parameters x = (g_Phi, g_w, b_b, b_r) a row gives the
 stretch coefficients of :func:`bha_advisor.well.projection.march`:
 

@@ -1,7 +1,7 @@
 """The thesis's parametric figures, reproduced from the model: one PNG and one JSON per figure.
 
 ``write_figures(out_dir)`` draws each figure at the parameters of its caption, the thesis
-and the consistent formulation side by side (MODEL.md §4), titled with the figure number, and
+and the consistent formulation side by side (docs/model.md §3), titled with the figure number, and
 writes the numbers behind it as JSON beside the PNG. Part III (a BHA without RSS, Φ = 0) uses
 the general solve with the first stabilizer at k1 and the rest of the beam split as the RSS
 geometry (k4 = k2, Λ = k2 + k3/2); with Φ = 0 only k1 matters. Where a caption does not state a
@@ -104,7 +104,7 @@ def hold_eta_psi(k1: Any, upper: str) -> np.ndarray:
 
 
 def force_hold_eta_psi(k1: Any) -> np.ndarray:
-    """The C_Φ,κ = 0 line ηΨ = 6/k1² ((119) corrected, = (121); MODEL.md §5)."""
+    """The C_Φ,κ = 0 line ηΨ = 6/k1² ((119) corrected, = (121); docs/model.md §4)."""
     return np.asarray(6.0 / np.asarray(k1, dtype=float) ** 2)
 
 

@@ -2,7 +2,7 @@
 
 The hole tangent is carried as (inclination, azimuth). Over a stretch of md the curvature
 splits into a build part Kb (in the vertical plane) and a right part Kr (normal to it); for
-the stationary model the build part is affine in sin(theta) (MODEL.md §4, §9), so one stretch
+the stationary model the build part is affine in sin(theta) (docs/model.md §3, §9), so one stretch
 is described by three numbers:
 
     d(theta)/ds = a + b sin(theta)          (build curvature, 1/m)
