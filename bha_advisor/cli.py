@@ -1,4 +1,4 @@
-"""The ``bha-advisor`` command line: predict and steer from a configuration file.
+"""The ``bha-advisor`` command line: predict/steer, case-study, simulate, replay, play/record/recover, import.
 
 Units at this edge are the rig's (kN, degrees); everything inside is SI.
 """

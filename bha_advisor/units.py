@@ -1,4 +1,4 @@
-"""Named unit constants. SI inside; convert only at the edges."""
+"""The project's unit constants and conversions: SI inside, converted only at the edges with these."""
 
 from __future__ import annotations
 

@@ -60,3 +60,12 @@ def test_package_xml_declares_every_ros_package_the_code_imports() -> None:
     missing = required - _exec_depends()
     assert not missing, f"package.xml lacks exec_depend {sorted(missing)}"
     assert {"rclpy", "bha_advisor_msgs", "rcl_interfaces", "diagnostic_msgs"} <= imported
+
+
+def test_every_module_says_what_it_is() -> None:
+    """Each module of the package opens with a docstring whose first line is one sentence."""
+    for path in sorted((REPO / "bha_advisor").rglob("*.py")):
+        doc = ast.get_docstring(ast.parse(path.read_text(encoding="utf-8")))
+        assert doc, f"{path.relative_to(REPO)} has no module docstring"
+        first = doc.splitlines()[0]
+        assert len(first) > 20 and not first.startswith(" "), f"{path.relative_to(REPO)}: {first!r}"

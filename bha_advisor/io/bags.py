@@ -31,6 +31,7 @@ from mcap_ros2.decoder import DecoderFactory
 from bha_advisor.errors import BhaAdvisorError
 from bha_advisor.io.atomic import AtomicFile, OutputError, refuse_same_file
 from bha_advisor.io.cdr import compile_encoder
+from bha_advisor.io.msgdef import base_type, is_primitive, parse_msg
 
 PROFILE = "ros2"
 MESSAGE_ENCODING = "cdr"
@@ -39,8 +40,6 @@ SEPARATOR = "=" * 80
 MCAP_MAGIC = b"\x89MCAP0\r\n"
 LIBRARY = "bha_advisor"
 DEFAULT_CHUNK_BYTES = 256 * 1024  # bytes of messages per chunk before it is written
-_PRIMITIVES = {"bool", "byte", "char", "float32", "float64", "int8", "uint8", "int16", "uint16", "int32",
-               "uint32", "int64", "uint64", "string", "wstring"}
 
 
 def _msg_search_path() -> list[Path]:
@@ -94,19 +93,10 @@ def _split(type_name: str) -> tuple[str, str, str]:
 
 def _dependencies(pkg: str, text: str) -> list[str]:
     deps = []
-    for line in text.splitlines():
-        line = line.split("#", 1)[0].strip()
-        if not line:
-            continue
-        parts = line.split()
-        ftype = parts[0]
-        if len(parts) > 1 and ("=" in parts[1] or (len(parts) > 2 and parts[2].startswith("="))):
-            continue  # a constant
-        base = re.sub(r"\[.*\]$", "", ftype)
-        base = re.sub(r"<=\d+$", "", base)
-        if base in _PRIMITIVES or base.startswith("string<=") or base.startswith("wstring<="):
-            continue
-        deps.append(base if "/" in base else f"{pkg}/{base}")
+    for f in parse_msg(text).fields:  # the one .msg parser (io/msgdef.py)
+        if not is_primitive(f.type):
+            base = base_type(f.type)
+            deps.append(base if "/" in base else f"{pkg}/{base}")
     return deps
 
 

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from bha_advisor.errors import BhaAdvisorError
+from bha_advisor.io.msgdef import parse_msg
 
 ENCAPSULATION_CDR_LE = b"\x00\x01\x00\x00"  # CDR, little endian, options 0
 SEPARATOR = "=" * 80
@@ -41,15 +42,7 @@ def parse_schema(root: str, text: str) -> dict[str, list[tuple[str, str]]]:
         lines = sec.splitlines()
         name = root if k == 0 else lines[0].removeprefix("MSG: ").strip()
         body = lines if k == 0 else lines[1:]
-        fields: list[tuple[str, str]] = []
-        for line in body:
-            line = line.split("#", 1)[0].strip()
-            if not line:
-                continue
-            parts = line.split()
-            if len(parts) < 2 or "=" in parts[1] or (len(parts) > 2 and parts[2].startswith("=")):
-                continue  # a constant: TYPE NAME=VALUE (a default value does not start with "=")
-            fields.append((parts[0], parts[1]))
+        fields = [(f.type, f.name) for f in parse_msg("\n".join(body)).fields]  # constants are not sent
         key = name if "/" in name else f"{pkg}/{name}"
         out[_short(key)] = fields
     return out
