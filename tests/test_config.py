@@ -270,6 +270,7 @@ def test_alias_bomb_is_refused_before_expansion() -> None:
     ["replay", "bags/synthetic.mcap", "--out", "{tmp}/r", "--params"],
 ])
 @pytest.mark.parametrize("case", ["alias-bomb", "duplicate", "non-utf8", "nested", "huge-int"])
+@pytest.mark.slow
 def test_every_command_exits_2_on_a_hostile_file(command: list[str], case: str, tmp_path: Path) -> None:
     path = tmp_path / f"{case}.yaml"
     path.write_bytes(HOSTILE[case])
@@ -283,6 +284,7 @@ def test_every_command_exits_2_on_a_hostile_file(command: list[str], case: str, 
     assert not (tmp_path / "s.mcap").exists() and not (tmp_path / "r").exists()
 
 
+@pytest.mark.slow
 def test_every_command_accepts_both_spellings(tmp_path: Path) -> None:
     """predict, steer, case-study and simulate give the same output for the ROS and the engineer file."""
     eng = write(tmp_path, engineer_doc({"m": "_in", "N": "_kn"}), "engineer.yaml")

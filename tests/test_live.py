@@ -9,6 +9,7 @@ import sys
 import time
 from pathlib import Path
 
+import pytest
 from bha_advisor_msgs.msg import Advisory
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rosutil import PARAMS_FILE, Harness, start_node, stop_node
@@ -26,6 +27,7 @@ PLAY_RATE = 1000.0  # 10 h of synthetic drilling in 36 s: about 200 messages/s (
 # on a loaded 2-core machine sees a WOB and the steering command of one step swapped, see test_wits_e2e)
 
 
+@pytest.mark.slow
 def test_recorder_killed_with_sigkill_loses_at_most_the_last_chunk(tmp_path: Path) -> None:
     out = tmp_path / "rec.mcap"
     h = Harness("rec_harness")
@@ -81,6 +83,7 @@ def _key(a: object) -> tuple[int, int, int]:
     return ns(a.wob_stamp), ns(a.force_stamp), ns(a.survey_stamp)  # type: ignore[attr-defined]
 
 
+@pytest.mark.slow
 def test_live_replay_equals_offline_replay(tmp_path: Path) -> None:
     """Play the synthetic bag into the real node; compare with the offline replay.
 

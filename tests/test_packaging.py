@@ -9,11 +9,14 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 REPO = Path(__file__).resolve().parents[1]
 VENV_BIN = Path(sys.executable).parent
 COLCON = VENV_BIN / "colcon"
 
 
+@pytest.mark.slow
 def test_colcon_builds_both_packages(tmp_path: Path) -> None:
     src = tmp_path / "src" / "bha_advisor"
     shutil.copytree(REPO, src, ignore=shutil.ignore_patterns(

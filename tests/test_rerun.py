@@ -227,6 +227,7 @@ def _data_pixels(png: Path, box: tuple[float, float, float, float], colour: list
     return int((d < COLOUR_TOLERANCE).sum())
 
 
+@pytest.mark.slow
 def test_view_renders_in_a_real_browser(recording: tuple[Path, Path], tmp_path: Path) -> None:
     rrd, _ = recording
     view, empty = tmp_path / "view.png", tmp_path / "empty.png"
@@ -281,6 +282,7 @@ def _drive(h: Harness) -> Advisory:
     return adv
 
 
+@pytest.mark.slow
 def test_live_node_streams_to_a_running_viewer(tmp_path: Path) -> None:
     port = free_port()
     saved = tmp_path / "live.rrd"
@@ -301,6 +303,7 @@ def test_live_node_streams_to_a_running_viewer(tmp_path: Path) -> None:
     assert 160.0 in wob  # the last WOB sent (kN) reached the viewer
 
 
+@pytest.mark.slow
 def test_live_node_without_viewer_logs_once_and_carries_on(tmp_path: Path) -> None:
     port = free_port()  # nothing listens here
     node = start_node("-p", "rerun.mode:=connect", "-p", f"rerun.url:=rerun+http://127.0.0.1:{port}/proxy")
@@ -318,6 +321,7 @@ def test_live_node_without_viewer_logs_once_and_carries_on(tmp_path: Path) -> No
     assert out.count("no Rerun viewer listening") == 1, out
 
 
+@pytest.mark.slow
 def test_live_node_saves_a_recording(tmp_path: Path) -> None:
     path = tmp_path / "saved.rrd"
     node = start_node("-p", "rerun.mode:=save", "-p", f"rerun.path:={path}")

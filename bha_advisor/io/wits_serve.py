@@ -40,8 +40,9 @@ from bha_advisor.io.messages import (
     survey_from_msg,
     wob_from_msg,
 )
-from bha_advisor.io.wits import DATE_ITEM, NS_PER_S, TIME_ITEM, WitsFrame, WitsItem, WitsParser, serialize
+from bha_advisor.io.wits import DATE_ITEM, TIME_ITEM, WitsFrame, WitsItem, WitsParser, serialize
 from bha_advisor.io.wits_map import Sample, WitsDecoder, WitsMap, encode_sample
+from bha_advisor.units import NS_PER_S
 
 UNKNOWN_CODE = "9999"  # the code of the injected unknown item (record 99 is unused by the spec)
 ACCEPT_POLL_S = 0.2  # s between checks of the stop flag while waiting for a client

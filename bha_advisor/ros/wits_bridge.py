@@ -35,6 +35,7 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.signals import SignalHandlerOptions
+from rclpy.utilities import ok, try_shutdown
 
 from bha_advisor.errors import BhaAdvisorError
 from bha_advisor.io.params import SPECS, ParameterError
@@ -235,7 +236,7 @@ class WitsBridge(Node):
         self._thread.start()
         where = (f"{self.cfg.host}:{self.cfg.port}" if self.cfg.source == "tcp" else
                  self.cfg.serial_port if self.cfg.source == "serial" else self.cfg.file)
-        self.get_logger().info(f"reading WITS0 from {self.cfg.source} {where}, mapping {wits_map.source}")
+        self.get_logger().info(f"reading WITS0 from {self.cfg.source} {where}, mapping {wits_map.source}")  # type: ignore[no-untyped-call]
 
     def _read_config(self) -> BridgeConfig:
         def v(name: str) -> Any:
@@ -293,7 +294,7 @@ class WitsBridge(Node):
                 self._set_connected(False)
             if self.cfg.source == "file":
                 self.ended = True
-                self.get_logger().info("the WITS file ended")
+                self.get_logger().info("the WITS file ended")  # type: ignore[no-untyped-call]
                 return
             if not self._stop.is_set():
                 self.reconnects += 1
@@ -321,7 +322,7 @@ class WitsBridge(Node):
             events = self.parser.feed(data, receive_ns)
         for e in events:
             if isinstance(e, Garbled):
-                self.get_logger().warn(f"garbled WITS frame dropped: {e.reason}",
+                self.get_logger().warn(f"garbled WITS frame dropped: {e.reason}",  # type: ignore[no-untyped-call]
                                        throttle_duration_sec=WARN_THROTTLE_S)
                 continue
             self._on_frame(e)
@@ -351,7 +352,7 @@ class WitsBridge(Node):
 
     def _note_error(self, text: str) -> None:
         self.last_error = text
-        self.get_logger().warn(text, throttle_duration_sec=WARN_THROTTLE_S)
+        self.get_logger().warn(text, throttle_duration_sec=WARN_THROTTLE_S)  # type: ignore[no-untyped-call]
 
     # -- diagnostics ----------------------------------------------------------------------------
 
@@ -408,7 +409,7 @@ class WitsBridge(Node):
 
     def destroy_node(self) -> None:
         self.stop()
-        super().destroy_node()
+        super().destroy_node()  # type: ignore[no-untyped-call]
 
 
 def _descriptor(p: BridgeParam) -> ParameterDescriptor:
@@ -445,16 +446,16 @@ def main(args: list[str] | None = None) -> int:
             return 2
         executor = SingleThreadedExecutor()
         executor.add_node(node)
-        while not stop.is_set() and rclpy.ok():
+        while not stop.is_set() and ok():
             executor.spin_once(timeout_sec=SPIN_SLICE_S)
-        node.get_logger().info("shutting down")
+        node.get_logger().info("shutting down")  # type: ignore[no-untyped-call]
         return 0
     finally:
         if node is not None:
             node.destroy_node()
         if executor is not None:
             executor.shutdown()
-        rclpy.try_shutdown()
+        try_shutdown()
 
 
 if __name__ == "__main__":
