@@ -68,7 +68,8 @@ def write_golden_advisories() -> None:
     from bha_advisor.io.params import params_from_yaml
     from bha_advisor.jobs.replay import replay
 
-    params = params_from_yaml(REPO / "bha_advisor" / "config" / "advisor_params.yaml")
+    params = {**params_from_yaml(REPO / "bha_advisor" / "config" / "advisor_params.yaml"),
+              "calibration.mode": "off"}  # the golden file holds the physics-only advisories
     with tempfile.TemporaryDirectory() as tmp:
         replay(BAGS / "synthetic.mcap", tmp, params, progress=False)
         msgs, _ = read_all(Path(tmp) / "advisories.mcap")

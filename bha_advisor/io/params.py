@@ -180,7 +180,7 @@ PARAMS: tuple[ParamSpec, ...] = (
         read_only=True,
     ),
 )
-# The twin (docs/model.md §8-10): calibration against surveys, projection ahead of the bit, target.
+# The twin (docs/model.md §7-8): calibration against surveys, projection ahead of the bit, target.
 # The priors are physical (see CalibrationConfig), not fitted to any well.
 TWIN_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec("calibration.mode", "off", "", "online: learn from every survey; off: physics only "

@@ -140,7 +140,7 @@ class InputsUsed:
 
 @dataclass(frozen=True, slots=True)
 class TwinView:
-    """What the twin adds to an advisory (docs/model.md §8-10). Rates in deg/30 m, angles in rad.
+    """What the twin adds to an advisory (docs/model.md §7-8). Rates in deg/30 m, angles in rad.
 
     ``build_rate_sigma_deg_per_30m`` is the 1 sigma of the calibrated build rate; the
     right rate is the right curvature (> 0 turns right), the turn rate d(azimuth)/ds (NaN

@@ -28,7 +28,7 @@ class AdvisorSettings:
     max_stamp_lead_s: float = 86400.0  # a stamp further ahead of "now" is implausible
     max_wall_clock_lead_s: float = 31_622_400.0  # live only: ahead of the wall clock (366 d; 0 off)
     stamp_resync_after: int = 10  # consecutive order/lead rejections on one input before a resync
-    # The twin (docs/model.md §8-10): calibration mode, its configuration, and the target.
+    # The twin (docs/model.md §7-8): calibration mode, its configuration, and the target.
     calibration_mode: str = "off"
     twin: TwinConfig = field(default_factory=TwinConfig)
     target_mode: str = "rate"

@@ -37,10 +37,11 @@ import numpy as np
 
 from bha_advisor.errors import InvalidInputError
 from bha_advisor.io.bags import BagWriter
-from bha_advisor.io.importers.common import NS_PER_S, SurveyList
+from bha_advisor.io.importers.common import SurveyList
 from bha_advisor.io.importers.mapping import MISSING_NS, LogChannels, LogMap
 from bha_advisor.io.messages import INPUT_TOPICS, sample_to_dict
 from bha_advisor.twin.advisor import SteeringSample, SurveySample, WobSample
+from bha_advisor.units import NS_PER_S
 
 Sample = WobSample | SteeringSample | SurveySample
 MIN_MD_M = -100.0  # m: above the rig floor by more than this is not a bit depth

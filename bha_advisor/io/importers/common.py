@@ -20,7 +20,6 @@ import numpy.typing as npt
 from bha_advisor.errors import InvalidInputError
 
 MAX_FILE_BYTES = 256 * 1024 * 1024  # refuse larger inputs (memory: about 4x the file for the mapped columns)
-NS_PER_S = 1_000_000_000
 NS_PER_US = 1000
 EPOCH = datetime(1970, 1, 1, tzinfo=UTC)
 MIN_YEAR, MAX_YEAR = 1900, 2200  # date-times outside are refused (and int64 ns cannot hold all years)

@@ -24,9 +24,10 @@ import numpy as np
 import numpy.typing as npt
 
 from bha_advisor.errors import ConfigError, InvalidInputError
-from bha_advisor.io.importers.common import NS_PER_S, Column, FloatArray, RawTable, parse_utc_ns
+from bha_advisor.io.importers.common import Column, FloatArray, RawTable, parse_utc_ns
 from bha_advisor.io.importers.units import ANGLE, FORCE, LENGTH, RATIO, SPEED, TIME, factor_to_si
 from bha_advisor.io.safeyaml import read_yaml
+from bha_advisor.units import NS_PER_S
 
 # field -> dimension; "time" is a date-time or an elapsed time
 FIELDS: dict[str, str] = {"md": LENGTH, "wob": FORCE, "rop": SPEED, "time": TIME,
