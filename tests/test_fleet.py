@@ -69,6 +69,7 @@ def sequential(tmp_path_factory: pytest.TempPathFactory) -> tuple[list[Path], Fl
     return bags, run_fleet(bags, tmp / "out", params=_params)
 
 
+@pytest.mark.slow
 def test_sequential_fleet_reports_every_bag(sequential: tuple[list[Path], FleetResult]) -> None:
     bags, res = sequential
     by_name = {Path(o.bag).name: o for o in res.outcomes}
@@ -99,6 +100,7 @@ def test_sequential_fleet_reports_every_bag(sequential: tuple[list[Path], FleetR
     assert "notes.mcap" in text and "FAILED" in text and "damaged" in text
 
 
+@pytest.mark.slow
 def test_dask_local_cluster_equals_sequential(sequential: tuple[list[Path], FleetResult],
                                               tmp_path: Path) -> None:
     from dask.distributed import Client, LocalCluster
@@ -111,6 +113,7 @@ def test_dask_local_cluster_equals_sequential(sequential: tuple[list[Path], Flee
     _same_outputs(seq, res)
 
 
+@pytest.mark.slow
 def test_process_pool_equals_sequential_and_reports_bad_paths(tmp_path: Path) -> None:
     syn = BAGS / "synthetic.mcap"
     folder = tmp_path / "a_folder"
@@ -191,6 +194,7 @@ def test_dask_not_installed_is_a_clear_error(tmp_path: Path) -> None:
     assert "needs the optional dask[distributed] package" in res.stderr
 
 
+@pytest.mark.slow
 def test_cli_fleet_exit_status_and_summary(tmp_path: Path) -> None:
     ok = subprocess.run([str(CLI), "replay", str(BAGS / "synthetic.mcap"), str(BAGS / "volve_f9a_12in.mcap"),
                          "--out", str(tmp_path / "ok"), "--json"],

@@ -138,3 +138,25 @@ def test_ros_parameter_arguments() -> None:
         ["prog", "--params-file", "not_ros.yaml", "--ros-args", "--params-file", "a.yaml", "-p", "x.y:=1",
          "--param", "n:z:=2", "-r", "a:=b", "--", "--params-file", "after.yaml"])
     assert files == ["a.yaml"] and names == ["x.y", "n:z"]
+
+
+def test_a_change_another_callback_rejects_changes_nothing(rig: tuple[Harness, AdvisorNode]) -> None:
+    """The on-set callback only validates: when a later validator rejects the set, the node has
+    not reconfigured and not published (the reconfiguration runs only after the values are set)."""
+    from rcl_interfaces.msg import SetParametersResult
+
+    h, node = rig
+    h.wait_subscribers()
+    h.send_wob(1.0, 150e3)
+    h.send_survey(1.2, 1500.0, INC)
+    h.wait_advisory(lambda a: a.survey_md_m == 1500.0)
+    # rclpy runs the most recently added validator first: put the veto after the node's own
+    node.remove_on_set_parameters_callback(node._validate_parameters)
+    node.add_on_set_parameters_callback(lambda ps: SetParametersResult(successful=False, reason="veto"))
+    node.add_on_set_parameters_callback(node._validate_parameters)
+    res = node.set_parameters([Parameter("model.formulation", value="thesis")])[0]
+    assert not res.successful and res.reason == "veto"
+    h.spin_for(0.5)
+    assert node.advisor.model.formulation == "consistent"
+    assert node.get_parameter("model.formulation").value == "consistent"
+    assert not any(a.formulation == "thesis" for a in h.advisories)
