@@ -43,7 +43,7 @@ import rerun.blueprint as rrb
 from bha_advisor.model.dimensional import StationaryModel, region_of
 from bha_advisor.model.stationary import solve_dimensionless
 from bha_advisor.twin.advisor import Advisory, AdvisoryFlag, Status
-from bha_advisor.units import DEG_PER_RAD, DLS_COURSE_30M_M, NS_PER_S, N_PER_KN
+from bha_advisor.units import DEG_PER_RAD, DLS_COURSE_30M_M, N_PER_KN, NS_PER_S
 from bha_advisor.well.survey import minimum_curvature
 
 APP_ID = "bha_advisor"
