@@ -151,7 +151,7 @@ def test_fig34_is_affine_in_the_force(out: Path) -> None:
     f = np.array(d["force_kn"])
     for form, b in d["build_rate_deg_per_100ft"].items():  # type: ignore[attr-defined]
         fit = np.polyfit(f, b, 1)
-        assert np.abs(np.polyval(fit, f) - b).max() < 1e-9 * max(1.0, np.abs(b).max()), form  # docs/model.md §3
+        assert np.abs(np.polyval(fit, f) - b).max() < 1e-9 * max(1.0, np.abs(b).max()), form  # §3
 
 
 def test_cli_figures_says_where_and_refuses_unknown_numbers(tmp_path: Path) -> None:

@@ -261,7 +261,7 @@ class AdvisorNode(Node):
             write_state(self._state_path, self.advisor.twin.state, self._assembly)
         except OSError as exc:
             self._log.warn(f"calibration state not saved to {self._state_path}: {exc}",
-                                   throttle_duration_sec=WARN_THROTTLE_S)
+                          throttle_duration_sec=WARN_THROTTLE_S)
 
     def _on_reset(self, _request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
         self._emit(self.advisor.reset_calibration())

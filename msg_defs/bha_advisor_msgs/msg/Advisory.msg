@@ -9,8 +9,7 @@ uint8 STATUS_WARN=1
 uint8 STATUS_ERROR=2
 uint8 status
 
-# Validity bits. Bits 0-6 are the model's (docs/model.md §6); bits 16-22 are about the inputs,
-# bits 24-25 about the calibration.
+# Validity bits. Bits 0-6 are the model's (docs/model.md §6); bits 16+ are about the inputs.
 uint32 FLAG_WOB_AT_OR_BELOW_G1=1
 uint32 FLAG_LARGE_BIT_ANGLE=2
 uint32 FLAG_SHORT_BIT_TO_STABILIZER=4
@@ -25,8 +24,6 @@ uint32 FLAG_STAMP_OUT_OF_ORDER=524288
 uint32 FLAG_SURVEY_MD_BACKWARDS=1048576
 uint32 FLAG_INPUT_RATE_HIGH=2097152
 uint32 FLAG_NO_PREDICTION=4194304
-uint32 FLAG_CALIBRATION_OUTLIER=16777216
-uint32 FLAG_CALIBRATION_APPROXIMATE=33554432
 uint32 validity_mask
 # One human-readable reason per raised condition, naming the field and the value.
 string[] reasons
@@ -81,7 +78,7 @@ float64 survey_azimuth_rad
 builtin_interfaces/Time survey_stamp
 float64 survey_age_s
 
-# The twin (MODEL.md §9-10): calibration against surveys, projection ahead of the bit, target.
+# The twin (docs/model.md §7-8): calibration against surveys, projection ahead of the bit, target.
 # With calibration_mode "off" these are NaN (counts 0) and the fields above are the physics.
 # With "online", build_rate_*, curvature_per_m, dls_*, tendency, the achievable range and
 # the recommended force above are the calibrated model's.

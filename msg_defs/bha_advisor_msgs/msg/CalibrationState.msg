@@ -1,4 +1,4 @@
-# The twin's calibration state (MODEL.md §10): a linear Kalman filter over four physically
+# The twin's calibration state (docs/model.md §7): a linear Kalman filter over four physically
 # named parameters, published on "calibration" (reliable, transient local) after every update.
 
 std_msgs/Header header
