@@ -24,6 +24,16 @@ from bha_advisor.twin.advisor import SteeringSample, SurveySample, WobSample
 
 REPO = Path(__file__).resolve().parents[1]
 PARAMS_FILE = REPO / "bha_advisor" / "config" / "advisor_params.yaml"
+
+
+def params_for_any_node(folder: Path) -> Path:
+    """The shipped parameters under ``/**:`` (every node name), for a node renamed with
+    ``-r __node:=...``: the node refuses a file whose only section is for another name."""
+    text = PARAMS_FILE.read_text(encoding="utf-8").replace("\nbha_advisor:\n", "\n/**:\n")
+    assert "\n/**:\n" in text
+    out = folder / "advisor_params_any_node.yaml"
+    out.write_text(text, encoding="utf-8")
+    return out
 NODE_EXE = Path(sys.executable).with_name("bha_advisor_node")
 NS = 1_000_000_000
 

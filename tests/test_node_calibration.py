@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pytest
 from bha_advisor_msgs.msg import CalibrationState
-from rosutil import Harness, start_node, stop_node
+from rosutil import Harness, params_for_any_node, start_node, stop_node
 from std_srvs.srv import Trigger
 
 from bha_advisor.io.calibration_state import load_state
@@ -73,7 +73,7 @@ def test_calibration_topic_state_file_restart_and_reset(tmp_path: Path, executor
     state_file = tmp_path / "state.yaml"
     args = [*_remaps("a"), "-p", f"executor:={executor}", "-p", "calibration.mode:=online",
             "-p", f"calibration.state_path:={state_file}"]
-    proc = start_node(*args)
+    proc = start_node(*args, params_file=params_for_any_node(tmp_path))
     h = CalHarness("a")
     try:
         h.wait_subscribers(timeout_s=20.0)
@@ -94,7 +94,7 @@ def test_calibration_topic_state_file_restart_and_reset(tmp_path: Path, executor
     assert load_state(state_file, learnt.assembly_hash).updates == 2  # saved at shutdown too
 
     # A restart does not forget the well.
-    proc = start_node(*args)
+    proc = start_node(*args, params_file=params_for_any_node(tmp_path))
     h = CalHarness("a")
     try:
         h.wait_subscribers(timeout_s=20.0)
@@ -124,7 +124,7 @@ def test_bad_state_file_is_refused_and_the_node_starts_from_the_prior(
     if content is not None:
         state_file.write_text(content)
     else:  # learn a state with the shipped assembly, then start another assembly with it
-        proc = start_node(*base)
+        proc = start_node(*base, params_file=params_for_any_node(tmp_path))
         h = CalHarness(tag)
         try:
             h.wait_subscribers(timeout_s=20.0)
@@ -133,7 +133,7 @@ def test_bad_state_file_is_refused_and_the_node_starts_from_the_prior(
         finally:
             h.close()
             stop_node(proc, signal.SIGINT)
-    proc = start_node(*base, *extra)
+    proc = start_node(*base, *extra, params_file=params_for_any_node(tmp_path))
     h = CalHarness(tag)
     try:
         h.wait_subscribers(timeout_s=20.0)
