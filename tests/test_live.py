@@ -23,6 +23,7 @@ CLI = Path(sys.executable).with_name("bha-advisor")
 BAG = REPO / "bags" / "synthetic.mcap"
 PUBLISH_HZ = 200.0
 FLUSH_PERIOD_S = 0.2
+STARTUP_LOSS_S = 1.0  # s: the most a DDS match may take to complete at the subscriber
 PLAY_RATE = 1000.0  # 10 h of synthetic drilling in 36 s: about 200 messages/s (at 3000x a CPU-starved node
 # on a loaded 2-core machine sees a WOB and the steering command of one step swapped, see test_wits_e2e)
 
@@ -60,9 +61,13 @@ def test_recorder_killed_with_sigkill_loses_at_most_the_last_chunk(tmp_path: Pat
     msgs, rep = read_all(partial)
     assert not rep.complete and rep.damage is not None  # no footer: killed mid-write
     values = [m.decode().wob_n for m in msgs]
-    assert values == [1e5 + k for k in range(len(values))]  # an exact prefix, in order
+    # DDS may drop the first samples while the recorder's side of the match completes (seen
+    # with the loopback profile: 42 samples, 0.2 s): at most STARTUP_LOSS_S of them.
+    first = round(values[0] - 1e5) if values else 0
+    assert 0 <= first <= PUBLISH_HZ * STARTUP_LOSS_S, first
+    assert values == [1e5 + first + k for k in range(len(values))]  # contiguous, in order
     # Everything but the last chunk: at most one flush period of messages may be missing.
-    assert len(values) >= sent - PUBLISH_HZ * FLUSH_PERIOD_S - 5, (len(values), sent)
+    assert len(values) >= sent - first - PUBLISH_HZ * FLUSH_PERIOD_S - 5, (len(values), sent, first)
     fixed = tmp_path / "fixed.mcap"
     res = subprocess.run(
         [str(CLI), "recover", str(partial), "--out", str(fixed)],
@@ -136,5 +141,5 @@ def test_live_replay_equals_offline_replay(tmp_path: Path) -> None:
         for f in ("build_rate_deg_per_30m", "bit_tilt_rad", "recommended_force_n", "overgauge"):
             x, y = getattr(a, f), getattr(o, f)
             assert (math.isnan(x) and math.isnan(y)) or abs(x - y) <= 1e-12 * abs(y), (f, x, y)
-        assert a.status == o.status and a.validity_mask == o.validity_mask
+        assert a.status == o.status and a.validity_mask == o.validity_mask, (list(a.reasons), list(o.reasons))
     assert _key(live[-1]) == _key(offline_msgs[-1].decode())
