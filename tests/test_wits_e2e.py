@@ -28,6 +28,7 @@ from bha_advisor.io.wits_map import load_map
 from bha_advisor.io.wits_serve import Faults, build_units, decode_units, samples_from_bag
 from bha_advisor.jobs.replay import replay
 from bha_advisor.twin.advisor import SteeringSample, SurveySample, WobSample
+from bha_advisor.units import NS_PER_S
 
 REPO = Path(__file__).resolve().parents[1]
 CLI = Path(sys.executable).with_name("bha-advisor")
@@ -39,6 +40,7 @@ BAG = REPO / "bags" / "synthetic.mcap"
 # the steering command of one step swap places 5-18 % of the time, so fewer than 95 % of the
 # offline input combinations occur live; at 1000x all 7,127 did, at load average 22.
 RATE = 1000.0
+STARTUP_LOSS_S = 2.0  # s of wall time: the most the bridge->test DDS match may lag the graph
 FAULTS = Faults(split=True, garbage_every=7, drop_every=1500, null_every=13, seed=5)
 NS = 1_000_000_000
 
@@ -131,9 +133,18 @@ def test_wits_serve_bridge_node_equals_offline_replay(tmp_path: Path, faults: Fa
     by_stamp = {(type(s).__name__, s.stamp_ns): s for s in expected}
     kinds = {"wob": WobSample, "steer": SteeringSample, "survey": SurveySample}
     for kind, msgs in got.items():
-        n_expected = sum(1 for s in expected if isinstance(s, kinds[kind]))
-        need = n_expected if kind == "survey" else 0.99 * n_expected
-        assert len(msgs) >= need, (kind, len(msgs), n_expected)
+        assert msgs, kind
+        stamps = sorted(s.stamp_ns for s in expected if isinstance(s, kinds[kind]))
+        # With the loopback profile's unicast discovery, the bridge's writer may match this
+        # test's reader a moment after the graph shows it (with BHA_ADVISOR_DDS=network it does
+        # not): the samples published before are lost to it, as DDS volatile readers lose them.
+        # That start-up loss is bounded (STARTUP_LOSS_S of wall time); after it, every survey
+        # and 99 % of the WOB and steering samples must arrive.
+        first = min(_ns(m.header.stamp) for m in msgs)
+        assert first - stamps[0] <= STARTUP_LOSS_S * RATE * NS_PER_S, (kind, first - stamps[0])
+        n_expected = sum(1 for t in stamps if t >= first)
+        need = len(stamps) if kind == "survey" else 0.99 * n_expected
+        assert len(msgs) >= need, (kind, len(msgs), n_expected, len(stamps))
         for msg in msgs:
             s = by_stamp[(kinds[kind].__name__, _ns(msg.header.stamp))]
             for name in type(s).__dataclass_fields__:
