@@ -38,6 +38,9 @@ NODE_EXE = Path(sys.executable).with_name("bha_advisor_node")
 NS = 1_000_000_000
 
 
+MATCH_SETTLE_S = 1.0  # s: for the reader side of a DDS match to complete after the writer's
+
+
 class Harness:
     """A test-side node: publishes the three inputs, records advisories and diagnostics."""
 
@@ -90,6 +93,9 @@ class Harness:
         ok = self.wait_for(lambda: all(p.get_subscription_count() > 0 for p in (self.wob, self.steer,
                                                                                   self.survey)), timeout_s)
         assert ok, "the advisor node's subscriptions were not discovered"
+        # The writer side matches first; with the loopback profile's unicast discovery the
+        # reader side may lag (samples sent meanwhile are lost to a volatile reader).
+        self.spin_for(MATCH_SETTLE_S)
 
     def send_wob(self, t_s: float, wob_n: float, bit_depth_m: float = math.nan) -> None:
         self.wob.publish(wob_to_msg(WobSample(int(t_s * NS), wob_n, bit_depth_m)))
