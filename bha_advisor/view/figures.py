@@ -15,13 +15,11 @@ formulation; applied unchanged to the consistent one); Fig. 29 and G.3 draw C_Υ
 
 from __future__ import annotations
 
-import io
 import json
 import math
-import os
-import tempfile
 from collections.abc import Callable
 from dataclasses import dataclass
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -31,9 +29,10 @@ from bha_advisor.io.config import CASE_STUDY_CONFIG, load_config
 from bha_advisor.model.coefficients import FORMULATIONS
 from bha_advisor.model.stationary import solve_dimensionless
 from bha_advisor.units import N_PER_KN, N_PER_TONNE_FORCE
+from bha_advisor.view.output import write_png, write_readable
 
 FORMS = ("thesis", "consistent")  # left, right
-FILE_MODE = 0o644  # the PNG and JSON files are for reading
+DPI = 100
 UPPERS = ("blocked", "free")
 # Part III caption parameters (Fig. 20-24, F.1)
 CHI, ETA, UPSILON, PI_C, THETA_M = 1.0, 50.0, 100.0, 25.0, math.pi / 4
@@ -115,10 +114,16 @@ def sign_map(upper: str, formulation: str) -> np.ndarray:
     return np.asarray(np.sign(kap))
 
 
-def coefficient_signs(upper: str, formulation: str, k2: float = RSS_K2) -> tuple[np.ndarray, np.ndarray]:
-    """sign C_Φ,κ and sign C_w,κ over (LOG_ETA_PSI, k1 < 1 - 2 k2) (Fig. 25/26)."""
+def unit_responses(
+    k2: float, log_eta_psi: np.ndarray, upper: str, formulation: str
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """k1 (one row), ηΨ (one column), κ at (Φ = 1, θm = 0) and κ at (Φ = 0, θm = π/2).
+
+    Over (``log_eta_psi`` rows, k1 < 1 - 2 k2 columns) of the RSS geometry: the responses to
+    the force and to gravity whose signs and scaled values Fig. 25-29 draw.
+    """
     k1 = K1[K1 < 1.0 - 2 * k2 - 1e-3][None, :]
-    eta_psi = 10 ** LOG_ETA_PSI[:, None]
+    eta_psi = 10 ** log_eta_psi[:, None]
     g = rss_geometry(k1, k2)
     pi_c = eta_psi * UPSILON / ETA
 
@@ -129,7 +134,13 @@ def coefficient_signs(upper: str, formulation: str, k2: float = RSS_K2) -> tuple
             ).kappa
         )
 
-    return np.sign(kap(1.0, 0.0)), np.sign(kap(0.0, math.pi / 2))
+    return k1, eta_psi, kap(1.0, 0.0), kap(0.0, math.pi / 2)
+
+
+def coefficient_signs(upper: str, formulation: str, k2: float = RSS_K2) -> tuple[np.ndarray, np.ndarray]:
+    """sign C_Φ,κ and sign C_w,κ over (LOG_ETA_PSI, k1 < 1 - 2 k2) (Fig. 25/26)."""
+    _, _, force, gravity = unit_responses(k2, LOG_ETA_PSI, upper, formulation)
+    return np.sign(force), np.sign(gravity)
 
 
 @dataclass(frozen=True)
@@ -141,18 +152,6 @@ class FigureOutput:
     data: Path
 
 
-def _atomic(path: Path, data: bytes) -> None:
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-        os.chmod(tmp, FILE_MODE)  # mkstemp makes 0600; a report is for reading
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
 def _figure(rows: int, cols: int, title: str) -> tuple[Any, Any]:
     from matplotlib.figure import Figure
 
@@ -162,15 +161,32 @@ def _figure(rows: int, cols: int, title: str) -> tuple[Any, Any]:
     return fig, axes
 
 
-def _write(out: Path, number: str, fig: Any, data: dict[str, Any]) -> FigureOutput:
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
+def _labels(
+    ax: Any, title: str, xlabel: str, ylabel: str, *, legend: bool = False, grid: bool = False
+) -> None:
+    """A panel's title and axis labels, and its legend and grid where it has them."""
+    ax.set_title(title, fontsize=9)
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    if legend:
+        ax.legend(fontsize=7)
+    if grid:
+        ax.grid(True, alpha=0.3)
 
-    FigureCanvasAgg(fig)
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=100)
+
+def _hold_panel(ax: Any, k1: np.ndarray, upper: str, fmt: str, lw: float, title: str) -> None:
+    """A (k1, log10 ηΨ) panel: the closed-form holding line of ``upper``, the axis range, the labels."""
+    with np.errstate(all="ignore"):
+        h = hold_eta_psi(k1, upper)
+    ax.plot(k1, np.log10(np.where(h > 0, h, np.nan)), fmt, lw=lw)
+    ax.set_ylim(LOG_ETA_PSI[0], LOG_ETA_PSI[-1])
+    _labels(ax, title, "k1", "log10 ηΨ")
+
+
+def _write(out: Path, number: str, fig: Any, data: dict[str, Any]) -> FigureOutput:
     png, js = out / f"fig_{number}.png", out / f"fig_{number}.json"
-    _atomic(png, buf.getvalue())
-    _atomic(js, json.dumps({"figure": number, **data}, allow_nan=True).encode())
+    write_png(fig, png, DPI)
+    write_readable(js, json.dumps({"figure": number, **data}, allow_nan=True).encode())
     return FigureOutput(number, png, js)
 
 
@@ -185,13 +201,7 @@ def fig19(out: Path) -> FigureOutput:
             data["sign_kappa"][f"{upper}/{form}"] = s.astype(int).tolist()
             ax = axes[r, c]
             ax.pcolormesh(K1, LOG_ETA_PSI, s, cmap="coolwarm_r", vmin=-1, vmax=1, shading="nearest")
-            with np.errstate(all="ignore"):
-                h = hold_eta_psi(K1, upper)
-            ax.plot(K1, np.log10(np.where(h > 0, h, np.nan)), "k--", lw=1)
-            ax.set_ylim(LOG_ETA_PSI[0], LOG_ETA_PSI[-1])
-            ax.set_title(f"({'ab'[r]}) upper {upper}, {form} formulation", fontsize=9)
-            ax.set_xlabel("k1")
-            ax.set_ylabel("log10 ηΨ")
+            _hold_panel(ax, K1, upper, "k--", 1, f"({'ab'[r]}) upper {upper}, {form} formulation")
     return _write(out, "19", fig, data)
 
 
@@ -219,10 +229,7 @@ def _family(out: Path, number: str) -> FigureOutput:
                 data["kappa"][f"{upper}/{form}/{v:g}"] = kap.tolist()
                 ax.plot(K1, kap, label=f"{name} = {v:g}")
             ax.axhline(0.0, color="black", lw=0.6)
-            ax.set_title(f"({'ab'[r]}) upper {upper}, {form} formulation", fontsize=9)
-            ax.set_xlabel("k1")
-            ax.set_ylabel("κ = K ℓ")
-            ax.legend(fontsize=7)
+            _labels(ax, f"({'ab'[r]}) upper {upper}, {form} formulation", "k1", "κ = K ℓ", legend=True)
             top = ax.secondary_xaxis(
                 "top", functions=(lambda k: k * BHA_LENGTH_M, lambda m: m / BHA_LENGTH_M)
             )
@@ -247,11 +254,9 @@ def _tilt(out: Path, number: str, upper: str) -> FigureOutput:
                 psi = -beta_no_rss(K1, upper=upper, formulation=form, **kw)
                 data["curves"][f"{form}/{name}={v:g}"] = {"kappa": kap.tolist(), "psi": psi.tolist()}
                 ax.plot(kap, psi, label=f"{name} = {v:g}")
-            ax.set_title(f"({'ab'[r]}) {form} formulation, varying {name}", fontsize=9)
-            ax.set_xlabel("κ")
-            ax.set_ylabel("ψ = −β")
-            ax.legend(fontsize=7)
-            ax.grid(True, alpha=0.3)
+            _labels(
+                ax, f"({'ab'[r]}) {form} formulation, varying {name}", "κ", "ψ = −β", legend=True, grid=True
+            )
     return _write(out, number, fig, data)
 
 
@@ -278,13 +283,7 @@ def _regions(out: Path, number: str, upper: str) -> FigureOutput:
         ax = axes[0, c]
         ax.pcolormesh(k1, LOG_ETA_PSI, region, cmap="tab10", vmin=0, vmax=9, shading="nearest")
         ax.plot(k1, np.log10(force_hold_eta_psi(k1)), "k--", lw=1)
-        with np.errstate(all="ignore"):
-            h = hold_eta_psi(k1, upper)
-        ax.plot(k1, np.log10(np.where(h > 0, h, np.nan)), "k:", lw=1.5)
-        ax.set_ylim(LOG_ETA_PSI[0], LOG_ETA_PSI[-1])
-        ax.set_title(f"{form} formulation (colour = region 1-4)", fontsize=9)
-        ax.set_xlabel("k1")
-        ax.set_ylabel("log10 ηΨ")
+        _hold_panel(ax, k1, upper, "k:", 1.5, f"{form} formulation (colour = region 1-4)")
     return _write(out, number, fig, data)
 
 
@@ -315,14 +314,29 @@ def fig31(out: Path) -> FigureOutput:
     return _write(out, "31", fig, data)
 
 
-def case_dls(form: str, wob_t: Any, force_kn: float, theta_m: float = CASE_THETA_M) -> np.ndarray:
-    m = _case_models()[form]
+def _dls_over_wob(model: Any, wob_t: Any, force_kn: float, theta_m: float) -> np.ndarray:
+    """DLS (deg/100 ft) of ``model`` at each WOB of ``wob_t`` (t) with one RSS force (kN)."""
     return np.array(
         [
-            m.predict(float(w) * N_PER_TONNE_FORCE, force_kn * N_PER_KN, theta_m).dls_deg_per_100ft
+            model.predict(float(w) * N_PER_TONNE_FORCE, force_kn * N_PER_KN, theta_m).dls_deg_per_100ft
             for w in np.atleast_1d(wob_t)
         ]
     )
+
+
+def _dls_panel(
+    ax: Any, title: str, dls: Callable[[float], np.ndarray], data: dict[str, Any], key: str
+) -> None:
+    """DLS over WOB for each force of CASE_FORCES_KN (``dls(force_kn)``); the curves go to ``data``."""
+    for f in CASE_FORCES_KN:
+        d = dls(f)
+        data[f"{key}/{f:g}"] = d.tolist()
+        ax.plot(CASE_WOB_T, d, label=f"F = {f:g} kN")
+    _labels(ax, title, "WOB (t)", "DLS (deg/100 ft)", legend=True, grid=True)
+
+
+def case_dls(form: str, wob_t: Any, force_kn: float, theta_m: float = CASE_THETA_M) -> np.ndarray:
+    return _dls_over_wob(_case_models()[form], wob_t, force_kn, theta_m)
 
 
 def fig32(out: Path) -> FigureOutput:
@@ -334,16 +348,8 @@ def fig32(out: Path) -> FigureOutput:
     )
     data: dict[str, Any] = {"wob_t": CASE_WOB_T.tolist(), "dls_deg_per_100ft": {}}
     for c, form in enumerate(FORMS):
-        ax = axes[0, c]
-        for f in CASE_FORCES_KN:
-            d = case_dls(form, CASE_WOB_T, f)
-            data["dls_deg_per_100ft"][f"{form}/{f:g}"] = d.tolist()
-            ax.plot(CASE_WOB_T, d, label=f"F = {f:g} kN")
-        ax.set_title(f"{form} formulation", fontsize=9)
-        ax.set_xlabel("WOB (t)")
-        ax.set_ylabel("DLS (deg/100 ft)")
-        ax.legend(fontsize=7)
-        ax.grid(True, alpha=0.3)
+        _dls_panel(axes[0, c], f"{form} formulation", partial(case_dls, form, CASE_WOB_T),
+                   data["dls_deg_per_100ft"], form)
     return _write(out, "32", fig, data)
 
 
@@ -363,10 +369,7 @@ def fig34(out: Path) -> FigureOutput:
         ax = axes[0, c]
         ax.plot(forces, b)
         ax.axhline(0.0, color="black", lw=0.6)
-        ax.set_title(f"{form} formulation", fontsize=9)
-        ax.set_xlabel("RSS force F (kN)")
-        ax.set_ylabel("build rate (deg/100 ft)")
-        ax.grid(True, alpha=0.3)
+        _labels(ax, f"{form} formulation", "RSS force F (kN)", "build rate (deg/100 ft)", grid=True)
     return _write(out, "34", fig, data)
 
 
@@ -386,12 +389,7 @@ def gauge_dls(form: str, factor: float, wob_t: Any, force_kn: float) -> np.ndarr
         formulation=m.formulation,
         upper=m.upper,
     )
-    return np.array(
-        [
-            scaled.predict(float(w) * N_PER_TONNE_FORCE, force_kn * N_PER_KN, CASE_THETA_M).dls_deg_per_100ft
-            for w in np.atleast_1d(wob_t)
-        ]
-    )
+    return _dls_over_wob(scaled, wob_t, force_kn, CASE_THETA_M)
 
 
 def fig33(out: Path) -> FigureOutput:
@@ -408,16 +406,9 @@ def fig33(out: Path) -> FigureOutput:
     }
     for r, factor in enumerate(GAUGE_FACTORS):
         for c, form in enumerate(FORMS):
-            ax = axes[r, c]
-            for f in CASE_FORCES_KN:
-                d = gauge_dls(form, factor, CASE_WOB_T, f)
-                data["dls_deg_per_100ft"][f"{form}/{factor:g}/{f:g}"] = d.tolist()
-                ax.plot(CASE_WOB_T, d, label=f"F = {f:g} kN")
-            ax.set_title(f"({'ab'[r]}) gauge height x{factor:g}, {form} formulation", fontsize=9)
-            ax.set_xlabel("WOB (t)")
-            ax.set_ylabel("DLS (deg/100 ft)")
-            ax.legend(fontsize=7)
-            ax.grid(True, alpha=0.3)
+            _dls_panel(axes[r, c], f"({'ab'[r]}) gauge height x{factor:g}, {form} formulation",
+                       partial(gauge_dls, form, factor, CASE_WOB_T),
+                       data["dls_deg_per_100ft"], f"{form}/{factor:g}")
     return _write(out, "33", fig, data)
 
 
@@ -449,20 +440,9 @@ def coefficient_maps(
     (131) or (G.2): the thesis's own normalisation, exact for its formulation, applied
     unchanged to the consistent one (whose kappa has no printed decomposition).
     """
-    k1 = K1[K1 < 1.0 - 2 * k2 - 1e-3][None, :]
-    eta_psi = 10 ** COEF_LOG_ETA_PSI[:, None]
-    g = rss_geometry(k1, k2)
-    pi_c = eta_psi * UPSILON / ETA
-
-    def kap(phi: float, theta: float) -> np.ndarray:
-        return np.asarray(
-            solve_dimensionless(
-                k1, *g, ETA, CHI, pi_c, UPSILON, phi, theta, upper=upper, formulation=formulation
-            ).kappa
-        )
-
+    k1, eta_psi, force, gravity = unit_responses(k2, COEF_LOG_ETA_PSI, upper, formulation)
     cu = c_upsilon(k1, eta_psi, upper) * UPSILON
-    return k1[0], kap(1.0, 0.0) * cu, kap(0.0, math.pi / 2) * cu
+    return k1[0], force * cu, gravity * cu
 
 
 def _coef(out: Path, number: str, which: int, upper: str = "blocked") -> FigureOutput:
@@ -486,9 +466,7 @@ def _coef(out: Path, number: str, which: int, upper: str = "blocked") -> FigureO
             )
             ax.contour(k1, COEF_LOG_ETA_PSI, z, levels=[0.0], colors="k", linewidths=1)
             fig.colorbar(mesh, ax=ax, label=label)
-            ax.set_title(f"({'ab'[r]}) k2 = {k2:g}, {form} formulation", fontsize=9)
-            ax.set_xlabel("k1")
-            ax.set_ylabel("log10 ηΨ")
+            _labels(ax, f"({'ab'[r]}) k2 = {k2:g}, {form} formulation", "k1", "log10 ηΨ")
     return _write(out, number, fig, data)
 
 
@@ -507,9 +485,7 @@ def fig29(out: Path, number: str = "29", upper: str = "blocked") -> FigureOutput
         ax = axes[0, c]
         mesh = ax.pcolormesh(K1, COEF_LOG_ETA_PSI, np.log10(z), cmap="viridis", shading="nearest")
         fig.colorbar(mesh, ax=ax, label="log10 C_Υ,κ")
-        ax.set_title(f"({'ab'[c]}) α = {alpha:g}", fontsize=9)
-        ax.set_xlabel("k1")
-        ax.set_ylabel("log10 ηΨ")
+        _labels(ax, f"({'ab'[c]}) α = {alpha:g}", "k1", "log10 ηΨ")
     return _write(out, number, fig, data)
 
 

@@ -18,8 +18,6 @@ from __future__ import annotations
 import html
 import json
 import math
-import os
-import tempfile
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from importlib.metadata import PackageNotFoundError, version
@@ -33,13 +31,13 @@ from bha_advisor.io.bags import BagError, read_all, read_messages
 from bha_advisor.io.messages import ADVISORY_TYPE, STEERING_TYPE, WOB_TYPE, stamp_ns
 from bha_advisor.twin.advisor import AdvisoryFlag
 from bha_advisor.units import DEG_PER_RAD, DLS_COURSE_30M_M, UnitSystem, unit_system
+from bha_advisor.view.output import write_png, write_readable
 from bha_advisor.well.survey import minimum_curvature
 
 REPORT_NAME = "report.html"
 ADVISORIES_NAME = "advisories.mcap"
 SUMMARY_NAME = "summary.json"
 DPI = 110
-FILE_MODE = 0o644
 TRACK_HEIGHT_IN = 8.0
 PROJECTION_AHEAD_M = 100.0  # m projected ahead of the last survey
 PROJECTION_STEP_M = 5.0
@@ -193,27 +191,8 @@ class Section:
     images: list[str] = field(default_factory=list)
 
 
-def _atomic_write(path: Path, data: bytes) -> None:
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-        os.chmod(tmp, FILE_MODE)  # mkstemp makes 0600; a report is for reading
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
 def _save(fig: Any, path: Path) -> str:
-    import io
-
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-
-    FigureCanvasAgg(fig)
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=DPI)
-    _atomic_write(path, buf.getvalue())
+    write_png(fig, path, DPI)
     return path.name
 
 
@@ -691,5 +670,5 @@ def build_report(
         parts.append(f"<h2>{html.escape(s.title)}</h2>{s.body}")
     parts.append("</body></html>")
     html_path = out / REPORT_NAME
-    _atomic_write(html_path, "\n".join(parts).encode("utf-8"))
+    write_readable(html_path, "\n".join(parts).encode("utf-8"))
     return ReportResult(html_path, [out / i for s in sections for i in s.images], missing)
