@@ -324,6 +324,7 @@ class FlatDecoder:
 
     paths: tuple[str, ...]
     decode: Callable[[bytes], tuple[Any, ...]]
+    codes: tuple[str | None, ...] = ()  # each leaf's struct code (None: a string), for bulk decoders
 
 
 def compile_flat_decoder(root: str, text: str) -> FlatDecoder | None:
@@ -384,4 +385,5 @@ def compile_flat_decoder(root: str, text: str) -> FlatDecoder | None:
                 pos += st.size
         return tuple(vals)
 
-    return FlatDecoder(tuple(".".join(p) for p, _ in leaves), decode)
+    return FlatDecoder(tuple(".".join(p) for p, _ in leaves), decode,
+                       tuple(None if c is None else c[0] for _, c in leaves))

@@ -1,0 +1,574 @@
+"""Bulk I/O of the advisor's bags: whole MCAP chunks decoded into columns, whole arrays of advisories encoded.
+
+The per-message path (:func:`bha_advisor.io.bags.read_messages` and the sample decoders of
+:mod:`bha_advisor.io.messages`) costs a few microseconds of Python per message. For offline
+batch work this module reads and writes in bulk where the formats allow, with results
+identical to the per-message path:
+
+- :func:`read_input_columns` walks the records of the file itself (bounded, length-checked),
+  decompresses each chunk with the same libraries and arguments as the ``mcap`` package,
+  splits its Message records with ``struct`` and decodes every payload of a known input
+  layout (``header`` + float64 fields, CDR little endian) with one numpy structured dtype per
+  (channel, payload length, frame_id length). Anything the fast path does not read exactly
+  as the tolerant reader would (damage, a CRC mismatch, an unchunked message, a record whose
+  fields do not fill it, a schema of another layout, an encapsulation other than CDR LE, a
+  frame_id that is not UTF-8) falls back: a bad chunk, or a chunk with an irregular
+  payload, is read by the per-message code; a bad framing sends the whole bag to the tolerant
+  per-message reader. The samples, counts and the :class:`~bha_advisor.io.bags.BagReadReport`
+  (damage, skipped messages, offsets, texts) equal ``jobs.replay.load_inputs``' (tested).
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import io
+import mmap
+import os
+import struct
+import zlib
+from collections import Counter
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import lz4.frame  # type: ignore[import-untyped]
+import numpy as np
+import numpy.typing as npt
+import zstandard
+from mcap.data_stream import ReadDataStream
+from mcap.opcode import Opcode
+from mcap.records import (
+    Attachment,
+    AttachmentIndex,
+    Channel,
+    Chunk,
+    ChunkIndex,
+    Footer,
+    Header,
+    Message,
+    Metadata,
+    MetadataIndex,
+    Schema,
+    Statistics,
+    SummaryOffset,
+)
+
+from bha_advisor.io.bags import (
+    MAX_CHUNK_UNCOMPRESSED_BYTES,
+    MCAP_MAGIC,
+    BagReadReport,
+    _checked,
+    _chunk_records,
+    _summary_records,
+    read_messages,
+    why,
+)
+from bha_advisor.io.cdr import ENCAPSULATION_CDR_LE, compile_flat_decoder
+from bha_advisor.io.messages import (
+    STEERING_TYPE,
+    SURVEY_TYPE,
+    WOB_TYPE,
+    sample_decoder,
+    stamp_parts_problem,
+    steering_from_msg,
+    survey_from_msg,
+    wob_from_msg,
+)
+from bha_advisor.twin.advisor import SteeringSample, SurveySample, WobSample
+from bha_advisor.twin.columns import (
+    INT64_MAX,
+    INT64_MIN,
+    KIND_STEERING,
+    KIND_SURVEY,
+    KIND_WOB,
+    InputColumns,
+)
+from bha_advisor.units import NS_PER_S
+
+Sample = WobSample | SteeringSample | SurveySample
+
+_INPUTS: dict[str, tuple[int, str, int, Callable[[Any], Sample]]] = {
+    # type: (kind, the topic label of stamp problems, float64 fields after the header, converter)
+    WOB_TYPE: (KIND_WOB, "wob", 2, wob_from_msg),
+    STEERING_TYPE: (KIND_STEERING, "steering", 2, steering_from_msg),
+    SURVEY_TYPE: (KIND_SURVEY, "survey", 3, survey_from_msg),
+}
+_REC = struct.Struct("<BQ")  # record opcode, length
+_MSG = struct.Struct("<HIQQ")  # Message: channel id, sequence, log time, publish time
+_MSG_HEAD = _MSG.size  # 22 bytes before a Message's data
+_CHUNK_HEAD = struct.Struct("<QQQII")  # start, end, uncompressed size, crc, compression length
+_U64 = struct.Struct("<Q")
+_U32 = struct.Struct("<I")
+_CDR_LE_U32 = _U32.unpack(ENCAPSULATION_CDR_LE)[0]
+_STRING_AT = 12  # header.frame_id's length after the encapsulation and the stamp (int32, uint32)
+_SIMPLE_RECORDS: dict[int, Any] = {  # top-level records the input read does not use: parsed only
+    Opcode.HEADER: Header, Opcode.ATTACHMENT: Attachment, Opcode.ATTACHMENT_INDEX: AttachmentIndex,
+    Opcode.CHUNK_INDEX: ChunkIndex, Opcode.STATISTICS: Statistics, Opcode.METADATA: Metadata,
+    Opcode.METADATA_INDEX: MetadataIndex, Opcode.SUMMARY_OFFSET: SummaryOffset,
+}
+
+
+class _IrregularError(Exception):
+    """The file's framing is not one the fast path reads exactly as the tolerant reader."""
+
+
+class _Exact(io.BytesIO):
+    """A record's bytes that refuse a short read (the fields overrun the record)."""
+
+    def read(self, n: int | None = -1) -> bytes:
+        data = super().read(n)
+        if n is not None and n >= 0 and len(data) != n:
+            raise _IrregularError("a field runs past its record")
+        return data
+
+
+def _parse_exact(cls: Any, body: bytes, exact: bool) -> Any:
+    """``cls.read`` of one record's body; it must fit the body (``exact``: fill it)."""
+    stream = ReadDataStream(_Exact(body))
+    try:
+        record = cls.read(stream)
+    except _IrregularError:
+        raise
+    except Exception as exc:  # whatever the mcap class raises on bad fields: not for the fast path
+        raise _IrregularError(why(exc)) from None
+    if stream.count > len(body) or (exact and stream.count != len(body)):
+        raise _IrregularError("record fields do not fill the record")
+    return record
+
+
+@dataclass(frozen=True)
+class _Layout:
+    kind: int
+    label: str
+    floats: int
+
+
+@dataclass
+class _Piece:
+    """Input rows of one stretch of the file, in file order (before the sort by stamp)."""
+
+    kind: npt.NDArray[np.int8]
+    stamp: npt.NDArray[np.int64]
+    values: npt.NDArray[np.float64]  # (n, 3)
+    problems: dict[int, str]
+    exact_stamps: list[int] | None = None  # the unclipped stamps when one is beyond int64
+
+
+@dataclass
+class _State:
+    rep: BagReadReport
+    schemas: dict[int, Schema]
+    channels: dict[int, Channel]
+    counts: Counter[str] = dataclasses.field(default_factory=Counter)
+    pieces: list[_Piece] = dataclasses.field(default_factory=list)
+    fast: dict[tuple[str, str], Callable[[bytes], Any] | None] = dataclasses.field(default_factory=dict)
+    layouts: dict[tuple[str, str], _Layout | None] = dataclasses.field(default_factory=dict)
+
+    def define(self, r: Schema | Channel) -> None:
+        """A Schema or Channel record, as ``read_messages`` takes it."""
+        if isinstance(r, Schema):
+            self.schemas[r.id] = r
+        else:
+            self.channels[r.id] = r
+            sc = self.schemas.get(r.schema_id)
+            if sc is not None:
+                self.rep.topics[r.topic] = sc.name
+
+    def sample(self, type_name: str, schema: str, data: bytes, offset: int, topic: str) -> Sample | None:
+        """``load_inputs``' decode of one input message (None: skipped and counted)."""
+        conv = _INPUTS[type_name][3]
+        key = (type_name, schema)
+        if key not in self.fast:
+            self.fast[key] = sample_decoder(*key)
+        dec = self.fast[key]
+        try:
+            try:
+                return dec(data) if dec is not None else conv(_decode(type_name, data, schema))
+            except (struct.error, UnicodeDecodeError):
+                return conv(_decode(type_name, data, schema))
+        except Exception as exc:  # a crafted payload or schema: whatever the decoder raises
+            self.rep.skip(offset, topic, f"cannot be decoded as {type_name}: {why(exc)}")
+            return None
+
+    def messages_slow(self, records: list[Message], offset: int) -> None:
+        """Messages one by one, exactly as ``read_messages`` + ``load_inputs``."""
+        samples: list[Sample] = []
+        for r in records:
+            m = _checked(self.rep, offset, r, self.channels, self.schemas, None)
+            if m is None:
+                continue
+            self.rep.messages += 1
+            self.counts[m.topic] += 1
+            if m.type_name in _INPUTS:
+                s = self.sample(m.type_name, m.schema, m.data, offset, m.topic)
+                if s is not None:
+                    samples.append(s)
+        if samples:
+            self.pieces.append(_piece_of(samples))
+
+    def layout(self, type_name: str, schema: str) -> _Layout | None:
+        """The bulk layout of an input type's schema, if it is exactly the known one."""
+        key = (type_name, schema)
+        if key not in self.layouts:
+            self.layouts[key] = _layout(type_name, schema)
+        return self.layouts[key]
+
+
+def _decode(type_name: str, data: bytes, schema: str) -> Any:
+    from bha_advisor.io.bags import decode
+
+    return decode(type_name, data, schema)
+
+
+def _layout(type_name: str, schema: str) -> _Layout | None:
+    info = _INPUTS.get(type_name)
+    if info is None or sample_decoder(type_name, schema) is None:
+        return None
+    flat = compile_flat_decoder(type_name, schema)
+    kind, label, floats, _ = info
+    if flat is None or flat.codes != ("i", "I", None, *("d",) * floats):
+        return None
+    return _Layout(kind, label, floats)
+
+
+def _piece_of(samples: list[Sample]) -> _Piece:
+    cols = InputColumns.from_samples(samples)
+    exact = None
+    if any(not INT64_MIN <= s.stamp_ns <= INT64_MAX for s in samples):
+        exact = [s.stamp_ns for s in samples]
+    values = np.stack([cols.value0, cols.value1, cols.value2], axis=1)
+    return _Piece(cols.kind, cols.stamp_ns, values, dict(cols.stamp_problems), exact)
+
+
+def _structured(layout: _Layout, length: int, n: int) -> np.dtype[Any] | None:
+    """The dtype of a payload of ``length`` bytes whose frame_id takes ``n`` (NUL included)."""
+    if n < 1 or _STRING_AT + 4 + n > length:
+        return None
+    rel = _STRING_AT + n  # the floats align to 8 counted from after the encapsulation header
+    rel += (-rel) % 8
+    first = 4 + rel
+    if first + 8 * layout.floats > length:
+        return None
+    names = ["sec", "nanosec"] + [f"v{k}" for k in range(layout.floats)]
+    formats = ["<i4", "<u4"] + ["<f8"] * layout.floats
+    offsets = [4, 8] + [first + 8 * k for k in range(layout.floats)]
+    return np.dtype({"names": names, "formats": formats, "offsets": offsets, "itemsize": length})
+
+
+def _frame_ids_ok(rows: npt.NDArray[np.uint8], n: int) -> bool:
+    """Whether every frame_id (bytes 16 .. 15+n of each row) decodes as UTF-8."""
+    text = rows[:, _STRING_AT + 4:_STRING_AT + 3 + n]
+    if text.size == 0 or not (text >= 0x80).any():
+        return True
+    for b in {bytes(r) for r in text}:
+        try:
+            b.decode("utf-8")
+        except UnicodeDecodeError:
+            return False
+    return True
+
+
+def _segment_fast(st: _State, raw: bytes, starts: list[int], lengths: list[int], offset: int) -> bool:
+    """Messages of one chunk stretch (no definitions between them) in bulk; False: irregular.
+
+    Nothing is recorded unless the whole stretch is regular.
+    """
+    buf = np.frombuffer(raw, np.uint8)
+    pos = np.asarray(starts, np.int64)
+    size = np.asarray(lengths, np.int64) - _MSG_HEAD
+    cid = buf[pos].astype(np.int64) | (buf[pos + 1].astype(np.int64) << 8)
+    m = pos.shape[0]
+    kind = np.full(m, -1, np.int8)
+    stamp = np.zeros(m, np.int64)
+    values = np.full((m, 3), np.nan)
+    problems: dict[int, str] = {}
+    skips: list[tuple[int, str, str]] = []
+    accepted: list[tuple[str, int]] = []
+    for c in np.unique(cid).tolist():
+        rows = np.flatnonzero(cid == c)
+        scratch = BagReadReport("")
+        bm = _checked(scratch, 0, Message(int(c), 0, b"", 0, 0), st.channels, st.schemas, None)
+        if bm is None:
+            w = scratch.skipped_examples[0]
+            skips += [(int(i), w.topic, w.reason) for i in rows]
+            continue
+        accepted.append((bm.topic, rows.shape[0]))
+        if bm.type_name not in _INPUTS:
+            continue
+        lay = st.layout(bm.type_name, bm.schema)
+        if lay is None:
+            return False
+        sizes = size[rows]
+        for length in np.unique(sizes).tolist():
+            sel = rows[sizes == length]
+            if length < _STRING_AT + 4:
+                return False
+            grid = buf[(pos[sel] + _MSG_HEAD)[:, None] + np.arange(length)[None, :]]
+            head = np.ascontiguousarray(grid[:, :8]).view("<u4")
+            if (head[:, 0] != _CDR_LE_U32).any():
+                return False
+            nlen = np.ascontiguousarray(grid[:, _STRING_AT:_STRING_AT + 4]).view("<u4")[:, 0]
+            for n in np.unique(nlen).tolist():
+                pick = nlen == n
+                dt = _structured(lay, int(length), int(n))
+                if dt is None or not _frame_ids_ok(grid[pick], int(n)):
+                    return False
+                rec = np.ascontiguousarray(grid[pick]).view(dt)[:, 0]
+                at = sel[pick]
+                kind[at] = lay.kind
+                sec = rec["sec"].astype(np.int64)
+                nsec = rec["nanosec"].astype(np.int64)
+                stamp[at] = sec * NS_PER_S + nsec
+                for k in range(lay.floats):
+                    values[at, k] = rec[f"v{k}"]
+                for j in np.flatnonzero(nsec >= NS_PER_S).tolist():
+                    problems[int(at[j])] = stamp_parts_problem(int(sec[j]), int(nsec[j]), lay.label)
+    skips.sort()
+    for _, topic, reason in skips:
+        st.rep.skip(offset, topic, reason)
+    for topic, k in accepted:
+        st.rep.messages += k
+        st.counts[topic] += k
+    keep = kind >= 0
+    if keep.any():
+        index = np.cumsum(keep) - 1
+        st.pieces.append(_Piece(kind[keep], stamp[keep], values[keep],
+                                {int(index[i]): t for i, t in problems.items()}))
+    return True
+
+
+def _messages_of(raw: bytes, starts: list[int], lengths: list[int]) -> list[Message]:
+    out = []
+    for p, n in zip(starts, lengths, strict=True):
+        c, seq, log_t, pub_t = _MSG.unpack_from(raw, p)
+        out.append(Message(c, log_t, raw[p + _MSG_HEAD:p + n], pub_t, seq))
+    return out
+
+
+def _decompressed(compression: str, data: bytes, uncompressed_size: int, crc: int) -> bytes | None:
+    """The chunk's records as ``mcap.stream_reader.get_chunk_data_stream`` gets them, or None."""
+    if uncompressed_size > MAX_CHUNK_UNCOMPRESSED_BYTES:
+        return None
+    try:
+        if compression == "zstd":
+            raw: bytes = zstandard.decompress(data, uncompressed_size)
+        elif compression == "lz4":
+            raw = lz4.frame.decompress(data)
+        else:  # mcap reads any other compression name as uncompressed
+            raw = data
+    except Exception:  # the reference path reports it as damage, with its own text
+        return None
+    if crc != 0 and zlib.crc32(raw) != crc:
+        return None
+    return raw
+
+
+def _chunk_fast(st: _State, raw: bytes, offset: int) -> bool:
+    """The records of one decompressed chunk; False (nothing recorded) when irregular."""
+    n = len(raw)
+    p = 0
+    plan: list[tuple[list[int], list[int]] | Schema | Channel] = []
+    starts: list[int] = []
+    lengths: list[int] = []
+    while p < n:
+        if p + _REC.size > n:
+            return False
+        op, length = _REC.unpack_from(raw, p)
+        body = p + _REC.size
+        end = body + length
+        if end > n:
+            return False
+        if op == Opcode.MESSAGE:
+            if length < _MSG_HEAD:
+                return False
+            starts.append(p + _REC.size)
+            lengths.append(length)
+        elif op in (Opcode.SCHEMA, Opcode.CHANNEL):
+            try:  # breakup_chunk reads these by their fields: they must fill the record exactly
+                rec = _parse_exact(Schema if op == Opcode.SCHEMA else Channel, raw[body:end], True)
+            except _IrregularError:
+                return False
+            if starts:
+                plan.append((starts, lengths))
+                starts, lengths = [], []
+            plan.append(rec)
+        # any other opcode inside a chunk is skipped by its length, as breakup_chunk does
+        p = end
+    if starts:
+        plan.append((starts, lengths))
+    # all records parse: now take them in order (a segment that is irregular in its payloads
+    # is taken message by message, which cannot fail)
+    for item in plan:
+        if isinstance(item, (Schema, Channel)):
+            st.define(item)
+        elif not _segment_fast(st, raw, item[0], item[1], offset):
+            st.messages_slow(_messages_of(raw, item[0], item[1]), offset)
+    return True
+
+
+def _chunk_reference(st: _State, chunk: Chunk, offset: int) -> None:
+    """A chunk the fast path does not take: exactly as ``read_messages``."""
+    try:
+        inner = _chunk_records(chunk)
+    except Exception as exc:  # a corrupt chunk: skip it, the framing is intact
+        st.rep.add_damage(offset, f"corrupt chunk: {why(exc)}")
+        return
+    pending: list[Message] = []
+    for r in inner:
+        if isinstance(r, Message):
+            pending.append(r)
+            continue
+        if pending:
+            st.messages_slow(pending, offset)
+            pending = []
+        if isinstance(r, (Schema, Channel)):
+            st.define(r)
+    if pending:
+        st.messages_slow(pending, offset)
+
+
+def _fast(path: Path, st: _State) -> None:
+    """Read the whole bag on the fast path, or raise _IrregularError (nothing kept)."""
+    try:
+        fh = open(path, "rb")
+    except OSError:
+        raise _IrregularError("cannot open") from None
+    with fh:
+        size = os.fstat(fh.fileno()).st_size
+        if size < 2 * len(MCAP_MAGIC) or fh.read(len(MCAP_MAGIC)) != MCAP_MAGIC:
+            raise _IrregularError("no magic")
+        schemas, channels = _summary_records(fh, size)
+        st.schemas.update(schemas)
+        st.channels.update(channels)
+        with mmap.mmap(fh.fileno(), 0, access=mmap.ACCESS_READ) as mm:
+            _scan(mm, size, st)
+
+
+def _scan(mm: mmap.mmap, size: int, st: _State) -> None:
+    limit = max(size, 1)
+    p = len(MCAP_MAGIC)
+    while True:
+        if p + _REC.size > size:
+            raise _IrregularError("truncated")
+        op, length = _REC.unpack_from(mm, p)
+        body = p + _REC.size
+        end = body + length
+        if length > limit or end > size:
+            raise _IrregularError("record beyond the file")
+        if op == Opcode.CHUNK:
+            _top_chunk(mm, body, end, p, st)
+        elif op in (Opcode.SCHEMA, Opcode.CHANNEL):
+            st.define(_parse_exact(Schema if op == Opcode.SCHEMA else Channel, mm[body:end], False))
+        elif op == Opcode.MESSAGE_INDEX:
+            if length < 6:
+                raise _IrregularError("short message index")
+            (entries,) = _U32.unpack_from(mm, body + 2)
+            if 6 + entries + (-entries) % 16 > length:
+                raise _IrregularError("message index overruns")
+        elif op == Opcode.DATA_END:
+            if length < 4:
+                raise _IrregularError("short data end")
+            (crc,) = _U32.unpack_from(mm, body)
+            if crc != 0 and zlib.crc32(mm[:p]) != crc:
+                raise _IrregularError("data section CRC")
+        elif op == Opcode.FOOTER:
+            _parse_exact(Footer, mm[body:end], False)
+            if mm[end:end + len(MCAP_MAGIC)] != MCAP_MAGIC:
+                raise _IrregularError("no magic after the footer")
+            st.rep.complete = st.rep.damage is None
+            return
+        elif op == Opcode.MESSAGE:
+            raise _IrregularError("a message outside chunks")
+        elif op in _SIMPLE_RECORDS:
+            _parse_exact(_SIMPLE_RECORDS[op], mm[body:end], False)
+        p = end  # unknown opcodes are skipped by their length, as the mcap reader does
+
+
+def _top_chunk(mm: mmap.mmap, body: int, end: int, offset: int, st: _State) -> None:
+    if body + _CHUNK_HEAD.size > end:
+        raise _IrregularError("short chunk")
+    start_t, end_t, usize, crc, clen = _CHUNK_HEAD.unpack_from(mm, body)
+    q = body + _CHUNK_HEAD.size
+    if q + clen + 8 > end:
+        raise _IrregularError("chunk compression overruns")
+    try:
+        compression = str(mm[q:q + clen], "utf-8")
+    except UnicodeDecodeError:
+        raise _IrregularError("chunk compression not UTF-8") from None
+    (dlen,) = _U64.unpack_from(mm, q + clen)
+    d0 = q + clen + 8
+    if d0 + dlen > end:
+        raise _IrregularError("chunk data overruns")
+    data = mm[d0:d0 + dlen]
+    raw = _decompressed(compression, data, usize, crc)
+    if raw is None or not _chunk_fast(st, raw, offset):
+        chunk = Chunk(compression=compression, data=data, message_end_time=end_t,
+                      message_start_time=start_t, uncompressed_crc=crc, uncompressed_size=usize)
+        _chunk_reference(st, chunk, offset)
+
+
+def _reference(path: Path, st: _State) -> None:
+    """The tolerant per-message read (``read_messages`` + ``load_inputs``' decode)."""
+    samples: list[Sample] = []
+    for m in read_messages(path, st.rep):
+        st.counts[m.topic] += 1
+        if m.type_name in _INPUTS:
+            s = st.sample(m.type_name, m.schema, m.data, m.offset, m.topic)
+            if s is not None:
+                samples.append(s)
+    if samples:
+        st.pieces.append(_piece_of(samples))
+
+
+def _assemble(pieces: list[_Piece]) -> InputColumns:
+    if not pieces:
+        return InputColumns.from_samples([])
+    kind = np.concatenate([p.kind for p in pieces])
+    stamp = np.concatenate([p.stamp for p in pieces])
+    values = np.concatenate([p.values for p in pieces])
+    problems: dict[int, str] = {}
+    exact: list[int] | None = None
+    base = 0
+    if any(p.exact_stamps is not None for p in pieces):
+        exact = []
+    for p in pieces:
+        problems.update({base + i: t for i, t in p.problems.items()})
+        if exact is not None:
+            exact += p.exact_stamps if p.exact_stamps is not None else p.stamp.tolist()
+        base += p.kind.shape[0]
+    if exact is None:
+        order = np.argsort(stamp, kind="stable")
+    else:  # a stamp beyond int64 (a crafted schema): sort the exact integers, as the list sort
+        order = np.asarray(sorted(range(len(exact)), key=exact.__getitem__), np.int64)
+    where = np.empty_like(order)
+    where[order] = np.arange(order.shape[0])
+    v = values[order]
+    return InputColumns(kind[order], stamp[order], np.ascontiguousarray(v[:, 0]),
+                        np.ascontiguousarray(v[:, 1]), np.ascontiguousarray(v[:, 2]),
+                        {int(where[i]): t for i, t in sorted(problems.items(), key=lambda it: where[it[0]])})
+
+
+def read_input_columns(path: str | Path, report: BagReadReport) -> tuple[InputColumns, Counter[str]]:
+    """Every input sample of a bag in replay order (stable by stamp), and the message count per topic.
+
+    Equal to ``jobs.replay.load_inputs``: the same samples (as :class:`InputColumns`), the
+    same counts, and ``report`` filled exactly as that read fills it (damage, skipped
+    messages, offsets and texts). A regular bag is decoded in bulk, chunk by chunk; what
+    the bulk path cannot take exactly is read by the per-message code (see the module text).
+
+    Raises:
+        BagError: the file cannot be opened or is not an MCAP file at all.
+    """
+    p = Path(path)
+    st = _State(copy.deepcopy(report), {}, {})
+    try:
+        _fast(p, st)
+    except _IrregularError:
+        st = _State(report, {}, {})
+        _reference(p, st)
+        return _assemble(st.pieces), st.counts
+    for f in dataclasses.fields(report):
+        setattr(report, f.name, getattr(st.rep, f.name))
+    return _assemble(st.pieces), st.counts

@@ -1,0 +1,267 @@
+"""The bulk reader and writer (io/bulk.py) against the per-message reference path, on real MCAP files.
+
+The bulk reader must give exactly what ``jobs.replay.load_inputs`` gives (samples bit for
+bit, counts, and the read report with its offsets and texts) on every bundled bag, and on
+generated bags: random samples (NaN, inf, -0.0, out-of-range nanosec), odd frame_ids, random
+chunk sizes and compressions, crafted records, truncated and bit-flipped files.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+from mcap.writer import CompressionType
+from test_bag_damage import CRAFTED, _write_crafted
+
+from bha_advisor.io import bulk
+from bha_advisor.io.bags import BagError, BagReadReport, BagWriter, schema_text
+from bha_advisor.io.bulk import read_input_columns
+from bha_advisor.io.messages import INPUT_TOPICS, STEERING_TYPE, SURVEY_TYPE, WOB_TYPE
+from bha_advisor.jobs.replay import load_inputs
+from bha_advisor.twin.columns import InputColumns
+
+REPO = Path(__file__).resolve().parents[1]
+BAGS = REPO / "bags"
+BUNDLED = sorted(p.name for p in BAGS.glob("*.mcap"))
+SETTINGS = settings(max_examples=40, deadline=None,
+                    suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
+
+
+def _bits(a: np.ndarray) -> np.ndarray:
+    return np.ascontiguousarray(a, np.float64).view(np.uint64)
+
+
+def assert_same_read(path: Path) -> tuple[InputColumns, BagReadReport]:
+    """The bulk read of ``path`` equals load_inputs': columns bit for bit, counts, report."""
+    ref_rep = BagReadReport(str(path))
+    ref_err: BagError | None = None
+    try:
+        samples, ref_counts = load_inputs(path, ref_rep)
+    except BagError as exc:
+        ref_err = exc
+    rep = BagReadReport(str(path))
+    if ref_err is not None:
+        with pytest.raises(BagError) as got:
+            read_input_columns(path, rep)
+        assert str(got.value) == str(ref_err)
+        assert rep == ref_rep
+        return InputColumns.from_samples([]), rep
+    cols, counts = read_input_columns(path, rep)
+    ref = InputColumns.from_samples(samples)
+    assert counts == ref_counts
+    assert rep == ref_rep, (rep, ref_rep)
+    assert rep.warnings() == ref_rep.warnings()
+    assert len(cols) == len(ref)
+    assert cols.kind.dtype == np.int8 and cols.stamp_ns.dtype == np.int64
+    assert np.array_equal(cols.kind, ref.kind)
+    assert np.array_equal(cols.stamp_ns, ref.stamp_ns)
+    for a, b in ((cols.value0, ref.value0), (cols.value1, ref.value1), (cols.value2, ref.value2)):
+        assert np.array_equal(_bits(a), _bits(b))  # NaN payloads and -0.0 included
+    assert cols.stamp_problems == ref.stamp_problems
+    return cols, rep
+
+
+@pytest.mark.parametrize("name", BUNDLED)
+def test_bundled_bags_read_in_bulk_equal_load_inputs(name: str) -> None:
+    cols, rep = assert_same_read(BAGS / name)
+    assert len(cols) > 1000
+    assert (rep.damage is not None) == (name == "damaged.mcap")
+
+
+def test_a_regular_bag_takes_the_bulk_path_only(monkeypatch: pytest.MonkeyPatch) -> None:
+    """No message of an intact bag goes through the per-message code (else the bulk path is idle)."""
+
+    def refuse(*_a: Any) -> None:
+        raise AssertionError("the per-message path was used")
+
+    monkeypatch.setattr(bulk, "_reference", refuse)
+    monkeypatch.setattr(bulk._State, "messages_slow", refuse)
+    monkeypatch.setattr(bulk, "_chunk_reference", refuse)
+    rep = BagReadReport("x")
+    cols, _ = read_input_columns(BAGS / "synthetic.mcap", rep)
+    assert rep.complete and len(cols) > 1000
+
+
+_finite = st.floats(allow_nan=False, allow_infinity=False, width=64)
+_any_float = st.one_of(_finite, st.sampled_from([math.nan, math.inf, -math.inf, -0.0, 0.0, 5e-324,
+                                                 float.fromhex("0x1.8p1023")]),
+                       st.floats(width=64))
+_frame = st.one_of(st.just(""), st.text(max_size=12), st.sampled_from(["map", "base_link", "ñ\x00x", "日本"]))
+_sample = st.tuples(
+    st.sampled_from([WOB_TYPE, STEERING_TYPE, SURVEY_TYPE]),
+    st.integers(-(2**31), 2**31 - 1),  # sec
+    st.one_of(st.integers(0, 10**9 - 1), st.integers(10**9, 2**32 - 1)),  # nanosec, incl. invalid
+    _frame, _any_float, _any_float, _any_float)
+
+
+def _message(t: str, sec: int, nsec: int, frame: str, a: float, b: float, c: float) -> dict[str, Any]:
+    head = {"stamp": {"sec": sec, "nanosec": nsec}, "frame_id": frame}
+    if t == WOB_TYPE:
+        return {"header": head, "wob_n": a, "bit_depth_m": b}
+    if t == STEERING_TYPE:
+        return {"header": head, "force_n": a, "toolface_rad": b}
+    return {"header": head, "md_m": a, "inclination_rad": b, "azimuth_rad": c}
+
+
+def _write_bag(path: Path, msgs: list[tuple[Any, ...]], chunk_bytes: int, compression: str,
+               extra_topic: bool) -> None:
+    with BagWriter(path, chunk_bytes=chunk_bytes, compression=compression) as w:
+        for k, m in enumerate(msgs):
+            w.write(INPUT_TOPICS[m[0]], m[0], _message(*m), 1000 + k)
+            if extra_topic and k % 3 == 0:  # the same type on another topic: decoded too
+                w.write("/wob_copy", m[0], _message(*m), 1000 + k)
+            if extra_topic and k % 4 == 1:  # a type that is not an input: counted only
+                w.write("/header", "std_msgs/msg/Header", _message(*m)["header"], 1000 + k)
+
+
+@SETTINGS
+@given(msgs=st.lists(_sample, max_size=60), chunk_bytes=st.sampled_from([64, 300, 4096, 1 << 20]),
+       compression=st.sampled_from(["zstd", "lz4", "none"]), extra=st.booleans())
+def test_generated_bags_read_in_bulk_equal_load_inputs(tmp_path_factory: pytest.TempPathFactory,
+                                                       msgs: list[tuple[Any, ...]], chunk_bytes: int,
+                                                       compression: str, extra: bool) -> None:
+    d = tmp_path_factory.mktemp("gen")
+    _write_bag(d / "g.mcap", msgs, chunk_bytes, compression, extra)
+    cols, rep = assert_same_read(d / "g.mcap")
+    assert rep.complete and len(cols) == len(msgs) + (-(-len(msgs) // 3) if extra else 0)
+
+
+@SETTINGS
+@given(msgs=st.lists(_sample, min_size=1, max_size=40), chunk_bytes=st.sampled_from([64, 500, 1 << 20]),
+       compression=st.sampled_from(["zstd", "lz4", "none"]), cut=st.floats(0.0, 1.0),
+       flips=st.lists(st.tuples(st.floats(0.0, 1.0), st.integers(1, 255)), max_size=3))
+def test_generated_damaged_bags_read_in_bulk_equal_load_inputs(
+        tmp_path_factory: pytest.TempPathFactory, msgs: list[tuple[Any, ...]], chunk_bytes: int,
+        compression: str, cut: float, flips: list[tuple[float, int]]) -> None:
+    """Truncated and bit-flipped files: the same samples and the same report (damage, offsets)."""
+    d = tmp_path_factory.mktemp("dmg")
+    good = d / "g.mcap"
+    _write_bag(good, msgs, chunk_bytes, compression, extra_topic=True)
+    data = bytearray(good.read_bytes())
+    data = data[:max(1, int(cut * len(data)) if cut < 0.9 else len(data))]
+    for f, mask in flips:
+        pos = int(f * (len(data) - 1))
+        data[pos] ^= mask
+    bad = d / "bad.mcap"
+    bad.write_bytes(bytes(data))
+    assert_same_read(bad)
+
+
+@pytest.mark.parametrize("name", ["volve_f9a_8in.mcap", "synthetic.mcap"])
+@settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(cut=st.floats(0.0, 1.0), flips=st.lists(st.tuples(st.floats(0.0, 1.0), st.integers(1, 255)),
+                                               max_size=2))
+def test_damaged_bundled_bags_read_in_bulk_equal_load_inputs(
+        tmp_path_factory: pytest.TempPathFactory, name: str, cut: float,
+        flips: list[tuple[float, int]]) -> None:
+    data = bytearray((BAGS / name).read_bytes())
+    data = data[:max(1, int(cut * len(data)) if cut < 0.8 else len(data))]
+    for f, mask in flips:
+        data[int(f * (len(data) - 1))] ^= mask
+    bad = tmp_path_factory.mktemp("bb") / "bad.mcap"
+    bad.write_bytes(bytes(data))
+    assert_same_read(bad)
+
+
+@SETTINGS
+@given(kinds=st.lists(st.sampled_from(sorted(CRAFTED)), max_size=10),
+       compression=st.sampled_from([CompressionType.ZSTD, CompressionType.LZ4, CompressionType.NONE]))
+def test_crafted_records_read_in_bulk_equal_load_inputs(
+        tmp_path_factory: pytest.TempPathFactory, kinds: list[str], compression: CompressionType) -> None:
+    """Unknown channels and schemas, other encodings, crafted payloads: same skips, same order."""
+    bag = tmp_path_factory.mktemp("cr") / "c.mcap"
+    _write_crafted(bag, kinds, compression=compression)
+    _, rep = assert_same_read(bag)
+    assert rep.skipped == len(kinds)
+
+
+def test_other_layouts_of_an_input_type_are_decoded_as_load_inputs(tmp_path: Path) -> None:
+    """A WOB schema with float32 fields, one with an extra field: not the bulk layout, same result."""
+    from mcap.writer import Writer as McapWriter
+
+    from bha_advisor.io.cdr import compile_encoder
+
+    wob32 = schema_text(WOB_TYPE).replace("float64 wob_n", "float32 wob_n")
+    wide = schema_text(SURVEY_TYPE).replace("float64 azimuth_rad", "float64 azimuth_rad\nfloat64 extra")
+    assert wob32 != schema_text(WOB_TYPE) and wide != schema_text(SURVEY_TYPE)
+    bag = tmp_path / "v.mcap"
+    with open(bag, "wb") as fh:
+        w = McapWriter(fh, chunk_size=200)
+        w.start(profile="ros2", library="test")
+        c1 = w.register_channel("/wob", "cdr", w.register_schema(WOB_TYPE, "ros2msg", wob32.encode()))
+        c2 = w.register_channel("/survey", "cdr", w.register_schema(SURVEY_TYPE, "ros2msg", wide.encode()))
+        c3 = w.register_channel("/wob64", "cdr", w.register_schema(
+            WOB_TYPE + "", "ros2msg", schema_text(WOB_TYPE).encode()))
+        e1, e2 = compile_encoder(WOB_TYPE, wob32), compile_encoder(SURVEY_TYPE, wide)
+        e3 = compile_encoder(WOB_TYPE, schema_text(WOB_TYPE))
+        for k in range(30):
+            head = {"stamp": {"sec": 30 - k, "nanosec": k}, "frame_id": "f" * (k % 5)}
+            w.add_message(c1, k, e1({"header": head, "wob_n": 1.5 * k, "bit_depth_m": 2.0}), k)
+            w.add_message(c2, k, e2({"header": head, "md_m": 1.0 * k, "inclination_rad": 0.1,
+                                     "azimuth_rad": 0.2, "extra": 9.0}), k)
+            w.add_message(c3, k, e3({"header": head, "wob_n": -0.0, "bit_depth_m": math.nan}), k)
+        w.finish()
+    cols, rep = assert_same_read(bag)
+    assert len(cols) == 90 and rep.complete
+
+
+def test_not_an_mcap_file_is_the_same_error(tmp_path: Path) -> None:
+    bad = tmp_path / "x.mcap"
+    bad.write_bytes(b"not an mcap file at all")
+    with pytest.raises(BagError, match="not an MCAP file"):
+        read_input_columns(bad, BagReadReport(str(bad)))
+    with pytest.raises(BagError, match="cannot be opened"):
+        read_input_columns(tmp_path / "missing.mcap", BagReadReport("m"))
+
+
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(flips=st.lists(st.tuples(st.floats(0.0, 1.0), st.integers(1, 255)), min_size=1, max_size=3),
+       compression=st.sampled_from(["zstd", "lz4", "none"]))
+def test_flips_inside_chunks_are_read_in_bulk_with_the_same_damage(
+        tmp_path_factory: pytest.TempPathFactory, flips: list[tuple[float, int]], compression: str) -> None:
+    """Bytes flipped inside chunk data (the framing intact): corrupt chunks, the rest read in bulk."""
+    from mcap.records import Chunk
+    from mcap.stream_reader import StreamReader
+
+    d = tmp_path_factory.mktemp("fl")
+    good = d / "g.mcap"
+    msgs = [(WOB_TYPE, k, 0, "", 1.0 * k, 2.0, 0.0) for k in range(400)]
+    _write_bag(good, msgs, 2000, compression, extra_topic=True)
+    data = bytearray(good.read_bytes())
+    spans: list[tuple[int, int]] = []  # the data of each chunk: (start, length)
+    with open(good, "rb") as fh:
+        for r in StreamReader(fh, emit_chunks=True).records:
+            if isinstance(r, Chunk):
+                spans.append((data.find(r.data), len(r.data)))
+    assert len(spans) > 5
+    for f, mask in flips:
+        start, n = spans[int(f * (len(spans) - 1))]
+        data[start + int(f * 7919) % n] ^= mask
+    bad = d / "bad.mcap"
+    bad.write_bytes(bytes(data))
+    _, rep = assert_same_read(bad)
+    assert rep.damage is not None and "corrupt chunk" in rep.damage.reason
+
+
+def test_an_unchunked_bag_is_read_as_load_inputs(tmp_path: Path) -> None:
+    from mcap.writer import Writer as McapWriter
+
+    from bha_advisor.io.bags import encode
+
+    bag = tmp_path / "u.mcap"
+    with open(bag, "wb") as fh:
+        w = McapWriter(fh, use_chunking=False)
+        w.start(profile="ros2", library="test")
+        c = w.register_channel("/wob", "cdr", w.register_schema(WOB_TYPE, "ros2msg",
+                                                                 schema_text(WOB_TYPE).encode()))
+        for k in range(20):
+            w.add_message(c, k, encode(WOB_TYPE, _message(WOB_TYPE, 5 - k, 7, "", k, 1.0, 0.0)), k)
+        w.finish()
+    cols, rep = assert_same_read(bag)
+    assert len(cols) == 20 and rep.complete and list(cols.stamp_ns) == sorted(cols.stamp_ns)
