@@ -233,7 +233,8 @@ def test_flips_inside_chunks_are_read_in_bulk_with_the_same_damage(
     good = d / "g.mcap"
     msgs = [(WOB_TYPE, k, 0, "", 1.0 * k, 2.0, 0.0) for k in range(400)]
     _write_bag(good, msgs, 2000, compression, extra_topic=True)
-    data = bytearray(good.read_bytes())
+    original = good.read_bytes()
+    data = bytearray(original)
     spans: list[tuple[int, int]] = []  # the data of each chunk: (start, length)
     with open(good, "rb") as fh:
         for r in StreamReader(fh, emit_chunks=True).records:
@@ -246,7 +247,8 @@ def test_flips_inside_chunks_are_read_in_bulk_with_the_same_damage(
     bad = d / "bad.mcap"
     bad.write_bytes(bytes(data))
     _, rep = assert_same_read(bad)
-    assert rep.damage is not None and "corrupt chunk" in rep.damage.reason
+    if bytes(data) != original:  # (two flips of one byte may cancel)
+        assert rep.damage is not None and "corrupt chunk" in rep.damage.reason
 
 
 def test_an_unchunked_bag_is_read_as_load_inputs(tmp_path: Path) -> None:
