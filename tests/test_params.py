@@ -9,6 +9,9 @@ import pytest
 
 from bha_advisor.io.config import CASE_STUDY_CONFIG
 from bha_advisor.io.params import (
+    ADVISOR_FLOAT_FIELDS,
+    BIT_FIELDS,
+    CALIBRATION_FIELDS,
     PARAMS,
     SETTING_PARAMS,
     SPECS,
@@ -16,6 +19,7 @@ from bha_advisor.io.params import (
     build_from_params,
     check_value,
     params_from_yaml,
+    section_floats,
 )
 from bha_advisor.model.coefficients import FORMULATIONS, UPPER_CONDITIONS
 from bha_advisor.model.dimensional import (
@@ -113,3 +117,17 @@ def test_shipped_file_differs_from_the_defaults_only_where_it_says() -> None:
                                   else v != pytest.approx(SPECS[k].default, rel=1e-12))}
     assert changed == {"advisor.target_build_rate_deg_per_30m"}
     assert set(shipped) - set(SPECS) == {"executor"}
+
+
+def test_section_field_lists_cover_their_dataclasses_and_reach_them() -> None:
+    """Each float field of Bit, CalibrationConfig and the advisor.* settings is read from its parameter."""
+    assert BIT_FIELDS == tuple(f.name for f in dataclasses.fields(Bit))
+    assert CALIBRATION_FIELDS == tuple(f.name for f in dataclasses.fields(CalibrationConfig))
+    advisor_floats = {f.name for f in dataclasses.fields(AdvisorSettings)
+                      if f.type == "float" and f"advisor.{f.name}" in SPECS}
+    assert set(ADVISOR_FLOAT_FIELDS) == advisor_floats
+    values = {"bit.radius_m": 0.2, "advisor.wob_stale_s": 7.5, "calibration.gate_sigma": 4.25}
+    model, settings = build_from_params(values)
+    got = (model.bit.radius_m, settings.wob_stale_s, settings.twin.calibration.gate_sigma)
+    assert got == (0.2, 7.5, 4.25)
+    assert section_floats({"s.a": 1, "s.b": "2.5"}, "s", ("a", "b")) == {"a": 1.0, "b": 2.5}

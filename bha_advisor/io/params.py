@@ -526,15 +526,7 @@ def build_from_params(values: Mapping[str, Any]) -> tuple[StationaryModel, Advis
             first_stabilizer=bool(v["assembly.first_stabilizer"]),
             actuator_force_max_n=float(v["actuator.force_max_n"]),
         )
-        bit = Bit(
-            radius_m=float(v["bit.radius_m"]),
-            gauge_height_m=float(v["bit.gauge_height_m"]),
-            xi=float(v["bit.xi"]),
-            g1_n=float(v["bit.g1_n"]),
-            g0_n_m=float(v["bit.g0_n_m"]),
-            g2_n=float(v["bit.g2_n"]),
-            overgauge0=float(v["bit.overgauge0"]),
-        )
+        bit = Bit(**section_floats(v, "bit", BIT_FIELDS))
         model = StationaryModel(
             assembly,
             bit,
@@ -546,30 +538,36 @@ def build_from_params(values: Mapping[str, Any]) -> tuple[StationaryModel, Advis
         name = _FIELD_TO_PARAM.get(exc.field, exc.field)
         raise ParameterError(name, exc.value, str(exc)) from None
     settings = AdvisorSettings(
-        target_build_rate_deg_per_30m=float(v["advisor.target_build_rate_deg_per_30m"]),
         project_survey_to_bit=bool(v["advisor.project_survey_to_bit"]),
-        sensor_to_bit_m=float(v["advisor.sensor_to_bit_m"]),
-        wob_stale_s=float(v["advisor.wob_stale_s"]),
-        force_stale_s=float(v["advisor.force_stale_s"]),
-        survey_stale_s=float(v["advisor.survey_stale_s"]),
-        max_input_rate_hz=float(v["advisor.max_input_rate_hz"]),
-        max_stamp_lead_s=float(v["advisor.max_stamp_lead_s"]),
-        max_wall_clock_lead_s=float(v["advisor.max_wall_clock_lead_s"]),
         stamp_resync_after=int(v["advisor.stamp_resync_after"]),
+        **section_floats(v, "advisor", ADVISOR_FLOAT_FIELDS),
         **_twin_settings(v),
     )
     return model, settings
 
 
+BIT_FIELDS = ("radius_m", "gauge_height_m", "xi", "g1_n", "g0_n_m", "g2_n", "overgauge0")
+ADVISOR_FLOAT_FIELDS = ("target_build_rate_deg_per_30m", "sensor_to_bit_m", "wob_stale_s", "force_stale_s",
+                        "survey_stale_s", "max_input_rate_hz", "max_stamp_lead_s", "max_wall_clock_lead_s")
+CALIBRATION_FIELDS = ("prior_steering_gain", "prior_gravity_gain", "prior_build_bias_deg_per_30m",
+                      "prior_walk_bias_deg_per_30m", "sigma_steering_gain", "sigma_gravity_gain",
+                      "sigma_build_bias_deg_per_30m", "sigma_walk_bias_deg_per_30m",
+                      "process_gain_per_sqrt_m", "process_bias_deg_per_30m_per_sqrt_m",
+                      "survey_inclination_sigma_deg", "survey_azimuth_sigma_deg", "gate_sigma")
+
+
+def section_floats(v: Mapping[str, Any], section: str, fields: tuple[str, ...]) -> dict[str, Any]:
+    """The floats of one section: ``{field: float(v["<section>.<field>"])}`` for each of ``fields``.
+
+    The one home of the rule that parameter ``section.field`` is the dataclass field ``field`` of
+    that section's object (Bit, AdvisorSettings, CalibrationConfig).
+    """
+    return {f: float(v[f"{section}.{f}"]) for f in fields}
+
+
 def calibration_config(v: Mapping[str, Any]) -> CalibrationConfig:
     """The filter's configuration from a full, checked parameter set."""
-    names = ("prior_steering_gain", "prior_gravity_gain", "prior_build_bias_deg_per_30m",
-             "prior_walk_bias_deg_per_30m", "sigma_steering_gain", "sigma_gravity_gain",
-             "sigma_build_bias_deg_per_30m", "sigma_walk_bias_deg_per_30m", "process_gain_per_sqrt_m",
-             "process_bias_deg_per_30m_per_sqrt_m", "survey_inclination_sigma_deg",
-             "survey_azimuth_sigma_deg",
-             "gate_sigma")
-    return CalibrationConfig(**{n: float(v[f"calibration.{n}"]) for n in names})
+    return CalibrationConfig(**section_floats(v, "calibration", CALIBRATION_FIELDS))
 
 
 def _twin_settings(v: Mapping[str, Any]) -> dict[str, Any]:
