@@ -118,6 +118,55 @@ def test_random_bytes_never_raise_anything_else(
         load_state(path, KEY)
 
 
+YAML_SCALARS = st.one_of(st.integers(-10**6, 10**6), st.floats(allow_nan=False, allow_infinity=False),
+                         st.text(alphabet="abcxyz", min_size=1, max_size=8), st.just("null"))
+
+
+@settings(max_examples=60, deadline=None)
+@given(key=st.sampled_from(["format", "version", "assembly_hash", "mean", "covariance", "md_m",
+                            "last_station", "updates", "outliers", "approximate", "skipped"]),
+       value=YAML_SCALARS)
+def test_a_duplicate_key_in_a_written_state_is_refused(
+    tmp_path_factory: pytest.TempPathFactory, key: str, value: object
+) -> None:
+    """A good state file with one top-level key given again (any value) is refused, naming the key."""
+    path = tmp_path_factory.mktemp("dup") / "s.yaml"
+    write_state(path, _state(), KEY)
+    load_state(path, KEY)  # the file itself is good
+    path.write_text(path.read_text() + f"{key}: {value}\n")
+    with pytest.raises(CalibrationStateError) as info:
+        load_state(path, KEY)
+    msg = str(info.value)
+    assert "is not valid YAML (duplicate key" in msg and repr(key) in msg and "\n" not in msg, msg
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.data())
+def test_a_truncated_state_is_refused_and_a_garbled_one_never_raises_anything_else(
+    tmp_path_factory: pytest.TempPathFactory, data: st.DataObject
+) -> None:
+    """A good state cut anywhere loads only as the same state (the cut lost only the last newline),
+    else a one-line refusal; with one byte overwritten as well, nothing but that refusal is raised."""
+    path = tmp_path_factory.mktemp("cut") / "s.yaml"
+    s = _state()
+    write_state(path, s, KEY)
+    good = path.read_bytes()
+    cut = data.draw(st.integers(0, len(good) - 1))
+    garble = data.draw(st.booleans())
+    damaged = good[:cut] + bytes([data.draw(st.integers(0, 255))]) + good[cut + 1:] if garble else good[:cut]
+    path.write_bytes(damaged)
+    try:
+        back = load_state(path, KEY)
+    except CalibrationStateError as exc:
+        assert "\n" not in str(exc) and "starting from the prior" in str(exc)
+        return
+    if not garble:  # a YAML file carries no checksum: a changed digit may load; a cut one may not
+        np.testing.assert_array_equal(back.mean, s.mean)
+        np.testing.assert_array_equal(back.covariance, s.covariance)
+        names = ("md_m", "last_station", "updates", "outliers", "approximate", "skipped")
+        assert [getattr(back, n) for n in names] == [getattr(s, n) for n in names]
+
+
 def test_summary_blocks_have_the_exact_names(tmp_path: Path) -> None:
     res = replay(
         REPO / "bags" / "volve_f9a_12in.mcap",

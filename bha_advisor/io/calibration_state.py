@@ -5,8 +5,9 @@ SHA-256 of those parameters (:func:`assembly_hash`), and :func:`load_state` refu
 of another assembly, a corrupt one (not YAML, duplicate keys, missing or non-finite fields,
 a covariance that is not symmetric positive semi-definite) with a one-line
 :class:`CalibrationStateError`. The caller then starts from the prior: never silently use
-a state that is not this assembly's. Writes are atomic (temp file beside the target, then
-``os.replace``).
+a state that is not this assembly's. The file is read with the strict YAML reader of
+:mod:`bha_advisor.io.safeyaml` (safe_load; no duplicate keys, aliases, deep nesting or huge
+integers). Writes are atomic (temp file beside the target, then ``os.replace``).
 """
 
 from __future__ import annotations
@@ -23,7 +24,8 @@ from typing import Any
 import numpy as np
 import yaml
 
-from bha_advisor.errors import BhaAdvisorError
+from bha_advisor.errors import BhaAdvisorError, ConfigError, bounded_repr
+from bha_advisor.io.safeyaml import parse_yaml
 from bha_advisor.twin.calibration import N_PARAMETERS, PARAMETER_NAMES, CalibrationState, Station
 
 FORMAT = "bha_advisor.calibration_state"
@@ -91,25 +93,6 @@ def write_state(path: str | Path, state: CalibrationState, assembly: str) -> Non
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
-
-
-class _UniqueKeyLoader(yaml.SafeLoader):
-    """SafeLoader that refuses duplicate mapping keys."""
-
-
-def _construct_mapping(
-    loader: _UniqueKeyLoader, node: yaml.MappingNode, deep: bool = False
-) -> dict[Any, Any]:
-    seen: set[Any] = set()
-    for key_node, _ in node.value:
-        key = loader.construct_object(key_node, deep=deep)
-        if key in seen:
-            raise yaml.constructor.ConstructorError(None, None, f"duplicate key {key!r}", key_node.start_mark)
-        seen.add(key)
-    return loader.construct_mapping(node, deep)
-
-
-_UniqueKeyLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _construct_mapping)
 
 
 def _finite(path: str | Path, name: str, value: Any) -> float:
@@ -202,8 +185,16 @@ def load_state(path: str | Path, assembly: str) -> CalibrationState:
     if len(raw) > MAX_STATE_BYTES:
         raise CalibrationStateError(path, f"{len(raw)} bytes is larger than {MAX_STATE_BYTES} (not a state)")
     try:
-        doc = yaml.load(raw.decode("utf-8"), Loader=_UniqueKeyLoader)
-    except (UnicodeDecodeError, yaml.YAMLError) as exc:
-        first = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-        raise CalibrationStateError(path, f"is not valid YAML ({first})") from None
+        doc = parse_yaml(raw.decode("utf-8"), source=str(path))
+    except UnicodeDecodeError as exc:
+        raise CalibrationStateError(path, f"is not valid YAML ({exc.reason} at byte {exc.start})") from None
+    except ConfigError as exc:
+        raise CalibrationStateError(path, f"is not valid YAML ({_yaml_problem(exc)})") from None
     return parse_state(doc, path, assembly)
+
+
+def _yaml_problem(exc: ConfigError) -> str:
+    """What :func:`~bha_advisor.io.safeyaml.parse_yaml` refused, without the file name again."""
+    if exc.reason == "not valid YAML":  # a syntax error: the parser's problem and where
+        return f"{bounded_repr(exc.value)} at {exc.key}"
+    return f"{exc.reason}: key {bounded_repr(exc.key)} = {bounded_repr(exc.value)}"
