@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import math
+import resource
+import signal
 import subprocess
 import sys
 from pathlib import Path
@@ -143,6 +145,38 @@ def test_cli_import_writes_the_bag_and_reports(tmp_path: Path) -> None:
     assert "5944 WOB, 8 surveys" in res.stdout and "ROP clock" in res.stdout
     assert out.read_bytes() == (BAGS / "volve_f9a_8in.mcap").read_bytes()
     assert not list(tmp_path.glob(".*.tmp"))  # the temporary file was renamed away
+
+
+FSIZE_LIMIT_BYTES = 128 * 1024  # the 8.5-in bag is ~470 kB: its write fails part way
+
+
+def _small_files() -> None:
+    """In the child: files may not grow past FSIZE_LIMIT_BYTES; a write beyond fails with EFBIG."""
+    resource.setrlimit(resource.RLIMIT_FSIZE, (FSIZE_LIMIT_BYTES, FSIZE_LIMIT_BYTES))
+    signal.signal(signal.SIGXFSZ, signal.SIG_IGN)  # else the kernel kills the process instead
+
+
+def test_an_import_failing_while_writing_keeps_the_old_output_and_leaves_no_partial_file(
+    tmp_path: Path,
+) -> None:
+    """The bag write fails part way (real EFBIG from RLIMIT_FSIZE, not a mock): exit 2, one line,
+    the existing output byte for byte as it was, no temporary left; then a clean run replaces it."""
+    out = tmp_path / "v8.mcap"
+    old = b"an earlier output, kept until a new bag is complete\n"
+    out.write_bytes(old)
+    args = [str(CLI), "import", "--surveys", str(XML), "--log", str(USROP), "--log-map", str(VOLVE_MAP),
+            "--md-from", "883", "--out", str(out)]
+    res = subprocess.run(args, capture_output=True, text=True, timeout=120, check=False,
+                         preexec_fn=_small_files)
+    assert res.returncode == 2, res.stderr
+    assert "Traceback" not in res.stderr and len(res.stderr.strip().splitlines()) == 1, res.stderr
+    assert "too large" in res.stderr.lower(), res.stderr  # EFBIG: "File too large"
+    assert out.read_bytes() == old
+    assert [p.name for p in tmp_path.iterdir()] == ["v8.mcap"]  # no partial or temporary file
+    res = run_cli(*args[1:])
+    assert res.returncode == 0, res.stderr
+    assert out.read_bytes() == (BAGS / "volve_f9a_8in.mcap").read_bytes()
+    assert [p.name for p in tmp_path.iterdir()] == ["v8.mcap"]
 
 
 def test_cli_refuses_to_overwrite_an_input(tmp_path: Path) -> None:

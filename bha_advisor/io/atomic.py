@@ -57,7 +57,8 @@ def _parent(target: Path) -> Path:
     return parent
 
 
-def _same(a: Path, b: Path) -> bool:
+def same_file(a: Path, b: Path) -> bool:
+    """True if ``a`` and ``b`` are one file: the same resolved path, or (both existing) the same inode."""
     try:
         if a.resolve() == b.resolve():
             return True
@@ -74,7 +75,7 @@ def refuse_same_file(inputs: Iterable[str | Path], *outputs: str | Path) -> None
     """
     for i in inputs:
         for o in outputs:
-            if _same(Path(i), Path(o)):
+            if same_file(Path(i), Path(o)):
                 raise OutputError(f"{o}: the output is the input {i}; refusing to overwrite it")
 
 

@@ -1,4 +1,4 @@
-"""From surveys and a mapped log to the input samples of the advisor, and the bag.
+"""From surveys and a mapped log to the input samples of the advisor (the bag: :mod:`.importer`).
 
 **Time base.** A time-indexed log keeps its own stamps. A depth-indexed log (the usual
 drilling log) has none, so a clock is derived from the rate of penetration: t(md) is the
@@ -31,15 +31,12 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
 
 from bha_advisor.errors import InvalidInputError
-from bha_advisor.io.bags import BagWriter
 from bha_advisor.io.importers.common import SurveyList
 from bha_advisor.io.importers.mapping import MISSING_NS, LogChannels, LogMap
-from bha_advisor.io.messages import INPUT_TOPICS, sample_to_dict
 from bha_advisor.twin.advisor import SteeringSample, SurveySample, WobSample
 from bha_advisor.units import NS_PER_S
 
@@ -230,16 +227,3 @@ def build_samples(surveys: SurveyList, log: LogChannels, lmap: LogMap, *, md_fro
                        f"azimuth {surveys.azimuth_reference})")
     return samples, ImportReport(first_md, row_md[-1], n_wob, n_survey, n_steer_msgs, times_s[-1],
                                  time_base, steering, used, skipped)
-
-
-def write_bag_atomic(samples: list[Sample], out: Path, inputs: tuple[str | Path, ...] = ()) -> None:
-    """Write the samples into ``out``: :class:`BagWriter` writes a temporary file beside it
-    (:mod:`bha_advisor.io.atomic`) and renames it when complete, and refuses ``inputs``.
-
-    Raises:
-        OutputError: ``out`` is a folder, cannot be written, or is one of ``inputs``.
-    """
-    with BagWriter(out, inputs=inputs) as w:
-        for s in samples:
-            type_name, d = sample_to_dict(s)
-            w.write(INPUT_TOPICS[type_name], type_name, d, s.stamp_ns)

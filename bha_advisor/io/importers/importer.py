@@ -3,14 +3,16 @@
 from __future__ import annotations
 
 import math
-import os
 import re
 from pathlib import Path
 
 from bha_advisor.errors import InvalidInputError
-from bha_advisor.io.importers.build import ImportReport, build_samples, write_bag_atomic
+from bha_advisor.io.atomic import same_file
+from bha_advisor.io.bags import BagWriter
+from bha_advisor.io.importers.build import ImportReport, build_samples
 from bha_advisor.io.importers.common import RawTable, SurveyList, read_text
 from bha_advisor.io.importers.mapping import DEFAULT_MAP, LogMap, load_log_map, map_log, wanted_columns
+from bha_advisor.io.messages import INPUT_TOPICS, sample_to_dict
 
 SURVEY_FORMATS = ("auto", "witsml", "csv")
 LOG_FORMATS = ("auto", "csv", "las", "witsml")
@@ -66,13 +68,6 @@ def read_log(path: str | Path, fmt: str = "auto", lmap: LogMap = DEFAULT_MAP) ->
     raise InvalidInputError("log format", fmt, ", ".join(LOG_FORMATS))
 
 
-def _same_file(a: Path, b: Path) -> bool:
-    try:
-        return a.exists() and b.exists() and os.path.samefile(a, b)
-    except OSError:
-        return False
-
-
 def import_well(surveys: str | Path, log: str | Path, out: str | Path, *, log_map: str | Path | None = None,
                 surveys_format: str = "auto", log_format: str = "auto", force_max_n: float | None = None,
                 md_from_m: float = -math.inf, md_to_m: float = math.inf) -> ImportReport:
@@ -86,7 +81,7 @@ def import_well(surveys: str | Path, log: str | Path, out: str | Path, *, log_ma
     """
     out_p = Path(out)
     for name, src in (("surveys", surveys), ("log", log), ("log map", log_map)):
-        if src is not None and (Path(src).resolve() == out_p.resolve() or _same_file(Path(src), out_p)):
+        if src is not None and same_file(Path(src), out_p):  # refused before any parsing
             raise InvalidInputError("--out", str(out), f"a file other than the {name} input",
                                     "an input is never overwritten")
     lmap = load_log_map(log_map) if log_map is not None else DEFAULT_MAP
@@ -94,5 +89,9 @@ def import_well(surveys: str | Path, log: str | Path, out: str | Path, *, log_ma
     channels = map_log(read_log(log, log_format, lmap), lmap)
     samples, report = build_samples(stations, channels, lmap, md_from_m=md_from_m, md_to_m=md_to_m,
                                     force_max_n=force_max_n)
-    write_bag_atomic(samples, out_p, tuple(p for p in (surveys, log, log_map) if p is not None))
+    # BagWriter is atomic: a temporary beside out_p, renamed onto it only once the bag is complete
+    with BagWriter(out_p, inputs=tuple(p for p in (surveys, log, log_map) if p is not None)) as w:
+        for s in samples:
+            type_name, d = sample_to_dict(s)
+            w.write(INPUT_TOPICS[type_name], type_name, d, s.stamp_ns)
     return report
