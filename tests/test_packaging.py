@@ -65,6 +65,23 @@ def test_package_xml_declares_every_ros_package_the_code_imports() -> None:
     assert {"rclpy", "bha_advisor_msgs", "rcl_interfaces", "diagnostic_msgs"} <= imported
 
 
+ROSDEP_KEYS = {"numpy": "python3-numpy", "yaml": "python3-yaml", "serial": "python3-serial"}
+
+
+def test_package_xml_declares_the_rosdep_key_of_each_python_library_it_maps() -> None:
+    """numpy, PyYAML and pyserial (the bridge's serial source) are imported and declared by rosdep key."""
+    imported: set[str] = set()
+    for path in (REPO / "bha_advisor").rglob("*.py"):
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if isinstance(node, ast.Import):
+                imported.update(a.name.split(".")[0] for a in node.names)
+            elif isinstance(node, ast.ImportFrom) and node.module and not node.level:
+                imported.add(node.module.split(".")[0])
+    assert set(ROSDEP_KEYS) <= imported  # each is really used (pyserial lazily, in ros/wits_bridge.py)
+    missing = {ROSDEP_KEYS[m] for m in ROSDEP_KEYS} - _exec_depends()
+    assert not missing, f"package.xml lacks exec_depend {sorted(missing)}"
+
+
 def test_every_module_says_what_it_is() -> None:
     """Each module of the package opens with a docstring whose first line is one sentence."""
     for path in sorted((REPO / "bha_advisor").rglob("*.py")):
