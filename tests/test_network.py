@@ -9,6 +9,7 @@ from __future__ import annotations
 import os
 import re
 import signal
+import socket
 import subprocess
 import sys
 import time
@@ -113,6 +114,51 @@ def test_node_without_the_profile_would_listen_on_all_interfaces() -> None:
         assert any(not is_loopback(ip) for _, ip, _ in socks), socks
     finally:
         stop_node(proc, signal.SIGINT)
+
+
+def _bridge_sockets(dds: str | None) -> list[tuple[str, str, int]]:
+    """The sockets of a bridge started from a shell-like environment: no profile variable set,
+    ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``, ``BHA_ADVISOR_DDS`` as given; read once it has
+    connected to this test's WITS server (on 127.0.0.1) and opened its DDS sockets."""
+    env = {k: v for k, v in os.environ.items() if k not in (*PROFILE_VARS, "BHA_ADVISOR_DDS")}
+    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    if dds is not None:
+        env["BHA_ADVISOR_DDS"] = dds
+    srv = socket.create_server(("127.0.0.1", 0))
+    srv.settimeout(20.0)
+    proc = subprocess.Popen([str(Path(sys.executable).with_name("bha_advisor_wits_bridge")), "--ros-args",
+                             "-p", f"wits.port:={srv.getsockname()[1]}"], env=env,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        conn, _ = srv.accept()  # the bridge is up and connected
+        deadline = time.monotonic() + 20.0
+        socks: list[tuple[str, str, int]] = []
+        while time.monotonic() < deadline and sum(p.startswith("udp") for p, _, _ in socks) < 3:
+            time.sleep(0.2)
+            socks = sockets(proc.pid)
+        time.sleep(0.5)  # discovery may open more
+        socks = sockets(proc.pid)
+        conn.close()
+        assert proc.poll() is None, proc.stderr.read() if proc.stderr else ""
+        return socks
+    finally:
+        stop_node(proc, signal.SIGINT)
+        srv.close()
+
+
+def test_bridge_sockets_are_all_on_loopback_without_a_profile_in_the_environment() -> None:
+    """The bridge's own entry point applies the loopback profile, as the node's does."""
+    socks = _bridge_sockets(None)
+    assert sum(p.startswith("udp") for p, _, _ in socks) >= 3, socks  # its DDS participant
+    assert any(p.startswith("tcp") for p, _, _ in socks), socks  # its WITS connection
+    bad = [(p, _addr(ip), port) for p, ip, port in socks if not is_loopback(ip)]
+    assert not bad, f"bha_advisor_wits_bridge listens beyond loopback: {bad}"
+
+
+def test_bridge_with_dds_network_uses_the_fast_dds_defaults() -> None:
+    """The check can fail: BHA_ADVISOR_DDS=network opts out, and Fast DDS binds beyond loopback."""
+    socks = _bridge_sockets("network")
+    assert any(p.startswith("udp") and not is_loopback(ip) for p, ip, _ in socks), socks
 
 
 @pytest.mark.parametrize("cmd", [["record", "--topics", "nothing_here", "--out", "{tmp}/r.mcap"],

@@ -12,6 +12,8 @@ request frame (some EDRs stream only while asked). ``/diagnostics`` says, at 1 H
 the link is up, frames per second, garbled frames, unknown codes and the age of the last
 frame; a lost link is WARN, and ERROR once it has been down for ``wits.error_after_s``.
 Nothing the stream contains stops the node: bad bytes are counted, not raised.
+Its DDS sockets are on 127.0.0.1 (the loopback profile of :mod:`bha_advisor.ros.dds`, applied by
+:func:`main` as the advisor node's does) unless ``BHA_ADVISOR_DDS=network``.
 """
 
 from __future__ import annotations
@@ -42,6 +44,7 @@ from bha_advisor.io.params import SPECS, ParameterError
 from bha_advisor.io.wits import Garbled, WitsFrame, WitsItem, WitsParser, parse_value, serialize
 from bha_advisor.io.wits_map import DEFAULT_MAP_FILE, Sample, WitsDecoder, load_map
 from bha_advisor.ros.convert import steering_to_msg, survey_to_msg, wob_to_msg
+from bha_advisor.ros.dds import use_loopback_by_default
 from bha_advisor.ros.qos import DIAGNOSTICS_QOS, SURVEY_QOS, input_qos
 from bha_advisor.twin.advisor import SteeringSample, SurveySample, WobSample
 
@@ -428,6 +431,7 @@ SPIN_SLICE_S = 0.1  # s
 def main(args: list[str] | None = None) -> int:
     """Entry point of the ``bha_advisor_wits_bridge`` console script (exit 2 on bad settings)."""
     stop = threading.Event()
+    use_loopback_by_default()  # before the first DDS participant: sockets on 127.0.0.1, as the node
     try:
         rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     except Exception as exc:
