@@ -267,3 +267,145 @@ def test_an_unchunked_bag_is_read_as_load_inputs(tmp_path: Path) -> None:
         w.finish()
     cols, rep = assert_same_read(bag)
     assert len(cols) == 20 and rep.complete and list(cols.stamp_ns) == sorted(cols.stamp_ns)
+
+
+# -- the bulk encoder ------------------------------------------------------------------------
+
+from bha_advisor.io.bags import decode, encode, read_messages  # noqa: E402
+from bha_advisor.io.bulk import encode_advisories  # noqa: E402
+from bha_advisor.io.cdr import EncodeError  # noqa: E402
+from bha_advisor.io.messages import ADVISORY_TYPE  # noqa: E402
+from bha_advisor.twin.columns import (  # noqa: E402
+    ADVISORY_BOOL,
+    ADVISORY_STAMPS,
+    ADVISORY_STRINGS,
+    ADVISORY_UINT8,
+    ADVISORY_UINT32,
+    AdvisoryColumns,
+)
+
+_ADVISORY_TEXT = (REPO / "msg_defs" / "bha_advisor_msgs" / "msg" / "Advisory.msg").read_text()
+
+
+def _advisory_numeric_fields() -> list[str]:
+    """The numeric fields of Advisory.msg (from the .msg text, not from the module under test)."""
+    from bha_advisor.io.msgdef import parse_msg
+
+    return [f.name for f in parse_msg(_ADVISORY_TEXT).fields
+            if f.name not in ("header", "reasons") and f.name not in ADVISORY_STRINGS]
+
+
+def _columns_of(dicts: list[dict[str, Any]]) -> AdvisoryColumns:
+    """AdvisoryColumns of field dicts as advisory_fields makes them (the test's own mapping)."""
+    def ns(t: dict[str, int]) -> int:
+        return t["sec"] * 10**9 + t["nanosec"]
+
+    numbers: dict[str, np.ndarray] = {}
+    for name in _advisory_numeric_fields():
+        vals = [d[name] for d in dicts]
+        if name in ADVISORY_STAMPS:
+            numbers[name] = np.array([ns(v) for v in vals], np.int64)
+        elif name in ADVISORY_UINT8:
+            numbers[name] = np.array(vals, np.uint8)
+        elif name in ADVISORY_UINT32:
+            numbers[name] = np.array(vals, np.uint32)
+        elif name in ADVISORY_BOOL:
+            numbers[name] = np.array(vals, bool)
+        else:
+            numbers[name] = np.array(vals, np.float64)
+    return AdvisoryColumns(np.array([ns(d["header"]["stamp"]) for d in dicts], np.int64), numbers,
+                           {s: [d[s] for d in dicts] for s in ADVISORY_STRINGS},
+                           [tuple(d["reasons"]) for d in dicts])
+
+
+def _time(ns: int) -> dict[str, int]:
+    sec, nsec = divmod(ns, 10**9)
+    return {"sec": sec, "nanosec": nsec}
+
+
+_text = st.one_of(st.text(max_size=8), st.sampled_from(["", "off", "online", "ñandú", "日本語", "a\x00b",
+                                                        "🛢️ 7.5°/100 ft"]))
+_stamp_ns = st.one_of(st.integers(-(2**31) * 10**9, (2**31 - 1) * 10**9 + 999_999_999),
+                      st.integers(-(2**63), 2**63 - 1))  # the second: mostly beyond int32 seconds
+
+
+@st.composite
+def _advisory_dict(draw: st.DrawFn, stamps: st.SearchStrategy[int]) -> dict[str, Any]:
+    d: dict[str, Any] = {"header": {"stamp": _time(draw(stamps)), "frame_id": ""}}
+    for name in _advisory_numeric_fields():
+        if name in ADVISORY_STAMPS:
+            d[name] = _time(draw(stamps))
+        elif name in ADVISORY_UINT8:
+            d[name] = draw(st.integers(0, 255))
+        elif name in ADVISORY_UINT32:
+            d[name] = draw(st.integers(0, 2**32 - 1))
+        elif name in ADVISORY_BOOL:
+            d[name] = draw(st.booleans())
+        else:
+            d[name] = draw(_any_float)
+    for name in ADVISORY_STRINGS:
+        d[name] = draw(_text)
+    d["reasons"] = draw(st.lists(_text, max_size=4))
+    return d
+
+
+@SETTINGS
+@given(dicts=st.lists(_advisory_dict(st.integers(-(2**31) * 10**9, (2**31 - 1) * 10**9 + 999_999_999)),
+                      max_size=25))
+def test_generated_advisories_encode_in_bulk_byte_identical(dicts: list[dict[str, Any]]) -> None:
+    cols = _columns_of(dicts)
+    got = encode_advisories(cols)
+    assert got == [encode(ADVISORY_TYPE, d) for d in dicts]
+
+
+@settings(max_examples=30, deadline=None)
+@given(dicts=st.lists(_advisory_dict(_stamp_ns), min_size=1, max_size=6))
+def test_huge_stamps_raise_the_per_message_encoders_error(dicts: list[dict[str, Any]]) -> None:
+    cols = _columns_of(dicts)
+    ref: list[bytes] = []
+    ref_err: EncodeError | None = None
+    for d in dicts:
+        try:
+            ref.append(encode(ADVISORY_TYPE, d))
+        except EncodeError as exc:
+            ref_err = exc
+            break
+    if ref_err is None:
+        assert encode_advisories(cols) == ref
+    else:
+        with pytest.raises(EncodeError) as got:
+            encode_advisories(cols)
+        assert str(got.value) == str(ref_err)
+
+
+@settings(max_examples=5, deadline=None)
+@given(d=_advisory_dict(st.just(5)))
+def test_a_string_that_is_not_utf8_is_the_per_message_encoders_error(d: dict[str, Any]) -> None:
+    good = dict(d)
+    d["reasons"] = ["ok", "\ud800"]
+    with pytest.raises(EncodeError) as ref:
+        encode(ADVISORY_TYPE, d)
+    with pytest.raises(EncodeError) as got:
+        encode_advisories(_columns_of([good, d]))
+    assert str(got.value) == str(ref.value) and "reasons" in str(got.value)
+
+
+def test_replayed_advisories_encode_in_bulk_as_the_bag_holds_them(tmp_path: Path) -> None:
+    """The advisories.mcap of a real replay: decoded into columns, re-encoded: the same bytes."""
+    from bha_advisor.jobs.replay import replay
+
+    replay(BAGS / "volve_f9a_8in.mcap", tmp_path / "out", {}, progress=False)
+    msgs = [m for m in read_messages(tmp_path / "out" / "advisories.mcap") if m.type_name == ADVISORY_TYPE]
+    assert len(msgs) > 100
+    dicts = []
+    for m in msgs:
+        o = decode(ADVISORY_TYPE, m.data, m.schema)
+        d = {name: getattr(o, name) for name in _advisory_numeric_fields() + list(ADVISORY_STRINGS)}
+        for name in ADVISORY_STAMPS:
+            d[name] = {"sec": d[name].sec, "nanosec": d[name].nanosec}
+        d["header"] = {"stamp": {"sec": o.header.stamp.sec, "nanosec": o.header.stamp.nanosec},
+                       "frame_id": o.header.frame_id}
+        d["reasons"] = list(o.reasons)
+        dicts.append(d)
+    assert len({tuple(d["reasons"]) for d in dicts}) > 1
+    assert encode_advisories(_columns_of(dicts)) == [m.data for m in msgs]

@@ -23,6 +23,7 @@ from __future__ import annotations
 import copy
 import dataclasses
 import io
+import math
 import mmap
 import os
 import struct
@@ -572,3 +573,249 @@ def read_input_columns(path: str | Path, report: BagReadReport) -> tuple[InputCo
     for f in dataclasses.fields(report):
         setattr(report, f.name, getattr(st.rep, f.name))
     return _assemble(st.pieces), st.counts
+
+
+# -- bulk encoding of advisories -----------------------------------------------------------
+
+_NUMPY_OF = {"bool": "?", "byte": "u1", "char": "u1", "uint8": "u1", "int8": "i1", "uint16": "<u2",
+             "int16": "<i2", "uint32": "<u4", "int32": "<i4", "uint64": "<u8", "int64": "<i8",
+             "float32": "<f4", "float64": "<f8"}
+_SIZE_OF = {k: np.dtype(v).itemsize for k, v in _NUMPY_OF.items()}
+_STAMP_PARTS = ("sec", "nanosec")
+
+
+@dataclass(frozen=True)
+class _Leaf:
+    """One field of the flattened message: a primitive, a string or a string sequence."""
+
+    path: tuple[str, ...]
+    prim: str  # a primitive type name, "string" or "string[]"
+
+
+def _leaves(type_name: str, text: str) -> tuple[_Leaf, ...]:
+    """The fields of ``type_name`` flattened in CDR order (nested messages expanded)."""
+    from bha_advisor.io.cdr import parse_schema
+
+    types = parse_schema(type_name, text)
+    out: list[_Leaf] = []
+
+    def walk(short: str, prefix: tuple[str, ...]) -> None:
+        pkg = short.split("/")[0]
+        for ftype, fname in types[short]:
+            path = (*prefix, fname)
+            if ftype in _NUMPY_OF or ftype == "string" or ftype == "string[]":
+                out.append(_Leaf(path, ftype))
+                continue
+            full = ftype if "/" in ftype else f"{pkg}/{ftype}"
+            parts = full.split("/")
+            nested = f"{parts[0]}/{parts[-1]}"
+            if nested not in types:
+                raise ValueError(f"{type_name}: field {'.'.join(path)} of type {ftype} is not supported "
+                                 "by the bulk encoder")
+            walk(nested, path)
+
+    parts = type_name.split("/")
+    walk(f"{parts[0]}/{parts[-1]}", ())
+    return tuple(out)
+
+
+_ADVISORY_LEAVES: tuple[_Leaf, ...] | None = None
+
+
+def _advisory_leaves() -> tuple[_Leaf, ...]:
+    global _ADVISORY_LEAVES
+    if _ADVISORY_LEAVES is None:
+        from bha_advisor.io.bags import schema_text
+        from bha_advisor.io.messages import ADVISORY_TYPE
+
+        _ADVISORY_LEAVES = _leaves(ADVISORY_TYPE, schema_text(ADVISORY_TYPE))
+    return _ADVISORY_LEAVES
+
+
+def _align(pos: int, n: int) -> int:
+    return pos + (-(pos - 4)) % n  # CDR alignment counts from after the encapsulation header
+
+
+class _Strings:
+    """A string column as ids into a table of distinct UTF-8 encodings (NUL not included)."""
+
+    def __init__(self, values: list[str] | list[tuple[str, ...]]) -> None:
+        self.values: list[Any] = list(dict.fromkeys(values))
+        index = {v: k for k, v in enumerate(self.values)}
+        self.ids = np.fromiter(map(index.__getitem__, values), np.int64, len(values))
+
+
+def _utf8(s: str) -> bytes | None:
+    try:
+        return s.encode("utf-8")
+    except UnicodeEncodeError:
+        return None
+
+
+def advisory_row_fields(cols: Any, i: int) -> dict[str, Any]:
+    """Row ``i`` of AdvisoryColumns as the field dict ``bags.encode`` takes (the reference)."""
+    from bha_advisor.io.messages import header_dict, time_dict
+
+    out: dict[str, Any] = {"header": header_dict(int(cols.stamp_ns[i]))}
+    for leaf in _advisory_leaves():
+        name = leaf.path[0]
+        if name == "header" or name in out:
+            continue
+        if leaf.prim == "string[]":
+            out[name] = list(cols.reasons[i])
+        elif leaf.prim == "string":
+            out[name] = cols.strings[name][i]
+        elif len(leaf.path) == 2:  # the input stamps, int64 ns
+            out[name] = time_dict(int(cols.numbers[name][i]))
+        else:
+            v = cols.numbers[name][i]
+            out[name] = float(v) if leaf.prim.startswith("float") else (
+                bool(v) if leaf.prim == "bool" else int(v))
+    return out
+
+
+def encode_advisories(cols: Any) -> list[bytes]:
+    """The CDR bytes of every advisory of an :class:`~bha_advisor.twin.columns.AdvisoryColumns`.
+
+    Byte-identical (alignment padding included) to ``bags.encode(ADVISORY_TYPE, fields)`` of
+    each row's fields (:func:`advisory_row_fields`; header frame_id "", the stamps split by
+    floor division as ``time_dict``). Rows whose variable parts (the reasons and the four
+    strings) have the same byte lengths share one layout: a numpy structured dtype with the
+    offsets of the .msg definition, filled column by column; the string bytes are copied in
+    from a table of the distinct strings.
+
+    Raises:
+        EncodeError: a value does not fit its field (a stamp beyond int32, a string that is
+            not UTF-8 encodable): the error of the per-message encoder for the first such row.
+    """
+    n = len(cols)
+    if n == 0:
+        return []
+    leaves = _advisory_leaves()
+    str_names = [lf.path[0] for lf in leaves if lf.prim == "string" and lf.path[0] != "header"]
+    strings = {name: _Strings(cols.strings[name]) for name in str_names}
+    reasons = _Strings(cols.reasons)
+    enc: dict[str, list[bytes | None]] = {name: [_utf8(s) for s in t.values] for name, t in strings.items()}
+    renc: list[list[bytes | None]] = [[_utf8(s) for s in r] for r in reasons.values]
+    bad = np.zeros(n, bool)
+    for name, t in strings.items():
+        bad_ids = [k for k, b in enumerate(enc[name]) if b is None]
+        if bad_ids:
+            bad |= np.isin(t.ids, bad_ids)
+    bad_r = [k for k, r in enumerate(renc) if any(b is None for b in r)]
+    if bad_r:
+        bad |= np.isin(reasons.ids, bad_r)
+    # the stamps (header and the three inputs), split as divmod: sec must fit int32
+    stamps: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+    for name, ns in (("header.stamp", cols.stamp_ns), *((lf.path[0], cols.numbers[lf.path[0]])
+                                                        for lf in leaves if lf.path[-1] == "sec"
+                                                        and lf.path[0] != "header")):
+        ns64 = np.asarray(ns, np.int64)
+        sec, nsec = np.divmod(ns64, NS_PER_S)
+        bad |= (sec < -(2**31)) | (sec > 2**31 - 1)
+        stamps[name] = (sec, nsec)
+    if bad.any():
+        from bha_advisor.io.bags import encode
+        from bha_advisor.io.messages import ADVISORY_TYPE
+
+        first = int(np.flatnonzero(bad)[0])
+        encode(ADVISORY_TYPE, advisory_row_fields(cols, first))  # raises the per-message EncodeError
+        raise AssertionError(f"row {first}: the bulk encoder refused a value the encoder takes")
+    # the layout key of every row: the byte lengths of each string and of each reason
+    slen = {name: np.fromiter((len(b or b"") for b in enc[name]), np.int64) for name in str_names}
+    rsig: dict[tuple[int, ...], int] = {}
+    rkey = np.fromiter((rsig.setdefault(tuple(len(b or b"") for b in r), len(rsig)) for r in renc),
+                       np.int64, len(renc))
+    key = np.stack([rkey[reasons.ids]] + [slen[name][strings[name].ids] for name in str_names], axis=1)
+    dims = tuple(int(m) + 1 for m in key.max(axis=0))
+    if math.prod(dims) < 2**62:  # one integer per layout: a fast sort
+        _, firsts, inverse = np.unique(np.ravel_multi_index(tuple(key.T), dims), return_index=True,
+                                      return_inverse=True)
+        uniq = key[firsts]
+    else:
+        uniq, inverse = np.unique(key, axis=0, return_inverse=True)
+    inverse = inverse.reshape(-1)
+    order = np.argsort(inverse, kind="stable")
+    bounds = np.searchsorted(inverse[order], np.arange(uniq.shape[0] + 1))
+    rsig_of = {v: k for k, v in rsig.items()}
+    enc_ok = {name: [b or b"" for b in e] for name, e in enc.items()}
+    renc_ok = [[b or b"" for b in r] for r in renc]
+    out: list[bytes] = [b""] * n
+    for g in range(uniq.shape[0]):
+        rows = order[bounds[g]:bounds[g + 1]]
+        lens = {name: int(uniq[g, 1 + k]) for k, name in enumerate(str_names)}
+        reason_lens = rsig_of[int(uniq[g, 0])]
+        data, size = _encode_group(cols, rows, leaves, lens, reason_lens, strings, enc_ok, reasons,
+                                   renc_ok, stamps)
+        for j, r in enumerate(rows.tolist()):
+            out[r] = data[j * size:(j + 1) * size]
+    return out
+
+
+def _string_table(ids: np.ndarray, encoded: list[bytes], length: int) -> npt.NDArray[np.uint8]:
+    """The (rows, length) bytes of a string column whose rows have ids into ``encoded``."""
+    uniq, inv = np.unique(ids, return_inverse=True)
+    table = np.frombuffer(b"".join(encoded[int(u)] for u in uniq), np.uint8).reshape(len(uniq), length)
+    return table[inv.reshape(-1)]
+
+
+_BLOCK_ROWS = 2048  # rows filled at a time: the block (~1.5 MB of advisories) stays in cache
+
+
+def _encode_group(cols: Any, rows: npt.NDArray[np.intp], leaves: tuple[_Leaf, ...],
+                  lens: dict[str, int], reason_lens: tuple[int, ...], strings: dict[str, _Strings],
+                  enc: dict[str, list[bytes]], reasons: _Strings, renc: list[list[bytes]],
+                  stamps: dict[str, tuple[np.ndarray, np.ndarray]]) -> tuple[bytes, int]:
+    """The messages of ``rows`` (one layout), concatenated in the order of ``rows``; their size."""
+    names: list[str] = []
+    formats: list[str] = []
+    offsets: list[int] = []
+    sources: list[Any] = []  # per dtype field: a constant, or an array over all n rows
+    copies: list[tuple[int, int, np.ndarray, list[bytes]]] = []  # (offset, length, ids over n rows, table)
+    pos = 4
+
+    def field_(fmt: str, source: Any) -> None:
+        nonlocal pos
+        size = np.dtype(fmt).itemsize
+        pos = _align(pos, size)
+        names.append(f"f{len(names)}")
+        formats.append(fmt)
+        offsets.append(pos)
+        sources.append(source)
+        pos += size
+
+    def string_(length: int, ids: np.ndarray | None = None, encoded: list[bytes] | None = None) -> None:
+        nonlocal pos
+        field_("<u4", length + 1)
+        if length and ids is not None and encoded is not None:
+            copies.append((pos, length, ids, encoded))
+        pos += length + 1  # the NUL stays zero
+
+    for leaf in leaves:
+        name = leaf.path[0]
+        if leaf.path == ("header", "frame_id"):
+            string_(0)
+        elif leaf.prim == "string[]":
+            field_("<u4", len(reason_lens))
+            for j, length in enumerate(reason_lens):
+                string_(length, reasons.ids, [r[j] if j < len(r) else b"" for r in renc])
+        elif leaf.prim == "string":
+            string_(lens[name], strings[name].ids, enc[name])
+        elif leaf.path[-1] in _STAMP_PARTS and ".".join(leaf.path[:-1]) in stamps:
+            sec, nsec = stamps[".".join(leaf.path[:-1])]
+            field_(_NUMPY_OF[leaf.prim], sec if leaf.path[-1] == "sec" else nsec)
+        else:
+            field_(_NUMPY_OF[leaf.prim], np.asarray(cols.numbers[name]))
+    dt = np.dtype({"names": names, "formats": formats, "offsets": offsets, "itemsize": pos})
+    parts: list[bytes] = []
+    for b0 in range(0, rows.shape[0], _BLOCK_ROWS):
+        sel = rows[b0:b0 + _BLOCK_ROWS]
+        rec = np.zeros(sel.shape[0], dt)
+        for fname, source in zip(names, sources, strict=True):
+            rec[fname] = source[sel] if isinstance(source, np.ndarray) else source
+        block = rec.view(np.uint8).reshape(sel.shape[0], pos)
+        block[:, 1] = 1  # the encapsulation: CDR, little endian (0x00 0x01 0x00 0x00)
+        for off, length, ids, table in copies:
+            block[:, off:off + length] = _string_table(ids[sel], table, length)
+        parts.append(block.tobytes())
+    return b"".join(parts), pos
