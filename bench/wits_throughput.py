@@ -92,8 +92,9 @@ def pct(xs: list[float], q: float) -> float:
 
 
 def latency_bench() -> None:
-    os.environ.setdefault("ROS_DOMAIN_ID", str(101 + os.getpid() % 100))
-    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    from bha_advisor.ros.processes import isolated_environment, stop_processes
+
+    isolated_environment(101 + os.getpid() % 100)  # before rclpy: loopback DDS, as the tests
     import rclpy
     from bha_advisor_msgs.msg import Advisory, SteeringCommand, SurveyStation, WeightOnBit
     from rclpy.node import Node
@@ -189,13 +190,7 @@ def latency_bench() -> None:
     finally:
         stop.set()
         spinner.join(5)
-        for p in procs:
-            p.send_signal(2)
-        for p in procs:
-            try:
-                p.wait(10)
-            except subprocess.TimeoutExpired:
-                p.kill()
+        stop_processes(procs)
         node.destroy_node()
         rclpy.try_shutdown()
         srv.close()

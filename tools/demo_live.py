@@ -15,14 +15,14 @@ on the synthetic bag; ``--faults`` adds split frames, garbage, dropped connectio
 from __future__ import annotations
 
 import argparse
-import os
 import random
-import signal
 import socket
 import subprocess
 import sys
 import time
 from pathlib import Path
+
+from bha_advisor.ros.processes import isolated_environment, stop_processes
 
 REPO = Path(__file__).resolve().parents[1]
 BIN = Path(sys.executable).parent
@@ -36,8 +36,7 @@ def main() -> int:
     ap.add_argument("--faults", action="store_true", help="inject stream faults")
     ap.add_argument("--every", type=int, default=1, help="print every n-th advisory (default all)")
     args = ap.parse_args()
-    os.environ.setdefault("ROS_DOMAIN_ID", str(random.randint(1, 100)))
-    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"  # no network needed or used
+    isolated_environment(random.randint(1, 100))
 
     import rclpy
     from bha_advisor_msgs.msg import Advisory
@@ -88,14 +87,7 @@ def main() -> int:
     except KeyboardInterrupt:
         return 130
     finally:
-        for p in reversed(procs):
-            if p.poll() is None:
-                p.send_signal(signal.SIGINT)
-        for p in procs:
-            try:
-                p.wait(10)
-            except subprocess.TimeoutExpired:
-                p.kill()
+        stop_processes(procs)
         node.destroy_node()
         rclpy.try_shutdown()
 
