@@ -235,6 +235,7 @@ def build_parser() -> argparse.ArgumentParser:
                     help="learn from the surveys (online) or physics only (off); default: the params'")
     rp.add_argument("--calibration-state", default=None,
                     help="start the calibration from this state file (bha-advisor calibrate --out)")
+    _add_engine(rp)
     cb = sub.add_parser("calibrate", help="batch-fit the calibration over a bag; write the state")
     cb.add_argument("bag")
     cb.add_argument("--params", default=None, help="ROS params file (default: the shipped one)")
@@ -371,6 +372,14 @@ def _add_fleet(p: argparse.ArgumentParser) -> None:
                    help="seconds to try to reach the Dask scheduler (default 5)")
 
 
+def _add_engine(p: argparse.ArgumentParser) -> None:
+    """The replay engine option (bha_advisor.jobs.batch or the per-message jobs.replay)."""
+    p.add_argument("--engine", choices=("batch", "message"), default=None,
+                   help="batch: the bag as columns through the batch advisor; message: every sample "
+                        "through the per-message advisor, as the node. The same outputs byte for byte; "
+                        "--rerun always uses the message engine (default: message)")
+
+
 def _replay_fleet(args: argparse.Namespace) -> int:
     """Several bags (or --jobs/--dask): one folder per bag and a fleet summary; 1 if any failed."""
     from bha_advisor.jobs.fleet import CONNECT_TIMEOUT_S, FleetError, params_for_bag, run_fleet
@@ -383,7 +392,8 @@ def _replay_fleet(args: argparse.Namespace) -> int:
     result = run_fleet(args.bags, args.out, params=lambda bag: params_for_bag(bag, args.params, PARAMS_FILE),
                        jobs=args.jobs, dask=args.dask,
                        connect_timeout_s=args.connect_timeout or CONNECT_TIMEOUT_S,
-                       overrides=overrides, calibration_state=args.calibration_state)
+                       overrides=overrides, calibration_state=args.calibration_state,
+                       replay_engine=args.engine)
     for o in result.outcomes:
         if o.warnings:
             sys.stderr.write(o.warnings)
@@ -394,7 +404,7 @@ def _replay_fleet(args: argparse.Namespace) -> int:
 
 
 def _replay(args: argparse.Namespace) -> int:
-    from bha_advisor.jobs.replay import replay
+    from bha_advisor.jobs.replay import DEFAULT_ENGINE, replay
 
     if len(args.bags) > 1 or args.jobs > 1 or args.dask is not None:
         return _replay_fleet(args)
@@ -407,7 +417,8 @@ def _replay(args: argparse.Namespace) -> int:
     if args.calibration is not None:
         params["calibration.mode"] = args.calibration
     result = replay(bag, args.out, params, progress=args.progress, rerun_path=args.rerun,
-                    calibration_state=args.calibration_state)
+                    calibration_state=args.calibration_state,
+                    engine=args.engine or DEFAULT_ENGINE)
     if args.json:
         print(finite_json(result.to_json()))
     else:

@@ -54,6 +54,7 @@ class BagJob:
     duplicate_of: str | None = None
     overrides: tuple[tuple[str, Any], ...] = ()  # parameters set over the file's (--calibration)
     calibration_state: str | None = None  # start the calibration from this state file
+    replay_engine: str | None = None  # "batch" or "message" (None: jobs.replay.DEFAULT_ENGINE)
 
 
 @dataclass(frozen=True)
@@ -188,7 +189,8 @@ def params_for_bag(bag: str | Path, explicit: str | None, default: str | Path) -
 
 
 def plan(bags: Sequence[str | Path], out_dir: str | Path, params: Callable[[str], str | None],
-         overrides: Mapping[str, Any] | None = None, calibration_state: str | None = None) -> list[BagJob]:
+         overrides: Mapping[str, Any] | None = None, calibration_state: str | None = None,
+         replay_engine: str | None = None) -> list[BagJob]:
     """One job per bag, in order: output folder ``out_dir/<stem>`` (``<stem>-2``... when two
     different bags share a stem); a bag given twice is marked as a duplicate of the first."""
     jobs: list[BagJob] = []
@@ -209,7 +211,7 @@ def plan(bags: Sequence[str | Path], out_dir: str | Path, params: Callable[[str]
         used.add(name)
         jobs.append(BagJob(bag, str(Path(out_dir) / name), params(bag),
                            overrides=tuple(sorted((overrides or {}).items())),
-                           calibration_state=calibration_state))
+                           calibration_state=calibration_state, replay_engine=replay_engine))
     return jobs
 
 
@@ -246,12 +248,13 @@ def replay_one(job: BagJob) -> BagOutcome:
     warnings = io.StringIO()
     try:
         from bha_advisor.io.params import params_from_yaml
-        from bha_advisor.jobs.replay import replay
+        from bha_advisor.jobs.replay import DEFAULT_ENGINE, replay
 
         params = params_from_yaml(job.params_path) if job.params_path else {}
         params.update(job.overrides)
         result = replay(job.bag, job.out_dir, params, progress=False, stream=warnings,
-                        calibration_state=job.calibration_state)
+                        calibration_state=job.calibration_state,
+                        engine=job.replay_engine or DEFAULT_ENGINE)
         summary = json.loads((Path(job.out_dir) / "summary.json").read_text(encoding="utf-8"))
         del result
     except BhaAdvisorError as exc:
@@ -344,6 +347,7 @@ def run_fleet(
     connect_timeout_s: float = CONNECT_TIMEOUT_S,
     overrides: Mapping[str, Any] | None = None,
     calibration_state: str | None = None,
+    replay_engine: str | None = None,
 ) -> FleetResult:
     """Replay every bag into ``out_dir/<stem>`` and write the fleet summary into ``out_dir``.
 
@@ -357,6 +361,7 @@ def run_fleet(
         connect_timeout_s: How long to try to reach the scheduler.
         overrides: Parameters set over every bag's file (e.g. ``calibration.mode``).
         calibration_state: Start every bag's calibration from this state file.
+        replay_engine: "batch" or "message" for every bag (None: the replay's default).
 
     Raises:
         FleetError: bad ``jobs``, Dask asked for but not installed, or scheduler unreachable.
@@ -367,7 +372,7 @@ def run_fleet(
         raise FleetError("no bags given")
     t0 = time.perf_counter()
     out = Path(out_dir)
-    plan_ = plan(bags, out, params, overrides, calibration_state)
+    plan_ = plan(bags, out, params, overrides, calibration_state, replay_engine)
     if client is None and dask is not None:
         client, cluster = _dask_client(dask, jobs, connect_timeout_s)
         try:

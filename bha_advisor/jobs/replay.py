@@ -38,10 +38,13 @@ from bha_advisor.io.messages import (
     wob_from_msg,
 )
 from bha_advisor.io.params import build_from_params, defaults
+from bha_advisor.model.dimensional import StationaryModel
 from bha_advisor.twin import hindcast
 from bha_advisor.twin.advisor import Advisor, Advisory, AdvisoryFlag, SteeringSample, SurveySample, WobSample
 from bha_advisor.twin.assimilation import SurveyAssimilator
+from bha_advisor.twin.calibration import CalibrationState
 from bha_advisor.twin.publish import ChangeGate
+from bha_advisor.twin.settings import AdvisorSettings
 
 ADVISORY_TOPIC = "/advisory"
 INPUT_TYPES: dict[str, Callable[[Any], WobSample | SteeringSample | SurveySample]] = {
@@ -51,6 +54,8 @@ INPUT_TYPES: dict[str, Callable[[Any], WobSample | SteeringSample | SurveySample
 }
 SECTION_FORCE_N = 100.0  # N: |mean force| below this is the "neutral" steering section
 PROGRESS_MIN_MESSAGES = 20000  # show a progress bar for bags at least this long
+ENGINES = ("batch", "message")  # bha_advisor.jobs.batch (columns) or the per-message Advisor
+DEFAULT_ENGINE = "message"
 _FLAG_BITS = tuple((f.name, int(f)) for f in AdvisoryFlag if f.value and f.name)  # in enum order
 
 
@@ -263,8 +268,15 @@ def replay(
     rerun_path: str | Path | None = None,
     calibration_state: str | Path | None = None,
     state_out: str | Path | None = None,
+    engine: str = DEFAULT_ENGINE,
 ) -> ReplayResult:
     """Replay a bag offline; write the advisories and the summary into ``out_dir``.
+
+    ``engine`` is "batch" (:mod:`bha_advisor.jobs.batch`: the bag as columns through
+    :func:`bha_advisor.twin.batch.advise_batch`) or "message" (every sample through the
+    per-message Advisor, as the node); both write the same files, byte for byte (but
+    ``elapsed_s``). A Rerun recording needs the Advisory objects: with ``rerun_path`` the
+    message engine is used.
 
     With ``rerun_path``, also write a Rerun recording (with its blueprint) of the replay.
     With ``calibration_state``, start the calibration from that state file (refused, with
@@ -293,10 +305,121 @@ def replay(
         rr: Path | None = None
         if rerun_path is not None:
             rr = tmp / Path(rerun_path).name if rerun_inside else stack.enter_context(staged_path(rerun_path))
+        if engine not in ENGINES:
+            raise ValueError(f"engine={engine!r}: one of {', '.join(ENGINES)}")
+        if engine == "batch" and rr is None:
+            from bha_advisor.jobs.batch import replay_batch_into
+
+            return replay_batch_into(bag, tmp, params, progress=progress, stream=stream,
+                                     advisories_name=advisories_name,
+                                     calibration_state=calibration_state, state_out=state_out)
         return _replay_into(bag, tmp, params, progress=progress, stream=stream,
                             advisories_name=advisories_name, rerun_path=rr,
                             calibration_state=calibration_state, state_out=state_out)
     raise AssertionError("unreachable")  # pragma: no cover  (mypy: ExitStack may swallow)
+
+
+@dataclass
+class _Setup:
+    """What both engines start from: the model, settings, calibration start and the result."""
+
+    model: StationaryModel
+    settings: AdvisorSettings
+    key: str
+    start: CalibrationState | None
+    out: Path
+    t0: float
+
+
+def _setup(bag: str | Path, out_dir: str | Path, params: dict[str, Any] | None,
+           calibration_state: str | Path | None, stream: TextIO) -> _Setup:
+    """Parameters, the calibration start state and the output folder (shared by both engines)."""
+    t0 = time.perf_counter()
+    values = {**defaults(), **(params or {})}
+    model, settings = build_from_params(params or {})
+    key = assembly_hash(values)
+    start = None
+    if calibration_state is not None:
+        try:
+            start = load_state(calibration_state, key)
+        except CalibrationStateError as exc:
+            stream.write(f"bha-advisor replay: warning: {exc}\n")
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    return _Setup(model, settings, key, start, out, t0)
+
+
+def _read_report(bag: str | Path, report: BagReadReport, counts: Counter[str], inputs: int,
+                 stream: TextIO) -> ReplayResult:
+    """The result's bag part (messages, damage, skipped records); warnings go to ``stream``."""
+    result = ReplayResult(bag=str(bag), messages=dict(counts), inputs=inputs)
+    result.skipped = report.skipped
+    result.warnings = report.warnings()
+    for w in result.warnings:
+        if report.damage is None or w != str(report.damage):
+            stream.write(f"bha-advisor replay: warning: {w}\n")
+    if report.damage is not None:
+        result.damage = str(report.damage)
+        stream.write(
+            f"bha-advisor replay: warning: {report.damage}; "
+            f"continuing with the {report.messages} messages read\n"
+        )
+    return result
+
+
+def section_of(mean_force_n: float) -> str:
+    """The steering section of an interval by its mean force."""
+    if abs(mean_force_n) < SECTION_FORCE_N:
+        return "neutral"
+    return "force +" if mean_force_n > 0 else "force -"
+
+
+class _Scores:
+    """Flag and status counts and the interval scores, one published advisory at a time."""
+
+    def __init__(self) -> None:
+        self.flags: Counter[str] = Counter()
+        self.status: Counter[str] = Counter()
+        self.intervals: list[IntervalScore] = []
+        self.prev_survey: SurveySample | None = None
+        self.rates: list[float] = []
+        self.forces: list[float] = []
+
+    def add(self, adv: Advisory) -> None:
+        mask = int(adv.flags)
+        for name, bit in _FLAG_BITS:
+            if mask & bit:
+                self.flags[name] += 1
+        self.status[adv.status.name] += 1
+        survey = adv.inputs.survey
+        prev = self.prev_survey
+        if survey is not None and (prev is None or survey.md_m != prev.md_m):
+            if prev is not None and self.rates:
+                mean_f = sum(self.forces) / len(self.forces)
+                self.intervals.append(IntervalScore(prev.md_m, survey.md_m,
+                                                    adv.measured_build_rate_deg_per_30m,
+                                                    sum(self.rates) / len(self.rates), mean_f,
+                                                    section_of(mean_f)))
+            self.prev_survey = survey
+            self.rates, self.forces = [], []
+        if adv.prediction is not None and survey is not None:
+            self.rates.append(adv.prediction.build_rate_deg_per_30m)
+            self.forces.append(adv.inputs.steering.force_n if adv.inputs.steering else 0.0)
+
+
+def finish(result: ReplayResult, setup: _Setup, twin: SurveyAssimilator,
+           state_out: str | Path | None) -> ReplayResult:
+    """The calibration blocks, the state file and the summary (written last), for both engines."""
+    settings = setup.settings
+    if settings.calibration_mode == "online":  # the blocks are the twin's: none with calibration off
+        result.calibration, result.hindcast = calibration_blocks(twin, settings.calibration_mode)
+        result.hindcast_intervals = [r.to_json() for r in twin.hindcasts]
+    if state_out is not None:
+        write_state(state_out, twin.state, setup.key)
+    result.elapsed_s = time.perf_counter() - setup.t0
+    (setup.out / SUMMARY_NAME).write_text(json.dumps(result.to_json(), indent=2, allow_nan=True))
+    (setup.out / "summary.txt").write_text(result.table() + "\n")
+    return result
 
 
 def _replay_into(
@@ -311,38 +434,14 @@ def _replay_into(
     calibration_state: str | Path | None = None,
     state_out: str | Path | None = None,
 ) -> ReplayResult:
-    """The replay proper, writing into ``out_dir`` (the staging folder of :func:`replay`)."""
-    t0 = time.perf_counter()
-    values = {**defaults(), **(params or {})}
-    model, settings = build_from_params(params or {})
-    key = assembly_hash(values)
-    start = None
-    if calibration_state is not None:
-        try:
-            start = load_state(calibration_state, key)
-        except CalibrationStateError as exc:
-            stream.write(f"bha-advisor replay: warning: {exc}\n")
-    advisor = Advisor(model, settings, start)
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    """The per-message replay, writing into ``out_dir`` (the staging folder of :func:`replay`)."""
+    setup = _setup(bag, out_dir, params, calibration_state, stream)
+    model, out = setup.model, setup.out
+    advisor = Advisor(model, setup.settings, setup.start)
     report = BagReadReport(str(bag))
     samples, counts = load_inputs(bag, report)
-    result = ReplayResult(bag=str(bag), messages=dict(counts), inputs=len(samples))
-    result.skipped = report.skipped
-    result.warnings = report.warnings()
-    for w in result.warnings:
-        if report.damage is None or w != str(report.damage):
-            stream.write(f"bha-advisor replay: warning: {w}\n")
-    if report.damage is not None:
-        result.damage = str(report.damage)
-        stream.write(
-            f"bha-advisor replay: warning: {report.damage}; "
-            f"continuing with the {report.messages} messages read\n"
-        )
-    flags: Counter[str] = Counter()
-    status: Counter[str] = Counter()
-    intervals: list[IntervalScore] = []
-    state: dict[str, Any] = {"prev_survey": None, "rates": [], "forces": []}
+    result = _read_report(bag, report, counts, len(samples), stream)
+    scores = _Scores()
 
     sink = None
     if rerun_path is not None:
@@ -356,52 +455,16 @@ def _replay_into(
                 sink.add(adv)
             writer.write(ADVISORY_TOPIC, ADVISORY_TYPE, advisory_fields(adv), adv.stamp_ns)
             result.advisories += 1
-            mask = int(adv.flags)
-            for name, bit in _FLAG_BITS:
-                if mask & bit:
-                    flags[name] += 1
-            status[adv.status.name] += 1
-            survey = adv.inputs.survey
-            prev = state["prev_survey"]
-            if survey is not None and (prev is None or survey.md_m != prev.md_m):
-                if prev is not None and state["rates"]:
-                    measured = adv.measured_build_rate_deg_per_30m
-                    mean_f = sum(state["forces"]) / len(state["forces"])
-                    section = (
-                        "neutral" if abs(mean_f) < SECTION_FORCE_N else "force +" if mean_f > 0 else "force -"
-                    )
-                    intervals.append(
-                        IntervalScore(
-                            prev.md_m,
-                            survey.md_m,
-                            measured,
-                            sum(state["rates"]) / len(state["rates"]),
-                            mean_f,
-                            section,
-                        )
-                    )
-                state["prev_survey"] = survey
-                state["rates"], state["forces"] = [], []
-            if adv.prediction is not None and survey is not None:
-                state["rates"].append(adv.prediction.build_rate_deg_per_30m)
-                state["forces"].append(adv.inputs.steering.force_n if adv.inputs.steering else 0.0)
+            scores.add(adv)
 
         show = (len(samples) >= PROGRESS_MIN_MESSAGES and stream.isatty()) if progress is None else progress
         feed(advisor, samples, on_advisory, _Progress(len(samples), stream, show))
     if sink is not None:
         sink.close()
-    result.flags = dict(flags)
-    result.status = dict(status)
-    result.intervals = intervals
-    if settings.calibration_mode == "online":  # the blocks are the twin's: none with calibration off
-        result.calibration, result.hindcast = calibration_blocks(advisor.twin, settings.calibration_mode)
-        result.hindcast_intervals = [r.to_json() for r in advisor.twin.hindcasts]
-    if state_out is not None:
-        write_state(state_out, advisor.twin.state, key)
-    result.elapsed_s = time.perf_counter() - t0
-    (out / SUMMARY_NAME).write_text(json.dumps(result.to_json(), indent=2, allow_nan=True))
-    (out / "summary.txt").write_text(result.table() + "\n")
-    return result
+    result.flags = dict(scores.flags)
+    result.status = dict(scores.status)
+    result.intervals = scores.intervals
+    return finish(result, setup, advisor.twin, state_out)
 
 
 def calibrate(bag: str | Path, out: str | Path, params: dict[str, Any] | None = None,
