@@ -250,7 +250,8 @@ def build_parser() -> argparse.ArgumentParser:
     rc.add_argument("--topics", nargs="+", required=True)
     rc.add_argument("--out", required=True, help="output .mcap")
     rc.add_argument("--duration", type=_finite_float, default=None, help="stop after this many seconds")
-    rc.add_argument("--flush-period", type=_finite_float, default=1.0, help="seconds between chunk flushes")
+    rc.add_argument("--flush-period", type=_finite_float, default=1.0,
+                    help="seconds between chunk flushes (0 < s <= 86400)")
     rv = sub.add_parser("recover", help="copy the readable part of a damaged bag into a clean one")
     rv.add_argument("bag")
     rv.add_argument("--out", required=True)

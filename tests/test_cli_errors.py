@@ -71,6 +71,35 @@ def test_record_flush_period_must_be_positive() -> None:
     assert not Path("/tmp/never.mcap").exists()
 
 
+# -- inputs that once reached the generic OverflowError / RecursionError branches of cli.main ----------
+# (exit 2 and one line, but naming neither the argument nor the file); each is now refused by name.
+
+
+def test_record_flush_period_beyond_the_timer_range_is_named() -> None:
+    """--flush-period 1e300 overflowed in rclpy's timer (OverflowError: cannot convert float infinity)."""
+    for bad in ("1e300", "1e10"):
+        _one_line_error(run("record", "--topics", "wob", "--out", "/tmp/never.mcap", "--flush-period", bad),
+                        f"--flush-period {float(bad):g}: must be a number of seconds in (0, 86400]")
+    assert not Path("/tmp/never.mcap").exists()
+
+
+@pytest.mark.parametrize(("content", "cause"), [
+    ("[" * 100_000 + "]" * 100_000, "RecursionError"),  # json's decoder recurses once per level
+    ('{"hindcast": 1' + "0" * 5000 + "}", "ValueError"),  # beyond Python's 4300-digit int conversion
+])
+def test_report_of_a_nested_or_huge_summary_says_so_in_the_report(tmp_path: Path, content: str,
+                                                                   cause: str) -> None:
+    """Like any corrupt summary.json (view/report.py): the report is written and names it."""
+    folder = tmp_path / "replay"
+    folder.mkdir()
+    (folder / "summary.json").write_text(content)
+    res = run("report", str(folder))
+    assert res.returncode == 0 and "Traceback" not in res.stderr, res.stderr
+    assert f"summary.json is unreadable ({cause}" in res.stderr, res.stderr
+    page = (folder / "report" / "report.html").read_text(encoding="utf-8")
+    assert f"summary.json is unreadable ({cause}" in page
+
+
 def test_broken_pipe_is_one_line(tmp_path: Path) -> None:
     """``replay ... | head -1``: the reader is gone before the table is printed."""
     p = subprocess.Popen([str(CLI), "replay", str(BAG), "--out", str(tmp_path / "o")],

@@ -32,6 +32,7 @@ from bha_advisor.units import NS_PER_S
 
 DISCOVERY_POLL_S = 0.05  # s between graph polls while waiting for topics or subscribers
 MAX_SLEEP_S = 0.1  # s: the longest sleep between messages, so a stop request is seen quickly
+MAX_FLUSH_PERIOD_S = 86_400.0  # s: a flush bounds what a kill loses; rclpy's timer overflows near 1e10 s
 
 
 # The message packages play and record may import: bha_advisor's own and the ROS 2 common
@@ -207,8 +208,9 @@ def record(topics: Iterable[str], out: str | Path, *, duration_s: float | None =
     Raises:
         BagError: a topic's type cannot be found within the discovery timeout.
     """
-    if not (math.isfinite(flush_period_s) and flush_period_s > 0.0):
-        raise BagError(f"--flush-period {flush_period_s:g}: must be a finite number of seconds > 0")
+    if not (math.isfinite(flush_period_s) and 0.0 < flush_period_s <= MAX_FLUSH_PERIOD_S):
+        raise BagError(f"--flush-period {flush_period_s:g}: must be a number of seconds in "
+                       f"(0, {MAX_FLUSH_PERIOD_S:g}]")
     if duration_s is not None and not (math.isfinite(duration_s) and duration_s >= 0.0):
         raise BagError(f"--duration {duration_s:g}: must be a finite number of seconds >= 0")
     wanted = [t if t.startswith("/") else f"/{t}" for t in topics]

@@ -580,8 +580,8 @@ def load_summary(path: Path) -> tuple[dict[str, Any], str | None]:
         return {}, f"{path.name} is missing"
     try:
         data = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-        return {}, f"{path.name} is unreadable ({type(exc).__name__}: {exc})"
+    except (OSError, ValueError, RecursionError) as exc:  # ValueError: bad JSON, a 5000-digit number
+        return {}, f"{path.name} is unreadable ({type(exc).__name__}: {str(exc)[:200]})"
     if not isinstance(data, dict):
         return {}, f"{path.name} is not a JSON object"
     return data, None
