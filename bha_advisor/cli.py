@@ -51,21 +51,23 @@ def _strict_json(value: Any) -> Any:
     return value
 
 
+def _flagged_to_dict(x: Prediction | SteeringAdvice) -> dict[str, Any]:
+    """A JSON-ready dict of a flagged result: fields (NaN as null), flags as int mask and names, reasons."""
+    d: dict[str, Any] = _strict_json(asdict(x))
+    d["flags"] = int(x.flags)
+    d["flag_names"] = [f.name for f in type(x.flags) if f.value and f in x.flags]
+    d["reasons"] = list(x.reasons)
+    return d
+
+
 def prediction_to_dict(p: Prediction) -> dict[str, Any]:
     """A JSON-ready dict of a prediction (flags as int mask and names; NaN as null)."""
-    d: dict[str, Any] = _strict_json(asdict(p))
-    d["flags"] = int(p.flags)
-    d["flag_names"] = [f.name for f in type(p.flags) if f.value and f in p.flags]
-    d["reasons"] = list(p.reasons)
-    return d
+    return _flagged_to_dict(p)
 
 
 def steering_to_dict(s: SteeringAdvice) -> dict[str, Any]:
     """A JSON-ready dict of steering advice, forces also in kN (NaN as null)."""
-    d: dict[str, Any] = _strict_json(asdict(s))
-    d["flags"] = int(s.flags)
-    d["flag_names"] = [f.name for f in type(s.flags) if f.value and f in s.flags]
-    d["reasons"] = list(s.reasons)
+    d = _flagged_to_dict(s)
     d["force_kn"] = s.force_n / N_PER_KN
     return d
 

@@ -126,21 +126,15 @@ def run_cli(*args: str) -> subprocess.CompletedProcess[str]:
     return subprocess.run([str(CLI), *args], capture_output=True, text=True, timeout=120, check=False)
 
 
+def volve_8in_import(out: Path) -> list[str]:
+    """The CLI arguments that import the 8.5-in section of F-9A into ``out`` (= bags/volve_f9a_8in.mcap)."""
+    return ["import", "--surveys", str(XML), "--log", str(USROP), "--log-map", str(VOLVE_MAP),
+            "--md-from", "883", "--out", str(out)]
+
+
 def test_cli_import_writes_the_bag_and_reports(tmp_path: Path) -> None:
     out = tmp_path / "v8.mcap"
-    res = run_cli(
-        "import",
-        "--surveys",
-        str(XML),
-        "--log",
-        str(USROP),
-        "--log-map",
-        str(VOLVE_MAP),
-        "--md-from",
-        "883",
-        "--out",
-        str(out),
-    )
+    res = run_cli(*volve_8in_import(out))
     assert res.returncode == 0, res.stderr
     assert "5944 WOB, 8 surveys" in res.stdout and "ROP clock" in res.stdout
     assert out.read_bytes() == (BAGS / "volve_f9a_8in.mcap").read_bytes()
@@ -164,16 +158,15 @@ def test_an_import_failing_while_writing_keeps_the_old_output_and_leaves_no_part
     out = tmp_path / "v8.mcap"
     old = b"an earlier output, kept until a new bag is complete\n"
     out.write_bytes(old)
-    args = [str(CLI), "import", "--surveys", str(XML), "--log", str(USROP), "--log-map", str(VOLVE_MAP),
-            "--md-from", "883", "--out", str(out)]
-    res = subprocess.run(args, capture_output=True, text=True, timeout=120, check=False,
+    args = volve_8in_import(out)
+    res = subprocess.run([str(CLI), *args], capture_output=True, text=True, timeout=120, check=False,
                          preexec_fn=_small_files)
     assert res.returncode == 2, res.stderr
     assert "Traceback" not in res.stderr and len(res.stderr.strip().splitlines()) == 1, res.stderr
     assert "too large" in res.stderr.lower(), res.stderr  # EFBIG: "File too large"
     assert out.read_bytes() == old
     assert [p.name for p in tmp_path.iterdir()] == ["v8.mcap"]  # no partial or temporary file
-    res = run_cli(*args[1:])
+    res = run_cli(*args)
     assert res.returncode == 0, res.stderr
     assert out.read_bytes() == (BAGS / "volve_f9a_8in.mcap").read_bytes()
     assert [p.name for p in tmp_path.iterdir()] == ["v8.mcap"]
