@@ -30,7 +30,7 @@ from bha_advisor.io.simulate import SimulationSpec, simulate
 from bha_advisor.jobs.replay import replay
 from bha_advisor.model.dimensional import StationaryModel
 from bha_advisor.twin.advisor import Advisor, SteeringSample, SurveySample, WobSample
-from bha_advisor.twin.batch import ADVISORY_FLOAT, _Block, advise_batch
+from bha_advisor.twin.batch import ADVISORY_FLOAT, BatchResult, _Block, advise_batch
 from bha_advisor.twin.columns import (
     ADVISORY_BOOL,
     ADVISORY_STAMPS,
@@ -87,7 +87,7 @@ def assert_columns_equal(a: AdvisoryColumns, b: AdvisoryColumns) -> None:
 
 
 def check_batch(model: StationaryModel, settings_: AdvisorSettings, samples: list[Sample],
-                calibration: Any = None) -> None:
+                calibration: Any = None) -> BatchResult:
     ref, ref_pred, advisor = reference_columns(model, settings_, samples, calibration)
     out = advise_batch(model, settings_, InputColumns.from_samples(samples), calibration)
     assert_columns_equal(out.advisories, ref)
@@ -96,6 +96,8 @@ def check_batch(model: StationaryModel, settings_: AdvisorSettings, samples: lis
     assert out.resyncs == advisor.resyncs
     assert _states_equal(out.twin.state, advisor.twin.state)
     assert repr(out.twin.hindcasts) == repr(advisor.twin.hindcasts)  # exact, NaN included
+    assert out.rows_clean + out.rows_reference == len(samples)
+    return out
 
 
 def _states_equal(a: Any, b: Any) -> bool:
@@ -317,7 +319,11 @@ def test_advise_batch_clean_stream_every_variant() -> None:
         model, st_ = build_from_params({**MODEL_PARAMS, **overrides})
         for toolface in (math.nan, 0.7):
             samples = simulate(model, SimulationSpec(length_m=150.0, toolface_rad=toolface)).samples
-            check_batch(model, st_, samples)
+            out = check_batch(model, st_, samples)
+            if st_.calibration_mode == "off":  # the clean-run path carries almost every row
+                assert out.rows_clean > 0.95 * len(samples), (overrides, out.rows_clean)
+            else:
+                assert out.rows_clean == 0
 
 
 def test_advise_batch_empty_and_single() -> None:

@@ -20,6 +20,7 @@ from typing import Any, TextIO
 import numpy as np
 
 from bha_advisor.io.bags import BagReadReport, BagWriter
+from bha_advisor.io.bulk import encode_advisories, read_input_columns
 from bha_advisor.io.messages import ADVISORY_TYPE, header_dict, time_dict
 from bha_advisor.jobs.replay import (
     _FLAG_BITS,
@@ -45,7 +46,17 @@ from bha_advisor.twin.columns import (
 
 
 def read_columns(bag: str | Path, report: BagReadReport) -> tuple[InputColumns, dict[str, int]]:
-    """The bag's input samples as columns (replay order) and the message counts per topic."""
+    """The bag's input samples as columns (replay order) and the message counts per topic.
+
+    The bulk reader :func:`bha_advisor.io.bulk.read_input_columns` (equal to
+    ``jobs.replay.load_inputs``, tested there).
+    """
+    cols, counts = read_input_columns(bag, report)
+    return cols, dict(counts)
+
+
+def read_columns_per_message(bag: str | Path, report: BagReadReport) -> tuple[InputColumns, dict[str, int]]:
+    """As :func:`read_columns`, by the per-message reader (for tests and the bench)."""
     samples, counts = load_inputs(bag, report)
     return InputColumns.from_samples(samples), dict(counts)
 
@@ -80,7 +91,18 @@ def _field_rows(cols: AdvisoryColumns) -> list[dict[str, Any]]:
 
 
 def write_advisories(path: Path, cols: AdvisoryColumns) -> None:
-    """Write the advisory columns as Advisory messages on ADVISORY_TOPIC (log time = stamp)."""
+    """Write the advisory columns as Advisory messages on ADVISORY_TOPIC (log time = stamp).
+
+    Encoded in bulk by :func:`bha_advisor.io.bulk.encode_advisories` (byte-identical to the
+    per-message encoder, tested there and in tests/test_batch_replay.py).
+    """
+    with BagWriter(path) as writer:
+        for stamp, data in zip(cols.stamp_ns.tolist(), encode_advisories(cols), strict=True):
+            writer.write_raw(ADVISORY_TOPIC, ADVISORY_TYPE, data, stamp)
+
+
+def write_advisories_per_row(path: Path, cols: AdvisoryColumns) -> None:
+    """As :func:`write_advisories`, each row encoded by the per-message encoder (reference)."""
     with BagWriter(path) as writer:
         for stamp, d in zip(cols.stamp_ns.tolist(), _field_rows(cols), strict=True):
             writer.write(ADVISORY_TOPIC, ADVISORY_TYPE, d, stamp)

@@ -30,7 +30,14 @@ from .toolface import (
     invert_toolface,
     turn_rate_target_curvature,
 )
-from .validity import EULER_BUCKLING_FACTOR, MAX_SMALL_BETA_RAD, MIN_K1, ValidityFlag, out_of_range
+from .validity import (
+    EULER_BUCKLING_FACTOR,
+    FIELD_RANGES,
+    MAX_SMALL_BETA_RAD,
+    MIN_K1,
+    ValidityFlag,
+    out_of_range,
+)
 
 STEEL_YOUNGS_MODULUS_PA = 210e9  # Pa (docs/model.md §1)
 STEEL_DENSITY_KG_M3 = 8000.0  # kg/m^3 (docs/model.md §1)
@@ -659,3 +666,100 @@ class StationaryModel:
             build_force_n=sol.build_n, right_force_n=sol.right_n, target_turn_deg_per_30m=turn,
             achieved_turn_deg_per_30m=achieved_turn, model_label=TOOLFACE_SUPERPOSITION_LABEL,
         )
+
+
+# -- vectorised planar predict (the batch advisor) ----------------------------------------------
+
+class PredictionArrays(NamedTuple):
+    """The fields of :meth:`StationaryModel.predict` (planar) for arrays of operating points.
+
+    Bit for bit the scalar method's, element by element: the same operations in the same
+    order (``np.sin`` equals ``math.sin`` on the platforms tested; tests/test_batch_replay.py
+    checks it through the advisories). ``flags`` are the validity bits; ``dynamic`` marks the
+    points whose reasons go beyond the model's static ones (then only the scalar method
+    formats them). ``phi`` is the dimensionless force, by which two predictions at the same
+    WOB and inclination differ.
+    """
+
+    curvature_per_m: np.ndarray
+    build_rate_deg_per_30m: np.ndarray
+    build_rate_deg_per_100ft: np.ndarray
+    dls_deg_per_30m: np.ndarray
+    dls_deg_per_100ft: np.ndarray
+    bit_tilt_rad: np.ndarray
+    penetration_inclination_rad: np.ndarray
+    overgauge: np.ndarray
+    region: np.ndarray
+    curvature_per_newton_force: np.ndarray
+    phi: np.ndarray
+    flags: np.ndarray
+    dynamic: np.ndarray
+
+
+def predict_arrays(model: StationaryModel, wob_n: np.ndarray, force_n: np.ndarray,
+                   inclination_rad: np.ndarray) -> PredictionArrays:
+    """:meth:`StationaryModel.predict` without a toolface, for float64 arrays of equal shape.
+
+    Inputs trusted: finite, WOB >= 0, inclination in [0, pi] (the caller screens them, as
+    the advisor does before the scalar call).
+    """
+    pi = wob_n / model.w_ell_n
+    pi_c = np.maximum(pi - model.gamma1, 0.0)
+    phi = force_n / model.w_ell_n
+    sin_t = np.sin(inclination_rad)
+    ups, t = model.upsilon, model.terms
+    m = factorise(t, model.eta, model.chi, pi_c, ups)
+    nb = model.gamma2 + t.fw * sin_t + t.fr * phi
+    nk = model.gamma0 + t.mw * sin_t + t.mr * phi
+    kappa, beta = solve_factored(m, nb, nk)
+    kappa_phi, _ = solve_factored(m, t.fr, t.mr)
+    kappa_sin, _ = solve_factored(m, t.fw, t.mw)
+    ell = model.length_m
+    k_per_m = kappa / ell
+    rate30 = k_per_m * DEG_PER_RAD * DLS_COURSE_30M_M
+    rate100 = k_per_m * DEG_PER_RAD * DLS_COURSE_100FT_M
+    tilt = np.abs(beta)
+    flags = np.full(wob_n.shape, int(model._static_flags), dtype=np.int64)
+    below = pi <= model.gamma1
+    large = tilt > MAX_SMALL_BETA_RAD
+    buckling = pi_c >= EULER_BUCKLING_FACTOR * ups
+    beyond = np.abs(force_n) > model.force_max_n
+    flags |= np.where(below, int(ValidityFlag.WOB_AT_OR_BELOW_G1), 0)
+    flags |= np.where(large, int(ValidityFlag.LARGE_BIT_ANGLE), 0)
+    flags |= np.where(buckling, int(ValidityFlag.BUCKLING), 0)
+    flags |= np.where(beyond, int(ValidityFlag.FORCE_BEYOND_LIMIT), 0)
+    outside = np.zeros(wob_n.shape, dtype=np.bool_)
+    for name, value in (("pi", pi), ("pi_c", pi_c), ("psi", pi_c / ups), ("abs_phi", np.abs(phi))):
+        rng = FIELD_RANGES[name]
+        outside |= ~((rng.low <= value) & (value <= rng.high))
+    flags |= np.where(outside, int(ValidityFlag.OUT_OF_FIELD_RANGE), 0)
+    kappa_phi_arr = np.broadcast_to(kappa_phi, wob_n.shape)
+    kappa_sin_arr = np.broadcast_to(kappa_sin, wob_n.shape)
+    return PredictionArrays(
+        curvature_per_m=k_per_m,
+        build_rate_deg_per_30m=rate30,
+        build_rate_deg_per_100ft=rate100,
+        dls_deg_per_30m=np.abs(rate30),
+        dls_deg_per_100ft=np.abs(rate100),
+        bit_tilt_rad=-beta,
+        penetration_inclination_rad=beta,
+        overgauge=model.bit.overgauge0 + (2.0 / math.pi) * model.nu * tilt,
+        region=region_of(kappa_phi_arr, kappa_sin_arr),
+        curvature_per_newton_force=kappa_phi_arr / (ell * model.w_ell_n),
+        phi=phi,
+        flags=flags,
+        dynamic=below | large | buckling | beyond | outside,
+    )
+
+
+def tendency_arrays(build_rate_deg_per_30m: np.ndarray, hold_band_deg_per_30m: float) -> list[str]:
+    """:func:`tendency_of` for an array."""
+    codes = np.where(build_rate_deg_per_30m > hold_band_deg_per_30m, 0,
+                     np.where(build_rate_deg_per_30m < -hold_band_deg_per_30m, 1, 2))
+    names = ("build", "drop", "hold")
+    return [names[c] for c in codes.tolist()]
+
+
+def static_reasons(model: StationaryModel) -> tuple[str, ...]:
+    """The reasons every prediction of ``model`` carries (geometry out of range, short k1)."""
+    return model._static_reasons

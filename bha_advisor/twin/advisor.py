@@ -722,3 +722,73 @@ class Advisor:
         )
         self._last = adv
         return adv
+
+    # -- batch support (bha_advisor/twin/batch.py) ----------------------------------------------
+
+    def fast_forward(self, wob: WobSample | None, steering: SteeringSample | None,
+                     stamps: tuple[list[int], list[int]], now_ns: int) -> Advisory:
+        """Take a whole run of clean WOB and steering samples at once (the batch advisor's).
+
+        ``wob``/``steering`` are the run's last sample of each input (None: none in the run),
+        ``stamps`` every stamp of the run per input (WOB, steering) in order, ``now_ns`` the
+        newest. The caller guarantees what makes the run clean (see twin/batch.py): every
+        sample valid and accepted (in order, within the stamp lead, no stamp problem), each
+        input's rate 0 after each of its samples (at most RATE_MIN_INTERVALS stamps within
+        RATE_WINDOW_NS), and the calibration off (an advisory then changes nothing but
+        :attr:`last`). The state is then exactly what :meth:`on_wob`/:meth:`on_steering` one
+        by one would leave; returns the advisory of that state (the run's last), which becomes
+        :attr:`last`. The per-message methods are not changed by it.
+
+        Raises:
+            ValueError: the calibration is online (each advisory adds a regressor row then).
+        """
+        if self.twin.config.online:
+            raise ValueError("fast_forward needs the calibration off")
+        for inp, sample, st in ((self._wob, wob, stamps[0]), (self._steer, steering, stamps[1])):
+            if not st:
+                continue
+            inp.received += len(st)
+            inp.stamp_rejections = 0
+            inp.rejection = ""
+            inp.rejection_flag = AdvisoryFlag.NONE
+            inp.rate.stamps.extend(st[-RATE_SAMPLES:])
+            inp.rate.rate = 0.0
+            inp.sample = sample
+        if self._now_ns is None or now_ns > self._now_ns:
+            self._now_ns = now_ns
+        return self._advise()
+
+    def run_state(self) -> RunState:
+        """What the batch advisor needs to know of the state before a run (read only)."""
+        inputs = (self._wob, self._steer, self._survey)
+        return RunState(
+            now_ns=self._now_ns, wob=self._wob.sample, steering=self._steer.sample,
+            survey=self._survey.sample, rejected=any(i.rejection for i in inputs),
+            resync=tuple((i.resync_note, i.resync_at_ns) for i in inputs),
+            rate_stamps=(list(self._wob.rate.stamps), list(self._steer.rate.stamps)),
+            rates_hz=tuple(i.rate.rate_hz() for i in inputs),
+            measured_build_rate_deg_per_30m=self._measured_rate,
+            predicted_build_rate_at_survey_deg_per_30m=self._predicted_at_survey,
+            online=self.twin.config.online, wall_clock=self.wall_clock_ns is not None)
+
+
+@dataclass(frozen=True)
+class RunState:
+    """A read-only view of an :class:`Advisor`'s state, for the batch advisor (twin/batch.py).
+
+    ``resync`` and ``rates_hz`` are per input (WOB, steering, survey); ``rate_stamps`` the
+    stamps the rate trackers of WOB and steering hold.
+    """
+
+    now_ns: int | None
+    wob: WobSample | None
+    steering: SteeringSample | None
+    survey: SurveySample | None
+    rejected: bool
+    resync: tuple[tuple[str, int], ...]
+    rate_stamps: tuple[list[int], list[int]]
+    rates_hz: tuple[float, ...]
+    measured_build_rate_deg_per_30m: float
+    predicted_build_rate_at_survey_deg_per_30m: float
+    online: bool
+    wall_clock: bool

@@ -25,12 +25,30 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
 
-from bha_advisor.model.dimensional import StationaryModel
-from bha_advisor.twin.advisor import Advisor, Advisory, SteeringSample, WobSample
+from bha_advisor.model.dimensional import (
+    StationaryModel,
+    predict_arrays,
+    static_reasons,
+    tendency_arrays,
+)
+from bha_advisor.twin.advisor import (
+    RATE_MIN_INTERVALS,
+    RATE_WINDOW_NS,
+    STAMP_MAX_NS,
+    STAMP_MIN_NS,
+    Advisor,
+    Advisory,
+    AdvisoryFlag,
+    RunState,
+    Status,
+    SteeringSample,
+    WobSample,
+)
 from bha_advisor.twin.assimilation import SurveyAssimilator
 from bha_advisor.twin.calibration import CalibrationState
 from bha_advisor.twin.columns import (
@@ -39,11 +57,14 @@ from bha_advisor.twin.columns import (
     ADVISORY_STRINGS,
     ADVISORY_UINT8,
     ADVISORY_UINT32,
+    KIND_STEERING,
+    KIND_WOB,
     AdvisoryColumns,
     InputColumns,
 )
 from bha_advisor.twin.publish import ChangeGate
 from bha_advisor.twin.settings import AdvisorSettings
+from bha_advisor.units import DEG_PER_RAD, DLS_COURSE_30M_M, NS_PER_S, dls_deg_per_30m_to_curvature
 
 NAN = math.nan
 
@@ -229,6 +250,300 @@ def _reference_row(advisor: Advisor, inputs: InputColumns, i: int) -> Advisory:
     return advisor.on_survey(s)
 
 
+# -- clean runs ---------------------------------------------------------------------------------
+
+_MIN_WINDOW = 256  # rows a clean-run attempt looks at first; doubled after each full run
+_MAX_WINDOW = 1 << 20
+_EXACT_NS = 2**53  # |stamp difference| up to which float64(ns) / 1e9 is the exact ages' division
+_TO30 = DEG_PER_RAD * DLS_COURSE_30M_M
+_ERROR = int(AdvisoryFlag.NO_PREDICTION | AdvisoryFlag.WOB_AT_OR_BELOW_G1 | AdvisoryFlag.BUCKLING)
+_STEER_MISSING = "steering never received, 0 N assumed"
+
+
+def _screen(inputs: InputColumns) -> npt.NDArray[np.bool_]:
+    """Rows that are never part of a clean run, whatever the state: surveys, bad values, bad stamps."""
+    k, t, v0, v1 = inputs.kind, inputs.stamp_ns, inputs.value0, inputs.value1
+    wob = k == KIND_WOB
+    steer = k == KIND_STEERING
+    with np.errstate(invalid="ignore"):
+        bad_w = ~np.isfinite(v0) | (v0 < 0.0) | np.isinf(v1) | (np.isfinite(v1) & (v1 < 0.0))
+        bad_s = ~np.isfinite(v0) | np.isinf(v1)
+    bad: npt.NDArray[np.bool_] = ~(wob | steer) | (wob & bad_w) | (steer & bad_s)
+    bad |= (t < STAMP_MIN_NS) | (t > STAMP_MAX_NS)
+    if inputs.stamp_problems:
+        bad[np.fromiter(inputs.stamp_problems, np.int64, len(inputs.stamp_problems))] = True
+    return bad
+
+
+def _ffill(mask: npt.NDArray[np.bool_]) -> npt.NDArray[np.intp]:
+    """For each row, the index of the last row at or before it where ``mask`` holds (-1: none)."""
+    idx = np.where(mask, np.arange(mask.shape[0]), -1)
+    out: npt.NDArray[np.intp] = np.maximum.accumulate(idx) if idx.size else idx
+    return out
+
+
+def _ages(now: npt.NDArray[np.int64], stamp: npt.NDArray[np.int64]) -> tuple[np.ndarray, np.ndarray]:
+    """(now - stamp) / NS_PER_S as the advisor divides (ints), and the rows where float64 is exact."""
+    d = now - stamp
+    return d.astype(np.float64) / NS_PER_S, np.abs(d) <= _EXACT_NS
+
+
+def _where(cond: np.ndarray, a: Any, b: Any) -> np.ndarray:
+    out: np.ndarray = np.where(cond, a, b)
+    return out
+
+
+def _clean_run(advisor: Advisor, model: StationaryModel, settings: AdvisorSettings, inputs: InputColumns,
+               lo: int, hi: int) -> tuple[int, AdvisoryColumns | None, Advisory | None]:
+    """The longest clean run from row ``lo`` (rows before ``hi`` are screened clean), evaluated.
+
+    Returns (rows taken, the published advisories among them, the advisory of the run's last
+    row); (0, None, None) when row ``lo`` is not clean in the advisor's state.
+    """
+    rs = advisor.run_state()
+    if (rs.online or rs.wall_clock or rs.rejected or rs.wob is None or rs.survey is None
+            or rs.now_ns is None or max(rs.rates_hz) > settings.max_input_rate_hz):
+        return 0, None, None
+    kind = inputs.kind[lo:hi]
+    t = inputs.stamp_ns[lo:hi]
+    n = hi - lo
+    is_w = kind == KIND_WOB
+    is_s = ~is_w
+    rows_w = np.flatnonzero(is_w)
+    rows_s = np.flatnonzero(is_s)
+    # "now" before and after each row; the stamp lead
+    run_max = np.maximum.accumulate(t)
+    prev_now = np.empty(n, np.int64)
+    prev_now[0] = rs.now_ns
+    np.maximum(run_max[:-1], rs.now_ns, out=prev_now[1:])
+    now = np.maximum(prev_now, t)
+    cut = (t - prev_now) > int(settings.max_stamp_lead_s * NS_PER_S)
+    # each input's order and rate (its accepted stamps are in order, so the rate is 0 unless
+    # RATE_MIN_INTERVALS + 1 of them lie within RATE_WINDOW_NS)
+    for rows, prev, tracked in ((rows_w, rs.wob, rs.rate_stamps[0]),
+                                (rows_s, rs.steering, rs.rate_stamps[1])):
+        if rows.size == 0:
+            continue
+        mine = t[rows]
+        before = np.array(([prev.stamp_ns] if prev is not None else []), np.int64)
+        seq = np.concatenate([before, mine])
+        if seq.size > 1:
+            older = seq[1:] < seq[:-1]
+            cut[rows[older[older.size - rows.size:]]] = True
+        hist = np.concatenate([np.array(tracked, np.int64), mine])
+        pos = len(tracked) + np.arange(rows.size)
+        ok = pos >= RATE_MIN_INTERVALS
+        lag = np.where(ok, pos - RATE_MIN_INTERVALS, 0)
+        cut[rows[ok & (hist[pos] - hist[lag] <= RATE_WINDOW_NS)]] = True
+    # the samples in force at each row
+    iw = _ffill(is_w)
+    i_s = _ffill(is_s)
+    w_stamp = _where(iw >= 0, t[iw], rs.wob.stamp_ns)
+    have_s = i_s >= 0
+    s_present = have_s | (rs.steering is not None)
+    s_stamp = _where(have_s, t[i_s], rs.steering.stamp_ns if rs.steering is not None else 0)
+    survey = rs.survey
+    # resynchronisation notes while recent (by the input's own stamps): not a clean row
+    for j, stamp in ((0, w_stamp), (1, s_stamp), (2, None)):
+        note, at_ns = rs.resync[j]
+        if not note:
+            continue
+        limit = (settings.wob_stale_s, settings.force_stale_s, settings.survey_stale_s)[j]
+        if stamp is None:
+            if survey.stamp_ns - at_ns <= limit * NS_PER_S:
+                return 0, None, None
+            continue
+        floor_ns = math.floor(limit * NS_PER_S)  # int d <= float L  <=>  d <= floor(L)
+        recent = (stamp - at_ns) <= floor_ns
+        cut |= recent & (s_present if j == 1 else True)
+    wob_age, ex_w = _ages(now, w_stamp)
+    force_age, ex_s = _ages(now, s_stamp)
+    survey_age, ex_v = _ages(now, np.full(n, survey.stamp_ns, np.int64))
+    cut |= ~ex_w | (s_present & ~ex_s) | ~ex_v
+    m = int(np.argmax(cut)) if cut.any() else n
+    if m == 0:
+        return 0, None, None
+    if m < n:
+        sl = slice(0, m)
+        t, now, is_w, is_s = t[sl], now[sl], is_w[sl], is_s[sl]
+        iw, i_s, have_s, s_present = iw[sl], i_s[sl], have_s[sl], s_present[sl]
+        w_stamp, s_stamp = w_stamp[sl], s_stamp[sl]
+        wob_age, force_age, survey_age = wob_age[sl], force_age[sl], survey_age[sl]
+        rows_w, rows_s = rows_w[rows_w < m], rows_s[rows_s < m]
+    v0 = inputs.value0[lo:lo + m]
+    v1 = inputs.value1[lo:lo + m]
+    wob_n = _where(iw >= 0, v0[iw], rs.wob.wob_n)
+    bit_depth = _where(iw >= 0, v1[iw], rs.wob.bit_depth_m)
+    st0 = rs.steering
+    force = _where(have_s, v0[i_s], st0.force_n if st0 is not None else 0.0)
+    toolface = _where(have_s, v1[i_s], st0.toolface_rad if st0 is not None else NAN)
+    planar = np.isnan(toolface)
+    force_b = _where(planar, force, force * np.cos(toolface))
+    force_age = _where(s_present, force_age, NAN)
+    # the prediction (and the chord inclination projected to the bit)
+    theta = np.full(m, survey.inclination_rad)
+    p = predict_arrays(model, wob_n, force_b, theta)
+    if settings.project_survey_to_bit:
+        dist = _where(np.isfinite(bit_depth) & (bit_depth >= survey.md_m), bit_depth - survey.md_m,
+                      settings.sensor_to_bit_m)
+        th = survey.inclination_rad + p.curvature_per_m * (dist - 0.5 * model.length_m)
+        th = _where(0.0 > th, 0.0, th)  # min(max(th, 0), pi) as Python evaluates it
+        theta = _where(math.pi < th, math.pi, th)
+        p = predict_arrays(model, wob_n, force_b, theta)
+    # the planar steering advice (StationaryModel.steer_from)
+    target = float(settings.target_build_rate_deg_per_30m)
+    k_f = p.curvature_per_newton_force
+    k_w = p.curvature_per_m - k_f * p.phi * model.w_ell_n
+    fmax = model.force_max_n
+    lo_a = (k_w - k_f * fmax) * _TO30
+    hi_a = (k_w + k_f * fmax) * _TO30
+    swap = hi_a < lo_a
+    lo30 = _where(swap, hi_a, lo_a)
+    hi30 = _where(swap, lo_a, hi_a)
+    k_target = dls_deg_per_30m_to_curvature(target)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        raw = _where(k_f == 0.0, _where(k_target == k_w, 0.0, np.copysign(math.inf, k_target - k_w)),
+                     (k_target - k_w) / k_f)
+    adv_force = _where(-fmax > raw, -fmax, raw)
+    adv_force = _where(fmax < adv_force, fmax, adv_force)
+    clamped = adv_force != raw
+    # flags, status and reasons
+    stale_w = wob_age > settings.wob_stale_s
+    stale_s = s_present & (force_age > settings.force_stale_s)
+    stale_v = survey_age > settings.survey_stale_s
+    flags = p.flags | _where(clamped, int(AdvisoryFlag.TARGET_UNREACHABLE), 0)
+    flags |= _where(~s_present, int(AdvisoryFlag.INPUT_MISSING), 0)
+    flags |= _where(stale_w | stale_s | stale_v, int(AdvisoryFlag.INPUT_STALE), 0)
+    status = _where((flags & _ERROR) != 0, int(Status.ERROR),
+                    _where(flags != 0, int(Status.WARN), int(Status.OK)))
+    static = static_reasons(model)
+    reasons_of: dict[tuple[str, ...], int] = {static: 0}
+    table: list[tuple[str, ...]] = [static]
+    rid = np.zeros(m, np.int64)
+    special = np.flatnonzero(~s_present | stale_w | stale_s | stale_v | p.dynamic | clamped)
+    if special.size:
+        sp = special.tolist()
+        cols_l = {name: arr[special].tolist() for name, arr in (
+            ("sp", s_present), ("sw", stale_w), ("ss", stale_s), ("sv", stale_v), ("dyn", p.dynamic),
+            ("cl", clamped), ("wa", wob_age), ("fa", force_age), ("va", survey_age), ("wob", wob_n),
+            ("fb", force_b), ("th", theta), ("lo", lo30), ("hi", hi30))}
+        for k, r in enumerate(sp):
+            parts: list[str] = []
+            if cols_l["sw"][k]:
+                parts.append(f"wob stale: stamp {cols_l['wa'][k]:.3f} s older than the newest input "
+                             f"(limit {settings.wob_stale_s:g} s)")
+            if not cols_l["sp"][k]:
+                parts.append(_STEER_MISSING)
+            elif cols_l["ss"][k]:
+                parts.append(f"steering stale: stamp {cols_l['fa'][k]:.3f} s older than the newest input "
+                             f"(limit {settings.force_stale_s:g} s)")
+            if cols_l["sv"][k]:
+                parts.append(f"survey stale: stamp {cols_l['va'][k]:.3f} s older than the newest input "
+                             f"(limit {settings.survey_stale_s:g} s)")
+            if cols_l["dyn"][k]:
+                parts.extend(model.predict(cols_l["wob"][k], cols_l["fb"][k], cols_l["th"][k]).reasons)
+            else:
+                parts.extend(static)
+            if cols_l["cl"][k]:
+                parts.append(f"target_dls_deg_per_30m={target:.4g} outside achievable "
+                             f"[{cols_l['lo'][k]:.4g}, {cols_l['hi'][k]:.4g}] at +/-{fmax:.6g} N: "
+                             "force clamped")
+            key = tuple(parts)
+            got = reasons_of.get(key)
+            if got is None:
+                got = reasons_of[key] = len(table)
+                table.append(key)
+            rid[r] = got
+    # publish on change: against the previous row, the first against the advisor's last
+    changed = np.empty(m, np.bool_)
+    changed[1:] = ((flags[1:] != flags[:-1]) | (rid[1:] != rid[:-1]) | (wob_n[1:] != wob_n[:-1])
+                   | (s_present[1:] != s_present[:-1]) | (s_present[1:] & (force[1:] != force[:-1]))
+                   | (p.phi[1:] != p.phi[:-1]) | (theta[1:] != theta[:-1]))
+    changed[0] = not _same_as_last(advisor.last, rs, int(flags[0]), table[int(rid[0])], float(wob_n[0]),
+                                   bool(s_present[0]), float(force[0]), float(p.phi[0]), float(theta[0]),
+                                   target)
+    # the state after the run, and its advisory (the gate's memory), checked against the arrays
+    last_w = inputs.sample(lo + int(rows_w[-1])) if rows_w.size else None
+    last_s = inputs.sample(lo + int(rows_s[-1])) if rows_s.size else None
+    assert last_w is None or isinstance(last_w, WobSample)
+    assert last_s is None or isinstance(last_s, SteeringSample)
+    last = advisor.fast_forward(last_w, last_s, (t[is_w].tolist(), t[is_s].tolist()), int(now[-1]))
+    if (int(last.flags) != int(flags[-1]) or last.reasons != table[int(rid[-1])] or last.prediction is None
+            or last.prediction.curvature_per_m != float(p.curvature_per_m[-1])
+            or last.stamp_ns != int(now[-1])):
+        raise AssertionError(f"batch advisor: clean run at row {lo + m - 1} differs from the reference "
+                             f"({last.reasons} / {table[int(rid[-1])]})")
+    pub = np.flatnonzero(changed)
+    nan = np.full(pub.size, NAN)
+    numbers: dict[str, np.ndarray] = {name: nan for name in ADVISORY_FLOAT}
+    numbers.update({
+        "curvature_per_m": p.curvature_per_m[pub], "build_rate_deg_per_30m": p.build_rate_deg_per_30m[pub],
+        "build_rate_deg_per_100ft": p.build_rate_deg_per_100ft[pub],
+        "dls_deg_per_30m": p.dls_deg_per_30m[pub],
+        "dls_deg_per_100ft": p.dls_deg_per_100ft[pub], "bit_tilt_rad": p.bit_tilt_rad[pub],
+        "penetration_inclination_rad": p.penetration_inclination_rad[pub], "overgauge": p.overgauge[pub],
+        "chord_inclination_rad": theta[pub], "target_build_rate_deg_per_30m": np.full(pub.size, target),
+        "recommended_force_n": adv_force[pub], "achievable_min_deg_per_30m": lo30[pub],
+        "achievable_max_deg_per_30m": hi30[pub], "actuator_force_max_n": np.full(pub.size, fmax),
+        "measured_build_rate_deg_per_30m": np.full(pub.size, rs.measured_build_rate_deg_per_30m),
+        "predicted_build_rate_at_survey_deg_per_30m":
+            np.full(pub.size, rs.predicted_build_rate_at_survey_deg_per_30m),
+        "wob_n": wob_n[pub], "wob_age_s": wob_age[pub],
+        "force_n": _where(s_present[pub], force[pub], NAN), "force_age_s": force_age[pub],
+        "survey_md_m": np.full(pub.size, survey.md_m), "survey_inclination_rad": np.full(pub.size,
+                                                                                        survey.inclination_rad),
+        "survey_azimuth_rad": np.full(pub.size, survey.azimuth_rad), "survey_age_s": survey_age[pub],
+        "physics_build_rate_deg_per_30m": p.build_rate_deg_per_30m[pub], "bit_depth_m": bit_depth[pub],
+    })
+    numbers["status"] = status[pub].astype(np.uint8)
+    numbers["region"] = p.region[pub].astype(np.uint8)
+    numbers["validity_mask"] = flags[pub].astype(np.uint32)
+    zeros32 = np.zeros(pub.size, np.uint32)
+    numbers["calibration_updates"] = zeros32
+    numbers["calibration_outliers"] = zeros32
+    numbers["recommended_force_clamped"] = clamped[pub]
+    numbers["recommended_3d_clamped"] = np.zeros(pub.size, np.bool_)
+    numbers["wob_stamp"] = w_stamp[pub]
+    numbers["force_stamp"] = s_stamp[pub]
+    numbers["survey_stamp"] = np.full(pub.size, survey.stamp_ns, np.int64)
+    k = pub.size
+    strings: dict[str, list[str]] = {"formulation": [model.formulation] * k,
+                                     "upper_condition": [model.upper] * k,
+               "tendency": tendency_arrays(p.build_rate_deg_per_30m[pub], model.hold_band_deg_per_30m),
+               "calibration_mode": ["off"] * k}
+    reasons = [table[r] for r in rid[pub].tolist()]
+    return m, AdvisoryColumns(now[pub], numbers, strings, reasons), last
+
+
+def _same_as_last(last: Advisory | None, rs: RunState, flags: int, reasons: tuple[str, ...], wob_n: float,
+                  steering: bool, force_n: float, phi: float, theta: float, target: float) -> bool:
+    """Whether a clean run's first advisory has the content of the advisor's last one.
+
+    Within a clean run (calibration off) an advisory's content is fixed by its flags, reasons,
+    WOB, steering force, dimensionless force (the prediction is a function of WOB, force and
+    chord inclination) and chord inclination, the survey and the measured rate being the
+    state's; the comparisons are the ones ``content_key`` makes (``is`` then ``==``).
+    """
+    if last is None or last.twin is not None or last.prediction is None or last.inputs.wob is None:
+        return False
+    i = last.inputs
+    s = rs.survey
+    if i.survey is None or s is None or i.wob is None:
+        return False
+
+    def same(a: float, b: float) -> bool:
+        return a is b or a == b
+
+    return (int(last.flags) == flags and last.reasons == reasons and same(i.wob.wob_n, wob_n)
+            and (i.steering is not None) == steering
+            and (i.steering is None or same(i.steering.force_n, force_n))
+            and same(last.prediction.dimensionless.phi, phi) and same(last.chord_inclination_rad, theta)
+            and (i.survey.md_m, i.survey.inclination_rad, i.survey.azimuth_rad) == (s.md_m, s.inclination_rad,
+                                                                                    s.azimuth_rad)
+            and same(last.measured_build_rate_deg_per_30m, rs.measured_build_rate_deg_per_30m)
+            and same(last.target_build_rate_deg_per_30m, target))
+
+
 # -- the batch advisor --------------------------------------------------------------------------
 
 def advise_batch(model: StationaryModel, settings: AdvisorSettings, inputs: InputColumns,
@@ -241,12 +556,49 @@ def advise_batch(model: StationaryModel, settings: AdvisorSettings, inputs: Inpu
     """
     advisor = Advisor(model, settings, calibration)
     gate = ChangeGate()
-    kinds = inputs.kind.tolist()
+    n = len(inputs)
+    bad = _screen(inputs)
+    bad_rows = np.flatnonzero(bad)
+    blocks: list[AdvisoryColumns] = []
+    preds: list[np.ndarray] = []
     block = _Block()
-    for i in range(len(kinds)):
+    clean = 0
+    window = _MIN_WINDOW
+    wait = 0  # reference rows to go before the next clean-run attempt (after a failed one)
+    backoff = 1
+    fast = not advisor.twin.config.online
+    i = 0
+    while i < n:
+        if fast and wait == 0 and not bad[i]:
+            nxt = int(bad_rows[np.searchsorted(bad_rows, i)]) if bad_rows.size and bad_rows[-1] > i else n
+            hi = min(nxt, i + window)
+            m, cols, last = _clean_run(advisor, model, settings, inputs, i, hi)
+            if m:
+                if len(block):
+                    c, hp = block.columns()
+                    blocks.append(c)
+                    preds.append(hp)
+                    block = _Block()
+                assert cols is not None and last is not None
+                blocks.append(cols)
+                preds.append(np.ones(len(cols), np.bool_))
+                gate.remember(last)
+                clean += m
+                i += m
+                window = min(window * 2, _MAX_WINDOW) if i == hi else _MIN_WINDOW
+                backoff = 1
+                continue
+            wait = backoff
+            backoff = min(backoff * 2, 64)
         adv = _reference_row(advisor, inputs, i)
         if gate.changed(adv):
             block.add(adv)
-    cols, has_pred = block.columns()
-    return BatchResult(cols, has_pred, advisor.twin, advisor.counters, advisor.resyncs,
-                       rows_reference=len(kinds))
+        i += 1
+        if wait:
+            wait -= 1
+    if len(block) or not blocks:
+        c, hp = block.columns()
+        blocks.append(c)
+        preds.append(hp)
+    return BatchResult(concat_columns(blocks), np.concatenate(preds), advisor.twin, advisor.counters,
+                       advisor.resyncs, rows_clean=clean, rows_reference=n - clean)

@@ -24,3 +24,8 @@ class ChangeGate:
             return False
         self._last_key = key
         return True
+
+    def remember(self, advisory: Advisory) -> None:
+        """Take ``advisory`` as the last one that passed (the batch advisor, after a run it
+        decided itself: the run's last advisory equals, or is, the last published)."""
+        self._last_key = advisory.content_key()
