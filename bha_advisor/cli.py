@@ -380,7 +380,7 @@ def _add_engine(p: argparse.ArgumentParser) -> None:
     p.add_argument("--engine", choices=("batch", "message"), default=None,
                    help="batch: the bag as columns through the batch advisor; message: every sample "
                         "through the per-message advisor, as the node. The same outputs byte for byte; "
-                        "--rerun always uses the message engine (default: message)")
+                        "--rerun always uses the message engine (default: batch)")
 
 
 def _replay_fleet(args: argparse.Namespace) -> int:

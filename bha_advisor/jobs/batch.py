@@ -25,8 +25,10 @@ from bha_advisor.io.messages import ADVISORY_TYPE, header_dict, time_dict
 from bha_advisor.jobs.replay import (
     _FLAG_BITS,
     ADVISORY_TOPIC,
+    PROGRESS_MIN_MESSAGES,
     IntervalScore,
     ReplayResult,
+    _Progress,
     _read_report,
     _setup,
     finish,
@@ -172,10 +174,9 @@ def replay_batch_into(
 ) -> ReplayResult:
     """The batch replay, writing into ``out_dir`` (the staging folder of ``jobs.replay.replay``).
 
-    ``progress`` is accepted for the signature of the message engine; the batch engine shows
-    none (it runs in blocks).
+    ``progress``: a progress bar of the rows advised, as the message engine's (None: on a
+    terminal, for long bags).
     """
-    del progress
     setup = _setup(bag, out_dir, params, calibration_state, stream)
     report = BagReadReport(str(bag))
     t = time.perf_counter()
@@ -183,7 +184,11 @@ def replay_batch_into(
     stage = {"read_s": time.perf_counter() - t}
     result = _read_report(bag, report, Counter(counts), len(inputs), stream)
     t = time.perf_counter()
-    br = advise_batch(setup.model, setup.settings, inputs, setup.start)
+    n = len(inputs)
+    show = (n >= PROGRESS_MIN_MESSAGES and stream.isatty()) if progress is None else progress
+    bar = _Progress(n, stream, show) if show else None
+    br = advise_batch(setup.model, setup.settings, inputs, setup.start,
+                      on_progress=bar.update if bar is not None else None)
     stage["advise_s"] = time.perf_counter() - t
     t = time.perf_counter()
     write_advisories(setup.out / advisories_name, br.advisories)

@@ -55,7 +55,7 @@ INPUT_TYPES: dict[str, Callable[[Any], WobSample | SteeringSample | SurveySample
 SECTION_FORCE_N = 100.0  # N: |mean force| below this is the "neutral" steering section
 PROGRESS_MIN_MESSAGES = 20000  # show a progress bar for bags at least this long
 ENGINES = ("batch", "message")  # bha_advisor.jobs.batch (columns) or the per-message Advisor
-DEFAULT_ENGINE = "message"
+DEFAULT_ENGINE = "batch"
 _FLAG_BITS = tuple((f.name, int(f)) for f in AdvisoryFlag if f.value and f.name)  # in enum order
 
 

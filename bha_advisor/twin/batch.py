@@ -23,7 +23,7 @@ gate's memory after the run). Pure: numpy, the model and the twin; no file forma
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -252,6 +252,7 @@ def _reference_row(advisor: Advisor, inputs: InputColumns, i: int) -> Advisory:
 
 # -- clean runs ---------------------------------------------------------------------------------
 
+PROGRESS_ROWS = 1000  # reference rows between two progress calls
 _MIN_WINDOW = 256  # rows a clean-run attempt looks at first; doubled after each full run
 _MAX_WINDOW = 1 << 20
 _EXACT_NS = 2**53  # |stamp difference| up to which float64(ns) / 1e9 is the exact ages' division
@@ -547,12 +548,14 @@ def _same_as_last(last: Advisory | None, rs: RunState, flags: int, reasons: tupl
 # -- the batch advisor --------------------------------------------------------------------------
 
 def advise_batch(model: StationaryModel, settings: AdvisorSettings, inputs: InputColumns,
-                 calibration: CalibrationState | None = None) -> BatchResult:
+                 calibration: CalibrationState | None = None,
+                 on_progress: Callable[[int], None] | None = None) -> BatchResult:
     """The advisories the per-message advisor would publish for ``inputs``, as columns.
 
     Equal, advisory for advisory and bit for bit, to feeding ``inputs.samples()`` one by one
     through ``Advisor(model, settings, calibration)`` and keeping those a fresh
-    :class:`ChangeGate` passes.
+    :class:`ChangeGate` passes. ``on_progress`` is called with the rows done so far (after
+    each clean run and every :data:`PROGRESS_ROWS` reference rows, and at the end).
     """
     advisor = Advisor(model, settings, calibration)
     gate = ChangeGate()
@@ -587,6 +590,8 @@ def advise_batch(model: StationaryModel, settings: AdvisorSettings, inputs: Inpu
                 i += m
                 window = min(window * 2, _MAX_WINDOW) if i == hi else _MIN_WINDOW
                 backoff = 1
+                if on_progress is not None:
+                    on_progress(i)
                 continue
             wait = backoff
             backoff = min(backoff * 2, 64)
@@ -596,6 +601,10 @@ def advise_batch(model: StationaryModel, settings: AdvisorSettings, inputs: Inpu
         i += 1
         if wait:
             wait -= 1
+        if on_progress is not None and i % PROGRESS_ROWS == 0:
+            on_progress(i)
+    if on_progress is not None:
+        on_progress(n)
     if len(block) or not blocks:
         c, hp = block.columns()
         blocks.append(c)
