@@ -409,3 +409,93 @@ def test_replayed_advisories_encode_in_bulk_as_the_bag_holds_them(tmp_path: Path
         dicts.append(d)
     assert len({tuple(d["reasons"]) for d in dicts}) > 1
     assert encode_advisories(_columns_of(dicts)) == [m.data for m in msgs]
+
+
+# -- the bulk MCAP writer --------------------------------------------------------------------
+
+_op = st.one_of(
+    st.tuples(st.just("one"), st.sampled_from(["/a", "/b", "/c"]), st.binary(max_size=90),
+              st.integers(0, 2**40)),
+    st.tuples(st.just("many"), st.sampled_from(["/a", "/b", "/c"]),
+              st.lists(st.tuples(st.binary(max_size=90), st.integers(0, 2**40)), max_size=40),
+              st.booleans()),
+    st.tuples(st.just("flush")))
+_TYPES = {"/a": WOB_TYPE, "/b": SURVEY_TYPE, "/c": WOB_TYPE}
+
+
+def _run_ops(path: Path, ops: list[tuple[Any, ...]], chunk_bytes: int, compression: str, bulk: bool,
+             many: bool) -> None:
+    """Write ``ops`` into a bag; ``many``: batches through write_raw_many, else message by message."""
+    with BagWriter(path, chunk_bytes=chunk_bytes, compression=compression, bulk=bulk) as w:
+        for op in ops:
+            if op[0] == "one":
+                w.write_raw(op[1], _TYPES[op[1]], op[2], op[3])
+            elif op[0] == "flush":
+                w.flush_chunk()
+            elif many:
+                datas = [d for d, _ in op[2]]
+                logs = [t for _, t in op[2]]
+                w.write_raw_many(op[1], _TYPES[op[1]], datas, np.array(logs, np.int64) if op[3] else logs,
+                                 [t + 7 for t in logs])
+            else:
+                for d, t in op[2]:
+                    w.write_raw(op[1], _TYPES[op[1]], d, t, t + 7)
+
+
+@SETTINGS
+@given(ops=st.lists(_op, max_size=12), chunk_bytes=st.sampled_from([1, 50, 400, 3000, 1 << 20]),
+       compression=st.sampled_from(["zstd", "lz4", "none"]))
+def test_bulk_written_bags_equal_the_mcap_writers_byte_for_byte(
+        tmp_path_factory: pytest.TempPathFactory, ops: list[tuple[Any, ...]], chunk_bytes: int,
+        compression: str) -> None:
+    """write_raw_many through the bulk writer == write_raw of each through the mcap package's Writer."""
+    d = tmp_path_factory.mktemp("wr")
+    _run_ops(d / "ref.mcap", ops, chunk_bytes, compression, bulk=False, many=False)
+    _run_ops(d / "bulk.mcap", ops, chunk_bytes, compression, bulk=True, many=True)
+    _run_ops(d / "bulk1.mcap", ops, chunk_bytes, compression, bulk=True, many=False)
+    _run_ops(d / "many.mcap", ops, chunk_bytes, compression, bulk=False, many=True)
+    ref = (d / "ref.mcap").read_bytes()
+    assert (d / "bulk.mcap").read_bytes() == ref
+    assert (d / "bulk1.mcap").read_bytes() == ref
+    assert (d / "many.mcap").read_bytes() == ref
+
+
+def test_a_bulk_written_advisory_bag_opens_in_rosbags_and_our_reader(tmp_path: Path) -> None:
+    """A replay's advisories, re-encoded and written in bulk: rosbags and read_messages read them."""
+    from rosbags.highlevel import AnyReader
+
+    from bha_advisor.jobs.replay import replay
+
+    replay(BAGS / "synthetic.mcap", tmp_path / "out", {}, progress=False)
+    ref_bag = tmp_path / "out" / "advisories.mcap"
+    msgs = list(read_messages(ref_bag))
+    assert len(msgs) > 1000
+    out = tmp_path / "bulk.mcap"
+    with BagWriter(out, bulk=True) as w:
+        w.write_raw_many("/advisory", ADVISORY_TYPE, [m.data for m in msgs],
+                         np.array([m.log_time_ns for m in msgs], np.int64))
+    assert out.read_bytes() == ref_bag.read_bytes()  # the replay's own writer: the same file
+    rep = BagReadReport(str(out))
+    again = list(read_messages(out, rep))
+    assert rep.complete and [(m.topic, m.log_time_ns, m.publish_time_ns, m.data) for m in again] == \
+        [(m.topic, m.log_time_ns, m.publish_time_ns, m.data) for m in msgs]
+    with AnyReader([out]) as reader:
+        got = []
+        for conn, t, raw in reader.messages():
+            got.append((conn.topic, t, reader.deserialize(raw, conn.msgtype).header.stamp.sec))
+    assert len(got) == len(msgs) and got[0][0] == "/advisory"
+    assert [t for _, t, _ in got] == [m.log_time_ns for m in msgs]
+
+
+def test_write_raw_many_refuses_mismatched_lengths(tmp_path: Path) -> None:
+    with BagWriter(tmp_path / "x.mcap", bulk=True) as w, pytest.raises(BagError, match="3 messages, 2 log"):
+        w.write_raw_many("/a", WOB_TYPE, [b"a", b"b", b"c"], [1, 2])
+
+
+@pytest.mark.parametrize("bulk", [False, True])
+def test_a_negative_log_time_is_mcaps_own_error_in_both_writers(tmp_path: Path, bulk: bool) -> None:
+    import struct
+
+    with pytest.raises(struct.error), BagWriter(tmp_path / "x.mcap", bulk=bulk) as w:
+        w.write_raw_many("/a", WOB_TYPE, [b"a", b"b"], [5, -1])
+    assert not (tmp_path / "x.mcap").exists()  # the writer was aborted: nothing half-written

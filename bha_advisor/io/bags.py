@@ -16,10 +16,10 @@ from __future__ import annotations
 import os
 import re
 import sys
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import IO, Any, cast
+from typing import IO, TYPE_CHECKING, Any, cast
 
 from mcap.reader import SeekingReader
 from mcap.records import Channel, Chunk, Message, Schema
@@ -32,6 +32,9 @@ from bha_advisor.errors import BhaAdvisorError
 from bha_advisor.io.atomic import AtomicFile, OutputError, refuse_same_file
 from bha_advisor.io.cdr import compile_encoder
 from bha_advisor.io.msgdef import base_type, is_primitive, parse_msg
+
+if TYPE_CHECKING:
+    from bha_advisor.io.bulk import McapBulkWriter
 
 PROFILE = "ros2"
 MESSAGE_ENCODING = "cdr"
@@ -177,11 +180,14 @@ class BagWriter:
         chunk_bytes: Message bytes per chunk before it is written out.
         compression: "zstd", "lz4" or "none".
         inputs: Files this bag is made from; writing onto one of them is refused.
+        bulk: Write through :class:`bha_advisor.io.bulk.McapBulkWriter` (the same file,
+            byte for byte, as the mcap package's Writer), whose :meth:`write_raw_many` lays
+            out many messages at once; without it, :meth:`write_raw_many` writes them one by one.
     """
 
     def __init__(self, path: str | Path, *, chunk_bytes: int = DEFAULT_CHUNK_BYTES,
                  compression: str = "zstd", overwrite: bool = True,
-                 inputs: tuple[str | Path, ...] = ()) -> None:
+                 inputs: tuple[str | Path, ...] = (), bulk: bool = False) -> None:
         self.path = Path(path)
         if self.path.exists() and not overwrite:
             raise BagError(f"{self.path} exists already, not overwriting.")
@@ -197,7 +203,13 @@ class BagWriter:
         self.partial = self._file.partial
         self._fh = cast(IO[bytes], self._file.file)
         self._chunk_bytes = chunk_bytes
-        self._w = McapWriter(self._fh, chunk_size=chunk_bytes, compression=comp[compression])
+        self._w: McapWriter | McapBulkWriter
+        if bulk:
+            from bha_advisor.io.bulk import McapBulkWriter  # bulk imports this module
+
+            self._w = McapBulkWriter(self._fh, chunk_bytes, compression)
+        else:
+            self._w = McapWriter(self._fh, chunk_size=chunk_bytes, compression=comp[compression])
         self._w.start(profile=PROFILE, library=LIBRARY)
         self._schemas: dict[str, int] = {}
         self._channels: dict[tuple[str, str], int] = {}
@@ -233,6 +245,35 @@ class BagWriter:
                             sequence=self._seq[cid])
         self.count += 1
 
+    def write_raw_many(self, topic: str, type_name: str, datas: Sequence[bytes],
+                       log_times_ns: Sequence[int] | Any, publish_times_ns: Sequence[int] | Any | None = None,
+                       schema: str | None = None) -> None:
+        """Write many messages of one topic, in order: the bag is the one :meth:`write_raw` of
+        each would write (the same records, sequence numbers and chunks).
+
+        ``log_times_ns`` and ``publish_times_ns`` (default: the log times) are sequences or
+        integer numpy arrays of the same length as ``datas``. Laid out in bulk when the
+        writer was opened with ``bulk=True``.
+        """
+        n = len(datas)
+        logs = log_times_ns
+        pubs = log_times_ns if publish_times_ns is None else publish_times_ns
+        if len(logs) != n or len(pubs) != n:
+            raise BagError(f"write_raw_many: {n} messages, {len(logs)} log times, {len(pubs)} publish times")
+        if n == 0:
+            return
+        cid = self._channel(topic, type_name, schema)
+        first = self._seq[cid] + 1
+        if not isinstance(self._w, McapWriter):
+            self._seq[cid] += n
+            self._w.add_messages(cid, logs, datas, pubs, range(first, first + n))
+        else:
+            for d, t, p in zip(datas, logs, pubs, strict=True):
+                self._seq[cid] += 1
+                self._w.add_message(cid, log_time=int(t), data=d, publish_time=int(p),
+                                    sequence=self._seq[cid])
+        self.count += n
+
     def write(self, topic: str, type_name: str, message: Any, log_time_ns: int) -> None:
         """Encode and write one message (a dict or an object with the fields)."""
         self.write_raw(topic, type_name, encode(type_name, message), log_time_ns)
@@ -244,14 +285,14 @@ class BagWriter:
         the chunk in progress and flushes the stream.
         """
         if not self._closed:
-            self._w.flush()  # type: ignore[no-untyped-call]
+            self._w.flush()  # type: ignore[no-untyped-call, unused-ignore]
 
     def close(self) -> None:
         """Finish the bag and rename it onto :attr:`path`."""
         if not self._closed:
             self._closed = True
             try:
-                self._w.finish()  # type: ignore[no-untyped-call]
+                self._w.finish()  # type: ignore[no-untyped-call, unused-ignore]
             except BaseException:
                 self._file.discard()
                 raise

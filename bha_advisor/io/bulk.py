@@ -23,13 +23,14 @@ from __future__ import annotations
 import copy
 import dataclasses
 import io
+import itertools
 import math
 import mmap
 import os
 import struct
 import zlib
 from collections import Counter
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -38,7 +39,7 @@ import lz4.frame  # type: ignore[import-untyped]
 import numpy as np
 import numpy.typing as npt
 import zstandard
-from mcap.data_stream import ReadDataStream
+from mcap.data_stream import ReadDataStream, RecordBuilder
 from mcap.opcode import Opcode
 from mcap.records import (
     Attachment,
@@ -46,6 +47,7 @@ from mcap.records import (
     Channel,
     Chunk,
     ChunkIndex,
+    DataEnd,
     Footer,
     Header,
     Message,
@@ -819,3 +821,255 @@ def _encode_group(cols: Any, rows: npt.NDArray[np.intp], leaves: tuple[_Leaf, ..
             block[:, off:off + length] = _string_table(ids[sel], table, length)
         parts.append(block.tobytes())
     return b"".join(parts), pos
+
+
+# -- bulk writing of MCAP ------------------------------------------------------------------
+
+_MSG_RECORD = np.dtype({"names": ["op", "length", "channel", "sequence", "log", "publish"],
+                        "formats": ["u1", "<u8", "<u2", "<u4", "<u8", "<u8"],
+                        "offsets": [0, 1, 9, 11, 15, 23], "itemsize": 31})
+_COMPRESSIONS = ("zstd", "lz4", "none")
+
+
+def _record(r: Any) -> bytes:
+    """One record's bytes by the mcap record class's own writer."""
+    rb = RecordBuilder()
+    r.write(rb)
+    return bytes(rb.end())  # type: ignore[no-untyped-call]
+
+
+class McapBulkWriter:
+    """An MCAP writer with a bulk :meth:`add_messages`, byte-identical to ``mcap.writer.Writer``.
+
+    It writes what ``mcap.writer.Writer(stream, chunk_size, compression)`` writes with its
+    defaults (chunked, message and chunk indexes, schemas and channels repeated in the
+    summary, statistics, summary offsets, chunk and summary CRCs, no data-section CRC) for the
+    same calls: the same chunk boundaries (a chunk is closed when its records exceed
+    ``chunk_size`` bytes), the same compression calls, the same records
+    (``tests/test_bulk_io.py`` compares the files byte for byte). The small records are
+    written by the ``mcap.records`` classes; a run of messages is laid out with numpy
+    (record headers as one structured array, message indexes as one uint64 array).
+    """
+
+    def __init__(self, stream: Any, chunk_size: int, compression: str) -> None:
+        if compression not in _COMPRESSIONS:
+            raise ValueError(f"compression {compression!r}: allowed {', '.join(_COMPRESSIONS)}")
+        self._stream = stream
+        self._chunk_size = chunk_size
+        self._compression = compression
+        self._pos = 0  # bytes written to the stream
+        self._schemas: dict[int, Schema] = {}
+        self._channels: dict[int, Channel] = {}
+        self._chunk_indexes: list[ChunkIndex] = []
+        self._message_count = 0
+        self._chunk_count = 0
+        self._start_time = 0
+        self._end_time = 0
+        self._channel_counts: dict[int, int] = {}
+        self._reset_chunk()
+
+    def _reset_chunk(self) -> None:
+        self._parts: list[bytes] = []
+        self._size = 0
+        self._num = 0
+        self._c_start = 0
+        self._c_end = 0
+        self._index: dict[int, list[tuple[Any, Any]]] = {}  # channel: [(log times, offsets), ...]
+
+    def _write(self, data: bytes) -> None:
+        self._stream.write(data)
+        self._pos += len(data)
+
+    def _add(self, data: bytes) -> None:
+        self._parts.append(data)
+        self._size += len(data)
+
+    def start(self, profile: str = "", library: str = "") -> None:
+        self._write(MCAP_MAGIC)
+        self._write(_record(Header(profile, library)))
+
+    def register_schema(self, name: str, encoding: str, data: bytes) -> int:
+        sid = len(self._schemas) + 1
+        schema = Schema(id=sid, data=data, encoding=encoding, name=name)
+        self._schemas[sid] = schema
+        self._add(_record(schema))
+        self._maybe_finalize()
+        return sid
+
+    def register_channel(self, topic: str, message_encoding: str, schema_id: int,
+                         metadata: dict[str, str] | None = None) -> int:
+        cid = len(self._channels) + 1
+        channel = Channel(id=cid, topic=topic, message_encoding=message_encoding, schema_id=schema_id,
+                          metadata=dict(metadata or {}))
+        self._channels[cid] = channel
+        self._add(_record(channel))
+        self._maybe_finalize()
+        return cid
+
+    def _count(self, channel_id: int, k: int, lo: int, hi: int) -> None:
+        """Statistics and chunk times for ``k`` messages with log times in [lo, hi]."""
+        if self._message_count == 0:
+            self._start_time = lo
+        else:
+            self._start_time = min(self._start_time, lo)
+        self._end_time = max(self._end_time, hi)
+        self._channel_counts[channel_id] = self._channel_counts.get(channel_id, 0) + k
+        self._message_count += k
+        if self._num == 0:
+            self._c_start = lo
+        else:
+            self._c_start = min(self._c_start, lo)
+        self._c_end = max(self._c_end, hi)
+        self._num += k
+
+    def add_message(self, channel_id: int, log_time: int, data: bytes, publish_time: int,
+                    sequence: int = 0) -> None:
+        """One message (as ``mcap.writer.Writer.add_message``)."""
+        record = _MSG_HEADER.pack(Opcode.MESSAGE, _MSG_HEAD + len(data), channel_id, sequence, log_time,
+                                  publish_time)
+        self._index.setdefault(channel_id, []).append(([log_time], [self._size]))
+        self._count(channel_id, 1, log_time, log_time)
+        self._add(record)
+        self._add(bytes(data))
+        self._maybe_finalize()
+
+    def add_messages(self, channel_id: int, log_times: Any, datas: Sequence[bytes], publish_times: Any,
+                     sequences: Any) -> None:
+        """Many messages of one channel, in order: the file equals ``add_message`` of each.
+
+        ``log_times``, ``publish_times`` and ``sequences``: integer sequences or arrays of
+        ``len(datas)``. Values outside the fields' ranges (a negative time) go through
+        :meth:`add_message`, which raises as ``mcap`` does.
+        """
+        n = len(datas)
+        if n == 0:
+            return
+        try:
+            logs = np.asarray(log_times, np.int64)
+            pubs = np.asarray(publish_times, np.int64)
+            seqs = np.asarray(sequences, np.int64)
+            regular = (logs.shape == pubs.shape == seqs.shape == (n,) and 0 <= channel_id < 2**16
+                       and int(logs.min()) >= 0 and int(pubs.min()) >= 0 and int(seqs.min()) >= 0
+                       and int(seqs.max()) < 2**32)
+        except (OverflowError, TypeError, ValueError):
+            regular = False
+        if not regular:  # the per-message path raises (or writes) exactly as mcap's add_message
+            for t, d, p, q in zip(log_times, datas, publish_times, sequences, strict=True):
+                self.add_message(channel_id, int(t), d, int(p), int(q))
+            return
+        lengths = np.fromiter(map(len, datas), np.int64, n)
+        head = np.zeros(n, _MSG_RECORD)
+        head["op"] = Opcode.MESSAGE
+        head["length"] = lengths + _MSG_HEAD
+        head["channel"] = channel_id
+        head["sequence"] = seqs
+        head["log"] = logs
+        head["publish"] = pubs
+        hbytes = head.tobytes()
+        width = _MSG_RECORD.itemsize
+        heads = [hbytes[k:k + width] for k in range(0, n * width, width)]
+        sizes = lengths + width
+        ends = np.cumsum(sizes)  # the chunk size after each message, from the chunk's current size
+        a = 0
+        while a < n:
+            base = self._size - (int(ends[a - 1]) if a else 0)
+            # the first message after which the chunk exceeds chunk_size closes it
+            over = int(np.searchsorted(ends[a:], self._chunk_size - base, side="right")) + a
+            b = min(over, n - 1) + 1  # messages [a, b) go into this chunk
+            starts = ends[a:b] - sizes[a:b] + base
+            self._index.setdefault(channel_id, []).append((logs[a:b], starts))
+            self._count(channel_id, b - a, int(logs[a:b].min()), int(logs[a:b].max()))
+            self._add(b"".join(itertools.chain.from_iterable(zip(heads[a:b], datas[a:b], strict=True))))
+            self._maybe_finalize()
+            a = b
+
+    def _maybe_finalize(self) -> None:
+        if self._size > self._chunk_size:
+            self._finalize()
+
+    def _finalize(self) -> None:
+        if self._num == 0:
+            return
+        self._chunk_count += 1
+        data = b"".join(self._parts)
+        if self._compression == "lz4":
+            compression, packed = "lz4", lz4.frame.compress(data)
+        elif self._compression == "zstd":
+            compression, packed = "zstd", zstandard.compress(data)
+        else:
+            compression, packed = "", data
+        chunk = Chunk(compression=compression, data=packed, message_start_time=self._c_start,
+                      message_end_time=self._c_end, uncompressed_crc=zlib.crc32(data),
+                      uncompressed_size=len(data))
+        chunk_start = self._pos
+        record = _record(chunk)
+        self._write(record)
+        index_start = self._pos
+        offsets: dict[int, int] = {}
+        index_parts: list[bytes] = []
+        length = 0
+        for cid, runs in self._index.items():
+            logs = np.concatenate([np.asarray(t, np.uint64) for t, _ in runs])
+            where = np.concatenate([np.asarray(o, np.uint64) for _, o in runs])
+            pairs = np.empty((logs.shape[0], 2), "<u8")
+            pairs[:, 0] = logs
+            pairs[:, 1] = where
+            body = pairs.tobytes()
+            offsets[cid] = index_start + length
+            part = _INDEX_HEADER.pack(Opcode.MESSAGE_INDEX, 6 + len(body), cid, len(body)) + body
+            index_parts.append(part)
+            length += len(part)
+        self._write(b"".join(index_parts))
+        self._chunk_indexes.append(ChunkIndex(
+            message_start_time=self._c_start, message_end_time=self._c_end, chunk_start_offset=chunk_start,
+            chunk_length=len(record), message_index_offsets=offsets, message_index_length=length,
+            compression=compression, compressed_size=len(packed), uncompressed_size=len(data)))
+        self._reset_chunk()
+
+    def flush(self) -> None:
+        """Finish the chunk in progress and flush the stream (as ``Writer.flush``)."""
+        self._finalize()
+        self._stream.flush()
+
+    def finish(self) -> None:
+        """The last chunk, the data end, the summary and the footer (as ``Writer.finish``)."""
+        self._finalize()
+        self._write(_record(DataEnd(0)))
+        summary_start = self._pos
+        groups: list[tuple[int, list[Any]]] = [
+            (Opcode.SCHEMA, list(self._schemas.values())),
+            (Opcode.CHANNEL, list(self._channels.values())),
+            (Opcode.STATISTICS, [Statistics(
+                attachment_count=0, channel_count=len(self._channels),
+                channel_message_counts=dict(self._channel_counts), chunk_count=self._chunk_count,
+                message_count=self._message_count, message_end_time=self._end_time,
+                message_start_time=self._start_time, metadata_count=0, schema_count=len(self._schemas))]),
+            (Opcode.CHUNK_INDEX, self._chunk_indexes),
+            (Opcode.ATTACHMENT_INDEX, []),
+            (Opcode.METADATA_INDEX, []),
+        ]
+        parts: list[bytes] = []
+        size = 0
+        offsets: list[SummaryOffset] = []
+        for opcode, records in groups:
+            start = size
+            for r in records:
+                b = _record(r)
+                parts.append(b)
+                size += len(b)
+            offsets.append(SummaryOffset(group_opcode=opcode, group_start=summary_start + start,
+                                         group_length=size - start))
+        summary_offset_start = summary_start + size
+        parts += [_record(o) for o in offsets]
+        summary = b"".join(parts)
+        crc = zlib.crc32(summary)
+        crc = zlib.crc32(struct.pack("<BQQQ", Opcode.FOOTER, 8 + 8 + 4,
+                                     0 if not summary else summary_start, summary_offset_start), crc)
+        self._write(summary)
+        self._write(_record(Footer(summary_start=0 if not summary else summary_start,
+                                   summary_offset_start=summary_offset_start, summary_crc=crc)))
+        self._write(MCAP_MAGIC)
+
+
+_MSG_HEADER = struct.Struct("<BQHIQQ")
+_INDEX_HEADER = struct.Struct("<BQHI")
