@@ -57,6 +57,7 @@ bench: $(STAMP)
 	$(PY) bench/wits_throughput.py
 	$(PY) bench/fleet_throughput.py
 	$(PY) bench/import_throughput.py
+	$(PY) bench/bulk_io.py
 	$(PY) bench/twin_cost.py
 
 clean:
