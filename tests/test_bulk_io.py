@@ -499,3 +499,48 @@ def test_a_negative_log_time_is_mcaps_own_error_in_both_writers(tmp_path: Path, 
     with pytest.raises(struct.error), BagWriter(tmp_path / "x.mcap", bulk=bulk) as w:
         w.write_raw_many("/a", WOB_TYPE, [b"a", b"b"], [5, -1])
     assert not (tmp_path / "x.mcap").exists()  # the writer was aborted: nothing half-written
+
+
+@pytest.mark.parametrize("flip", [None, 0.3, 0.7])
+def test_long_frame_ids_trailing_bytes_and_data_crcs_read_as_load_inputs(tmp_path: Path,
+                                                                         flip: float | None) -> None:
+    """A 5000-byte frame_id (decoded one by one: bounded gathers), payloads with trailing bytes
+    (ignored by both decoders), a data-section CRC (checked by both readers, also when flipped)."""
+    from mcap.writer import Writer as McapWriter
+
+    from bha_advisor.io.bags import encode
+
+    bag = tmp_path / "t.mcap"
+    with open(bag, "wb") as fh:
+        w = McapWriter(fh, chunk_size=2000, enable_data_crcs=True)
+        w.start(profile="ros2", library="test")
+        c = w.register_channel("/wob", "cdr", w.register_schema(WOB_TYPE, "ros2msg",
+                                                                 schema_text(WOB_TYPE).encode()))
+        for k in range(60):
+            frame = "x" * 5000 if k % 7 == 0 else "map"
+            data = encode(WOB_TYPE, _message(WOB_TYPE, 100 - k, 3, frame, 1.0 * k, -0.0, 0.0))
+            w.add_message(c, k, data + (b"junk" if k % 3 == 0 else b""), k)
+        w.finish()
+    if flip is not None:
+        data = bytearray(bag.read_bytes())
+        data[int(flip * len(data))] ^= 0x10
+        bag.write_bytes(bytes(data))
+    cols, rep = assert_same_read(bag)
+    if flip is None:
+        assert rep.complete and len(cols) == 60
+
+
+@settings(max_examples=5, deadline=None)
+@given(dicts=st.lists(_advisory_dict(st.just(5)), min_size=3, max_size=3))
+def test_integer_fields_of_another_dtype_must_fit(dicts: list[dict[str, Any]]) -> None:
+    cols = _columns_of(dicts)
+    wide = {**cols.numbers, "status": cols.numbers["status"].astype(np.int64)}
+    ok = AdvisoryColumns(cols.stamp_ns, wide, cols.strings, cols.reasons)
+    assert encode_advisories(ok) == [encode(ADVISORY_TYPE, d) for d in dicts]
+    wide["status"] = np.array([1, 300, 2], np.int64)
+    dicts[1]["status"] = 300
+    with pytest.raises(EncodeError) as ref:
+        encode(ADVISORY_TYPE, dicts[1])
+    with pytest.raises(EncodeError) as got:
+        encode_advisories(AdvisoryColumns(cols.stamp_ns, wide, cols.strings, cols.reasons))
+    assert str(got.value) == str(ref.value) and "status" in str(got.value)

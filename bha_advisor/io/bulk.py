@@ -81,11 +81,15 @@ from bha_advisor.io.messages import (
 )
 from bha_advisor.twin.advisor import SteeringSample, SurveySample, WobSample
 from bha_advisor.twin.columns import (
+    ADVISORY_BOOL,
+    ADVISORY_UINT8,
+    ADVISORY_UINT32,
     INT64_MAX,
     INT64_MIN,
     KIND_STEERING,
     KIND_SURVEY,
     KIND_WOB,
+    AdvisoryColumns,
     InputColumns,
 )
 from bha_advisor.units import NS_PER_S
@@ -105,6 +109,7 @@ _CHUNK_HEAD = struct.Struct("<QQQII")  # start, end, uncompressed size, crc, com
 _U64 = struct.Struct("<Q")
 _U32 = struct.Struct("<I")
 _CDR_LE_U32 = _U32.unpack(ENCAPSULATION_CDR_LE)[0]
+MAX_BULK_PAYLOAD_BYTES = 4096  # longer input layouts (a huge frame_id) are decoded one by one
 _STRING_AT = 12  # header.frame_id's length after the encapsulation and the stamp (int32, uint32)
 _SIMPLE_RECORDS: dict[int, Any] = {  # top-level records the input read does not use: parsed only
     Opcode.HEADER: Header, Opcode.ATTACHMENT: Attachment, Opcode.ATTACHMENT_INDEX: AttachmentIndex,
@@ -246,7 +251,8 @@ def _piece_of(samples: list[Sample]) -> _Piece:
 
 
 def _structured(layout: _Layout, length: int, n: int) -> np.dtype[Any] | None:
-    """The dtype of a payload of ``length`` bytes whose frame_id takes ``n`` (NUL included)."""
+    """The dtype of the bytes a decode reads of a payload of ``length`` bytes whose frame_id
+    takes ``n`` (NUL included): trailing bytes are not read (nor by the flat decoder)."""
     if n < 1 or _STRING_AT + 4 + n > length:
         return None
     rel = _STRING_AT + n  # the floats align to 8 counted from after the encapsulation header
@@ -257,7 +263,8 @@ def _structured(layout: _Layout, length: int, n: int) -> np.dtype[Any] | None:
     names = ["sec", "nanosec"] + [f"v{k}" for k in range(layout.floats)]
     formats = ["<i4", "<u4"] + ["<f8"] * layout.floats
     offsets = [4, 8] + [first + 8 * k for k in range(layout.floats)]
-    return np.dtype({"names": names, "formats": formats, "offsets": offsets, "itemsize": length})
+    return np.dtype({"names": names, "formats": formats, "offsets": offsets,
+                     "itemsize": first + 8 * layout.floats})
 
 
 def _frame_ids_ok(rows: npt.NDArray[np.uint8], n: int) -> bool:
@@ -308,17 +315,21 @@ def _segment_fast(st: _State, raw: bytes, starts: list[int], lengths: list[int],
             sel = rows[sizes == length]
             if length < _STRING_AT + 4:
                 return False
-            grid = buf[(pos[sel] + _MSG_HEAD)[:, None] + np.arange(length)[None, :]]
-            head = np.ascontiguousarray(grid[:, :8]).view("<u4")
-            if (head[:, 0] != _CDR_LE_U32).any():
+            start = pos[sel] + _MSG_HEAD
+            prefix = buf[start[:, None] + np.arange(_STRING_AT + 4)[None, :]]
+            words = np.ascontiguousarray(prefix).view("<u4")  # encapsulation, sec, nanosec, length
+            if (words[:, 0] != _CDR_LE_U32).any():
                 return False
-            nlen = np.ascontiguousarray(grid[:, _STRING_AT:_STRING_AT + 4]).view("<u4")[:, 0]
+            nlen = words[:, 3]
             for n in np.unique(nlen).tolist():
                 pick = nlen == n
                 dt = _structured(lay, int(length), int(n))
-                if dt is None or not _frame_ids_ok(grid[pick], int(n)):
+                if dt is None or dt.itemsize > MAX_BULK_PAYLOAD_BYTES:  # bounded gathers only
                     return False
-                rec = np.ascontiguousarray(grid[pick]).view(dt)[:, 0]
+                grid = buf[start[pick][:, None] + np.arange(dt.itemsize)[None, :]]
+                if not _frame_ids_ok(grid, int(n)):
+                    return False
+                rec = grid.view(dt)[:, 0]
                 at = sel[pick]
                 kind[at] = lay.kind
                 sec = rec["sec"].astype(np.int64)
@@ -474,8 +485,11 @@ def _scan(mm: mmap.mmap, size: int, st: _State) -> None:
             if length < 4:
                 raise _IrregularError("short data end")
             (crc,) = _U32.unpack_from(mm, body)
-            if crc != 0 and zlib.crc32(mm[:p]) != crc:
-                raise _IrregularError("data section CRC")
+            if crc != 0:
+                with memoryview(mm) as view:  # no copy of the data section
+                    ok = zlib.crc32(view[:p]) == crc
+                if not ok:
+                    raise _IrregularError("data section CRC")
         elif op == Opcode.FOOTER:
             _parse_exact(Footer, mm[body:end], False)
             if mm[end:end + len(MCAP_MAGIC)] != MCAP_MAGIC:
@@ -654,7 +668,7 @@ def _utf8(s: str) -> bytes | None:
         return None
 
 
-def advisory_row_fields(cols: Any, i: int) -> dict[str, Any]:
+def advisory_row_fields(cols: AdvisoryColumns, i: int) -> dict[str, Any]:
     """Row ``i`` of AdvisoryColumns as the field dict ``bags.encode`` takes (the reference)."""
     from bha_advisor.io.messages import header_dict, time_dict
 
@@ -676,7 +690,7 @@ def advisory_row_fields(cols: Any, i: int) -> dict[str, Any]:
     return out
 
 
-def encode_advisories(cols: Any) -> list[bytes]:
+def encode_advisories(cols: AdvisoryColumns) -> list[bytes]:
     """The CDR bytes of every advisory of an :class:`~bha_advisor.twin.columns.AdvisoryColumns`.
 
     Byte-identical (alignment padding included) to ``bags.encode(ADVISORY_TYPE, fields)`` of
@@ -716,6 +730,12 @@ def encode_advisories(cols: Any) -> list[bytes]:
         sec, nsec = np.divmod(ns64, NS_PER_S)
         bad |= (sec < -(2**31)) | (sec > 2**31 - 1)
         stamps[name] = (sec, nsec)
+    for name in (*ADVISORY_UINT8, *ADVISORY_UINT32, *ADVISORY_BOOL):  # other dtypes must fit
+        col = np.asarray(cols.numbers[name])
+        want = np.dtype("u1" if name in ADVISORY_UINT8 else "<u4" if name in ADVISORY_UINT32 else "?")
+        if col.dtype != want and name not in ADVISORY_BOOL:
+            with np.errstate(all="ignore"):
+                bad |= col.astype(want).astype(col.dtype) != col
     if bad.any():
         from bha_advisor.io.bags import encode
         from bha_advisor.io.messages import ADVISORY_TYPE
@@ -764,7 +784,7 @@ def _string_table(ids: np.ndarray, encoded: list[bytes], length: int) -> npt.NDA
 _BLOCK_ROWS = 2048  # rows filled at a time: the block (~1.5 MB of advisories) stays in cache
 
 
-def _encode_group(cols: Any, rows: npt.NDArray[np.intp], leaves: tuple[_Leaf, ...],
+def _encode_group(cols: AdvisoryColumns, rows: npt.NDArray[np.intp], leaves: tuple[_Leaf, ...],
                   lens: dict[str, int], reason_lens: tuple[int, ...], strings: dict[str, _Strings],
                   enc: dict[str, list[bytes]], reasons: _Strings, renc: list[list[bytes]],
                   stamps: dict[str, tuple[np.ndarray, np.ndarray]]) -> tuple[bytes, int]:
