@@ -100,6 +100,13 @@ def test_report_of_a_nested_or_huge_summary_says_so_in_the_report(tmp_path: Path
     assert f"summary.json is unreadable ({cause}" in page
 
 
+def test_simulate_negative_seed_is_named(tmp_path: Path) -> None:
+    """Was 'unexpected ValueError: expected non-negative integer' (numpy's), naming nothing."""
+    res = run("simulate", "--seed", "-1", "--out", str(tmp_path / "s.mcap"))
+    _one_line_error(res, "seed = -1 is invalid")
+    assert not (tmp_path / "s.mcap").exists()
+
+
 def test_broken_pipe_is_one_line(tmp_path: Path) -> None:
     """``replay ... | head -1``: the reader is gone before the table is printed."""
     p = subprocess.Popen([str(CLI), "replay", str(BAG), "--out", str(tmp_path / "o")],

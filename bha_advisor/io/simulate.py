@@ -21,6 +21,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from bha_advisor.errors import InvalidInputError
 from bha_advisor.model.dimensional import StationaryModel
 from bha_advisor.twin.advisor import SteeringSample, SurveySample, WobSample
 from bha_advisor.units import (
@@ -89,7 +90,13 @@ def _applied(spec: SimulationSpec, frac: float) -> tuple[float, float]:
 
 
 def simulate(model: StationaryModel, spec: SimulationSpec = SimulationSpec()) -> Simulation:
-    """Drill the synthetic well. Deterministic for a given model and spec."""
+    """Drill the synthetic well. Deterministic for a given model and spec.
+
+    Raises:
+        InvalidInputError: a negative seed (numpy's generator takes seeds >= 0).
+    """
+    if spec.seed < 0:
+        raise InvalidInputError("seed", spec.seed, "an integer >= 0")
     rng = np.random.default_rng(spec.seed)
     sim = Simulation()
     dt = spec.sample_period_s
