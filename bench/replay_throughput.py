@@ -1,11 +1,13 @@
-"""Offline replay throughput against rosbags' raw read + deserialize, same bag, same run.
+"""Offline replay throughput, both engines, against rosbags' raw read + deserialize, same bag, same run.
 
-Prints the offline replay rate (input messages per second, including decoding, the model
-and writing the advisories) for a synthetic bag of >= 100k messages, rosbags' AnyReader
-read + deserialize rate of the same bag, and their ratio (target >= 0.5). The two run
-interleaved, best of 3 each, timed by the wall clock and by this process's CPU time: on a
-machine shared with other jobs the CPU-time ratio is the stable one (the wall-clock ratio
-moves with the load between the runs).
+Prints, for a synthetic bag of >= 100k input messages, the input messages per second of the
+message engine (every sample through the per-message Advisor, as the node), of the batch
+engine (the default: bulk read, ``twin/batch.advise_batch``, bulk encode) and of rosbags'
+AnyReader read + deserialize of the same bag, and the ratios (target batch / rosbags >= 0.5).
+Every replay includes decoding, the model, writing advisories.mcap and the summary. The
+three run interleaved, best of 3 each, timed by the wall clock and by this process's CPU
+time: on a machine shared with other jobs the CPU-time ratio is the stable one. Then the
+batch engine's stages, timed one by one (best of 3): read, advise, encode, write, score.
 """
 
 from __future__ import annotations
@@ -14,15 +16,20 @@ import os
 import sys
 import tempfile
 import time
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 from rosbags.highlevel import AnyReader
 
-from bha_advisor.io.bags import BagWriter
-from bha_advisor.io.messages import INPUT_TOPICS, sample_to_dict
+from bha_advisor.io.bags import BagReadReport, BagWriter
+from bha_advisor.io.bulk import encode_advisories
+from bha_advisor.io.messages import ADVISORY_TYPE, INPUT_TOPICS, sample_to_dict
 from bha_advisor.io.params import build_from_params, params_from_yaml
 from bha_advisor.io.simulate import SimulationSpec, simulate
-from bha_advisor.jobs.replay import replay
+from bha_advisor.jobs.batch import read_columns, score_columns
+from bha_advisor.jobs.replay import ADVISORY_TOPIC, replay
+from bha_advisor.twin.batch import advise_batch
 
 REPO = Path(__file__).resolve().parents[1]
 PARAMS = REPO / "bha_advisor" / "config" / "advisor_params.yaml"
@@ -30,9 +37,15 @@ REPEATS = 3
 RATIO_TARGET = 0.5
 
 
+def _timed(fn: Callable[[], Any]) -> tuple[float, float, Any]:
+    w0, c0 = time.perf_counter(), time.process_time()
+    out = fn()
+    return time.perf_counter() - w0, time.process_time() - c0, out
+
+
 def main() -> int:
     params = params_from_yaml(PARAMS)
-    model, _ = build_from_params(params)
+    model, settings = build_from_params(params)
     spec = SimulationSpec(length_m=840.0, sample_period_s=1.0, dropouts_s=())  # ~100k messages
     sim = simulate(model, spec)
     with tempfile.TemporaryDirectory() as tmp:
@@ -42,34 +55,65 @@ def main() -> int:
                 type_name, d = sample_to_dict(s)
                 w.write(INPUT_TOPICS[type_name], type_name, d, s.stamp_ns)
         n = len(sim.samples)
-        t_replay: list[tuple[float, float]] = []
-        t_rosbags: list[tuple[float, float]] = []
-        advisories = count = 0
-        for _ in range(REPEATS):
-            w0, c0 = time.perf_counter(), time.process_time()
-            r = replay(bag, Path(tmp) / "out", params, progress=False)
-            t_replay.append((time.perf_counter() - w0, time.process_time() - c0))
-            advisories = r.advisories
-            w0, c0 = time.perf_counter(), time.process_time()
+
+        def rosbags_read() -> int:
+            count = 0
             with AnyReader([bag]) as reader:
-                count = 0
                 for conn, _t, raw in reader.messages():
                     reader.deserialize(raw, conn.msgtype)
                     count += 1
-            t_rosbags.append((time.perf_counter() - w0, time.process_time() - c0))
+            return count
+
+        runs: dict[str, list[tuple[float, float]]] = {"message": [], "batch": [], "rosbags": []}
+        advisories: dict[str, int] = {}
+        for _ in range(REPEATS):
+            for engine in ("message", "batch"):
+                wall, cpu, r = _timed(lambda e=engine: replay(bag, Path(tmp) / e, params, progress=False,  # type: ignore[misc]
+                                                              engine=e))
+                runs[engine].append((wall, cpu))
+                advisories[engine] = r.advisories
+            wall, cpu, count = _timed(rosbags_read)
+            runs["rosbags"].append((wall, cpu))
             assert count == n
-    ours = n / min(t for t, _ in t_replay)
-    theirs = n / min(t for t, _ in t_rosbags)
-    ours_cpu = n / min(c for _, c in t_replay)
-    theirs_cpu = n / min(c for _, c in t_rosbags)
-    ratio, ratio_cpu = ours / theirs, ours_cpu / theirs_cpu
-    print(f"bag: {n} input messages, {advisories} advisories written; load average {os.getloadavg()[0]:.1f}")
+        assert advisories["message"] == advisories["batch"]
+        rate = {k: (n / min(w for w, _ in v), n / min(c for _, c in v)) for k, v in runs.items()}
+        # the batch engine's stages, one by one
+        stages: dict[str, list[float]] = {}
+        for _ in range(REPEATS):
+            wall, _c, (cols, _counts) = _timed(lambda: read_columns(bag, BagReadReport(str(bag))))
+            stages.setdefault("read (io/bulk.read_input_columns)", []).append(wall)
+            wall, _c, br = _timed(lambda c=cols: advise_batch(model, settings, c))  # type: ignore[misc]
+            stages.setdefault("advise (twin/batch.advise_batch)", []).append(wall)
+            wall, _c, data = _timed(lambda b=br: encode_advisories(b.advisories))  # type: ignore[misc]
+            stages.setdefault("encode (io/bulk.encode_advisories)", []).append(wall)
+
+            def write(b: Any = br, d: list[bytes] = data) -> None:
+                with BagWriter(Path(tmp) / "stage.mcap", bulk=True) as bw:
+                    bw.write_raw_many(ADVISORY_TOPIC, ADVISORY_TYPE, d, b.advisories.stamp_ns)
+
+            wall, _c, _ = _timed(write)
+            stages.setdefault("write (BagWriter bulk write_raw_many, zstd)", []).append(wall)
+            wall, _c, _ = _timed(lambda b=br: score_columns(b))  # type: ignore[misc]
+            stages.setdefault("score (jobs/batch.score_columns)", []).append(wall)
+        clean = br.rows_clean
+    print(f"bag: {n} input messages, {advisories['batch']} advisories written; "
+          f"load average {os.getloadavg()[0]:.1f}")
     print(f"{'':52}{'wall clock':>16}{'CPU time':>16}")
-    print(f"{'offline replay (decode + model + write advisories)':<52}{ours:>12.0f}/s{ours_cpu:>14.0f}/s")
-    print(f"{'rosbags AnyReader read + deserialize':<52}{theirs:>12.0f}/s{theirs_cpu:>14.0f}/s")
-    verdict = "meets" if ratio_cpu >= RATIO_TARGET else "MISSES"
-    print(f"ratio replay / rosbags: wall {ratio:.3f}, CPU {ratio_cpu:.3f} "
-          f"({verdict} target >= {RATIO_TARGET})")
+    names = {"message": "replay --engine message (per-message Advisor)",
+             "batch": "replay --engine batch (the default)",
+             "rosbags": "rosbags AnyReader read + deserialize"}
+    for k, label in names.items():
+        print(f"{label:<52}{rate[k][0]:>12.0f}/s{rate[k][1]:>14.0f}/s")
+    for a, b in (("batch", "rosbags"), ("message", "rosbags"), ("batch", "message")):
+        rw, rc = rate[a][0] / rate[b][0], rate[a][1] / rate[b][1]
+        verdict = ""
+        if (a, b) == ("batch", "rosbags"):
+            verdict = f" ({'meets' if rc >= RATIO_TARGET else 'MISSES'} target >= {RATIO_TARGET})"
+        print(f"ratio {a} / {b}: wall {rw:.3f}, CPU {rc:.3f}{verdict}")
+    print(f"batch engine stages (best of {REPEATS}, wall; {clean} of {n} rows in clean runs):")
+    for name, ts in stages.items():
+        best = min(ts)
+        print(f"  {name:<40}{best * 1e3:>9.1f} ms {best / n * 1e6:>8.2f} us/input")
     return 0
 
 
