@@ -113,7 +113,7 @@ def main() -> int:
     print(f"batch engine stages (best of {REPEATS}, wall; {clean} of {n} rows in clean runs):")
     for name, ts in stages.items():
         best = min(ts)
-        print(f"  {name:<40}{best * 1e3:>9.1f} ms {best / n * 1e6:>8.2f} us/input")
+        print(f"  {name:<46}{best * 1e3:>9.1f} ms {best / n * 1e6:>8.2f} us/input")
     return 0
 
 
