@@ -582,7 +582,7 @@ def read_input_columns(path: str | Path, report: BagReadReport) -> tuple[InputCo
     st = _State(copy.deepcopy(report), {}, {})
     try:
         _fast(p, st)
-    except _IrregularError:
+    except Exception:  # _IrregularError, or whatever a crafted file provokes: the tolerant reader decides
         st = _State(report, {}, {})
         _reference(p, st)
         return _assemble(st.pieces), st.counts
