@@ -52,6 +52,9 @@ setup(
         "serial": ["pyserial>=3.5,<4"],
         # Optional: many bags on a dask.distributed cluster (bha-advisor replay --dask).
         "fleet": ["dask[distributed]>=2026.8,<2027"],
+        # Optional: the fused numba kernel of solve_dimensionless for large arrays
+        # (bha_advisor/model/fused.py; ~63 MB download with llvmlite). Same results without it.
+        "fast": ["numba>=0.61,<0.70"],
         "test": [
             "pytest>=8,<10",
             "ruff==0.17.7",
@@ -65,6 +68,7 @@ setup(
             "pyserial>=3.5,<4",  # the bridge's serial source, tested on a pseudo-terminal
             "types-defusedxml>=0.7,<0.8",
             "dask[distributed]>=2026.8,<2027",  # the fleet extra, for the LocalCluster test
+            "numba>=0.61,<0.70",  # the fast extra: test_fused checks the kernel equals numpy
         ],
     },
     zip_safe=True,
