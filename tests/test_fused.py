@@ -169,7 +169,7 @@ BAD_KINDS = [("nan", n) for n in NAMES] + [("inf", n) for n in NAMES] + \
 
 @settings(max_examples=120, deadline=None)
 @given(seed=st.integers(0, 2**32 - 1), bad=st.sampled_from(BAD_KINDS),
-       n=st.integers(N_MIN, 40000), broadcast=st.booleans(), case=st.sampled_from(CASES))
+       n=st.integers(N_MIN, N_MIN + 40000), broadcast=st.booleans(), case=st.sampled_from(CASES))
 def test_bad_input_names_same_field_index_and_value(seed: int, bad: tuple[str, str], n: int,
                                                     broadcast: bool, case: tuple[str, bool, str]) -> None:
     """A defect at a random position (or in a broadcast scalar) raises the numpy path's error."""

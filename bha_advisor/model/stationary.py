@@ -278,8 +278,12 @@ def solve_dimensionless(
 
 # The fused kernel (model/fused.py, numba) for arrays of at least this many points; smaller
 # ones, and every call without numba installed (or with BHA_ADVISOR_NUMBA=0), take the numpy
-# path. Both give the same bits.
-FUSED_MIN_POINTS = 4096
+# path. Both give the same bits. The bar is high because the first fused call of a process
+# costs ~0.3 s (import numba, load the cached kernel; 6-10 s if it must compile): the numpy
+# path's time for ~10^7 points. So the interactive grids (the Rerun tendency map, 160^2; the
+# thesis figures, 400 x 300) never import numba, and batch callers of millions of points
+# (the issue-13 fleet re-scoring, bench/model_throughput.py) get the kernel.
+FUSED_MIN_POINTS = 2**17
 
 
 def _fused_available() -> bool:
