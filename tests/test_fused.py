@@ -11,6 +11,7 @@ an independent reading of the defect says.
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import math
 import os
 from collections.abc import Iterator
@@ -22,7 +23,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from bha_advisor.errors import InvalidInputError
-from bha_advisor.model import fused, solve_dimensionless
+from bha_advisor.io.config import CASE_STUDY_CONFIG, load_config
+from bha_advisor.model import StationaryModel, fused, solve_dimensionless
 from bha_advisor.model import stationary as sta
 
 NAMES = ("k1", "k2", "k3", "k4", "lam", "eta", "chi", "pi_c", "upsilon", "phi", "theta_m",
@@ -238,3 +240,26 @@ def test_bad_input_names_same_field_index_and_value(seed: int, bad: tuple[str, s
         assert "index" not in str(got)
     else:
         assert f"index ({pos},)" in str(got)
+
+
+@pytest.mark.parametrize("upper", ["blocked", "free"])
+@pytest.mark.parametrize("formulation", ["consistent", "thesis"])
+@pytest.mark.parametrize("first", [True, False])
+def test_fused_equals_stationary_model_predict(upper: str, formulation: str, first: bool) -> None:
+    """The kernel's curvature and bit angle are StationaryModel.predict's, bit for bit."""
+    cfg = load_config(CASE_STUDY_CONFIG)
+    asm = cfg.assembly if first else dataclasses.replace(
+        cfg.assembly, lambda1_m=cfg.assembly.lambda1_m + cfg.assembly.lambda2_m, lambda2_m=0.0,
+        first_stabilizer=False)
+    m = StationaryModel(asm, cfg.bit, formulation=formulation, upper=upper)
+    rng = np.random.default_rng(12)
+    n = N_MIN + 5
+    # W > G1 (at Pi_c = 0 the free, no-first-stabilizer system is singular: predict divides by 0)
+    wob, force, inc = rng.uniform(20e3, 250e3, n), rng.uniform(-7.5e3, 7.5e3, n), rng.uniform(0.0, math.pi, n)
+    pi_c = np.maximum(wob / m.w_ell_n - m.gamma1, 0.0)
+    sol = solve_dimensionless(m.k1, m.k2, m.k3, m.k4, m.lam, m.eta, m.chi, pi_c, m.upsilon,
+                              force / m.w_ell_n, inc, gamma0=m.gamma0, gamma2=m.gamma2, upper=upper,
+                              formulation=formulation, first_stabilizer=first)
+    for i in rng.integers(0, n, 300):
+        d = m.predict(float(wob[i]), float(force[i]), float(inc[i])).dimensionless
+        assert (d.kappa, d.beta) == (sol.kappa[i], sol.beta[i])
