@@ -23,11 +23,13 @@ from hypothesis import HealthCheck, Phase, given, settings
 from hypothesis import strategies as st
 from mcap.reader import make_reader
 
+from bha_advisor import cli
 from bha_advisor.io.bags import BagWriter
 from bha_advisor.io.messages import INPUT_TOPICS, advisory_fields, sample_to_dict
 from bha_advisor.io.params import build_from_params, params_from_yaml
 from bha_advisor.io.simulate import SimulationSpec, simulate
-from bha_advisor.jobs.replay import replay
+from bha_advisor.jobs.fleet import params_for_bag, run_fleet
+from bha_advisor.jobs.replay import calibrate, replay
 from bha_advisor.model.dimensional import StationaryModel
 from bha_advisor.twin.advisor import Advisor, SteeringSample, SurveySample, WobSample
 from bha_advisor.twin.batch import ADVISORY_FLOAT, BatchResult, _Block, advise_batch
@@ -169,7 +171,8 @@ def test_columns_carry_every_advisory_field() -> None:
 
 # -- advise_batch against the reference, generated streams --------------------------------------
 
-MODEL_PARAMS = params_from_yaml(REPO / "bha_advisor" / "config" / "advisor_params.yaml")
+DEFAULT_PARAMS = REPO / "bha_advisor" / "config" / "advisor_params.yaml"
+MODEL_PARAMS = params_from_yaml(DEFAULT_PARAMS)
 
 
 def corrupt(samples: list[Sample], rng: random.Random, ops: list[str]) -> list[Sample]:
@@ -369,3 +372,54 @@ def test_generated_bags_equal(case: tuple[dict[str, Any], SimulationSpec, list[s
     tmp = tmp_path_factory.mktemp("gen")
     write_bag(tmp / "gen.mcap", samples)
     replay_both(tmp / "gen.mcap", tmp, {**MODEL_PARAMS, **overrides})
+
+
+# -- the calibration start state, the fleet and the command line ---------------------------------
+
+def test_calibration_state_start_equal(tmp_path: Path) -> None:
+    """A replay started from a fitted state (``--calibration-state``), both modes, both engines."""
+    params = params_from_yaml(BAGS / "volve_f9a_8in_params.yaml")
+    state = tmp_path / "fit.yaml"
+    calibrate(BAGS / "volve_f9a_12in.mcap", state, params_from_yaml(BAGS / "volve_f9a_12in_params.yaml"))
+    for mode in ("off", "online"):
+        outs = {}
+        for engine in ("message", "batch"):
+            out = tmp_path / f"{mode}-{engine}"
+            replay(BAGS / "volve_f9a_8in.mcap", out, {**params, "calibration.mode": mode}, progress=False,
+                   engine=engine, calibration_state=state, state_out=out.with_suffix(".yaml"))
+            summary = json.loads((out / "summary.json").read_text())
+            summary.pop("elapsed_s")
+            outs[engine] = (bag_messages(out / "advisories.mcap"), summary,
+                            out.with_suffix(".yaml").read_text())
+        assert outs["batch"] == outs["message"]
+
+
+def test_fleet_engines_equal(tmp_path: Path) -> None:
+    bags = [BAGS / "synthetic.mcap", BAGS / "volve_f9a_8in.mcap", tmp_path / "missing.mcap"]
+    tables = {}
+    for engine in ("message", "batch"):
+        res = run_fleet(bags, tmp_path / engine, params=lambda b: params_for_bag(b, None, DEFAULT_PARAMS),
+                        replay_engine=engine)
+        assert [o.ok for o in res.outcomes] == [True, True, False]
+        for o in res.outcomes[:2]:
+            assert o.summary is not None
+            o.summary.pop("elapsed_s")
+        tables[engine] = [o.summary for o in res.outcomes]
+        for stem in ("synthetic", "volve_f9a_8in"):
+            tables[engine].append(bag_messages(tmp_path / engine / stem / "advisories.mcap"))
+    assert tables["batch"] == tables["message"]
+
+
+def test_cli_engine_option(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    for engine in ("message", "batch"):
+        assert cli.main(["replay", str(BAGS / "synthetic.mcap"), "--out", str(tmp_path / engine),
+                         "--engine", engine, "--json"]) == 0
+    assert bag_messages(tmp_path / "batch" / "advisories.mcap") == bag_messages(
+        tmp_path / "message" / "advisories.mcap")
+    capsys.readouterr()
+    with pytest.raises(SystemExit) as exc:
+        cli.main(["replay", str(BAGS / "synthetic.mcap"), "--out", str(tmp_path / "x"), "--engine", "fast"])
+    assert exc.value.code == 2
+    assert "--engine" in capsys.readouterr().err
+    with pytest.raises(ValueError, match="engine='fast'"):
+        replay(BAGS / "synthetic.mcap", tmp_path / "y", {}, engine="fast")
