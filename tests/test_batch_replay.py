@@ -423,3 +423,51 @@ def test_cli_engine_option(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -
     assert "--engine" in capsys.readouterr().err
     with pytest.raises(ValueError, match="engine='fast'"):
         replay(BAGS / "synthetic.mcap", tmp_path / "y", {}, engine="fast")
+
+
+# -- edges of the clean-run conditions, deterministic ---------------------------------------------
+
+def _steady(n: int, period_ns: int, t0: int = 10 * NS_PER_S) -> list[Sample]:
+    """A survey, then WOB and steering alternating every ``period_ns``."""
+    out: list[Sample] = [SurveySample(t0, 1000.0, 0.6, 1.0)]
+    for k in range(n):
+        t = t0 + (k + 1) * period_ns
+        out.append(WobSample(t, 150e3 + 10.0 * (k % 7), 1000.0 + 0.01 * k) if k % 2 == 0
+                   else SteeringSample(t, 2e3 + (k % 5), math.nan))
+    return out
+
+
+@pytest.mark.parametrize("spacing_ns", [100_000_000, 100_000_000 + 1, 99_999_999, 250_000_000])
+def test_rate_window_edges(spacing_ns: int) -> None:
+    """Six stamps of one input exactly RATE_WINDOW_NS apart, and one ns either side; a low rate limit."""
+    model, st_ = build_from_params({**MODEL_PARAMS, "advisor.max_input_rate_hz": 4.0})
+    check_batch(model, st_, _steady(400, spacing_ns))
+    model, st_ = build_from_params(MODEL_PARAMS)
+    out = check_batch(model, st_, _steady(400, spacing_ns))
+    assert out.rows_clean > 300  # the clean-run path, from the first steering command on
+
+
+@pytest.mark.parametrize("gap_s", [10.0, 10.000000001, 9.999999999, 86400.0, 86400.000000001])
+def test_stale_and_lead_edges(gap_s: float) -> None:
+    """A gap of exactly the staleness limit (10 s) or the stamp lead (86400 s), and 1 ns around."""
+    model, st_ = build_from_params(MODEL_PARAMS)
+    samples = _steady(300, 2 * NS_PER_S)
+    gap = round(gap_s * NS_PER_S)
+    cut = 150
+    samples = samples[:cut] + [dataclasses.replace(s, stamp_ns=s.stamp_ns + gap) for s in samples[cut:]]
+    check_batch(model, st_, samples)
+    # only the steering lags: it goes stale while WOB goes on
+    lagged = [s for s in samples if not (isinstance(s, SteeringSample) and cut < samples.index(s) < cut + 40)]
+    check_batch(model, st_, lagged)
+
+
+def test_resync_note_recency_edge() -> None:
+    """Poisoned stamps on WOB until a resync, then WOB samples up to and past the note's limit."""
+    model, st_ = build_from_params(MODEL_PARAMS)
+    base = _steady(200, NS_PER_S)
+    poison = [WobSample(base[-1].stamp_ns + 10**6 * NS_PER_S + k, 150e3, math.nan) for k in range(12)]
+    after = [WobSample(base[-1].stamp_ns + 10**6 * NS_PER_S + 11 + k * NS_PER_S // 2, 150e3 + k, math.nan)
+             for k in range(60)]
+    after += [SteeringSample(after[-1].stamp_ns + 1, 1e3, math.nan)]
+    check_batch(model, st_, base + poison + after)
+    check_batch(model, st_, base + poison[:5] + base[-50:] + after)

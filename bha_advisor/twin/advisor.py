@@ -256,6 +256,11 @@ class _RateTracker:
 
     def add(self, stamp_ns: int) -> None:
         self.stamps.append(stamp_ns)
+        self.refresh()
+
+    def refresh(self) -> None:
+        """The rate as of the newest stamp held (what :meth:`add` of it computes)."""
+        stamp_ns = self.stamps[-1]
         recent = [t for t in self.stamps if stamp_ns - t <= RATE_WINDOW_NS]
         if len(recent) <= RATE_MIN_INTERVALS:
             self.rate = 0.0
@@ -733,8 +738,8 @@ class Advisor:
         ``stamps`` every stamp of the run per input (WOB, steering) in order, ``now_ns`` the
         newest. The caller guarantees what makes the run clean (see twin/batch.py): every
         sample valid and accepted (in order, within the stamp lead, no stamp problem), each
-        input's rate 0 after each of its samples (at most RATE_MIN_INTERVALS stamps within
-        RATE_WINDOW_NS), and the calibration off (an advisory then changes nothing but
+        input's rate after each of its samples within ``max_input_rate_hz``, and the
+        calibration off (an advisory then changes nothing but
         :attr:`last`). The state is then exactly what :meth:`on_wob`/:meth:`on_steering` one
         by one would leave; returns the advisory of that state (the run's last), which becomes
         :attr:`last`. The per-message methods are not changed by it.
@@ -752,7 +757,7 @@ class Advisor:
             inp.rejection = ""
             inp.rejection_flag = AdvisoryFlag.NONE
             inp.rate.stamps.extend(st[-RATE_SAMPLES:])
-            inp.rate.rate = 0.0
+            inp.rate.refresh()
             inp.sample = sample
         if self._now_ns is None or now_ns > self._now_ns:
             self._now_ns = now_ns

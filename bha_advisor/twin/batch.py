@@ -6,7 +6,7 @@ publish-on-change :class:`~bha_advisor.twin.publish.ChangeGate` gives for the sa
 the same order, with the same bits. It does so in two kinds of stretch:
 
 * *clean runs*: consecutive WOB and steering samples that are valid, in order, within the
-  stamp lead, at a rate that raises no flag, with no input stale, rejected or resynchronised,
+  stamp lead, at a rate that surely raises no flag, with no input stale, rejected or resynchronised,
   no survey arriving, and the calibration off. Their advisories are evaluated with whole-array
   numpy (:func:`_clean_run`), in the same order of operations as the scalar code, so the floats
   are the same bits; the few reasons that depend on a row's values are formatted by the
@@ -38,6 +38,7 @@ from bha_advisor.model.dimensional import (
 )
 from bha_advisor.twin.advisor import (
     RATE_MIN_INTERVALS,
+    RATE_SAMPLES,
     RATE_WINDOW_NS,
     STAMP_MAX_NS,
     STAMP_MIN_NS,
@@ -294,6 +295,27 @@ def _where(cond: np.ndarray, a: Any, b: Any) -> np.ndarray:
     return out
 
 
+def _rate_within(hist: npt.NDArray[np.int64], pos: npt.NDArray[np.int64],
+                 max_rate_hz: float) -> npt.NDArray[np.bool_]:
+    """Whether the rate after the stamp at each ``pos`` of ``hist`` (an input's accepted stamps,
+    in order) surely raises no flag.
+
+    The tracker's rate is NS_PER_S / (the median interval of its recent stamps), all among
+    the last RATE_SAMPLES - 1 intervals; the smallest of those bounds the median from below,
+    and the division is monotone, so NS_PER_S / smallest <= the limit is enough (conservative:
+    a row it does not clear is left to the reference).
+    """
+    gaps = np.diff(hist)
+    width = RATE_SAMPLES - 1
+    padded = np.concatenate([np.full(width - 1, np.iinfo(np.int64).max, np.int64), gaps])
+    smallest = np.lib.stride_tricks.sliding_window_view(padded, width).min(axis=1)  # ends at gap k
+    low = smallest[pos - 1]  # the intervals ending at pos
+    with np.errstate(divide="ignore"):
+        rate = np.where(low > 0, NS_PER_S / np.maximum(low, 1).astype(np.float64), math.inf)
+    out: npt.NDArray[np.bool_] = rate <= max_rate_hz
+    return out
+
+
 def _clean_run(advisor: Advisor, model: StationaryModel, settings: AdvisorSettings, inputs: InputColumns,
                lo: int, hi: int) -> tuple[int, AdvisoryColumns | None, Advisory | None]:
     """The longest clean run from row ``lo`` (rows before ``hi`` are screened clean), evaluated.
@@ -326,16 +348,18 @@ def _clean_run(advisor: Advisor, model: StationaryModel, settings: AdvisorSettin
         if rows.size == 0:
             continue
         mine = t[rows]
-        before = np.array(([prev.stamp_ns] if prev is not None else []), np.int64)
-        seq = np.concatenate([before, mine])
-        if seq.size > 1:
-            older = seq[1:] < seq[:-1]
-            cut[rows[older[older.size - rows.size:]]] = True
+        older = np.zeros(rows.size, np.bool_)  # older than the input's last accepted stamp
+        older[1:] = mine[1:] < mine[:-1]
+        if prev is not None:
+            older[0] = mine[0] < prev.stamp_ns
+        cut[rows[older]] = True
         hist = np.concatenate([np.array(tracked, np.int64), mine])
         pos = len(tracked) + np.arange(rows.size)
         ok = pos >= RATE_MIN_INTERVALS
         lag = np.where(ok, pos - RATE_MIN_INTERVALS, 0)
-        cut[rows[ok & (hist[pos] - hist[lag] <= RATE_WINDOW_NS)]] = True
+        rated = ok & (hist[pos] - hist[lag] <= RATE_WINDOW_NS)  # a rate is estimated (else 0)
+        if rated.any():
+            cut[rows[rated & ~_rate_within(hist, pos, settings.max_input_rate_hz)]] = True
     # the samples in force at each row
     iw = _ffill(is_w)
     i_s = _ffill(is_s)
