@@ -30,7 +30,7 @@ from bha_advisor.io.params import build_from_params, params_from_yaml
 from bha_advisor.io.simulate import SimulationSpec, simulate
 from bha_advisor.jobs.fleet import params_for_bag, run_fleet
 from bha_advisor.jobs.replay import calibrate, replay
-from bha_advisor.model.dimensional import StationaryModel
+from bha_advisor.model.dimensional import StationaryModel, dynamic_reasons, predict_arrays, static_reasons
 from bha_advisor.twin.advisor import Advisor, SteeringSample, SurveySample, WobSample
 from bha_advisor.twin.batch import ADVISORY_FLOAT, BatchResult, _Block, advise_batch
 from bha_advisor.twin.columns import (
@@ -471,3 +471,34 @@ def test_resync_note_recency_edge() -> None:
     after += [SteeringSample(after[-1].stamp_ns + 1, 1e3, math.nan)]
     check_batch(model, st_, base + poison + after)
     check_batch(model, st_, base + poison[:5] + base[-50:] + after)
+
+
+def test_predict_arrays_equal_the_scalar_predict() -> None:
+    """Every field and reason of the vectorised planar predict against the scalar one, bit for bit,
+    over WOB from 0 to past buckling, forces beyond the actuator, inclinations 0..pi (both
+    formulations and upper conditions, and a model with bit offsets)."""
+    rng = np.random.default_rng(5)
+    for overrides in ({}, {"model.formulation": "thesis"}, {"model.upper": "free"},
+                      {"bit.g0_n_m": 300.0, "bit.g2_n": -800.0}):
+        model, _ = build_from_params({**MODEL_PARAMS, **overrides})
+        n = 3000
+        wob = np.concatenate([[0.0, model.bit.g1_n, 1e7], rng.uniform(0.0, 2e6, n)])
+        force = np.concatenate([[0.0, -1e4, 7.5e3], rng.uniform(-2e4, 2e4, n)])
+        inc = np.concatenate([[0.0, math.pi, 1e-9], rng.uniform(0.0, math.pi, n)])
+        p = predict_arrays(model, wob, force, inc)
+        rows = np.flatnonzero(p.dynamic)
+        assert rows.size > 100
+        dyn = dict(zip(rows.tolist(), dynamic_reasons(model, p, wob, force, rows), strict=True))
+        for k in range(wob.size):
+            ref = model.predict(float(wob[k]), float(force[k]), float(inc[k]))
+            got = (p.curvature_per_m[k], p.build_rate_deg_per_30m[k], p.build_rate_deg_per_100ft[k],
+                   p.dls_deg_per_30m[k], p.dls_deg_per_100ft[k], p.bit_tilt_rad[k],
+                   p.penetration_inclination_rad[k], p.overgauge[k], p.curvature_per_newton_force[k],
+                   p.phi[k])
+            want = (ref.curvature_per_m, ref.build_rate_deg_per_30m, ref.build_rate_deg_per_100ft,
+                    ref.dls_deg_per_30m, ref.dls_deg_per_100ft, ref.bit_tilt_rad,
+                    ref.penetration_inclination_rad, ref.overgauge, ref.curvature_per_newton_force,
+                    ref.dimensionless.phi)
+            assert np.array(got).tobytes() == np.array(want).tobytes(), k
+            assert int(p.region[k]) == ref.region and int(p.flags[k]) == int(ref.flags), k
+            assert dyn.get(k, static_reasons(model)) == ref.reasons, k

@@ -694,6 +694,9 @@ class PredictionArrays(NamedTuple):
     phi: np.ndarray
     flags: np.ndarray
     dynamic: np.ndarray
+    pi: np.ndarray
+    pi_c: np.ndarray
+    tilt: np.ndarray
 
 
 def predict_arrays(model: StationaryModel, wob_n: np.ndarray, force_n: np.ndarray,
@@ -749,7 +752,43 @@ def predict_arrays(model: StationaryModel, wob_n: np.ndarray, force_n: np.ndarra
         phi=phi,
         flags=flags,
         dynamic=below | large | buckling | beyond | outside,
+        pi=pi,
+        pi_c=pi_c,
+        tilt=tilt,
     )
+
+
+def dynamic_reasons(model: StationaryModel, p: PredictionArrays, wob_n: np.ndarray, force_n: np.ndarray,
+                    rows: np.ndarray) -> list[tuple[str, ...]]:
+    """The reasons :meth:`StationaryModel.predict` (planar) gives at ``rows`` of ``p``.
+
+    The same texts, formats and order as the scalar method, formatted for those rows only
+    (the ones ``p.dynamic`` marks; the others carry the static reasons alone).
+    """
+    static = model._static_reasons
+    ups = model.upsilon
+    g1 = f"{model.bit.g1_n:.6g}"
+    euler = f"{EULER_BUCKLING_FACTOR * ups:.4g}"
+    fmax = f"{model.force_max_n:.6g}"
+    ranges = [(name, FIELD_RANGES[name]) for name in ("pi", "pi_c", "psi", "abs_phi")]
+    cols = [a[rows].tolist() for a in (wob_n, force_n, p.pi, p.pi_c, p.tilt, p.phi)]
+    out: list[tuple[str, ...]] = []
+    for w, f, pi, pi_c, tilt, phi in zip(*cols, strict=True):
+        reasons = list(static)
+        if pi <= model.gamma1:
+            reasons.append(f"wob_n={w:.6g} <= G1={g1} N: not in regime II, "
+                           "model does not apply (Pi_c taken as 0)")
+        if tilt > MAX_SMALL_BETA_RAD:
+            reasons.append(f"|beta|={tilt:.4g} rad > {MAX_SMALL_BETA_RAD:g}: small-angle model")
+        if pi_c >= EULER_BUCKLING_FACTOR * ups:
+            reasons.append(f"wob_n={w:.6g}: Pi_c={pi_c:.4g} >= pi^2 Upsilon={euler} (Euler buckling)")
+        if abs(f) > model.force_max_n:
+            reasons.append(f"force_n={f:.6g} beyond actuator limit +/-{fmax} N")
+        for (name, rng), value in zip(ranges, (pi, pi_c, pi_c / ups, abs(phi)), strict=True):
+            if not rng.low <= value <= rng.high:
+                reasons.append(f"{name}={value:.4g} outside field range [{rng.low:g}, {rng.high:g}]")
+        out.append(tuple(reasons))
+    return out
 
 
 def tendency_arrays(build_rate_deg_per_30m: np.ndarray, hold_band_deg_per_30m: float) -> list[str]:

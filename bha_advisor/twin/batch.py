@@ -9,8 +9,8 @@ the same order, with the same bits. It does so in two kinds of stretch:
   stamp lead, at a rate that surely raises no flag, with no input stale, rejected or resynchronised,
   no survey arriving, and the calibration off. Their advisories are evaluated with whole-array
   numpy (:func:`_clean_run`), in the same order of operations as the scalar code, so the floats
-  are the same bits; the few reasons that depend on a row's values are formatted by the
-  scalar model for those rows only.
+  are the same bits; the few reasons that depend on a row's values are formatted for those
+  rows only (``model/dimensional.dynamic_reasons``, the scalar method's texts).
 * every other row (*dirty* rows: surveys, bad samples, stamps out of order or poisoned, bursts,
   stale gaps, missing inputs before the first WOB or survey, the online calibration) is handed
   to the reference ``Advisor`` itself, which is exact by construction.
@@ -32,6 +32,7 @@ import numpy.typing as npt
 
 from bha_advisor.model.dimensional import (
     StationaryModel,
+    dynamic_reasons,
     predict_arrays,
     static_reasons,
     tendency_arrays,
@@ -450,8 +451,10 @@ def _clean_run(advisor: Advisor, model: StationaryModel, settings: AdvisorSettin
         sp = special.tolist()
         cols_l = {name: arr[special].tolist() for name, arr in (
             ("sp", s_present), ("sw", stale_w), ("ss", stale_s), ("sv", stale_v), ("dyn", p.dynamic),
-            ("cl", clamped), ("wa", wob_age), ("fa", force_age), ("va", survey_age), ("wob", wob_n),
-            ("fb", force_b), ("th", theta), ("lo", lo30), ("hi", hi30))}
+            ("cl", clamped), ("wa", wob_age), ("fa", force_age), ("va", survey_age),
+            ("lo", lo30), ("hi", hi30))}
+        dyn_rows = special[p.dynamic[special]]
+        dyn = iter(dynamic_reasons(model, p, wob_n, force_b, dyn_rows))
         for k, r in enumerate(sp):
             parts: list[str] = []
             if cols_l["sw"][k]:
@@ -466,7 +469,7 @@ def _clean_run(advisor: Advisor, model: StationaryModel, settings: AdvisorSettin
                 parts.append(f"survey stale: stamp {cols_l['va'][k]:.3f} s older than the newest input "
                              f"(limit {settings.survey_stale_s:g} s)")
             if cols_l["dyn"][k]:
-                parts.extend(model.predict(cols_l["wob"][k], cols_l["fb"][k], cols_l["th"][k]).reasons)
+                parts.extend(next(dyn))
             else:
                 parts.extend(static)
             if cols_l["cl"][k]:
