@@ -42,6 +42,14 @@ class InvalidInputError(BhaAdvisorError, ValueError):
         super().__init__(msg)
 
 
+class SingularModelError(InvalidInputError):
+    """The stationary system has no unique solution at this operating point.
+
+    The assembly without a first stabilizer and with a free upper end is singular at
+    Pi_c = 0 (WOB at or below G1): nothing holds the tool's tilt, so no curvature follows.
+    """
+
+
 class ConfigError(BhaAdvisorError, ValueError):
     """A configuration file is malformed: names the file, the key and the value."""
 

@@ -13,7 +13,7 @@ from typing import Any, NamedTuple, overload
 import numpy as np
 import numpy.typing as npt
 
-from ..errors import InvalidInputError
+from ..errors import InvalidInputError, SingularModelError
 from ..units import (
     DEG_PER_RAD,
     DLS_COURSE_30M_M,
@@ -450,6 +450,11 @@ class StationaryModel:
         ups, t = self.upsilon, self.terms
         # One factorisation of the 2x2 serves the solve, dK/dPhi, dK/dsin and dK/dPi_c.
         m = factorise(t, self.eta, self.chi, pi_c, ups)
+        if m.det == 0.0:
+            raise SingularModelError(
+                "wob_n", wob_n, f"> G1 = {self.bit.g1_n:.6g} N for this assembly (first_stabilizer "
+                f"{str(self.assembly.first_stabilizer).lower()}, upper {self.upper})",
+                f"the stationary system is singular at Pi_c = {pi_c:.6g}: no prediction")
         nb = self.gamma2 + t.fw * sin_t + t.fr * phi_b
         nk = self.gamma0 + t.mw * sin_t + t.mr * phi_b
         kappa, beta = solve_factored(m, nb, nk)
@@ -756,6 +761,15 @@ def predict_arrays(model: StationaryModel, wob_n: np.ndarray, force_n: np.ndarra
         pi_c=pi_c,
         tilt=tilt,
     )
+
+
+def singular_rows(model: StationaryModel, wob_n: np.ndarray) -> npt.NDArray[np.bool_]:
+    """Where :meth:`StationaryModel.predict` raises :class:`SingularModelError`: the system's
+    determinant is 0 at that WOB (the same arithmetic, so the same bits)."""
+    pi = wob_n / model.w_ell_n
+    pi_c = np.maximum(pi - model.gamma1, 0.0)
+    det = factorise(model.terms, model.eta, model.chi, pi_c, model.upsilon).det
+    return np.asarray(det == 0.0)
 
 
 def dynamic_reasons(model: StationaryModel, p: PredictionArrays, wob_n: np.ndarray, force_n: np.ndarray,

@@ -29,7 +29,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from typing import Generic, TypeVar
 
-from bha_advisor.errors import InvalidInputError
+from bha_advisor.errors import InvalidInputError, SingularModelError
 from bha_advisor.model.dimensional import Prediction, StationaryModel, SteeringAdvice, tendency_of
 from bha_advisor.model.validity import ValidityFlag
 from bha_advisor.twin.assimilation import Projection, SurveyAssimilator, TwinConfig
@@ -697,7 +697,11 @@ class Advisor:
             except InvalidInputError as exc:  # inputs are screened above; a last line of defence
                 prediction = advice = physics = None
                 twin = None
-                flags |= AdvisoryFlag.NO_PREDICTION | AdvisoryFlag.INPUT_REJECTED
+                # A singular system (no first stabilizer, free upper end, WOB <= G1) is the
+                # model's limit at a good input, not a rejected sample.
+                flags |= AdvisoryFlag.NO_PREDICTION
+                if not isinstance(exc, SingularModelError):
+                    flags |= AdvisoryFlag.INPUT_REJECTED
                 reasons.append(str(exc))
         if prediction is not None and advice is not None:
             flags |= AdvisoryFlag(int(prediction.flags) | int(advice.flags & ValidityFlag.TARGET_UNREACHABLE))

@@ -34,6 +34,7 @@ from bha_advisor.model.dimensional import (
     StationaryModel,
     dynamic_reasons,
     predict_arrays,
+    singular_rows,
     static_reasons,
     tendency_arrays,
 )
@@ -382,6 +383,8 @@ def _clean_run(advisor: Advisor, model: StationaryModel, settings: AdvisorSettin
         floor_ns = math.floor(limit * NS_PER_S)  # int d <= float L  <=>  d <= floor(L)
         recent = (stamp - at_ns) <= floor_ns
         cut |= recent & (s_present if j == 1 else True)
+    # a WOB at which the system is singular has no prediction: the reference's rows
+    cut |= singular_rows(model, _where(iw >= 0, inputs.value0[lo:hi][iw], rs.wob.wob_n))
     wob_age, ex_w = _ages(now, w_stamp)
     force_age, ex_s = _ages(now, s_stamp)
     survey_age, ex_v = _ages(now, np.full(n, survey.stamp_ns, np.int64))
