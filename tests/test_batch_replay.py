@@ -24,10 +24,11 @@ from hypothesis import strategies as st
 from mcap.reader import make_reader
 
 from bha_advisor import cli
-from bha_advisor.io.bags import BagWriter
+from bha_advisor.io.bags import BagReadReport, BagWriter
 from bha_advisor.io.messages import INPUT_TOPICS, advisory_fields, sample_to_dict
 from bha_advisor.io.params import build_from_params, params_from_yaml
 from bha_advisor.io.simulate import SimulationSpec, simulate
+from bha_advisor.jobs.batch import read_columns
 from bha_advisor.jobs.fleet import params_for_bag, run_fleet
 from bha_advisor.jobs.replay import calibrate, replay
 from bha_advisor.model.dimensional import StationaryModel, dynamic_reasons, predict_arrays, static_reasons
@@ -315,18 +316,51 @@ def test_advise_batch_equals_reference(
     check_batch(model, st_, samples)
 
 
+@settings(deadline=None, max_examples=25, suppress_health_check=[HealthCheck.too_slow],
+          phases=NO_SHRINK)
+@given(scenarios())
+def test_advise_batch_online_equals_reference(
+        case: tuple[dict[str, Any], SimulationSpec, list[str], int, bool]) -> None:
+    """The online clean-run path (its rows, bit path, projection, 3D advice) against the reference."""
+    overrides, spec, ops, seed, sort = case
+    model, st_ = build_from_params({**MODEL_PARAMS, **overrides, "calibration.mode": "online"})
+    samples = corrupt(simulate(model, spec).samples, random.Random(seed), ops)
+    if sort:
+        samples.sort(key=lambda s: s.stamp_ns)
+    check_batch(model, st_, samples)
+
+
 def test_advise_batch_clean_stream_every_variant() -> None:
     """Long clean streams (the fast path's case) in every mode, deterministic."""
-    for overrides in ({}, {"advisor.project_survey_to_bit": True}, {"calibration.mode": "online"},
-                      {"target.turn_rate_deg_per_30m": 1.0}, {"advisor.target_build_rate_deg_per_30m": 25.0}):
+    online = {"calibration.mode": "online"}
+    for overrides in ({}, {"advisor.project_survey_to_bit": True}, online,
+                      {"target.turn_rate_deg_per_30m": 1.0}, {"advisor.target_build_rate_deg_per_30m": 25.0},
+                      {**online, "advisor.project_survey_to_bit": True},
+                      {**online, "target.turn_rate_deg_per_30m": 1.0},
+                      {**online, "target.turn_rate_deg_per_30m": -3.0,
+                       "advisor.target_build_rate_deg_per_30m": 25.0}):
         model, st_ = build_from_params({**MODEL_PARAMS, **overrides})
         for toolface in (math.nan, 0.7):
             samples = simulate(model, SimulationSpec(length_m=150.0, toolface_rad=toolface)).samples
             out = check_batch(model, st_, samples)
-            if st_.calibration_mode == "off":  # the clean-run path carries almost every row
-                assert out.rows_clean > 0.95 * len(samples), (overrides, out.rows_clean)
-            else:
-                assert out.rows_clean == 0
+            # the clean-run path carries almost every row, calibration off and online
+            assert out.rows_clean > 0.95 * len(samples), (overrides, out.rows_clean)
+
+
+def test_advise_batch_online_row_pruning(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The rows a clean online run adds are pruned at MAX_ROWS as add_row prunes them."""
+    monkeypatch.setattr("bha_advisor.twin.assimilation.MAX_ROWS", 40)
+    model, st_ = build_from_params({**MODEL_PARAMS, "calibration.mode": "online"})
+    samples = simulate(model, SimulationSpec(length_m=60.0, survey_interval_m=30.0)).samples
+    out = check_batch(model, st_, samples)
+    assert out.rows_clean > 0.9 * len(samples)
+    ref = Advisor(model, st_)
+    for s in samples:
+        ref.on_survey(s) if isinstance(s, SurveySample) else (
+            ref.on_wob(s) if isinstance(s, WobSample) else ref.on_steering(s))
+    assert 0 < len(out.twin.rows) <= 40
+    assert out.twin.rows == ref.twin.rows
+    assert out.twin.floor_m == ref.twin.floor_m
 
 
 def test_advise_batch_empty_and_single() -> None:
@@ -356,6 +390,25 @@ def test_bundled_bags_equal(bag: str, params_file: str | None, calibration: str,
     assert ("calibration" in summary) == (calibration == "online")
     if calibration == "online":
         assert summary["hindcast_intervals"]
+
+
+@pytest.mark.parametrize(("bag", "params_file", "share"), [
+    ("synthetic.mcap", None, 0.95), ("damaged.mcap", None, 0.95),
+    ("volve_f9a_12in.mcap", "volve_f9a_12in_params.yaml", 0.95),
+    ("volve_f9a_8in.mcap", "volve_f9a_8in_params.yaml", 0.95)])
+def test_bundled_bags_online_clean_path(bag: str, params_file: str | None, share: float) -> None:
+    """With the calibration online the clean-run path carries most rows, equal to the reference.
+
+    (Measured when this was written: 0.997 of the rows of the synthetic and the damaged bag,
+    0.999 of both Volve bags; the rest are surveys, bad samples and the rows just after them,
+    which the reference takes.)
+    """
+    params = params_from_yaml(BAGS / params_file) if params_file else dict(MODEL_PARAMS)
+    params["calibration.mode"] = "online"
+    model, st_ = build_from_params(params)
+    cols, _ = read_columns(BAGS / bag, BagReadReport(str(BAGS / bag)))
+    out = check_batch(model, st_, list(cols.samples()))
+    assert out.rows_clean > share * len(cols), (out.rows_clean, len(cols))
 
 
 # -- whole replays: generated bags with bad data ------------------------------------------------

@@ -742,17 +742,14 @@ class Advisor:
         ``stamps`` every stamp of the run per input (WOB, steering) in order, ``now_ns`` the
         newest. The caller guarantees what makes the run clean (see twin/batch.py): every
         sample valid and accepted (in order, within the stamp lead, no stamp problem), each
-        input's rate after each of its samples within ``max_input_rate_hz``, and the
-        calibration off (an advisory then changes nothing but
-        :attr:`last`). The state is then exactly what :meth:`on_wob`/:meth:`on_steering` one
+        input's rate after each of its samples within ``max_input_rate_hz``, and no survey.
+        With the calibration off an advisory changes nothing but :attr:`last`; online each
+        adds a regressor row, so the caller has added those of the run's rows but the last to
+        the twin (``SurveyAssimilator.commit_rows``), and the advisory returned adds the last.
+        The state is then exactly what :meth:`on_wob`/:meth:`on_steering` one
         by one would leave; returns the advisory of that state (the run's last), which becomes
         :attr:`last`. The per-message methods are not changed by it.
-
-        Raises:
-            ValueError: the calibration is online (each advisory adds a regressor row then).
         """
-        if self.twin.config.online:
-            raise ValueError("fast_forward needs the calibration off")
         for inp, sample, st in ((self._wob, wob, stamps[0]), (self._steer, steering, stamps[1])):
             if not st:
                 continue

@@ -382,3 +382,72 @@ class SurveyAssimilator:
             math.sqrt(max(var_a, 0.0)),
             *pos,
         )
+
+    # -- batch support (bha_advisor/twin/batch.py) ------------------------------------------
+
+    def track_rows(
+        self, rows: list[Row], bit_md_m: list[float]
+    ) -> tuple[list[tuple[float, ...]], tuple[Path | None, float, Row | None]]:
+        """What :meth:`add_row` then :meth:`project` of each row in turn start from; nothing changes.
+
+        Returns, per row, the bit path :meth:`project` advances to the bit (md, inclination,
+        azimuth, s_fb, s_w, s_len, s_fr, s_inv, already at ``bit_md_m`` when that is deeper),
+        and the state (path, deepest depth, previous row) after all rows but the last, for
+        :meth:`commit_rows`. The same arithmetic as :meth:`add_row`, in the same order.
+        """
+        x = self._x
+        path = self._path.copy() if self._path is not None else None
+        deepest = self._deepest
+        prev = self._prev_row
+        out: list[tuple[float, ...]] = []
+        after: tuple[Path | None, float, Row | None] = (self._path, deepest, prev)
+        last = len(rows) - 1
+        for k, row in enumerate(rows):
+            d = row.bit_depth_m
+            if d == d and d > deepest:
+                if prev is not None and path is not None and d > path.md_m:
+                    path.advance(d, x, prev.kw0, prev.ks, prev.k_force_build, prev.k_force_right)
+                deepest = d
+            prev = row
+            if k == last - 1:
+                after = (path.copy() if path is not None else None, deepest, prev)
+            if path is None:
+                out.append(())
+                continue
+            cur = path
+            b = bit_md_m[k]
+            if b == b and b > path.md_m:
+                cur = path.copy()
+                cur.advance(b, x, row.kw0, row.ks, row.k_force_build, row.k_force_right)
+            out.append((cur.md_m, cur.inclination_rad, cur.azimuth_rad, cur.s_fb, cur.s_w, cur.s_len,
+                        cur.s_fr, cur.s_inv))
+        return out, after
+
+    def commit_rows(self, rows: list[Row], after: tuple[Path | None, float, Row | None]) -> None:
+        """:meth:`add_row` of each row, given the state :meth:`track_rows` computed after them."""
+        kept = self.rows
+        for row in rows:
+            if len(kept) >= MAX_ROWS:
+                drop = len(kept) // 10
+                for r in kept[:drop]:
+                    if r.bit_depth_m == r.bit_depth_m and r.bit_depth_m > self.floor_m:
+                        self.floor_m = r.bit_depth_m
+                del kept[:drop]
+            kept.append(row)
+        if rows:
+            self._path, self._deepest, self._prev_row = after
+
+    def has_bit_path(self) -> bool:
+        """Whether :meth:`project` projects (a station and a bit path), rather than NaN."""
+        return self._path is not None and bool(self.stations)
+
+    def quad_matrices(self) -> tuple[list[list[float]], list[float]]:
+        """The covariance and the random walk per metre that :meth:`quad` uses (plain floats)."""
+        return self._p, self._q
+
+    def projection_start(self) -> tuple[Station, float, float, tuple[float, float, float] | None, float]:
+        """What :meth:`project` starts from: the station, its sigmas, its position, the state's md."""
+        cfg = self.config.calibration
+        st0 = self.stations[-1]
+        return (st0, cfg.inclination_sigma_rad, azimuth_sigma(cfg.cross_axial_sigma_rad, st0.inclination_rad),
+                self.position, self.state.md_m)

@@ -7,12 +7,19 @@ the same order, with the same bits. It does so in two kinds of stretch:
 
 * *clean runs*: consecutive WOB and steering samples that are valid, in order, within the
   stamp lead, at a rate that surely raises no flag, with no input stale, rejected or resynchronised,
-  no survey arriving, and the calibration off. Their advisories are evaluated with whole-array
+  and no survey arriving. Their advisories are evaluated with whole-array
   numpy (:func:`_clean_run`), in the same order of operations as the scalar code, so the floats
   are the same bits; the few reasons that depend on a row's values are formatted for those
-  rows only (``model/dimensional.dynamic_reasons``, the scalar method's texts).
+  rows only (``model/dimensional.dynamic_reasons``, the scalar method's texts). With the
+  calibration online (:func:`_online_run`) the twin's parameters, covariance and stations are
+  constant between two surveys: the regressor rows each advisory adds and the bit path they
+  advance are a recurrence walked in plain floats (``SurveyAssimilator.track_rows``), the
+  projection to the bit and ahead, the target and the 3D inverse are whole arrays again (math's
+  hypot, atan2, asin, tan and ``**`` element by element: numpy's differ in the last bit). Not
+  covered online (the reference's rows): the attitude target, a twin without a station, a
+  look-ahead of one integration step or less, and a run where a twin value would be NaN.
 * every other row (*dirty* rows: surveys, bad samples, stamps out of order or poisoned, bursts,
-  stale gaps, missing inputs before the first WOB or survey, the online calibration) is handed
+  stale gaps, missing inputs before the first WOB or survey) is handed
   to the reference ``Advisor`` itself, which is exact by construction.
 
 The advisor's state is carried across a clean run by :meth:`Advisor.fast_forward`, which sets
@@ -42,6 +49,7 @@ from bha_advisor.twin.advisor import (
     RATE_MIN_INTERVALS,
     RATE_SAMPLES,
     RATE_WINDOW_NS,
+    SIN_EXACT_SPLIT,
     STAMP_MAX_NS,
     STAMP_MIN_NS,
     Advisor,
@@ -65,9 +73,17 @@ from bha_advisor.twin.columns import (
     AdvisoryColumns,
     InputColumns,
 )
+from bha_advisor.twin.projection import Row
 from bha_advisor.twin.publish import ChangeGate
 from bha_advisor.twin.settings import AdvisorSettings
-from bha_advisor.units import DEG_PER_RAD, DLS_COURSE_30M_M, NS_PER_S, dls_deg_per_30m_to_curvature
+from bha_advisor.units import (
+    DEG_PER_RAD,
+    DLS_COURSE_30M_M,
+    DLS_COURSE_100FT_M,
+    NS_PER_S,
+    dls_deg_per_30m_to_curvature,
+)
+from bha_advisor.well.projection import MAX_STEP_M, MIN_SIN_INCLINATION, SMALL_DOGLEG_RAD
 
 NAN = math.nan
 
@@ -326,8 +342,10 @@ def _clean_run(advisor: Advisor, model: StationaryModel, settings: AdvisorSettin
     row); (0, None, None) when row ``lo`` is not clean in the advisor's state.
     """
     rs = advisor.run_state()
-    if (rs.online or rs.wall_clock or rs.rejected or rs.wob is None or rs.survey is None
+    if (rs.wall_clock or rs.rejected or rs.wob is None or rs.survey is None
             or rs.now_ns is None or max(rs.rates_hz) > settings.max_input_rate_hz):
+        return 0, None, None
+    if rs.online and not _online_ready(advisor, settings):
         return 0, None, None
     kind = inputs.kind[lo:hi]
     t = inputs.stamp_ns[lo:hi]
@@ -409,6 +427,10 @@ def _clean_run(advisor: Advisor, model: StationaryModel, settings: AdvisorSettin
     planar = np.isnan(toolface)
     force_b = _where(planar, force, force * np.cos(toolface))
     force_age = _where(s_present, force_age, NAN)
+    if rs.online:
+        return _online_run(advisor, model, settings, inputs, lo, rs, _Run(
+            t, now, is_w, is_s, rows_w, rows_s, wob_n, bit_depth, force, toolface, s_present, w_stamp,
+            s_stamp, wob_age, force_age, survey_age))
     # the prediction (and the chord inclination projected to the bit)
     theta = np.full(m, survey.inclination_rad)
     p = predict_arrays(model, wob_n, force_b, theta)
@@ -575,6 +597,451 @@ def _same_as_last(last: Advisory | None, rs: RunState, flags: int, reasons: tupl
             and same(last.target_build_rate_deg_per_30m, target))
 
 
+# -- clean runs with the calibration online ------------------------------------------------------
+
+@dataclass(frozen=True)
+class _Run:
+    """The arrays of a clean run that both calibration modes share (rows ``lo`` to ``lo + m``)."""
+
+    t: np.ndarray
+    now: np.ndarray
+    is_w: np.ndarray
+    is_s: np.ndarray
+    rows_w: np.ndarray
+    rows_s: np.ndarray
+    wob_n: np.ndarray
+    bit_depth: np.ndarray
+    force: np.ndarray
+    toolface: np.ndarray
+    s_present: np.ndarray
+    w_stamp: np.ndarray
+    s_stamp: np.ndarray
+    wob_age: np.ndarray
+    force_age: np.ndarray
+    survey_age: np.ndarray
+
+
+def _online_ready(advisor: Advisor, settings: AdvisorSettings) -> bool:
+    """Whether the online twin is in the state the clean-run path covers (else: the reference).
+
+    A rate target (the attitude target's reasons depend on the bit's md), a twin with a
+    station and a bit path, and a look-ahead longer than one integration step.
+    """
+    twin = advisor.twin
+    return (settings.target_mode == "rate" and twin.has_bit_path() and twin.config.ahead_m > MAX_STEP_M)
+
+
+def _py(fn: Callable[..., float], *arrays: np.ndarray) -> np.ndarray:
+    """``fn`` of Python floats element by element (math's hypot, atan2, asin, tan, pow are not numpy's)."""
+    return np.fromiter(map(fn, *(a.tolist() for a in arrays)), np.float64, arrays[0].shape[0])
+
+
+def _sq(a: np.ndarray) -> np.ndarray:
+    return _py(lambda v: v ** 2, a)
+
+
+def _pymax0(a: np.ndarray) -> np.ndarray:
+    """max(a, 0.0) as Python evaluates it (a, unless 0.0 > a)."""
+    return _where(0.0 > a, 0.0, a)
+
+
+def _quad(twin: SurveyAssimilator, j: tuple[Any, Any, Any, Any], extra: Any, n: int) -> np.ndarray:
+    """:meth:`SurveyAssimilator.quad` element by element, the same operations in the same order."""
+    p, q = twin.quad_matrices()
+    js = [np.broadcast_to(np.asarray(v, np.float64), (n,)) for v in j]
+    s = np.zeros(n)
+    for a in range(4):
+        row = p[a]
+        term = js[a] * (row[0] * js[0] + row[1] * js[1] + row[2] * js[2] + row[3] * js[3])
+        s = _where(js[a] != 0.0, s + term, s)
+    extra_a = np.broadcast_to(np.asarray(extra, np.float64), (n,))
+    sq = [_sq(v) for v in js]
+    add = s + extra_a * (q[0] * sq[0] + q[1] * sq[1] + q[2] * sq[2] + q[3] * sq[3])
+    return _where(extra_a > 0.0, add, s)
+
+
+def _min_curvature(tvd: Any, north: Any, east: Any, md1: Any, i1: Any, a1: Any, md2: np.ndarray,
+                   i2: np.ndarray, a2: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`bha_advisor.well.projection.min_curvature_step` element by element."""
+    n = md2.shape[0]
+    md1, i1, a1 = (np.broadcast_to(np.asarray(v, np.float64), (n,)) for v in (md1, i1, a1))
+    h = _sq(np.sin(0.5 * (i2 - i1))) + np.sin(i1) * np.sin(i2) * _sq(np.sin(0.5 * (a2 - a1)))
+    h = _pymax0(h)
+    h = _where(1.0 < h, 1.0, h)
+    dog = 2.0 * _py(math.asin, np.sqrt(h))
+    small = dog < SMALL_DOGLEG_RAD
+    with np.errstate(divide="ignore", invalid="ignore"):
+        big = 2.0 / dog * _py(math.tan, 0.5 * dog)
+    rf = _where(small, 1.0 + dog * dog / 12.0 + _py(lambda v: v ** 4, dog) / 120.0, big)
+    half = 0.5 * (md2 - md1) * rf
+    s1, s2 = np.sin(i1), np.sin(i2)
+    return (tvd + half * (np.cos(i1) + np.cos(i2)), north + half * (s1 * np.cos(a1) + s2 * np.cos(a2)),
+            east + half * (s1 * np.sin(a1) + s2 * np.sin(a2)))
+
+
+def _march(th: np.ndarray, az: np.ndarray, length: np.ndarray, a: np.ndarray, b: np.ndarray,
+           c: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`bha_advisor.well.projection.march` element by element, for lengths > MAX_STEP_M."""
+    n = np.maximum(1, np.ceil(length / MAX_STEP_M - 1e-9)).astype(np.int64)
+    h = length / n
+    ha, hb, half_a, half_b = h * a, h * b, 0.5 * h * a, 0.5 * h * b
+    int_sin = np.zeros(th.shape[0])
+    int_inv = np.zeros(th.shape[0])
+    for k in range(int(n.max()) if n.size else 0):
+        on = k < n
+        s = np.sin(th + half_a + half_b * np.sin(th))
+        t2 = th + (ha + hb * s)
+        t2 = _where(t2 < 0.0, 0.0, _where(t2 > math.pi, math.pi, t2))
+        th = _where(on, t2, th)
+        int_sin = _where(on, int_sin + s, int_sin)
+        int_inv = _where(on, int_inv + 1.0 / _where(s > MIN_SIN_INCLINATION, s, MIN_SIN_INCLINATION), int_inv)
+    int_sin = int_sin * h
+    int_inv = int_inv * h
+    return th, az + c * int_inv, int_sin, int_inv
+
+
+def _online_run(advisor: Advisor, model: StationaryModel, settings: AdvisorSettings, inputs: InputColumns,
+                lo: int, rs: RunState, r: _Run) -> tuple[int, AdvisoryColumns | None, Advisory | None]:
+    """A clean run with the calibration online: ``Advisor._advise`` and ``_twin_view`` row by row.
+
+    Between two surveys the twin's parameters, covariance and stations are constant; each
+    row adds a regressor row (:meth:`SurveyAssimilator.track_rows` walks the bit path's
+    recurrence in plain floats) and projects to the bit and ahead (whole arrays, the scalar
+    operations in their order; math's hypot, atan2, asin, tan and pow element by element).
+    Returns (0, None, None), changing nothing, when a row's twin value is NaN (the reference's
+    NaN objects decide publish-on-change then).
+    """
+    twin = advisor.twin
+    survey = rs.survey
+    assert survey is not None and rs.wob is not None
+    m = r.now.shape[0]
+    g_f, g_w, b_b, b_r = twin.x
+    wob_n, force = r.wob_n, r.force
+    planar = np.isnan(r.toolface)
+    force_b = _where(planar, force, force * np.cos(r.toolface))
+    force_r = _where(planar, 0.0, force * np.sin(r.toolface))
+
+    def calibrated(pa: Any) -> np.ndarray:
+        kf = pa.curvature_per_newton_force
+        kw = pa.curvature_per_m - kf * force_b
+        out: np.ndarray = pa.curvature_per_m + (g_w - 1.0) * kw + (g_f - 1.0) * kf * force_b + b_b
+        return out
+
+    theta = np.full(m, survey.inclination_rad)
+    p = predict_arrays(model, wob_n, force_b, theta)
+    if settings.project_survey_to_bit:
+        dist = _where(np.isfinite(r.bit_depth) & (r.bit_depth >= survey.md_m), r.bit_depth - survey.md_m,
+                      settings.sensor_to_bit_m)
+        th = survey.inclination_rad + calibrated(p) * (dist - 0.5 * model.length_m)
+        th = _where(0.0 > th, 0.0, th)
+        theta = _where(math.pi < th, math.pi, th)
+        p = predict_arrays(model, wob_n, force_b, theta)
+    # Advisor._terms
+    k_f = p.curvature_per_newton_force
+    k_w = p.curvature_per_m - k_f * force_b
+    zeros = np.zeros(m)
+    kw0 = (predict_arrays(model, wob_n, zeros, zeros).curvature_per_m
+           if model.gamma0 != 0.0 or model.gamma2 != 0.0 else zeros)
+    sin_t = np.sin(theta)
+    exact = sin_t > SIN_EXACT_SPLIT
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ks = (k_w - kw0) / sin_t
+    if not exact.all():
+        low = np.flatnonzero(~exact)
+        upright = predict_arrays(model, wob_n[low], zeros[low], np.full(low.size, 0.5 * math.pi))
+        ks[low] = upright.curvature_per_m - kw0[low]
+    kfb = k_f * force_b
+    kfr = k_f * force_r
+    # Advisor._calibrated
+    k_b = calibrated(p)
+    kfc = g_f * k_f
+    same = (k_b == p.curvature_per_m) & (g_f == 1.0)
+    rate30 = _where(same, p.build_rate_deg_per_30m, k_b * DEG_PER_RAD * DLS_COURSE_30M_M)
+    rate100 = _where(same, p.build_rate_deg_per_100ft, k_b * DEG_PER_RAD * DLS_COURSE_100FT_M)
+    kfc = _where(same, k_f, kfc)
+    # the rows and the bit path
+    cfg = twin.config
+    bit_md = _where(np.isfinite(r.bit_depth), r.bit_depth, survey.md_m + settings.sensor_to_bit_m)
+    rows = [Row(*v) for v in zip(r.now.tolist(), r.bit_depth.tolist(), kw0.tolist(), ks.tolist(),
+                                 kfb.tolist(), kfr.tolist(), strict=True)]
+    tracked, after = twin.track_rows(rows, bit_md.tolist())
+    pth = np.array(tracked, np.float64).reshape(m, 8)
+    md, inc, az, s_fb, s_w, s_len, s_fr, s_inv = (pth[:, k].copy() for k in range(8))
+    st0, sig_i0, sig_a0, pos0, state_md = twin.projection_start()
+    two_pi = 2.0 * math.pi
+
+    def station(md_: np.ndarray, az_: np.ndarray, sfb: np.ndarray, sw: np.ndarray, slen: np.ndarray,
+                sfr: np.ndarray, sinv: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """SurveyAssimilator._station's sigmas and wrapped azimuth (the position apart)."""
+        third = _pymax0(md_ - st0.md_m) / 3.0 + max(st0.md_m - state_md, 0.0)
+        var_i = _quad(twin, (sfb, sw, slen, 0.0), third, m) + sig_i0 * sig_i0
+        var_a = _quad(twin, (sfr, 0.0, 0.0, sinv), third, m) + sig_a0 * sig_a0
+        return np.sqrt(_pymax0(var_i)), np.mod(az_, two_pi), np.sqrt(_pymax0(var_a))
+
+    bit_si, bit_az, bit_sa = station(md, az, s_fb, s_w, s_len, s_fr, s_inv)
+    nan_m = np.full(m, NAN)
+    if pos0 is not None:
+        bit_pos = _min_curvature(*pos0, st0.md_m, st0.inclination_rad, st0.azimuth_rad, md, inc, az)
+    else:
+        bit_pos = (nan_m, nan_m, nan_m)
+    # ahead: Path.advance from the bit path under the row's terms
+    a_md = md + cfg.ahead_m
+    length = a_md - md
+    if not (length > MAX_STEP_M).all():
+        return 0, None, None
+    a_coef = g_w * kw0 + g_f * kfb + b_b
+    a_inc, a_az, i_sin, i_inv = _march(inc, az, length, a_coef, g_w * ks, g_f * kfr + b_r)
+    a_sfb = s_fb + kfb * length
+    a_sw = s_w + (kw0 * length + ks * i_sin)
+    a_slen = s_len + length
+    a_sfr = s_fr + kfr * i_inv
+    a_sinv = s_inv + i_inv
+    ah_si, ah_az, ah_sa = station(a_md, a_az, a_sfb, a_sw, a_slen, a_sfr, a_sinv)
+    if pos0 is not None:
+        ah_pos = _min_curvature(bit_pos[0], bit_pos[1], bit_pos[2], md, inc, az, a_md, a_inc, a_az)
+    else:
+        ah_pos = (nan_m, nan_m, nan_m)
+    # the rest of Advisor._twin_view
+    extra = _pymax0(bit_md - state_md) if math.isfinite(state_md) else 0.0
+    var_b = _quad(twin, (kfb, k_w, 1.0, 0.0), extra, m)
+    to30 = DEG_PER_RAD * DLS_COURSE_30M_M
+    k_r = g_f * k_f * force_r + b_r
+    theta_bit = _where(np.isfinite(inc), inc, theta)
+    sin_bit = np.sin(theta_bit)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        turn = _where(sin_bit > MIN_SIN_INCLINATION, k_r / sin_bit * to30, NAN)
+    target_build = float(settings.target_build_rate_deg_per_30m)
+    target_turn = float(settings.target_turn_rate_deg_per_30m)
+    kb_t = target_build / to30
+    kr_t = target_turn / to30 * sin_bit
+    k_wc = k_b - kfc * force_b
+    fmax = model.force_max_n
+    with np.errstate(divide="ignore", invalid="ignore"):
+        f_b = _where(kfc != 0.0, (kb_t - k_wc) / kfc, math.inf)
+        f_r = _where(kfc != 0.0, (kr_t - b_r) / kfc, math.inf)
+    mag = _py(math.hypot, f_b, f_r)
+    clamped3 = ~(mag <= fmax)
+    fin = clamped3 & np.isfinite(mag)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        f_b, f_r = (_where(fin, f_b * fmax / mag, _where(clamped3, fmax, f_b)),
+                    _where(fin, f_r * fmax / mag, _where(clamped3, 0.0, f_r)))
+    ach_b = (k_wc + kfc * f_b) * to30
+    ach_r = (b_r + kfc * f_r) * to30
+    reason3 = clamped3 & (f_r != 0.0)
+    sigma = np.sqrt(_pymax0(var_b)) * to30
+    right = k_r * to30
+    total = _py(math.hypot, k_b, k_r) * to30
+    eff = _py(math.atan2, k_r, k_b)
+    rec_mag = _py(math.hypot, f_b, f_r)
+    rec_tf = _py(math.atan2, f_r, f_b)
+    twin_f = {
+        "physics_build_rate_deg_per_30m": p.build_rate_deg_per_30m,
+        "calibrated_build_rate_deg_per_30m": rate30,
+        "calibrated_build_rate_sigma_deg_per_30m": sigma, "right_rate_deg_per_30m": right,
+        "turn_rate_deg_per_30m": turn, "total_dls_deg_per_30m": total, "curvature_toolface_rad": eff,
+        "target_turn_rate_deg_per_30m": np.full(m, target_turn), "recommended_force_magnitude_n": rec_mag,
+        "recommended_toolface_rad": rec_tf, "achieved_build_rate_deg_per_30m": ach_b,
+        "achieved_right_rate_deg_per_30m": ach_r,
+    }
+    for where, vals in (("at_bit", (md, inc, bit_si, bit_az, bit_sa, *bit_pos)),
+                        ("ahead", (a_md, a_inc, ah_si, ah_az, ah_sa, *ah_pos))):
+        for (q, u), v in zip((("md", "m"), ("inclination", "rad"), ("inclination", "sigma_rad"),
+                              ("azimuth", "rad"), ("azimuth", "sigma_rad"), ("tvd", "m"), ("north", "m"),
+                              ("east", "m")), vals, strict=True):
+            twin_f[f"projected_{q}_{where}_{u}"] = v
+    # NaN is equal to itself in publish-on-change only as the same object: only the constants
+    # (the turn rate near the vertical, positions without a tie-in) are NaN on this path
+    const_nan = {"turn_rate_deg_per_30m", *(f"projected_{q}_{w}_m" for q in ("tvd", "north", "east")
+                                           for w in ("at_bit", "ahead"))}
+    for name, v in twin_f.items():
+        if name in const_nan:
+            if name == "turn_rate_deg_per_30m":
+                if np.isnan(v[sin_bit > MIN_SIN_INCLINATION]).any():
+                    return 0, None, None
+            elif pos0 is not None and np.isnan(v).any():
+                return 0, None, None
+        elif np.isnan(v).any():
+            return 0, None, None
+    # the planar steering advice from the calibrated prediction (StationaryModel.steer_from)
+    k_ws = k_b - kfc * p.phi * model.w_ell_n
+    lo_a = (k_ws - kfc * fmax) * _TO30
+    hi_a = (k_ws + kfc * fmax) * _TO30
+    swap = hi_a < lo_a
+    lo30 = _where(swap, hi_a, lo_a)
+    hi30 = _where(swap, lo_a, hi_a)
+    k_target = dls_deg_per_30m_to_curvature(target_build)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        raw = _where(kfc == 0.0, _where(k_target == k_ws, 0.0, np.copysign(math.inf, k_target - k_ws)),
+                     (k_target - k_ws) / kfc)
+    adv_force = _where(-fmax > raw, -fmax, raw)
+    adv_force = _where(fmax < adv_force, fmax, adv_force)
+    clamped = adv_force != raw
+    # flags, status and reasons
+    s_present = r.s_present
+    stale_w = r.wob_age > settings.wob_stale_s
+    stale_s = s_present & (r.force_age > settings.force_stale_s)
+    stale_v = r.survey_age > settings.survey_stale_s
+    flags = p.flags | _where(clamped | reason3, int(AdvisoryFlag.TARGET_UNREACHABLE), 0)
+    flags |= _where(~s_present, int(AdvisoryFlag.INPUT_MISSING), 0)
+    flags |= _where(stale_w | stale_s | stale_v, int(AdvisoryFlag.INPUT_STALE), 0)
+    rep = twin.last_report
+    tail: tuple[str, ...] = ()
+    if rep is not None and rep.reason:
+        tail = (rep.reason,)
+        flags |= ((int(AdvisoryFlag.CALIBRATION_OUTLIER) if rep.status == "outlier" else 0)
+                  | (int(AdvisoryFlag.CALIBRATION_APPROXIMATE) if rep.approximate else 0))
+    status = _where((flags & _ERROR) != 0, int(Status.ERROR),
+                    _where(flags != 0, int(Status.WARN), int(Status.OK)))
+    static = static_reasons(model)
+    reasons_of: dict[tuple[str, ...], int] = {(*static, *tail): 0}
+    table: list[tuple[str, ...]] = [(*static, *tail)]
+    rid = np.zeros(m, np.int64)
+    special = np.flatnonzero(~s_present | stale_w | stale_s | stale_v | p.dynamic | clamped | reason3)
+    if special.size:
+        cols_l = {name: arr[special].tolist() for name, arr in (
+            ("sp", s_present), ("sw", stale_w), ("ss", stale_s), ("sv", stale_v), ("dyn", p.dynamic),
+            ("cl", clamped), ("wa", r.wob_age), ("fa", r.force_age), ("va", r.survey_age),
+            ("lo", lo30), ("hi", hi30), ("r3", reason3), ("ab", ach_b), ("ar", ach_r), ("fb", f_b),
+            ("fr", f_r))}
+        dyn = iter(dynamic_reasons(model, p, wob_n, force_b, special[p.dynamic[special]]))
+        for k, row_k in enumerate(special.tolist()):
+            parts: list[str] = []
+            if cols_l["sw"][k]:
+                parts.append(f"wob stale: stamp {cols_l['wa'][k]:.3f} s older than the newest input "
+                             f"(limit {settings.wob_stale_s:g} s)")
+            if not cols_l["sp"][k]:
+                parts.append(_STEER_MISSING)
+            elif cols_l["ss"][k]:
+                parts.append(f"steering stale: stamp {cols_l['fa'][k]:.3f} s older than the newest input "
+                             f"(limit {settings.force_stale_s:g} s)")
+            if cols_l["sv"][k]:
+                parts.append(f"survey stale: stamp {cols_l['va'][k]:.3f} s older than the newest input "
+                             f"(limit {settings.survey_stale_s:g} s)")
+            parts.extend(next(dyn) if cols_l["dyn"][k] else static)
+            if cols_l["cl"][k]:
+                parts.append(f"target_dls_deg_per_30m={target_build:.4g} outside achievable "
+                             f"[{cols_l['lo'][k]:.4g}, {cols_l['hi'][k]:.4g}] at +/-{fmax:.6g} N: "
+                             "force clamped")
+            if cols_l["r3"][k]:
+                parts.append(f"target build {target_build:+.4g}, turn {target_turn:+.4g} deg/30 m beyond the "
+                             f"actuator at {fmax:.6g} N: closest achievable build {cols_l['ab'][k]:+.4g}, "
+                             f"right {cols_l['ar'][k]:+.4g} deg/30 m at toolface "
+                             f"{math.degrees(math.atan2(cols_l['fr'][k], cols_l['fb'][k])):.1f} deg")
+            parts.extend(tail)
+            key = tuple(parts)
+            got = reasons_of.get(key)
+            if got is None:
+                got = reasons_of[key] = len(table)
+                table.append(key)
+            rid[row_k] = got
+    # publish on change: against the previous row, the first against the advisor's last
+    content = [flags, rid, wob_n, s_present.astype(np.float64), _where(s_present, force, 0.0), p.phi, theta,
+               k_b, kfc, *twin_f.values(), clamped3.astype(np.float64)]
+    changed = np.zeros(m, np.bool_)
+    for v in content:
+        a, b = v[1:], v[:-1]
+        if v.dtype == np.float64:
+            changed[1:] |= (a != b) & ~(np.isnan(a) & np.isnan(b))
+        else:
+            changed[1:] |= a != b
+    numbers: dict[str, np.ndarray] = {
+        "curvature_per_m": k_b, "build_rate_deg_per_30m": rate30, "build_rate_deg_per_100ft": rate100,
+        "dls_deg_per_30m": np.abs(rate30), "dls_deg_per_100ft": np.abs(rate100),
+        "bit_tilt_rad": p.bit_tilt_rad,
+        "penetration_inclination_rad": p.penetration_inclination_rad, "overgauge": p.overgauge,
+        "chord_inclination_rad": theta, "target_build_rate_deg_per_30m": np.full(m, target_build),
+        "recommended_force_n": adv_force, "achievable_min_deg_per_30m": lo30,
+        "achievable_max_deg_per_30m": hi30, "actuator_force_max_n": np.full(m, fmax),
+        "measured_build_rate_deg_per_30m": np.full(m, rs.measured_build_rate_deg_per_30m),
+        "predicted_build_rate_at_survey_deg_per_30m":
+            np.full(m, rs.predicted_build_rate_at_survey_deg_per_30m),
+        "wob_n": wob_n, "wob_age_s": r.wob_age, "force_n": _where(s_present, force, NAN),
+        "force_age_s": r.force_age, "survey_md_m": np.full(m, survey.md_m),
+        "survey_inclination_rad": np.full(m, survey.inclination_rad),
+        "survey_azimuth_rad": np.full(m, survey.azimuth_rad), "survey_age_s": r.survey_age,
+        "bit_depth_m": r.bit_depth, **twin_f,
+    }
+    values, sigmas = twin.reported
+    for k, name in enumerate(("calibration_steering_gain", "calibration_gravity_gain",
+                              "calibration_build_bias_deg_per_30m", "calibration_walk_bias_deg_per_30m")):
+        numbers[name] = np.full(m, values[k])
+        numbers[f"{name}_sigma"] = np.full(m, sigmas[k])
+    assert set(numbers) == set(ADVISORY_FLOAT)
+    numbers["status"] = status.astype(np.uint8)
+    numbers["region"] = p.region.astype(np.uint8)
+    numbers["validity_mask"] = flags.astype(np.uint32)
+    numbers["calibration_updates"] = np.full(m, twin.state.updates, np.uint32)
+    numbers["calibration_outliers"] = np.full(m, twin.state.outliers, np.uint32)
+    numbers["recommended_force_clamped"] = clamped
+    numbers["recommended_3d_clamped"] = clamped3
+    numbers["wob_stamp"] = r.w_stamp
+    numbers["force_stamp"] = r.s_stamp
+    numbers["survey_stamp"] = np.full(m, survey.stamp_ns, np.int64)
+    tendency = tendency_arrays(rate30, model.hold_band_deg_per_30m)
+    last_adv = advisor.last
+    changed[0] = last_adv is None or not _same_content(last_adv, _row_values(numbers, 0), tendency[0],
+                                                       table[int(rid[0])], float(p.phi[0]), float(kfc[0]))
+    # the state after the run: the rows but the last, then the reference's advisory of the last
+    twin.commit_rows(rows[:-1], after)
+    last_w = inputs.sample(lo + int(r.rows_w[-1])) if r.rows_w.size else None
+    last_s = inputs.sample(lo + int(r.rows_s[-1])) if r.rows_s.size else None
+    assert last_w is None or isinstance(last_w, WobSample)
+    assert last_s is None or isinstance(last_s, SteeringSample)
+    last = advisor.fast_forward(last_w, last_s, (r.t[r.is_w].tolist(), r.t[r.is_s].tolist()), int(r.now[-1]))
+    got_v, got_s, got_r = advisory_values(last)
+    want = _row_values(numbers, m - 1)
+    if (np.array(got_v[:len(ADVISORY_FLOAT)], np.float64).tobytes() != np.array(
+            want[:len(ADVISORY_FLOAT)], np.float64).tobytes() or got_v[len(ADVISORY_FLOAT):-3] != want[
+            len(ADVISORY_FLOAT):-3] or got_r != table[int(rid[-1])] or got_s[2] != tendency[-1]
+            or last.stamp_ns != int(r.now[-1])):
+        raise AssertionError(f"batch advisor: online clean run at row {lo + m - 1} differs from the "
+                             f"reference ({got_r} / {table[int(rid[-1])]})")
+    pub = np.flatnonzero(changed)
+    out_numbers = {name: arr[pub] for name, arr in numbers.items()}
+    k = pub.size
+    strings: dict[str, list[str]] = {"formulation": [model.formulation] * k,
+                                     "upper_condition": [model.upper] * k,
+                                     "tendency": [tendency[i] for i in pub.tolist()],
+                                     "calibration_mode": ["online"] * k}
+    reasons = [table[i] for i in rid[pub].tolist()]
+    return m, AdvisoryColumns(r.now[pub], out_numbers, strings, reasons), last
+
+
+def _row_values(numbers: dict[str, np.ndarray], i: int) -> list[object]:
+    """Row ``i`` of the columns in :data:`_ORDER` (as :func:`advisory_values` lists them)."""
+    return [numbers[name][i].item() for name in _ORDER]
+
+
+_CONTENT_SKIP = frozenset({"wob_age_s", "force_age_s", "survey_age_s", "wob_stamp", "force_stamp",
+                           "survey_stamp", "status", "bit_depth_m",
+                           "predicted_build_rate_at_survey_deg_per_30m", "actuator_force_max_n"})
+
+
+def _same_content(last: Advisory, row: list[object], tendency: str, reasons: tuple[str, ...], phi: float,
+                  kfc: float) -> bool:
+    """Whether an online clean run's first row has the content (``content_key``) of ``last``.
+
+    Conservative: the row's fields against :func:`advisory_values` of ``last`` (equal, or both
+    NaN where the row's NaN is one of the constants and the last's is the same constant), and
+    the prediction's dK/dF and phi are compared through the values they determine.
+    """
+    if last.twin is None or last.prediction is None or last.reasons != reasons:
+        return False
+    pr = last.prediction
+    if pr.tendency != tendency or not (pr.dimensionless.phi == phi and pr.curvature_per_newton_force == kfc):
+        return False
+    got, _, _ = advisory_values(last)
+    for name, a, b in zip(_ORDER, got, row, strict=True):
+        if name in _CONTENT_SKIP:
+            continue
+        if a is b or a == b:
+            continue
+        if isinstance(a, float) and isinstance(b, float) and a != a and b != b and a is NAN:
+            continue
+        return False
+    return True
+
+
 # -- the batch advisor --------------------------------------------------------------------------
 
 def advise_batch(model: StationaryModel, settings: AdvisorSettings, inputs: InputColumns,
@@ -599,7 +1066,7 @@ def advise_batch(model: StationaryModel, settings: AdvisorSettings, inputs: Inpu
     window = _MIN_WINDOW
     wait = 0  # reference rows to go before the next clean-run attempt (after a failed one)
     backoff = 1
-    fast = not advisor.twin.config.online
+    fast = True
     i = 0
     while i < n:
         if fast and wait == 0 and not bad[i]:
