@@ -1,6 +1,7 @@
 """Offline replay throughput, both engines, against rosbags' raw read + deserialize, same bag, same run.
 
-Prints, for a synthetic bag of >= 100k input messages, the input messages per second of the
+Prints, for a synthetic bag of >= 100k input messages, with the calibration off and online
+(``calibration.mode``), the input messages per second of the
 message engine (every sample through the per-message Advisor, as the node), of the batch
 engine (the default: bulk read, ``twin/batch.advise_batch``, bulk encode) and of rosbags'
 AnyReader read + deserialize of the same bag, and the ratios (target batch / rosbags >= 0.5).
@@ -35,6 +36,7 @@ REPO = Path(__file__).resolve().parents[1]
 PARAMS = REPO / "bha_advisor" / "config" / "advisor_params.yaml"
 REPEATS = 3
 RATIO_TARGET = 0.5
+ENGINES = ("message_off", "batch_off", "message_online", "batch_online")  # engine_calibration mode
 
 
 def _timed(fn: Callable[[], Any]) -> tuple[float, float, Any]:
@@ -64,18 +66,25 @@ def main() -> int:
                     count += 1
             return count
 
-        runs: dict[str, list[tuple[float, float]]] = {"message": [], "batch": [], "rosbags": []}
+        online = {**params, "calibration.mode": "online"}
+        runs: dict[str, list[tuple[float, float]]] = {k: [] for k in (*ENGINES, "rosbags")}
         advisories: dict[str, int] = {}
         for _ in range(REPEATS):
-            for engine in ("message", "batch"):
-                wall, cpu, r = _timed(lambda e=engine: replay(bag, Path(tmp) / e, params, progress=False,  # type: ignore[misc]
-                                                              engine=e))
-                runs[engine].append((wall, cpu))
-                advisories[engine] = r.advisories
+            for key in ENGINES:
+                engine, mode = key.split("_")
+                ps = online if mode == "online" else params
+                wall, cpu, r = _timed(lambda e=engine, ps=ps: replay(  # type: ignore[misc]
+                    bag, Path(tmp) / e, ps, progress=False, engine=e))
+                runs[key].append((wall, cpu))
+                advisories[key] = r.advisories
             wall, cpu, count = _timed(rosbags_read)
             runs["rosbags"].append((wall, cpu))
             assert count == n
-        assert advisories["message"] == advisories["batch"]
+        assert advisories["message_off"] == advisories["batch_off"]
+        assert advisories["message_online"] == advisories["batch_online"]
+        online_model, online_settings = build_from_params(online)
+        clean_online = advise_batch(online_model, online_settings,
+                                    read_columns(bag, BagReadReport(str(bag)))[0]).rows_clean
         rate = {k: (n / min(w for w, _ in v), n / min(c for _, c in v)) for k, v in runs.items()}
         # the batch engine's stages, one by one
         stages: dict[str, list[float]] = {}
@@ -96,21 +105,27 @@ def main() -> int:
             wall, _c, _ = _timed(lambda b=br: score_columns(b))  # type: ignore[misc]
             stages.setdefault("score (jobs/batch.score_columns)", []).append(wall)
         clean = br.rows_clean
-    print(f"bag: {n} input messages, {advisories['batch']} advisories written; "
+    print(f"bag: {n} input messages, {advisories['batch_off']} advisories written (calibration off), "
+          f"{advisories['batch_online']} (online); "
           f"load average {os.getloadavg()[0]:.1f}")
     print(f"{'':52}{'wall clock':>16}{'CPU time':>16}")
-    names = {"message": "replay --engine message (per-message Advisor)",
-             "batch": "replay --engine batch (the default)",
+    names = {"message_off": "calibration off: --engine message",
+             "batch_off": "calibration off: --engine batch (the default)",
+             "message_online": "calibration online: --engine message",
+             "batch_online": "calibration online: --engine batch",
              "rosbags": "rosbags AnyReader read + deserialize"}
     for k, label in names.items():
         print(f"{label:<52}{rate[k][0]:>12.0f}/s{rate[k][1]:>14.0f}/s")
-    for a, b in (("batch", "rosbags"), ("message", "rosbags"), ("batch", "message")):
+    for a, b in (("batch_off", "rosbags"), ("message_off", "rosbags"), ("batch_off", "message_off"),
+                 ("batch_online", "rosbags"), ("message_online", "rosbags"),
+                 ("batch_online", "message_online")):
         rw, rc = rate[a][0] / rate[b][0], rate[a][1] / rate[b][1]
         verdict = ""
-        if (a, b) == ("batch", "rosbags"):
+        if b == "rosbags" and a.startswith("batch"):
             verdict = f" ({'meets' if rc >= RATIO_TARGET else 'MISSES'} target >= {RATIO_TARGET})"
         print(f"ratio {a} / {b}: wall {rw:.3f}, CPU {rc:.3f}{verdict}")
-    print(f"batch engine stages (best of {REPEATS}, wall; {clean} of {n} rows in clean runs):")
+    print(f"online: {clean_online} of {n} rows in clean runs")
+    print(f"batch engine stages, calibration off (best of {REPEATS}, wall; {clean} of {n} rows clean):")
     for name, ts in stages.items():
         best = min(ts)
         print(f"  {name:<46}{best * 1e3:>9.1f} ms {best / n * 1e6:>8.2f} us/input")

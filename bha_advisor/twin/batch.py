@@ -29,6 +29,7 @@ gate's memory after the run). Pure: numpy, the model and the twin; no file forma
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -636,8 +637,13 @@ def _py(fn: Callable[..., float], *arrays: np.ndarray) -> np.ndarray:
     return np.fromiter(map(fn, *(a.tolist() for a in arrays)), np.float64, arrays[0].shape[0])
 
 
+def _pow(a: np.ndarray, y: float) -> np.ndarray:
+    """``a ** y`` element by element as Python computes it (libm's pow; ``a * a`` differs in the last bit)."""
+    return np.fromiter(map(math.pow, a.tolist(), itertools.repeat(y)), np.float64, a.shape[0])
+
+
 def _sq(a: np.ndarray) -> np.ndarray:
-    return _py(lambda v: v ** 2, a)
+    return _pow(a, 2.0)
 
 
 def _pymax0(a: np.ndarray) -> np.ndarray:
@@ -655,9 +661,12 @@ def _quad(twin: SurveyAssimilator, j: tuple[Any, Any, Any, Any], extra: Any, n: 
         term = js[a] * (row[0] * js[0] + row[1] * js[1] + row[2] * js[2] + row[3] * js[3])
         s = _where(js[a] != 0.0, s + term, s)
     extra_a = np.broadcast_to(np.asarray(extra, np.float64), (n,))
-    sq = [_sq(v) for v in js]
-    add = s + extra_a * (q[0] * sq[0] + q[1] * sq[1] + q[2] * sq[2] + q[3] * sq[3])
-    return _where(extra_a > 0.0, add, s)
+    grow = np.flatnonzero(extra_a > 0.0)
+    if grow.size == 0:
+        return s
+    sq = [v ** 2 if isinstance(v, float) else _sq(v[grow]) for v in j]  # a scalar squared by Python
+    s[grow] = s[grow] + extra_a[grow] * (q[0] * sq[0] + q[1] * sq[1] + q[2] * sq[2] + q[3] * sq[3])
+    return s
 
 
 def _min_curvature(tvd: Any, north: Any, east: Any, md1: Any, i1: Any, a1: Any, md2: np.ndarray,
@@ -672,7 +681,7 @@ def _min_curvature(tvd: Any, north: Any, east: Any, md1: Any, i1: Any, a1: Any, 
     small = dog < SMALL_DOGLEG_RAD
     with np.errstate(divide="ignore", invalid="ignore"):
         big = 2.0 / dog * _py(math.tan, 0.5 * dog)
-    rf = _where(small, 1.0 + dog * dog / 12.0 + _py(lambda v: v ** 4, dog) / 120.0, big)
+    rf = _where(small, 1.0 + dog * dog / 12.0 + _pow(dog, 4.0) / 120.0, big)
     half = 0.5 * (md2 - md1) * rf
     s1, s2 = np.sin(i1), np.sin(i2)
     return (tvd + half * (np.cos(i1) + np.cos(i2)), north + half * (s1 * np.cos(a1) + s2 * np.cos(a2)),
