@@ -66,6 +66,17 @@ class Projection:
     ahead: ProjectedStation
 
 
+def _deepen(path: Path | None, x: tuple[float, ...], deepest: float, prev: Row | None, row: Row) -> float:
+    """A row at a new deepest bit depth advances ``path`` there with the previous row's terms
+    (the ones in force while the bit drilled to it); returns the deepest depth after the row."""
+    d = row.bit_depth_m
+    if d == d and d > deepest:
+        if prev is not None and path is not None and d > path.md_m:
+            path.advance(d, x, prev.kw0, prev.ks, prev.k_force_build, prev.k_force_right)
+        return d
+    return deepest
+
+
 class SurveyAssimilator:
     """Rows, stations, the calibration state and the hindcast of one well.
 
@@ -149,6 +160,13 @@ class SurveyAssimilator:
 
     def add_row(self, row: Row) -> None:
         """One advisory's terms at the current bit depth; advances the bit projection."""
+        self._keep(row)
+        self._deepest = _deepen(self._path, self._x, self._deepest, self._prev_row, row)
+        self._prev_row = row
+
+    def _keep(self, row: Row) -> None:
+        """Append a row, first dropping the oldest tenth when MAX_ROWS are held (their deepest
+        bit depth becomes the floor)."""
         rows = self.rows
         if len(rows) >= MAX_ROWS:
             drop = len(rows) // 10
@@ -157,13 +175,6 @@ class SurveyAssimilator:
                     self.floor_m = r.bit_depth_m
             del rows[:drop]
         rows.append(row)
-        d = row.bit_depth_m
-        if d == d and d > self._deepest:
-            prev = self._prev_row
-            if prev is not None and self._path is not None and d > self._path.md_m:
-                self._path.advance(d, self._x, prev.kw0, prev.ks, prev.k_force_build, prev.k_force_right)
-            self._deepest = d
-        self._prev_row = row
 
     def _arrays(self) -> tuple[np.ndarray, ...]:
         rows = self.rows
@@ -403,11 +414,7 @@ class SurveyAssimilator:
         after: tuple[Path | None, float, Row | None] = (self._path, deepest, prev)
         last = len(rows) - 1
         for k, row in enumerate(rows):
-            d = row.bit_depth_m
-            if d == d and d > deepest:
-                if prev is not None and path is not None and d > path.md_m:
-                    path.advance(d, x, prev.kw0, prev.ks, prev.k_force_build, prev.k_force_right)
-                deepest = d
+            deepest = _deepen(path, x, deepest, prev, row)
             prev = row
             if k == last - 1:
                 after = (path.copy() if path is not None else None, deepest, prev)
@@ -425,15 +432,8 @@ class SurveyAssimilator:
 
     def commit_rows(self, rows: list[Row], after: tuple[Path | None, float, Row | None]) -> None:
         """:meth:`add_row` of each row, given the state :meth:`track_rows` computed after them."""
-        kept = self.rows
         for row in rows:
-            if len(kept) >= MAX_ROWS:
-                drop = len(kept) // 10
-                for r in kept[:drop]:
-                    if r.bit_depth_m == r.bit_depth_m and r.bit_depth_m > self.floor_m:
-                        self.floor_m = r.bit_depth_m
-                del kept[:drop]
-            kept.append(row)
+            self._keep(row)
         if rows:
             self._path, self._deepest, self._prev_row = after
 

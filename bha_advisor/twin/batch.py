@@ -335,6 +335,51 @@ def _rate_within(hist: npt.NDArray[np.int64], pos: npt.NDArray[np.int64],
     return out
 
 
+def _steer_planar(model: StationaryModel, curvature_per_m: np.ndarray, k_f: np.ndarray, phi: np.ndarray,
+                  target: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """:meth:`StationaryModel.steer_from` (planar) as arrays, the same operations in the same
+    order: (achievable min, max in deg/30 m, the clamped force in N, whether it was clamped)."""
+    k_w = curvature_per_m - k_f * phi * model.w_ell_n
+    fmax = model.force_max_n
+    lo_a = (k_w - k_f * fmax) * _TO30
+    hi_a = (k_w + k_f * fmax) * _TO30
+    swap = hi_a < lo_a
+    lo30 = _where(swap, hi_a, lo_a)
+    hi30 = _where(swap, lo_a, hi_a)
+    k_target = dls_deg_per_30m_to_curvature(target)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        raw = _where(k_f == 0.0, _where(k_target == k_w, 0.0, np.copysign(math.inf, k_target - k_w)),
+                     (k_target - k_w) / k_f)
+    force = _where(-fmax > raw, -fmax, raw)
+    force = _where(fmax < force, fmax, force)
+    return lo30, hi30, force, force != raw
+
+
+def _input_reasons(settings: AdvisorSettings, cols: dict[str, list[Any]], k: int) -> list[str]:
+    """The stale and missing-input reasons of row ``k`` of a run, as ``Advisor._advise`` words them
+    (``cols``: the run's special rows; "sw"/"ss"/"sv" stale flags, "sp" steering present,
+    "wa"/"fa"/"va" ages in s)."""
+    parts: list[str] = []
+    if cols["sw"][k]:
+        parts.append(f"wob stale: stamp {cols['wa'][k]:.3f} s older than the newest input "
+                     f"(limit {settings.wob_stale_s:g} s)")
+    if not cols["sp"][k]:
+        parts.append(_STEER_MISSING)
+    elif cols["ss"][k]:
+        parts.append(f"steering stale: stamp {cols['fa'][k]:.3f} s older than the newest input "
+                     f"(limit {settings.force_stale_s:g} s)")
+    if cols["sv"][k]:
+        parts.append(f"survey stale: stamp {cols['va'][k]:.3f} s older than the newest input "
+                     f"(limit {settings.survey_stale_s:g} s)")
+    return parts
+
+
+def _clamp_reason(target: float, lo30: float, hi30: float, fmax: float) -> str:
+    """The planar inverse's clamp reason, as ``StationaryModel.steer_from`` words it."""
+    return (f"target_dls_deg_per_30m={target:.4g} outside achievable [{lo30:.4g}, {hi30:.4g}] at "
+            f"+/-{fmax:.6g} N: force clamped")
+
+
 def _clean_run(advisor: Advisor, model: StationaryModel, settings: AdvisorSettings, inputs: InputColumns,
                lo: int, hi: int) -> tuple[int, AdvisoryColumns | None, Advisory | None]:
     """The longest clean run from row ``lo`` (rows before ``hi`` are screened clean), evaluated.
@@ -444,21 +489,9 @@ def _clean_run(advisor: Advisor, model: StationaryModel, settings: AdvisorSettin
         p = predict_arrays(model, wob_n, force_b, theta)
     # the planar steering advice (StationaryModel.steer_from)
     target = float(settings.target_build_rate_deg_per_30m)
-    k_f = p.curvature_per_newton_force
-    k_w = p.curvature_per_m - k_f * p.phi * model.w_ell_n
     fmax = model.force_max_n
-    lo_a = (k_w - k_f * fmax) * _TO30
-    hi_a = (k_w + k_f * fmax) * _TO30
-    swap = hi_a < lo_a
-    lo30 = _where(swap, hi_a, lo_a)
-    hi30 = _where(swap, lo_a, hi_a)
-    k_target = dls_deg_per_30m_to_curvature(target)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        raw = _where(k_f == 0.0, _where(k_target == k_w, 0.0, np.copysign(math.inf, k_target - k_w)),
-                     (k_target - k_w) / k_f)
-    adv_force = _where(-fmax > raw, -fmax, raw)
-    adv_force = _where(fmax < adv_force, fmax, adv_force)
-    clamped = adv_force != raw
+    lo30, hi30, adv_force, clamped = _steer_planar(model, p.curvature_per_m, p.curvature_per_newton_force,
+                                                   p.phi, target)
     # flags, status and reasons
     stale_w = wob_age > settings.wob_stale_s
     stale_s = s_present & (force_age > settings.force_stale_s)
@@ -482,26 +515,13 @@ def _clean_run(advisor: Advisor, model: StationaryModel, settings: AdvisorSettin
         dyn_rows = special[p.dynamic[special]]
         dyn = iter(dynamic_reasons(model, p, wob_n, force_b, dyn_rows))
         for k, r in enumerate(sp):
-            parts: list[str] = []
-            if cols_l["sw"][k]:
-                parts.append(f"wob stale: stamp {cols_l['wa'][k]:.3f} s older than the newest input "
-                             f"(limit {settings.wob_stale_s:g} s)")
-            if not cols_l["sp"][k]:
-                parts.append(_STEER_MISSING)
-            elif cols_l["ss"][k]:
-                parts.append(f"steering stale: stamp {cols_l['fa'][k]:.3f} s older than the newest input "
-                             f"(limit {settings.force_stale_s:g} s)")
-            if cols_l["sv"][k]:
-                parts.append(f"survey stale: stamp {cols_l['va'][k]:.3f} s older than the newest input "
-                             f"(limit {settings.survey_stale_s:g} s)")
+            parts = _input_reasons(settings, cols_l, k)
             if cols_l["dyn"][k]:
                 parts.extend(next(dyn))
             else:
                 parts.extend(static)
             if cols_l["cl"][k]:
-                parts.append(f"target_dls_deg_per_30m={target:.4g} outside achievable "
-                             f"[{cols_l['lo'][k]:.4g}, {cols_l['hi'][k]:.4g}] at +/-{fmax:.6g} N: "
-                             "force clamped")
+                parts.append(_clamp_reason(target, cols_l["lo"][k], cols_l["hi"][k], fmax))
             key = tuple(parts)
             got = reasons_of.get(key)
             if got is None:
@@ -872,19 +892,7 @@ def _online_run(advisor: Advisor, model: StationaryModel, settings: AdvisorSetti
         elif np.isnan(v).any():
             return 0, None, None
     # the planar steering advice from the calibrated prediction (StationaryModel.steer_from)
-    k_ws = k_b - kfc * p.phi * model.w_ell_n
-    lo_a = (k_ws - kfc * fmax) * _TO30
-    hi_a = (k_ws + kfc * fmax) * _TO30
-    swap = hi_a < lo_a
-    lo30 = _where(swap, hi_a, lo_a)
-    hi30 = _where(swap, lo_a, hi_a)
-    k_target = dls_deg_per_30m_to_curvature(target_build)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        raw = _where(kfc == 0.0, _where(k_target == k_ws, 0.0, np.copysign(math.inf, k_target - k_ws)),
-                     (k_target - k_ws) / kfc)
-    adv_force = _where(-fmax > raw, -fmax, raw)
-    adv_force = _where(fmax < adv_force, fmax, adv_force)
-    clamped = adv_force != raw
+    lo30, hi30, adv_force, clamped = _steer_planar(model, k_b, kfc, p.phi, target_build)
     # flags, status and reasons
     s_present = r.s_present
     stale_w = r.wob_age > settings.wob_stale_s
@@ -914,23 +922,10 @@ def _online_run(advisor: Advisor, model: StationaryModel, settings: AdvisorSetti
             ("fr", f_r))}
         dyn = iter(dynamic_reasons(model, p, wob_n, force_b, special[p.dynamic[special]]))
         for k, row_k in enumerate(special.tolist()):
-            parts: list[str] = []
-            if cols_l["sw"][k]:
-                parts.append(f"wob stale: stamp {cols_l['wa'][k]:.3f} s older than the newest input "
-                             f"(limit {settings.wob_stale_s:g} s)")
-            if not cols_l["sp"][k]:
-                parts.append(_STEER_MISSING)
-            elif cols_l["ss"][k]:
-                parts.append(f"steering stale: stamp {cols_l['fa'][k]:.3f} s older than the newest input "
-                             f"(limit {settings.force_stale_s:g} s)")
-            if cols_l["sv"][k]:
-                parts.append(f"survey stale: stamp {cols_l['va'][k]:.3f} s older than the newest input "
-                             f"(limit {settings.survey_stale_s:g} s)")
+            parts = _input_reasons(settings, cols_l, k)
             parts.extend(next(dyn) if cols_l["dyn"][k] else static)
             if cols_l["cl"][k]:
-                parts.append(f"target_dls_deg_per_30m={target_build:.4g} outside achievable "
-                             f"[{cols_l['lo'][k]:.4g}, {cols_l['hi'][k]:.4g}] at +/-{fmax:.6g} N: "
-                             "force clamped")
+                parts.append(_clamp_reason(target_build, cols_l["lo"][k], cols_l["hi"][k], fmax))
             if cols_l["r3"][k]:
                 parts.append(f"target build {target_build:+.4g}, turn {target_turn:+.4g} deg/30 m beyond the "
                              f"actuator at {fmax:.6g} N: closest achievable build {cols_l['ab'][k]:+.4g}, "
