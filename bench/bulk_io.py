@@ -24,13 +24,12 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from rosbags.highlevel import AnyReader
+from synthetic_bag import read_with_rosbags, write_synthetic_bag
 
 from bha_advisor.io.bags import BagReadReport, BagWriter, decode, read_messages
 from bha_advisor.io.bulk import encode_advisories, read_input_columns
-from bha_advisor.io.messages import ADVISORY_TYPE, INPUT_TOPICS, sample_to_dict
+from bha_advisor.io.messages import ADVISORY_TYPE
 from bha_advisor.io.params import build_from_params, params_from_yaml
-from bha_advisor.io.simulate import SimulationSpec, simulate
 from bha_advisor.jobs.replay import ADVISORY_TOPIC, load_inputs, replay
 from bha_advisor.twin.columns import (
     ADVISORY_BOOL,
@@ -98,20 +97,12 @@ def _columns(msgs: list[Any]) -> tuple[AdvisoryColumns, list[dict[str, Any]]]:
 def main() -> int:
     params = params_from_yaml(PARAMS)
     model, _ = build_from_params(params)
-    spec = SimulationSpec(length_m=840.0, sample_period_s=1.0, dropouts_s=())  # ~100k messages
-    sim = simulate(model, spec)
     with tempfile.TemporaryDirectory() as tmp:
         bag = Path(tmp) / "big.mcap"
-        with BagWriter(bag) as w:
-            for s in sim.samples:
-                type_name, d = sample_to_dict(s)
-                w.write(INPUT_TOPICS[type_name], type_name, d, s.stamp_ns)
-        n = len(sim.samples)
+        n = write_synthetic_bag(model, bag)
 
-        def rosbags_read() -> None:
-            with AnyReader([bag]) as reader:
-                for conn, _t, raw in reader.messages():
-                    reader.deserialize(raw, conn.msgtype)
+        def rosbags_read() -> int:
+            return read_with_rosbags(bag)
 
         reads = _best({
             "load_inputs (per message)": lambda: load_inputs(bag, BagReadReport(str(bag))),

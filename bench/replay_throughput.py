@@ -21,13 +21,12 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from rosbags.highlevel import AnyReader
+from synthetic_bag import read_with_rosbags, write_synthetic_bag
 
 from bha_advisor.io.bags import BagReadReport, BagWriter
 from bha_advisor.io.bulk import encode_advisories
-from bha_advisor.io.messages import ADVISORY_TYPE, INPUT_TOPICS, sample_to_dict
+from bha_advisor.io.messages import ADVISORY_TYPE
 from bha_advisor.io.params import build_from_params, params_from_yaml
-from bha_advisor.io.simulate import SimulationSpec, simulate
 from bha_advisor.jobs.batch import read_columns, score_columns
 from bha_advisor.jobs.replay import ADVISORY_TOPIC, replay
 from bha_advisor.twin.batch import advise_batch
@@ -48,23 +47,12 @@ def _timed(fn: Callable[[], Any]) -> tuple[float, float, Any]:
 def main() -> int:
     params = params_from_yaml(PARAMS)
     model, settings = build_from_params(params)
-    spec = SimulationSpec(length_m=840.0, sample_period_s=1.0, dropouts_s=())  # ~100k messages
-    sim = simulate(model, spec)
     with tempfile.TemporaryDirectory() as tmp:
         bag = Path(tmp) / "big.mcap"
-        with BagWriter(bag) as w:
-            for s in sim.samples:
-                type_name, d = sample_to_dict(s)
-                w.write(INPUT_TOPICS[type_name], type_name, d, s.stamp_ns)
-        n = len(sim.samples)
+        n = write_synthetic_bag(model, bag)
 
         def rosbags_read() -> int:
-            count = 0
-            with AnyReader([bag]) as reader:
-                for conn, _t, raw in reader.messages():
-                    reader.deserialize(raw, conn.msgtype)
-                    count += 1
-            return count
+            return read_with_rosbags(bag)
 
         online = {**params, "calibration.mode": "online"}
         runs: dict[str, list[tuple[float, float]]] = {k: [] for k in (*ENGINES, "rosbags")}
