@@ -11,8 +11,9 @@ import json
 import math
 import os
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import asdict
+from pathlib import Path
 from typing import Any
 
 from bha_advisor.errors import BhaAdvisorError, InvalidInputError
@@ -273,8 +274,6 @@ CASE_STUDY_INCLINATION_RAD = math.pi / 8  # theta_m of the case study
 
 
 def _case_study(args: argparse.Namespace) -> int:
-    if args.out:
-        refuse_same_file([args.config], args.out)
     cfg = load_config(args.config)
     result: dict[str, Any] = {"config": cfg.source, "inclination_rad": CASE_STUDY_INCLINATION_RAD,
                               "force_kn": list(CASE_STUDY_FORCE_KN), "tables": {}}
@@ -312,10 +311,6 @@ def _simulate(args: argparse.Namespace) -> int:
     from bha_advisor.io.params import build_from_params
     from bha_advisor.io.simulate import SimulationSpec, simulate
 
-    outputs = (args.out, *([args.truth] if args.truth else []))
-    refuse_same_file([args.params or PARAMS_FILE], *outputs)
-    if args.truth:
-        refuse_same_file([args.out], args.truth)
     model, _ = build_from_params(_params(args.params))
     if args.survey_noise_deg is not None and args.survey_noise_deg < 0.0:
         raise InvalidInputError("survey_noise_deg", args.survey_noise_deg, ">= 0 deg")
@@ -406,10 +401,15 @@ def _replay_fleet(args: argparse.Namespace) -> int:
     return 1 if result.failed else 0
 
 
+def _is_fleet(args: argparse.Namespace) -> bool:
+    """Several bags, or a worker pool or cluster asked for: the fleet replay."""
+    return len(args.bags) > 1 or args.jobs > 1 or args.dask is not None
+
+
 def _replay(args: argparse.Namespace) -> int:
     from bha_advisor.jobs.replay import DEFAULT_ENGINE, replay
 
-    if len(args.bags) > 1 or args.jobs > 1 or args.dask is not None:
+    if _is_fleet(args):
         return _replay_fleet(args)
     from bha_advisor.jobs.fleet import FleetError, params_for_bag
 
@@ -577,6 +577,76 @@ def _steer(args: argparse.Namespace) -> int:
     return 0
 
 
+# -- what each command reads and writes: no output may be one of the inputs -------------------
+
+Files = tuple[list[str | Path], list[str | Path]]  # (inputs, outputs) of one command
+
+
+def _in_folder(folder: str | Path, names: Iterable[str]) -> list[str | Path]:
+    """An output folder and the files written in it: each one may not be an input."""
+    d = Path(folder)
+    return [d, *(d / n for n in names)]
+
+
+def _replay_files(args: argparse.Namespace) -> Files:
+    from bha_advisor.jobs.fleet import FLEET_JSON, FLEET_TEXT, params_for_bag, plan
+    from bha_advisor.jobs.replay import OUTPUT_NAMES
+
+    inputs: list[str | Path] = [*args.bags, *(params_for_bag(b, args.params, PARAMS_FILE) for b in args.bags)]
+    if args.calibration_state is not None:
+        inputs.append(args.calibration_state)
+    if not _is_fleet(args):
+        return inputs, [*_in_folder(args.out, OUTPUT_NAMES), *([args.rerun] if args.rerun else [])]
+    outputs = _in_folder(args.out, (FLEET_JSON, FLEET_TEXT))
+    for job in plan(args.bags, args.out, lambda _bag: None):
+        if job.duplicate_of is None:
+            outputs += _in_folder(job.out_dir, OUTPUT_NAMES)
+    return inputs, outputs
+
+
+def _report_files(args: argparse.Namespace) -> Files:
+    from bha_advisor.view.report import ADVISORIES_NAME, REPORT_NAME, SUMMARY_NAME
+
+    src = Path(args.replay_dir)
+    out = Path(args.out) if args.out is not None else src / "report"
+    images: list[str] = []
+    with contextlib.suppress(OSError):  # the report's images are PNGs in its folder
+        images = [e.name for e in os.scandir(out) if e.name.endswith(".png")]
+    return [src / ADVISORIES_NAME, src / SUMMARY_NAME], _in_folder(out, [REPORT_NAME, *images])
+
+
+def _given(*paths: str | None) -> list[str | Path]:
+    return [p for p in paths if p is not None]
+
+
+def _writes_nothing(_args: argparse.Namespace) -> Files:
+    return [], []
+
+
+COMMAND_FILES: dict[str, Callable[[argparse.Namespace], Files]] = {
+    "predict": _writes_nothing,
+    "steer": _writes_nothing,
+    "case-study": lambda a: ([a.config], _given(a.out)),
+    "simulate": lambda a: ([a.params or PARAMS_FILE], _given(a.out, a.truth)),
+    "replay": _replay_files,
+    "calibrate": lambda a: ([a.bag, a.params or PARAMS_FILE], [a.out]),
+    "play": _writes_nothing,
+    "record": lambda a: ([], [a.out]),
+    "recover": lambda a: ([a.bag], [a.out]),
+    "import": lambda a: (_given(a.surveys, a.log, a.log_map, a.params), [a.out]),
+    "report": _report_files,
+    "figures": lambda a: ([], [a.out]),
+    "wits-serve": _writes_nothing,
+}
+
+
+def refuse_overwriting_inputs(args: argparse.Namespace) -> None:
+    """Raise :class:`~bha_advisor.io.atomic.OutputError` if the command would write over one of
+    its inputs (or write two outputs to one file), whatever the spelling of the paths."""
+    inputs, outputs = COMMAND_FILES[args.command](args)
+    refuse_same_file(inputs, *outputs)
+
+
 # -- argument fixes and the top-level error wrapper ---------------------------------------------
 
 def _join_negative_values(argv: Sequence[str]) -> list[str]:
@@ -660,6 +730,12 @@ def _silence_stdout() -> None:
         os.dup2(devnull, sys.stdout.fileno())
 
 
+HANDLERS: dict[str, Callable[[argparse.Namespace], int]] = {
+    "predict": _predict, "steer": _steer, "case-study": _case_study, "simulate": _simulate,
+    "replay": _replay, "play": _play, "record": _record, "recover": _recover, "import": _import,
+    "wits-serve": _wits_serve, **VIEW_HANDLERS, "calibrate": _calibrate}
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``bha-advisor`` console script.
 
@@ -668,12 +744,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     """
     raw = list(sys.argv[1:] if argv is None else argv)
     args = build_parser().parse_args(_join_negative_values(raw))
-    handlers = {"predict": _predict, "steer": _steer, "case-study": _case_study, "simulate": _simulate,
-                "replay": _replay, "play": _play, "record": _record,
-                "recover": _recover, "import": _import, "wits-serve": _wits_serve, **VIEW_HANDLERS,
-                "calibrate": _calibrate}
     try:
-        status = handlers[args.command](args)
+        refuse_overwriting_inputs(args)
+        status = HANDLERS[args.command](args)
         sys.stdout.flush()  # a closed pipe shows here, not in the interpreter's exit
         return status
     except BhaAdvisorError as exc:

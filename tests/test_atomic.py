@@ -74,6 +74,46 @@ def test_refuse_same_file_sees_through_symlinks_and_hard_links(tmp_path: Path) -
     refuse_same_file([src], tmp_path / "b.mcap")  # a different file is fine
 
 
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(hops=st.lists(st.sampled_from(["dot", "down-up", "dir-symlink"]), max_size=5),
+       last=st.sampled_from(["name", "symlink", "hard-link"]), same=st.booleans())
+def test_every_spelling_of_an_input_is_refused_as_an_output(tmp_path_factory: pytest.TempPathFactory,
+                                                            hops: list[str], last: str, same: bool) -> None:
+    """An output spelt through any chain of ``.``, ``sub/..`` and folder symlinks, ending in the
+    name, a symlink or a hard link, is refused exactly when it reaches the input's file."""
+    d = tmp_path_factory.mktemp("spell")
+    src, other = d / "in.mcap", d / "other.mcap"
+    src.write_bytes(b"input")
+    other.write_bytes(b"input")  # equal bytes, another file: allowed
+    (d / "sub").mkdir()
+    spelled = d
+    for k, hop in enumerate(hops):
+        if hop == "dot":
+            spelled = spelled / "."
+        elif hop == "down-up":
+            spelled = spelled / "sub" / ".."
+        else:
+            (d / f"dl{k}").symlink_to(d, target_is_directory=True)
+            spelled = spelled / f"dl{k}"
+    target = src if same else other
+    if last == "symlink":
+        (d / "link.mcap").symlink_to(target)
+        spelled = spelled / "link.mcap"
+    elif last == "hard-link":
+        os.link(target, d / "hard.mcap")
+        spelled = spelled / "hard.mcap"
+    else:
+        spelled = spelled / target.name
+    if same:
+        with pytest.raises(OutputError, match="refusing to overwrite"):
+            refuse_same_file([src], spelled)
+        with pytest.raises(OutputError, match="refusing to write it twice"):
+            refuse_same_file([], src, spelled)
+    else:
+        refuse_same_file([src], spelled)
+        refuse_same_file([], src, spelled)
+
+
 def test_bag_writer_failure_leaves_the_existing_bag(tmp_path: Path) -> None:
     bag = tmp_path / "b.mcap"
     with BagWriter(bag) as w:

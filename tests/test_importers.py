@@ -179,7 +179,7 @@ def test_cli_refuses_to_overwrite_an_input(tmp_path: Path) -> None:
         "import", "--surveys", str(XML), "--log", str(log), "--log-map", str(VOLVE_MAP), "--out", str(log)
     )
     assert res.returncode == 2 and "Traceback" not in res.stderr
-    assert "never overwritten" in res.stderr
+    assert "refusing to overwrite it" in res.stderr
     assert log.read_bytes() == USROP.read_bytes()
 
 

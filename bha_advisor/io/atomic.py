@@ -13,8 +13,8 @@ leaves a half-written file where a good one was, and never overwrites its own in
   (``--out .``) is never deleted: the new files are moved in one by one with ``os.replace``,
   the ``commit_last`` file (a summary) removed first and moved in last, so a reader never
   sees a new result beside an old summary.
-- :func:`refuse_same_file` raises when an output would be one of the inputs (also through a
-  symlink or a hard link).
+- :func:`refuse_same_file` raises when an output would be one of the inputs, or two outputs
+  one file (also through a symlink or a hard link).
 
 Pure standard library; no ROS, no file formats.
 """
@@ -68,15 +68,19 @@ def same_file(a: Path, b: Path) -> bool:
 
 
 def refuse_same_file(inputs: Iterable[str | Path], *outputs: str | Path) -> None:
-    """Raise :class:`OutputError` if an output is one of the inputs.
+    """Raise :class:`OutputError` if an output is one of the inputs, or two outputs are one file.
 
     Compares resolved paths (symlinks followed) and, for existing files, device and inode
-    (hard links).
+    (hard links), so no spelling of a path (relative, through a symlink, a hard link) gets past.
     """
-    for i in inputs:
-        for o in outputs:
+    ins = list(inputs)
+    for k, o in enumerate(outputs):
+        for i in ins:
             if same_file(Path(i), Path(o)):
                 raise OutputError(f"{o}: the output is the input {i}; refusing to overwrite it")
+        for other in outputs[:k]:
+            if same_file(Path(other), Path(o)):
+                raise OutputError(f"{o}: the same file as the output {other}; refusing to write it twice")
 
 
 class AtomicFile:

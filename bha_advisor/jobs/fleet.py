@@ -184,6 +184,8 @@ def params_for_bag(bag: str | Path, explicit: str | None, default: str | Path) -
     the bag if there is one, else ``default`` (the shipped parameters)."""
     if explicit is not None:
         return explicit
+    if not Path(bag).name:  # "/" or ".": nothing can be beside it by name
+        return str(default)
     own = Path(bag).with_name(Path(bag).stem + PARAMS_SUFFIX)
     return str(own) if own.is_file() else str(default)
 

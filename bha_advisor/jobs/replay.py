@@ -255,6 +255,9 @@ def calibration_blocks(twin: SurveyAssimilator, mode: str) -> tuple[dict[str, An
 
 
 SUMMARY_NAME = "summary.json"  # written last: its presence marks a complete replay folder
+ADVISORIES_NAME = "advisories.mcap"
+SUMMARY_TEXT = "summary.txt"
+OUTPUT_NAMES = (ADVISORIES_NAME, SUMMARY_NAME, SUMMARY_TEXT)  # the files a replay writes in its folder
 
 
 def replay(
@@ -264,7 +267,7 @@ def replay(
     *,
     progress: bool | None = None,
     stream: TextIO = sys.stderr,
-    advisories_name: str = "advisories.mcap",
+    advisories_name: str = ADVISORIES_NAME,
     rerun_path: str | Path | None = None,
     calibration_state: str | Path | None = None,
     state_out: str | Path | None = None,
@@ -294,7 +297,7 @@ def replay(
         OutputError: an output would be the bag, or cannot be written.
     """
     out = Path(out_dir)
-    owned = [advisories_name, SUMMARY_NAME, "summary.txt"]
+    owned = [advisories_name, SUMMARY_NAME, SUMMARY_TEXT]
     extra = [p for p in (rerun_path, state_out) if p is not None]
     refuse_same_file((bag,), *(out / n for n in owned), *extra)
     rerun_inside = rerun_path is not None and Path(rerun_path).resolve().parent == out.resolve()
@@ -418,7 +421,7 @@ def finish(result: ReplayResult, setup: _Setup, twin: SurveyAssimilator,
         write_state(state_out, twin.state, setup.key)
     result.elapsed_s = time.perf_counter() - setup.t0
     (setup.out / SUMMARY_NAME).write_text(json.dumps(result.to_json(), indent=2, allow_nan=True))
-    (setup.out / "summary.txt").write_text(result.table() + "\n")
+    (setup.out / SUMMARY_TEXT).write_text(result.table() + "\n")
     return result
 
 
@@ -477,7 +480,9 @@ def calibrate(bag: str | Path, out: str | Path, params: dict[str, Any] | None = 
     Raises:
         BagError: the bag cannot be opened or is not MCAP at all.
         ParameterError: a bad parameter set.
+        OutputError: ``out`` is the bag, or cannot be written.
     """
+    refuse_same_file((bag,), out)
     t0 = time.perf_counter()
     merged = {**(params or {}), "calibration.mode": "online"}
     values = {**defaults(), **merged}

@@ -1,0 +1,189 @@
+"""What each command reads and writes: no output lands on an input.
+
+Every writing command is tried with its output spelt three ways onto one of its inputs (a
+relative path through ``..``, a symlink, a hard link): exit 2, one line naming the paths, and
+the input byte for byte as it was. The in-process ``main`` runs the matrix; real subprocesses
+of the console script check what only a process shows.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import sys
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import pytest
+
+from bha_advisor.cli import COMMAND_FILES, HANDLERS, main
+
+REPO = Path(__file__).resolve().parents[1]
+CLI = Path(sys.executable).with_name("bha-advisor")
+BAGS = REPO / "bags"
+BAG = BAGS / "volve_f9a_8in.mcap"
+BAG_12 = BAGS / "volve_f9a_12in.mcap"
+PARAMS = BAGS / "volve_f9a_8in_params.yaml"
+LOG_MAP = BAGS / "volve_usrop_map.yaml"
+OUT = "{OUT}"  # where a command line takes the output spelt onto the input
+SPELLINGS = ("relative", "symlink", "hardlink")
+SUBPROCESS_TIMEOUT_S = 120.0  # generous: the check is that the command returns, not how fast
+
+
+@dataclass(frozen=True)
+class Clash:
+    """A command line whose output (``OUT``) is made to land on the input ``V``.
+
+    ``inside`` is None when the output is a file (or a folder given as the input file itself);
+    otherwise the output is a folder and ``V`` is the file the command writes there as ``inside``.
+    """
+
+    source: Path  # the content of the input V
+    name: str  # V's file name
+    argv: Callable[[str, Path], list[str]]  # (V, scratch folder) -> the command line
+    inside: str | None = None
+
+
+CLASHES: dict[str, Clash] = {
+    "calibrate BAG": Clash(BAG, "w.mcap", lambda v, t: ["calibrate", v, "--out", OUT]),
+    "calibrate --params": Clash(PARAMS, "p.yaml", lambda v, t: ["calibrate", str(BAG), "--params", v,
+                                                                "--out", OUT]),
+    "import --surveys": Clash(PARAMS, "s.csv", lambda v, t: ["import", "--surveys", v, "--log", str(PARAMS),
+                                                              "--log-map", str(LOG_MAP), "--out", OUT]),
+    "import --log": Clash(PARAMS, "l.csv", lambda v, t: ["import", "--surveys", str(PARAMS), "--log", v,
+                                                          "--log-map", str(LOG_MAP), "--out", OUT]),
+    "import --log-map": Clash(LOG_MAP, "m.yaml", lambda v, t: ["import", "--surveys", str(PARAMS), "--log",
+                                                                str(PARAMS), "--log-map", v, "--out", OUT]),
+    "import --params": Clash(PARAMS, "p.yaml", lambda v, t: ["import", "--surveys", str(PARAMS), "--log",
+                                                              str(PARAMS), "--params", v, "--out", OUT]),
+    "recover": Clash(BAG, "w.mcap", lambda v, t: ["recover", v, "--out", OUT]),
+    "simulate --out": Clash(PARAMS, "p.yaml", lambda v, t: ["simulate", "--params", v, "--out", OUT]),
+    "simulate --truth": Clash(PARAMS, "p.yaml", lambda v, t: ["simulate", "--params", v, "--out",
+                                                               str(t / "s.mcap"), "--truth", OUT]),
+    "case-study": Clash(PARAMS, "p.yaml", lambda v, t: ["case-study", "--config", v, "--out", OUT]),
+    "replay --rerun": Clash(BAG, "w.mcap", lambda v, t: ["replay", v, "--out", str(t / "o"),
+                                                          "--rerun", OUT]),
+    "replay BAG": Clash(BAG, "w.mcap", lambda v, t: ["replay", v, "--out", OUT], inside="advisories.mcap"),
+    "replay --params": Clash(PARAMS, "p.yaml", lambda v, t: ["replay", str(BAG), "--params", v,
+                                                              "--out", OUT], inside="summary.json"),
+    "replay --calibration-state": Clash(PARAMS, "s.yaml", lambda v, t: [
+        "replay", str(BAG), "--calibration-state", v, "--out", OUT], inside="summary.txt"),
+    "replay, fleet summary": Clash(PARAMS, "p.yaml", lambda v, t: [
+        "replay", str(BAG), str(BAG_12), "--params", v, "--out", OUT], inside="fleet_summary.json"),
+    "replay, fleet bag folder": Clash(PARAMS, "p.yaml", lambda v, t: [
+        "replay", str(BAG), str(BAG_12), "--params", v, "--out", OUT], inside="volve_f9a_12in/summary.json"),
+    "report": Clash(PARAMS, "summary.json", lambda v, t: ["report", str(Path(v).parent), "--out", OUT]),
+}
+
+
+def _arrange(tmp: Path, clash: Clash, spelling: str) -> tuple[Path, str, Path]:
+    """Lay out the input and spell the output; returns (V, the output as given, cwd)."""
+    (tmp / "sub").mkdir()
+    if clash.inside is None:
+        v = tmp / "in" / clash.name
+        v.parent.mkdir()
+        shutil.copyfile(clash.source, v)
+        if spelling == "relative":
+            return v, f"sub/../in/{clash.name}", tmp
+        alias = tmp / f"alias{v.suffix}"
+        if spelling == "symlink":
+            alias.symlink_to(v)
+        else:
+            os.link(v, alias)
+        return v, str(alias), tmp
+    folder = tmp / "F"
+    target = folder / clash.inside
+    target.parent.mkdir(parents=True)
+    if spelling == "hardlink":  # the input elsewhere, the file the command would write a hard link of it
+        v = tmp / "in" / clash.name
+        v.parent.mkdir()
+        shutil.copyfile(clash.source, v)
+        os.link(v, target)
+        return v, str(folder), tmp
+    shutil.copyfile(clash.source, target)
+    if spelling == "relative":
+        return target, "sub/../F", tmp
+    (tmp / "Flink").symlink_to(folder, target_is_directory=True)
+    return target, str(tmp / "Flink"), tmp
+
+
+@pytest.mark.parametrize("spelling", SPELLINGS)
+@pytest.mark.parametrize("case", sorted(CLASHES))
+def test_an_output_onto_an_input_is_refused_and_the_input_kept(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str],
+        case: str, spelling: str) -> None:
+    clash = CLASHES[case]
+    v, out, cwd = _arrange(tmp_path, clash, spelling)
+    before = v.read_bytes()
+    argv = [out if a == OUT else a for a in clash.argv(str(v), tmp_path)]
+    monkeypatch.chdir(cwd)
+    status = main(argv)
+    err = capsys.readouterr().err
+    assert status == 2, (status, err)
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("bha-advisor: error: "), err
+    assert "refusing to overwrite it" in lines[0] and out in lines[0], lines[0]
+    assert v.read_bytes() == before
+    assert sorted(p.name for p in tmp_path.rglob("*") if p.name.endswith(".tmp")) == []
+
+
+@pytest.mark.parametrize("spelling", SPELLINGS)
+def test_two_outputs_onto_one_file_are_refused(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+                                               capsys: pytest.CaptureFixture[str], spelling: str) -> None:
+    first = tmp_path / "in" / "s.mcap"
+    first.parent.mkdir()
+    first.write_bytes(b"an earlier bag the user keeps")
+    (tmp_path / "sub").mkdir()
+    alias = {"relative": "sub/../in/s.mcap", "symlink": str(tmp_path / "a.mcap"),
+             "hardlink": str(tmp_path / "a.mcap")}[spelling]
+    if spelling == "symlink":
+        (tmp_path / "a.mcap").symlink_to(first)
+    elif spelling == "hardlink":
+        os.link(first, tmp_path / "a.mcap")
+    monkeypatch.chdir(tmp_path)
+    assert main(["simulate", "--out", str(first), "--truth", alias]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "refusing to write it twice" in err and alias in err, err
+    assert first.read_bytes() == b"an earlier bag the user keeps"
+
+
+def test_every_command_declares_what_it_reads_and_writes() -> None:
+    assert set(COMMAND_FILES) == set(HANDLERS)
+
+
+def test_the_shipped_configuration_is_an_input_of_commands_that_read_it(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """No --params: the shipped parameter file is read, so it may not be the output either."""
+    shipped = REPO / "bha_advisor" / "config" / "advisor_params.yaml"
+    before = shipped.read_bytes()
+    alias = tmp_path / "p.yaml"
+    alias.symlink_to(shipped)
+    assert main(["calibrate", str(BAG), "--out", str(alias)]) == 2
+    assert main(["simulate", "--out", str(alias)]) == 2
+    assert "refusing to overwrite it" in capsys.readouterr().err
+    assert shipped.read_bytes() == before
+
+
+def test_an_output_beside_the_input_is_written(tmp_path: Path) -> None:
+    """The rule refuses only a clash: a state written beside the bag is written."""
+    bag = tmp_path / "w.mcap"
+    shutil.copyfile(BAG, bag)
+    res = subprocess.run([str(CLI), "calibrate", str(bag), "--params", str(PARAMS), "--out",
+                          str(tmp_path / "w_state.yaml")], capture_output=True, text=True,
+                         timeout=SUBPROCESS_TIMEOUT_S, check=False)
+    assert res.returncode == 0, res.stderr
+    assert (tmp_path / "w_state.yaml").stat().st_size > 0 and bag.read_bytes() == BAG.read_bytes()
+
+
+@pytest.mark.parametrize("spelling", SPELLINGS)
+def test_calibrate_onto_its_bag_as_a_process(tmp_path: Path, spelling: str) -> None:
+    """``calibrate BAG --out BAG``, the console script: exit 2, one line, the bag unchanged."""
+    v, out, cwd = _arrange(tmp_path, CLASHES["calibrate BAG"], spelling)
+    res = subprocess.run([str(CLI), "calibrate", str(v), "--out", out], capture_output=True, text=True,
+                         cwd=cwd, timeout=SUBPROCESS_TIMEOUT_S, check=False)
+    assert res.returncode == 2 and "Traceback" not in res.stderr, res.stderr
+    assert len(res.stderr.strip().splitlines()) == 1 and out in res.stderr
+    assert v.read_bytes() == BAG.read_bytes()
+
