@@ -252,3 +252,52 @@ def test_garbage_between_frames_does_not_lose_frames(frames: list[list[WitsItem]
     stream = b"".join(b"\r\n" + junk.replace(b"\n", b" ") + b"\r\n" + serialize(its) for its in frames)
     out = parse_all(stream, receive_ns=RECV_NS)
     assert [list(f.items) for f in out] == frames
+
+
+# -- values: plain decimal only ---------------------------------------------------------------------
+
+@pytest.mark.parametrize("text", ["1_5", "1_000.5", "inf", "-Infinity", "nan", "0x10", "1e5_0", "１５", "+-1",
+                                  "1.2.3", "", " ", ".", "e5", "1e", "15kN", "1,5", "1e999"])
+def test_values_in_python_float_syntax_are_refused(text: str) -> None:
+    with pytest.raises(ValueError):
+        parse_value(text)
+    data = b"&&\r\n0116" + text.encode("utf-8") + b"\r\n!!\r\n"
+    p = WitsParser()
+    (g,) = garbled_of(p.feed(data, RECV_NS))
+    assert "code 0116" in g.reason and p.stats.frames == 0
+
+
+@pytest.mark.parametrize(("text", "value"), [("15", 15.0), ("-3.5", -3.5), (".5", 0.5), ("5.", 5.0),
+                                             ("+7", 7.0), ("1E3", 1000.0), ("8.4e-292", 8.4e-292),
+                                             (" 12.5\t", 12.5), ("-9999.00", None), ("-8888", None)])
+def test_plain_decimals_are_read(text: str, value: float | None) -> None:
+    assert parse_value(text) == value
+
+
+PLAIN = set("0123456789+-.eE \t")
+
+
+@settings(max_examples=2000, deadline=None)
+@given(st.text(max_size=24))
+def test_a_value_is_read_only_if_it_is_plain_decimal(text: str) -> None:
+    try:
+        v = parse_value(text)
+    except ValueError:
+        return
+    assert set(text) <= PLAIN and "_" not in text
+    assert v is None or (math.isfinite(v) and v == float(text))
+
+
+@settings(max_examples=1000, deadline=None)
+@given(st.from_regex(r"\A[+-]?[0-9]{1,12}(\.[0-9]{0,8})?\Z"), st.integers(0, 11))
+def test_an_underscore_anywhere_in_a_decimal_is_refused(text: str, at: int) -> None:
+    assert parse_value(text) == (None if float(text) in (-9999.0, -8888.0) else float(text))
+    k = min(at, len(text) - 1) + 1 if len(text) > 1 else 1
+    with pytest.raises(ValueError):
+        parse_value(text[:k] + "_" + text[k:])
+
+
+@settings(max_examples=500, deadline=None)
+@given(st.floats(allow_nan=False, allow_infinity=False).filter(lambda x: x not in (-9999.0, -8888.0)))
+def test_every_finite_value_is_written_as_a_plain_decimal_that_reads_back(x: float) -> None:
+    assert parse_value(format_value(x)) == x

@@ -19,6 +19,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.parameter import Parameter
 from rosutil import Harness
 
+from bha_advisor.io.params import ParameterError
 from bha_advisor.io.wits import NS_PER_S, WitsItem, serialize, time_values
 from bha_advisor.ros.qos import SURVEY_QOS, input_qos
 from bha_advisor.ros.wits_bridge import DIAGNOSTIC_NAME, WitsBridge, heartbeat_frame
@@ -240,6 +241,8 @@ def test_serial_source_on_a_pseudo_terminal(harness: Harness) -> None:
     (["-p", "wits.heartbeat_items:=hello"], "wits.heartbeat_items"),
     (["-p", "wits.port:=70000"], "wits.port"),
     (["-p", "wits.map_file:=/nonexistent/map.yaml"], "cannot be read"),
+    (["-p", "wits.hots:=10.0.0.5"], "'wits.hots'"),  # a typo: refused, naming it and the right name
+    (["-p", "bha_advisor_wits_bridge:wits.prot:=5001"], "did you mean wits.port?"),
 ])
 def test_bad_settings_exit_2_with_one_line(args: list[str], words: str) -> None:
     r = subprocess.run([str(BRIDGE_EXE), "--ros-args", *args], capture_output=True, text=True, timeout=60,
@@ -301,3 +304,86 @@ def test_stdin_source_in_the_console_script(harness: Harness) -> None:
     assert proc.stderr is not None
     err = proc.stderr.read()
     assert proc.returncode == 0 and b"Traceback" not in err, err
+
+
+def test_unknown_wits_parameters_are_refused_by_name(harness: Harness, tmp_path: Path) -> None:
+    with pytest.raises(ParameterError, match=r"wits\.hots.*did you mean wits\.host"):
+        WitsBridge(context=harness.context, parameter_overrides=[Parameter("wits.hots", value="10.0.0.5")])
+    params = tmp_path / "bridge.yaml"
+    params.write_text("/**:\n  ros__parameters:\n    wits:\n      source: file\n      fiel: x.wits\n"
+                      "    assembly:\n      length_m: 9.0\n", encoding="utf-8")  # the advisor's: not judged
+    with pytest.raises(ParameterError, match=r"wits\.fiel") as ei:
+        WitsBridge(context=harness.context, argv=["x", "--ros-args", "--params-file", str(params)])
+    assert ei.value.value == str(params)
+    # another node's -p is not the bridge's; a known name passes
+    b = WitsBridge(context=harness.context, argv=["x", "--ros-args", "-p", "other_node:wits.hots:=1",
+                                                    "-p", "wits.source:=file"],
+                   parameter_overrides=[Parameter("wits.source", value="file"),
+                                        Parameter("wits.file", value=str(tmp_path / "none.wits"))])
+    b.destroy_node()
+
+
+def test_a_fifo_as_map_file_is_refused_without_waiting(tmp_path: Path) -> None:
+    fifo = tmp_path / "map.fifo"
+    os.mkfifo(fifo)
+    r = subprocess.run([str(BRIDGE_EXE), "--ros-args", "-p", f"wits.map_file:={fifo}"], capture_output=True,
+                       text=True, timeout=60, env=dict(os.environ), check=False)
+    assert r.returncode == 2 and "FIFO" in r.stderr and str(fifo) in r.stderr, r.stderr
+    assert "Traceback" not in r.stderr
+
+
+def out_of_range_frames() -> bytes:
+    """Values a rig should never send, each between good frames."""
+    return b"".join([
+        _timed("01", T0_NS, ("0108", 3650.4), ("0116", 1e308)),  # 1e308 KDN: inf N
+        _timed("01", T0_NS + NS_PER_S, ("0108", -50.0), ("0116", 12.0)),  # a negative bit depth
+        _timed("01", T0_NS + 2 * NS_PER_S, ("0108", 3650.5), ("0116", 12.5)),  # good
+        _timed("07", T0_NS + 3 * NS_PER_S, ("0708", 1e308), ("0713", 30.0), ("0715", 45.0)),
+        _timed("07", T0_NS + 4 * NS_PER_S, ("0708", -50.0), ("0713", 30.0), ("0715", 45.0)),
+        _timed("07", T0_NS + 5 * NS_PER_S, ("0708", 3600.0), ("0713", 200.0), ("0715", 45.0)),
+        _timed("07", T0_NS + 6 * NS_PER_S, ("0708", 3600.0), ("0713", 30.0), ("0715", 45.0)),  # good
+        b"&&\r\n0105261213\r\n0106080007\r\n01161_5\r\n!!\r\n",  # Python float syntax: garbled
+    ])
+
+
+def test_out_of_range_values_are_dropped_by_name_never_published(harness: Harness, tmp_path: Path) -> None:
+    h = harness
+    col = Collector(h)
+    f = tmp_path / "bad_values.wits"
+    f.write_bytes(out_of_range_frames())
+    bridge = _bridge(h, wits__source="file", wits__file=str(f))
+    try:
+        assert h.wait_for(lambda: len(col.wob) == 1 and len(col.survey) == 1, 20.0)
+        assert h.wait_for(lambda: any(v.get("dropped.survey") == "3" for _, _, v in col.bridge_status()),
+                          10.0)
+        h.spin_for(0.3)
+    finally:
+        bridge.destroy_node()
+    (w,) = col.wob
+    assert w.wob_n == pytest.approx(125_000.0) and w.bit_depth_m == pytest.approx(3650.5)
+    (sv,) = col.survey
+    assert sv.md_m == 3600.0 and sv.inclination_rad == pytest.approx(math.radians(30.0))
+    _, _, v = [x for x in col.bridge_status() if x[2].get("dropped.survey") == "3"][-1]
+    assert v["dropped.wob"] == "2" and v["dropped.steering"] == "0" and v["garbled"] == "1"
+    assert "survey.inclination_rad=3.49066" in v["last_dropped"]
+    assert "code 0713 = 200.0 DEG" in v["last_dropped"]
+    assert any(lv == 1 and "dropped out of range" in m for lv, m, _ in col.bridge_status())
+
+
+def test_a_frame_cut_by_a_lost_link_is_never_applied(harness: Harness) -> None:
+    h = harness
+    col = Collector(h)
+    good = _timed("01", T0_NS, ("0108", 3650.4), ("0116", 12.5))
+    cut = _timed("07", T0_NS + NS_PER_S, ("0713", 31.0), ("0715", 46.0), ("0708", 3630.0))
+    cut = cut[:cut.index(b"0708")]  # the link drops before the survey's depth and its '!!'
+    srv = OneShotServer(good + cut, hold_s=0.0)
+    bridge = _bridge(h, wits__port=srv.port, wits__reconnect_min_s=0.05)
+    try:
+        assert h.wait_for(lambda: srv.clients >= 3 and len(col.wob) >= 3, 30.0)
+        assert h.wait_for(lambda: any(int(v.get("garbled", "0")) >= 2 for _, _, v in col.bridge_status()),
+                          10.0)
+    finally:
+        bridge.destroy_node()
+        srv.close()
+    assert col.survey == []  # the cut survey record never reached the advisor, on any connection
+    assert {round(m.wob_n) for m in col.wob} == {125_000}

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import os
 from pathlib import Path
 
 import pytest
@@ -13,6 +14,7 @@ from bha_advisor.errors import ConfigError
 from bha_advisor.io.wits import NS_PER_S, WitsFrame, WitsItem, parse_all, serialize
 from bha_advisor.io.wits_map import DEFAULT_MAP_FILE, FIELDS, WitsDecoder, encode_sample, load_map, parse_map
 from bha_advisor.twin.advisor import SteeringSample, SurveySample, WobSample
+from bha_advisor.twin.limits import steering_problem, survey_problem, wob_problem
 
 FORCE_MAX_N = 7500.0
 T0_NS = 1_765_000_000 * NS_PER_S  # December 2025
@@ -45,6 +47,9 @@ def _write(tmp_path: Path, text: str) -> Path:
     ('codes:\n  "0116": {field: wob, unit: KDN}\n  "0117": {field: wob, unit: KDN}\n', "codes.0117.field",
      "already mapped"),
     ('codes:\n  "0107": {field: date, unit: YYMMDD}\n', "codes.0107", "item 05"),
+    ('codes:\n  "0105": {field: wob, unit: KDN}\n', "codes.0105.field",
+     "item 05 of every record is its date"),
+    ('codes:\n  "0706": {field: inclination, unit: DEG}\n', "codes.0706.field", "is its time"),
     ('codes:\n  "8010": {field: steering_ratio, unit: PCT}\n  "8012": {field: steering_force, unit: KN}\n',
      "codes", "not both"),
     ("- just\n- a list\n", "<document>", "one key 'codes'"),
@@ -175,5 +180,62 @@ def test_any_document_is_a_map_or_a_config_error(raw: object) -> None:
                 max_size=12))
 def test_decoding_any_frame_never_raises_and_gives_typed_samples(items: list[WitsItem]) -> None:
     dec = WitsDecoder(load_map(), FORCE_MAX_N)
-    for s in dec.decode(WitsFrame(tuple(items), T0_NS, True)):
+    samples, drops = dec.decode_frame(WitsFrame(tuple(items), T0_NS, True))
+    for s in samples:
         assert isinstance(s, (WobSample, SteeringSample, SurveySample)) and s.stamp_ns == T0_NS
+        assert _problem(s) == ""  # never a sample the advisor would reject on its values
+    for d in drops:
+        assert d.kind in ("wob", "steering", "survey")
+        assert "sample dropped" in d.reason and "code " in d.reason
+    assert sum(dec.stats.dropped.values()) == len(drops)
+
+
+def _problem(s: WobSample | SteeringSample | SurveySample) -> str:
+    if isinstance(s, WobSample):
+        return wob_problem(s.wob_n, s.bit_depth_m)
+    if isinstance(s, SteeringSample):
+        return steering_problem(s.force_n, s.toolface_rad)
+    return survey_problem(s.md_m, s.inclination_rad, s.azimuth_rad)
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.sampled_from(sorted(FIELDS.keys() - {"date", "time"})), st.integers(0, 99),
+       st.sampled_from(["05", "06"]))
+def test_no_physical_quantity_maps_to_a_date_or_time_item(name: str, record: int, item: str) -> None:
+    unit = next(iter(FIELDS[name][0]))
+    code = f"{record:02d}{item}"
+    with pytest.raises(ConfigError) as ei:
+        parse_map({"codes": {code: {"field": name, "unit": unit}}})
+    assert ei.value.key == f"codes.{code}.field" and name in str(ei.value)
+
+
+@pytest.mark.parametrize(("items", "kind", "words"), [
+    ((("0116", 1e308), ("0108", 3650.4)), "wob", "wob_n=inf is not finite (from code 0116 = 1e+308 KDN"),
+    ((("0116", 12.0), ("0108", -50.0)), "wob", "bit_depth_m=-50 m is invalid"),
+    ((("0116", -3.0),), "wob", "wob_n=-30000 N is negative"),
+    ((("8010", 1e308),), "steering", "force_n=inf is not finite (from code 8010 = 1e+308 PCT)"),
+    ((("0708", 1e308), ("0713", 30.0), ("0715", 45.0)), "survey", "survey.md_m=1e+308 m"),
+    ((("0708", -50.0), ("0713", 30.0), ("0715", 45.0)), "survey", "survey.md_m=-50 m is negative"),
+    ((("0708", 900.0), ("0713", 200.0), ("0715", 45.0)), "survey", "survey.inclination_rad=3.49066"),
+    ((("0708", 900.0), ("0713", 20.0), ("0715", 400.0)), "survey", "survey.azimuth_rad=6.98132"),
+])
+def test_out_of_range_samples_are_dropped_by_name(items: tuple[tuple[str, float], ...], kind: str,
+                                                  words: str) -> None:
+    dec = WitsDecoder(load_map(), FORCE_MAX_N)
+    samples, (d,) = dec.decode_frame(_frame(*items))
+    assert samples == [] and d.kind == kind and words in d.reason, d.reason
+    assert dec.stats.dropped == {kind: 1} and dec.stats.last_dropped == d.reason
+
+
+def test_a_dropped_survey_does_not_become_the_last_depth() -> None:
+    dec = WitsDecoder(load_map(), FORCE_MAX_N)
+    assert dec.decode(_frame(("0708", 900.0), ("0713", 200.0), ("0715", 45.0))) == []
+    (s,) = dec.decode(_frame(("0708", 900.0), ("0713", 20.0), ("0715", 45.0)))  # same md, now good
+    assert s.md_m == 900.0 and dec.stats.survey_repeats == 0
+
+
+def test_a_fifo_as_map_is_refused_by_name(tmp_path: Path) -> None:
+    fifo = tmp_path / "map.yaml"
+    os.mkfifo(fifo)
+    with pytest.raises(ConfigError, match="FIFO"):
+        load_map(fifo)

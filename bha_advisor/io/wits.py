@@ -24,6 +24,7 @@ from __future__ import annotations
 import calendar
 import datetime
 import math
+import re
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from decimal import Decimal
@@ -42,6 +43,7 @@ MAX_FRAME_ITEMS = 512  # items: the most in one frame (a record has at most ~100
 SECONDS_PER_DAY = 86_400
 CENTURY_PIVOT_YY = 70  # two-digit years: 70-99 are 19xx, 00-69 are 20xx (POSIX strptime rule)
 _DIGITS = frozenset(b"0123456789")
+_NUMBER = re.compile(r"[+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?", re.ASCII)
 
 
 @dataclass(frozen=True, slots=True)
@@ -109,8 +111,21 @@ class ParserStats:
 
 
 def parse_value(text: str) -> float | None:
-    """A WITS value as a float; None for a null. Raises ValueError if not a finite number."""
-    v = float(text)  # ValueError for non-numeric text
+    """A WITS value as a float; None for a null.
+
+    A value is a plain ASCII decimal: an optional sign, digits with at most one decimal point,
+    and optionally an exponent (``E`` and digits, as :func:`format_value` writes the values
+    positional notation cannot hold), with blanks (spaces, tabs) around it allowed. Python's
+    other float syntax (``1_5``, ``inf``, ``nan``, ``0x10``, non-ASCII digits) is not a WITS
+    number.
+
+    Raises:
+        ValueError: not a plain decimal, or a number beyond the floats (``1e999``).
+    """
+    text = text.strip(" \t")
+    if _NUMBER.fullmatch(text) is None:
+        raise ValueError(f"not a plain decimal number: {text!r}")
+    v = float(text)
     if not math.isfinite(v):
         raise ValueError(f"not a finite number: {text!r}")
     if v in NULL_VALUES:
@@ -355,7 +370,7 @@ class WitsParser:
         try:
             value = parse_value(line[4:].decode("ascii"))
         except (ValueError, UnicodeDecodeError):
-            self._frame_bad = f"code {code}: value {_show(line[4:])} is not a finite number"
+            self._frame_bad = f"code {code}: value {_show(line[4:])} is not a finite number in plain decimal"
             return
         if len(items) >= self.max_frame_items:
             self._frame_bad = f"frame has more than {self.max_frame_items} items"

@@ -26,9 +26,11 @@ from pathlib import Path
 from typing import Any
 
 from bha_advisor.errors import ConfigError
+from bha_advisor.io.files import InputFileError, check_regular
 from bha_advisor.io.safeyaml import read_yaml
 from bha_advisor.io.wits import DATE_ITEM, TIME_ITEM, WitsFrame, WitsItem, time_values
 from bha_advisor.twin.advisor import SteeringSample, SurveySample, WobSample
+from bha_advisor.twin.limits import steering_problem, survey_problem, wob_problem
 from bha_advisor.units import M_PER_FT, N_PER_KDN, N_PER_KLB, N_PER_KN, RAD_PER_DEG
 
 PACKAGE_CONFIG_DIR = Path(__file__).resolve().parents[1] / "config"
@@ -131,6 +133,10 @@ def parse_map(raw: Any, source: str = "<memory>") -> WitsMap:
         if name in _MULTI and (scale != 1.0 or code[2:] != item):
             raise ConfigError(source, key, spec, f"{name} must be item {item} of a record (RR05 date, "
                               "RR06 time), scale 1")
+        if name not in _MULTI and code[2:] in (DATE_ITEM, TIME_ITEM):
+            what = "date (YYMMDD)" if code[2:] == DATE_ITEM else "time (HHMMSS)"
+            raise ConfigError(source, f"{key}.field", name, f"item {code[2:]} of every record is its {what}: "
+                              f"the frame time is read from it, so it cannot carry {name}")
         if name not in _MULTI and name in by_field:
             raise ConfigError(source, f"{key}.field", name, f"already mapped from code {by_field[name]}")
         by_field[name] = code
@@ -145,28 +151,49 @@ def load_map(path: str | Path = DEFAULT_MAP_FILE) -> WitsMap:
     """Read and validate a mapping file with the project's strict YAML reader (:mod:`safeyaml`).
 
     Raises:
-        ConfigError: unreadable file, YAML error (a duplicate key included), or bad content.
+        ConfigError: unreadable file or not a regular file (a FIFO, a folder), YAML error (a
+            duplicate key included), or bad content.
     """
+    try:  # a FIFO or a device is refused by name, never waited on
+        check_regular(path, "WITS map")
+    except InputFileError as exc:
+        raise ConfigError(str(path), "<file>", str(path), f"cannot be read: {exc.reason}") from None
     return parse_map(read_yaml(path), str(path))
 
 
 
 @dataclass
 class DecoderStats:
-    """Counts of :class:`WitsDecoder`: samples made and frames that gave none."""
+    """Counts of :class:`WitsDecoder`: samples made, frames that gave none, values dropped."""
 
     wob: int = 0
     steering: int = 0
     survey: int = 0
     survey_repeats: int = 0  # record 07 frames with the survey depth already seen
     missing: dict[str, int] = field(default_factory=dict)  # field -> frames where it was null
+    dropped: dict[str, int] = field(default_factory=dict)  # sample kind -> samples out of range
+    last_dropped: str = ""  # the reason of the last sample dropped
 
     def miss(self, name: str) -> None:
         self.missing[name] = self.missing.get(name, 0) + 1
 
 
+@dataclass(frozen=True, slots=True)
+class Dropped:
+    """A sample the decoder refused: its kind (wob, steering, survey) and the reason, naming the
+    field, the SI value and the WITS code it came from."""
+
+    kind: str
+    reason: str
+
+
 class WitsDecoder:
     """Frames -> samples, by a mapping. Stateful only for the survey depth last published.
+
+    Every sample is checked against the advisor's input limits (:mod:`bha_advisor.twin.limits`)
+    before it is returned: one out of range (a WOB of 1e308 KDN that is inf N, a negative bit
+    depth, a survey at md 1e308 or at 200 deg inclination) is dropped by name and counted, so
+    no published sample is one the advisor would reject on its values.
 
     Args:
         wits_map: The mapping.
@@ -181,28 +208,48 @@ class WitsDecoder:
         self.stats = DecoderStats()
         self._last_survey_md: float | None = None
 
-    def _values(self, frame: WitsFrame) -> dict[str, float | None]:
+    def _values(self, frame: WitsFrame) -> tuple[dict[str, float | None], dict[str, str]]:
         out: dict[str, float | None] = {}
+        raw: dict[str, str] = {}  # field -> "code 0116 = 1e+308 KDN", for the reasons
         for it in frame.items:
             ch = self.map.channels.get(it.code)
             if ch is None or ch.field in _MULTI or ch.field in out:
                 continue
             out[ch.field] = None if it.value is None else ch.to_si(it.value)
-        return out
+            raw[ch.field] = f"code {it.code} = {it.value!r} {ch.unit}"
+        return out, raw
+
+    def _drop(self, kind: str, problem: str, raw: dict[str, str], names: tuple[str, ...],
+              drops: list[Dropped]) -> None:
+        where = "; ".join(raw[n] for n in names if n in raw)
+        reason = f"{kind} sample dropped: {problem} (from {where})"
+        self.stats.dropped[kind] = self.stats.dropped.get(kind, 0) + 1
+        self.stats.last_dropped = reason
+        drops.append(Dropped(kind, reason))
 
     def decode(self, frame: WitsFrame) -> list[Sample]:
-        """The samples of one frame, stamped with the frame's time."""
-        v = self._values(frame)
+        """The samples of one frame, stamped with the frame's time (those out of range dropped)."""
+        return self.decode_frame(frame)[0]
+
+    def decode_frame(self, frame: WitsFrame) -> tuple[list[Sample], list[Dropped]]:
+        """The samples of one frame and the samples dropped as out of range, with their reasons."""
+        v, raw = self._values(frame)
         out: list[Sample] = []
+        drops: list[Dropped] = []
         t = frame.stamp_ns
         if "wob" in v:
             wob = v["wob"]
             if wob is None:
                 self.stats.miss("wob")
             else:
-                bit = v.get("bit_depth")
-                out.append(WobSample(t, wob, math.nan if bit is None else bit))
-                self.stats.wob += 1
+                b = v.get("bit_depth")
+                bit = math.nan if b is None else b
+                problem = wob_problem(wob, bit)
+                if problem:
+                    self._drop("wob", problem, raw, ("wob", "bit_depth"), drops)
+                else:
+                    out.append(WobSample(t, wob, bit))
+                    self.stats.wob += 1
         force: float | None = None
         if "steering_force" in v:
             force = v["steering_force"]
@@ -213,20 +260,28 @@ class WitsDecoder:
             if force is None:
                 self.stats.miss("steering")
             else:
-                tf = v.get("toolface")
-                out.append(SteeringSample(t, force, math.nan if tf is None else tf))
-                self.stats.steering += 1
+                tf_v = v.get("toolface")
+                tf = math.nan if tf_v is None else tf_v
+                problem = steering_problem(force, tf)
+                if problem:
+                    self._drop("steering", problem, raw, ("steering_force", "steering_ratio", "toolface"),
+                               drops)
+                else:
+                    out.append(SteeringSample(t, force, tf))
+                    self.stats.steering += 1
         if "survey_md" in v:
             md, inc, azi = v["survey_md"], v.get("inclination"), v.get("azimuth")
             if md is None or inc is None or azi is None:
                 self.stats.miss("survey")
             elif md == self._last_survey_md:
                 self.stats.survey_repeats += 1
+            elif problem := survey_problem(md, inc, azi):
+                self._drop("survey", problem, raw, ("survey_md", "inclination", "azimuth"), drops)
             else:
                 self._last_survey_md = md
                 out.append(SurveySample(t, md, inc, azi))
                 self.stats.survey += 1
-        return out
+        return out, drops
 
 
 def _time_items(wits_map: WitsMap, record: str, stamp_ns: int) -> list[WitsItem]:

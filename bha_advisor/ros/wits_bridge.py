@@ -5,7 +5,12 @@ port (``pyserial``, 8N1) or a file / stdin, all through the one bounded parser o
 :mod:`bha_advisor.io.wits`. Frames become samples by the mapping file
 (:mod:`bha_advisor.io.wits_map`) and are published on ``wob``, ``rss_command`` and ``survey``
 with the advisor's QoS, stamped with the WITS time (else the receive time), in SI units.
-Surveys are published when a new survey depth arrives.
+Surveys are published when a new survey depth arrives. A frame is applied only when it is
+complete (its ``!!`` arrived): one cut by a lost link is dropped, never half-published. A sample
+outside the advisor's input ranges (:mod:`bha_advisor.twin.limits`: a WOB that is inf N, a
+negative bit depth, a survey at md 1e308 or 200 deg inclination) is dropped by name, logged and
+counted (``dropped.*`` and ``last_dropped`` on ``/diagnostics``, WARN in the period it happened).
+A ``wits.*`` parameter the bridge does not declare (a typo) is refused at start-up by name.
 
 The TCP client reconnects with exponential backoff and can send a periodic heartbeat or
 request frame (some EDRs stream only while asked). ``/diagnostics`` says, at 1 Hz, whether
@@ -18,12 +23,13 @@ Its DDS sockets are on 127.0.0.1 (the loopback profile of :mod:`bha_advisor.ros.
 
 from __future__ import annotations
 
+import difflib
 import signal
 import socket
 import sys
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, BinaryIO, Protocol
@@ -41,10 +47,12 @@ from rclpy.utilities import ok, try_shutdown
 
 from bha_advisor.errors import BhaAdvisorError
 from bha_advisor.io.params import SPECS, ParameterError
+from bha_advisor.io.safeyaml import read_yaml
 from bha_advisor.io.wits import Garbled, WitsFrame, WitsItem, WitsParser, parse_value, serialize
 from bha_advisor.io.wits_map import DEFAULT_MAP_FILE, Sample, WitsDecoder, load_map
 from bha_advisor.ros.convert import steering_to_msg, survey_to_msg, wob_to_msg
 from bha_advisor.ros.dds import use_loopback_by_default
+from bha_advisor.ros.node import ros_parameter_arguments
 from bha_advisor.ros.qos import DIAGNOSTICS_QOS, SURVEY_QOS, input_qos
 from bha_advisor.twin.advisor import SteeringSample, SurveySample, WobSample
 
@@ -91,6 +99,10 @@ BRIDGE_PARAMS: tuple[BridgeParam, ...] = (
     BridgeParam("topics.survey", "survey", "survey topic"),
     BridgeParam("qos.input_depth", 100, "queue depth of the WOB and steering publishers", 1, 100000),
 )
+BRIDGE_PARAM_NAMES = frozenset(p.name for p in BRIDGE_PARAMS)
+WITS_PREFIX = "wits."
+ROS_PARAMS_KEY = "ros__parameters"
+DROP_KINDS = ("wob", "steering", "survey")
 
 
 @dataclass(frozen=True)
@@ -134,6 +146,50 @@ def heartbeat_frame(items_text: str) -> bytes:
     if not items:
         raise ParameterError("wits.heartbeat_items", items_text, "needs at least one item")
     return serialize(items)
+
+
+def _flat_names(prefix: str, tree: Any, out: list[str]) -> None:
+    if isinstance(tree, dict):
+        for key, sub in tree.items():
+            _flat_names(f"{prefix}{key}.", sub, out)
+    else:
+        out.append(prefix[:-1])
+
+
+def _params_file_names(path: str, node_names: Sequence[str]) -> list[str]:
+    """The parameter names a ROS params file gives the bridge (its own and ``/**`` sections)."""
+    doc = read_yaml(path)
+    names: list[str] = []
+    if not isinstance(doc, dict):
+        return names
+    wanted = {*node_names, *("/" + n.lstrip("/") for n in node_names), "/**"}
+    for key, section in doc.items():
+        if str(key) in wanted and isinstance(section, dict) and isinstance(section.get(ROS_PARAMS_KEY), dict):
+            _flat_names("", section[ROS_PARAMS_KEY], names)
+    return names
+
+
+def check_bridge_names(argv: Sequence[str], override_names: Sequence[str], node_names: Sequence[str]) -> None:
+    """Refuse a ``wits.*`` parameter the bridge does not declare, from any source (rcl ignores
+    an undeclared one without a word, so a typo such as ``wits.hots`` would leave the default).
+
+    Other names are not the bridge's to judge: a params file shared with the advisor node holds
+    the advisor's parameters too.
+
+    Raises:
+        ParameterError: naming the unknown parameter and the closest known one.
+        ConfigError: a params file that cannot be read.
+    """
+    files, given = ros_parameter_arguments(argv)
+    own = [n.split(":", 1)[1] if ":" in n else n for n in given
+           if ":" not in n or n.split(":", 1)[0] in node_names]
+    for source, names in (("--ros-args -p", own), ("parameter_overrides", list(override_names)),
+                          *((path, _params_file_names(path, node_names)) for path in files)):
+        unknown = sorted(n for n in names if n.startswith(WITS_PREFIX) and n not in BRIDGE_PARAM_NAMES)
+        if unknown:
+            close = difflib.get_close_matches(unknown[0], sorted(BRIDGE_PARAM_NAMES), n=1)
+            hint = f"; did you mean {close[0]}?" if close else ""
+            raise ParameterError(unknown[0], source, f"unknown parameter of {NODE_NAME}{hint}")
 
 
 class Link(Protocol):
@@ -205,11 +261,17 @@ class WitsBridge(Node):
     """The bridge node. Raises ParameterError/ConfigError at construction for bad settings."""
 
     def __init__(self, *, context: Context | None = None, cli_args: list[str] | None = None,
-                 parameter_overrides: list[Parameter] | None = None) -> None:
+                 parameter_overrides: list[Parameter] | None = None,
+                 argv: Sequence[str] | None = None) -> None:
+        """``argv``: the process arguments rclpy was initialised with (default ``sys.argv``),
+        searched with ``cli_args`` for params files and ``-p`` names to check."""
         super().__init__(NODE_NAME, context=context, cli_args=cli_args,
                          parameter_overrides=parameter_overrides)
         for p in BRIDGE_PARAMS:
             self.declare_parameter(p.name, p.default, _descriptor(p))
+        check_bridge_names([*(cli_args or []), *(sys.argv if argv is None else argv)],
+                           [p.name for p in parameter_overrides or []],
+                           (self.get_name(), self.get_fully_qualified_name()))
         self.cfg = self._read_config()
         wits_map = load_map(self.cfg.map_file)
         self.parser = WitsParser(wits_map.known)
@@ -232,6 +294,7 @@ class WitsBridge(Node):
         self._down_since: float | None = time.monotonic()
         self._last_frame: float | None = None
         self._diag_frames = 0
+        self._diag_drops = 0  # samples dropped out of range since the last diagnostics
         self._diag_t = time.monotonic()
         self._stop = threading.Event()
         self.create_timer(DIAGNOSTICS_PERIOD_S, self.publish_diagnostics)
@@ -333,7 +396,11 @@ class WitsBridge(Node):
     def _on_frame(self, frame: WitsFrame) -> None:
         self._last_frame = time.monotonic()
         self._diag_frames += 1
-        for s in self.decoder.decode(frame):
+        samples, drops = self.decoder.decode_frame(frame)
+        for d in drops:
+            self._diag_drops += 1
+            self.get_logger().warn(d.reason, throttle_duration_sec=WARN_THROTTLE_S)  # type: ignore[no-untyped-call]
+        for s in samples:
             self._publish(s)
 
     def _publish(self, s: Sample) -> None:
@@ -380,6 +447,11 @@ class WitsBridge(Node):
         rate = self._diag_frames / dt
         self._diag_frames, self._diag_t = 0, now
         level, message = self.status()
+        drops, self._diag_drops = self._diag_drops, 0
+        ds = self.decoder.stats
+        if drops:  # values out of the advisor's ranges: dropped, said by name
+            level = max(level, WARN)
+            message += f"; {drops} sample(s) dropped out of range, last: {ds.last_dropped}"
         with self._lock:
             ps = self.parser.stats
             stats = {"frames": ps.frames, "items": ps.items, "garbled": ps.garbled,
@@ -387,7 +459,6 @@ class WitsBridge(Node):
                      "stray_lines": ps.stray_lines, "oversized_lines": ps.oversized_lines,
                      "bad_times": ps.bad_times, "bytes": ps.bytes}
             unknown_codes = ",".join(sorted(ps.unknown_codes))
-        ds = self.decoder.stats
         values = {"connected": str(self.connected).lower(), "source": self.cfg.source,
                   "frames_per_s": f"{rate:.2f}",
                   "last_frame_age_s": ("never" if self._last_frame is None
@@ -396,6 +467,8 @@ class WitsBridge(Node):
                   "published.wob": str(ds.wob), "published.steering": str(ds.steering),
                   "published.survey": str(ds.survey), "survey_repeats": str(ds.survey_repeats),
                   **{f"missing.{k}": str(n) for k, n in sorted(ds.missing.items())},
+                  **{f"dropped.{k}": str(ds.dropped.get(k, 0)) for k in DROP_KINDS},
+                  "last_dropped": ds.last_dropped,
                   "reconnects": str(self.reconnects), "publish_errors": str(self.publish_errors)}
         st = DiagnosticStatus(level=bytes([level]), name=DIAGNOSTIC_NAME, hardware_id=NODE_NAME,
                               message=message, values=[KeyValue(key=k, value=v) for k, v in values.items()])
@@ -444,7 +517,7 @@ def main(args: list[str] | None = None) -> int:
     executor: SingleThreadedExecutor | None = None
     try:
         try:
-            node = WitsBridge()
+            node = WitsBridge(argv=sys.argv if args is None else args)
         except (BhaAdvisorError, rclpy.exceptions.ParameterException) as exc:
             print(f"{NODE_NAME}: error: {exc}", file=sys.stderr)
             return 2
