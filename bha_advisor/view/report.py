@@ -18,6 +18,9 @@ from __future__ import annotations
 import html
 import json
 import math
+import os
+import shutil
+import tempfile
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from importlib.metadata import PackageNotFoundError, version
@@ -26,8 +29,10 @@ from typing import Any
 
 import numpy as np
 
-from bha_advisor.errors import BhaAdvisorError
+from bha_advisor.errors import BhaAdvisorError, bounded_repr
+from bha_advisor.io.atomic import OutputError
 from bha_advisor.io.bags import BagError, read_all, read_messages
+from bha_advisor.io.files import InputFileError, check_regular, read_bounded
 from bha_advisor.io.messages import ADVISORY_TYPE, STEERING_TYPE, WOB_TYPE, stamp_ns
 from bha_advisor.twin.advisor import AdvisoryFlag
 from bha_advisor.units import DEG_PER_RAD, DLS_COURSE_30M_M, UnitSystem, unit_system
@@ -46,8 +51,59 @@ HINDCAST_PREDICTORS = ("calibrated", "uncalibrated", "constant_rate")
 FLAG_NAMES = tuple(f.name for f in AdvisoryFlag if f.value and f.name)
 
 
+MAX_SUMMARY_BYTES = 16 * 1024 * 1024  # a replay's summary is kilobytes; json.loads costs ~10x the text
+
+
 class ReportError(BhaAdvisorError):
     """The report cannot be written at all (the replay folder does not exist)."""
+
+
+class SummaryError(BhaAdvisorError, ValueError):
+    """A value of summary.json has the wrong shape: names the key path and what it holds."""
+
+    def __init__(self, key: str, value: object, expected: str) -> None:
+        self.key = key
+        super().__init__(f"{SUMMARY_NAME} key {key} = {bounded_repr(value)}: expected {expected}")
+
+
+def summary_number(value: object, key: str) -> float:
+    """A number of the summary as a float (null: NaN, the summary's spelling of a non-finite value).
+
+    Raises:
+        SummaryError: not a number (a string, a list, an object, a boolean), or an integer too
+            large for a float (hundreds of digits).
+    """
+    if value is None:
+        return math.nan
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise SummaryError(key, value, "a number")
+    try:
+        return float(value)
+    except OverflowError:
+        raise SummaryError(key, value, "a number a float can hold") from None
+
+
+def summary_object(value: object, key: str) -> dict[str, Any]:
+    """A JSON object of the summary (absent: empty). Raises SummaryError for anything else."""
+    if value is None:
+        return {}
+    if not isinstance(value, dict):
+        raise SummaryError(key, value, "an object")
+    return value
+
+
+def summary_list(value: object, key: str) -> list[Any]:
+    """A JSON array of the summary (absent: empty). Raises SummaryError for anything else."""
+    if value is None:
+        return []
+    if not isinstance(value, list):
+        raise SummaryError(key, value, "a list")
+    return value
+
+
+def _short(value: object) -> str:
+    """A summary value as short text: a string cut, anything else as a bounded repr."""
+    return value[:80] if isinstance(value, str) else bounded_repr(value)
 
 
 def software_version() -> str:
@@ -116,9 +172,13 @@ def inputs_from_bag(bag: Path) -> tuple[dict[int, float], dict[int, float]]:
     """WOB stamp -> bit depth (m) and steering stamp -> toolface (rad) from the input bag.
 
     Empty maps when the bag cannot be read (the report then says what it used instead).
+
+    Raises:
+        InputFileError: the bag is not a regular file (a FIFO is refused, not waited on).
     """
     depth: dict[int, float] = {}
     toolface: dict[int, float] = {}
+    check_regular(bag, "input bag")
     try:
         for m in read_messages(bag, topics=None):
             if m.type_name == WOB_TYPE:
@@ -132,12 +192,16 @@ def inputs_from_bag(bag: Path) -> tuple[dict[int, float], dict[int, float]]:
     return depth, toolface
 
 
-def load_tracks(advisories: Path, bag: Path | None) -> Tracks:
+def load_tracks(advisories: Path, bag: Path | None, missing: list[str] | None = None) -> Tracks:
     """Columns of every advisory in the MCAP; depth = bit depth (from the message or the input bag).
+
+    What could not be read of the input bag is appended to ``missing``.
 
     Raises:
         BagError: the advisories file cannot be read.
+        InputFileError: the advisories file is not a regular file (a FIFO is refused, not waited on).
     """
+    check_regular(advisories, "advisories")
     msgs, _ = read_all(advisories)
     decoded = [m.decode() for m in msgs if m.type_name == ADVISORY_TYPE]
     cols = {
@@ -147,7 +211,12 @@ def load_tracks(advisories: Path, bag: Path | None) -> Tracks:
     md = cols["bit_depth_m"].copy()
     source = "bit depth (advisory)"
     if bag is not None and bag.exists():
-        depth_of, toolface_of = inputs_from_bag(bag)
+        try:
+            depth_of, toolface_of = inputs_from_bag(bag)
+        except InputFileError as exc:
+            depth_of, toolface_of = {}, {}
+            if missing is not None:
+                missing.append(f"the input bag named in {SUMMARY_NAME}: {exc}")
         if not np.isfinite(md).any():
             md = np.array([depth_of.get(stamp_ns(d.wob_stamp), math.nan) for d in decoded], dtype=float)
             source = f"bit depth of the WOB sample (from {bag.name})"
@@ -192,7 +261,10 @@ class Section:
 
 
 def _save(fig: Any, path: Path) -> str:
-    write_png(fig, path, DPI)
+    try:
+        write_png(fig, path, DPI)
+    except OSError as exc:
+        raise OutputError(f"report figure {path.name}: cannot be written: {exc.strerror or exc}") from None
     return path.name
 
 
@@ -413,15 +485,15 @@ def well_path(t: Tracks, u: UnitSystem, out: Path) -> Section:
 def scores(summary: dict[str, Any], u: UnitSystem, out: Path) -> Section:
     """The interval scores of the replay and the plot of the errors per interval."""
     rate = u.rate_per_deg_per_30m
-    sc = summary.get("scores")
+    sc = summary_object(summary.get("scores"), "scores")
     body = ""
-    if isinstance(sc, dict) and sc:
+    if sc:
         rows = [
             (
                 name,
-                s.get("intervals"),
+                _short(s.get("intervals")),
                 *(
-                    float(s.get(k, math.nan)) * rate
+                    summary_number(s.get(k), f"scores.{name}.{k}") * rate
                     for k in (
                         "mean_measured_deg_per_30m",
                         "mean_predicted_deg_per_30m",
@@ -441,14 +513,17 @@ def scores(summary: dict[str, Any], u: UnitSystem, out: Path) -> Section:
         )
     else:
         body += _na("summary.json has no interval scores (no two surveys with predictions)")
-    iv = [x for x in summary.get("intervals", []) if isinstance(x, dict)]
-    pts = [
-        (float(x["md_to_m"]), float(x["predicted_deg_per_30m"]) - float(x["measured_deg_per_30m"]))
-        for x in iv
-        if all(k in x for k in ("md_to_m", "predicted_deg_per_30m", "measured_deg_per_30m"))
-    ]
+    iv = summary_list(summary.get("intervals"), "intervals")
+    pts = []
+    for i, x in enumerate(iv):
+        x = summary_object(x, f"intervals[{i}]")
+        if all(k in x for k in ("md_to_m", "predicted_deg_per_30m", "measured_deg_per_30m")):
+            where = f"intervals[{i}]"
+            pts.append((summary_number(x["md_to_m"], f"{where}.md_to_m"),
+                        summary_number(x["predicted_deg_per_30m"], f"{where}.predicted_deg_per_30m")
+                        - summary_number(x["measured_deg_per_30m"], f"{where}.measured_deg_per_30m")))
     images = []
-    pts = [p for p in pts if math.isfinite(p[1])]
+    pts = [p for p in pts if math.isfinite(p[0]) and math.isfinite(p[1])]
     if pts:
         arr = np.array(pts)
         fig = _figure(8.0, 3.2)
@@ -475,34 +550,45 @@ def hindcast(summary: dict[str, Any], u: UnitSystem, out: Path) -> Section:
     h = summary.get("hindcast")
     if not isinstance(h, dict):
         return Section("Hindcast", _na("summary.json has no hindcast block (calibration not in this replay)"))
-    rows = []
-    for p in HINDCAST_PREDICTORS:
-        inc = h.get("rms_inclination_error_deg", {})
-        azi = h.get("rms_azimuth_error_deg", {})
-        rows.append(
-            (
-                p,
-                float(inc.get(p, math.nan)) if isinstance(inc, dict) else math.nan,
-                float(azi.get(p, math.nan)) if isinstance(azi, dict) else math.nan,
-            )
+    inc = summary_object(h.get("rms_inclination_error_deg"), "hindcast.rms_inclination_error_deg")
+    azi = summary_object(h.get("rms_azimuth_error_deg"), "hindcast.rms_azimuth_error_deg")
+    rows = [
+        (
+            p,
+            summary_number(inc.get(p), f"hindcast.rms_inclination_error_deg.{p}"),
+            summary_number(azi.get(p), f"hindcast.rms_azimuth_error_deg.{p}"),
         )
+        for p in HINDCAST_PREDICTORS
+    ]
     body = _table(["predictor", "RMS inclination error (deg)", "RMS azimuth error (deg)"], rows, "hindcast")
-    body += f"<p>intervals: {html.escape(str(h.get('intervals', 'n/a')))}; 2σ coverage: "
-    body += f"{html.escape(str(h.get('coverage_2sigma', 'n/a')))}</p>"
-    recs = [r for r in summary.get("hindcast_intervals", []) if isinstance(r, dict) and "md_to_m" in r]
+    body += f"<p>intervals: {html.escape(_short(h.get('intervals', 'n/a')))}; 2σ coverage: "
+    body += f"{html.escape(_short(h.get('coverage_2sigma', 'n/a')))}</p>"
+    recs = [
+        (i, summary_object(r, f"hindcast_intervals[{i}]"))
+        for i, r in enumerate(summary_list(summary.get("hindcast_intervals"), "hindcast_intervals"))
+    ]
+    recs = [(i, r) for i, r in recs if "md_to_m" in r]
     images: list[str] = []
     if recs:
-        md = np.array([float(r["md_to_m"]) for r in recs]) * u.depth_per_m
+        md = np.array([summary_number(r["md_to_m"], f"hindcast_intervals[{i}].md_to_m") for i, r in recs]
+                      ) * u.depth_per_m
         fig = _figure(11.0, 3.6)
         axes = fig.subplots(1, 2)
         for ax, key, sig, title in (
             (axes[0], "inclination_error_deg", "inclination_sigma_deg", "inclination"),
             (axes[1], "azimuth_error_deg", "azimuth_sigma_deg", "azimuth"),
         ):
-            two = 2.0 * np.array([float(r.get(sig, math.nan)) for r in recs])
+            two = 2.0 * np.array([summary_number(r.get(sig), f"hindcast_intervals[{i}].{sig}")
+                                  for i, r in recs])
             ax.fill_between(md, -two, two, color="tab:purple", alpha=0.2, label="±2σ (calibrated)")
             for p, style in zip(HINDCAST_PREDICTORS, ("o-", "s--", "^:"), strict=True):
-                e = [float(r.get(key, {}).get(p, math.nan)) for r in recs]
+                e = [
+                    summary_number(
+                        summary_object(r.get(key), f"hindcast_intervals[{i}].{key}").get(p),
+                        f"hindcast_intervals[{i}].{key}.{p}",
+                    )
+                    for i, r in recs
+                ]
                 ax.plot(md, e, style, ms=3, lw=1, label=p)
             ax.axhline(0.0, color="black", lw=0.6)
             ax.set_xlabel(f"survey md ({u.depth})")
@@ -523,18 +609,14 @@ def calibration(summary: dict[str, Any], t: Tracks | None, u: UnitSystem, out: P
     body = ""
     if isinstance(cal, dict) and isinstance(cal.get("parameters"), dict):
         params = cal["parameters"]
-        rows = [
-            (
-                p,
-                float(params.get(p, {}).get("value", math.nan)),
-                float(params.get(p, {}).get("sigma", math.nan)),
-            )
-            for p in CALIBRATION_PARAMETERS
-            if isinstance(params.get(p, {}), dict)
-        ]
+        rows = []
+        for p in CALIBRATION_PARAMETERS:
+            entry = summary_object(params.get(p), f"calibration.parameters.{p}")
+            rows.append((p, summary_number(entry.get("value"), f"calibration.parameters.{p}.value"),
+                         summary_number(entry.get("sigma"), f"calibration.parameters.{p}.sigma")))
         body += _table(["parameter", "value", "σ"], rows, "calibration")
-        body += f"<p>updates: {html.escape(str(cal.get('updates', 'n/a')))}; outliers: "
-        body += f"{html.escape(str(cal.get('outliers', 'n/a')))}</p>"
+        body += f"<p>updates: {html.escape(_short(cal.get('updates', 'n/a')))}; outliers: "
+        body += f"{html.escape(_short(cal.get('outliers', 'n/a')))}</p>"
     else:
         body += _na("summary.json has no calibration block (calibration off or not available)")
     images = []
@@ -575,12 +657,18 @@ class ReportResult:
 
 
 def load_summary(path: Path) -> tuple[dict[str, Any], str | None]:
-    """The summary as a dict, or an empty dict and what is wrong with it."""
+    """The summary as a dict, or an empty dict and what is wrong with it.
+
+    Only a regular file of at most :data:`MAX_SUMMARY_BYTES` is read (a FIFO is refused, not
+    waited on).
+    """
     if not path.exists():
         return {}, f"{path.name} is missing"
     try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, ValueError, RecursionError) as exc:  # ValueError: bad JSON, a 5000-digit number
+        data = json.loads(read_bounded(path, "replay summary", MAX_SUMMARY_BYTES).decode("utf-8"))
+    except InputFileError as exc:
+        return {}, f"{path.name} is unreadable: {exc.reason}"
+    except (ValueError, RecursionError) as exc:  # ValueError: bad JSON or UTF-8, a 5000-digit number
         return {}, f"{path.name} is unreadable ({type(exc).__name__}: {str(exc)[:200]})"
     if not isinstance(data, dict):
         return {}, f"{path.name} is not a JSON object"
@@ -590,6 +678,8 @@ def load_summary(path: Path) -> tuple[dict[str, Any], str | None]:
 def _guarded(missing: list[str], title: str, make: Callable[[], Section]) -> Section:
     try:
         return make()
+    except OutputError:
+        raise  # a figure that cannot be written fails the report: it is not an input problem
     except (BhaAdvisorError, ValueError, KeyError, TypeError, IndexError, OSError) as exc:
         missing.append(f"{title}: {type(exc).__name__}: {exc}")
         return Section(
@@ -604,21 +694,41 @@ def build_report(
 ) -> ReportResult:
     """Write ``report.html`` and its PNGs for a replay folder; returns where and what is missing.
 
+    The report is drawn in a temporary folder inside the report folder and moved into place
+    (the PNGs, then ``report.html``) only once every file is written: a report that cannot be
+    written whole (a full disk) leaves the earlier report as it was.
+
     Raises:
         ReportError: ``replay_dir`` is not a folder.
         InvalidInputError: an unknown unit system.
+        OutputError: the report cannot be written (names the file and the cause).
     """
     src = Path(replay_dir)
     if not src.is_dir():
         raise ReportError(f"{src}: not a replay folder (expected {ADVISORIES_NAME} and {SUMMARY_NAME})")
     u = unit_system(units)
     out = Path(out_dir) if out_dir is not None else src / "report"
-    out.mkdir(parents=True, exist_ok=True)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        stage = Path(tempfile.mkdtemp(prefix=".report-", suffix=".tmp", dir=out))
+    except OSError as exc:
+        raise OutputError(f"report folder {out}: cannot be written: {exc.strerror or exc}") from None
+    try:
+        return _build_in(src, out, stage, u)
+    finally:
+        shutil.rmtree(stage, ignore_errors=True)
+
+
+def _build_in(src: Path, out: Path, stage: Path, u: UnitSystem) -> ReportResult:
+    """The report of ``src`` drawn in ``stage``, then moved into ``out``."""
     missing: list[str] = []
     summary, problem = load_summary(src / SUMMARY_NAME)
     if problem:
         missing.append(problem)
-    bag_text = str(summary.get("bag", ""))
+    bag_value = summary.get("bag", "")
+    bag_text = bag_value if isinstance(bag_value, str) and "\x00" not in bag_value else ""
+    if bag_value and not bag_text:
+        missing.append(f"{SUMMARY_NAME} key bag = {bounded_repr(bag_value)}: expected a path")
     bag = Path(bag_text) if bag_text else None
     tracks: Tracks | None = None
     adv = src / ADVISORIES_NAME
@@ -626,7 +736,7 @@ def build_report(
         missing.append(f"{ADVISORIES_NAME} is missing")
     else:
         try:
-            tracks = load_tracks(adv, bag)
+            tracks = load_tracks(adv, bag, missing)
         except (BhaAdvisorError, ValueError, OSError) as exc:
             missing.append(f"{ADVISORIES_NAME} is unreadable ({exc})")
     if tracks is not None and not len(tracks.md_m):
@@ -637,23 +747,23 @@ def build_report(
     sections: list[Section] = []
     if tracks is not None:
         tk = tracks
-        sections.append(_guarded(missing, "Depth tracks", lambda: depth_tracks(tk, u, out)))
-        sections.append(_guarded(missing, "Well path", lambda: well_path(tk, u, out)))
+        sections.append(_guarded(missing, "Depth tracks", lambda: depth_tracks(tk, u, stage)))
+        sections.append(_guarded(missing, "Well path", lambda: well_path(tk, u, stage)))
     else:
         sections.append(Section("Depth tracks and well path", _na("no advisories to draw")))
-    sections.append(_guarded(missing, "Scores", lambda: scores(summary, u, out)))
-    sections.append(_guarded(missing, "Hindcast", lambda: hindcast(summary, u, out)))
-    sections.append(_guarded(missing, "Calibration", lambda: calibration(summary, tracks, u, out)))
+    sections.append(_guarded(missing, "Scores", lambda: scores(summary, u, stage)))
+    sections.append(_guarded(missing, "Hindcast", lambda: hindcast(summary, u, stage)))
+    sections.append(_guarded(missing, "Calibration", lambda: calibration(summary, tracks, u, stage)))
     well = Path(bag_text).stem if bag_text else src.name
     header = [
         ("well", well),
         ("bag", bag_text or "unknown (no summary)"),
-        ("assembly", str(summary.get("assembly", summary.get("params", "not recorded in summary.json")))),
+        ("assembly", _short(summary.get("assembly", summary.get("params", "not recorded in summary.json")))),
         (
             "formulation / upper stabilizer",
             f"{tracks.formulation} / {tracks.upper}" if tracks is not None else "unknown (no advisories)",
         ),
-        ("advisories", str(summary.get("advisories", len(tracks.md_m) if tracks is not None else "n/a"))),
+        ("advisories", _short(summary.get("advisories", len(tracks.md_m) if tracks is not None else "n/a"))),
         ("units", u.name),
         ("software", f"bha_advisor {software_version()}"),
     ]
@@ -669,6 +779,11 @@ def build_report(
     for s in sections:
         parts.append(f"<h2>{html.escape(s.title)}</h2>{s.body}")
     parts.append("</body></html>")
-    html_path = out / REPORT_NAME
-    write_readable(html_path, "\n".join(parts).encode("utf-8"))
-    return ReportResult(html_path, [out / i for s in sections for i in s.images], missing)
+    images = [i for s in sections for i in s.images]
+    try:
+        write_readable(stage / REPORT_NAME, "\n".join(parts).encode("utf-8"))
+        for name in [*images, REPORT_NAME]:  # the page last: it never names a figure not yet in place
+            os.replace(stage / name, out / name)
+    except OSError as exc:
+        raise OutputError(f"report {out / REPORT_NAME}: cannot be written: {exc.strerror or exc}") from None
+    return ReportResult(out / REPORT_NAME, [out / i for i in images], missing)

@@ -29,20 +29,20 @@ At equal stamps the order is WOB, steering, survey (1 ns and 2 ns offsets).
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
+import numpy.typing as npt
 
 from bha_advisor.errors import InvalidInputError
-from bha_advisor.io.importers.common import SurveyList
+from bha_advisor.io.importers.common import MAX_MD_M, FloatArray, SurveyList, check_stamps
 from bha_advisor.io.importers.mapping import MISSING_NS, LogChannels, LogMap
 from bha_advisor.twin.advisor import SteeringSample, SurveySample, WobSample
 from bha_advisor.units import NS_PER_S
 
 Sample = WobSample | SteeringSample | SurveySample
 MIN_MD_M = -100.0  # m: above the rig floor by more than this is not a bit depth
-MAX_MD_M = 50_000.0  # m: deeper than any well (the deepest are about 12 km), so the ROP clock stays bounded
 MAX_STEERING_MESSAGES = 5_000_000  # zero steering placeholders (about a minute of writing): beyond, refuse
 STEER_STAMP_OFFSET_NS = 1  # steering after a WOB of the same stamp
 SURVEY_STAMP_OFFSET_NS = 2  # survey after both
@@ -80,13 +80,76 @@ def _count(skipped: dict[str, int], key: str, n: int) -> None:
         skipped[key] = skipped.get(key, 0) + n
 
 
+SAMPLE_CHUNK = 65_536  # samples made at a time while iterating (Python objects only for these)
+
+
+@dataclass(frozen=True)
+class SampleColumns:
+    """The samples of a bag as columns: WOB, steering and survey streams, and their stamp order.
+
+    Iterating yields the samples (:class:`WobSample`, :class:`SteeringSample`,
+    :class:`SurveySample`) in stamp order, made a chunk at a time, so a long log costs its
+    columns (about 50 bytes a row), not a Python object per sample.
+    """
+
+    wob_stamp_ns: npt.NDArray[np.int64]
+    wob_n: FloatArray
+    wob_md_m: FloatArray
+    steer_stamp_ns: npt.NDArray[np.int64]
+    steer_force_n: FloatArray
+    steer_toolface_rad: FloatArray
+    survey_stamp_ns: npt.NDArray[np.int64]
+    survey: FloatArray  # (n, 3): md (m), inclination (rad), azimuth (rad)
+    order: npt.NDArray[np.int64]  # into the three streams concatenated, stable by stamp
+
+    def __len__(self) -> int:
+        return len(self.order)
+
+    def __iter__(self) -> Iterator[Sample]:
+        n_wob = len(self.wob_stamp_ns)
+        n_steer = len(self.steer_stamp_ns)
+        stamps = np.concatenate([self.wob_stamp_ns, self.steer_stamp_ns, self.survey_stamp_ns])
+        for lo in range(0, len(self.order), SAMPLE_CHUNK):
+            chunk = self.order[lo:lo + SAMPLE_CHUNK]
+            for j, st in zip(chunk.tolist(), stamps[chunk].tolist(), strict=True):
+                if j < n_wob:
+                    yield WobSample(st, float(self.wob_n[j]), float(self.wob_md_m[j]))
+                elif j < n_wob + n_steer:
+                    k = j - n_wob
+                    yield SteeringSample(st, float(self.steer_force_n[k]), float(self.steer_toolface_rad[k]))
+                else:
+                    m, inc, azi = self.survey[j - n_wob - n_steer].tolist()
+                    yield SurveySample(st, m, inc, azi)
+
+
+def _rop_clock(md: FloatArray, rop_m_per_s: FloatArray, floor_m_per_s: float) -> tuple[
+        npt.NDArray[np.bool_], FloatArray]:
+    """Which rows of a depth-ordered run the ROP clock keeps, and their time (s from the first).
+
+    A row shallower than the deepest before it is dropped; the ROP of a row is its own if
+    finite and at least the floor, else the last such ROP of a kept row before it (the floor
+    before any). t is the running sum of d(md) / ROP.
+    """
+    keep = md >= np.maximum.accumulate(md)
+    m = md[keep]
+    r = rop_m_per_s[keep]
+    with np.errstate(invalid="ignore"):
+        valid = np.isfinite(r) & (r >= floor_m_per_s)
+    last = np.maximum.accumulate(np.where(valid, np.arange(len(r)), -1))
+    rop = np.where(last >= 0, r[np.maximum(last, 0)], floor_m_per_s)
+    step = np.diff(m, prepend=m[:1]) / rop
+    return keep, np.cumsum(step)
+
+
 def build_samples(surveys: SurveyList, log: LogChannels, lmap: LogMap, *, md_from_m: float = -math.inf,
                   md_to_m: float = math.inf, force_max_n: float | None = None
-                  ) -> tuple[list[Sample], ImportReport]:
+                  ) -> tuple[SampleColumns, ImportReport]:
     """The time-ordered samples of a bag (see the module docstring) and the report.
 
     Raises:
-        InvalidInputError: no log row in the md range, a steering ratio without a force limit.
+        InvalidInputError: no log row in the md range, a steering ratio without a force limit,
+            a time base whose stamps a ROS Time cannot hold (naming the map's ``start_utc`` or
+            the log's time column).
     """
     skipped = dict(log.skipped)
     for reason, count in surveys.skipped.items():
@@ -104,72 +167,50 @@ def build_samples(surveys: SurveyList, log: LogChannels, lmap: LogMap, *, md_fro
     _count(skipped, f"md out of [{MIN_MD_M:g}, {MAX_MD_M:g}] m", int((keep & ~sane).sum()))
     keep &= sane
     keep &= (md >= md_from_m) & (md < md_to_m)
-    idx = [int(k) for k in np.flatnonzero(keep)]
+    idx = np.flatnonzero(keep)
     if len(idx) == 0:
         raise InvalidInputError("md range", (md_from_m, md_to_m), f"overlapping the log {log.source}",
                                 f"{n} rows")
-    rows: list[int] = []
-    times_s: list[float] = []
     if log.time_ns is None and lmap.sort_rows:
         depths = md[idx]
         _count(skipped, "row out of depth order, sorted (sort_rows; not skipped)",
                int((depths < np.maximum.accumulate(depths)).sum()))
-        idx = [idx[o] for o in np.argsort(depths, kind="stable")]  # equal depths keep the file order
+        idx = idx[np.argsort(depths, kind="stable")]  # equal depths keep the file order
     if log.time_ns is None:
         assert log.rop_m_per_s is not None
-        rop_col = log.rop_m_per_s
-        t = 0.0
-        rop = lmap.min_rop_m_per_s
-        prev_md = float(md[idx[0]])
-        back = 0
-        for k in idx:
-            m = float(md[k])
-            if m < prev_md:
-                back += 1
-                continue
-            r = float(rop_col[k])
-            if math.isfinite(r) and r >= lmap.min_rop_m_per_s:
-                rop = r
-            t += (m - prev_md) / rop
-            prev_md = m
-            rows.append(k)
-            times_s.append(t)
-        _count(skipped, "non-monotonic depth (row shallower than a previous one; see sort_rows)", back)
+        kept, times_s = _rop_clock(md[idx], log.rop_m_per_s[idx], lmap.min_rop_m_per_s)
+        _count(skipped, "non-monotonic depth (row shallower than a previous one; see sort_rows)",
+               int((~kept).sum()))
+        rows = idx[kept]
         t0_ns = lmap.start_ns
         time_base = (f"ROP clock from {lmap.source} start_utc (sum of d(md)/ROP, ROP floor "
                      f"{lmap.min_rop_m_per_s * 3600:g} m/h)")
-        stamps = [t0_ns + round(s * NS_PER_S) for s in times_s]
+        check_stamps(t0_ns, t0_ns + float(times_s[-1]) * NS_PER_S + SURVEY_STAMP_OFFSET_NS,
+                     f"{log.source} ROP clock",
+                     f"counted from start_utc {lmap.start_utc!r} of {lmap.source} with the ROP floor "
+                     f"min_rop_m_per_h {lmap.min_rop_m_per_s * 3600:g}: set an earlier start_utc or check "
+                     "the md and ROP columns")
+        stamps = t0_ns + np.rint(times_s * NS_PER_S).astype(np.int64)
     else:
-        tn = log.time_ns
-        prev = None
-        back = 0
-        stamps = []
-        for k in idx:
-            stamp = int(tn[k])
-            if prev is not None and stamp <= prev:
-                back += 1
-                continue
-            prev = stamp
-            rows.append(k)
-            stamps.append(stamp)
-        _count(skipped, "non-monotonic time (row not after the previous one)", back)
-        t0_ns = stamps[0]
-        times_s = [(x - t0_ns) / NS_PER_S for x in stamps]
+        tn = log.time_ns[idx]
+        prev_max = np.maximum.accumulate(np.concatenate([[MISSING_NS], tn[:-1]]))
+        kept = tn > prev_max
+        _count(skipped, "non-monotonic time (row not after the previous one)", int((~kept).sum()))
+        rows = idx[kept]
+        stamps = tn[kept]
+        check_stamps(float(stamps[0]), float(stamps[-1]) + SURVEY_STAMP_OFFSET_NS,
+                     f"{log.source} column '{log.used.get('time', 'time')}'", "the log's own time")
+        t0_ns = int(stamps[0])
+        times_s = (stamps - t0_ns) / NS_PER_S
         time_base = f"the log's own time ({log.used.get('time', 'time')})"
-    samples: list[Sample] = []
-    clipped = 0
-    no_wob = 0
-    for k, st in zip(rows, stamps, strict=True):
-        w = float(log.wob_n[k])
-        if not math.isfinite(w):
-            no_wob += 1
-            continue
-        if w < 0.0:
-            clipped += 1
-        samples.append(WobSample(st, max(w, 0.0), float(md[k])))
-    _count(skipped, "row without WOB", no_wob)
-    _count(skipped, "negative WOB clipped to 0", clipped)
-    n_wob = len(samples)
+    wob = log.wob_n[rows]
+    has_wob = np.isfinite(wob)
+    _count(skipped, "row without WOB", int((~has_wob).sum()))
+    negative = wob[has_wob] < 0.0
+    _count(skipped, "negative WOB clipped to 0", int(negative.sum()))
+    wob_n = np.where(negative, 0.0, wob[has_wob])
+    wob_stamps = stamps[has_wob]
+    wob_md = md[rows][has_wob]
     steer_col = log.steer_force_n
     if log.steer_ratio is not None:
         if force_max_n is None:
@@ -177,16 +218,13 @@ def build_samples(surveys: SurveyList, log: LogChannels, lmap: LogMap, *, md_fro
                                     "actuator.force_max_n to convert it to a force")
         steer_col = log.steer_ratio * force_max_n
     if steer_col is not None:
+        force = steer_col[rows]
+        has_force = np.isfinite(force)
+        _count(skipped, "row without steering", int((~has_force).sum()))
+        steer_stamps = stamps[has_force] + STEER_STAMP_OFFSET_NS
+        steer_force = force[has_force]
         tf = log.toolface_rad
-        no_steer = 0
-        for k, st in zip(rows, stamps, strict=True):
-            f = float(steer_col[k])
-            if not math.isfinite(f):
-                no_steer += 1
-                continue
-            samples.append(SteeringSample(st + STEER_STAMP_OFFSET_NS, f,
-                                          float(tf[k]) if tf is not None else math.nan))
-        _count(skipped, "row without steering", no_steer)
+        steer_tf = tf[rows][has_force] if tf is not None else np.full(len(steer_force), math.nan)
         steering = f"from the log ({log.used.get('steer_force') or log.used.get('steer_ratio')})"
     else:
         n_steer = int(times_s[-1] // lmap.steer_period_s) + 1
@@ -195,35 +233,29 @@ def build_samples(surveys: SurveyList, log: LogChannels, lmap: LogMap, *, md_fro
                                     f"at most {MAX_STEERING_MESSAGES} zero steering messages",
                                     f"the time base spans {times_s[-1] / 3600:.0f} h; raise steer_period_s "
                                     "or check the ROP column")
-        samples += [SteeringSample(t0_ns + round(j * lmap.steer_period_s * NS_PER_S) + STEER_STAMP_OFFSET_NS,
-                                   0.0) for j in range(n_steer)]
+        steer_stamps = (t0_ns + np.rint(np.arange(n_steer) * lmap.steer_period_s * NS_PER_S).astype(np.int64)
+                        + STEER_STAMP_OFFSET_NS)
+        steer_force = np.zeros(n_steer)
+        steer_tf = np.full(n_steer, math.nan)
         steering = f"none in the log: 0 N every {lmap.steer_period_s:g} s"
-    n_steer_msgs = len(samples) - n_wob
-    row_md = [float(md[k]) for k in rows]
-    first_md = row_md[0]
-
-    deepest = np.maximum.accumulate(np.asarray(row_md))  # a time log's bit goes up and down on trips
-
-    def time_at(depth: float) -> float:
-        j = int(np.searchsorted(deepest, depth, side="left"))  # the first row at or below depth
-        return times_s[min(j, len(times_s) - 1)]
-
+    row_md = md[rows]
+    first_md = float(row_md[0])
+    deepest = np.maximum.accumulate(row_md)  # a time log's bit goes up and down on trips
     offset = lmap.sensor_to_bit_m
     above = [st for st in surveys.stations if st.md_m + offset <= first_md]
     tie_in_md = above[-1].md_m if above else -math.inf
-    n_survey = 0
-    for station in surveys.stations:
-        if station.md_m > md_to_m:
-            break
-        if station.md_m < tie_in_md:
-            continue
-        ts = 0.0 if station.md_m + offset <= first_md else time_at(station.md_m + offset)
-        samples.append(SurveySample(t0_ns + round(ts * NS_PER_S) + SURVEY_STAMP_OFFSET_NS, station.md_m,
-                                    station.inclination_rad, station.azimuth_rad))
-        n_survey += 1
-    samples.sort(key=lambda x: x.stamp_ns)
+    chosen = [st for st in surveys.stations if tie_in_md <= st.md_m <= md_to_m]
+    survey = np.array([(st.md_m, st.inclination_rad, st.azimuth_rad) for st in chosen],
+                      dtype=np.float64).reshape(-1, 3)
+    sensor_md = survey[:, 0] + offset
+    at = np.minimum(np.searchsorted(deepest, sensor_md, side="left"), len(times_s) - 1)
+    ts = np.where(sensor_md <= first_md, 0.0, times_s[at])
+    survey_stamps = t0_ns + np.rint(ts * NS_PER_S).astype(np.int64) + SURVEY_STAMP_OFFSET_NS
+    columns = SampleColumns(wob_stamps, wob_n, wob_md, steer_stamps, steer_force, steer_tf, survey_stamps,
+                            survey, np.argsort(np.concatenate([wob_stamps, steer_stamps, survey_stamps]),
+                                               kind="stable"))
     used = dict(log.used)
     used["surveys"] = (f"{surveys.source} ({len(surveys.stations)} stations, "
                        f"azimuth {surveys.azimuth_reference})")
-    return samples, ImportReport(first_md, row_md[-1], n_wob, n_survey, n_steer_msgs, times_s[-1],
-                                 time_base, steering, used, skipped)
+    return columns, ImportReport(first_md, float(row_md[-1]), len(wob_n), len(survey), len(steer_force),
+                                 float(times_s[-1]), time_base, steering, used, skipped)

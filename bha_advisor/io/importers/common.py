@@ -9,7 +9,7 @@ naming the file and the field.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from datetime import UTC, datetime, timedelta
 from pathlib import Path
@@ -18,30 +18,63 @@ import numpy as np
 import numpy.typing as npt
 
 from bha_advisor.errors import InvalidInputError
+from bha_advisor.io.files import read_bounded
+from bha_advisor.units import NS_PER_S
 
-MAX_FILE_BYTES = 256 * 1024 * 1024  # refuse larger inputs (memory: about 4x the file for the mapped columns)
+# Size limits of the inputs, checked (fstat) before a byte is read; docs/limits.md has the
+# memory each costs, as bench/memory_bounds.py measures it.
+MAX_SURVEY_BYTES = 16 * 1024 * 1024  # a survey listing: thousands of stations are a few hundred kB
+MAX_CSV_LOG_BYTES = 4 * 1024 * 1024 * 1024  # a CSV log is streamed row by row into float columns
+MAX_LAS_BYTES = 256 * 1024 * 1024  # lasio reads the whole file (memory: a few times its size)
+MAX_WITSML_BYTES = 64 * 1024 * 1024  # an XML tree costs about 15 times the text it holds
+MAX_MD_M = 50_000.0  # m: deeper than any well (the deepest are about 12 km)
+MAX_AZIMUTH_RAD = 4.0 * math.pi  # rad: an azimuth beyond two turns either way is not a reading
 NS_PER_US = 1000
 EPOCH = datetime(1970, 1, 1, tzinfo=UTC)
 MIN_YEAR, MAX_YEAR = 1900, 2200  # date-times outside are refused (and int64 ns cannot hold all years)
 
 FloatArray = npt.NDArray[np.float64]
+ROS_STAMP_MAX_NS = 2**31 * NS_PER_S - 1  # builtin_interfaces/Time.sec is int32: up to 2038-01-19T03:14:07Z
+STAMP_RANGE = "1970-01-01T00:00:00Z to 2038-01-19T03:14:07Z (a ROS stamp: Time.sec is int32, not negative)"
 
 
-def read_text(path: str | Path, what: str) -> str:
-    """The file as text (UTF-8, a BOM dropped; Latin-1 accepted), bounded and refused if binary.
+def _utc_text(stamp_ns: float) -> str:
+    if math.isfinite(stamp_ns) and abs(stamp_ns) < 1e20:
+        try:
+            return (EPOCH + timedelta(microseconds=stamp_ns / NS_PER_US)).isoformat().replace("+00:00", "Z")
+        except OverflowError:
+            pass
+    return f"{stamp_ns / NS_PER_S:.6g} s from 1970-01-01"
+
+
+def check_stamps(first_ns: float, last_ns: float, where: str, origin: str) -> None:
+    """Refuse stamps (ns since the epoch, as floats: may be inf) that a ROS Time cannot hold.
+
+    Args:
+        first_ns, last_ns: The earliest and latest stamp.
+        where: The file and the field the stamps come from.
+        origin: What the stamps are counted from (the map's ``start_utc`` and its file).
 
     Raises:
-        InvalidInputError: unreadable, too large, binary (NUL bytes) or empty.
+        InvalidInputError: naming ``where``, the stamp out of range and ``origin``.
+    """
+    for value in (first_ns, last_ns):
+        if not (math.isfinite(value) and 0 <= value <= ROS_STAMP_MAX_NS):
+            raise InvalidInputError(where, _utc_text(value), STAMP_RANGE, origin)
+
+
+def read_text(path: str | Path, what: str, max_bytes: int) -> str:
+    """The file as text (UTF-8, a BOM dropped; Latin-1 accepted), bounded and refused if binary.
+
+    Only a regular file is read (:func:`bha_advisor.io.files.open_regular`): a FIFO, a
+    directory or a device is refused by name before anything blocks.
+
+    Raises:
+        InputFileError: not a regular file, unreadable, or more than ``max_bytes`` bytes.
+        InvalidInputError: binary (NUL bytes) or empty.
     """
     p = Path(path)
-    try:
-        size = p.stat().st_size
-        if size > MAX_FILE_BYTES:
-            raise InvalidInputError(f"{p.name} size", size, f"at most {MAX_FILE_BYTES} bytes for a {what}")
-        data = p.read_bytes()
-    except OSError as exc:
-        raise InvalidInputError(what, str(p), "a readable file", exc.strerror or str(exc)) from None
-    return decode_text(data, p.name, what)
+    return decode_text(read_bounded(p, what, max_bytes), p.name, what)
 
 
 def decode_text(data: bytes, name: str, what: str) -> str:
@@ -66,7 +99,7 @@ class Column:
 
     name: str
     unit: str | None
-    cells: tuple[str, ...] | None = None
+    cells: Sequence[str] | None = None
     numbers: FloatArray | None = None
 
     def __len__(self) -> int:
@@ -108,12 +141,14 @@ class SurveyList:
 
 def check_station(st: SurveyStation, where: str) -> SurveyStation:
     """Range-check one station; the azimuth is wrapped into [0, 2 pi)."""
-    if not (math.isfinite(st.md_m) and st.md_m >= 0.0):
-        raise InvalidInputError(f"{where} md_m", st.md_m, "finite, >= 0")
+    if not (math.isfinite(st.md_m) and 0.0 <= st.md_m <= MAX_MD_M):
+        raise InvalidInputError(f"{where} md_m", st.md_m, f"[0, {MAX_MD_M:g}] m",
+                                "a station deeper than any well is not a survey")
     if not (math.isfinite(st.inclination_rad) and 0.0 <= st.inclination_rad <= math.pi):
-        raise InvalidInputError(f"{where} inclination_rad", st.inclination_rad, "[0, pi]")
-    if not math.isfinite(st.azimuth_rad) or abs(st.azimuth_rad) > 4.0 * math.pi:
-        raise InvalidInputError(f"{where} azimuth_rad", st.azimuth_rad, "finite, |azi| <= 4 pi")
+        raise InvalidInputError(f"{where} inclination_rad", st.inclination_rad, "[0, pi] rad (0 to 180 deg)")
+    if not math.isfinite(st.azimuth_rad) or abs(st.azimuth_rad) > MAX_AZIMUTH_RAD:
+        raise InvalidInputError(f"{where} azimuth_rad", st.azimuth_rad,
+                                "finite, |azimuth| <= 4 pi rad (720 deg)")
     azi = st.azimuth_rad % (2.0 * math.pi)
     return st if azi == st.azimuth_rad else SurveyStation(st.md_m, st.inclination_rad, azi)
 

@@ -2,15 +2,28 @@
 
 from __future__ import annotations
 
+import io
 import math
+import os
 import re
 from pathlib import Path
+from typing import Any, cast
 
 from bha_advisor.errors import InvalidInputError
-from bha_advisor.io.atomic import same_file
+from bha_advisor.io.atomic import OutputError, same_file
 from bha_advisor.io.bags import BagWriter
+from bha_advisor.io.files import InputFileError, open_regular
 from bha_advisor.io.importers.build import ImportReport, build_samples
-from bha_advisor.io.importers.common import RawTable, SurveyList, read_text
+from bha_advisor.io.importers.common import (
+    MAX_CSV_LOG_BYTES,
+    MAX_LAS_BYTES,
+    MAX_SURVEY_BYTES,
+    MAX_WITSML_BYTES,
+    RawTable,
+    SurveyList,
+    decode_text,
+    read_text,
+)
 from bha_advisor.io.importers.mapping import DEFAULT_MAP, LogMap, load_log_map, map_log, wanted_columns
 from bha_advisor.io.messages import INPUT_TOPICS, sample_to_dict
 
@@ -34,12 +47,17 @@ def detect_log_format(text: str) -> str:
 
 
 def read_surveys(path: str | Path, fmt: str = "auto") -> SurveyList:
-    """Parse a survey file (WITSML trajectory or CSV). Raises InvalidInputError."""
+    """Parse a survey file (WITSML trajectory or CSV) of at most MAX_SURVEY_BYTES.
+
+    Raises:
+        InputFileError: not a regular file (a FIFO, a folder), unreadable or too large.
+        InvalidInputError: anything wrong inside, naming the file and the field.
+    """
     from bha_advisor.io.importers.surveys_csv import parse_surveys_csv
     from bha_advisor.io.importers.witsml import parse_trajectory
 
     p = Path(path)
-    text = read_text(p, "survey file")
+    text = read_text(p, "survey file", MAX_SURVEY_BYTES)
     fmt = detect_surveys_format(text) if fmt == "auto" else fmt
     if fmt == "witsml":
         return parse_trajectory(text, p.name)
@@ -48,24 +66,85 @@ def read_surveys(path: str | Path, fmt: str = "auto") -> SurveyList:
     raise InvalidInputError("surveys format", fmt, ", ".join(SURVEY_FORMATS))
 
 
+LOG_LIMITS = {"csv": MAX_CSV_LOG_BYTES, "las": MAX_LAS_BYTES, "witsml": MAX_WITSML_BYTES}
+LOG_WHAT = {"csv": "CSV drilling log", "las": "LAS drilling log", "witsml": "WITSML drilling log"}
+HEAD_BYTES = 64 * 1024  # read first to detect the format
+
+
 def read_log(path: str | Path, fmt: str = "auto", lmap: LogMap = DEFAULT_MAP) -> RawTable:
-    """Parse a drilling log (CSV, LAS or WITSML log) into a raw table. Raises InvalidInputError."""
-    from bha_advisor.io.importers.csv_log import parse_csv_log
+    """Parse a drilling log (CSV, LAS or WITSML log) into a raw table.
+
+    A CSV log is streamed row by row (:func:`.csv_log.parse_csv_stream`); LAS and WITSML are
+    read whole, so each format has its own size limit (:data:`LOG_LIMITS`), checked before
+    reading.
+
+    Raises:
+        InputFileError: not a regular file (a FIFO, a folder), unreadable, or over its format's limit.
+        InvalidInputError: anything wrong inside, naming the file and the field.
+    """
+    from bha_advisor.io.importers.csv_log import parse_csv_stream
     from bha_advisor.io.importers.las import parse_las
     from bha_advisor.io.importers.witsml import parse_log
 
     p = Path(path)
-    text = read_text(p, "drilling log")
-    if fmt == "auto":
-        fmt = lmap.format if lmap.format != "auto" else detect_log_format(text)
-    if fmt == "csv":
-        return parse_csv_log(text, p.name, lmap.delimiter, lmap.null_values,
-                             select=lambda headers: wanted_columns(headers, lmap))
+    if fmt not in LOG_FORMATS:
+        raise InvalidInputError("log format", fmt, ", ".join(LOG_FORMATS))
+    with open_regular(p, "drilling log") as fh:
+        try:
+            size = os.fstat(fh.fileno()).st_size
+            head = fh.read(HEAD_BYTES)
+        except OSError as exc:
+            raise InputFileError("drilling log", p, f"cannot be read: {exc.strerror or exc}") from None
+        if fmt == "auto":
+            fmt = lmap.format if lmap.format != "auto" else detect_log_format(
+                decode_text(head, p.name, "drilling log"))
+        limit = LOG_LIMITS[fmt]
+        if size > limit:
+            raise InputFileError(LOG_WHAT[fmt], p, f"is {size} bytes, more than the limit of {limit} bytes "
+                                 "(docs/limits.md)")
+        try:
+            if fmt == "csv":
+                bounded = io.BufferedReader(_Bounded(cast(io.BufferedIOBase, fh), limit, p))
+                return parse_csv_stream(bounded, p.name, lmap.delimiter, lmap.null_values,
+                                        select=lambda headers: wanted_columns(headers, lmap))
+            data = head + fh.read(limit + 1 - len(head))
+        except OSError as exc:
+            raise InputFileError("drilling log", p, f"cannot be read: {exc.strerror or exc}") from None
+    if len(data) > limit:
+        raise InputFileError(LOG_WHAT[fmt], p, f"grew past the limit of {limit} bytes while being read")
+    text = decode_text(data, p.name, LOG_WHAT[fmt])
     if fmt == "las":
         return parse_las(text, p.name)
-    if fmt == "witsml":
-        return parse_log(text, p.name)
-    raise InvalidInputError("log format", fmt, ", ".join(LOG_FORMATS))
+    return parse_log(text, p.name)
+
+
+class _Bounded(io.RawIOBase):
+    """A seekable reader of ``fh`` that refuses to go past ``limit`` bytes (a file growing meanwhile)."""
+
+    def __init__(self, fh: io.BufferedIOBase, limit: int, path: Path) -> None:
+        super().__init__()
+        self._fh = fh
+        self._limit = limit
+        self._path = path
+
+    def readable(self) -> bool:
+        return True
+
+    def seekable(self) -> bool:
+        return True
+
+    def seek(self, offset: int, whence: int = io.SEEK_SET) -> int:
+        return self._fh.seek(offset, whence)
+
+    def tell(self) -> int:
+        return self._fh.tell()
+
+    def readinto(self, buf: Any) -> int:
+        n = self._fh.readinto(buf)
+        if n and self._fh.tell() > self._limit:
+            raise InputFileError("CSV drilling log", self._path,
+                                 f"grew past the limit of {self._limit} bytes while being read")
+        return int(n or 0)
 
 
 def import_well(surveys: str | Path, log: str | Path, out: str | Path, *, log_map: str | Path | None = None,
@@ -77,9 +156,13 @@ def import_well(surveys: str | Path, log: str | Path, out: str | Path, *, log_ma
         InvalidInputError: any bad input, naming the file and the field; ``out`` equal to an
             input (never overwritten).
         ConfigError: a malformed log map.
-        OutputError: ``out`` cannot be written.
+        OutputError: ``out`` cannot be written, or its folder does not exist.
     """
     out_p = Path(out)
+    if not out_p.parent.is_dir():
+        why = ("is not a folder" if out_p.parent.exists()
+               else "does not exist (a missing folder is not created)")
+        raise OutputError(f"--out {out}: cannot be written: {out_p.parent} {why}")
     for name, src in (("surveys", surveys), ("log", log), ("log map", log_map)):
         if src is not None and same_file(Path(src), out_p):  # refused before any parsing
             raise InvalidInputError("--out", str(out), f"a file other than the {name} input",

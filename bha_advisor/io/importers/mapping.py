@@ -24,9 +24,11 @@ import numpy as np
 import numpy.typing as npt
 
 from bha_advisor.errors import ConfigError, InvalidInputError
-from bha_advisor.io.importers.common import Column, FloatArray, RawTable, parse_utc_ns
+from bha_advisor.io.files import read_bounded
+from bha_advisor.io.importers.common import Column, FloatArray, RawTable, check_stamps, parse_utc_ns
 from bha_advisor.io.importers.units import ANGLE, FORCE, LENGTH, RATIO, SPEED, TIME, factor_to_si
-from bha_advisor.io.safeyaml import read_yaml
+from bha_advisor.io.safeyaml import MAX_FILE_BYTES as MAX_YAML_BYTES
+from bha_advisor.io.safeyaml import parse_yaml
 from bha_advisor.units import NS_PER_S
 
 # field -> dimension; "time" is a date-time or an elapsed time
@@ -41,6 +43,7 @@ MAX_LISTED_COLUMNS = 12  # columns named in a "missing column" error
 M_PER_S_PER_M_PER_H = 1.0 / 3600.0  # (m/s) per (m/h)
 DEFAULT_START_UTC = "2000-01-01T00:00:00Z"  # ROP-clock origin when the map gives none
 DEFAULT_MIN_ROP_M_PER_H = 1.0  # m/h: floor of the ROP clock (a zero ROP must not stop time)
+LOWEST_MIN_ROP_M_PER_H = 0.01  # m/h: a lower floor makes a metre at zero ROP last over 11 years
 DEFAULT_SENSOR_TO_BIT_M = 15.0  # m: assumed MWD survey sensor to bit distance
 DEFAULT_STEER_PERIOD_S = 5.0  # s between zero steering commands when the log has no steering
 
@@ -66,6 +69,7 @@ class LogMap:
     index: str = "auto"
     time_assume_utc: bool = False
     start_ns: int = field(default_factory=lambda: parse_utc_ns(DEFAULT_START_UTC, "start_utc"))
+    start_utc: str = DEFAULT_START_UTC  # as the map writes it, for messages
     min_rop_m_per_s: float = DEFAULT_MIN_ROP_M_PER_H * M_PER_S_PER_M_PER_H
     sensor_to_bit_m: float = DEFAULT_SENSOR_TO_BIT_M
     steer_period_s: float = DEFAULT_STEER_PERIOD_S
@@ -106,12 +110,19 @@ def _field_map(source: str, name: str, raw: Any) -> FieldMap:
     raise ConfigError(source, f"fields.{name}", raw, "a column name, a list of names, or {column, unit}")
 
 
-def _positive(source: str, raw: dict[str, Any], key: str, default: float, zero_ok: bool = False) -> float:
+def _positive(source: str, raw: dict[str, Any], key: str, default: float, zero_ok: bool = False,
+              lowest: float = 0.0) -> float:
     v = raw.get(key, default)
-    if (isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v) or v < 0
-            or (v == 0 and not zero_ok)):
+    try:
+        x = float(v) if isinstance(v, int | float) and not isinstance(v, bool) else math.nan
+    except OverflowError:  # an integer of hundreds of digits
+        x = math.inf
+    if not math.isfinite(x) or x < 0 or (x == 0 and not zero_ok):
         raise ConfigError(source, key, v, "a finite number >= 0" if zero_ok else "a finite number > 0")
-    return float(v)
+    if x < lowest:
+        raise ConfigError(source, key, v, f"at least {lowest:g} (a lower value stretches the time base "
+                          "past what a stamp can hold)")
+    return x
 
 
 def _choice(source: str, raw: dict[str, Any], key: str, choices: Sequence[str], default: str) -> str:
@@ -170,8 +181,9 @@ def parse_log_map(raw: Any, source: str) -> LogMap:
         header_units=_choice(source, raw, "header_units", HEADER_UNITS, "none"),
         null_values=tuple(str(n) for n in nulls),
         index=_choice(source, raw, "index", INDEX_KINDS, "auto"),
-        time_assume_utc=assume_utc, start_ns=start_ns,
-        min_rop_m_per_s=_positive(source, raw, "min_rop_m_per_h", DEFAULT_MIN_ROP_M_PER_H)
+        time_assume_utc=assume_utc, start_ns=start_ns, start_utc=str(start),
+        min_rop_m_per_s=_positive(source, raw, "min_rop_m_per_h", DEFAULT_MIN_ROP_M_PER_H,
+                                  lowest=LOWEST_MIN_ROP_M_PER_H)
         * M_PER_S_PER_M_PER_H,
         sensor_to_bit_m=_positive(source, raw, "sensor_to_bit_m", DEFAULT_SENSOR_TO_BIT_M, zero_ok=True),
         steer_period_s=_positive(source, raw, "steer_period_s", DEFAULT_STEER_PERIOD_S),
@@ -180,8 +192,19 @@ def parse_log_map(raw: Any, source: str) -> LogMap:
 
 
 def load_log_map(path: str | Path) -> LogMap:
-    """Read and validate a log map file. Raises ConfigError."""
-    return parse_log_map(read_yaml(path), str(path))
+    """Read and validate a log map file (a regular file of at most the YAML reader's limit).
+
+    Raises:
+        InputFileError: not a regular file (a FIFO, a folder), unreadable or too large.
+        ConfigError: not UTF-8, not acceptable YAML, or a bad key or value.
+    """
+    data = read_bounded(path, "log map", MAX_YAML_BYTES)
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ConfigError(str(path), f"byte {exc.start}", data[exc.start:exc.start + 4],
+                          "not UTF-8 text") from None
+    return parse_log_map(parse_yaml(text, source=str(path)), str(path))
 
 
 _BRACKETS = re.compile(r"^(.*?)\s*[\[(]([^\[\]()]*)[\])]\s*$")
@@ -296,6 +319,8 @@ def _times(table: RawTable, col: Column, lmap: LogMap, skipped: dict[str, int]) 
         except ValueError:
             numeric = False
     out = np.full(table.rows, np.iinfo(np.int64).min, dtype=np.int64)  # min = missing
+    if col.numbers is not None and np.isnan(col.numbers).all():
+        return out
     if numeric:
         unit = _unit_of(table, col, lmap.fields["time"], "time", lmap)
         factor = factor_to_si(unit, TIME, where)
@@ -304,7 +329,11 @@ def _times(table: RawTable, col: Column, lmap: LogMap, skipped: dict[str, int]) 
         too_big = ok & (np.abs(v) > MAX_ELAPSED_S)
         if too_big.any():
             raise InvalidInputError(f"{where} elapsed_s", float(v[too_big][0]), f"|t| <= {MAX_ELAPSED_S:g} s")
-        out[ok] = lmap.start_ns + np.round(v[ok] * NS_PER_S).astype(np.int64)
+        ns = v[ok] * NS_PER_S
+        if len(ns):
+            check_stamps(lmap.start_ns + float(ns.min()), lmap.start_ns + float(ns.max()), where,
+                         f"elapsed time from start_utc {lmap.start_utc!r} of {lmap.source}")
+        out[ok] = lmap.start_ns + np.round(ns).astype(np.int64)
         return out
     assert cells is not None
     nulls = set(table.null_values)
