@@ -7,16 +7,31 @@
   <maintainer email="maintainers@bha-advisor.invalid">bha_advisor maintainers</maintainer>
   <license>Apache-2.0</license>
 
+  <!-- ROS packages the code imports (tests/test_packaging.py compares with the imports) -->
   <exec_depend>rclpy</exec_depend>
   <exec_depend>bha_advisor_msgs</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>builtin_interfaces</exec_depend>
-  <exec_depend>std_msgs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
+  <exec_depend>std_srvs</exec_depend>
+  <exec_depend>lifecycle_msgs</exec_depend>
+  <!-- std_msgs: the Header of every bha_advisor_msgs message the node fills -->
+  <exec_depend>std_msgs</exec_depend>
+  <!-- the launch files (launch/*.launch.py) -->
+  <exec_depend>launch</exec_depend>
+  <exec_depend>launch_ros</exec_depend>
+  <exec_depend>ament_index_python</exec_depend>
+
+  <!-- Python libraries by rosdep key (rosdistro rosdep/python.yaml) -->
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
+  <exec_depend>python3-matplotlib</exec_depend>
+  <exec_depend>python3-defusedxml</exec_depend>
   <!-- pyserial: the WITS bridge's serial source (wits.source: serial; the `serial` extra of setup.py) -->
   <exec_depend>python3-serial</exec_depend>
+  <!-- No rosdep key; installed by pip from setup.py's install_requires: mcap, mcap-ros2-support,
+       lz4, zstandard (MCAP chunk compression), rerun-sdk, lasio. Optional extras, by pip:
+       dask[distributed] (fleet), numba (fast). -->
 
   <test_depend>python3-pytest</test_depend>
 

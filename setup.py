@@ -19,6 +19,7 @@ setup(
         (f"share/{PACKAGE}", ["package.xml"]),
         (f"share/{PACKAGE}/config", glob(f"{PACKAGE}/config/*.yaml") + glob(f"{PACKAGE}/config/*.xml")),
         (f"share/{PACKAGE}/msg_defs/bha_advisor_msgs/msg", glob("msg_defs/bha_advisor_msgs/msg/*.msg")),
+        (f"share/{PACKAGE}/launch", glob("launch/*.launch.py")),  # ros2 launch bha_advisor advisor.launch.py
     ],
     install_requires=[
         "numpy>=1.26,<3",
@@ -27,6 +28,8 @@ setup(
         "ros-jazzy-common-interfaces>=5.3.6,<6",
         "mcap>=1.6,<2",
         "mcap-ros2-support>=0.6,<0.7",
+        "lz4>=4,<5",  # MCAP chunk compression, used directly by the bulk reader and writer (io/bulk.py)
+        "zstandard>=0.22,<1",  # the same, zstd
         "rerun-sdk==0.41.0",  # pinned: the Rerun API changes between releases
         "defusedxml>=0.7.1,<0.8",  # WITSML XML without entity bombs or external entities (import)
         "lasio>=0.31,<0.33",  # LAS 2.0 well logs (import)
@@ -76,6 +79,7 @@ setup(
         "console_scripts": [
             "bha-advisor = bha_advisor.cli:main",
             "bha_advisor_node = bha_advisor.ros.node:main",
+            "bha_advisor_lifecycle_node = bha_advisor.ros.lifecycle:main",
             "bha_advisor_wits_bridge = bha_advisor.ros.wits_bridge:main",
         ],
     },

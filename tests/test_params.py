@@ -41,7 +41,7 @@ def test_defaults_build_the_case_study() -> None:
     model, settings = build_from_params({})
     assert model.upsilon == pytest.approx(14.05, abs=0.005) and model.eta == pytest.approx(75.0)
     assert (model.k1, model.lam) == pytest.approx((0.15, 0.425))
-    assert settings.target_build_rate_deg_per_30m == 0.0
+    assert settings.target_build_rate_deg_per_30m == 0.2  # the case study's target
 
 
 def test_every_spec_has_description_unit_and_range() -> None:
@@ -109,14 +109,13 @@ def test_specs_and_defaults_agree() -> None:
         assert SPECS[name].default == default, name
 
 
-def test_shipped_file_differs_from_the_defaults_only_where_it_says() -> None:
-    """The shipped case study is the table's defaults, except the target build rate and the executor."""
+def test_shipped_file_is_the_table_at_its_defaults() -> None:
+    """The shipped case study gives every parameter of the table, at exactly its default."""
     shipped = params_from_yaml(CASE_STUDY_CONFIG)
-    changed = {k for k, v in shipped.items()
-               if k in SPECS and (v != SPECS[k].default if isinstance(v, (str, bool))
-                                  else v != pytest.approx(SPECS[k].default, rel=1e-12))}
-    assert changed == {"advisor.target_build_rate_deg_per_30m"}
-    assert set(shipped) - set(SPECS) == {"executor"}
+    changed = {k: (v, SPECS[k].default) for k, v in shipped.items()
+               if k in SPECS and (v != SPECS[k].default or type(v) is not type(SPECS[k].default))}
+    assert not changed
+    assert set(shipped) - set(SPECS) == {"executor"} and set(SPECS) <= set(shipped)
 
 
 def test_section_field_lists_cover_their_dataclasses_and_reach_them() -> None:

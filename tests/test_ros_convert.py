@@ -39,7 +39,7 @@ def test_input_round_trips() -> None:
 
 def test_advisory_with_int_inputs_serializes() -> None:
     """Ints from a non-ROS source (CSV, JSON) must not reach the C converter as ints."""
-    model, settings = build_from_params({})
+    model, settings = build_from_params({"advisor.target_build_rate_deg_per_30m": 0.0})  # reachable
     a = Advisor(model, settings)
     a.on_wob(WobSample(1, 150000))
     a.on_steering(SteeringSample(2, 3000))

@@ -3,6 +3,8 @@
 # command: `bha-advisor predict/steer/case-study --config`, `simulate/replay --params`, and
 #   bha_advisor_node --ros-args --params-file bha_advisor/config/advisor_params.yaml
 # Floating-point parameters must be written with a decimal point (ROS parameters are typed).
+# Every parameter of the table (bha_advisor/io/params.py) is here at its default: the node's
+# defaults are these values (tests/test_node_interface.py compares them).
 # The CLI also reads an engineer form of the same table (no node section; lengths in _m, _ft or
 # _in, forces in _n or _kn): see bha_advisor/io/config.py and README "Configuration".
 bha_advisor:
@@ -42,6 +44,9 @@ bha_advisor:
       force_stale_s: 10.0
       survey_stale_s: 7200.0
       max_input_rate_hz: 5000.0
+      max_stamp_lead_s: 86400.0       # a stamp further ahead of the newest input is refused
+      max_wall_clock_lead_s: 31622400.0   # live node: 366 d ahead of the wall clock (0: no check)
+      stamp_resync_after: 10          # consecutive refused stamps on one input before a resync
     topics:
       wob: wob
       steering: rss_command
@@ -50,4 +55,35 @@ bha_advisor:
     qos:
       input_depth: 100
       advisory_depth: 1               # the newest advisory is latched for late joiners
+    rerun:
+      mode: "off"                     # or connect (to rerun.url) or save (to rerun.path)
+      url: rerun+http://127.0.0.1:9876/proxy
+      path: bha_advisor_live.rrd
+    calibration:                      # the twin (docs/model.md §7): physical priors, fitted to no well
+      mode: "off"                     # or online: learn from every survey
+      state_path: ""                  # state file loaded at start, saved after each update ('' = none)
+      prior_steering_gain: 1.0
+      prior_gravity_gain: 1.0
+      prior_build_bias_deg_per_30m: 0.0
+      prior_walk_bias_deg_per_30m: 0.0
+      sigma_steering_gain: 1.0
+      sigma_gravity_gain: 1.0
+      sigma_build_bias_deg_per_30m: 2.0
+      sigma_walk_bias_deg_per_30m: 2.0
+      process_gain_per_sqrt_m: 0.005
+      process_bias_deg_per_30m_per_sqrt_m: 0.02
+      survey_inclination_sigma_deg: 0.1
+      survey_azimuth_sigma_deg: 0.1
+      gate_sigma: 4.0
+    projection:
+      ahead_m: 30.0                   # projection ahead of the bit
+      tie_in_tvd_m: 0.0               # position of the first survey station received
+      tie_in_north_m: 0.0
+      tie_in_east_m: 0.0
+    target:
+      mode: rate                      # rate (advisor.target_build_rate + turn_rate) or attitude
+      turn_rate_deg_per_30m: 0.0
+      md_m: 0.0                       # the attitude target (target.mode attitude)
+      inclination_deg: 0.0
+      azimuth_deg: 0.0
     executor: events                  # EventsExecutor (about 3x the throughput); or single

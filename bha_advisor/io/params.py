@@ -50,6 +50,14 @@ class ParameterError(BhaAdvisorError, ValueError):
 
 
 _CASE_FT = 3.75 * M_PER_FT  # m, lambda1 = lambda2 = lambda4 of the thesis case study
+LENGTH_DECIMALS = 9  # a length default in m to the nm: the decimal the shipped params file writes
+
+
+def _inches(inches: float) -> float:
+    """A length given in inches, in m rounded to LENGTH_DECIMALS (7.25 in -> 0.18415, not 0.18414999...)."""
+    return round(inches * M_PER_IN, LENGTH_DECIMALS)
+
+
 PARAMS: tuple[ParamSpec, ...] = (
     # The assembly (defaults: the thesis case study, Gyrodata Well-Guide 7-100, docs/model.md §5).
     ParamSpec("assembly.length_m", 25 * M_PER_FT, "m", "ell: bit to upper (second) stabilizer", 0.5, 100.0),
@@ -72,8 +80,8 @@ PARAMS: tuple[ParamSpec, ...] = (
         0.0,
         1.0,
     ),
-    ParamSpec("assembly.od_m", 7.25 * M_PER_IN, "m", "equivalent collar outer diameter", 0.01, 1.0),
-    ParamSpec("assembly.id_m", 2.25 * M_PER_IN, "m", "equivalent collar inner diameter (< od)", 0.0, 1.0),
+    ParamSpec("assembly.od_m", _inches(7.25), "m", "equivalent collar outer diameter", 0.01, 1.0),
+    ParamSpec("assembly.id_m", _inches(2.25), "m", "equivalent collar inner diameter (< od)", 0.0, 1.0),
     ParamSpec("assembly.youngs_modulus_pa", 210e9, "Pa", "Young's modulus E", 1e9, 1e12),
     ParamSpec("assembly.steel_density_kg_m3", 8000.0, "kg/m^3", "collar density", 1000.0, 20000.0),
     ParamSpec(
@@ -86,8 +94,8 @@ PARAMS: tuple[ParamSpec, ...] = (
     ),
     ParamSpec("assembly.first_stabilizer", True, "bool", "whether the near-bit stabilizer exists"),
     ParamSpec("actuator.force_max_n", 7.5e3, "N", "actuator limit |F| (Table 7: 7.5 kN)", 1.0, 1e6),
-    ParamSpec("bit.radius_m", 4.25 * M_PER_IN, "m", "bit radius a", 0.01, 1.0),
-    ParamSpec("bit.gauge_height_m", 8.5 * M_PER_IN, "m", "gauge height b (docs/model.md §5)", 0.0, 1.0),
+    ParamSpec("bit.radius_m", _inches(4.25), "m", "bit radius a", 0.01, 1.0),
+    ParamSpec("bit.gauge_height_m", _inches(8.5), "m", "gauge height b (docs/model.md §5)", 0.0, 1.0),
     ParamSpec("bit.xi", 75.0, "1", "xi_r = zeta/zeta' (O(10) active, O(100) passive gauge)", 0.0, 1e4),
     ParamSpec("bit.g1_n", 10e3, "N", "frictional threshold G1", 0.0, 1e6),
     ParamSpec("bit.g0_n_m", 0.0, "N m", "bit-rock moment offset G0 (0 in the thesis)", -1e6, 1e6),
@@ -104,7 +112,7 @@ PARAMS: tuple[ParamSpec, ...] = (
     # The advisor.
     ParamSpec(
         "advisor.target_build_rate_deg_per_30m",
-        0.0,
+        0.2,
         "deg/30 m",
         "target signed build rate for the recommended force (> 0 builds)",
         -30.0,
@@ -235,7 +243,8 @@ SETTING_PARAMS: dict[str, tuple[str, float]] = {
     "target_azimuth_rad": ("target.azimuth_deg", RAD_PER_DEG),
 }
 SPECS: dict[str, ParamSpec] = {p.name: p for p in PARAMS}
-NODE_ONLY_PARAMS = frozenset({"executor", "use_sim_time"})  # process settings, not the advisor's
+# Process settings, not the advisor's: the node's executor and the parameters rclpy declares.
+NODE_ONLY_PARAMS = frozenset({"executor", "use_sim_time", "start_type_description_service"})
 
 
 

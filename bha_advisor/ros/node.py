@@ -8,6 +8,10 @@ as well as by rcl: a name the table does not know, or a file with no section for
 refused (rcl would ignore both silently). A runtime change is validated as a whole set by the
 on-set-parameters callback, which only validates; the reconfiguration happens in the
 post-set-parameters callback, once the values are set.
+
+The advisor's logic lives in :class:`AdvisorCore`, which both the plain :class:`AdvisorNode`
+and the managed node of :mod:`bha_advisor.ros.lifecycle` drive. The node's topics and services
+are the table :data:`INTERFACE`, from which the node creates them and ``--help`` lists them.
 """
 
 from __future__ import annotations
@@ -17,7 +21,8 @@ import signal
 import sys
 import threading
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Protocol
 
@@ -32,7 +37,11 @@ from rclpy.exceptions import ParameterException
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.publisher import Publisher
+from rclpy.service import Service
 from rclpy.signals import SignalHandlerOptions
+from rclpy.subscription import Subscription
+from rclpy.timer import Timer
 from rclpy.utilities import ok, try_shutdown
 from std_srvs.srv import Trigger
 
@@ -45,6 +54,7 @@ from bha_advisor.io.params import (
     PARAMS,
     SPECS,
     ParameterError,
+    ParamSpec,
     build_from_params,
     check_value,
     params_from_yaml,
@@ -63,13 +73,85 @@ from bha_advisor.ros.qos import DIAGNOSTICS_QOS, LATCHED_QOS, SURVEY_QOS, adviso
 from bha_advisor.twin.advisor import Advisor, Advisory
 from bha_advisor.twin.publish import ChangeGate
 
-CALIBRATION_TOPIC = "calibration"  # bha_advisor_msgs/CalibrationState, reliable + transient local
-RESET_SERVICE = "~/reset_calibration"  # std_srvs/Trigger: back to the prior
 REFUSED_SUFFIX = ".refused"  # a refused state file is moved aside under this suffix
-DIAGNOSTICS_TOPIC = "/diagnostics"
 DIAGNOSTICS_PERIOD_S = 1.0  # s, the 1 Hz diagnostics heartbeat
 WARN_THROTTLE_S = 5.0  # s between repeated warnings of one kind
 EXECUTORS = ("events", "single")
+
+
+# -- the node's interface: one table, read by the node, by --help and by the tests --------------
+
+SUBSCRIBES, PUBLISHES, SERVICE = "subscribes", "publishes", "service"
+
+
+@dataclass(frozen=True)
+class Endpoint:
+    """One topic or service of the node.
+
+    ``name`` is the default name (relative to the node's namespace; ``~`` is the node's own
+    name); a topic whose name is a parameter gives the parameter in ``param`` and takes its
+    default from the table. ``type`` is the generated class, or the type's name for the
+    interfaces rclpy creates itself.
+    """
+
+    role: str  # SUBSCRIBES, PUBLISHES or SERVICE
+    type: Any
+    note: str
+    name: str = ""
+    param: str = ""
+
+    @property
+    def default_name(self) -> str:
+        """The name with every parameter at its default."""
+        return str(SPECS[self.param].default) if self.param else self.name
+
+    @property
+    def type_name(self) -> str:
+        """``pkg/msg/Name`` or ``pkg/srv/Name``, as the ROS graph spells it."""
+        if isinstance(self.type, str):
+            return self.type
+        pkg, kind = str(self.type.__module__).split(".")[:2]
+        return f"{pkg}/{kind}/{self.type.__name__}"
+
+
+WOB_IN = Endpoint(SUBSCRIBES, WeightOnBit, "reliable, volatile, depth qos.input_depth", param="topics.wob")
+STEERING_IN = Endpoint(SUBSCRIBES, SteeringCommand, "reliable, volatile, depth qos.input_depth",
+                       param="topics.steering")
+SURVEY_IN = Endpoint(SUBSCRIBES, SurveyStation, "reliable, transient local (latched), depth 10",
+                     param="topics.survey")
+ADVISORY_OUT = Endpoint(PUBLISHES, AdvisoryMsg, "reliable, transient local: the newest qos.advisory_depth "
+                        "latched; on each change", param="topics.advisory")
+CALIBRATION_OUT = Endpoint(PUBLISHES, CalibrationStateMsg, "reliable, transient local (latched); on each "
+                           "change of the calibration", name="calibration")
+DIAGNOSTICS_OUT = Endpoint(PUBLISHES, DiagnosticArray, "reliable, depth 10; 1 Hz and on each change of "
+                           "status", name="/diagnostics")
+RESET_CALIBRATION = Endpoint(SERVICE, Trigger, "the calibration back to the prior (rows and stations kept)",
+                             name="~/reset_calibration")
+INTERFACE: tuple[Endpoint, ...] = (WOB_IN, STEERING_IN, SURVEY_IN, ADVISORY_OUT, CALIBRATION_OUT,
+                                   DIAGNOSTICS_OUT, RESET_CALIBRATION)
+# What rclpy creates on every node (listed by --help; the tests compare with the live graph).
+ROS_INTERFACE: tuple[Endpoint, ...] = (
+    Endpoint(PUBLISHES, "rcl_interfaces/msg/Log", "rclpy: the node's log", name="/rosout"),
+    Endpoint(PUBLISHES, "rcl_interfaces/msg/ParameterEvent", "rclpy: parameter changes",
+             name="/parameter_events"),
+    *(Endpoint(SERVICE, f"rcl_interfaces/srv/{t}", "rclpy: parameters", name=f"~/{n}") for n, t in (
+        ("describe_parameters", "DescribeParameters"), ("get_parameter_types", "GetParameterTypes"),
+        ("get_parameters", "GetParameters"), ("list_parameters", "ListParameters"),
+        ("set_parameters", "SetParameters"), ("set_parameters_atomically", "SetParametersAtomically"))),
+    Endpoint(SERVICE, "type_description_interfaces/srv/GetTypeDescription",
+             "rclpy: the types of the node's topics (start_type_description_service)",
+             name="~/get_type_description"),
+)
+# Process settings of the node, beside the advisor's table; and the parameters rclpy declares.
+EXECUTOR_PARAM = ParamSpec("executor", "events", "", "executor: events (rclpy.experimental.EventsExecutor, "
+                           "about 3x the throughput) or single (SingleThreadedExecutor)",
+                           choices=EXECUTORS, read_only=True)
+NODE_PARAMS: tuple[ParamSpec, ...] = (EXECUTOR_PARAM,)
+ROS_PARAMS: tuple[ParamSpec, ...] = (
+    ParamSpec("use_sim_time", False, "bool", "rclpy: take the node's clock from /clock"),
+    ParamSpec("start_type_description_service", True, "bool", "rclpy: serve ~/get_type_description",
+              read_only=True),
+)
 
 
 class _Logger(Protocol):
@@ -112,10 +194,9 @@ def check_parameter_names(names: Sequence[str], source: str) -> None:
         raise ParameterError(unknown[0], source, "unknown parameter")
 
 
-def _descriptor(name: str) -> ParameterDescriptor:
-    spec = SPECS[name]
-    d = ParameterDescriptor(name=name, description=f"{spec.description} [{spec.unit}]".replace(" []", ""),
-                            read_only=spec.read_only)
+def _descriptor(spec: ParamSpec) -> ParameterDescriptor:
+    description = f"{spec.description} [{spec.unit}]".replace(" []", "")
+    d = ParameterDescriptor(name=spec.name, description=description, read_only=spec.read_only)
     if spec.choices:
         d.additional_constraints = "one of: " + ", ".join(spec.choices)
     if spec.low is not None and spec.high is not None:
@@ -126,31 +207,73 @@ def _descriptor(name: str) -> ParameterDescriptor:
     return d
 
 
-class AdvisorNode(Node):
-    """The advisor node. Raises ParameterError at construction for a bad parameter set."""
+def declare_parameters(node: Node, cli_args: Sequence[str] | None, overrides: Sequence[Parameter],
+                       argv: Sequence[str] | None) -> None:
+    """Declare the advisor's table and the node's own parameters, then check every name given.
 
-    def __init__(self, *, context: Context | None = None, cli_args: list[str] | None = None,
-                 parameter_overrides: list[Parameter] | None = None,
-                 argv: Sequence[str] | None = None) -> None:
-        """``argv``: the process arguments rclpy was initialised with (default ``sys.argv``),
-        searched with ``cli_args`` for params files and ``-p`` names to check."""
-        super().__init__(NODE_NAME, context=context, cli_args=cli_args,
-                         parameter_overrides=parameter_overrides)
-        self._log: _Logger = self.get_logger()  # type: ignore[no-untyped-call]
-        self._started = time.monotonic()
-        for spec in PARAMS:
-            self.declare_parameter(spec.name, spec.default, _descriptor(spec.name))
-        self.declare_parameter("executor", "events", ParameterDescriptor(
-            description="executor of bha_advisor_node: events (rclpy.experimental.EventsExecutor, "
-                        "about 3x the throughput) or single (SingleThreadedExecutor)",
-            additional_constraints="one of: events, single", read_only=True))
-        self._check_given_parameters([*(cli_args or []), *(sys.argv if argv is None else argv)],
-                                     parameter_overrides or [])
-        if self.get_parameter("executor").value not in EXECUTORS:
-            raise ParameterError("executor", self.get_parameter("executor").value, "must be events or single")
-        model, settings = build_from_params(self._values())
-        self._assembly = assembly_hash(self._values())
-        self._state_path = str(self.get_parameter("calibration.state_path").value)
+    ``argv``: the process arguments rclpy was initialised with (default ``sys.argv``), searched
+    with ``cli_args`` for params files and ``-p`` names.
+
+    Raises:
+        ConfigError: a params file that cannot be read or has no section for this node.
+        ParameterError: an unknown name, or an executor that is not one of :data:`EXECUTORS`.
+    """
+    for spec in (*PARAMS, *NODE_PARAMS):
+        node.declare_parameter(spec.name, spec.default, _descriptor(spec))
+    files, names = ros_parameter_arguments([*(cli_args or []), *(sys.argv if argv is None else argv)])
+    fqn = node.get_fully_qualified_name()
+    for path in files:
+        check_parameter_names(list(params_from_yaml(path, fqn)), path)
+    own = [n.split(":", 1)[1] if ":" in n and n.split(":", 1)[0] in (node.get_name(), fqn) else n
+           for n in names if ":" not in n or n.split(":", 1)[0] in (node.get_name(), fqn)]
+    check_parameter_names(own, "--ros-args -p")
+    check_parameter_names([p.name for p in overrides], "parameter_overrides")
+    executor = node.get_parameter(EXECUTOR_PARAM.name).value
+    if executor not in EXECUTORS:
+        raise ParameterError(EXECUTOR_PARAM.name, executor, "must be events or single")
+
+
+def parameter_values(node: Node, changes: Sequence[Parameter] = ()) -> dict[str, Any]:
+    """The advisor's parameters as the node holds them, with ``changes`` applied."""
+    values = {spec.name: node.get_parameter(spec.name).value for spec in PARAMS}
+    values.update({p.name: p.value for p in changes})
+    return values
+
+
+def validate_change(node: Node, params: Sequence[Parameter]) -> SetParametersResult:
+    """The on-set-parameters rule: the whole new set must build; nothing is changed."""
+    try:
+        for p in params:
+            if p.name in SPECS:
+                check_value(SPECS[p.name], p.value)
+        build_from_params(parameter_values(node, params))
+    except BhaAdvisorError as exc:
+        node.get_logger().warn(f"rejected parameter change: {exc}")  # type: ignore[no-untyped-call]
+        return SetParametersResult(successful=False, reason=str(exc))
+    return SetParametersResult(successful=True)
+
+
+class AdvisorCore:
+    """The advisor on a node, plain or managed: model, calibration state, callbacks, outputs.
+
+    Built from the node's declared parameters. ``create_publisher`` makes the publishers (a
+    managed node passes its ``create_lifecycle_publisher``). :meth:`open` creates the inputs
+    (subscriptions, the reset service, the diagnostics timer) and publishes the current
+    advisory and calibration; :meth:`close_inputs` destroys the inputs; :meth:`close` saves
+    the calibration state, closes the live view and destroys the publishers. Nothing is
+    published while the inputs are closed.
+
+    Raises:
+        ParameterError: the parameter set does not build a model (at construction).
+    """
+
+    def __init__(self, node: Node, create_publisher: Callable[..., Publisher]) -> None:
+        self._node = node
+        self._log: _Logger = node.get_logger()  # type: ignore[no-untyped-call]
+        values = parameter_values(node)
+        model, settings = build_from_params(values)
+        self._assembly = assembly_hash(values)
+        self._state_path = str(values["calibration.state_path"])
         self._load_error = ""
         start = None
         if self._state_path and Path(self._state_path).exists():
@@ -165,60 +288,81 @@ class AdvisorNode(Node):
                 self._log.error(self._load_error)
         self.advisor = Advisor(model, settings, start)
         self.advisor.wall_clock_ns = time.time_ns  # live: stamps far ahead of the wall clock are refused
+        self.advisor.reconfigure(model, settings)  # the first advisory, published by open()
         self._cal_seen: tuple[object, ...] | None = None
         self._gate = ChangeGate()
         self._last_status_key: tuple[object, ...] | None = None
         self._last_input_wall: float | None = None
         self._published = 0
-
-        def topic(name: str) -> str:
-            return str(self.get_parameter(f"topics.{name}").value)
-
-        depth = int(self.get_parameter("qos.input_depth").value)
-        adv_depth = int(self.get_parameter("qos.advisory_depth").value)
-        self._pub = self.create_publisher(AdvisoryMsg, topic("advisory"), advisory_qos(adv_depth))
-        self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, DIAGNOSTICS_QOS)
-        self._cal_pub = self.create_publisher(CalibrationStateMsg, CALIBRATION_TOPIC, LATCHED_QOS)
-        self.create_service(Trigger, RESET_SERVICE, self._on_reset)
-        self.create_subscription(WeightOnBit, topic("wob"), self._on_wob, input_qos(depth))
-        self.create_subscription(SteeringCommand, topic("steering"), self._on_steering, input_qos(depth))
-        self.create_subscription(SurveyStation, topic("survey"), self._on_survey, SURVEY_QOS)
+        self._open = False  # the inputs exist (and outputs are published) only while open
+        self._subscriptions: list[Subscription] = []
+        self._service: Service | None = None
+        self._timer: Timer | None = None
+        adv_depth = int(values["qos.advisory_depth"])
+        self._pub = create_publisher(ADVISORY_OUT.type, self.name(ADVISORY_OUT), advisory_qos(adv_depth))
+        self._diag_pub = create_publisher(DIAGNOSTICS_OUT.type, self.name(DIAGNOSTICS_OUT), DIAGNOSTICS_QOS)
+        self._cal_pub = create_publisher(CALIBRATION_OUT.type, self.name(CALIBRATION_OUT), LATCHED_QOS)
         self._rerun: Any = None
-        mode = str(self.get_parameter("rerun.mode").value)
+        mode = str(values["rerun.mode"])
         if mode != "off":
             from bha_advisor.view.rerun_sink import LiveRerun  # rerun-sdk is heavy: imported only when asked
 
-            target = str(self.get_parameter("rerun.url" if mode == "connect" else "rerun.path").value)
+            target = str(values["rerun.url" if mode == "connect" else "rerun.path"])
             self._rerun = LiveRerun(model, mode, target, warn=self._log.warn)
-        self.add_on_set_parameters_callback(self._validate_parameters)
-        self.add_post_set_parameters_callback(self._apply_parameters)
-        self.create_timer(DIAGNOSTICS_PERIOD_S, self._publish_diagnostics)
-        self._emit(self.advisor.reconfigure(model, settings))
+
+    def name(self, endpoint: Endpoint) -> str:
+        """The endpoint's name on this node (a topic parameter's value, else the table's name)."""
+        return str(self._node.get_parameter(endpoint.param).value) if endpoint.param else endpoint.name
+
+    # -- life: open the inputs, close them, close everything ---------------------------------
+
+    def open(self) -> None:
+        """Create the inputs; publish the current advisory and calibration (latched)."""
+        node = self._node
+        depth = int(node.get_parameter("qos.input_depth").value)
+        self._subscriptions = [
+            node.create_subscription(WOB_IN.type, self.name(WOB_IN), self._on_wob, input_qos(depth)),
+            node.create_subscription(STEERING_IN.type, self.name(STEERING_IN), self._on_steering,
+                                     input_qos(depth)),
+            node.create_subscription(SURVEY_IN.type, self.name(SURVEY_IN), self._on_survey, SURVEY_QOS),
+        ]
+        self._service = node.create_service(RESET_CALIBRATION.type, RESET_CALIBRATION.name, self._on_reset)
+        self._timer = node.create_timer(DIAGNOSTICS_PERIOD_S, self._publish_diagnostics)
+        self._open = True
+        self._gate = ChangeGate()  # whatever was published before, the current advisory goes out now
+        self._last_status_key = None
+        if self.advisor.last is not None:
+            self._emit(self.advisor.last)
         self._calibration_changed(force=True, save=False)
         self._log.info(
-            f"ready: {model.formulation} formulation, {model.upper} upper stabilizer, "
-            f"inputs {topic('wob')}, {topic('steering')}, {topic('survey')} -> {topic('advisory')}")
+            f"ready: {self.advisor.model.formulation} formulation, {self.advisor.model.upper} upper "
+            f"stabilizer, inputs {self.name(WOB_IN)}, {self.name(STEERING_IN)}, {self.name(SURVEY_IN)} -> "
+            f"{self.name(ADVISORY_OUT)}")
 
-    def _check_given_parameters(self, argv: Sequence[str], overrides: Sequence[Parameter]) -> None:
-        """Every name given in a params file, a ``-p`` or an override must be one the node declares.
+    def close_inputs(self) -> None:
+        """Destroy the inputs: no callback runs and nothing is published until :meth:`open`."""
+        self._open = False
+        for sub in self._subscriptions:
+            self._node.destroy_subscription(sub)
+        self._subscriptions = []
+        if self._service is not None:
+            self._node.destroy_service(self._service)
+            self._service = None
+        if self._timer is not None:
+            self._node.destroy_timer(self._timer)
+            self._timer = None
 
-        Raises:
-            ConfigError: a params file that cannot be read or has no section for this node.
-            ParameterError: an unknown name.
-        """
-        files, names = ros_parameter_arguments(argv)
-        fqn = self.get_fully_qualified_name()
-        for path in files:
-            check_parameter_names(list(params_from_yaml(path, fqn)), path)
-        own = [n.split(":", 1)[1] if ":" in n and n.split(":", 1)[0] in (self.get_name(), fqn) else n
-               for n in names if ":" not in n or n.split(":", 1)[0] in (self.get_name(), fqn)]
-        check_parameter_names(own, "--ros-args -p")
-        check_parameter_names([p.name for p in overrides], "parameter_overrides")
-
-    def _values(self, changes: Sequence[Parameter] = ()) -> dict[str, Any]:
-        values = {spec.name: self.get_parameter(spec.name).value for spec in PARAMS}
-        values.update({p.name: p.value for p in changes})
-        return values
+    def close(self, destroy_publisher: Callable[[Any], Any] | None = None) -> None:
+        """Close the inputs, save the calibration state, close the live view; then destroy the
+        publishers with ``destroy_publisher`` if given (a managed node's cleanup)."""
+        self.close_inputs()
+        self._save_state()
+        if self._rerun is not None:
+            self._rerun.close()
+            self._rerun = None
+        if destroy_publisher is not None:
+            for pub in (self._pub, self._diag_pub, self._cal_pub):
+                destroy_publisher(pub)
 
     # -- callbacks: convert, call the pure layer, publish ---------------------------------------
 
@@ -252,7 +396,8 @@ class AdvisorNode(Node):
                                     self.advisor.last.stamp_ns if self.advisor.last else 0)
         if save:  # first the file, then the message: a listener may read the file on it
             self._save_state()
-        self._cal_pub.publish(msg_from_fields(CalibrationStateMsg, fields))
+        if self._open:
+            self._cal_pub.publish(msg_from_fields(CalibrationStateMsg, fields))
 
     def _save_state(self) -> None:
         if not self._state_path:
@@ -273,7 +418,7 @@ class AdvisorNode(Node):
 
     def _emit(self, adv: Advisory) -> None:
         """Publish the advisory if it changed; diagnostics too if its status changed."""
-        if not self._gate.changed(adv):
+        if not self._open or not self._gate.changed(adv):
             return
         self._pub.publish(advisory_to_msg(adv))
         self._published += 1
@@ -288,7 +433,7 @@ class AdvisorNode(Node):
 
     def _publish_diagnostics(self) -> None:
         adv = self.advisor.last
-        if adv is None:
+        if adv is None or not self._open:
             return
         idle = ("never" if self._last_input_wall is None
                 else f"{time.monotonic() - self._last_input_wall:.1f}")
@@ -299,111 +444,143 @@ class AdvisorNode(Node):
                 extra[f"{name}.last_resync"] = note
         if self._rerun is not None:
             extra["rerun"] = self._rerun.status()  # "failed: why (N dropped)" once the viewer is gone
-        self._diag_pub.publish(diagnostics_msg(adv, self.get_clock().now().to_msg(),
+        self._diag_pub.publish(diagnostics_msg(adv, self._node.get_clock().now().to_msg(),
                                                self.advisor.counters, extra))
 
-    def _validate_parameters(self, params: list[Parameter]) -> SetParametersResult:
-        """The on-set-parameters callback: validate the whole new set, change nothing."""
-        try:
-            for p in params:
-                if p.name in SPECS:
-                    check_value(SPECS[p.name], p.value)
-            build_from_params(self._values(params))
-        except BhaAdvisorError as exc:
-            self._log.warn(f"rejected parameter change: {exc}")
-            return SetParametersResult(successful=False, reason=str(exc))
-        return SetParametersResult(successful=True)
-
-    def _apply_parameters(self, params: list[Parameter]) -> None:
-        """The post-set-parameters callback: the values are set; reconfigure and publish."""
-        model, settings = build_from_params(self._values())  # validated by _validate_parameters
+    def apply_parameters(self) -> None:
+        """After a validated change: reconfigure and publish; a new assembly resets the calibration."""
+        values = parameter_values(self._node)
+        model, settings = build_from_params(values)
         if self._rerun is not None:
             self._rerun.submit(model)
         self._emit(self.advisor.reconfigure(model, settings))
-        new_assembly = assembly_hash(self._values())
+        new_assembly = assembly_hash(values)
         if new_assembly != self._assembly:  # what was learnt belongs to the old assembly
             self._assembly = new_assembly
             self._emit(self.advisor.reset_calibration())
             self._calibration_changed(force=True)
 
+
+class AdvisorNode(Node):
+    """The advisor node: advises from construction on. Raises ParameterError for a bad parameter set."""
+
+    def __init__(self, *, context: Context | None = None, cli_args: list[str] | None = None,
+                 parameter_overrides: list[Parameter] | None = None,
+                 argv: Sequence[str] | None = None) -> None:
+        """``argv``: the process arguments rclpy was initialised with (default ``sys.argv``),
+        searched with ``cli_args`` for params files and ``-p`` names to check."""
+        super().__init__(NODE_NAME, context=context, cli_args=cli_args,
+                         parameter_overrides=parameter_overrides)
+        declare_parameters(self, cli_args, parameter_overrides or [], argv)
+        self.core = AdvisorCore(self, self.create_publisher)
+        self.add_on_set_parameters_callback(self._validate_parameters)
+        self.add_post_set_parameters_callback(self._apply_parameters)
+        self.core.open()
+
+    @property
+    def advisor(self) -> Advisor:
+        """The pure advisor the node drives."""
+        return self.core.advisor
+
+    def _validate_parameters(self, params: list[Parameter]) -> SetParametersResult:
+        """The on-set-parameters callback: validate the whole new set, change nothing."""
+        return validate_change(self, params)
+
+    def _apply_parameters(self, _params: list[Parameter]) -> None:
+        """The post-set-parameters callback: the values are set; reconfigure and publish."""
+        self.core.apply_parameters()
+
     def destroy_node(self) -> None:
         """Save the calibration state, close the live Rerun sink, then destroy the node."""
-        self._save_state()
-        if self._rerun is not None:
-            self._rerun.close()
+        self.core.close()
         super().destroy_node()  # type: ignore[no-untyped-call]
 
 
 SPIN_SLICE_S = 0.1  # s: the longest a stop request (SIGINT/SIGTERM) waits for the executor
 
 
-def usage() -> str:
-    """The node's --help text: what it does, its topics, every parameter, an example."""
+def _endpoint_line(e: Endpoint) -> str:
+    where = f" ({e.param})" if e.param else ""
+    return f"  {e.role:<10}  {e.default_name:<26}  {e.type_name}{where}: {e.note}"
+
+
+def _param_line(spec: ParamSpec) -> str:
+    rng = (f" [{spec.low:g}, {spec.high:g}]" if spec.low is not None and spec.high is not None
+           else (" {" + ", ".join(spec.choices) + "}" if spec.choices else ""))
+    unit = f" {spec.unit}" if spec.unit else ""
+    ro = " (read-only)" if spec.read_only else ""
+    return f"  {spec.name} = {spec.default!r}{unit}{rng}{ro}: {spec.description}"
+
+
+def usage(program: str = "bha_advisor_node", summary: str = "", extra: Sequence[Endpoint] = ()) -> str:
+    """The --help text of a node program: what it does, every topic, service and parameter.
+
+    Generated from :data:`INTERFACE`, :data:`ROS_INTERFACE` (with ``extra``, what a managed
+    node adds), :data:`PARAMS`, :data:`NODE_PARAMS` and :data:`ROS_PARAMS`.
+    """
     lines = [
-        "usage: bha_advisor_node [-h] [--ros-args [--params-file FILE] [-p NAME:=VALUE] ...]",
+        f"usage: {program} [-h] [--ros-args [--params-file FILE] [-p NAME:=VALUE] [-r FROM:=TO] ...]",
         "",
-        "The BHA steering advisor: live rig inputs in, advisories and diagnostics out.",
+        summary or "The BHA steering advisor: live rig inputs in, advisories and diagnostics out.",
         "",
-        "topics (names are parameters, relative to the node's namespace):",
-        "  in   wob          bha_advisor_msgs/msg/WeightOnBit",
-        "  in   rss_command  bha_advisor_msgs/msg/SteeringCommand",
-        "  in   survey       bha_advisor_msgs/msg/SurveyStation (latched)",
-        "  out  advisory     bha_advisor_msgs/msg/Advisory (latched)",
-        f"  out  {DIAGNOSTICS_TOPIC}  diagnostic_msgs/msg/DiagnosticArray (1 Hz)",
+        f"topics and services of node '{NODE_NAME}' (names relative to its namespace; ~ is the node;",
+        "a name in parentheses is the parameter that sets it; any name can be remapped with -r):",
+        *(_endpoint_line(e) for e in INTERFACE),
         "",
-        "parameters (name, default, unit, range, description):",
+        "created by rclpy:",
+        *(_endpoint_line(e) for e in (*ROS_INTERFACE, *extra)),
+        "",
+        "parameters (name = default unit [range] (read-only): description):",
+        *(_param_line(spec) for spec in (*PARAMS, *NODE_PARAMS, *ROS_PARAMS)),
+        "",
+        "example:",
+        f"  {program} --ros-args --params-file bha_advisor/config/advisor_params.yaml \\",
+        "      -p advisor.target_build_rate_deg_per_30m:=2.0",
     ]
-    for spec in PARAMS:
-        rng = (f" [{spec.low:g}, {spec.high:g}]" if spec.low is not None and spec.high is not None
-               else (" {" + ", ".join(spec.choices) + "}" if spec.choices else ""))
-        unit = f" {spec.unit}" if spec.unit else ""
-        ro = " (read-only)" if spec.read_only else ""
-        lines.append(f"  {spec.name} = {spec.default!r}{unit}{rng}{ro}: {spec.description}")
-    lines.append("  executor = 'events' {events, single} (read-only): the executor")
-    lines += ["", "example:",
-              "  bha_advisor_node --ros-args --params-file bha_advisor/config/advisor_params.yaml \\",
-              "      -p advisor.target_build_rate_deg_per_30m:=2.0"]
     return "\n".join(lines)
 
 
-def main(args: list[str] | None = None) -> int:
-    """Entry point of the ``bha_advisor_node`` console script.
+def run(program: str, make_node: Callable[[Sequence[str]], Node], help_text: Callable[[], str],
+        args: list[str] | None = None) -> int:
+    """The entry point of a node program: --help, the strict params check, spin until stopped.
 
     SIGINT and SIGTERM set a stop flag that the spin loop checks every SPIN_SLICE_S; rclpy's
-    own handlers are not installed, so shutdown never races a callback in progress.
+    own handlers are not installed, so shutdown never races a callback in progress. Exit 2
+    with one line on stderr for bad ROS arguments or parameters.
     """
     argv = list(sys.argv[1:] if args is None else args)
     user = argv[: argv.index("--ros-args")] if "--ros-args" in argv else argv
     if "-h" in user or "--help" in user:
         try:
-            print(usage(), flush=True)
+            print(help_text(), flush=True)
         except BrokenPipeError:  # `bha_advisor_node --help | head`
             os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0
     stop = threading.Event()
     use_loopback_by_default()  # before the first DDS participant: sockets on 127.0.0.1
+    process_args = sys.argv if args is None else args
     try:  # the project's strict reader first: rcl keeps duplicate keys and expands aliases
-        for path in ros_parameter_arguments(sys.argv if args is None else args)[0]:
+        for path in ros_parameter_arguments(process_args)[0]:
             read_yaml(path)
     except BhaAdvisorError as exc:
-        print(f"bha_advisor_node: error: {exc}", file=sys.stderr)
+        print(f"{program}: error: {exc}", file=sys.stderr)
         return 2
     try:
         rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     except Exception as exc:  # rcl reports a malformed --params-file here
-        print(f"bha_advisor_node: error: cannot parse the ROS arguments: {exc}", file=sys.stderr)
+        print(f"{program}: error: cannot parse the ROS arguments: {exc}", file=sys.stderr)
         return 2
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())
-    node: AdvisorNode | None = None
+    node: Node | None = None
     executor: Any = None
     try:
         try:
-            node = AdvisorNode(argv=sys.argv if args is None else args)
+            node = make_node(process_args)
         except (BhaAdvisorError, ParameterException) as exc:
-            print(f"bha_advisor_node: error: {exc}", file=sys.stderr)
+            print(f"{program}: error: {exc}", file=sys.stderr)
             return 2
-        if node.get_parameter("executor").value == "events":
+        if node.get_parameter(EXECUTOR_PARAM.name).value == "events":
             from rclpy.experimental.events_executor import EventsExecutor
 
             executor = EventsExecutor()
@@ -412,14 +589,19 @@ def main(args: list[str] | None = None) -> int:
         executor.add_node(node)
         while not stop.is_set() and ok():
             executor.spin_once(timeout_sec=SPIN_SLICE_S)
-        node._log.info("shutting down")
+        node.get_logger().info("shutting down")  # type: ignore[no-untyped-call]
         return 0
     finally:
         if executor is not None:
             executor.shutdown()
         if node is not None:
-            node.destroy_node()
+            node.destroy_node()  # type: ignore[no-untyped-call]
         try_shutdown()
+
+
+def main(args: list[str] | None = None) -> int:
+    """Entry point of the ``bha_advisor_node`` console script."""
+    return run("bha_advisor_node", lambda argv: AdvisorNode(argv=argv), usage, args)
 
 
 if __name__ == "__main__":

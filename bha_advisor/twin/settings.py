@@ -18,7 +18,7 @@ TARGET_MODES = ("rate", "attitude")  # rate: build + turn rate; attitude: inclin
 class AdvisorSettings:
     """Settings of the pure advisor (SI units, stamp-based times)."""
 
-    target_build_rate_deg_per_30m: float = 0.0
+    target_build_rate_deg_per_30m: float = 0.2  # the thesis case study's target (deg/30 m)
     project_survey_to_bit: bool = False
     sensor_to_bit_m: float = 15.0
     wob_stale_s: float = 10.0
