@@ -225,7 +225,8 @@ def build_parser() -> argparse.ArgumentParser:
     rp = sub.add_parser("replay", help="replay bags offline through the advisor")
     rp.add_argument("bags", nargs="+", metavar="BAG",
                     help="one bag, or several: then one folder per bag under --out and a fleet summary")
-    rp.add_argument("--out", required=True, help="output folder (advisories.mcap, summary.json)")
+    rp.add_argument("--out", required=True,
+                    help="output folder, a rosbag2 bag (advisories.mcap, metadata.yaml, summary.json)")
     _add_fleet(rp)
     rp.add_argument("--params", "--config", dest="params", default=None,
                     help="configuration file, ROS params or engineer form (default: the bag's own "
@@ -249,9 +250,9 @@ def build_parser() -> argparse.ArgumentParser:
     pl.add_argument("--topics", nargs="*", default=None, help="only these topics")
     pl.add_argument("--wait-subscribers", type=_finite_float, default=5.0,
                     help="seconds to wait for subscribers before playing")
-    rc = sub.add_parser("record", help="record topics of the live graph into an MCAP bag")
+    rc = sub.add_parser("record", help="record topics of the live graph into a rosbag2 bag (MCAP)")
     rc.add_argument("--topics", nargs="+", required=True)
-    rc.add_argument("--out", required=True, help="output .mcap")
+    rc.add_argument("--out", required=True, help="output folder, a rosbag2 bag (NAME_0.mcap, metadata.yaml)")
     rc.add_argument("--duration", type=_finite_float, default=None, help="stop after this many seconds")
     rc.add_argument("--flush-period", type=_finite_float, default=1.0,
                     help="seconds between chunk flushes (0 < s <= 86400)")
@@ -426,7 +427,7 @@ def _replay(args: argparse.Namespace) -> int:
         print(finite_json(result.to_json()))
     else:
         print(result.table() if args.units == "si" else _scores_in_units(result, args.units))
-    written = f"{args.out}/advisories.mcap, summary.json, summary.txt"
+    written = f"{args.out}/advisories.mcap, metadata.yaml, summary.json, summary.txt"
     written += f" and {args.rerun}" if args.rerun else ""
     print(f"wrote {written}", file=sys.stderr if args.json else sys.stdout)
     return 0

@@ -218,7 +218,7 @@ def test_a_replay_failing_halfway_leaves_the_previous_results(tmp_path: Path) ->
     bag = BAGS / "volve_f9a_8in.mcap"
     replay(bag, out, params_from_yaml(BAGS / "volve_f9a_8in_params.yaml"), progress=False)
     before = {n: (out / n).read_bytes() for n in os.listdir(out)}
-    assert set(before) == {"advisories.mcap", "summary.json", "summary.txt"}
+    assert set(before) == {"advisories.mcap", "metadata.yaml", "summary.json", "summary.txt"}
     with pytest.raises(BoomError):  # other parameters, and the run breaks off at its 6th progress line
         replay(bag, out, {}, progress=True, stream=_FailingStream(5))  # type: ignore[arg-type]
     assert {n: (out / n).read_bytes() for n in os.listdir(out)} == before

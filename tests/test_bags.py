@@ -157,17 +157,20 @@ def test_damaged_bag_keeps_the_readable_part_and_names_the_offset() -> None:
     assert "damaged.mcap" in str(rep.damage) and str(rep.damage.offset) in str(rep.damage)
     good, _ = read_all(BAGS / "synthetic.mcap")
     assert 0.5 * len(good) < len(msgs) < len(good)
-    # Nothing readable lost: the 5,083 messages before the bad chunk (bags/README.md), then,
+    # Nothing readable lost: the 5,063 messages before the bad chunk (bags/README.md), then,
     # the framing being intact, the chunks after it up to the truncation at 90 %.
     before = sum(1 for m in msgs if m.offset < rep.damage.offset)
-    assert before == 5083
+    assert before == 5063
     assert [m.data for m in msgs[:before]] == [m.data for m in good[:before]]
     after = [m.data for m in msgs[before:]]
     start = next(k for k in range(before, len(good)) if good[k].data == after[0])
     assert 0 < start - before < 400  # only the bad chunk (16 KiB, about 245 messages) is missing
     assert after == [m.data for m in good[start:start + len(after)]]
     assert rep.damaged_regions == 2 and rep.skipped == 0  # the bad chunk and the truncation
-    assert "EndOfFile" in rep.damages[1].reason
+    # the truncation at 90 %: the record it cuts ends the read (mid-header or mid-body)
+    size = (BAGS / "damaged.mcap").stat().st_size
+    assert 0.85 * size < rep.damages[1].offset < size
+    assert any(cause in rep.damages[1].reason for cause in ("EndOfFile", "struct.error")), rep.damages[1]
 
 
 def test_truncated_bag_and_recover(tmp_path: Path) -> None:

@@ -30,7 +30,7 @@ PLAY_RATE = 1000.0  # 10 h of synthetic drilling in 36 s: about 200 messages/s (
 
 @pytest.mark.slow
 def test_recorder_killed_with_sigkill_loses_at_most_the_last_chunk(tmp_path: Path) -> None:
-    out = tmp_path / "rec.mcap"
+    out = tmp_path / "rec"
     h = Harness("rec_harness")
     rec = subprocess.Popen(
         [str(CLI), "record", "--topics", "wob", "--out", str(out), "--flush-period", str(FLUSH_PERIOD_S)],
@@ -53,10 +53,10 @@ def test_recorder_killed_with_sigkill_loses_at_most_the_last_chunk(tmp_path: Pat
         h.close()
         if rec.poll() is None:
             rec.kill()
-    # The bag grows in a temporary file beside --out, renamed onto it only when the recording
-    # ends: after SIGKILL, --out does not exist and the temporary holds what was flushed.
+    # The bag folder grows in a temporary folder beside --out, renamed onto it only when the
+    # recording ends: after SIGKILL, --out does not exist and the temporary holds what was flushed.
     assert not out.exists()
-    (partial,) = tmp_path.glob(".rec.mcap.*.tmp")
+    (partial,) = tmp_path.glob(".rec.*.tmp/.rec_0.mcap.*.tmp")
     assert str(partial) in rec.stdout.read() if rec.stdout else False  # the recorder named it
     msgs, rep = read_all(partial)
     assert not rep.complete and rep.damage is not None  # no footer: killed mid-write

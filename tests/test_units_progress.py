@@ -71,7 +71,7 @@ def test_replay_in_field_units_and_says_where(tmp_path: Path) -> None:
         "--no-progress",
     )
     assert res.returncode == 0, res.stderr
-    assert f"wrote {out}/advisories.mcap, summary.json, summary.txt" in res.stdout
+    assert f"wrote {out}/advisories.mcap, metadata.yaml, summary.json, summary.txt" in res.stdout
     summary = json.loads((out / "summary.json").read_text())
     row = next(line for line in res.stdout.splitlines() if line.startswith("all "))
     mae = float(row.split()[4])

@@ -45,7 +45,8 @@ def make_damaged(src: Path, dst: Path) -> None:
         small = Path(tmp) / "small.mcap"
         with BagWriter(small, chunk_bytes=16 * 1024, compression="none") as w:
             for m in msgs:
-                w.write_raw(m.topic, m.type_name, m.data, m.log_time_ns, m.publish_time_ns, m.schema)
+                w.write_raw(m.topic, m.type_name, m.data, m.log_time_ns, m.publish_time_ns, m.schema,
+                            m.channel_metadata)
         data = bytearray(small.read_bytes())
         chunk_ends = []
         with open(small, "rb") as fh:

@@ -1,7 +1,11 @@
 """ROS 2 bags in MCAP (profile ``ros2``, encoding ``cdr``), with no ROS installation needed.
 
 Schemas are the ``.msg`` texts of ``msg_defs/`` with their dependencies appended the way
-rosbag2 does it (a line of 80 ``=``, then ``MSG: pkg/Name`` and that message's text).
+rosbag2 does it (a line of 80 ``=``, then ``MSG: pkg/Name`` and that message's text). Each
+channel carries the metadata of the ``ros2`` profile as rosbag2 writes it
+(:func:`channel_metadata`): ``offered_qos_profiles``, from the one QoS table
+(:mod:`bha_advisor.io.qos`) or as recorded, and ``topic_type_hash``, the type's RIHS01 hash
+(:mod:`bha_advisor.io.typehash`).
 Messages are encoded by the compiled encoder of :mod:`bha_advisor.io.cdr` and decoded by
 mcap-ros2-support, both from those schemas; the bytes equal what rclpy serializes but for the
 alignment padding, which Fast-CDR leaves uninitialized (``tests/test_bags.py`` checks it).
@@ -16,7 +20,7 @@ from __future__ import annotations
 import os
 import re
 import sys
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, TYPE_CHECKING, Any, cast
@@ -32,6 +36,8 @@ from bha_advisor.errors import BhaAdvisorError
 from bha_advisor.io.atomic import AtomicFile, OutputError, refuse_same_file
 from bha_advisor.io.cdr import compile_encoder
 from bha_advisor.io.msgdef import base_type, is_primitive, parse_msg
+from bha_advisor.io.qos import QosError, QosSpec, dump_profiles, offered_qos, parse_profiles
+from bha_advisor.io.typehash import TypeHashError, rihs01
 
 if TYPE_CHECKING:
     from bha_advisor.io.bulk import McapBulkWriter
@@ -43,6 +49,8 @@ SEPARATOR = "=" * 80
 MCAP_MAGIC = b"\x89MCAP0\r\n"
 LIBRARY = "bha_advisor"
 DEFAULT_CHUNK_BYTES = 256 * 1024  # bytes of messages per chunk before it is written
+QOS_KEY = "offered_qos_profiles"  # channel metadata of the ros2 profile (required)
+TYPE_HASH_KEY = "topic_type_hash"  # channel metadata rosbag2 writes: the type's RIHS01 hash
 
 
 def _msg_search_path() -> list[Path]:
@@ -122,6 +130,30 @@ def schema_text(type_name: str) -> str:
     return "\n".join(parts) + "\n"
 
 
+def channel_metadata(type_name: str, schema: str, profiles: Sequence[QosSpec]) -> dict[str, str]:
+    """The metadata of a channel, as rosbag2's MCAP storage writes it (both writers use it).
+
+    ``offered_qos_profiles``: the YAML list of the offered profiles; ``topic_type_hash``: the
+    RIHS01 hash of the type, left out when the schema does not describe it fully.
+    """
+    meta = {QOS_KEY: dump_profiles(profiles)}
+    try:
+        meta[TYPE_HASH_KEY] = rihs01(type_name, schema)
+    except TypeHashError:
+        pass
+    return meta
+
+
+def recorded_profiles(metadata: Mapping[str, str] | None) -> tuple[QosSpec, ...] | None:
+    """The offered profiles a channel's metadata holds, or None (none, or not readable)."""
+    if not metadata or QOS_KEY not in metadata:
+        return None
+    try:
+        return parse_profiles(metadata[QOS_KEY]) or None
+    except QosError:
+        return None
+
+
 @dataclass
 class _Codec:
     schema_name: str
@@ -183,11 +215,14 @@ class BagWriter:
         bulk: Write through :class:`bha_advisor.io.bulk.McapBulkWriter` (the same file,
             byte for byte, as the mcap package's Writer), whose :meth:`write_raw_many` lays
             out many messages at once; without it, :meth:`write_raw_many` writes them one by one.
+        qos: The offered QoS profiles of some topics (as recorded from the graph); the other
+            topics get the table's profile of their type (:func:`bha_advisor.io.qos.offered_qos`).
     """
 
     def __init__(self, path: str | Path, *, chunk_bytes: int = DEFAULT_CHUNK_BYTES,
                  compression: str = "zstd", overwrite: bool = True,
-                 inputs: tuple[str | Path, ...] = (), bulk: bool = False) -> None:
+                 inputs: tuple[str | Path, ...] = (), bulk: bool = False,
+                 qos: Mapping[str, Sequence[QosSpec]] | None = None) -> None:
         self.path = Path(path)
         if self.path.exists() and not overwrite:
             raise BagError(f"{self.path} exists already, not overwriting.")
@@ -212,12 +247,15 @@ class BagWriter:
             self._w = McapWriter(self._fh, chunk_size=chunk_bytes, compression=comp[compression])
         self._w.start(profile=PROFILE, library=LIBRARY)
         self._schemas: dict[str, int] = {}
+        self._schema_texts: dict[str, str] = {}
+        self._qos = dict(qos or {})
         self._channels: dict[tuple[str, str], int] = {}
         self._seq: dict[int, int] = {}
         self.count = 0
         self._closed = False
 
-    def _channel(self, topic: str, type_name: str, text: str | None = None) -> int:
+    def _channel(self, topic: str, type_name: str, text: str | None = None,
+                 recorded: Mapping[str, str] | None = None) -> int:
         key = (topic, type_name)
         cid = self._channels.get(key)
         if cid is None:
@@ -226,19 +264,24 @@ class BagWriter:
                 body = text if text is not None else schema_text(type_name)
                 sid = self._w.register_schema(type_name, SCHEMA_ENCODING, body.encode("utf-8"))
                 self._schemas[type_name] = sid
-            cid = self._w.register_channel(topic, MESSAGE_ENCODING, sid)
+                self._schema_texts[type_name] = body
+            profiles = self._qos.get(topic) or recorded_profiles(recorded) or (offered_qos(type_name),)
+            meta = channel_metadata(type_name, self._schema_texts[type_name], profiles)
+            cid = self._w.register_channel(topic, MESSAGE_ENCODING, sid, meta)
             self._channels[key] = cid
             self._seq[cid] = 0
         return cid
 
     def write_raw(self, topic: str, type_name: str, data: bytes, log_time_ns: int,
-                  publish_time_ns: int | None = None, schema: str | None = None) -> None:
+                  publish_time_ns: int | None = None, schema: str | None = None,
+                  channel_metadata: Mapping[str, str] | None = None) -> None:
         """Write CDR bytes (for example from an rclpy raw subscription).
 
         ``schema``: the schema text to register for a new type (default: from msg_defs/),
-        for copying messages between bags with their own schemas.
+        and ``channel_metadata``: the source channel's metadata (its readable
+        ``offered_qos_profiles`` are kept), for copying messages between bags.
         """
-        cid = self._channel(topic, type_name, schema)
+        cid = self._channel(topic, type_name, schema, channel_metadata)
         self._seq[cid] += 1
         self._w.add_message(cid, log_time=int(log_time_ns), data=data,
                             publish_time=int(publish_time_ns if publish_time_ns is not None else log_time_ns),
@@ -328,6 +371,7 @@ class BagMessage:
     data: bytes
     schema: str
     offset: int = 0
+    channel_metadata: Mapping[str, str] | None = None
 
     def decode(self) -> Any:
         return decode(self.type_name, self.data, self.schema)
@@ -539,7 +583,7 @@ def _checked(rep: BagReadReport, offset: int, r: Message, channels: dict[int, Ch
     if problem or sc is None:
         rep.skip(offset, ch.topic, problem)
         return None
-    return BagMessage(ch.topic, sc.name, r.log_time, r.publish_time, r.data, text, offset)
+    return BagMessage(ch.topic, sc.name, r.log_time, r.publish_time, r.data, text, offset, ch.metadata)
 
 
 def read_all(path: str | Path) -> tuple[list[BagMessage], BagReadReport]:
@@ -565,5 +609,6 @@ def recover(src: str | Path, dst: str | Path) -> BagReadReport:
                 rep.skip(m.offset, m.topic, f"cannot be decoded as {m.type_name}: {why(exc)}")
                 rep.messages -= 1
                 continue
-            w.write_raw(m.topic, m.type_name, m.data, m.log_time_ns, m.publish_time_ns, m.schema)
+            w.write_raw(m.topic, m.type_name, m.data, m.log_time_ns, m.publish_time_ns, m.schema,
+                        m.channel_metadata)
     return rep

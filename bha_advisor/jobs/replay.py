@@ -1,7 +1,8 @@
 """Offline replay: a bag's inputs, in stamp order, through the same pure Advisor as the node.
 
 Deterministic and as fast as the reader allows. Writes ``advisories.mcap`` (Advisory
-messages on ``/advisory``, readable by rosbags), ``summary.json`` and a readable table:
+messages on ``/advisory``) with its rosbag2 ``metadata.yaml`` (the folder opens as a bag in
+rosbag2 and rosbags), ``summary.json`` and a readable table:
 message counts, advisories, flags, and the predicted build rate against the build rate
 measured between consecutive surveys (MAE, RMS and bias, by steering section). The
 ``calibration`` and ``hindcast`` blocks (names fixed: other tools read them) hold the learnt
@@ -38,6 +39,7 @@ from bha_advisor.io.messages import (
     wob_from_msg,
 )
 from bha_advisor.io.params import build_from_params, defaults
+from bha_advisor.io.rosbag2 import METADATA_NAME, write_metadata
 from bha_advisor.model.dimensional import StationaryModel
 from bha_advisor.twin import hindcast
 from bha_advisor.twin.advisor import Advisor, Advisory, AdvisoryFlag, SteeringSample, SurveySample, WobSample
@@ -257,7 +259,7 @@ def calibration_blocks(twin: SurveyAssimilator, mode: str) -> tuple[dict[str, An
 SUMMARY_NAME = "summary.json"  # written last: its presence marks a complete replay folder
 ADVISORIES_NAME = "advisories.mcap"
 SUMMARY_TEXT = "summary.txt"
-OUTPUT_NAMES = (ADVISORIES_NAME, SUMMARY_NAME, SUMMARY_TEXT)  # the files a replay writes in its folder
+OUTPUT_NAMES = (ADVISORIES_NAME, SUMMARY_NAME, SUMMARY_TEXT, METADATA_NAME)  # the files a replay writes in its folder
 
 
 def replay(
@@ -297,7 +299,7 @@ def replay(
         OutputError: an output would be the bag, or cannot be written.
     """
     out = Path(out_dir)
-    owned = [advisories_name, SUMMARY_NAME, SUMMARY_TEXT]
+    owned = [advisories_name, SUMMARY_NAME, SUMMARY_TEXT, METADATA_NAME]
     extra = [p for p in (rerun_path, state_out) if p is not None]
     refuse_same_file((bag,), *(out / n for n in owned), *extra)
     rerun_inside = rerun_path is not None and Path(rerun_path).resolve().parent == out.resolve()
@@ -313,12 +315,15 @@ def replay(
         if engine == "batch" and rr is None:
             from bha_advisor.jobs.batch import replay_batch_into
 
-            return replay_batch_into(bag, tmp, params, progress=progress, stream=stream,
-                                     advisories_name=advisories_name,
-                                     calibration_state=calibration_state, state_out=state_out)
-        return _replay_into(bag, tmp, params, progress=progress, stream=stream,
-                            advisories_name=advisories_name, rerun_path=rr,
-                            calibration_state=calibration_state, state_out=state_out)
+            result = replay_batch_into(bag, tmp, params, progress=progress, stream=stream,
+                                       advisories_name=advisories_name,
+                                       calibration_state=calibration_state, state_out=state_out)
+        else:
+            result = _replay_into(bag, tmp, params, progress=progress, stream=stream,
+                                  advisories_name=advisories_name, rerun_path=rr,
+                                  calibration_state=calibration_state, state_out=state_out)
+        write_metadata(tmp, [advisories_name])  # the folder is a rosbag2 bag of the advisories
+        return result
     raise AssertionError("unreachable")  # pragma: no cover  (mypy: ExitStack may swallow)
 
 

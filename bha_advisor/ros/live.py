@@ -25,9 +25,12 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 from rclpy.utilities import try_shutdown
 
+from bha_advisor.io.atomic import atomic_dir
 from bha_advisor.io.bags import BagError, BagReadReport, BagWriter, read_messages
+from bha_advisor.io.qos import offered_qos
+from bha_advisor.io.rosbag2 import METADATA_NAME, write_metadata
 from bha_advisor.ros.dds import use_loopback_by_default
-from bha_advisor.ros.qos import SURVEY_QOS, advisory_qos, input_qos
+from bha_advisor.ros.qos import profile, spec_of
 from bha_advisor.units import NS_PER_S
 
 DISCOVERY_POLL_S = 0.05  # s between graph polls while waiting for topics or subscribers
@@ -70,12 +73,8 @@ def message_class(type_name: str) -> Any:
 
 
 def qos_for(topic: str, type_name: str) -> QoSProfile:
-    """The QoS the advisor node uses for a topic of this type (keep-last 100 otherwise)."""
-    if type_name.endswith("/SurveyStation"):
-        return SURVEY_QOS
-    if type_name.endswith("/Advisory"):
-        return advisory_qos(1)
-    return input_qos(100)
+    """The QoS the advisor's topics of this type are offered with (the table of io/qos.py)."""
+    return profile(offered_qos(type_name))
 
 
 PROGRESS_PERIOD_S = 0.5  # s between refreshes of the progress line
@@ -196,13 +195,20 @@ def _matching_qos(node: Node, topic: str) -> QoSProfile:
                       durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
 
 
+def bag_file_name(out: str | Path) -> str:
+    """The MCAP file of a recording in folder ``out``: ``<folder name>_0.mcap``, as rosbag2 names it."""
+    return f"{Path(out).name}_0.mcap"
+
+
 def record(topics: Iterable[str], out: str | Path, *, duration_s: float | None = None,
            flush_period_s: float = 1.0, discovery_timeout_s: float = 10.0,
            progress: bool | None = None) -> int:
-    """Record topics into an MCAP bag until SIGINT/SIGTERM or ``duration_s``; returns count.
+    """Record topics into a rosbag2 bag folder until SIGINT/SIGTERM or ``duration_s``; returns count.
 
-    Log time is the receive time (as rosbag2 does). The open chunk is flushed to disk every
-    ``flush_period_s``, so a recorder killed with SIGKILL loses at most the last chunk:
+    ``out`` becomes a folder holding ``<name>_0.mcap`` and its ``metadata.yaml``; each topic's
+    channel carries the QoS profiles its publishers offer (from the graph, as rosbag2 records
+    them). Log time is the receive time (as rosbag2 does). The open chunk is flushed to disk
+    every ``flush_period_s``, so a recorder killed with SIGKILL loses at most the last chunk:
     ``bha-advisor recover`` copies the rest into a clean bag.
 
     Raises:
@@ -220,7 +226,6 @@ def record(topics: Iterable[str], out: str | Path, *, duration_s: float | None =
     node = Node("bha_advisor_recorder")
     executor = SingleThreadedExecutor()
     executor.add_node(node)
-    writer: BagWriter | None = None
     try:
         types: dict[str, str] = {}
         end = time.monotonic() + discovery_timeout_s
@@ -234,30 +239,33 @@ def record(topics: Iterable[str], out: str | Path, *, duration_s: float | None =
         if missing:
             raise BagError(f"no publisher of {', '.join(missing)} found within {discovery_timeout_s:g} s")
         classes = {topic: message_class(type_name) for topic, type_name in types.items()}
-        # Only now, with every topic found: the bag grows in a temporary file beside ``out``
+        offered = {topic: [spec_of(i.qos_profile) for i in node.get_publishers_info_by_topic(topic)]
+                   for topic in types}
+        name = bag_file_name(out)
+        # Only now, with every topic found: the bag grows in a temporary folder beside ``out``
         # and replaces it when the recording ends; ``out`` is untouched until then.
-        w = writer = BagWriter(out, chunk_bytes=64 * 1024)
-        for topic, type_name in types.items():
+        with atomic_dir(out, (name, METADATA_NAME)) as tmp, \
+                BagWriter(tmp / name, chunk_bytes=64 * 1024, qos=offered) as w:
+            for topic, type_name in types.items():
 
-            def on_raw(data: bytes, topic: str = topic, type_name: str = type_name) -> None:
-                w.write_raw(topic, type_name, data, time.time_ns())
+                def on_raw(data: bytes, topic: str = topic, type_name: str = type_name) -> None:
+                    w.write_raw(topic, type_name, data, time.time_ns())
 
-            node.create_subscription(classes[topic], topic, on_raw, _matching_qos(node, topic), raw=True)
-        node.create_timer(flush_period_s, w.flush_chunk)
-        print(f"recording {', '.join(f'{t} ({types[t]})' for t in wanted)} into {out} "
-              f"(in progress: {w.partial}; recover it from there after a crash)", flush=True)
-        stop_at = None if duration_s is None else time.monotonic() + duration_s
-        shown = LiveProgress("recorded", enabled=progress)
-        while not stop.is_set() and (stop_at is None or time.monotonic() < stop_at):
-            executor.spin_once(timeout_sec=0.05)
-            shown.update(w.count)
-        shown.close(w.count)
-        executor.shutdown()  # no callback may write while the bag is finished
-        w.close()
+                node.create_subscription(classes[topic], topic, on_raw, _matching_qos(node, topic), raw=True)
+            node.create_timer(flush_period_s, w.flush_chunk)
+            print(f"recording {', '.join(f'{t} ({types[t]})' for t in wanted)} into {out} "
+                  f"(in progress: {w.partial}; recover it from there after a crash)", flush=True)
+            stop_at = None if duration_s is None else time.monotonic() + duration_s
+            shown = LiveProgress("recorded", enabled=progress)
+            while not stop.is_set() and (stop_at is None or time.monotonic() < stop_at):
+                executor.spin_once(timeout_sec=0.05)
+                shown.update(w.count)
+            shown.close(w.count)
+            executor.shutdown()  # no callback may write while the bag is finished
+            w.close()
+            write_metadata(tmp, [name])
         return w.count
     finally:
-        if writer is not None:
-            writer.abort()  # a no-op after close(); drops a bag that failed part-way
         executor.shutdown()
         node.destroy_node()  # type: ignore[no-untyped-call]  # rclpy: untyped
         try_shutdown()
