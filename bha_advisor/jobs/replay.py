@@ -259,7 +259,8 @@ def calibration_blocks(twin: SurveyAssimilator, mode: str) -> tuple[dict[str, An
 SUMMARY_NAME = "summary.json"  # written last: its presence marks a complete replay folder
 ADVISORIES_NAME = "advisories.mcap"
 SUMMARY_TEXT = "summary.txt"
-OUTPUT_NAMES = (ADVISORIES_NAME, SUMMARY_NAME, SUMMARY_TEXT, METADATA_NAME)  # the files a replay writes in its folder
+# the files a replay writes in its folder (with metadata.yaml it is a rosbag2 bag)
+OUTPUT_NAMES = (ADVISORIES_NAME, SUMMARY_NAME, SUMMARY_TEXT, METADATA_NAME)
 
 
 def replay(
