@@ -412,11 +412,9 @@ def _replay(args: argparse.Namespace) -> int:
 
     if _is_fleet(args):
         return _replay_fleet(args)
-    from bha_advisor.jobs.fleet import FleetError, params_for_bag
+    from bha_advisor.jobs.fleet import params_for_bag
 
     bag = args.bags[0]
-    if os.path.exists(bag) and not os.path.isfile(bag) and not os.path.isdir(bag):
-        raise FleetError(f"{bag}: not a regular file, not a bag")  # a FIFO would block the read
     params = _params(params_for_bag(bag, args.params, PARAMS_FILE))
     if args.calibration is not None:
         params["calibration.mode"] = args.calibration

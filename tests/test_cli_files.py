@@ -1,4 +1,4 @@
-"""What each command reads and writes: no output lands on an input.
+"""What each command reads and writes: no output lands on an input, and no input blocks the command.
 
 Every writing command is tried with its output spelt three ways onto one of its inputs (a
 relative path through ``..``, a symlink, a hard link): exit 2, one line naming the paths, and
@@ -187,3 +187,85 @@ def test_calibrate_onto_its_bag_as_a_process(tmp_path: Path, spelling: str) -> N
     assert len(res.stderr.strip().splitlines()) == 1 and out in res.stderr
     assert v.read_bytes() == BAG.read_bytes()
 
+
+# -- a FIFO (or another special file) as an input: a named error, never a wait ------------------
+
+def _fifo(tmp: Path, name: str) -> Path:
+    p = tmp / name
+    os.mkfifo(p)  # no writer: a plain open() for reading would block for ever
+    return p
+
+
+FIFO_INPUTS: dict[str, tuple[str, Callable[[Path, Path], list[str]]]] = {
+    # name: (the FIFO's file name, (fifo, scratch) -> command line)
+    "replay BAG": ("w.mcap", lambda f, t: ["replay", str(f), "--out", str(t / "o")]),
+    "replay BAG, message engine": ("w.mcap", lambda f, t: ["replay", str(f), "--engine", "message",
+                                                           "--out", str(t / "o")]),
+    "replay --params": ("p.yaml", lambda f, t: ["replay", str(BAG), "--params", str(f),
+                                                "--out", str(t / "o")]),
+    "calibrate BAG": ("w.mcap", lambda f, t: ["calibrate", str(f), "--out", str(t / "s.yaml")]),
+    "calibrate --params": ("p.yaml", lambda f, t: ["calibrate", str(BAG), "--params", str(f),
+                                                   "--out", str(t / "s.yaml")]),
+    "play BAG": ("w.mcap", lambda f, t: ["play", str(f), "--wait-subscribers", "0"]),
+    "recover BAG": ("w.mcap", lambda f, t: ["recover", str(f), "--out", str(t / "r.mcap")]),
+    "wits-serve BAG": ("w.mcap", lambda f, t: ["wits-serve", str(f), "--port", "0"]),
+    "wits-serve --map": ("m.yaml", lambda f, t: ["wits-serve", str(BAG), "--map", str(f), "--port", "0"]),
+    "wits-serve --params": ("p.yaml", lambda f, t: ["wits-serve", str(BAG), "--params", str(f),
+                                                    "--port", "0"]),
+    "simulate --params": ("p.yaml", lambda f, t: ["simulate", "--params", str(f),
+                                                  "--out", str(t / "s.mcap")]),
+    "case-study --config": ("p.yaml", lambda f, t: ["case-study", "--config", str(f)]),
+    "predict --config": ("p.yaml", lambda f, t: ["predict", "--config", str(f), "--wob-kn", "100",
+                                                 "--inclination-deg", "20", "--rss-force-kn", "1"]),
+    "steer --config": ("p.yaml", lambda f, t: ["steer", "--config", str(f), "--wob-kn", "100",
+                                               "--inclination-deg", "20", "--target-dls-deg-per-30m", "1"]),
+    "import --params": ("p.yaml", lambda f, t: ["import", "--surveys", str(PARAMS), "--log", str(PARAMS),
+                                                "--params", str(f), "--out", str(t / "i.mcap")]),
+}
+
+
+def _run_cli(argv: list[str], cwd: Path) -> subprocess.CompletedProcess[str]:
+    env = {**os.environ, "ROS_LOG_DIR": str(cwd / "roslog")}
+    return subprocess.run([str(CLI), *argv], capture_output=True, text=True, cwd=cwd, env=env,
+                          timeout=SUBPROCESS_TIMEOUT_S, check=False)
+
+
+@pytest.mark.parametrize("case", sorted(FIFO_INPUTS))
+def test_a_fifo_as_input_is_a_named_error_not_a_hang(tmp_path: Path, case: str) -> None:
+    name, argv = FIFO_INPUTS[case]
+    fifo = _fifo(tmp_path, name)
+    res = _run_cli(argv(fifo, tmp_path), tmp_path)  # a regression blocks: the timeout fails the test
+    assert res.returncode == 2 and "Traceback" not in res.stderr, (res.returncode, res.stderr)
+    lines = res.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("bha-advisor: error: "), res.stderr
+    assert str(fifo) in lines[0] and "FIFO" in lines[0], lines[0]
+
+
+def test_a_fifo_in_a_fleet_fails_that_bag_by_name(tmp_path: Path) -> None:
+    """The fleet replays the other bags and names the FIFO in its table; exit 1 (a bag failed)."""
+    fifo = _fifo(tmp_path, "w.mcap")
+    res = _run_cli(["replay", str(fifo), str(BAG), "--params", str(PARAMS), "--out", str(tmp_path / "o")],
+                   tmp_path)
+    assert res.returncode == 1 and "Traceback" not in res.stderr, res.stderr
+    assert f"{fifo}: is a FIFO" in res.stderr, res.stderr
+    assert (tmp_path / "o" / "volve_f9a_8in" / "summary.json").is_file()
+
+
+@pytest.mark.parametrize("special", ["directory", "/dev/null"])
+def test_other_special_files_as_a_bag_are_named(tmp_path: Path, special: str) -> None:
+    path = str(tmp_path) if special == "directory" else special
+    for argv in (["recover", path, "--out", str(tmp_path / "r.mcap")],
+                 ["calibrate", str(BAG), "--params", path, "--out", str(tmp_path / "s.yaml")]):
+        res = _run_cli(argv, tmp_path)
+        assert res.returncode == 2 and "Traceback" not in res.stderr, res.stderr
+        assert path in res.stderr and ("directory" in res.stderr or "character device" in res.stderr)
+
+
+def test_a_fifo_as_the_bags_own_params_file_is_named(tmp_path: Path) -> None:
+    """``<stem>_params.yaml`` beside the bag is its parameter file: a FIFO there is refused, not skipped."""
+    bag = tmp_path / "w.mcap"
+    shutil.copyfile(BAG, bag)
+    fifo = _fifo(tmp_path, "w_params.yaml")
+    res = _run_cli(["replay", str(bag), "--out", str(tmp_path / "o")], tmp_path)
+    assert res.returncode == 2 and str(fifo) in res.stderr and "FIFO" in res.stderr, res.stderr
+    assert not (tmp_path / "o").exists()

@@ -35,6 +35,7 @@ from mcap_ros2.decoder import DecoderFactory
 from bha_advisor.errors import BhaAdvisorError
 from bha_advisor.io.atomic import AtomicFile, OutputError, refuse_same_file
 from bha_advisor.io.cdr import compile_encoder
+from bha_advisor.io.files import InputFileError, open_regular
 from bha_advisor.io.msgdef import base_type, is_primitive, parse_msg
 from bha_advisor.io.qos import QosError, QosSpec, dump_profiles, offered_qos, parse_profiles
 from bha_advisor.io.typehash import TypeHashError, rihs01
@@ -500,13 +501,16 @@ def read_messages(path: str | Path, report: BagReadReport | None = None,
     and counted in ``report`` with their topic and offset.
 
     Raises:
-        BagError: the file cannot be opened or is not an MCAP file at all.
+        BagError: the file cannot be opened, is not a regular file (a FIFO is refused, never
+            waited on) or is not an MCAP file at all.
     """
     p = Path(path)
     rep = report if report is not None else BagReadReport(str(p))
     try:
-        fh = open(p, "rb")
+        fh = open_regular(p, "bag")
         size = os.fstat(fh.fileno()).st_size
+    except InputFileError as exc:
+        raise BagError(f"{p}: cannot be opened: {exc.reason}") from None
     except OSError as exc:
         raise BagError(f"{p}: cannot be opened: {exc.strerror}") from None
     with fh:

@@ -69,6 +69,7 @@ from bha_advisor.io.bags import (
     why,
 )
 from bha_advisor.io.cdr import ENCAPSULATION_CDR_LE, compile_flat_decoder
+from bha_advisor.io.files import InputFileError, open_regular
 from bha_advisor.io.messages import (
     STEERING_TYPE,
     SURVEY_TYPE,
@@ -446,8 +447,8 @@ def _chunk_reference(st: _State, chunk: Chunk, offset: int) -> None:
 def _fast(path: Path, st: _State) -> None:
     """Read the whole bag on the fast path, or raise _IrregularError (nothing kept)."""
     try:
-        fh = open(path, "rb")
-    except OSError:
+        fh = open_regular(path, "bag")
+    except InputFileError:  # the tolerant reader names the cause
         raise _IrregularError("cannot open") from None
     with fh:
         size = os.fstat(fh.fileno()).st_size

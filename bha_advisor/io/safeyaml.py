@@ -7,7 +7,7 @@ laughs" file took 48 s and 3.4 GB before ``MemoryError``), recurses once per nes
 up front, with a :class:`~bha_advisor.errors.ConfigError` naming the file, the place and a
 bounded (:mod:`reprlib`) view of the value:
 
-- the file must be UTF-8 and at most :data:`MAX_FILE_BYTES`;
+- the file must be a regular file, UTF-8 and at most :data:`MAX_FILE_BYTES`;
 - aliases (``*name``) and merge keys are refused: a configuration has no use for them;
 - nesting deeper than :data:`MAX_DEPTH` is refused;
 - a key given twice in one mapping is an error;
@@ -24,6 +24,7 @@ from yaml.events import AliasEvent
 from yaml.nodes import MappingNode, Node, ScalarNode
 
 from bha_advisor.errors import ConfigError
+from bha_advisor.io.files import InputFileError, open_regular
 
 MAX_FILE_BYTES = 1 << 20  # 1 MiB: a parameter file is a few kB
 MAX_DEPTH = 32  # nesting levels of mappings/sequences
@@ -115,13 +116,19 @@ def parse_yaml(text: str, source: str = "<memory>") -> Any:
 def read_yaml(path: str | Path) -> Any:
     """Read a UTF-8 YAML file of at most MAX_FILE_BYTES with the limits of this module.
 
+    The file is opened by :func:`bha_advisor.io.files.open_regular`: a FIFO, a device or a
+    folder is refused by name (never waited on), and no more than the bound is read.
+
     Raises:
-        ConfigError: the file cannot be read, is too large, is not UTF-8, or not acceptable YAML.
+        ConfigError: the file cannot be read, is not a regular file, is too large, is not
+            UTF-8, or not acceptable YAML.
     """
     p = Path(path)
     try:
-        with p.open("rb") as fh:
+        with open_regular(p, "configuration file") as fh:
             data = fh.read(MAX_FILE_BYTES + 1)
+    except InputFileError as exc:
+        raise ConfigError(str(p), "<file>", str(p), f"cannot be read: {exc.reason}") from None
     except OSError as exc:
         raise ConfigError(str(p), "<file>", str(p), f"cannot be read: {exc.strerror or exc}") from None
     if len(data) > MAX_FILE_BYTES:

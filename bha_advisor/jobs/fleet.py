@@ -30,6 +30,7 @@ from pathlib import Path
 from typing import Any
 
 from bha_advisor.errors import BhaAdvisorError, ConfigError
+from bha_advisor.io.files import InputFileError, open_regular
 
 FLEET_JSON = "fleet_summary.json"
 FLEET_TEXT = "fleet_summary.txt"
@@ -181,13 +182,17 @@ def _num(x: float) -> str:
 
 def params_for_bag(bag: str | Path, explicit: str | None, default: str | Path) -> str:
     """The parameter file of a bag: ``explicit`` if given, else ``<stem>_params.yaml`` beside
-    the bag if there is one, else ``default`` (the shipped parameters)."""
+    the bag if there is one, else ``default`` (the shipped parameters).
+
+    Anything by that name beside the bag is its parameter file: one that is not a regular file
+    (a FIFO, a folder) is then refused by name when read, never passed over for the defaults.
+    """
     if explicit is not None:
         return explicit
     if not Path(bag).name:  # "/" or ".": nothing can be beside it by name
         return str(default)
     own = Path(bag).with_name(Path(bag).stem + PARAMS_SUFFIX)
-    return str(own) if own.is_file() else str(default)
+    return str(own) if own.exists() else str(default)
 
 
 def plan(bags: Sequence[str | Path], out_dir: str | Path, params: Callable[[str], str | None],
@@ -218,18 +223,13 @@ def plan(bags: Sequence[str | Path], out_dir: str | Path, params: Callable[[str]
 
 
 def _check_bag(bag: str) -> str | None:
-    p = Path(bag)
-    if not p.exists():
-        return f"{bag}: no such file"
-    if p.is_dir():
-        return f"{bag}: is a directory, not a bag"
-    if not p.is_file():  # a FIFO or a device would block the open or never end
-        return f"{bag}: not a regular file, not a bag"
-    try:
-        with open(p, "rb") as fh:
+    try:  # a FIFO or a device is refused by name, never waited on
+        with open_regular(bag, "bag") as fh:
             head = fh.read(len(MCAP_MAGIC))
+    except InputFileError as exc:
+        return f"{bag}: {exc.reason}"
     except OSError as exc:
-        return f"{bag}: cannot be opened: {exc.strerror}"
+        return f"{bag}: cannot be read: {exc.strerror}"
     if head != MCAP_MAGIC:
         return f"{bag}: not an MCAP file (starts with {head[:8]!r}, not the MCAP magic)"
     return None
