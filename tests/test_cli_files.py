@@ -10,8 +10,10 @@ from __future__ import annotations
 
 import os
 import shutil
+import socket
 import subprocess
 import sys
+import threading
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -19,6 +21,13 @@ from pathlib import Path
 import pytest
 
 from bha_advisor.cli import COMMAND_FILES, HANDLERS, main
+from bha_advisor.errors import BhaAdvisorError
+from bha_advisor.io.bags import BagReadReport, read_messages
+from bha_advisor.io.bulk import read_input_columns
+from bha_advisor.io.params import params_from_yaml
+from bha_advisor.io.safeyaml import read_yaml
+from bha_advisor.io.wits_map import load_map
+from bha_advisor.jobs.fleet import BagJob, replay_one
 
 REPO = Path(__file__).resolve().parents[1]
 CLI = Path(sys.executable).with_name("bha-advisor")
@@ -269,3 +278,76 @@ def test_a_fifo_as_the_bags_own_params_file_is_named(tmp_path: Path) -> None:
     res = _run_cli(["replay", str(bag), "--out", str(tmp_path / "o")], tmp_path)
     assert res.returncode == 2 and str(fifo) in res.stderr and "FIFO" in res.stderr, res.stderr
     assert not (tmp_path / "o").exists()
+
+
+READERS: dict[str, Callable[[Path], object]] = {
+    "read_yaml": read_yaml,
+    "params_from_yaml": params_from_yaml,
+    "load_map": load_map,
+    "read_messages": lambda p: list(read_messages(p)),
+    "read_input_columns": lambda p: read_input_columns(p, BagReadReport(str(p))),
+}
+READER_DEADLINE_S = 60.0  # generous: a reader that waits on the FIFO is unblocked after this and fails
+KINDS = ("fifo", "symlink to a fifo", "directory", "socket", "character device")
+
+
+def _refusal(kind: str) -> str:
+    """What the error says: the kind, seen on the open descriptor; a socket cannot be opened (ENXIO)."""
+    return "cannot be opened" if kind == "socket" else "not a regular file"
+
+
+def _special(tmp: Path, kind: str) -> Path:
+    if kind == "character device":
+        return Path("/dev/null")
+    p = tmp / "special"
+    if kind == "directory":
+        p.mkdir()
+    elif kind == "socket":
+        with socket.socket(socket.AF_UNIX, socket.SOCK_STREAM) as s:
+            s.bind(str(p))  # the socket file stays after the close
+    else:
+        fifo = tmp / "pipe" if kind == "symlink to a fifo" else p
+        os.mkfifo(fifo)
+        if fifo != p:
+            p.symlink_to(fifo)
+    return p
+
+
+def _call_unblocked(fn: Callable[[Path], object], path: Path) -> BaseException | None:
+    """``fn(path)`` in a thread; if it is still running at the deadline it is waiting on the FIFO:
+    a writer is opened to release it (so the test fails instead of hanging) and None returned."""
+    outcome: list[BaseException | None] = []
+
+    def call() -> None:
+        try:
+            fn(path)
+        except BaseException as exc:  # the named error is the expected outcome
+            outcome.append(exc)
+        else:
+            outcome.append(None)
+
+    t = threading.Thread(target=call, daemon=True)
+    t.start()
+    t.join(READER_DEADLINE_S)
+    if t.is_alive():
+        os.close(os.open(path, os.O_WRONLY | os.O_NONBLOCK))  # EOF for the blocked reader
+        t.join(READER_DEADLINE_S)
+        return None
+    return outcome[0]
+
+
+@pytest.mark.parametrize("kind", KINDS)
+@pytest.mark.parametrize("reader", sorted(READERS))
+def test_every_reader_refuses_a_special_file_by_name(tmp_path: Path, reader: str, kind: str) -> None:
+    path = _special(tmp_path, kind)
+    exc = _call_unblocked(READERS[reader], path)
+    assert isinstance(exc, BhaAdvisorError), f"{reader} on a {kind}: {exc!r} (None: it waited)"
+    assert str(path) in str(exc) and _refusal(kind) in str(exc), str(exc)
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_the_fleet_names_a_special_file_as_a_bag(tmp_path: Path, kind: str) -> None:
+    path = _special(tmp_path, kind)
+    outcome = replay_one(BagJob(str(path), str(tmp_path / "o"), None))
+    assert not outcome.ok and outcome.error is not None and str(path) in outcome.error
+    assert _refusal(kind) in outcome.error, outcome.error
