@@ -19,13 +19,14 @@ from pathlib import Path
 import pytest
 from bha_advisor_msgs.msg import Advisory
 from lifecycle_msgs.msg import Transition
-from nodegraph import BIN, LifecycleClient, call, help_listing, node_graph
+from nodegraph import BIN, LifecycleClient, call, help_listing, node_graph, resolve
 from rcl_interfaces.msg import Parameter as ParameterMsg
 from rcl_interfaces.msg import ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters
 from rosutil import PARAMS_FILE, Harness, stop_node
 
 from bha_advisor.io.params import build_from_params, params_from_yaml
+from bha_advisor.ros.node import INTERFACE, SERVICE, SUBSCRIBES
 from bha_advisor.ros.qos import LATCHED_QOS
 from bha_advisor.twin.advisor import AdvisoryFlag
 
@@ -139,20 +140,37 @@ def test_advises_only_while_active(rig: Rig) -> None:
     assert rig.proc.poll() is None
 
 
-def test_help_lists_exactly_the_active_nodes_graph() -> None:
+def _graph_becomes(rig: Rig, expected: dict[str, set[tuple[str, str]]]) -> None:
+    """Wait (bounded) for the node's graph to equal ``expected``; assert it does."""
+    end = time.monotonic() + WAIT_S
+    graph = node_graph(rig.h.node)
+    while time.monotonic() < end and graph != expected:
+        rig.h.executor.spin_once(timeout_sec=0.05)
+        graph = node_graph(rig.h.node)
+    for role in expected:
+        assert graph[role] == expected[role], (role, graph[role] ^ expected[role])
+
+
+def test_each_state_has_its_graph_and_help_lists_the_active_one() -> None:
+    """Unconfigured: only what rclpy and rcl_lifecycle create; inactive: the advisor's publishers
+    too; active: everything --help lists (the inputs and the reset service on top)."""
     roles, params = help_listing(PROGRAM)
+    own = {resolve(e.default_name) for e in INTERFACE}
+    inputs = {resolve(e.default_name) for e in INTERFACE if e.role in (SUBSCRIBES, SERVICE)}
+
+    def without(names: set[str]) -> dict[str, set[tuple[str, str]]]:
+        return {role: {(n, t) for n, t in pairs if n not in names} for role, pairs in roles.items()}
+
     rig = Rig(start_lifecycle_node(), "lc_help_harness")
     try:
         assert rig.lc.parameter_names() == params  # declared in every state
+        _graph_becomes(rig, without(own))
         rig.transition(Transition.TRANSITION_CONFIGURE, "inactive")
+        _graph_becomes(rig, without(inputs))
         rig.transition(Transition.TRANSITION_ACTIVATE, "active")
-        end = time.monotonic() + WAIT_S
-        graph = node_graph(rig.h.node)
-        while time.monotonic() < end and graph != roles:
-            rig.h.executor.spin_once(timeout_sec=0.05)
-            graph = node_graph(rig.h.node)
-        for role in roles:
-            assert graph[role] == roles[role], (role, graph[role] ^ roles[role])
+        _graph_becomes(rig, roles)
+        rig.transition(Transition.TRANSITION_DEACTIVATE, "inactive")
+        _graph_becomes(rig, without(inputs))
     finally:
         code, out = rig.close()
     assert code == 0 and "Traceback" not in out, out
