@@ -18,9 +18,9 @@ from rclpy.context import Context
 from rclpy.node import Node
 from rosutil import PARAMS_FILE, Harness, start_node, stop_node
 
-from bha_advisor.io.params import NODE_ONLY_PARAMS, PARAMS, params_from_yaml
+from bha_advisor.io.params import NODE_ONLY_PARAMS, PARAMS, ParameterError, params_from_yaml
 from bha_advisor.ros.lifecycle import LifecycleAdvisorNode
-from bha_advisor.ros.node import INTERFACE, NODE_PARAMS, ROS_PARAMS, AdvisorNode
+from bha_advisor.ros.node import INTERFACE, NODE_PARAMS, ROS_PARAMS, AdvisorNode, check_parameter_names
 
 GRAPH_TIMEOUT_S = 30.0  # s for discovery to show the whole node on a loaded machine
 
@@ -92,3 +92,11 @@ def test_help_of_both_programs_is_generated_from_the_tables() -> None:
                      "/bha_advisor/get_available_states", "/bha_advisor/get_available_transitions",
                      "/bha_advisor/get_transition_graph"}
 
+
+
+def test_every_parameter_help_lists_is_accepted_by_name() -> None:
+    """A name --help lists is never refused as unknown (rclpy's own included); a typo is."""
+    _, params = help_listing("bha_advisor_node")
+    check_parameter_names(sorted(params), "--ros-args -p")
+    with pytest.raises(ParameterError, match="start_type_description_servic"):
+        check_parameter_names(["start_type_description_servic"], "--ros-args -p")

@@ -56,7 +56,9 @@ LIFECYCLE_INTERFACE: tuple[Endpoint, ...] = (
                    ("get_transition_graph", "GetAvailableTransitions"))),
 )
 SUMMARY = ("The BHA steering advisor as a managed (lifecycle) node: it starts unconfigured and advises\n"
-           "only while active (configure, then activate, through ~/change_state).")
+           "only while active. Transitions through ~/change_state: configure (parameters, model,\n"
+           "calibration state), activate (inputs, the current advisory), deactivate, cleanup, shutdown;\n"
+           "with a ROS 2 installation: ros2 lifecycle set /bha_advisor configure, then activate.")
 
 
 class LifecycleAdvisorNode(LifecycleNode):

@@ -527,7 +527,7 @@ def usage(program: str = "bha_advisor_node", summary: str = "", extra: Sequence[
         "a name in parentheses is the parameter that sets it; any name can be remapped with -r):",
         *(_endpoint_line(e) for e in INTERFACE),
         "",
-        "created by rclpy:",
+        "the standard ROS 2 interfaces (created by rclpy, and rcl_lifecycle for a managed node):",
         *(_endpoint_line(e) for e in (*ROS_INTERFACE, *extra)),
         "",
         "parameters (name = default unit [range] (read-only): description):",
