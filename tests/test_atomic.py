@@ -74,6 +74,19 @@ def test_refuse_same_file_sees_through_symlinks_and_hard_links(tmp_path: Path) -
     refuse_same_file([src], tmp_path / "b.mcap")  # a different file is fine
 
 
+def test_a_symlink_loop_or_a_nul_in_a_path_is_no_clash_and_no_crash(tmp_path: Path) -> None:
+    """Neither can name a readable input: the check passes them to the writer, which names them."""
+    src = tmp_path / "a.mcap"
+    src.write_bytes(b"x")
+    loop = tmp_path / "loop"
+    loop.symlink_to(loop)
+    refuse_same_file([src], loop)
+    refuse_same_file([loop], src)
+    refuse_same_file([src], "nul\0.mcap")
+    with pytest.raises(OutputError, match="refusing to overwrite"):
+        refuse_same_file([loop, src], tmp_path / "sub" / ".." / "a.mcap")
+
+
 @settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(hops=st.lists(st.sampled_from(["dot", "down-up", "dir-symlink"]), max_size=5),
        last=st.sampled_from(["name", "symlink", "hard-link"]), same=st.booleans())

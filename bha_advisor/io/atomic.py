@@ -57,14 +57,20 @@ def _parent(target: Path) -> Path:
     return parent
 
 
+def _identities(p: Path) -> set[tuple[object, ...]]:
+    """What makes two paths one file: the resolved path, and for an existing file device and inode."""
+    ids: set[tuple[object, ...]] = set()
+    with contextlib.suppress(OSError, RuntimeError, ValueError):  # RuntimeError: a symlink loop
+        ids.add(("path", str(p.resolve())))
+    with contextlib.suppress(OSError, ValueError):  # ValueError: a NUL in the path
+        st = os.stat(p)
+        ids.add(("inode", st.st_dev, st.st_ino))
+    return ids
+
+
 def same_file(a: Path, b: Path) -> bool:
     """True if ``a`` and ``b`` are one file: the same resolved path, or (both existing) the same inode."""
-    try:
-        if a.resolve() == b.resolve():
-            return True
-        return a.exists() and b.exists() and os.path.samefile(a, b)
-    except OSError:
-        return False
+    return bool(_identities(a) & _identities(b))
 
 
 def refuse_same_file(inputs: Iterable[str | Path], *outputs: str | Path) -> None:
@@ -72,15 +78,24 @@ def refuse_same_file(inputs: Iterable[str | Path], *outputs: str | Path) -> None
 
     Compares resolved paths (symlinks followed) and, for existing files, device and inode
     (hard links), so no spelling of a path (relative, through a symlink, a hard link) gets past.
+    Each path is resolved once: the cost grows with the number of paths, not their product.
     """
-    ins = list(inputs)
-    for k, o in enumerate(outputs):
-        for i in ins:
-            if same_file(Path(i), Path(o)):
-                raise OutputError(f"{o}: the output is the input {i}; refusing to overwrite it")
-        for other in outputs[:k]:
-            if same_file(Path(other), Path(o)):
-                raise OutputError(f"{o}: the same file as the output {other}; refusing to write it twice")
+    read: dict[tuple[object, ...], str | Path] = {}
+    for i in inputs:
+        for key in _identities(Path(i)):
+            read.setdefault(key, i)
+    written: dict[tuple[object, ...], str | Path] = {}
+    for o in outputs:
+        ids = _identities(Path(o))
+        for key in ids:
+            if key in read:
+                raise OutputError(f"{o}: the output is the input {read[key]}; refusing to overwrite it")
+        for key in ids:
+            if key in written:
+                raise OutputError(f"{o}: the same file as the output {written[key]}; "
+                                  "refusing to write it twice")
+        for key in ids:
+            written.setdefault(key, o)
 
 
 class AtomicFile:
