@@ -291,11 +291,6 @@ READER_DEADLINE_S = 60.0  # generous: a reader that waits on the FIFO is unblock
 KINDS = ("fifo", "symlink to a fifo", "directory", "socket", "character device")
 
 
-def _refusal(kind: str) -> str:
-    """What the error says: the kind, seen on the open descriptor; a socket cannot be opened (ENXIO)."""
-    return "cannot be opened" if kind == "socket" else "not a regular file"
-
-
 def _special(tmp: Path, kind: str) -> Path:
     if kind == "character device":
         return Path("/dev/null")
@@ -342,7 +337,7 @@ def test_every_reader_refuses_a_special_file_by_name(tmp_path: Path, reader: str
     path = _special(tmp_path, kind)
     exc = _call_unblocked(READERS[reader], path)
     assert isinstance(exc, BhaAdvisorError), f"{reader} on a {kind}: {exc!r} (None: it waited)"
-    assert str(path) in str(exc) and _refusal(kind) in str(exc), str(exc)
+    assert str(path) in str(exc) and "not a regular file" in str(exc), str(exc)
 
 
 @pytest.mark.parametrize("kind", KINDS)
@@ -350,4 +345,4 @@ def test_the_fleet_names_a_special_file_as_a_bag(tmp_path: Path, kind: str) -> N
     path = _special(tmp_path, kind)
     outcome = replay_one(BagJob(str(path), str(tmp_path / "o"), None))
     assert not outcome.ok and outcome.error is not None and str(path) in outcome.error
-    assert _refusal(kind) in outcome.error, outcome.error
+    assert "not a regular file" in outcome.error, outcome.error

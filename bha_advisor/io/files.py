@@ -13,6 +13,8 @@ Pure standard library; no ROS, no file formats.
 
 from __future__ import annotations
 
+import contextlib
+import errno
 import os
 import stat
 from pathlib import Path
@@ -65,6 +67,12 @@ def open_regular(path: str | Path, what: str, max_bytes: int | None = None) -> B
     except IsADirectoryError:
         raise InputFileError(what, p, "is a directory, not a file") from None
     except OSError as exc:
+        if exc.errno == errno.ENXIO:  # a socket (or a FIFO's peer) cannot be opened: say what it is
+            with contextlib.suppress(OSError):
+                mode = os.stat(p).st_mode
+                if not stat.S_ISREG(mode):
+                    raise InputFileError(what, p, f"is {_kind(mode)}, not a regular file; "
+                                                  "refusing to read it") from None
         raise InputFileError(what, p, f"cannot be opened: {exc.strerror or type(exc).__name__}") from None
     try:
         st = os.fstat(fd)
