@@ -287,7 +287,26 @@ def test_channel_metadata_is_rosbag2s_keys() -> None:
     assert set(msgs[0].channel_metadata or {}) == {QOS_KEY, TYPE_HASH_KEY}
 
 
-# -- record on the live graph -----------------------------------------------------------------
+# -- play and record on the live graph --------------------------------------------------------
+
+def test_play_offers_the_recorded_qos_or_the_tables() -> None:
+    from rclpy.qos import DurabilityPolicy, ReliabilityPolicy
+
+    from bha_advisor.ros.live import qos_for
+
+    latched = qos_for(SURVEY_TYPE)  # no recorded offer: the table
+    assert (latched.reliability, latched.durability, latched.depth) == (
+        ReliabilityPolicy.RELIABLE, DurabilityPolicy.TRANSIENT_LOCAL, table.SURVEY_DEPTH)
+    best_effort = QosSpec("best_effort", "volatile", history="unknown", depth=0)
+    got = qos_for(WOB_TYPE, {QOS_KEY: dump_profiles([best_effort, best_effort])})
+    assert (got.reliability, got.durability, got.depth) == (
+        ReliabilityPolicy.BEST_EFFORT, DurabilityPolicy.VOLATILE, table.INPUT_DEPTH)
+    mixed = qos_for(SURVEY_TYPE, {QOS_KEY: dump_profiles([best_effort, table.SURVEY])})
+    assert mixed.durability == DurabilityPolicy.TRANSIENT_LOCAL  # offers disagree: the table's
+    garbage = qos_for(SURVEY_TYPE, {QOS_KEY: "- [unreadable"})
+    assert garbage.durability == DurabilityPolicy.TRANSIENT_LOCAL
+
+
 
 @pytest.mark.slow
 def test_a_recording_is_a_rosbag2_bag_with_the_offered_qos(tmp_path: Path) -> None:

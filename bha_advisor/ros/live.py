@@ -7,6 +7,7 @@ subscribes in raw mode and writes what arrives, so no message is re-encoded.
 
 from __future__ import annotations
 
+import dataclasses
 import importlib
 import math
 import re
@@ -14,7 +15,7 @@ import signal
 import sys
 import threading
 import time
-from collections.abc import Iterable
+from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any, TextIO
 
@@ -26,7 +27,7 @@ from rclpy.signals import SignalHandlerOptions
 from rclpy.utilities import try_shutdown
 
 from bha_advisor.io.atomic import atomic_dir
-from bha_advisor.io.bags import BagError, BagReadReport, BagWriter, read_messages
+from bha_advisor.io.bags import BagError, BagReadReport, BagWriter, read_messages, recorded_profiles
 from bha_advisor.io.qos import offered_qos
 from bha_advisor.io.rosbag2 import METADATA_NAME, write_metadata
 from bha_advisor.ros.dds import use_loopback_by_default
@@ -72,9 +73,25 @@ def message_class(type_name: str) -> Any:
     return cls
 
 
-def qos_for(topic: str, type_name: str) -> QoSProfile:
-    """The QoS the advisor's topics of this type are offered with (the table of io/qos.py)."""
-    return profile(offered_qos(type_name))
+_PLAYABLE = {"reliability": ("reliable", "best_effort"), "durability": ("volatile", "transient_local")}
+
+
+def qos_for(type_name: str, channel_metadata: Mapping[str, str] | None = None) -> QoSProfile:
+    """The QoS ``play`` offers a topic with.
+
+    The table's profile of the type (:func:`bha_advisor.io.qos.offered_qos`); when the bag's
+    channel recorded offers that agree on reliability and durability, those two are taken from
+    them, as ``ros2 bag play`` does (history and depth stay the table's: they do not affect
+    matching).
+    """
+    spec = offered_qos(type_name)
+    recorded = recorded_profiles(channel_metadata) or ()
+    kinds = {(p.reliability, p.durability) for p in recorded}
+    if len(kinds) == 1:
+        ((reliability, durability),) = kinds
+        if reliability in _PLAYABLE["reliability"] and durability in _PLAYABLE["durability"]:
+            spec = dataclasses.replace(spec, reliability=reliability, durability=durability)
+    return profile(spec)
 
 
 PROGRESS_PERIOD_S = 0.5  # s between refreshes of the progress line
@@ -152,7 +169,7 @@ def play(bag: str | Path, *, rate: float = 1.0, topics: set[str] | None = None,
         for m in msgs:
             if m.topic not in pubs:
                 pubs[m.topic] = node.create_publisher(message_class(m.type_name), m.topic,
-                                                      qos_for(m.topic, m.type_name))
+                                                      qos_for(m.type_name, m.channel_metadata))
         end = time.monotonic() + wait_subscribers_s
         while time.monotonic() < end and not stop.is_set():
             if all(p.get_subscription_count() > 0 for p in pubs.values()):
