@@ -282,6 +282,14 @@ def test_metadata_of_a_file_without_summary_is_one_bag_error(tmp_path: Path) -> 
     assert "\n" not in str(exc.value)
 
 
+def test_metadata_of_a_missing_file_or_a_folder_is_one_bag_error(tmp_path: Path) -> None:
+    (tmp_path / "dir.mcap").mkdir()
+    for name, what in (("gone.mcap", "no such file"), ("dir.mcap", "is a directory")):
+        with pytest.raises(BagError, match=what) as exc:
+            bag_metadata(tmp_path, [name])
+        assert name in str(exc.value) and "\n" not in str(exc.value)
+
+
 def test_channel_metadata_is_rosbag2s_keys() -> None:
     msgs, _ = read_all(BAGS / "synthetic.mcap")
     assert set(msgs[0].channel_metadata or {}) == {QOS_KEY, TYPE_HASH_KEY}

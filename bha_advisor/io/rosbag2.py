@@ -23,6 +23,7 @@ from mcap.reader import SeekingReader
 
 from bha_advisor.io.atomic import write_text
 from bha_advisor.io.bags import MESSAGE_ENCODING, QOS_KEY, TYPE_HASH_KEY, BagError, why
+from bha_advisor.io.files import InputFileError, open_regular
 from bha_advisor.io.qos import QosError, parse_profiles
 
 METADATA_NAME = "metadata.yaml"
@@ -42,10 +43,12 @@ class _FileSummary:
 
 def _summary(path: Path) -> _FileSummary:
     try:
-        with open(path, "rb") as fh:
+        fh = open_regular(path, "bag")
+    except InputFileError as exc:
+        raise BagError(str(exc)) from None
+    try:
+        with fh:
             summary = SeekingReader(fh).get_summary()
-    except OSError as exc:
-        raise BagError(f"{path}: cannot be opened: {exc.strerror}") from None
     except Exception as exc:  # whatever the mcap reader raises on a file without a clean summary
         raise BagError(f"{path}: no readable MCAP summary: {why(exc)}") from None
     if summary is None or summary.statistics is None:
