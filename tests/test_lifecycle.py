@@ -25,6 +25,7 @@ from rcl_interfaces.msg import ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters
 from rosutil import PARAMS_FILE, Harness, stop_node
 
+from bha_advisor.io.calibration_state import assembly_hash, load_state
 from bha_advisor.io.params import build_from_params, params_from_yaml
 from bha_advisor.ros.node import INTERFACE, SERVICE, SUBSCRIBES
 from bha_advisor.ros.qos import LATCHED_QOS
@@ -206,3 +207,21 @@ def test_configure_fails_on_a_set_that_builds_no_model_and_recovers(tmp_path: Pa
         code, out = rig.close()
     assert code == 0 and "Traceback" not in out, out
     assert "configure failed" in out and "k1+k2+k3+k4" in out, out
+
+
+def test_cleanup_saves_the_calibration_state(tmp_path: Path) -> None:
+    """The state file is written by cleanup (and after each update), loadable for this assembly."""
+    state = tmp_path / "state.yaml"
+    rig = Rig(start_lifecycle_node("-p", f"calibration.state_path:={state}"), "lc_state_harness")
+    try:
+        rig.transition(Transition.TRANSITION_CONFIGURE, "inactive")
+        rig.activate()
+        rig.transition(Transition.TRANSITION_DEACTIVATE, "inactive")
+        assert not state.exists()  # no update yet: nothing written
+        rig.transition(Transition.TRANSITION_CLEANUP, "unconfigured")
+        assert state.is_file()
+        loaded = load_state(state, assembly_hash(params_from_yaml(PARAMS_FILE)))
+        assert loaded.updates == 0
+    finally:
+        code, out = rig.close()
+    assert code == 0 and "Traceback" not in out, out
