@@ -199,6 +199,22 @@ def corrupt(samples: list[Sample], rng: random.Random, ops: list[str]) -> list[S
                 w = out[i]
                 assert isinstance(w, WobSample)
                 out[i] = dataclasses.replace(w, bit_depth_m=rng.choice([math.inf, -3.0, math.nan]))
+        elif op == "implausible_depth":
+            idx = [i for i, x in enumerate(out) if isinstance(x, WobSample)]
+            if idx:
+                i = rng.choice(idx)
+                w = out[i]
+                assert isinstance(w, WobSample)
+                jump = rng.choice([1e12, 25e3, 5e3, 49.0, 51.0])  # too deep, a jump, about half the slack
+                out[i] = dataclasses.replace(w, bit_depth_m=(w.bit_depth_m if w.bit_depth_m == w.bit_depth_m
+                                                             else 1000.0) + jump)
+        elif op == "implausible_md":
+            idx = [i for i, x in enumerate(out) if isinstance(x, SurveySample)]
+            if len(idx) > 1:
+                i = rng.choice(idx[1:])
+                v = out[i]
+                assert isinstance(v, SurveySample)
+                out[i] = dataclasses.replace(v, md_m=rng.choice([1e308, 100e3, v.md_m + 5e3]))
         elif op == "bad_force":
             idx = [i for i, x in enumerate(out) if isinstance(x, SteeringSample)]
             if idx:
@@ -271,7 +287,8 @@ def corrupt(samples: list[Sample], rng: random.Random, ops: list[str]) -> list[S
     return out
 
 
-OPS = ["bad_wob", "bad_depth", "bad_force", "degrees", "md_backwards", "bad_azimuth", "stale_gap",
+OPS = ["bad_wob", "bad_depth", "implausible_depth", "implausible_md",
+       "bad_force", "degrees", "md_backwards", "bad_azimuth", "stale_gap",
        "out_of_order", "poison", "burst", "burst_steering", "drop_steering", "drop_surveys", "late_wob",
        "negative_stamp", "stamp_problem", "repeat", "far_future_end"]
 

@@ -120,7 +120,7 @@ def test_generated_poison_then_good_data_recovers(poison: list[tuple[str, int, i
         conv = {"wob": wob_from_msg, "steering": steering_from_msg, "survey": survey_from_msg}[name]
         handler = {"wob": a.on_wob, "steering": a.on_steering, "survey": a.on_survey}[name]
         encode(ADVISORY_TYPE, advisory_fields(handler(conv(msg))))  # type: ignore[operator]
-    md = 10_000.0  # above any poisoned md: surveys keep increasing
+    md = 550.0  # above any poisoned md (500 m), within a plausible drilled distance of it
     for k in range(RESYNC_AFTER + 2):
         t = (good_start + 10 * k) * NS
         a.on_survey(SurveySample(t, md + k, 0.5, 1.0))

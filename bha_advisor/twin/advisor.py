@@ -9,6 +9,15 @@ rejected: the last good value of that input stays in use, and every advisory car
 FLAG_INPUT_REJECTED with a reason naming the field and the value until a good sample of
 that input arrives.
 
+Implausible depths are bad samples too (:mod:`bha_advisor.well.limits`): a bit depth or a
+survey md beyond the deepest plausible well, or further ahead of its reference than the bit
+can drill in the time since (the deepest accepted bit depth and the stamp of the last WOB
+sample that had one; the last accepted survey station), at the maximum plausible ROP plus a
+slack. A rejected depth never becomes the reference, so one poisoned sample costs one
+rejection, not the rest of the well. After :data:`DEPTH_RESYNC_AFTER` consecutive depth
+rejections of one input (a plausible but wrong first reference), its depth is taken as the
+new reference, said in that advisory's reasons.
+
 Chord inclination theta_m: without projection it is the latest survey inclination. With
 ``project_survey_to_bit``, the hole is taken as the predicted circular arc ahead of the
 survey station: theta(s) = theta_survey + K (s - md_survey). The BHA chord spans the last
@@ -37,6 +46,7 @@ from bha_advisor.twin.calibration import CalibrationState, Station
 from bha_advisor.twin.projection import NAN_STATION, ProjectedStation, Row
 from bha_advisor.twin.settings import AdvisorSettings
 from bha_advisor.units import DEG_PER_RAD, DLS_COURSE_30M_M, DLS_COURSE_100FT_M, NS_PER_S
+from bha_advisor.well.limits import MAX_PLAUSIBLE_MD_M, MAX_PLAUSIBLE_ROP_M_PER_H, max_drilled_m
 from bha_advisor.well.projection import MIN_SIN_INCLINATION, wrap_angle
 
 TWO_PI = 2.0 * math.pi
@@ -48,6 +58,7 @@ STAMP_MIN_NS = 0  # negative stamps are rejected separately, with their own reas
 STAMP_MAX_NS = INT32_MAX * NS_PER_S + NS_PER_S - 1  # the last representable Time
 SIN_EXACT_SPLIT = 1e-6  # sin(theta_m) above which Kw/sin(theta) gives the gravity coefficient directly
 MIN_TARGET_DISTANCE_M = 1.0  # m: an attitude target closer than this ahead of the bit is not steered to
+DEPTH_RESYNC_AFTER = 10  # consecutive depth rejections of one input after which its depth is the reference
 
 
 class AdvisoryFlag(enum.IntFlag):
@@ -241,6 +252,11 @@ def _fmt(value: float) -> str:
     return f"{value:.6g}"
 
 
+def _too_deep(name: str, md_m: float) -> str:
+    return (f"{name}={_fmt(md_m)} m is beyond the deepest plausible well (MAX_PLAUSIBLE_MD_M = "
+            f"{MAX_PLAUSIBLE_MD_M:g} m): implausible depth")
+
+
 @dataclass
 class _RateTracker:
     """Input rate from the median stamp interval of the last samples within one second.
@@ -288,6 +304,8 @@ class _Input(Generic[S]):
     resyncs: int = 0
     resync_note: str = ""  # why "now" was resynchronised on this input (shown while recent)
     resync_at_ns: int = 0
+    depth_rejections: int = 0  # consecutive rejections for an implausible depth (jump or backwards)
+    depth_note: str = ""  # why this sample's depth became the reference (shown in the next advisory)
 
 
 class Advisor:
@@ -307,6 +325,8 @@ class Advisor:
         self._steer: _Input[SteeringSample] = _Input("steering")
         self._survey: _Input[SurveySample] = _Input("survey")
         self._prev_survey: SurveySample | None = None
+        self._hole_m = -math.inf  # the deepest accepted bit depth (m)
+        self._hole_stamp_ns = 0  # the stamp of the last accepted WOB sample with a bit depth
         self._now_ns: int | None = None
         self._measured_rate = NAN
         self._predicted_at_survey = NAN
@@ -445,9 +465,49 @@ class Advisor:
             problem = f"wob_n={_fmt(s.wob_n)} N is negative (allowed >= 0 N)"
         elif math.isinf(s.bit_depth_m) or (math.isfinite(s.bit_depth_m) and s.bit_depth_m < 0.0):
             problem = f"bit_depth_m={_fmt(s.bit_depth_m)} m is invalid (allowed >= 0, or NaN if unknown)"
-        if self._admit(self._wob, s.stamp_ns, problem, stamp_problem=s.stamp_problem):
-            self._wob.sample = s
+        elif s.bit_depth_m > MAX_PLAUSIBLE_MD_M:
+            problem = _too_deep("bit_depth_m", s.bit_depth_m)
+        jump = note = ""
+        if not problem and math.isfinite(s.bit_depth_m):
+            jump, note = self._depth_jump(self._wob, "bit_depth_m", s.bit_depth_m, s.stamp_ns, self._hole_m,
+                                          self._hole_stamp_ns, "the deepest bit depth so far")
+        inp = self._wob
+        inp.depth_note = ""
+        if self._admit(inp, s.stamp_ns, problem or jump, stamp_problem=s.stamp_problem):
+            inp.sample = s
+            inp.depth_rejections = 0
+            inp.depth_note = note
+            if math.isfinite(s.bit_depth_m):
+                self._hole_m = s.bit_depth_m if note else max(self._hole_m, s.bit_depth_m)
+                self._hole_stamp_ns = s.stamp_ns
+        elif jump:  # a jump is always the rejection's reason
+            inp.depth_rejections += 1
         return self._advise()
+
+    def _depth_jump(self, inp: _Input[S], name: str, md_m: float, stamp_ns: int, ref_md_m: float,
+                    ref_stamp_ns: int, ref_what: str) -> tuple[str, str]:
+        """(why ``md_m`` is further ahead of its reference than the bit can drill, or "";
+        the note when it is taken as the new reference instead, or "")."""
+        if not math.isfinite(ref_md_m) or stamp_ns < ref_stamp_ns:  # older: the stamp rules judge it
+            return "", ""
+        elapsed_s = (stamp_ns - ref_stamp_ns) / NS_PER_S
+        allowed = max_drilled_m(elapsed_s)
+        ahead = md_m - ref_md_m
+        if ahead <= allowed:
+            return "", ""
+        what = (f"{name}={_fmt(md_m)} m is {_fmt(ahead)} m beyond {ref_what} ({_fmt(ref_md_m)} m), more than "
+                f"the {_fmt(allowed)} m drillable in {_fmt(elapsed_s)} s at the maximum plausible ROP "
+                f"({MAX_PLAUSIBLE_ROP_M_PER_H:g} m/h): implausible depth jump")
+        return self._depth_verdict(inp, what)
+
+    @staticmethod
+    def _depth_verdict(inp: _Input[S], what: str) -> tuple[str, str]:
+        """A depth rejection, or after DEPTH_RESYNC_AFTER in a row, the note of a new reference."""
+        if inp.depth_rejections + 1 >= DEPTH_RESYNC_AFTER:
+            return "", (f"{what.rsplit(': ', 1)[0]}: taken as the new {inp.name} depth reference after "
+                        f"{inp.depth_rejections} consecutive depth rejections (DEPTH_RESYNC_AFTER = "
+                        f"{DEPTH_RESYNC_AFTER})")
+        return what, ""
 
     def on_steering(self, s: SteeringSample) -> Advisory:
         """Take one steering command; returns the advisory after it."""
@@ -482,21 +542,37 @@ class Advisor:
                     problem += " (degrees sent as radians?)"
             elif s.md_m < 0.0:
                 problem = f"survey.md_m={_fmt(s.md_m)} m is negative"
-            elif last is not None and s.md_m <= last.md_m and s.stamp_ns >= last.stamp_ns:
-                problem = (f"survey.md_m={_fmt(s.md_m)} m does not increase "
-                           f"(last station md_m={_fmt(last.md_m)} m)")
+            elif s.md_m > MAX_PLAUSIBLE_MD_M:
+                problem = _too_deep("survey.md_m", s.md_m)
+        inp = self._survey
+        inp.depth_note = ""
+        depth = note = ""
+        if not problem and last is not None:
+            if s.md_m <= last.md_m and s.stamp_ns >= last.stamp_ns:
+                depth, note = self._depth_verdict(inp, (f"survey.md_m={_fmt(s.md_m)} m does not increase "
+                                                        f"(last station md_m={_fmt(last.md_m)} m)"))
                 flag = AdvisoryFlag.SURVEY_MD_BACKWARDS
+            else:
+                depth, note = self._depth_jump(inp, "survey.md_m", s.md_m, s.stamp_ns, last.md_m,
+                                               last.stamp_ns, "the last station")
         before = self._last
-        if self._admit(self._survey, s.stamp_ns, problem, flag, stamp_problem=s.stamp_problem):
-            if last is not None:
+        if self._admit(inp, s.stamp_ns, problem or depth, flag, stamp_problem=s.stamp_problem):
+            inp.depth_rejections = 0
+            inp.depth_note = note
+            if note:  # a new reference: no interval to the old one
+                self._prev_survey = None
+                self._measured_rate = NAN
+            elif last is not None:
                 self._prev_survey = last
                 self._measured_rate = ((s.inclination_rad - last.inclination_rad) / (s.md_m - last.md_m)
                                        * DEG_PER_RAD * DLS_COURSE_30M_M)
             self._predicted_at_survey = (before.prediction.build_rate_deg_per_30m
                                          if before is not None and before.prediction else NAN)
-            self._survey.sample = s
+            inp.sample = s
             if self.twin.config.online:
                 self.twin.on_survey(Station(s.md_m, s.inclination_rad, s.azimuth_rad, s.stamp_ns))
+        elif depth:
+            inp.depth_rejections += 1
         return self._advise()
 
     # -- the advisory -------------------------------------------------------------------------
@@ -649,6 +725,9 @@ class Advisor:
             if inp.rejection:
                 flags |= inp.rejection_flag
                 reasons.append(inp.rejection)
+            elif inp.depth_note:  # the advisory after a run of rejected depths
+                flags |= AdvisoryFlag.INPUT_REJECTED
+                reasons.append(inp.depth_note)
             if inp.resync_note and inp.sample is not None and (  # recent by the input's own stamps
                     inp.sample.stamp_ns - inp.resync_at_ns <= limit * NS_PER_S):
                 flags |= AdvisoryFlag.STAMP_OUT_OF_ORDER  # a WARN while the resync is recent
@@ -735,13 +814,16 @@ class Advisor:
     # -- batch support (bha_advisor/twin/batch.py) ----------------------------------------------
 
     def fast_forward(self, wob: WobSample | None, steering: SteeringSample | None,
-                     stamps: tuple[list[int], list[int]], now_ns: int) -> Advisory:
+                     stamps: tuple[list[int], list[int]], now_ns: int,
+                     hole: tuple[float, int] | None = None) -> Advisory:
         """Take a whole run of clean WOB and steering samples at once (the batch advisor's).
 
         ``wob``/``steering`` are the run's last sample of each input (None: none in the run),
         ``stamps`` every stamp of the run per input (WOB, steering) in order, ``now_ns`` the
-        newest. The caller guarantees what makes the run clean (see twin/batch.py): every
-        sample valid and accepted (in order, within the stamp lead, no stamp problem), each
+        newest, ``hole`` the deepest bit depth and the stamp of the run's last WOB sample with
+        a bit depth (None: no bit depth in the run). The caller guarantees what makes the run
+        clean (see twin/batch.py): every sample valid and accepted (in order, within the stamp
+        lead, no stamp problem, no implausible depth), each
         input's rate after each of its samples within ``max_input_rate_hz``, and no survey.
         With the calibration off an advisory changes nothing but :attr:`last`; online each
         adds a regressor row, so the caller has added those of the run's rows but the last to
@@ -757,9 +839,13 @@ class Advisor:
             inp.stamp_rejections = 0
             inp.rejection = ""
             inp.rejection_flag = AdvisoryFlag.NONE
+            inp.depth_rejections = 0
+            inp.depth_note = ""
             inp.rate.stamps.extend(st[-RATE_SAMPLES:])
             inp.rate.refresh()
             inp.sample = sample
+        if hole is not None:
+            self._hole_m, self._hole_stamp_ns = max(self._hole_m, hole[0]), hole[1]
         if self._now_ns is None or now_ns > self._now_ns:
             self._now_ns = now_ns
         return self._advise()
@@ -769,13 +855,14 @@ class Advisor:
         inputs = (self._wob, self._steer, self._survey)
         return RunState(
             now_ns=self._now_ns, wob=self._wob.sample, steering=self._steer.sample,
-            survey=self._survey.sample, rejected=any(i.rejection for i in inputs),
+            survey=self._survey.sample, rejected=any(i.rejection or i.depth_note for i in inputs),
             resync=tuple((i.resync_note, i.resync_at_ns) for i in inputs),
             rate_stamps=(list(self._wob.rate.stamps), list(self._steer.rate.stamps)),
             rates_hz=tuple(i.rate.rate_hz() for i in inputs),
             measured_build_rate_deg_per_30m=self._measured_rate,
             predicted_build_rate_at_survey_deg_per_30m=self._predicted_at_survey,
-            online=self.twin.config.online, wall_clock=self.wall_clock_ns is not None)
+            online=self.twin.config.online, wall_clock=self.wall_clock_ns is not None,
+            hole_m=self._hole_m)
 
 
 @dataclass(frozen=True)
@@ -783,7 +870,8 @@ class RunState:
     """A read-only view of an :class:`Advisor`'s state, for the batch advisor (twin/batch.py).
 
     ``resync`` and ``rates_hz`` are per input (WOB, steering, survey); ``rate_stamps`` the
-    stamps the rate trackers of WOB and steering hold.
+    stamps the rate trackers of WOB and steering hold; ``rejected`` also when an input's last
+    depth became a new reference (its note is in the next advisory).
     """
 
     now_ns: int | None
@@ -798,3 +886,4 @@ class RunState:
     predicted_build_rate_at_survey_deg_per_30m: float
     online: bool
     wall_clock: bool
+    hole_m: float = -math.inf  # the deepest accepted bit depth (m)

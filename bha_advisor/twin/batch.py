@@ -84,7 +84,8 @@ from bha_advisor.units import (
     NS_PER_S,
     dls_deg_per_30m_to_curvature,
 )
-from bha_advisor.well.projection import MAX_STEP_M, MIN_SIN_INCLINATION, SMALL_DOGLEG_RAD
+from bha_advisor.well.limits import DEPTH_JUMP_SLACK_M, MAX_PLAUSIBLE_MD_M
+from bha_advisor.well.projection import MAX_MARCH_STEPS, MAX_STEP_M, MIN_SIN_INCLINATION, SMALL_DOGLEG_RAD
 
 NAN = math.nan
 
@@ -282,12 +283,14 @@ _STEER_MISSING = "steering never received, 0 N assumed"
 
 
 def _screen(inputs: InputColumns) -> npt.NDArray[np.bool_]:
-    """Rows that are never part of a clean run, whatever the state: surveys, bad values, bad stamps."""
+    """Rows that are never part of a clean run, whatever the state: surveys, bad values (a bit
+    depth beyond the deepest plausible well among them), bad stamps."""
     k, t, v0, v1 = inputs.kind, inputs.stamp_ns, inputs.value0, inputs.value1
     wob = k == KIND_WOB
     steer = k == KIND_STEERING
     with np.errstate(invalid="ignore"):
-        bad_w = ~np.isfinite(v0) | (v0 < 0.0) | np.isinf(v1) | (np.isfinite(v1) & (v1 < 0.0))
+        bad_w = (~np.isfinite(v0) | (v0 < 0.0) | np.isinf(v1) | (np.isfinite(v1) & (v1 < 0.0))
+                 | (v1 > MAX_PLAUSIBLE_MD_M))
         bad_s = ~np.isfinite(v0) | np.isinf(v1)
     bad: npt.NDArray[np.bool_] = ~(wob | steer) | (wob & bad_w) | (steer & bad_s)
     bad |= (t < STAMP_MIN_NS) | (t > STAMP_MAX_NS)
@@ -426,6 +429,14 @@ def _clean_run(advisor: Advisor, model: StationaryModel, settings: AdvisorSettin
         rated = ok & (hist[pos] - hist[lag] <= RATE_WINDOW_NS)  # a rate is estimated (else 0)
         if rated.any():
             cut[rows[rated & ~_rate_within(hist, pos, settings.max_input_rate_hz)]] = True
+    # a bit depth ahead of the deepest one before it: the reference judges the jump (conservative:
+    # within half the slack it is accepted whatever the time elapsed)
+    depth_w = inputs.value1[lo:hi][rows_w]
+    known_w = np.where(np.isfinite(depth_w), depth_w, -math.inf)
+    hole_before = np.full(rows_w.size, rs.hole_m)
+    if rows_w.size > 1:
+        hole_before[1:] = np.maximum.accumulate(np.maximum(known_w[:-1], rs.hole_m))
+    cut[rows_w[np.isfinite(hole_before) & (known_w > hole_before + 0.5 * DEPTH_JUMP_SLACK_M)]] = True
     # the samples in force at each row
     iw = _ffill(is_w)
     i_s = _ffill(is_s)
@@ -463,6 +474,9 @@ def _clean_run(advisor: Advisor, model: StationaryModel, settings: AdvisorSettin
         w_stamp, s_stamp = w_stamp[sl], s_stamp[sl]
         wob_age, force_age, survey_age = wob_age[sl], force_age[sl], survey_age[sl]
         rows_w, rows_s = rows_w[rows_w < m], rows_s[rows_s < m]
+    known = np.flatnonzero(np.isfinite(depth_w[:rows_w.size]))
+    hole = (None if known.size == 0 else
+            (float(depth_w[known].max()), int(t[rows_w[int(known[-1])]])))
     v0 = inputs.value0[lo:lo + m]
     v1 = inputs.value1[lo:lo + m]
     wob_n = _where(iw >= 0, v0[iw], rs.wob.wob_n)
@@ -476,7 +490,7 @@ def _clean_run(advisor: Advisor, model: StationaryModel, settings: AdvisorSettin
     if rs.online:
         return _online_run(advisor, model, settings, inputs, lo, rs, _Run(
             t, now, is_w, is_s, rows_w, rows_s, wob_n, bit_depth, force, toolface, s_present, w_stamp,
-            s_stamp, wob_age, force_age, survey_age))
+            s_stamp, wob_age, force_age, survey_age, hole))
     # the prediction (and the chord inclination projected to the bit)
     theta = np.full(m, survey.inclination_rad)
     p = predict_arrays(model, wob_n, force_b, theta)
@@ -541,7 +555,7 @@ def _clean_run(advisor: Advisor, model: StationaryModel, settings: AdvisorSettin
     last_s = inputs.sample(lo + int(rows_s[-1])) if rows_s.size else None
     assert last_w is None or isinstance(last_w, WobSample)
     assert last_s is None or isinstance(last_s, SteeringSample)
-    last = advisor.fast_forward(last_w, last_s, (t[is_w].tolist(), t[is_s].tolist()), int(now[-1]))
+    last = advisor.fast_forward(last_w, last_s, (t[is_w].tolist(), t[is_s].tolist()), int(now[-1]), hole)
     if (int(last.flags) != int(flags[-1]) or last.reasons != table[int(rid[-1])] or last.prediction is None
             or last.prediction.curvature_per_m != float(p.curvature_per_m[-1])
             or last.stamp_ns != int(now[-1])):
@@ -640,6 +654,7 @@ class _Run:
     wob_age: np.ndarray
     force_age: np.ndarray
     survey_age: np.ndarray
+    hole: tuple[float, int] | None  # the run's deepest bit depth and last stamp with one (None: none)
 
 
 def _online_ready(advisor: Advisor, settings: AdvisorSettings) -> bool:
@@ -711,7 +726,7 @@ def _min_curvature(tvd: Any, north: Any, east: Any, md1: Any, i1: Any, a1: Any, 
 def _march(th: np.ndarray, az: np.ndarray, length: np.ndarray, a: np.ndarray, b: np.ndarray,
            c: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """:func:`bha_advisor.well.projection.march` element by element, for lengths > MAX_STEP_M."""
-    n = np.maximum(1, np.ceil(length / MAX_STEP_M - 1e-9)).astype(np.int64)
+    n = np.minimum(np.maximum(1, np.ceil(length / MAX_STEP_M - 1e-9)), MAX_MARCH_STEPS).astype(np.int64)
     h = length / n
     ha, hb, half_a, half_b = h * a, h * b, 0.5 * h * a, 0.5 * h * b
     int_sin = np.zeros(th.shape[0])
@@ -991,7 +1006,8 @@ def _online_run(advisor: Advisor, model: StationaryModel, settings: AdvisorSetti
     last_s = inputs.sample(lo + int(r.rows_s[-1])) if r.rows_s.size else None
     assert last_w is None or isinstance(last_w, WobSample)
     assert last_s is None or isinstance(last_s, SteeringSample)
-    last = advisor.fast_forward(last_w, last_s, (r.t[r.is_w].tolist(), r.t[r.is_s].tolist()), int(r.now[-1]))
+    last = advisor.fast_forward(last_w, last_s, (r.t[r.is_w].tolist(), r.t[r.is_s].tolist()), int(r.now[-1]),
+                                r.hole)
     got_v, got_s, got_r = advisory_values(last)
     want = _row_values(numbers, m - 1)
     if (np.array(got_v[:len(ADVISORY_FLOAT)], np.float64).tobytes() != np.array(

@@ -9,7 +9,9 @@ is described by three numbers:
     d(alpha)/ds = c / sin(theta)            (right curvature c, 1/m)
 
 :func:`march` integrates that in steps of at most ``max_step_m`` with the midpoint rule (the
-gravity term depends on theta: integrate, don't extrapolate). Near the vertical the azimuth
+gravity term depends on theta: integrate, don't extrapolate), and in at most
+:data:`MAX_MARCH_STEPS` steps (a stretch longer than that many steps takes longer ones), so
+that no length costs more than a bounded amount of work. Near the vertical the azimuth
 rate is bounded by flooring sin(theta) at :data:`MIN_SIN_INCLINATION` (the azimuth is not
 defined there). Positions (TVD, north, east) of projected stations follow by minimum
 curvature, :func:`min_curvature_step`, the same arithmetic as :mod:`bha_advisor.well.survey`.
@@ -21,6 +23,7 @@ import math
 from dataclasses import dataclass
 
 MAX_STEP_M = 1.0  # m: the longest integration step of a projection
+MAX_MARCH_STEPS = 50_000  # steps of one march at most (longer stretches take longer steps): bounded work
 MIN_SIN_INCLINATION = math.sin(math.radians(0.5))  # sin(theta) floor of the azimuth rate (0.5 deg)
 SMALL_DOGLEG_RAD = 1e-4  # below this the ratio factor uses its series (as well/survey.py)
 TWO_PI = 2.0 * math.pi
@@ -71,7 +74,7 @@ def march(
         th = min(max(inclination_rad + length_m * (a_per_m + b_per_m * s), 0.0), math.pi)
         inv = 1.0 / max(s, MIN_SIN_INCLINATION)
         return th, azimuth_rad + length_m * c_per_m * inv, length_m * s, length_m * inv
-    n = max(1, math.ceil(length_m / max_step_m - 1e-9))
+    n = min(max(1, math.ceil(length_m / max_step_m - 1e-9)), MAX_MARCH_STEPS)
     h = length_m / n
     th = inclination_rad
     int_sin = int_inv = 0.0
