@@ -2,7 +2,7 @@
 
 A survey md or a bit depth beyond the deepest plausible well, or further ahead of its
 reference than the bit can drill in the time since, is a rejected sample with a named reason
-(bha_advisor/well/limits.py). The projection never marches through it (the work is counted
+(bha_advisor/twin/limits.py). The projection never marches through it (the work is counted
 on the twin's own integrator), a rejected station never becomes the reference, and both
 replay engines agree on every advisory (tests/test_batch_replay.py's helpers).
 """
@@ -32,8 +32,8 @@ from bha_advisor.twin.advisor import (
     SurveySample,
     WobSample,
 )
+from bha_advisor.twin.limits import DEPTH_JUMP_SLACK_M, MAX_MD_M, max_drilled_m
 from bha_advisor.units import NS_PER_S
-from bha_advisor.well.limits import DEPTH_JUMP_SLACK_M, MAX_PLAUSIBLE_MD_M, max_drilled_m
 from bha_advisor.well.projection import MAX_MARCH_STEPS, march
 
 Sample = WobSample | SteeringSample | SurveySample
@@ -140,7 +140,8 @@ def test_good_stations_after_a_poisoned_one_are_all_accepted() -> None:
     a.on_survey(SurveySample(t0, 1000.0, 0.5, 1.0))
     adv = a.on_survey(SurveySample(t0 + NS_PER_S, 100_000.0, 0.5, 1.0))
     assert adv.flags & AdvisoryFlag.INPUT_REJECTED
-    assert any("survey.md_m=100000 m is beyond the deepest plausible well" in r for r in adv.reasons)
+    want = "survey.md_m=100000 m is beyond 50000 m (deeper than any well): implausible depth"
+    assert any(want in r for r in adv.reasons), adv.reasons
     for k in range(1, 13):
         t = t0 + (60 + 60 * k) * NS_PER_S
         a.on_wob(WobSample(t, 150e3, 1000.0 + 10 * k + 5))
@@ -192,13 +193,13 @@ def test_one_march_is_bounded_whatever_the_length() -> None:
     th, az, i_sin, i_inv = march(0.5, 1.0, 1e12, 1e-4, 0.0, 1e-5)
     assert all(math.isfinite(v) for v in (th, az, i_sin, i_inv))
     assert 0.0 <= th <= math.pi
-    assert MAX_MARCH_STEPS * 1.0 >= 2 * MAX_PLAUSIBLE_MD_M  # a plausible well still gets 1 m steps
+    assert MAX_MARCH_STEPS * 1.0 >= 2 * MAX_MD_M  # a plausible well still gets 1 m steps
 
 
 # -- generated poisoned streams: both engines equal, every poison rejected by name ----------------
 
-POISON_MD = st.one_of(st.sampled_from([1e308, 1e12, 100_000.0, MAX_PLAUSIBLE_MD_M + 1.0, 5_000.0]),
-                      st.floats(MAX_PLAUSIBLE_MD_M, 1e300, allow_nan=False))
+POISON_MD = st.one_of(st.sampled_from([1e308, 1e12, 100_000.0, MAX_MD_M + 1.0, 5_000.0]),
+                      st.floats(MAX_MD_M, 1e300, allow_nan=False))
 
 
 @settings(deadline=None, max_examples=20, suppress_health_check=[HealthCheck.too_slow], phases=NO_SHRINK)

@@ -9,8 +9,9 @@ rejected: the last good value of that input stays in use, and every advisory car
 FLAG_INPUT_REJECTED with a reason naming the field and the value until a good sample of
 that input arrives.
 
-Implausible depths are bad samples too (:mod:`bha_advisor.well.limits`): a bit depth or a
-survey md beyond the deepest plausible well, or further ahead of its reference than the bit
+The value rules are :mod:`bha_advisor.twin.limits` (one home: the WITS bridge applies them
+too). Implausible depths are bad samples: a bit depth or a survey md beyond
+:data:`~bha_advisor.twin.limits.MAX_MD_M`, or further ahead of its reference than the bit
 can drill in the time since (the deepest accepted bit depth and the stamp of the last WOB
 sample that had one; the last accepted survey station), at the maximum plausible ROP plus a
 slack. A rejected depth never becomes the reference, so one poisoned sample costs one
@@ -43,13 +44,18 @@ from bha_advisor.model.dimensional import Prediction, StationaryModel, SteeringA
 from bha_advisor.model.validity import ValidityFlag
 from bha_advisor.twin.assimilation import Projection, SurveyAssimilator, TwinConfig
 from bha_advisor.twin.calibration import CalibrationState, Station
+from bha_advisor.twin.limits import (
+    IMPLAUSIBLE_DEPTH,
+    MAX_PLAUSIBLE_ROP_M_PER_H,
+    max_drilled_m,
+    survey_problem,
+    wob_problem,
+)
 from bha_advisor.twin.projection import NAN_STATION, ProjectedStation, Row
 from bha_advisor.twin.settings import AdvisorSettings
 from bha_advisor.units import DEG_PER_RAD, DLS_COURSE_30M_M, DLS_COURSE_100FT_M, NS_PER_S
-from bha_advisor.well.limits import MAX_PLAUSIBLE_MD_M, MAX_PLAUSIBLE_ROP_M_PER_H, max_drilled_m
 from bha_advisor.well.projection import MIN_SIN_INCLINATION, wrap_angle
 
-TWO_PI = 2.0 * math.pi
 RATE_SAMPLES = 33  # latest stamps kept per input for its rate
 RATE_WINDOW_NS = NS_PER_S  # ns: only stamps this close to the newest count for the rate
 RATE_MIN_INTERVALS = 5  # intervals needed within the window before a rate is estimated
@@ -250,11 +256,6 @@ class Advisory:
 
 def _fmt(value: float) -> str:
     return f"{value:.6g}"
-
-
-def _too_deep(name: str, md_m: float) -> str:
-    return (f"{name}={_fmt(md_m)} m is beyond the deepest plausible well (MAX_PLAUSIBLE_MD_M = "
-            f"{MAX_PLAUSIBLE_MD_M:g} m): implausible depth")
 
 
 @dataclass
@@ -458,15 +459,7 @@ class Advisor:
 
     def on_wob(self, s: WobSample) -> Advisory:
         """Take one WOB sample; returns the advisory after it."""
-        problem = ""
-        if not math.isfinite(s.wob_n):
-            problem = f"wob_n={_fmt(s.wob_n)} is not finite"
-        elif s.wob_n < 0.0:
-            problem = f"wob_n={_fmt(s.wob_n)} N is negative (allowed >= 0 N)"
-        elif math.isinf(s.bit_depth_m) or (math.isfinite(s.bit_depth_m) and s.bit_depth_m < 0.0):
-            problem = f"bit_depth_m={_fmt(s.bit_depth_m)} m is invalid (allowed >= 0, or NaN if unknown)"
-        elif s.bit_depth_m > MAX_PLAUSIBLE_MD_M:
-            problem = _too_deep("bit_depth_m", s.bit_depth_m)
+        problem = wob_problem(s.wob_n, s.bit_depth_m)
         jump = note = ""
         if not problem and math.isfinite(s.bit_depth_m):
             jump, note = self._depth_jump(self._wob, "bit_depth_m", s.bit_depth_m, s.stamp_ns, self._hole_m,
@@ -497,7 +490,7 @@ class Advisor:
             return "", ""
         what = (f"{name}={_fmt(md_m)} m is {_fmt(ahead)} m beyond {ref_what} ({_fmt(ref_md_m)} m), more than "
                 f"the {_fmt(allowed)} m drillable in {_fmt(elapsed_s)} s at the maximum plausible ROP "
-                f"({MAX_PLAUSIBLE_ROP_M_PER_H:g} m/h): implausible depth jump")
+                f"({MAX_PLAUSIBLE_ROP_M_PER_H:g} m/h): {IMPLAUSIBLE_DEPTH} jump")
         return self._depth_verdict(inp, what)
 
     @staticmethod
@@ -522,28 +515,9 @@ class Advisor:
 
     def on_survey(self, s: SurveySample) -> Advisory:
         """Take one survey station; returns the advisory after it."""
-        problem = ""
+        problem = survey_problem(s.md_m, s.inclination_rad, s.azimuth_rad)
         flag = AdvisoryFlag.INPUT_REJECTED
         last = self._survey.sample
-        for name, value in (("md_m", s.md_m), ("inclination_rad", s.inclination_rad),
-                            ("azimuth_rad", s.azimuth_rad)):
-            if not math.isfinite(value):
-                problem = f"survey.{name}={_fmt(value)} is not finite"
-                break
-        if not problem:
-            if not 0.0 <= s.inclination_rad <= math.pi:
-                problem = f"survey.inclination_rad={_fmt(s.inclination_rad)} outside [0, pi] rad"
-                if math.pi < s.inclination_rad <= 180.0:
-                    problem += (f" (degrees sent as radians? {_fmt(s.inclination_rad)} deg = "
-                                f"{_fmt(s.inclination_rad / DEG_PER_RAD)} rad)")
-            elif not 0.0 <= s.azimuth_rad <= TWO_PI:
-                problem = f"survey.azimuth_rad={_fmt(s.azimuth_rad)} outside [0, 2 pi] rad"
-                if TWO_PI < s.azimuth_rad <= 360.0:
-                    problem += " (degrees sent as radians?)"
-            elif s.md_m < 0.0:
-                problem = f"survey.md_m={_fmt(s.md_m)} m is negative"
-            elif s.md_m > MAX_PLAUSIBLE_MD_M:
-                problem = _too_deep("survey.md_m", s.md_m)
         inp = self._survey
         inp.depth_note = ""
         depth = note = ""

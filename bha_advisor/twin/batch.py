@@ -74,6 +74,7 @@ from bha_advisor.twin.columns import (
     AdvisoryColumns,
     InputColumns,
 )
+from bha_advisor.twin.limits import DEPTH_JUMP_SLACK_M, MAX_MD_M
 from bha_advisor.twin.projection import Row
 from bha_advisor.twin.publish import ChangeGate
 from bha_advisor.twin.settings import AdvisorSettings
@@ -84,7 +85,6 @@ from bha_advisor.units import (
     NS_PER_S,
     dls_deg_per_30m_to_curvature,
 )
-from bha_advisor.well.limits import DEPTH_JUMP_SLACK_M, MAX_PLAUSIBLE_MD_M
 from bha_advisor.well.projection import MAX_MARCH_STEPS, MAX_STEP_M, MIN_SIN_INCLINATION, SMALL_DOGLEG_RAD
 
 NAN = math.nan
@@ -290,7 +290,7 @@ def _screen(inputs: InputColumns) -> npt.NDArray[np.bool_]:
     steer = k == KIND_STEERING
     with np.errstate(invalid="ignore"):
         bad_w = (~np.isfinite(v0) | (v0 < 0.0) | np.isinf(v1) | (np.isfinite(v1) & (v1 < 0.0))
-                 | (v1 > MAX_PLAUSIBLE_MD_M))
+                 | (v1 > MAX_MD_M))
         bad_s = ~np.isfinite(v0) | np.isinf(v1)
     bad: npt.NDArray[np.bool_] = ~(wob | steer) | (wob & bad_w) | (steer & bad_s)
     bad |= (t < STAMP_MIN_NS) | (t > STAMP_MAX_NS)

@@ -7,6 +7,12 @@ drops such a value at the edge, by the same reason, before it is ever published.
 
 Every function takes SI values (N, m, rad) and returns ``""`` for a good value, else the
 reason, naming the field and the value.
+
+A depth beyond :data:`MAX_MD_M` is an *implausible depth* (said in the reason). The advisor
+also rejects a depth further ahead of its reference than the bit can drill in the time since
+(:func:`max_drilled_m`: :data:`MAX_PLAUSIBLE_ROP_M_PER_H` times the time, plus
+:data:`DEPTH_JUMP_SLACK_M`), an *implausible depth jump*: no single sample can send the
+projection marching through hole that was never drilled.
 """
 
 from __future__ import annotations
@@ -17,6 +23,10 @@ from bha_advisor.units import DEG_PER_RAD
 from bha_advisor.well.projection import TWO_PI
 
 MAX_MD_M = 50_000.0  # m: deeper than any well (the deepest are about 12 km)
+MAX_PLAUSIBLE_ROP_M_PER_H = 1_000.0  # m/h: faster than any bit drills (fast top holes make a few 100 m/h)
+DEPTH_JUMP_SLACK_M = 100.0  # m: on top of ROP x time (skipped surveys, coarse stamps, compressed tests)
+S_PER_H = 3600.0  # s per hour
+IMPLAUSIBLE_DEPTH = "implausible depth"  # the words every depth rejection ends with
 INCLINATION_MAX_RAD = math.pi  # rad: straight up
 AZIMUTH_MAX_RAD = TWO_PI  # rad: a full turn
 DEGREES_AS_RADIANS_MAX = (180.0, 360.0)  # deg: an inclination/azimuth in (pi, 180] / (2 pi, 360] rad
@@ -31,8 +41,14 @@ def _depth_problem(name: str, value: float) -> str:
     if value < 0.0:
         return f"{name}={fmt(value)} m is negative"
     if value > MAX_MD_M:
-        return f"{name}={fmt(value)} m is beyond {fmt(MAX_MD_M)} m (deeper than any well)"
+        return (f"{name}={fmt(value)} m is beyond {fmt(MAX_MD_M)} m (deeper than any well): "
+                f"{IMPLAUSIBLE_DEPTH}")
     return ""
+
+
+def max_drilled_m(elapsed_s: float) -> float:
+    """The most hole (m) that can be drilled in ``elapsed_s`` (negative: none), plus the slack."""
+    return MAX_PLAUSIBLE_ROP_M_PER_H / S_PER_H * max(elapsed_s, 0.0) + DEPTH_JUMP_SLACK_M
 
 
 def wob_problem(wob_n: float, bit_depth_m: float) -> str:
@@ -43,7 +59,7 @@ def wob_problem(wob_n: float, bit_depth_m: float) -> str:
         return f"wob_n={fmt(wob_n)} N is negative (allowed >= 0 N)"
     if math.isinf(bit_depth_m) or (math.isfinite(bit_depth_m) and not 0.0 <= bit_depth_m <= MAX_MD_M):
         return (f"bit_depth_m={fmt(bit_depth_m)} m is invalid (allowed 0 to {fmt(MAX_MD_M)} m, "
-                "or NaN if unknown)")
+                "or NaN if unknown)" + (f": {IMPLAUSIBLE_DEPTH}" if bit_depth_m > MAX_MD_M else ""))
     return ""
 
 

@@ -23,7 +23,7 @@ import math
 from dataclasses import dataclass
 
 MAX_STEP_M = 1.0  # m: the longest integration step of a projection
-MAX_MARCH_STEPS = 50_000  # steps of one march at most (longer stretches take longer steps): bounded work
+MAX_MARCH_STEPS = 100_000  # steps of one march at most (longer stretches take longer steps): bounded work
 MIN_SIN_INCLINATION = math.sin(math.radians(0.5))  # sin(theta) floor of the azimuth rate (0.5 deg)
 SMALL_DOGLEG_RAD = 1e-4  # below this the ratio factor uses its series (as well/survey.py)
 TWO_PI = 2.0 * math.pi
