@@ -7,7 +7,9 @@ topics so that nothing leaks between them.
 from __future__ import annotations
 
 import math
+import os
 import signal
+import subprocess
 from pathlib import Path
 
 import pytest
@@ -112,36 +114,74 @@ def test_calibration_topic_state_file_restart_and_reset(tmp_path: Path, executor
     assert load_state(state_file, learnt.assembly_hash).updates == 0
 
 
-@pytest.mark.parametrize(("content", "extra", "needle"), [
-    ("format: [\n", [], "is not valid YAML"),
-    (None, ["-p", "assembly.od_m:=0.2"], "belongs to another assembly"),
-])
-def test_bad_state_file_is_refused_and_the_node_starts_from_the_prior(
-        tmp_path: Path, content: str | None, extra: list[str], needle: str) -> None:
-    state_file = tmp_path / "state.yaml"
-    tag = "b" if content else "c"
-    base = [*_remaps(tag), "-p", "calibration.mode:=online", "-p", f"calibration.state_path:={state_file}"]
-    if content is not None:
-        state_file.write_text(content)
-    else:  # learn a state with the shipped assembly, then start another assembly with it
-        proc = start_node(*base, params_file=params_for_any_node(tmp_path))
-        h = CalHarness(tag)
-        try:
-            h.wait_subscribers(timeout_s=20.0)
-            _learn(h)
-            h.wait_state(lambda s: s.updates == 2)
-        finally:
-            h.close()
-            stop_node(proc, signal.SIGINT)
-    proc = start_node(*base, *extra, params_file=params_for_any_node(tmp_path))
+def _learnt_state(tmp_path: Path, tag: str, state_file: Path) -> None:
+    """A state learnt by the running node with the shipped assembly, saved at ``state_file``."""
+    proc = start_node(*_remaps(tag), "-p", "calibration.mode:=online", "-p",
+                      f"calibration.state_path:={state_file}", params_file=params_for_any_node(tmp_path))
     h = CalHarness(tag)
     try:
         h.wait_subscribers(timeout_s=20.0)
-        st = h.wait_state(lambda s: needle in s.load_error)
-        assert st.updates == 0 and "starting from the prior" in st.load_error
-        assert Path(str(state_file) + ".refused").exists()  # moved aside, not overwritten
-        assert proc.poll() is None
+        _learn(h)
+        h.wait_state(lambda s: s.updates == 2)
     finally:
         h.close()
         code, out = stop_node(proc, signal.SIGINT)
-    assert code == 0 and needle in out and "Traceback" not in out, out
+    assert code == 0, out
+
+
+def _make(kind: str, path: Path, tmp_path: Path, tag: str) -> None:
+    if kind == "corrupt state":
+        path.write_text("format: [\n")
+    elif kind == "a bag":
+        path.write_bytes(b"\x89MCAP0\r\n" + bytes(range(256)) * 8)
+    elif kind == "a folder":
+        path.mkdir()
+        (path / "keep.txt").write_text("the user's")
+    elif kind == "a FIFO":
+        os.mkfifo(path)
+    elif kind == "another assembly's state":
+        _learnt_state(tmp_path, tag, path)
+    elif kind == "a tampered state":
+        _learnt_state(tmp_path, tag, path)
+        path.write_text(path.read_text().replace("updates: 2", "updates: 100000000000000000000000000000"))
+
+
+def _snapshot(path: Path) -> object:
+    if path.is_fifo():
+        return "fifo"
+    if path.is_dir():
+        return sorted((p.name, p.read_bytes()) for p in path.iterdir())
+    return path.read_bytes()
+
+
+@pytest.mark.parametrize(("kind", "extra", "needle"), [
+    ("corrupt state", [], "is not valid YAML"),
+    ("a bag", [], "is not valid YAML"),
+    ("a folder", [], "is a directory"),
+    ("a FIFO", [], "is a FIFO"),
+    ("another assembly's state", ["-p", "assembly.od_m:=0.2"], "belongs to another assembly"),
+    ("a tampered state", [], "field 'updates'"),
+])
+def test_a_state_path_that_is_not_our_state_stops_the_start_and_nothing_is_moved(
+        tmp_path: Path, kind: str, extra: list[str], needle: str) -> None:
+    """The node refuses at start-up (exit 2, one line naming the path), reads no more than the
+    bound, never waits on a FIFO, and leaves the path exactly as it was."""
+    state_file = tmp_path / "state.yaml"
+    tag = "r" + "".join(c for c in kind if c.isalpha())
+    _make(kind, state_file, tmp_path, tag)
+    before = _snapshot(state_file)
+    proc = start_node(*_remaps(tag), "-p", "calibration.mode:=online", "-p",
+                      f"calibration.state_path:={state_file}", *extra,
+                      params_file=params_for_any_node(tmp_path))
+    try:
+        out, err = proc.communicate(timeout=120)  # generous: it must exit by itself, not hang
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        out, err = proc.communicate(timeout=30)
+        raise AssertionError(f"the node did not exit on {kind}: {out + err}") from None
+    assert proc.returncode == 2, out + err
+    lines = [ln for ln in err.splitlines() if "error" in ln]
+    assert len(lines) == 1 and "Traceback" not in err, err
+    assert needle in lines[0] and str(state_file) in lines[0] and "calibration.state_path" in lines[0], lines
+    assert _snapshot(state_file) == before  # not moved, not overwritten
+    assert sorted(p.name for p in tmp_path.iterdir() if p.name.startswith("state")) == ["state.yaml"]

@@ -3,11 +3,21 @@
 A state belongs to the assembly, bit and model options it was learnt with: the file stores a
 SHA-256 of those parameters (:func:`assembly_hash`), and :func:`load_state` refuses a file
 of another assembly, a corrupt one (not YAML, duplicate keys, missing or non-finite fields,
-a covariance that is not symmetric positive semi-definite) with a one-line
-:class:`CalibrationStateError`. The caller then starts from the prior: never silently use
-a state that is not this assembly's. The file is read with the strict YAML reader of
-:mod:`bha_advisor.io.safeyaml` (safe_load; no duplicate keys, aliases, deep nesting or huge
-integers). Writes are atomic (temp file beside the target, then ``os.replace``).
+a covariance that is not symmetric positive semi-definite, a negative variance) or a
+tampered one (parameters or sigmas beyond :data:`MAX_ABS_GAIN` /
+:data:`MAX_ABS_BIAS_DEG_PER_30M`, counts beyond :data:`MAX_COUNT`, depths beyond the
+deepest plausible well, a human-readable ``parameters`` block that disagrees with the
+machine ``mean`` and ``covariance``) with a one-line :class:`CalibrationStateError` naming
+the file and the field. The caller then starts from the prior: never silently use a state
+that is not this assembly's.
+
+The path is opened only if it is a regular file (:func:`bha_advisor.io.files.read_bounded`:
+never blocking on a FIFO), and refused above :data:`MAX_STATE_BYTES` before a byte is read.
+The file is read with the strict YAML reader of :mod:`bha_advisor.io.safeyaml` (safe_load;
+no duplicate keys, aliases, deep nesting or huge integers). Writes are atomic (temp file
+beside the target, then ``os.replace``), and :func:`write_state` replaces only what is
+absent or already a calibration state (:func:`check_state_target`): never a bag, a folder
+or anything else of the user's.
 """
 
 from __future__ import annotations
@@ -25,23 +35,37 @@ import numpy as np
 import yaml
 
 from bha_advisor.errors import BhaAdvisorError, ConfigError, bounded_repr
+from bha_advisor.io.files import InputFileError, read_bounded
 from bha_advisor.io.safeyaml import parse_yaml
-from bha_advisor.twin.calibration import N_PARAMETERS, PARAMETER_NAMES, CalibrationState, Station
+from bha_advisor.twin.calibration import (
+    N_PARAMETERS,
+    PARAMETER_NAMES,
+    REPORT_SCALE,
+    CalibrationState,
+    Station,
+)
+from bha_advisor.twin.limits import AZIMUTH_MAX_RAD, MAX_MD_M
 
 FORMAT = "bha_advisor.calibration_state"
 VERSION = 1
 HASHED_PREFIXES = ("assembly.", "actuator.", "bit.", "model.")  # what makes "the same assembly"
 PSD_TOLERANCE = 1e-9  # relative: eigenvalues above -tol * max are accepted as >= 0
 MAX_STATE_BYTES = 1 << 20  # a state file is a few kB; refuse anything larger than 1 MiB
+MAX_ABS_GAIN = 100.0  # |steering_gain|, |gravity_gain| and their sigmas: a model off by 100x is no model
+MAX_ABS_BIAS_DEG_PER_30M = 100.0  # deg/30 m: |biases| and their sigmas (no assembly builds that)
+MAX_COUNT = 2**32 - 1  # updates, outliers, ...: bha_advisor_msgs/CalibrationState carries them as uint32
+MAX_STAMP_NS = (2**31) * 1_000_000_000 - 1  # the last builtin_interfaces/Time (sec is an int32)
+PARAMETERS_RTOL = 1e-9  # the ``parameters`` block agrees with ``mean``/``covariance`` within this
+_LIMITS = (MAX_ABS_GAIN, MAX_ABS_GAIN, MAX_ABS_BIAS_DEG_PER_30M, MAX_ABS_BIAS_DEG_PER_30M)  # reported units
 
 
 class CalibrationStateError(BhaAdvisorError, ValueError):
-    """A calibration state file cannot be used: names the file and why."""
+    """A calibration state file cannot be used: names the file, why, and what happens instead."""
 
-    def __init__(self, path: str | Path, reason: str) -> None:
+    def __init__(self, path: str | Path, reason: str, consequence: str = "starting from the prior") -> None:
         self.path = str(path)
         self.reason = reason
-        super().__init__(f"calibration state {path}: {reason}; starting from the prior")
+        super().__init__(f"calibration state {path}: {reason}; {consequence}")
 
 
 def assembly_hash(values: Mapping[str, Any]) -> str:
@@ -79,9 +103,43 @@ def state_to_dict(state: CalibrationState, assembly: str) -> dict[str, Any]:
     }
 
 
-def write_state(path: str | Path, state: CalibrationState, assembly: str) -> None:
-    """Write the state atomically (temp file in the same folder, then os.replace)."""
+def check_state_target(path: str | Path, assembly: str | None = None) -> None:
+    """Raise CalibrationStateError unless ``path`` may be written: absent, or a regular file
+    (not a symbolic link) that holds a calibration state (of ``assembly``, when given).
+
+    Nothing is changed: the file is read (bounded, never blocking), not moved.
+    """
+    p = Path(path)
+    keep = "not overwritten (nothing was moved)"
+    if not os.path.lexists(p):
+        return
+    if p.is_symlink():
+        raise CalibrationStateError(p, "is a symbolic link, not a calibration state file of ours", keep)
+    try:
+        raw = read_bounded(p, "calibration state", MAX_STATE_BYTES)
+        doc = parse_yaml(raw.decode("utf-8"), source=str(p))
+    except InputFileError as exc:
+        raise CalibrationStateError(p, exc.reason, keep) from None
+    except (UnicodeDecodeError, ConfigError):
+        raise CalibrationStateError(p, "exists and is not a calibration state (not YAML)", keep) from None
+    if not isinstance(doc, dict) or doc.get("format") != FORMAT:
+        raise CalibrationStateError(p, f"exists and is not a calibration state (format is not '{FORMAT}')",
+                                    keep)
+    if assembly is not None and doc.get("assembly_hash") != assembly:
+        raise CalibrationStateError(p, "holds the state of another assembly", keep)
+
+
+def write_state(path: str | Path, state: CalibrationState, assembly: str, *,
+                same_assembly: bool = False) -> None:
+    """Write the state atomically (temp file in the same folder, then os.replace).
+
+    Raises:
+        CalibrationStateError: ``path`` exists and is not a calibration state file (of this
+            assembly, with ``same_assembly``): it is left as it is (:func:`check_state_target`).
+        OSError: the folder cannot be written.
+    """
     target = Path(path)
+    check_state_target(target, assembly if same_assembly else None)
     text = yaml.safe_dump(state_to_dict(state, assembly), sort_keys=False)
     fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent or Path("."))
     try:
@@ -103,9 +161,41 @@ def _finite(path: str | Path, name: str, value: Any) -> float:
 
 def _count(path: str | Path, doc: dict[str, Any], name: str) -> int:
     v = doc.get(name)
-    if isinstance(v, bool) or not isinstance(v, int) or v < 0:
-        raise CalibrationStateError(path, f"field '{name}' = {v!r} is not a count >= 0")
+    if isinstance(v, bool) or not isinstance(v, int) or not 0 <= v <= MAX_COUNT:
+        raise CalibrationStateError(path, f"field '{name}' = {bounded_repr(v)} is not a count in "
+                                          f"[0, {MAX_COUNT}]")
     return v
+
+
+def _depth(path: str | Path, name: str, value: Any) -> float:
+    md = _finite(path, name, value)
+    if not 0.0 <= md <= MAX_MD_M:
+        raise CalibrationStateError(path, f"field '{name}' = {md!r} m is outside [0, "
+                                          f"{MAX_MD_M:g}] m (deeper than any well)")
+    return md
+
+
+def _check_parameters(path: str | Path, doc: dict[str, Any], state: CalibrationState) -> None:
+    """The human-readable ``parameters`` block (optional) must say what ``mean``/``covariance`` do."""
+    block = doc.get("parameters")
+    if block is None:
+        return
+    if not isinstance(block, dict) or set(block) != set(PARAMETER_NAMES):
+        raise CalibrationStateError(path, f"field 'parameters' must map {', '.join(PARAMETER_NAMES)} "
+                                          "to {value, sigma} (or be left out)")
+    want = state.parameters()
+    for name in PARAMETER_NAMES:
+        entry = block[name]
+        if not isinstance(entry, dict) or set(entry) != {"value", "sigma"}:
+            raise CalibrationStateError(path, f"field 'parameters.{name}' must be {{value, sigma}}")
+        for key in ("value", "sigma"):
+            got = _finite(path, f"parameters.{name}.{key}", entry[key])
+            ref = want[name][key]
+            if not math.isclose(got, ref, rel_tol=PARAMETERS_RTOL, abs_tol=1e-12 * _LIMITS[0]):
+                raise CalibrationStateError(
+                    path, f"field 'parameters.{name}.{key}' = {got!r} disagrees with 'mean'/'covariance' "
+                          f"({ref!r}): the human-readable block is not read; edit 'mean' and 'covariance', "
+                          "or remove 'parameters'")
 
 
 def parse_state(doc: Any, path: str | Path, assembly: str) -> CalibrationState:
@@ -136,6 +226,19 @@ def parse_state(doc: Any, path: str | Path, assembly: str) -> CalibrationState:
     p = np.array(
         [[_finite(path, f"covariance[{i}][{j}]", v) for j, v in enumerate(r)] for i, r in enumerate(cov)]
     )
+    scale = np.asarray(REPORT_SCALE, dtype=float)
+    for k, name in enumerate(PARAMETER_NAMES):
+        reported = float(x[k]) * float(scale[k])  # Python floats: an overflow is inf, not a warning
+        if not abs(reported) <= _LIMITS[k]:
+            raise CalibrationStateError(path, f"field 'mean[{k}]' ({name}) = {reported!r} is beyond "
+                                              f"+/-{_LIMITS[k]:g} (not a plausible calibration)")
+        var = float(p[k, k])
+        if var < 0.0:
+            raise CalibrationStateError(path, f"field 'covariance[{k}][{k}]' = {var!r} is a negative "
+                                              "variance (not positive semi-definite)")
+        if not math.sqrt(var) * float(scale[k]) <= _LIMITS[k]:
+            raise CalibrationStateError(path, f"field 'covariance[{k}][{k}]' = {var!r}: the {name} sigma "
+                                              f"is beyond {_LIMITS[k]:g} (not a plausible calibration)")
     if not np.allclose(p, p.T, rtol=1e-9, atol=0.0):
         raise CalibrationStateError(path, "field 'covariance' is not symmetric")
     eig = np.linalg.eigvalsh(p)
@@ -144,27 +247,26 @@ def parse_state(doc: Any, path: str | Path, assembly: str) -> CalibrationState:
             path, f"field 'covariance' is not positive semi-definite (eigenvalue {float(eig[0]):.3g})"
         )
     md = doc.get("md_m")
-    md_m = math.nan if md is None or (isinstance(md, float) and math.isnan(md)) else _finite(path, "md_m", md)
+    md_m = math.nan if md is None or (isinstance(md, float) and math.isnan(md)) else _depth(path, "md_m", md)
     st_doc = doc.get("last_station")
     station = None
     if st_doc is not None:
         if not isinstance(st_doc, dict):
             raise CalibrationStateError(path, "field 'last_station' must be a mapping or null")
         stamp = st_doc.get("stamp_ns")
-        if isinstance(stamp, bool) or not isinstance(stamp, int):
-            raise CalibrationStateError(path, f"field 'last_station.stamp_ns' = {stamp!r} is not an integer")
+        if isinstance(stamp, bool) or not isinstance(stamp, int) or not 0 <= stamp <= MAX_STAMP_NS:
+            raise CalibrationStateError(path, f"field 'last_station.stamp_ns' = {bounded_repr(stamp)} is not "
+                                              f"a stamp in [0, {MAX_STAMP_NS}] ns")
         inc = _finite(path, "last_station.inclination_rad", st_doc.get("inclination_rad"))
         if not 0.0 <= inc <= math.pi:
             raise CalibrationStateError(
                 path, f"field 'last_station.inclination_rad' = {inc!r} outside [0, pi]"
             )
-        station = Station(
-            _finite(path, "last_station.md_m", st_doc.get("md_m")),
-            inc,
-            _finite(path, "last_station.azimuth_rad", st_doc.get("azimuth_rad")),
-            stamp,
-        )
-    return CalibrationState(
+        azi = _finite(path, "last_station.azimuth_rad", st_doc.get("azimuth_rad"))
+        if not 0.0 <= azi <= AZIMUTH_MAX_RAD:
+            raise CalibrationStateError(path, f"field 'last_station.azimuth_rad' = {azi!r} outside [0, 2 pi]")
+        station = Station(_depth(path, "last_station.md_m", st_doc.get("md_m")), inc, azi, stamp)
+    state = CalibrationState(
         x,
         p,
         md_m,
@@ -174,16 +276,21 @@ def parse_state(doc: Any, path: str | Path, assembly: str) -> CalibrationState:
         _count(path, doc, "approximate"),
         _count(path, doc, "skipped"),
     )
+    _check_parameters(path, doc, state)
+    return state
 
 
 def load_state(path: str | Path, assembly: str) -> CalibrationState:
-    """Read a state file of this assembly. Raises CalibrationStateError (never anything else)."""
+    """Read a state file of this assembly. Raises CalibrationStateError (never anything else).
+
+    Only a regular file of at most MAX_STATE_BYTES is read (the size is checked before reading;
+    a FIFO, a folder or a device is refused by name, never waited on).
+    """
     try:
-        raw = Path(path).read_bytes()
-    except OSError as exc:
-        raise CalibrationStateError(path, f"cannot be read ({exc.strerror or exc})") from None
-    if len(raw) > MAX_STATE_BYTES:
-        raise CalibrationStateError(path, f"{len(raw)} bytes is larger than {MAX_STATE_BYTES} (not a state)")
+        raw = read_bounded(path, "calibration state", MAX_STATE_BYTES)
+    except InputFileError as exc:
+        raise CalibrationStateError(path, f"{exc.reason} (not a state)" if "limit" in exc.reason
+                                    else exc.reason) from None
     try:
         doc = parse_yaml(raw.decode("utf-8"), source=str(path))
     except UnicodeDecodeError as exc:

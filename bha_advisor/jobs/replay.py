@@ -26,7 +26,13 @@ from typing import Any, TextIO
 from bha_advisor.io.atomic import atomic_dir, refuse_same_file, staged_path
 from bha_advisor.io.bags import BagReadReport, BagWriter, read_messages
 from bha_advisor.io.bags import why as _why
-from bha_advisor.io.calibration_state import CalibrationStateError, assembly_hash, load_state, write_state
+from bha_advisor.io.calibration_state import (
+    CalibrationStateError,
+    assembly_hash,
+    check_state_target,
+    load_state,
+    write_state,
+)
 from bha_advisor.io.messages import (
     ADVISORY_TYPE,
     STEERING_TYPE,
@@ -286,8 +292,9 @@ def replay(
 
     With ``rerun_path``, also write a Rerun recording (with its blueprint) of the replay.
     With ``calibration_state``, start the calibration from that state file (refused, with
-    a warning on ``stream``, when corrupt or of another assembly: the prior is used);
-    with ``state_out``, write the final calibration state there.
+    a warning on ``stream``, when corrupt, tampered or of another assembly: the prior is used;
+    with the calibration off it is not used, and a warning says so); with ``state_out``,
+    write the final calibration state there (only over nothing or a calibration state).
 
     Everything is written into a temporary folder beside ``out_dir`` and swapped in when the
     replay has succeeded (:func:`bha_advisor.io.atomic.atomic_dir`), so a replay that fails
@@ -298,11 +305,14 @@ def replay(
         BagError: the bag cannot be opened or is not MCAP at all.
         ParameterError: a bad parameter set.
         OutputError: an output would be the bag, or cannot be written.
+        CalibrationStateError: ``state_out`` exists and is not a calibration state.
     """
     out = Path(out_dir)
     owned = [advisories_name, SUMMARY_NAME, SUMMARY_TEXT, METADATA_NAME]
     extra = [p for p in (rerun_path, state_out) if p is not None]
     refuse_same_file((bag,), *(out / n for n in owned), *extra)
+    if state_out is not None:
+        check_state_target(state_out)
     rerun_inside = rerun_path is not None and Path(rerun_path).resolve().parent == out.resolve()
     if rerun_inside:
         owned.append(Path(str(rerun_path)).name)
@@ -353,6 +363,10 @@ def _setup(bag: str | Path, out_dir: str | Path, params: dict[str, Any] | None,
             start = load_state(calibration_state, key)
         except CalibrationStateError as exc:
             stream.write(f"bha-advisor replay: warning: {exc}\n")
+        if settings.calibration_mode != "online":
+            stream.write(f"bha-advisor replay: warning: calibration state {calibration_state} is not used: "
+                         f"calibration.mode is {settings.calibration_mode} (the advisories are the physics "
+                         "only; set calibration.mode online to start from it)\n")
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     return _Setup(model, settings, key, start, out, t0)
@@ -487,8 +501,10 @@ def calibrate(bag: str | Path, out: str | Path, params: dict[str, Any] | None = 
         BagError: the bag cannot be opened or is not MCAP at all.
         ParameterError: a bad parameter set.
         OutputError: ``out`` is the bag, or cannot be written.
+        CalibrationStateError: ``out`` exists and is not a calibration state (it is left as it is).
     """
     refuse_same_file((bag,), out)
+    check_state_target(out)
     t0 = time.perf_counter()
     merged = {**(params or {}), "calibration.mode": "online"}
     values = {**defaults(), **merged}

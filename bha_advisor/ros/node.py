@@ -23,7 +23,6 @@ import threading
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any, Protocol
 
 import rclpy
@@ -46,7 +45,13 @@ from rclpy.utilities import ok, try_shutdown
 from std_srvs.srv import Trigger
 
 from bha_advisor.errors import BhaAdvisorError
-from bha_advisor.io.calibration_state import CalibrationStateError, assembly_hash, load_state, write_state
+from bha_advisor.io.calibration_state import (
+    CalibrationStateError,
+    assembly_hash,
+    check_state_target,
+    load_state,
+    write_state,
+)
 from bha_advisor.io.messages import calibration_fields
 from bha_advisor.io.params import (
     NODE_NAME,
@@ -73,7 +78,6 @@ from bha_advisor.ros.qos import DIAGNOSTICS_QOS, LATCHED_QOS, SURVEY_QOS, adviso
 from bha_advisor.twin.advisor import Advisor, Advisory
 from bha_advisor.twin.publish import ChangeGate
 
-REFUSED_SUFFIX = ".refused"  # a refused state file is moved aside under this suffix
 DIAGNOSTICS_PERIOD_S = 1.0  # s, the 1 Hz diagnostics heartbeat
 WARN_THROTTLE_S = 5.0  # s between repeated warnings of one kind
 EXECUTORS = ("events", "single")
@@ -276,16 +280,17 @@ class AdvisorCore:
         self._state_path = str(values["calibration.state_path"])
         self._load_error = ""
         start = None
-        if self._state_path and Path(self._state_path).exists():
+        if self._state_path and os.path.lexists(self._state_path):
+            # Read and written only if it is a state file of this assembly; anything else (a bag,
+            # a folder, a FIFO, a corrupt state, another assembly's) is an error at start-up,
+            # and nothing of the user's is moved or overwritten.
             try:
                 start = load_state(self._state_path, self._assembly)
-                self._log.info(f"calibration state loaded from {self._state_path}: "
-                               f"{start.updates} updates")
-            except CalibrationStateError as exc:  # refused, never used silently: start from the prior
-                refused = Path(self._state_path + REFUSED_SUFFIX)
-                Path(self._state_path).replace(refused)  # kept for a look, never overwritten by ours
-                self._load_error = f"{exc} (the file was moved to {refused})"
-                self._log.error(self._load_error)
+                check_state_target(self._state_path, self._assembly)  # and written: not through a link
+            except CalibrationStateError as exc:
+                raise ParameterError("calibration.state_path", self._state_path,
+                                     f"{exc.reason}: not read, not written, nothing moved") from None
+            self._log.info(f"calibration state loaded from {self._state_path}: {start.updates} updates")
         self.advisor = Advisor(model, settings, start)
         self.advisor.wall_clock_ns = time.time_ns  # live: stamps far ahead of the wall clock are refused
         self.advisor.reconfigure(model, settings)  # the first advisory, published by open()
@@ -402,9 +407,9 @@ class AdvisorCore:
     def _save_state(self) -> None:
         if not self._state_path:
             return
-        try:
-            write_state(self._state_path, self.advisor.twin.state, self._assembly)
-        except OSError as exc:
+        try:  # only over nothing or this assembly's state: never another assembly's, never the user's
+            write_state(self._state_path, self.advisor.twin.state, self._assembly, same_assembly=True)
+        except (OSError, CalibrationStateError) as exc:
             self._log.warn(f"calibration state not saved to {self._state_path}: {exc}",
                           throttle_duration_sec=WARN_THROTTLE_S)
 
