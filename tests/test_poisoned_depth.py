@@ -234,3 +234,30 @@ def test_generated_poisoned_streams(calibration: str, poisons: list[tuple[str, i
     assert any(TOO_DEEP in r for r in reasons)
     assert not any("does not increase" in r for r in reasons)
     assert out.counters["survey"][1] + out.counters["wob"][1] >= len(set(placed))
+
+
+@settings(deadline=None, max_examples=4, suppress_health_check=[HealthCheck.too_slow,
+                                                                 HealthCheck.function_scoped_fixture],
+          phases=NO_SHRINK)
+@given(calibration=st.sampled_from(["off", "online"]),
+       poisons=st.lists(st.tuples(st.sampled_from(["survey", "wob"]), st.integers(0, 10**6), POISON_MD),
+                        min_size=1, max_size=3))
+def test_generated_poisoned_bags_replay_alike_on_both_engines(
+        tmp_path_factory: pytest.TempPathFactory, calibration: str,
+        poisons: list[tuple[str, int, float]]) -> None:
+    """Poisoned bags (real MCAP files) replayed by both engines: the same files, every poison named."""
+    _, _, samples = _well(calibration)
+    for kind, where, md in poisons:
+        want = SurveySample if kind == "survey" else WobSample
+        idx = [i for i, s in enumerate(samples) if isinstance(s, want)]
+        i = idx[1:][where % (len(idx) - 1)]
+        s = samples[i]
+        samples[i] = (dataclasses.replace(s, md_m=md) if isinstance(s, SurveySample)
+                      else dataclasses.replace(s, bit_depth_m=md))
+    tmp = tmp_path_factory.mktemp("bag")
+    bag = tmp / "poisoned.mcap"
+    write_bag(bag, samples)
+    summary = replay_both(bag, tmp, {"calibration.mode": calibration})
+    reasons = [r for adv in _advisories(tmp / "batch" / "advisories.mcap") for r in adv.reasons]
+    assert any(TOO_DEEP in r and "sample rejected" in r for r in reasons)
+    assert summary["flags"].get("SURVEY_MD_BACKWARDS", 0) == 0
