@@ -278,7 +278,6 @@ class AdvisorCore:
         model, settings = build_from_params(values)
         self._assembly = assembly_hash(values)
         self._state_path = str(values["calibration.state_path"])
-        self._load_error = ""
         start = None
         if self._state_path and os.path.lexists(self._state_path):
             # Read and written only if it is a state file of this assembly; anything else (a bag,
@@ -396,7 +395,8 @@ class AdvisorCore:
             return
         self._cal_seen = seen
         mode = "online" if twin.config.online else "off"
-        fields = calibration_fields(st, mode, self._assembly, self._state_path, self._load_error,
+        # load_error stays "": a state path that cannot be used stops the start instead.
+        fields = calibration_fields(st, mode, self._assembly, self._state_path, "",
                                     rep.status if rep else "", rep.reason if rep else "",
                                     self.advisor.last.stamp_ns if self.advisor.last else 0)
         if save:  # first the file, then the message: a listener may read the file on it
