@@ -7,17 +7,21 @@ import subprocess
 import sys
 import threading
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import pytest
 
 from bha_advisor.cli import main
-from bha_advisor.io.wits import WitsFrame, WitsParser, parse_all
+from bha_advisor.io.wits import WitsFrame, WitsItem, WitsParser, parse_all, serialize
 from bha_advisor.io.wits_map import Sample, load_map
 from bha_advisor.io.wits_serve import (
+    REFUSAL,
     UNKNOWN_CODE,
     Faults,
     ServeError,
+    ServeReport,
+    Unit,
     WitsServer,
     build_units,
     decode_units,
@@ -163,3 +167,115 @@ def test_serve_prints_its_port_and_serves_a_client_end_to_end(tmp_path: Path) ->
     assert proc.returncode == 0, err
     assert "sent 7127 of 7127 frames" in out
     assert len(parse_all(data)) == 7127
+
+
+# -- several clients: own queues, slow ones cut off, a cap with a named refusal ---------------------
+
+def _units(n: int, spacing_s: float = 0.0) -> list[Unit]:
+    return [Unit(k * spacing_s, serialize([WitsItem("0108", 1000.0 + k), WitsItem("0116", float(k % 997))]),
+                 0) for k in range(n)]
+
+
+class _Running:
+    """A WitsServer serving in a thread, its log kept; stopped and joined (bounded) at the end."""
+
+    def __init__(self, server: WitsServer, lines: list[str]) -> None:
+        self.server = server
+        self.lines = lines
+        self.stop = threading.Event()
+        self.report: ServeReport | None = None
+        self.thread = threading.Thread(target=self._run, daemon=True)
+        self.thread.start()
+
+    def _run(self) -> None:
+        self.report = self.server.serve(self.stop.is_set)
+
+    def wait(self, cond: Callable[[], bool], timeout_s: float = 30.0) -> bool:
+        end = time.monotonic() + timeout_s
+        while time.monotonic() < end:
+            if cond():
+                return True
+            time.sleep(0.01)
+        return cond()
+
+    def close(self) -> None:
+        self.stop.set()
+        self.thread.join(30.0)
+        assert not self.thread.is_alive()
+
+
+def _read_all(sock: socket.socket, timeout_s: float = 60.0) -> bytes:
+    sock.settimeout(timeout_s)
+    data = b""
+    while chunk := sock.recv(65536):
+        data += chunk
+    return data
+
+
+def test_a_client_that_never_reads_does_not_starve_another() -> None:
+    units = _units(20_000)  # about 1 MB: more than a non-reader's buffers and queue hold
+    lines: list[str] = []
+    server = WitsServer(units, rate=1.0, queue_bytes=128 * 1024, log=lines.append)
+    run = _Running(server, lines)
+    port = server.address[1]
+    idle = socket.socket()
+    idle.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4096)
+    try:
+        idle.connect(("127.0.0.1", port))  # connects first and never reads
+        assert run.wait(lambda: server.clients == 1)
+        with socket.create_connection(("127.0.0.1", port), timeout=30.0) as reader:
+            data = _read_all(reader)
+        assert run.wait(lambda: run.report is not None, 60.0)
+    finally:
+        idle.close()
+        run.close()
+    frames = parse_all(data)
+    assert frames, "the second client received nothing"
+    expected = parse_all(b"".join(u.data for u in units))
+    assert frames == expected[len(expected) - len(frames):]  # from where it joined to the end, whole
+    assert run.report is not None and run.report.frames_sent == len(units)
+    assert run.report.slow_clients == 1
+    assert any("its 131072-byte queue is full" in line and "(not reading): disconnected" in line
+               for line in lines), lines
+
+
+def test_connections_beyond_the_cap_are_refused_by_name_and_idle_ones_cut_off() -> None:
+    units = _units(200_000, spacing_s=0.001)  # a long stream: the server is stopped by the test
+    lines: list[str] = []
+    server = WitsServer(units, rate=1.0, max_clients=3, stall_s=0.5, log=lines.append)
+    run = _Running(server, lines)
+    port = server.address[1]
+    idle: list[socket.socket] = []
+    try:
+        for _ in range(3):
+            s = socket.socket()
+            s.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4096)
+            s.connect(("127.0.0.1", port))
+            idle.append(s)
+        assert run.wait(lambda: server.clients == 3)
+        extra = [socket.create_connection(("127.0.0.1", port), timeout=30.0) for _ in range(20)]
+        for s in extra:  # each of the 20 is told why, then closed
+            with s:
+                assert _read_all(s).decode("ascii") == REFUSAL.format(n=3)
+        assert server.report.refused == 20
+        # the idle three take no byte while their queues fill: cut off, then a fresh client is served
+        assert run.wait(lambda: server.clients == 0 and server.report.slow_clients == 3, 60.0)
+        with socket.create_connection(("127.0.0.1", port), timeout=30.0) as fresh:
+            fresh.settimeout(30.0)
+            got = b""
+            while b"!!" not in got:
+                chunk = fresh.recv(65536)
+                assert chunk, "closed before a frame"
+                got += chunk
+        assert parse_all(got[:got.rindex(b"!!") + 2])
+    finally:
+        for s in idle:
+            s.close()
+        run.close()
+    assert sum("took no byte for 0.5 s" in line for line in lines) == 3, lines
+    assert sum("refused: 3 clients connected" in line for line in lines) == 20
+
+
+def test_bad_limits_are_refused() -> None:
+    with pytest.raises(ServeError, match="--max-clients 0"):
+        WitsServer([], max_clients=0)

@@ -1,4 +1,5 @@
-"""The ``bha-advisor wits-serve`` job: a bag served as WITS0 over TCP until every frame is sent."""
+"""The ``bha-advisor wits-serve`` job: a bag served as WITS0 over TCP until every frame is sent,
+to at most ``--max-clients`` clients at once (each with its own bounded queue)."""
 
 from __future__ import annotations
 
@@ -11,6 +12,7 @@ from typing import Any
 from bha_advisor.io.bags import BagReadReport
 from bha_advisor.io.wits_map import DEFAULT_MAP_FILE, load_map
 from bha_advisor.io.wits_serve import (
+    MAX_CLIENTS,
     Faults,
     ServeError,
     WitsServer,
@@ -23,7 +25,7 @@ from bha_advisor.io.wits_serve import (
 def run_wits_serve(bag: str | Path, *, host: str = "127.0.0.1", port: int = 5000, rate: float = 1.0,
                    map_file: str | Path | None = None, params: dict[str, Any] | None = None,
                    split: bool = False, garbage_every: int = 0, drop_every: int = 0, null_every: int = 0,
-                   seed: int = 1) -> int:
+                   seed: int = 1, max_clients: int = MAX_CLIENTS) -> int:
     """Serve ``bag``; prints ``listening on HOST:PORT`` first (flushed) and a summary at the end.
 
     Raises:
@@ -43,7 +45,7 @@ def run_wits_serve(bag: str | Path, *, host: str = "127.0.0.1", port: int = 5000
     if not is_loopback(host):
         print(f"bha-advisor wits-serve: warning: listening on {host}, not loopback: anyone who can reach "
               "this address can read the stream", file=sys.stderr)
-    server = WitsServer(units, host, port, rate, faults,
+    server = WitsServer(units, host, port, rate, faults, max_clients=max_clients,
                         log=lambda text: print(f"wits-serve: {text}", file=sys.stderr, flush=True))
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
@@ -52,5 +54,7 @@ def run_wits_serve(bag: str | Path, *, host: str = "127.0.0.1", port: int = 5000
     print(f"wits-serve: listening on {h}:{p}, {len(units)} frames at {rate:g}x", flush=True)
     rep = server.serve(stop.is_set)
     print(f"wits-serve: sent {rep.frames_sent} of {len(units)} frames over {rep.connections} connection(s), "
-          f"{rep.drops} dropped on purpose, {rep.bytes_received} bytes received", flush=True)
+          f"{rep.drops} dropped on purpose, {rep.slow_clients} cut off for not reading, "
+          f"{rep.refused} refused (over --max-clients {max_clients}), {rep.bytes_received} bytes received",
+          flush=True)
     return 0 if rep.frames_sent == len(units) else 1
