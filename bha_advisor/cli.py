@@ -21,6 +21,7 @@ from bha_advisor.io.atomic import refuse_same_file, write_text
 from bha_advisor.io.config import CASE_STUDY_CONFIG, load_config
 from bha_advisor.model.coefficients import FORMULATIONS, UPPER_CONDITIONS
 from bha_advisor.model.dimensional import Prediction, SteeringAdvice
+from bha_advisor.text import printable
 from bha_advisor.units import DEG_PER_RAD, N_PER_KN, N_PER_TONNE_FORCE, RAD_PER_DEG, UNIT_SYSTEMS, unit_system
 
 EXIT_USAGE = 2  # bad input or configuration
@@ -369,6 +370,8 @@ def _add_fleet(p: argparse.ArgumentParser) -> None:
                         "LocalCluster of --jobs workers with 'local' (needs the [fleet] extra)")
     p.add_argument("--connect-timeout", type=_finite_float, default=None, metavar="S",
                    help="seconds to try to reach the Dask scheduler (default 5)")
+    p.add_argument("--task-timeout", type=_finite_float, default=None, metavar="S",
+                   help="seconds to wait for each bag's result on a Dask cluster (default 3600)")
 
 
 def _add_engine(p: argparse.ArgumentParser) -> None:
@@ -381,23 +384,31 @@ def _add_engine(p: argparse.ArgumentParser) -> None:
 
 def _replay_fleet(args: argparse.Namespace) -> int:
     """Several bags (or --jobs/--dask): one folder per bag and a fleet summary; 1 if any failed."""
-    from bha_advisor.jobs.fleet import CONNECT_TIMEOUT_S, FleetError, params_for_bag, run_fleet
+    from bha_advisor.jobs.fleet import (
+        CONNECT_TIMEOUT_S,
+        TASK_TIMEOUT_S,
+        FleetError,
+        params_for_bag,
+        run_fleet,
+    )
 
     if args.rerun:
         raise FleetError("--rerun writes one recording: give it with a single bag")
-    if args.connect_timeout is not None and not args.connect_timeout > 0:
-        raise FleetError(f"--connect-timeout={args.connect_timeout:g}: must be > 0 s")
+    for option, value in (("--connect-timeout", args.connect_timeout), ("--task-timeout", args.task_timeout)):
+        if value is not None and not value > 0:
+            raise FleetError(f"{option}={value:g}: must be > 0 s")
     overrides = {} if args.calibration is None else {"calibration.mode": args.calibration}
     result = run_fleet(args.bags, args.out, params=lambda bag: params_for_bag(bag, args.params, PARAMS_FILE),
                        jobs=args.jobs, dask=args.dask,
                        connect_timeout_s=args.connect_timeout or CONNECT_TIMEOUT_S,
+                       task_timeout_s=args.task_timeout or TASK_TIMEOUT_S,
                        overrides=overrides, calibration_state=args.calibration_state,
                        replay_engine=args.engine)
     for o in result.outcomes:
-        if o.warnings:
-            sys.stderr.write(o.warnings)
+        for line in o.warnings.splitlines():
+            print(printable(line), file=sys.stderr)
         if not o.ok:
-            print(f"bha-advisor replay: {o.error}", file=sys.stderr)
+            print(f"bha-advisor replay: {printable(o.error or '')}", file=sys.stderr)
     print(finite_json(result.to_json()) if args.json else result.table())
     return 1 if result.failed else 0
 
@@ -484,6 +495,9 @@ def _add_wits_serve(sub: Any) -> None:
     ws.add_argument("--drop-every", type=int, default=0, help="fault: drop the connection every n frames")
     ws.add_argument("--null-every", type=int, default=0, help="fault: a -9999 value in every n-th frame")
     ws.add_argument("--seed", type=int, default=1, help="seed of the injected faults")
+    ws.add_argument("--max-clients", type=int, default=None,
+                    help="clients served at once (default: wits_serve.MAX_CLIENTS); one more is refused "
+                         "with a message")
 
 
 def _wits_serve(args: argparse.Namespace) -> int:
@@ -491,7 +505,8 @@ def _wits_serve(args: argparse.Namespace) -> int:
 
     return run_wits_serve(args.bag, host=args.host, port=args.port, rate=args.rate, map_file=args.map,
                           params=_params(args.params), split=args.split, garbage_every=args.garbage_every,
-                          drop_every=args.drop_every, null_every=args.null_every, seed=args.seed)
+                          drop_every=args.drop_every, null_every=args.null_every, seed=args.seed,
+                          **({} if args.max_clients is None else {"max_clients": args.max_clients}))
 
 
 def _predict(args: argparse.Namespace) -> int:
@@ -713,7 +728,7 @@ ERROR_MAX_CHARS = 300  # an error line is cut here: a crafted input cannot flood
 
 
 def _one_line(text: str) -> str:
-    line = " ".join(text.split())
+    line = printable(" ".join(text.split()))  # one line, no terminal escapes from a crafted name
     return line if len(line) <= ERROR_MAX_CHARS else line[:ERROR_MAX_CHARS] + "..."
 
 

@@ -9,6 +9,7 @@ import os
 import socket
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 from typing import Any
@@ -277,3 +278,90 @@ def test_cli_fleet_with_online_calibration_equals_single_replays(tmp_path: Path)
             json.dumps(want["calibration"]).replace("NaN", "null"))
     text = (tmp_path / "fleet" / FLEET_TEXT).read_text()
     assert text.count("calibration: mode=online") == 2 and text.count("hindcast: intervals=") == 2
+
+
+class _SilentServer:
+    """A real listening socket on loopback that accepts every connection and never answers."""
+
+    def __init__(self) -> None:
+        self.sock = socket.socket()
+        self.sock.bind(("127.0.0.1", 0))
+        self.sock.listen(16)
+        self.sock.settimeout(0.1)
+        self.port = self.sock.getsockname()[1]
+        self.held: list[socket.socket] = []
+        self.stop = threading.Event()
+        self.thread = threading.Thread(target=self._run, daemon=True)
+        self.thread.start()
+
+    def _run(self) -> None:
+        while not self.stop.is_set():
+            try:
+                conn, _ = self.sock.accept()
+            except TimeoutError:
+                continue
+            self.held.append(conn)
+
+    def close(self) -> None:
+        self.stop.set()
+        self.thread.join(5)
+        for c in self.held:
+            c.close()
+        self.sock.close()
+
+
+def test_a_scheduler_that_accepts_and_never_answers_is_a_named_error(tmp_path: Path) -> None:
+    srv = _SilentServer()
+    try:
+        t0 = time.monotonic()
+        with pytest.raises(FleetError, match=r"accepted the connection but: no answer within 2 s"):
+            run_fleet([BAGS / "synthetic.mcap"], tmp_path / "o", dask=f"tcp://127.0.0.1:{srv.port}",
+                      connect_timeout_s=1.0)
+        assert time.monotonic() - t0 < 60  # bounded by the deadline (a hang would be killed at 60 s)
+        assert srv.held  # the connection was made: the wait was on the answer
+        res = subprocess.run(
+            [str(CLI), "replay", str(BAGS / "synthetic.mcap"), "--out", str(tmp_path / "c"),
+             "--dask", f"tcp://127.0.0.1:{srv.port}", "--connect-timeout", "1"],
+            capture_output=True, text=True, timeout=60, check=False)
+    finally:
+        srv.close()
+    assert res.returncode == 2 and "Traceback" not in res.stderr, res.stderr
+    assert len(res.stderr.strip().splitlines()) == 1 and "no answer within 2 s" in res.stderr
+    assert not (tmp_path / "c").exists()
+
+
+def test_tls_without_certificates_is_refused_by_name(tmp_path: Path) -> None:
+    srv = _SilentServer()
+    try:
+        res = subprocess.run(
+            [str(CLI), "replay", str(BAGS / "synthetic.mcap"), "--out", str(tmp_path / "t"),
+             "--dask", f"tls://127.0.0.1:{srv.port}", "--connect-timeout", "1"],
+            capture_output=True, text=True, timeout=60, check=False)
+    finally:
+        srv.close()
+    assert res.returncode == 2 and "Traceback" not in res.stderr and "unexpected" not in res.stderr
+    assert "a tls:// scheduler needs the client's certificates" in res.stderr, res.stderr
+    assert "distributed.comm.tls.ca-file" in res.stderr and not srv.held
+
+
+def test_a_task_without_result_in_time_fails_its_bag_and_cancels_the_rest(tmp_path: Path) -> None:
+    from dask.distributed import Client, Event, LocalCluster
+
+    with LocalCluster(n_workers=1, processes=False, protocol="tcp", threads_per_worker=1, host="127.0.0.1",
+                      dashboard_address=None) as cluster, Client(cluster) as client:
+        gate = Event("never-set", client=client)
+        client.submit(gate.wait, pure=False)  # the only worker thread is held: the bags queue behind
+        t0 = time.monotonic()
+        res = run_fleet([BAGS / "synthetic.mcap", BAGS / "volve_f9a_12in.mcap"], tmp_path, client=client,
+                        task_timeout_s=1.0)
+        assert time.monotonic() - t0 < 60
+        gate.set()
+    first, second = res.outcomes
+    assert not first.ok and "dask task gave no result within 1 s" in (first.error or "")
+    assert not second.ok and "not run: the Dask cluster gave no result for" in (second.error or "")
+
+
+@pytest.mark.parametrize("name", ["connect_timeout_s", "task_timeout_s"])
+def test_timeouts_must_be_positive(tmp_path: Path, name: str) -> None:
+    with pytest.raises(FleetError, match=name):
+        run_fleet([BAGS / "synthetic.mcap"], tmp_path, **{name: 0.0})

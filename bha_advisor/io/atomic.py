@@ -16,14 +16,24 @@ leaves a half-written file where a good one was, and never overwrites its own in
 - :func:`refuse_same_file` raises when an output would be one of the inputs, or two outputs
   one file (also through a symlink or a hard link).
 
+A writer killed outright (SIGKILL, power loss) cannot remove its temporary folder. Each one
+holds a lock file (``flock``, released by the kernel when its process dies), and the next
+:func:`atomic_dir` of the same target (the next ``replay`` into that folder) removes the
+temporaries beside it that are ours and unlocked (:func:`sweep_stale`): nothing else is
+touched, not a folder of another name, not one without our lock file, not one whose writer
+still runs.
+
 Pure standard library; no ROS, no file formats.
 """
 
 from __future__ import annotations
 
 import contextlib
+import fcntl
 import os
+import re
 import shutil
+import stat
 import tempfile
 from collections.abc import Iterable, Iterator
 from pathlib import Path
@@ -185,6 +195,84 @@ def write_text(target: str | Path, text: str) -> None:
         fh.write(text)
 
 
+LOCK_NAME = ".bha_advisor.lock"  # inside each temporary folder: held (flock) while its writer runs
+LOCK_MARK = b"bha_advisor atomic_dir temporary\n"  # the lock file's first line: the folder is ours
+_RANDOM = "[a-z0-9_]{8}"  # what tempfile.mkdtemp puts between prefix and suffix
+
+
+def _locked_dir(prefix: str, suffix: str, parent: Path) -> tuple[Path, int]:
+    """A new temporary folder with our lock file in it, held (``flock``) by the returned descriptor."""
+    d = Path(tempfile.mkdtemp(prefix=prefix, suffix=suffix, dir=parent))
+    try:
+        fd = os.open(d / LOCK_NAME, os.O_RDWR | os.O_CREAT | os.O_EXCL | getattr(os, "O_CLOEXEC", 0), 0o600)
+    except OSError:
+        shutil.rmtree(d, ignore_errors=True)
+        raise
+    fcntl.flock(fd, fcntl.LOCK_EX)
+    os.write(fd, LOCK_MARK)
+    return d, fd
+
+
+def _release(fd: int) -> None:
+    with contextlib.suppress(OSError):
+        os.close(fd)  # the lock goes with the descriptor
+
+
+def _stale(folder: Path) -> bool:
+    """Whether ``folder`` is a temporary of ours whose writer is gone: our lock file in it, with
+    our mark, and no process holding its lock (a killed writer's lock is released by the kernel)."""
+    try:
+        fd = os.open(folder / LOCK_NAME,
+                     os.O_RDONLY | os.O_NOFOLLOW | os.O_NONBLOCK | getattr(os, "O_CLOEXEC", 0))
+    except OSError:  # no lock file (not ours, or its writer is committing it): leave it
+        return False
+    try:
+        if not stat.S_ISREG(os.fstat(fd).st_mode) or os.read(fd, len(LOCK_MARK)) != LOCK_MARK:
+            return False
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:  # held: a writer is at work in it now
+            return False
+        return True
+    finally:
+        os.close(fd)
+
+
+def sweep_stale(target: str | Path) -> list[Path]:
+    """Remove the temporaries an interrupted writer (SIGKILL, power loss) left beside ``target``.
+
+    Only folders named as :func:`atomic_dir` names them (``.<name>.<8 random>.tmp`` and
+    ``.<name>.old.<8 random>``) that hold our lock file, unlocked, are touched: a folder of
+    someone else, or of a writer still running, is left alone. An ``.old`` folder still holding
+    the earlier output while ``target`` is missing (killed mid-swap) is put back, not removed.
+    Returns the folders removed (or put back).
+    """
+    t = Path(target)
+    name = re.escape(t.name)
+    pattern = re.compile(rf"\.{name}\.(?:{_RANDOM}{re.escape(TMP_SUFFIX)}|old\.{_RANDOM})")
+    done: list[Path] = []
+    try:
+        entries = os.listdir(t.parent)
+    except OSError:
+        return done
+    for entry in entries:
+        folder = t.parent / entry
+        if pattern.fullmatch(entry) is None:
+            continue
+        try:
+            if not stat.S_ISDIR(os.lstat(folder).st_mode) or not _stale(folder):
+                continue
+        except OSError:  # gone meanwhile
+            continue
+        earlier = folder / t.name
+        with contextlib.suppress(OSError):
+            if ".old." in entry and not os.path.lexists(t) and earlier.is_dir():
+                os.rename(earlier, t)  # the earlier output, back where it was
+            shutil.rmtree(folder)
+            done.append(folder)
+    return done
+
+
 def _swap_dir(tmp: Path, target: Path, owned: frozenset[str], commit_last: str | None) -> None:
     if not target.exists():
         os.rename(tmp, target)
@@ -193,14 +281,17 @@ def _swap_dir(tmp: Path, target: Path, owned: frozenset[str], commit_last: str |
         raise OutputError(f"{target}: cannot write the output folder: it is a file")
     present = set(os.listdir(target))
     if present <= owned:  # only our own earlier outputs: swap the whole folder
-        old = Path(tempfile.mkdtemp(prefix=f".{target.name}.old.", dir=target.parent))
-        os.rename(target, old / target.name)
+        old, lock = _locked_dir(f".{target.name}.old.", "", target.parent)
         try:
-            os.rename(tmp, target)
-        except OSError:
-            os.rename(old / target.name, target)
-            raise
-        shutil.rmtree(old, ignore_errors=True)
+            os.rename(target, old / target.name)
+            try:
+                os.rename(tmp, target)
+            except OSError:
+                os.rename(old / target.name, target)
+                raise
+            shutil.rmtree(old, ignore_errors=True)
+        finally:
+            _release(lock)
         return
     # Foreign files in the folder: never delete them. Summary out first, in last.
     names = sorted(os.listdir(tmp), key=lambda n: (n == commit_last, n))
@@ -231,21 +322,26 @@ def atomic_dir(target: str | Path, owned: Iterable[str], commit_last: str | None
     owned_set = frozenset(owned)
     try:
         t.parent.mkdir(parents=True, exist_ok=True)
+        sweep_stale(t)  # what a killed earlier run left beside it
         if t.exists() and not t.is_dir():
             raise OutputError(f"{t}: cannot write the output folder: it is a file")
-        tmp = Path(tempfile.mkdtemp(prefix=f".{t.name}.", suffix=TMP_SUFFIX, dir=t.parent))
+        tmp, lock = _locked_dir(f".{t.name}.", TMP_SUFFIX, t.parent)
     except OSError as exc:
         raise OutputError(f"{t}: cannot create the output folder: {_describe(exc)}") from None
     try:
-        yield tmp
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
-    try:
-        _swap_dir(tmp, t, owned_set, commit_last)
-    except OSError as exc:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise OutputError(f"{t}: cannot write the output folder: {_describe(exc)}") from None
+        try:
+            yield tmp
+        except BaseException:
+            shutil.rmtree(tmp, ignore_errors=True)
+            raise
+        try:
+            (tmp / LOCK_NAME).unlink()  # not part of the output; the lock stays held until the swap is done
+            _swap_dir(tmp, t, owned_set, commit_last)
+        except OSError as exc:
+            shutil.rmtree(tmp, ignore_errors=True)
+            raise OutputError(f"{t}: cannot write the output folder: {_describe(exc)}") from None
+    finally:
+        _release(lock)
 
 
 @contextlib.contextmanager

@@ -13,29 +13,41 @@ output folder) lists every bag in the order given: its scores, and the ``calibra
 ``hindcast`` blocks of its summary when the replay wrote them.
 
 On a cluster, the workers must see the bags and the output folder at the same paths (a
-shared file system) and have bha_advisor installed.
+shared file system) and have bha_advisor installed. Every call to the cluster has a deadline
+and a named error: the connection and its handshake, the first worker and the scheduler's
+information ``connect_timeout_s`` (plus a second), each bag's result ``task_timeout_s``, the
+close :data:`CLOSE_TIMEOUT_S`; a server that accepts and never answers is a
+:class:`FleetError` naming it, not a wait for ever. A ``tls://`` address without the
+client's certificates in the Dask configuration is refused by name before connecting.
 """
 
 from __future__ import annotations
 
+import contextlib
 import io
 import json
 import math
 import os
-import tempfile
+import threading
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 from bha_advisor.errors import BhaAdvisorError, ConfigError
+from bha_advisor.io.atomic import OutputError, write_text
 from bha_advisor.io.files import InputFileError, open_regular
+from bha_advisor.text import printable
 
 FLEET_JSON = "fleet_summary.json"
 FLEET_TEXT = "fleet_summary.txt"
 LOCAL = "local"  # --dask local: a LocalCluster on this machine
 CONNECT_TIMEOUT_S = 5.0  # s: how long to try to reach a Dask scheduler before giving up
+DEADLINE_GRACE_S = 1.0  # s beyond Dask's own timeout before a call that never returns is abandoned
+TASK_TIMEOUT_S = 3600.0  # s: the longest wait for one bag's result on a cluster (a bag takes seconds)
+CLOSE_TIMEOUT_S = 5.0  # s: closing the client
+TLS_KEYS = ("distributed.comm.tls.ca-file", "distributed.comm.tls.client.cert")  # a tls:// client's files
 MCAP_MAGIC = b"\x89MCAP0\r\n"
 PARAMS_SUFFIX = "_params.yaml"  # a bag's own parameter file beside it: <stem>_params.yaml
 BLOCKS = ("calibration", "hindcast")  # optional summary blocks copied into the fleet summary
@@ -119,7 +131,8 @@ class FleetResult:
         }
 
     def table(self) -> str:
-        """The fleet summary as text: one line per bag, then its blocks and errors."""
+        """The fleet summary as text: one line per bag, then its blocks and errors (names and
+        messages through :func:`bha_advisor.text.printable`: one line each, no escapes)."""
         lines = [f"fleet replay: {len(self.outcomes)} bags, {len(self.failed)} failed, "
                  f"{self.inputs} input messages, engine {self.engine} ({self.workers} workers), "
                  f"{self.elapsed_s:.2f} s"]
@@ -127,9 +140,9 @@ class FleetResult:
                 f"{'predicted':>10}{'MAE':>8}{'RMS':>8}{'bias':>8}   (all intervals, deg/30 m)")
         lines.append(head)
         for o in self.outcomes:
-            name = Path(o.bag).name
+            name = printable(Path(o.bag).name)
             if not o.ok:
-                lines.append(f"{name:<28}{'FAILED':<8}  {o.error}")
+                lines.append(f"{name:<28}{'FAILED':<8}  {printable(o.error or '')}")
                 continue
             s = o.summary or {}
             result = "damaged" if s.get("damage") else "ok"
@@ -150,7 +163,7 @@ class FleetResult:
                 if block in s:
                     lines.append(f"{'':<28}{block}: {_flat(s[block])}")
             if s.get("damage"):
-                lines.append(f"{'':<28}damage: {s['damage']}")
+                lines.append(f"{'':<28}damage: {printable(str(s['damage']))}")
         return "\n".join(lines)
 
 
@@ -173,6 +186,7 @@ def _flat(value: Any, prefix: str = "") -> str:
             parts.append(f"{key}={v}")
 
     walk(value, prefix)
+    parts = [printable(p) for p in parts]
     return ", ".join(parts)
 
 
@@ -300,6 +314,50 @@ def _run_pool(jobs: list[BagJob], workers: int) -> list[BagOutcome]:
     return out
 
 
+T = TypeVar("T")
+
+
+def _within(deadline_s: float, what: str, call: Callable[[], T]) -> T:
+    """``call()`` with a deadline: its result, its exception, or a :class:`FleetError` naming
+    ``what`` when it has not returned after ``deadline_s``.
+
+    A Dask call that waits on a peer that accepted the connection but never answers has no
+    timeout of its own (the handshake read waits for ever). The call runs in a daemon thread,
+    left behind on a timeout: it holds a socket, never the process (the command exits).
+    """
+    box: list[Any] = []
+
+    def run() -> None:
+        try:
+            box.append((True, call()))
+        except BaseException as exc:  # handed to the caller's thread
+            box.append((False, exc))
+
+    th = threading.Thread(target=run, name=f"fleet: {what}", daemon=True)
+    th.start()
+    th.join(deadline_s)
+    if not box:
+        raise FleetError(f"{what}: no answer within {deadline_s:g} s")
+    ok, value = box[0]
+    if not ok:
+        raise value
+    result: T = value
+    return result
+
+
+def _check_tls(address: str) -> None:
+    """A ``tls://`` address needs the client's certificates in the Dask configuration."""
+    if not address.startswith("tls://"):
+        return
+    import dask.config
+
+    missing = [key for key in TLS_KEYS if not dask.config.get(key, None)]
+    if missing:
+        names = ", ".join(missing)
+        raise FleetError(f"--dask {address}: a tls:// scheduler needs the client's certificates; not set in "
+                         f"the Dask configuration: {names} (e.g. DASK_DISTRIBUTED__COMM__TLS__CA_FILE)")
+
+
 def _dask_client(address: str, workers: int, connect_timeout_s: float) -> tuple[Any, Any]:
     try:
         import dask.distributed
@@ -312,26 +370,61 @@ def _dask_client(address: str, workers: int, connect_timeout_s: float) -> tuple[
         cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
                                host="127.0.0.1", dashboard_address=None)
         return Client(cluster), cluster
+    _check_tls(address)
+    deadline_s = connect_timeout_s + DEADLINE_GRACE_S
+    where = f"the Dask scheduler at {address!r}"
     try:
-        client = Client(address, timeout=connect_timeout_s)
+        client = _within(deadline_s, f"{where} accepted the connection but", lambda: Client(
+            address, timeout=connect_timeout_s))
     except (OSError, TimeoutError, ValueError) as exc:
-        raise FleetError(f"cannot reach the Dask scheduler at {address!r} within "
-                         f"{connect_timeout_s:g} s: {type(exc).__name__}: {exc}") from None
+        raise FleetError(f"cannot reach {where} within {connect_timeout_s:g} s: {type(exc).__name__}: "
+                         f"{exc}") from None
+    except FleetError:
+        raise
+    except Exception as exc:  # a TLS or protocol error of the library: named, never "unexpected"
+        raise FleetError(f"cannot connect to {where}: {type(exc).__name__}: {exc}") from None
     try:  # a scheduler without workers would queue the bags for ever
-        client.wait_for_workers(1, timeout=connect_timeout_s)
-    except (OSError, TimeoutError) as exc:
-        client.close()
-        raise FleetError(f"the Dask scheduler at {address!r} has no workers after "
-                         f"{connect_timeout_s:g} s ({type(exc).__name__})") from None
+        _within(deadline_s, f"{where} (waiting for a worker)",
+                lambda: client.wait_for_workers(1, timeout=connect_timeout_s))
+    except (OSError, TimeoutError, FleetError) as exc:
+        _close_client(client)
+        if isinstance(exc, FleetError):
+            raise
+        raise FleetError(f"{where} has no workers after {connect_timeout_s:g} s "
+                         f"({type(exc).__name__})") from None
     return client, None
 
 
-def _run_dask(jobs: list[BagJob], client: Any) -> list[BagOutcome]:
+def _close_client(client: Any) -> None:
+    """Close a client, bounded: a scheduler that stopped answering does not hold the command."""
+    with contextlib.suppress(Exception):
+        _within(CLOSE_TIMEOUT_S, "closing the Dask client", lambda: client.close(timeout=CLOSE_TIMEOUT_S))
+
+
+def _run_dask(jobs: list[BagJob], client: Any, task_timeout_s: float = TASK_TIMEOUT_S) -> list[BagOutcome]:
+    """Every bag as a task; each result awaited at most ``task_timeout_s`` after the one before.
+
+    A task that gives no result in time fails its bag by name; the bags after it are cancelled
+    and fail alike (a cluster that stopped answering would make each wait in turn).
+    """
     futures = client.map(replay_one, jobs, pure=False)
     out: list[BagOutcome] = []
+    stalled: str | None = None
     for j, f in zip(jobs, futures, strict=True):
+        if stalled is not None:
+            with contextlib.suppress(Exception):
+                f.cancel()
+            out.append(BagOutcome(j.bag, j.out_dir, j.params_path, False, f"{j.bag}: not run: {stalled}"))
+            continue
         try:
-            out.append(f.result())
+            out.append(f.result(timeout=task_timeout_s))
+        except TimeoutError:
+            stalled = f"the Dask cluster gave no result for {j.bag} within {task_timeout_s:g} s"
+            with contextlib.suppress(Exception):
+                f.cancel()
+            out.append(BagOutcome(j.bag, j.out_dir, j.params_path, False,
+                                  f"{j.bag}: dask task gave no result within {task_timeout_s:g} s "
+                                  "(--task-timeout)"))
         except Exception as exc:  # the worker died or the task was lost: that bag fails
             out.append(BagOutcome(j.bag, j.out_dir, j.params_path, False,
                                   f"{j.bag}: dask task failed: {type(exc).__name__}: {exc}"))
@@ -347,6 +440,7 @@ def run_fleet(
     dask: str | None = None,
     client: Any = None,
     connect_timeout_s: float = CONNECT_TIMEOUT_S,
+    task_timeout_s: float = TASK_TIMEOUT_S,
     overrides: Mapping[str, Any] | None = None,
     calibration_state: str | None = None,
     replay_engine: str | None = None,
@@ -360,7 +454,9 @@ def run_fleet(
         jobs: Worker processes (local pool when > 1; Dask workers of ``dask="local"``).
         dask: A scheduler address (``tcp://host:port``) or ``"local"``.
         client: An existing ``dask.distributed.Client`` to use (overrides ``dask``).
-        connect_timeout_s: How long to try to reach the scheduler.
+        connect_timeout_s: How long to try to reach the scheduler (and to wait for its answer,
+            its first worker and its scheduler information).
+        task_timeout_s: How long to wait for each bag's result on a cluster.
         overrides: Parameters set over every bag's file (e.g. ``calibration.mode``).
         calibration_state: Start every bag's calibration from this state file.
         replay_engine: "batch" or "message" for every bag (None: the replay's default).
@@ -370,6 +466,9 @@ def run_fleet(
     """
     if jobs < 1:
         raise FleetError(f"jobs={jobs}: need at least 1 worker")
+    for name, value in (("connect_timeout_s", connect_timeout_s), ("task_timeout_s", task_timeout_s)):
+        if not (math.isfinite(value) and value > 0.0):
+            raise FleetError(f"{name}={value}: must be a finite number of seconds > 0")
     if not bags:
         raise FleetError("no bags given")
     t0 = time.perf_counter()
@@ -378,16 +477,16 @@ def run_fleet(
     if client is None and dask is not None:
         client, cluster = _dask_client(dask, jobs, connect_timeout_s)
         try:
-            workers = len(client.scheduler_info().get("workers", {}))
-            outcomes = _run_dask(plan_, client)
+            workers = _workers(client, connect_timeout_s + DEADLINE_GRACE_S)
+            outcomes = _run_dask(plan_, client, task_timeout_s)
         finally:
-            client.close()
+            _close_client(client)
             if cluster is not None:
                 cluster.close()
         engine = f"dask {dask}"
     elif client is not None:
-        workers = len(client.scheduler_info().get("workers", {}))
-        outcomes = _run_dask(plan_, client)
+        workers = _workers(client, connect_timeout_s + DEADLINE_GRACE_S)
+        outcomes = _run_dask(plan_, client, task_timeout_s)
         engine = "dask client"
     elif jobs > 1:
         workers = jobs
@@ -402,22 +501,18 @@ def run_fleet(
     return result
 
 
-def _write_atomic(path: Path, text: str) -> None:
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+def _workers(client: Any, deadline_s: float) -> int:
+    info = _within(deadline_s, "the Dask scheduler's information", client.scheduler_info)
+    return len(info.get("workers", {}))
 
 
 def write_summary(result: FleetResult, out_dir: Path) -> None:
     """Write ``fleet_summary.json`` and ``fleet_summary.txt`` (each atomically)."""
     try:
         out_dir.mkdir(parents=True, exist_ok=True)
-        _write_atomic(out_dir / FLEET_JSON, json.dumps(result.to_json(), indent=2, allow_nan=True))
-        _write_atomic(out_dir / FLEET_TEXT, result.table() + "\n")
+        write_text(out_dir / FLEET_JSON, json.dumps(result.to_json(), indent=2, allow_nan=True))
+        write_text(out_dir / FLEET_TEXT, result.table() + "\n")
     except OSError as exc:
         raise FleetError(f"{out_dir}: cannot write the fleet summary: {exc.strerror}") from None
+    except OutputError as exc:
+        raise FleetError(f"cannot write the fleet summary: {exc}") from None

@@ -47,6 +47,7 @@ from bha_advisor.io.messages import (
 from bha_advisor.io.params import build_from_params, defaults
 from bha_advisor.io.rosbag2 import METADATA_NAME, write_metadata
 from bha_advisor.model.dimensional import StationaryModel
+from bha_advisor.text import printable
 from bha_advisor.twin import hindcast
 from bha_advisor.twin.advisor import Advisor, Advisory, AdvisoryFlag, SteeringSample, SurveySample, WobSample
 from bha_advisor.twin.assimilation import SurveyAssimilator
@@ -152,14 +153,14 @@ class ReplayResult:
         }
 
     def table(self) -> str:
-        lines = [f"bag: {self.bag}"]
+        lines = [f"bag: {printable(self.bag)}"]
         lines.append(
             "messages: "
             + ", ".join(f"{t} {n}" for t, n in sorted(self.messages.items()))
             + f"; advisories written: {self.advisories}"
         )
         if self.damage:
-            lines.append(f"WARNING: {self.damage}; replay continued from the readable part")
+            lines.append(f"WARNING: {printable(self.damage)}; replay continued from the readable part")
         if self.skipped:
             lines.append(f"WARNING: {self.skipped} messages skipped (unusable records; see summary.json)")
         if self.flags:
@@ -362,9 +363,10 @@ def _setup(bag: str | Path, out_dir: str | Path, params: dict[str, Any] | None,
         try:
             start = load_state(calibration_state, key)
         except CalibrationStateError as exc:
-            stream.write(f"bha-advisor replay: warning: {exc}\n")
+            stream.write(f"bha-advisor replay: warning: {printable(str(exc))}\n")
         if settings.calibration_mode != "online":
-            stream.write(f"bha-advisor replay: warning: calibration state {calibration_state} is not used: "
+            state = printable(str(calibration_state))
+            stream.write(f"bha-advisor replay: warning: calibration state {state} is not used: "
                          f"calibration.mode is {settings.calibration_mode} (the advisories are the physics "
                          "only; set calibration.mode online to start from it)\n")
     out = Path(out_dir)
@@ -380,11 +382,11 @@ def _read_report(bag: str | Path, report: BagReadReport, counts: Counter[str], i
     result.warnings = report.warnings()
     for w in result.warnings:
         if report.damage is None or w != str(report.damage):
-            stream.write(f"bha-advisor replay: warning: {w}\n")
+            stream.write(f"bha-advisor replay: warning: {printable(w)}\n")
     if report.damage is not None:
         result.damage = str(report.damage)
         stream.write(
-            f"bha-advisor replay: warning: {report.damage}; "
+            f"bha-advisor replay: warning: {printable(str(report.damage))}; "
             f"continuing with the {report.messages} messages read\n"
         )
     return result

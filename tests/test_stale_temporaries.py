@@ -1,0 +1,107 @@
+"""Temporaries a killed writer leaves (io/atomic.sweep_stale): the next replay into the folder
+removes its own, unlocked ones, and nothing else; real processes killed with SIGKILL."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+from bha_advisor.io.atomic import LOCK_MARK, LOCK_NAME, _locked_dir, sweep_stale
+
+REPO = Path(__file__).resolve().parents[1]
+CLI = Path(sys.executable).with_name("bha-advisor")
+BAG = REPO / "bags" / "volve_f9a_12in.mcap"
+HOLDER = """
+import sys
+from pathlib import Path
+from bha_advisor.io.atomic import _locked_dir
+d, fd = _locked_dir(".out.", ".tmp", Path(sys.argv[1]))
+print(d, flush=True)
+sys.stdin.read()  # holds the lock until its stdin closes or it is killed
+"""
+
+
+def _hidden(folder: Path) -> list[str]:
+    return sorted(n for n in os.listdir(folder) if n.startswith("."))
+
+
+def _wait(cond: object, timeout_s: float = 60.0) -> bool:
+    end = time.monotonic() + timeout_s
+    while time.monotonic() < end:
+        if cond():  # type: ignore[operator]
+            return True
+        time.sleep(0.01)
+    return False
+
+
+def test_a_replay_killed_with_sigkill_is_cleaned_up_by_the_next(tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    proc = subprocess.Popen([str(CLI), "replay", str(BAG), "--out", str(out), "--engine", "message"],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        assert _wait(lambda: any(n.startswith(".out.") for n in os.listdir(tmp_path))
+                     or proc.poll() is not None)
+        proc.send_signal(signal.SIGKILL)
+        proc.wait(30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    left = _hidden(tmp_path)
+    assert left and all(n.startswith(".out.") and n.endswith(".tmp") for n in left), left  # killed inside
+    foreign = tmp_path / ".out.someone.tmp"  # the right shape, but not one of ours: no lock file
+    foreign.mkdir()
+    res = subprocess.run([str(CLI), "replay", str(BAG), "--out", str(out)], capture_output=True, text=True,
+                         timeout=300, check=False)
+    assert res.returncode == 0, res.stderr
+    assert _hidden(tmp_path) == [foreign.name]  # the killed run's temporary gone, the foreign one kept
+    assert (out / "summary.json").is_file() and LOCK_NAME not in os.listdir(out)
+
+
+def test_a_temporary_whose_writer_runs_is_kept_then_removed_once_it_is_killed(tmp_path: Path) -> None:
+    holder = subprocess.Popen([sys.executable, "-c", HOLDER, str(tmp_path)], stdin=subprocess.PIPE,
+                              stdout=subprocess.PIPE, text=True)
+    try:
+        assert holder.stdout is not None
+        held = Path(holder.stdout.readline().strip())
+        assert held.is_dir()
+        assert sweep_stale(tmp_path / "out") == [] and held.is_dir()  # locked: a writer is at work
+        holder.send_signal(signal.SIGKILL)
+        holder.wait(30)
+    finally:
+        if holder.poll() is None:
+            holder.kill()
+    assert sweep_stale(tmp_path / "out") == [held] and not held.exists()
+
+
+def test_only_our_names_and_our_mark_are_touched(tmp_path: Path) -> None:
+    target = tmp_path / "out"
+    kept = []
+    for name in (".out.abc.tmp", ".out.abcdefgh.tmp.bak", ".other.abcdefgh.tmp", "out.abcdefgh.tmp"):
+        d = tmp_path / name  # names that are not atomic_dir's for "out"
+        d.mkdir()
+        (d / LOCK_NAME).write_bytes(LOCK_MARK)
+        kept.append(d)
+    marked_wrongly = tmp_path / ".out.abcdefgh.tmp"  # our name, a lock file that is not ours
+    marked_wrongly.mkdir()
+    (marked_wrongly / LOCK_NAME).write_bytes(b"something else\n")
+    kept.append(marked_wrongly)
+    link = tmp_path / ".out.zzzzzzzz.tmp"  # a symlink of our name to a folder of ours: not followed
+    real, fd = _locked_dir(".elsewhere.", ".tmp", tmp_path)
+    os.close(fd)
+    link.symlink_to(real)
+    assert sweep_stale(target) == []
+    assert all(d.is_dir() for d in kept) and real.is_dir() and link.is_symlink()
+
+
+def test_an_interrupted_swap_puts_the_earlier_output_back(tmp_path: Path) -> None:
+    target = tmp_path / "out"
+    old, fd = _locked_dir(".out.old.", "", tmp_path)
+    (old / "out").mkdir()
+    (old / "out" / "summary.json").write_text("{}", encoding="utf-8")
+    os.close(fd)  # the writer died between its two renames: target missing, the earlier output aside
+    assert sweep_stale(target) == [old]
+    assert (target / "summary.json").read_text(encoding="utf-8") == "{}" and not old.exists()
