@@ -14,7 +14,7 @@ import sys
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import asdict
 from pathlib import Path
-from typing import Any
+from typing import Any, TextIO
 
 from bha_advisor.errors import BhaAdvisorError, InvalidInputError
 from bha_advisor.io.atomic import refuse_same_file, write_text
@@ -132,7 +132,7 @@ def _report(args: argparse.Namespace) -> int:
     res = build_report(args.replay_dir, args.out, args.units)
     for m in res.missing:
         print(f"bha-advisor report: not in the report: {m}", file=sys.stderr)
-    print(f"wrote {res.html_path} ({len(res.images)} images beside it, units {args.units})")
+    _say(f"wrote {res.html_path} ({len(res.images)} images beside it, units {args.units})")
     return 0
 
 
@@ -145,7 +145,7 @@ def _figures(args: argparse.Namespace) -> int:
         print(f"bha-advisor: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
     for f in written:
-        print(f"wrote {f.png} and {f.data.name}")
+        _say(f"wrote {f.png} and {f.data.name}")
     if not args.only and NOT_DONE:
         print(f"not reproduced: Fig. {', '.join(NOT_DONE)} (see bha_advisor/view/figures.py)")
     return 0
@@ -297,7 +297,7 @@ def _case_study(args: argparse.Namespace) -> int:
           " calibration against surveys closes the model-field gap.")
     if args.out:
         write_text(args.out, json.dumps(result, indent=2))
-        print(f"wrote {args.out}")
+        _say(f"wrote {args.out}")
     return 0
 
 
@@ -330,7 +330,7 @@ def _simulate(args: argparse.Namespace) -> int:
     if args.truth:
         write_text(args.truth, json.dumps({"mismatch": spec.mismatch(), "seed": spec.seed,
                                            "samples": sim.truth}))
-    print(f"wrote {args.out}: {len(sim.samples)} messages")
+    _say(f"wrote {args.out}: {len(sim.samples)} messages")
     return 0
 
 
@@ -345,7 +345,7 @@ def _import(args: argparse.Namespace) -> int:
     rep = import_well(args.surveys, args.log, args.out, log_map=args.log_map,
                       surveys_format=args.surveys_format, log_format=args.log_format,
                       force_max_n=force_max_n, md_from_m=args.md_from, md_to_m=args.md_to)
-    print(f"wrote {args.out}")
+    _say(f"wrote {args.out}")
     for line in rep.lines():
         print("  " + line)
     return 0
@@ -438,7 +438,7 @@ def _replay(args: argparse.Namespace) -> int:
         print(result.table() if args.units == "si" else _scores_in_units(result, args.units))
     written = f"{args.out}/advisories.mcap, metadata.yaml, summary.json, summary.txt"
     written += f" and {args.rerun}" if args.rerun else ""
-    print(f"wrote {written}", file=sys.stderr if args.json else sys.stdout)
+    _say(f"wrote {written}", file=sys.stderr if args.json else sys.stdout)
     return 0
 
 
@@ -448,7 +448,7 @@ def _calibrate(args: argparse.Namespace) -> int:
 
     result = calibrate(args.bag, args.out, _params(args.params))
     c = result.calibration
-    print(f"calibrated over {c['updates']} surveys ({c['outliers']} outliers); state written to {args.out}")
+    _say(f"calibrated over {c['updates']} surveys ({c['outliers']} outliers); state written to {args.out}")
     for name, pv in c["parameters"].items():
         print(f"  {name:<26}{pv['value']:>+10.4f} +/- {pv['sigma']:.4f}")
     print(table(result.hindcast))
@@ -460,7 +460,7 @@ def _play(args: argparse.Namespace) -> int:
 
     n = play(args.bag, rate=args.rate, topics=set(args.topics) if args.topics else None,
              wait_subscribers_s=args.wait_subscribers, progress=False if args.quiet else None)
-    print(f"played {n} messages from {args.bag}")
+    _say(f"played {n} messages from {args.bag}")
     return 0
 
 
@@ -469,7 +469,7 @@ def _record(args: argparse.Namespace) -> int:
 
     n = record(args.topics, args.out, duration_s=args.duration, flush_period_s=args.flush_period,
                progress=False if args.quiet else None)
-    print(f"recorded {n} messages into {args.out}")
+    _say(f"recorded {n} messages into {args.out}")
     return 0
 
 
@@ -478,7 +478,7 @@ def _recover(args: argparse.Namespace) -> int:
 
     rep = recover(args.bag, args.out)
     state = "complete" if rep.complete else str(rep.damage)
-    print(f"recovered {rep.messages} messages into {args.out} ({state})")
+    _say(f"recovered {rep.messages} messages into {args.out} ({state})")
     return 0
 
 
@@ -730,6 +730,11 @@ ERROR_MAX_CHARS = 300  # an error line is cut here: a crafted input cannot flood
 def _one_line(text: str) -> str:
     line = printable(" ".join(text.split()))  # one line, no terminal escapes from a crafted name
     return line if len(line) <= ERROR_MAX_CHARS else line[:ERROR_MAX_CHARS] + "..."
+
+
+def _say(text: str, file: TextIO | None = None) -> None:
+    """A status line naming the user's paths: printed, never interpreted (:func:`printable`)."""
+    print(printable(text), file=file if file is not None else sys.stdout)
 
 
 def _fail(message: str, status: int = EXIT_USAGE) -> int:

@@ -91,3 +91,14 @@ def test_replay_summary_and_errors_escape_the_bag_name(tmp_path: Path) -> None:
                          capture_output=True, text=True, timeout=120, check=False)
     assert res.returncode == 2 and "\x1b" not in res.stderr and "\\x1b[2J" in res.stderr, res.stderr
     assert len(res.stderr.strip().splitlines()) == 1
+
+
+def test_the_cli_status_lines_escape_the_paths_they_name(tmp_path: Path) -> None:
+    bag = _bag_named(tmp_path, ANSI_NAME)
+    out = tmp_path / (ANSI_NAME + "out")
+    res = subprocess.run([str(CLI), "replay", str(bag), "--out", str(out)], capture_output=True, text=True,
+                         timeout=120, check=False)
+    assert res.returncode == 0, res.stderr
+    assert "\x1b" not in res.stdout + res.stderr
+    assert f"wrote {printable(str(out))}/advisories.mcap" in res.stdout
+    assert (out / "summary.json").is_file()  # the folder itself has the name asked for
