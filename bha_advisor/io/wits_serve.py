@@ -209,7 +209,9 @@ class WitsServer:
     connected (the next one gets the frames from where it stopped), and between frames while
     every client's queue holds ``LOW_WATER_BYTES`` or more. At most ``max_clients`` are served;
     one more is refused with a one-line message (:data:`REFUSAL`) and closed. One thread, one
-    selector, non-blocking sockets: nothing waits on a single client.
+    selector, non-blocking sockets: nothing waits on a single client. A client that reads
+    nothing is seen only once the kernel's buffers toward it are full (then its queue fills,
+    or stalls): until then it holds a place.
 
     Raises:
         ServeError: the address cannot be bound, or a limit is not > 0.
