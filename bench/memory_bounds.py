@@ -28,6 +28,7 @@ MB = 1_000_000
 KIB = 1024
 MD_STEP_M = 0.005  # m between log rows
 SURVEY_STEP_M = 30.0
+SUMMARY_INTERVALS = 1000
 MAP = "header_units: brackets\nfields: {md: MD, wob: WOB, rop: ROP}\nsteer_period_s: 60\n"
 
 
@@ -92,14 +93,19 @@ def write_surveys(path: Path, deepest_m: float) -> None:
 
 
 def write_summary(path: Path, size_bytes: int) -> int:
-    """A replay summary of about ``size_bytes``: hindcast intervals and interval scores."""
+    """A replay summary of about ``size_bytes``: SUMMARY_INTERVALS hindcast intervals and interval
+    scores (a survey every 30 m over 30 km), padded with warning lines, which the report lists
+    nowhere (so the figure is the reading, not matplotlib drawing tens of thousands of bars)."""
     rec = {"md_from_m": 1000.0, "md_to_m": 1030.0, "inclination_sigma_deg": 0.2, "azimuth_sigma_deg": 0.3,
            "inclination_error_deg": {"calibrated": 0.1, "uncalibrated": 0.2, "constant_rate": 0.3},
            "azimuth_error_deg": {"calibrated": 0.1, "uncalibrated": 0.2, "constant_rate": 0.3}}
     iv = {"md_to_m": 1030.0, "predicted_deg_per_30m": 2.0, "measured_deg_per_30m": 2.1}
-    n = max(1, size_bytes // (len(json.dumps(rec)) + len(json.dumps(iv)) + 4))
+    n = SUMMARY_INTERVALS
+    warning = "survey 1234: inclination jump of 3.2 deg over 30 m, flagged"
+    pad = max(0, size_bytes - n * (len(json.dumps(rec)) + len(json.dumps(iv)) + 4)) // (len(warning) + 4)
     path.write_text(json.dumps({"bag": "none.mcap", "advisories": 0, "hindcast": {"intervals": n},
-                                "hindcast_intervals": [rec] * n, "intervals": [iv] * n}))
+                                "hindcast_intervals": [rec] * n, "intervals": [iv] * n,
+                                "warnings": [warning] * pad}))
     return path.stat().st_size
 
 

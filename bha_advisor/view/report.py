@@ -7,10 +7,15 @@ projection, the interval scores and the hindcast, the calibration parameters ove
 header (well, bag, assembly, formulation, software version). matplotlib draws the PNGs (Agg,
 no display); the HTML has no external resources and references the PNGs beside it.
 
-Whatever is missing (no summary, a corrupt one, no advisories, a bag without surveys, no
-calibration yet) is said in the report where the section would be: never a traceback.
-Quantities other parts of the twin add to the advisory messages are drawn when present.
-Every file is written to a temporary name in the same folder and renamed.
+Whatever is missing (no summary, a corrupt one, a value of the wrong shape, an input that is
+not a regular file, no advisories, a bag without surveys, no calibration yet) is said in the
+report where the section would be: never a traceback. The summary is read within
+:data:`MAX_SUMMARY_BYTES` and by shape (:func:`summary_number`, :func:`summary_object`,
+:func:`summary_list` name the key path of a value they cannot use). Quantities other parts of
+the twin add to the advisory messages are drawn when present. The files are drawn in a
+temporary folder inside the report folder and moved into place only when all are written, so
+a report that cannot be written whole fails (:class:`~bha_advisor.io.atomic.OutputError`)
+and leaves the earlier one.
 """
 
 from __future__ import annotations

@@ -92,26 +92,23 @@ class SampleColumns:
     columns (about 50 bytes a row), not a Python object per sample.
     """
 
-    wob_stamp_ns: npt.NDArray[np.int64]
+    stamp_ns: npt.NDArray[np.int64]  # the WOB, steering and survey stamps, in that order
     wob_n: FloatArray
     wob_md_m: FloatArray
-    steer_stamp_ns: npt.NDArray[np.int64]
     steer_force_n: FloatArray
     steer_toolface_rad: FloatArray
-    survey_stamp_ns: npt.NDArray[np.int64]
     survey: FloatArray  # (n, 3): md (m), inclination (rad), azimuth (rad)
-    order: npt.NDArray[np.int64]  # into the three streams concatenated, stable by stamp
+    order: npt.NDArray[np.int64]  # into stamp_ns, stable by stamp
 
     def __len__(self) -> int:
         return len(self.order)
 
     def __iter__(self) -> Iterator[Sample]:
-        n_wob = len(self.wob_stamp_ns)
-        n_steer = len(self.steer_stamp_ns)
-        stamps = np.concatenate([self.wob_stamp_ns, self.steer_stamp_ns, self.survey_stamp_ns])
+        n_wob = len(self.wob_n)
+        n_steer = len(self.steer_force_n)
         for lo in range(0, len(self.order), SAMPLE_CHUNK):
             chunk = self.order[lo:lo + SAMPLE_CHUNK]
-            for j, st in zip(chunk.tolist(), stamps[chunk].tolist(), strict=True):
+            for j, st in zip(chunk.tolist(), self.stamp_ns[chunk].tolist(), strict=True):
                 if j < n_wob:
                     yield WobSample(st, float(self.wob_n[j]), float(self.wob_md_m[j]))
                 elif j < n_wob + n_steer:
@@ -251,9 +248,10 @@ def build_samples(surveys: SurveyList, log: LogChannels, lmap: LogMap, *, md_fro
     at = np.minimum(np.searchsorted(deepest, sensor_md, side="left"), len(times_s) - 1)
     ts = np.where(sensor_md <= first_md, 0.0, times_s[at])
     survey_stamps = t0_ns + np.rint(ts * NS_PER_S).astype(np.int64) + SURVEY_STAMP_OFFSET_NS
-    columns = SampleColumns(wob_stamps, wob_n, wob_md, steer_stamps, steer_force, steer_tf, survey_stamps,
-                            survey, np.argsort(np.concatenate([wob_stamps, steer_stamps, survey_stamps]),
-                                               kind="stable"))
+    all_stamps = np.concatenate([wob_stamps, steer_stamps, survey_stamps])
+    del wob_stamps, steer_stamps, survey_stamps, stamps
+    columns = SampleColumns(all_stamps, wob_n, wob_md, steer_force, steer_tf, survey,
+                            np.argsort(all_stamps, kind="stable"))
     used = dict(log.used)
     used["surveys"] = (f"{surveys.source} ({len(surveys.stations)} stations, "
                        f"azimuth {surveys.azimuth_reference})")

@@ -24,9 +24,9 @@ from bha_advisor.units import NS_PER_S
 # Size limits of the inputs, checked (fstat) before a byte is read; docs/limits.md has the
 # memory each costs, as bench/memory_bounds.py measures it.
 MAX_SURVEY_BYTES = 16 * 1024 * 1024  # a survey listing: thousands of stations are a few hundred kB
-MAX_CSV_LOG_BYTES = 4 * 1024 * 1024 * 1024  # a CSV log is streamed row by row into float columns
-MAX_LAS_BYTES = 256 * 1024 * 1024  # lasio reads the whole file (memory: a few times its size)
-MAX_WITSML_BYTES = 64 * 1024 * 1024  # an XML tree costs about 15 times the text it holds
+MAX_CSV_LOG_BYTES = 1024 * 1024 * 1024  # streamed row by row into float columns: ~3.5 bytes per byte
+MAX_LAS_BYTES = 64 * 1024 * 1024  # lasio reads the whole file: ~30 bytes of memory per byte
+MAX_WITSML_BYTES = 64 * 1024 * 1024  # an element tree: ~20 bytes of memory per byte
 MAX_MD_M = 50_000.0  # m: deeper than any well (the deepest are about 12 km)
 MAX_AZIMUTH_RAD = 4.0 * math.pi  # rad: an azimuth beyond two turns either way is not a reading
 NS_PER_US = 1000

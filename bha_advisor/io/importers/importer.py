@@ -113,6 +113,7 @@ def read_log(path: str | Path, fmt: str = "auto", lmap: LogMap = DEFAULT_MAP) ->
     if len(data) > limit:
         raise InputFileError(LOG_WHAT[fmt], p, f"grew past the limit of {limit} bytes while being read")
     text = decode_text(data, p.name, LOG_WHAT[fmt])
+    del data  # the parsers hold the text: not the bytes as well
     if fmt == "las":
         return parse_las(text, p.name)
     return parse_log(text, p.name)

@@ -39,7 +39,7 @@ def _sections(text: str) -> dict[str, list[str]]:
     """The header lines of each ``~X`` section (blank and comment lines left out; not ~A)."""
     out: dict[str, list[str]] = {}
     current: list[str] | None = None
-    for raw in text.splitlines():
+    for raw in io.StringIO(text, newline=None):  # line by line: no list of the whole file
         ln = raw.strip()
         if ln.startswith("~"):
             key = ln[1:2].upper()
@@ -95,13 +95,13 @@ def check_rows(text: str, n_curves: int, wrapped: bool, delimiter: str | None, s
     Raises:
         InvalidInputError: a line (or a wrapped depth step) with more or fewer values than curves.
     """
-    lines = text.splitlines()
-    start = next((k for k, ln in enumerate(lines) if ln.lstrip()[:2].upper() == "~A"), None)
-    if start is None:
-        return
     step_line, step_values = 0, 0
-    for k in range(start + 1, len(lines)):
-        ln = lines[k].strip()
+    in_data = False
+    for k, raw in enumerate(io.StringIO(text, newline=None)):  # line by line: no list of the whole file
+        ln = raw.strip()
+        if not in_data:
+            in_data = ln[:2].upper() == "~A"
+            continue
         if not ln or ln.startswith("#"):
             continue
         if ln.startswith("~"):
