@@ -42,8 +42,9 @@ def live(request: pytest.FixtureRequest) -> Iterator[tuple[Harness, subprocess.P
 
 
 def md_at(t: float) -> float:
-    """Survey md (m) for a stamp t (s): increasing with the stamps across all tests."""
-    return 1000.0 + 10.0 * t
+    """Survey md (m) for a stamp t (s): increasing with the stamps across all tests, at a rate the
+    bit can drill (0.1 m/s = 360 m/h: a faster one is an implausible depth jump)."""
+    return 1000.0 + 0.1 * t
 
 
 def _good(h: Harness, t: float, wob: float = 150e3, force: float = 3e3, md: float | None = None):
