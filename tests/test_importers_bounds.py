@@ -268,6 +268,22 @@ def test_a_binary_log_is_refused_naming_the_line() -> None:
         parse_csv_log("MD,WOB\n1,\x002\n", "x")
 
 
+def test_a_witsml_log_streams_its_rows_and_wants_its_curve_list_first() -> None:
+    from bha_advisor.io.importers.witsml import parse_log
+
+    rows = "".join(f"<data>{600 + k},{100 + k},-999.25</data>" for k in range(1000))
+    head = ('<logs version="1.4.1.1"><log><indexType>measured depth</indexType><indexCurve>DEPT</indexCurve>'
+            "<nullValue>-999.25</nullValue><logData>")
+    lists = "<mnemonicList>DEPT,WOB,ROP</mnemonicList><unitList>m,kN,m/h</unitList>"
+    t = parse_log(head + lists + rows + "</logData></log></logs>", "l.xml")
+    assert t.rows == 1000 and t.index_kind == "depth" and t.columns["WOB"].unit == "kN"
+    wob, rop = t.columns["WOB"].numbers, t.columns["ROP"].numbers
+    assert wob is not None and list(wob[:2]) == [100.0, 101.0]
+    assert rop is not None and np.isnan(rop).all()
+    with pytest.raises(InvalidInputError, match=r"l\.xml <mnemonicList> = None .*before the rows"):
+        parse_log(head + rows + lists + "</logData></log></logs>", "l.xml")
+
+
 def test_import_memory_grows_with_the_log_by_a_few_bytes_per_byte(tmp_path: Path) -> None:
     """Peak RSS (the child's ru_maxrss from wait4) above a one-row import, for a 20 MB CSV log.
 

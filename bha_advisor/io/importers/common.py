@@ -26,7 +26,7 @@ from bha_advisor.units import NS_PER_S
 MAX_SURVEY_BYTES = 16 * 1024 * 1024  # a survey listing: thousands of stations are a few hundred kB
 MAX_CSV_LOG_BYTES = 1024 * 1024 * 1024  # streamed row by row into float columns: ~3.5 bytes per byte
 MAX_LAS_BYTES = 64 * 1024 * 1024  # lasio reads the whole file: ~30 bytes of memory per byte
-MAX_WITSML_BYTES = 64 * 1024 * 1024  # an element tree: ~20 bytes of memory per byte
+MAX_WITSML_BYTES = 64 * 1024 * 1024  # the text whole, its rows streamed: ~6 bytes of memory per byte
 MAX_MD_M = 50_000.0  # m: deeper than any well (the deepest are about 12 km)
 MAX_AZIMUTH_RAD = 4.0 * math.pi  # rad: an azimuth beyond two turns either way is not a reading
 NS_PER_US = 1000

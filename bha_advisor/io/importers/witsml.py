@@ -3,21 +3,22 @@
 Trajectory: every ``trajectoryStation`` with ``md``, ``incl`` and ``azi``, each converted from
 its own ``uom`` attribute; stations lacking one of the three are skipped and counted.
 Log: ``logCurveInfo`` (mnemonic, unit, per-curve nullValue) and ``logData`` (``mnemonicList``,
-``unitList``, comma-separated ``data`` rows); the index curve and ``indexType`` (measured
-depth or date time) tell the importer what the index is. DTDs and entities are refused
+``unitList``, comma-separated ``data`` rows, read as a stream); the index curve and
+``indexType`` (measured depth or date time) tell the importer what the index is. DTDs and entities are refused
 (no entity expansion bombs, no external entities).
 """
 
 from __future__ import annotations
 
+import io
 import xml.etree.ElementTree as ET
+from dataclasses import replace
 
 import defusedxml
 from defusedxml import ElementTree as DefusedET
 
 from bha_advisor.errors import InvalidInputError
 from bha_advisor.io.importers.common import (
-    Column,
     RawTable,
     SurveyList,
     SurveyStation,
@@ -114,60 +115,121 @@ def parse_trajectory(text: str, source: str) -> SurveyList:
 
 
 def parse_log(text: str, source: str) -> RawTable:
-    """The curves of a WITSML 1.4.1 log as named text columns with their declared units.
+    """The curves of a WITSML 1.4.1 log as named columns with their declared units.
+
+    Read as a stream of elements (defusedxml ``iterparse``): each ``<data>`` row goes into the
+    columns' compact storage (:class:`~.csv_log.CellStore`) and is dropped from the tree, so a
+    long log costs its columns, not an element per row. ``nullValue``, ``logCurveInfo``,
+    ``mnemonicList`` and ``unitList`` come before the rows (the schema's order).
 
     Raises:
         InvalidInputError: bad XML, a DTD/entity, not exactly one log, no logData, repeated
-            mnemonics, no data row.
+            mnemonics, a curve list after the rows, no data row.
     """
-    log = _the_one(parse_xml(text, source), "log", source)
-    log_null = _text(log, "nullValue")
-    curve_unit: dict[str, str | None] = {}
-    curve_null: dict[str, str] = {}
-    for info in _children(log, "logCurveInfo"):
-        mn = _text(info, "mnemonic")
-        if mn is None:
-            raise InvalidInputError(f"{source} logCurveInfo {info.get('uid')}", None, "a <mnemonic>")
-        curve_unit[mn] = _text(info, "unit")
-        null = _text(info, "nullValue")
-        if null is not None:
-            curve_null[mn] = null
-    data_blocks = _children(log, "logData")
-    if len(data_blocks) != 1:
-        raise InvalidInputError(f"{source} <logData> elements", len(data_blocks), "exactly one")
-    data = data_blocks[0]
-    mnem_text = _text(data, "mnemonicList")
-    if mnem_text is None:
-        raise InvalidInputError(f"{source} <mnemonicList>", None, "the curve names of the data rows")
-    mnemonics = [m.strip() for m in mnem_text.split(",")]
-    if len(set(mnemonics)) != len(mnemonics):
-        raise InvalidInputError(f"{source} <mnemonicList>", mnem_text[:80], "unique mnemonics")
-    unit_text = _text(data, "unitList")
-    units: list[str | None] = ([u.strip() for u in unit_text.split(",")] if unit_text is not None
-                               else [curve_unit.get(m) for m in mnemonics])
-    if len(units) != len(mnemonics):
-        raise InvalidInputError(f"{source} <unitList>", unit_text,
-                                f"{len(mnemonics)} units, one per mnemonic")
-    rows: list[list[str]] = []
+    from bha_advisor.io.importers.csv_log import CellStore
+
+    stack: list[ET.Element] = []
+    logs = 0
+    log: ET.Element | None = None
+    data_blocks = 0
+    mnemonics: list[str] | None = None
+    units: list[str | None] = []
+    stores: list[CellStore] = []
     skipped: dict[str, int] = {}
-    for d in _children(data, "data"):
-        cells = (d.text or "").split(",")
-        if len(cells) != len(mnemonics):
-            key = "short row (truncated?)" if len(cells) < len(mnemonics) else "row with extra cells"
-            skipped[key] = skipped.get(key, 0) + 1
-            continue
-        for k, m in enumerate(mnemonics):
-            if m in curve_null and cells[k].strip() == curve_null[m]:
-                cells[k] = ""
-        rows.append(cells)
+    rows = 0
+    log_null: str | None = None
+
+    def start_rows(data: ET.Element) -> None:
+        nonlocal mnemonics, units, stores, log_null
+        assert log is not None
+        log_null = _text(log, "nullValue")
+        curve_unit: dict[str, str | None] = {}
+        curve_null: dict[str, str] = {}
+        for info in _children(log, "logCurveInfo"):
+            mn = _text(info, "mnemonic")
+            if mn is None:
+                raise InvalidInputError(f"{source} logCurveInfo {info.get('uid')}", None, "a <mnemonic>")
+            curve_unit[mn] = _text(info, "unit")
+            null = _text(info, "nullValue")
+            if null is not None:
+                curve_null[mn] = null
+        mnem_text = _text(data, "mnemonicList")
+        if mnem_text is None:
+            raise InvalidInputError(f"{source} <mnemonicList>", None,
+                                    "the curve names of the data rows, before the rows")
+        mnemonics = [m.strip() for m in mnem_text.split(",")]
+        if len(set(mnemonics)) != len(mnemonics):
+            raise InvalidInputError(f"{source} <mnemonicList>", mnem_text[:80], "unique mnemonics")
+        unit_text = _text(data, "unitList")
+        units = ([u.strip() for u in unit_text.split(",")] if unit_text is not None
+                 else [curve_unit.get(m) for m in mnemonics])
+        if len(units) != len(mnemonics):
+            raise InvalidInputError(f"{source} <unitList>", unit_text,
+                                    f"{len(mnemonics)} units, one per mnemonic")
+        nulls = ("",) if log_null is None else ("", log_null)
+        stores = [CellStore(nulls + ((curve_null[m],) if m in curve_null else ())) for m in mnemonics]
+
+    try:
+        for event, el in DefusedET.iterparse(io.StringIO(text), events=("start", "end"), forbid_dtd=True,
+                                             forbid_entities=True, forbid_external=True):
+            name = _local(el.tag)
+            if event == "start":
+                if not stack:
+                    version = el.get("version")
+                    if version is not None and not version.startswith("1."):
+                        raise InvalidInputError(f"{source} WITSML version", version, "1.4.1 (1.x)")
+                if name == "log":
+                    logs += 1
+                    log = log if log is not None else el
+                elif name == "logData" and stack and stack[-1] is log:
+                    data_blocks += 1
+                stack.append(el)
+                continue
+            stack.pop()
+            parent = stack[-1] if stack else None
+            if (name != "data" or parent is None or _local(parent.tag) != "logData" or len(stack) < 2
+                    or stack[-2] is not log or data_blocks != 1):
+                continue
+            if mnemonics is None:
+                start_rows(parent)
+            assert mnemonics is not None
+            cells = (el.text or "").split(",")
+            parent.remove(el)  # the row is in the columns now: drop its element
+            if len(cells) != len(mnemonics):
+                key = "short row (truncated?)" if len(cells) < len(mnemonics) else "row with extra cells"
+                skipped[key] = skipped.get(key, 0) + 1
+                continue
+            for store, cell in zip(stores, cells, strict=True):
+                store.append(cell)
+            rows += 1
+    except defusedxml.DefusedXmlException as exc:
+        raise InvalidInputError(f"{source} XML", type(exc).__name__, "WITSML without DTD or entities",
+                                "refused by defusedxml") from None
+    except ET.ParseError as exc:
+        raise InvalidInputError(f"{source} XML", str(exc), "well-formed XML") from None
+    except ValueError as exc:
+        if isinstance(exc, InvalidInputError):
+            raise
+        raise InvalidInputError(f"{source} XML", str(exc), "well-formed XML") from None
+    if logs != 1:
+        raise InvalidInputError(f"{source} <log> elements", logs, "exactly one",
+                                "not a WITSML log object" if not logs else "split the file")
+    assert log is not None
+    if data_blocks != 1:
+        raise InvalidInputError(f"{source} <logData> elements", data_blocks, "exactly one")
+    if mnemonics is None:
+        data = _child(log, "logData")
+        assert data is not None
+        start_rows(data)
     if not rows:
         raise InvalidInputError(f"{source} <data> rows", 0, "at least one data row")
+    assert mnemonics is not None
     index_name = _text(log, "indexCurve")
     index_type = (_text(log, "indexType") or "").lower()
     kind = ("time" if index_type in TIME_INDEX_TYPES or index_type in ELAPSED_INDEX_TYPES
             else "depth" if index_type in DEPTH_INDEX_TYPES else None)
-    columns = {m: Column(m, units[k] or None, tuple(r[k] for r in rows))
-               for k, m in enumerate(mnemonics)}
+    columns = {m: replace(store.column(m), unit=units[k] or None)
+               for k, (m, store) in enumerate(zip(mnemonics, stores, strict=True))}
     nulls = ("",) if log_null is None else ("", log_null)
-    return RawTable(source, columns, len(rows), nulls, skipped,
+    return RawTable(source, columns, rows, nulls, skipped,
                     index_name if index_name in columns else None, kind)
