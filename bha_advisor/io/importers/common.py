@@ -19,6 +19,7 @@ import numpy.typing as npt
 
 from bha_advisor.errors import InvalidInputError
 from bha_advisor.io.files import read_bounded
+from bha_advisor.twin.limits import MAX_MD_M
 from bha_advisor.units import NS_PER_S
 
 # Size limits of the inputs, checked (fstat) before a byte is read; docs/limits.md has the
@@ -27,7 +28,6 @@ MAX_SURVEY_BYTES = 16 * 1024 * 1024  # a survey listing: thousands of stations a
 MAX_CSV_LOG_BYTES = 1024 * 1024 * 1024  # streamed row by row into float columns: ~3.5 bytes per byte
 MAX_LAS_BYTES = 64 * 1024 * 1024  # lasio reads the whole file: ~30 bytes of memory per byte
 MAX_WITSML_BYTES = 64 * 1024 * 1024  # the text whole, its rows streamed: ~6 bytes of memory per byte
-MAX_MD_M = 50_000.0  # m: deeper than any well (the deepest are about 12 km)
 MAX_AZIMUTH_RAD = 4.0 * math.pi  # rad: an azimuth beyond two turns either way is not a reading
 NS_PER_US = 1000
 EPOCH = datetime(1970, 1, 1, tzinfo=UTC)
