@@ -225,7 +225,8 @@ def test_serial_source_on_a_pseudo_terminal(harness: Harness) -> None:
     try:
         bridge = _bridge(h, wits__source="serial", wits__serial_port=os.ttyname(slave), wits__baud=9600)
         try:
-            time.sleep(0.5)
+            # the port is open: pyserial discards input that came before it opened the port
+            assert h.wait_for(lambda: any(v["connected"] == "true" for _, _, v in col.bridge_status()), 20.0)
             os.write(master, rig_frames())
             assert h.wait_for(lambda: len(col.wob) == 2 and len(col.survey) == 1, 20.0)
         finally:
