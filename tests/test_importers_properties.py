@@ -115,7 +115,7 @@ stations_st = st.lists(
     st.tuples(st.floats(0.0, 9000.0), st.floats(0.0, math.pi), st.floats(0.0, 6.28)),
     min_size=1,
     max_size=30,
-    unique_by=lambda t: t[0],
+    unique_by=lambda t: round(t[0], 6),  # depths 1 um apart: distinct in any length unit (5e-324 m is 0 km)
 )
 # units as written in a "name [unit]" header (a unit with brackets of its own cannot be)
 LENGTH_UNITS = sorted(u for u in UNITS[LENGTH] if "[" not in u)
