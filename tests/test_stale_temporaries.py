@@ -1,5 +1,6 @@
-"""Temporaries a killed writer leaves (io/atomic.sweep_stale): the next replay into the folder
-removes its own, unlocked ones, and nothing else; real processes killed with SIGKILL."""
+"""Temporaries a killed writer leaves (io/atomic.sweep_stale, sweep_stale_files): the next replay
+into the folder, or the next write of the file, removes its own, unlocked ones, and nothing else;
+real processes killed with SIGKILL."""
 
 from __future__ import annotations
 
@@ -10,7 +11,17 @@ import sys
 import time
 from pathlib import Path
 
-from bha_advisor.io.atomic import LOCK_MARK, LOCK_NAME, _locked_dir, sweep_stale
+from bha_advisor.io.atomic import (
+    FILE_TMP_SUFFIX,
+    LOCK_MARK,
+    LOCK_NAME,
+    _locked_dir,
+    staged_path,
+    sweep_stale,
+    sweep_stale_files,
+    write_bytes,
+    write_text,
+)
 
 REPO = Path(__file__).resolve().parents[1]
 CLI = Path(sys.executable).with_name("bha-advisor")
@@ -105,3 +116,82 @@ def test_an_interrupted_swap_puts_the_earlier_output_back(tmp_path: Path) -> Non
     os.close(fd)  # the writer died between its two renames: target missing, the earlier output aside
     assert sweep_stale(target) == [old]
     assert (target / "summary.json").read_text(encoding="utf-8") == "{}" and not old.exists()
+
+
+FILE_WRITER = """
+import sys
+from bha_advisor.io.atomic import AtomicFile
+f = AtomicFile(sys.argv[1], "wb")
+f.file.write(b"half of it")
+f.file.flush()
+print(f.partial, flush=True)
+sys.stdin.read()  # writes on until its stdin closes or it is killed
+"""
+
+
+def _start_writer(target: Path) -> tuple[subprocess.Popen[str], Path]:
+    proc = subprocess.Popen([sys.executable, "-c", FILE_WRITER, str(target)], stdin=subprocess.PIPE,
+                            stdout=subprocess.PIPE, text=True)
+    assert proc.stdout is not None
+    partial = Path(proc.stdout.readline().strip())
+    assert partial.is_file(), partial
+    return proc, partial
+
+
+def _kill(proc: subprocess.Popen[str]) -> None:
+    proc.send_signal(signal.SIGKILL)
+    proc.wait(30)
+
+
+def test_a_file_writer_killed_with_sigkill_leaves_a_temporary_the_next_write_removes(tmp_path: Path) -> None:
+    target = tmp_path / "x.mcap"
+    target.write_bytes(b"the earlier output")
+    proc, partial = _start_writer(target)
+    try:
+        assert partial.name.startswith(".x.mcap.") and partial.name.endswith(FILE_TMP_SUFFIX)
+        write_bytes(target, b"another writer")  # while the first still runs: its temporary is kept
+        assert partial.read_bytes() == b"half of it" and target.read_bytes() == b"another writer"
+        _kill(proc)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert partial.is_file()  # the kernel released the lock; nobody removed the file
+    write_bytes(target, b"the next output")
+    assert not partial.exists() and target.read_bytes() == b"the next output"
+    assert sorted(os.listdir(tmp_path)) == ["x.mcap"]
+
+
+def test_the_next_write_of_another_target_or_a_foreign_file_is_left_alone(tmp_path: Path) -> None:
+    target = tmp_path / "x.mcap"
+    other, other_partial = _start_writer(tmp_path / "y.mcap")
+    _kill(other)  # a killed writer of another target: its temporary is not this target's to remove
+    foreign = [tmp_path / n for n in (".x.mcap.abcdefgh.tmp",  # the shape of plain tempfile names
+                                      ".x.mcap.abc.bha.tmp", ".x.mcap.abcdefgh.bha.tmp.bak",
+                                      "x.mcap.abcdefgh.bha.tmp")]
+    for f in foreign:
+        f.write_bytes(b"someone else's")
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.write_bytes(b"not ours to remove")
+    link = tmp_path / ".x.mcap.zzzzzzzz.bha.tmp"  # our name, a symlink: not followed, not removed
+    link.symlink_to(elsewhere)
+    folder = tmp_path / ".x.mcap.qqqqqqqq.bha.tmp"  # our name, a folder
+    folder.mkdir()
+    assert sweep_stale_files(target) == []
+    write_text(target, "mine")
+    assert all(f.read_bytes() == b"someone else's" for f in foreign)
+    assert other_partial.is_file() and link.is_symlink() and elsewhere.read_bytes() == b"not ours to remove"
+    assert folder.is_dir() and target.read_text(encoding="utf-8") == "mine"
+
+
+def test_a_staged_path_is_held_while_the_library_writes_and_swept_after_a_kill(tmp_path: Path) -> None:
+    target = tmp_path / "view.rrd"
+    with staged_path(target) as tmp:
+        tmp.write_bytes(b"a library writing by path")
+        assert sweep_stale_files(target) == [] and tmp.is_file()  # held by us
+    assert target.read_bytes() == b"a library writing by path"
+    proc, partial = _start_writer(target)
+    _kill(proc)
+    with staged_path(target) as tmp:
+        assert not partial.exists()  # the killed writer's temporary went when this one was made
+        tmp.write_bytes(b"again")
+    assert sorted(os.listdir(tmp_path)) == ["view.rrd"]

@@ -16,12 +16,15 @@ leaves a half-written file where a good one was, and never overwrites its own in
 - :func:`refuse_same_file` raises when an output would be one of the inputs, or two outputs
   one file (also through a symlink or a hard link).
 
-A writer killed outright (SIGKILL, power loss) cannot remove its temporary folder. Each one
-holds a lock file (``flock``, released by the kernel when its process dies), and the next
-:func:`atomic_dir` of the same target (the next ``replay`` into that folder) removes the
-temporaries beside it that are ours and unlocked (:func:`sweep_stale`): nothing else is
-touched, not a folder of another name, not one without our lock file, not one whose writer
-still runs.
+A writer killed outright (SIGKILL, power loss) cannot remove its temporaries. Each
+temporary folder holds a lock file (``flock``, released by the kernel when its process dies),
+and the next :func:`atomic_dir` of the same target (the next ``replay`` into that folder)
+removes the temporaries beside it that are ours and unlocked (:func:`sweep_stale`): nothing
+else is touched, not a folder of another name, not one without our lock file, not one whose
+writer still runs. A temporary file (``.<name>.<8 random>.bha.tmp``) is itself held locked
+from its creation until it is renamed onto the target or removed, and the next
+:class:`AtomicFile` or :func:`staged_path` of the same target removes the unlocked ones of
+that name that are regular files of this user (:func:`sweep_stale_files`).
 
 Pure standard library; no ROS, no file formats.
 """
@@ -42,6 +45,9 @@ from typing import IO, Any, Literal
 from bha_advisor.errors import BhaAdvisorError
 
 TMP_SUFFIX = ".tmp"
+FILE_TMP_SUFFIX = ".bha.tmp"  # a temporary file's: ours (a folder's is TMP_SUFFIX, marked by its lock file)
+_RANDOM = "[a-z0-9_]{8}"  # what tempfile.mkstemp/mkdtemp put between prefix and suffix
+TEMP_ATTEMPTS = 100  # new names tried when a sweeper took the fresh temporary before it was locked
 
 
 class OutputError(BhaAdvisorError):
@@ -108,6 +114,78 @@ def refuse_same_file(inputs: Iterable[str | Path], *outputs: str | Path) -> None
             written.setdefault(key, o)
 
 
+def _file_pattern(target: Path) -> re.Pattern[str]:
+    return re.compile(rf"\.{re.escape(target.name)}\.{_RANDOM}{re.escape(FILE_TMP_SUFFIX)}")
+
+
+def _same_inode(a: os.stat_result, b: os.stat_result) -> bool:
+    return (a.st_dev, a.st_ino) == (b.st_dev, b.st_ino)
+
+
+def sweep_stale_files(target: str | Path) -> list[Path]:
+    """Remove the temporary files a killed writer of ``target`` left beside it; return them.
+
+    Only entries named as :class:`AtomicFile` names them (``.<name>.<8 random>.bha.tmp``), that
+    are regular files (a symlink is not followed) of this user, and that no process holds
+    locked (a writer holds its temporary locked until it is renamed or removed; the kernel
+    releases the lock of a killed one) are removed; nothing else is touched.
+    """
+    t = Path(target)
+    pattern = _file_pattern(t)
+    done: list[Path] = []
+    try:
+        entries = os.listdir(t.parent)
+    except OSError:
+        return done
+    for entry in entries:
+        if pattern.fullmatch(entry) is None:
+            continue
+        path = t.parent / entry
+        try:
+            fd = os.open(path, os.O_RDONLY | os.O_NOFOLLOW | os.O_NONBLOCK | getattr(os, "O_CLOEXEC", 0))
+        except OSError:  # gone, a symlink, or not ours to read
+            continue
+        try:
+            st = os.fstat(fd)
+            if not stat.S_ISREG(st.st_mode) or st.st_uid != os.geteuid():
+                continue
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except OSError:  # held: its writer is at work
+                continue
+            if _same_inode(os.lstat(path), st):  # still the file we locked under that name
+                os.unlink(path)
+                done.append(path)
+        except OSError:
+            continue
+        finally:
+            os.close(fd)
+    return done
+
+
+def _locked_temp(target: Path, parent: Path) -> tuple[int, Path]:
+    """A new temporary file beside ``target``, held locked (``flock``) by the returned descriptor.
+
+    Old temporaries of ``target`` whose writer is gone are removed first. A sweeper running at
+    the same moment can take a fresh temporary for a stale one in the instant before it is
+    locked; then it is gone (or about to be) and another name is tried.
+    """
+    sweep_stale_files(target)
+    for _ in range(TEMP_ATTEMPTS):
+        fd, name = tempfile.mkstemp(prefix=f".{target.name}.", suffix=FILE_TMP_SUFFIX, dir=parent)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            if _same_inode(os.lstat(name), os.fstat(fd)):
+                return fd, Path(name)
+        except OSError:
+            pass
+        with contextlib.suppress(OSError):
+            if _same_inode(os.lstat(name), os.fstat(fd)):
+                os.unlink(name)
+        os.close(fd)
+    raise OSError(f"no temporary file could be held after {TEMP_ATTEMPTS} attempts")
+
+
 class AtomicFile:
     """A file being written atomically (see :func:`atomic_file`); usable outside a ``with``.
 
@@ -122,10 +200,9 @@ class AtomicFile:
             raise OutputError(f"{self.target}: cannot write: it is a directory")
         parent = _parent(self.target)
         try:
-            fd, name = tempfile.mkstemp(prefix=f".{self.target.name}.", suffix=TMP_SUFFIX, dir=parent)
+            fd, self.partial = _locked_temp(self.target, parent)  # locked until renamed or removed
         except OSError as exc:
             raise OutputError(f"{self.target}: cannot write in {parent}: {_describe(exc)}") from None
-        self.partial = Path(name)
         try:
             os.chmod(fd, 0o666 & ~_umask())  # the mode a plain open() would give
         except OSError:
@@ -145,10 +222,15 @@ class AtomicFile:
         try:
             self.file.flush()
             os.fsync(self.file.fileno())
-            self.file.close()
-            os.replace(self.partial, self.target)
+            os.replace(self.partial, self.target)  # still locked: no sweeper can take it first
         except OSError as exc:
             self._remove()
+            with contextlib.suppress(OSError):
+                self.file.close()
+            raise OutputError(f"{self.target}: cannot write: {_describe(exc)}") from None
+        try:
+            self.file.close()
+        except OSError as exc:
             raise OutputError(f"{self.target}: cannot write: {_describe(exc)}") from None
 
     def discard(self) -> None:
@@ -156,9 +238,9 @@ class AtomicFile:
         if self.done:
             return
         self.done = True
+        self._remove()  # while still locked: it is ours to remove
         with contextlib.suppress(OSError):
             self.file.close()
-        self._remove()
 
     def _remove(self) -> None:
         with contextlib.suppress(OSError):
@@ -197,7 +279,6 @@ def write_text(target: str | Path, text: str) -> None:
 
 LOCK_NAME = ".bha_advisor.lock"  # inside each temporary folder: held (flock) while its writer runs
 LOCK_MARK = b"bha_advisor atomic_dir temporary\n"  # the lock file's first line: the folder is ours
-_RANDOM = "[a-z0-9_]{8}"  # what tempfile.mkdtemp puts between prefix and suffix
 
 
 def _locked_dir(prefix: str, suffix: str, parent: Path) -> tuple[Path, int]:
@@ -359,21 +440,22 @@ def staged_path(target: str | Path) -> Iterator[Path]:
         raise OutputError(f"{t}: cannot write: it is a directory")
     parent = _parent(t)
     try:
-        fd, name = tempfile.mkstemp(prefix=f".{t.name}.", suffix=TMP_SUFFIX, dir=parent)
+        fd, tmp = _locked_temp(t, parent)  # the lock is on the file the library writes in place
     except OSError as exc:
         raise OutputError(f"{t}: cannot write in {parent}: {_describe(exc)}") from None
-    os.close(fd)
-    tmp = Path(name)
     try:
-        yield tmp
-    except BaseException:
-        with contextlib.suppress(OSError):
-            tmp.unlink()
-        raise
-    try:
-        os.chmod(tmp, 0o666 & ~_umask())
-        os.replace(tmp, t)
-    except OSError as exc:
-        with contextlib.suppress(OSError):
-            tmp.unlink()
-        raise OutputError(f"{t}: cannot write: {_describe(exc)}") from None
+        try:
+            yield tmp
+        except BaseException:
+            with contextlib.suppress(OSError):
+                tmp.unlink()
+            raise
+        try:
+            os.chmod(tmp, 0o666 & ~_umask())
+            os.replace(tmp, t)
+        except OSError as exc:
+            with contextlib.suppress(OSError):
+                tmp.unlink()
+            raise OutputError(f"{t}: cannot write: {_describe(exc)}") from None
+    finally:
+        _release(fd)
