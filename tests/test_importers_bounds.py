@@ -105,7 +105,7 @@ def test_a_time_log_past_2038_names_its_time_column(tmp_path: Path) -> None:
         import_well(s, lg, tmp_path / "o.mcap", log_map=m)
 
 
-@pytest.mark.parametrize("value", ["1e-300", "0.001", "-1"])
+@pytest.mark.parametrize("value", ["1e-300", "1.0e-300", "0.001", "-1"])
 def test_a_rop_floor_that_would_stretch_the_clock_is_refused_naming_key_and_file(tmp_path: Path,
                                                                                 value: str) -> None:
     m = tmp_path / "map.yaml"

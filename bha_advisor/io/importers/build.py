@@ -185,9 +185,8 @@ def build_samples(surveys: SurveyList, log: LogChannels, lmap: LogMap, *, md_fro
                      f"{lmap.min_rop_m_per_s * 3600:g} m/h)")
         check_stamps(t0_ns, t0_ns + float(times_s[-1]) * NS_PER_S + SURVEY_STAMP_OFFSET_NS,
                      f"{log.source} ROP clock",
-                     f"counted from start_utc {lmap.start_utc!r} of {lmap.source} with the ROP floor "
-                     f"min_rop_m_per_h {lmap.min_rop_m_per_s * 3600:g}: set an earlier start_utc or check "
-                     "the md and ROP columns")
+                     f"from start_utc {lmap.start_utc!r} of {lmap.source}, min_rop_m_per_h "
+                     f"{lmap.min_rop_m_per_s * 3600:g}: set an earlier start_utc or check the md and ROP")
         stamps = t0_ns + np.rint(times_s * NS_PER_S).astype(np.int64)
     else:
         tn = log.time_ns[idx]

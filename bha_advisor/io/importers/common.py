@@ -35,7 +35,7 @@ MIN_YEAR, MAX_YEAR = 1900, 2200  # date-times outside are refused (and int64 ns 
 
 FloatArray = npt.NDArray[np.float64]
 ROS_STAMP_MAX_NS = 2**31 * NS_PER_S - 1  # builtin_interfaces/Time.sec is int32: up to 2038-01-19T03:14:07Z
-STAMP_RANGE = "1970-01-01T00:00:00Z to 2038-01-19T03:14:07Z (a ROS stamp: Time.sec is int32, not negative)"
+STAMP_RANGE = "1970-01-01T00:00:00Z to 2038-01-19T03:14:07Z (ROS Time.sec is int32)"
 
 
 def _utc_text(stamp_ns: float) -> str:
