@@ -53,6 +53,8 @@ setup(
         ],
         # Optional: a WITS0 serial line for bha_advisor_wits_bridge (wits.source: serial).
         "serial": ["pyserial>=3.5,<4"],
+        # Optional: an OPC UA rig (bha_advisor_opcua_bridge) and its simulator (bha-advisor opcua-serve).
+        "opcua": ["asyncua>=2.1,<3"],
         # Optional: many bags on a dask.distributed cluster (bha-advisor replay --dask).
         "fleet": ["dask[distributed]>=2026.8,<2027"],
         # Optional: the fused numba kernel of solve_dimensionless for large arrays
@@ -69,6 +71,7 @@ setup(
             "pillow>=10,<14",  # decode the browser screenshot
             "hypothesis>=6.100,<7",  # property tests: WITS codec, config, parsers, model 3D, bags, admission
             "pyserial>=3.5,<4",  # the bridge's serial source, tested on a pseudo-terminal
+            "asyncua>=2.1,<3",  # the opcua extra: the OPC UA bridge against the simulator's server
             "types-defusedxml>=0.7,<0.8",
             "dask[distributed]>=2026.8,<2027",  # the fleet extra, for the LocalCluster test
             "numba>=0.61,<0.70",  # the fast extra: test_fused checks the kernel equals numpy
@@ -81,6 +84,7 @@ setup(
             "bha_advisor_node = bha_advisor.ros.node:main",
             "bha_advisor_lifecycle_node = bha_advisor.ros.lifecycle:main",
             "bha_advisor_wits_bridge = bha_advisor.ros.wits_bridge:main",
+            "bha_advisor_opcua_bridge = bha_advisor.ros.opcua_bridge:main",
         ],
     },
 )

@@ -267,6 +267,7 @@ def build_parser() -> argparse.ArgumentParser:
                     help="configuration file (default: the shipped case study)")
     cs.add_argument("--out", default=None, help="also write the table as JSON here")
     _add_wits_serve(sub)
+    _add_opcua_serve(sub)
     return parser
 
 
@@ -507,6 +508,37 @@ def _wits_serve(args: argparse.Namespace) -> int:
                           params=_params(args.params), split=args.split, garbage_every=args.garbage_every,
                           drop_every=args.drop_every, null_every=args.null_every, seed=args.seed,
                           **({} if args.max_clients is None else {"max_clients": args.max_clients}))
+
+
+def _add_opcua_serve(sub: Any) -> None:
+    os_ = sub.add_parser("opcua-serve", help="serve a bag's inputs as OPC UA variables (rig simulator)")
+    os_.add_argument("bag")
+    os_.add_argument("--url", default="opc.tcp://127.0.0.1:4840/bha_advisor/rig",
+                     help="endpoint to serve (default loopback only)")
+    os_.add_argument("--rate", type=_finite_float, default=1.0, help="time scale (60 = a minute per second)")
+    os_.add_argument("--map", default=None, help="OPC UA mapping YAML (default: the shipped one)")
+    os_.add_argument("--params", default=None, help="ROS params file for actuator.force_max_n")
+    os_.add_argument("--nan-every", type=int, default=0, help="fault: a NaN value in every n-th sample")
+    os_.add_argument("--bad-type-every", type=int, default=0,
+                     help="fault: a string value in every n-th sample")
+    os_.add_argument("--bad-status-every", type=int, default=0,
+                     help="fault: a value with a bad status in every n-th sample")
+    os_.add_argument("--restart-every", type=int, default=0, help="fault: restart the server every n samples")
+    os_.add_argument("--remove-node", default="", help="fault: serve no variable for this field")
+    os_.add_argument("--seed", type=int, default=1, help="seed of the injected faults")
+    os_.add_argument("--certificate", default="", help="server certificate: offer Basic256Sha256 only")
+    os_.add_argument("--private-key", default="", help="the server certificate's private key")
+
+
+def _opcua_serve(args: argparse.Namespace) -> int:
+    from bha_advisor.jobs.opcua_serve import run_opcua_serve
+
+    return run_opcua_serve(args.bag, url=args.url, rate=args.rate, map_file=args.map,
+                           params=_params(args.params), nan_every=args.nan_every,
+                           bad_type_every=args.bad_type_every, bad_status_every=args.bad_status_every,
+                           restart_every=args.restart_every,
+                           remove_node=args.remove_node, seed=args.seed, certificate=args.certificate,
+                           private_key=args.private_key)
 
 
 def _predict(args: argparse.Namespace) -> int:
@@ -752,7 +784,7 @@ def _silence_stdout() -> None:
 HANDLERS: dict[str, Callable[[argparse.Namespace], int]] = {
     "predict": _predict, "steer": _steer, "case-study": _case_study, "simulate": _simulate,
     "replay": _replay, "play": _play, "record": _record, "recover": _recover, "import": _import,
-    "wits-serve": _wits_serve, **VIEW_HANDLERS, "calibrate": _calibrate}
+    "wits-serve": _wits_serve, "opcua-serve": _opcua_serve, **VIEW_HANDLERS, "calibrate": _calibrate}
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -24,56 +24,33 @@ Its DDS sockets are on 127.0.0.1 (the loopback profile of :mod:`bha_advisor.ros.
 from __future__ import annotations
 
 import difflib
-import signal
 import socket
 import sys
 import threading
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, BinaryIO, Protocol
 
-import rclpy
-from bha_advisor_msgs.msg import SteeringCommand, SurveyStation, WeightOnBit
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.context import Context
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.signals import SignalHandlerOptions
-from rclpy.utilities import ok, try_shutdown
 
-from bha_advisor.errors import BhaAdvisorError
 from bha_advisor.io.params import SPECS, ParameterError
 from bha_advisor.io.safeyaml import read_yaml
 from bha_advisor.io.wits import Garbled, WitsFrame, WitsItem, WitsParser, parse_value, serialize
 from bha_advisor.io.wits_map import DEFAULT_MAP_FILE, Sample, WitsDecoder, load_map
-from bha_advisor.ros.convert import steering_to_msg, survey_to_msg, wob_to_msg
-from bha_advisor.ros.dds import use_loopback_by_default
 from bha_advisor.ros.node import ros_parameter_arguments
-from bha_advisor.ros.qos import DIAGNOSTICS_QOS, SURVEY_QOS, input_qos
-from bha_advisor.twin.advisor import SteeringSample, SurveySample, WobSample
+from bha_advisor.ros.rig_source import ERROR, OK, WARN, BridgeParam, SamplePublishers, descriptor, run_bridge
 
 NODE_NAME = "bha_advisor_wits_bridge"
 DIAGNOSTIC_NAME = "bha_advisor: wits bridge"
-DIAGNOSTICS_TOPIC = "/diagnostics"
 DIAGNOSTICS_PERIOD_S = 1.0  # s
 READ_TIMEOUT_S = 0.1  # s: the longest a blocking read waits, so a stop request is seen quickly
 READ_CHUNK_BYTES = 65536
 WARN_THROTTLE_S = 5.0  # s between repeated warnings of one kind
 SOURCES = ("tcp", "serial", "file")
-OK, WARN, ERROR = 0, 1, 2  # diagnostic_msgs/DiagnosticStatus levels
-
-
-@dataclass(frozen=True)
-class BridgeParam:
-    name: str
-    default: float | int | str
-    description: str
-    low: float | None = None
-    high: float | None = None
 
 
 BRIDGE_PARAMS: tuple[BridgeParam, ...] = (
@@ -268,7 +245,7 @@ class WitsBridge(Node):
         super().__init__(NODE_NAME, context=context, cli_args=cli_args,
                          parameter_overrides=parameter_overrides)
         for p in BRIDGE_PARAMS:
-            self.declare_parameter(p.name, p.default, _descriptor(p))
+            self.declare_parameter(p.name, p.default, descriptor(p))
         check_bridge_names([*(cli_args or []), *(sys.argv if argv is None else argv)],
                            [p.name for p in parameter_overrides or []],
                            (self.get_name(), self.get_fully_qualified_name()))
@@ -276,20 +253,15 @@ class WitsBridge(Node):
         wits_map = load_map(self.cfg.map_file)
         self.parser = WitsParser(wits_map.known)
         self.decoder = WitsDecoder(wits_map, self.cfg.force_max_n)
-        depth = int(self.get_parameter("qos.input_depth").value)
-        self._wob = self.create_publisher(WeightOnBit, str(self.get_parameter("topics.wob").value),
-                                          input_qos(depth))
-        self._steer = self.create_publisher(SteeringCommand, str(self.get_parameter("topics.steering").value),
-                                            input_qos(depth))
-        self._survey = self.create_publisher(SurveyStation, str(self.get_parameter("topics.survey").value),
-                                             SURVEY_QOS)
-        self._diag = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, DIAGNOSTICS_QOS)
+        self._pubs = SamplePublishers(self, str(self.get_parameter("topics.wob").value),
+                                      str(self.get_parameter("topics.steering").value),
+                                      str(self.get_parameter("topics.survey").value),
+                                      int(self.get_parameter("qos.input_depth").value))
         self._lock = threading.Lock()
         self.connected = False
         self.ended = False  # a file source reached its end
         self.open_failed = False  # ... or could not be opened
         self.reconnects = 0
-        self.publish_errors = 0
         self.last_error = ""
         self._down_since: float | None = time.monotonic()
         self._last_frame: float | None = None
@@ -404,16 +376,13 @@ class WitsBridge(Node):
             self._publish(s)
 
     def _publish(self, s: Sample) -> None:
-        try:
-            if isinstance(s, WobSample):
-                self._wob.publish(wob_to_msg(s))
-            elif isinstance(s, SteeringSample):
-                self._steer.publish(steering_to_msg(s))
-            elif isinstance(s, SurveySample):
-                self._survey.publish(survey_to_msg(s))
-        except Exception as exc:  # e.g. a stamp outside builtin_interfaces/Time's range
-            self.publish_errors += 1
-            self._note_error(f"cannot publish {type(s).__name__} stamped {s.stamp_ns} ns: {exc}")
+        error = self._pubs.publish(s)
+        if error:
+            self._note_error(error)
+
+    @property
+    def publish_errors(self) -> int:
+        return self._pubs.errors
 
     def _set_connected(self, up: bool) -> None:
         self.connected = up
@@ -470,14 +439,7 @@ class WitsBridge(Node):
                   **{f"dropped.{k}": str(ds.dropped.get(k, 0)) for k in DROP_KINDS},
                   "last_dropped": ds.last_dropped,
                   "reconnects": str(self.reconnects), "publish_errors": str(self.publish_errors)}
-        st = DiagnosticStatus(level=bytes([level]), name=DIAGNOSTIC_NAME, hardware_id=NODE_NAME,
-                              message=message, values=[KeyValue(key=k, value=v) for k, v in values.items()])
-        arr = DiagnosticArray(status=[st])
-        arr.header.stamp = self.get_clock().now().to_msg()
-        try:
-            self._diag.publish(arr)
-        except Exception:  # the context is shutting down
-            pass
+        self._pubs.diagnostics(level, DIAGNOSTIC_NAME, NODE_NAME, message, values)
 
     def stop(self) -> None:
         self._stop.set()
@@ -488,51 +450,9 @@ class WitsBridge(Node):
         super().destroy_node()  # type: ignore[no-untyped-call]
 
 
-def _descriptor(p: BridgeParam) -> ParameterDescriptor:
-    d = ParameterDescriptor(name=p.name, description=p.description, read_only=True)
-    if p.low is not None and p.high is not None:
-        if isinstance(p.default, int):
-            d.integer_range = [IntegerRange(from_value=int(p.low), to_value=int(p.high), step=1)]
-        elif isinstance(p.default, float):
-            d.floating_point_range = [FloatingPointRange(from_value=p.low, to_value=p.high, step=0.0)]
-    return d
-
-
-SPIN_SLICE_S = 0.1  # s
-
-
 def main(args: list[str] | None = None) -> int:
     """Entry point of the ``bha_advisor_wits_bridge`` console script (exit 2 on bad settings)."""
-    stop = threading.Event()
-    use_loopback_by_default()  # before the first DDS participant: sockets on 127.0.0.1, as the node
-    try:
-        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    except Exception as exc:
-        print(f"{NODE_NAME}: error: cannot parse the ROS arguments: {exc}", file=sys.stderr)
-        return 2
-    handler: Callable[..., None] = lambda *_: stop.set()  # noqa: E731
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, handler)
-    node: WitsBridge | None = None
-    executor: SingleThreadedExecutor | None = None
-    try:
-        try:
-            node = WitsBridge(argv=sys.argv if args is None else args)
-        except (BhaAdvisorError, rclpy.exceptions.ParameterException) as exc:
-            print(f"{NODE_NAME}: error: {exc}", file=sys.stderr)
-            return 2
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
-        while not stop.is_set() and ok():
-            executor.spin_once(timeout_sec=SPIN_SLICE_S)
-        node.get_logger().info("shutting down")  # type: ignore[no-untyped-call]
-        return 0
-    finally:
-        if node is not None:
-            node.destroy_node()
-        if executor is not None:
-            executor.shutdown()
-        try_shutdown()
+    return run_bridge(lambda: WitsBridge(argv=sys.argv if args is None else args), NODE_NAME, args)
 
 
 if __name__ == "__main__":

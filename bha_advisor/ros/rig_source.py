@@ -1,0 +1,130 @@
+"""What the rig bridges share: their parameters' form, the input publishers and ``main``.
+
+The WITS bridge (:mod:`bha_advisor.ros.wits_bridge`) and the OPC UA bridge
+(:mod:`bha_advisor.ros.opcua_bridge`) publish the same samples on the same topics with the
+advisor's QoS; :class:`SamplePublishers` is that one publishing path, which counts (never
+raises) a sample that cannot become a message (a stamp outside builtin_interfaces/Time).
+:func:`run_bridge` is their console-script loop: loopback DDS by default, exit 2 on bad
+settings, SIGINT/SIGTERM stop it cleanly.
+"""
+
+from __future__ import annotations
+
+import signal
+import sys
+import threading
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import rclpy
+from bha_advisor_msgs.msg import SteeringCommand, SurveyStation, WeightOnBit
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
+from rclpy.utilities import ok, try_shutdown
+
+from bha_advisor.errors import BhaAdvisorError
+from bha_advisor.io.wits_map import Sample
+from bha_advisor.ros.convert import steering_to_msg, survey_to_msg, wob_to_msg
+from bha_advisor.ros.dds import use_loopback_by_default
+from bha_advisor.ros.qos import DIAGNOSTICS_QOS, SURVEY_QOS, input_qos
+from bha_advisor.twin.advisor import SteeringSample, SurveySample, WobSample
+
+DIAGNOSTICS_TOPIC = "/diagnostics"
+SPIN_SLICE_S = 0.1  # s
+OK, WARN, ERROR = 0, 1, 2  # diagnostic_msgs/DiagnosticStatus levels
+
+
+@dataclass(frozen=True)
+class BridgeParam:
+    name: str
+    default: float | int | str
+    description: str
+    low: float | None = None
+    high: float | None = None
+
+
+def descriptor(p: BridgeParam) -> ParameterDescriptor:
+    """A read-only descriptor with the parameter's range (integer or floating point)."""
+    d = ParameterDescriptor(name=p.name, description=p.description, read_only=True)
+    if p.low is not None and p.high is not None:
+        if isinstance(p.default, int):
+            d.integer_range = [IntegerRange(from_value=int(p.low), to_value=int(p.high), step=1)]
+        elif isinstance(p.default, float):
+            d.floating_point_range = [FloatingPointRange(from_value=p.low, to_value=p.high, step=0.0)]
+    return d
+
+
+class SamplePublishers:
+    """The ``wob``, steering and ``survey`` publishers of a bridge, and ``/diagnostics``."""
+
+    def __init__(self, node: Node, wob_topic: str, steering_topic: str, survey_topic: str,
+                 depth: int) -> None:
+        self._wob = node.create_publisher(WeightOnBit, wob_topic, input_qos(depth))
+        self._steer = node.create_publisher(SteeringCommand, steering_topic, input_qos(depth))
+        self._survey = node.create_publisher(SurveyStation, survey_topic, SURVEY_QOS)
+        self._diag = node.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, DIAGNOSTICS_QOS)
+        self._node = node
+        self.errors = 0  # samples that could not be published
+
+    def publish(self, s: Sample) -> str:
+        """Publish one sample; returns "" or why it could not be (counted in ``errors``)."""
+        try:
+            if isinstance(s, WobSample):
+                self._wob.publish(wob_to_msg(s))
+            elif isinstance(s, SteeringSample):
+                self._steer.publish(steering_to_msg(s))
+            elif isinstance(s, SurveySample):
+                self._survey.publish(survey_to_msg(s))
+        except Exception as exc:  # e.g. a stamp outside builtin_interfaces/Time's range
+            self.errors += 1
+            return f"cannot publish {type(s).__name__} stamped {s.stamp_ns} ns: {exc}"
+        return ""
+
+    def diagnostics(self, level: int, name: str, hardware_id: str, message: str,
+                    values: dict[str, str]) -> None:
+        """Publish one status on ``/diagnostics`` (nothing if the context is shutting down)."""
+        st = DiagnosticStatus(level=bytes([level]), name=name, hardware_id=hardware_id, message=message,
+                              values=[KeyValue(key=k, value=v) for k, v in values.items()])
+        arr = DiagnosticArray(status=[st])
+        arr.header.stamp = self._node.get_clock().now().to_msg()
+        try:
+            self._diag.publish(arr)
+        except Exception:  # the context is shutting down
+            pass
+
+
+def run_bridge(make: Callable[[], Node], node_name: str, args: list[str] | None = None) -> int:
+    """Run a bridge node until SIGINT/SIGTERM: exit 0, or 2 on bad settings (one line, no traceback)."""
+    stop = threading.Event()
+    use_loopback_by_default()  # before the first DDS participant: sockets on 127.0.0.1, as the node
+    try:
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    except Exception as exc:
+        print(f"{node_name}: error: cannot parse the ROS arguments: {exc}", file=sys.stderr)
+        return 2
+    handler: Callable[..., None] = lambda *_: stop.set()  # noqa: E731
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, handler)
+    node: Node | None = None
+    executor: SingleThreadedExecutor | None = None
+    try:
+        try:
+            node = make()
+        except (BhaAdvisorError, rclpy.exceptions.ParameterException) as exc:
+            print(f"{node_name}: error: {exc}", file=sys.stderr)
+            return 2
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        while not stop.is_set() and ok():
+            executor.spin_once(timeout_sec=SPIN_SLICE_S)
+        node.get_logger().info("shutting down")  # type: ignore[no-untyped-call]
+        return 0
+    finally:
+        if node is not None:
+            node.destroy_node()  # type: ignore[no-untyped-call]
+        if executor is not None:
+            executor.shutdown()
+        try_shutdown()
