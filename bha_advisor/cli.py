@@ -683,6 +683,7 @@ COMMAND_FILES: dict[str, Callable[[argparse.Namespace], Files]] = {
     "report": _report_files,
     "figures": lambda a: ([], [a.out]),
     "wits-serve": _writes_nothing,
+    "opcua-serve": _writes_nothing,
 }
 
 
