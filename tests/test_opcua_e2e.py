@@ -290,3 +290,60 @@ def test_opcua_serve_refuses_bad_options_in_one_line(tmp_path: Path) -> None:
         assert proc.returncode == 2, (args, proc.stderr)
         assert words in proc.stderr and "Traceback" not in proc.stderr, (args, proc.stderr)
         assert len(proc.stderr.strip().splitlines()) == 1, proc.stderr
+
+
+def _certificate(folder: Path, name: str, uri: str, server: bool) -> tuple[Path, Path]:
+    """A self-signed application certificate (DER) and its key (PEM), by asyncua's cert_gen."""
+    from asyncua.crypto import cert_gen
+    from cryptography import x509
+    from cryptography.hazmat.primitives.serialization import Encoding
+    from cryptography.x509.oid import ExtendedKeyUsageOID
+
+    key = cert_gen.generate_private_key()
+    cert = cert_gen.generate_self_signed_app_certificate(
+        key, name, {"organizationName": "bha_advisor tests"},
+        [x509.UniformResourceIdentifier(uri), x509.DNSName(socket.gethostname()), x509.DNSName("localhost")],
+        [ExtendedKeyUsageOID.SERVER_AUTH if server else ExtendedKeyUsageOID.CLIENT_AUTH])
+    cert_path, key_path = folder / f"{name}.der", folder / f"{name}_key.pem"
+    cert_path.write_bytes(cert.public_bytes(Encoding.DER))
+    key_path.write_bytes(cert_gen.dump_private_key_as_pem(key))
+    return cert_path, key_path
+
+
+@pytest.mark.slow
+def test_opcua_bridge_over_basic256sha256(tmp_path: Path, own_domain: None) -> None:
+    """A simulator that offers Basic256Sha256 (sign and encrypt) only; the bridge with its own
+    certificate gets every sample through it."""
+    bag = _small_bag(tmp_path / "small.mcap", 40)
+    server_cert, server_key = _certificate(tmp_path, "server", "urn:freeopcua:python:server", True)
+    client_cert, client_key = _certificate(tmp_path, "client", "urn:example.org:FreeOpcUa:opcua-asyncio",
+                                           False)
+    url = f"opc.tcp://127.0.0.1:{_free_port()}/bha_advisor/rig"
+    h = Harness("opcua_security_harness")
+    got: list[Any] = []
+    h.node.create_subscription(WeightOnBit, "wob", got.append, QoSProfile(depth=10000))
+    bridge = _bridge(url, "-p", "opcua.security:=Basic256Sha256", "-p", f"opcua.certificate:={client_cert}",
+                     "-p", f"opcua.private_key:={client_key}")
+    serve: subprocess.Popen[str] | None = None
+    try:
+        assert h.wait_for(lambda: h.node.count_publishers("/wob") >= 1, 20.0)
+        h.spin_for(1.0)
+        serve = subprocess.Popen([str(CLI), "opcua-serve", str(bag), "--url", url, "--rate", "20",
+                                  "--certificate", str(server_cert), "--private-key", str(server_key)],
+                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        end = time.monotonic() + SERVE_TIMEOUT_S
+        while serve.poll() is None and time.monotonic() < end:
+            h.spin_for(0.1)
+        serve_out, serve_err = serve.communicate(timeout=10)
+        assert serve.returncode == 0, serve_out + serve_err
+        assert h.wait_for(lambda: len(got) >= 40, 10.0), len(got)
+        assert h.wait_for(lambda: "sessions" in _diag_values(h.diagnostics), 10.0)
+        diag = _diag_values(h.diagnostics)
+    finally:
+        h.close()
+        if serve is not None and serve.poll() is None:
+            serve.kill()
+        code_b, out_b = stop_node(bridge, signal.SIGINT)
+    assert code_b == 0 and "Traceback" not in out_b, out_b
+    assert diag["security"] == "Basic256Sha256" and diag["published.wob"] == "40", diag
+    assert sorted(_ns(m.header.stamp) for m in got) == [1_800_000_000 * NS + k * NS for k in range(40)]
