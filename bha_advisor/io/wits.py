@@ -24,11 +24,11 @@ from __future__ import annotations
 import calendar
 import datetime
 import math
-import re
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from decimal import Decimal
 
+from bha_advisor.io.numbers import PLAIN_DECIMAL
 from bha_advisor.units import NS_PER_S
 
 FRAME_START = b"&&"
@@ -43,7 +43,6 @@ MAX_FRAME_ITEMS = 512  # items: the most in one frame (a record has at most ~100
 SECONDS_PER_DAY = 86_400
 CENTURY_PIVOT_YY = 70  # two-digit years: 70-99 are 19xx, 00-69 are 20xx (POSIX strptime rule)
 _DIGITS = frozenset(b"0123456789")
-_NUMBER = re.compile(r"[+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?", re.ASCII)
 
 
 @dataclass(frozen=True, slots=True)
@@ -123,7 +122,7 @@ def parse_value(text: str) -> float | None:
         ValueError: not a plain decimal, or a number beyond the floats (``1e999``).
     """
     text = text.strip(" \t")
-    if _NUMBER.fullmatch(text) is None:
+    if PLAIN_DECIMAL.fullmatch(text) is None:
         raise ValueError(f"not a plain decimal number: {text!r}")
     v = float(text)
     if not math.isfinite(v):

@@ -24,6 +24,7 @@ import numpy as np
 
 from bha_advisor.errors import InvalidInputError
 from bha_advisor.io.importers.common import Column, FloatArray, RawTable
+from bha_advisor.io.numbers import read_number
 
 MAX_CSV_FIELD_CHARS = 4096  # a longer cell is not a number or a date: refuse it (bounded memory)
 
@@ -83,7 +84,7 @@ class CellStore:
                 self._numbers.append(math.nan)
                 return
             try:
-                self._numbers.append(float(c))
+                self._numbers.append(read_number(c, words=True))
                 return
             except ValueError:
                 self._to_text()

@@ -9,7 +9,7 @@ values as one stream and cuts it into rows, so a short row would shift every lat
 into the wrong curve): without wrapping (``WRAP. NO``) every data line holds one value per
 curve; wrapped (``WRAP. YES``, a depth step over several lines) each step that starts with
 the index alone on its line holds one value per curve over its lines. A ragged row is
-refused, naming its line.
+refused, naming its line, as is a value that is not a plain decimal (bha_advisor/io/numbers.py).
 """
 
 from __future__ import annotations
@@ -23,16 +23,27 @@ import numpy as np
 from bha_advisor.errors import InvalidInputError
 from bha_advisor.io.importers.common import Column, RawTable
 from bha_advisor.io.importers.units import LENGTH, TIME, UNITS, normalize_unit
+from bha_advisor.io.numbers import read_number
 
 LAS_VERSIONS = (1.2, 2.0)
 DELIMITERS = {"SPACE": None, "COMMA": ",", "TAB": "\t"}  # ~V DLM: LAS 2.0 data delimiters (None: blanks)
 
 
-def _values(line: str, delimiter: str | None) -> int:
-    """The number of values on a data line."""
+def _values(line: str, delimiter: str | None) -> list[str]:
+    """The values on a data line."""
     if delimiter is None:
-        return len(line.split())
-    return len([c for c in line.split(delimiter) if c.strip()])
+        return line.split()
+    return [c.strip() for c in line.split(delimiter) if c.strip()]
+
+
+def _check_numbers(cells: list[str], line: int, source: str) -> None:
+    """Refuse a value that is not a plain decimal (``1_00``, non-ASCII digits): lasio's
+    ``float`` would read it as a number nobody wrote."""
+    for c in cells:
+        try:
+            read_number(c, words=True)
+        except ValueError:
+            raise InvalidInputError(f"{source} line {line}", c, "a number (a plain decimal)") from None
 
 
 def _sections(text: str) -> dict[str, list[str]]:
@@ -106,7 +117,9 @@ def check_rows(text: str, n_curves: int, wrapped: bool, delimiter: str | None, s
             continue
         if ln.startswith("~"):
             break
-        n = _values(ln, delimiter)
+        cells = _values(ln, delimiter)
+        _check_numbers(cells, k + 1, source)
+        n = len(cells)
         if not wrapped:
             if n != n_curves:
                 raise InvalidInputError(f"{source} line {k + 1}", n, f"{n_curves} values, one per curve of "

@@ -27,6 +27,7 @@ from bha_advisor.errors import ConfigError, InvalidInputError
 from bha_advisor.io.files import read_bounded
 from bha_advisor.io.importers.common import Column, FloatArray, RawTable, check_stamps, parse_utc_ns
 from bha_advisor.io.importers.units import ANGLE, FORCE, LENGTH, RATIO, SPEED, TIME, factor_to_si
+from bha_advisor.io.numbers import read_number
 from bha_advisor.io.safeyaml import MAX_FILE_BYTES as MAX_YAML_BYTES
 from bha_advisor.io.safeyaml import parse_yaml
 from bha_advisor.units import NS_PER_S
@@ -294,7 +295,7 @@ def _numbers(table: RawTable, col: Column, name: str, skipped: dict[str, int], f
                 v[k] = math.nan
                 continue
             try:
-                v[k] = float(c)
+                v[k] = read_number(c, words=True)
             except ValueError:
                 raise InvalidInputError(f"{table.source} row {k + 1} column '{col.name}' ({name})", cell,
                                         "a number or a null value") from None

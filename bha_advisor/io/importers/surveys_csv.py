@@ -16,6 +16,7 @@ import re
 from bha_advisor.errors import InvalidInputError
 from bha_advisor.io.importers.common import SurveyList, SurveyStation, check_station, finish_surveys
 from bha_advisor.io.importers.units import ANGLE, LENGTH, factor_to_si
+from bha_advisor.io.numbers import read_number
 
 DELIMITERS = ",;\t"
 NULL_CELLS = ("", "nan", "NaN", "-999.25")
@@ -37,7 +38,7 @@ def _unit_from_header(header: str) -> str | None:
 
 def _is_number(cell: str) -> bool:
     try:
-        float(cell)
+        read_number(cell, words=True)
     except ValueError:
         return False
     return True
@@ -98,7 +99,7 @@ def parse_surveys_csv(text: str, source: str) -> SurveyList:
         vals: dict[str, float] = {}
         for q, c in cells.items():
             try:
-                vals[q] = float(c) * factors[q]
+                vals[q] = read_number(c, words=True) * factors[q]
             except ValueError:
                 raise InvalidInputError(f"{source} line {n} column '{header[cols[q]]}'", c,
                                         "a number") from None

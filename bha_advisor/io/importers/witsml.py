@@ -26,6 +26,7 @@ from bha_advisor.io.importers.common import (
     finish_surveys,
 )
 from bha_advisor.io.importers.units import ANGLE, LENGTH, factor_to_si
+from bha_advisor.io.numbers import read_number
 
 DEPTH_INDEX_TYPES = ("measured depth", "vertical depth", "length", "other")
 TIME_INDEX_TYPES = ("date time",)
@@ -86,7 +87,7 @@ def _measure(st: ET.Element, name: str, dim: str, where: str) -> float | None:
     if uom is None:
         raise InvalidInputError(f"{where} <{name}> uom", None, "a unit attribute (uom)")
     try:
-        v = float(el.text)
+        v = read_number(el.text, words=True)
     except ValueError:
         raise InvalidInputError(f"{where} <{name}>", el.text.strip()[:40], "a number") from None
     return v * factor_to_si(uom, dim, f"{where} <{name}>")
