@@ -10,6 +10,7 @@ import shutil
 import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 from typing import Any
 
@@ -155,3 +156,25 @@ def test_any_summary_draws_or_names_what_it_could_not_read(summary: dict[str, An
         calibration(summary, None, u, tmp_path)
     except BhaAdvisorError as exc:
         assert "summary.json key" in str(exc)
+
+
+def test_a_report_killed_mid_way_leaves_the_earlier_one_and_the_next_run_sweeps_its_folder(
+        replayed: Path, tmp_path: Path) -> None:
+    """SIGKILL while the report is drawn (its temporary folder beside the report folder exists):
+    the earlier report is untouched, and the next report removes the killed run's folder."""
+    folder = _copy(replayed, tmp_path)
+    first = build_report(folder)
+    before = {p.name: p.read_bytes() for p in first.html_path.parent.iterdir()}
+    proc = subprocess.Popen([*CLI, str(folder)], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.monotonic() + CLI_TIMEOUT_S
+    staged: list[Path] = []
+    while not staged and proc.poll() is None and time.monotonic() < deadline:
+        staged = [p for p in folder.iterdir() if p.name.startswith(".report.") and p.name.endswith(".tmp")]
+        time.sleep(0.01)
+    proc.kill()
+    proc.wait(timeout=CLI_TIMEOUT_S)
+    if not staged:
+        pytest.fail("the report finished before its temporary folder was seen")
+    assert {p.name: p.read_bytes() for p in first.html_path.parent.iterdir()} == before
+    build_report(folder)
+    assert not [p for p in folder.iterdir() if p.name.startswith(".report.")]

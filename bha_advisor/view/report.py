@@ -13,9 +13,9 @@ report where the section would be: never a traceback. The summary is read within
 :data:`MAX_SUMMARY_BYTES` and by shape (:func:`summary_number`, :func:`summary_object`,
 :func:`summary_list` name the key path of a value they cannot use). Quantities other parts of
 the twin add to the advisory messages are drawn when present. The files are drawn in a
-temporary folder inside the report folder and moved into place only when all are written, so
-a report that cannot be written whole fails (:class:`~bha_advisor.io.atomic.OutputError`)
-and leaves the earlier one.
+temporary folder beside the report folder and swapped in only when all are written
+(:func:`~bha_advisor.io.atomic.atomic_dir`), so a report that cannot be written whole fails
+(:class:`~bha_advisor.io.atomic.OutputError`) and leaves the earlier one.
 """
 
 from __future__ import annotations
@@ -24,8 +24,6 @@ import html
 import json
 import math
 import os
-import shutil
-import tempfile
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from importlib.metadata import PackageNotFoundError, version
@@ -35,7 +33,7 @@ from typing import Any
 import numpy as np
 
 from bha_advisor.errors import BhaAdvisorError, bounded_repr
-from bha_advisor.io.atomic import OutputError
+from bha_advisor.io.atomic import OutputError, atomic_dir
 from bha_advisor.io.bags import BagError, read_all, read_messages
 from bha_advisor.io.files import InputFileError, check_regular, read_bounded
 from bha_advisor.io.messages import ADVISORY_TYPE, STEERING_TYPE, WOB_TYPE, stamp_ns
@@ -45,6 +43,14 @@ from bha_advisor.view.output import write_png, write_readable
 from bha_advisor.well.survey import minimum_curvature
 
 REPORT_NAME = "report.html"
+TRACKS_PNG = "tracks.png"
+WELL_PATH_PNG = "well_path.png"
+INTERVAL_ERRORS_PNG = "interval_errors.png"
+HINDCAST_ERRORS_PNG = "hindcast_errors.png"
+CALIBRATION_PNG = "calibration.png"
+REPORT_FILES = (REPORT_NAME, TRACKS_PNG, WELL_PATH_PNG, INTERVAL_ERRORS_PNG, HINDCAST_ERRORS_PNG,
+                CALIBRATION_PNG)  # what a report folder of ours holds
+FOLDER_MODE = 0o755  # the report folder is for reading, as its files (FILE_MODE)
 ADVISORIES_NAME = "advisories.mcap"
 SUMMARY_NAME = "summary.json"
 DPI = 110
@@ -391,7 +397,7 @@ def depth_tracks(t: Tracks, u: UnitSystem, out: Path) -> Section:
     for a in axes:
         a.grid(True, alpha=0.3)
     axes[0].invert_yaxis()
-    name = _save(fig, out / "tracks.png")
+    name = _save(fig, out / TRACKS_PNG)
     body = f'<img src="{name}" alt="depth tracks">'
     body += f"<p>Depth: {html.escape(t.depth_source)}.</p>"
     body += "".join(_na(n) for n in notes)
@@ -478,7 +484,7 @@ def well_path(t: Tracks, u: UnitSystem, out: Path) -> Section:
             xytext=(4, 0),
             textcoords="offset points",
         )
-    name = _save(fig, out / "well_path.png")
+    name = _save(fig, out / WELL_PATH_PNG)
     body = f'<img src="{name}" alt="vertical section and plan">'
     body += (
         f"<p>{len(s)} stations, md {s[0, 0] * f:.1f} to {s[-1, 0] * f:.1f} {u.depth}; projection from the "
@@ -544,7 +550,7 @@ def scores(summary: dict[str, Any], u: UnitSystem, out: Path) -> Section:
         ax.set_ylabel(f"predicted − measured ({u.rate})")
         ax.set_title("Build-rate error per survey interval")
         ax.grid(True, alpha=0.3)
-        images.append(_save(fig, out / "interval_errors.png"))
+        images.append(_save(fig, out / INTERVAL_ERRORS_PNG))
         body += f'<img src="{images[0]}" alt="errors per interval">'
     return Section("Scores per survey interval", body, images)
 
@@ -601,7 +607,7 @@ def hindcast(summary: dict[str, Any], u: UnitSystem, out: Path) -> Section:
             ax.set_title(f"Hindcast {title} error per interval (projected − measured)", fontsize=9)
             ax.grid(True, alpha=0.3)
             _legend(ax)
-        images.append(_save(fig, out / "hindcast_errors.png"))
+        images.append(_save(fig, out / HINDCAST_ERRORS_PNG))
         body += f'<img src="{images[0]}" alt="hindcast errors per interval">'
     else:
         body += _na("summary.json has no hindcast_intervals (no survey interval scored)")
@@ -640,7 +646,7 @@ def calibration(summary: dict[str, Any], t: Tracks | None, u: UnitSystem, out: P
             ax.grid(True, alpha=0.3)
         axes[0].invert_yaxis()
         axes[0].set_ylabel(f"md ({u.depth})")
-        images.append(_save(fig, out / "calibration.png"))
+        images.append(_save(fig, out / CALIBRATION_PNG))
         body += f'<img src="{images[0]}" alt="calibration over depth">'
     elif t is not None:
         body += _na("the advisories carry no calibration parameters over depth")
@@ -699,9 +705,10 @@ def build_report(
 ) -> ReportResult:
     """Write ``report.html`` and its PNGs for a replay folder; returns where and what is missing.
 
-    The report is drawn in a temporary folder inside the report folder and moved into place
-    (the PNGs, then ``report.html``) only once every file is written: a report that cannot be
-    written whole (a full disk) leaves the earlier report as it was.
+    The report is drawn in a temporary folder beside the report folder and swapped in
+    (:func:`~bha_advisor.io.atomic.atomic_dir`, ``report.html`` last) only once every file is
+    written: a report that cannot be written whole (a full disk) leaves the earlier report as
+    it was, and what a killed run left is removed by the next.
 
     Raises:
         ReportError: ``replay_dir`` is not a folder.
@@ -713,19 +720,17 @@ def build_report(
         raise ReportError(f"{src}: not a replay folder (expected {ADVISORIES_NAME} and {SUMMARY_NAME})")
     u = unit_system(units)
     out = Path(out_dir) if out_dir is not None else src / "report"
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-        stage = Path(tempfile.mkdtemp(prefix=".report-", suffix=".tmp", dir=out))
-    except OSError as exc:
-        raise OutputError(f"report folder {out}: cannot be written: {exc.strerror or exc}") from None
-    try:
-        return _build_in(src, out, stage, u)
-    finally:
-        shutil.rmtree(stage, ignore_errors=True)
+    with atomic_dir(out, REPORT_FILES, commit_last=REPORT_NAME) as stage:
+        try:
+            os.chmod(stage, FOLDER_MODE)
+        except OSError as exc:
+            raise OutputError(f"report folder {out}: cannot be written: {exc.strerror or exc}") from None
+        result = _build_in(src, out, stage, u)
+    return result
 
 
 def _build_in(src: Path, out: Path, stage: Path, u: UnitSystem) -> ReportResult:
-    """The report of ``src`` drawn in ``stage``, then moved into ``out``."""
+    """The report of ``src`` drawn in ``stage`` (which :func:`atomic_dir` moves onto ``out``)."""
     missing: list[str] = []
     summary, problem = load_summary(src / SUMMARY_NAME)
     if problem:
@@ -787,8 +792,6 @@ def _build_in(src: Path, out: Path, stage: Path, u: UnitSystem) -> ReportResult:
     images = [i for s in sections for i in s.images]
     try:
         write_readable(stage / REPORT_NAME, "\n".join(parts).encode("utf-8"))
-        for name in [*images, REPORT_NAME]:  # the page last: it never names a figure not yet in place
-            os.replace(stage / name, out / name)
     except OSError as exc:
         raise OutputError(f"report {out / REPORT_NAME}: cannot be written: {exc.strerror or exc}") from None
     return ReportResult(out / REPORT_NAME, [out / i for i in images], missing)
