@@ -273,7 +273,8 @@ def test_bridge_refuses_bad_settings_by_name(tmp_path: Path) -> None:
     for args, words in ((["-p", "opcua.security:=Basic128Rsa15"], "opcua.security"),
                         (["-p", f"opcua.map_file:={bad_map}"], "unknown unit for wob"),
                         (["-p", "opcua.security:=Basic256Sha256"], "opcua.certificate"),
-                        (["-p", "opcua.url:=http://127.0.0.1/"], "opcua.url")):
+                        (["-p", "opcua.url:=http://127.0.0.1/"], "opcua.url"),
+                        (["-p", "opcua.ulr:=opc.tcp://10.0.0.5:4840/"], "did you mean opcua.url?")):
         proc = subprocess.run([str(BRIDGE_EXE), "--ros-args", *args], capture_output=True, text=True,
                               timeout=60)
         assert proc.returncode == 2, (args, proc.stderr)

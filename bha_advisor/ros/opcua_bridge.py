@@ -26,6 +26,7 @@ import logging
 import sys
 import threading
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
 from datetime import UTC, datetime, timedelta
 from pathlib import Path
@@ -42,7 +43,16 @@ from rclpy.parameter import Parameter
 from bha_advisor.io.opcua_map import DEFAULT_MAP_FILE, NS_PER_US, Assembler, NodeRef, load_map
 from bha_advisor.io.params import SPECS, ParameterError
 from bha_advisor.io.wits_map import Sample
-from bha_advisor.ros.rig_source import ERROR, OK, WARN, BridgeParam, SamplePublishers, descriptor, run_bridge
+from bha_advisor.ros.rig_source import (
+    ERROR,
+    OK,
+    WARN,
+    BridgeParam,
+    SamplePublishers,
+    check_param_names,
+    descriptor,
+    run_bridge,
+)
 
 NODE_NAME = "bha_advisor_opcua_bridge"
 DIAGNOSTIC_NAME = "bha_advisor: opcua bridge"
@@ -86,6 +96,10 @@ BRIDGE_PARAMS: tuple[BridgeParam, ...] = (
 )
 
 
+BRIDGE_PARAM_NAMES = frozenset(p.name for p in BRIDGE_PARAMS)
+OPCUA_PREFIX = "opcua."
+
+
 @dataclass(frozen=True)
 class OpcuaConfig:
     """The bridge's settings, read once from its parameters."""
@@ -123,11 +137,18 @@ class OpcuaBridge(Node):
     """The bridge node. Raises ParameterError/ConfigError at construction for bad settings."""
 
     def __init__(self, *, context: Context | None = None, cli_args: list[str] | None = None,
-                 parameter_overrides: list[Parameter] | None = None) -> None:
+                 parameter_overrides: list[Parameter] | None = None,
+                 argv: Sequence[str] | None = None) -> None:
+        """``argv``: the process arguments rclpy was initialised with (default ``sys.argv``),
+        searched with ``cli_args`` for params files and ``-p`` names to check."""
         super().__init__(NODE_NAME, context=context, cli_args=cli_args,
                          parameter_overrides=parameter_overrides)
         for p in BRIDGE_PARAMS:
             self.declare_parameter(p.name, p.default, descriptor(p))
+        check_param_names([*(cli_args or []), *(sys.argv if argv is None else argv)],
+                          [p.name for p in parameter_overrides or []],
+                          (self.get_name(), self.get_fully_qualified_name()), OPCUA_PREFIX,
+                          BRIDGE_PARAM_NAMES, NODE_NAME)
         self.cfg = self._read_config()
         self.map = load_map(self.cfg.map_file)
         self.assembler = Assembler(self.map, self.cfg.force_max_n, self.cfg.hold_s)
@@ -408,7 +429,7 @@ class OpcuaBridge(Node):
 
 def main(args: list[str] | None = None) -> int:
     """Entry point of the ``bha_advisor_opcua_bridge`` console script (exit 2 on bad settings)."""
-    return run_bridge(OpcuaBridge, NODE_NAME, args)
+    return run_bridge(lambda: OpcuaBridge(argv=sys.argv if args is None else args), NODE_NAME, args)
 
 
 if __name__ == "__main__":

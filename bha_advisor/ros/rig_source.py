@@ -5,16 +5,19 @@ The WITS bridge (:mod:`bha_advisor.ros.wits_bridge`) and the OPC UA bridge
 advisor's QoS; :class:`SamplePublishers` is that one publishing path, which counts (never
 raises) a sample that cannot become a message (a stamp outside builtin_interfaces/Time).
 :func:`run_bridge` is their console-script loop: loopback DDS by default, exit 2 on bad
-settings, SIGINT/SIGTERM stop it cleanly.
+settings, SIGINT/SIGTERM stop it cleanly. :func:`check_param_names` refuses a misspelt
+parameter of a bridge's own prefix, from the command line, overrides or a params file.
 """
 
 from __future__ import annotations
 
+import difflib
 import signal
 import sys
 import threading
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import rclpy
 from bha_advisor_msgs.msg import SteeringCommand, SurveyStation, WeightOnBit
@@ -26,15 +29,19 @@ from rclpy.signals import SignalHandlerOptions
 from rclpy.utilities import ok, try_shutdown
 
 from bha_advisor.errors import BhaAdvisorError
+from bha_advisor.io.params import ParameterError
+from bha_advisor.io.safeyaml import read_yaml
 from bha_advisor.io.wits_map import Sample
 from bha_advisor.ros.convert import steering_to_msg, survey_to_msg, wob_to_msg
 from bha_advisor.ros.dds import use_loopback_by_default
+from bha_advisor.ros.node import ros_parameter_arguments
 from bha_advisor.ros.qos import DIAGNOSTICS_QOS, SURVEY_QOS, input_qos
 from bha_advisor.twin.advisor import SteeringSample, SurveySample, WobSample
 
 DIAGNOSTICS_TOPIC = "/diagnostics"
 SPIN_SLICE_S = 0.1  # s
 OK, WARN, ERROR = 0, 1, 2  # diagnostic_msgs/DiagnosticStatus levels
+ROS_PARAMS_KEY = "ros__parameters"
 
 
 @dataclass(frozen=True)
@@ -55,6 +62,51 @@ def descriptor(p: BridgeParam) -> ParameterDescriptor:
         elif isinstance(p.default, float):
             d.floating_point_range = [FloatingPointRange(from_value=p.low, to_value=p.high, step=0.0)]
     return d
+
+
+def _flat_names(prefix: str, tree: Any, out: list[str]) -> None:
+    if isinstance(tree, dict):
+        for key, sub in tree.items():
+            _flat_names(f"{prefix}{key}.", sub, out)
+    else:
+        out.append(prefix[:-1])
+
+
+def _params_file_names(path: str, node_names: Sequence[str]) -> list[str]:
+    """The parameter names a ROS params file gives the bridge (its own and ``/**`` sections)."""
+    doc = read_yaml(path)
+    names: list[str] = []
+    if not isinstance(doc, dict):
+        return names
+    wanted = {*node_names, *("/" + n.lstrip("/") for n in node_names), "/**"}
+    for key, section in doc.items():
+        if str(key) in wanted and isinstance(section, dict) and isinstance(section.get(ROS_PARAMS_KEY), dict):
+            _flat_names("", section[ROS_PARAMS_KEY], names)
+    return names
+
+
+def check_param_names(argv: Sequence[str], override_names: Sequence[str], node_names: Sequence[str],
+                      prefix: str, known: frozenset[str], node_label: str) -> None:
+    """Refuse a ``<prefix>*`` parameter the bridge does not declare, from any source (rcl ignores
+    an undeclared one without a word, so a typo such as ``wits.hots`` would leave the default).
+
+    Other names are not the bridge's to judge: a params file shared with the advisor node holds
+    the advisor's parameters too.
+
+    Raises:
+        ParameterError: naming the unknown parameter and the closest known one.
+        ConfigError: a params file that cannot be read.
+    """
+    files, given = ros_parameter_arguments(argv)
+    own = [n.split(":", 1)[1] if ":" in n else n for n in given
+           if ":" not in n or n.split(":", 1)[0] in node_names]
+    for source, names in (("--ros-args -p", own), ("parameter_overrides", list(override_names)),
+                          *((path, _params_file_names(path, node_names)) for path in files)):
+        unknown = sorted(n for n in names if n.startswith(prefix) and n not in known)
+        if unknown:
+            close = difflib.get_close_matches(unknown[0], sorted(known), n=1)
+            hint = f"; did you mean {close[0]}?" if close else ""
+            raise ParameterError(unknown[0], source, f"unknown parameter of {node_label}{hint}")
 
 
 class SamplePublishers:

@@ -23,7 +23,6 @@ Its DDS sockets are on 127.0.0.1 (the loopback profile of :mod:`bha_advisor.ros.
 
 from __future__ import annotations
 
-import difflib
 import socket
 import sys
 import threading
@@ -38,11 +37,18 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from bha_advisor.io.params import SPECS, ParameterError
-from bha_advisor.io.safeyaml import read_yaml
 from bha_advisor.io.wits import Garbled, WitsFrame, WitsItem, WitsParser, parse_value, serialize
 from bha_advisor.io.wits_map import DEFAULT_MAP_FILE, Sample, WitsDecoder, load_map
-from bha_advisor.ros.node import ros_parameter_arguments
-from bha_advisor.ros.rig_source import ERROR, OK, WARN, BridgeParam, SamplePublishers, descriptor, run_bridge
+from bha_advisor.ros.rig_source import (
+    ERROR,
+    OK,
+    WARN,
+    BridgeParam,
+    SamplePublishers,
+    check_param_names,
+    descriptor,
+    run_bridge,
+)
 
 NODE_NAME = "bha_advisor_wits_bridge"
 DIAGNOSTIC_NAME = "bha_advisor: wits bridge"
@@ -78,7 +84,6 @@ BRIDGE_PARAMS: tuple[BridgeParam, ...] = (
 )
 BRIDGE_PARAM_NAMES = frozenset(p.name for p in BRIDGE_PARAMS)
 WITS_PREFIX = "wits."
-ROS_PARAMS_KEY = "ros__parameters"
 DROP_KINDS = ("wob", "steering", "survey")
 
 
@@ -125,48 +130,14 @@ def heartbeat_frame(items_text: str) -> bytes:
     return serialize(items)
 
 
-def _flat_names(prefix: str, tree: Any, out: list[str]) -> None:
-    if isinstance(tree, dict):
-        for key, sub in tree.items():
-            _flat_names(f"{prefix}{key}.", sub, out)
-    else:
-        out.append(prefix[:-1])
-
-
-def _params_file_names(path: str, node_names: Sequence[str]) -> list[str]:
-    """The parameter names a ROS params file gives the bridge (its own and ``/**`` sections)."""
-    doc = read_yaml(path)
-    names: list[str] = []
-    if not isinstance(doc, dict):
-        return names
-    wanted = {*node_names, *("/" + n.lstrip("/") for n in node_names), "/**"}
-    for key, section in doc.items():
-        if str(key) in wanted and isinstance(section, dict) and isinstance(section.get(ROS_PARAMS_KEY), dict):
-            _flat_names("", section[ROS_PARAMS_KEY], names)
-    return names
-
-
 def check_bridge_names(argv: Sequence[str], override_names: Sequence[str], node_names: Sequence[str]) -> None:
-    """Refuse a ``wits.*`` parameter the bridge does not declare, from any source (rcl ignores
-    an undeclared one without a word, so a typo such as ``wits.hots`` would leave the default).
-
-    Other names are not the bridge's to judge: a params file shared with the advisor node holds
-    the advisor's parameters too.
+    """Refuse a ``wits.*`` parameter the bridge does not declare (:func:`check_param_names`).
 
     Raises:
         ParameterError: naming the unknown parameter and the closest known one.
         ConfigError: a params file that cannot be read.
     """
-    files, given = ros_parameter_arguments(argv)
-    own = [n.split(":", 1)[1] if ":" in n else n for n in given
-           if ":" not in n or n.split(":", 1)[0] in node_names]
-    for source, names in (("--ros-args -p", own), ("parameter_overrides", list(override_names)),
-                          *((path, _params_file_names(path, node_names)) for path in files)):
-        unknown = sorted(n for n in names if n.startswith(WITS_PREFIX) and n not in BRIDGE_PARAM_NAMES)
-        if unknown:
-            close = difflib.get_close_matches(unknown[0], sorted(BRIDGE_PARAM_NAMES), n=1)
-            hint = f"; did you mean {close[0]}?" if close else ""
-            raise ParameterError(unknown[0], source, f"unknown parameter of {NODE_NAME}{hint}")
+    check_param_names(argv, override_names, node_names, WITS_PREFIX, BRIDGE_PARAM_NAMES, NODE_NAME)
 
 
 class Link(Protocol):
