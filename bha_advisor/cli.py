@@ -391,13 +391,14 @@ def _replay_fleet(args: argparse.Namespace) -> int:
         FleetError,
         params_for_bag,
         run_fleet,
+        timeout_problem,
     )
 
     if args.rerun:
         raise FleetError("--rerun writes one recording: give it with a single bag")
     for option, value in (("--connect-timeout", args.connect_timeout), ("--task-timeout", args.task_timeout)):
-        if value is not None and not value > 0:
-            raise FleetError(f"{option}={value:g}: must be > 0 s")
+        if value is not None and (problem := timeout_problem(option, value)):
+            raise FleetError(problem)
     overrides = {} if args.calibration is None else {"calibration.mode": args.calibration}
     result = run_fleet(args.bags, args.out, params=lambda bag: params_for_bag(bag, args.params, PARAMS_FILE),
                        jobs=args.jobs, dask=args.dask,

@@ -5,6 +5,7 @@ is one clear error."""
 from __future__ import annotations
 
 import json
+import math
 import os
 import socket
 import subprocess
@@ -361,7 +362,24 @@ def test_a_task_without_result_in_time_fails_its_bag_and_cancels_the_rest(tmp_pa
     assert not second.ok and "not run: the Dask cluster gave no result for" in (second.error or "")
 
 
+@pytest.mark.parametrize("value", [0.0, -1.0, 7 * 24 * 3600.0 + 1.0, 1e308, math.inf, math.nan])
 @pytest.mark.parametrize("name", ["connect_timeout_s", "task_timeout_s"])
-def test_timeouts_must_be_positive(tmp_path: Path, name: str) -> None:
+def test_timeouts_must_be_positive_and_at_most_a_week(tmp_path: Path, name: str, value: float) -> None:
     with pytest.raises(FleetError, match=name):
-        run_fleet([BAGS / "synthetic.mcap"], tmp_path, **{name: 0.0})
+        run_fleet([BAGS / "synthetic.mcap"], tmp_path, **{name: value})
+
+
+@pytest.mark.parametrize("option", ["--connect-timeout", "--task-timeout"])
+def test_a_deadline_beyond_a_week_is_refused_by_name_before_connecting(tmp_path: Path, option: str) -> None:
+    srv = _SilentServer()
+    try:
+        res = subprocess.run(
+            [str(CLI), "replay", str(BAGS / "synthetic.mcap"), "--out", str(tmp_path / "o"),
+             "--dask", f"tcp://127.0.0.1:{srv.port}", option, "1e308"],
+            capture_output=True, text=True, timeout=60, check=False)
+    finally:
+        srv.close()
+    assert not srv.held  # refused before connecting
+    assert res.returncode == 2 and "Traceback" not in res.stderr, res.stderr
+    assert f"{option}=1e+308" in res.stderr and "a week" in res.stderr and "Overflow" not in res.stderr
+    assert not (tmp_path / "o").exists()

@@ -47,6 +47,14 @@ CONNECT_TIMEOUT_S = 5.0  # s: how long to try to reach a Dask scheduler before g
 DEADLINE_GRACE_S = 1.0  # s beyond Dask's own timeout before a call that never returns is abandoned
 TASK_TIMEOUT_S = 3600.0  # s: the longest wait for one bag's result on a cluster (a bag takes seconds)
 CLOSE_TIMEOUT_S = 5.0  # s: closing the client
+MAX_TIMEOUT_S = 7 * 24 * 3600.0  # s: a week; longer deadlines overflow the event loop's clock (time_t)
+
+
+def timeout_problem(option: str, value: float) -> str:
+    """Why ``value`` is not a deadline in seconds (``""``: it is one): finite, > 0, at most a week."""
+    if not (math.isfinite(value) and 0.0 < value <= MAX_TIMEOUT_S):
+        return f"{option}={value:g}: must be a number of seconds > 0 and at most {MAX_TIMEOUT_S:g} (a week)"
+    return ""
 TLS_KEYS = ("distributed.comm.tls.ca-file", "distributed.comm.tls.client.cert")  # a tls:// client's files
 MCAP_MAGIC = b"\x89MCAP0\r\n"
 PARAMS_SUFFIX = "_params.yaml"  # a bag's own parameter file beside it: <stem>_params.yaml
@@ -467,8 +475,8 @@ def run_fleet(
     if jobs < 1:
         raise FleetError(f"jobs={jobs}: need at least 1 worker")
     for name, value in (("connect_timeout_s", connect_timeout_s), ("task_timeout_s", task_timeout_s)):
-        if not (math.isfinite(value) and value > 0.0):
-            raise FleetError(f"{name}={value}: must be a finite number of seconds > 0")
+        if problem := timeout_problem(name, value):
+            raise FleetError(problem)
     if not bags:
         raise FleetError("no bags given")
     t0 = time.perf_counter()
