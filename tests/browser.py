@@ -41,6 +41,8 @@ CHROMIUM_FLAGS = [
 RENDER_WAIT_S = 15.0  # s the viewer gets to load and draw before the first screenshot
 MAX_RENDER_WAIT_S = 300.0  # s at most, when waiting for a predicate (a loaded machine is slow)
 RETRY_PERIOD_S = 5.0
+CALL_TIMEOUT_S = 300.0  # s a DevTools command may take (a screenshot while software GL draws, load 8)
+RECV_SLICE_S = 0.5  # s: the longest single socket wait
 STARTUP_TIMEOUT_S = 30.0
 
 
@@ -102,30 +104,40 @@ class DevTools:
     """A minimal DevTools-protocol client over one page's WebSocket."""
 
     def __init__(self, ws_url: str) -> None:
-        self.ws = websocket.create_connection(ws_url, timeout=30, suppress_origin=True)
+        self.ws = websocket.create_connection(ws_url, timeout=STARTUP_TIMEOUT_S, suppress_origin=True)
         self._id = 0
         self.events: list[dict[str, Any]] = []
 
-    def call(self, method: str, **params: Any) -> dict[str, Any]:
+    def call(self, method: str, timeout_s: float = CALL_TIMEOUT_S, **params: Any) -> dict[str, Any]:
+        """Send one command and wait (up to ``timeout_s``) for its answer, keeping the events."""
         self._id += 1
         self.ws.send(json.dumps({"id": self._id, "method": method, "params": params}))
+        end = time.monotonic() + timeout_s
         while True:
-            msg = json.loads(self.ws.recv())
+            msg = self._recv(end)
+            if msg is None:
+                raise TimeoutError(f"DevTools {method}: no answer within {timeout_s:g} s")
             if msg.get("id") == self._id:
                 if "error" in msg:
                     raise RuntimeError(f"{method}: {msg['error']}")
                 return dict(msg.get("result", {}))
             self.events.append(msg)
 
-    def pump(self, seconds: float) -> None:
-        end = time.monotonic() + seconds
-        self.ws.settimeout(0.5)
+    def _recv(self, end: float) -> dict[str, Any] | None:
+        """The next message, or None once ``end`` (monotonic) passes: a busy browser (software
+        GL drawing on a loaded machine) may be silent for a long while, which is not an error."""
         while time.monotonic() < end:
+            self.ws.settimeout(min(RECV_SLICE_S, max(end - time.monotonic(), 0.01)))
             try:
-                self.events.append(json.loads(self.ws.recv()))
+                return dict(json.loads(self.ws.recv()))
             except websocket.WebSocketTimeoutException:
                 continue
-        self.ws.settimeout(30)
+        return None
+
+    def pump(self, seconds: float) -> None:
+        end = time.monotonic() + seconds
+        while (msg := self._recv(end)) is not None:
+            self.events.append(msg)
 
     def console_errors(self) -> list[str]:
         out = []

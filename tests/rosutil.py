@@ -17,8 +17,10 @@ from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.publisher import Publisher
 
 from bha_advisor.ros.convert import steering_to_msg, survey_to_msg, wob_to_msg
+from bha_advisor.ros.matching import DeliveryGate, unmatched_message, wait_for_subscribers
 from bha_advisor.ros.qos import DIAGNOSTICS_QOS, LATCHED_QOS, SURVEY_QOS, input_qos
 from bha_advisor.twin.advisor import SteeringSample, SurveySample, WobSample
 
@@ -38,11 +40,16 @@ NODE_EXE = Path(sys.executable).with_name("bha_advisor_node")
 NS = 1_000_000_000
 
 
-MATCH_SETTLE_S = 1.0  # s: for the reader side of a DDS match to complete after the writer's
+DELIVERY_TIMEOUT_S = 30.0  # s a subscriber gets to acknowledge a publisher's first sample (a loaded machine)
 
 
 class Harness:
-    """A test-side node: publishes the three inputs, records advisories and diagnostics."""
+    """A test-side node: publishes the three inputs, records advisories and diagnostics.
+
+    Each input publisher's first sample waits until every matched reader acknowledged it
+    (:class:`bha_advisor.ros.matching.DeliveryGate`): after :meth:`wait_subscribers`, nothing
+    sent is lost to, or reordered at, a subscriber that was matched.
+    """
 
     def __init__(self, name: str = "test_harness", depth: int = 100) -> None:
         self.context = Context()
@@ -58,6 +65,10 @@ class Harness:
         self.node.create_subscription(Advisory, "advisory", self.advisories.append, LATCHED_QOS)
         self.node.create_subscription(DiagnosticArray, "/diagnostics", self.diagnostics.append,
                                       DIAGNOSTICS_QOS)
+        self.gate = DeliveryGate(DELIVERY_TIMEOUT_S)
+
+    def _spin_once(self, seconds: float) -> None:
+        self.executor.spin_once(timeout_sec=seconds)
 
     def add(self, node: Node) -> None:
         self.executor.add_node(node)
@@ -90,21 +101,43 @@ class Harness:
         return found[0]
 
     def wait_subscribers(self, timeout_s: float = 10.0) -> None:
-        ok = self.wait_for(lambda: all(p.get_subscription_count() > 0 for p in (self.wob, self.steer,
-                                                                                  self.survey)), timeout_s)
-        assert ok, "the advisor node's subscriptions were not discovered"
-        # The writer side matches first; with the loopback profile's unicast discovery the
-        # reader side may lag (samples sent meanwhile are lost to a volatile reader).
-        self.spin_for(MATCH_SETTLE_S)
+        """Wait until each input publisher has a matched subscriber (the advisor node's)."""
+        pubs = {p.topic_name: p for p in (self.wob, self.steer, self.survey)}
+        missing = wait_for_subscribers(pubs, timeout_s, spin=self._spin_once)
+        assert not missing, unmatched_message(missing, timeout_s)
+
+    def publish(self, publisher: Publisher, msg: Any) -> None:
+        """Publish through the delivery gate (a publisher's first sample: acknowledged or fail)."""
+        assert self.gate.publish(publisher, msg), (
+            f"{publisher.topic_name}: a subscriber did not acknowledge the first sample within "
+            f"{DELIVERY_TIMEOUT_S:g} s")
+
+    def node_received(self) -> dict[str, int]:
+        """The samples the advisor node counts as received per input (wob, steering, survey),
+        from its newest diagnostics; empty before the first."""
+        for d in reversed(self.diagnostics):
+            for st in d.status:
+                counts = {kv.key.removesuffix(".received"): int(kv.value) for kv in st.values
+                          if kv.key.endswith(".received")}
+                if counts:
+                    return counts
+        return {}
+
+    def assert_node_received_all(self, sent: dict[str, int], timeout_s: float = 20.0) -> None:
+        """Every sample sent reached the node: its received counts equal ``sent`` (no loss)."""
+        self.wait_for(lambda: self.node_received() == sent, timeout_s)
+        got = self.node_received()
+        lost = {k: n - got.get(k, 0) for k, n in sent.items()}
+        assert all(v == 0 for v in lost.values()), f"samples lost on the way to the node: {lost} ({got})"
 
     def send_wob(self, t_s: float, wob_n: float, bit_depth_m: float = math.nan) -> None:
-        self.wob.publish(wob_to_msg(WobSample(int(t_s * NS), wob_n, bit_depth_m)))
+        self.publish(self.wob, wob_to_msg(WobSample(int(t_s * NS), wob_n, bit_depth_m)))
 
     def send_steer(self, t_s: float, force_n: float) -> None:
-        self.steer.publish(steering_to_msg(SteeringSample(int(t_s * NS), force_n)))
+        self.publish(self.steer, steering_to_msg(SteeringSample(int(t_s * NS), force_n)))
 
     def send_survey(self, t_s: float, md_m: float, inc_rad: float, azi_rad: float = 1.0) -> None:
-        self.survey.publish(survey_to_msg(SurveySample(int(t_s * NS), md_m, inc_rad, azi_rad)))
+        self.publish(self.survey, survey_to_msg(SurveySample(int(t_s * NS), md_m, inc_rad, azi_rad)))
 
     def close(self) -> None:
         self.executor.shutdown()

@@ -14,16 +14,20 @@ from bha_advisor_msgs.msg import Advisory
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rosutil import PARAMS_FILE, Harness, start_node, stop_node
 
-from bha_advisor.io.bags import read_all
+from bha_advisor.io.bags import BagWriter, read_all
+from bha_advisor.io.messages import INPUT_TOPICS, sample_to_dict
 from bha_advisor.io.params import params_from_yaml
 from bha_advisor.jobs.replay import replay
+from bha_advisor.ros.matching import unmatched_message, wait_for_subscribers
+from bha_advisor.twin.advisor import SteeringSample, SurveySample, WobSample
+from bha_advisor.units import NS_PER_S
 
 REPO = Path(__file__).resolve().parents[1]
 CLI = Path(sys.executable).with_name("bha-advisor")
 BAG = REPO / "bags" / "synthetic.mcap"
 PUBLISH_HZ = 200.0
+RECORD_WOB_N = 400  # WOB samples of the play -> record bag (4 s at 100 Hz)
 FLUSH_PERIOD_S = 0.2
-STARTUP_LOSS_S = 1.0  # s: the most a DDS match may take to complete at the subscriber
 PLAY_RATE = 1000.0  # 10 h of synthetic drilling in 36 s: about 200 messages/s (at 3000x a CPU-starved node
 # on a loaded 2-core machine sees a WOB and the steering command of one step swapped, see test_wits_e2e)
 
@@ -39,7 +43,8 @@ def test_recorder_killed_with_sigkill_loses_at_most_the_last_chunk(tmp_path: Pat
         text=True,
     )
     try:
-        assert h.wait_for(lambda: h.wob.get_subscription_count() > 0, 20.0), "recorder did not subscribe"
+        missing = wait_for_subscribers({"/wob": h.wob}, 20.0, spin=h.spin_for)
+        assert not missing, unmatched_message(missing, 20.0)
         sent = 0
         t0 = time.monotonic()
         while time.monotonic() - t0 < 3.0:
@@ -61,13 +66,13 @@ def test_recorder_killed_with_sigkill_loses_at_most_the_last_chunk(tmp_path: Pat
     msgs, rep = read_all(partial)
     assert not rep.complete and rep.damage is not None  # no footer: killed mid-write
     values = [m.decode().wob_n for m in msgs]
-    # DDS may drop the first samples while the recorder's side of the match completes (seen
-    # with the loopback profile: 42 samples, 0.2 s): at most STARTUP_LOSS_S of them.
-    first = round(values[0] - 1e5) if values else 0
-    assert 0 <= first <= PUBLISH_HZ * STARTUP_LOSS_S, first
-    assert values == [1e5 + first + k for k in range(len(values))]  # contiguous, in order
+    # No start-up loss: the harness's first sample waited for the recorder's acknowledgement.
+    assert values, "nothing recorded"
+    lost_at_start = round(values[0] - 1e5)
+    assert lost_at_start == 0, f"the first {lost_at_start} samples were lost"
+    assert values == [1e5 + k for k in range(len(values))]  # contiguous, in order
     # Everything but the last chunk: at most one flush period of messages may be missing.
-    assert len(values) >= sent - first - PUBLISH_HZ * FLUSH_PERIOD_S - 5, (len(values), sent, first)
+    assert len(values) >= sent - PUBLISH_HZ * FLUSH_PERIOD_S - 5, (len(values), sent)
     fixed = tmp_path / "fixed.mcap"
     res = subprocess.run(
         [str(CLI), "recover", str(partial), "--out", str(fixed)],
@@ -79,6 +84,48 @@ def test_recorder_killed_with_sigkill_loses_at_most_the_last_chunk(tmp_path: Pat
     assert res.returncode == 0 and f"recovered {len(values)} messages" in res.stdout, res.stdout + res.stderr
     again, rep2 = read_all(fixed)
     assert rep2.complete and len(again) == len(values)
+
+
+@pytest.mark.slow
+def test_a_recorder_started_before_play_records_every_message(tmp_path: Path) -> None:
+    """No start-up loss: play waits for the recorder's subscriptions and for the acknowledgement
+    of each topic's first message, so the recording holds the bag's messages, byte for byte."""
+    bag, out = tmp_path / "inputs.mcap", tmp_path / "recorded.mcap"
+    t0_ns = 1_800_000_000 * NS_PER_S
+    with BagWriter(bag) as w:
+        for k in range(RECORD_WOB_N):  # 100 Hz of WOB, 10 Hz of steering, a survey a second
+            samples: list[WobSample | SteeringSample | SurveySample] = [
+                WobSample(t0_ns + k * NS_PER_S // 100, 1e5 + k, 1000.0 + 0.01 * k)]
+            if k % 10 == 5:
+                samples.append(SteeringSample(t0_ns + k * NS_PER_S // 100 + 1, 2e3 + k))
+            if k % 100 == 50:
+                samples.append(SurveySample(t0_ns + k * NS_PER_S // 100 + 2, 1000.0 + 0.01 * k, 0.3, 1.0))
+            for smp in samples:
+                type_name, d = sample_to_dict(smp)
+                w.write(INPUT_TOPICS[type_name], type_name, d, smp.stamp_ns)
+    sent, _ = read_all(bag)
+    rec = subprocess.Popen([str(CLI), "record", "--topics", "wob", "rss_command", "survey",
+                            "--out", str(out)],
+                           stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        played = subprocess.run([str(CLI), "play", str(bag), "--wait-subscribers", "60"],
+                                capture_output=True, text=True, timeout=180, check=False)
+        assert played.returncode == 0 and "warning" not in played.stderr, played.stdout + played.stderr
+        rec.send_signal(signal.SIGINT)  # play ended once the recorder acknowledged everything
+        rec_out, rec_err = rec.communicate(timeout=60)
+    finally:
+        if rec.poll() is None:
+            rec.kill()
+            rec.communicate(timeout=10)
+    assert rec.returncode == 0, rec_out + rec_err
+    got, rep = read_all(out)
+    assert rep.complete
+    for topic in INPUT_TOPICS.values():
+        want = [m.data for m in sent if m.topic == topic]
+        have = [m.data for m in got if m.topic == topic]
+        lost_at_start = next((i for i, d in enumerate(want) if have and d == have[0]), len(want))
+        assert lost_at_start == 0, f"{topic}: the first {lost_at_start} messages were lost"
+        assert have == want, (topic, len(have), len(want))
 
 
 def _key(a: object) -> tuple[int, int, int]:

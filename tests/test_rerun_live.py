@@ -34,6 +34,7 @@ def test_a_killed_viewer_is_reported_with_the_dropped_count(tmp_path: Path) -> N
         for k in range(5):
             h.send_wob(10.0 + k, 140e3 + k)
             h.spin_for(0.05)
+        h.assert_node_received_all({"wob": 5, "steering": 0, "survey": 1})
         assert h.wait_for(lambda: (_diag(h, "rerun") or "").startswith("on ("), 10.0), _diag(h, "rerun")
         kill_group(sink, signal.SIGKILL)
         sink.wait(10)
@@ -51,6 +52,7 @@ def test_a_killed_viewer_is_reported_with_the_dropped_count(tmp_path: Path) -> N
             h.send_wob(100.0 + j, 160e3 + j)
             h.spin_for(0.02)
         h.spin_for(1.5)  # the 1 Hz diagnostics heartbeat
+        h.assert_node_received_all({"wob": 5 + k + 20, "steering": 0, "survey": 1})
         status = _diag(h, "rerun") or ""
         assert "went away" in status and "dropped)" in status, status
         dropped = int(status.rsplit("(", 1)[1].split()[0])

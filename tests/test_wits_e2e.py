@@ -27,8 +27,8 @@ from bha_advisor.io.params import params_from_yaml
 from bha_advisor.io.wits_map import load_map
 from bha_advisor.io.wits_serve import Faults, build_units, decode_units, samples_from_bag
 from bha_advisor.jobs.replay import replay
+from bha_advisor.ros.wits_bridge import DIAGNOSTIC_NAME
 from bha_advisor.twin.advisor import SteeringSample, SurveySample, WobSample
-from bha_advisor.units import NS_PER_S
 
 REPO = Path(__file__).resolve().parents[1]
 CLI = Path(sys.executable).with_name("bha-advisor")
@@ -40,7 +40,6 @@ BAG = REPO / "bags" / "synthetic.mcap"
 # the steering command of one step swap places 5-18 % of the time, so fewer than 95 % of the
 # offline input combinations occur live; at 1000x all 7,127 did, at load average 22.
 RATE = 1000.0
-STARTUP_LOSS_S = 2.0  # s of wall time: the most the bridge->test DDS match may lag the graph
 FAULTS = Faults(split=True, garbage_every=7, drop_every=1500, null_every=13, seed=5)
 NS = 1_000_000_000
 
@@ -51,6 +50,17 @@ def _ns(t: Any) -> int:
 
 def _key(a: Any) -> tuple[int, int, int]:
     return _ns(a.wob_stamp), _ns(a.force_stamp), _ns(a.survey_stamp)
+
+
+def _bridge_subscribers(h: Harness) -> int:
+    """The fewest subscribers of one input, as the bridge's newest diagnostics count them (0: none yet)."""
+    for d in reversed(h.diagnostics):
+        for st in d.status:
+            if st.name == DIAGNOSTIC_NAME:
+                values = {kv.key: kv.value for kv in st.values}
+                return min(int(values.get(f"subscribers{t}", "0"))
+                           for t in ("/wob", "/rss_command", "/survey"))
+    return 0
 
 
 def _fault_args(f: Faults) -> list[str]:
@@ -66,8 +76,9 @@ def test_wits_serve_bridge_node_equals_offline_replay(tmp_path: Path, faults: Fa
     """Tolerances as test_live: every matched advisory equal to the offline one (build rate,
     tilt, recommended force, overgauge to rel 1e-12; status and mask equal); at least 95 % of
     the offline advisories seen live; the last advisories equal. The inputs the bridge
-    published: every survey, and at least 99 % of the WOB and steering samples, equal to the
-    offline decode (each published one equal to its expected sample).
+    published: none lost at the start; every sample of the clean stream, every survey and at
+    least 99 % of the WOB and steering samples of the faulty one; each equal to its sample of
+    the offline decode.
     """
     params = params_from_yaml(PARAMS_FILE)
     wits_map = load_map()
@@ -90,15 +101,19 @@ def test_wits_serve_bridge_node_equals_offline_replay(tmp_path: Path, faults: Fa
     live: list[Advisory] = []
     got: dict[str, list[Any]] = {"wob": [], "steer": [], "survey": []}
     h.node.create_subscription(Advisory, "advisory", live.append, deep)
-    h.node.create_subscription(WeightOnBit, "wob", got["wob"].append, QoSProfile(depth=100000))
-    h.node.create_subscription(SteeringCommand, "rss_command", got["steer"].append, QoSProfile(depth=100000))
-    h.node.create_subscription(SurveyStation, "survey", got["survey"].append, deep)
+    subs = [h.node.create_subscription(WeightOnBit, "wob", got["wob"].append, QoSProfile(depth=100000)),
+            h.node.create_subscription(SteeringCommand, "rss_command", got["steer"].append,
+                                       QoSProfile(depth=100000)),
+            h.node.create_subscription(SurveyStation, "survey", got["survey"].append, deep)]
     probe = socket.socket()
     probe.bind(("127.0.0.1", 0))
     port = probe.getsockname()[1]
     probe.close()
     # The bridge first (it retries the connection), so that every subscription is matched before
-    # the first frame: what DDS drops before discovery is not what this test is about.
+    # the first frame: both ends of each match (this test's readers see the bridge's writers;
+    # the bridge's diagnostics count two subscribers, the node and this test, on each input).
+    # The bridge's first sample of each topic then waits for both acknowledgements, so no
+    # sample may be lost at the start.
     bridge = subprocess.Popen([str(BRIDGE_EXE), "--ros-args", "-p", f"wits.port:={port}",
                                "-p", "wits.reconnect_min_s:=0.05", "-p", "wits.reconnect_max_s:=0.2",
                                "-p", "qos.input_depth:=10000"],
@@ -106,10 +121,9 @@ def test_wits_serve_bridge_node_equals_offline_replay(tmp_path: Path, faults: Fa
     serve: subprocess.Popen[str] | None = None
     try:
         assert h.wait_for(lambda: bool(live), 20.0)  # the node is up (its latched first advisory)
-        for topic in ("/wob", "/rss_command", "/survey"):
-            assert h.wait_for(lambda t=topic: h.node.count_publishers(t) >= 1  # type: ignore[misc]
-                              and h.node.count_subscribers(t) >= 2, 20.0), topic
-        h.spin_for(1.0)
+        for sub in subs:
+            assert h.wait_for(lambda s=sub: s.get_publisher_count() >= 1, 20.0), sub.topic_name  # type: ignore[misc]
+        assert h.wait_for(lambda: _bridge_subscribers(h) >= 2, 20.0), _bridge_subscribers(h)
         serve = subprocess.Popen([str(CLI), "wits-serve", str(BAG), "--port", str(port), "--rate", str(RATE),
                                   *_fault_args(faults)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                                  text=True)
@@ -135,16 +149,14 @@ def test_wits_serve_bridge_node_equals_offline_replay(tmp_path: Path, faults: Fa
     for kind, msgs in got.items():
         assert msgs, kind
         stamps = sorted(s.stamp_ns for s in expected if isinstance(s, kinds[kind]))
-        # With the loopback profile's unicast discovery, the bridge's writer may match this
-        # test's reader a moment after the graph shows it (with BHA_ADVISOR_DDS=network it does
-        # not): the samples published before are lost to it, as DDS volatile readers lose them.
-        # That start-up loss is bounded (STARTUP_LOSS_S of wall time); after it, every survey
-        # and 99 % of the WOB and steering samples must arrive.
+        # No start-up loss: the first sample the simulator served arrived. Then every sample
+        # of a clean stream, and every survey and 99 % of the WOB and steering samples of a
+        # faulty one (a dropped connection cuts the record in flight).
         first = min(_ns(m.header.stamp) for m in msgs)
-        assert first - stamps[0] <= STARTUP_LOSS_S * RATE * NS_PER_S, (kind, first - stamps[0])
-        n_expected = sum(1 for t in stamps if t >= first)
-        need = len(stamps) if kind == "survey" else 0.99 * n_expected
-        assert len(msgs) >= need, (kind, len(msgs), n_expected, len(stamps))
+        lost_at_start = sum(1 for t in stamps if t < first)
+        assert lost_at_start == 0, f"{kind}: the first {lost_at_start} samples were lost"
+        need = len(stamps) if kind == "survey" or faults == Faults() else 0.99 * len(stamps)
+        assert len(msgs) >= need, (kind, len(msgs), len(stamps))
         for msg in msgs:
             s = by_stamp[(kinds[kind].__name__, _ns(msg.header.stamp))]
             for name in type(s).__dataclass_fields__:

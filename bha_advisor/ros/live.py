@@ -31,10 +31,13 @@ from bha_advisor.io.bags import BagError, BagReadReport, BagWriter, read_message
 from bha_advisor.io.qos import offered_qos
 from bha_advisor.io.rosbag2 import METADATA_NAME, write_metadata
 from bha_advisor.ros.dds import use_loopback_by_default
+from bha_advisor.ros.matching import DeliveryGate, unmatched_message, wait_acknowledged, wait_for_subscribers
 from bha_advisor.ros.qos import profile, spec_of
 from bha_advisor.units import NS_PER_S
 
 DISCOVERY_POLL_S = 0.05  # s between graph polls while waiting for topics or subscribers
+ACK_TIMEOUT_S = 10.0  # s a subscriber gets to acknowledge play's first sample of a topic, and the last
+DRAIN_S = 5.0  # s at most that record spins after a stop request, writing what already arrived
 MAX_SLEEP_S = 0.1  # s: the longest sleep between messages, so a stop request is seen quickly
 MAX_FLUSH_PERIOD_S = 86_400.0  # s: a flush bounds what a kill loses; rclpy's timer overflows near 1e10 s
 
@@ -149,7 +152,11 @@ def play(bag: str | Path, *, rate: float = 1.0, topics: set[str] | None = None,
     """Publish a bag with its original timing scaled by ``rate``; returns messages sent.
 
     Messages go out in log-time order. Publishing starts once every topic has a subscriber
-    or ``wait_subscribers_s`` has passed. A damaged bag plays its readable part and warns.
+    or ``wait_subscribers_s`` has passed (with a warning naming the topics without one). The
+    first message of each topic waits until every subscriber acknowledged it (the data path
+    up, see :mod:`bha_advisor.ros.matching`), and play ends once the last ones are
+    acknowledged, so a subscriber matched before the start receives every message, in order.
+    A damaged bag plays its readable part and warns.
 
     Raises:
         BagError: the bag cannot be read, or a type is not available.
@@ -170,20 +177,23 @@ def play(bag: str | Path, *, rate: float = 1.0, topics: set[str] | None = None,
             if m.topic not in pubs:
                 pubs[m.topic] = node.create_publisher(message_class(m.type_name), m.topic,
                                                       qos_for(m.type_name, m.channel_metadata))
-        end = time.monotonic() + wait_subscribers_s
-        while time.monotonic() < end and not stop.is_set():
-            if all(p.get_subscription_count() > 0 for p in pubs.values()):
-                break
-            time.sleep(DISCOVERY_POLL_S)
+        missing = wait_for_subscribers(pubs, wait_subscribers_s, stop=stop)
+        if missing and not stop.is_set():
+            print(f"bha-advisor play: warning: {unmatched_message(missing, wait_subscribers_s)}; "
+                  "playing anyway (a subscriber that joins later misses what was sent before)",
+                  file=sys.stderr)
         if not msgs:
             return 0
+        gate = DeliveryGate(ACK_TIMEOUT_S, stop=stop)
         t0_bag = msgs[0].log_time_ns
         t0 = time.monotonic()
         sent = 0
         shown = LiveProgress("played", bag_span_s=(msgs[-1].log_time_ns - t0_bag) / NS_PER_S, total=len(msgs),
                              enabled=progress)
         for m in msgs:
-            due = t0 + (m.log_time_ns - t0_bag) / NS_PER_S / rate
+            # The waits for a first acknowledgement pause the timeline (a burst of what fell
+            # due meanwhile would reorder the topics at the subscriber).
+            due = t0 + gate.waited_s + (m.log_time_ns - t0_bag) / NS_PER_S / rate
             while not stop.is_set():
                 delay = due - time.monotonic()
                 if delay <= 0:
@@ -191,11 +201,17 @@ def play(bag: str | Path, *, rate: float = 1.0, topics: set[str] | None = None,
                 time.sleep(min(delay, MAX_SLEEP_S))
             if stop.is_set():
                 break
-            pubs[m.topic].publish(m.data)  # rclpy publishes serialized bytes as they are
+            gate.publish(pubs[m.topic], m.data)  # rclpy publishes serialized bytes as they are
             sent += 1
             shown.update(sent, (m.log_time_ns - t0_bag) / NS_PER_S)
         shown.close(sent, (msgs[sent - 1].log_time_ns - t0_bag) / NS_PER_S if sent else 0.0)
-        time.sleep(0.2)  # let reliable writers deliver the tail before the node goes away
+        # The tail reaches every reader before the node goes away (bounded: a reader that
+        # never answers is reported, not waited for).
+        late = [t for t, p in pubs.items() if not wait_acknowledged(p, ACK_TIMEOUT_S, stop=stop)]
+        for topic in sorted(set(late) | set(gate.unconfirmed)):
+            if not stop.is_set():
+                print(f"bha-advisor play: warning: {topic}: a subscriber did not acknowledge the samples "
+                      f"within {ACK_TIMEOUT_S:g} s", file=sys.stderr)
         return sent
     finally:
         node.destroy_node()  # type: ignore[no-untyped-call]  # rclpy: untyped
@@ -277,6 +293,12 @@ def record(topics: Iterable[str], out: str | Path, *, duration_s: float | None =
             while not stop.is_set() and (stop_at is None or time.monotonic() < stop_at):
                 executor.spin_once(timeout_sec=0.05)
                 shown.update(w.count)
+            # What DDS already took in (and acknowledged: no publisher sends it again) is written
+            # too: spin while messages keep coming, for at most DRAIN_S.
+            drain_end, before = time.monotonic() + DRAIN_S, -1
+            while w.count != before and time.monotonic() < drain_end:
+                before = w.count
+                executor.spin_once(timeout_sec=DISCOVERY_POLL_S)
             shown.close(w.count)
             executor.shutdown()  # no callback may write while the bag is finished
             w.close()

@@ -3,7 +3,10 @@
 The WITS bridge (:mod:`bha_advisor.ros.wits_bridge`) and the OPC UA bridge
 (:mod:`bha_advisor.ros.opcua_bridge`) publish the same samples on the same topics with the
 advisor's QoS; :class:`SamplePublishers` is that one publishing path, which counts (never
-raises) a sample that cannot become a message (a stamp outside builtin_interfaces/Time).
+raises) a sample that cannot become a message (a stamp outside builtin_interfaces/Time), and
+whose first sample of each topic waits until every subscriber acknowledged it
+(:class:`bha_advisor.ros.matching.DeliveryGate`: nothing published after it is lost or
+reordered at a subscriber matched before).
 :func:`run_bridge` is their console-script loop: loopback DDS by default, exit 2 on bad
 settings, SIGINT/SIGTERM stop it cleanly. :func:`check_param_names` refuses a misspelt
 parameter of a bridge's own prefix, from the command line, overrides or a params file.
@@ -34,12 +37,14 @@ from bha_advisor.io.safeyaml import read_yaml
 from bha_advisor.io.wits_map import Sample
 from bha_advisor.ros.convert import steering_to_msg, survey_to_msg, wob_to_msg
 from bha_advisor.ros.dds import use_loopback_by_default
+from bha_advisor.ros.matching import DeliveryGate, wait_for_subscribers
 from bha_advisor.ros.node import ros_parameter_arguments
 from bha_advisor.ros.qos import DIAGNOSTICS_QOS, SURVEY_QOS, input_qos
 from bha_advisor.twin.advisor import SteeringSample, SurveySample, WobSample
 
 DIAGNOSTICS_TOPIC = "/diagnostics"
 SPIN_SLICE_S = 0.1  # s
+MATCH_WAIT_S = 10.0  # s the inputs get to find a subscriber, and a subscriber to acknowledge a first sample
 OK, WARN, ERROR = 0, 1, 2  # diagnostic_msgs/DiagnosticStatus levels
 ROS_PARAMS_KEY = "ros__parameters"
 
@@ -119,20 +124,38 @@ class SamplePublishers:
         self._survey = node.create_publisher(SurveyStation, survey_topic, SURVEY_QOS)
         self._diag = node.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, DIAGNOSTICS_QOS)
         self._node = node
+        self._gate = DeliveryGate(MATCH_WAIT_S)
         self.errors = 0  # samples that could not be published
 
+    def wait_for_subscribers(self, stop: threading.Event | None = None) -> list[str]:
+        """Wait (up to MATCH_WAIT_S) until each input has a subscriber; the topics without one."""
+        pubs = {p.topic_name: p for p in (self._wob, self._steer, self._survey)}
+        return wait_for_subscribers(pubs, MATCH_WAIT_S, stop=stop)
+
+    def subscriber_counts(self) -> dict[str, str]:
+        """``subscribers<topic>``: each input's matched subscriptions, for the diagnostics."""
+        return {f"subscribers{p.topic_name}": str(p.get_subscription_count())
+                for p in (self._wob, self._steer, self._survey)}
+
     def publish(self, s: Sample) -> str:
-        """Publish one sample; returns "" or why it could not be (counted in ``errors``)."""
+        """Publish one sample; returns "" or why it could not be (counted in ``errors``), or
+        that its topic's first sample was not acknowledged in time (published all the same)."""
         try:
             if isinstance(s, WobSample):
-                self._wob.publish(wob_to_msg(s))
+                pub, msg = self._wob, wob_to_msg(s)
             elif isinstance(s, SteeringSample):
-                self._steer.publish(steering_to_msg(s))
+                pub, msg = self._steer, steering_to_msg(s)
             elif isinstance(s, SurveySample):
-                self._survey.publish(survey_to_msg(s))
+                pub, msg = self._survey, survey_to_msg(s)
+            else:
+                return ""
+            acknowledged = self._gate.publish(pub, msg)
         except Exception as exc:  # e.g. a stamp outside builtin_interfaces/Time's range
             self.errors += 1
             return f"cannot publish {type(s).__name__} stamped {s.stamp_ns} ns: {exc}"
+        if not acknowledged:
+            return (f"{pub.topic_name}: a subscriber did not acknowledge the first sample "
+                    f"within {MATCH_WAIT_S:g} s")
         return ""
 
     def diagnostics(self, level: int, name: str, hardware_id: str, message: str,

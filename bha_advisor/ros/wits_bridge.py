@@ -39,8 +39,10 @@ from rclpy.parameter import Parameter
 from bha_advisor.io.params import SPECS, ParameterError
 from bha_advisor.io.wits import Garbled, WitsFrame, WitsItem, WitsParser, parse_value, serialize
 from bha_advisor.io.wits_map import DEFAULT_MAP_FILE, Sample, WitsDecoder, load_map
+from bha_advisor.ros.matching import unmatched_message
 from bha_advisor.ros.rig_source import (
     ERROR,
+    MATCH_WAIT_S,
     OK,
     WARN,
     BridgeParam,
@@ -275,6 +277,9 @@ class WitsBridge(Node):
         return FileLink(c.file)
 
     def _run(self) -> None:
+        missing = self._pubs.wait_for_subscribers(self._stop)  # connect once the inputs have subscribers
+        if missing and not self._stop.is_set():
+            self.get_logger().warn(f"{unmatched_message(missing, MATCH_WAIT_S)}; reading the rig anyway")  # type: ignore[no-untyped-call]
         backoff = self.cfg.reconnect_min_s
         while not self._stop.is_set():
             try:
@@ -409,7 +414,8 @@ class WitsBridge(Node):
                   **{f"missing.{k}": str(n) for k, n in sorted(ds.missing.items())},
                   **{f"dropped.{k}": str(ds.dropped.get(k, 0)) for k in DROP_KINDS},
                   "last_dropped": ds.last_dropped,
-                  "reconnects": str(self.reconnects), "publish_errors": str(self.publish_errors)}
+                  "reconnects": str(self.reconnects), "publish_errors": str(self.publish_errors),
+                  **self._pubs.subscriber_counts()}
         self._pubs.diagnostics(level, DIAGNOSTIC_NAME, NODE_NAME, message, values)
 
     def stop(self) -> None:
