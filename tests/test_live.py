@@ -26,6 +26,7 @@ REPO = Path(__file__).resolve().parents[1]
 CLI = Path(sys.executable).with_name("bha-advisor")
 BAG = REPO / "bags" / "synthetic.mcap"
 PUBLISH_HZ = 200.0
+CATCH_UP_S = 180.0  # s the node gets to advise on the last inputs played
 RECORD_WOB_N = 400  # WOB samples of the play -> record bag (4 s at 100 Hz)
 FLUSH_PERIOD_S = 0.2
 PLAY_RATE = 1000.0  # 10 h of synthetic drilling in 36 s: about 200 messages/s (at 3000x a CPU-starved node
@@ -176,7 +177,8 @@ def test_live_replay_equals_offline_replay(tmp_path: Path) -> None:
         while play.poll() is None:
             h.spin_for(0.1)
         assert play.returncode == 0, play.stderr.read() if play.stderr else ""
-        h.spin_for(2.0)
+        last = _key(offline_msgs[-1].decode())  # the node may be behind on a loaded machine
+        h.wait_for(lambda: bool(live) and _key(live[-1]) == last, CATCH_UP_S)
     finally:
         h.close()
         code, out = stop_node(node, signal.SIGINT)

@@ -40,6 +40,7 @@ BAG = REPO / "bags" / "synthetic.mcap"
 # the steering command of one step swap places 5-18 % of the time, so fewer than 95 % of the
 # offline input combinations occur live; at 1000x all 7,127 did, at load average 22.
 RATE = 1000.0
+CATCH_UP_S = 180.0  # s the bridge and the node get to work through what the simulator sent
 FAULTS = Faults(split=True, garbage_every=7, drop_every=1500, null_every=13, seed=5)
 NS = 1_000_000_000
 
@@ -52,15 +53,19 @@ def _key(a: Any) -> tuple[int, int, int]:
     return _ns(a.wob_stamp), _ns(a.force_stamp), _ns(a.survey_stamp)
 
 
-def _bridge_subscribers(h: Harness) -> int:
-    """The fewest subscribers of one input, as the bridge's newest diagnostics count them (0: none yet)."""
+def _bridge_values(h: Harness) -> dict[str, str]:
+    """The key/values of the bridge's newest diagnostics (empty before the first)."""
     for d in reversed(h.diagnostics):
         for st in d.status:
             if st.name == DIAGNOSTIC_NAME:
-                values = {kv.key: kv.value for kv in st.values}
-                return min(int(values.get(f"subscribers{t}", "0"))
-                           for t in ("/wob", "/rss_command", "/survey"))
-    return 0
+                return {kv.key: kv.value for kv in st.values}
+    return {}
+
+
+def _bridge_subscribers(h: Harness) -> int:
+    """The fewest subscribers of one input, as the bridge's newest diagnostics count them (0: none yet)."""
+    values = _bridge_values(h)
+    return min(int(values.get(f"subscribers{t}", "0")) for t in ("/wob", "/rss_command", "/survey"))
 
 
 def _fault_args(f: Faults) -> list[str]:
@@ -132,7 +137,19 @@ def test_wits_serve_bridge_node_equals_offline_replay(tmp_path: Path, faults: Fa
             h.spin_for(0.1)
         serve_out, serve_err = serve.communicate(timeout=10)
         assert serve.returncode == 0, serve_out + serve_err
-        h.spin_for(2.0)
+        # The bridge and the node may be far behind the simulator on a loaded machine: wait
+        # until the bridge has read everything (link closed) and this test has every sample
+        # it published, and the node has advised on the last inputs.
+        last = _key(offline_msgs[-1].decode())
+
+        def caught_up() -> bool:
+            st = _bridge_values(h)
+            return (st.get("connected") == "false"
+                    and all(int(st.get(f"published.{name}", "-1")) == len(got[kind])
+                            for kind, name in (("wob", "wob"), ("steer", "steering"), ("survey", "survey")))
+                    and bool(live) and _key(live[-1]) == last)
+
+        h.wait_for(caught_up, CATCH_UP_S)
     finally:
         h.close()
         if serve is not None and serve.poll() is None:
