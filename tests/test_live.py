@@ -18,6 +18,7 @@ from bha_advisor.io.bags import BagWriter, read_all
 from bha_advisor.io.messages import INPUT_TOPICS, sample_to_dict
 from bha_advisor.io.params import params_from_yaml
 from bha_advisor.jobs.replay import replay
+from bha_advisor.ros.live import bag_file_name
 from bha_advisor.ros.matching import unmatched_message, wait_for_subscribers
 from bha_advisor.twin.advisor import SteeringSample, SurveySample, WobSample
 from bha_advisor.units import NS_PER_S
@@ -91,7 +92,7 @@ def test_recorder_killed_with_sigkill_loses_at_most_the_last_chunk(tmp_path: Pat
 def test_a_recorder_started_before_play_records_every_message(tmp_path: Path) -> None:
     """No start-up loss: play waits for the recorder's subscriptions and for the acknowledgement
     of each topic's first message, so the recording holds the bag's messages, byte for byte."""
-    bag, out = tmp_path / "inputs.mcap", tmp_path / "recorded.mcap"
+    bag, out = tmp_path / "inputs.mcap", tmp_path / "recorded"
     t0_ns = 1_800_000_000 * NS_PER_S
     with BagWriter(bag) as w:
         for k in range(RECORD_WOB_N):  # 100 Hz of WOB, 10 Hz of steering, a survey a second
@@ -119,7 +120,7 @@ def test_a_recorder_started_before_play_records_every_message(tmp_path: Path) ->
             rec.kill()
             rec.communicate(timeout=10)
     assert rec.returncode == 0, rec_out + rec_err
-    got, rep = read_all(out)
+    got, rep = read_all(out / bag_file_name(out))
     assert rep.complete
     for topic in INPUT_TOPICS.values():
         want = [m.data for m in sent if m.topic == topic]
