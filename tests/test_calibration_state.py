@@ -16,6 +16,7 @@ from hypothesis import strategies as st
 from bha_advisor.io.calibration_state import (
     CalibrationStateError,
     assembly_hash,
+    check_state_target,
     load_state,
     state_to_dict,
     write_state,
@@ -437,3 +438,17 @@ def test_a_fifo_a_folder_and_a_huge_file_are_refused_before_reading(tmp_path: Pa
         tracemalloc.stop()
     assert str(huge) in str(info.value) and str(1 << 30) in str(info.value)
     assert peak < 8 << 20, peak  # bytes: far below the file's 1 GiB
+
+
+def test_a_state_whose_folder_is_missing_or_a_file_is_refused_before_writing(tmp_path: Path) -> None:
+    notes = tmp_path / "notes.txt"
+    notes.write_text("the user's")
+    for target, needle in ((tmp_path / "missing" / "s.yaml", "folder .*missing does not exist"),
+                           (notes / "s.yaml", "folder .*notes.txt is not a folder")):
+        with pytest.raises(CalibrationStateError, match=needle):
+            check_state_target(target)
+        with pytest.raises(CalibrationStateError, match=needle):
+            write_state(target, _state(), KEY)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["notes.txt"] and notes.read_text() == "the user's"
+    write_state(tmp_path / "s.yaml", _state(), KEY)  # through io/atomic: no temporary left beside it
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["notes.txt", "s.yaml"]

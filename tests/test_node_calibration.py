@@ -185,3 +185,30 @@ def test_a_state_path_that_is_not_our_state_stops_the_start_and_nothing_is_moved
     assert needle in lines[0] and str(state_file) in lines[0] and "calibration.state_path" in lines[0], lines
     assert _snapshot(state_file) == before  # not moved, not overwritten
     assert sorted(p.name for p in tmp_path.iterdir() if p.name.startswith("state")) == ["state.yaml"]
+
+
+@pytest.mark.parametrize("where", ["a missing folder", "a file as the folder"])
+def test_a_state_path_whose_folder_cannot_hold_it_stops_the_start(tmp_path: Path, where: str) -> None:
+    """A state learnt for hours would be lost at shutdown: refused at start-up (exit 2) instead."""
+    if where == "a missing folder":
+        state_file = tmp_path / "missing" / "state.yaml"
+    else:
+        (tmp_path / "notes.txt").write_text("the user's")
+        state_file = tmp_path / "notes.txt" / "state.yaml"
+    tag = "f" + "".join(c for c in where if c.isalpha())
+    params = params_for_any_node(tmp_path)
+    before = {p: _snapshot(p) for p in tmp_path.iterdir()}
+    proc = start_node(*_remaps(tag), "-p", "calibration.mode:=online", "-p",
+                      f"calibration.state_path:={state_file}", params_file=params)
+    try:
+        out, err = proc.communicate(timeout=120)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        out, err = proc.communicate(timeout=30)
+        raise AssertionError(f"the node did not exit on {where}: {out + err}") from None
+    assert proc.returncode == 2, out + err
+    lines = [ln for ln in err.splitlines() if "error" in ln]
+    assert len(lines) == 1 and "Traceback" not in err, err
+    assert "calibration.state_path" in lines[0] and "cannot be written: the folder" in lines[0], lines
+    assert f"{state_file.parent} {'does not exist' if 'missing' in where else 'is not a folder'}" in lines[0]
+    assert {p: _snapshot(p) for p in tmp_path.iterdir()} == before  # nothing created, nothing changed

@@ -26,7 +26,6 @@ import hashlib
 import json
 import math
 import os
-import tempfile
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -35,6 +34,7 @@ import numpy as np
 import yaml
 
 from bha_advisor.errors import BhaAdvisorError, ConfigError, bounded_repr
+from bha_advisor.io.atomic import write_text
 from bha_advisor.io.files import InputFileError, read_bounded
 from bha_advisor.io.safeyaml import parse_yaml
 from bha_advisor.twin.calibration import (
@@ -104,13 +104,21 @@ def state_to_dict(state: CalibrationState, assembly: str) -> dict[str, Any]:
 
 
 def check_state_target(path: str | Path, assembly: str | None = None) -> None:
-    """Raise CalibrationStateError unless ``path`` may be written: absent, or a regular file
-    (not a symbolic link) that holds a calibration state (of ``assembly``, when given).
+    """Raise CalibrationStateError unless ``path`` may be written: in a folder that exists and
+    can be written, and absent or a regular file (not a symbolic link) that holds a calibration
+    state (of ``assembly``, when given).
 
     Nothing is changed: the file is read (bounded, never blocking), not moved.
     """
     p = Path(path)
     keep = "not overwritten (nothing was moved)"
+    folder = p.parent
+    if not folder.is_dir():
+        why = "does not exist" if not os.path.lexists(folder) else "is not a folder"
+        raise CalibrationStateError(p, f"cannot be written: the folder {folder} {why}", "nothing written")
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise CalibrationStateError(p, f"cannot be written: the folder {folder} is not writable",
+                                    "nothing written")
     if not os.path.lexists(p):
         return
     if p.is_symlink():
@@ -131,26 +139,17 @@ def check_state_target(path: str | Path, assembly: str | None = None) -> None:
 
 def write_state(path: str | Path, state: CalibrationState, assembly: str, *,
                 same_assembly: bool = False) -> None:
-    """Write the state atomically (temp file in the same folder, then os.replace).
+    """Write the state atomically (io/atomic.write_text: a temporary beside it, then renamed).
 
     Raises:
         CalibrationStateError: ``path`` exists and is not a calibration state file (of this
-            assembly, with ``same_assembly``): it is left as it is (:func:`check_state_target`).
-        OSError: the folder cannot be written.
+            assembly, with ``same_assembly``): it is left as it is (:func:`check_state_target`),
+            or its folder is missing or not writable.
+        OutputError: the file cannot be written (names ``path``).
     """
     target = Path(path)
     check_state_target(target, assembly if same_assembly else None)
-    text = yaml.safe_dump(state_to_dict(state, assembly), sort_keys=False)
-    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent or Path("."))
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(text)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, target)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    write_text(target, yaml.safe_dump(state_to_dict(state, assembly), sort_keys=False))
 
 
 def _finite(path: str | Path, name: str, value: Any) -> float:

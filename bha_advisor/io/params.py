@@ -194,8 +194,9 @@ TWIN_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec("calibration.mode", "off", "", "online: learn from every survey; off: physics only "
               "(today's advisories)", choices=CALIBRATION_MODES),
     ParamSpec("calibration.state_path", "", "", "calibration state file, loaded at start and saved after "
-              "each update and at shutdown ('' = none); only a state of this assembly (or nothing) may be "
-              "there: anything else is an error at start-up, left untouched",
+              "each update and at shutdown ('' = none); only a state of this assembly (or nothing, in a "
+              "folder that can be written) may be there: anything else is an error at start-up, left "
+              "untouched",
               read_only=True, may_be_empty=True),
     ParamSpec("calibration.prior_steering_gain", 1.0, "1", "prior steering gain g_Phi (tool yield)",
               -10.0, 10.0),

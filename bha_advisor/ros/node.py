@@ -45,6 +45,7 @@ from rclpy.utilities import ok, try_shutdown
 from std_srvs.srv import Trigger
 
 from bha_advisor.errors import BhaAdvisorError
+from bha_advisor.io.atomic import OutputError
 from bha_advisor.io.calibration_state import (
     CalibrationStateError,
     assembly_hash,
@@ -279,17 +280,20 @@ class AdvisorCore:
         self._assembly = assembly_hash(values)
         self._state_path = str(values["calibration.state_path"])
         start = None
-        if self._state_path and os.path.lexists(self._state_path):
-            # Read and written only if it is a state file of this assembly; anything else (a bag,
-            # a folder, a FIFO, a corrupt state, another assembly's) is an error at start-up,
-            # and nothing of the user's is moved or overwritten.
+        if self._state_path:
+            # Read and written only if it is a state file of this assembly (or absent, in a folder
+            # that can be written); anything else (a bag, a folder, a FIFO, a corrupt state,
+            # another assembly's, a missing folder) is an error at start-up, and nothing of the
+            # user's is moved or overwritten.
             try:
-                start = load_state(self._state_path, self._assembly)
+                if os.path.lexists(self._state_path):
+                    start = load_state(self._state_path, self._assembly)
                 check_state_target(self._state_path, self._assembly)  # and written: not through a link
             except CalibrationStateError as exc:
                 raise ParameterError("calibration.state_path", self._state_path,
                                      f"{exc.reason}: not read, not written, nothing moved") from None
-            self._log.info(f"calibration state loaded from {self._state_path}: {start.updates} updates")
+            if start is not None:
+                self._log.info(f"calibration state loaded from {self._state_path}: {start.updates} updates")
         self.advisor = Advisor(model, settings, start)
         self.advisor.wall_clock_ns = time.time_ns  # live: stamps far ahead of the wall clock are refused
         self.advisor.reconfigure(model, settings)  # the first advisory, published by open()
@@ -409,7 +413,7 @@ class AdvisorCore:
             return
         try:  # only over nothing or this assembly's state: never another assembly's, never the user's
             write_state(self._state_path, self.advisor.twin.state, self._assembly, same_assembly=True)
-        except (OSError, CalibrationStateError) as exc:
+        except (OSError, OutputError, CalibrationStateError) as exc:
             self._log.warn(f"calibration state not saved to {self._state_path}: {exc}",
                           throttle_duration_sec=WARN_THROTTLE_S)
 
