@@ -16,6 +16,7 @@ from bha_advisor.io.atomic import (
     LOCK_MARK,
     LOCK_NAME,
     _locked_dir,
+    atomic_dir,
     staged_path,
     sweep_stale,
     sweep_stale_files,
@@ -195,3 +196,44 @@ def test_a_staged_path_is_held_while_the_library_writes_and_swept_after_a_kill(t
         assert not partial.exists()  # the killed writer's temporary went when this one was made
         tmp.write_bytes(b"again")
     assert sorted(os.listdir(tmp_path)) == ["view.rrd"]
+
+
+DIR_WRITER = """
+import sys
+from pathlib import Path
+from bha_advisor.io.atomic import atomic_dir
+with atomic_dir(sys.argv[1], ["rec_0.mcap"], reclaim_killed=sys.argv[2] == "reclaim") as tmp:
+    (tmp / "rec_0.mcap").write_bytes(b"hours of a rig's data")
+    print(tmp, flush=True)
+    sys.stdin.read()  # writes on until its stdin closes or it is killed
+"""
+
+
+def _killed_dir_writer(out: Path, mode: str) -> Path:
+    proc = subprocess.Popen([sys.executable, "-c", DIR_WRITER, str(out), mode], stdin=subprocess.PIPE,
+                            stdout=subprocess.PIPE, text=True)
+    try:
+        assert proc.stdout is not None
+        tmp = Path(proc.stdout.readline().strip())
+        assert (tmp / "rec_0.mcap").is_file()
+        proc.send_signal(signal.SIGKILL)
+        proc.wait(30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    return tmp
+
+
+def test_a_killed_recording_is_kept_for_recovery_and_a_killed_replay_is_not(tmp_path: Path) -> None:
+    out = tmp_path / "rec"
+    recording = _killed_dir_writer(out, "keep")  # what `record` writes: nothing can make it again
+    replayed = _killed_dir_writer(out, "reclaim")  # what `replay` writes: made again by the next run
+    with atomic_dir(out, ["rec_0.mcap"], reclaim_killed=True) as tmp:  # the next run into the folder
+        (tmp / "rec_0.mcap").write_bytes(b"new")
+    assert not replayed.exists()
+    assert (recording / "rec_0.mcap").read_bytes() == b"hours of a rig's data"
+    assert sweep_stale(out) == [] and (recording / "rec_0.mcap").is_file()
+    with atomic_dir(out, ["rec_0.mcap"]) as tmp:  # another recording into the same folder
+        (tmp / "rec_0.mcap").write_bytes(b"newer")
+    assert (recording / "rec_0.mcap").read_bytes() == b"hours of a rig's data"
+    assert (out / "rec_0.mcap").read_bytes() == b"newer"

@@ -17,14 +17,17 @@ leaves a half-written file where a good one was, and never overwrites its own in
   one file (also through a symlink or a hard link).
 
 A writer killed outright (SIGKILL, power loss) cannot remove its temporaries. Each
-temporary folder holds a lock file (``flock``, released by the kernel when its process dies),
-and the next :func:`atomic_dir` of the same target (the next ``replay`` into that folder)
-removes the temporaries beside it that are ours and unlocked (:func:`sweep_stale`): nothing
-else is touched, not a folder of another name, not one without our lock file, not one whose
-writer still runs. A temporary file (``.<name>.<8 random>.bha.tmp``) is itself held locked
-from its creation until it is renamed onto the target or removed, and the next
-:class:`AtomicFile` or :func:`staged_path` of the same target removes the unlocked ones of
-that name that are regular files of this user (:func:`sweep_stale_files`).
+temporary folder holds a lock file (``flock``, released by the kernel when its process dies)
+whose mark says whether what it holds can be made again: a replay's or a report's can
+(``reclaim_killed=True``), a recording's cannot (it is to be recovered). The next
+:func:`atomic_dir` of the same target (the next ``replay`` or ``record`` into that folder)
+removes the temporaries beside it that are ours, reclaimable and unlocked
+(:func:`sweep_stale`): nothing else is touched, not a folder of another name, not one without
+our lock file, not a killed recording, not one whose writer still runs. A temporary file
+(``.<name>.<8 random>.bha.tmp``) is itself held locked from its creation until it is renamed
+onto the target or removed, and the next :class:`AtomicFile` or :func:`staged_path` of the
+same target removes the unlocked ones of that name that are regular files of this user
+(:func:`sweep_stale_files`).
 
 Pure standard library; no ROS, no file formats.
 """
@@ -278,11 +281,13 @@ def write_text(target: str | Path, text: str) -> None:
 
 
 LOCK_NAME = ".bha_advisor.lock"  # inside each temporary folder: held (flock) while its writer runs
-LOCK_MARK = b"bha_advisor atomic_dir temporary\n"  # the lock file's first line: the folder is ours
+LOCK_MARK = b"bha_advisor atomic_dir temporary\n"  # the lock file's first line: ours, reclaimable
+LOCK_MARK_KEEP = b"bha_advisor atomic_dir temporary, kept if killed\n"  # ours, never swept (a recording)
 
 
-def _locked_dir(prefix: str, suffix: str, parent: Path) -> tuple[Path, int]:
-    """A new temporary folder with our lock file in it, held (``flock``) by the returned descriptor."""
+def _locked_dir(prefix: str, suffix: str, parent: Path, mark: bytes = LOCK_MARK) -> tuple[Path, int]:
+    """A new temporary folder with our lock file (``mark`` its first line) in it, held (``flock``)
+    by the returned descriptor."""
     d = Path(tempfile.mkdtemp(prefix=prefix, suffix=suffix, dir=parent))
     try:
         fd = os.open(d / LOCK_NAME, os.O_RDWR | os.O_CREAT | os.O_EXCL | getattr(os, "O_CLOEXEC", 0), 0o600)
@@ -290,7 +295,7 @@ def _locked_dir(prefix: str, suffix: str, parent: Path) -> tuple[Path, int]:
         shutil.rmtree(d, ignore_errors=True)
         raise
     fcntl.flock(fd, fcntl.LOCK_EX)
-    os.write(fd, LOCK_MARK)
+    os.write(fd, mark)
     return d, fd
 
 
@@ -300,15 +305,16 @@ def _release(fd: int) -> None:
 
 
 def _stale(folder: Path) -> bool:
-    """Whether ``folder`` is a temporary of ours whose writer is gone: our lock file in it, with
-    our mark, and no process holding its lock (a killed writer's lock is released by the kernel)."""
+    """Whether ``folder`` is a reclaimable temporary of ours whose writer is gone: our lock file
+    in it, with the reclaimable mark (:data:`LOCK_MARK`, not :data:`LOCK_MARK_KEEP`), and no
+    process holding its lock (a killed writer's lock is released by the kernel)."""
     try:
         fd = os.open(folder / LOCK_NAME,
                      os.O_RDONLY | os.O_NOFOLLOW | os.O_NONBLOCK | getattr(os, "O_CLOEXEC", 0))
     except OSError:  # no lock file (not ours, or its writer is committing it): leave it
         return False
     try:
-        if not stat.S_ISREG(os.fstat(fd).st_mode) or os.read(fd, len(LOCK_MARK)) != LOCK_MARK:
+        if not stat.S_ISREG(os.fstat(fd).st_mode) or os.read(fd, len(LOCK_MARK_KEEP) + 1) != LOCK_MARK:
             return False
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
@@ -323,9 +329,10 @@ def sweep_stale(target: str | Path) -> list[Path]:
     """Remove the temporaries an interrupted writer (SIGKILL, power loss) left beside ``target``.
 
     Only folders named as :func:`atomic_dir` names them (``.<name>.<8 random>.tmp`` and
-    ``.<name>.old.<8 random>``) that hold our lock file, unlocked, are touched: a folder of
-    someone else, or of a writer still running, is left alone. An ``.old`` folder still holding
-    the earlier output while ``target`` is missing (killed mid-swap) is put back, not removed.
+    ``.<name>.old.<8 random>``) that hold our reclaimable lock file, unlocked, are touched: a
+    folder of someone else, a killed recording's, or one of a writer still running, is left
+    alone. An ``.old`` folder still holding the earlier output while ``target`` is missing
+    (killed mid-swap) is put back, not removed.
     Returns the folders removed (or put back).
     """
     t = Path(target)
@@ -388,13 +395,17 @@ def _swap_dir(tmp: Path, target: Path, owned: frozenset[str], commit_last: str |
 
 
 @contextlib.contextmanager
-def atomic_dir(target: str | Path, owned: Iterable[str], commit_last: str | None = None) -> Iterator[Path]:
+def atomic_dir(target: str | Path, owned: Iterable[str], commit_last: str | None = None, *,
+               reclaim_killed: bool = False) -> Iterator[Path]:
     """Yield a temporary directory beside ``target``; swap it in on a clean exit.
 
     Args:
         target: The output folder (created if missing; its parent must exist or is created).
         owned: File names this writer produces. A target holding only these is replaced whole.
         commit_last: The file that marks a complete result (moved in last, removed first).
+        reclaim_killed: What the folder holds can be made again (a replay): if its writer is
+            killed, the next atomic_dir of ``target`` removes it. False (a recording): it stays
+            for the user to recover.
 
     Raises:
         OutputError: the folder cannot be written.
@@ -406,7 +417,8 @@ def atomic_dir(target: str | Path, owned: Iterable[str], commit_last: str | None
         sweep_stale(t)  # what a killed earlier run left beside it
         if t.exists() and not t.is_dir():
             raise OutputError(f"{t}: cannot write the output folder: it is a file")
-        tmp, lock = _locked_dir(f".{t.name}.", TMP_SUFFIX, t.parent)
+        tmp, lock = _locked_dir(f".{t.name}.", TMP_SUFFIX, t.parent,
+                                LOCK_MARK if reclaim_killed else LOCK_MARK_KEEP)
     except OSError as exc:
         raise OutputError(f"{t}: cannot create the output folder: {_describe(exc)}") from None
     try:

@@ -318,7 +318,7 @@ def replay(
     if rerun_inside:
         owned.append(Path(str(rerun_path)).name)
     with contextlib.ExitStack() as stack:
-        tmp = stack.enter_context(atomic_dir(out, owned, commit_last=SUMMARY_NAME))
+        tmp = stack.enter_context(atomic_dir(out, owned, commit_last=SUMMARY_NAME, reclaim_killed=True))
         rr: Path | None = None
         if rerun_path is not None:
             rr = tmp / Path(rerun_path).name if rerun_inside else stack.enter_context(staged_path(rerun_path))

@@ -720,7 +720,7 @@ def build_report(
         raise ReportError(f"{src}: not a replay folder (expected {ADVISORIES_NAME} and {SUMMARY_NAME})")
     u = unit_system(units)
     out = Path(out_dir) if out_dir is not None else src / "report"
-    with atomic_dir(out, REPORT_FILES, commit_last=REPORT_NAME) as stage:
+    with atomic_dir(out, REPORT_FILES, commit_last=REPORT_NAME, reclaim_killed=True) as stage:
         try:
             os.chmod(stage, FOLDER_MODE)
         except OSError as exc:
