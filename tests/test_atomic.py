@@ -238,3 +238,18 @@ def test_a_replay_failing_halfway_leaves_the_previous_results(tmp_path: Path) ->
     assert _leftovers(tmp_path) == []
     with pytest.raises(OutputError, match="refusing to overwrite"):
         replay(out / "advisories.mcap", out, {})
+
+
+def test_atomic_dir_gives_a_new_folder_a_plain_mode_and_keeps_the_mode_it_replaces(tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    old = os.umask(0o022)
+    try:
+        with atomic_dir(out, ("a.bin",)) as d:  # created: as a plain mkdir would (not mkdtemp's 0700)
+            (d / "a.bin").write_bytes(b"1")
+        assert out.stat().st_mode & 0o777 == 0o755
+        out.chmod(0o750)  # the user's choice for the folder
+        with atomic_dir(out, ("a.bin",)) as d:  # swapped whole: the new folder takes that mode
+            (d / "a.bin").write_bytes(b"2")
+        assert out.stat().st_mode & 0o777 == 0o750 and (out / "a.bin").read_bytes() == b"2"
+    finally:
+        os.umask(old)

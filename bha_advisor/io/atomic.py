@@ -419,6 +419,8 @@ def atomic_dir(target: str | Path, owned: Iterable[str], commit_last: str | None
             raise OutputError(f"{t}: cannot write the output folder: it is a file")
         tmp, lock = _locked_dir(f".{t.name}.", TMP_SUFFIX, t.parent,
                                 LOCK_MARK if reclaim_killed else LOCK_MARK_KEEP)
+        # the folder swapped in keeps the mode of the one it replaces (or a plain mkdir's), not 0700
+        os.chmod(tmp, stat.S_IMODE(os.stat(t).st_mode) if t.is_dir() else 0o777 & ~_umask())
     except OSError as exc:
         raise OutputError(f"{t}: cannot create the output folder: {_describe(exc)}") from None
     try:
