@@ -113,12 +113,13 @@ def test_a_subscriber_that_never_acknowledges_costs_one_timeout_and_is_named(pub
     try:
         missing = wait_for_subscribers({TOPIC: publisher}, 60.0)
         assert not missing, unmatched_message(missing, 60.0)
-        sub.send_signal(signal.SIGSTOP)  # matched, but its DDS threads no longer answer
+        assert DeliveryGate(60.0).publish(publisher, Int64(data=0))  # the subscriber answers
+        sub.send_signal(signal.SIGSTOP)  # still matched, but its DDS threads no longer answer
         gate = DeliveryGate(1.0)
-        assert not gate.publish(publisher, Int64(data=0))
+        assert not gate.publish(publisher, Int64(data=1))
         assert gate.unconfirmed == [TOPIC] and gate.is_open(publisher) and gate.waited_s >= 1.0
         waited = gate.waited_s
-        assert gate.publish(publisher, Int64(data=1))  # not waited for again
+        assert gate.publish(publisher, Int64(data=2))  # not waited for again
         assert gate.waited_s == waited
     finally:
         sub.send_signal(signal.SIGCONT)

@@ -273,17 +273,19 @@ def _start_sink(path: Path, port: int, tmp: Path) -> subprocess.Popen[bytes]:
 def _drive(h: Harness) -> Advisory:
     """Send five WOB/steering pairs and a survey; the advisory that used all of the last ones.
 
-    None may be lost: the node counts every sample sent, and the advisory used the last
-    steering command (sent before the last WOB and the survey).
+    None may be lost: the node counts every sample sent. Topics are separate streams (a
+    loaded node may take a WOB queue before the steering one), so the survey goes out once
+    the node has taken in every WOB and steering sample: its advisory uses the last of each.
     """
-    h.wait_subscribers(20.0)
+    h.wait_subscribers(120.0)
     for k in range(5):
         h.send_wob(10.0 + k, 140e3 + 5e3 * k)
         h.send_steer(10.1 + k, 2e3)
+    h.assert_node_received_all({"wob": 5, "steering": 5, "survey": 0}, 60.0)
     h.send_survey(15.0, 1200.0, math.pi / 8)
     adv = h.wait_advisory(lambda a: a.survey_md_m == 1200.0 and a.wob_n == 160e3, 60.0)
     assert (adv.force_stamp.sec, adv.force_stamp.nanosec) == (14, 100_000_000), adv.reasons
-    h.assert_node_received_all({"wob": 5, "steering": 5, "survey": 1})
+    h.assert_node_received_all({"wob": 5, "steering": 5, "survey": 1}, 60.0)
     h.spin_for(1.5)  # the sink flushes every 0.5 s
     return adv
 

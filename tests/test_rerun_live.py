@@ -29,7 +29,7 @@ def test_a_killed_viewer_is_reported_with_the_dropped_count(tmp_path: Path) -> N
     node = start_node("-p", "rerun.mode:=connect", "-p", f"rerun.url:=rerun+http://127.0.0.1:{port}/proxy")
     h = Harness("rerun_dead")
     try:
-        h.wait_subscribers(20.0)
+        h.wait_subscribers(120.0)
         h.send_survey(5.0, 1200.0, 0.4)
         for k in range(5):
             h.send_wob(10.0 + k, 140e3 + k)
