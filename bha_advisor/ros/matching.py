@@ -15,6 +15,12 @@ waits close that gap:
 
 Both are bounded; the caller says what a timeout means (a warning for ``play`` and the WITS
 bridge, which carry on, a failure for a test).
+
+Limit (measured): at load 10+, a subscriber stopped (SIGSTOP) right after the graph showed the
+match, before it had answered the writer once, still let the first sample count as
+acknowledged; stopped after its first answer, it held the gate until the timeout. The gate
+proves the path of every reader that has answered; a reader still completing its side gets
+the sample by the reliable protocol's repair, later.
 """
 
 from __future__ import annotations
