@@ -152,7 +152,8 @@ def play(bag: str | Path, *, rate: float = 1.0, topics: set[str] | None = None,
     """Publish a bag with its original timing scaled by ``rate``; returns messages sent.
 
     Messages go out in log-time order. Publishing starts once every topic has a subscriber
-    or ``wait_subscribers_s`` has passed (with a warning naming the topics without one). The
+    or ``wait_subscribers_s`` has passed (with a warning naming the topics without one, unless
+    the wait is 0: not waiting was asked for). The
     first message of each topic waits until every subscriber acknowledged it (the data path
     up, see :mod:`bha_advisor.ros.matching`), and play ends once the last ones are
     acknowledged, so a subscriber matched before the start receives every message, in order.
@@ -178,7 +179,7 @@ def play(bag: str | Path, *, rate: float = 1.0, topics: set[str] | None = None,
                 pubs[m.topic] = node.create_publisher(message_class(m.type_name), m.topic,
                                                       qos_for(m.type_name, m.channel_metadata))
         missing = wait_for_subscribers(pubs, wait_subscribers_s, stop=stop)
-        if missing and not stop.is_set():
+        if missing and wait_subscribers_s > 0.0 and not stop.is_set():  # 0: asked not to wait
             print(f"bha-advisor play: warning: {unmatched_message(missing, wait_subscribers_s)}; "
                   "playing anyway (a subscriber that joins later misses what was sent before)",
                   file=sys.stderr)
