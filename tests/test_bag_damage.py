@@ -38,7 +38,7 @@ REPO = Path(__file__).resolve().parents[1]
 BAGS = REPO / "bags"
 CLI = Path(sys.executable).with_name("bha-advisor")
 BUNDLED = ("synthetic.mcap", "volve_f9a_12in.mcap", "volve_f9a_8in.mcap", "damaged.mcap")
-REPRODUCERS = (28, 109773, 148758, 242763, 278659)  # issue 9: `head -c N bags/synthetic.mcap`
+REPRODUCERS = (28, 109773, 148758, 242763, 278659)  # `head -c N bags/synthetic.mcap`
 SETTINGS = settings(max_examples=25, deadline=None,
                     suppress_health_check=[HealthCheck.function_scoped_fixture])
 

@@ -1,4 +1,4 @@
-"""The command line under a careless user (issue 9): one line on stderr, exit 2, never a traceback.
+"""The command line under a careless user: one line on stderr, exit 2, never a traceback.
 
 Real subprocesses of the installed console scripts for what only a process shows (broken
 pipes, exit status, the node's --help), the in-process ``main`` for the generated cases.

@@ -1,4 +1,4 @@
-"""Network exposure (issue 9): every socket of the node, play and record on the loopback address.
+"""Network exposure: every socket of the node, play and record on the loopback address.
 
 Reads the processes' own sockets: the socket inodes of /proc/<pid>/fd matched against
 /proc/<pid>/net/{udp,udp6,tcp,tcp6}.

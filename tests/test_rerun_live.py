@@ -1,4 +1,4 @@
-"""The live Rerun sink notices a dead viewer (issue 9): /diagnostics says failed, with the drops.
+"""The live Rerun sink notices a dead viewer: /diagnostics says failed, with the drops.
 
 A real ``rerun --save`` gRPC server on 127.0.0.1, SIGKILLed while the real node streams to it.
 """

@@ -1,4 +1,4 @@
-"""Poisoned stamps (issue 9): implausible leads rejected, resynchronisation, Time field ranges.
+"""Poisoned stamps: implausible leads rejected, resynchronisation, Time field ranges.
 
 The pure advisor first, then the running node on real DDS.
 """

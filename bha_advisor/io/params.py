@@ -143,7 +143,7 @@ PARAMS: tuple[ParamSpec, ...] = (
         1.0,
         1e7,
     ),
-    # Stamp plausibility (issue 9): a poisoned stamp must not freeze the advisor.
+    # Stamp plausibility: a poisoned stamp must not freeze the advisor.
     ParamSpec("advisor.max_stamp_lead_s", 86400.0, "s",
               "a stamp further ahead of the newest input is rejected as implausible", 1.0, 1e9),
     ParamSpec("advisor.max_wall_clock_lead_s", 31_622_400.0, "s",
