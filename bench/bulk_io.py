@@ -26,11 +26,11 @@ from typing import Any
 import numpy as np
 from synthetic_bag import read_with_rosbags, write_synthetic_bag
 
-from bha_advisor.io.bags import BagReadReport, BagWriter, decode, read_messages
-from bha_advisor.io.bulk import encode_advisories, read_input_columns
-from bha_advisor.io.messages import ADVISORY_TYPE
-from bha_advisor.io.params import build_from_params, params_from_yaml
+from bha_advisor.bag.bags import BagReadReport, BagWriter, decode, read_messages
+from bha_advisor.bag.bulk import encode_advisories, read_input_columns
 from bha_advisor.jobs.replay import ADVISORY_TOPIC, load_inputs, replay
+from bha_advisor.msgs.messages import ADVISORY_TYPE
+from bha_advisor.params.table import build_from_params, params_from_yaml
 from bha_advisor.twin.columns import (
     ADVISORY_BOOL,
     ADVISORY_STAMPS,

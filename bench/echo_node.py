@@ -16,7 +16,7 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
-from bha_advisor.ros.qos import input_qos
+from bha_advisor.ros.profiles import input_qos
 
 
 def main() -> int:

@@ -20,11 +20,11 @@ from pathlib import Path
 import lasio
 import numpy as np
 
-from bha_advisor.io.importers.csv_log import parse_csv_log
-from bha_advisor.io.importers.importer import import_well
-from bha_advisor.io.importers.las import parse_las
-from bha_advisor.io.importers.mapping import DEFAULT_MAP, LogMap, load_log_map, map_log
-from bha_advisor.io.importers.witsml import parse_log
+from bha_advisor.importers.csv_log import parse_csv_log
+from bha_advisor.importers.importer import import_well
+from bha_advisor.importers.las import parse_las
+from bha_advisor.importers.mapping import DEFAULT_MAP, LogMap, load_log_map, map_log
+from bha_advisor.importers.witsml import parse_log
 
 REPO = Path(__file__).resolve().parents[1]
 DATA = REPO / "tests" / "data" / "volve"

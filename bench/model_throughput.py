@@ -26,8 +26,8 @@ from collections.abc import Callable
 
 import numpy as np
 
-from bha_advisor.io.config import CASE_STUDY_CONFIG, load_config
 from bha_advisor.model import solve_dimensionless
+from bha_advisor.params.config import CASE_STUDY_CONFIG, load_config
 
 N_POINTS = 10**6
 REPEATS = 9

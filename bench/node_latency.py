@@ -30,7 +30,7 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
-from bha_advisor.ros.qos import SURVEY_QOS, input_qos
+from bha_advisor.ros.profiles import SURVEY_QOS, input_qos
 from bha_advisor.units import NS_PER_S
 
 REPO = Path(__file__).resolve().parents[1]

@@ -23,12 +23,12 @@ from typing import Any
 
 from synthetic_bag import read_with_rosbags, write_synthetic_bag
 
-from bha_advisor.io.bags import BagReadReport, BagWriter
-from bha_advisor.io.bulk import encode_advisories
-from bha_advisor.io.messages import ADVISORY_TYPE
-from bha_advisor.io.params import build_from_params, params_from_yaml
+from bha_advisor.bag.bags import BagReadReport, BagWriter
+from bha_advisor.bag.bulk import encode_advisories
 from bha_advisor.jobs.batch import read_columns, score_columns
 from bha_advisor.jobs.replay import ADVISORY_TOPIC, replay
+from bha_advisor.msgs.messages import ADVISORY_TYPE
+from bha_advisor.params.table import build_from_params, params_from_yaml
 from bha_advisor.twin.batch import advise_batch
 
 REPO = Path(__file__).resolve().parents[1]

@@ -7,10 +7,10 @@ from pathlib import Path
 
 from rosbags.highlevel import AnyReader
 
-from bha_advisor.io.bags import BagWriter
-from bha_advisor.io.messages import INPUT_TOPICS, sample_to_dict
-from bha_advisor.io.simulate import SimulationSpec, simulate
+from bha_advisor.bag.bags import BagWriter
 from bha_advisor.model.dimensional import StationaryModel
+from bha_advisor.msgs.messages import INPUT_TOPICS, sample_to_dict
+from bha_advisor.twin.simulate import SimulationSpec, simulate
 
 SPEC = SimulationSpec(length_m=840.0, sample_period_s=1.0, dropouts_s=())  # ~100k messages
 

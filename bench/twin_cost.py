@@ -16,9 +16,9 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
-from bha_advisor.io.bags import BagReadReport
-from bha_advisor.io.params import build_from_params, params_from_yaml
+from bha_advisor.bag.bags import BagReadReport
 from bha_advisor.jobs.replay import load_inputs
+from bha_advisor.params.table import build_from_params, params_from_yaml
 from bha_advisor.twin.advisor import Advisor, SteeringSample, SurveySample, WobSample
 
 REPO = Path(__file__).resolve().parents[1]

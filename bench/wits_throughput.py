@@ -38,8 +38,8 @@ NS = 1_000_000_000
 
 
 def codec_bench() -> None:
-    from bha_advisor.io.wits import WitsItem, WitsParser, serialize, time_values
-    from bha_advisor.io.wits_map import WitsDecoder, load_map
+    from bha_advisor.rig.wits import WitsItem, WitsParser, serialize, time_values
+    from bha_advisor.rig.wits_map import WitsDecoder, load_map
 
     rng = random.Random(3)
     t0 = 1_800_000_000 * NS
@@ -100,8 +100,8 @@ def latency_bench() -> None:
     from rclpy.node import Node
     from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
-    from bha_advisor.io.wits import WitsItem, serialize, time_values
-    from bha_advisor.ros.qos import SURVEY_QOS, input_qos
+    from bha_advisor.rig.wits import WitsItem, serialize, time_values
+    from bha_advisor.ros.profiles import SURVEY_QOS, input_qos
 
     srv = socket.socket()
     srv.bind(("127.0.0.1", 0))

@@ -18,14 +18,14 @@ from typing import Any, TextIO
 
 from bha_advisor.errors import BhaAdvisorError, InvalidInputError
 from bha_advisor.io.atomic import refuse_same_file, write_text
-from bha_advisor.io.config import CASE_STUDY_CONFIG, load_config
 from bha_advisor.model.coefficients import FORMULATIONS, UPPER_CONDITIONS
 from bha_advisor.model.dimensional import Prediction, SteeringAdvice
+from bha_advisor.params.config import CASE_STUDY_CONFIG, load_config
 from bha_advisor.text import printable
 from bha_advisor.units import DEG_PER_RAD, N_PER_KN, N_PER_TONNE_FORCE, RAD_PER_DEG, UNIT_SYSTEMS, unit_system
 
 EXIT_USAGE = 2  # bad input or configuration
-PARAMS_FILE = CASE_STUDY_CONFIG  # one configuration file for every command (bha_advisor/io/config.py)
+PARAMS_FILE = CASE_STUDY_CONFIG  # one configuration file for every command (bha_advisor/params/config.py)
 
 
 def _finite_float(text: str) -> float:
@@ -95,7 +95,7 @@ def _add_common(p: argparse.ArgumentParser) -> None:
 
 
 def _add_import_parser(sub: Any) -> None:
-    """The ``import`` subcommand (logic in bha_advisor/io/importers)."""
+    """The ``import`` subcommand (logic in bha_advisor/importers)."""
     im = sub.add_parser("import", help="build an input bag from a real well's surveys and drilling log")
     im.add_argument("--surveys", required=True, help="WITSML 1.4.1 trajectory XML or survey CSV")
     im.add_argument("--log", required=True, help="drilling log: CSV (with --log-map), LAS 2.0 or WITSML log")
@@ -303,16 +303,16 @@ def _case_study(args: argparse.Namespace) -> int:
 
 
 def _params(path: str | None) -> dict[str, Any]:
-    from bha_advisor.io.params import params_from_yaml
+    from bha_advisor.params.table import params_from_yaml
 
     return params_from_yaml(path or PARAMS_FILE)
 
 
 def _simulate(args: argparse.Namespace) -> int:
-    from bha_advisor.io.bags import BagWriter
-    from bha_advisor.io.messages import INPUT_TOPICS, sample_to_dict
-    from bha_advisor.io.params import build_from_params
-    from bha_advisor.io.simulate import SimulationSpec, simulate
+    from bha_advisor.bag.bags import BagWriter
+    from bha_advisor.msgs.messages import INPUT_TOPICS, sample_to_dict
+    from bha_advisor.params.table import build_from_params
+    from bha_advisor.twin.simulate import SimulationSpec, simulate
 
     model, _ = build_from_params(_params(args.params))
     if args.survey_noise_deg is not None and args.survey_noise_deg < 0.0:
@@ -336,8 +336,8 @@ def _simulate(args: argparse.Namespace) -> int:
 
 
 def _import(args: argparse.Namespace) -> int:
-    from bha_advisor.io.importers.importer import import_well
-    from bha_advisor.io.params import build_from_params
+    from bha_advisor.importers.importer import import_well
+    from bha_advisor.params.table import build_from_params
 
     force_max_n = None
     if args.params:
@@ -476,7 +476,7 @@ def _record(args: argparse.Namespace) -> int:
 
 
 def _recover(args: argparse.Namespace) -> int:
-    from bha_advisor.io.bags import recover
+    from bha_advisor.bag.bags import recover
 
     rep = recover(args.bag, args.out)
     state = "complete" if rep.complete else str(rep.damage)

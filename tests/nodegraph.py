@@ -14,7 +14,7 @@ from lifecycle_msgs.srv import ChangeState, GetState
 from rcl_interfaces.srv import ListParameters
 from rclpy.node import Node
 
-from bha_advisor.io.params import NODE_NAME
+from bha_advisor.params.table import NODE_NAME
 
 BIN = Path(sys.executable).parent
 ENDPOINT_LINE = re.compile(r"^  (subscribes|publishes|service) +(\S+) +([\w/]+)")

@@ -21,7 +21,7 @@ from rclpy.publisher import Publisher
 
 from bha_advisor.ros.convert import steering_to_msg, survey_to_msg, wob_to_msg
 from bha_advisor.ros.matching import DeliveryGate, unmatched_message, wait_for_subscribers
-from bha_advisor.ros.qos import DIAGNOSTICS_QOS, LATCHED_QOS, SURVEY_QOS, input_qos
+from bha_advisor.ros.profiles import DIAGNOSTICS_QOS, LATCHED_QOS, SURVEY_QOS, input_qos
 from bha_advisor.twin.advisor import SteeringSample, SurveySample, WobSample
 
 REPO = Path(__file__).resolve().parents[1]

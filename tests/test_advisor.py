@@ -6,7 +6,7 @@ import math
 
 import pytest
 
-from bha_advisor.io.params import build_from_params
+from bha_advisor.params.table import build_from_params
 from bha_advisor.twin.advisor import (
     NS_PER_S,
     Advisor,

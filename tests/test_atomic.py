@@ -11,6 +11,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from bha_advisor.bag.bags import BagWriter, read_all
 from bha_advisor.io.atomic import (
     OutputError,
     atomic_dir,
@@ -20,9 +21,8 @@ from bha_advisor.io.atomic import (
     write_bytes,
     write_text,
 )
-from bha_advisor.io.bags import BagWriter, read_all
-from bha_advisor.io.params import params_from_yaml
 from bha_advisor.jobs.replay import replay
+from bha_advisor.params.table import params_from_yaml
 
 REPO = Path(__file__).resolve().parents[1]
 CLI = Path(sys.executable).with_name("bha-advisor")

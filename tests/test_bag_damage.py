@@ -21,7 +21,7 @@ from mcap.stream_reader import StreamReader
 from mcap.writer import CompressionType
 from mcap.writer import Writer as McapWriter
 
-from bha_advisor.io.bags import (
+from bha_advisor.bag.bags import (
     BagError,
     BagReadReport,
     encode,
@@ -30,8 +30,8 @@ from bha_advisor.io.bags import (
     recover,
     schema_text,
 )
-from bha_advisor.io.messages import SURVEY_TYPE, WOB_TYPE
 from bha_advisor.jobs.replay import load_inputs, replay
+from bha_advisor.msgs.messages import SURVEY_TYPE, WOB_TYPE
 from bha_advisor.ros.live import message_class
 
 REPO = Path(__file__).resolve().parents[1]

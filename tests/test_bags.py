@@ -12,9 +12,9 @@ import pytest
 from rclpy.serialization import serialize_message
 from rosbags.highlevel import AnyReader
 
-from bha_advisor.io.bags import BagError, BagWriter, decode, read_all, recover, schema_text
-from bha_advisor.io.messages import ADVISORY_TYPE, advisory_fields, sample_to_dict
-from bha_advisor.io.params import build_from_params
+from bha_advisor.bag.bags import BagError, BagWriter, decode, read_all, recover, schema_text
+from bha_advisor.msgs.messages import ADVISORY_TYPE, advisory_fields, sample_to_dict
+from bha_advisor.params.table import build_from_params
 from bha_advisor.ros.convert import advisory_to_msg, steering_to_msg, survey_to_msg, wob_to_msg
 from bha_advisor.twin.advisor import Advisor, SteeringSample, SurveySample, WobSample
 

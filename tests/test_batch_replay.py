@@ -24,14 +24,13 @@ from hypothesis import strategies as st
 from mcap.reader import make_reader
 
 from bha_advisor import cli
-from bha_advisor.io.bags import BagReadReport, BagWriter
-from bha_advisor.io.messages import INPUT_TOPICS, advisory_fields, sample_to_dict
-from bha_advisor.io.params import build_from_params, params_from_yaml
-from bha_advisor.io.simulate import SimulationSpec, simulate
+from bha_advisor.bag.bags import BagReadReport, BagWriter
 from bha_advisor.jobs.batch import read_columns
 from bha_advisor.jobs.fleet import params_for_bag, run_fleet
 from bha_advisor.jobs.replay import calibrate, replay
 from bha_advisor.model.dimensional import StationaryModel, dynamic_reasons, predict_arrays, static_reasons
+from bha_advisor.msgs.messages import INPUT_TOPICS, advisory_fields, sample_to_dict
+from bha_advisor.params.table import build_from_params, params_from_yaml
 from bha_advisor.twin.advisor import Advisor, SteeringSample, SurveySample, WobSample
 from bha_advisor.twin.batch import ADVISORY_FLOAT, BatchResult, _Block, advise_batch
 from bha_advisor.twin.columns import (
@@ -45,6 +44,7 @@ from bha_advisor.twin.columns import (
 )
 from bha_advisor.twin.publish import ChangeGate
 from bha_advisor.twin.settings import AdvisorSettings
+from bha_advisor.twin.simulate import SimulationSpec, simulate
 from bha_advisor.units import NS_PER_S
 
 REPO = Path(__file__).resolve().parents[1]

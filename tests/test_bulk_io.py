@@ -19,11 +19,11 @@ from hypothesis import strategies as st
 from mcap.writer import CompressionType
 from test_bag_damage import CRAFTED, _write_crafted
 
-from bha_advisor.io import bulk
-from bha_advisor.io.bags import BagError, BagReadReport, BagWriter, schema_text
-from bha_advisor.io.bulk import read_input_columns
-from bha_advisor.io.messages import INPUT_TOPICS, STEERING_TYPE, SURVEY_TYPE, WOB_TYPE
+from bha_advisor.bag import bulk
+from bha_advisor.bag.bags import BagError, BagReadReport, BagWriter, schema_text
+from bha_advisor.bag.bulk import read_input_columns
 from bha_advisor.jobs.replay import load_inputs
+from bha_advisor.msgs.messages import INPUT_TOPICS, STEERING_TYPE, SURVEY_TYPE, WOB_TYPE
 from bha_advisor.twin.columns import InputColumns
 
 REPO = Path(__file__).resolve().parents[1]
@@ -185,7 +185,7 @@ def test_other_layouts_of_an_input_type_are_decoded_as_load_inputs(tmp_path: Pat
     """A WOB schema with float32 fields, one with an extra field: not the bulk layout, same result."""
     from mcap.writer import Writer as McapWriter
 
-    from bha_advisor.io.cdr import compile_encoder
+    from bha_advisor.msgs.cdr import compile_encoder
 
     wob32 = schema_text(WOB_TYPE).replace("float64 wob_n", "float32 wob_n")
     wide = schema_text(SURVEY_TYPE).replace("float64 azimuth_rad", "float64 azimuth_rad\nfloat64 extra")
@@ -254,7 +254,7 @@ def test_flips_inside_chunks_are_read_in_bulk_with_the_same_damage(
 def test_an_unchunked_bag_is_read_as_load_inputs(tmp_path: Path) -> None:
     from mcap.writer import Writer as McapWriter
 
-    from bha_advisor.io.bags import encode
+    from bha_advisor.bag.bags import encode
 
     bag = tmp_path / "u.mcap"
     with open(bag, "wb") as fh:
@@ -271,10 +271,10 @@ def test_an_unchunked_bag_is_read_as_load_inputs(tmp_path: Path) -> None:
 
 # -- the bulk encoder ------------------------------------------------------------------------
 
-from bha_advisor.io.bags import decode, encode, read_messages  # noqa: E402
-from bha_advisor.io.bulk import encode_advisories  # noqa: E402
-from bha_advisor.io.cdr import EncodeError  # noqa: E402
-from bha_advisor.io.messages import ADVISORY_TYPE  # noqa: E402
+from bha_advisor.bag.bags import decode, encode, read_messages  # noqa: E402
+from bha_advisor.bag.bulk import encode_advisories  # noqa: E402
+from bha_advisor.msgs.cdr import EncodeError  # noqa: E402
+from bha_advisor.msgs.messages import ADVISORY_TYPE  # noqa: E402
 from bha_advisor.twin.columns import (  # noqa: E402
     ADVISORY_BOOL,
     ADVISORY_STAMPS,
@@ -289,7 +289,7 @@ _ADVISORY_TEXT = (REPO / "msg_defs" / "bha_advisor_msgs" / "msg" / "Advisory.msg
 
 def _advisory_numeric_fields() -> list[str]:
     """The numeric fields of Advisory.msg (from the .msg text, not from the module under test)."""
-    from bha_advisor.io.msgdef import parse_msg
+    from bha_advisor.msgs.msgdef import parse_msg
 
     return [f.name for f in parse_msg(_ADVISORY_TEXT).fields
             if f.name not in ("header", "reasons") and f.name not in ADVISORY_STRINGS]
@@ -508,7 +508,7 @@ def test_long_frame_ids_trailing_bytes_and_data_crcs_read_as_load_inputs(tmp_pat
     (ignored by both decoders), a data-section CRC (checked by both readers, also when flipped)."""
     from mcap.writer import Writer as McapWriter
 
-    from bha_advisor.io.bags import encode
+    from bha_advisor.bag.bags import encode
 
     bag = tmp_path / "t.mcap"
     with open(bag, "wb") as fh:

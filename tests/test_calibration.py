@@ -17,9 +17,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from bha_advisor.io.params import build_from_params
-from bha_advisor.io.simulate import SimulationSpec, simulate
 from bha_advisor.jobs.replay import feed
+from bha_advisor.params.table import build_from_params
 from bha_advisor.twin.advisor import Advisor, AdvisoryFlag, SteeringSample, SurveySample, WobSample
 from bha_advisor.twin.calibration import (
     PARAMETER_NAMES,
@@ -33,8 +32,9 @@ from bha_advisor.twin.calibration import (
     update,
 )
 from bha_advisor.twin.hindcast import summarize
+from bha_advisor.twin.simulate import SimulationSpec, simulate
 from bha_advisor.units import DEG_PER_RAD, RAD_PER_DEG
-from bha_advisor.well.projection import march, wrap_angle
+from bha_advisor.well.geometry import march, wrap_angle
 
 TRUTH = {
     "steering_gain": 1.8,

@@ -13,7 +13,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from bha_advisor.io.calibration_state import (
+from bha_advisor.jobs.replay import replay
+from bha_advisor.params.calibration_state import (
     CalibrationStateError,
     assembly_hash,
     check_state_target,
@@ -21,8 +22,7 @@ from bha_advisor.io.calibration_state import (
     state_to_dict,
     write_state,
 )
-from bha_advisor.io.params import defaults, params_from_yaml
-from bha_advisor.jobs.replay import replay
+from bha_advisor.params.table import defaults, params_from_yaml
 from bha_advisor.twin.calibration import CalibrationConfig, Station, prior_state
 
 REPO = Path(__file__).resolve().parents[1]
@@ -364,8 +364,8 @@ def test_replay_warns_of_a_state_not_used_and_refuses_a_tampered_one(tmp_path: P
 
     from test_batch_replay import write_bag
 
-    from bha_advisor.io.params import build_from_params
-    from bha_advisor.io.simulate import SimulationSpec, simulate
+    from bha_advisor.params.table import build_from_params
+    from bha_advisor.twin.simulate import SimulationSpec, simulate
 
     model, _ = build_from_params({})
     bag = tmp_path / "b.mcap"

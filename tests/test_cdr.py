@@ -10,10 +10,10 @@ import numpy as np
 import pytest
 from mcap_ros2._dynamic import generate_dynamic, serialize_dynamic
 
-from bha_advisor.io.bags import schema_text
-from bha_advisor.io.cdr import compile_encoder
-from bha_advisor.io.messages import ADVISORY_TYPE, advisory_fields, sample_to_dict
-from bha_advisor.io.params import build_from_params
+from bha_advisor.bag.bags import schema_text
+from bha_advisor.msgs.cdr import compile_encoder
+from bha_advisor.msgs.messages import ADVISORY_TYPE, advisory_fields, sample_to_dict
+from bha_advisor.params.table import build_from_params
 from bha_advisor.twin.advisor import Advisor, SteeringSample, SurveySample, WobSample
 
 
@@ -72,7 +72,7 @@ def test_a_ros_message_with_nested_arrays() -> None:
     share = Path(sys.prefix) / "share" / "diagnostic_msgs" / "msg"
     if not share.is_dir():
         pytest.fail("diagnostic_msgs is part of the declared dependencies and must be installed")
-    from bha_advisor.io.bags import schema_text as st
+    from bha_advisor.bag.bags import schema_text as st
 
     text = st("diagnostic_msgs/msg/DiagnosticArray")
     value = {"header": {"stamp": {"sec": 5, "nanosec": 6}, "frame_id": "f"},

@@ -6,9 +6,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from bha_advisor.io.bags import decode, encode
-from bha_advisor.io.cdr import EncodeError
-from bha_advisor.io.messages import WOB_TYPE
+from bha_advisor.bag.bags import decode, encode
+from bha_advisor.msgs.cdr import EncodeError
+from bha_advisor.msgs.messages import WOB_TYPE
 
 INT32 = (-(2**31), 2**31 - 1)
 UINT32 = (0, 2**32 - 1)

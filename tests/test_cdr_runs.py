@@ -17,9 +17,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from mcap_ros2._dynamic import generate_dynamic, serialize_dynamic
 
-from bha_advisor.io.bags import schema_text
-from bha_advisor.io.cdr import compile_encoder, compile_flat_decoder
-from bha_advisor.io.messages import (
+from bha_advisor.bag.bags import schema_text
+from bha_advisor.msgs.cdr import compile_encoder, compile_flat_decoder
+from bha_advisor.msgs.messages import (
     ADVISORY_TYPE,
     INPUT_TOPICS,
     STEERING_TYPE,

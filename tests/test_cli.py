@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-from bha_advisor.io.config import CASE_STUDY_CONFIG
+from bha_advisor.params.config import CASE_STUDY_CONFIG
 
 CLI = Path(sys.executable).with_name("bha-advisor")
 # docs/model.md §5: DLS (deg/100 ft), thesis formulation, blocked, theta_m = pi/8.

@@ -20,14 +20,14 @@ from pathlib import Path
 
 import pytest
 
+from bha_advisor.bag.bags import BagReadReport, read_messages
+from bha_advisor.bag.bulk import read_input_columns
 from bha_advisor.cli import COMMAND_FILES, HANDLERS, main
 from bha_advisor.errors import BhaAdvisorError
-from bha_advisor.io.bags import BagReadReport, read_messages
-from bha_advisor.io.bulk import read_input_columns
-from bha_advisor.io.params import params_from_yaml
-from bha_advisor.io.safeyaml import read_yaml
-from bha_advisor.io.wits_map import load_map
 from bha_advisor.jobs.fleet import BagJob, replay_one
+from bha_advisor.params.safeyaml import read_yaml
+from bha_advisor.params.table import params_from_yaml
+from bha_advisor.rig.wits_map import load_map
 
 REPO = Path(__file__).resolve().parents[1]
 CLI = Path(sys.executable).with_name("bha-advisor")

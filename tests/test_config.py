@@ -15,8 +15,9 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from bha_advisor.errors import BhaAdvisorError, ConfigError
-from bha_advisor.io.config import CASE_STUDY_CONFIG, load_config, parse_config
-from bha_advisor.io.params import (
+from bha_advisor.params.config import CASE_STUDY_CONFIG, load_config, parse_config
+from bha_advisor.params.safeyaml import MAX_DEPTH, MAX_FILE_BYTES, parse_yaml, read_yaml
+from bha_advisor.params.table import (
     PARAMS,
     SPECS,
     ParameterError,
@@ -26,7 +27,6 @@ from bha_advisor.io.params import (
     params_from_yaml,
     to_engineer_form,
 )
-from bha_advisor.io.safeyaml import MAX_DEPTH, MAX_FILE_BYTES, parse_yaml, read_yaml
 from bha_advisor.units import M_PER_FT, M_PER_IN
 
 CLI = Path(sys.executable).with_name("bha-advisor")

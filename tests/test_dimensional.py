@@ -12,7 +12,6 @@ import numpy as np
 import pytest
 
 from bha_advisor.errors import InvalidInputError
-from bha_advisor.io.config import CASE_STUDY_CONFIG, load_config
 from bha_advisor.model import StationaryModel, ValidityFlag, region_of, solve_dimensionless
 from bha_advisor.model.coefficients import (
     FORMULATIONS,
@@ -22,6 +21,7 @@ from bha_advisor.model.coefficients import (
     check_options,
 )
 from bha_advisor.model.stationary import BLOCK_SIZE
+from bha_advisor.params.config import CASE_STUDY_CONFIG, load_config
 from bha_advisor.units import DEG_PER_RAD, N_PER_TONNE_FORCE
 
 CFG = load_config(CASE_STUDY_CONFIG)

@@ -23,9 +23,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from bha_advisor.errors import InvalidInputError
-from bha_advisor.io.config import CASE_STUDY_CONFIG, load_config
 from bha_advisor.model import StationaryModel, fused, solve_dimensionless
 from bha_advisor.model import stationary as sta
+from bha_advisor.params.config import CASE_STUDY_CONFIG, load_config
 
 NAMES = ("k1", "k2", "k3", "k4", "lam", "eta", "chi", "pi_c", "upsilon", "phi", "theta_m",
          "gamma0", "gamma2")

@@ -12,11 +12,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from bha_advisor.bag.bags import read_all
 from bha_advisor.errors import ConfigError, InvalidInputError
-from bha_advisor.io.bags import read_all
-from bha_advisor.io.importers.importer import import_well, read_log, read_surveys
-from bha_advisor.io.importers.mapping import load_log_map, map_log
-from bha_advisor.io.importers.units import FORCE, LENGTH, factor_to_si
+from bha_advisor.importers.importer import import_well, read_log, read_surveys
+from bha_advisor.importers.mapping import load_log_map, map_log
+from bha_advisor.importers.units import FORCE, LENGTH, factor_to_si
 from bha_advisor.units import RAD_PER_DEG
 
 REPO = Path(__file__).resolve().parents[1]
@@ -235,7 +235,7 @@ def test_cli_steer_ratio_uses_the_params_force_limit(tmp_path: Path) -> None:
     res = run_cli(*base, "--params", str(params), "--out", str(tmp_path / "b.mcap"))
     assert res.returncode == 0, res.stderr
     forces = [m.decode().force_n for m in read_all(tmp_path / "b.mcap")[0] if m.topic == "/rss_command"]
-    from bha_advisor.io.params import build_from_params, params_from_yaml
+    from bha_advisor.params.table import build_from_params, params_from_yaml
 
     f_max = build_from_params(params_from_yaml(params))[0].force_max_n
     assert forces == [pytest.approx(0.5 * f_max), pytest.approx(-0.25 * f_max)]

@@ -16,13 +16,13 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from bha_advisor.bag.bags import read_all
 from bha_advisor.errors import ConfigError, InvalidInputError
-from bha_advisor.io.bags import read_all
-from bha_advisor.io.importers.csv_log import parse_csv_log, parse_csv_stream
-from bha_advisor.io.importers.importer import import_well, read_log
-from bha_advisor.io.importers.las import parse_las
-from bha_advisor.io.importers.mapping import load_log_map
-from bha_advisor.io.importers.surveys_csv import parse_surveys_csv
+from bha_advisor.importers.csv_log import parse_csv_log, parse_csv_stream
+from bha_advisor.importers.importer import import_well, read_log
+from bha_advisor.importers.las import parse_las
+from bha_advisor.importers.mapping import load_log_map
+from bha_advisor.importers.surveys_csv import parse_surveys_csv
 
 REPO = Path(__file__).resolve().parents[1]
 CLI = [sys.executable, "-m", "bha_advisor.cli"]
@@ -269,7 +269,7 @@ def test_a_binary_log_is_refused_naming_the_line() -> None:
 
 
 def test_a_witsml_log_streams_its_rows_and_wants_its_curve_list_first() -> None:
-    from bha_advisor.io.importers.witsml import parse_log
+    from bha_advisor.importers.witsml import parse_log
 
     rows = "".join(f"<data>{600 + k},{100 + k},-999.25</data>" for k in range(1000))
     head = ('<logs version="1.4.1.1"><log><indexType>measured depth</indexType><indexCurve>DEPT</indexCurve>'

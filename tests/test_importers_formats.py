@@ -11,15 +11,15 @@ import lasio
 import numpy as np
 import pytest
 
+from bha_advisor.bag.bags import read_all
 from bha_advisor.errors import InvalidInputError
+from bha_advisor.importers.importer import import_well, read_log, read_surveys
+from bha_advisor.importers.mapping import DEFAULT_MAP, map_log
 from bha_advisor.io.atomic import OutputError
-from bha_advisor.io.bags import read_all
-from bha_advisor.io.importers.importer import import_well, read_log, read_surveys
-from bha_advisor.io.importers.mapping import DEFAULT_MAP, map_log
-from bha_advisor.io.params import build_from_params, params_from_yaml
-from bha_advisor.io.simulate import START_STAMP_S, SimulationSpec, simulate
 from bha_advisor.jobs.replay import replay
+from bha_advisor.params.table import build_from_params, params_from_yaml
 from bha_advisor.twin.advisor import SteeringSample, SurveySample, WobSample
+from bha_advisor.twin.simulate import START_STAMP_S, SimulationSpec, simulate
 from bha_advisor.units import DEG_PER_RAD, M_PER_FT, N_PER_KN
 
 REPO = Path(__file__).resolve().parents[1]

@@ -15,16 +15,16 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from bha_advisor.bag.bags import read_all
 from bha_advisor.errors import InvalidInputError
-from bha_advisor.io.bags import read_all
-from bha_advisor.io.importers.common import decode_text
-from bha_advisor.io.importers.csv_log import parse_csv_log
-from bha_advisor.io.importers.importer import import_well
-from bha_advisor.io.importers.las import parse_las
-from bha_advisor.io.importers.mapping import DEFAULT_MAP, LogMap, load_log_map, map_log
-from bha_advisor.io.importers.surveys_csv import parse_surveys_csv
-from bha_advisor.io.importers.units import ANGLE, FORCE, LENGTH, UNITS, factor_to_si
-from bha_advisor.io.importers.witsml import parse_log, parse_trajectory
+from bha_advisor.importers.common import decode_text
+from bha_advisor.importers.csv_log import parse_csv_log
+from bha_advisor.importers.importer import import_well
+from bha_advisor.importers.las import parse_las
+from bha_advisor.importers.mapping import DEFAULT_MAP, LogMap, load_log_map, map_log
+from bha_advisor.importers.surveys_csv import parse_surveys_csv
+from bha_advisor.importers.units import ANGLE, FORCE, LENGTH, UNITS, factor_to_si
+from bha_advisor.importers.witsml import parse_log, parse_trajectory
 
 REPO = Path(__file__).resolve().parents[1]
 DATA = REPO / "tests" / "data" / "volve"

@@ -18,7 +18,7 @@ from pathlib import Path
 import pytest
 from setup_info import REPO, console_scripts, installed_files, setup_kwargs
 
-from bha_advisor.io.params import NODE_ONLY_PARAMS, SPECS, build_from_params, params_from_yaml
+from bha_advisor.params.table import NODE_ONLY_PARAMS, SPECS, build_from_params, params_from_yaml
 
 LAUNCH_DIR = REPO / "launch"
 LAUNCH_FILES = sorted(LAUNCH_DIR.glob("*.launch.py"))

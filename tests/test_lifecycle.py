@@ -25,10 +25,10 @@ from rcl_interfaces.msg import ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters
 from rosutil import PARAMS_FILE, Harness, stop_node
 
-from bha_advisor.io.calibration_state import assembly_hash, load_state
-from bha_advisor.io.params import build_from_params, params_from_yaml
+from bha_advisor.params.calibration_state import assembly_hash, load_state
+from bha_advisor.params.table import build_from_params, params_from_yaml
 from bha_advisor.ros.node import INTERFACE, SERVICE, SUBSCRIBES
-from bha_advisor.ros.qos import LATCHED_QOS
+from bha_advisor.ros.profiles import LATCHED_QOS
 from bha_advisor.twin.advisor import AdvisoryFlag
 
 INC = math.pi / 8

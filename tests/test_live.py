@@ -14,10 +14,10 @@ from bha_advisor_msgs.msg import Advisory
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rosutil import PARAMS_FILE, Harness, start_node, stop_node
 
-from bha_advisor.io.bags import BagWriter, read_all
-from bha_advisor.io.messages import INPUT_TOPICS, sample_to_dict
-from bha_advisor.io.params import params_from_yaml
+from bha_advisor.bag.bags import BagWriter, read_all
 from bha_advisor.jobs.replay import replay
+from bha_advisor.msgs.messages import INPUT_TOPICS, sample_to_dict
+from bha_advisor.params.table import params_from_yaml
 from bha_advisor.ros.live import bag_file_name
 from bha_advisor.ros.matching import unmatched_message, wait_for_subscribers
 from bha_advisor.twin.advisor import SteeringSample, SurveySample, WobSample

@@ -21,7 +21,7 @@ from rclpy.publisher import Publisher
 from std_msgs.msg import Int64
 
 from bha_advisor.ros.matching import DeliveryGate, unmatched_message, wait_for_subscribers
-from bha_advisor.ros.qos import input_qos
+from bha_advisor.ros.profiles import input_qos
 
 TOPIC = "/matching_probe"
 N_SAMPLES = 200
@@ -35,7 +35,7 @@ use_loopback_by_default()
 import rclpy
 from rclpy.node import Node
 from std_msgs.msg import Int64
-from bha_advisor.ros.qos import input_qos
+from bha_advisor.ros.profiles import input_qos
 rclpy.init()
 node = Node("matching_probe_subscriber")
 got = []

@@ -8,9 +8,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from bha_advisor.io.bags import schema_text
-from bha_advisor.io.cdr import parse_schema
-from bha_advisor.io.msgdef import (
+from bha_advisor.bag.bags import schema_text
+from bha_advisor.msgs.cdr import parse_schema
+from bha_advisor.msgs.msgdef import (
     MsgConstant,
     MsgDefinitionError,
     MsgField,

@@ -17,8 +17,8 @@ from bha_advisor_msgs.msg import CalibrationState
 from rosutil import Harness, params_for_any_node, start_node, stop_node
 from std_srvs.srv import Trigger
 
-from bha_advisor.io.calibration_state import load_state
-from bha_advisor.ros.qos import LATCHED_QOS
+from bha_advisor.params.calibration_state import load_state
+from bha_advisor.ros.profiles import LATCHED_QOS
 
 INC = 0.6
 WOB = 150e3
@@ -38,7 +38,7 @@ class CalHarness(Harness):
         super().__init__(f"cal_harness_{tag}")
         from bha_advisor_msgs.msg import SteeringCommand, SurveyStation, WeightOnBit
 
-        from bha_advisor.ros.qos import SURVEY_QOS, input_qos
+        from bha_advisor.ros.profiles import SURVEY_QOS, input_qos
 
         n = self.node
         self.wob = n.create_publisher(WeightOnBit, f"wob_{tag}", input_qos(100))

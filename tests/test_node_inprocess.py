@@ -11,7 +11,7 @@ from rclpy.parameter import Parameter
 from rosutil import Harness
 
 from bha_advisor.errors import ConfigError
-from bha_advisor.io.params import ParameterError, build_from_params
+from bha_advisor.params.table import ParameterError, build_from_params
 from bha_advisor.ros.node import AdvisorNode, ros_parameter_arguments
 from bha_advisor.twin.advisor import AdvisoryFlag
 

@@ -18,7 +18,7 @@ from rclpy.context import Context
 from rclpy.node import Node
 from rosutil import PARAMS_FILE, Harness, start_node, stop_node
 
-from bha_advisor.io.params import NODE_ONLY_PARAMS, PARAMS, ParameterError, params_from_yaml
+from bha_advisor.params.table import NODE_ONLY_PARAMS, PARAMS, ParameterError, params_from_yaml
 from bha_advisor.ros.lifecycle import LifecycleAdvisorNode
 from bha_advisor.ros.node import INTERFACE, NODE_PARAMS, ROS_PARAMS, AdvisorNode, check_parameter_names
 

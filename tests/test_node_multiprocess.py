@@ -17,7 +17,7 @@ from pathlib import Path
 import pytest
 from rosutil import PARAMS_FILE, Harness, start_node, stop_node
 
-from bha_advisor.io.params import build_from_params, params_from_yaml
+from bha_advisor.params.table import build_from_params, params_from_yaml
 from bha_advisor.twin.advisor import AdvisoryFlag
 
 INC = math.pi / 8
@@ -135,7 +135,7 @@ def test_never_received_input_is_flagged(tmp_path: Path) -> None:
     try:
         from bha_advisor_msgs.msg import Advisory
 
-        from bha_advisor.ros.qos import LATCHED_QOS
+        from bha_advisor.ros.profiles import LATCHED_QOS
         got: list[Advisory] = []
         h.node.create_subscription(Advisory, "advisory_fresh", got.append, LATCHED_QOS)
         assert h.wait_for(lambda: bool(got), 20.0)

@@ -15,7 +15,7 @@ from bha_advisor_msgs.msg import Advisory
 from rosutil import params_for_any_node, start_node, stop_node
 from test_node_calibration import INC, WOB, CalHarness, _remaps
 
-from bha_advisor.ros.qos import LATCHED_QOS
+from bha_advisor.ros.profiles import LATCHED_QOS
 from bha_advisor.twin.advisor import AdvisoryFlag
 
 TAG = "poison"

@@ -15,7 +15,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from bha_advisor.io.numbers import read_number
-from bha_advisor.io.wits import parse_value
+from bha_advisor.rig.wits import parse_value
 
 REPO = Path(__file__).resolve().parents[1]
 DATA = REPO / "tests" / "data" / "volve"

@@ -23,13 +23,13 @@ from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rosutil import PARAMS_FILE, Harness, start_node, stop_node
 
-from bha_advisor.io.bags import BagWriter, read_all
-from bha_advisor.io.messages import INPUT_TOPICS, sample_to_dict
-from bha_advisor.io.opcua_map import load_map
-from bha_advisor.io.opcua_serve import Faults, build_writes, expected_samples
-from bha_advisor.io.params import params_from_yaml
-from bha_advisor.io.wits_serve import samples_from_bag
+from bha_advisor.bag.bags import BagWriter, read_all
 from bha_advisor.jobs.replay import replay
+from bha_advisor.msgs.messages import INPUT_TOPICS, sample_to_dict
+from bha_advisor.params.table import params_from_yaml
+from bha_advisor.rig.opcua_map import load_map
+from bha_advisor.rig.opcua_sim import Faults, build_writes, expected_samples
+from bha_advisor.rig.wits_sim import samples_from_bag
 from bha_advisor.ros.opcua_bridge import DIAGNOSTIC_NAME
 from bha_advisor.twin.advisor import SteeringSample, SurveySample, WobSample
 

@@ -12,7 +12,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from bha_advisor.errors import ConfigError
-from bha_advisor.io.opcua_map import (
+from bha_advisor.rig.opcua_map import (
     DEFAULT_MAP_FILE,
     FIELDS,
     Assembler,
@@ -23,7 +23,7 @@ from bha_advisor.io.opcua_map import (
     sample_writes,
     wire_stamp_ns,
 )
-from bha_advisor.io.opcua_serve import Faults, build_writes, expected_samples
+from bha_advisor.rig.opcua_sim import Faults, build_writes, expected_samples
 from bha_advisor.twin.advisor import SteeringSample, SurveySample, WobSample
 from bha_advisor.units import N_PER_KN, NS_PER_S, RAD_PER_DEG
 
@@ -265,7 +265,7 @@ def test_value_faults_are_deterministic_and_hit_one_value_of_the_sample() -> Non
 
 
 def test_remove_node_must_name_a_mapped_field() -> None:
-    from bha_advisor.io.opcua_serve import OpcuaServeError
+    from bha_advisor.rig.opcua_sim import OpcuaServeError
 
     with pytest.raises(OpcuaServeError, match="--remove-node weight"):
         build_writes(_samples(3, random.Random(1)), load_map(), FORCE_MAX_N, Faults(remove_node="weight"))

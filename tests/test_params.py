@@ -7,8 +7,16 @@ import math
 
 import pytest
 
-from bha_advisor.io.config import CASE_STUDY_CONFIG
-from bha_advisor.io.params import (
+from bha_advisor.model.coefficients import FORMULATIONS, UPPER_CONDITIONS
+from bha_advisor.model.dimensional import (
+    HOLD_BAND_DEG_PER_30M,
+    STEEL_DENSITY_KG_M3,
+    STEEL_YOUNGS_MODULUS_PA,
+    Assembly,
+    Bit,
+)
+from bha_advisor.params.config import CASE_STUDY_CONFIG
+from bha_advisor.params.table import (
     ADVISOR_FLOAT_FIELDS,
     BIT_FIELDS,
     CALIBRATION_FIELDS,
@@ -20,14 +28,6 @@ from bha_advisor.io.params import (
     check_value,
     params_from_yaml,
     section_floats,
-)
-from bha_advisor.model.coefficients import FORMULATIONS, UPPER_CONDITIONS
-from bha_advisor.model.dimensional import (
-    HOLD_BAND_DEG_PER_30M,
-    STEEL_DENSITY_KG_M3,
-    STEEL_YOUNGS_MODULUS_PA,
-    Assembly,
-    Bit,
 )
 from bha_advisor.twin.assimilation import TwinConfig
 from bha_advisor.twin.calibration import CalibrationConfig

@@ -22,8 +22,7 @@ from rosbags.highlevel import AnyReader
 from test_batch_replay import MODEL_PARAMS, NO_SHRINK, check_batch, replay_both, write_bag
 
 import bha_advisor.twin.projection as twin_projection
-from bha_advisor.io.params import build_from_params
-from bha_advisor.io.simulate import SimulationSpec, simulate
+from bha_advisor.params.table import build_from_params
 from bha_advisor.twin.advisor import (
     DEPTH_RESYNC_AFTER,
     Advisor,
@@ -33,8 +32,9 @@ from bha_advisor.twin.advisor import (
     WobSample,
 )
 from bha_advisor.twin.limits import DEPTH_JUMP_SLACK_M, MAX_MD_M, max_drilled_m
+from bha_advisor.twin.simulate import SimulationSpec, simulate
 from bha_advisor.units import NS_PER_S
-from bha_advisor.well.projection import MAX_MARCH_STEPS, march
+from bha_advisor.well.geometry import MAX_MARCH_STEPS, march
 
 Sample = WobSample | SteeringSample | SurveySample
 SPEC = SimulationSpec(length_m=60.0, survey_interval_m=5.0, sample_period_s=5.0, dropouts_s=())

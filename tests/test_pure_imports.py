@@ -1,7 +1,8 @@
 """Imports run downward only: each layer imports with the layers above it blocked.
 
-Every module of ``model``, ``well`` and ``twin`` imports with rclpy, rerun, mcap, mcap_ros2
-and yaml blocked; ``io`` and ``jobs`` import with rclpy and rerun blocked; ``view`` with rclpy
+Every module of ``model``, ``well``, ``twin`` and ``io`` imports with rclpy, rerun, mcap,
+mcap_ros2 and yaml blocked; ``msgs``, ``params``, ``bag``, ``rig`` and ``importers`` with rclpy
+and rerun blocked (and the file formats they do not read); ``jobs`` and ``view`` with rclpy
 blocked. Each check runs in a fresh interpreter, so nothing leaks between layers.
 """
 
@@ -39,7 +40,12 @@ LAYERS = {
     "model": ROS + FORMATS,
     "well": ROS + FORMATS,
     "twin": ROS + FORMATS,
-    "io": [*ROS, "rerun", "matplotlib", "dask"],
+    "io": ROS + FORMATS,
+    "msgs": [*ROS, "rerun", "matplotlib", "dask", "lasio", "defusedxml"],
+    "params": [*ROS, "rerun", "matplotlib", "dask", "mcap", "mcap_ros2", "lasio", "defusedxml"],
+    "bag": [*ROS, "rerun", "matplotlib", "dask", "lasio", "defusedxml"],
+    "rig": [*ROS, "rerun", "matplotlib", "dask", "lasio"],
+    "importers": [*ROS, "rerun", "matplotlib", "dask"],
     "jobs": ROS,
     "view": ROS,
 }
@@ -78,7 +84,7 @@ def test_model_solves_without_rclpy() -> None:
 
 def test_blocker_really_blocks() -> None:
     """The check itself can fail: a ros module imported in a pure layer is caught."""
-    code = BLOCKER.format(blocked=ROS, modules=["bha_advisor.ros.qos"])
+    code = BLOCKER.format(blocked=ROS, modules=["bha_advisor.ros.profiles"])
     res = run_python(code)
     assert res.returncode != 0
     assert "blocked in this test" in res.stderr

@@ -12,11 +12,11 @@ import pytest
 from golden_rows import advisory_row, read_golden
 from rosbags.highlevel import AnyReader
 
-from bha_advisor.io.bags import read_all
-from bha_advisor.io.params import build_from_params, params_from_yaml
-from bha_advisor.io.simulate import SimulationSpec, simulate
+from bha_advisor.bag.bags import read_all
 from bha_advisor.jobs.replay import replay
+from bha_advisor.params.table import build_from_params, params_from_yaml
 from bha_advisor.twin.advisor import Advisor, SurveySample, WobSample
+from bha_advisor.twin.simulate import SimulationSpec, simulate
 
 REPO = Path(__file__).resolve().parents[1]
 BAGS = REPO / "bags"

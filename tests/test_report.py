@@ -14,10 +14,10 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from bha_advisor.io.bags import BagWriter
-from bha_advisor.io.messages import INPUT_TOPICS, sample_to_dict
-from bha_advisor.io.params import params_from_yaml
+from bha_advisor.bag.bags import BagWriter
 from bha_advisor.jobs.replay import replay
+from bha_advisor.msgs.messages import INPUT_TOPICS, sample_to_dict
+from bha_advisor.params.table import params_from_yaml
 from bha_advisor.twin.advisor import SteeringSample, WobSample
 from bha_advisor.units import DEG_PER_100FT_PER_DEG_PER_30M
 from bha_advisor.view.report import build_report

@@ -19,8 +19,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from bha_advisor.errors import BhaAdvisorError
-from bha_advisor.io.params import params_from_yaml
 from bha_advisor.jobs.replay import replay
+from bha_advisor.params.table import params_from_yaml
 from bha_advisor.units import unit_system
 from bha_advisor.view.report import (
     MAX_SUMMARY_BYTES,

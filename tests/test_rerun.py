@@ -21,9 +21,9 @@ from PIL import Image
 from rerun.chunk import RrdReader
 from rosutil import Harness, start_node, stop_node
 
-from bha_advisor.io.bags import read_all
-from bha_advisor.io.params import build_from_params, params_from_yaml
+from bha_advisor.bag.bags import read_all
 from bha_advisor.jobs.replay import replay
+from bha_advisor.params.table import build_from_params, params_from_yaml
 from bha_advisor.view import rerun_sink as rs
 
 REPO = Path(__file__).resolve().parents[1]
@@ -345,7 +345,7 @@ def test_live_node_saves_a_recording(tmp_path: Path) -> None:
 
 
 def test_calibrated_band_and_projection_are_the_twins(recording: tuple[Path, Path]) -> None:
-    from bha_advisor.io.bags import BagReadReport
+    from bha_advisor.bag.bags import BagReadReport
     from bha_advisor.jobs.replay import feed, load_inputs
     from bha_advisor.twin.advisor import Advisor
 

@@ -7,7 +7,7 @@ import math
 from bha_advisor_msgs.msg import Advisory as AdvisoryMsg
 from rclpy.serialization import deserialize_message, serialize_message
 
-from bha_advisor.io.params import build_from_params
+from bha_advisor.params.table import build_from_params
 from bha_advisor.ros.convert import (
     advisory_to_msg,
     stamp_ns,

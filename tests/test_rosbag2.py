@@ -23,9 +23,7 @@ from rosbags.rosbag2.metadata import parse_qos
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 from rosutil import Harness, start_node, stop_node
 
-from bha_advisor.cli import main
-from bha_advisor.io import qos as table
-from bha_advisor.io.bags import (
+from bha_advisor.bag.bags import (
     QOS_KEY,
     TYPE_HASH_KEY,
     BagError,
@@ -35,13 +33,15 @@ from bha_advisor.io.bags import (
     recover,
     schema_text,
 )
-from bha_advisor.io.messages import ADVISORY_TYPE, STEERING_TYPE, SURVEY_TYPE, WOB_TYPE
-from bha_advisor.io.params import defaults, params_from_yaml
-from bha_advisor.io.qos import QosError, QosSpec, dump_profiles, offered_qos, parse_profiles
-from bha_advisor.io.rosbag2 import METADATA_NAME, bag_metadata
-from bha_advisor.io.safeyaml import read_yaml
-from bha_advisor.io.typehash import TypeHashError, rihs01
+from bha_advisor.bag.rosbag2 import METADATA_NAME, bag_metadata
+from bha_advisor.cli import main
 from bha_advisor.jobs.replay import replay
+from bha_advisor.msgs import qos as table
+from bha_advisor.msgs.messages import ADVISORY_TYPE, STEERING_TYPE, SURVEY_TYPE, WOB_TYPE
+from bha_advisor.msgs.qos import QosError, QosSpec, dump_profiles, offered_qos, parse_profiles
+from bha_advisor.msgs.typehash import TypeHashError, rihs01
+from bha_advisor.params.safeyaml import read_yaml
+from bha_advisor.params.table import defaults, params_from_yaml
 
 REPO = Path(__file__).resolve().parents[1]
 BAGS = REPO / "bags"
@@ -335,6 +335,10 @@ def test_a_recording_is_a_rosbag2_bag_with_the_offered_qos(tmp_path: Path) -> No
                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         assert h.wait_for(lambda: min(h.wob.get_subscription_count(), h.survey.get_subscription_count()) > 1,
                           60.0), "recorder did not subscribe"
+        # The recorder's advisory reader too (the harness's is the other one): an advisory sent
+        # before the node has seen it reaches the recorder only through the latched sample.
+        assert h.wait_for(lambda: h.node.count_subscribers("/advisory") > 1, 60.0), \
+            "recorder did not subscribe to /advisory"
         h.send_survey(1.0, 1000.0, 0.5)
         for k in range(40):
             h.send_steer(1.0 + k, 0.0)

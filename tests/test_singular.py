@@ -17,7 +17,7 @@ from typing import Any
 import pytest
 
 from bha_advisor.errors import SingularModelError
-from bha_advisor.io.params import build_from_params, params_from_yaml
+from bha_advisor.params.table import build_from_params, params_from_yaml
 from bha_advisor.twin.advisor import Advisor, AdvisoryFlag, Status, SteeringSample, SurveySample, WobSample
 from bha_advisor.units import NS_PER_S
 from tests.test_batch_replay import check_batch

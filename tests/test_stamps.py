@@ -16,15 +16,15 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from rosutil import NS, Harness, start_node, stop_node
 
-from bha_advisor.io.bags import encode
-from bha_advisor.io.messages import (
+from bha_advisor.bag.bags import encode
+from bha_advisor.msgs.messages import (
     ADVISORY_TYPE,
     advisory_fields,
     steering_from_msg,
     survey_from_msg,
     wob_from_msg,
 )
-from bha_advisor.io.params import build_from_params
+from bha_advisor.params.table import build_from_params
 from bha_advisor.twin.advisor import Advisor, AdvisoryFlag, SteeringSample, SurveySample, WobSample
 
 MODEL, SETTINGS = build_from_params({})

@@ -13,7 +13,6 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from bha_advisor.errors import InvalidInputError
-from bha_advisor.io.config import CASE_STUDY_CONFIG, load_config
 from bha_advisor.model import (
     NEAR_VERTICAL_SIN,
     PLANAR_LABEL,
@@ -24,6 +23,7 @@ from bha_advisor.model import (
     split_force,
     turn_rate_deg_per_30m,
 )
+from bha_advisor.params.config import CASE_STUDY_CONFIG, load_config
 from bha_advisor.units import DEG_PER_RAD, N_PER_TONNE_FORCE
 
 CFG = load_config(CASE_STUDY_CONFIG)

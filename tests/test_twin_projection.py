@@ -12,12 +12,12 @@ import math
 import numpy as np
 import pytest
 
-from bha_advisor.io.params import build_from_params
-from bha_advisor.io.simulate import SimulationSpec, simulate
 from bha_advisor.jobs.replay import feed
+from bha_advisor.params.table import build_from_params
 from bha_advisor.twin.advisor import Advisor, AdvisoryFlag, SteeringSample, SurveySample, WobSample
+from bha_advisor.twin.simulate import SimulationSpec, simulate
 from bha_advisor.units import DEG_PER_RAD, RAD_PER_DEG
-from bha_advisor.well.projection import min_curvature_step
+from bha_advisor.well.geometry import min_curvature_step
 from bha_advisor.well.survey import minimum_curvature
 
 TRUTH = {

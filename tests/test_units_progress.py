@@ -11,8 +11,8 @@ from pathlib import Path
 
 import pytest
 
-from bha_advisor.io.bags import BagWriter
-from bha_advisor.io.messages import INPUT_TOPICS, sample_to_dict
+from bha_advisor.bag.bags import BagWriter
+from bha_advisor.msgs.messages import INPUT_TOPICS, sample_to_dict
 from bha_advisor.twin.advisor import WobSample
 from bha_advisor.units import DEG_PER_100FT_PER_DEG_PER_30M, N_PER_KLB, UnitSystem, unit_system
 

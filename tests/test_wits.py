@@ -10,7 +10,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from bha_advisor.io.wits import (
+from bha_advisor.rig.wits import (
     MAX_FRAME_ITEMS,
     MAX_LINE_BYTES,
     NS_PER_S,

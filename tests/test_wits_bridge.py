@@ -19,9 +19,9 @@ from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.parameter import Parameter
 from rosutil import Harness
 
-from bha_advisor.io.params import ParameterError
-from bha_advisor.io.wits import NS_PER_S, WitsItem, serialize, time_values
-from bha_advisor.ros.qos import SURVEY_QOS, input_qos
+from bha_advisor.params.table import ParameterError
+from bha_advisor.rig.wits import NS_PER_S, WitsItem, serialize, time_values
+from bha_advisor.ros.profiles import SURVEY_QOS, input_qos
 from bha_advisor.ros.wits_bridge import DIAGNOSTIC_NAME, WitsBridge, heartbeat_frame
 
 BRIDGE_EXE = Path(sys.executable).with_name("bha_advisor_wits_bridge")

@@ -21,12 +21,12 @@ from bha_advisor_msgs.msg import Advisory, SteeringCommand, SurveyStation, Weigh
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rosutil import PARAMS_FILE, Harness, start_node, stop_node
 
-from bha_advisor.io.bags import BagWriter, read_all
-from bha_advisor.io.messages import INPUT_TOPICS, sample_to_dict
-from bha_advisor.io.params import params_from_yaml
-from bha_advisor.io.wits_map import load_map
-from bha_advisor.io.wits_serve import Faults, build_units, decode_units, samples_from_bag
+from bha_advisor.bag.bags import BagWriter, read_all
 from bha_advisor.jobs.replay import replay
+from bha_advisor.msgs.messages import INPUT_TOPICS, sample_to_dict
+from bha_advisor.params.table import params_from_yaml
+from bha_advisor.rig.wits_map import load_map
+from bha_advisor.rig.wits_sim import Faults, build_units, decode_units, samples_from_bag
 from bha_advisor.ros.wits_bridge import DIAGNOSTIC_NAME
 from bha_advisor.twin.advisor import SteeringSample, SurveySample, WobSample
 

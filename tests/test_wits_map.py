@@ -11,8 +11,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from bha_advisor.errors import ConfigError
-from bha_advisor.io.wits import NS_PER_S, WitsFrame, WitsItem, parse_all, serialize
-from bha_advisor.io.wits_map import DEFAULT_MAP_FILE, FIELDS, WitsDecoder, encode_sample, load_map, parse_map
+from bha_advisor.rig.wits import NS_PER_S, WitsFrame, WitsItem, parse_all, serialize
+from bha_advisor.rig.wits_map import DEFAULT_MAP_FILE, FIELDS, WitsDecoder, encode_sample, load_map, parse_map
 from bha_advisor.twin.advisor import SteeringSample, SurveySample, WobSample
 from bha_advisor.twin.limits import steering_problem, survey_problem, wob_problem
 

@@ -13,9 +13,9 @@ from pathlib import Path
 import pytest
 
 from bha_advisor.cli import main
-from bha_advisor.io.wits import WitsFrame, WitsItem, WitsParser, parse_all, serialize
-from bha_advisor.io.wits_map import Sample, load_map
-from bha_advisor.io.wits_serve import (
+from bha_advisor.rig.wits import WitsFrame, WitsItem, WitsParser, parse_all, serialize
+from bha_advisor.rig.wits_map import Sample, load_map
+from bha_advisor.rig.wits_sim import (
     REFUSAL,
     UNKNOWN_CODE,
     Faults,

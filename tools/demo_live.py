@@ -42,7 +42,7 @@ def main() -> int:
     from bha_advisor_msgs.msg import Advisory
     from rclpy.node import Node
 
-    from bha_advisor.ros.qos import advisory_qos
+    from bha_advisor.ros.profiles import advisory_qos
 
     probe = socket.socket()
     probe.bind(("127.0.0.1", 0))

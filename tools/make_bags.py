@@ -38,7 +38,7 @@ def make_damaged(src: Path, dst: Path) -> None:
     from mcap.records import Chunk
     from mcap.stream_reader import StreamReader
 
-    from bha_advisor.io.bags import BagWriter, read_all
+    from bha_advisor.bag.bags import BagWriter, read_all
 
     msgs, _ = read_all(src)
     with tempfile.TemporaryDirectory() as tmp:
@@ -65,9 +65,9 @@ def write_golden_advisories() -> None:
     sys.path.insert(0, str(REPO / "tests"))
     from golden_rows import advisory_row, write_golden
 
-    from bha_advisor.io.bags import read_all
-    from bha_advisor.io.params import params_from_yaml
+    from bha_advisor.bag.bags import read_all
     from bha_advisor.jobs.replay import replay
+    from bha_advisor.params.table import params_from_yaml
 
     params = {**params_from_yaml(REPO / "bha_advisor" / "config" / "advisor_params.yaml"),
               "calibration.mode": "off"}  # the golden file holds the physics-only advisories

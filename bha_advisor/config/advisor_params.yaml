@@ -3,10 +3,10 @@
 # command: `bha-advisor predict/steer/case-study --config`, `simulate/replay --params`, and
 #   bha_advisor_node --ros-args --params-file bha_advisor/config/advisor_params.yaml
 # Floating-point parameters must be written with a decimal point (ROS parameters are typed).
-# Every parameter of the table (bha_advisor/io/params.py) is here at its default: the node's
+# Every parameter of the table (bha_advisor/params/table.py) is here at its default: the node's
 # defaults are these values (tests/test_node_interface.py compares them).
 # The CLI also reads an engineer form of the same table (no node section; lengths in _m, _ft or
-# _in, forces in _n or _kn): see bha_advisor/io/config.py and README "Configuration".
+# _in, forces in _n or _kn): see bha_advisor/params/config.py and README "Configuration".
 bha_advisor:
   ros__parameters:
     assembly:

@@ -1,6 +1,5 @@
-"""Files and wire formats, without ROS: MCAP bags, the CDR encoder and ``.msg`` schema texts,
-configuration and parameter files, the synthetic well, the WITS codec, and the log importers
-(``importers/``: WITSML, LAS and CSV logs and surveys into input bags).
+"""The file system, safely: inputs opened only as bounded regular files, plain decimal numbers
+read from text, outputs written atomically.
 
-Layer rule: may import ``model``, ``well`` and ``twin``; never rclpy, never Rerun.
+Layer rule: imports only ``errors`` and the standard library.
 """

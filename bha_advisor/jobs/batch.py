@@ -19,9 +19,8 @@ from typing import Any, TextIO
 
 import numpy as np
 
-from bha_advisor.io.bags import BagReadReport, BagWriter
-from bha_advisor.io.bulk import encode_advisories, read_input_columns
-from bha_advisor.io.messages import ADVISORY_TYPE, header_dict, time_dict
+from bha_advisor.bag.bags import BagReadReport, BagWriter
+from bha_advisor.bag.bulk import encode_advisories, read_input_columns
 from bha_advisor.jobs.replay import (
     _FLAG_BITS,
     ADVISORY_TOPIC,
@@ -35,6 +34,7 @@ from bha_advisor.jobs.replay import (
     load_inputs,
     section_of,
 )
+from bha_advisor.msgs.messages import ADVISORY_TYPE, header_dict, time_dict
 from bha_advisor.twin.advisor import Status
 from bha_advisor.twin.batch import ADVISORY_FLOAT, BatchResult, advise_batch
 from bha_advisor.twin.columns import (
@@ -50,7 +50,7 @@ from bha_advisor.twin.columns import (
 def read_columns(bag: str | Path, report: BagReadReport) -> tuple[InputColumns, dict[str, int]]:
     """The bag's input samples as columns (replay order) and the message counts per topic.
 
-    The bulk reader :func:`bha_advisor.io.bulk.read_input_columns` (equal to
+    The bulk reader :func:`bha_advisor.bag.bulk.read_input_columns` (equal to
     ``jobs.replay.load_inputs``, tested there).
     """
     cols, counts = read_input_columns(bag, report)
@@ -95,7 +95,7 @@ def _field_rows(cols: AdvisoryColumns) -> list[dict[str, Any]]:
 def write_advisories(path: Path, cols: AdvisoryColumns) -> None:
     """Write the advisory columns as Advisory messages on ADVISORY_TOPIC (log time = stamp).
 
-    Encoded in bulk by :func:`bha_advisor.io.bulk.encode_advisories` (byte-identical to the
+    Encoded in bulk by :func:`bha_advisor.bag.bulk.encode_advisories` (byte-identical to the
     per-message encoder) and laid out in bulk by ``BagWriter(bulk=True).write_raw_many`` (the
     file the per-message writer writes); tested in tests/test_bulk_io.py and, through whole
     replays, tests/test_batch_replay.py.

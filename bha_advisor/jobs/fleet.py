@@ -271,8 +271,8 @@ def replay_one(job: BagJob) -> BagOutcome:
         return BagOutcome(job.bag, job.out_dir, job.params_path, False, problem)
     warnings = io.StringIO()
     try:
-        from bha_advisor.io.params import params_from_yaml
         from bha_advisor.jobs.replay import DEFAULT_ENGINE, replay
+        from bha_advisor.params.table import params_from_yaml
 
         params = params_from_yaml(job.params_path) if job.params_path else {}
         params.update(job.overrides)
@@ -282,7 +282,7 @@ def replay_one(job: BagJob) -> BagOutcome:
         summary = json.loads((Path(job.out_dir) / "summary.json").read_text(encoding="utf-8"))
         del result
     except BhaAdvisorError as exc:
-        from bha_advisor.io.params import ParameterError
+        from bha_advisor.params.table import ParameterError
 
         msg = str(exc)
         if isinstance(exc, (ParameterError, ConfigError)) and str(job.params_path) not in msg:

@@ -2,7 +2,7 @@
 
 The server holds one Double variable per mapped field under the mapping's node ids (each
 namespace of the mapping registered, by URI or up to its index) and writes a bag's inputs to
-them on the bag's timing scaled by ``rate`` (:mod:`bha_advisor.io.opcua_serve`), each value
+them on the bag's timing scaled by ``rate`` (:mod:`bha_advisor.rig.opcua_sim`), each value
 with the sample's stamp as source timestamp. It starts, and after each restart fault goes
 on, only when a client monitors every variable it serves (told by the server's
 ``ItemSubscriptionCreated`` callback), so a subscriber that comes in time loses nothing; it
@@ -28,10 +28,10 @@ from urllib.parse import urlparse
 from asyncua import Server, ua
 from asyncua.common.callback import CallbackType, ServerItemCallback
 
-from bha_advisor.io.bags import BagReadReport
-from bha_advisor.io.opcua_map import DEFAULT_MAP_FILE, NS_PER_US, NodeRef, OpcuaMap, load_map
-from bha_advisor.io.opcua_serve import Faults, OpcuaServeError, Write, build_writes
-from bha_advisor.io.wits_serve import is_loopback, samples_from_bag
+from bha_advisor.bag.bags import BagReadReport
+from bha_advisor.rig.opcua_map import DEFAULT_MAP_FILE, NS_PER_US, NodeRef, OpcuaMap, load_map
+from bha_advisor.rig.opcua_sim import Faults, OpcuaServeError, Write, build_writes
+from bha_advisor.rig.wits_sim import is_loopback, samples_from_bag
 
 EPOCH = datetime(1970, 1, 1, tzinfo=UTC)
 SEND_SLICE_S = 0.05  # s: the longest sleep between writes, so a stop request is seen

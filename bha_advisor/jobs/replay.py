@@ -23,17 +23,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, TextIO
 
+from bha_advisor.bag.bags import BagReadReport, BagWriter, read_messages
+from bha_advisor.bag.bags import why as _why
+from bha_advisor.bag.rosbag2 import METADATA_NAME, write_metadata
 from bha_advisor.io.atomic import atomic_dir, refuse_same_file, staged_path
-from bha_advisor.io.bags import BagReadReport, BagWriter, read_messages
-from bha_advisor.io.bags import why as _why
-from bha_advisor.io.calibration_state import (
-    CalibrationStateError,
-    assembly_hash,
-    check_state_target,
-    load_state,
-    write_state,
-)
-from bha_advisor.io.messages import (
+from bha_advisor.model.dimensional import StationaryModel
+from bha_advisor.msgs.messages import (
     ADVISORY_TYPE,
     STEERING_TYPE,
     SURVEY_TYPE,
@@ -44,9 +39,14 @@ from bha_advisor.io.messages import (
     survey_from_msg,
     wob_from_msg,
 )
-from bha_advisor.io.params import build_from_params, defaults
-from bha_advisor.io.rosbag2 import METADATA_NAME, write_metadata
-from bha_advisor.model.dimensional import StationaryModel
+from bha_advisor.params.calibration_state import (
+    CalibrationStateError,
+    assembly_hash,
+    check_state_target,
+    load_state,
+    write_state,
+)
+from bha_advisor.params.table import build_from_params, defaults
 from bha_advisor.text import printable
 from bha_advisor.twin import hindcast
 from bha_advisor.twin.advisor import Advisor, Advisory, AdvisoryFlag, SteeringSample, SurveySample, WobSample

@@ -9,9 +9,9 @@ import threading
 from pathlib import Path
 from typing import Any
 
-from bha_advisor.io.bags import BagReadReport
-from bha_advisor.io.wits_map import DEFAULT_MAP_FILE, load_map
-from bha_advisor.io.wits_serve import (
+from bha_advisor.bag.bags import BagReadReport
+from bha_advisor.rig.wits_map import DEFAULT_MAP_FILE, load_map
+from bha_advisor.rig.wits_sim import (
     MAX_CLIENTS,
     Faults,
     ServeError,

@@ -9,7 +9,7 @@ from bha_advisor_msgs.msg import SteeringCommand, SurveyStation, WeightOnBit
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 
-from bha_advisor.io.messages import (
+from bha_advisor.msgs.messages import (
     advisory_fields,
     sample_to_dict,
     stamp_ns,

@@ -31,7 +31,7 @@ from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackRet
 from rclpy.parameter import Parameter
 
 from bha_advisor.errors import BhaAdvisorError
-from bha_advisor.io.params import NODE_NAME
+from bha_advisor.params.table import NODE_NAME
 from bha_advisor.ros.node import (
     PUBLISHES,
     SERVICE,

@@ -26,13 +26,13 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 from rclpy.utilities import try_shutdown
 
+from bha_advisor.bag.bags import BagError, BagReadReport, BagWriter, read_messages, recorded_profiles
+from bha_advisor.bag.rosbag2 import METADATA_NAME, write_metadata
 from bha_advisor.io.atomic import atomic_dir
-from bha_advisor.io.bags import BagError, BagReadReport, BagWriter, read_messages, recorded_profiles
-from bha_advisor.io.qos import offered_qos
-from bha_advisor.io.rosbag2 import METADATA_NAME, write_metadata
+from bha_advisor.msgs.qos import offered_qos
 from bha_advisor.ros.dds import use_loopback_by_default
 from bha_advisor.ros.matching import DeliveryGate, unmatched_message, wait_acknowledged, wait_for_subscribers
-from bha_advisor.ros.qos import profile, spec_of
+from bha_advisor.ros.profiles import profile, spec_of
 from bha_advisor.units import NS_PER_S
 
 DISCOVERY_POLL_S = 0.05  # s between graph polls while waiting for topics or subscribers
@@ -82,7 +82,7 @@ _PLAYABLE = {"reliability": ("reliable", "best_effort"), "durability": ("volatil
 def qos_for(type_name: str, channel_metadata: Mapping[str, str] | None = None) -> QoSProfile:
     """The QoS ``play`` offers a topic with.
 
-    The table's profile of the type (:func:`bha_advisor.io.qos.offered_qos`); when the bag's
+    The table's profile of the type (:func:`bha_advisor.msgs.qos.offered_qos`); when the bag's
     channel recorded offers that agree on reliability and durability, those two are taken from
     them, as ``ros2 bag play`` does (history and depth stay the table's: they do not affect
     matching).

@@ -3,7 +3,7 @@
 Callbacks stay thin: convert the message, call the pure :class:`~bha_advisor.twin.advisor.Advisor`,
 publish when the advisory changed (:class:`~bha_advisor.twin.publish.ChangeGate`, the rule the
 replay uses too). Every parameter is declared with a description and a range from
-:data:`bha_advisor.io.params.PARAMS`. A params file is read by the project's own strict reader
+:data:`bha_advisor.params.table.PARAMS`. A params file is read by the project's own strict reader
 as well as by rcl: a name the table does not know, or a file with no section for this node, is
 refused (rcl would ignore both silently). A runtime change is validated as a whole set by the
 on-set-parameters callback, which only validates; the reconfiguration happens in the
@@ -46,15 +46,16 @@ from std_srvs.srv import Trigger
 
 from bha_advisor.errors import BhaAdvisorError
 from bha_advisor.io.atomic import OutputError
-from bha_advisor.io.calibration_state import (
+from bha_advisor.msgs.messages import calibration_fields
+from bha_advisor.params.calibration_state import (
     CalibrationStateError,
     assembly_hash,
     check_state_target,
     load_state,
     write_state,
 )
-from bha_advisor.io.messages import calibration_fields
-from bha_advisor.io.params import (
+from bha_advisor.params.safeyaml import read_yaml
+from bha_advisor.params.table import (
     NODE_NAME,
     NODE_ONLY_PARAMS,
     PARAMS,
@@ -65,7 +66,6 @@ from bha_advisor.io.params import (
     check_value,
     params_from_yaml,
 )
-from bha_advisor.io.safeyaml import read_yaml
 from bha_advisor.ros.convert import (
     advisory_to_msg,
     diagnostics_msg,
@@ -75,7 +75,7 @@ from bha_advisor.ros.convert import (
     wob_from_msg,
 )
 from bha_advisor.ros.dds import use_loopback_by_default
-from bha_advisor.ros.qos import DIAGNOSTICS_QOS, LATCHED_QOS, SURVEY_QOS, advisory_qos, input_qos
+from bha_advisor.ros.profiles import DIAGNOSTICS_QOS, LATCHED_QOS, SURVEY_QOS, advisory_qos, input_qos
 from bha_advisor.twin.advisor import Advisor, Advisory
 from bha_advisor.twin.publish import ChangeGate
 

@@ -2,9 +2,9 @@
 
 It connects to the rig's OPC UA server (``opcua.url``, loopback by default; security None or
 Basic256Sha256 with certificate files), creates one subscription with a monitored item per
-mapped variable (:mod:`bha_advisor.io.opcua_map`: node id, unit, scale; data-change trigger
+mapped variable (:mod:`bha_advisor.rig.opcua_map`: node id, unit, scale; data-change trigger
 status-value-timestamp, a queue per item, so every value the rig writes is reported, not
-polled) and makes the advisor's samples of the values (:class:`~bha_advisor.io.opcua_map.Assembler`),
+polled) and makes the advisor's samples of the values (:class:`~bha_advisor.rig.opcua_map.Assembler`),
 stamped with their source timestamps, in SI units. It publishes them on ``wob``,
 ``rss_command`` and ``survey`` through the same publishers as the WITS bridge
 (:class:`~bha_advisor.ros.rig_source.SamplePublishers`).
@@ -40,9 +40,9 @@ from rclpy.context import Context
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from bha_advisor.io.opcua_map import DEFAULT_MAP_FILE, NS_PER_US, Assembler, NodeRef, load_map
-from bha_advisor.io.params import SPECS, ParameterError
-from bha_advisor.io.wits_map import Sample
+from bha_advisor.params.table import SPECS, ParameterError
+from bha_advisor.rig.opcua_map import DEFAULT_MAP_FILE, NS_PER_US, Assembler, NodeRef, load_map
+from bha_advisor.rig.wits_map import Sample
 from bha_advisor.ros.rig_source import (
     ERROR,
     OK,

@@ -32,14 +32,14 @@ from rclpy.signals import SignalHandlerOptions
 from rclpy.utilities import ok, try_shutdown
 
 from bha_advisor.errors import BhaAdvisorError
-from bha_advisor.io.params import ParameterError
-from bha_advisor.io.safeyaml import read_yaml
-from bha_advisor.io.wits_map import Sample
+from bha_advisor.params.safeyaml import read_yaml
+from bha_advisor.params.table import ParameterError
+from bha_advisor.rig.wits_map import Sample
 from bha_advisor.ros.convert import steering_to_msg, survey_to_msg, wob_to_msg
 from bha_advisor.ros.dds import use_loopback_by_default
 from bha_advisor.ros.matching import DeliveryGate, wait_for_subscribers
 from bha_advisor.ros.node import ros_parameter_arguments
-from bha_advisor.ros.qos import DIAGNOSTICS_QOS, SURVEY_QOS, input_qos
+from bha_advisor.ros.profiles import DIAGNOSTICS_QOS, SURVEY_QOS, input_qos
 from bha_advisor.twin.advisor import SteeringSample, SurveySample, WobSample
 
 DIAGNOSTICS_TOPIC = "/diagnostics"

@@ -2,8 +2,8 @@
 
 It reads WITS0 from a TCP server (the usual EDR set-up; the node is the client), a serial
 port (``pyserial``, 8N1) or a file / stdin, all through the one bounded parser of
-:mod:`bha_advisor.io.wits`. Frames become samples by the mapping file
-(:mod:`bha_advisor.io.wits_map`) and are published on ``wob``, ``rss_command`` and ``survey``
+:mod:`bha_advisor.rig.wits`. Frames become samples by the mapping file
+(:mod:`bha_advisor.rig.wits_map`) and are published on ``wob``, ``rss_command`` and ``survey``
 with the advisor's QoS, stamped with the WITS time (else the receive time), in SI units.
 Surveys are published when a new survey depth arrives. A frame is applied only when it is
 complete (its ``!!`` arrived): one cut by a lost link is dropped, never half-published. A sample
@@ -36,9 +36,9 @@ from rclpy.context import Context
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from bha_advisor.io.params import SPECS, ParameterError
-from bha_advisor.io.wits import Garbled, WitsFrame, WitsItem, WitsParser, parse_value, serialize
-from bha_advisor.io.wits_map import DEFAULT_MAP_FILE, Sample, WitsDecoder, load_map
+from bha_advisor.params.table import SPECS, ParameterError
+from bha_advisor.rig.wits import Garbled, WitsFrame, WitsItem, WitsParser, parse_value, serialize
+from bha_advisor.rig.wits_map import DEFAULT_MAP_FILE, Sample, WitsDecoder, load_map
 from bha_advisor.ros.matching import unmatched_message
 from bha_advisor.ros.rig_source import (
     ERROR,

@@ -54,7 +54,7 @@ from bha_advisor.twin.limits import (
 from bha_advisor.twin.projection import NAN_STATION, ProjectedStation, Row
 from bha_advisor.twin.settings import AdvisorSettings
 from bha_advisor.units import DEG_PER_RAD, DLS_COURSE_30M_M, DLS_COURSE_100FT_M, NS_PER_S
-from bha_advisor.well.projection import MIN_SIN_INCLINATION, wrap_angle
+from bha_advisor.well.geometry import MIN_SIN_INCLINATION, wrap_angle
 
 RATE_SAMPLES = 33  # latest stamps kept per input for its rate
 RATE_WINDOW_NS = NS_PER_S  # ns: only stamps this close to the newest count for the rate

@@ -40,7 +40,7 @@ from bha_advisor.twin.projection import (
     azimuth_sigma,
     march_rows,
 )
-from bha_advisor.well.projection import min_curvature_step, wrap_angle
+from bha_advisor.well.geometry import min_curvature_step, wrap_angle
 
 MAX_ROWS = 500_000  # regressor rows kept at most (oldest dropped first): bounded memory
 

@@ -85,7 +85,7 @@ from bha_advisor.units import (
     NS_PER_S,
     dls_deg_per_30m_to_curvature,
 )
-from bha_advisor.well.projection import MAX_MARCH_STEPS, MAX_STEP_M, MIN_SIN_INCLINATION, SMALL_DOGLEG_RAD
+from bha_advisor.well.geometry import MAX_MARCH_STEPS, MAX_STEP_M, MIN_SIN_INCLINATION, SMALL_DOGLEG_RAD
 
 NAN = math.nan
 
@@ -706,7 +706,7 @@ def _quad(twin: SurveyAssimilator, j: tuple[Any, Any, Any, Any], extra: Any, n: 
 
 def _min_curvature(tvd: Any, north: Any, east: Any, md1: Any, i1: Any, a1: Any, md2: np.ndarray,
                    i2: np.ndarray, a2: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """:func:`bha_advisor.well.projection.min_curvature_step` element by element."""
+    """:func:`bha_advisor.well.geometry.min_curvature_step` element by element."""
     n = md2.shape[0]
     md1, i1, a1 = (np.broadcast_to(np.asarray(v, np.float64), (n,)) for v in (md1, i1, a1))
     h = _sq(np.sin(0.5 * (i2 - i1))) + np.sin(i1) * np.sin(i2) * _sq(np.sin(0.5 * (a2 - a1)))
@@ -725,7 +725,7 @@ def _min_curvature(tvd: Any, north: Any, east: Any, md1: Any, i1: Any, a1: Any, 
 
 def _march(th: np.ndarray, az: np.ndarray, length: np.ndarray, a: np.ndarray, b: np.ndarray,
            c: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """:func:`bha_advisor.well.projection.march` element by element, for lengths > MAX_STEP_M."""
+    """:func:`bha_advisor.well.geometry.march` element by element, for lengths > MAX_STEP_M."""
     n = np.minimum(np.maximum(1, np.ceil(length / MAX_STEP_M - 1e-9)), MAX_MARCH_STEPS).astype(np.int64)
     h = length / n
     ha, hb, half_a, half_b = h * a, h * b, 0.5 * h * a, 0.5 * h * b

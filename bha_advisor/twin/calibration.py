@@ -33,7 +33,7 @@ import numpy as np
 
 from bha_advisor.errors import InvalidInputError
 from bha_advisor.units import DEG_PER_RAD, DLS_COURSE_30M_M, RAD_PER_DEG
-from bha_advisor.well.projection import interval_rates
+from bha_advisor.well.geometry import interval_rates
 
 PARAMETER_NAMES = ("steering_gain", "gravity_gain", "build_bias_deg_per_30m", "walk_bias_deg_per_30m")
 N_PARAMETERS = 4

@@ -95,7 +95,7 @@ class InputColumns:
 
 # The numeric fields of bha_advisor_msgs/Advisory that AdvisoryColumns.numbers holds, by
 # dtype. The three input stamps are int64 ns (the encoder splits them into sec/nanosec as
-# bha_advisor.io.messages.time_dict does); the header stamp is AdvisoryColumns.stamp_ns.
+# bha_advisor.msgs.messages.time_dict does); the header stamp is AdvisoryColumns.stamp_ns.
 ADVISORY_UINT8 = ("status", "region")
 ADVISORY_UINT32 = ("validity_mask", "calibration_updates", "calibration_outliers")
 ADVISORY_BOOL = ("recommended_force_clamped", "recommended_3d_clamped")
@@ -108,7 +108,7 @@ class AdvisoryColumns:
     """Advisories as columns: one entry per field of ``bha_advisor_msgs/Advisory``.
 
     ``numbers`` maps every numeric field name of the message (as
-    :func:`bha_advisor.io.messages.advisory_fields` names them) to an array of length n:
+    :func:`bha_advisor.msgs.messages.advisory_fields` names them) to an array of length n:
     float64 for the float64 fields, uint8 for :data:`ADVISORY_UINT8`, uint32 for
     :data:`ADVISORY_UINT32`, bool for :data:`ADVISORY_BOOL`, int64 ns for
     :data:`ADVISORY_STAMPS`. ``strings`` maps each of :data:`ADVISORY_STRINGS` to n strings;

@@ -22,7 +22,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from bha_advisor.units import DEG_PER_RAD
-from bha_advisor.well.projection import wrap_angle
+from bha_advisor.well.geometry import wrap_angle
 
 PREDICTORS = ("calibrated", "uncalibrated", "constant_rate")
 COVERAGE_SIGMAS = 2.0

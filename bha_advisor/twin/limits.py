@@ -20,7 +20,7 @@ from __future__ import annotations
 import math
 
 from bha_advisor.units import DEG_PER_RAD
-from bha_advisor.well.projection import TWO_PI
+from bha_advisor.well.geometry import TWO_PI
 
 MAX_MD_M = 50_000.0  # m: deeper than any well (the deepest are about 12 km)
 MAX_PLAUSIBLE_ROP_M_PER_H = 1_000.0  # m/h: faster than any bit drills (fast top holes make a few 100 m/h)

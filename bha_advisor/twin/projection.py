@@ -4,7 +4,7 @@ docs/model.md §7. The inputs recorded at each bit depth are kept as *regressor 
 sample in force while the bit drilled from one depth to the next, the weight curvature
 Kw(theta) = kw0 + ks sin(theta) (exactly affine in sin theta, docs/model.md §3) and the force terms
 KPhi Phi_b and KPhi Phi_r (1/m). For parameters x = (g_Phi, g_w, b_b, b_r) a row gives the
-stretch coefficients of :func:`bha_advisor.well.projection.march`:
+stretch coefficients of :func:`bha_advisor.well.geometry.march`:
 
     a = g_w kw0 + g_Phi KPhi Phi_b + b_b,   b = g_w ks,   c = g_Phi KPhi Phi_r + b_r
 
@@ -22,7 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from bha_advisor.well.projection import MIN_SIN_INCLINATION, march, wrap_azimuth
+from bha_advisor.well.geometry import MIN_SIN_INCLINATION, march, wrap_azimuth
 
 
 @dataclass(frozen=True, slots=True)

@@ -1,6 +1,6 @@
 """The pure advisor's settings: thresholds and targets (SI units, stamp-based times).
 
-The ROS parameter table (:mod:`bha_advisor.io.params`) maps its parameters onto these fields;
+The ROS parameter table (:mod:`bha_advisor.params.table`) maps its parameters onto these fields;
 the settings know nothing of parameters or files.
 """
 

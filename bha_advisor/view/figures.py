@@ -25,9 +25,9 @@ from typing import Any
 
 import numpy as np
 
-from bha_advisor.io.config import CASE_STUDY_CONFIG, load_config
 from bha_advisor.model.coefficients import FORMULATIONS
 from bha_advisor.model.stationary import solve_dimensionless
+from bha_advisor.params.config import CASE_STUDY_CONFIG, load_config
 from bha_advisor.units import N_PER_KN, N_PER_TONNE_FORCE
 from bha_advisor.view.output import write_png, write_readable
 

@@ -32,11 +32,11 @@ from typing import Any
 
 import numpy as np
 
+from bha_advisor.bag.bags import BagError, read_all, read_messages
 from bha_advisor.errors import BhaAdvisorError, bounded_repr
 from bha_advisor.io.atomic import OutputError, atomic_dir
-from bha_advisor.io.bags import BagError, read_all, read_messages
 from bha_advisor.io.files import InputFileError, check_regular, read_bounded
-from bha_advisor.io.messages import ADVISORY_TYPE, STEERING_TYPE, WOB_TYPE, stamp_ns
+from bha_advisor.msgs.messages import ADVISORY_TYPE, STEERING_TYPE, WOB_TYPE, stamp_ns
 from bha_advisor.twin.advisor import AdvisoryFlag
 from bha_advisor.units import DEG_PER_RAD, DLS_COURSE_30M_M, UnitSystem, unit_system
 from bha_advisor.view.output import write_png, write_readable

@@ -13,9 +13,9 @@ from pathlib import Path
 from typing import Any
 
 from bha_advisor.errors import BhaAdvisorError, ConfigError, InvalidInputError, bounded_repr
-from bha_advisor.io.safeyaml import read_yaml
 from bha_advisor.model.coefficients import FORMULATIONS, UPPER_CONDITIONS
 from bha_advisor.model.dimensional import Assembly, Bit, StationaryModel
+from bha_advisor.params.safeyaml import read_yaml
 from bha_advisor.twin.assimilation import TwinConfig
 from bha_advisor.twin.calibration import CalibrationConfig
 from bha_advisor.twin.settings import CALIBRATION_MODES, TARGET_MODES, AdvisorSettings
@@ -497,7 +497,7 @@ def _suggest(key: str, keys: Mapping[str, object]) -> str:
 def params_from_yaml(path: str | Path, node_name: str = NODE_NAME) -> dict[str, Any]:
     """The node's parameters from a configuration file (either form), flattened to dotted names.
 
-    The file is read by :func:`bha_advisor.io.safeyaml.read_yaml` (UTF-8, no aliases, no
+    The file is read by :func:`bha_advisor.params.safeyaml.read_yaml` (UTF-8, no aliases, no
     duplicate keys, bounded size and depth).
 
     Raises:

@@ -1,7 +1,7 @@
 """The one parser of ROS 2 ``.msg`` texts: fields, default values and constants (no ROS needed).
 
-Used by the bag schemas (:mod:`bha_advisor.io.bags`: the dependencies of a type), by the CDR
-encoder (:mod:`bha_advisor.io.cdr`: the fields to write) and by the tests that tie the Python
+Used by the bag schemas (:mod:`bha_advisor.bag.bags`: the dependencies of a type), by the CDR
+encoder (:mod:`bha_advisor.msgs.cdr`: the fields to write) and by the tests that tie the Python
 flags to the ``FLAG_*`` constants of ``Advisory.msg``.
 
 A line is ``TYPE NAME`` (a field), ``TYPE NAME DEFAULT`` (a field with a default value) or

@@ -23,7 +23,7 @@ from typing import BinaryIO, overload
 import numpy as np
 
 from bha_advisor.errors import InvalidInputError
-from bha_advisor.io.importers.common import Column, FloatArray, RawTable
+from bha_advisor.importers.common import Column, FloatArray, RawTable
 from bha_advisor.io.numbers import read_number
 
 MAX_CSV_FIELD_CHARS = 4096  # a longer cell is not a number or a date: refuse it (bounded memory)

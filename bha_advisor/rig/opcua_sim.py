@@ -1,8 +1,8 @@
 """What the OPC UA rig simulator writes: a bag's inputs as timed variable writes (pure, no socket).
 
 Each input sample becomes the writes of its fields by the mapping
-(:func:`~bha_advisor.io.opcua_map.sample_writes`), companions first, all with the sample's stamp
-as source timestamp (whole microseconds: :func:`~bha_advisor.io.opcua_map.wire_stamp_ns`), due
+(:func:`~bha_advisor.rig.opcua_map.sample_writes`), companions first, all with the sample's stamp
+as source timestamp (whole microseconds: :func:`~bha_advisor.rig.opcua_map.wire_stamp_ns`), due
 on the bag's timing. Fault injection, deterministic for a seed:
 
 - ``nan_every``: every n-th sample has one value replaced by NaN;
@@ -27,8 +27,8 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 from bha_advisor.errors import BhaAdvisorError
-from bha_advisor.io.opcua_map import GROUPS, NS_PER_US, Assembler, OpcuaMap, sample_writes, wire_stamp_ns
-from bha_advisor.io.wits_map import Sample
+from bha_advisor.rig.opcua_map import GROUPS, NS_PER_US, Assembler, OpcuaMap, sample_writes, wire_stamp_ns
+from bha_advisor.rig.wits_map import Sample
 from bha_advisor.units import NS_PER_S
 
 BAD_TYPE_VALUE = "not a number"  # the string of the wrong-type fault

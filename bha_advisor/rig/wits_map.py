@@ -1,6 +1,6 @@
 """The WITS0 mapping (code -> field, unit, scale) and the frame <-> sample conversion (pure).
 
-A mapping file is YAML (read by :mod:`bha_advisor.io.safeyaml`: ``safe_load`` with duplicate keys,
+A mapping file is YAML (read by :mod:`bha_advisor.params.safeyaml`: ``safe_load`` with duplicate keys,
 aliases and oversized files refused)::
 
     codes:
@@ -27,8 +27,8 @@ from typing import Any
 
 from bha_advisor.errors import ConfigError
 from bha_advisor.io.files import InputFileError, check_regular
-from bha_advisor.io.safeyaml import read_yaml
-from bha_advisor.io.wits import DATE_ITEM, TIME_ITEM, WitsFrame, WitsItem, time_values
+from bha_advisor.params.safeyaml import read_yaml
+from bha_advisor.rig.wits import DATE_ITEM, TIME_ITEM, WitsFrame, WitsItem, time_values
 from bha_advisor.twin.advisor import SteeringSample, SurveySample, WobSample
 from bha_advisor.twin.limits import steering_problem, survey_problem, wob_problem
 from bha_advisor.units import M_PER_FT, N_PER_KDN, N_PER_KLB, N_PER_KN, RAD_PER_DEG

@@ -21,10 +21,10 @@ from typing import Any
 import yaml
 from mcap.reader import SeekingReader
 
+from bha_advisor.bag.bags import MESSAGE_ENCODING, QOS_KEY, TYPE_HASH_KEY, BagError, why
 from bha_advisor.io.atomic import write_text
-from bha_advisor.io.bags import MESSAGE_ENCODING, QOS_KEY, TYPE_HASH_KEY, BagError, why
 from bha_advisor.io.files import InputFileError, open_regular
-from bha_advisor.io.qos import QosError, parse_profiles
+from bha_advisor.msgs.qos import QosError, parse_profiles
 
 METADATA_NAME = "metadata.yaml"
 METADATA_VERSION = 9  # rosbag2_storage BagMetadata of Jazzy

@@ -7,7 +7,7 @@ the file declares (LAS curve units, WITSML ``unitList``/``logCurveInfo``, CSV he
 ``header_units``) are used and must agree with a unit the map also gives. The shipped
 example is ``bags/volve_usrop_map.yaml``; :data:`DEFAULT_MAP` is used without one.
 
-The map is read with :mod:`bha_advisor.io.safeyaml` (no aliases, no duplicate keys, bounded)
+The map is read with :mod:`bha_advisor.params.safeyaml` (no aliases, no duplicate keys, bounded)
 and unknown keys are refused.
 """
 
@@ -24,12 +24,12 @@ import numpy as np
 import numpy.typing as npt
 
 from bha_advisor.errors import ConfigError, InvalidInputError
+from bha_advisor.importers.common import Column, FloatArray, RawTable, check_stamps, parse_utc_ns
+from bha_advisor.importers.units import ANGLE, FORCE, LENGTH, RATIO, SPEED, TIME, factor_to_si
 from bha_advisor.io.files import read_bounded
-from bha_advisor.io.importers.common import Column, FloatArray, RawTable, check_stamps, parse_utc_ns
-from bha_advisor.io.importers.units import ANGLE, FORCE, LENGTH, RATIO, SPEED, TIME, factor_to_si
 from bha_advisor.io.numbers import read_number
-from bha_advisor.io.safeyaml import MAX_FILE_BYTES as MAX_YAML_BYTES
-from bha_advisor.io.safeyaml import parse_yaml
+from bha_advisor.params.safeyaml import MAX_FILE_BYTES as MAX_YAML_BYTES
+from bha_advisor.params.safeyaml import parse_yaml
 from bha_advisor.units import NS_PER_S
 
 # field -> dimension; "time" is a date-time or an elapsed time

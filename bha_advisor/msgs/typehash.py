@@ -21,7 +21,7 @@ from collections.abc import Mapping
 from typing import Any
 
 from bha_advisor.errors import BhaAdvisorError
-from bha_advisor.io.msgdef import base_type, is_primitive, parse_msg
+from bha_advisor.msgs.msgdef import base_type, is_primitive, parse_msg
 
 RIHS01_PREFIX = "RIHS01_"
 SEPARATOR = "=" * 80

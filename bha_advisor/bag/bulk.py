@@ -1,7 +1,7 @@
 """Bulk I/O of the advisor's bags: whole MCAP chunks decoded into columns, whole arrays of advisories encoded.
 
-The per-message path (:func:`bha_advisor.io.bags.read_messages` and the sample decoders of
-:mod:`bha_advisor.io.messages`) costs a few microseconds of Python per message. For offline
+The per-message path (:func:`bha_advisor.bag.bags.read_messages` and the sample decoders of
+:mod:`bha_advisor.msgs.messages`) costs a few microseconds of Python per message. For offline
 batch work this module reads and writes in bulk where the formats allow, with results
 identical to the per-message path:
 
@@ -14,7 +14,7 @@ identical to the per-message path:
   fields do not fill it, a schema of another layout, an encapsulation other than CDR LE, a
   frame_id that is not UTF-8) falls back: a bad chunk, or a chunk with an irregular
   payload, is read by the per-message code; a bad framing sends the whole bag to the tolerant
-  per-message reader. The samples, counts and the :class:`~bha_advisor.io.bags.BagReadReport`
+  per-message reader. The samples, counts and the :class:`~bha_advisor.bag.bags.BagReadReport`
   (damage, skipped messages, offsets, texts) equal ``jobs.replay.load_inputs``' (tested).
 """
 
@@ -58,7 +58,7 @@ from mcap.records import (
     SummaryOffset,
 )
 
-from bha_advisor.io.bags import (
+from bha_advisor.bag.bags import (
     MAX_CHUNK_UNCOMPRESSED_BYTES,
     MCAP_MAGIC,
     BagReadReport,
@@ -68,9 +68,9 @@ from bha_advisor.io.bags import (
     read_messages,
     why,
 )
-from bha_advisor.io.cdr import ENCAPSULATION_CDR_LE, compile_flat_decoder
 from bha_advisor.io.files import InputFileError, open_regular
-from bha_advisor.io.messages import (
+from bha_advisor.msgs.cdr import ENCAPSULATION_CDR_LE, compile_flat_decoder
+from bha_advisor.msgs.messages import (
     STEERING_TYPE,
     SURVEY_TYPE,
     WOB_TYPE,
@@ -226,7 +226,7 @@ class _State:
 
 
 def _decode(type_name: str, data: bytes, schema: str) -> Any:
-    from bha_advisor.io.bags import decode
+    from bha_advisor.bag.bags import decode
 
     return decode(type_name, data, schema)
 
@@ -611,7 +611,7 @@ class _Leaf:
 
 def _leaves(type_name: str, text: str) -> tuple[_Leaf, ...]:
     """The fields of ``type_name`` flattened in CDR order (nested messages expanded)."""
-    from bha_advisor.io.cdr import parse_schema
+    from bha_advisor.msgs.cdr import parse_schema
 
     types = parse_schema(type_name, text)
     out: list[_Leaf] = []
@@ -642,8 +642,8 @@ _ADVISORY_LEAVES: tuple[_Leaf, ...] | None = None
 def _advisory_leaves() -> tuple[_Leaf, ...]:
     global _ADVISORY_LEAVES
     if _ADVISORY_LEAVES is None:
-        from bha_advisor.io.bags import schema_text
-        from bha_advisor.io.messages import ADVISORY_TYPE
+        from bha_advisor.bag.bags import schema_text
+        from bha_advisor.msgs.messages import ADVISORY_TYPE
 
         _ADVISORY_LEAVES = _leaves(ADVISORY_TYPE, schema_text(ADVISORY_TYPE))
     return _ADVISORY_LEAVES
@@ -671,7 +671,7 @@ def _utf8(s: str) -> bytes | None:
 
 def advisory_row_fields(cols: AdvisoryColumns, i: int) -> dict[str, Any]:
     """Row ``i`` of AdvisoryColumns as the field dict ``bags.encode`` takes (the reference)."""
-    from bha_advisor.io.messages import header_dict, time_dict
+    from bha_advisor.msgs.messages import header_dict, time_dict
 
     out: dict[str, Any] = {"header": header_dict(int(cols.stamp_ns[i]))}
     for leaf in _advisory_leaves():
@@ -738,8 +738,8 @@ def encode_advisories(cols: AdvisoryColumns) -> list[bytes]:
             with np.errstate(all="ignore"):
                 bad |= col.astype(want).astype(col.dtype) != col
     if bad.any():
-        from bha_advisor.io.bags import encode
-        from bha_advisor.io.messages import ADVISORY_TYPE
+        from bha_advisor.bag.bags import encode
+        from bha_advisor.msgs.messages import ADVISORY_TYPE
 
         first = int(np.flatnonzero(bad)[0])
         encode(ADVISORY_TYPE, advisory_row_fields(cols, first))  # raises the per-message EncodeError

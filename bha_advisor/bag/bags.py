@@ -4,9 +4,9 @@ Schemas are the ``.msg`` texts of ``msg_defs/`` with their dependencies appended
 rosbag2 does it (a line of 80 ``=``, then ``MSG: pkg/Name`` and that message's text). Each
 channel carries the metadata of the ``ros2`` profile as rosbag2 writes it
 (:func:`channel_metadata`): ``offered_qos_profiles``, from the one QoS table
-(:mod:`bha_advisor.io.qos`) or as recorded, and ``topic_type_hash``, the type's RIHS01 hash
-(:mod:`bha_advisor.io.typehash`).
-Messages are encoded by the compiled encoder of :mod:`bha_advisor.io.cdr` and decoded by
+(:mod:`bha_advisor.msgs.qos`) or as recorded, and ``topic_type_hash``, the type's RIHS01 hash
+(:mod:`bha_advisor.msgs.typehash`).
+Messages are encoded by the compiled encoder of :mod:`bha_advisor.msgs.cdr` and decoded by
 mcap-ros2-support, both from those schemas; the bytes equal what rclpy serializes but for the
 alignment padding, which Fast-CDR leaves uninitialized (``tests/test_bags.py`` checks it).
 
@@ -34,14 +34,14 @@ from mcap_ros2.decoder import DecoderFactory
 
 from bha_advisor.errors import BhaAdvisorError
 from bha_advisor.io.atomic import AtomicFile, OutputError, refuse_same_file
-from bha_advisor.io.cdr import compile_encoder
 from bha_advisor.io.files import InputFileError, open_regular
-from bha_advisor.io.msgdef import base_type, is_primitive, parse_msg
-from bha_advisor.io.qos import QosError, QosSpec, dump_profiles, offered_qos, parse_profiles
-from bha_advisor.io.typehash import TypeHashError, rihs01
+from bha_advisor.msgs.cdr import compile_encoder
+from bha_advisor.msgs.msgdef import base_type, is_primitive, parse_msg
+from bha_advisor.msgs.qos import QosError, QosSpec, dump_profiles, offered_qos, parse_profiles
+from bha_advisor.msgs.typehash import TypeHashError, rihs01
 
 if TYPE_CHECKING:
-    from bha_advisor.io.bulk import McapBulkWriter
+    from bha_advisor.bag.bulk import McapBulkWriter
 
 PROFILE = "ros2"
 MESSAGE_ENCODING = "cdr"
@@ -178,7 +178,7 @@ def _codec(type_name: str, text: str | None = None) -> _Codec:
 def encode(type_name: str, message: Any) -> bytes:
     """CDR bytes of a message (a dict or an object with the fields) of ``pkg/msg/Name``.
 
-    Uses the compiled encoder of :mod:`bha_advisor.io.cdr` (the same bytes as
+    Uses the compiled encoder of :mod:`bha_advisor.msgs.cdr` (the same bytes as
     mcap-ros2-support's, about ten times faster).
     """
     c = _codec(type_name)
@@ -213,11 +213,11 @@ class BagWriter:
         chunk_bytes: Message bytes per chunk before it is written out.
         compression: "zstd", "lz4" or "none".
         inputs: Files this bag is made from; writing onto one of them is refused.
-        bulk: Write through :class:`bha_advisor.io.bulk.McapBulkWriter` (the same file,
+        bulk: Write through :class:`bha_advisor.bag.bulk.McapBulkWriter` (the same file,
             byte for byte, as the mcap package's Writer), whose :meth:`write_raw_many` lays
             out many messages at once; without it, :meth:`write_raw_many` writes them one by one.
         qos: The offered QoS profiles of some topics (as recorded from the graph); the other
-            topics get the table's profile of their type (:func:`bha_advisor.io.qos.offered_qos`).
+            topics get the table's profile of their type (:func:`bha_advisor.msgs.qos.offered_qos`).
     """
 
     def __init__(self, path: str | Path, *, chunk_bytes: int = DEFAULT_CHUNK_BYTES,
@@ -241,7 +241,7 @@ class BagWriter:
         self._chunk_bytes = chunk_bytes
         self._w: McapWriter | McapBulkWriter
         if bulk:
-            from bha_advisor.io.bulk import McapBulkWriter  # bulk imports this module
+            from bha_advisor.bag.bulk import McapBulkWriter  # bulk imports this module
 
             self._w = McapBulkWriter(self._fh, chunk_bytes, compression)
         else:

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from bha_advisor.errors import BhaAdvisorError
-from bha_advisor.io.msgdef import parse_msg
+from bha_advisor.msgs.msgdef import parse_msg
 
 ENCAPSULATION_CDR_LE = b"\x00\x01\x00\x00"  # CDR, little endian, options 0
 SEPARATOR = "=" * 80

@@ -13,7 +13,7 @@ that is not this assembly's.
 
 The path is opened only if it is a regular file (:func:`bha_advisor.io.files.read_bounded`:
 never blocking on a FIFO), and refused above :data:`MAX_STATE_BYTES` before a byte is read.
-The file is read with the strict YAML reader of :mod:`bha_advisor.io.safeyaml` (safe_load;
+The file is read with the strict YAML reader of :mod:`bha_advisor.params.safeyaml` (safe_load;
 no duplicate keys, aliases, deep nesting or huge integers). Writes are atomic (temp file
 beside the target, then ``os.replace``), and :func:`write_state` replaces only what is
 absent or already a calibration state (:func:`check_state_target`): never a bag, a folder
@@ -36,7 +36,7 @@ import yaml
 from bha_advisor.errors import BhaAdvisorError, ConfigError, bounded_repr
 from bha_advisor.io.atomic import write_text
 from bha_advisor.io.files import InputFileError, read_bounded
-from bha_advisor.io.safeyaml import parse_yaml
+from bha_advisor.params.safeyaml import parse_yaml
 from bha_advisor.twin.calibration import (
     N_PARAMETERS,
     PARAMETER_NAMES,
@@ -300,7 +300,7 @@ def load_state(path: str | Path, assembly: str) -> CalibrationState:
 
 
 def _yaml_problem(exc: ConfigError) -> str:
-    """What :func:`~bha_advisor.io.safeyaml.parse_yaml` refused, without the file name again."""
+    """What :func:`~bha_advisor.params.safeyaml.parse_yaml` refused, without the file name again."""
     if exc.reason == "not valid YAML":  # a syntax error: the parser's problem and where
         return f"{bounded_repr(exc.value)} at {exc.key}"
     return f"{exc.reason}: key {bounded_repr(exc.key)} = {bounded_repr(exc.value)}"

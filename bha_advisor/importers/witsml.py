@@ -18,14 +18,14 @@ import defusedxml
 from defusedxml import ElementTree as DefusedET
 
 from bha_advisor.errors import InvalidInputError
-from bha_advisor.io.importers.common import (
+from bha_advisor.importers.common import (
     RawTable,
     SurveyList,
     SurveyStation,
     check_station,
     finish_surveys,
 )
-from bha_advisor.io.importers.units import ANGLE, LENGTH, factor_to_si
+from bha_advisor.importers.units import ANGLE, LENGTH, factor_to_si
 from bha_advisor.io.numbers import read_number
 
 DEPTH_INDEX_TYPES = ("measured depth", "vertical depth", "length", "other")
@@ -127,7 +127,7 @@ def parse_log(text: str, source: str) -> RawTable:
         InvalidInputError: bad XML, a DTD/entity, not exactly one log, no logData, repeated
             mnemonics, a curve list after the rows, no data row.
     """
-    from bha_advisor.io.importers.csv_log import CellStore
+    from bha_advisor.importers.csv_log import CellStore
 
     stack: list[ET.Element] = []
     logs = 0

@@ -1,4 +1,4 @@
-"""The rclpy QoS profiles of the advisor's topics, built from the one table of :mod:`bha_advisor.io.qos`.
+"""The rclpy QoS profiles of the advisor's topics, built from the one table of :mod:`bha_advisor.msgs.qos`.
 
 History, depth, reliability and durability come from the table; deadline, lifespan and liveliness
 stay at the rmw defaults (the graph reports them as the table's infinite durations and automatic
@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from bha_advisor.io import qos as table
+from bha_advisor.msgs import qos as table
 
 
 def profile(spec: table.QosSpec) -> QoSProfile:

@@ -36,8 +36,8 @@ import numpy as np
 import numpy.typing as npt
 
 from bha_advisor.errors import InvalidInputError
-from bha_advisor.io.importers.common import FloatArray, SurveyList, check_stamps
-from bha_advisor.io.importers.mapping import MISSING_NS, LogChannels, LogMap
+from bha_advisor.importers.common import FloatArray, SurveyList, check_stamps
+from bha_advisor.importers.mapping import MISSING_NS, LogChannels, LogMap
 from bha_advisor.twin.advisor import SteeringSample, SurveySample, WobSample
 from bha_advisor.twin.limits import MAX_MD_M
 from bha_advisor.units import NS_PER_S

@@ -9,12 +9,10 @@ import re
 from pathlib import Path
 from typing import Any, cast
 
+from bha_advisor.bag.bags import BagWriter
 from bha_advisor.errors import InvalidInputError
-from bha_advisor.io.atomic import OutputError, same_file
-from bha_advisor.io.bags import BagWriter
-from bha_advisor.io.files import InputFileError, open_regular
-from bha_advisor.io.importers.build import ImportReport, build_samples
-from bha_advisor.io.importers.common import (
+from bha_advisor.importers.build import ImportReport, build_samples
+from bha_advisor.importers.common import (
     MAX_CSV_LOG_BYTES,
     MAX_LAS_BYTES,
     MAX_SURVEY_BYTES,
@@ -24,8 +22,10 @@ from bha_advisor.io.importers.common import (
     decode_text,
     read_text,
 )
-from bha_advisor.io.importers.mapping import DEFAULT_MAP, LogMap, load_log_map, map_log, wanted_columns
-from bha_advisor.io.messages import INPUT_TOPICS, sample_to_dict
+from bha_advisor.importers.mapping import DEFAULT_MAP, LogMap, load_log_map, map_log, wanted_columns
+from bha_advisor.io.atomic import OutputError, same_file
+from bha_advisor.io.files import InputFileError, open_regular
+from bha_advisor.msgs.messages import INPUT_TOPICS, sample_to_dict
 
 SURVEY_FORMATS = ("auto", "witsml", "csv")
 LOG_FORMATS = ("auto", "csv", "las", "witsml")
@@ -53,8 +53,8 @@ def read_surveys(path: str | Path, fmt: str = "auto") -> SurveyList:
         InputFileError: not a regular file (a FIFO, a folder), unreadable or too large.
         InvalidInputError: anything wrong inside, naming the file and the field.
     """
-    from bha_advisor.io.importers.surveys_csv import parse_surveys_csv
-    from bha_advisor.io.importers.witsml import parse_trajectory
+    from bha_advisor.importers.surveys_csv import parse_surveys_csv
+    from bha_advisor.importers.witsml import parse_trajectory
 
     p = Path(path)
     text = read_text(p, "survey file", MAX_SURVEY_BYTES)
@@ -82,9 +82,9 @@ def read_log(path: str | Path, fmt: str = "auto", lmap: LogMap = DEFAULT_MAP) ->
         InputFileError: not a regular file (a FIFO, a folder), unreadable, or over its format's limit.
         InvalidInputError: anything wrong inside, naming the file and the field.
     """
-    from bha_advisor.io.importers.csv_log import parse_csv_stream
-    from bha_advisor.io.importers.las import parse_las
-    from bha_advisor.io.importers.witsml import parse_log
+    from bha_advisor.importers.csv_log import parse_csv_stream
+    from bha_advisor.importers.las import parse_las
+    from bha_advisor.importers.witsml import parse_log
 
     p = Path(path)
     if fmt not in LOG_FORMATS:

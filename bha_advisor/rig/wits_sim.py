@@ -35,9 +35,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from bha_advisor.bag.bags import BagReadReport, read_messages
 from bha_advisor.errors import BhaAdvisorError
-from bha_advisor.io.bags import BagReadReport, read_messages
-from bha_advisor.io.messages import (
+from bha_advisor.msgs.messages import (
     STEERING_TYPE,
     SURVEY_TYPE,
     WOB_TYPE,
@@ -45,8 +45,8 @@ from bha_advisor.io.messages import (
     survey_from_msg,
     wob_from_msg,
 )
-from bha_advisor.io.wits import DATE_ITEM, TIME_ITEM, WitsFrame, WitsItem, WitsParser, serialize
-from bha_advisor.io.wits_map import Sample, WitsDecoder, WitsMap, encode_sample
+from bha_advisor.rig.wits import DATE_ITEM, TIME_ITEM, WitsFrame, WitsItem, WitsParser, serialize
+from bha_advisor.rig.wits_map import Sample, WitsDecoder, WitsMap, encode_sample
 from bha_advisor.units import NS_PER_S
 
 UNKNOWN_CODE = "9999"  # the code of the injected unknown item (record 99 is unused by the spec)

@@ -10,7 +10,7 @@ import math
 from collections.abc import Callable
 from typing import Any
 
-from bha_advisor.io.cdr import compile_flat_decoder
+from bha_advisor.msgs.cdr import compile_flat_decoder
 from bha_advisor.twin.advisor import SteeringSample, SurveySample, WobSample
 from bha_advisor.units import NS_PER_S
 

@@ -1,7 +1,7 @@
 """The configuration file of every command: one schema (the parameter table), two spellings.
 
-There is one schema, :data:`bha_advisor.io.params.PARAMS`, and one field-to-parameter map,
-:func:`bha_advisor.io.params.build_from_params`. A configuration file is either
+There is one schema, :data:`bha_advisor.params.table.PARAMS`, and one field-to-parameter map,
+:func:`bha_advisor.params.table.build_from_params`. A configuration file is either
 
 - the ROS params form that ``bha_advisor_node --ros-args --params-file`` reads
   (``bha_advisor: ros__parameters: ...``, SI units, typed values), or
@@ -9,7 +9,7 @@ There is one schema, :data:`bha_advisor.io.params.PARAMS`, and one field-to-para
   ``_m``, ``_ft`` or ``_in`` and a force in ``_n`` or ``_kn`` (keys generated from the table).
 
 ``predict``, ``steer``, ``case-study``, ``simulate`` and ``replay`` accept either; the node
-accepts the ROS form. Both are read by :mod:`bha_advisor.io.safeyaml` (no aliases, no
+accepts the ROS form. Both are read by :mod:`bha_advisor.params.safeyaml` (no aliases, no
 duplicate keys, bounded size) and checked against the same ranges. Every error names the
 file, the key and the value.
 """
@@ -22,8 +22,8 @@ from pathlib import Path
 from typing import Any
 
 from bha_advisor.errors import ConfigError
-from bha_advisor.io.params import ParameterError, build_from_params, params_from_document, params_from_yaml
 from bha_advisor.model.dimensional import Assembly, Bit, StationaryModel
+from bha_advisor.params.table import ParameterError, build_from_params, params_from_document, params_from_yaml
 from bha_advisor.twin.settings import AdvisorSettings
 
 PACKAGE_CONFIG_DIR = Path(__file__).resolve().parents[1] / "config"

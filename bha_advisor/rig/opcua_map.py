@@ -1,12 +1,12 @@
 """The OPC UA mapping (field -> node id, unit, scale) and the value <-> sample conversion (pure).
 
-A mapping file is YAML (read by :mod:`bha_advisor.io.safeyaml`)::
+A mapping file is YAML (read by :mod:`bha_advisor.params.safeyaml`)::
 
     nodes:
       wob: {node: "ns=2;s=Rig.SurfaceWOB", unit: KDN}
       steering_ratio: {node: "ns=2;s=Rig.RSS.SteeringRatio", unit: PCT, scale: 1.0}
 
-Each of our fields (those of :data:`bha_advisor.io.wits_map.FIELDS` but the WITS date and
+Each of our fields (those of :data:`bha_advisor.rig.wits_map.FIELDS` but the WITS date and
 time: an OPC UA value carries its own source timestamp) names one variable by its node id in
 the OPC UA text form (``ns=<index>;`` or ``nsu=<namespace URI>;``, then ``i=<number>``,
 ``s=<string>``, ``g=<GUID>`` or ``b=<base64>``), its unit by name (the same units and factors
@@ -43,9 +43,9 @@ from pathlib import Path
 from typing import Any
 
 from bha_advisor.errors import ConfigError
-from bha_advisor.io.safeyaml import read_yaml
-from bha_advisor.io.wits_map import FIELDS as WITS_FIELDS
-from bha_advisor.io.wits_map import Sample
+from bha_advisor.params.safeyaml import read_yaml
+from bha_advisor.rig.wits_map import FIELDS as WITS_FIELDS
+from bha_advisor.rig.wits_map import Sample
 from bha_advisor.twin.advisor import SteeringSample, SurveySample, WobSample
 
 PACKAGE_CONFIG_DIR = Path(__file__).resolve().parents[1] / "config"

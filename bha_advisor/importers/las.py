@@ -21,8 +21,8 @@ import lasio  # type: ignore[import-untyped]  # lasio ships no type information
 import numpy as np
 
 from bha_advisor.errors import InvalidInputError
-from bha_advisor.io.importers.common import Column, RawTable
-from bha_advisor.io.importers.units import LENGTH, TIME, UNITS, normalize_unit
+from bha_advisor.importers.common import Column, RawTable
+from bha_advisor.importers.units import LENGTH, TIME, UNITS, normalize_unit
 from bha_advisor.io.numbers import read_number
 
 LAS_VERSIONS = (1.2, 2.0)

@@ -31,7 +31,7 @@ from bha_advisor.units import (
     RAD_PER_DEG,
     curvature_to_dls_deg_per_30m,
 )
-from bha_advisor.well.projection import MIN_SIN_INCLINATION
+from bha_advisor.well.geometry import MIN_SIN_INCLINATION
 
 START_STAMP_S = 1_800_000_000  # s: 2027-01-15, a fixed epoch for reproducible stamps
 

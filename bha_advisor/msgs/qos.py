@@ -1,7 +1,7 @@
 """The QoS table of the advisor's topics (no ROS needed), and its rosbag2 YAML form.
 
 One table for every place that offers or records a topic: the node and the bridges build their
-``rclpy`` profiles from it (:mod:`bha_advisor.ros.qos`), ``play`` offers it, and every bag we
+``rclpy`` profiles from it (:mod:`bha_advisor.ros.profiles`), ``play`` offers it, and every bag we
 write carries it in each channel's ``offered_qos_profiles`` (the MCAP ``ros2`` profile) and in
 ``metadata.yaml``, so that ``ros2 bag play`` offers a latched topic as transient local.
 
@@ -19,7 +19,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from bha_advisor.errors import BhaAdvisorError
-from bha_advisor.io.safeyaml import parse_yaml
+from bha_advisor.params.safeyaml import parse_yaml
 from bha_advisor.units import NS_PER_S
 
 INFINITE_NS = 2**63 - 1  # ns: RMW_DURATION_INFINITE, the duration the graph reports for "default"

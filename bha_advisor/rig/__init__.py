@@ -1,0 +1,6 @@
+"""Rig data without ROS: the WITS Level 0 codec and mapping, the OPC UA mapping, and the rig
+simulators' schedules (a bag's inputs as WITS frames or OPC UA writes).
+
+Layer rule: may import ``io``, ``msgs``, ``bag``, ``params`` and ``twin``; never rclpy, never
+Rerun.
+"""
