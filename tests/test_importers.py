@@ -16,7 +16,7 @@ from bha_advisor.bag.bags import read_all
 from bha_advisor.errors import ConfigError, InvalidInputError
 from bha_advisor.importers.importer import import_well, read_log, read_surveys
 from bha_advisor.importers.mapping import load_log_map, map_log
-from bha_advisor.importers.units import FORCE, LENGTH, factor_to_si
+from bha_advisor.importers.unit_table import FORCE, LENGTH, factor_to_si
 from bha_advisor.units import RAD_PER_DEG
 
 REPO = Path(__file__).resolve().parents[1]

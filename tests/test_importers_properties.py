@@ -23,7 +23,7 @@ from bha_advisor.importers.importer import import_well
 from bha_advisor.importers.las import parse_las
 from bha_advisor.importers.mapping import DEFAULT_MAP, LogMap, load_log_map, map_log
 from bha_advisor.importers.surveys_csv import parse_surveys_csv
-from bha_advisor.importers.units import ANGLE, FORCE, LENGTH, UNITS, factor_to_si
+from bha_advisor.importers.unit_table import ANGLE, FORCE, LENGTH, UNITS, factor_to_si
 from bha_advisor.importers.witsml import parse_log, parse_trajectory
 
 REPO = Path(__file__).resolve().parents[1]

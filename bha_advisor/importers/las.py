@@ -22,7 +22,7 @@ import numpy as np
 
 from bha_advisor.errors import InvalidInputError
 from bha_advisor.importers.common import Column, RawTable
-from bha_advisor.importers.units import LENGTH, TIME, UNITS, normalize_unit
+from bha_advisor.importers.unit_table import LENGTH, TIME, UNITS, normalize_unit
 from bha_advisor.io.numbers import read_number
 
 LAS_VERSIONS = (1.2, 2.0)

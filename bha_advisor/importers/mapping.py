@@ -25,7 +25,7 @@ import numpy.typing as npt
 
 from bha_advisor.errors import ConfigError, InvalidInputError
 from bha_advisor.importers.common import Column, FloatArray, RawTable, check_stamps, parse_utc_ns
-from bha_advisor.importers.units import ANGLE, FORCE, LENGTH, RATIO, SPEED, TIME, factor_to_si
+from bha_advisor.importers.unit_table import ANGLE, FORCE, LENGTH, RATIO, SPEED, TIME, factor_to_si
 from bha_advisor.io.files import read_bounded
 from bha_advisor.io.numbers import read_number
 from bha_advisor.params.safeyaml import MAX_FILE_BYTES as MAX_YAML_BYTES

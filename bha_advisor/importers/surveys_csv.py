@@ -15,7 +15,7 @@ import re
 
 from bha_advisor.errors import InvalidInputError
 from bha_advisor.importers.common import SurveyList, SurveyStation, check_station, finish_surveys
-from bha_advisor.importers.units import ANGLE, LENGTH, factor_to_si
+from bha_advisor.importers.unit_table import ANGLE, LENGTH, factor_to_si
 from bha_advisor.io.numbers import read_number
 
 DELIMITERS = ",;\t"

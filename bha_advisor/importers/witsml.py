@@ -25,7 +25,7 @@ from bha_advisor.importers.common import (
     check_station,
     finish_surveys,
 )
-from bha_advisor.importers.units import ANGLE, LENGTH, factor_to_si
+from bha_advisor.importers.unit_table import ANGLE, LENGTH, factor_to_si
 from bha_advisor.io.numbers import read_number
 
 DEPTH_INDEX_TYPES = ("measured depth", "vertical depth", "length", "other")
