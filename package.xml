@@ -31,7 +31,7 @@
   <exec_depend>python3-serial</exec_depend>
   <!-- No rosdep key; installed by pip from setup.py's install_requires: mcap, mcap-ros2-support,
        lz4, zstandard (MCAP chunk compression), rerun-sdk, lasio. Optional extras, by pip:
-       dask[distributed] (fleet), numba (fast). -->
+       dask[distributed] (fleet), asyncua (opcua). -->
 
   <test_depend>python3-pytest</test_depend>
 

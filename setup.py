@@ -28,7 +28,7 @@ setup(
         "ros-jazzy-common-interfaces>=5.3.6,<6",
         "mcap>=1.6,<2",
         "mcap-ros2-support>=0.6,<0.7",
-        "lz4>=4,<5",  # MCAP chunk compression, used directly by the bulk reader and writer (io/bulk.py)
+        "lz4>=4,<5",  # MCAP chunk compression, used directly by the bulk reader and writer (bag/)
         "zstandard>=0.22,<1",  # the same, zstd
         "rerun-sdk==0.41.0",  # pinned: the Rerun API changes between releases
         "defusedxml>=0.7.1,<0.8",  # WITSML XML without entity bombs or external entities (import)
@@ -57,9 +57,6 @@ setup(
         "opcua": ["asyncua>=2.1,<3"],
         # Optional: many bags on a dask.distributed cluster (bha-advisor replay --dask).
         "fleet": ["dask[distributed]>=2026.8,<2027"],
-        # Optional: the fused numba kernel of solve_dimensionless for large arrays
-        # (bha_advisor/model/fused.py; ~63 MB download with llvmlite). Same results without it.
-        "fast": ["numba>=0.61,<0.70"],
         "test": [
             "pytest>=8,<10",
             "ruff==0.17.7",
@@ -74,7 +71,6 @@ setup(
             "asyncua>=2.1,<3",  # the opcua extra: the OPC UA bridge against the simulator's server
             "types-defusedxml>=0.7,<0.8",
             "dask[distributed]>=2026.8,<2027",  # the fleet extra, for the LocalCluster test
-            "numba>=0.61,<0.70",  # the fast extra: test_fused checks the kernel equals numpy
         ],
     },
     zip_safe=True,

@@ -71,12 +71,12 @@ def test_record_flush_period_must_be_positive() -> None:
     assert not Path("/tmp/never.mcap").exists()
 
 
-# -- inputs that once reached the generic OverflowError / RecursionError branches of cli.main ----------
-# (exit 2 and one line, but naming neither the argument nor the file); each is now refused by name.
+# -- inputs that would reach the generic OverflowError / RecursionError branches of cli.main ------------
+# (exit 2 and one line, but naming neither the argument nor the file): each is refused by name.
 
 
 def test_record_flush_period_beyond_the_timer_range_is_named() -> None:
-    """--flush-period 1e300 overflowed in rclpy's timer (OverflowError: cannot convert float infinity)."""
+    """--flush-period 1e300 is refused by name before rclpy's timer overflows on it (OverflowError)."""
     for bad in ("1e300", "1e10"):
         _one_line_error(run("record", "--topics", "wob", "--out", "/tmp/never.mcap", "--flush-period", bad),
                         f"--flush-period {float(bad):g}: must be a number of seconds in (0, 86400]")
@@ -101,7 +101,7 @@ def test_report_of_a_nested_or_huge_summary_says_so_in_the_report(tmp_path: Path
 
 
 def test_simulate_negative_seed_is_named(tmp_path: Path) -> None:
-    """Was 'unexpected ValueError: expected non-negative integer' (numpy's), naming nothing."""
+    """A negative seed is named, not left to numpy's ValueError ('expected non-negative integer')."""
     res = run("simulate", "--seed", "-1", "--out", str(tmp_path / "s.mcap"))
     _one_line_error(res, "seed = -1 is invalid")
     assert not (tmp_path / "s.mcap").exists()
@@ -213,7 +213,7 @@ def test_generated_params_files_never_raise(tmp_path_factory: pytest.TempPathFac
 
 
 def test_record_with_a_mistyped_topic_leaves_the_existing_bag(tmp_path: Path) -> None:
-    """Issue 9: this replaced the existing bag with a 301-byte file before failing."""
+    """A record that fails (no publisher of the topic) leaves the existing bag byte for byte."""
     out = tmp_path / "existing.mcap"
     out.write_bytes(BAG.read_bytes())
     res = run("record", "--topics", "no_such_topic_here", "--out", str(out), timeout=60)

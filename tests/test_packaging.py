@@ -71,7 +71,7 @@ PYTHON_LIBRARIES: dict[str, str | None] = {
     "numpy": "python3-numpy", "yaml": "python3-yaml", "matplotlib": "python3-matplotlib",
     "defusedxml": "python3-defusedxml", "serial": "python3-serial",
     "mcap": None, "mcap_ros2": None, "lz4": None, "zstandard": None, "rerun": None, "lasio": None,
-    "dask": None, "numba": None, "asyncua": None,
+    "dask": None, "asyncua": None,
 }
 # exec_depends needed at run time but not imported by name: (package, why).
 NOT_IMPORTED = {"std_msgs": "the Header of every bha_advisor_msgs message"}

@@ -21,7 +21,7 @@ from bha_advisor.twin.simulate import SimulationSpec, simulate
 REPO = Path(__file__).resolve().parents[1]
 BAGS = REPO / "bags"
 PARAMS = params_from_yaml(REPO / "bha_advisor" / "config" / "advisor_params.yaml")
-# Calibration off: today's physics-only advisories, which the golden file holds.
+# Calibration off: the physics-only advisories, which the golden file holds.
 OFF = {**PARAMS, "calibration.mode": "off"}
 GOLDEN = read_golden()
 CLI = Path(sys.executable).with_name("bha-advisor")

@@ -1,11 +1,9 @@
 """The singular stationary system: no first stabilizer, a free upper end, WOB at or below G1.
 
 Nothing holds the tool's tilt there (Pi_c = 0 makes the 2x2 system singular), so there is
-no prediction. It used to be a bare ZeroDivisionError out of ``StationaryModel.predict``,
-which the advisor did not catch (a node or replay traceback at every connection, where the
-WOB drops to 0). Now: a SingularModelError naming wob_n from the model, an ERROR advisory
-with NO_PREDICTION (and no INPUT_REJECTED: the sample is good) from the advisor, and both
-replay engines equal through it.
+no prediction, and no bare ZeroDivisionError either (the WOB drops to 0 at every connection):
+a SingularModelError naming wob_n from the model, and from the advisor an ERROR advisory
+with NO_PREDICTION (and no INPUT_REJECTED: the sample is good), the same through replay.
 """
 
 from __future__ import annotations

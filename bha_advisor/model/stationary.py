@@ -2,17 +2,11 @@
 
 ``solve_dimensionless`` validates its inputs once, then evaluates the 2x2 system in
 cache-sized blocks so that a million operating points stay close to numpy's memory roofline.
-With numba installed (the ``fast`` extra), arrays of ``FUSED_MIN_POINTS`` or more points run
-the compiled kernel of :mod:`bha_advisor.model.fused` instead: one pass per block that
-validates and solves, giving the numpy path's results bit for bit and, for bad input, its
-very errors (the kernel only detects; the numpy path then names field, index and value).
 """
 
 from __future__ import annotations
 
-import importlib.util
 import math
-import os
 from dataclasses import dataclass
 from typing import Any, NamedTuple
 
@@ -239,17 +233,13 @@ def solve_dimensionless(
     Returns:
         A StationarySolution with ``kappa``, ``beta`` and ``psi``.
 
-    Exactness: every path runs the same IEEE operations in the same order, so the results are
-    bit-identical (signs of zero included) between the scalar solve (floats in), the numpy
-    array path and the fused numba kernel (arrays of ``FUSED_MIN_POINTS`` or more points with
-    numba installed; ``BHA_ADVISOR_NUMBA=0`` turns it off), and equal to this function's
-    results before the kernel was added; ``tests/test_fused.py`` checks it. Against the
-    finite-element and closed-form references the tolerances of their tests are unchanged.
+    Exactness: the scalar solve (floats in) and the array path run the same IEEE operations
+    in the same order, so their results are bit-identical (signs of zero included).
 
     Raises:
         InvalidInputError: naming the field, the value and the allowed range, for a
             non-finite input, invalid geometry or a negative resistance/stiffness/WOB.
-            The same error (field, index, value) on every path.
+            The same error (field, index, value) for floats and arrays.
     """
     form, up, first = check_options(formulation, upper, first_stabilizer)
     if (theta_m is None) == (sin_theta_m is None):
@@ -271,66 +261,7 @@ def solve_dimensionless(
         kappa, beta = solve_core(terms, v[5], v[6], v[7], v[8], v[9],
                                  v[10] if given_sin else math.sin(v[10]), v[11], v[12])
         return StationarySolution(kappa=float(kappa), beta=float(beta))
-    if math.prod(shape) >= FUSED_MIN_POINTS and _fused_available():
-        return _solve_fused(arrays, shape, up, first, form, given_sin, out)
     return _solve_blocked(arrays, shape, up, first, form, given_sin, out)
-
-
-# The fused kernel (model/fused.py, numba) for arrays of at least this many points; smaller
-# ones, and every call without numba installed (or with BHA_ADVISOR_NUMBA=0), take the numpy
-# path. Both give the same bits. The bar is high because the first fused call of a process
-# costs ~0.3 s (import numba, load the cached kernel; 6-10 s if it must compile): the numpy
-# path's time for ~10^7 points. So the interactive grids (the Rerun tendency map, 160^2; the
-# thesis figures, 400 x 300) never import numba, and batch callers of millions of points
-# (the issue-13 fleet re-scoring, bench/model_throughput.py) get the kernel.
-FUSED_MIN_POINTS = 2**17
-
-
-def _fused_available() -> bool:
-    """numba installed and not disabled by BHA_ADVISOR_NUMBA=0 (checked without importing it)."""
-    return os.environ.get("BHA_ADVISOR_NUMBA", "1") != "0" and _NUMBA_FOUND
-
-
-_NUMBA_FOUND = importlib.util.find_spec("numba") is not None
-
-
-def _solve_fused(
-    arrays: dict[str, np.ndarray], shape: tuple[int, ...], upper: UpperCondition,
-    first_stabilizer: bool, formulation: Formulation, given_sin: bool,
-    out: tuple[np.ndarray, np.ndarray] | None = None,
-) -> StationarySolution:
-    """The vectorised solve in one compiled pass (model/fused.py): the numpy path's bits.
-
-    Each input is read once and each output written once, the validation rules checked in
-    the same pass. A point that fails any rule sends the call to :func:`_solve_blocked`,
-    which raises the error naming the first offending field, index and value as before.
-    """
-    from . import fused  # imports numba: only here, so that importing the model stays cheap
-
-    kappa, beta = _flat_outputs(arrays, shape, out)
-    flat = []
-    for a in arrays.values():
-        if a.size == 1 and a.shape != shape:
-            x = np.ascontiguousarray(a).reshape(1)  # a broadcast scalar: read once
-        elif a.shape == shape:
-            x = np.ascontiguousarray(a).reshape(-1)  # a view, unless a is not C-contiguous
-        else:
-            x = np.ascontiguousarray(np.broadcast_to(a, shape)).reshape(-1)  # copies, as before
-        x = x.view()
-        x.flags.writeable = False  # one kernel signature: 13 read-only C arrays
-        flat.append(x)
-    # The numpy path adds a Gamma only when it is an array or a non-zero number.
-    g0, g2 = arrays["gamma0"], arrays["gamma2"]
-    add_g0 = not (g0.ndim == 0 and float(g0) == 0.0)
-    add_g2 = not (g2.ndim == 0 and float(g2) == 0.0)
-    ok = fused.solve_flat(fused.case_of(upper, first_stabilizer, formulation), flat, add_g0,
-                          add_g2, first_stabilizer, given_sin, GEOMETRY_SUM_TOLERANCE,
-                          ACTUATOR_POSITION_TOLERANCE, kappa, beta)
-    if not ok:
-        return _solve_blocked(arrays, shape, upper, first_stabilizer, formulation, given_sin, out)
-    if out is not None:
-        return StationarySolution(kappa=out[0], beta=out[1])
-    return StationarySolution(kappa=kappa.reshape(shape), beta=beta.reshape(shape))
 
 
 # Inputs with a lower bound, checked by one min reduction each: (index, bound, strict).
@@ -413,7 +344,7 @@ def _solve_blocked(
     Each block is checked while in cache: one reduction per input (signs), the geometry
     identities; then the outputs for finiteness (a non-finite input always gives a non-finite
     kappa or beta). Only a failure runs the exact validation of every input, which names the
-    first offending field and index as before. A block whose geometry is one assembly (each
+    first offending field and index. A block whose geometry is one assembly (each
     of k1..k4, Lambda constant) reuses that assembly's terms; a block is cut where a run of
     one assembly ends, so runs of any length keep that saving.
     """

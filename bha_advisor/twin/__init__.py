@@ -1,5 +1,6 @@
-"""The pure digital twin: settings, the advisor state machine, and (as they arrive) the
-calibration, the projection and the hindcast scoring.
+"""The pure digital twin: settings, the advisor state machine with publish-on-change, the
+calibration and its assimilation of surveys, the projection, the hindcast scoring, the input
+limits and the synthetic well.
 
 Layer rule: may import ``model`` and ``well``; never rclpy, never a file format (MCAP, YAML,
 XML, Rerun). Time comes from message stamps only.

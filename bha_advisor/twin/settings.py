@@ -10,7 +10,7 @@ from dataclasses import dataclass, field
 
 from bha_advisor.twin.assimilation import TwinConfig
 
-CALIBRATION_MODES = ("off", "online")  # off: the physics-only advisories of before the twin
+CALIBRATION_MODES = ("off", "online")  # off: physics-only advisories, no twin
 TARGET_MODES = ("rate", "attitude")  # rate: build + turn rate; attitude: inclination + azimuth at an md
 
 

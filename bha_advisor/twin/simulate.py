@@ -62,7 +62,7 @@ class SimulationSpec:
     build_bias_deg_per_30m: float = 0.0
     walk_bias_deg_per_30m: float = 0.0
     survey_noise_deg: float | None = None  # None: survey_inc_noise_deg / survey_azi_noise_deg as given
-    toolface_rad: float = math.nan  # steering toolface of every command (NaN: planar, as before)
+    toolface_rad: float = math.nan  # steering toolface of every command (NaN: planar)
 
     def mismatch(self) -> dict[str, float | None]:
         """The mismatch, as recorded in the truth JSON."""
