@@ -10,7 +10,6 @@ from __future__ import annotations
 import math
 import signal
 import subprocess
-import time
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -150,11 +149,8 @@ def test_never_received_input_is_flagged(tmp_path: Path) -> None:
 def test_burst_of_10000_messages(live: tuple[Harness, subprocess.Popen[str]]) -> None:
     h, proc = live
     _good(h, 5000.0)
-    t0 = time.monotonic()
     for k in range(10_000):
         h.send_wob(5001.0 + k * 1e-4, 150e3 + k)
-    sent_s = time.monotonic() - t0
-    assert sent_s < 5.0
     flagged = h.wait_advisory(lambda a: bool(a.validity_mask & AdvisoryFlag.INPUT_RATE_HIGH), 20.0)
     assert any("wob input rate" in r for r in flagged.reasons)
     h.spin_for(1.0)

@@ -41,6 +41,13 @@ def _hidden(folder: Path) -> list[str]:
     return sorted(n for n in os.listdir(folder) if n.startswith("."))
 
 
+def _marked(folder: Path) -> bool:
+    try:
+        return (folder / LOCK_NAME).read_bytes() == LOCK_MARK
+    except OSError:
+        return False
+
+
 def _wait(cond: object, timeout_s: float = 60.0) -> bool:
     end = time.monotonic() + timeout_s
     while time.monotonic() < end:
@@ -55,7 +62,9 @@ def test_a_replay_killed_with_sigkill_is_cleaned_up_by_the_next(tmp_path: Path) 
     proc = subprocess.Popen([str(CLI), "replay", str(BAG), "--out", str(out), "--engine", "message"],
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:
-        assert _wait(lambda: any(n.startswith(".out.") for n in os.listdir(tmp_path))
+        # Killed inside its work: once its temporary holds the marked lock file (a kill between
+        # the folder's creation and the mark leaves a folder that cannot be told from a foreign one).
+        assert _wait(lambda: any(_marked(tmp_path / n) for n in os.listdir(tmp_path) if n.startswith(".out."))
                      or proc.poll() is not None)
         proc.send_signal(signal.SIGKILL)
         proc.wait(30)
