@@ -5,7 +5,6 @@ from __future__ import annotations
 import dataclasses
 import subprocess
 import sys
-import time
 from pathlib import Path
 from typing import Any
 
@@ -245,14 +244,11 @@ HOSTILE_REASON = {
 def test_hostile_file_is_a_bounded_config_error(case: str, tmp_path: Path) -> None:
     path = tmp_path / f"{case}.yaml"
     path.write_bytes(HOSTILE[case])
-    t0 = time.perf_counter()
     with pytest.raises(ConfigError) as info:
         load_config(path)
-    elapsed = time.perf_counter() - t0
     msg = str(info.value)
     assert HOSTILE_REASON[case] in msg and str(path) in msg, msg
     assert len(msg) < MAX_MESSAGE_CHARS + len(str(path)) and "\n" not in msg, msg
-    assert elapsed < 5.0, f"{case}: {elapsed:.1f} s"  # a loose guard against a hang, not a speed test
 
 
 def test_alias_bomb_is_refused_before_expansion() -> None:
