@@ -21,19 +21,23 @@ from bha_advisor.bag.bags import schema_text
 from bha_advisor.msgs.cdr import compile_encoder, compile_flat_decoder
 from bha_advisor.msgs.messages import (
     ADVISORY_TYPE,
+    CONTINUOUS_TYPE,
     INPUT_TOPICS,
     STEERING_TYPE,
     SURVEY_TYPE,
     WOB_TYPE,
+    continuous_from_msg,
     sample_decoder,
     steering_from_msg,
     survey_from_msg,
     wob_from_msg,
 )
 
-FROM_MSG = {WOB_TYPE: wob_from_msg, STEERING_TYPE: steering_from_msg, SURVEY_TYPE: survey_from_msg}
+FROM_MSG = {WOB_TYPE: wob_from_msg, STEERING_TYPE: steering_from_msg, SURVEY_TYPE: survey_from_msg,
+            CONTINUOUS_TYPE: continuous_from_msg}
 FIELDS = {WOB_TYPE: ("wob_n", "bit_depth_m"), STEERING_TYPE: ("force_n", "toolface_rad"),
-          SURVEY_TYPE: ("md_m", "inclination_rad", "azimuth_rad")}
+          SURVEY_TYPE: ("md_m", "inclination_rad", "azimuth_rad"),
+          CONTINUOUS_TYPE: ("md_m", "inclination_rad", "azimuth_rad")}
 floats = st.floats(allow_nan=True, allow_infinity=True, width=64)
 texts = st.text(max_size=12)  # unicode, so the byte length (and the phase after it) varies
 secs = st.integers(-(2**31), 2**31 - 1)

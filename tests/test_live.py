@@ -16,11 +16,12 @@ from rosutil import PARAMS_FILE, Harness, start_node, stop_node
 
 from bha_advisor.bag.bags import BagWriter, read_all
 from bha_advisor.jobs.replay import replay
-from bha_advisor.msgs.messages import INPUT_TOPICS, sample_to_dict
+from bha_advisor.msgs.messages import INPUT_TOPICS, InputSample, sample_to_dict
 from bha_advisor.params.table import params_from_yaml
 from bha_advisor.ros.live import bag_file_name
 from bha_advisor.ros.matching import unmatched_message, wait_for_subscribers
 from bha_advisor.twin.advisor import SteeringSample, SurveySample, WobSample
+from bha_advisor.twin.samples_continuous import ContinuousInclinationSample
 from bha_advisor.units import NS_PER_S
 
 REPO = Path(__file__).resolve().parents[1]
@@ -95,11 +96,14 @@ def test_a_recorder_started_before_play_records_every_message(tmp_path: Path) ->
     bag, out = tmp_path / "inputs.mcap", tmp_path / "recorded"
     t0_ns = 1_800_000_000 * NS_PER_S
     with BagWriter(bag) as w:
-        for k in range(RECORD_WOB_N):  # 100 Hz of WOB, 10 Hz of steering, a survey a second
-            samples: list[WobSample | SteeringSample | SurveySample] = [
+        for k in range(RECORD_WOB_N):  # 100 Hz of WOB, 10 Hz of steering and continuous
+            # inclination, a survey a second
+            samples: list[InputSample] = [
                 WobSample(t0_ns + k * NS_PER_S // 100, 1e5 + k, 1000.0 + 0.01 * k)]
             if k % 10 == 5:
                 samples.append(SteeringSample(t0_ns + k * NS_PER_S // 100 + 1, 2e3 + k))
+                samples.append(ContinuousInclinationSample(t0_ns + k * NS_PER_S // 100 + 3,
+                                                           990.0 + 0.01 * k, 0.3 + 1e-5 * k, 1.0))
             if k % 100 == 50:
                 samples.append(SurveySample(t0_ns + k * NS_PER_S // 100 + 2, 1000.0 + 0.01 * k, 0.3, 1.0))
             for smp in samples:
@@ -107,6 +111,7 @@ def test_a_recorder_started_before_play_records_every_message(tmp_path: Path) ->
                 w.write(INPUT_TOPICS[type_name], type_name, d, smp.stamp_ns)
     sent, _ = read_all(bag)
     rec = subprocess.Popen([str(CLI), "record", "--topics", "wob", "rss_command", "survey",
+                            "continuous_inclination",
                             "--out", str(out)],
                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:

@@ -65,8 +65,8 @@ def main() -> int:
             sys.stderr.write(res.stdout[-4000:] + res.stderr[-4000:])
             raise SystemExit(f"build_msgs: '{' '.join(cmd[:2])}' failed with exit {res.returncode}")
     check = subprocess.run([str(prefix / "bin" / "python"), "-c",
-                            "from bha_advisor_msgs.msg import Advisory, SteeringCommand, SurveyStation, "
-                            "WeightOnBit; print(Advisory.__name__)"],
+                            "from bha_advisor_msgs.msg import Advisory, ContinuousInclination, "
+                            "SteeringCommand, SurveyStation, WeightOnBit; print(Advisory.__name__)"],
                            capture_output=True, text=True, check=False)
     if check.returncode != 0:
         raise SystemExit(f"build_msgs: generated messages do not import: {check.stderr.strip()}")

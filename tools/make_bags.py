@@ -6,6 +6,9 @@ Usage: .venv/bin/python tools/make_bags.py [--golden | --golden-only]
 - bags/volve_f9a_12in.mcap, bags/volve_f9a_8in.mcap: `bha-advisor import` of the raw WITSML
   1.4.1 trajectory and the USROP depth log from ../shared/data/real with the log map
   bags/volve_usrop_map.yaml (split at the 12 1/4 -> 8 1/2 in bit change at 883 m MD).
+- bags/volve_f9a_12in_rt.mcap, bags/volve_f9a_8in_rt.mcap: `bha-advisor import` of the same
+  trajectory and the real-time WITSML 1.4.1 depth logs of the two sections (with the MWD
+  continuous inclination and azimuth) with the log map bags/volve_f9a_rt_map.yaml.
 - bags/damaged.mcap: the synthetic bag rewritten in small uncompressed chunks, 64 bytes
   flipped inside the chunk that ends past 70 % of the file, and the file truncated at 90 %.
 - with --golden: tests/golden/synthetic_advisories.json.gz (every field of every advisory)
@@ -26,6 +29,9 @@ REAL = next((p / "shared" / "data" / "real" for p in REPO.parents
              if (p / "shared" / "data" / "real").is_dir()), REPO.parent / "shared" / "data" / "real")
 CLI = Path(sys.executable).with_name("bha-advisor")
 VOLVE_SPLIT_MD_M = 883.0  # m: the bit changes from 12 1/4 in to 8 1/2 in here
+VOLVE_12IN_FROM_MD_M = 491.0  # m: where the USROP log (and volve_f9a_12in.mcap) starts; the real-time
+#   log above it holds drilling out and a negative surface WOB (1,243 rows of 300-489 m)
+VOLVE_8IN_RT_FROM_MD_M = 900.0  # m: the 8 1/2 in real-time log has no WOB or ROP above 900.07 m
 CORRUPT_AT = 0.70  # fraction of the file where one chunk is corrupted
 TRUNCATE_AT = 0.90  # fraction of the file kept
 
@@ -89,6 +95,13 @@ def main() -> int:
              "--log-map", str(BAGS / "volve_usrop_map.yaml")]
     run(*volve, "--md-to", str(VOLVE_SPLIT_MD_M), "--out", str(BAGS / "volve_f9a_12in.mcap"))
     run(*volve, "--md-from", str(VOLVE_SPLIT_MD_M), "--out", str(BAGS / "volve_f9a_8in.mcap"))
+    rt = REAL / "volve-f9a-realtime"
+    rt_map = ["--log-map", str(BAGS / "volve_f9a_rt_map.yaml")]
+    run("import", "--surveys", str(surveys), "--log", str(rt / "F-9A_12.25in_depth_log_witsml141.xml"),
+        *rt_map, "--md-from", str(VOLVE_12IN_FROM_MD_M), "--md-to", str(VOLVE_SPLIT_MD_M),
+        "--out", str(BAGS / "volve_f9a_12in_rt.mcap"))
+    run("import", "--surveys", str(surveys), "--log", str(rt / "F-9A_8.5in_depth_log_witsml141.xml"),
+        *rt_map, "--md-from", str(VOLVE_8IN_RT_FROM_MD_M), "--out", str(BAGS / "volve_f9a_8in_rt.mcap"))
     make_damaged(BAGS / "synthetic.mcap", BAGS / "damaged.mcap")
     if "--golden" in sys.argv:
         write_golden_advisories()

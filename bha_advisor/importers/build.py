@@ -23,7 +23,14 @@ range are left out.
 has no RSS settings and a zero force is published every ``steer_period_s``, which the
 report says.
 
-At equal stamps the order is WOB, steering, survey (1 ns and 2 ns offsets).
+**Continuous inclination.** When a ``continuous_inclination`` field is mapped (with
+``continuous_azimuth`` if the log has it), each row's reading becomes a
+ContinuousInclinationSample at the row's time, at the sensor's depth (the row's md minus
+``continuous_sensor_to_bit_m``), after the checks of :mod:`.continuous` (range, density,
+held values, spikes; each left-out reading counted by reason).
+
+At equal stamps the order is WOB, steering, survey, continuous inclination (1, 2 and 3 ns
+offsets).
 """
 
 from __future__ import annotations
@@ -37,16 +44,20 @@ import numpy.typing as npt
 
 from bha_advisor.errors import InvalidInputError
 from bha_advisor.importers.common import FloatArray, SurveyList, check_stamps
+from bha_advisor.importers.continuous import clean_continuous, describe
 from bha_advisor.importers.mapping import MISSING_NS, LogChannels, LogMap
 from bha_advisor.twin.advisor import SteeringSample, SurveySample, WobSample
 from bha_advisor.twin.limits import MAX_MD_M
+from bha_advisor.twin.samples_continuous import ContinuousInclinationSample
 from bha_advisor.units import NS_PER_S
 
-Sample = WobSample | SteeringSample | SurveySample
+Sample = WobSample | SteeringSample | SurveySample | ContinuousInclinationSample
 MIN_MD_M = -100.0  # m: above the rig floor by more than this is not a bit depth
 MAX_STEERING_MESSAGES = 5_000_000  # zero steering placeholders (about a minute of writing): beyond, refuse
 STEER_STAMP_OFFSET_NS = 1  # steering after a WOB of the same stamp
 SURVEY_STAMP_OFFSET_NS = 2  # survey after both
+CONTINUOUS_STAMP_OFFSET_NS = 3  # continuous inclination after the three
+NO_CONTINUOUS = "none in the log"
 
 
 @dataclass(frozen=True)
@@ -63,11 +74,16 @@ class ImportReport:
     steering: str
     used: Mapping[str, str] = field(default_factory=dict)
     skipped: Mapping[str, int] = field(default_factory=dict)
+    continuous_messages: int = 0
+    continuous: str = NO_CONTINUOUS  # how the continuous inclination was read (NO_CONTINUOUS)
 
     def lines(self) -> list[str]:
         """Human-readable summary lines."""
+        readings = (f", {self.continuous_messages} continuous inclination ({self.continuous})"
+                    if self.continuous != NO_CONTINUOUS else "")
         out = [f"MD {self.md_from_m:.1f}-{self.md_to_m:.1f} m: {self.wob_messages} WOB, "
-               f"{self.survey_messages} surveys, {self.steering_messages} steering ({self.steering})",
+               f"{self.survey_messages} surveys, {self.steering_messages} steering ({self.steering})"
+               + readings,
                f"time base: {self.time_base}, {self.duration_s / 3600:.2f} h",
                "columns: " + ", ".join(f"{k} = {v}" for k, v in self.used.items())]
         if self.skipped:
@@ -86,20 +102,23 @@ SAMPLE_CHUNK = 65_536  # samples made at a time while iterating (Python objects 
 
 @dataclass(frozen=True)
 class SampleColumns:
-    """The samples of a bag as columns: WOB, steering and survey streams, and their stamp order.
+    """The samples of a bag as columns: WOB, steering, survey and continuous inclination
+    streams, and their stamp order.
 
     Iterating yields the samples (:class:`WobSample`, :class:`SteeringSample`,
-    :class:`SurveySample`) in stamp order, made a chunk at a time, so a long log costs its
+    :class:`SurveySample`, :class:`ContinuousInclinationSample`) in stamp order, made a chunk
+    at a time, so a long log costs its
     columns (about 50 bytes a row), not a Python object per sample.
     """
 
-    stamp_ns: npt.NDArray[np.int64]  # the WOB, steering and survey stamps, in that order
+    stamp_ns: npt.NDArray[np.int64]  # the WOB, steering, survey and continuous stamps, in that order
     wob_n: FloatArray
     wob_md_m: FloatArray
     steer_force_n: FloatArray
     steer_toolface_rad: FloatArray
     survey: FloatArray  # (n, 3): md (m), inclination (rad), azimuth (rad)
     order: npt.NDArray[np.int64]  # into stamp_ns, stable by stamp
+    continuous: FloatArray = field(default_factory=lambda: np.zeros((0, 3)))  # (n, 3): sensor md, inc, azi
 
     def __len__(self) -> int:
         return len(self.order)
@@ -107,6 +126,7 @@ class SampleColumns:
     def __iter__(self) -> Iterator[Sample]:
         n_wob = len(self.wob_n)
         n_steer = len(self.steer_force_n)
+        n_survey = len(self.survey)
         for lo in range(0, len(self.order), SAMPLE_CHUNK):
             chunk = self.order[lo:lo + SAMPLE_CHUNK]
             for j, st in zip(chunk.tolist(), self.stamp_ns[chunk].tolist(), strict=True):
@@ -115,9 +135,12 @@ class SampleColumns:
                 elif j < n_wob + n_steer:
                     k = j - n_wob
                     yield SteeringSample(st, float(self.steer_force_n[k]), float(self.steer_toolface_rad[k]))
-                else:
+                elif j < n_wob + n_steer + n_survey:
                     m, inc, azi = self.survey[j - n_wob - n_steer].tolist()
                     yield SurveySample(st, m, inc, azi)
+                else:
+                    m, inc, azi = self.continuous[j - n_wob - n_steer - n_survey].tolist()
+                    yield ContinuousInclinationSample(st, m, inc, azi)
 
 
 def _rop_clock(md: FloatArray, rop_m_per_s: FloatArray, floor_m_per_s: float) -> tuple[
@@ -183,7 +206,7 @@ def build_samples(surveys: SurveyList, log: LogChannels, lmap: LogMap, *, md_fro
         t0_ns = lmap.start_ns
         time_base = (f"ROP clock from {lmap.source} start_utc (sum of d(md)/ROP, ROP floor "
                      f"{lmap.min_rop_m_per_s * 3600:g} m/h)")
-        check_stamps(t0_ns, t0_ns + float(times_s[-1]) * NS_PER_S + SURVEY_STAMP_OFFSET_NS,
+        check_stamps(t0_ns, t0_ns + float(times_s[-1]) * NS_PER_S + CONTINUOUS_STAMP_OFFSET_NS,
                      f"{log.source} ROP clock",
                      f"from start_utc {lmap.start_utc!r} of {lmap.source}, min_rop_m_per_h "
                      f"{lmap.min_rop_m_per_s * 3600:g}: set an earlier start_utc or check the md and ROP")
@@ -195,7 +218,7 @@ def build_samples(surveys: SurveyList, log: LogChannels, lmap: LogMap, *, md_fro
         _count(skipped, "non-monotonic time (row not after the previous one)", int((~kept).sum()))
         rows = idx[kept]
         stamps = tn[kept]
-        check_stamps(float(stamps[0]), float(stamps[-1]) + SURVEY_STAMP_OFFSET_NS,
+        check_stamps(float(stamps[0]), float(stamps[-1]) + CONTINUOUS_STAMP_OFFSET_NS,
                      f"{log.source} column '{log.used.get('time', 'time')}'", "the log's own time")
         t0_ns = int(stamps[0])
         times_s = (stamps - t0_ns) / NS_PER_S
@@ -248,12 +271,31 @@ def build_samples(surveys: SurveyList, log: LogChannels, lmap: LogMap, *, md_fro
     at = np.minimum(np.searchsorted(deepest, sensor_md, side="left"), len(times_s) - 1)
     ts = np.where(sensor_md <= first_md, 0.0, times_s[at])
     survey_stamps = t0_ns + np.rint(ts * NS_PER_S).astype(np.int64) + SURVEY_STAMP_OFFSET_NS
-    all_stamps = np.concatenate([wob_stamps, steer_stamps, survey_stamps])
-    del wob_stamps, steer_stamps, survey_stamps, stamps
+    continuous = np.zeros((0, 3))
+    continuous_stamps = np.zeros(0, dtype=np.int64)
+    continuous_how = NO_CONTINUOUS
+    if log.continuous_inclination_rad is not None or log.continuous_azimuth_rad is not None:
+        inc = (log.continuous_inclination_rad[rows] if log.continuous_inclination_rad is not None
+               else np.full(len(rows), math.nan))
+        azi = log.continuous_azimuth_rad[rows] if log.continuous_azimuth_rad is not None else None
+        readings = clean_continuous(row_md, stamps, inc, azi, sensor_to_bit_m=lmap.continuous_offset_m,
+                                    min_spacing_m=lmap.continuous_min_spacing_m,
+                                    spike_rad=lmap.continuous_spike_rad)
+        for reason, count in readings.skipped.items():
+            _count(skipped, reason, count)
+        continuous = np.column_stack([readings.md_m, readings.inclination_rad, readings.azimuth_rad])
+        continuous_stamps = readings.stamp_ns + CONTINUOUS_STAMP_OFFSET_NS
+        azimuth = f", {log.used['continuous_azimuth']}" if "continuous_azimuth" in log.used else ""
+        continuous_how = (f"from the log ({log.used.get('continuous_inclination', 'no inclination')}{azimuth}"
+                          + "; " + describe(lmap.continuous_spike_rad, lmap.continuous_min_spacing_m,
+                                            lmap.continuous_offset_m) + ")")
+    all_stamps = np.concatenate([wob_stamps, steer_stamps, survey_stamps, continuous_stamps])
+    del wob_stamps, steer_stamps, survey_stamps, stamps, continuous_stamps
     columns = SampleColumns(all_stamps, wob_n, wob_md, steer_force, steer_tf, survey,
-                            np.argsort(all_stamps, kind="stable"))
+                            np.argsort(all_stamps, kind="stable"), continuous)
     used = dict(log.used)
     used["surveys"] = (f"{surveys.source} ({len(surveys.stations)} stations, "
                        f"azimuth {surveys.azimuth_reference})")
     return columns, ImportReport(first_md, float(row_md[-1]), len(wob_n), len(survey), len(steer_force),
-                                 float(times_s[-1]), time_base, steering, used, skipped)
+                                 float(times_s[-1]), time_base, steering, used, skipped, len(continuous),
+                                 continuous_how)

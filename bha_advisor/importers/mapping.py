@@ -1,11 +1,13 @@
 """The log map: which column of a drilling log holds which input, in which unit (a YAML file).
 
 A map names, for each field (``md``, ``wob``, ``rop``, ``time``, ``steer_force``,
-``steer_ratio``, ``toolface``), the column or curve mnemonic that holds it, optionally a list
+``steer_ratio``, ``toolface``, ``continuous_inclination``, ``continuous_azimuth``), the column
+or curve mnemonic that holds it, optionally a list
 of candidates (the first present wins), and the unit when the file declares none. Units
 the file declares (LAS curve units, WITSML ``unitList``/``logCurveInfo``, CSV headers with
 ``header_units``) are used and must agree with a unit the map also gives. The shipped
-example is ``bags/volve_usrop_map.yaml``; :data:`DEFAULT_MAP` is used without one.
+examples are ``bags/volve_usrop_map.yaml`` and ``bags/volve_f9a_rt_map.yaml`` (with the MWD
+continuous inclination and azimuth, :mod:`.continuous`); :data:`DEFAULT_MAP` is used without one.
 
 The map is read with :mod:`bha_advisor.params.safeyaml` (no aliases, no duplicate keys, bounded)
 and unknown keys are refused.
@@ -34,7 +36,8 @@ from bha_advisor.units import NS_PER_S
 
 # field -> dimension; "time" is a date-time or an elapsed time
 FIELDS: dict[str, str] = {"md": LENGTH, "wob": FORCE, "rop": SPEED, "time": TIME,
-                          "steer_force": FORCE, "steer_ratio": RATIO, "toolface": ANGLE}
+                          "steer_force": FORCE, "steer_ratio": RATIO, "toolface": ANGLE,
+                          "continuous_inclination": ANGLE, "continuous_azimuth": ANGLE}
 REQUIRED_FIELDS = ("md", "wob")
 HEADER_UNITS = ("none", "last_word", "brackets")
 INDEX_KINDS = ("auto", "depth", "time")
@@ -47,6 +50,10 @@ DEFAULT_MIN_ROP_M_PER_H = 1.0  # m/h: floor of the ROP clock (a zero ROP must no
 LOWEST_MIN_ROP_M_PER_H = 0.01  # m/h: a lower floor makes a metre at zero ROP last over 11 years
 DEFAULT_SENSOR_TO_BIT_M = 15.0  # m: assumed MWD survey sensor to bit distance
 DEFAULT_STEER_PERIOD_S = 5.0  # s between zero steering commands when the log has no steering
+DEFAULT_CONTINUOUS_SPACING_M = 0.1  # m of sensor depth holding at most one continuous reading
+DEFAULT_CONTINUOUS_SPIKE_DEG = 5.0  # deg from the neighbours' median: a continuous reading is a spike
+MAX_CONTINUOUS_SPIKE_DEG = 180.0  # deg: a larger threshold would judge nothing
+RAD_PER_DEGREE = math.pi / 180.0
 
 
 @dataclass(frozen=True)
@@ -75,6 +82,15 @@ class LogMap:
     sensor_to_bit_m: float = DEFAULT_SENSOR_TO_BIT_M
     steer_period_s: float = DEFAULT_STEER_PERIOD_S
     sort_rows: bool = False  # depth-indexed: sort the rows by md first (concatenated logs)
+    continuous_sensor_to_bit_m: float | None = None  # None: sensor_to_bit_m
+    continuous_min_spacing_m: float = DEFAULT_CONTINUOUS_SPACING_M
+    continuous_spike_rad: float = DEFAULT_CONTINUOUS_SPIKE_DEG * RAD_PER_DEGREE
+
+    @property
+    def continuous_offset_m(self) -> float:
+        """Distance (m) of the continuous inclination sensor behind the bit."""
+        own = self.continuous_sensor_to_bit_m
+        return self.sensor_to_bit_m if own is None else own
 
 
 DEFAULT_FIELDS: dict[str, FieldMap] = {
@@ -85,6 +101,8 @@ DEFAULT_FIELDS: dict[str, FieldMap] = {
     "steer_force": FieldMap(("RSS_FORCE", "steer_force")),
     "steer_ratio": FieldMap(("RSS_RATIO", "steer_ratio")),
     "toolface": FieldMap(("RSS_TF", "TOOLFACE", "toolface")),
+    "continuous_inclination": FieldMap(("INCL_CONT_RT", "INCL_CONT", "continuous_inclination")),
+    "continuous_azimuth": FieldMap(("AZIM_CONT_RT", "AZIM_CONT", "continuous_azimuth")),
 }
 DEFAULT_MAP = LogMap("<default map>", DEFAULT_FIELDS)
 
@@ -134,7 +152,8 @@ def _choice(source: str, raw: dict[str, Any], key: str, choices: Sequence[str], 
 
 
 MAP_KEYS = {"format", "delimiter", "header_units", "null_values", "index", "time_assume_utc", "start_utc",
-            "min_rop_m_per_h", "sensor_to_bit_m", "steer_period_s", "sort_rows", "fields", "description"}
+            "min_rop_m_per_h", "sensor_to_bit_m", "steer_period_s", "sort_rows", "fields", "description",
+            "continuous_sensor_to_bit_m", "continuous_min_spacing_m", "continuous_spike_deg"}
 
 
 def parse_log_map(raw: Any, source: str) -> LogMap:
@@ -156,6 +175,10 @@ def parse_log_map(raw: Any, source: str) -> LogMap:
     for name in REQUIRED_FIELDS:
         if name not in fields:
             raise ConfigError(source, f"fields.{name}", None, "required")
+    if "continuous_azimuth" in fields and "continuous_inclination" not in fields:
+        raise ConfigError(source, "fields.continuous_azimuth", None,
+                          "needs fields.continuous_inclination (a reading is an inclination, with or "
+                          "without an azimuth)")
     if "steer_force" in fields and "steer_ratio" in fields:
         raise ConfigError(source, "fields.steer_ratio", None, "give steer_force or steer_ratio, not both")
     delimiter = raw.get("delimiter", ",")
@@ -189,7 +212,20 @@ def parse_log_map(raw: Any, source: str) -> LogMap:
         sensor_to_bit_m=_positive(source, raw, "sensor_to_bit_m", DEFAULT_SENSOR_TO_BIT_M, zero_ok=True),
         steer_period_s=_positive(source, raw, "steer_period_s", DEFAULT_STEER_PERIOD_S),
         sort_rows=sort_rows,
+        continuous_sensor_to_bit_m=(None if "continuous_sensor_to_bit_m" not in raw else
+                                    _positive(source, raw, "continuous_sensor_to_bit_m", 0.0, zero_ok=True)),
+        continuous_min_spacing_m=_positive(source, raw, "continuous_min_spacing_m",
+                                           DEFAULT_CONTINUOUS_SPACING_M),
+        continuous_spike_rad=_spike(source, raw) * RAD_PER_DEGREE,
     )
+
+
+def _spike(source: str, raw: dict[str, Any]) -> float:
+    v = _positive(source, raw, "continuous_spike_deg", DEFAULT_CONTINUOUS_SPIKE_DEG)
+    if v > MAX_CONTINUOUS_SPIKE_DEG:
+        raise ConfigError(source, "continuous_spike_deg", raw.get("continuous_spike_deg"),
+                          f"at most {MAX_CONTINUOUS_SPIKE_DEG:g} deg (a larger threshold judges nothing)")
+    return v
 
 
 def load_log_map(path: str | Path) -> LogMap:
@@ -236,6 +272,8 @@ class LogChannels:
     steer_force_n: FloatArray | None = None
     steer_ratio: FloatArray | None = None
     toolface_rad: FloatArray | None = None
+    continuous_inclination_rad: FloatArray | None = None
+    continuous_azimuth_rad: FloatArray | None = None
     used: Mapping[str, str] = field(default_factory=dict)  # field -> "column [unit]"
     skipped: Mapping[str, int] = field(default_factory=dict)
 
@@ -409,4 +447,4 @@ def map_log(table: RawTable, lmap: LogMap) -> LogChannels:
                                 "a depth-indexed log needs the rate of penetration for its time base")
     return LogChannels(table.source, index, values["md"], values["wob"], time_ns, values.get("rop"),
                        values.get("steer_force"), values.get("steer_ratio"), values.get("toolface"),
-                       used, skipped)
+                       values.get("continuous_inclination"), values.get("continuous_azimuth"), used, skipped)

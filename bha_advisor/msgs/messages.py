@@ -12,14 +12,17 @@ from typing import Any
 
 from bha_advisor.msgs.cdr import compile_flat_decoder
 from bha_advisor.twin.advisor import SteeringSample, SurveySample, WobSample
+from bha_advisor.twin.samples_continuous import ContinuousInclinationSample
 from bha_advisor.units import NS_PER_S
 
 WOB_TYPE = "bha_advisor_msgs/msg/WeightOnBit"
 STEERING_TYPE = "bha_advisor_msgs/msg/SteeringCommand"
 SURVEY_TYPE = "bha_advisor_msgs/msg/SurveyStation"
+CONTINUOUS_TYPE = "bha_advisor_msgs/msg/ContinuousInclination"
 ADVISORY_TYPE = "bha_advisor_msgs/msg/Advisory"
 # The topics of the inputs in the bundled bags (the node's defaults, absolute).
-INPUT_TOPICS = {WOB_TYPE: "/wob", STEERING_TYPE: "/rss_command", SURVEY_TYPE: "/survey"}
+INPUT_TOPICS = {WOB_TYPE: "/wob", STEERING_TYPE: "/rss_command", SURVEY_TYPE: "/survey",
+                CONTINUOUS_TYPE: "/continuous_inclination"}
 
 
 INT32_MIN, INT32_MAX = -(2**31), 2**31 - 1
@@ -63,9 +66,16 @@ def survey_from_msg(m: Any) -> SurveySample:
                         stamp_problem(t, "survey"))
 
 
+def continuous_from_msg(m: Any) -> ContinuousInclinationSample:
+    t = m.header.stamp
+    return ContinuousInclinationSample(stamp_ns(t), float(m.md_m), float(m.inclination_rad),
+                                       float(m.azimuth_rad), stamp_problem(t, "continuous_inclination"))
+
+
 _SAMPLE_LEAVES: dict[str, tuple[tuple[str, ...], Callable[[tuple[Any, ...]], Any]]] = {
     # the leaves of each input message, in CDR order, and the sample made from them: the same
-    # fields and conversions as wob_from_msg, steering_from_msg, survey_from_msg (tested)
+    # fields and conversions as wob_from_msg, steering_from_msg, survey_from_msg and
+    # continuous_from_msg (tested)
     WOB_TYPE: (("header.stamp.sec", "header.stamp.nanosec", "header.frame_id", "wob_n", "bit_depth_m"),
                lambda t: WobSample(t[0] * NS_PER_S + t[1], t[3], t[4],
                                    stamp_parts_problem(t[0], t[1], "wob"))),
@@ -77,6 +87,11 @@ _SAMPLE_LEAVES: dict[str, tuple[tuple[str, ...], Callable[[tuple[Any, ...]], Any
                    "azimuth_rad"),
                   lambda t: SurveySample(t[0] * NS_PER_S + t[1], t[3], t[4], t[5],
                                         stamp_parts_problem(t[0], t[1], "survey"))),
+    CONTINUOUS_TYPE: (("header.stamp.sec", "header.stamp.nanosec", "header.frame_id", "md_m",
+                       "inclination_rad", "azimuth_rad"),
+                      lambda t: ContinuousInclinationSample(
+                          t[0] * NS_PER_S + t[1], t[3], t[4], t[5],
+                          stamp_parts_problem(t[0], t[1], "continuous_inclination"))),
 }
 
 
@@ -106,7 +121,10 @@ def header_dict(stamp: int, frame_id: str = "") -> dict[str, Any]:
     return {"stamp": {"sec": sec, "nanosec": nsec}, "frame_id": frame_id}
 
 
-def sample_to_dict(s: WobSample | SteeringSample | SurveySample) -> tuple[str, dict[str, Any]]:
+InputSample = WobSample | SteeringSample | SurveySample | ContinuousInclinationSample
+
+
+def sample_to_dict(s: InputSample) -> tuple[str, dict[str, Any]]:
     """(type name, message as a dict) for writing a sample into a bag."""
     if isinstance(s, WobSample):
         return WOB_TYPE, {"header": header_dict(s.stamp_ns), "wob_n": float(s.wob_n),
@@ -114,6 +132,10 @@ def sample_to_dict(s: WobSample | SteeringSample | SurveySample) -> tuple[str, d
     if isinstance(s, SteeringSample):
         return STEERING_TYPE, {"header": header_dict(s.stamp_ns), "force_n": float(s.force_n),
                                "toolface_rad": float(s.toolface_rad)}
+    if isinstance(s, ContinuousInclinationSample):
+        return CONTINUOUS_TYPE, {"header": header_dict(s.stamp_ns), "md_m": float(s.md_m),
+                                 "inclination_rad": float(s.inclination_rad),
+                                 "azimuth_rad": float(s.azimuth_rad)}
     return SURVEY_TYPE, {"header": header_dict(s.stamp_ns), "md_m": float(s.md_m),
                          "inclination_rad": float(s.inclination_rad), "azimuth_rad": float(s.azimuth_rad)}
 

@@ -101,6 +101,7 @@ DIAGNOSTICS = QosSpec("reliable", "volatile", depth=DIAGNOSTICS_DEPTH)
 
 _BY_TYPE = {  # the QoS the advisor and its tools offer, by message type
     "bha_advisor_msgs/msg/SurveyStation": SURVEY,
+    "bha_advisor_msgs/msg/ContinuousInclination": sensor_input(),  # dense, like WOB: not latched
     "bha_advisor_msgs/msg/Advisory": advisory(),
     "bha_advisor_msgs/msg/CalibrationState": LATCHED,
     "diagnostic_msgs/msg/DiagnosticArray": DIAGNOSTICS,
@@ -110,8 +111,8 @@ _BY_TYPE = {  # the QoS the advisor and its tools offer, by message type
 def offered_qos(type_name: str) -> QosSpec:
     """The profile the node (or the bridge, or ``play``) offers on a topic of this type.
 
-    Surveys, advisories and the calibration state are latched; other types (WOB, steering)
-    are sensor-like inputs.
+    Surveys, advisories and the calibration state are latched; other types (WOB, steering,
+    continuous inclination) are sensor-like inputs.
     """
     return _BY_TYPE.get(type_name, sensor_input())
 

@@ -10,6 +10,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/WeightOnBit.msg"
   "msg/SteeringCommand.msg"
   "msg/SurveyStation.msg"
+  "msg/ContinuousInclination.msg"
   "msg/Advisory.msg"
   "msg/CalibrationState.msg"
   DEPENDENCIES std_msgs builtin_interfaces

@@ -3,7 +3,7 @@
 <package format="3">
   <name>bha_advisor_msgs</name>
   <version>0.1.0</version>
-  <description>Messages of bha_advisor: weight on bit, RSS steering command, survey station and advisory (SI units, REP-103).</description>
+  <description>Messages of bha_advisor: weight on bit, RSS steering command, survey station, continuous inclination, advisory and calibration state (SI units, REP-103).</description>
   <maintainer email="maintainers@bha-advisor.invalid">bha_advisor maintainers</maintainer>
   <license>Apache-2.0</license>
 
