@@ -315,3 +315,19 @@ def test_writer_and_reader_round_trip_a_continuous_sample(tmp_path: Path) -> Non
         w.write(INPUT_TOPICS[type_name], type_name, d, s.stamp_ns)
     (m,), rep = read_all(tmp_path / "c.mcap")
     assert rep.complete and m.topic == TOPIC and continuous_from_msg(m.decode()) == s
+
+
+def test_rerun_draws_every_reading_on_the_inclination_track(tmp_path: Path) -> None:
+    from test_rerun import column, read_rrd
+
+    from bha_advisor.view import rerun_sink as rs
+
+    bag = BAGS / "volve_f9a_12in_rt.mcap"
+    replay(bag, tmp_path, params_from_yaml(BAGS / "volve_f9a_12in_params.yaml"), progress=False,
+           rerun_path=tmp_path / "r.rrd")
+    want = [m.decode() for m in read_all(bag)[0] if m.topic == TOPIC]
+    chunks = read_rrd(tmp_path / "r.rrd")[rs.INC_CONTINUOUS]
+    md_cm = column(chunks, rs.MD_TIMELINE)
+    got = [v[0] for v in column(chunks, "Scalars:scalars")]  # type: ignore[index]
+    assert md_cm == [round(m.md_m * 100) for m in want]
+    assert got == pytest.approx([m.inclination_rad / RAD_PER_DEG for m in want], rel=1e-12)

@@ -30,10 +30,12 @@ from bha_advisor.io.atomic import atomic_dir, refuse_same_file, staged_path
 from bha_advisor.model.dimensional import StationaryModel
 from bha_advisor.msgs.messages import (
     ADVISORY_TYPE,
+    CONTINUOUS_TYPE,
     STEERING_TYPE,
     SURVEY_TYPE,
     WOB_TYPE,
     advisory_fields,
+    continuous_from_msg,
     sample_decoder,
     steering_from_msg,
     survey_from_msg,
@@ -53,6 +55,7 @@ from bha_advisor.twin.advisor import Advisor, Advisory, AdvisoryFlag, SteeringSa
 from bha_advisor.twin.assimilation import SurveyAssimilator
 from bha_advisor.twin.calibration import CalibrationState
 from bha_advisor.twin.publish import ChangeGate
+from bha_advisor.twin.samples_continuous import ContinuousInclinationSample
 from bha_advisor.twin.settings import AdvisorSettings
 
 ADVISORY_TOPIC = "/advisory"
@@ -230,6 +233,17 @@ def load_inputs(
                 report.skip(m.offset, m.topic, f"cannot be decoded as {m.type_name}: {_why(exc)}")
     samples.sort(key=lambda s: s.stamp_ns)
     return samples, counts
+
+
+def continuous_samples(bag: str | Path) -> list[ContinuousInclinationSample]:
+    """The continuous inclination readings of a bag, sorted by stamp (undecodable ones left out:
+    :func:`load_inputs` reports the bag's damage)."""
+    out = []
+    for m in read_messages(bag, BagReadReport(str(bag))):
+        if m.type_name == CONTINUOUS_TYPE:
+            with contextlib.suppress(Exception):  # a crafted payload: whatever the decoder raises
+                out.append(continuous_from_msg(m.decode()))
+    return sorted(out, key=lambda s: s.stamp_ns)
 
 
 def feed(
@@ -473,6 +487,7 @@ def _replay_into(
         from bha_advisor.view.rerun_sink import RerunSink  # rerun-sdk is heavy: import only when asked
 
         sink = RerunSink.to_file(model, rerun_path, recording_id=Path(bag).stem)
+        sink.add_continuous(continuous_samples(bag))  # drawn only: the twin does not read them
     with BagWriter(out / advisories_name) as writer:
 
         def on_advisory(adv: Advisory) -> None:

@@ -43,6 +43,7 @@ import rerun.blueprint as rrb
 from bha_advisor.model.dimensional import StationaryModel, region_of
 from bha_advisor.model.stationary import solve_dimensionless
 from bha_advisor.twin.advisor import Advisory, AdvisoryFlag, Status
+from bha_advisor.twin.samples_continuous import ContinuousInclinationSample
 from bha_advisor.units import DEG_PER_RAD, DLS_COURSE_30M_M, N_PER_KN, NS_PER_S
 from bha_advisor.well.survey import minimum_curvature
 
@@ -66,6 +67,7 @@ TURN_PREDICTED = "tracks/turn/predicted_deg_per_30m"
 TURN_MEASURED = "tracks/turn/measured_deg_per_30m"
 TURN_TARGET = "tracks/turn/target_deg_per_30m"
 INC_SURVEYED = "tracks/inclination/surveyed_deg"
+INC_CONTINUOUS = "tracks/inclination/continuous_deg"  # MWD continuous inclination, at the sensor's md
 INC_CHORD = "tracks/inclination/chord_deg"
 INC_PROJECTED = "tracks/inclination/projected_at_bit_deg"
 INC_PROJ_HI = "tracks/inclination/projected_plus_sigma_deg"
@@ -129,6 +131,7 @@ POINT_SERIES: dict[str, tuple[str, list[int]]] = {
     BUILD_MEASURED: ("measured (surveys)", RED),
     TURN_MEASURED: ("measured (surveys)", RED),
     INC_SURVEYED: ("surveyed", RED),
+    INC_CONTINUOUS: ("continuous (MWD)", GREEN),
 }
 # One alarm-strip row per flag, in bit order.
 ALARM_FLAGS = tuple(f for f in AdvisoryFlag if f.value and f.name)
@@ -545,6 +548,20 @@ class RerunSink:
         if p is not None:
             self._last_predicted = p.build_rate_deg_per_30m
         self.rows += 1
+
+    def add_continuous(self, samples: list[ContinuousInclinationSample]) -> None:
+        """The MWD continuous inclination readings as points on the inclination track, at the
+        sensor's md (readings without a finite md or inclination are not drawn)."""
+        rows = [(s.md_m, s.stamp_ns / NS_PER_S, s.inclination_rad * DEG_PER_RAD) for s in samples
+                if math.isfinite(s.md_m) and math.isfinite(s.inclination_rad)]
+        if not rows:
+            return
+        md, t, inc = (np.array(c, dtype=float) for c in zip(*rows, strict=True))
+        self.rec.send_columns(INC_CONTINUOUS, indexes=[
+            rr.TimeColumn(MD_TIMELINE, sequence=np.round(md * CM_PER_M).astype(np.int64)),
+            rr.TimeColumn("time", timestamp=t)], columns=rr.Scalars.columns(scalars=inc))
+        for v in inc.tolist():
+            self._widen(INC_CONTINUOUS, v)
 
     def _widen(self, entity: str, v: float) -> None:
         if math.isfinite(v):
