@@ -101,6 +101,9 @@ def _add_import_parser(sub: Any) -> None:
     im.add_argument("--log", required=True, help="drilling log: CSV (with --log-map), LAS 2.0 or WITSML log")
     im.add_argument("--log-map", default=None, help="column map YAML (e.g. bags/volve_usrop_map.yaml)")
     im.add_argument("--params", default=None, help="ROS params file: actuator.force_max_n for steer ratios")
+    im.add_argument("--steering", default=None, metavar="FILE",
+                    help="steering table CSV (md, steering ratio %%, toolface deg; units in the header), "
+                         "as rigs keep downlink logs; needs --params")
     im.add_argument("--surveys-format", choices=("auto", "witsml", "csv"), default="auto")
     im.add_argument("--log-format", choices=("auto", "csv", "las", "witsml"), default="auto")
     im.add_argument("--md-from", type=_finite_float, default=-math.inf, help="first log MD kept (m)")
@@ -261,6 +264,13 @@ def build_parser() -> argparse.ArgumentParser:
     rv.add_argument("bag")
     rv.add_argument("--out", required=True)
     _add_import_parser(sub)
+    sr = sub.add_parser("steering-response", help="is the RSS responding to its recorded commands? (a bag's "
+                        "surveys against ratio x actuator.rated_dls_deg_per_30m)")
+    sr.add_argument("bag", help="input bag (.mcap) with steering commands and surveys")
+    sr.add_argument("--params", default=None, help="ROS params file (default: <bag stem>_params.yaml "
+                    "beside the bag, else the shipped parameters)")
+    sr.add_argument("--n-sigma", type=_finite_float, default=None, help="decision threshold (default 3)")
+    sr.add_argument("--json", action="store_true", help="print one JSON object")
     _add_view_parsers(sub)
     cs = sub.add_parser("case-study", help="the thesis case study table (docs/model.md §5)")
     cs.add_argument("--config", "--params", dest="config", default=str(CASE_STUDY_CONFIG),
@@ -345,10 +355,30 @@ def _import(args: argparse.Namespace) -> int:
         force_max_n = model.force_max_n
     rep = import_well(args.surveys, args.log, args.out, log_map=args.log_map,
                       surveys_format=args.surveys_format, log_format=args.log_format,
-                      force_max_n=force_max_n, md_from_m=args.md_from, md_to_m=args.md_to)
+                      force_max_n=force_max_n, md_from_m=args.md_from, md_to_m=args.md_to,
+                      steering=args.steering)
     _say(f"wrote {args.out}")
     for line in rep.lines():
         print("  " + line)
+    return 0
+
+
+def _steering_response(args: argparse.Namespace) -> int:
+    from bha_advisor.jobs.fleet import params_for_bag
+    from bha_advisor.jobs.steering_response import check_bag, lines
+    from bha_advisor.twin.response import ResponseConfig
+
+    params_file = params_for_bag(args.bag, args.params, PARAMS_FILE)
+    if args.n_sigma is not None and not args.n_sigma > 0.0:
+        raise InvalidInputError("--n-sigma", args.n_sigma, "> 0")
+    cfg = ResponseConfig() if args.n_sigma is None else ResponseConfig(n_sigma=args.n_sigma)
+    rows = check_bag(args.bag, _params(params_file), cfg)
+    if args.json:
+        doc = {"bag": str(args.bag), "params": params_file, "n_sigma": cfg.n_sigma, "checks": rows}
+        print(json.dumps(doc))
+    else:
+        for line in lines(rows):
+            print(line)
     return 0
 
 
@@ -680,7 +710,8 @@ COMMAND_FILES: dict[str, Callable[[argparse.Namespace], Files]] = {
     "play": _writes_nothing,
     "record": lambda a: ([], [a.out]),
     "recover": lambda a: ([a.bag], [a.out]),
-    "import": lambda a: (_given(a.surveys, a.log, a.log_map, a.params), [a.out]),
+    "import": lambda a: (_given(a.surveys, a.log, a.log_map, a.params, a.steering), [a.out]),
+    "steering-response": lambda a: (_given(a.bag, a.params), []),
     "report": _report_files,
     "figures": lambda a: ([], [a.out]),
     "wits-serve": _writes_nothing,
@@ -786,7 +817,8 @@ def _silence_stdout() -> None:
 HANDLERS: dict[str, Callable[[argparse.Namespace], int]] = {
     "predict": _predict, "steer": _steer, "case-study": _case_study, "simulate": _simulate,
     "replay": _replay, "play": _play, "record": _record, "recover": _recover, "import": _import,
-    "wits-serve": _wits_serve, "opcua-serve": _opcua_serve, **VIEW_HANDLERS, "calibrate": _calibrate}
+    "steering-response": _steering_response, "wits-serve": _wits_serve, "opcua-serve": _opcua_serve,
+    **VIEW_HANDLERS, "calibrate": _calibrate}
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -24,6 +24,7 @@ bha_advisor:
       first_stabilizer: true
     actuator:
       force_max_n: 7500.0             # Table 7: max RSS force 7.5 kN
+      rated_dls_deg_per_30m: 6.0      # the tool's rated DLS at 100 % steering ratio (5-8 deg/100 ft typical)
     bit:
       radius_m: 0.10795               # 4.25 in (8 1/2 in bit)
       gauge_height_m: 0.2159          # 8.5 in (docs/model.md reading of Table 7)

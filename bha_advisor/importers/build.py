@@ -18,10 +18,16 @@ it (the MWD sensor reaches the station), stations above the log at the start; th
 station above the log is the tie-in, earlier ones are left out; stations below the md
 range are left out.
 
-**Steering.** From the log when a ``steer_force`` or ``steer_ratio`` (× the params'
-``actuator.force_max_n``) field is mapped, with ``toolface`` if mapped; otherwise the log
-has no RSS settings and a zero force is published every ``steer_period_s``, which the
-report says.
+**Steering.** From a steering table (:mod:`.steering_table`: md, ratio, toolface), from
+the log when a ``steer_force`` or ``steer_ratio`` field is mapped (with ``toolface`` if
+mapped), or else none: the log has no RSS settings and a zero force is published every
+``steer_period_s``, which the report says. A ratio becomes the model's force by
+:mod:`bha_advisor.model.rss_command` (r × the params' ``actuator.force_max_n``). A table's
+setting holds from the time the bit first reaches its md (the log's depth -> time, as for the
+surveys) until the next row's; it is published at that time and repeated every
+``steer_period_s``, so the command is never stale. Above the first row, and from a row whose
+setting is not recorded, a zero force with no toolface is published, as for a log without
+settings.
 
 **Continuous inclination.** When a ``continuous_inclination`` field is mapped (with
 ``continuous_azimuth`` if the log has it), each row's reading becomes a
@@ -46,6 +52,8 @@ from bha_advisor.errors import InvalidInputError
 from bha_advisor.importers.common import FloatArray, SurveyList, check_stamps
 from bha_advisor.importers.continuous import clean_continuous, describe
 from bha_advisor.importers.mapping import MISSING_NS, LogChannels, LogMap
+from bha_advisor.importers.steering_table import SteeringTable
+from bha_advisor.model.rss_command import command_force_n, full_command_force_n
 from bha_advisor.twin.advisor import SteeringSample, SurveySample, WobSample
 from bha_advisor.twin.limits import MAX_MD_M
 from bha_advisor.twin.samples_continuous import ContinuousInclinationSample
@@ -162,13 +170,57 @@ def _rop_clock(md: FloatArray, rop_m_per_s: FloatArray, floor_m_per_s: float) ->
     return keep, np.cumsum(step)
 
 
+def _steer_grid_ns(times_s: FloatArray, t0_ns: int, period_s: float) -> npt.NDArray[np.int64]:
+    """Stamps every ``period_s`` over the time base (steering placeholders or a held setting)."""
+    n_steer = int(times_s[-1] // period_s) + 1
+    if n_steer > MAX_STEERING_MESSAGES:
+        raise InvalidInputError("steer_period_s", period_s,
+                                f"at most {MAX_STEERING_MESSAGES} steering messages",
+                                f"the time base spans {times_s[-1] / 3600:.0f} h; raise steer_period_s "
+                                "or check the ROP column")
+    offsets_ns = np.rint(np.arange(n_steer) * period_s * NS_PER_S).astype(np.int64)
+    stamps: npt.NDArray[np.int64] = t0_ns + offsets_ns + STEER_STAMP_OFFSET_NS
+    return stamps
+
+
+def _table_steering(table: SteeringTable, row_md: FloatArray, times_s: FloatArray, t0_ns: int,
+                    period_s: float, force_max_n: float, skipped: dict[str, int]) -> tuple[
+        npt.NDArray[np.int64], FloatArray, FloatArray, str]:
+    """The steering samples of a table: each setting at the time the bit first reaches its md,
+    and the setting in effect at the bit's depth every ``period_s`` (see the module docstring)."""
+    deepest = np.maximum.accumulate(row_md)
+    table_md = np.array([r.md_m for r in table.rows])
+    reached = (table_md > row_md[0]) & (table_md <= deepest[-1])
+    _count(skipped, "steering row below the log (not reached)", int((table_md > deepest[-1]).sum()))
+    switch_s = times_s[np.searchsorted(deepest, table_md[reached], side="left")]
+    grid_ns = _steer_grid_ns(times_s, t0_ns, period_s)
+    switch_ns = t0_ns + np.rint(switch_s * NS_PER_S).astype(np.int64) + STEER_STAMP_OFFSET_NS
+    stamps = np.sort(np.concatenate([grid_ns, switch_ns]), kind="stable")
+    at_s = (stamps - STEER_STAMP_OFFSET_NS - t0_ns) / NS_PER_S
+    bit_md = deepest[np.maximum(np.searchsorted(times_s, at_s, side="right") - 1, 0)]
+    which = np.searchsorted(table_md, bit_md, side="right") - 1
+    force = np.zeros(len(stamps))
+    toolface = np.full(len(stamps), math.nan)
+    for k, row in enumerate(table.rows):
+        if row.command is not None:
+            sel = which == k
+            force[sel] = command_force_n(row.command, force_max_n)
+            toolface[sel] = row.command.toolface_rad
+    n_set = sum(r.command is not None for r in table.rows)
+    text = (f"steering table {table.source}: {len(table.rows)} rows ({n_set} settings, "
+            f"{len(table.rows) - n_set} not recorded: 0 N), each held from its md and repeated every "
+            f"{period_s:g} s; ratio x actuator.force_max_n {force_max_n:g} N")
+    return stamps, force, toolface, text
+
+
 def build_samples(surveys: SurveyList, log: LogChannels, lmap: LogMap, *, md_from_m: float = -math.inf,
-                  md_to_m: float = math.inf, force_max_n: float | None = None
-                  ) -> tuple[SampleColumns, ImportReport]:
+                  md_to_m: float = math.inf, force_max_n: float | None = None,
+                  steering: SteeringTable | None = None) -> tuple[SampleColumns, ImportReport]:
     """The time-ordered samples of a bag (see the module docstring) and the report.
 
     Raises:
-        InvalidInputError: no log row in the md range, a steering ratio without a force limit,
+        InvalidInputError: no log row in the md range, a steering ratio or table without a
+            force limit, a steering table beside a mapped steering column,
             a time base whose stamps a ROS Time cannot hold (naming the map's ``start_utc`` or
             the log's time column).
     """
@@ -236,8 +288,18 @@ def build_samples(surveys: SurveyList, log: LogChannels, lmap: LogMap, *, md_fro
         if force_max_n is None:
             raise InvalidInputError("steer_ratio", "a ratio column", "a params file (--params) with "
                                     "actuator.force_max_n to convert it to a force")
-        steer_col = log.steer_ratio * force_max_n
-    if steer_col is not None:
+        steer_col = log.steer_ratio * full_command_force_n(force_max_n)
+    if steering is not None:
+        if steer_col is not None:
+            raise InvalidInputError("--steering", steering.source, "a steering table or a mapped steering "
+                                    f"column ({log.used.get('steer_force') or log.used.get('steer_ratio')}), "
+                                    "not both")
+        if force_max_n is None:
+            raise InvalidInputError("--steering", steering.source, "a params file (--params) with "
+                                    "actuator.force_max_n to convert its ratios to a force")
+        steer_stamps, steer_force, steer_tf, steering_text = _table_steering(
+            steering, md[rows], times_s, t0_ns, lmap.steer_period_s, force_max_n, skipped)
+    elif steer_col is not None:
         force = steer_col[rows]
         has_force = np.isfinite(force)
         _count(skipped, "row without steering", int((~has_force).sum()))
@@ -245,19 +307,13 @@ def build_samples(surveys: SurveyList, log: LogChannels, lmap: LogMap, *, md_fro
         steer_force = force[has_force]
         tf = log.toolface_rad
         steer_tf = tf[rows][has_force] if tf is not None else np.full(len(steer_force), math.nan)
-        steering = f"from the log ({log.used.get('steer_force') or log.used.get('steer_ratio')})"
+        steering_text = f"from the log ({log.used.get('steer_force') or log.used.get('steer_ratio')})"
     else:
-        n_steer = int(times_s[-1] // lmap.steer_period_s) + 1
-        if n_steer > MAX_STEERING_MESSAGES:
-            raise InvalidInputError("steer_period_s", lmap.steer_period_s,
-                                    f"at most {MAX_STEERING_MESSAGES} zero steering messages",
-                                    f"the time base spans {times_s[-1] / 3600:.0f} h; raise steer_period_s "
-                                    "or check the ROP column")
-        steer_stamps = (t0_ns + np.rint(np.arange(n_steer) * lmap.steer_period_s * NS_PER_S).astype(np.int64)
-                        + STEER_STAMP_OFFSET_NS)
+        steer_stamps = _steer_grid_ns(times_s, t0_ns, lmap.steer_period_s)
+        n_steer = len(steer_stamps)
         steer_force = np.zeros(n_steer)
         steer_tf = np.full(n_steer, math.nan)
-        steering = f"none in the log: 0 N every {lmap.steer_period_s:g} s"
+        steering_text = f"none in the log: 0 N every {lmap.steer_period_s:g} s"
     row_md = md[rows]
     first_md = float(row_md[0])
     deepest = np.maximum.accumulate(row_md)  # a time log's bit goes up and down on trips
@@ -294,8 +350,10 @@ def build_samples(surveys: SurveyList, log: LogChannels, lmap: LogMap, *, md_fro
     columns = SampleColumns(all_stamps, wob_n, wob_md, steer_force, steer_tf, survey,
                             np.argsort(all_stamps, kind="stable"), continuous)
     used = dict(log.used)
+    if steering is not None:
+        used["steering"] = f"{steering.source} ({', '.join(f'{k} = {v}' for k, v in steering.used.items())})"
     used["surveys"] = (f"{surveys.source} ({len(surveys.stations)} stations, "
                        f"azimuth {surveys.azimuth_reference})")
     return columns, ImportReport(first_md, float(row_md[-1]), len(wob_n), len(survey), len(steer_force),
-                                 float(times_s[-1]), time_base, steering, used, skipped, len(continuous),
+                                 float(times_s[-1]), time_base, steering_text, used, skipped, len(continuous),
                                  continuous_how)

@@ -23,6 +23,7 @@ from bha_advisor.importers.common import (
     read_text,
 )
 from bha_advisor.importers.mapping import DEFAULT_MAP, LogMap, load_log_map, map_log, wanted_columns
+from bha_advisor.importers.steering_table import SteeringTable
 from bha_advisor.io.atomic import OutputError, same_file
 from bha_advisor.io.files import InputFileError, open_regular
 from bha_advisor.msgs.messages import INPUT_TOPICS, sample_to_dict
@@ -148,10 +149,28 @@ class _Bounded(io.RawIOBase):
         return int(n or 0)
 
 
+MAX_STEERING_TABLE_BYTES = 16 * 1024 * 1024  # a downlink log of a whole well is a few tens of kB
+
+
+def read_steering(path: str | Path) -> SteeringTable:
+    """Parse a steering-table CSV (:mod:`.steering_table`) of at most MAX_STEERING_TABLE_BYTES.
+
+    Raises:
+        InputFileError: not a regular file, unreadable or too large.
+        InvalidInputError: anything wrong inside, naming the file, the line and the field.
+    """
+    from bha_advisor.importers.steering_table import parse_steering_table
+
+    p = Path(path)
+    return parse_steering_table(read_text(p, "steering table", MAX_STEERING_TABLE_BYTES), p.name)
+
+
 def import_well(surveys: str | Path, log: str | Path, out: str | Path, *, log_map: str | Path | None = None,
                 surveys_format: str = "auto", log_format: str = "auto", force_max_n: float | None = None,
-                md_from_m: float = -math.inf, md_to_m: float = math.inf) -> ImportReport:
-    """Build the bag ``out`` from a survey file and a drilling log (see :mod:`.build`).
+                md_from_m: float = -math.inf, md_to_m: float = math.inf,
+                steering: str | Path | None = None) -> ImportReport:
+    """Build the bag ``out`` from a survey file, a drilling log and optionally a steering table
+    (see :mod:`.build`).
 
     Raises:
         InvalidInputError: any bad input, naming the file and the field; ``out`` equal to an
@@ -164,17 +183,18 @@ def import_well(surveys: str | Path, log: str | Path, out: str | Path, *, log_ma
         why = ("is not a folder" if out_p.parent.exists()
                else "does not exist (a missing folder is not created)")
         raise OutputError(f"--out {out}: cannot be written: {out_p.parent} {why}")
-    for name, src in (("surveys", surveys), ("log", log), ("log map", log_map)):
+    for name, src in (("surveys", surveys), ("log", log), ("log map", log_map), ("steering table", steering)):
         if src is not None and same_file(Path(src), out_p):  # refused before any parsing
             raise InvalidInputError("--out", str(out), f"a file other than the {name} input",
                                     "an input is never overwritten")
     lmap = load_log_map(log_map) if log_map is not None else DEFAULT_MAP
     stations = read_surveys(surveys, surveys_format)
+    table = read_steering(steering) if steering is not None else None
     channels = map_log(read_log(log, log_format, lmap), lmap)
     samples, report = build_samples(stations, channels, lmap, md_from_m=md_from_m, md_to_m=md_to_m,
-                                    force_max_n=force_max_n)
+                                    force_max_n=force_max_n, steering=table)
     # BagWriter is atomic: a temporary beside out_p, renamed onto it only once the bag is complete
-    with BagWriter(out_p, inputs=tuple(p for p in (surveys, log, log_map) if p is not None)) as w:
+    with BagWriter(out_p, inputs=tuple(p for p in (surveys, log, log_map, steering) if p is not None)) as w:
         for s in samples:
             type_name, d = sample_to_dict(s)
             w.write(INPUT_TOPICS[type_name], type_name, d, s.stamp_ns)

@@ -25,7 +25,7 @@ _BRACKETS = re.compile(r"^(.*?)\s*[\[(]([^\[\]()]*)[\])]\s*$")
 _QUANTITY = {"md": ("md", "measured depth", "dept"), "inc": ("inc",), "azi": ("az",)}
 
 
-def _unit_from_header(header: str) -> str | None:
+def unit_from_header(header: str) -> str | None:
     h = header.strip()
     m = _BRACKETS.match(h)
     if m:
@@ -78,7 +78,7 @@ def parse_surveys_csv(text: str, source: str) -> SurveyList:
     factors: dict[str, float] = {}
     for q, k in cols.items():
         in_row = unit_row is not None and k < len(unit_row)
-        unit = unit_row[k].strip() if unit_row is not None and in_row else _unit_from_header(header[k])
+        unit = unit_row[k].strip() if unit_row is not None and in_row else unit_from_header(header[k])
         if not unit:
             raise InvalidInputError(f"{source} column '{header[k]}' unit", None,
                                     "a named unit (md_m, md [ft], or a row of units under the header)")

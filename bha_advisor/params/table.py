@@ -19,7 +19,7 @@ from bha_advisor.params.safeyaml import read_yaml
 from bha_advisor.twin.assimilation import TwinConfig
 from bha_advisor.twin.calibration import CalibrationConfig
 from bha_advisor.twin.settings import CALIBRATION_MODES, TARGET_MODES, AdvisorSettings
-from bha_advisor.units import M_PER_FT, M_PER_IN, N_PER_KN, RAD_PER_DEG
+from bha_advisor.units import M_PER_FT, M_PER_IN, N_PER_KN, RAD_PER_DEG, dls_deg_per_30m_to_curvature
 
 ParamValue = float | int | bool | str
 
@@ -94,6 +94,16 @@ PARAMS: tuple[ParamSpec, ...] = (
     ),
     ParamSpec("assembly.first_stabilizer", True, "bool", "whether the near-bit stabilizer exists"),
     ParamSpec("actuator.force_max_n", 7.5e3, "N", "actuator limit |F| (Table 7: 7.5 kN)", 1.0, 1e6),
+    ParamSpec(
+        "actuator.rated_dls_deg_per_30m",
+        6.0,
+        "deg/30 m",
+        "the RSS tool's rated curvature (DLS) at 100 % steering ratio, from its data sheet; point-the-bit "
+        "tools are rated about 5-8 deg/100 ft = 4.6-7.3 deg/30 m (MODEL.md §11). A ratio r commands "
+        "r times this (bha_advisor/model/rss_command.py)",
+        0.01,
+        60.0,
+    ),
     ParamSpec("bit.radius_m", _inches(4.25), "m", "bit radius a", 0.01, 1.0),
     ParamSpec("bit.gauge_height_m", _inches(8.5), "m", "gauge height b (docs/model.md §5)", 0.0, 1.0),
     ParamSpec("bit.xi", 75.0, "1", "xi_r = zeta/zeta' (O(10) active, O(100) passive gauge)", 0.0, 1e4),
@@ -504,6 +514,19 @@ def params_from_yaml(path: str | Path, node_name: str = NODE_NAME) -> dict[str, 
         ConfigError: the file cannot be read, is not acceptable YAML, or has no section for the node.
     """
     return params_from_document(read_yaml(path), str(path), node_name)
+
+
+def rated_curvature_per_m(values: Mapping[str, Any]) -> float:
+    """The RSS tool's rated curvature at 100 % steering ratio (1/m), from
+    ``actuator.rated_dls_deg_per_30m`` (the default when not given).
+
+    Raises:
+        ParameterError: the value is not a number in its range.
+    """
+    spec = SPECS["actuator.rated_dls_deg_per_30m"]
+    value = values.get(spec.name, spec.default)
+    check_value(spec, value)
+    return dls_deg_per_30m_to_curvature(float(value))
 
 
 def build_from_params(values: Mapping[str, Any]) -> tuple[StationaryModel, AdvisorSettings]:
