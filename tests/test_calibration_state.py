@@ -194,7 +194,7 @@ def test_summary_blocks_have_the_exact_names(tmp_path: Path) -> None:
     assert cal["updates"] == res.calibration["updates"] > 0 and cal["outliers"] >= 0
     assert hc["intervals"] > 0 and 0.0 <= hc["coverage_2sigma"] <= 1.0
     for key in ("rms_inclination_error_deg", "rms_azimuth_error_deg"):
-        assert set(hc[key]) == {"calibrated", "uncalibrated", "constant_rate"}
+        assert set(hc[key]) == {"calibrated", "uncalibrated", "constant_rate", "published"}
     text = (tmp_path / "summary.txt").read_text()
     assert "hindcast over" in text and "constant_rate" in text and "steering_gain" in text
 

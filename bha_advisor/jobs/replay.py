@@ -273,7 +273,7 @@ def calibration_blocks(twin: SurveyAssimilator, mode: str) -> tuple[dict[str, An
     """The ``calibration`` and ``hindcast`` blocks of summary.json (the names are fixed)."""
     st = twin.state
     return ({"mode": mode, "parameters": st.parameters(), "updates": st.updates, "outliers": st.outliers,
-             "approximate": st.approximate, "skipped": st.skipped},
+             "approximate": st.approximate, "skipped": st.skipped, **twin.estimator_block()},
             hindcast.summarize(twin.hindcasts))
 
 

@@ -38,10 +38,12 @@ from bha_advisor.io.atomic import write_text
 from bha_advisor.io.files import InputFileError, read_bounded
 from bha_advisor.params.safeyaml import parse_yaml
 from bha_advisor.twin.calibration import (
+    LOG_SCORE_CAP,
     N_PARAMETERS,
     PARAMETER_NAMES,
     REPORT_SCALE,
     CalibrationState,
+    FilterBank,
     Station,
 )
 from bha_advisor.twin.limits import AZIMUTH_MAX_RAD, MAX_MD_M
@@ -100,6 +102,21 @@ def state_to_dict(state: CalibrationState, assembly: str) -> dict[str, Any]:
         "outliers": state.outliers,
         "approximate": state.approximate,
         "skipped": state.skipped,
+        "rejected": state.rejected,
+        "average_log_score": [float(v) for v in state.average_log_score],
+        **({} if state.bank is None else {"estimator": _bank_to_dict(state.bank)}),
+    }
+
+
+def _bank_to_dict(bank: FilterBank) -> dict[str, Any]:
+    return {
+        "bias_noise_grid_deg_per_30m_per_sqrt_m": [float(v) for v in bank.q_deg_per_30m_per_sqrt_m],
+        "selected": int(bank.selected),
+        "filters": [
+            {"mean": [float(v) for v in m], "covariance": [[float(v) for v in r] for r in c],
+             "log_likelihood": float(ll)}
+            for m, c, ll in zip(bank.means, bank.covariances, bank.log_likelihood, strict=True)
+        ],
     }
 
 
@@ -197,6 +214,82 @@ def _check_parameters(path: str | Path, doc: dict[str, Any], state: CalibrationS
                           "or remove 'parameters'")
 
 
+def _mean_covariance(path: str | Path, prefix: str, mean: Any, cov: Any) -> tuple[np.ndarray, np.ndarray]:
+    """A mean and covariance (fields ``<prefix>mean``, ``<prefix>covariance``), checked: finite,
+    plausible, a symmetric positive semi-definite covariance with no negative variance."""
+    if not isinstance(mean, list) or len(mean) != N_PARAMETERS:
+        raise CalibrationStateError(
+            path,
+            f"field '{prefix}mean' must be a list of {N_PARAMETERS} numbers ({', '.join(PARAMETER_NAMES)})",
+        )
+    if (
+        not isinstance(cov, list)
+        or len(cov) != N_PARAMETERS
+        or not all(isinstance(r, list) and len(r) == N_PARAMETERS for r in cov)
+    ):
+        raise CalibrationStateError(
+            path, f"field '{prefix}covariance' must be {N_PARAMETERS}x{N_PARAMETERS} numbers")
+    x = np.array([_finite(path, f"{prefix}mean[{k}]", v) for k, v in enumerate(mean)])
+    p = np.array([[_finite(path, f"{prefix}covariance[{i}][{j}]", v) for j, v in enumerate(r)]
+                  for i, r in enumerate(cov)])
+    scale = np.asarray(REPORT_SCALE, dtype=float)
+    for k, name in enumerate(PARAMETER_NAMES):
+        reported = float(x[k]) * float(scale[k])  # Python floats: an overflow is inf, not a warning
+        if not abs(reported) <= _LIMITS[k]:
+            raise CalibrationStateError(path, f"field '{prefix}mean[{k}]' ({name}) = {reported!r} is beyond "
+                                              f"+/-{_LIMITS[k]:g} (not a plausible calibration)")
+        var = float(p[k, k])
+        if var < 0.0:
+            raise CalibrationStateError(path, f"field '{prefix}covariance[{k}][{k}]' = {var!r} is a negative "
+                                              "variance (not positive semi-definite)")
+        if not math.sqrt(var) * float(scale[k]) <= _LIMITS[k]:
+            raise CalibrationStateError(path, f"field '{prefix}covariance[{k}][{k}]' = {var!r}: the {name} "
+                                              f"sigma is beyond {_LIMITS[k]:g} (not a plausible calibration)")
+    if not np.allclose(p, p.T, rtol=1e-9, atol=0.0):
+        raise CalibrationStateError(path, f"field '{prefix}covariance' is not symmetric")
+    eig = np.linalg.eigvalsh(p)
+    if eig[0] < -PSD_TOLERANCE * max(float(eig[-1]), 0.0) or eig[-1] <= 0.0:
+        raise CalibrationStateError(
+            path,
+            f"field '{prefix}covariance' is not positive semi-definite (eigenvalue {float(eig[0]):.3g})",
+        )
+    return x, p
+
+
+MAX_BANK_FILTERS = 64  # an adaptive estimator's bank holds 16: refuse anything much larger
+
+
+def _bank(path: str | Path, doc: Any) -> FilterBank:
+    """The adaptive estimator's bank (field ``estimator``), checked filter by filter."""
+    if not isinstance(doc, dict):
+        raise CalibrationStateError(path, "field 'estimator' must be a mapping")
+    grid = doc.get("bias_noise_grid_deg_per_30m_per_sqrt_m")
+    filters = doc.get("filters")
+    if not isinstance(grid, list) or not 1 <= len(grid) <= MAX_BANK_FILTERS:
+        raise CalibrationStateError(path, "field 'estimator.bias_noise_grid_deg_per_30m_per_sqrt_m' must "
+                                          f"be a list of 1 to {MAX_BANK_FILTERS} numbers")
+    q = np.array([_finite(path, f"estimator.bias_noise_grid_deg_per_30m_per_sqrt_m[{k}]", v)
+                  for k, v in enumerate(grid)])
+    if not (q > 0.0).all() or not (q <= _LIMITS[2]).all():
+        raise CalibrationStateError(path, "field 'estimator.bias_noise_grid_deg_per_30m_per_sqrt_m' must be "
+                                          f"in (0, {_LIMITS[2]:g}]")
+    if not isinstance(filters, list) or len(filters) != q.size:
+        raise CalibrationStateError(path, "field 'estimator.filters' must hold one filter per grid value")
+    sel = doc.get("selected")
+    if isinstance(sel, bool) or not isinstance(sel, int) or not 0 <= sel < q.size:
+        raise CalibrationStateError(path, f"field 'estimator.selected' = {bounded_repr(sel)} is not an index "
+                                          f"in [0, {q.size})")
+    means, covs, ll = [], [], []
+    for k, f in enumerate(filters):
+        if not isinstance(f, dict):
+            raise CalibrationStateError(path, f"field 'estimator.filters[{k}]' must be a mapping")
+        m, c = _mean_covariance(path, f"estimator.filters[{k}].", f.get("mean"), f.get("covariance"))
+        means.append(m)
+        covs.append(c)
+        ll.append(_finite(path, f"estimator.filters[{k}].log_likelihood", f.get("log_likelihood")))
+    return FilterBank(q, np.array(means), np.array(covs), np.array(ll), sel)
+
+
 def parse_state(doc: Any, path: str | Path, assembly: str) -> CalibrationState:
     """A state from a loaded document. Raises CalibrationStateError."""
     if not isinstance(doc, dict) or doc.get("format") != FORMAT:
@@ -209,42 +302,7 @@ def parse_state(doc: Any, path: str | Path, assembly: str) -> CalibrationState:
             f"belongs to another assembly (hash {str(doc.get('assembly_hash'))[:12]}"
             f"... is not this assembly's {assembly[:12]}...)",
         )
-    mean = doc.get("mean")
-    cov = doc.get("covariance")
-    if not isinstance(mean, list) or len(mean) != N_PARAMETERS:
-        raise CalibrationStateError(
-            path, f"field 'mean' must be a list of {N_PARAMETERS} numbers ({', '.join(PARAMETER_NAMES)})"
-        )
-    if (
-        not isinstance(cov, list)
-        or len(cov) != N_PARAMETERS
-        or not all(isinstance(r, list) and len(r) == N_PARAMETERS for r in cov)
-    ):
-        raise CalibrationStateError(path, f"field 'covariance' must be {N_PARAMETERS}x{N_PARAMETERS} numbers")
-    x = np.array([_finite(path, f"mean[{k}]", v) for k, v in enumerate(mean)])
-    p = np.array(
-        [[_finite(path, f"covariance[{i}][{j}]", v) for j, v in enumerate(r)] for i, r in enumerate(cov)]
-    )
-    scale = np.asarray(REPORT_SCALE, dtype=float)
-    for k, name in enumerate(PARAMETER_NAMES):
-        reported = float(x[k]) * float(scale[k])  # Python floats: an overflow is inf, not a warning
-        if not abs(reported) <= _LIMITS[k]:
-            raise CalibrationStateError(path, f"field 'mean[{k}]' ({name}) = {reported!r} is beyond "
-                                              f"+/-{_LIMITS[k]:g} (not a plausible calibration)")
-        var = float(p[k, k])
-        if var < 0.0:
-            raise CalibrationStateError(path, f"field 'covariance[{k}][{k}]' = {var!r} is a negative "
-                                              "variance (not positive semi-definite)")
-        if not math.sqrt(var) * float(scale[k]) <= _LIMITS[k]:
-            raise CalibrationStateError(path, f"field 'covariance[{k}][{k}]' = {var!r}: the {name} sigma "
-                                              f"is beyond {_LIMITS[k]:g} (not a plausible calibration)")
-    if not np.allclose(p, p.T, rtol=1e-9, atol=0.0):
-        raise CalibrationStateError(path, "field 'covariance' is not symmetric")
-    eig = np.linalg.eigvalsh(p)
-    if eig[0] < -PSD_TOLERANCE * max(float(eig[-1]), 0.0) or eig[-1] <= 0.0:
-        raise CalibrationStateError(
-            path, f"field 'covariance' is not positive semi-definite (eigenvalue {float(eig[0]):.3g})"
-        )
+    x, p = _mean_covariance(path, "", doc.get("mean"), doc.get("covariance"))
     md = doc.get("md_m")
     md_m = math.nan if md is None or (isinstance(md, float) and math.isnan(md)) else _depth(path, "md_m", md)
     st_doc = doc.get("last_station")
@@ -265,6 +323,22 @@ def parse_state(doc: Any, path: str | Path, assembly: str) -> CalibrationState:
         if not 0.0 <= azi <= AZIMUTH_MAX_RAD:
             raise CalibrationStateError(path, f"field 'last_station.azimuth_rad' = {azi!r} outside [0, 2 pi]")
         station = Station(_depth(path, "last_station.md_m", st_doc.get("md_m")), inc, azi, stamp)
+    bank = None if doc.get("estimator") is None else _bank(path, doc["estimator"])
+    if bank is not None and not (np.array_equal(bank.means[bank.selected], x)
+                                 and np.array_equal(bank.covariances[bank.selected], p)):
+        raise CalibrationStateError(path, "field 'mean'/'covariance' disagrees with the selected filter of "
+                                          "'estimator' (edited by hand?)")
+    score = (0.0, 0.0)
+    if doc.get("average_log_score") is not None:
+        raw_score = doc["average_log_score"]
+        if not isinstance(raw_score, list) or len(raw_score) != 2:
+            raise CalibrationStateError(path, "field 'average_log_score' must be 2 numbers "
+                                              "(twin, constant rate)")
+        vals = [_finite(path, f"average_log_score[{k}]", v) for k, v in enumerate(raw_score)]
+        if max(vals) > 0.0 or min(vals) < -LOG_SCORE_CAP:
+            raise CalibrationStateError(path, f"field 'average_log_score' = {vals!r} must lie in "
+                                              f"[-{LOG_SCORE_CAP:g}, 0]")
+        score = (vals[0], vals[1])
     state = CalibrationState(
         x,
         p,
@@ -274,6 +348,9 @@ def parse_state(doc: Any, path: str | Path, assembly: str) -> CalibrationState:
         _count(path, doc, "outliers"),
         _count(path, doc, "approximate"),
         _count(path, doc, "skipped"),
+        bank=bank,
+        rejected=_count(path, doc, "rejected") if "rejected" in doc else 0,
+        average_log_score=score,
     )
     _check_parameters(path, doc, state)
     return state

@@ -17,7 +17,7 @@ from bha_advisor.model.coefficients import FORMULATIONS, UPPER_CONDITIONS
 from bha_advisor.model.dimensional import Assembly, Bit, StationaryModel
 from bha_advisor.params.safeyaml import read_yaml
 from bha_advisor.twin.assimilation import TwinConfig
-from bha_advisor.twin.calibration import CalibrationConfig
+from bha_advisor.twin.calibration import ESTIMATORS, CalibrationConfig, rated_steering_prior
 from bha_advisor.twin.settings import CALIBRATION_MODES, TARGET_MODES, AdvisorSettings
 from bha_advisor.units import M_PER_FT, M_PER_IN, N_PER_KN, RAD_PER_DEG, dls_deg_per_30m_to_curvature
 
@@ -100,7 +100,8 @@ PARAMS: tuple[ParamSpec, ...] = (
         "deg/30 m",
         "the RSS tool's rated curvature (DLS) at 100 % steering ratio, from its data sheet; point-the-bit "
         "tools are rated about 5-8 deg/100 ft = 4.6-7.3 deg/30 m (MODEL.md §11). A ratio r commands "
-        "r times this (bha_advisor/model/rss_command.py)",
+        "r times this (bha_advisor/model/rss_command.py). With calibration.estimator adaptive it sets the "
+        "steering gain's prior: this over the model's curvature at full force",
         0.01,
         60.0,
     ),
@@ -229,8 +230,16 @@ TWIN_PARAMS: tuple[ParamSpec, ...] = (
               "order)", 1e-4, 10.0),
     ParamSpec("calibration.survey_azimuth_sigma_deg", 0.1, "deg", "survey cross-axial direction noise (the "
               "azimuth sigma is this / sin(inclination))", 1e-4, 10.0),
-    ParamSpec("calibration.gate_sigma", 4.0, "1", "innovations beyond this many sigma are outliers",
-              1.0, 100.0),
+    ParamSpec("calibration.gate_sigma", 4.0, "1", "innovations beyond this many sigma are outliers "
+              "(fixed estimator)", 1.0, 100.0),
+    ParamSpec("calibration.estimator", "fixed", "", "fixed: the bias noise above and the gate; adaptive: the "
+              "bias noise estimated online (a bank of filters, grid maximum likelihood), interval-mean "
+              "update, no gate, gravity gain kept in [0, 2.5]", choices=ESTIMATORS),
+    ParamSpec("calibration.bias_noise_prior_deg_per_30m_per_sqrt_m", 0.3, "deg/30 m/sqrt(m)",
+              "adaptive estimator: centre of the log-normal hyperprior of the bias noise (tuned on the Volve "
+              "F-9 A 12 1/4 in alone)", 1e-3, 10.0),
+    ParamSpec("calibration.bias_noise_prior_decades", 0.5, "1", "adaptive estimator: spread of that "
+              "hyperprior, in decades (log10) of the bias noise", 0.01, 10.0),
     ParamSpec("projection.ahead_m", 30.0, "m", "projection length ahead of the bit", 0.0, 1000.0),
     ParamSpec("projection.tie_in_tvd_m", 0.0, "m", "TVD of the first survey station received", -1e5, 1e5),
     ParamSpec("projection.tie_in_north_m", 0.0, "m", "north of the first survey station received", -1e6, 1e6),
@@ -575,7 +584,7 @@ def build_from_params(values: Mapping[str, Any]) -> tuple[StationaryModel, Advis
         project_survey_to_bit=bool(v["advisor.project_survey_to_bit"]),
         stamp_resync_after=int(v["advisor.stamp_resync_after"]),
         **section_floats(v, "advisor", ADVISOR_FLOAT_FIELDS),
-        **_twin_settings(v),
+        **_twin_settings(v, model),
     )
     return model, settings
 
@@ -583,11 +592,16 @@ def build_from_params(values: Mapping[str, Any]) -> tuple[StationaryModel, Advis
 BIT_FIELDS = ("radius_m", "gauge_height_m", "xi", "g1_n", "g0_n_m", "g2_n", "overgauge0")
 ADVISOR_FLOAT_FIELDS = ("target_build_rate_deg_per_30m", "sensor_to_bit_m", "wob_stale_s", "force_stale_s",
                         "survey_stale_s", "max_input_rate_hz", "max_stamp_lead_s", "max_wall_clock_lead_s")
+# The WOB (N) at which the model's curvature at full force scales the steering gain's prior (it
+# falls by about 2x from 20 to 200 kN; the prior's sigma is its mean, so 2x is inside 1 sigma).
+PRIOR_NOMINAL_WOB_N = 100e3
 CALIBRATION_FIELDS = ("prior_steering_gain", "prior_gravity_gain", "prior_build_bias_deg_per_30m",
                       "prior_walk_bias_deg_per_30m", "sigma_steering_gain", "sigma_gravity_gain",
                       "sigma_build_bias_deg_per_30m", "sigma_walk_bias_deg_per_30m",
                       "process_gain_per_sqrt_m", "process_bias_deg_per_30m_per_sqrt_m",
-                      "survey_inclination_sigma_deg", "survey_azimuth_sigma_deg", "gate_sigma")
+                      "survey_inclination_sigma_deg", "survey_azimuth_sigma_deg", "gate_sigma", "estimator",
+                      "bias_noise_prior_deg_per_30m_per_sqrt_m", "bias_noise_prior_decades")
+CALIBRATION_CHOICE_FIELDS = ("estimator",)  # read as text, the others as floats
 
 
 def section_floats(v: Mapping[str, Any], section: str, fields: tuple[str, ...]) -> dict[str, Any]:
@@ -599,17 +613,30 @@ def section_floats(v: Mapping[str, Any], section: str, fields: tuple[str, ...]) 
     return {f: float(v[f"{section}.{f}"]) for f in fields}
 
 
-def calibration_config(v: Mapping[str, Any]) -> CalibrationConfig:
-    """The filter's configuration from a full, checked parameter set."""
-    return CalibrationConfig(**section_floats(v, "calibration", CALIBRATION_FIELDS))
+def calibration_config(v: Mapping[str, Any], model: StationaryModel | None = None) -> CalibrationConfig:
+    """The filter's configuration from a full, checked parameter set.
+
+    With the adaptive estimator and the model, the steering gain's prior comes from the tool's
+    rating (:func:`bha_advisor.twin.calibration.rated_steering_prior`): the rated curvature
+    over the model's at full force, at :data:`PRIOR_NOMINAL_WOB_N`.
+    """
+    floats = tuple(f for f in CALIBRATION_FIELDS if f not in CALIBRATION_CHOICE_FIELDS)
+    choices: dict[str, Any] = {f: str(v[f"calibration.{f}"]) for f in CALIBRATION_CHOICE_FIELDS}
+    cfg = CalibrationConfig(**choices, **section_floats(v, "calibration", floats))
+    if model is None or cfg.estimator != "adaptive":
+        return cfg
+    k_full = (model.predict(PRIOR_NOMINAL_WOB_N, 0.0, 0.5 * math.pi).curvature_per_newton_force
+              * model.force_max_n)
+    rated = dls_deg_per_30m_to_curvature(float(v["actuator.rated_dls_deg_per_30m"]))
+    return rated_steering_prior(cfg, rated, k_full)
 
 
-def _twin_settings(v: Mapping[str, Any]) -> dict[str, Any]:
+def _twin_settings(v: Mapping[str, Any], model: StationaryModel | None = None) -> dict[str, Any]:
     twin = TwinConfig(
         online=v["calibration.mode"] == "online", ahead_m=float(v["projection.ahead_m"]),
         tie_in_tvd_m=float(v["projection.tie_in_tvd_m"]),
         tie_in_north_m=float(v["projection.tie_in_north_m"]),
-        tie_in_east_m=float(v["projection.tie_in_east_m"]), calibration=calibration_config(v))
+        tie_in_east_m=float(v["projection.tie_in_east_m"]), calibration=calibration_config(v, model))
     mode = str(v["target.mode"])
     if mode == "attitude" and float(v["target.md_m"]) <= 0.0:
         raise ParameterError("target.md_m", v["target.md_m"], "must be > 0 m with target.mode attitude")

@@ -4,8 +4,12 @@ Pure and deterministic (docs/model.md §7). The advisor adds one regressor row p
 model terms in force at the current bit depth) and one station per survey. On a survey the
 assimilator, in this order:
 
-1. scores the hindcast of the interval (calibrated, uncalibrated, constant rate), *before*
-   the update;
+0. checks the station (:mod:`bha_advisor.twin.survey_qc`): a rejected station is named in
+   :attr:`SurveyAssimilator.rejected_stations` and the update report, and nothing else changes;
+1. scores the hindcast of the interval (calibrated, uncalibrated, constant rate and the
+   published average of the twin and constant rate), *before* the update, and updates the
+   average's weights by the likelihood of the errors (forgetting
+   ``TwinConfig.average_forgetting`` per survey);
 2. updates the calibration from the interval's depth-weighted regressors (when online);
 3. restarts the projection to the bit from the new station, through the rows drilled since;
 4. forgets the rows no later interval can need (bounded by :data:`MAX_ROWS` in any case).
@@ -18,10 +22,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, replace
+from typing import Any
 
 import numpy as np
 
+from bha_advisor.errors import InvalidInputError
 from bha_advisor.twin.calibration import (
+    LOG_SCORE_CAP,
     MIN_INTERVAL_M,
     CalibrationConfig,
     CalibrationState,
@@ -40,9 +47,35 @@ from bha_advisor.twin.projection import (
     azimuth_sigma,
     march_rows,
 )
-from bha_advisor.well.geometry import min_curvature_step, wrap_angle
+from bha_advisor.twin.survey_qc import check_station
+from bha_advisor.units import DEG_PER_RAD
+from bha_advisor.well.geometry import MIN_SIN_INCLINATION, min_curvature_step, wrap_angle
 
 MAX_ROWS = 500_000  # regressor rows kept at most (oldest dropped first): bounded memory
+MAX_NAMED_REJECTIONS = 1000  # rejected stations named at most (all are counted)
+HALF_LOG_TWO_PI = 0.5 * math.log(2.0 * math.pi)
+# The note that the physics is not explaining the hole (docs/model.md §7): constant rate weighs
+# at least this, or the biases walk at least this (deg/30 m per sqrt(m); a steady formation
+# tendency walks < STEADY_BIAS_NOISE), after at least this many scored intervals.
+UNEXPLAINED_WEIGHT = 0.8
+UNEXPLAINED_BIAS_NOISE = 0.1
+STEADY_BIAS_NOISE = 0.03
+MIN_INTERVALS_FOR_NOTE = 2
+
+
+def log_normal_density(error: float, sigma: float) -> float:
+    """log N(error; 0, sigma^2), floored at -LOG_SCORE_CAP (a zero or non-finite sigma)."""
+    if not (sigma > 0.0 and math.isfinite(sigma) and math.isfinite(error)):
+        return -LOG_SCORE_CAP
+    z = error / sigma
+    return max(-0.5 * z * z - math.log(sigma) - HALF_LOG_TWO_PI, -LOG_SCORE_CAP)
+
+
+def mixture(weight: float, a: float, sa: float, b: float, sb: float) -> tuple[float, float]:
+    """Mean and sigma of the mixture weight N(a, sa^2) + (1 - weight) N(b, sb^2)."""
+    m = weight * a + (1.0 - weight) * b
+    var = weight * (sa * sa + (a - m) ** 2) + (1.0 - weight) * (sb * sb + (b - m) ** 2)
+    return m, math.sqrt(max(var, 0.0))
 
 
 @dataclass(frozen=True)
@@ -56,6 +89,13 @@ class TwinConfig:
     tie_in_east_m: float = 0.0
     chord_offset_m: float = 0.0  # the BHA chord's midpoint behind the bit (ell/2): where Kw's theta is taken
     calibration: CalibrationConfig = field(default_factory=CalibrationConfig)
+    # Per survey: the weight of the past in the published average (tuned with the hyperprior's
+    # centre on the Volve F-9 A 12 1/4 in alone: 0.5, 0.7, 0.9; tested on the 8 1/2 in).
+    average_forgetting: float = 0.9
+
+    def __post_init__(self) -> None:
+        if not 0.0 <= self.average_forgetting <= 1.0:
+            raise InvalidInputError("average_forgetting", self.average_forgetting, "in [0, 1]")
 
 
 @dataclass(frozen=True)
@@ -95,6 +135,8 @@ class SurveyAssimilator:
         self.reports: list[UpdateReport] = []
         self.last_report: UpdateReport | None = None
         self.stations: list[Station] = []  # the last three accepted stations
+        self.rejected_stations: list[tuple[float, str]] = []  # (md, reason) by the survey QC
+        self._qc_last: Station | None = None  # the last station this assimilator accepted
         self.position: tuple[float, float, float] | None = None  # of stations[-1]
         self._path: Path | None = None
         self._deepest = -math.inf
@@ -140,7 +182,44 @@ class SurveyAssimilator:
         )
         p = self.state.covariance
         self._p = [[float(v) for v in row] for row in p]
-        self._q = [float(v) for v in np.diag(self.config.calibration.process_per_m())]
+        self._q = [float(v) for v in np.diag(self.state.process_per_m(self.config.calibration))]
+
+    @property
+    def bias_noise_deg_per_30m_per_sqrt_m(self) -> float:
+        """q_hat: the bias process noise in use (adapted, or the configured one)."""
+        return self.state.bias_noise_deg_per_30m_per_sqrt_m(self.config.calibration)
+
+    @property
+    def twin_weight(self) -> float:
+        """The twin's weight in the published average (constant rate has 1 minus it)."""
+        return self.state.twin_weight()
+
+    def estimator_block(self) -> dict[str, Any]:
+        """What the ``calibration`` block of summary.json adds about the estimator: which, q_hat,
+        the published average's weights, and the stations the survey QC rejected (md, reason)."""
+        w = self.twin_weight
+        return {
+            "estimator": self.config.calibration.estimator,
+            "bias_noise_deg_per_30m_per_sqrt_m": self.bias_noise_deg_per_30m_per_sqrt_m,
+            "twin_weight": w,
+            "constant_rate_weight": 1.0 - w,
+            "physics_note": self.physics_note(),
+            "rejected": self.state.rejected,
+            "rejected_stations": [{"md_m": md, "reason": why} for md, why in self.rejected_stations],
+        }
+
+    def physics_note(self) -> str:
+        """In words, when the surveys say the physics is not explaining the hole (``""``: it is)."""
+        w_cr = 1.0 - self.twin_weight
+        q = self.bias_noise_deg_per_30m_per_sqrt_m
+        if len(self.hindcasts) < MIN_INTERVALS_FOR_NOTE:
+            return ""
+        if w_cr < UNEXPLAINED_WEIGHT and not (self.config.calibration.estimator == "adaptive"
+                                              and q >= UNEXPLAINED_BIAS_NOISE):
+            return ""
+        return (f"the physics is not explaining the hole: constant rate weighs {w_cr:.2f} in the published "
+                f"projection and the biases walk by {q:.3g} deg/30 m per sqrt(m) (a steady formation "
+                f"tendency walks < {STEADY_BIAS_NOISE:g}); most often the steering is not recorded")
 
     def quad(self, j: tuple[float, float, float, float], extra_m: float) -> float:
         """j (P + Q extra_m) j^T in plain floats (the per-advisory variance, no numpy)."""
@@ -194,51 +273,93 @@ class SurveyAssimilator:
         march_rows(self._path, self.rows, self._x, max(self._deepest, st.md_m), self.floor_m)
 
     def _hindcast(self, prev: Station, new: Station) -> HindcastRecord | None:
+        """The four predictors of the interval prev -> new, with their sigmas (docs/model.md §7)."""
         if len(self.stations) < 2:
             return None
         before = self.stations[-2]
+        d_prev = prev.md_m - before.md_m
+        if not d_prev > 0.0:
+            return None
         cfg = self.config.calibration
+        length = new.md_m - prev.md_m
+        q_per_m = self.state.process_per_m(cfg)
+        sig_t = cfg.inclination_sigma_rad
+        sig_x = cfg.cross_axial_sigma_rad
+        az_prev = azimuth_sigma(sig_x, prev.inclination_rad)
+        az_new = azimuth_sigma(sig_x, new.inclination_rad)
+        az_before = azimuth_sigma(sig_x, before.inclination_rad)
         preds_i: list[float] = []
         preds_a: list[float] = []
-        sig_i = sig_a = math.nan
-        for k, x in enumerate((self._x, tuple(float(v) for v in self.prior.mean))):
+        sigs_i: list[float] = []
+        sigs_a: list[float] = []
+        for x, cov0 in ((self._x, self.state.covariance_at(prev.md_m, cfg)),
+                        (tuple(float(v) for v in self.prior.mean), self.prior.covariance)):
             path = Path(prev.md_m, prev.inclination_rad, prev.azimuth_rad)
             march_rows(path, self.rows, x, new.md_m, self.floor_m)
             if path.md_m < new.md_m:  # no rows at all: nothing to project with
                 return None
             preds_i.append(path.inclination_rad)
             preds_a.append(path.azimuth_rad)
-            if k == 0:
-                cov = (
-                    self.state.covariance_at(prev.md_m, cfg)
-                    + cfg.process_per_m() * (new.md_m - prev.md_m) / 3.0
-                )
-                sig_i, sig_a = path.sigmas(cov, 0.0, 0.0)
-                sig_i = math.hypot(sig_i, math.sqrt(2.0) * cfg.inclination_sigma_rad)
-                sig_a = math.sqrt(
-                    sig_a**2
-                    + azimuth_sigma(cfg.cross_axial_sigma_rad, prev.inclination_rad) ** 2
-                    + azimuth_sigma(cfg.cross_axial_sigma_rad, new.inclination_rad) ** 2
-                )
-        d_prev = prev.md_m - before.md_m
-        length = new.md_m - prev.md_m
+            si, sa = path.sigmas(cov0 + q_per_m * (length / 3.0), 0.0, 0.0)
+            sigs_i.append(math.sqrt(si * si + 2.0 * sig_t * sig_t))
+            sigs_a.append(math.sqrt(sa * sa + az_prev**2 + az_new**2))
+        # constant rate: the last interval's rates held; its sigma from the same bias noise
         build = (prev.inclination_rad - before.inclination_rad) / d_prev
         turn = wrap_angle(prev.azimuth_rad - before.azimuth_rad) / d_prev
         preds_i.append(min(max(prev.inclination_rad + build * length, 0.0), math.pi))
         preds_a.append(prev.azimuth_rad + turn * length)
+        q_b = math.sqrt(float(q_per_m[2, 2]))  # rad/m per sqrt(m)
+        walk = length * length * (d_prev + length) / 3.0
+        lead, back = 1.0 + length / d_prev, length / d_prev
+        sigs_i.append(math.sqrt(walk * q_b * q_b + sig_t * sig_t * (1.0 + lead * lead + back * back)))
+        q_a = q_b / max(math.sin(prev.inclination_rad), MIN_SIN_INCLINATION)
+        sigs_a.append(math.sqrt(walk * q_a * q_a + az_new**2 + (lead * az_prev) ** 2
+                                + (back * az_before) ** 2))
+        # published: the mixture of the twin and constant rate at the weights before this interval
+        w = self.state.twin_weight()
+        mi, smi = mixture(w, preds_i[0], sigs_i[0], preds_i[2], sigs_i[2])
+        a_cr = preds_a[0] + wrap_angle(preds_a[2] - preds_a[0])
+        ma, sma = mixture(w, preds_a[0], sigs_a[0], a_cr, sigs_a[2])
+        preds_i.append(mi)
+        preds_a.append(ma)
+        sigs_i.append(smi)
+        sigs_a.append(sma)
         return HindcastRecord(
-            prev.md_m,
-            new.md_m,
-            new.inclination_rad,
-            new.azimuth_rad,
-            (preds_i[0], preds_i[1], preds_i[2]),
-            (preds_a[0], preds_a[1], preds_a[2]),
-            sig_i,
-            sig_a,
-        )
+            prev.md_m, new.md_m, new.inclination_rad, new.azimuth_rad, tuple(preds_i), tuple(preds_a),
+            tuple(sigs_i), tuple(sigs_a), w, self.bias_noise_deg_per_30m_per_sqrt_m)
+
+    def _score_average(self, rec: HindcastRecord) -> None:
+        """The published average's weights after the interval: forget, then add the log
+        likelihood of the twin's and constant rate's errors (inclination and azimuth)."""
+        lam = self.config.average_forgetting
+        ei, ea = rec.inclination_errors_deg(), rec.azimuth_errors_deg()
+        scores = []
+        for k, old in ((0, self.state.average_log_score[0]), (2, self.state.average_log_score[1])):
+            ll = (log_normal_density(ei[k], rec.inclination_sigmas_rad[k] * DEG_PER_RAD)
+                  + log_normal_density(ea[k], rec.azimuth_sigmas_rad[k] * DEG_PER_RAD))
+            scores.append(lam * old + ll)
+        top = max(scores)
+        self.state = replace(self.state, average_log_score=(scores[0] - top, scores[1] - top))
+
+    def _reject(self, new: Station, reason: str) -> UpdateReport:
+        """A station the survey QC refused: named and counted; the state is otherwise kept."""
+        if len(self.rejected_stations) < MAX_NAMED_REJECTIONS:
+            self.rejected_stations.append((new.md_m, reason))
+        self.state = replace(self.state, outliers=self.state.outliers + 1, rejected=self.state.rejected + 1)
+        last = self.state.last_station
+        report = UpdateReport(last.md_m if last is not None else math.nan, new.md_m, "outlier", reason)
+        self.reports.append(report)
+        self.last_report = report
+        return report
 
     def on_survey(self, new: Station) -> UpdateReport:
-        """Score, update, restart the bit projection and forget what no interval needs."""
+        """Check, score, update, restart the bit projection and forget what no interval needs."""
+        q = self._qc_last
+        problem = check_station(new.md_m, new.inclination_rad, new.azimuth_rad,
+                                None if q is None else (q.md_m, q.inclination_rad, q.azimuth_rad))
+        if problem:
+            return self._reject(new, problem)
+        self._qc_last = new
         prev = self.state.last_station
         cfg = self.config.calibration
         state: CalibrationState
@@ -249,6 +370,7 @@ class SurveyAssimilator:
             rec = self._hindcast(prev, new)
             if rec is not None:
                 self.hindcasts.append(rec)
+                self._score_average(rec)
             if not self.config.online:
                 state = replace(self.state, last_station=new, md_m=new.md_m)
                 report = UpdateReport(prev.md_m, new.md_m, "skipped", "")
@@ -290,6 +412,9 @@ class SurveyAssimilator:
         self.state = state
         self._x = self._parameters_in_use()
         self._refresh_covariance()
+        note = self.physics_note() if self.config.online else ""
+        if note:
+            report = replace(report, reason=f"{report.reason}; {note}" if report.reason else note)
         self.reports.append(report)
         self.last_report = report
         if state.last_station is new:

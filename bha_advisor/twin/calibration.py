@@ -17,9 +17,26 @@ the filter is exact for the linear model:
 - measurement sigma sqrt(2) sigma_theta / dmd for the build, sqrt(2) sigma_x / dmd for the
   right curvature, with sigma_x the cross-axial direction noise (the station azimuth sigma
   is sigma_x / sin(theta), and the right curvature is sin(theta) d(alpha)/ds);
-- each component is gated: an innovation beyond ``gate_sigma`` times its predicted sigma is
-  an outlier and not used. The components are applied one after the other (R is diagonal),
-  in the Joseph form, which keeps P symmetric positive definite.
+
+Two estimators share the state and the observation (``CalibrationConfig.estimator``):
+
+- ``fixed``: fixed process noise; each component is gated: an innovation beyond
+  ``gate_sigma`` times its predicted sigma is an outlier and not used. The components are
+  applied one after the other (R is diagonal), in the Joseph form.
+- ``adaptive`` (docs/model.md §7, "the twin on a real well"): the biases are a local level
+  whose process noise q_b is estimated online. A bank of filters, one per q_b on the log grid
+  :data:`BIAS_NOISE_GRID_DEG_PER_30M_PER_SQRT_M`, each with its log-likelihood of every
+  innovation so far: the grid maximum likelihood with the log-normal hyperprior
+  (``bias_noise_prior_*``) picks q_hat, and that filter's mean and covariance are the state.
+  (Running one filter per q from the first survey is exactly re-filtering all past
+  innovations at that q.) The gains keep the fixed ``process_gain_per_sqrt_m``. The survey
+  observes the *mean* of the curvature over the interval of length L while the parameters
+  walk, both rows jointly: S = H (P + Q L/3) H^T + R, C = (P + Q L/2) H^T, K = C S^-1,
+  x+ = x + K nu, P+ = P + Q L - K S K^T, with R = diag(sigma_t1^2 + sigma_t2^2,
+  sigma_x1^2 + sigma_x2^2) / L^2. No innovation gate (blunders are the survey quality
+  control's, :mod:`bha_advisor.twin.survey_qc`). The gravity gain is kept inside
+  [:data:`GRAVITY_GAIN_MIN`, :data:`GRAVITY_GAIN_MAX`] (a projection of the mean along its
+  covariance: the correlated build bias takes up the rest).
 
 Pure numpy; every function takes arrays and returns new frozen states.
 """
@@ -44,6 +61,13 @@ MIN_INTERVAL_M = 1.0  # m: a survey interval shorter than this gives no update (
 SMALL_INCLINATION_RAD = 5.0 * RAD_PER_DEG  # below: the right curvature from the dogleg split
 REOPEN_AFTER_OUTLIERS = 2  # a row gated out this many surveys in a row re-opens its bias
 MIN_DEPTH_COVERAGE = 0.5  # fraction of an interval the bit-depth samples must cover, else stamps
+ESTIMATORS = ("fixed", "adaptive")
+# The adaptive estimator's grid of bias process noise (deg/30 m per sqrt(m)): 0.005 to 1, 16 points.
+BIAS_NOISE_GRID_DEG_PER_30M_PER_SQRT_M = tuple(float(v) for v in np.geomspace(0.005, 1.0, 16))
+GRAVITY_GAIN_MIN = 0.0  # no assembly has a negative weight curvature (288 variants: 0.01-1.9x nominal)
+GRAVITY_GAIN_MAX = 2.5
+LOG_SCORE_CAP = 700.0  # |log-score difference| beyond this is a weight of 0 or 1 (exp overflows)
+PSD_FLOOR = 0.0  # eigenvalues of an updated covariance are clipped at this (round-off only)
 
 
 @dataclass(frozen=True)
@@ -70,8 +94,16 @@ class CalibrationConfig:
     survey_inclination_sigma_deg: float = 0.1
     survey_azimuth_sigma_deg: float = 0.1
     gate_sigma: float = 4.0
+    estimator: str = "fixed"
+    # The adaptive estimator's hyperprior on q_b: log-normal, centred here, sd in decades. The
+    # centre was tuned on the Volve F-9 A 12 1/4 in section alone (tools/tune_estimator.py:
+    # lowest published RMS of 0.03, 0.07, 0.14, 0.3) and tested unchanged on the 8 1/2 in.
+    bias_noise_prior_deg_per_30m_per_sqrt_m: float = 0.3
+    bias_noise_prior_decades: float = 0.5
 
     def __post_init__(self) -> None:
+        if self.estimator not in ESTIMATORS:
+            raise InvalidInputError("estimator", self.estimator, f"one of {', '.join(ESTIMATORS)}")
         for name in (
             "prior_steering_gain",
             "prior_gravity_gain",
@@ -88,6 +120,8 @@ class CalibrationConfig:
             "survey_inclination_sigma_deg",
             "survey_azimuth_sigma_deg",
             "gate_sigma",
+            "bias_noise_prior_deg_per_30m_per_sqrt_m",
+            "bias_noise_prior_decades",
         ):
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0.0):
@@ -125,11 +159,21 @@ class CalibrationConfig:
         )
         return np.diag(s * s)
 
-    def process_per_m(self) -> np.ndarray:
-        """The random-walk covariance added per metre drilled (internal units)."""
+    def process_per_m(self, bias_deg_per_30m_per_sqrt_m: float | None = None) -> np.ndarray:
+        """The random-walk covariance added per metre drilled (internal units), with the bias
+        noise given (deg/30 m per sqrt(m); None: ``process_bias_deg_per_30m_per_sqrt_m``)."""
         g = self.process_gain_per_sqrt_m
-        b = self.process_bias_deg_per_30m_per_sqrt_m / RATE_PER_CURVATURE
+        q = self.process_bias_deg_per_30m_per_sqrt_m if bias_deg_per_30m_per_sqrt_m is None \
+            else bias_deg_per_30m_per_sqrt_m
+        b = q / RATE_PER_CURVATURE
         return np.diag([g * g, g * g, b * b, b * b])
+
+    def log_hyperprior(self, q_deg_per_30m_per_sqrt_m: np.ndarray) -> np.ndarray:
+        """The log-normal hyperprior of the bias noise (log density in decades, up to a constant)."""
+        z = (np.log10(q_deg_per_30m_per_sqrt_m) - math.log10(self.bias_noise_prior_deg_per_30m_per_sqrt_m)) \
+            / self.bias_noise_prior_decades
+        out: np.ndarray = -0.5 * z * z
+        return out
 
     @property
     def inclination_sigma_rad(self) -> float:
@@ -138,6 +182,21 @@ class CalibrationConfig:
     @property
     def cross_axial_sigma_rad(self) -> float:
         return self.survey_azimuth_sigma_deg * RAD_PER_DEG
+
+
+def rated_steering_prior(
+    config: CalibrationConfig, rated_curvature_per_m: float, full_force_curvature_per_m: float
+) -> CalibrationConfig:
+    """The configuration with the steering gain's prior from the tool's rating: g_Phi ~
+    N(g0, g0^2), g0 = the rated curvature at full command over the model's at full force.
+
+    Unchanged when either curvature is not a finite positive number (no rating to scale by).
+    """
+    if not (math.isfinite(rated_curvature_per_m) and rated_curvature_per_m > 0.0
+            and math.isfinite(full_force_curvature_per_m) and full_force_curvature_per_m > 0.0):
+        return config
+    g0 = rated_curvature_per_m / full_force_curvature_per_m
+    return replace(config, prior_steering_gain=g0, sigma_steering_gain=g0)
 
 
 @dataclass(frozen=True)
@@ -151,10 +210,32 @@ class Station:
 
 
 @dataclass(frozen=True)
+class FilterBank:
+    """The adaptive estimator's filters, one per bias process noise q (reported units).
+
+    ``means`` (K, 4) and ``covariances`` (K, 4, 4) are internal units; ``log_likelihood`` the
+    sum of each filter's innovation log densities; ``selected`` the filter the state is.
+    """
+
+    q_deg_per_30m_per_sqrt_m: np.ndarray
+    means: np.ndarray
+    covariances: np.ndarray
+    log_likelihood: np.ndarray
+    selected: int
+
+    @property
+    def q_hat_deg_per_30m_per_sqrt_m(self) -> float:
+        return float(self.q_deg_per_30m_per_sqrt_m[self.selected])
+
+
+@dataclass(frozen=True)
 class CalibrationState:
     """The filter's state: mean and covariance (internal units), last station and counts.
 
     ``md_m`` is the md the covariance refers to (the last update, or the first station).
+    ``bank`` is the adaptive estimator's (None for the fixed one). ``rejected`` counts the
+    stations the survey quality control refused. ``average_log_score`` holds the forgotten
+    log-likelihood sums of the twin and of constant rate that weight the published average.
     """
 
     mean: np.ndarray
@@ -167,6 +248,9 @@ class CalibrationState:
     skipped: int = 0
     history: tuple[tuple[float, tuple[float, ...], tuple[float, ...]], ...] = field(default=())
     streak: tuple[int, int] = (0, 0)  # consecutive gated-out surveys of the build and right rows
+    bank: FilterBank | None = None
+    rejected: int = 0
+    average_log_score: tuple[float, float] = (0.0, 0.0)
 
     def values(self) -> np.ndarray:
         """Parameter values in reported units (gains, deg/30 m)."""
@@ -183,18 +267,46 @@ class CalibrationState:
         v, s = self.values(), self.sigmas()
         return {n: {"value": float(v[k]), "sigma": float(s[k])} for k, n in enumerate(PARAMETER_NAMES)}
 
+    def bias_noise_deg_per_30m_per_sqrt_m(self, config: CalibrationConfig) -> float:
+        """The bias process noise in use: q_hat (adaptive) or the configured one (fixed)."""
+        if self.bank is not None and config.estimator == "adaptive":
+            return self.bank.q_hat_deg_per_30m_per_sqrt_m
+        return config.process_bias_deg_per_30m_per_sqrt_m
+
+    def process_per_m(self, config: CalibrationConfig) -> np.ndarray:
+        """Q per metre drilled in use (internal units): with q_hat when adaptive."""
+        return config.process_per_m(self.bias_noise_deg_per_30m_per_sqrt_m(config))
+
+    def twin_weight(self) -> float:
+        """The weight of the twin in the published average (constant rate has 1 minus it)."""
+        a, b = self.average_log_score
+        return 1.0 / (1.0 + math.exp(max(min(b - a, LOG_SCORE_CAP), -LOG_SCORE_CAP)))
+
     def covariance_at(self, md_m: float, config: CalibrationConfig) -> np.ndarray:
         """The covariance grown by the random walk from ``self.md_m`` to ``md_m``."""
         d = md_m - self.md_m
         if not math.isfinite(d) or d <= 0.0:
             return self.covariance
-        out: np.ndarray = self.covariance + config.process_per_m() * d
+        out: np.ndarray = self.covariance + self.process_per_m(config) * d
         return out
 
 
 def prior_state(config: CalibrationConfig) -> CalibrationState:
     """The state before any survey: the pure physics with broad sigmas."""
-    return CalibrationState(config.prior_mean(), config.prior_covariance())
+    mean, cov = config.prior_mean(), config.prior_covariance()
+    if config.estimator == "fixed":
+        return CalibrationState(mean, cov)
+    return CalibrationState(mean, cov, bank=new_bank(mean, cov, config))
+
+
+def new_bank(mean: np.ndarray, covariance: np.ndarray, config: CalibrationConfig) -> FilterBank:
+    """A bank of filters at one mean and covariance, before any innovation (q_hat: the
+    hyperprior's mode on the grid)."""
+    q = np.array(BIAS_NOISE_GRID_DEG_PER_30M_PER_SQRT_M)
+    k = q.size
+    ll = np.zeros(k)
+    return FilterBank(q, np.tile(mean, (k, 1)), np.tile(covariance, (k, 1, 1)), ll,
+                      int(np.argmax(config.log_hyperprior(q))))
 
 
 @dataclass(frozen=True)
@@ -367,6 +479,8 @@ def update(
         )
     z, sig = measurement(prev, new, config)
     h = design(reg)
+    if config.estimator == "adaptive":
+        return _update_adaptive(state, prev, new, reg, z, sig, h, config)
     x = state.mean.copy()
     p = state.covariance_at(new.md_m, config).copy()
     k_gate = config.gate_sigma
@@ -450,6 +564,93 @@ def update(
         (nis[0], nis[1]),
         reg.approximate,
     )
+
+
+def interval_mean_update(
+    x: np.ndarray, p: np.ndarray, q_per_m: np.ndarray, length_m: float, h: np.ndarray, z: np.ndarray,
+    r: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, float]:
+    """One interval-mean update, both rows jointly (docs/model.md §7).
+
+    x, p: the state and covariance at the interval's start; the parameters walk by
+    ``q_per_m`` per metre along ``length_m``; the survey measures the rows h applied to their
+    mean over the interval, z, with noise covariance r. Returns (x+, P+ at the interval's end,
+    the innovation, S, its log density).
+    """
+    s = h @ (p + q_per_m * (length_m / 3.0)) @ h.T + r
+    c = (p + q_per_m * (length_m / 2.0)) @ h.T
+    nu = z - h @ x
+    s_inv = np.linalg.inv(s)
+    gain = c @ s_inv
+    x_new = x + gain @ nu
+    p_new = p + q_per_m * length_m - gain @ s @ gain.T
+    p_new = 0.5 * (p_new + p_new.T)
+    w, v = np.linalg.eigh(p_new)
+    if w.min() < PSD_FLOOR:
+        p_new = (v * np.clip(w, PSD_FLOOR, None)) @ v.T
+    sign, logdet = np.linalg.slogdet(s)
+    ll = -0.5 * (float(nu @ s_inv @ nu) + logdet + nu.size * math.log(2.0 * math.pi)) if sign > 0 \
+        else -math.inf
+    return x_new, p_new, nu, s, ll
+
+
+def clip_gravity_gain(x: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, bool]:
+    """x with g_w moved inside [GRAVITY_GAIN_MIN, GRAVITY_GAIN_MAX] along P's column of g_w
+    (the other parameters follow by their correlation); and whether it was moved."""
+    g = float(x[1])
+    target = min(max(g, GRAVITY_GAIN_MIN), GRAVITY_GAIN_MAX)
+    if target == g or not p[1, 1] > 0.0:
+        return x, False
+    out: np.ndarray = x + p[:, 1] * ((target - g) / p[1, 1])
+    out[1] = target
+    return out, True
+
+
+def _update_adaptive(
+    state: CalibrationState, prev: Station, new: Station, reg: IntervalRegressors, z: np.ndarray,
+    sig: np.ndarray, h: np.ndarray, config: CalibrationConfig,
+) -> tuple[CalibrationState, UpdateReport]:
+    """The adaptive estimator's update: every filter of the bank, then q_hat by the grid MAP."""
+    bank = state.bank if state.bank is not None else new_bank(state.mean, state.covariance, config)
+    length = new.md_m - prev.md_m
+    r = np.diag(sig * sig)  # sig = sqrt(sigma_1^2 + sigma_2^2) / L per row (measurement())
+    grow = max(prev.md_m - state.md_m, 0.0) if math.isfinite(state.md_m) else 0.0
+    k = bank.q_deg_per_30m_per_sqrt_m.size
+    means = np.empty_like(bank.means)
+    covs = np.empty_like(bank.covariances)
+    ll = bank.log_likelihood.copy()
+    nis = (math.nan, math.nan)
+    clipped = False
+    for j in range(k):
+        q = config.process_per_m(float(bank.q_deg_per_30m_per_sqrt_m[j]))
+        p0 = bank.covariances[j] + q * grow
+        x1, p1, nu, s, lj = interval_mean_update(bank.means[j], p0, q, length, h, z, r)
+        x1, moved = clip_gravity_gain(x1, p1)
+        means[j], covs[j] = x1, p1
+        ll[j] += lj if math.isfinite(lj) else -LOG_SCORE_CAP
+        if j == bank.selected:
+            nis = (float(nu[0] / math.sqrt(s[0, 0])), float(nu[1] / math.sqrt(s[1, 1])))
+            clipped = moved
+    sel = int(np.argmax(ll + config.log_hyperprior(bank.q_deg_per_30m_per_sqrt_m)))
+    new_bank_ = FilterBank(bank.q_deg_per_30m_per_sqrt_m, means, covs, ll, sel)
+    x, p = means[sel], covs[sel]
+    history = (
+        *state.history,
+        (new.md_m, tuple(float(v) for v in x * REPORT_SCALE),
+         tuple(float(v) for v in np.sqrt(np.clip(np.diag(p), 0.0, None)) * REPORT_SCALE)),
+    )
+    out = replace(state, mean=x, covariance=p, md_m=new.md_m, last_station=new, updates=state.updates + 1,
+                  approximate=state.approximate + (1 if reg.approximate else 0), history=history,
+                  bank=new_bank_)
+    reasons = []
+    if clipped:
+        reasons.append(f"survey at md {new.md_m:.1f} m: the gravity gain was held inside "
+                       f"[{GRAVITY_GAIN_MIN:g}, {GRAVITY_GAIN_MAX:g}] (the build bias took up the rest)")
+    if reg.approximate:
+        reasons.append(f"survey at md {new.md_m:.1f} m: no bit depth; the samples between the survey stamps "
+                       "were used (approximate update)")
+    return out, UpdateReport(prev.md_m, new.md_m, "updated", "; ".join(reasons), float(z[0]), float(z[1]),
+                             nis, reg.approximate)
 
 
 def calibrated_curvatures(

@@ -63,6 +63,9 @@ class SimulationSpec:
     walk_bias_deg_per_30m: float = 0.0
     survey_noise_deg: float | None = None  # None: survey_inc_noise_deg / survey_azi_noise_deg as given
     toolface_rad: float = math.nan  # steering toolface of every command (NaN: planar)
+    # Both biases random-walk by this per sqrt(m) drilled (a formation that keeps changing, or
+    # unrecorded steering), from their values above; 0: constant biases.
+    bias_walk_deg_per_30m_per_sqrt_m: float = 0.0
 
     def mismatch(self) -> dict[str, float | None]:
         """The mismatch, as recorded in the truth JSON."""
@@ -70,7 +73,8 @@ class SimulationSpec:
                 "build_bias_deg_per_30m": self.build_bias_deg_per_30m,
                 "walk_bias_deg_per_30m": self.walk_bias_deg_per_30m,
                 "survey_noise_deg": self.survey_noise_deg,
-                "toolface_rad": self.toolface_rad}
+                "toolface_rad": self.toolface_rad,
+                "bias_walk_deg_per_30m_per_sqrt_m": self.bias_walk_deg_per_30m_per_sqrt_m}
 
 
 @dataclass
@@ -97,6 +101,10 @@ def simulate(model: StationaryModel, spec: SimulationSpec = SimulationSpec()) ->
     """
     if spec.seed < 0:
         raise InvalidInputError("seed", spec.seed, "an integer >= 0")
+    walk = spec.bias_walk_deg_per_30m_per_sqrt_m
+    if not (math.isfinite(walk) and walk >= 0.0):
+        raise InvalidInputError("bias_walk_deg_per_30m_per_sqrt_m", walk, ">= 0 and finite")
+    walk_rng = np.random.default_rng([spec.seed, 1])  # its own stream: the noise draws stay the same
     rng = np.random.default_rng(spec.seed)
     sim = Simulation()
     dt = spec.sample_period_s
@@ -112,6 +120,8 @@ def simulate(model: StationaryModel, spec: SimulationSpec = SimulationSpec()) ->
     b_r = spec.walk_bias_deg_per_30m / (DEG_PER_RAD * DLS_COURSE_30M_M)
     tf = spec.toolface_rad
     cos_tf, sin_tf = (1.0, 0.0) if math.isnan(tf) else (math.cos(tf), math.sin(tf))
+
+    step_walk = walk / (DEG_PER_RAD * DLS_COURSE_30M_M) * math.sqrt(ds)  # 1/m per sample
 
     def curvature(wob: float, force: float, theta: float) -> tuple[float, float]:
         p = model.predict(wob, force * cos_tf, theta)
@@ -150,7 +160,12 @@ def simulate(model: StationaryModel, spec: SimulationSpec = SimulationSpec()) ->
                           "wob_n": wob, "force_n": force, "curvature_per_m": k_true,
                           "right_curvature_per_m": k_right,
                           "build_rate_deg_per_30m": curvature_to_dls_deg_per_30m(k_true), "dropout": dropped})
-        inc += k_true * ds
+        if walk > 0.0:
+            sim.truth[-1]["build_bias_deg_per_30m"] = curvature_to_dls_deg_per_30m(b_b)
+            sim.truth[-1]["walk_bias_deg_per_30m"] = curvature_to_dls_deg_per_30m(b_r)
+            b_b += step_walk * float(walk_rng.normal())
+            b_r += step_walk * float(walk_rng.normal())
+        inc = min(max(inc + k_true * ds, 0.0), math.pi)  # a walking truth may reach the vertical
         azi += k_right / max(math.sin(theta_m), MIN_SIN_INCLINATION) * ds
         md += ds
     sim.samples.sort(key=lambda s: s.stamp_ns)
