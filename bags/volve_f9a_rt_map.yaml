@@ -25,3 +25,4 @@ steer_period_s: 5.0     # period of the zero steering commands
 continuous_sensor_to_bit_m: 2.4
 continuous_min_spacing_m: 0.1   # at most one reading per 0.1 m of sensor depth
 continuous_spike_deg: 5.0       # a reading this far from its neighbours' median is a spike
+continuous_max_dls_deg_per_30m: 10.0  # beyond 5 deg + this over the distance from the last survey: left out

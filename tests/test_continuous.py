@@ -42,7 +42,6 @@ DATA = REPO / "tests" / "data" / "volve"
 BAGS = REPO / "bags"
 MSG = REPO / "msg_defs" / "bha_advisor_msgs" / "msg" / "ContinuousInclination.msg"
 TRAJECTORY = DATA / "F-9A_trajectory_witsml141.xml"
-SURVEY_CSV = DATA / "F-9A_trajectory.csv"
 RT_MAP = BAGS / "volve_f9a_rt_map.yaml"
 CLI = Path(sys.executable).with_name("bha-advisor")
 TOPIC = INPUT_TOPICS[CONTINUOUS_TYPE]
@@ -293,8 +292,10 @@ def test_cli_import_of_a_bad_continuous_stream_names_the_reasons(tmp_path: Path)
                     "fields:\n  time: {column: time, unit: s}\n  md: {column: md, unit: m}\n"
                     "  wob: {column: wob, unit: kN}\n  continuous_inclination: {column: inc, unit: deg}\n"
                     "  continuous_azimuth: {column: azi, unit: deg}\n")
+    surveys = tmp_path / "surveys.csv"  # a hole at 20 deg: the readings agree with it
+    surveys.write_text("md_m,inc_deg,azi_true_deg\n0,0,0\n500,20,45\n980,20,45\n")
     out = tmp_path / "o.mcap"
-    res = subprocess.run([str(CLI), "import", "--surveys", str(SURVEY_CSV), "--log", str(log),
+    res = subprocess.run([str(CLI), "import", "--surveys", str(surveys), "--log", str(log),
                           "--log-map", str(lmap), "--out", str(out)], capture_output=True, text=True,
                          timeout=120, check=False)
     assert res.returncode == 0, res.stderr
@@ -331,3 +332,41 @@ def test_rerun_draws_every_reading_on_the_inclination_track(tmp_path: Path) -> N
     got = [v[0] for v in column(chunks, "Scalars:scalars")]  # type: ignore[index]
     assert md_cm == [round(m.md_m * 100) for m in want]
     assert got == pytest.approx([m.inclination_rad / RAD_PER_DEG for m in want], rel=1e-12)
+
+
+def test_a_reading_is_judged_only_against_surveys_published_before_it() -> None:
+    """Station at 1000 m (inc 30, azi 90 deg), published at 10 s; a second one (inc 60) at 100 s.
+    With 5 deg + 10 deg/30 m: 20 m past the station the allowance is 11.67 deg."""
+    deg = RAD_PER_DEG
+    r = cont.ContinuousReadings(np.array([5, 20, 30, 40, 50], dtype=np.int64) * 10**9,
+                                np.array([990.0, 1020.0, 1020.1, 1020.2, 1020.3]),
+                                np.array([50.0, 41.0, 42.0, 30.5, 30.5]) * deg,
+                                np.array([90.0, 90.0, 90.0, 90.0, 120.0]) * deg)
+    survey = np.array([[1000.0, 30 * deg, 90 * deg], [1100.0, 60 * deg, 90 * deg]])
+    out = cont.check_against_surveys(r, survey, np.array([10, 100], dtype=np.int64) * 10**9,
+                                     gate_rad=5 * deg, max_dls_rad_per_m=10 * deg / 30.0)
+    # 990 m: before any station, not judged; 41 deg is 11 from 30 (kept), 42 deg is 12 (left out);
+    # azimuth 120 at 30.5 deg is a 15 deg dogleg: its azimuth is left out
+    np.testing.assert_array_equal(out.md_m, [990.0, 1020.0, 1020.2, 1020.3])
+    assert math.isnan(out.azimuth_rad[3]) and np.isfinite(out.azimuth_rad[:3]).all()
+    assert out.skipped == {cont.R_INC_SURVEY: 1, cont.R_AZI_SURVEY: 1}
+
+
+@FAST
+@given(st.lists(st.tuples(st.floats(0.0, 1e4), st.floats(0.0, math.pi), st.floats(0.0, 2 * math.pi),
+                          st.integers(0, 10**6)), min_size=1, max_size=8),
+       st.lists(st.tuples(st.floats(0.0, math.pi), st.one_of(st.floats(0.0, 2 * math.pi), st.just(math.nan))),
+                max_size=30))
+def test_the_survey_check_only_removes_and_counts(stations: list[tuple[float, float, float, int]],
+                                                  readings: list[tuple[float, float]]) -> None:
+    n = len(readings)
+    r = cont.ContinuousReadings(np.arange(n, dtype=np.int64) * 10**5, 500.0 + np.arange(n, dtype=float),
+                                np.array([x[0] for x in readings], dtype=float).reshape(n),
+                                np.array([x[1] for x in readings], dtype=float).reshape(n))
+    survey = np.array([s[:3] for s in sorted(stations)], dtype=float)
+    stamps = np.array([s[3] for s in sorted(stations)], dtype=np.int64)
+    out = cont.check_against_surveys(r, survey, stamps, gate_rad=0.05, max_dls_rad_per_m=0.005)
+    assert len(out) + out.skipped.get(cont.R_INC_SURVEY, 0) == n
+    assert set(out.md_m.tolist()) <= set(r.md_m.tolist()) and np.isfinite(out.inclination_rad).all()
+    had_none = int(np.isnan(r.azimuth_rad[np.isin(r.md_m, out.md_m)]).sum())
+    assert int(np.isnan(out.azimuth_rad).sum()) == had_none + out.skipped.get(cont.R_AZI_SURVEY, 0)

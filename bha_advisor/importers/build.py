@@ -50,14 +50,14 @@ import numpy.typing as npt
 
 from bha_advisor.errors import InvalidInputError
 from bha_advisor.importers.common import FloatArray, SurveyList, check_stamps
-from bha_advisor.importers.continuous import clean_continuous, describe
+from bha_advisor.importers.continuous import check_against_surveys, clean_continuous, describe
 from bha_advisor.importers.mapping import MISSING_NS, LogChannels, LogMap
 from bha_advisor.importers.steering_table import SteeringTable
 from bha_advisor.model.rss_command import command_force_n, full_command_force_n
 from bha_advisor.twin.advisor import SteeringSample, SurveySample, WobSample
 from bha_advisor.twin.limits import MAX_MD_M
 from bha_advisor.twin.samples_continuous import ContinuousInclinationSample
-from bha_advisor.units import NS_PER_S
+from bha_advisor.units import DLS_COURSE_30M_M, NS_PER_S, RAD_PER_DEG
 
 Sample = WobSample | SteeringSample | SurveySample | ContinuousInclinationSample
 MIN_MD_M = -100.0  # m: above the rig floor by more than this is not a bit depth
@@ -334,17 +334,22 @@ def build_samples(surveys: SurveyList, log: LogChannels, lmap: LogMap, *, md_fro
         inc = (log.continuous_inclination_rad[rows] if log.continuous_inclination_rad is not None
                else np.full(len(rows), math.nan))
         azi = log.continuous_azimuth_rad[rows] if log.continuous_azimuth_rad is not None else None
-        readings = clean_continuous(row_md, stamps, inc, azi, sensor_to_bit_m=lmap.continuous_offset_m,
+        readings = clean_continuous(row_md, stamps + CONTINUOUS_STAMP_OFFSET_NS, inc, azi,
+                                    sensor_to_bit_m=lmap.continuous_offset_m,
                                     min_spacing_m=lmap.continuous_min_spacing_m,
                                     spike_rad=lmap.continuous_spike_rad)
+        readings = check_against_surveys(
+            readings, survey, survey_stamps, gate_rad=lmap.continuous_spike_rad,
+            max_dls_rad_per_m=lmap.continuous_max_dls_deg_per_30m * RAD_PER_DEG / DLS_COURSE_30M_M)
         for reason, count in readings.skipped.items():
             _count(skipped, reason, count)
         continuous = np.column_stack([readings.md_m, readings.inclination_rad, readings.azimuth_rad])
-        continuous_stamps = readings.stamp_ns + CONTINUOUS_STAMP_OFFSET_NS
+        continuous_stamps = readings.stamp_ns
         azimuth = f", {log.used['continuous_azimuth']}" if "continuous_azimuth" in log.used else ""
         continuous_how = (f"from the log ({log.used.get('continuous_inclination', 'no inclination')}{azimuth}"
                           + "; " + describe(lmap.continuous_spike_rad, lmap.continuous_min_spacing_m,
-                                            lmap.continuous_offset_m) + ")")
+                                            lmap.continuous_offset_m, lmap.continuous_max_dls_deg_per_30m)
+                          + ")")
     all_stamps = np.concatenate([wob_stamps, steer_stamps, survey_stamps, continuous_stamps])
     del wob_stamps, steer_stamps, survey_stamps, stamps, continuous_stamps
     columns = SampleColumns(all_stamps, wob_n, wob_md, steer_force, steer_tf, survey,

@@ -18,7 +18,14 @@ each reading left out, or azimuth left out, is counted under a named reason:
    of its neighbours (up to :data:`SPIKE_NEIGHBOURS` on each side within
    :data:`SPIKE_WINDOW_M` of sensor depth; at least :data:`SPIKE_MIN_NEIGHBOURS`) is left
    out; an azimuth whose direction change ``|d azimuth| * sin(inclination)`` from its
-   neighbours' median is more than the same angle is left out of the reading (NaN).
+   neighbours' median is more than the same angle is left out of the reading (NaN);
+5. against the last survey station published before the reading (what a rig has at that
+   time: never a later station): with ``g`` = ``continuous_spike_deg`` and ``K`` =
+   ``continuous_max_dls_deg_per_30m`` (the fastest the hole can curve), a reading whose
+   inclination differs from the station's by more than ``g + K * |md - md_station|`` is left
+   out; one whose direction (the dogleg angle between the two) differs by more than that,
+   with the inclination within it, has its azimuth left out (NaN). Readings before the first
+   station are not judged.
 
 No reading carries a NaN or infinite md or inclination. The checks are pure numpy on
 columns (no Python object per row).
@@ -48,6 +55,10 @@ R_NOT_DEEPER = "continuous: sensor md not deeper than an earlier reading"
 R_DENSE = "continuous: more than one reading per continuous_min_spacing_m (the first kept)"
 R_REPEAT = "continuous: same values as the reading before (held by the telemetry)"
 R_INC_SPIKE = "continuous: inclination spike (more than continuous_spike_deg from its neighbours' median)"
+R_INC_SURVEY = ("continuous: inclination farther from the last survey than continuous_max_dls_deg_per_30m "
+                "allows over the distance")
+R_AZI_SURVEY = ("continuous: direction farther from the last survey than continuous_max_dls_deg_per_30m "
+                "allows over the distance, azimuth left out (NaN)")
 R_AZI_SPIKE = ("continuous: azimuth spike (direction more than continuous_spike_deg from its "
                "neighbours' median), left out (NaN)")
 
@@ -164,7 +175,39 @@ def clean_continuous(bit_md_m: FloatArray, stamp_ns: npt.NDArray[np.int64], incl
     return ContinuousReadings(st, md, inc, azi, skipped)
 
 
-def describe(spike_rad: float, min_spacing_m: float, sensor_to_bit_m: float) -> str:
+def check_against_surveys(r: ContinuousReadings, survey: FloatArray, survey_stamp_ns: npt.NDArray[np.int64],
+                          *, gate_rad: float, max_dls_rad_per_m: float) -> ContinuousReadings:
+    """Check 5 of the module docstring.
+
+    Args:
+        r: The readings after checks 1-4.
+        survey: (n, 3) station md (m), inclination and azimuth (rad), in md order.
+        survey_stamp_ns: When each station is published (ns).
+        gate_rad, max_dls_rad_per_m: ``g`` and ``K`` of the module docstring, in rad and rad/m.
+    """
+    skipped = dict(r.skipped)
+    order = np.argsort(survey_stamp_ns, kind="stable")
+    st_sorted = survey_stamp_ns[order]
+    k = np.searchsorted(st_sorted, r.stamp_ns, side="right") - 1  # the last station published before
+    judged = k >= 0
+    s = survey[order[np.maximum(k, 0)]]
+    allow = gate_rad + max_dls_rad_per_m * np.abs(r.md_m - s[:, 0])
+    inc_far = judged & (np.abs(r.inclination_rad - s[:, 1]) > allow)
+    _count(skipped, R_INC_SURVEY, int(inc_far.sum()))
+    cos_dog = (np.cos(r.inclination_rad) * np.cos(s[:, 1])
+               + np.sin(r.inclination_rad) * np.sin(s[:, 1]) * np.cos(r.azimuth_rad - s[:, 2]))
+    with np.errstate(invalid="ignore"):
+        dogleg = np.arccos(np.clip(cos_dog, -1.0, 1.0))  # NaN where the reading has no azimuth
+        azi_far = judged & ~inc_far & (dogleg > allow)
+    _count(skipped, R_AZI_SURVEY, int(azi_far.sum()))
+    keep = ~inc_far
+    azi = np.where(azi_far, math.nan, r.azimuth_rad)
+    return ContinuousReadings(r.stamp_ns[keep], r.md_m[keep], r.inclination_rad[keep], azi[keep], skipped)
+
+
+def describe(spike_rad: float, min_spacing_m: float, sensor_to_bit_m: float,
+             max_dls_deg_per_30m: float) -> str:
     """The checks' settings in words, for the import report."""
     return (f"sensor {sensor_to_bit_m:g} m behind the bit, at most one reading per {min_spacing_m:g} m, "
-            f"spikes over {spike_rad * DEG_PER_RAD:g} deg left out")
+            f"spikes over {spike_rad * DEG_PER_RAD:g} deg and departures from the last survey beyond "
+            f"{max_dls_deg_per_30m:g} deg/30 m left out")

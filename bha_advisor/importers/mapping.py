@@ -32,7 +32,7 @@ from bha_advisor.io.files import read_bounded
 from bha_advisor.io.numbers import read_number
 from bha_advisor.params.safeyaml import MAX_FILE_BYTES as MAX_YAML_BYTES
 from bha_advisor.params.safeyaml import parse_yaml
-from bha_advisor.units import NS_PER_S
+from bha_advisor.units import NS_PER_S, RAD_PER_DEG
 
 # field -> dimension; "time" is a date-time or an elapsed time
 FIELDS: dict[str, str] = {"md": LENGTH, "wob": FORCE, "rop": SPEED, "time": TIME,
@@ -53,7 +53,9 @@ DEFAULT_STEER_PERIOD_S = 5.0  # s between zero steering commands when the log ha
 DEFAULT_CONTINUOUS_SPACING_M = 0.1  # m of sensor depth holding at most one continuous reading
 DEFAULT_CONTINUOUS_SPIKE_DEG = 5.0  # deg from the neighbours' median: a continuous reading is a spike
 MAX_CONTINUOUS_SPIKE_DEG = 180.0  # deg: a larger threshold would judge nothing
-RAD_PER_DEGREE = math.pi / 180.0
+# deg/30 m: no hole curves faster between a survey and a continuous reading (about twice the
+# 5-8 deg/100 ft a point-the-bit tool is rated for)
+DEFAULT_CONTINUOUS_MAX_DLS_DEG_PER_30M = 10.0
 
 
 @dataclass(frozen=True)
@@ -84,7 +86,8 @@ class LogMap:
     sort_rows: bool = False  # depth-indexed: sort the rows by md first (concatenated logs)
     continuous_sensor_to_bit_m: float | None = None  # None: sensor_to_bit_m
     continuous_min_spacing_m: float = DEFAULT_CONTINUOUS_SPACING_M
-    continuous_spike_rad: float = DEFAULT_CONTINUOUS_SPIKE_DEG * RAD_PER_DEGREE
+    continuous_spike_rad: float = DEFAULT_CONTINUOUS_SPIKE_DEG * RAD_PER_DEG
+    continuous_max_dls_deg_per_30m: float = DEFAULT_CONTINUOUS_MAX_DLS_DEG_PER_30M
 
     @property
     def continuous_offset_m(self) -> float:
@@ -153,7 +156,8 @@ def _choice(source: str, raw: dict[str, Any], key: str, choices: Sequence[str], 
 
 MAP_KEYS = {"format", "delimiter", "header_units", "null_values", "index", "time_assume_utc", "start_utc",
             "min_rop_m_per_h", "sensor_to_bit_m", "steer_period_s", "sort_rows", "fields", "description",
-            "continuous_sensor_to_bit_m", "continuous_min_spacing_m", "continuous_spike_deg"}
+            "continuous_sensor_to_bit_m", "continuous_min_spacing_m", "continuous_spike_deg",
+            "continuous_max_dls_deg_per_30m"}
 
 
 def parse_log_map(raw: Any, source: str) -> LogMap:
@@ -216,7 +220,9 @@ def parse_log_map(raw: Any, source: str) -> LogMap:
                                     _positive(source, raw, "continuous_sensor_to_bit_m", 0.0, zero_ok=True)),
         continuous_min_spacing_m=_positive(source, raw, "continuous_min_spacing_m",
                                            DEFAULT_CONTINUOUS_SPACING_M),
-        continuous_spike_rad=_spike(source, raw) * RAD_PER_DEGREE,
+        continuous_spike_rad=_spike(source, raw) * RAD_PER_DEG,
+        continuous_max_dls_deg_per_30m=_positive(source, raw, "continuous_max_dls_deg_per_30m",
+                                                 DEFAULT_CONTINUOUS_MAX_DLS_DEG_PER_30M),
     )
 
 
