@@ -271,3 +271,21 @@ def test_tampered_adaptive_state_is_refused_by_name(tmp_path: Path, edit: Any, w
     path.write_text(yaml.safe_dump(doc))
     with pytest.raises(CalibrationStateError, match=re.escape(words)):
         load_state(path, key)
+
+
+def test_published_station_is_the_mixture_of_the_twin_and_constant_rate() -> None:
+    twin = _assimilator()
+    for s in (Station(1000.0, 0.50, 1.00, 0), Station(1030.0, 0.52, 1.00, 60), Station(1060.0, 0.55, 1.02, 120)):
+        twin.on_survey(s)
+    station = twin.project(twin.rows[-1], 1150.0).bit
+    cr = twin.constant_rate(station.md_m)
+    assert cr is not None
+    # by hand: the last interval's build (0.03 rad over 30 m) held for 90 m
+    assert cr[0] == pytest.approx(0.55 + 0.03 / 30.0 * (station.md_m - 1060.0))
+    w = twin.twin_weight
+    pub = twin.published(station)
+    assert pub.inclination_rad == pytest.approx(w * station.inclination_rad + (1.0 - w) * cr[0])
+    spread = (station.inclination_rad - cr[0]) ** 2
+    want = w * station.inclination_sigma_rad**2 + (1.0 - w) * cr[1] ** 2 + w * (1.0 - w) * spread
+    assert pub.inclination_sigma_rad == pytest.approx(math.sqrt(want))
+    assert (pub.md_m, pub.tvd_m) == (station.md_m, station.tvd_m) or math.isnan(station.tvd_m)

@@ -274,11 +274,7 @@ class SurveyAssimilator:
 
     def _hindcast(self, prev: Station, new: Station) -> HindcastRecord | None:
         """The four predictors of the interval prev -> new, with their sigmas (docs/model.md §7)."""
-        if len(self.stations) < 2:
-            return None
-        before = self.stations[-2]
-        d_prev = prev.md_m - before.md_m
-        if not d_prev > 0.0:
+        if len(self.stations) < 2 or self.stations[-1] != prev:
             return None
         cfg = self.config.calibration
         length = new.md_m - prev.md_m
@@ -287,7 +283,6 @@ class SurveyAssimilator:
         sig_x = cfg.cross_axial_sigma_rad
         az_prev = azimuth_sigma(sig_x, prev.inclination_rad)
         az_new = azimuth_sigma(sig_x, new.inclination_rad)
-        az_before = azimuth_sigma(sig_x, before.inclination_rad)
         preds_i: list[float] = []
         preds_a: list[float] = []
         sigs_i: list[float] = []
@@ -303,18 +298,15 @@ class SurveyAssimilator:
             si, sa = path.sigmas(cov0 + q_per_m * (length / 3.0), 0.0, 0.0)
             sigs_i.append(math.sqrt(si * si + 2.0 * sig_t * sig_t))
             sigs_a.append(math.sqrt(sa * sa + az_prev**2 + az_new**2))
-        # constant rate: the last interval's rates held; its sigma from the same bias noise
-        build = (prev.inclination_rad - before.inclination_rad) / d_prev
-        turn = wrap_angle(prev.azimuth_rad - before.azimuth_rad) / d_prev
-        preds_i.append(min(max(prev.inclination_rad + build * length, 0.0), math.pi))
-        preds_a.append(prev.azimuth_rad + turn * length)
-        q_b = math.sqrt(float(q_per_m[2, 2]))  # rad/m per sqrt(m)
-        walk = length * length * (d_prev + length) / 3.0
-        lead, back = 1.0 + length / d_prev, length / d_prev
-        sigs_i.append(math.sqrt(walk * q_b * q_b + sig_t * sig_t * (1.0 + lead * lead + back * back)))
-        q_a = q_b / max(math.sin(prev.inclination_rad), MIN_SIN_INCLINATION)
-        sigs_a.append(math.sqrt(walk * q_a * q_a + az_new**2 + (lead * az_prev) ** 2
-                                + (back * az_before) ** 2))
+        # constant rate: the last interval's rates held, its sigma from the same bias noise, and
+        # the noise of the new station
+        cr = self.constant_rate(new.md_m)
+        if cr is None:
+            return None
+        preds_i.append(cr[0])
+        preds_a.append(cr[2])
+        sigs_i.append(math.hypot(cr[1], sig_t))
+        sigs_a.append(math.hypot(cr[3], az_new))
         # published: the mixture of the twin and constant rate at the weights before this interval
         w = self.state.twin_weight()
         mi, smi = mixture(w, preds_i[0], sigs_i[0], preds_i[2], sigs_i[2])
@@ -442,6 +434,46 @@ class SurveyAssimilator:
         del rows[:keep_from]
 
     # -- projection -----------------------------------------------------------------------
+
+    def constant_rate(self, md_m: float) -> tuple[float, float, float, float] | None:
+        """The driller's projection to ``md_m`` from the last survey: the last interval's build and
+        turn held; (inclination, its sigma, azimuth, its sigma) in rad, the sigmas from the bias
+        noise in use (docs/model.md §7). None without two stations or ahead of the last."""
+        if len(self.stations) < 2:
+            return None
+        before, last = self.stations[-2], self.stations[-1]
+        d_prev = last.md_m - before.md_m
+        length = md_m - last.md_m
+        if not (d_prev > 0.0 and length >= 0.0):
+            return None
+        cfg = self.config.calibration
+        q_b = math.sqrt(float(self.state.process_per_m(cfg)[2, 2]))
+        walk = length * length * (d_prev + length) / 3.0
+        lead, back = 1.0 + length / d_prev, length / d_prev
+        sig_t = cfg.inclination_sigma_rad
+        az = [azimuth_sigma(cfg.cross_axial_sigma_rad, s.inclination_rad) for s in (before, last)]
+        inc = last.inclination_rad + (last.inclination_rad - before.inclination_rad) / d_prev * length
+        azi = last.azimuth_rad + wrap_angle(last.azimuth_rad - before.azimuth_rad) / d_prev * length
+        q_a = q_b / max(math.sin(last.inclination_rad), MIN_SIN_INCLINATION)
+        # the new station's own noise is not part of a projection: the twin's sigma has none either
+        return (min(max(inc, 0.0), math.pi),
+                math.sqrt(walk * q_b * q_b + sig_t * sig_t * (lead * lead + back * back)),
+                azi % (2.0 * math.pi),
+                math.sqrt(walk * q_a * q_a + (lead * az[1]) ** 2 + (back * az[0]) ** 2))
+
+    def published(self, twin: ProjectedStation) -> ProjectedStation:
+        """The published projection at ``twin``'s md: the model average of the twin's projected
+        station and constant rate at :attr:`twin_weight` (mixture mean and sigma, within plus
+        between). The position is the twin's. The twin's station when constant rate has none."""
+        cr = self.constant_rate(twin.md_m)
+        if cr is None or not math.isfinite(twin.inclination_rad):
+            return twin
+        w = self.twin_weight
+        inc, s_inc = mixture(w, twin.inclination_rad, twin.inclination_sigma_rad, cr[0], cr[1])
+        a_cr = twin.azimuth_rad + wrap_angle(cr[2] - twin.azimuth_rad)
+        azi, s_azi = mixture(w, twin.azimuth_rad, twin.azimuth_sigma_rad, a_cr, cr[3])
+        return replace(twin, inclination_rad=inc, inclination_sigma_rad=s_inc,
+                       azimuth_rad=azi % (2.0 * math.pi), azimuth_sigma_rad=s_azi)
 
     def project(self, current: Row, bit_md_m: float) -> Projection:
         """The projection at the bit (through the recorded rows) and ahead (current inputs)."""
