@@ -275,7 +275,8 @@ def test_tampered_adaptive_state_is_refused_by_name(tmp_path: Path, edit: Any, w
 
 def test_published_station_is_the_mixture_of_the_twin_and_constant_rate() -> None:
     twin = _assimilator()
-    for s in (Station(1000.0, 0.50, 1.00, 0), Station(1030.0, 0.52, 1.00, 60), Station(1060.0, 0.55, 1.02, 120)):
+    for s in (Station(1000.0, 0.50, 1.00, 0), Station(1030.0, 0.52, 1.00, 60),
+              Station(1060.0, 0.55, 1.02, 120)):
         twin.on_survey(s)
     station = twin.project(twin.rows[-1], 1150.0).bit
     cr = twin.constant_rate(station.md_m)
