@@ -15,7 +15,7 @@ import pytest
 from bha_advisor.jobs.steering_response import check_bag
 from bha_advisor.model.rss_command import RssCommand, wrap_toolface_rad
 from bha_advisor.params.table import params_from_yaml
-from bha_advisor.twin.response import STEERING_NO_RESPONSE, ResponseConfig, Station, check_response
+from bha_advisor.twin.response import STEERING_NO_RESPONSE, ResponseConfig, Segment, Station, check_response
 from bha_advisor.units import dls_deg_per_30m_to_curvature
 
 REPO = Path(__file__).resolve().parents[1]
@@ -48,13 +48,18 @@ def _hole(build_per_m: float, right_per_m: float, since_md: float, seed: int, n:
 CMD = RssCommand(1.0, wrap_toolface_rad(math.radians(342.0)))
 
 
+def _since(md: float, command: RssCommand = CMD) -> list[Segment]:
+    """Not recorded above ``md``, ``command`` from it on."""
+    return [Segment(0.0, md, None), Segment(md, math.inf, command)]
+
+
 @pytest.mark.parametrize("seed", range(5))
 def test_a_tool_that_responds_is_not_flagged_and_its_rate_is_measured(seed: int) -> None:
     kb, kr = RATED * math.cos(CMD.toolface_rad), RATED * math.sin(CMD.toolface_rad)
     stations = _hole(kb, kr, 1005.0, seed)
-    assert check_response(stations[:2], CMD, 1005.0, RATED) is None  # 1000-1010 m: half before the command
+    assert check_response(stations[:2], _since(1005.0), RATED) is None  # 1000-1010 m: half before the command
     for k in range(3, len(stations) + 1):
-        v = check_response(stations[:k], CMD, 1005.0, RATED)
+        v = check_response(stations[:k], _since(1005.0), RATED)
         assert v is not None and not v.no_response, v.reason
         assert abs(v.measured_per_m[0] - kb) < 3 * v.measured_sigma_per_m[0]  # the truth inside 3 sigma
         assert abs(v.measured_per_m[1] - kr) < 3 * v.measured_sigma_per_m[1]
@@ -63,7 +68,7 @@ def test_a_tool_that_responds_is_not_flagged_and_its_rate_is_measured(seed: int)
 @pytest.mark.parametrize("seed", range(5))
 def test_a_tool_that_does_not_respond_is_flagged_with_the_reason_in_words(seed: int) -> None:
     stations = _hole(0.0, 0.0, 1005.0, seed)
-    verdicts = [check_response(stations[:k], CMD, 1005.0, RATED) for k in range(3, len(stations) + 1)]
+    verdicts = [check_response(stations[:k], _since(1005.0), RATED) for k in range(3, len(stations) + 1)]
     assert all(v is not None and v.no_response for v in verdicts), [v.reason for v in verdicts if v]
     last = verdicts[-1]
     assert last is not None
@@ -76,7 +81,7 @@ def test_a_tool_that_does_not_respond_is_flagged_with_the_reason_in_words(seed: 
 def test_a_response_in_another_direction_is_flagged_as_such() -> None:
     build = RssCommand(1.0, 0.0)
     stations = _hole(RATED, RATED, 1000.0, 1)  # builds as commanded, and turns right as much
-    v = check_response(stations, build, 1000.0, RATED)
+    v = check_response(stations, _since(1000.0, build), RATED)
     assert v is not None and v.no_response and abs(v.z_side) > 3 and v.z_short < 3
     assert "another direction than commanded" in v.reason
 
@@ -85,35 +90,63 @@ def test_the_assembly_tendency_is_part_of_the_expectation() -> None:
     """A drop of the assembly's own, commanded away: the tool that adds its rating is responding."""
     base = -dls_deg_per_30m_to_curvature(1.0)
     stations = _hole(base + RATED, 0.0, 1000.0, 2)
-    v = check_response(stations, RssCommand(1.0, 0.0), 1000.0, RATED, (base, 0.0))
+    v = check_response(stations, _since(1000.0, RssCommand(1.0, 0.0)), RATED, (base, 0.0))
     assert v is not None and not v.no_response, v.reason
-    v0 = check_response(stations, RssCommand(1.0, 0.0), 1000.0, RATED)  # tendency left out: expects too much
+    v0 = check_response(stations, _since(1000.0, RssCommand(1.0, 0.0)), RATED)  # no tendency: expects more
     assert v0 is not None and v0.z_short > v.z_short + 1.0
 
 
 def test_no_verdict_without_an_interval_or_a_command() -> None:
     stations = _hole(0.0, 0.0, 1000.0, 3, n=3)
-    assert check_response(stations, RssCommand(0.0, 0.0), 1000.0, RATED) is None  # neutral commands nothing
-    assert check_response(stations, CMD, 1025.0, RATED) is None  # no interval after 1025 m
-    assert check_response(stations, CMD, 1000.0, RATED, until_md_m=1005.0) is None
+    assert check_response(stations, _since(1000.0, RssCommand(0.0, 0.0)), RATED) is None  # neutral
+    assert check_response(stations, _since(1025.0), RATED) is None  # no interval after 1025 m
+    assert check_response(stations, [Segment(1000.0, 1005.0, CMD), Segment(1005.0, math.inf, None)],
+                          RATED) is None  # not recorded over the last interval
 
 
 def test_the_window_keeps_the_last_metres() -> None:
     stations = _hole(0.0, 0.0, 1000.0, 4, n=8)
-    v = check_response(stations, CMD, 1000.0, RATED, cfg=ResponseConfig(window_m=30.0))
+    v = check_response(stations, _since(1000.0), RATED, cfg=ResponseConfig(window_m=30.0))
     assert v is not None and v.intervals == 3 and v.window_from_m == 1050.0 and v.md_m == 1080.0
 
 
+def test_a_change_of_setting_inside_an_interval_weights_both() -> None:
+    """Half the interval at 100 % build, half at 100 % right: the truth drilled that way agrees,
+    and the expectation is the length-weighted mean of the two settings."""
+    right = RssCommand(1.0, math.pi / 2)
+    segments = [Segment(1000.0, 1005.0, RssCommand(1.0, 0.0)), Segment(1005.0, math.inf, right)]
+    stations = [Station(1000.0, math.radians(30.0), math.radians(120.0))]
+    inc, azi = stations[0].inclination_rad, stations[0].azimuth_rad
+    ds = 0.01
+    for k in range(1000):  # 1000-1010 m in 1 cm steps
+        md = 1000.0 + k * ds
+        if md < 1005.0:
+            inc += RATED * ds
+        else:
+            azi += RATED / math.sin(inc) * ds
+    stations.append(Station(1010.0, inc, azi))
+    v = check_response(stations, segments, RATED)
+    assert v is not None and not v.no_response, v.reason
+    assert v.expected_per_m == pytest.approx((RATED / 2, RATED / 2), rel=1e-9)
+    assert v.measured_per_m == pytest.approx((RATED / 2, RATED / 2), rel=1e-2)  # sin(mean inclination)
+    assert "0°/100 % since 1000 m, then 90°/100 % since 1005 m" in v.reason
+
+
 def test_f10_the_twin_says_what_the_reports_say() -> None:
-    """17 1/2 in, 1405-1463 m: "no response from powerdrive" (342 and 270 deg at 100 %): flagged.
-    8 1/2 in, 4170-4205 m at 80 % right: "obtained right hand movement": not flagged."""
+    """17 1/2 in, 1405-1463 m: "no response from powerdrive" (342 and 270 deg at 100 %): flagged
+    at every survey. 8 1/2 in: "no right hand response" at 20 % then 60 % right (4159-4170 m):
+    flagged at 4170 m; 4170-4205 m at 80 % right, "obtained right hand movement": not flagged."""
     rows17 = check_bag(BAGS / "volve_f10_17in.mcap", params_from_yaml(BAGS / "volve_f10_17in_params.yaml"))
     rows8 = check_bag(BAGS / "volve_f10_8in.mcap", params_from_yaml(BAGS / "volve_f10_8in_params.yaml"))
-    assert {r["since_md_m"] for r in rows17} == {1405.0, 1443.0}
+    surveyed = [r["survey_md_m"] for r in rows17]
+    assert surveyed == pytest.approx([1420.0, 1430.0, 1440.0, 1450.0, 1460.0], abs=1e-3)
     assert all(r["flag"] == STEERING_NO_RESPONSE for r in rows17), [r["reason"] for r in rows17]
-    late = [r for r in rows8 if r["since_md_m"] == 4170.0]
-    assert late and not any(r["flag"] for r in late), [r["reason"] for r in late]
-    assert all(r["measured_right_deg_per_30m"] > 0 for r in late)  # it turned right, as the report says
+    by_md = {round(r["survey_md_m"]): r for r in rows8}
+    assert by_md[4170.0]["flag"] == STEERING_NO_RESPONSE, by_md[4170.0]["reason"]
+    assert [g["ratio"] for g in by_md[4170.0]["settings"]] == [0.2, 0.6]
+    only_80 = [r for r in rows8 if r["window_from_m"] >= 4170.0 - 1e-3]
+    assert only_80 and not any(r["flag"] for r in only_80), [r["reason"] for r in only_80]
+    assert all(r["measured_right_deg_per_30m"] > 0 for r in only_80)  # it turned right, as the report says
 
 
 def test_cli_steering_response_json(tmp_path: Path) -> None:

@@ -11,8 +11,10 @@ Writes, in bags/:
 - ``volve_f10_reports_log.csv``: a drilling log of the bags' sections, rebuilt from the lines
   that say "Drilled ... from A m to B m": the bit depth goes from A to B linearly in time
   between the line's start and end time, a row every LOG_STEP_S; WOB is the midpoint of the
-  line's stated range ("WOB 4-10 MT" -> 7 t), empty where the line states none. Times are the
-  reports' clock (rig local time, taken as CEST, UTC+02:00).
+  line's stated range ("WOB 4-10 MT" -> 7 t); a line that states none holds the WOB of the
+  drilling line before it (as the advisor holds its last WOB), and the column
+  ``wob_report_line`` says which line each WOB is from. Times are the reports' clock (rig
+  local time, taken as CEST, UTC+02:00).
 - ``volve_f10_17in.mcap`` and ``volve_f10_8in.mcap`` (unless --tables-only): ``bha-advisor
   import`` of the trajectory, that log and the steering table, with ``volve_f10_map.yaml`` and
   the section's params file.
@@ -145,6 +147,7 @@ def steering_rows(lines: list[Line]) -> list[dict[str, str]]:
 def log_rows(lines: list[Line]) -> list[dict[str, str]]:
     rows: list[dict[str, str]] = []
     deepest = -1.0
+    wob_t, wob_from = "", ""
     for line in lines:
         drilled = _DRILLED.search(line.remark)
         if not drilled:
@@ -156,7 +159,10 @@ def log_rows(lines: list[Line]) -> list[dict[str, str]]:
             continue  # only the bags' sections
         deepest = b
         wob = _WOB.search(line.remark)
-        wob_t = "" if wob is None else f"{(_num(wob.group(1)) + _num(wob.group(2) or wob.group(1))) / 2:g}"
+        if wob is not None:
+            wob_t = f"{(_num(wob.group(1)) + _num(wob.group(2) or wob.group(1))) / 2:g}"
+            wob_from = str(line.number)
+        # else: hold the last stated WOB (none yet: empty; the importer skips and counts those rows)
         span_s = (line.end - line.start).total_seconds()
         steps = max(int(span_s // LOG_STEP_S), 1)
         for k in range(steps + 1):
@@ -165,7 +171,7 @@ def log_rows(lines: list[Line]) -> list[dict[str, str]]:
             if rows and t.strftime("%Y-%m-%dT%H:%M:%SZ") <= rows[-1]["time"]:
                 continue  # a line starts when the one before ends: one row at that time
             rows.append({"time": t.strftime("%Y-%m-%dT%H:%M:%SZ"), "md_m": f"{a + f * (b - a):.3f}",
-                         "wob_t": wob_t, "report_line": str(line.number)})
+                         "wob_t": wob_t, "report_line": str(line.number), "wob_report_line": wob_from})
     return rows
 
 
