@@ -43,6 +43,7 @@ from pathlib import Path
 from typing import Any
 
 from bha_advisor.errors import ConfigError
+from bha_advisor.model.rss_command import full_command_force_n
 from bha_advisor.params.safeyaml import read_yaml
 from bha_advisor.rig.wits_map import FIELDS as WITS_FIELDS
 from bha_advisor.rig.wits_map import Sample
@@ -370,7 +371,8 @@ class Assembler:
             self.stats.published[group] += 1
             return WobSample(stamp, main, math.nan if bit is None else bit)
         if group == "steering":
-            force = main if self.map.main_of("steering") == "steering_force" else main * self.force_max_n
+            full = full_command_force_n(self.force_max_n)
+            force = main if self.map.main_of("steering") == "steering_force" else main * full
             tf = self._companion("toolface", stamp)
             self.stats.published[group] += 1
             return SteeringSample(stamp, force, math.nan if tf is None else tf)
@@ -403,7 +405,7 @@ def sample_writes(s: Sample, opcua_map: OpcuaMap, force_max_n: float) -> list[tu
         main, si, comps = "wob", s.wob_n, {"bit_depth": s.bit_depth_m}
     elif isinstance(s, SteeringSample):
         main = opcua_map.main_of("steering") or "steering_force"
-        si = s.force_n if main == "steering_force" else s.force_n / force_max_n
+        si = s.force_n if main == "steering_force" else s.force_n / full_command_force_n(force_max_n)
         comps = {"toolface": s.toolface_rad}
     else:
         main, si, comps = "survey_md", s.md_m, {"inclination": s.inclination_rad, "azimuth": s.azimuth_rad}

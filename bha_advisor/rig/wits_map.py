@@ -9,7 +9,8 @@ aliases and oversized files refused)::
 
 Every field has the units it accepts by name; any other unit is refused, naming the code,
 the field and the unit. The SI value is ``raw * scale * unit factor``. A steering ratio is a
-share of the actuator's limit: force = ratio x ``actuator.force_max_n``.
+share of the actuator's limit: force = ratio x ``actuator.force_max_n``
+(:func:`bha_advisor.model.rss_command.full_command_force_n`).
 
 :class:`WitsDecoder` turns frames into the advisor's samples: a WOB sample per frame with a
 WOB, a steering sample per frame with a steering force or ratio, and a survey only when a
@@ -27,6 +28,7 @@ from typing import Any
 
 from bha_advisor.errors import ConfigError
 from bha_advisor.io.files import InputFileError, check_regular
+from bha_advisor.model.rss_command import full_command_force_n
 from bha_advisor.params.safeyaml import read_yaml
 from bha_advisor.rig.wits import DATE_ITEM, TIME_ITEM, WitsFrame, WitsItem, time_values
 from bha_advisor.twin.advisor import SteeringSample, SurveySample, WobSample
@@ -255,7 +257,7 @@ class WitsDecoder:
             force = v["steering_force"]
         elif "steering_ratio" in v:
             ratio = v["steering_ratio"]
-            force = None if ratio is None else ratio * self.force_max_n
+            force = None if ratio is None else ratio * full_command_force_n(self.force_max_n)
         if "steering_force" in v or "steering_ratio" in v:
             if force is None:
                 self.stats.miss("steering")
@@ -325,7 +327,7 @@ def encode_sample(s: Sample, wits_map: WitsMap, force_max_n: float) -> WitsFrame
             main = [WitsItem(ch.code, ch.from_si(s.force_n))]
         else:
             ch = _required(wits_map, "steering_ratio")
-            main = [WitsItem(ch.code, ch.from_si(s.force_n / force_max_n))]
+            main = [WitsItem(ch.code, ch.from_si(s.force_n / full_command_force_n(force_max_n)))]
         main += _opt(wits_map, "toolface", s.toolface_rad)
     else:
         ch = _required(wits_map, "survey_md")
