@@ -6,6 +6,7 @@ from __future__ import annotations
 import csv
 import importlib.util
 import math
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -263,3 +264,19 @@ def test_f10_bags_carry_the_table_at_the_params_force_limit() -> None:
                 assert d.force_n == pytest.approx(want), (name, bit)
                 seen.add((round(d.force_n / force_max, 6), round(d.toolface_rad, 6)) if d.force_n else 0.0)
         assert len(seen) >= 3, (name, seen)  # the section's settings all appear
+
+
+def test_steering_file_binary_fifo_and_missing_are_refused_by_name(tmp_path: Path) -> None:
+    from bha_advisor.importers.importer import read_steering
+    from bha_advisor.io.files import InputFileError
+
+    binary = tmp_path / "b.csv"
+    binary.write_bytes(b"md_m,ratio_pct,toolface_deg\n\x00\x01")
+    with pytest.raises(InvalidInputError, match="NUL byte"):
+        read_steering(binary)
+    fifo = tmp_path / "f.csv"
+    os.mkfifo(fifo)
+    with pytest.raises(InputFileError, match="steering table"):
+        read_steering(fifo)  # refused before anything blocks
+    with pytest.raises(InputFileError, match="steering table"):
+        read_steering(tmp_path / "none.csv")
