@@ -26,6 +26,9 @@ $(STAMP): setup.py setup.cfg package.xml Makefile $(MSGS)
 	$(PY) -c 'import bha_advisor.model, rclpy, yaml, bha_advisor_msgs.msg'
 	touch $(STAMP)
 
+# The demo: the thesis case study, then each bundled bag (the synthetic truth well, Volve F-9 A
+# 12 1/4 in and 8 1/2 in) replayed with the twin's calibration online (advisories, summary and
+# Rerun recording in out/<bag>/ and out/<bag>.rrd, scores printed), then its well report.
 demo: $(STAMP)
 	mkdir -p $(OUT)
 	$(PY) -m bha_advisor.cli case-study --out $(OUT)/case_study.json > $(OUT)/case_study.txt
