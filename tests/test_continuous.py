@@ -370,3 +370,14 @@ def test_the_survey_check_only_removes_and_counts(stations: list[tuple[float, fl
     assert set(out.md_m.tolist()) <= set(r.md_m.tolist()) and np.isfinite(out.inclination_rad).all()
     had_none = int(np.isnan(r.azimuth_rad[np.isin(r.md_m, out.md_m)]).sum())
     assert int(np.isnan(out.azimuth_rad).sum()) == had_none + out.skipped.get(cont.R_AZI_SURVEY, 0)
+
+
+def test_without_a_map_the_witsml_index_curve_is_the_md(tmp_path: Path) -> None:
+    """The real-time logs also hold a sparse DEPT curve (209 of 10,000 rows in the 12 1/4 in):
+    without a map, the declared index curve DEPTH is the md, so every row with WOB is kept."""
+    log = DATA / SECTIONS["volve_f9a_12in_rt.mcap"][0]
+    rep = import_well(TRAJECTORY, log, tmp_path / "d.mcap", md_to_m=883.0)
+    c = _rows(log)
+    assert rep.used["md"] == "DEPTH [m]" and rep.used["continuous_inclination"] == "INCL_CONT_RT [dega]"
+    assert rep.wob_messages == int(np.isfinite(c["SWOB"]).sum()) > 3000
+    assert rep.continuous_messages > 700

@@ -7,7 +7,8 @@ of candidates (the first present wins), and the unit when the file declares none
 the file declares (LAS curve units, WITSML ``unitList``/``logCurveInfo``, CSV headers with
 ``header_units``) are used and must agree with a unit the map also gives. The shipped
 examples are ``bags/volve_usrop_map.yaml`` and ``bags/volve_f9a_rt_map.yaml`` (with the MWD
-continuous inclination and azimuth, :mod:`.continuous`); :data:`DEFAULT_MAP` is used without one.
+continuous inclination and azimuth, :mod:`.continuous`); :data:`DEFAULT_MAP` is used without one
+(it takes a WITSML log's declared index curve as the md, or the time, before its candidates).
 
 The map is read with :mod:`bha_advisor.params.safeyaml` (no aliases, no duplicate keys, bounded)
 and unknown keys are refused.
@@ -88,6 +89,7 @@ class LogMap:
     continuous_min_spacing_m: float = DEFAULT_CONTINUOUS_SPACING_M
     continuous_spike_rad: float = DEFAULT_CONTINUOUS_SPIKE_DEG * RAD_PER_DEG
     continuous_max_dls_deg_per_30m: float = DEFAULT_CONTINUOUS_MAX_DLS_DEG_PER_30M
+    index_from_file: bool = False  # the file's declared index curve before the candidates (no map)
 
     @property
     def continuous_offset_m(self) -> float:
@@ -107,7 +109,7 @@ DEFAULT_FIELDS: dict[str, FieldMap] = {
     "continuous_inclination": FieldMap(("INCL_CONT_RT", "INCL_CONT", "continuous_inclination")),
     "continuous_azimuth": FieldMap(("AZIM_CONT_RT", "AZIM_CONT", "continuous_azimuth")),
 }
-DEFAULT_MAP = LogMap("<default map>", DEFAULT_FIELDS)
+DEFAULT_MAP = LogMap("<default map>", DEFAULT_FIELDS, index_from_file=True)
 
 
 def _field_map(source: str, name: str, raw: Any) -> FieldMap:
@@ -407,7 +409,7 @@ def map_log(table: RawTable, lmap: LogMap) -> LogChannels:
         if col is not None:
             found[name] = col
     index_field = {"depth": "md", "time": "time"}.get(table.index_kind or "")
-    if index_field and index_field not in found and table.index_name is not None:
+    if index_field and table.index_name is not None and (index_field not in found or lmap.index_from_file):
         found[index_field] = table.columns[table.index_name]  # the file's own index curve
     for name in REQUIRED_FIELDS:
         if name not in found:
