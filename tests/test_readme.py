@@ -39,6 +39,11 @@ COMMAND_START = re.compile(r"^\s*(\S+=\S+\s+)*(\.venv/bin/|make\s)")  # a line t
 BLOCK_TIMEOUT_S = 900.0  # a hang guard only: a block that never returns fails instead of blocking
 NOT_LINKED = {".git", "out"}  # outputs of the blocks go to the temporary folder, never the clone's
 NODE_COMMAND = "bha_advisor_node"
+LAYERS = "model|well|twin|io|params|msgs|bag|importers|rig|jobs|view|ros"
+# A file the documents name in backticks: `bha_advisor/io/atomic.py`, `twin/limits.py`,
+# `io/atomic.sweep_stale` (a module and a name in it), `tests/test_cli.py`, `bags/README.md`.
+TOP = "tests|bench|tools|bags|msg_defs|launch|docs"
+NAMED_PATH = re.compile(rf"`((?:bha_advisor/)?(?:{LAYERS}|{TOP})/[\w./-]+)`")
 
 
 @dataclass(frozen=True)
@@ -122,6 +127,27 @@ def test_the_documents_have_blocks_to_run_and_read() -> None:
     assert any(b.document == "README.md" for b in LISTED_BLOCKS)
     assert len(RUN_BLOCKS) >= 5 and len(LISTED_BLOCKS) >= 5
     assert any(b.document == "README.md" for b in OUTPUT_BLOCKS)
+
+
+def path_exists(named: str) -> bool:
+    """Whether a path named in a document is in the clone (as given, under bha_advisor/, or as
+    ``module.name`` of a module there)."""
+    for path in (named, f"bha_advisor/{named}"):
+        module = re.fullmatch(r"(.*/\w+)\.\w+", path)
+        if (REPO / path).exists() or (module is not None and (REPO / f"{module[1]}.py").is_file()):
+            return True
+    return False
+
+
+def test_every_path_the_documents_name_exists() -> None:
+    """A module moved or removed leaves no stale path in README.md or docs/."""
+    named = [(f"{doc.relative_to(REPO)}:{n}", m[1]) for doc in DOCUMENTS
+             for n, line in enumerate(doc.read_text(encoding="utf-8").splitlines(), 1)
+             for m in NAMED_PATH.finditer(line)]
+    assert len(named) >= 20  # the pattern finds them
+    assert path_exists("io/atomic.sweep_stale") and not path_exists("io/bulk.py")
+    missing = [f"{where}: {path}" for where, path in named if not path_exists(path)]
+    assert not missing, "\n".join(missing)
 
 
 @pytest.mark.parametrize("block", OUTPUT_BLOCKS, ids=[b.name for b in OUTPUT_BLOCKS])
