@@ -22,7 +22,21 @@ from bha_advisor.model.coefficients import FORMULATIONS, UPPER_CONDITIONS
 from bha_advisor.model.dimensional import Prediction, SteeringAdvice
 from bha_advisor.params.config import CASE_STUDY_CONFIG, load_config
 from bha_advisor.text import printable
-from bha_advisor.units import DEG_PER_RAD, N_PER_KN, N_PER_TONNE_FORCE, RAD_PER_DEG, UNIT_SYSTEMS, unit_system
+from bha_advisor.units import (
+    FIELD_INPUT_SUFFIXES,
+    FORCE_INPUT_UNITS,
+    INPUT_UNIT_LABELS,
+    N_PER_KN,
+    N_PER_TONNE_FORCE,
+    RAD_PER_DEG,
+    RATE_INPUT_UNITS,
+    UNIT_SYSTEMS,
+    curvature_in,
+    degrees,
+    force_to_n,
+    rate_to_deg_per_30m,
+    unit_system,
+)
 
 EXIT_USAGE = 2  # bad input or configuration
 PARAMS_FILE = CASE_STUDY_CONFIG  # one configuration file for every command (bha_advisor/params/config.py)
@@ -84,7 +98,7 @@ def _add_common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--config", "--params", dest="config", default=str(CASE_STUDY_CONFIG),
                    help="configuration file, ROS params or engineer form (default: the shipped "
                         "thesis case study, bha_advisor/config/advisor_params.yaml)")
-    p.add_argument("--wob-kn", type=_finite_float, required=True, help="weight on bit (kN)")
+    _add_in_units(p, "wob", FORCE_INPUT_UNITS, "weight on bit")
     p.add_argument("--inclination-deg", type=_finite_float, required=True,
                    help="BHA chord inclination from vertical (deg)")
     p.add_argument("--formulation", choices=FORMULATIONS, default=None,
@@ -92,6 +106,43 @@ def _add_common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--upper", choices=UPPER_CONDITIONS, default=None,
                    help="override the upper-stabilizer condition (default blocked)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
+
+
+def _add_in_units(p: argparse.ArgumentParser, name: str, units: dict[str, float], what: str,
+                  required: bool = True) -> None:
+    """One option per input unit (``--wob-kn`` or ``--wob-klbf``), exactly one given if required."""
+    group = p.add_mutually_exclusive_group(required=required)
+    for suffix in units:
+        group.add_argument(f"--{name}-{suffix}", type=_finite_float, default=None,
+                           help=f"{what} ({INPUT_UNIT_LABELS[suffix]})")
+
+
+def _given_in_units(args: argparse.Namespace, name: str, units: dict[str, float]) -> tuple[float, str] | None:
+    """The value and unit suffix of the one option of ``name`` given (None: none given)."""
+    for suffix in units:
+        value = getattr(args, f"{name}_{suffix}".replace("-", "_"))
+        if value is not None:
+            return value, suffix
+    return None
+
+
+def _force_n(args: argparse.Namespace, name: str) -> float:
+    got = _given_in_units(args, name, FORCE_INPUT_UNITS)
+    assert got is not None  # argparse: the group is required
+    return force_to_n(*got)
+
+
+def _rate_deg_per_30m(args: argparse.Namespace, name: str) -> float:
+    got = _given_in_units(args, name, RATE_INPUT_UNITS)
+    return math.nan if got is None else rate_to_deg_per_30m(*got)
+
+
+def _units_of(args: argparse.Namespace, names: Iterable[str]) -> str:
+    """The printed units: ``--units`` if given, else field when an input was given in field units."""
+    if args.units is not None:
+        return str(args.units)
+    given = (getattr(args, f"{n}_{u}".replace("-", "_"), None) for n in names for u in FIELD_INPUT_SUFFIXES)
+    return "field" if any(v is not None for v in given) else "si"
 
 
 def _add_import_parser(sub: Any) -> None:
@@ -121,8 +172,11 @@ def _add_view_parsers(sub: Any) -> None:
     for name in ("play", "record"):
         sub.choices[name].add_argument("--quiet", action="store_true",
                                        help="no progress line (default: shown on a terminal)")
-    for name in ("predict", "steer", "replay"):
-        sub.choices[name].add_argument("--units", choices=UNIT_SYSTEMS, default="si",
+    for name in ("predict", "steer"):
+        sub.choices[name].add_argument("--units", choices=UNIT_SYSTEMS, default=None,
+                                       help="printed units: si (kN, deg/30 m) or field (klbf, deg/100 ft); "
+                                            "default: field when an input is given in field units, else si")
+    sub.choices["replay"].add_argument("--units", choices=UNIT_SYSTEMS, default="si",
                                        help="printed units: si (kN, deg/30 m) or field (klbf, deg/100 ft)")
     fg = sub.add_parser("figures", help="the thesis's Part III/IV figures reproduced (PNG + JSON)")
     fg.add_argument("--out", required=True, help="output folder")
@@ -157,15 +211,6 @@ def _figures(args: argparse.Namespace) -> int:
 VIEW_HANDLERS = {"report": _report, "figures": _figures}
 
 
-def _in_units(rows: list[tuple[str, str]], units: str, overrides: dict[str, str]) -> list[tuple[str, str]]:
-    """The table rows with the rate and force rows restated in ``units`` (si: unchanged)."""
-    if units == "si":
-        return rows
-    u = unit_system(units)
-    out = [(k, overrides.get(k, v)) for k, v in rows]
-    return [*out, ("units", f"{u.name}: {u.depth}, {u.force}, {u.rate}")]
-
-
 def _rate(v_deg_per_30m: float, units: str) -> str:
     u = unit_system(units)
     return f"{v_deg_per_30m * u.rate_per_deg_per_30m:+.4f} {u.rate}"
@@ -194,18 +239,15 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True)
     pr = sub.add_parser("predict", help="predict curvature, tilt and overgauge")
     _add_common(pr)
-    pr.add_argument("--rss-force-kn", type=_finite_float, required=True,
-                    help="RSS actuator force (kN), > 0 toward the low side (builds)")
+    _add_in_units(pr, "rss-force", FORCE_INPUT_UNITS, "RSS actuator force, > 0 toward the low side (builds)")
     pr.add_argument("--toolface-deg", type=_finite_float, default=None,
                     help="steering toolface (deg; 0 high side, 90 right): 3D toolface "
                          "superposition (default: planar, the force in the build plane)")
     st = sub.add_parser("steer", help="force that reaches a target build rate")
     _add_common(st)
-    st.add_argument("--target-dls-deg-per-30m", type=_finite_float, required=True,
-                    help="target signed build rate (deg/30 m; < 0 drops)")
-    st.add_argument("--target-turn-deg-per-30m", type=_finite_float, default=None,
-                    help="target turn rate (deg/30 m; > 0 right): the 3D inverse gives force "
-                         "and toolface (default: planar, signed force)")
+    _add_in_units(st, "target-dls", RATE_INPUT_UNITS, "target signed build rate (< 0 drops)")
+    _add_in_units(st, "target-turn", RATE_INPUT_UNITS, "target turn rate (> 0 right): the 3D inverse gives "
+                  "force and toolface (default: planar, signed force)", required=False)
     sim = sub.add_parser("simulate", help="write the deterministic synthetic truth bag")
     sim.add_argument("--out", required=True, help="output .mcap")
     sim.add_argument("--params", "--config", dest="params", default=None,
@@ -243,10 +285,15 @@ def build_parser() -> argparse.ArgumentParser:
                     help="learn from the surveys (online) or physics only (off); default: the params'")
     rp.add_argument("--calibration-state", default=None,
                     help="start the calibration from this state file (bha-advisor calibrate --out)")
+    rp.add_argument("--calibration-state-mismatch", choices=MISMATCH_CHOICES, default="error",
+                    help="a state of another assembly (or unreadable): error (exit 2, the default) or "
+                         "prior (warn and start from the prior)")
     _add_engine(rp)
     cb = sub.add_parser("calibrate", help="batch-fit the calibration over a bag; write the state")
     cb.add_argument("bag")
-    cb.add_argument("--params", default=None, help="ROS params file (default: the shipped one)")
+    cb.add_argument("--params", default=None,
+                    help="configuration file (default, as replay: the bag's own <stem>_params.yaml "
+                         "beside it if there is one, else the shipped one)")
     cb.add_argument("--out", required=True, help="output state file (YAML)")
     pl = sub.add_parser("play", help="publish a bag into the ROS graph with its timing")
     pl.add_argument("bag")
@@ -276,6 +323,8 @@ def build_parser() -> argparse.ArgumentParser:
     cs.add_argument("--config", "--params", dest="config", default=str(CASE_STUDY_CONFIG),
                     help="configuration file (default: the shipped case study)")
     cs.add_argument("--out", default=None, help="also write the table as JSON here")
+    cs.add_argument("--units", choices=UNIT_SYSTEMS, default=None,
+                    help="printed units: si (kN, deg/30 m; the default) or field (klbf, deg/100 ft)")
     _add_wits_serve(sub)
     _add_opcua_serve(sub)
     return parser
@@ -287,21 +336,27 @@ CASE_STUDY_INCLINATION_RAD = math.pi / 8  # theta_m of the case study
 
 
 def _case_study(args: argparse.Namespace) -> int:
-    cfg = load_config(args.config)
+    cfg = _config(args.config)
+    u = unit_system(args.units or "si")
     result: dict[str, Any] = {"config": cfg.source, "inclination_rad": CASE_STUDY_INCLINATION_RAD,
                               "force_kn": list(CASE_STUDY_FORCE_KN), "tables": {}}
     for formulation in FORMULATIONS[::-1]:  # thesis first, as printed in docs/model.md §5
         model = cfg.build_model(formulation)
-        print(f"DLS (deg/100 ft), {formulation} formulation, {model.upper} upper stabilizer, "
-              f"theta_m = pi/8")
-        print("WOB \\ F   " + "".join(f"{f:>9.1f} kN" for f in CASE_STUDY_FORCE_KN))
+        print(f"DLS ({u.rate}), {formulation} formulation, {model.upper} upper stabilizer, "
+              f"inclination {degrees(CASE_STUDY_INCLINATION_RAD):g} deg")
+        print(f"{'WOB':>10}  F = " + "".join(f"{f * N_PER_KN * u.steer_force_per_n:>8.2f} {u.steer_force}"
+                                             for f in CASE_STUDY_FORCE_KN))
         rows = []
         for tonnes in CASE_STUDY_WOB_TONNES:
             wob_n = tonnes * N_PER_TONNE_FORCE
-            row = [model.predict(wob_n, f * N_PER_KN, CASE_STUDY_INCLINATION_RAD).dls_deg_per_100ft
-                   for f in CASE_STUDY_FORCE_KN]
-            rows.append({"wob_t": tonnes, "dls_deg_per_100ft": row})
-            print(f"{tonnes:5.1f} t   " + "".join(f"{v:12.4f}" for v in row))
+            preds = [model.predict(wob_n, f * N_PER_KN, CASE_STUDY_INCLINATION_RAD)
+                     for f in CASE_STUDY_FORCE_KN]
+            rows.append({"wob_t": tonnes, "wob_kn": wob_n / N_PER_KN,
+                         "dls_deg_per_100ft": [p.dls_deg_per_100ft for p in preds],
+                         "dls_deg_per_30m": [p.dls_deg_per_30m for p in preds]})
+            print(f"{wob_n * u.force_per_n:>6.1f} {u.force:<5}    " +
+                  "".join(f"{p.dls_deg_per_30m * u.rate_per_deg_per_30m:>{9 + len(u.steer_force)}.4f}"
+                          for p in preds))
         result["tables"][formulation] = rows
         print()
     print("The thesis's '~7.5 deg/100 ft' does not follow from its equations (docs/model.md §5);"
@@ -313,9 +368,42 @@ def _case_study(args: argparse.Namespace) -> int:
 
 
 def _params(path: str | None) -> dict[str, Any]:
-    from bha_advisor.params.table import params_from_yaml
+    """A params file read as every command reads it (the assembly in full), its warnings printed."""
+    from bha_advisor.params.table import read_params_file
 
-    return params_from_yaml(path or PARAMS_FILE)
+    params = read_params_file(path or PARAMS_FILE)
+    _warn(params.warnings())
+    return params
+
+
+def _warn(lines: Iterable[str]) -> None:
+    for line in lines:
+        _say(f"bha-advisor: warning: {line}", file=sys.stderr)
+
+
+def _config(path: str) -> Any:
+    """:func:`load_config`, its warnings printed."""
+    cfg = load_config(path)
+    _warn(cfg.warnings())
+    return cfg
+
+
+MISMATCH_CHOICES = ("error", "prior")  # --calibration-state-mismatch
+
+
+def _check_state(state: str | None, params: dict[str, Any], mismatch: str) -> None:
+    """A calibration state that does not fit the assembly (or cannot be read) is an error,
+    unless ``mismatch`` is ``prior``: then the replay warns and starts from the prior."""
+    from bha_advisor.params.calibration_state import CalibrationStateError
+    from bha_advisor.params.record import load_fitting_state
+
+    if state is None or mismatch == "prior":
+        return
+    try:
+        load_fitting_state(state, params)
+    except CalibrationStateError as exc:
+        raise CalibrationStateError(exc.path, exc.reason, "refused (--calibration-state-mismatch prior "
+                                    "starts from the prior instead)") from None
 
 
 def _simulate(args: argparse.Namespace) -> int:
@@ -430,6 +518,9 @@ def _replay_fleet(args: argparse.Namespace) -> int:
         if value is not None and (problem := timeout_problem(option, value)):
             raise FleetError(problem)
     overrides = {} if args.calibration is None else {"calibration.mode": args.calibration}
+    for bag in args.bags:
+        _check_state(args.calibration_state, _params(params_for_bag(bag, args.params, PARAMS_FILE)),
+                     args.calibration_state_mismatch)
     result = run_fleet(args.bags, args.out, params=lambda bag: params_for_bag(bag, args.params, PARAMS_FILE),
                        jobs=args.jobs, dask=args.dask,
                        connect_timeout_s=args.connect_timeout or CONNECT_TIMEOUT_S,
@@ -461,6 +552,7 @@ def _replay(args: argparse.Namespace) -> int:
     params = _params(params_for_bag(bag, args.params, PARAMS_FILE))
     if args.calibration is not None:
         params["calibration.mode"] = args.calibration
+    _check_state(args.calibration_state, params, args.calibration_state_mismatch)
     result = replay(bag, args.out, params, progress=args.progress, rerun_path=args.rerun,
                     calibration_state=args.calibration_state,
                     engine=args.engine or DEFAULT_ENGINE)
@@ -468,6 +560,9 @@ def _replay(args: argparse.Namespace) -> int:
         print(finite_json(result.to_json()))
     else:
         print(result.table() if args.units == "si" else _scores_in_units(result, args.units))
+    from bha_advisor.params.record import describe
+
+    _say(describe(result.params), file=sys.stderr if args.json else sys.stdout)
     written = f"{args.out}/advisories.mcap, metadata.yaml, summary.json, summary.txt"
     written += f" and {args.rerun}" if args.rerun else ""
     _say(f"wrote {written}", file=sys.stderr if args.json else sys.stdout)
@@ -475,10 +570,13 @@ def _replay(args: argparse.Namespace) -> int:
 
 
 def _calibrate(args: argparse.Namespace) -> int:
+    from bha_advisor.jobs.fleet import params_for_bag
     from bha_advisor.jobs.replay import calibrate
     from bha_advisor.twin.hindcast import table
 
-    result = calibrate(args.bag, args.out, _params(args.params))
+    path = params_for_bag(args.bag, args.params, PARAMS_FILE)  # the params replay takes for this bag
+    result = calibrate(args.bag, args.out, _params(path))
+    _say(f"params: {path}")
     c = result.calibration
     _say(f"calibrated over {c['updates']} surveys ({c['outliers']} outliers); state written to {args.out}")
     for name, pv in c["parameters"].items():
@@ -572,85 +670,145 @@ def _opcua_serve(args: argparse.Namespace) -> int:
                            private_key=args.private_key)
 
 
+FAR_OUTSIDE_FACTOR = 10.0  # a governing number beyond 10x its field range (or below 1/10 of it): no answer
+DYNAMIC_NUMBERS = ("pi", "pi_c", "psi", "abs_phi")  # the numbers of the operating point (Table 5)
+NUMBER_WORDS = {"pi": "WOB (Pi)", "pi_c": "WOB beyond G1 (Pi_c)", "psi": "WOB over stiffness (Psi)",
+                "abs_phi": "RSS force (|Phi|)"}
+
+
+def prediction_status(p: Prediction, model: Any, wob_n: float, units: str) -> tuple[str, str]:
+    """The headline of one prediction: status (OK, WARN or ERROR) and what it means, in words.
+
+    ERROR: no tendency can be given (WOB at or below G1, buckling, or a governing number more
+    than FAR_OUTSIDE_FACTOR outside its field range). WARN: an answer outside the verified
+    range (any other flag). OK: the tendency.
+    """
+    from bha_advisor.model.validity import FIELD_RANGES, ValidityFlag
+
+    u = unit_system(units)
+    d = p.dimensionless
+    wob = f"{wob_n * u.force_per_n:.4g} {u.force}"
+    if p.flags & ValidityFlag.WOB_AT_OR_BELOW_G1:
+        g1 = f"{model.bit.g1_n * u.force_per_n:.4g} {u.force}"
+        return "ERROR", (f"WOB {wob} is at or below the bit's threshold G1 = {g1}: the model does not "
+                         "apply, no tendency")
+    if p.flags & ValidityFlag.BUCKLING:
+        return "ERROR", (f"WOB {wob} buckles the assembly (Pi_c = {d.pi_c:.4g} >= pi^2 Upsilon = "
+                         f"{math.pi ** 2 * d.upsilon:.4g}): no tendency")
+    values = {"pi": d.pi, "pi_c": d.pi_c, "psi": d.psi, "abs_phi": abs(d.phi)}
+    outside = [(n, v) for n, v in values.items()
+               if not FIELD_RANGES[n].low <= v <= FIELD_RANGES[n].high]
+    words = ", ".join(f"{NUMBER_WORDS[n]} = {v:.3g} (field {FIELD_RANGES[n].low:g}-{FIELD_RANGES[n].high:g})"
+                      for n, v in outside)
+    if any(v > FIELD_RANGES[n].high * FAR_OUTSIDE_FACTOR or v < FIELD_RANGES[n].low / FAR_OUTSIDE_FACTOR
+           for n, v in outside):
+        return "ERROR", f"far outside the verified field range: {words}: no tendency"
+    tendency = f"{p.tendency} (region {p.region or 'boundary'}), {_rate(p.build_rate_deg_per_30m, units)}"
+    if p.flags:
+        worded = (*(f"{n}=" for n in DYNAMIC_NUMBERS), "force_n=", "|beta|=")  # said in words above
+        problems = ([f"outside the verified field range: {words}"] if words else [])
+        if p.flags & ValidityFlag.FORCE_BEYOND_LIMIT:
+            limit = _force(model.force_max_n, units).lstrip("+")
+            problems.append(f"RSS force beyond the actuator's limit {limit}")
+        if p.flags & ValidityFlag.LARGE_BIT_ANGLE:
+            tilt = degrees(p.bit_tilt_magnitude_rad)
+            problems.append(f"bit tilt {tilt:.3g} deg beyond the small-angle model")
+        problems += [r for r in p.reasons if not r.startswith(worded)]
+        return "WARN", f"{tendency}; " + "; ".join(problems)
+    return "OK", tendency
+
+
 def _predict(args: argparse.Namespace) -> int:
-    cfg = load_config(args.config)
+    cfg = _config(args.config)
     model = cfg.build_model(args.formulation, args.upper)
     toolface = math.nan if args.toolface_deg is None else args.toolface_deg * RAD_PER_DEG
-    p = model.predict(args.wob_kn * N_PER_KN, args.rss_force_kn * N_PER_KN,
-                      _inclination_rad(args.inclination_deg), toolface)
+    wob_n = _force_n(args, "wob")
+    units = _units_of(args, ("wob", "rss-force"))
+    p = model.predict(wob_n, _force_n(args, "rss-force"), _inclination_rad(args.inclination_deg), toolface)
+    status, headline = prediction_status(p, model, wob_n, units)
     if args.json:
-        print(finite_json(prediction_to_dict(p)))
+        print(finite_json({"status": status, "headline": headline, **prediction_to_dict(p)}))
         return 0
+    u = unit_system(units)
+    per_force = 1.0 / u.steer_force_per_n  # N per printed force unit
+    per_wob = 1.0 / u.force_per_n
     rows_3d = [] if math.isnan(toolface) else [
         ("model", p.model_label),
-        ("turn rate", f"{p.turn_rate_deg_per_30m:+.4f} deg/30 m  "
-                      f"{p.turn_rate_deg_per_100ft:+.4f} deg/100 ft  (> 0 right)"),
-        ("total DLS", f"{p.dls_deg_per_30m:.4f} deg/30 m  {p.dls_deg_per_100ft:.4f} deg/100 ft"),
-        ("build / right curvature", f"{p.build_curvature_per_m:+.4e} / "
-                                    f"{p.right_curvature_per_m:+.4e} 1/m"),
-        ("curvature toolface", f"{p.curvature_toolface_rad * DEG_PER_RAD:+.2f} deg"),
-        ("bit tilt magnitude", f"{p.bit_tilt_magnitude_rad:.4e} rad"),
+        ("turn rate", _rate(p.turn_rate_deg_per_30m, units) + "  (> 0 right)"),
+        ("total DLS", _rate(p.dls_deg_per_30m, units).lstrip("+")),
+        ("build / right curvature", f"{_curvature(p.build_curvature_per_m, units)} / "
+                                    f"{_curvature(p.right_curvature_per_m, units)}"),
+        ("curvature toolface", f"{degrees(p.curvature_toolface_rad):+.2f} deg"),
+        ("bit tilt magnitude", f"{degrees(p.bit_tilt_magnitude_rad):.4f} deg"),
     ]
-    u = unit_system(args.units)
-    per_force = 1.0 / u.steer_force_per_n  # N per printed force unit
-    _print_table(_in_units([
+    print(f"{status}: {headline}")
+    tendency = f"{p.tendency} (region {p.region or 'boundary'})" if status != "ERROR" else \
+        "none: the model does not apply here (see the first line)"
+    _print_table(_with_units_row([
         ("config", cfg.source),
         ("formulation / upper", f"{p.formulation} / {p.upper}"),
-        ("tendency (region)", f"{p.tendency} (region {p.region or 'boundary'})"),
-        ("build rate", f"{p.build_rate_deg_per_30m:+.4f} deg/30 m  "
-                       f"{p.build_rate_deg_per_100ft:+.4f} deg/100 ft"),
-        ("curvature", f"{p.curvature_per_m:+.4e} 1/m"),
-        ("bit tilt", f"{p.bit_tilt_rad:+.4e} rad"),
-        ("penetration inclination", f"{p.penetration_inclination_rad:+.4e} rad"),
+        ("tendency (region)", tendency),
+        ("build rate", _rate(p.build_rate_deg_per_30m, units)),
+        ("curvature", _curvature(p.curvature_per_m, units)),
+        ("bit tilt", f"{degrees(p.bit_tilt_rad):+.4f} deg"),
+        ("penetration inclination", f"{degrees(p.penetration_inclination_rad):+.4f} deg"),
         ("overgauge", f"{p.overgauge:.4e}"),
-        ("dK/dF", f"{p.curvature_per_newton_force * N_PER_KN:+.4e} 1/m per kN"),
-        ("dK/dW", f"{p.curvature_per_newton_wob * N_PER_KN:+.4e} 1/m per kN"),
+        ("dK/dF", f"{_curvature(p.curvature_per_newton_force * per_force, units)} per {u.steer_force}"),
+        ("dK/dW", f"{_curvature(p.curvature_per_newton_wob * per_wob, units)} per {u.force}"),
         ("validity", ", ".join(p.reasons) or "ok"),
         *rows_3d,
-    ], args.units, {
-        "build rate": _rate(p.build_rate_deg_per_30m, args.units),
-        "turn rate": _rate(p.turn_rate_deg_per_30m, args.units) + "  (> 0 right)",
-        "total DLS": _rate(p.dls_deg_per_30m, args.units).lstrip("+"),
-        "dK/dF": f"{p.curvature_per_newton_force * per_force:+.4e} 1/m per {u.steer_force}",
-        "dK/dW": f"{p.curvature_per_newton_wob * per_force:+.4e} 1/m per {u.force}",
-    }))
+    ], units))
     return 0
 
 
+def _curvature(curvature_per_m: float, units: str) -> str:
+    u = unit_system(units)
+    return f"{curvature_in(curvature_per_m, u):+.4f} {u.rate}"
+
+
+def _with_units_row(rows: list[tuple[str, str]], units: str) -> list[tuple[str, str]]:
+    """The table rows, with a last row naming the units when they are not SI."""
+    if units == "si":
+        return rows
+    u = unit_system(units)
+    return [*rows, ("units", f"{u.name}: {u.depth}, {u.force}, {u.rate}")]
+
+
 def _steer(args: argparse.Namespace) -> int:
-    cfg = load_config(args.config)
+    cfg = _config(args.config)
     model = cfg.build_model(args.formulation, args.upper)
-    turn = math.nan if args.target_turn_deg_per_30m is None else args.target_turn_deg_per_30m
-    s = model.steer(args.wob_kn * N_PER_KN, _inclination_rad(args.inclination_deg),
-                    args.target_dls_deg_per_30m, turn)
+    turn = _rate_deg_per_30m(args, "target-turn")
+    wob_n = _force_n(args, "wob")
+    units = _units_of(args, ("wob", "target-dls", "target-turn"))
+    inclination_rad = _inclination_rad(args.inclination_deg)
+    s = model.steer(wob_n, inclination_rad, _rate_deg_per_30m(args, "target-dls"), turn)
+    build_force_n = s.build_force_n if math.isfinite(s.build_force_n) else s.force_n
+    at = model.predict(wob_n, build_force_n, inclination_rad)  # the operating point of the command
+    status, headline = prediction_status(at, model, wob_n, units)
+    if s.clamped:
+        status = "WARN" if status == "OK" else status
+        headline += "; the target needs more force than the actuator's limit (clamped)"
     if args.json:
-        print(finite_json(steering_to_dict(s)))
+        print(finite_json({"status": status, "headline": headline, **steering_to_dict(s)}))
         return 0
     rows_3d = [] if math.isnan(turn) else [
         ("model", s.model_label),
-        ("command toolface", f"{s.toolface_rad * DEG_PER_RAD:+.2f} deg  (build / right force "
-                             f"{s.build_force_n / N_PER_KN:+.3f} / {s.right_force_n / N_PER_KN:+.3f} kN)"),
+        ("command toolface", f"{degrees(s.toolface_rad):+.2f} deg  (build / right force "
+                             f"{_force(s.build_force_n, units)} / {_force(s.right_force_n, units)})"),
         ("target / achieved turn",
-         f"{s.target_turn_deg_per_30m:+.4f} / {s.achieved_turn_deg_per_30m:+.4f} deg/30 m"),
+         f"{_rate(s.target_turn_deg_per_30m, units)} / {_rate(s.achieved_turn_deg_per_30m, units)}"),
     ]
-    _print_table(_in_units([
+    print(f"{status}: {headline}")
+    _print_table(_with_units_row([
         ("config", cfg.source),
-        ("command force", f"{s.force_n / N_PER_KN:+.3f} kN" + ("  (clamped)" if s.clamped else "")),
-        ("target / achieved",
-         f"{s.target_dls_deg_per_30m:+.4f} / {s.achieved_dls_deg_per_30m:+.4f} deg/30 m"),
-        ("achievable range", f"[{s.achievable_min_deg_per_30m:+.4f}, "
-                             f"{s.achievable_max_deg_per_30m:+.4f}] deg/30 m"),
+        ("command force", _force(s.force_n, units) + ("  (clamped)" if s.clamped else "")),
+        ("target / achieved", f"{_rate(s.target_dls_deg_per_30m, units)} / "
+                              f"{_rate(s.achieved_dls_deg_per_30m, units)}"),
+        ("achievable range", f"[{_rate(s.achievable_min_deg_per_30m, units)}, "
+                             f"{_rate(s.achievable_max_deg_per_30m, units)}]"),
         ("validity", ", ".join(s.reasons) or "ok"),
         *rows_3d,
-    ], args.units, {
-        "command force": _force(s.force_n, args.units) + ("  (clamped)" if s.clamped else ""),
-        "target / achieved": f"{_rate(s.target_dls_deg_per_30m, args.units)} / "
-                             f"{_rate(s.achieved_dls_deg_per_30m, args.units)}",
-        "achievable range": f"[{_rate(s.achievable_min_deg_per_30m, args.units)}, "
-                            f"{_rate(s.achievable_max_deg_per_30m, args.units)}]",
-        "target / achieved turn": f"{_rate(s.target_turn_deg_per_30m, args.units)} / "
-                                  f"{_rate(s.achieved_turn_deg_per_30m, args.units)}",
-    }))
+    ], units))
     return 0
 
 
@@ -692,6 +850,12 @@ def _report_files(args: argparse.Namespace) -> Files:
     return [src / ADVISORIES_NAME, src / SUMMARY_NAME], _in_folder(out, [REPORT_NAME, *images])
 
 
+def _bag_params(bag: str, explicit: str | None) -> str:
+    from bha_advisor.jobs.fleet import params_for_bag
+
+    return params_for_bag(bag, explicit, PARAMS_FILE)
+
+
 def _given(*paths: str | None) -> list[str | Path]:
     return [p for p in paths if p is not None]
 
@@ -706,7 +870,7 @@ COMMAND_FILES: dict[str, Callable[[argparse.Namespace], Files]] = {
     "case-study": lambda a: ([a.config], _given(a.out)),
     "simulate": lambda a: ([a.params or PARAMS_FILE], _given(a.out, a.truth)),
     "replay": _replay_files,
-    "calibrate": lambda a: ([a.bag, a.params or PARAMS_FILE], [a.out]),
+    "calibrate": lambda a: ([a.bag, _bag_params(a.bag, a.params)], [a.out]),
     "play": _writes_nothing,
     "record": lambda a: ([], [a.out]),
     "recover": lambda a: ([a.bag], [a.out]),

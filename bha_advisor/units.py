@@ -71,3 +71,33 @@ def unit_system(name: str) -> UnitSystem:
         return UnitSystem("field", "ft", FT_PER_M, "klbf", 1.0 / N_PER_KLB, "klbf", 1.0 / N_PER_KLB,
                           "deg/100 ft", DEG_PER_100FT_PER_DEG_PER_30M)
     raise ValueError(f"units {name!r}: expected one of {', '.join(UNIT_SYSTEMS)}")
+
+
+# --- Units of the command-line inputs: an option per unit (``--wob-kn`` or ``--wob-klbf``) ---
+# option suffix -> factor to SI (N) for forces, to deg/30 m for dog-leg rates.
+FORCE_INPUT_UNITS: dict[str, float] = {"kn": N_PER_KN, "klbf": N_PER_KLB}
+RATE_INPUT_UNITS: dict[str, float] = {"deg-per-30m": 1.0,
+                                     "deg-per-100ft": 1.0 / DEG_PER_100FT_PER_DEG_PER_30M}
+FIELD_INPUT_SUFFIXES = frozenset({"klbf", "deg-per-100ft"})  # an input in these: print in field units
+
+
+def force_to_n(value: float, suffix: str) -> float:
+    """A force given in the unit ``suffix`` of :data:`FORCE_INPUT_UNITS`, in N."""
+    return value * FORCE_INPUT_UNITS[suffix]
+
+
+def rate_to_deg_per_30m(value: float, suffix: str) -> float:
+    """A dog-leg rate given in the unit ``suffix`` of :data:`RATE_INPUT_UNITS`, in deg/30 m."""
+    return value * RATE_INPUT_UNITS[suffix]
+
+
+def curvature_in(curvature_per_m: float, units: UnitSystem) -> float:
+    """Curvature (1/m) as a dog-leg rate in the unit system's rate unit."""
+    return curvature_to_dls_deg_per_30m(curvature_per_m) * units.rate_per_deg_per_30m
+
+
+def degrees(angle_rad: float) -> float:
+    """An angle in rad, in degrees."""
+    return angle_rad * DEG_PER_RAD
+INPUT_UNIT_LABELS: dict[str, str] = {"kn": "kN", "klbf": "klbf", "deg-per-30m": "deg/30 m",
+                                     "deg-per-100ft": "deg/100 ft"}

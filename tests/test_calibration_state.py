@@ -235,7 +235,7 @@ def test_calibrate_cli_writes_a_state_that_replay_takes(tmp_path: Path) -> None:
     summary = json.loads(res.stdout)
     # Re-anchored at the first station (before the state's last one), then learning on from it.
     assert summary["calibration"]["updates"] > 7 and summary["hindcast"]["intervals"] > 0
-    # The shipped (other) assembly's replay refuses the state with a warning and uses the prior.
+    # The shipped (other) assembly's replay refuses the state: exit 2 (prior only when asked).
     res = subprocess.run(
         [
             str(CLI),
@@ -257,8 +257,9 @@ def test_calibrate_cli_writes_a_state_that_replay_takes(tmp_path: Path) -> None:
         check=False,
     )
     assert (
-        res.returncode == 0 and "belongs to another assembly" in res.stderr and "Traceback" not in res.stderr
+        res.returncode == 2 and "belongs to another assembly" in res.stderr and "Traceback" not in res.stderr
     )
+    assert not (tmp_path / "o").exists()
 
 
 # -- tampered states: refused by name (the twin starts from the prior), or finite everywhere --------

@@ -59,7 +59,8 @@ def test_predict_table_output() -> None:
     res = run("predict", "--wob-kn", "150", "--rss-force-kn", "5", "--inclination-deg", "22.5",
               "--upper", "free")
     assert res.returncode == 0, res.stderr
-    assert "build rate" in res.stdout and "deg/100 ft" in res.stdout and "consistent / free" in res.stdout
+    assert "build rate" in res.stdout and "deg/30 m" in res.stdout and "consistent / free" in res.stdout
+    assert res.stdout.startswith("OK: ") and "1/m" not in res.stdout and " rad" not in res.stdout
 
 
 def test_steer_returns_force_and_range() -> None:

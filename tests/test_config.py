@@ -104,9 +104,13 @@ def _flat(obj: object) -> tuple[object, ...]:
 
 def test_engineer_form_in_feet_reads_as_written(tmp_path: Path) -> None:
     doc = {"assembly": {"length_ft": 25, "lambda1_ft": 3.75, "lambda2_ft": 3.75, "lambda3_ft": 13.75,
-                        "lambda4_ft": 3.75, "od_in": 7.25, "id_in": 2.25},
-           "actuator": {"force_max_kn": 7.5}, "bit": {"radius_in": 4.25, "gauge_height_in": 8.5, "g1_kn": 10}}
+                        "lambda4_ft": 3.75, "actuator_fraction_of_lambda3": 0.5, "od_in": 7.25, "id_in": 2.25,
+                        "first_stabilizer": True},
+           "actuator": {"force_max_kn": 7.5},
+           "bit": {"radius_in": 4.25, "gauge_height_in": 8.5, "xi": 75.0, "g1_kn": 10}}
     cfg = load_config(write(tmp_path, doc))
+    # steel, no buoyancy, the zero bit offsets and the model options: the defaults, each named
+    assert len(cfg.warnings()) == 9 and any("'assembly.mud_density_kg_m3'" in w for w in cfg.warnings())
     assert cfg.assembly.lambda3_m == pytest.approx(13.75 * M_PER_FT)
     assert cfg.assembly.actuator_force_max_n == pytest.approx(7500.0)
     assert cfg.model.predict(150e3, 5e3, 0.4).curvature_per_m == pytest.approx(

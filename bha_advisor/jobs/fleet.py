@@ -272,9 +272,9 @@ def replay_one(job: BagJob) -> BagOutcome:
     warnings = io.StringIO()
     try:
         from bha_advisor.jobs.replay import DEFAULT_ENGINE, replay
-        from bha_advisor.params.table import params_from_yaml
+        from bha_advisor.params.table import read_params_file
 
-        params = params_from_yaml(job.params_path) if job.params_path else {}
+        params = read_params_file(job.params_path) if job.params_path else {}
         params.update(job.overrides)
         result = replay(job.bag, job.out_dir, params, progress=False, stream=warnings,
                         calibration_state=job.calibration_state,

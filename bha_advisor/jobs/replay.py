@@ -48,6 +48,7 @@ from bha_advisor.params.calibration_state import (
     load_state,
     write_state,
 )
+from bha_advisor.params.record import RECORD_KEY, params_record
 from bha_advisor.params.table import build_from_params, defaults
 from bha_advisor.text import printable
 from bha_advisor.twin import hindcast
@@ -105,6 +106,7 @@ class ReplayResult:
     calibration: dict[str, Any] = field(default_factory=dict)
     hindcast: dict[str, Any] = field(default_factory=dict)
     hindcast_intervals: list[dict[str, Any]] = field(default_factory=list)
+    params: dict[str, Any] = field(default_factory=dict)  # params_record: file, hash, assembly, state
 
     def scores(self) -> dict[str, dict[str, float]]:
         out: dict[str, dict[str, float]] = {}
@@ -152,6 +154,7 @@ class ReplayResult:
             ],
             **({"calibration": self.calibration, "hindcast": self.hindcast,
                 "hindcast_intervals": self.hindcast_intervals} if self.calibration else {}),
+            **({RECORD_KEY: self.params} if self.params else {}),
             "elapsed_s": self.elapsed_s,
         }
 
@@ -363,6 +366,7 @@ class _Setup:
     start: CalibrationState | None
     out: Path
     t0: float
+    record: dict[str, Any] = field(default_factory=dict)
 
 
 def _setup(bag: str | Path, out_dir: str | Path, params: dict[str, Any] | None,
@@ -385,7 +389,8 @@ def _setup(bag: str | Path, out_dir: str | Path, params: dict[str, Any] | None,
                          "only; set calibration.mode online to start from it)\n")
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    return _Setup(model, settings, key, start, out, t0)
+    record = params_record(params, calibration_state, start is not None, settings.calibration_mode)
+    return _Setup(model, settings, key, start, out, t0, record)
 
 
 def _read_report(bag: str | Path, report: BagReadReport, counts: Counter[str], inputs: int,
@@ -456,6 +461,7 @@ def finish(result: ReplayResult, setup: _Setup, twin: SurveyAssimilator,
     if state_out is not None:
         write_state(state_out, twin.state, setup.key)
     result.elapsed_s = time.perf_counter() - setup.t0
+    result.params = setup.record
     (setup.out / SUMMARY_NAME).write_text(json.dumps(result.to_json(), indent=2, allow_nan=True))
     (setup.out / SUMMARY_TEXT).write_text(result.table() + "\n")
     return result

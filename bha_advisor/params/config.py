@@ -8,6 +8,10 @@ There is one schema, :data:`bha_advisor.params.table.PARAMS`, and one field-to-p
 - the engineer form: the same nested keys without the node section, with a length in
   ``_m``, ``_ft`` or ``_in`` and a force in ``_n`` or ``_kn`` (keys generated from the table).
 
+A file gives the assembly in full: a missing length, diameter or bit parameter is refused by
+name; the parameters whose default is intended (steel, no buoyancy, zero bit offsets, the
+model options) are named in a warning with the value used; an empty section is refused.
+
 ``predict``, ``steer``, ``case-study``, ``simulate`` and ``replay`` accept either; the node
 accepts the ROS form. Both are read by :mod:`bha_advisor.params.safeyaml` (no aliases, no
 duplicate keys, bounded size) and checked against the same ranges. Every error names the
@@ -23,7 +27,13 @@ from typing import Any
 
 from bha_advisor.errors import ConfigError
 from bha_advisor.model.dimensional import Assembly, Bit, StationaryModel
-from bha_advisor.params.table import ParameterError, build_from_params, params_from_document, params_from_yaml
+from bha_advisor.params.table import (
+    ParameterError,
+    ParamsFile,
+    build_from_params,
+    params_from_document,
+    read_params_file,
+)
 from bha_advisor.twin.settings import AdvisorSettings
 
 PACKAGE_CONFIG_DIR = Path(__file__).resolve().parents[1] / "config"
@@ -39,6 +49,10 @@ class AdvisorConfig:
     settings: AdvisorSettings
     params: Mapping[str, Any] = field(default_factory=dict)
     source: str = "<memory>"
+
+    def warnings(self) -> list[str]:
+        """The parameters of the assembly the file left out, each with the default used."""
+        return self.params.warnings() if isinstance(self.params, ParamsFile) else []
 
     @property
     def assembly(self) -> Assembly:
@@ -88,11 +102,13 @@ def parse_config(doc: Any, source: str = "<memory>") -> AdvisorConfig:
 
 
 def load_config(path: str | Path) -> AdvisorConfig:
-    """Read and validate a configuration file (either form).
+    """Read and validate a configuration file (either form, the assembly in full:
+    :func:`~bha_advisor.params.table.read_params_file`).
 
     Raises:
-        ConfigError: unreadable file, unacceptable YAML, or invalid content.
+        ConfigError: unreadable file, unacceptable YAML, a parameter of the assembly missing,
+            or invalid content.
     """
-    params = params_from_yaml(path)
+    params = read_params_file(path)
     model, settings = _build(params, str(path))
     return AdvisorConfig(model=model, settings=settings, params=params, source=str(path))

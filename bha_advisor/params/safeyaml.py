@@ -123,6 +123,15 @@ def read_yaml(path: str | Path) -> Any:
         ConfigError: the file cannot be read, is not a regular file, is too large, is not
             UTF-8, or not acceptable YAML.
     """
+    return read_yaml_bytes(path)[0]
+
+
+def read_yaml_bytes(path: str | Path) -> tuple[Any, bytes]:
+    """:func:`read_yaml`, with the bytes that were parsed (to hash exactly what was read).
+
+    Raises:
+        ConfigError: as :func:`read_yaml`.
+    """
     p = Path(path)
     try:
         with open_regular(p, "configuration file") as fh:
@@ -138,4 +147,4 @@ def read_yaml(path: str | Path) -> Any:
     except UnicodeDecodeError as exc:
         raise ConfigError(str(p), f"byte {exc.start}", data[exc.start:exc.start + 4],
                           "not UTF-8 text") from None
-    return parse_yaml(text, source=str(p))
+    return parse_yaml(text, source=str(p)), bytes(data)

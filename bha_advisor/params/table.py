@@ -6,16 +6,17 @@ with :func:`build_from_params`, which is also what validates a runtime change.
 
 from __future__ import annotations
 
+import hashlib
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
 from bha_advisor.errors import BhaAdvisorError, ConfigError, InvalidInputError, bounded_repr
 from bha_advisor.model.coefficients import FORMULATIONS, UPPER_CONDITIONS
 from bha_advisor.model.dimensional import Assembly, Bit, StationaryModel
-from bha_advisor.params.safeyaml import read_yaml
+from bha_advisor.params.safeyaml import read_yaml, read_yaml_bytes
 from bha_advisor.twin.assimilation import TwinConfig
 from bha_advisor.twin.calibration import ESTIMATORS, CalibrationConfig, rated_steering_prior
 from bha_advisor.twin.settings import CALIBRATION_MODES, TARGET_MODES, AdvisorSettings
@@ -37,6 +38,16 @@ class ParamSpec:
     choices: tuple[str, ...] = ()
     read_only: bool = False
     may_be_empty: bool = False
+    in_file: str = "optional"  # when a params file leaves it out: one of IN_FILE_RULES
+
+
+# What a params file that leaves a parameter out gets: refused by name (the assembly: a
+# missing length or diameter would silently be the case study's), the default with a warning
+# naming it and the value used, or the default silently (settings, not the assembly).
+IN_FILE_REQUIRED = "required"
+IN_FILE_WARNED = "warned"
+IN_FILE_OPTIONAL = "optional"
+IN_FILE_RULES = (IN_FILE_REQUIRED, IN_FILE_WARNED, IN_FILE_OPTIONAL)
 
 
 class ParameterError(BhaAdvisorError, ValueError):
@@ -253,6 +264,24 @@ TWIN_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec("target.azimuth_deg", 0.0, "deg", "azimuth of the attitude target", 0.0, 360.0),
 )
 PARAMS = PARAMS + TWIN_PARAMS
+# The assembly a params file must give in full, and the parameters whose default is intended
+# (steel, no buoyancy, the thesis's zero offsets, the model options) but named when used.
+ASSEMBLY_REQUIRED = (
+    "assembly.length_m", "assembly.lambda1_m", "assembly.lambda2_m", "assembly.lambda3_m",
+    "assembly.lambda4_m", "assembly.actuator_fraction_of_lambda3", "assembly.od_m", "assembly.id_m",
+    "assembly.first_stabilizer", "actuator.force_max_n", "bit.radius_m", "bit.gauge_height_m", "bit.xi",
+    "bit.g1_n",
+)
+ASSEMBLY_WARNED = (
+    "assembly.youngs_modulus_pa", "assembly.steel_density_kg_m3", "assembly.mud_density_kg_m3",
+    "bit.g0_n_m", "bit.g2_n", "bit.overgauge0", "model.formulation", "model.upper",
+    "model.hold_band_deg_per_30m",
+)
+PARAMS = tuple(
+    replace(p, in_file=IN_FILE_REQUIRED if p.name in ASSEMBLY_REQUIRED
+            else IN_FILE_WARNED if p.name in ASSEMBLY_WARNED else IN_FILE_OPTIONAL)
+    for p in PARAMS
+)
 # AdvisorSettings fields set by a parameter outside advisor.*: field -> (parameter, factor to SI).
 # The field ``twin`` is built from calibration.* and projection.* (see _twin_settings).
 SETTING_PARAMS: dict[str, tuple[str, float]] = {
@@ -375,11 +404,21 @@ def to_engineer_form(values: Mapping[str, Any], units: Mapping[str, str]) -> dic
     return doc
 
 
+def _is_section(name: str) -> bool:
+    """Whether ``name`` is a section of the table (``bit``, ``assembly``), not a parameter."""
+    return name not in SPECS and any(p.startswith(name + ".") for p in SPECS)
+
+
 def _flatten(prefix: str, d: Mapping[Any, Any], out: dict[str, Any], source: str) -> None:
     for k, v in d.items():
         if not isinstance(k, str):
             raise ConfigError(source, f"{prefix}{k!r}", k, "a parameter name must be a string")
         name = f"{prefix}{k}"
+        if (v is None or v == {}) and _is_section(name):
+            needed = [p.name for p in PARAMS
+                      if p.name.startswith(name + ".") and p.in_file == IN_FILE_REQUIRED]
+            what = f" ({', '.join(needed)} must be given)" if needed else " or leave the section out"
+            raise ConfigError(source, name, v, f"empty section: give its parameters{what}")
         if isinstance(v, dict):
             _flatten(name + ".", v, out, source)
         elif name in out:
@@ -438,6 +477,9 @@ def ros_sections(doc: Any, node_fqn: str, source: str) -> list[tuple[str, dict[s
         names = ", ".join(map(str, doc)) or "none"
         raise ConfigError(source, "<sections>", names, f"no section applies to node {node_fqn} "
                           f"(give '{node_fqn.rsplit('/', 1)[-1]}:', '{node_fqn}:' or '/**:')")
+    for key, params in found:
+        if not params:
+            raise ConfigError(source, f"{key}.{_ROS_KEY}", params, "empty section: give the parameters")
     found.sort(key=lambda kv: "*" not in kv[0])  # stable: wildcards first, then the node's own
     return found
 
@@ -536,6 +578,65 @@ def rated_curvature_per_m(values: Mapping[str, Any]) -> float:
     value = values.get(spec.name, spec.default)
     check_value(spec, value)
     return dls_deg_per_30m_to_curvature(float(value))
+
+
+class ParamsFile(dict[str, Any]):
+    """The parameters read from one params file (dotted names, SI), with where they came from.
+
+    ``path`` and ``sha256`` (of the bytes parsed) name the file; ``defaulted`` lists the
+    parameters of :data:`ASSEMBLY_WARNED` the file left out, with the default used.
+    """
+
+    def __init__(self, values: Mapping[str, Any], path: str, sha256: str,
+                 defaulted: tuple[tuple[str, ParamValue], ...] = ()) -> None:
+        super().__init__(values)
+        self.path = path
+        self.sha256 = sha256
+        self.defaulted = defaulted
+
+    def warnings(self) -> list[str]:
+        """One line per defaulted parameter: its name, the value used and the unit."""
+        return [f"{self.path}: '{name}' not given: using {value!r} {SPECS[name].unit}".rstrip()
+                for name, value in self.defaulted]
+
+
+MISSING_SHOWN = 6  # missing parameters named in one error line (the rest are counted)
+
+
+def check_complete(values: Mapping[str, Any], source: str) -> tuple[tuple[str, ParamValue], ...]:
+    """Refuse a params file that leaves out a parameter of :data:`ASSEMBLY_REQUIRED`.
+
+    Returns the parameters of :data:`ASSEMBLY_WARNED` it leaves out, with the default used.
+
+    Raises:
+        ConfigError: naming the file and every missing parameter.
+    """
+    for name, value in values.items():  # a value given but wrong is named before what is missing
+        if name in SPECS:
+            try:
+                check_value(SPECS[name], value)
+            except ParameterError as exc:
+                raise ConfigError(source, name, value, exc.reason) from None
+    missing = [p.name for p in PARAMS if p.in_file == IN_FILE_REQUIRED and p.name not in values]
+    if missing:
+        shown = ", ".join(missing[:MISSING_SHOWN])
+        more = f" and {len(missing) - MISSING_SHOWN} more" if len(missing) > MISSING_SHOWN else ""
+        raise ConfigError(source, missing[0], "<missing>",
+                          f"the assembly must be given in full: missing {shown}{more}")
+    return tuple((p.name, p.default) for p in PARAMS if p.in_file == IN_FILE_WARNED and p.name not in values)
+
+
+def read_params_file(path: str | Path, node_name: str = NODE_NAME) -> ParamsFile:
+    """A params file (either form) as the commands read it: :func:`params_from_yaml`, and the
+    assembly given in full (:func:`check_complete`), with the file's SHA-256.
+
+    Raises:
+        ConfigError: as :func:`params_from_yaml`, or a parameter of the assembly is missing.
+    """
+    doc, data = read_yaml_bytes(path)
+    values = params_from_document(doc, str(path), node_name)
+    defaulted = check_complete(values, str(path))
+    return ParamsFile(values, str(path), hashlib.sha256(data).hexdigest(), defaulted)
 
 
 def build_from_params(values: Mapping[str, Any]) -> tuple[StationaryModel, AdvisorSettings]:
