@@ -34,7 +34,7 @@ REPO = Path(__file__).resolve().parents[1]
 BAGS = REPO / "bags"
 PARAMS_FILE = REPO / "bha_advisor" / "config" / "advisor_params.yaml"
 CLI = Path(sys.executable).with_name("bha-advisor")
-BUNDLED = sorted(BAGS.glob("*.mcap"))  # damaged, synthetic, volve 12 1/4 in, volve 8 1/2 in
+BUNDLED = sorted(BAGS.glob("*.mcap"))  # every bundled bag (one of them damaged)
 
 
 def _params(bag: str) -> str:
@@ -89,7 +89,7 @@ def test_sequential_fleet_reports_every_bag(sequential: tuple[list[Path], FleetR
     assert by_name["volve_f9a_8in.mcap"].params_path == str(BAGS / "volve_f9a_8in_params.yaml")
     assert by_name["synthetic.mcap"].params_path == str(PARAMS_FILE)
     fleet = json.loads((Path(res.outcomes[0].out_dir).parent / FLEET_JSON).read_text())
-    assert fleet["bags"] == 5 and fleet["failed"] == 1 and fleet["replayed"] == 4
+    assert fleet["bags"] == len(bags) and fleet["failed"] == 1 and fleet["replayed"] == len(bags) - 1
     assert fleet["inputs"] == sum(o.summary["inputs"] for o in res.outcomes if o.summary)
     rows = {Path(r["bag"]).name: r for r in fleet["results"]}
     for name, o in by_name.items():

@@ -14,9 +14,9 @@ import pytest
 
 from bha_advisor.jobs.steering_response import check_bag
 from bha_advisor.model.rss_command import RssCommand, wrap_toolface_rad
-from bha_advisor.params.table import params_from_yaml
+from bha_advisor.params.table import build_from_params, params_from_yaml
 from bha_advisor.twin.response import STEERING_NO_RESPONSE, ResponseConfig, Segment, Station, check_response
-from bha_advisor.units import dls_deg_per_30m_to_curvature
+from bha_advisor.units import curvature_to_dls_deg_per_30m, dls_deg_per_30m_to_curvature
 
 REPO = Path(__file__).resolve().parents[1]
 BAGS = REPO / "bags"
@@ -159,3 +159,22 @@ def test_cli_steering_response_json(tmp_path: Path) -> None:
     assert doc["checks"] and doc["checks"][0]["reason"].startswith("commanded 342°/100 % since 1405 m")
     bad = subprocess.run([*cli, str(tmp_path / "none.mcap")], capture_output=True, text=True, check=False)
     assert bad.returncode == 2 and "Traceback" not in bad.stderr
+
+
+def test_synthetic_truth_responds_at_its_own_rating_and_not_at_a_real_tools() -> None:
+    """bags/synthetic.mcap is drilled by the model itself (+5 kN, 0, -5 kN). Rated at the model's
+    own curvature at full force, every window agrees with its command; rated as a real
+    point-the-bit tool (6 deg/30 m, ~37x more), the steered windows are flagged."""
+    params = params_from_yaml(REPO / "bha_advisor" / "config" / "advisor_params.yaml")
+    model, _ = build_from_params(params)
+    own = model.curvature_terms(150e3, math.radians(30.0)).per_force_per_m_n * model.force_max_n  # at 150 kN
+    rows = check_bag(BAGS / "synthetic.mcap", {**params, "actuator.rated_dls_deg_per_30m":
+                                               curvature_to_dls_deg_per_30m(own)})
+    assert len(rows) == 20 and not any(r["flag"] for r in rows), [r["reason"] for r in rows if r["flag"]]
+    assert max(abs(r["z_short"]) for r in rows) < 0.5
+    real = check_bag(BAGS / "synthetic.mcap", params)
+    steered = [r for r in real if max(g["ratio"] or 0.0 for g in r["settings"]) > 0.5]
+    assert steered and all(r["flag"] == STEERING_NO_RESPONSE for r in steered)
+    assert not any(r["flag"] for r in real if r not in steered)  # the unsteered middle is not flagged
+    # a noisy force (sigma 0.1 kN) is a few settings, not one per message (~180 per 30 m window)
+    assert all(len(r["settings"]) <= 10 for r in real)

@@ -6,8 +6,9 @@ the importers' conversion) at the message's toolface (a NaN toolface with a non-
 the build plane, 0 for a positive force and 180 deg for a negative one). A zero force with no
 toolface is a setting not recorded (what the importers publish when the data have none); a
 zero force at a toolface is neutral. A setting holds from the bit depth (the deepest WOB
-``bit_depth_m`` so far) at its first message until the next setting's. At each survey the
-last window is checked by :func:`bha_advisor.twin.response.check_response` against the
+``bit_depth_m`` so far) at its first message until the next setting's; messages within
+SETTING_TOLERANCE_RATIO and SETTING_TOLERANCE_RAD of the setting in effect are the same one.
+At each survey the last window is checked by :func:`bha_advisor.twin.response.check_response` against the
 params' rating (``actuator.rated_dls_deg_per_30m``), with the assembly's own tendency from the
 model at zero force (K_w at the last WOB and the station's inclination; no right-plane
 tendency).
@@ -32,7 +33,12 @@ from bha_advisor.twin.response import (
     Station,
     check_response,
 )
-from bha_advisor.units import curvature_to_dls_deg_per_30m
+from bha_advisor.units import RAD_PER_DEG, curvature_to_dls_deg_per_30m
+
+# A downlinked setting changes in steps of 10 % and several degrees; a force that wanders less
+# than this (sensor noise on a force reading) is the same setting, held from its first message.
+SETTING_TOLERANCE_RATIO = 0.05
+SETTING_TOLERANCE_RAD = 5.0 * RAD_PER_DEG
 
 
 def setting_of(s: SteeringSample, force_max_n: float) -> RssCommand | None:
@@ -45,6 +51,16 @@ def setting_of(s: SteeringSample, force_max_n: float) -> RssCommand | None:
     else:
         toolface = wrap_toolface_rad(s.toolface_rad if s.force_n >= 0.0 else s.toolface_rad + math.pi)
     return RssCommand(ratio, toolface)
+
+
+def _same_setting(a: RssCommand | None, b: RssCommand | None) -> bool:
+    """Within SETTING_TOLERANCE_RATIO and SETTING_TOLERANCE_RAD (or both not recorded)."""
+    if a is None or b is None:
+        return a is b
+    if max(a.ratio, b.ratio) <= SETTING_TOLERANCE_RATIO:
+        return True  # about neutral: the toolface of a near-zero force is noise
+    turn = abs(math.remainder(a.toolface_rad - b.toolface_rad, 2.0 * math.pi))
+    return abs(a.ratio - b.ratio) <= SETTING_TOLERANCE_RATIO and turn <= SETTING_TOLERANCE_RAD
 
 
 def check_bag(bag: str | Path, params: Mapping[str, Any], cfg: ResponseConfig = DEFAULT_CONFIG
@@ -62,7 +78,6 @@ def check_bag(bag: str | Path, params: Mapping[str, Any], cfg: ResponseConfig = 
     segments: list[Segment] = []
     deepest = -math.inf
     wob_n = math.nan
-    last: tuple[float, float] | None = None
     rows: list[dict[str, Any]] = []
     deg30 = curvature_to_dls_deg_per_30m
     for s in samples_from_bag(bag):
@@ -74,15 +89,13 @@ def check_bag(bag: str | Path, params: Mapping[str, Any], cfg: ResponseConfig = 
         elif isinstance(s, SteeringSample):
             if not math.isfinite(s.force_n) or math.isinf(s.toolface_rad):
                 continue
-            key = (s.force_n, s.toolface_rad)
-            if last is not None and key[0] == last[0] and (key[1] == last[1] or
-                                                          (math.isnan(key[1]) and math.isnan(last[1]))):
+            setting = setting_of(s, force_max_n)
+            if segments and _same_setting(segments[-1].command, setting):
                 continue
-            last = key
             if segments:
                 prev = segments[-1]
                 segments[-1] = Segment(prev.md_from_m, deepest, prev.command)
-            segments.append(Segment(deepest, math.inf, setting_of(s, force_max_n)))
+            segments.append(Segment(deepest, math.inf, setting))
         elif isinstance(s, SurveySample):
             if stations and not s.md_m > stations[-1].md_m:
                 continue  # survey QC is the twin's; a station not below the last adds no interval
