@@ -178,7 +178,7 @@ def _add_view_parsers(sub: Any) -> None:
                                             "default: field when an input is given in field units, else si")
     sub.choices["replay"].add_argument("--units", choices=UNIT_SYSTEMS, default="si",
                                        help="printed units: si (kN, deg/30 m) or field (klbf, deg/100 ft)")
-    fg = sub.add_parser("figures", help="the thesis's Part III/IV figures reproduced (PNG + JSON)")
+    fg = sub.add_parser("figures", help="the thesis's Part III/IV figures reproduced (SVG, PNG + JSON)")
     fg.add_argument("--out", required=True, help="output folder")
     fg.add_argument("--only", nargs="+", default=None, help="only these figure numbers (e.g. 19 32 F.1)")
 
@@ -194,7 +194,7 @@ def _report(args: argparse.Namespace) -> int:
 
 
 def _figures(args: argparse.Namespace) -> int:
-    from bha_advisor.view.figures import NOT_DONE, write_figures
+    from bha_advisor.view.figures import DPI, INDEX_NAME, NOT_DONE, write_figures
 
     try:
         written = write_figures(args.out, args.only)
@@ -202,9 +202,11 @@ def _figures(args: argparse.Namespace) -> int:
         print(f"bha-advisor: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
     for f in written:
-        _say(f"wrote {f.png} and {f.data.name}")
-    if not args.only and NOT_DONE:
-        print(f"not reproduced: Fig. {', '.join(NOT_DONE)} (see bha_advisor/view/figures.py)")
+        _say(f"wrote {f.png} ({DPI} dpi), {f.svg.name} and {f.data.name}")
+    if not args.only:
+        for number, why in NOT_DONE.items():
+            print(f"not reproduced: Fig. {number}: {why}")
+        _say(f"wrote {Path(args.out) / INDEX_NAME} (the list, with the figures not reproduced)")
     return 0
 
 

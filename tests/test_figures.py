@@ -7,6 +7,7 @@ import math
 import subprocess
 import sys
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -17,14 +18,106 @@ from bha_advisor.view import figures as fg
 UPPER_POLES = {"blocked": (1.0 / 3.0,), "free": ((3.0 - math.sqrt(5.0)) / 2.0,)}  # where (80)/(82) diverge
 
 
+FIGS: dict[str, Any] = {}  # number -> the matplotlib Figure written (kept by the fixture)
+
+
 @pytest.fixture(scope="module")
 def out(tmp_path_factory: pytest.TempPathFactory) -> Path:
     d = tmp_path_factory.mktemp("figs")
-    written = fg.write_figures(d)
+    real = fg._write
+
+    def keep(o: Path, number: str, fig: Any, data: dict[str, Any]) -> fg.FigureOutput:
+        FIGS[number] = fig
+        return real(o, number, fig, data)
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(fg, "_write", keep)
+        written = fg.write_figures(d)
     assert [f.number for f in written] == list(fg.FIGURES) and "33" in fg.FIGURES
     for f in written:
         assert f.png.stat().st_size > 20_000 and f.data.stat().st_size > 100
     return d
+
+
+# -- paper-ready: formats, resolution, titles that fit, panel letters, one region legend ------------
+
+THE_LIST = [str(n) for n in range(19, 35)] + ["F.1", "G.1", "G.2", "G.3"]  # the thesis's figures
+
+
+def test_every_figure_of_the_list_is_written_or_has_a_reason(out: Path) -> None:
+    index = json.loads((out / fg.INDEX_NAME).read_text())
+    assert not set(index["figures"]) & set(index["not_reproduced"])
+    assert set(index["figures"]) | set(index["not_reproduced"]) == set(THE_LIST)
+    assert index["not_reproduced"]["30"] and index["dpi"] == fg.DPI == 200
+    for number, files in index["figures"].items():
+        for kind in ("svg", "png", "data"):
+            assert (out / files[kind]).is_file(), (number, kind)
+
+
+def test_pngs_are_200_dpi_and_svgs_are_vector(out: Path) -> None:
+    import xml.etree.ElementTree as ET
+
+    from PIL import Image
+
+    for number in fg.FIGURES:
+        fig = FIGS[number]
+        with Image.open(out / f"fig_{number}.png") as im:
+            assert im.info["dpi"] == pytest.approx((fg.DPI, fg.DPI), abs=0.01), number
+            w_in, h_in = fig.get_size_inches()
+            assert im.size == (round(w_in * fg.DPI), round(h_in * fg.DPI)), number
+        svg = out / f"fig_{number}.svg"
+        assert ET.parse(svg).getroot().tag == "{http://www.w3.org/2000/svg}svg", number
+        assert svg.stat().st_size < 5_000_000, number  # the maps rasterized inside, the rest vector
+
+
+def test_everything_drawn_fits_inside_its_figure(out: Path) -> None:
+    """The bounding box of every artist drawn (titles, labels, legends, colour bars: what
+    ``bbox_inches='tight'`` would crop to) lies inside the page: nothing is clipped."""
+    tol_in = 0.01
+    for number, fig in FIGS.items():
+        renderer = fig.canvas.get_renderer()
+        fig.draw(renderer)
+        w_in, h_in = fig.get_size_inches()
+        tight = fig.get_tightbbox(renderer)  # inches
+        assert tight.x0 >= -tol_in and tight.y0 >= -tol_in, (number, tight)
+        assert tight.x1 <= w_in + tol_in and tight.y1 <= h_in + tol_in, (number, tight)
+        (title,) = [t for t in fig.texts if t.get_text() == fig.get_suptitle()]
+        e = title.get_window_extent(renderer)
+        assert 0.0 <= e.x0 and e.x1 <= fig.bbox.x1 and e.y1 <= fig.bbox.y1, (number, title.get_text())
+        assert fig.get_suptitle().startswith(f"Fig. {number}:"), number
+
+
+def test_panel_letters_run_in_reading_order(out: Path) -> None:
+    import re
+
+    for number, fig in FIGS.items():
+        titles = [ax.get_title() for ax in fig.axes if ax.get_title()]
+        letters = [m.group(1) for t in titles if (m := re.match(r"^\(([a-z])\) ", t))]
+        assert letters == [chr(ord("a") + i) for i in range(len(titles))], (number, titles)
+
+
+def test_regions_have_one_colour_table_and_one_legend(out: Path) -> None:
+    from matplotlib.collections import QuadMesh
+
+    from bha_advisor.view.rerun_sink import REGION_COLORS, REGION_NAMES
+
+    want = [tuple(np.round(c / 255.0, 6)) for c in REGION_COLORS]
+    for number in ("25", "26", "31"):
+        fig = FIGS[number]
+        assert len(fig.legends) == 1 and not any(ax.get_legend() for ax in fig.axes), number
+        legend = fig.legends[0]
+        assert [t.get_text() for t in legend.get_texts()] == list(REGION_NAMES), number
+        got = [tuple(np.round(h.get_facecolor()[:3], 6)) for h in legend.legend_handles]
+        assert got == want, number
+        for ax in fig.axes:
+            for mesh in (m for m in ax.collections if isinstance(m, QuadMesh)):
+                colours = [tuple(np.round(mesh.cmap(mesh.norm(r))[:3], 6)) for r in range(5)]
+                assert colours == want, number
+
+
+def test_fig30_is_refused_with_its_reason(tmp_path: Path) -> None:
+    with pytest.raises(ValueError, match="30 is not reproduced: not a parametric figure"):
+        fg.write_figures(tmp_path, ["30"])
 
 
 def load(out: Path, number: str) -> dict[str, object]:

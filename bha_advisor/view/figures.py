@@ -1,22 +1,31 @@
-"""The thesis's parametric figures, reproduced from the model: one PNG and one JSON per figure.
+"""The thesis's parametric figures, reproduced from the model: SVG, PNG and JSON per figure.
 
 ``write_figures(out_dir)`` draws each figure at the parameters of its caption, the thesis
-and the consistent formulation side by side (docs/model.md §3), titled with the figure number, and
-writes the numbers behind it as JSON beside the PNG. Part III (a BHA without RSS, Φ = 0) uses
-the general solve with the first stabilizer at k1 and the rest of the beam split as the RSS
-geometry (k4 = k2, Λ = k2 + k3/2); with Φ = 0 only k1 matters. Where a caption does not state a
-value (the curve family of Fig. 20-23, k2 of Fig. 25/26), the value used is in the JSON and in
-the panel's legend.
+and the consistent formulation side by side (docs/model.md §3), titled with the figure number
+(the title wrapped to the figure's width), its panels lettered (a), (b), ... in reading order,
+and writes it as SVG (vector, for a paper) and as a PNG at :data:`DPI`, with the numbers behind
+it as JSON beside them, and ``figures.json``: every figure of the list with its files, and
+each figure not reproduced with the reason (:data:`NOT_DONE`). The tendency regions I-IV have
+one colour table and one legend in every figure that draws them (Fig. 25, 26 and 31): the
+colours of :data:`~bha_advisor.view.rerun_sink.REGION_COLORS`, the ones Rerun draws.
 
-Done: Fig. 19-29, 31-34, F.1 and G.1-G.3. Fig. 27/28 and G.1/G.2 scale dκ/dΦ and dκ/d(sin θm)
-by Υ·C_Υ,κ of (131) (blocked) or (G.2) (free), the thesis's normalisation (exact for its
-formulation; applied unchanged to the consistent one); Fig. 29 and G.3 draw C_Υ,κ itself.
+Part III (a BHA without RSS, Φ = 0) uses the general solve with the first stabilizer at k1 and
+the rest of the beam split as the RSS geometry (k4 = k2, Λ = k2 + k3/2); with Φ = 0 only k1
+matters. Where a caption does not state a value (the curve family of Fig. 20-23, k2 of
+Fig. 25/26), the value used is in the JSON and in the panel's legend.
+
+Done: Fig. 19-29, 31-34, F.1 and G.1-G.3; not done: Fig. 30 (see :data:`NOT_DONE`).
+Fig. 27/28 and G.1/G.2 scale dκ/dΦ and dκ/d(sin θm) by Υ·C_Υ,κ of (131) (blocked) or (G.2)
+(free), the thesis's normalisation (exact for its formulation; applied unchanged to the
+consistent one); Fig. 29 and G.3 draw C_Υ,κ itself.
 """
 
 from __future__ import annotations
 
+import io
 import json
 import math
+import textwrap
 from collections.abc import Callable
 from dataclasses import dataclass
 from functools import partial
@@ -32,7 +41,13 @@ from bha_advisor.units import N_PER_KN, N_PER_TONNE_FORCE
 from bha_advisor.view.output import write_png, write_readable
 
 FORMS = ("thesis", "consistent")  # left, right
-DPI = 100
+DPI = 200  # the PNGs' resolution (dots per inch); the SVGs are vector
+FORMATS = ("svg", "png")  # every figure is written in each
+INDEX_NAME = "figures.json"  # the list: each figure's files, each figure not reproduced and why
+PANEL_WIDTH_IN, PANEL_HEIGHT_IN = 5.2, 4.0  # inches per panel
+TITLE_FONT_PT = 11.0  # the figure title
+PANEL_TITLE_FONT_PT = 9.0
+TITLE_CHAR_WIDTH_EM = 0.6  # a wide character of the title font, in em: the wrap width is kept under it
 UPPERS = ("blocked", "free")
 # Part III caption parameters (Fig. 20-24, F.1)
 CHI, ETA, UPSILON, PI_C, THETA_M = 1.0, 50.0, 100.0, 25.0, math.pi / 4
@@ -145,27 +160,71 @@ def coefficient_signs(upper: str, formulation: str, k2: float = RSS_K2) -> tuple
 
 @dataclass(frozen=True)
 class FigureOutput:
-    """One reproduced figure: its PNG and the JSON of its numbers."""
+    """One reproduced figure: its SVG, its PNG and the JSON of its numbers."""
 
     number: str
     png: Path
     data: Path
+    svg: Path
+
+
+def wrap_title(title: str, width_in: float, font_pt: float = TITLE_FONT_PT) -> str:
+    """The title broken into lines that fit ``width_in`` inches at ``font_pt`` points."""
+    chars = int(width_in * 72.0 / (font_pt * TITLE_CHAR_WIDTH_EM))
+    return textwrap.fill(title, width=max(chars, 20))
 
 
 def _figure(rows: int, cols: int, title: str) -> tuple[Any, Any]:
     from matplotlib.figure import Figure
 
-    fig = Figure(figsize=(5.2 * cols, 4.0 * rows), layout="constrained")
+    width_in = PANEL_WIDTH_IN * cols
+    fig = Figure(figsize=(width_in, PANEL_HEIGHT_IN * rows), layout="constrained")
     axes = np.atleast_2d(fig.subplots(rows, cols, squeeze=False))
-    fig.suptitle(title)
+    fig.suptitle(wrap_title(title, width_in), fontsize=TITLE_FONT_PT)
     return fig, axes
+
+
+def letter(index: int) -> str:
+    """The panel letter of the ``index``-th panel in reading order (row by row): (a), (b), ..."""
+    return f"({chr(ord('a') + index)})"
+
+
+def _panel(axes: Any, r: int, c: int) -> str:
+    """The letter of panel (row r, column c) of ``axes``."""
+    return letter(r * axes.shape[1] + c)
+
+
+def region_colormap() -> Any:
+    """The regions' colours (boundary, I-IV) as a matplotlib colormap indexed by region 0-4."""
+    from matplotlib.colors import ListedColormap
+
+    from bha_advisor.view.rerun_sink import REGION_COLORS
+
+    return ListedColormap(REGION_COLORS / 255.0, name="regions")
+
+
+def region_legend(fig: Any) -> Any:
+    """The one legend of the regions: below the panels, outside the data."""
+    from matplotlib.patches import Patch
+
+    from bha_advisor.view.rerun_sink import REGION_COLORS, REGION_NAMES
+
+    handles = [Patch(color=REGION_COLORS[r] / 255.0, label=REGION_NAMES[r]) for r in range(len(REGION_NAMES))]
+    return fig.legend(handles=handles, loc="outside lower center", ncols=len(handles), fontsize=8,
+                      title="tendency region (signs of C_Φ,κ and C_w,κ)", title_fontsize=8)
+
+
+def _draw_regions(ax: Any, k1: np.ndarray, log_eta_psi: np.ndarray, region: np.ndarray) -> None:
+    """A region map (0-4 over log_eta_psi rows, k1 columns) in the one colour table."""
+    ax.pcolormesh(k1, log_eta_psi, region, cmap=region_colormap(), vmin=-0.5, vmax=4.5, shading="nearest",
+                  rasterized=True)
 
 
 def _labels(
     ax: Any, title: str, xlabel: str, ylabel: str, *, legend: bool = False, grid: bool = False
 ) -> None:
     """A panel's title and axis labels, and its legend and grid where it has them."""
-    ax.set_title(title, fontsize=9)
+    ax.set_title(title, fontsize=PANEL_TITLE_FONT_PT)
     ax.set_xlabel(xlabel)
     ax.set_ylabel(ylabel)
     if legend:
@@ -184,10 +243,13 @@ def _hold_panel(ax: Any, k1: np.ndarray, upper: str, fmt: str, lw: float, title:
 
 
 def _write(out: Path, number: str, fig: Any, data: dict[str, Any]) -> FigureOutput:
-    png, js = out / f"fig_{number}.png", out / f"fig_{number}.json"
+    png, svg, js = out / f"fig_{number}.png", out / f"fig_{number}.svg", out / f"fig_{number}.json"
     write_png(fig, png, DPI)
-    write_readable(js, json.dumps({"figure": number, **data}, allow_nan=True).encode())
-    return FigureOutput(number, png, js)
+    buf = io.BytesIO()
+    fig.savefig(buf, format="svg", dpi=DPI, metadata={"Date": None})  # maps rasterized at DPI; no date
+    write_readable(svg, buf.getvalue())
+    write_readable(js, json.dumps({"figure": number, "dpi": DPI, **data}, allow_nan=True).encode())
+    return FigureOutput(number, png, js, svg)
 
 
 def fig19(out: Path) -> FigureOutput:
@@ -200,8 +262,9 @@ def fig19(out: Path) -> FigureOutput:
             s = sign_map(upper, form)
             data["sign_kappa"][f"{upper}/{form}"] = s.astype(int).tolist()
             ax = axes[r, c]
-            ax.pcolormesh(K1, LOG_ETA_PSI, s, cmap="coolwarm_r", vmin=-1, vmax=1, shading="nearest")
-            _hold_panel(ax, K1, upper, "k--", 1, f"({'ab'[r]}) upper {upper}, {form} formulation")
+            ax.pcolormesh(K1, LOG_ETA_PSI, s, cmap="coolwarm_r", vmin=-1, vmax=1, shading="nearest",
+                          rasterized=True)
+            _hold_panel(ax, K1, upper, "k--", 1, f"{_panel(axes, r, c)} upper {upper}, {form} formulation")
     return _write(out, "19", fig, data)
 
 
@@ -229,7 +292,8 @@ def _family(out: Path, number: str) -> FigureOutput:
                 data["kappa"][f"{upper}/{form}/{v:g}"] = kap.tolist()
                 ax.plot(K1, kap, label=f"{name} = {v:g}")
             ax.axhline(0.0, color="black", lw=0.6)
-            _labels(ax, f"({'ab'[r]}) upper {upper}, {form} formulation", "k1", "κ = K ℓ", legend=True)
+            _labels(ax, f"{_panel(axes, r, c)} upper {upper}, {form} formulation", "k1", "κ = K ℓ",
+                    legend=True)
             top = ax.secondary_xaxis(
                 "top", functions=(lambda k: k * BHA_LENGTH_M, lambda m: m / BHA_LENGTH_M)
             )
@@ -255,7 +319,8 @@ def _tilt(out: Path, number: str, upper: str) -> FigureOutput:
                 data["curves"][f"{form}/{name}={v:g}"] = {"kappa": kap.tolist(), "psi": psi.tolist()}
                 ax.plot(kap, psi, label=f"{name} = {v:g}")
             _labels(
-                ax, f"({'ab'[r]}) {form} formulation, varying {name}", "κ", "ψ = −β", legend=True, grid=True
+                ax, f"{_panel(axes, r, c)} {form} formulation, varying {name}", "κ", "ψ = −β", legend=True,
+                grid=True
             )
     return _write(out, number, fig, data)
 
@@ -266,7 +331,7 @@ def _regions(out: Path, number: str, upper: str) -> FigureOutput:
         2,
         f"Fig. {number}: regions I-IV (signs of C_Φ,κ, C_w,κ), upper {upper}, k2 = "
         f"{RSS_K2:g}; dashed C_Φ,κ = 0 (ηΨ = 6/k1²), dotted C_w,κ = 0 "
-        f"({'(120)' if upper == 'blocked' else '(122)'})",
+        f"(eq. {'(120)' if upper == 'blocked' else '(122)'})",
     )
     k1 = K1[K1 < 1.0 - 2 * RSS_K2 - 1e-3]
     data: dict[str, Any] = {
@@ -281,9 +346,10 @@ def _regions(out: Path, number: str, upper: str) -> FigureOutput:
         region = np.where((sp == 0) | (sw == 0), 0, region)
         data["region"][form] = region.astype(int).tolist()
         ax = axes[0, c]
-        ax.pcolormesh(k1, LOG_ETA_PSI, region, cmap="tab10", vmin=0, vmax=9, shading="nearest")
+        _draw_regions(ax, k1, LOG_ETA_PSI, region)
         ax.plot(k1, np.log10(force_hold_eta_psi(k1)), "k--", lw=1)
-        _hold_panel(ax, k1, upper, "k:", 1.5, f"{form} formulation (colour = region 1-4)")
+        _hold_panel(ax, k1, upper, "k:", 1.5, f"{_panel(axes, 0, c)} {form} formulation")
+    region_legend(fig)
     return _write(out, number, fig, data)
 
 
@@ -293,24 +359,38 @@ def _case_models() -> dict[str, Any]:
 
 
 def fig31(out: Path) -> FigureOutput:
-    from bha_advisor.view.rerun_sink import operating_point, tendency_map
+    from bha_advisor.view.rerun_sink import (
+        MAP_K1,
+        MAP_LOG_ETA_PSI,
+        MAP_SIZE,
+        operating_point,
+        tendency_regions,
+    )
 
     fig, axes = _figure(
-        1, 2, "Fig. 31: drilling tendency of the case-study assembly, WOB 17.5 t, upper blocked"
+        1, 2, f"Fig. 31: drilling tendency of the case-study assembly, WOB {CASE_WOB_FIG34_T:g} t "
+              f"({CASE_WOB_FIG34_T * N_PER_TONNE_FORCE / N_PER_KN:.1f} kN), upper blocked; "
+              "circle: the operating point"
     )
-    data: dict[str, Any] = {"wob_t": CASE_WOB_FIG34_T, "operating_point": {}}
+    k1_axis = np.linspace(*MAP_K1, MAP_SIZE + 1)[1:]
+    log_axis = np.linspace(MAP_LOG_ETA_PSI[1], MAP_LOG_ETA_PSI[0], MAP_SIZE)  # tendency_regions' rows
+    data: dict[str, Any] = {"wob_t": CASE_WOB_FIG34_T, "k1": k1_axis.tolist(),
+                            "log10_eta_psi": log_axis.tolist(), "operating_point": {}, "region": {}}
     models = _case_models()
     for c, form in enumerate(FORMS):
         m = models[form]
         p = m.predict(CASE_WOB_FIG34_T * N_PER_TONNE_FORCE, 0.0, CASE_THETA_M)
-        tm = tendency_map(m)
+        region = tendency_regions(m)
         k1, eta_psi = operating_point(m, p.dimensionless.pi_c)
         data["operating_point"][form] = {"k1": k1, "eta_psi": eta_psi, "region": p.region}
+        data["region"][form] = region.astype(int).tolist()
         ax = axes[0, c]
-        ax.imshow(tm.image)
-        ax.plot(*tm.pixel(k1, eta_psi), "wo", mec="k", ms=8)
-        ax.set_axis_off()
-        ax.set_title(f"{form}: region {p.region} at k1 = {k1:.3f}, ηΨ = {eta_psi:.3g}", fontsize=9)
+        _draw_regions(ax, k1_axis, log_axis, region)
+        ax.plot(k1, math.log10(eta_psi), "wo", mec="k", ms=8)
+        ax.set_ylim(*MAP_LOG_ETA_PSI)
+        _labels(ax, f"{_panel(axes, 0, c)} {form} formulation: region {p.region} at k1 = {k1:.3f}, "
+                    f"ηΨ = {eta_psi:.3g}", "k1", "log10 ηΨ")
+    region_legend(fig)
     return _write(out, "31", fig, data)
 
 
@@ -326,7 +406,7 @@ def _dls_over_wob(model: Any, wob_t: Any, force_kn: float, theta_m: float) -> np
 
 def _dls_panel(
     ax: Any, title: str, dls: Callable[[float], np.ndarray], data: dict[str, Any], key: str
-) -> None:
+) -> None:  # the abscissa: WOB in t, as the thesis's figures (the JSON keeps wob_t)
     """DLS over WOB for each force of CASE_FORCES_KN (``dls(force_kn)``); the curves go to ``data``."""
     for f in CASE_FORCES_KN:
         d = dls(f)
@@ -348,7 +428,8 @@ def fig32(out: Path) -> FigureOutput:
     )
     data: dict[str, Any] = {"wob_t": CASE_WOB_T.tolist(), "dls_deg_per_100ft": {}}
     for c, form in enumerate(FORMS):
-        _dls_panel(axes[0, c], f"{form} formulation", partial(case_dls, form, CASE_WOB_T),
+        _dls_panel(axes[0, c], f"{_panel(axes, 0, c)} {form} formulation",
+                   partial(case_dls, form, CASE_WOB_T),
                    data["dls_deg_per_100ft"], form)
     return _write(out, "32", fig, data)
 
@@ -369,7 +450,8 @@ def fig34(out: Path) -> FigureOutput:
         ax = axes[0, c]
         ax.plot(forces, b)
         ax.axhline(0.0, color="black", lw=0.6)
-        _labels(ax, f"{form} formulation", "RSS force F (kN)", "build rate (deg/100 ft)", grid=True)
+        _labels(ax, f"{_panel(axes, 0, c)} {form} formulation", "RSS force F (kN)", "build rate (deg/100 ft)",
+                grid=True)
     return _write(out, "34", fig, data)
 
 
@@ -396,7 +478,7 @@ def fig33(out: Path) -> FigureOutput:
     fig, axes = _figure(
         2,
         2,
-        "Fig. 33: DLS (deg/100 ft) with (a) half and (b) double the bit gauge height, "
+        "Fig. 33: DLS (deg/100 ft) with half (a, b) and double (c, d) the bit gauge height, "
         "θm = π/8, λ1 = λ2 = 3.75 ft, upper blocked",
     )
     data: dict[str, Any] = {
@@ -406,7 +488,7 @@ def fig33(out: Path) -> FigureOutput:
     }
     for r, factor in enumerate(GAUGE_FACTORS):
         for c, form in enumerate(FORMS):
-            _dls_panel(axes[r, c], f"({'ab'[r]}) gauge height x{factor:g}, {form} formulation",
+            _dls_panel(axes[r, c], f"{_panel(axes, r, c)} gauge height x{factor:g}, {form} formulation",
                        partial(gauge_dls, form, factor, CASE_WOB_T),
                        data["dls_deg_per_100ft"], f"{form}/{factor:g}")
     return _write(out, "33", fig, data)
@@ -462,11 +544,12 @@ def _coef(out: Path, number: str, which: int, upper: str = "blocked") -> FigureO
             ax = axes[r, c]
             lim = float(np.nanpercentile(np.abs(z), 95))
             mesh = ax.pcolormesh(
-                k1, COEF_LOG_ETA_PSI, z, cmap="RdBu_r", vmin=-lim, vmax=lim, shading="nearest"
+                k1, COEF_LOG_ETA_PSI, z, cmap="RdBu_r", vmin=-lim, vmax=lim, shading="nearest",
+                rasterized=True,
             )
             ax.contour(k1, COEF_LOG_ETA_PSI, z, levels=[0.0], colors="k", linewidths=1)
             fig.colorbar(mesh, ax=ax, label=label)
-            _labels(ax, f"({'ab'[r]}) k2 = {k2:g}, {form} formulation", "k1", "log10 ηΨ")
+            _labels(ax, f"{_panel(axes, r, c)} k2 = {k2:g}, {form} formulation", "k1", "log10 ηΨ")
     return _write(out, number, fig, data)
 
 
@@ -483,9 +566,10 @@ def fig29(out: Path, number: str = "29", upper: str = "blocked") -> FigureOutput
         z = c_upsilon(K1[None, :], 10 ** COEF_LOG_ETA_PSI[:, None], upper, ETA, alpha * ETA)
         data["maps"][f"{alpha:g}"] = z.tolist()
         ax = axes[0, c]
-        mesh = ax.pcolormesh(K1, COEF_LOG_ETA_PSI, np.log10(z), cmap="viridis", shading="nearest")
+        mesh = ax.pcolormesh(K1, COEF_LOG_ETA_PSI, np.log10(z), cmap="viridis", shading="nearest",
+                             rasterized=True)
         fig.colorbar(mesh, ax=ax, label="log10 C_Υ,κ")
-        _labels(ax, f"({'ab'[c]}) α = {alpha:g}", "k1", "log10 ηΨ")
+        _labels(ax, f"{_panel(axes, 0, c)} α = {alpha:g}", "k1", "log10 ηΨ")
     return _write(out, number, fig, data)
 
 
@@ -510,7 +594,11 @@ FIGURES: dict[str, Callable[[Path], FigureOutput]] = {
     "G.2": lambda o: _coef(o, "G.2", 1, "free"),
     "G.3": lambda o: fig29(o, "G.3", "free"),
 }
-NOT_DONE: tuple[str, ...] = ()
+# The figures of the list (Fig. 19-34 and appendices F, G) not reproduced, with the reason.
+NOT_DONE: dict[str, str] = {
+    "30": "not a parametric figure of the model: docs/model.md gives it no caption parameters to "
+          "compute it from, so nothing is drawn rather than a guess",
+}
 
 
 def write_figures(out_dir: str | Path, only: list[str] | None = None) -> list[FigureOutput]:
@@ -522,7 +610,16 @@ def write_figures(out_dir: str | Path, only: list[str] | None = None) -> list[Fi
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     names = only or list(FIGURES)
+    skipped = [n for n in names if n in NOT_DONE]
+    if skipped:
+        raise ValueError(f"figure {skipped[0]} is not reproduced: {NOT_DONE[skipped[0]]}")
     unknown = [n for n in names if n not in FIGURES]
     if unknown:
         raise ValueError(f"figure {', '.join(unknown)}: not reproduced (available: {', '.join(FIGURES)})")
-    return [FIGURES[n](out) for n in names]
+    written = [FIGURES[n](out) for n in names]
+    index = {"dpi": DPI, "formats": list(FORMATS),
+             "figures": {f.number: {"svg": f.svg.name, "png": f.png.name, "data": f.data.name}
+                         for f in written},
+             "not_reproduced": {} if only else dict(NOT_DONE)}
+    write_readable(out / INDEX_NAME, json.dumps(index, indent=2).encode())
+    return written
