@@ -381,3 +381,25 @@ def test_without_a_map_the_witsml_index_curve_is_the_md(tmp_path: Path) -> None:
     assert rep.used["md"] == "DEPTH [m]" and rep.used["continuous_inclination"] == "INCL_CONT_RT [dega]"
     assert rep.wob_messages == int(np.isfinite(c["SWOB"]).sum()) > 3000
     assert rep.continuous_messages > 700
+
+
+def test_a_las_log_with_a_continuous_inclination_curve_imports_it(tmp_path: Path) -> None:
+    """The map's fields are generic: a LAS 2.0 log (ft, DEGA) gives the same readings."""
+    rows = "\n".join(f"{3000.0 + k:.1f} 20.0 50.0 {30.0 + 0.05 * k:.2f} {100.0 + 0.02 * k:.2f}"
+                     for k in range(60))
+    las = tmp_path / "w.las"
+    las.write_text("~Version\n VERS. 2.0 :\n WRAP. NO :\n~Well\n NULL. -999.25 :\n~Curve\n DEPT.F : depth\n"
+                   " WOB.KLB : wob\n ROP.F/HR : rop\n INCL.DEGA : continuous inclination\n"
+                   " AZIM.DEGA : continuous azimuth\n~A\n" + rows + "\n")
+    lmap = tmp_path / "m.yaml"
+    lmap.write_text("continuous_sensor_to_bit_m: 0\ncontinuous_max_dls_deg_per_30m: 180\n"
+                    "fields:\n  md: DEPT\n  wob: WOB\n  rop: ROP\n  continuous_inclination: INCL\n"
+                    "  continuous_azimuth: AZIM\n")
+    rep = import_well(TRAJECTORY, las, tmp_path / "l.mcap", log_map=lmap)
+    got = [m.decode() for m in read_all(tmp_path / "l.mcap")[0] if m.topic == TOPIC]
+    assert rep.continuous_messages == len(got) == 60
+    np.testing.assert_allclose([m.md_m for m in got], (3000.0 + np.arange(60)) * 0.3048, rtol=1e-12)
+    np.testing.assert_allclose([m.inclination_rad / RAD_PER_DEG for m in got], 30.0 + 0.05 * np.arange(60),
+                               atol=1e-9)
+    np.testing.assert_allclose([m.azimuth_rad / RAD_PER_DEG for m in got], 100.0 + 0.02 * np.arange(60),
+                               atol=1e-9)
