@@ -11,11 +11,20 @@ import sys
 from pathlib import Path
 
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from bha_advisor.jobs.steering_response import check_bag
 from bha_advisor.model.rss_command import RssCommand, wrap_toolface_rad
 from bha_advisor.params.table import build_from_params, params_from_yaml
-from bha_advisor.twin.response import STEERING_NO_RESPONSE, ResponseConfig, Segment, Station, check_response
+from bha_advisor.twin.response import (
+    STEERING_NO_RESPONSE,
+    ResponseConfig,
+    ResponseTracker,
+    Segment,
+    Station,
+    check_response,
+)
 from bha_advisor.units import curvature_to_dls_deg_per_30m, dls_deg_per_30m_to_curvature
 
 REPO = Path(__file__).resolve().parents[1]
@@ -178,3 +187,34 @@ def test_synthetic_truth_responds_at_its_own_rating_and_not_at_a_real_tools() ->
     assert not any(r["flag"] for r in real if r not in steered)  # the unsteered middle is not flagged
     # a noisy force (sigma 0.1 kN) is a few settings, not one per message (~180 per 30 m window)
     assert all(len(r["settings"]) <= 10 for r in real)
+
+
+def test_tracker_keeps_a_bounded_history_over_a_long_well() -> None:
+    tracker = ResponseTracker(7500.0, RATED)
+    for k in range(2000):  # 20 km of hole, a survey every 10 m, a new setting every 50 m
+        md = 1000.0 + k * STEP_M
+        tracker.bit_depth(md)
+        tracker.steering(7500.0 * (0.5 + 0.5 * (k // 5 % 2)), 0.0)
+        tracker.survey(Station(md, math.radians(30.0), math.radians(120.0)))
+    assert len(tracker.stations) <= 8 and len(tracker.segments) <= 4
+
+
+finite_or_not = st.one_of(st.floats(-1e4, 1e4), st.sampled_from([math.nan, math.inf, -math.inf, 1e308]))
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.tuples(st.sampled_from(["bit", "steer", "survey"]), finite_or_not, finite_or_not,
+                          st.floats(0.0, math.pi)), max_size=60))
+def test_tracker_on_any_stream_gives_finite_verdicts_or_none(
+        stream: list[tuple[str, float, float, float]]) -> None:
+    tracker = ResponseTracker(7500.0, RATED)
+    for kind, a, b, inc in stream:
+        if kind == "bit":
+            tracker.bit_depth(a)
+        elif kind == "steer":
+            tracker.steering(a, b)
+        elif math.isfinite(a):
+            v = tracker.survey(Station(a, inc, b if math.isfinite(b) else 0.0))
+            if v is not None:
+                values = (*v.expected_per_m, *v.measured_per_m, v.z_short, v.z_side)
+                assert all(math.isfinite(x) for x in values)

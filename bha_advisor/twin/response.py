@@ -33,13 +33,18 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-from ..model.rss_command import RssCommand, commanded_curvature_per_m
-from ..units import DEG_PER_RAD, curvature_to_dls_deg_per_30m, dls_deg_per_30m_to_curvature
+from ..model.rss_command import RssCommand, command_ratio, commanded_curvature_per_m, wrap_toolface_rad
+from ..units import DEG_PER_RAD, RAD_PER_DEG, curvature_to_dls_deg_per_30m, dls_deg_per_30m_to_curvature
 
 STEERING_NO_RESPONSE = "STEERING_NO_RESPONSE"
 PRIOR_RATE_Q_DEG_PER_30M_PER_SQRT_M = 0.14  # MODEL.md §11: the random-walk q of the rates, Volve F-9 A
 FULL_TURN_DEG = 360.0
 MIN_OVERLAP_M = 0.01  # m: a setting over less of an interval than this (md round-off) is not in it
+# A downlinked setting changes in steps of 10 % and several degrees; a force that wanders less
+# than this (sensor noise on a force reading) is the same setting, held from its first message.
+SETTING_TOLERANCE_RATIO = 0.05
+SETTING_TOLERANCE_RAD = 5.0 * RAD_PER_DEG
+KEEP_WINDOWS = 2.0  # stations and settings older than this many windows above the last station are dropped
 PERCENT_PER_FRACTION = 100.0
 
 
@@ -223,3 +228,75 @@ def check_response(stations: Sequence[Station], segments: Sequence[Segment], rat
               f"{words} (at {cfg.n_sigma:g}σ)")
     return ResponseVerdict(last_md, rows[0].md_from_m, len(rows), tuple(used), (eb, er), (mb, mr), (sb, sr),
                            z_short, z_side, no_response, reason)
+
+
+def setting_of(force_n: float, toolface_rad: float, force_max_n: float) -> RssCommand | None:
+    """The setting a steering command carries: ratio |F| / force_max_n at the toolface (a NaN
+    toolface with a non-zero force: the build plane, 0 for F > 0, pi for F < 0). A zero force
+    with no toolface is a setting not recorded (None); at a toolface it is neutral."""
+    if force_n == 0.0 and math.isnan(toolface_rad):
+        return None
+    ratio = command_ratio(force_n, force_max_n)
+    if math.isnan(toolface_rad):
+        return RssCommand(ratio, 0.0 if force_n >= 0.0 else math.pi)
+    return RssCommand(ratio, wrap_toolface_rad(toolface_rad if force_n >= 0.0 else toolface_rad + math.pi))
+
+
+def same_setting(a: RssCommand | None, b: RssCommand | None) -> bool:
+    """Within SETTING_TOLERANCE_RATIO and SETTING_TOLERANCE_RAD (both about neutral, or both not
+    recorded, are the same)."""
+    if a is None or b is None:
+        return a is b
+    if max(a.ratio, b.ratio) <= SETTING_TOLERANCE_RATIO:
+        return True  # about neutral: the toolface of a near-zero force is noise
+    turn = abs(math.remainder(a.toolface_rad - b.toolface_rad, 2.0 * math.pi))
+    return abs(a.ratio - b.ratio) <= SETTING_TOLERANCE_RATIO and turn <= SETTING_TOLERANCE_RAD
+
+
+class ResponseTracker:
+    """The check over a stream of inputs: bit depth, steering commands, survey stations.
+
+    A setting holds from the bit depth (the deepest seen) at its first command until the next
+    setting's; commands within the tolerances of the setting in effect are that setting.
+    Stations and settings more than KEEP_WINDOWS windows above the last station are dropped,
+    so the cost per survey is bounded.
+    """
+
+    def __init__(self, force_max_n: float, rated_curvature_per_m: float,
+                 cfg: ResponseConfig = DEFAULT_CONFIG) -> None:
+        self.force_max_n = force_max_n
+        self.rated_curvature_per_m = rated_curvature_per_m
+        self.cfg = cfg
+        self.deepest_m = -math.inf
+        self.stations: list[Station] = []
+        self.segments: list[Segment] = []
+
+    def bit_depth(self, md_m: float) -> None:
+        """The bit's depth (m); a non-finite one is ignored."""
+        if math.isfinite(md_m):
+            self.deepest_m = max(self.deepest_m, md_m)
+
+    def steering(self, force_n: float, toolface_rad: float) -> None:
+        """A steering command (N, rad); a non-finite force or an infinite toolface is ignored."""
+        if not math.isfinite(force_n) or math.isinf(toolface_rad):
+            return
+        setting = setting_of(force_n, toolface_rad, self.force_max_n)
+        if self.segments and same_setting(self.segments[-1].command, setting):
+            return
+        if self.segments:
+            prev = self.segments[-1]
+            self.segments[-1] = Segment(prev.md_from_m, self.deepest_m, prev.command)
+        self.segments.append(Segment(self.deepest_m, math.inf, setting))
+
+    def survey(self, station: Station, base_per_m: tuple[float, float] = (0.0, 0.0)
+               ) -> ResponseVerdict | None:
+        """The verdict after a station (None: no judged window); one not below the last is ignored."""
+        if self.stations and not station.md_m > self.stations[-1].md_m:
+            return None
+        self.stations.append(station)
+        keep_from = station.md_m - KEEP_WINDOWS * self.cfg.window_m
+        while len(self.stations) > 2 and self.stations[1].md_m < keep_from:
+            self.stations.pop(0)
+        while len(self.segments) > 1 and self.segments[0].md_to_m < keep_from:
+            self.segments.pop(0)
+        return check_response(self.stations, self.segments, self.rated_curvature_per_m, base_per_m, self.cfg)
