@@ -1,6 +1,10 @@
-"""The stationary model of a BHA with a point-the-bit RSS (numpy only, no ROS imports).
+"""The stationary model of a BHA with a point-the-bit RSS: the beam coefficients, the
+stationary solve, predictions and steering, the toolface superposition, validity flags.
 
 See ``docs/model.md`` (the verified statement) for every equation used here.
+
+Layer rule: numpy and ``bha_advisor.errors``/``units`` only; no ROS, no file formats, nothing
+from the other layers.
 """
 
 from __future__ import annotations
