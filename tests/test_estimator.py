@@ -43,7 +43,15 @@ from bha_advisor.twin.calibration import (
     clip_gravity_gain,
     interval_mean_update,
 )
-from bha_advisor.twin.hindcast import MIN_INTERVALS_TO_RANK, WITHIN_NOISE, bootstrap_ratio, sign_test, verdict
+from bha_advisor.twin.hindcast import (
+    MIN_INTERVALS_TO_RANK,
+    WITHIN_NOISE,
+    bootstrap_ratio,
+    sign_test,
+    summarize,
+    verdict,
+)
+from bha_advisor.twin.limits import MAX_MD_M
 from bha_advisor.twin.projection import Row
 from bha_advisor.twin.simulate import SimulationSpec, simulate
 from bha_advisor.twin.survey_qc import check_station
@@ -126,8 +134,6 @@ def test_mismatch_recovered_within_3_sigma_and_gravity_gain_in_range() -> None:
 
 
 def test_mismatch_published_hindcast_beats_physics_and_holds_its_sigma() -> None:
-    from bha_advisor.twin.hindcast import summarize
-
     h = summarize(mismatch().twin.hindcasts)
     rms = h["rms_inclination_error_deg"]
     assert rms["published"] <= 0.5 * rms["uncalibrated"]
@@ -168,21 +174,33 @@ def test_survey_qc_names_each_bad_station_and_keeps_the_state_finite() -> None:
         (Station(1090.0, 0.52, 1.01, 180), "repeats the station at md 1060 m"),
         (Station(math.nan, 0.5, 1.0, 181), "is not finite"),
         (Station(1e308, 0.5, 1.0, 182), "deeper than any well"),
-        (Station(1040.0, 0.5, 1.0, 183), "md does not increase beyond the last accepted station at 1060 m"),
         (Station(1091.0, 200.0 * RAD_PER_DEG, 1.0, 184), "outside [0, pi]"),
     ]
     for s, words in bad:
         rep = twin.on_survey(s)
         assert rep.status == "outlier" and words in rep.reason, rep.reason
-        assert twin.rejected_stations[-1][1] == rep.reason
+        assert twin.rejected_stations[-1] == (s.md_m, rep.reason) or math.isnan(s.md_m)
         assert _finite_state(twin)
     assert twin.state.rejected == len(bad) and len(twin.rejected_stations) == len(bad)
     assert twin.state.last_station == good[-1]
     block = twin.estimator_block()
     assert block["rejected"] == len(bad) and block["rejected_stations"][0]["md_m"] == 1090.0
+    # out of order: named, and the filter re-anchors there (parameters kept)
+    mean = twin.state.mean.copy()
+    rep = twin.on_survey(Station(1040.0, 0.5, 1.0, 190))
+    assert "survey md 1040.0 m is not beyond the state's last station 1060.0 m" in rep.reason
+    assert np.array_equal(twin.state.mean, mean) and _finite_state(twin)
     # 179.99 deg is a valid (if odd) inclination: used, and nothing goes NaN
     rep = twin.on_survey(Station(1100.0, 179.99 * RAD_PER_DEG, 1.0, 240))
     assert rep.status == "updated" and _finite_state(twin)
+
+
+def test_a_repeat_in_a_straight_hold_is_a_measurement() -> None:
+    twin = _assimilator()
+    for k in range(4):
+        rep = twin.on_survey(Station(1000.0 + 30.0 * k, 0.5, 1.0, 60 * k))
+        assert rep.status != "outlier", rep.reason
+    assert twin.state.rejected == 0
 
 
 def test_repeated_last_station_is_named_in_the_advisory() -> None:
@@ -200,11 +218,12 @@ def test_repeated_last_station_is_named_in_the_advisory() -> None:
 
 @given(st.floats(allow_nan=True, allow_infinity=True), st.floats(allow_nan=True, allow_infinity=True),
        st.floats(allow_nan=True, allow_infinity=True))
-def test_check_station_accepts_only_finite_in_range_increasing(md: float, inc: float, azi: float) -> None:
-    why = check_station(md, inc, azi, (1000.0, 0.5, 1.0))
+def test_check_station_accepts_only_finite_in_range_values(md: float, inc: float, azi: float) -> None:
+    why = check_station(md, inc, azi, (1000.0, 0.5, 1.0), (970.0, 0.49, 1.0))
     assert isinstance(why, str)
     if not why:
-        assert math.isfinite(md) and md > 1000.0 and 0.0 <= inc <= math.pi and 0.0 <= azi <= 2.0 * math.pi
+        assert math.isfinite(md) and 0.0 <= md <= MAX_MD_M and 0.0 <= inc <= math.pi
+        assert 0.0 <= azi <= 2.0 * math.pi and not (md > 1000.0 and (inc, azi) == (0.5, 1.0))
     else:
         assert why.startswith("survey station at md ")
 

@@ -136,7 +136,7 @@ class SurveyAssimilator:
         self.last_report: UpdateReport | None = None
         self.stations: list[Station] = []  # the last three accepted stations
         self.rejected_stations: list[tuple[float, str]] = []  # (md, reason) by the survey QC
-        self._qc_last: Station | None = None  # the last station this assimilator accepted
+        self._qc_last: tuple[Station | None, Station | None] = (None, None)  # the last two it accepted
         self.position: tuple[float, float, float] | None = None  # of stations[-1]
         self._path: Path | None = None
         self._deepest = -math.inf
@@ -346,12 +346,12 @@ class SurveyAssimilator:
 
     def on_survey(self, new: Station) -> UpdateReport:
         """Check, score, update, restart the bit projection and forget what no interval needs."""
-        q = self._qc_last
-        problem = check_station(new.md_m, new.inclination_rad, new.azimuth_rad,
-                                None if q is None else (q.md_m, q.inclination_rad, q.azimuth_rad))
+        last, before = (None if s is None else (s.md_m, s.inclination_rad, s.azimuth_rad)
+                        for s in self._qc_last)
+        problem = check_station(new.md_m, new.inclination_rad, new.azimuth_rad, last, before)
         if problem:
             return self._reject(new, problem)
-        self._qc_last = new
+        self._qc_last = (new, self._qc_last[0])
         prev = self.state.last_station
         cfg = self.config.calibration
         state: CalibrationState
