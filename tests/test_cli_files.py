@@ -26,7 +26,7 @@ from bha_advisor.cli import COMMAND_FILES, HANDLERS, main
 from bha_advisor.errors import BhaAdvisorError
 from bha_advisor.jobs.fleet import BagJob, replay_one
 from bha_advisor.params.safeyaml import read_yaml
-from bha_advisor.params.table import params_from_yaml
+from bha_advisor.params.table import params_from_yaml, read_params_file
 from bha_advisor.rig.wits_map import load_map
 
 REPO = Path(__file__).resolve().parents[1]
@@ -283,6 +283,7 @@ def test_a_fifo_as_the_bags_own_params_file_is_named(tmp_path: Path) -> None:
 READERS: dict[str, Callable[[Path], object]] = {
     "read_yaml": read_yaml,
     "params_from_yaml": params_from_yaml,
+    "read_params_file": read_params_file,
     "load_map": load_map,
     "read_messages": lambda p: list(read_messages(p)),
     "read_input_columns": lambda p: read_input_columns(p, BagReadReport(str(p))),
