@@ -5,9 +5,10 @@ opening fence is a marker naming why not::
 
     <!-- not run by tests/test_readme.py: needs a live DDS graph (play publishes into it) -->
 
-Each run block is one ``bash -euo pipefail`` script in a fresh temporary folder that links the
-repository's top-level entries (``.venv``, ``bags``, ``bha_advisor``, ``tests``...), so the
-documented relative paths work and every output lands in the temporary folder. A block passes
+Each run block is one ``bash -euo pipefail`` script in a fresh clone: a temporary folder that
+holds a copy of every file git tracks (``bags``, ``bha_advisor``, ``tests``...) and a link to
+the clone's ``.venv``, so the documented relative paths work, a file that is only in this
+checkout (an output, an untracked bag) is not there, and every output lands in the copy. A block passes
 when it exits with status 0 and prints no traceback. The blocks not run are listed with
 their reasons on the terminal (``test_blocks_not_run_are_listed_with_a_reason``), and the
 ``bha-advisor`` command lines in them are still parsed by the real argument parser, so a
@@ -20,6 +21,7 @@ from __future__ import annotations
 import os
 import re
 import shlex
+import shutil
 import subprocess
 from dataclasses import dataclass
 from pathlib import Path
@@ -37,7 +39,7 @@ OUTPUT_OF = re.compile(r"^<!-- output of: (?P<command>.*\S)\s*-->\s*$")
 FENCE = re.compile(r"^(?P<indent>\s*)```(?P<tag>[\w+-]*)\s*$")
 COMMAND_START = re.compile(r"^\s*(\S+=\S+\s+)*(\.venv/bin/|make\s)")  # a line that runs something
 BLOCK_TIMEOUT_S = 900.0  # a hang guard only: a block that never returns fails instead of blocking
-NOT_LINKED = {".git", "out"}  # outputs of the blocks go to the temporary folder, never the clone's
+VENV = ".venv"
 NODE_COMMAND = "bha_advisor_node"
 LAYERS = "model|well|twin|io|params|msgs|bag|importers|rig|jobs|view|ros"
 # A file the documents name in backticks: `bha_advisor/io/atomic.py`, `twin/limits.py`,
@@ -113,11 +115,20 @@ def commands_of(block: Block, program: str) -> list[list[str]]:
     return calls
 
 
+def tracked_files() -> list[str]:
+    """The files git tracks in this clone (what a fresh clone holds)."""
+    res = subprocess.run(["git", "-C", str(REPO), "ls-files", "-z"], capture_output=True, check=True)
+    return [name for name in res.stdout.decode().split("\0") if name]
+
+
 def workdir(tmp: Path) -> Path:
-    """A folder that looks like the clone to a relative path, with nothing of it writable."""
-    for entry in REPO.iterdir():
-        if entry.name not in NOT_LINKED:
-            (tmp / entry.name).symlink_to(entry)
+    """A fresh clone in ``tmp``: the tracked files copied, the clone's .venv linked."""
+    for name in tracked_files():
+        if not (REPO / name).is_file():  # deleted in this checkout, not yet committed
+            continue
+        (tmp / name).parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy2(REPO / name, tmp / name)
+    (tmp / VENV).symlink_to(REPO / VENV)
     return tmp
 
 
@@ -126,6 +137,7 @@ def test_the_documents_have_blocks_to_run_and_read() -> None:
     assert any(b.document == "README.md" and ".venv/bin/bha-advisor replay" in b.text for b in RUN_BLOCKS)
     assert any(b.document == "README.md" for b in LISTED_BLOCKS)
     assert len(RUN_BLOCKS) >= 5 and len(LISTED_BLOCKS) >= 5
+    assert "README.md" in tracked_files() and not any(n.startswith(f"{VENV}/") for n in tracked_files())
     assert any(b.document == "README.md" for b in OUTPUT_BLOCKS)
 
 
