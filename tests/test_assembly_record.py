@@ -17,7 +17,7 @@ from hypothesis import strategies as st
 
 from bha_advisor.errors import ConfigError
 from bha_advisor.params.config import CASE_STUDY_CONFIG, load_config
-from bha_advisor.params.record import describe, params_record
+from bha_advisor.params.record import assembly_rows, describe, params_record
 from bha_advisor.params.table import (
     ASSEMBLY_REQUIRED,
     ASSEMBLY_WARNED,
@@ -144,7 +144,12 @@ def test_record_lists_every_assembly_parameter_with_its_unit() -> None:
     assert set(rec["assembly"]) == {s.name for s in PARAMS if s.name.split(".")[0] in
                                     ("assembly", "actuator", "bit", "model")}
     assert rec["calibration_state"] is None and "volve_f9a_12in_params.yaml" in describe(rec)
+    rows = dict(assembly_rows(rec))
+    assert rows["assembly.od_m"] == "0.2413 m" and rows["bit.xi"] == "75.0"
+    assert rows["params"] == describe(rec)
+    assert assembly_rows(None) == [] and assembly_rows({"assembly": "x"}) == []
     mem = params_record({"bit.xi": 12.0})
+    assert dict(assembly_rows(mem))["bit.g1_n"] == "10000.0 N (default)"
     assert mem["file"] is None and mem["assembly"]["bit.xi"]["given"] is True
     assert mem["assembly"]["bit.g1_n"]["given"] is False
 

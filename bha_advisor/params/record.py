@@ -85,3 +85,17 @@ def describe(record: Mapping[str, Any]) -> str:
         line += f"; calibration state {state['path']}"
         line += "" if state["used"] else f" not used ({state['why_not']})"
     return line
+
+
+def assembly_rows(record: Mapping[str, Any] | None) -> list[tuple[str, str]]:
+    """The record as table rows for a report: the file line, then each parameter with its unit
+    (a default the file did not give is marked). Empty without a record."""
+    if not isinstance(record, Mapping) or not isinstance(record.get("assembly"), Mapping):
+        return []
+    rows = [("params", describe(record))]
+    for name, p in record["assembly"].items():
+        if not isinstance(p, Mapping):
+            continue
+        unit = "" if p.get("unit") in ("", "1", "bool") else f" {p.get('unit')}"
+        rows.append((str(name), f"{p.get('value')}{unit}" + ("" if p.get("given") else " (default)")))
+    return rows
