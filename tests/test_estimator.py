@@ -77,8 +77,8 @@ def physics_rating_params() -> dict[str, float]:
 def run(spec: SimulationSpec) -> Advisor:
     params = physics_rating_params()
     model, settings = build_from_params(params)
-    assert settings.twin.calibration.prior_steering_gain == pytest.approx(1.0, rel=1e-9)
     advisor = Advisor(model, settings)
+    assert advisor.twin.prior.mean[0] == pytest.approx(1.0, rel=1e-9)
     feed(advisor, simulate(model, spec).samples, lambda _a: None)
     return advisor
 

@@ -18,7 +18,7 @@ from bha_advisor.model.coefficients import FORMULATIONS, UPPER_CONDITIONS
 from bha_advisor.model.dimensional import Assembly, Bit, StationaryModel
 from bha_advisor.params.safeyaml import read_yaml, read_yaml_bytes
 from bha_advisor.twin.assimilation import TwinConfig
-from bha_advisor.twin.calibration import ESTIMATORS, CalibrationConfig, rated_steering_prior
+from bha_advisor.twin.calibration import ESTIMATORS, CalibrationConfig
 from bha_advisor.twin.settings import CALIBRATION_MODES, TARGET_MODES, AdvisorSettings
 from bha_advisor.units import M_PER_FT, M_PER_IN, N_PER_KN, RAD_PER_DEG, dls_deg_per_30m_to_curvature
 
@@ -714,22 +714,20 @@ def section_floats(v: Mapping[str, Any], section: str, fields: tuple[str, ...]) 
     return {f: float(v[f"{section}.{f}"]) for f in fields}
 
 
-def calibration_config(v: Mapping[str, Any], model: StationaryModel | None = None) -> CalibrationConfig:
-    """The filter's configuration from a full, checked parameter set.
-
-    With the adaptive estimator and the model, the steering gain's prior comes from the tool's
-    rating (:func:`bha_advisor.twin.calibration.rated_steering_prior`): the rated curvature
-    over the model's at full force, at :data:`PRIOR_NOMINAL_WOB_N`.
-    """
+def calibration_config(v: Mapping[str, Any]) -> CalibrationConfig:
+    """The filter's configuration from a full, checked parameter set."""
     floats = tuple(f for f in CALIBRATION_FIELDS if f not in CALIBRATION_CHOICE_FIELDS)
     choices: dict[str, Any] = {f: str(v[f"calibration.{f}"]) for f in CALIBRATION_CHOICE_FIELDS}
-    cfg = CalibrationConfig(**choices, **section_floats(v, "calibration", floats))
-    if model is None or cfg.estimator != "adaptive":
-        return cfg
+    return CalibrationConfig(**choices, **section_floats(v, "calibration", floats))
+
+
+def rated_steering_gain(v: Mapping[str, Any], model: StationaryModel) -> float:
+    """The steering gain the tool's rating implies: ``actuator.rated_dls_deg_per_30m`` over the
+    model's curvature at full force at :data:`PRIOR_NOMINAL_WOB_N` (NaN when that is not > 0)."""
     k_full = (model.predict(PRIOR_NOMINAL_WOB_N, 0.0, 0.5 * math.pi).curvature_per_newton_force
               * model.force_max_n)
     rated = dls_deg_per_30m_to_curvature(float(v["actuator.rated_dls_deg_per_30m"]))
-    return rated_steering_prior(cfg, rated, k_full)
+    return rated / k_full if k_full > 0.0 and math.isfinite(k_full) else math.nan
 
 
 def _twin_settings(v: Mapping[str, Any], model: StationaryModel | None = None) -> dict[str, Any]:
@@ -737,7 +735,8 @@ def _twin_settings(v: Mapping[str, Any], model: StationaryModel | None = None) -
         online=v["calibration.mode"] == "online", ahead_m=float(v["projection.ahead_m"]),
         tie_in_tvd_m=float(v["projection.tie_in_tvd_m"]),
         tie_in_north_m=float(v["projection.tie_in_north_m"]),
-        tie_in_east_m=float(v["projection.tie_in_east_m"]), calibration=calibration_config(v, model))
+        tie_in_east_m=float(v["projection.tie_in_east_m"]), calibration=calibration_config(v),
+        rated_steering_gain=math.nan if model is None else rated_steering_gain(v, model))
     mode = str(v["target.mode"])
     if mode == "attitude" and float(v["target.md_m"]) <= 0.0:
         raise ParameterError("target.md_m", v["target.md_m"], "must be > 0 m with target.mode attitude")

@@ -36,6 +36,7 @@ from bha_advisor.twin.calibration import (
     UpdateReport,
     interval_regressors,
     prior_state,
+    rated_steering_prior,
     update,
 )
 from bha_advisor.twin.hindcast import HindcastRecord
@@ -92,6 +93,9 @@ class TwinConfig:
     # Per survey: the weight of the past in the published average (tuned with the hyperprior's
     # centre on the Volve F-9 A 12 1/4 in alone: 0.5, 0.7, 0.9; tested on the 8 1/2 in).
     average_forgetting: float = 0.9
+    # The steering gain the tool's rating implies (rated curvature at full command over the
+    # model's at full force; NaN: none). The adaptive estimator's prior is N(it, it^2).
+    rated_steering_gain: float = math.nan
 
     def __post_init__(self) -> None:
         if not 0.0 <= self.average_forgetting <= 1.0:
@@ -127,7 +131,7 @@ class SurveyAssimilator:
 
     def __init__(self, config: TwinConfig, state: CalibrationState | None = None) -> None:
         self.config = config
-        self.prior = prior_state(config.calibration)
+        self.prior = prior_state(self._prior_config())
         self.state = state if state is not None else self.prior
         self.rows: list[Row] = []
         self.floor_m = -math.inf  # deepest bit depth before rows[0]
@@ -149,6 +153,11 @@ class SurveyAssimilator:
 
     # -- state ----------------------------------------------------------------------------
 
+    def _prior_config(self) -> CalibrationConfig:
+        """The calibration's configuration with the steering gain's prior from the tool's rating
+        (adaptive estimator)."""
+        return rated_steering_prior(self.config.calibration, self.config.rated_steering_gain)
+
     @property
     def x(self) -> tuple[float, float, float, float]:
         """The parameters in use (internal units): calibrated, or the prior when offline."""
@@ -166,7 +175,7 @@ class SurveyAssimilator:
     def reconfigure(self, config: TwinConfig) -> None:
         """New mode, look-ahead or filter settings; the state, rows and stations are kept."""
         self.config = config
-        self.prior = prior_state(config.calibration)
+        self.prior = prior_state(self._prior_config())
         self._x = self._parameters_in_use()
         self._refresh_covariance()
         if self.stations:

@@ -184,18 +184,14 @@ class CalibrationConfig:
         return self.survey_azimuth_sigma_deg * RAD_PER_DEG
 
 
-def rated_steering_prior(
-    config: CalibrationConfig, rated_curvature_per_m: float, full_force_curvature_per_m: float
-) -> CalibrationConfig:
-    """The configuration with the steering gain's prior from the tool's rating: g_Phi ~
-    N(g0, g0^2), g0 = the rated curvature at full command over the model's at full force.
-
-    Unchanged when either curvature is not a finite positive number (no rating to scale by).
-    """
-    if not (math.isfinite(rated_curvature_per_m) and rated_curvature_per_m > 0.0
-            and math.isfinite(full_force_curvature_per_m) and full_force_curvature_per_m > 0.0):
+def rated_steering_prior(config: CalibrationConfig, rated_steering_gain: float) -> CalibrationConfig:
+    """The configuration the adaptive estimator starts from: the steering gain's prior from the
+    tool's rating, g_Phi ~ N(g0, g0^2), g0 = the rated curvature at full command over the model's
+    at full force (``rated_steering_gain``). Unchanged for the fixed estimator, or when g0 is not
+    a finite positive number (no rating to scale by)."""
+    g0 = rated_steering_gain
+    if config.estimator != "adaptive" or not (math.isfinite(g0) and g0 > 0.0):
         return config
-    g0 = rated_curvature_per_m / full_force_curvature_per_m
     return replace(config, prior_steering_gain=g0, sigma_steering_gain=g0)
 
 
