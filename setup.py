@@ -71,6 +71,7 @@ setup(
             "asyncua>=2.1,<3",  # the opcua extra: the OPC UA bridge against the simulator's server
             "types-defusedxml>=0.7,<0.8",
             "dask[distributed]>=2026.8,<2027",  # the fleet extra, for the LocalCluster test
+            "wellpathpy>=0.5.2,<0.6",  # an independent minimum curvature for the well plan's tests (numpy only)
         ],
     },
     zip_safe=True,
