@@ -39,13 +39,12 @@ from bha_advisor.io.files import InputFileError, read_bounded
 from bha_advisor.params.safeyaml import parse_yaml
 from bha_advisor.twin.calibration import (
     LOG_SCORE_CAP,
-    N_PARAMETERS,
-    PARAMETER_NAMES,
     REPORT_SCALE,
     CalibrationState,
     FilterBank,
     Station,
 )
+from bha_advisor.twin.calibration_names import N_PARAMETERS, PARAMETER_NAMES
 from bha_advisor.twin.limits import AZIMUTH_MAX_RAD, MAX_MD_M
 
 FORMAT = "bha_advisor.calibration_state"

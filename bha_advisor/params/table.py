@@ -19,6 +19,7 @@ from bha_advisor.model.dimensional import Assembly, Bit, StationaryModel
 from bha_advisor.params.safeyaml import read_yaml, read_yaml_bytes
 from bha_advisor.twin.assimilation import TwinConfig
 from bha_advisor.twin.calibration import ESTIMATORS, CalibrationConfig
+from bha_advisor.twin.calibration_names import PRIOR_FIELDS, SIGMA_FIELDS
 from bha_advisor.twin.settings import CALIBRATION_MODES, TARGET_MODES, AdvisorSettings
 from bha_advisor.units import M_PER_FT, M_PER_IN, N_PER_KN, RAD_PER_DEG, dls_deg_per_30m_to_curvature
 
@@ -696,11 +697,9 @@ ADVISOR_FLOAT_FIELDS = ("target_build_rate_deg_per_30m", "sensor_to_bit_m", "wob
 # The WOB (N) at which the model's curvature at full force scales the steering gain's prior (it
 # falls by about 2x from 20 to 200 kN; the prior's sigma is its mean, so 2x is inside 1 sigma).
 PRIOR_NOMINAL_WOB_N = 100e3
-CALIBRATION_FIELDS = ("prior_steering_gain", "prior_gravity_gain", "prior_build_bias_deg_per_30m",
-                      "prior_walk_bias_deg_per_30m", "sigma_steering_gain", "sigma_gravity_gain",
-                      "sigma_build_bias_deg_per_30m", "sigma_walk_bias_deg_per_30m",
-                      "process_gain_per_sqrt_m", "process_bias_deg_per_30m_per_sqrt_m",
-                      "survey_inclination_sigma_deg", "survey_azimuth_sigma_deg", "gate_sigma", "estimator",
+CALIBRATION_FIELDS = (*PRIOR_FIELDS, *SIGMA_FIELDS, "process_gain_per_sqrt_m",
+                      "process_bias_deg_per_30m_per_sqrt_m", "survey_inclination_sigma_deg",
+                      "survey_azimuth_sigma_deg", "gate_sigma", "estimator",
                       "bias_noise_prior_deg_per_30m_per_sqrt_m", "bias_noise_prior_decades")
 CALIBRATION_CHOICE_FIELDS = ("estimator",)  # read as text, the others as floats
 

@@ -49,11 +49,11 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from bha_advisor.errors import InvalidInputError
+from bha_advisor.twin.calibration_names import N_PARAMETERS as N_PARAMETERS  # re-exported
+from bha_advisor.twin.calibration_names import PARAMETER_NAMES as PARAMETER_NAMES  # re-exported
 from bha_advisor.units import DEG_PER_RAD, DLS_COURSE_30M_M, RAD_PER_DEG
 from bha_advisor.well.geometry import interval_rates
 
-PARAMETER_NAMES = ("steering_gain", "gravity_gain", "build_bias_deg_per_30m", "walk_bias_deg_per_30m")
-N_PARAMETERS = 4
 RATE_PER_CURVATURE = DEG_PER_RAD * DLS_COURSE_30M_M  # (deg/30 m) per (1/m)
 # Reported value = internal value * scale: the gains are dimensionless, the biases 1/m inside.
 REPORT_SCALE = np.array([1.0, 1.0, RATE_PER_CURVATURE, RATE_PER_CURVATURE])

@@ -24,6 +24,7 @@ import numpy as np
 from bha_advisor.errors import InvalidInputError
 from bha_advisor.model.dimensional import StationaryModel
 from bha_advisor.twin.advisor import SteeringSample, SurveySample, WobSample
+from bha_advisor.twin.calibration_names import PARAMETER_NAMES
 from bha_advisor.units import (
     DEG_PER_RAD,
     DLS_COURSE_30M_M,
@@ -69,9 +70,7 @@ class SimulationSpec:
 
     def mismatch(self) -> dict[str, float | None]:
         """The mismatch, as recorded in the truth JSON."""
-        return {"steering_gain": self.steering_gain, "gravity_gain": self.gravity_gain,
-                "build_bias_deg_per_30m": self.build_bias_deg_per_30m,
-                "walk_bias_deg_per_30m": self.walk_bias_deg_per_30m,
+        return {**{name: getattr(self, name) for name in PARAMETER_NAMES},
                 "survey_noise_deg": self.survey_noise_deg,
                 "toolface_rad": self.toolface_rad,
                 "bias_walk_deg_per_30m_per_sqrt_m": self.bias_walk_deg_per_30m_per_sqrt_m}
