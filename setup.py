@@ -26,9 +26,9 @@ setup(
         "pyyaml>=6,<7",
         "ros-jazzy-rclpy[fastrtps]>=7.1.6,<8",
         "ros-jazzy-common-interfaces>=5.3.6,<6",
-        "mcap>=1.6,<2",
+        "mcap>=1.6,<2",  # (with mcap-ros2-support: the generic CDR decoder of bags.decode)
         "mcap-ros2-support>=0.6,<0.7",
-        "lz4>=4,<5",  # MCAP chunk compression, used directly by the bulk reader and writer (bag/)
+        "lz4>=4,<5",  # MCAP chunk compression, read and written by bag/mcap_format.py
         "zstandard>=0.22,<1",  # the same, zstd
         "rerun-sdk==0.41.0",  # pinned: the Rerun API changes between releases
         "defusedxml>=0.7.1,<0.8",  # WITSML XML without entity bombs or external entities (import)

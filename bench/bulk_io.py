@@ -1,14 +1,14 @@
-"""Bulk I/O (io/bulk.py) against the per-message path and rosbags, side by side in one run.
+"""Bulk I/O (bag/bulk.py) against the per-message path and rosbags, side by side in one run.
 
 For the synthetic bag of ~100k input messages that bench/replay_throughput.py builds, prints
 the rates (messages per second, wall clock and this process's CPU time, best of 3,
 interleaved) of:
 
-- reading the inputs: ``jobs.replay.load_inputs`` (per message), ``io.bulk.read_input_columns``
+- reading the inputs: ``jobs.replay.load_inputs`` (per message), ``bag.bulk.read_input_columns``
   (bulk), and rosbags' AnyReader read + deserialize;
 - encoding and writing that bag's advisories (from a per-message replay of it):
-  ``BagWriter.write`` per message against ``encode_advisories`` + ``write_raw_many`` of a
-  ``BagWriter(bulk=True)``. The two files are checked to be byte-identical.
+  ``BagWriter.write`` per message against ``encode_advisories`` + ``BagWriter.write_raw_many``.
+  The two files are checked to be byte-identical.
 
 On a machine shared with other jobs the CPU-time figures are the stable ones.
 """
@@ -130,7 +130,7 @@ def main() -> int:
                     w.write(ADVISORY_TOPIC, ADVISORY_TYPE, d, t)
 
         def bulk() -> None:
-            with BagWriter(many, bulk=True) as w:
+            with BagWriter(many) as w:
                 w.write_raw_many(ADVISORY_TOPIC, ADVISORY_TYPE, encode_advisories(cols), cols.stamp_ns)
 
         def encode_only() -> None:

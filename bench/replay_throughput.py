@@ -85,7 +85,7 @@ def main() -> int:
             stages.setdefault("encode (io/bulk.encode_advisories)", []).append(wall)
 
             def write(b: Any = br, d: list[bytes] = data) -> None:
-                with BagWriter(Path(tmp) / "stage.mcap", bulk=True) as bw:
+                with BagWriter(Path(tmp) / "stage.mcap") as bw:
                     bw.write_raw_many(ADVISORY_TOPIC, ADVISORY_TYPE, d, b.advisories.stamp_ns)
 
             wall, _c, _ = _timed(write)

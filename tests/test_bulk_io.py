@@ -1,9 +1,10 @@
-"""The bulk reader and writer (io/bulk.py) against the per-message reference path, on real MCAP files.
+"""The bulk reader and encoder (bag/bulk.py) and the MCAP writer against references, on real MCAP files.
 
 The bulk reader must give exactly what ``jobs.replay.load_inputs`` gives (samples bit for
 bit, counts, and the read report with its offsets and texts) on every bundled bag, and on
 generated bags: random samples (NaN, inf, -0.0, out-of-range nanosec), odd frame_ids, random
-chunk sizes and compressions, crafted records, truncated and bit-flipped files.
+chunk sizes and compressions, crafted records, truncated and bit-flipped files. The writer's
+files equal, byte for byte, what the mcap library's own Writer writes for the same calls.
 """
 
 from __future__ import annotations
@@ -80,9 +81,7 @@ def test_a_regular_bag_takes_the_bulk_path_only(monkeypatch: pytest.MonkeyPatch)
     def refuse(*_a: Any) -> None:
         raise AssertionError("the per-message path was used")
 
-    monkeypatch.setattr(bulk, "_reference", refuse)
     monkeypatch.setattr(bulk._State, "messages_slow", refuse)
-    monkeypatch.setattr(bulk, "_chunk_reference", refuse)
     rep = BagReadReport("x")
     cols, _ = read_input_columns(BAGS / "synthetic.mcap", rep)
     assert rep.complete and len(cols) > 1000
@@ -411,7 +410,7 @@ def test_replayed_advisories_encode_in_bulk_as_the_bag_holds_them(tmp_path: Path
     assert encode_advisories(_columns_of(dicts)) == [m.data for m in msgs]
 
 
-# -- the bulk MCAP writer --------------------------------------------------------------------
+# -- the MCAP writer -------------------------------------------------------------------------
 
 _op = st.one_of(
     st.tuples(st.just("one"), st.sampled_from(["/a", "/b", "/c"]), st.binary(max_size=90),
@@ -423,10 +422,9 @@ _op = st.one_of(
 _TYPES = {"/a": WOB_TYPE, "/b": SURVEY_TYPE, "/c": WOB_TYPE}
 
 
-def _run_ops(path: Path, ops: list[tuple[Any, ...]], chunk_bytes: int, compression: str, bulk: bool,
-             many: bool) -> None:
+def _run_ops(path: Path, ops: list[tuple[Any, ...]], chunk_bytes: int, compression: str, many: bool) -> None:
     """Write ``ops`` into a bag; ``many``: batches through write_raw_many, else message by message."""
-    with BagWriter(path, chunk_bytes=chunk_bytes, compression=compression, bulk=bulk) as w:
+    with BagWriter(path, chunk_bytes=chunk_bytes, compression=compression) as w:
         for op in ops:
             if op[0] == "one":
                 w.write_raw(op[1], _TYPES[op[1]], op[2], op[3])
@@ -442,25 +440,61 @@ def _run_ops(path: Path, ops: list[tuple[Any, ...]], chunk_bytes: int, compressi
                     w.write_raw(op[1], _TYPES[op[1]], d, t, t + 7)
 
 
+def _run_ops_mcap(path: Path, ops: list[tuple[Any, ...]], chunk_bytes: int, compression: str) -> None:
+    """The same ``ops`` through the mcap library's public Writer: the reference file."""
+    from mcap.writer import Writer as McapWriter
+
+    from bha_advisor.bag.bags import LIBRARY, MESSAGE_ENCODING, PROFILE, SCHEMA_ENCODING, channel_metadata
+    from bha_advisor.msgs.qos import offered_qos
+
+    comp = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none": CompressionType.NONE}
+    with path.open("wb") as fh:
+        w = McapWriter(fh, chunk_size=chunk_bytes, compression=comp[compression])
+        w.start(profile=PROFILE, library=LIBRARY)
+        schemas: dict[str, int] = {}
+        channels: dict[str, int] = {}
+        seq: dict[int, int] = {}
+
+        def add(topic: str, data: bytes, log: int, pub: int) -> None:
+            t = _TYPES[topic]
+            if topic not in channels:
+                if t not in schemas:
+                    schemas[t] = w.register_schema(t, SCHEMA_ENCODING, schema_text(t).encode())
+                meta = channel_metadata(t, schema_text(t), (offered_qos(t),))
+                channels[topic] = w.register_channel(topic, MESSAGE_ENCODING, schemas[t], meta)
+                seq[channels[topic]] = 0
+            cid = channels[topic]
+            seq[cid] += 1
+            w.add_message(cid, log_time=log, data=data, publish_time=pub, sequence=seq[cid])
+
+        for op in ops:
+            if op[0] == "one":
+                add(op[1], op[2], op[3], op[3])
+            elif op[0] == "flush":
+                w.flush()  # type: ignore[no-untyped-call, unused-ignore]
+            else:
+                for d, t in op[2]:
+                    add(op[1], d, t, t + 7)
+        w.finish()  # type: ignore[no-untyped-call, unused-ignore]
+
+
 @SETTINGS
 @given(ops=st.lists(_op, max_size=12), chunk_bytes=st.sampled_from([1, 50, 400, 3000, 1 << 20]),
        compression=st.sampled_from(["zstd", "lz4", "none"]))
-def test_bulk_written_bags_equal_the_mcap_writers_byte_for_byte(
+def test_written_bags_equal_the_mcap_librarys_byte_for_byte(
         tmp_path_factory: pytest.TempPathFactory, ops: list[tuple[Any, ...]], chunk_bytes: int,
         compression: str) -> None:
-    """write_raw_many through the bulk writer == write_raw of each through the mcap package's Writer."""
+    """write_raw_many and write_raw of each == the mcap library's Writer given the same calls."""
     d = tmp_path_factory.mktemp("wr")
-    _run_ops(d / "ref.mcap", ops, chunk_bytes, compression, bulk=False, many=False)
-    _run_ops(d / "bulk.mcap", ops, chunk_bytes, compression, bulk=True, many=True)
-    _run_ops(d / "bulk1.mcap", ops, chunk_bytes, compression, bulk=True, many=False)
-    _run_ops(d / "many.mcap", ops, chunk_bytes, compression, bulk=False, many=True)
+    _run_ops_mcap(d / "ref.mcap", ops, chunk_bytes, compression)
+    _run_ops(d / "one.mcap", ops, chunk_bytes, compression, many=False)
+    _run_ops(d / "many.mcap", ops, chunk_bytes, compression, many=True)
     ref = (d / "ref.mcap").read_bytes()
-    assert (d / "bulk.mcap").read_bytes() == ref
-    assert (d / "bulk1.mcap").read_bytes() == ref
+    assert (d / "one.mcap").read_bytes() == ref
     assert (d / "many.mcap").read_bytes() == ref
 
 
-def test_a_bulk_written_advisory_bag_opens_in_rosbags_and_our_reader(tmp_path: Path) -> None:
+def test_advisories_written_in_bulk_open_in_rosbags_and_our_reader(tmp_path: Path) -> None:
     """A replay's advisories, re-encoded and written in bulk: rosbags and read_messages read them."""
     from rosbags.highlevel import AnyReader
 
@@ -471,7 +505,7 @@ def test_a_bulk_written_advisory_bag_opens_in_rosbags_and_our_reader(tmp_path: P
     msgs = list(read_messages(ref_bag))
     assert len(msgs) > 1000
     out = tmp_path / "bulk.mcap"
-    with BagWriter(out, bulk=True) as w:
+    with BagWriter(out) as w:
         w.write_raw_many("/advisory", ADVISORY_TYPE, [m.data for m in msgs],
                          np.array([m.log_time_ns for m in msgs], np.int64))
     assert out.read_bytes() == ref_bag.read_bytes()  # the replay's own writer: the same file
@@ -488,16 +522,19 @@ def test_a_bulk_written_advisory_bag_opens_in_rosbags_and_our_reader(tmp_path: P
 
 
 def test_write_raw_many_refuses_mismatched_lengths(tmp_path: Path) -> None:
-    with BagWriter(tmp_path / "x.mcap", bulk=True) as w, pytest.raises(BagError, match="3 messages, 2 log"):
+    with BagWriter(tmp_path / "x.mcap") as w, pytest.raises(BagError, match="3 messages, 2 log"):
         w.write_raw_many("/a", WOB_TYPE, [b"a", b"b", b"c"], [1, 2])
 
 
-@pytest.mark.parametrize("bulk", [False, True])
-def test_a_negative_log_time_is_mcaps_own_error_in_both_writers(tmp_path: Path, bulk: bool) -> None:
+@pytest.mark.parametrize("many", [False, True])
+def test_a_negative_log_time_is_refused_and_nothing_written(tmp_path: Path, many: bool) -> None:
     import struct
 
-    with pytest.raises(struct.error), BagWriter(tmp_path / "x.mcap", bulk=bulk) as w:
-        w.write_raw_many("/a", WOB_TYPE, [b"a", b"b"], [5, -1])
+    with pytest.raises(struct.error), BagWriter(tmp_path / "x.mcap") as w:
+        if many:
+            w.write_raw_many("/a", WOB_TYPE, [b"a", b"b"], [5, -1])
+        else:
+            w.write_raw("/a", WOB_TYPE, b"a", -1)
     assert not (tmp_path / "x.mcap").exists()  # the writer was aborted: nothing half-written
 
 

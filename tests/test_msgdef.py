@@ -9,7 +9,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from bha_advisor.bag.bags import schema_text
-from bha_advisor.msgs.cdr import parse_schema
+from bha_advisor.msgs.fields import parse_schema
 from bha_advisor.msgs.msgdef import (
     MsgConstant,
     MsgDefinitionError,

@@ -1,7 +1,8 @@
 """ROS 2 bags in MCAP (profile ``ros2``, encoding ``cdr``), with no ROS installation needed.
 
-Schemas are the ``.msg`` texts of ``msg_defs/`` with their dependencies appended the way
-rosbag2 does it (a line of 80 ``=``, then ``MSG: pkg/Name`` and that message's text). Each
+The MCAP records are read and written by :mod:`bha_advisor.bag.mcap_format`. Schemas are the
+``.msg`` texts of ``msg_defs/`` with their dependencies appended the way rosbag2 does it
+(:func:`bha_advisor.msgs.fields.schema_text`). Each
 channel carries the metadata of the ``ros2`` profile as rosbag2 writes it
 (:func:`channel_metadata`): ``offered_qos_profiles``, from the one QoS table
 (:mod:`bha_advisor.msgs.qos`) or as recorded, and ``topic_type_hash``, the type's RIHS01 hash
@@ -10,58 +11,53 @@ Messages are encoded by the compiled encoder of :mod:`bha_advisor.msgs.cdr` and 
 mcap-ros2-support, both from those schemas; the bytes equal what rclpy serializes but for the
 alignment padding, which Fast-CDR leaves uninitialized (``tests/test_bags.py`` checks it).
 
-Reading is sequential and tolerant: a truncated file or a corrupt chunk stops the read with a
-:class:`BagDamage` that names the file, the byte offset and the cause, and every message read
-before it is kept. :func:`recover` rewrites the readable part into a clean bag.
+Reading is sequential and tolerant (:class:`BagRecords`): a truncated file or a damaged
+record stops the read with a :class:`BagDamage` that names the file, the byte offset and the
+cause, a corrupt chunk is skipped, and every message read before and around them is kept.
+:func:`recover` rewrites the readable part into a clean bag.
 """
 
 from __future__ import annotations
 
-import os
+import mmap
 import re
-import sys
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import IO, TYPE_CHECKING, Any, cast
+from typing import IO, Any, cast
 
-from mcap.reader import SeekingReader
-from mcap.records import Channel, Chunk, Message, Schema
-from mcap.stream_reader import StreamReader, breakup_chunk
-from mcap.writer import CompressionType
-from mcap.writer import Writer as McapWriter
+from mcap.records import Schema as DecoderSchema  # the schema type mcap-ros2-support's decoder takes
 from mcap_ros2.decoder import DecoderFactory
 
+from bha_advisor.bag.mcap_format import (
+    COMPRESSIONS,
+    MAGIC,
+    Channel,
+    Chunk,
+    McapWriter,
+    Message,
+    MessageRun,
+    Schema,
+    chunk_content,
+    read_summary,
+    split_chunk,
+    top_records,
+)
 from bha_advisor.errors import BhaAdvisorError
 from bha_advisor.io.atomic import AtomicFile, OutputError, refuse_same_file
 from bha_advisor.io.files import InputFileError, open_regular
 from bha_advisor.msgs.cdr import compile_encoder
-from bha_advisor.msgs.msgdef import base_type, is_primitive, parse_msg
+from bha_advisor.msgs.fields import schema_text
 from bha_advisor.msgs.qos import QosError, QosSpec, dump_profiles, offered_qos, parse_profiles
 from bha_advisor.msgs.typehash import TypeHashError, rihs01
-
-if TYPE_CHECKING:
-    from bha_advisor.bag.bulk import McapBulkWriter
 
 PROFILE = "ros2"
 MESSAGE_ENCODING = "cdr"
 SCHEMA_ENCODING = "ros2msg"
-SEPARATOR = "=" * 80
-MCAP_MAGIC = b"\x89MCAP0\r\n"
 LIBRARY = "bha_advisor"
 DEFAULT_CHUNK_BYTES = 256 * 1024  # bytes of messages per chunk before it is written
 QOS_KEY = "offered_qos_profiles"  # channel metadata of the ros2 profile (required)
 TYPE_HASH_KEY = "topic_type_hash"  # channel metadata rosbag2 writes: the type's RIHS01 hash
-
-
-def _msg_search_path() -> list[Path]:
-    here = Path(__file__).resolve().parents[1]  # the bha_advisor package
-    roots = [here.parent / "msg_defs", Path(sys.prefix) / "share" / "bha_advisor" / "msg_defs"]
-    out = []
-    for root in roots:
-        out += [root, root / "deps"]
-    out.append(Path(sys.prefix) / "share")  # installed ROS packages, for other types (recorder)
-    return [p for p in out if p.is_dir()]
 
 
 class BagError(BhaAdvisorError):
@@ -78,57 +74,6 @@ class BagDamage:
 
     def __str__(self) -> str:
         return f"{self.path}: unreadable from byte offset {self.offset}: {self.reason}"
-
-
-def msg_text(type_name: str) -> str:
-    """The .msg text of ``pkg/msg/Name`` (or ``pkg/Name``) from the search path.
-
-    Raises:
-        BagError: the definition is nowhere on the search path.
-    """
-    pkg, _, name = _split(type_name)
-    for root in _msg_search_path():
-        p = root / pkg / "msg" / f"{name}.msg"
-        if p.is_file():
-            return p.read_text(encoding="utf-8")
-    raise BagError(f"no definition of {type_name} in {[str(p) for p in _msg_search_path()]}")
-
-
-def _split(type_name: str) -> tuple[str, str, str]:
-    parts = type_name.split("/")
-    if len(parts) == 3:
-        return parts[0], parts[1], parts[2]
-    if len(parts) == 2:
-        return parts[0], "msg", parts[1]
-    raise BagError(f"type name {type_name!r} is not pkg/msg/Name")
-
-
-def _dependencies(pkg: str, text: str) -> list[str]:
-    deps = []
-    for f in parse_msg(text).fields:  # the one .msg parser (io/msgdef.py)
-        if not is_primitive(f.type):
-            base = base_type(f.type)
-            deps.append(base if "/" in base else f"{pkg}/{base}")
-    return deps
-
-
-def schema_text(type_name: str) -> str:
-    """The rosbag2-style schema: the message's .msg text with its dependencies appended."""
-    pkg, _, name = _split(type_name)
-    root_text = msg_text(type_name)
-    parts = [root_text.rstrip("\n")]
-    seen = {f"{pkg}/{name}"}
-    queue = _dependencies(pkg, root_text)
-    while queue:
-        dep = queue.pop(0)
-        if dep in seen:
-            continue
-        seen.add(dep)
-        dpkg, _, dname = _split(dep)
-        text = msg_text(dep)
-        parts.append(f"{SEPARATOR}\nMSG: {dpkg}/{dname}\n{text.rstrip(chr(10))}")
-        queue.extend(_dependencies(dpkg, text))
-    return "\n".join(parts) + "\n"
 
 
 def channel_metadata(type_name: str, schema: str, profiles: Sequence[QosSpec]) -> dict[str, str]:
@@ -191,7 +136,7 @@ def decode(type_name: str, data: bytes, text: str | None = None) -> Any:
     """The message decoded from CDR bytes (attributes like an rclpy message)."""
     c = _codec(type_name, text)
     if c.decode is None:
-        schema = Schema(id=1, name=type_name, encoding=SCHEMA_ENCODING, data=c.text.encode("utf-8"))
+        schema = DecoderSchema(id=1, name=type_name, encoding=SCHEMA_ENCODING, data=c.text.encode("utf-8"))
         decoder = DecoderFactory().decoder_for(MESSAGE_ENCODING, schema)  # mcap-ros2-support's public API
         if decoder is None:
             raise BagError(f"mcap-ros2-support has no decoder for {type_name} ({SCHEMA_ENCODING}, "
@@ -213,22 +158,18 @@ class BagWriter:
         chunk_bytes: Message bytes per chunk before it is written out.
         compression: "zstd", "lz4" or "none".
         inputs: Files this bag is made from; writing onto one of them is refused.
-        bulk: Write through :class:`bha_advisor.bag.bulk.McapBulkWriter` (the same file,
-            byte for byte, as the mcap package's Writer), whose :meth:`write_raw_many` lays
-            out many messages at once; without it, :meth:`write_raw_many` writes them one by one.
         qos: The offered QoS profiles of some topics (as recorded from the graph); the other
             topics get the table's profile of their type (:func:`bha_advisor.msgs.qos.offered_qos`).
     """
 
     def __init__(self, path: str | Path, *, chunk_bytes: int = DEFAULT_CHUNK_BYTES,
                  compression: str = "zstd", overwrite: bool = True,
-                 inputs: tuple[str | Path, ...] = (), bulk: bool = False,
+                 inputs: tuple[str | Path, ...] = (),
                  qos: Mapping[str, Sequence[QosSpec]] | None = None) -> None:
         self.path = Path(path)
         if self.path.exists() and not overwrite:
             raise BagError(f"{self.path} exists already, not overwriting.")
-        comp = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none": CompressionType.NONE}
-        if compression not in comp:
+        if compression not in COMPRESSIONS:
             raise BagError(f"compression {compression!r}: allowed zstd, lz4, none")
         refuse_same_file(inputs, self.path)
         try:
@@ -238,14 +179,7 @@ class BagWriter:
         self._file = AtomicFile(self.path, "wb")
         self.partial = self._file.partial
         self._fh = cast(IO[bytes], self._file.file)
-        self._chunk_bytes = chunk_bytes
-        self._w: McapWriter | McapBulkWriter
-        if bulk:
-            from bha_advisor.bag.bulk import McapBulkWriter  # bulk imports this module
-
-            self._w = McapBulkWriter(self._fh, chunk_bytes, compression)
-        else:
-            self._w = McapWriter(self._fh, chunk_size=chunk_bytes, compression=comp[compression])
+        self._w = McapWriter(self._fh, chunk_bytes, compression)
         self._w.start(profile=PROFILE, library=LIBRARY)
         self._schemas: dict[str, int] = {}
         self._schema_texts: dict[str, str] = {}
@@ -296,8 +230,7 @@ class BagWriter:
         each would write (the same records, sequence numbers and chunks).
 
         ``log_times_ns`` and ``publish_times_ns`` (default: the log times) are sequences or
-        integer numpy arrays of the same length as ``datas``. Laid out in bulk when the
-        writer was opened with ``bulk=True``.
+        integer numpy arrays of the same length as ``datas``; the records are laid out in bulk.
         """
         n = len(datas)
         logs = log_times_ns
@@ -308,14 +241,8 @@ class BagWriter:
             return
         cid = self._channel(topic, type_name, schema)
         first = self._seq[cid] + 1
-        if not isinstance(self._w, McapWriter):
-            self._seq[cid] += n
-            self._w.add_messages(cid, logs, datas, pubs, range(first, first + n))
-        else:
-            for d, t, p in zip(datas, logs, pubs, strict=True):
-                self._seq[cid] += 1
-                self._w.add_message(cid, log_time=int(t), data=d, publish_time=int(p),
-                                    sequence=self._seq[cid])
+        self._seq[cid] += n
+        self._w.add_messages(cid, logs, datas, pubs, range(first, first + n))
         self.count += n
 
     def write(self, topic: str, type_name: str, message: Any, log_time_ns: int) -> None:
@@ -323,20 +250,16 @@ class BagWriter:
         self.write_raw(topic, type_name, encode(type_name, message), log_time_ns)
 
     def flush_chunk(self) -> None:
-        """Write the open chunk out now and flush the file (bounds what a crash can lose).
-
-        ``mcap.writer.Writer.flush`` (public since mcap 1.6, which setup.py requires) finishes
-        the chunk in progress and flushes the stream.
-        """
+        """Write the open chunk out now and flush the file (bounds what a crash can lose)."""
         if not self._closed:
-            self._w.flush()  # type: ignore[no-untyped-call, unused-ignore]
+            self._w.flush()
 
     def close(self) -> None:
         """Finish the bag and rename it onto :attr:`path`."""
         if not self._closed:
             self._closed = True
             try:
-                self._w.finish()  # type: ignore[no-untyped-call, unused-ignore]
+                self._w.finish()
             except BaseException:
                 self._file.discard()
                 raise
@@ -392,7 +315,6 @@ class SkippedMessage:
 
 
 MAX_KEPT_WARNINGS = 20  # damages and skipped messages kept as examples; all are counted
-MAX_CHUNK_UNCOMPRESSED_BYTES = 1 << 30  # a chunk claiming more than 1 GiB is damage, not data
 _TYPE_NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_]*/msg/[A-Za-z][A-Za-z0-9_]*$")
 
 
@@ -441,19 +363,6 @@ class BagReadReport:
         return out
 
 
-class _CountingFile:
-    """A read-only file wrapper that counts the bytes handed out (the damage offset)."""
-
-    def __init__(self, fh: IO[bytes]) -> None:
-        self._fh = fh
-        self.count = 0
-
-    def read(self, n: int = -1) -> bytes:
-        data = self._fh.read(n)
-        self.count += len(data)
-        return data
-
-
 def why(exc: BaseException) -> str:
     """``Type: message`` of an exception, the message cut to 200 characters."""
     text = str(exc).strip()
@@ -464,130 +373,175 @@ def why(exc: BaseException) -> str:
     return f"{name}: {text}" if text else name
 
 
-def _chunk_records(chunk: Chunk) -> list[Any]:
-    if chunk.uncompressed_size > MAX_CHUNK_UNCOMPRESSED_BYTES:
-        raise BagError(f"chunk claims {chunk.uncompressed_size} uncompressed bytes "
-                       f"(limit {MAX_CHUNK_UNCOMPRESSED_BYTES})")
-    return breakup_chunk(chunk, validate_crc=True)
+@dataclass(frozen=True)
+class Usable:
+    """A channel whose messages can be read: its topic, type and schema text."""
+
+    topic: str
+    type_name: str
+    schema: str
+    metadata: Mapping[str, str]
 
 
-def _summary_records(fh: IO[bytes], size: int) -> tuple[dict[int, Schema], dict[int, Channel]]:
-    """Schemas and channels of the summary section, if the file has an intact one.
+@dataclass(frozen=True)
+class Unusable:
+    """A channel whose messages are skipped, and why (``known``: the channel is defined)."""
 
-    They let the messages of later chunks be read when the chunk that first defined their
-    channel is damaged. A missing or damaged summary gives nothing (the data section's own
-    records are used as read).
+    topic: str
+    reason: str
+    known: bool
+
+
+class BagRecords:
+    """The records of an open bag, walked once in file order with the damage reported.
+
+    :meth:`runs` gives the messages, chunk by chunk (a :class:`MessageRun` of the chunk's
+    records between two definitions) or one by one (a :class:`Message` outside chunks), each
+    with the byte offset of its top-level record; the schemas and channels met on the way
+    (and those of an intact summary, which let the chunks after a damaged definition be read)
+    are applied as they come, and :meth:`channel` tells whether a channel's messages can be
+    used. A damaged record ends the walk (its framing is lost); a chunk that fails its CRC
+    or cannot be decompressed or cut into records is skipped. Each is a :class:`BagDamage` in
+    the report; ``report.complete`` is True only for an undamaged file read to its footer.
     """
-    try:
-        fh.seek(0)
-        summary = SeekingReader(fh, record_size_limit=max(size, 1)).get_summary()
-    except Exception:  # a truncated or damaged tail: no summary to help
-        return {}, {}
-    if summary is None:
-        return {}, {}
-    return dict(summary.schemas), dict(summary.channels)
+
+    def __init__(self, buf: Any, report: BagReadReport) -> None:
+        self._buf = buf
+        self.report = report
+        summary = read_summary(buf)
+        self._schemas: dict[int, Schema] = dict(summary.schemas)
+        self._channels: dict[int, Channel] = dict(summary.channels)
+        self._usable: dict[int, Usable | Unusable] = {}
+
+    def define(self, r: Schema | Channel) -> None:
+        if isinstance(r, Schema):
+            self._schemas[r.id] = r
+        else:
+            self._channels[r.id] = r
+            sc = self._schemas.get(r.schema_id)
+            if sc is not None:
+                self.report.topics[r.topic] = sc.name
+        self._usable.clear()
+
+    def runs(self) -> Iterator[tuple[int, MessageRun | Message]]:
+        rep = self.report
+        offset = len(MAGIC)
+        records = top_records(self._buf)
+        while True:
+            try:
+                item = next(records, None)
+            except Exception as exc:  # whatever a damaged record provokes: the framing is lost
+                rep.add_damage(offset, why(exc))
+                return
+            if item is None:
+                rep.complete = rep.damage is None
+                return
+            offset, end, record = item
+            if isinstance(record, Chunk):
+                try:
+                    inner = split_chunk(chunk_content(record))
+                except Exception as exc:  # a corrupt chunk: skip it, the framing is intact
+                    rep.add_damage(offset, f"corrupt chunk: {why(exc)}")
+                    inner = []
+                for r in inner:
+                    if isinstance(r, MessageRun):
+                        yield offset, r
+                    else:
+                        self.define(r)
+            elif isinstance(record, Message):
+                yield offset, record
+            elif record is not None:
+                self.define(record)
+            offset = end
+
+    def channel(self, channel_id: int) -> Usable | Unusable:
+        """Whether the messages of a channel can be used (cached until a definition comes)."""
+        u = self._usable.get(channel_id)
+        if u is None:
+            u = self._usable[channel_id] = self._resolve(channel_id)
+        return u
+
+    def _resolve(self, channel_id: int) -> Usable | Unusable:
+        ch = self._channels.get(channel_id)
+        if ch is None:
+            return Unusable(f"<channel {channel_id}>", f"unknown channel id {channel_id}", False)
+        sc = self._schemas.get(ch.schema_id)
+        problem = ""
+        text = ""
+        if sc is None:
+            problem = ("no schema (schema id 0)" if ch.schema_id == 0
+                       else f"unknown schema id {ch.schema_id}")
+        elif ch.message_encoding != MESSAGE_ENCODING:
+            problem = f"message encoding {ch.message_encoding!r} (only {MESSAGE_ENCODING!r} is read)"
+        elif sc.encoding != SCHEMA_ENCODING:
+            problem = f"schema encoding {sc.encoding!r} (only {SCHEMA_ENCODING!r} is read)"
+        elif not _TYPE_NAME.match(sc.name):
+            problem = f"type name {sc.name[:80]!r} is not pkg/msg/Name"
+        else:
+            try:
+                text = sc.data.decode("utf-8")
+            except UnicodeDecodeError:
+                problem = "schema text is not UTF-8"
+            else:
+                if not text.strip():
+                    problem = "empty schema text"
+        if problem or sc is None:
+            return Unusable(ch.topic, problem, True)
+        return Usable(ch.topic, sc.name, text, ch.metadata)
 
 
-def read_messages(path: str | Path, report: BagReadReport | None = None,
-                  topics: set[str] | None = None) -> Iterator[BagMessage]:
-    """Yield the messages of a bag in file order; tolerate damage and crafted records.
-
-    Whatever the mcap reader raises inside a damaged record ends the read there (the record
-    framing is lost); a chunk that fails its CRC or cannot be decompressed or parsed is
-    skipped and the read goes on with the next record. Each becomes a :class:`BagDamage`
-    with its byte offset in ``report``; ``report.complete`` is True only for an undamaged
-    file read to its footer. Messages that cannot be used (no or unknown schema or channel,
-    an encoding other than ``cdr``, a type name that is not ``pkg/msg/Name``) are skipped
-    and counted in ``report`` with their topic and offset.
+def open_bag(path: str | Path) -> tuple[Any, Any]:
+    """The open file and a read-only memory map of a bag (close the map, then the file).
 
     Raises:
         BagError: the file cannot be opened, is not a regular file (a FIFO is refused, never
             waited on) or is not an MCAP file at all.
     """
     p = Path(path)
-    rep = report if report is not None else BagReadReport(str(p))
     try:
         fh = open_regular(p, "bag")
-        size = os.fstat(fh.fileno()).st_size
     except InputFileError as exc:
         raise BagError(f"{p}: cannot be opened: {exc.reason}") from None
     except OSError as exc:
         raise BagError(f"{p}: cannot be opened: {exc.strerror}") from None
-    with fh:
-        if fh.read(len(MCAP_MAGIC)) != MCAP_MAGIC:
+    try:
+        if fh.read(len(MAGIC)) != MAGIC:
             raise BagError(f"{p}: not an MCAP file (no MCAP magic at the start)")
-        schemas, channels = _summary_records(fh, size)
-        fh.seek(0)
-        counted = _CountingFile(fh)
-        reader = StreamReader(counted, emit_chunks=True, validate_crcs=True,  # type: ignore[arg-type]
-                              record_size_limit=max(size, 1))
-        records = reader.records
-        while True:
-            offset = counted.count
-            try:
-                record = next(records)
-            except StopIteration:
-                rep.complete = rep.damage is None
-                return
-            except Exception as exc:  # whatever the reader raises inside a damaged record
-                rep.add_damage(max(offset, len(MCAP_MAGIC)), why(exc))
-                return
-            inner: list[Any]
-            if isinstance(record, Chunk):
-                try:
-                    inner = _chunk_records(record)
-                except Exception as exc:  # a corrupt chunk: skip it, the framing is intact
-                    rep.add_damage(offset, f"corrupt chunk: {why(exc)}")
+        return fh, mmap.mmap(fh.fileno(), 0, access=mmap.ACCESS_READ)
+    except BaseException:
+        fh.close()
+        raise
+
+
+def read_messages(path: str | Path, report: BagReadReport | None = None,
+                  topics: set[str] | None = None) -> Iterator[BagMessage]:
+    """Yield the messages of a bag in file order; tolerate damage and crafted records.
+
+    The walk of :class:`BagRecords`: the damage goes to ``report`` with its byte offset.
+    Messages that cannot be used (no or unknown schema or channel, an encoding other than
+    ``cdr``, a type name that is not ``pkg/msg/Name``) are skipped and counted in ``report``
+    with their topic and offset; with ``topics``, the messages of other (defined) channels
+    are left out.
+
+    Raises:
+        BagError: the file cannot be opened, is not a regular file or is not an MCAP file.
+    """
+    rep = report if report is not None else BagReadReport(str(path))
+    fh, buf = open_bag(path)
+    with fh, buf:
+        bag = BagRecords(buf, rep)
+        for offset, run in bag.runs():
+            for r in run.messages() if isinstance(run, MessageRun) else (run,):
+                u = bag.channel(r.channel_id)
+                if isinstance(u, Unusable):
+                    if not u.known or topics is None or u.topic in topics:
+                        rep.skip(offset, u.topic, u.reason)
                     continue
-            else:
-                inner = [record]
-            for r in inner:
-                if isinstance(r, Schema):
-                    schemas[r.id] = r
-                elif isinstance(r, Channel):
-                    channels[r.id] = r
-                    sc = schemas.get(r.schema_id)
-                    if sc is not None:
-                        rep.topics[r.topic] = sc.name
-                elif isinstance(r, Message):
-                    m = _checked(rep, offset, r, channels, schemas, topics)
-                    if m is not None:
-                        rep.messages += 1
-                        yield m
-
-
-def _checked(rep: BagReadReport, offset: int, r: Message, channels: dict[int, Channel],
-             schemas: dict[int, Schema], topics: set[str] | None) -> BagMessage | None:
-    """The message as a BagMessage, or None (skipped and counted) if it cannot be used."""
-    ch = channels.get(r.channel_id)
-    if ch is None:
-        rep.skip(offset, f"<channel {r.channel_id}>", f"unknown channel id {r.channel_id}")
-        return None
-    if topics is not None and ch.topic not in topics:
-        return None
-    sc = schemas.get(ch.schema_id)
-    problem = ""
-    if sc is None:
-        problem = ("no schema (schema id 0)" if ch.schema_id == 0
-                   else f"unknown schema id {ch.schema_id}")
-    elif ch.message_encoding != MESSAGE_ENCODING:
-        problem = f"message encoding {ch.message_encoding!r} (only {MESSAGE_ENCODING!r} is read)"
-    elif sc.encoding != SCHEMA_ENCODING:
-        problem = f"schema encoding {sc.encoding!r} (only {SCHEMA_ENCODING!r} is read)"
-    elif not _TYPE_NAME.match(sc.name):
-        problem = f"type name {sc.name[:80]!r} is not pkg/msg/Name"
-    if not problem and sc is not None:
-        try:
-            text = sc.data.decode("utf-8")
-        except UnicodeDecodeError:
-            problem = "schema text is not UTF-8"
-        else:
-            if not text.strip():
-                problem = "empty schema text"
-    if problem or sc is None:
-        rep.skip(offset, ch.topic, problem)
-        return None
-    return BagMessage(ch.topic, sc.name, r.log_time, r.publish_time, r.data, text, offset, ch.metadata)
+                if topics is not None and u.topic not in topics:
+                    continue
+                rep.messages += 1
+                yield BagMessage(u.topic, u.type_name, r.log_time, r.publish_time, r.data, u.schema, offset,
+                                 u.metadata)
 
 
 def read_all(path: str | Path) -> tuple[list[BagMessage], BagReadReport]:

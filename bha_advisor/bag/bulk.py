@@ -1,90 +1,61 @@
-"""Bulk I/O of the advisor's bags: whole MCAP chunks decoded into columns, whole arrays of advisories encoded.
+"""Bulk I/O of the advisor's bags: input messages decoded into columns, advisories encoded as arrays.
 
 The per-message path (:func:`bha_advisor.bag.bags.read_messages` and the sample decoders of
 :mod:`bha_advisor.msgs.messages`) costs a few microseconds of Python per message. For offline
 batch work this module reads and writes in bulk where the formats allow, with results
 identical to the per-message path:
 
-- :func:`read_input_columns` walks the records of the file itself (bounded, length-checked),
-  decompresses each chunk with the same libraries and arguments as the ``mcap`` package,
-  splits its Message records with ``struct`` and decodes every payload of a known input
-  layout (``header`` + float64 fields, CDR little endian) with one numpy structured dtype per
-  (channel, payload length, frame_id length). Anything the fast path does not read exactly
-  as the tolerant reader would (damage, a CRC mismatch, an unchunked message, a record whose
-  fields do not fill it, a schema of another layout, an encapsulation other than CDR LE, a
-  frame_id that is not UTF-8) falls back: a bad chunk, or a chunk with an irregular
-  payload, is read by the per-message code; a bad framing sends the whole bag to the tolerant
-  per-message reader. The samples, counts and the :class:`~bha_advisor.bag.bags.BagReadReport`
-  (damage, skipped messages, offsets, texts) equal ``jobs.replay.load_inputs``' (tested).
+- :func:`read_input_columns` takes the one walk of a bag (:class:`~bha_advisor.bag.bags.BagRecords`)
+  and decodes each chunk's run of messages of a known input layout (``header`` + float64
+  fields, CDR little endian) with one numpy structured dtype per (channel, payload length,
+  frame_id length). A run the bulk decoder does not read exactly as the per-message decoder
+  would (a schema of another layout, an encapsulation other than CDR LE, a frame_id that is
+  not UTF-8, a payload too short) is decoded message by message. The damage, counts and
+  skipped messages are those of the walk, so the report equals ``jobs.replay.load_inputs``'.
+- :func:`encode_advisories` encodes whole columns of advisories (see there).
 """
 
 from __future__ import annotations
 
-import copy
-import dataclasses
-import io
-import itertools
+import functools
 import math
-import mmap
-import os
 import struct
-import zlib
 from collections import Counter
-from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from collections.abc import Callable
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import lz4.frame  # type: ignore[import-untyped]
 import numpy as np
 import numpy.typing as npt
-import zstandard
-from mcap.data_stream import ReadDataStream, RecordBuilder
-from mcap.opcode import Opcode
-from mcap.records import (
-    Attachment,
-    AttachmentIndex,
-    Channel,
-    Chunk,
-    ChunkIndex,
-    DataEnd,
-    Footer,
-    Header,
-    Message,
-    Metadata,
-    MetadataIndex,
-    Schema,
-    Statistics,
-    SummaryOffset,
-)
 
 from bha_advisor.bag.bags import (
-    MAX_CHUNK_UNCOMPRESSED_BYTES,
-    MCAP_MAGIC,
     BagReadReport,
-    _checked,
-    _chunk_records,
-    _summary_records,
-    read_messages,
+    BagRecords,
+    Unusable,
+    decode,
+    encode,
+    open_bag,
     why,
 )
-from bha_advisor.io.files import InputFileError, open_regular
+from bha_advisor.bag.mcap_format import MESSAGE_HEAD, Message, MessageRun
 from bha_advisor.msgs.cdr import ENCAPSULATION_CDR_LE, compile_flat_decoder
+from bha_advisor.msgs.fields import SCALAR, SEQUENCE, STRING, leaves, message_fields
 from bha_advisor.msgs.messages import (
+    ADVISORY_TYPE,
     STEERING_TYPE,
     SURVEY_TYPE,
     WOB_TYPE,
+    header_dict,
     sample_decoder,
     stamp_parts_problem,
     steering_from_msg,
     survey_from_msg,
+    time_dict,
     wob_from_msg,
 )
 from bha_advisor.twin.advisor import SteeringSample, SurveySample, WobSample
 from bha_advisor.twin.columns import (
-    ADVISORY_BOOL,
-    ADVISORY_UINT8,
-    ADVISORY_UINT32,
     INT64_MAX,
     INT64_MIN,
     KIND_STEERING,
@@ -103,48 +74,10 @@ _INPUTS: dict[str, tuple[int, str, int, Callable[[Any], Sample]]] = {
     STEERING_TYPE: (KIND_STEERING, "steering", 2, steering_from_msg),
     SURVEY_TYPE: (KIND_SURVEY, "survey", 3, survey_from_msg),
 }
-_REC = struct.Struct("<BQ")  # record opcode, length
-_MSG = struct.Struct("<HIQQ")  # Message: channel id, sequence, log time, publish time
-_MSG_HEAD = _MSG.size  # 22 bytes before a Message's data
-_CHUNK_HEAD = struct.Struct("<QQQII")  # start, end, uncompressed size, crc, compression length
-_U64 = struct.Struct("<Q")
 _U32 = struct.Struct("<I")
 _CDR_LE_U32 = _U32.unpack(ENCAPSULATION_CDR_LE)[0]
 MAX_BULK_PAYLOAD_BYTES = 4096  # longer input layouts (a huge frame_id) are decoded one by one
 _STRING_AT = 12  # header.frame_id's length after the encapsulation and the stamp (int32, uint32)
-_SIMPLE_RECORDS: dict[int, Any] = {  # top-level records the input read does not use: parsed only
-    Opcode.HEADER: Header, Opcode.ATTACHMENT: Attachment, Opcode.ATTACHMENT_INDEX: AttachmentIndex,
-    Opcode.CHUNK_INDEX: ChunkIndex, Opcode.STATISTICS: Statistics, Opcode.METADATA: Metadata,
-    Opcode.METADATA_INDEX: MetadataIndex, Opcode.SUMMARY_OFFSET: SummaryOffset,
-}
-
-
-class _IrregularError(Exception):
-    """The file's framing is not one the fast path reads exactly as the tolerant reader."""
-
-
-class _Exact(io.BytesIO):
-    """A record's bytes that refuse a short read (the fields overrun the record)."""
-
-    def read(self, n: int | None = -1) -> bytes:
-        data = super().read(n)
-        if n is not None and n >= 0 and len(data) != n:
-            raise _IrregularError("a field runs past its record")
-        return data
-
-
-def _parse_exact(cls: Any, body: bytes, exact: bool) -> Any:
-    """``cls.read`` of one record's body; it must fit the body (``exact``: fill it)."""
-    stream = ReadDataStream(_Exact(body))
-    try:
-        record = cls.read(stream)
-    except _IrregularError:
-        raise
-    except Exception as exc:  # whatever the mcap class raises on bad fields: not for the fast path
-        raise _IrregularError(why(exc)) from None
-    if stream.count > len(body) or (exact and stream.count != len(body)):
-        raise _IrregularError("record fields do not fill the record")
-    return record
 
 
 @dataclass(frozen=True)
@@ -168,22 +101,11 @@ class _Piece:
 @dataclass
 class _State:
     rep: BagReadReport
-    schemas: dict[int, Schema]
-    channels: dict[int, Channel]
-    counts: Counter[str] = dataclasses.field(default_factory=Counter)
-    pieces: list[_Piece] = dataclasses.field(default_factory=list)
-    fast: dict[tuple[str, str], Callable[[bytes], Any] | None] = dataclasses.field(default_factory=dict)
-    layouts: dict[tuple[str, str], _Layout | None] = dataclasses.field(default_factory=dict)
-
-    def define(self, r: Schema | Channel) -> None:
-        """A Schema or Channel record, as ``read_messages`` takes it."""
-        if isinstance(r, Schema):
-            self.schemas[r.id] = r
-        else:
-            self.channels[r.id] = r
-            sc = self.schemas.get(r.schema_id)
-            if sc is not None:
-                self.rep.topics[r.topic] = sc.name
+    bag: BagRecords
+    counts: Counter[str] = field(default_factory=Counter)
+    pieces: list[_Piece] = field(default_factory=list)
+    fast: dict[tuple[str, str], Callable[[bytes], Any] | None] = field(default_factory=dict)
+    layouts: dict[tuple[str, str], _Layout | None] = field(default_factory=dict)
 
     def sample(self, type_name: str, schema: str, data: bytes, offset: int, topic: str) -> Sample | None:
         """``load_inputs``' decode of one input message (None: skipped and counted)."""
@@ -194,24 +116,25 @@ class _State:
         dec = self.fast[key]
         try:
             try:
-                return dec(data) if dec is not None else conv(_decode(type_name, data, schema))
+                return dec(data) if dec is not None else conv(decode(type_name, data, schema))
             except (struct.error, UnicodeDecodeError):
-                return conv(_decode(type_name, data, schema))
+                return conv(decode(type_name, data, schema))
         except Exception as exc:  # a crafted payload or schema: whatever the decoder raises
             self.rep.skip(offset, topic, f"cannot be decoded as {type_name}: {why(exc)}")
             return None
 
-    def messages_slow(self, records: list[Message], offset: int) -> None:
+    def messages_slow(self, records: list[Message] | tuple[Message, ...], offset: int) -> None:
         """Messages one by one, exactly as ``read_messages`` + ``load_inputs``."""
         samples: list[Sample] = []
         for r in records:
-            m = _checked(self.rep, offset, r, self.channels, self.schemas, None)
-            if m is None:
+            u = self.bag.channel(r.channel_id)
+            if isinstance(u, Unusable):
+                self.rep.skip(offset, u.topic, u.reason)
                 continue
             self.rep.messages += 1
-            self.counts[m.topic] += 1
-            if m.type_name in _INPUTS:
-                s = self.sample(m.type_name, m.schema, m.data, offset, m.topic)
+            self.counts[u.topic] += 1
+            if u.type_name in _INPUTS:
+                s = self.sample(u.type_name, u.schema, r.data, offset, u.topic)
                 if s is not None:
                     samples.append(s)
         if samples:
@@ -223,12 +146,6 @@ class _State:
         if key not in self.layouts:
             self.layouts[key] = _layout(type_name, schema)
         return self.layouts[key]
-
-
-def _decode(type_name: str, data: bytes, schema: str) -> Any:
-    from bha_advisor.bag.bags import decode
-
-    return decode(type_name, data, schema)
 
 
 def _layout(type_name: str, schema: str) -> _Layout | None:
@@ -281,14 +198,14 @@ def _frame_ids_ok(rows: npt.NDArray[np.uint8], n: int) -> bool:
     return True
 
 
-def _segment_fast(st: _State, raw: bytes, starts: list[int], lengths: list[int], offset: int) -> bool:
-    """Messages of one chunk stretch (no definitions between them) in bulk; False: irregular.
+def _run_fast(st: _State, run: MessageRun, offset: int) -> bool:
+    """The messages of one chunk run (no definitions between them) in bulk; False: irregular.
 
-    Nothing is recorded unless the whole stretch is regular.
+    Nothing is recorded unless the whole run is regular.
     """
-    buf = np.frombuffer(raw, np.uint8)
-    pos = np.asarray(starts, np.int64)
-    size = np.asarray(lengths, np.int64) - _MSG_HEAD
+    buf = np.frombuffer(run.raw, np.uint8)
+    pos = np.asarray(run.starts, np.int64)
+    size = np.asarray(run.lengths, np.int64) - MESSAGE_HEAD
     cid = buf[pos].astype(np.int64) | (buf[pos + 1].astype(np.int64) << 8)
     m = pos.shape[0]
     kind = np.full(m, -1, np.int8)
@@ -299,11 +216,9 @@ def _segment_fast(st: _State, raw: bytes, starts: list[int], lengths: list[int],
     accepted: list[tuple[str, int]] = []
     for c in np.unique(cid).tolist():
         rows = np.flatnonzero(cid == c)
-        scratch = BagReadReport("")
-        bm = _checked(scratch, 0, Message(int(c), 0, b"", 0, 0), st.channels, st.schemas, None)
-        if bm is None:
-            w = scratch.skipped_examples[0]
-            skips += [(int(i), w.topic, w.reason) for i in rows]
+        bm = st.bag.channel(int(c))
+        if isinstance(bm, Unusable):
+            skips += [(int(i), bm.topic, bm.reason) for i in rows]
             continue
         accepted.append((bm.topic, rows.shape[0]))
         if bm.type_name not in _INPUTS:
@@ -316,7 +231,7 @@ def _segment_fast(st: _State, raw: bytes, starts: list[int], lengths: list[int],
             sel = rows[sizes == length]
             if length < _STRING_AT + 4:
                 return False
-            start = pos[sel] + _MSG_HEAD
+            start = pos[sel] + MESSAGE_HEAD
             prefix = buf[start[:, None] + np.arange(_STRING_AT + 4)[None, :]]
             words = np.ascontiguousarray(prefix).view("<u4")  # encapsulation, sec, nanosec, length
             if (words[:, 0] != _CDR_LE_U32).any():
@@ -354,192 +269,6 @@ def _segment_fast(st: _State, raw: bytes, starts: list[int], lengths: list[int],
     return True
 
 
-def _messages_of(raw: bytes, starts: list[int], lengths: list[int]) -> list[Message]:
-    out = []
-    for p, n in zip(starts, lengths, strict=True):
-        c, seq, log_t, pub_t = _MSG.unpack_from(raw, p)
-        out.append(Message(c, log_t, raw[p + _MSG_HEAD:p + n], pub_t, seq))
-    return out
-
-
-def _decompressed(compression: str, data: bytes, uncompressed_size: int, crc: int) -> bytes | None:
-    """The chunk's records as ``mcap.stream_reader.get_chunk_data_stream`` gets them, or None."""
-    if uncompressed_size > MAX_CHUNK_UNCOMPRESSED_BYTES:
-        return None
-    try:
-        if compression == "zstd":
-            raw: bytes = zstandard.decompress(data, uncompressed_size)
-        elif compression == "lz4":
-            raw = lz4.frame.decompress(data)
-        else:  # mcap reads any other compression name as uncompressed
-            raw = data
-    except Exception:  # the reference path reports it as damage, with its own text
-        return None
-    if crc != 0 and zlib.crc32(raw) != crc:
-        return None
-    return raw
-
-
-def _chunk_fast(st: _State, raw: bytes, offset: int) -> bool:
-    """The records of one decompressed chunk; False (nothing recorded) when irregular."""
-    n = len(raw)
-    p = 0
-    plan: list[tuple[list[int], list[int]] | Schema | Channel] = []
-    starts: list[int] = []
-    lengths: list[int] = []
-    while p < n:
-        if p + _REC.size > n:
-            return False
-        op, length = _REC.unpack_from(raw, p)
-        body = p + _REC.size
-        end = body + length
-        if end > n:
-            return False
-        if op == Opcode.MESSAGE:
-            if length < _MSG_HEAD:
-                return False
-            starts.append(p + _REC.size)
-            lengths.append(length)
-        elif op in (Opcode.SCHEMA, Opcode.CHANNEL):
-            try:  # breakup_chunk reads these by their fields: they must fill the record exactly
-                rec = _parse_exact(Schema if op == Opcode.SCHEMA else Channel, raw[body:end], True)
-            except _IrregularError:
-                return False
-            if starts:
-                plan.append((starts, lengths))
-                starts, lengths = [], []
-            plan.append(rec)
-        # any other opcode inside a chunk is skipped by its length, as breakup_chunk does
-        p = end
-    if starts:
-        plan.append((starts, lengths))
-    # all records parse: now take them in order (a segment that is irregular in its payloads
-    # is taken message by message, which cannot fail)
-    for item in plan:
-        if isinstance(item, (Schema, Channel)):
-            st.define(item)
-        elif not _segment_fast(st, raw, item[0], item[1], offset):
-            st.messages_slow(_messages_of(raw, item[0], item[1]), offset)
-    return True
-
-
-def _chunk_reference(st: _State, chunk: Chunk, offset: int) -> None:
-    """A chunk the fast path does not take: exactly as ``read_messages``."""
-    try:
-        inner = _chunk_records(chunk)
-    except Exception as exc:  # a corrupt chunk: skip it, the framing is intact
-        st.rep.add_damage(offset, f"corrupt chunk: {why(exc)}")
-        return
-    pending: list[Message] = []
-    for r in inner:
-        if isinstance(r, Message):
-            pending.append(r)
-            continue
-        if pending:
-            st.messages_slow(pending, offset)
-            pending = []
-        if isinstance(r, (Schema, Channel)):
-            st.define(r)
-    if pending:
-        st.messages_slow(pending, offset)
-
-
-def _fast(path: Path, st: _State) -> None:
-    """Read the whole bag on the fast path, or raise _IrregularError (nothing kept)."""
-    try:
-        fh = open_regular(path, "bag")
-    except InputFileError:  # the tolerant reader names the cause
-        raise _IrregularError("cannot open") from None
-    with fh:
-        size = os.fstat(fh.fileno()).st_size
-        if size < 2 * len(MCAP_MAGIC) or fh.read(len(MCAP_MAGIC)) != MCAP_MAGIC:
-            raise _IrregularError("no magic")
-        schemas, channels = _summary_records(fh, size)
-        st.schemas.update(schemas)
-        st.channels.update(channels)
-        with mmap.mmap(fh.fileno(), 0, access=mmap.ACCESS_READ) as mm:
-            _scan(mm, size, st)
-
-
-def _scan(mm: mmap.mmap, size: int, st: _State) -> None:
-    limit = max(size, 1)
-    p = len(MCAP_MAGIC)
-    while True:
-        if p + _REC.size > size:
-            raise _IrregularError("truncated")
-        op, length = _REC.unpack_from(mm, p)
-        body = p + _REC.size
-        end = body + length
-        if length > limit or end > size:
-            raise _IrregularError("record beyond the file")
-        if op == Opcode.CHUNK:
-            _top_chunk(mm, body, end, p, st)
-        elif op in (Opcode.SCHEMA, Opcode.CHANNEL):
-            st.define(_parse_exact(Schema if op == Opcode.SCHEMA else Channel, mm[body:end], False))
-        elif op == Opcode.MESSAGE_INDEX:
-            if length < 6:
-                raise _IrregularError("short message index")
-            (entries,) = _U32.unpack_from(mm, body + 2)
-            if 6 + entries + (-entries) % 16 > length:
-                raise _IrregularError("message index overruns")
-        elif op == Opcode.DATA_END:
-            if length < 4:
-                raise _IrregularError("short data end")
-            (crc,) = _U32.unpack_from(mm, body)
-            if crc != 0:
-                with memoryview(mm) as view:  # no copy of the data section
-                    ok = zlib.crc32(view[:p]) == crc
-                if not ok:
-                    raise _IrregularError("data section CRC")
-        elif op == Opcode.FOOTER:
-            _parse_exact(Footer, mm[body:end], False)
-            if mm[end:end + len(MCAP_MAGIC)] != MCAP_MAGIC:
-                raise _IrregularError("no magic after the footer")
-            st.rep.complete = st.rep.damage is None
-            return
-        elif op == Opcode.MESSAGE:
-            raise _IrregularError("a message outside chunks")
-        elif op in _SIMPLE_RECORDS:
-            _parse_exact(_SIMPLE_RECORDS[op], mm[body:end], False)
-        p = end  # unknown opcodes are skipped by their length, as the mcap reader does
-
-
-def _top_chunk(mm: mmap.mmap, body: int, end: int, offset: int, st: _State) -> None:
-    if body + _CHUNK_HEAD.size > end:
-        raise _IrregularError("short chunk")
-    start_t, end_t, usize, crc, clen = _CHUNK_HEAD.unpack_from(mm, body)
-    q = body + _CHUNK_HEAD.size
-    if q + clen + 8 > end:
-        raise _IrregularError("chunk compression overruns")
-    try:
-        compression = str(mm[q:q + clen], "utf-8")
-    except UnicodeDecodeError:
-        raise _IrregularError("chunk compression not UTF-8") from None
-    (dlen,) = _U64.unpack_from(mm, q + clen)
-    d0 = q + clen + 8
-    if d0 + dlen > end:
-        raise _IrregularError("chunk data overruns")
-    data = mm[d0:d0 + dlen]
-    raw = _decompressed(compression, data, usize, crc)
-    if raw is None or not _chunk_fast(st, raw, offset):
-        chunk = Chunk(compression=compression, data=data, message_end_time=end_t,
-                      message_start_time=start_t, uncompressed_crc=crc, uncompressed_size=usize)
-        _chunk_reference(st, chunk, offset)
-
-
-def _reference(path: Path, st: _State) -> None:
-    """The tolerant per-message read (``read_messages`` + ``load_inputs``' decode)."""
-    samples: list[Sample] = []
-    for m in read_messages(path, st.rep):
-        st.counts[m.topic] += 1
-        if m.type_name in _INPUTS:
-            s = st.sample(m.type_name, m.schema, m.data, m.offset, m.topic)
-            if s is not None:
-                samples.append(s)
-    if samples:
-        st.pieces.append(_piece_of(samples))
-
-
 def _assemble(pieces: list[_Piece]) -> InputColumns:
     if not pieces:
         return InputColumns.from_samples([])
@@ -572,23 +301,21 @@ def read_input_columns(path: str | Path, report: BagReadReport) -> tuple[InputCo
     """Every input sample of a bag in replay order (stable by stamp), and the message count per topic.
 
     Equal to ``jobs.replay.load_inputs``: the same samples (as :class:`InputColumns`), the
-    same counts, and ``report`` filled exactly as that read fills it (damage, skipped
-    messages, offsets and texts). A regular bag is decoded in bulk, chunk by chunk; what
-    the bulk path cannot take exactly is read by the per-message code (see the module text).
+    same counts, and ``report`` filled as that read fills it (damage, skipped messages,
+    offsets and texts): both take the one walk of :class:`~bha_advisor.bag.bags.BagRecords`.
 
     Raises:
         BagError: the file cannot be opened or is not an MCAP file at all.
     """
-    p = Path(path)
-    st = _State(copy.deepcopy(report), {}, {})
-    try:
-        _fast(p, st)
-    except Exception:  # _IrregularError, or whatever a crafted file provokes: the tolerant reader decides
-        st = _State(report, {}, {})
-        _reference(p, st)
-        return _assemble(st.pieces), st.counts
-    for f in dataclasses.fields(report):
-        setattr(report, f.name, getattr(st.rep, f.name))
+    fh, buf = open_bag(path)
+    with fh, buf:
+        st = _State(report, BagRecords(buf, report))
+        for offset, run in st.bag.runs():
+            if isinstance(run, MessageRun):
+                if not _run_fast(st, run, offset):
+                    st.messages_slow(run.messages(), offset)
+            else:
+                st.messages_slow((run,), offset)
     return _assemble(st.pieces), st.counts
 
 
@@ -609,44 +336,19 @@ class _Leaf:
     prim: str  # a primitive type name, "string" or "string[]"
 
 
-def _leaves(type_name: str, text: str) -> tuple[_Leaf, ...]:
-    """The fields of ``type_name`` flattened in CDR order (nested messages expanded)."""
-    from bha_advisor.msgs.cdr import parse_schema
-
-    types = parse_schema(type_name, text)
-    out: list[_Leaf] = []
-
-    def walk(short: str, prefix: tuple[str, ...]) -> None:
-        pkg = short.split("/")[0]
-        for ftype, fname in types[short]:
-            path = (*prefix, fname)
-            if ftype in _NUMPY_OF or ftype == "string" or ftype == "string[]":
-                out.append(_Leaf(path, ftype))
-                continue
-            full = ftype if "/" in ftype else f"{pkg}/{ftype}"
-            parts = full.split("/")
-            nested = f"{parts[0]}/{parts[-1]}"
-            if nested not in types:
-                raise ValueError(f"{type_name}: field {'.'.join(path)} of type {ftype} is not supported "
-                                 "by the bulk encoder")
-            walk(nested, path)
-
-    parts = type_name.split("/")
-    walk(f"{parts[0]}/{parts[-1]}", ())
-    return tuple(out)
-
-
-_ADVISORY_LEAVES: tuple[_Leaf, ...] | None = None
-
-
+@functools.cache
 def _advisory_leaves() -> tuple[_Leaf, ...]:
-    global _ADVISORY_LEAVES
-    if _ADVISORY_LEAVES is None:
-        from bha_advisor.bag.bags import schema_text
-        from bha_advisor.msgs.messages import ADVISORY_TYPE
-
-        _ADVISORY_LEAVES = _leaves(ADVISORY_TYPE, schema_text(ADVISORY_TYPE))
-    return _ADVISORY_LEAVES
+    """The Advisory's field table (:mod:`bha_advisor.msgs.fields`) as the bulk encoder lays it out."""
+    out = []
+    for leaf in leaves(message_fields(ADVISORY_TYPE)):
+        if leaf.type == STRING and leaf.array == SEQUENCE:
+            out.append(_Leaf(leaf.path, "string[]"))
+        elif leaf.array == SCALAR and (leaf.type == STRING or leaf.type in _NUMPY_OF):
+            out.append(_Leaf(leaf.path, leaf.type))
+        else:
+            raise ValueError(f"{ADVISORY_TYPE}: field {leaf.name} ({leaf.type} {leaf.array}) is not "
+                             "supported by the bulk encoder")
+    return tuple(out)
 
 
 def _align(pos: int, n: int) -> int:
@@ -671,8 +373,6 @@ def _utf8(s: str) -> bytes | None:
 
 def advisory_row_fields(cols: AdvisoryColumns, i: int) -> dict[str, Any]:
     """Row ``i`` of AdvisoryColumns as the field dict ``bags.encode`` takes (the reference)."""
-    from bha_advisor.msgs.messages import header_dict, time_dict
-
     out: dict[str, Any] = {"header": header_dict(int(cols.stamp_ns[i]))}
     for leaf in _advisory_leaves():
         name = leaf.path[0]
@@ -708,8 +408,8 @@ def encode_advisories(cols: AdvisoryColumns) -> list[bytes]:
     n = len(cols)
     if n == 0:
         return []
-    leaves = _advisory_leaves()
-    str_names = [lf.path[0] for lf in leaves if lf.prim == "string" and lf.path[0] != "header"]
+    table = _advisory_leaves()
+    str_names = [lf.path[0] for lf in table if lf.prim == "string" and lf.path[0] != "header"]
     strings = {name: _Strings(cols.strings[name]) for name in str_names}
     reasons = _Strings(cols.reasons)
     enc: dict[str, list[bytes | None]] = {name: [_utf8(s) for s in t.values] for name, t in strings.items()}
@@ -725,22 +425,21 @@ def encode_advisories(cols: AdvisoryColumns) -> list[bytes]:
     # the stamps (header and the three inputs), split as divmod: sec must fit int32
     stamps: dict[str, tuple[np.ndarray, np.ndarray]] = {}
     for name, ns in (("header.stamp", cols.stamp_ns), *((lf.path[0], cols.numbers[lf.path[0]])
-                                                        for lf in leaves if lf.path[-1] == "sec"
+                                                        for lf in table if lf.path[-1] == "sec"
                                                         and lf.path[0] != "header")):
         ns64 = np.asarray(ns, np.int64)
         sec, nsec = np.divmod(ns64, NS_PER_S)
         bad |= (sec < -(2**31)) | (sec > 2**31 - 1)
         stamps[name] = (sec, nsec)
-    for name in (*ADVISORY_UINT8, *ADVISORY_UINT32, *ADVISORY_BOOL):  # other dtypes must fit
-        col = np.asarray(cols.numbers[name])
-        want = np.dtype("u1" if name in ADVISORY_UINT8 else "<u4" if name in ADVISORY_UINT32 else "?")
-        if col.dtype != want and name not in ADVISORY_BOOL:
+    for lf in table:  # integer fields given in another dtype must fit theirs
+        if len(lf.path) != 1 or lf.prim in ("float64", "string", "string[]"):
+            continue
+        col = np.asarray(cols.numbers[lf.path[0]])
+        want = np.dtype(_NUMPY_OF[lf.prim])
+        if col.dtype != want and lf.prim != "bool":
             with np.errstate(all="ignore"):
                 bad |= col.astype(want).astype(col.dtype) != col
     if bad.any():
-        from bha_advisor.bag.bags import encode
-        from bha_advisor.msgs.messages import ADVISORY_TYPE
-
         first = int(np.flatnonzero(bad)[0])
         encode(ADVISORY_TYPE, advisory_row_fields(cols, first))  # raises the per-message EncodeError
         raise AssertionError(f"row {first}: the bulk encoder refused a value the encoder takes")
@@ -768,7 +467,7 @@ def encode_advisories(cols: AdvisoryColumns) -> list[bytes]:
         rows = order[bounds[g]:bounds[g + 1]]
         lens = {name: int(uniq[g, 1 + k]) for k, name in enumerate(str_names)}
         reason_lens = rsig_of[int(uniq[g, 0])]
-        data, size = _encode_group(cols, rows, leaves, lens, reason_lens, strings, enc_ok, reasons,
+        data, size = _encode_group(cols, rows, table, lens, reason_lens, strings, enc_ok, reasons,
                                    renc_ok, stamps)
         for j, r in enumerate(rows.tolist()):
             out[r] = data[j * size:(j + 1) * size]
@@ -842,255 +541,3 @@ def _encode_group(cols: AdvisoryColumns, rows: npt.NDArray[np.intp], leaves: tup
             block[:, off:off + length] = _string_table(ids[sel], table, length)
         parts.append(block.tobytes())
     return b"".join(parts), pos
-
-
-# -- bulk writing of MCAP ------------------------------------------------------------------
-
-_MSG_RECORD = np.dtype({"names": ["op", "length", "channel", "sequence", "log", "publish"],
-                        "formats": ["u1", "<u8", "<u2", "<u4", "<u8", "<u8"],
-                        "offsets": [0, 1, 9, 11, 15, 23], "itemsize": 31})
-_COMPRESSIONS = ("zstd", "lz4", "none")
-
-
-def _record(r: Any) -> bytes:
-    """One record's bytes by the mcap record class's own writer."""
-    rb = RecordBuilder()
-    r.write(rb)
-    return bytes(rb.end())  # type: ignore[no-untyped-call]
-
-
-class McapBulkWriter:
-    """An MCAP writer with a bulk :meth:`add_messages`, byte-identical to ``mcap.writer.Writer``.
-
-    It writes what ``mcap.writer.Writer(stream, chunk_size, compression)`` writes with its
-    defaults (chunked, message and chunk indexes, schemas and channels repeated in the
-    summary, statistics, summary offsets, chunk and summary CRCs, no data-section CRC) for the
-    same calls: the same chunk boundaries (a chunk is closed when its records exceed
-    ``chunk_size`` bytes), the same compression calls, the same records
-    (``tests/test_bulk_io.py`` compares the files byte for byte). The small records are
-    written by the ``mcap.records`` classes; a run of messages is laid out with numpy
-    (record headers as one structured array, message indexes as one uint64 array).
-    """
-
-    def __init__(self, stream: Any, chunk_size: int, compression: str) -> None:
-        if compression not in _COMPRESSIONS:
-            raise ValueError(f"compression {compression!r}: allowed {', '.join(_COMPRESSIONS)}")
-        self._stream = stream
-        self._chunk_size = chunk_size
-        self._compression = compression
-        self._pos = 0  # bytes written to the stream
-        self._schemas: dict[int, Schema] = {}
-        self._channels: dict[int, Channel] = {}
-        self._chunk_indexes: list[ChunkIndex] = []
-        self._message_count = 0
-        self._chunk_count = 0
-        self._start_time = 0
-        self._end_time = 0
-        self._channel_counts: dict[int, int] = {}
-        self._reset_chunk()
-
-    def _reset_chunk(self) -> None:
-        self._parts: list[bytes] = []
-        self._size = 0
-        self._num = 0
-        self._c_start = 0
-        self._c_end = 0
-        self._index: dict[int, list[tuple[Any, Any]]] = {}  # channel: [(log times, offsets), ...]
-
-    def _write(self, data: bytes) -> None:
-        self._stream.write(data)
-        self._pos += len(data)
-
-    def _add(self, data: bytes) -> None:
-        self._parts.append(data)
-        self._size += len(data)
-
-    def start(self, profile: str = "", library: str = "") -> None:
-        self._write(MCAP_MAGIC)
-        self._write(_record(Header(profile, library)))
-
-    def register_schema(self, name: str, encoding: str, data: bytes) -> int:
-        sid = len(self._schemas) + 1
-        schema = Schema(id=sid, data=data, encoding=encoding, name=name)
-        self._schemas[sid] = schema
-        self._add(_record(schema))
-        self._maybe_finalize()
-        return sid
-
-    def register_channel(self, topic: str, message_encoding: str, schema_id: int,
-                         metadata: dict[str, str] | None = None) -> int:
-        cid = len(self._channels) + 1
-        channel = Channel(id=cid, topic=topic, message_encoding=message_encoding, schema_id=schema_id,
-                          metadata=dict(metadata or {}))
-        self._channels[cid] = channel
-        self._add(_record(channel))
-        self._maybe_finalize()
-        return cid
-
-    def _count(self, channel_id: int, k: int, lo: int, hi: int) -> None:
-        """Statistics and chunk times for ``k`` messages with log times in [lo, hi]."""
-        if self._message_count == 0:
-            self._start_time = lo
-        else:
-            self._start_time = min(self._start_time, lo)
-        self._end_time = max(self._end_time, hi)
-        self._channel_counts[channel_id] = self._channel_counts.get(channel_id, 0) + k
-        self._message_count += k
-        if self._num == 0:
-            self._c_start = lo
-        else:
-            self._c_start = min(self._c_start, lo)
-        self._c_end = max(self._c_end, hi)
-        self._num += k
-
-    def add_message(self, channel_id: int, log_time: int, data: bytes, publish_time: int,
-                    sequence: int = 0) -> None:
-        """One message (as ``mcap.writer.Writer.add_message``)."""
-        record = _MSG_HEADER.pack(Opcode.MESSAGE, _MSG_HEAD + len(data), channel_id, sequence, log_time,
-                                  publish_time)
-        self._index.setdefault(channel_id, []).append(([log_time], [self._size]))
-        self._count(channel_id, 1, log_time, log_time)
-        self._add(record)
-        self._add(bytes(data))
-        self._maybe_finalize()
-
-    def add_messages(self, channel_id: int, log_times: Any, datas: Sequence[bytes], publish_times: Any,
-                     sequences: Any) -> None:
-        """Many messages of one channel, in order: the file equals ``add_message`` of each.
-
-        ``log_times``, ``publish_times`` and ``sequences``: integer sequences or arrays of
-        ``len(datas)``. Values outside the fields' ranges (a negative time) go through
-        :meth:`add_message`, which raises as ``mcap`` does.
-        """
-        n = len(datas)
-        if n == 0:
-            return
-        try:
-            logs = np.asarray(log_times, np.int64)
-            pubs = np.asarray(publish_times, np.int64)
-            seqs = np.asarray(sequences, np.int64)
-            regular = (logs.shape == pubs.shape == seqs.shape == (n,) and 0 <= channel_id < 2**16
-                       and int(logs.min()) >= 0 and int(pubs.min()) >= 0 and int(seqs.min()) >= 0
-                       and int(seqs.max()) < 2**32)
-        except (OverflowError, TypeError, ValueError):
-            regular = False
-        if not regular:  # the per-message path raises (or writes) exactly as mcap's add_message
-            for t, d, p, q in zip(log_times, datas, publish_times, sequences, strict=True):
-                self.add_message(channel_id, int(t), d, int(p), int(q))
-            return
-        lengths = np.fromiter(map(len, datas), np.int64, n)
-        head = np.zeros(n, _MSG_RECORD)
-        head["op"] = Opcode.MESSAGE
-        head["length"] = lengths + _MSG_HEAD
-        head["channel"] = channel_id
-        head["sequence"] = seqs
-        head["log"] = logs
-        head["publish"] = pubs
-        hbytes = head.tobytes()
-        width = _MSG_RECORD.itemsize
-        heads = [hbytes[k:k + width] for k in range(0, n * width, width)]
-        sizes = lengths + width
-        ends = np.cumsum(sizes)  # the chunk size after each message, from the chunk's current size
-        a = 0
-        while a < n:
-            base = self._size - (int(ends[a - 1]) if a else 0)
-            # the first message after which the chunk exceeds chunk_size closes it
-            over = int(np.searchsorted(ends[a:], self._chunk_size - base, side="right")) + a
-            b = min(over, n - 1) + 1  # messages [a, b) go into this chunk
-            starts = ends[a:b] - sizes[a:b] + base
-            self._index.setdefault(channel_id, []).append((logs[a:b], starts))
-            self._count(channel_id, b - a, int(logs[a:b].min()), int(logs[a:b].max()))
-            self._add(b"".join(itertools.chain.from_iterable(zip(heads[a:b], datas[a:b], strict=True))))
-            self._maybe_finalize()
-            a = b
-
-    def _maybe_finalize(self) -> None:
-        if self._size > self._chunk_size:
-            self._finalize()
-
-    def _finalize(self) -> None:
-        if self._num == 0:
-            return
-        self._chunk_count += 1
-        data = b"".join(self._parts)
-        if self._compression == "lz4":
-            compression, packed = "lz4", lz4.frame.compress(data)
-        elif self._compression == "zstd":
-            compression, packed = "zstd", zstandard.compress(data)
-        else:
-            compression, packed = "", data
-        chunk = Chunk(compression=compression, data=packed, message_start_time=self._c_start,
-                      message_end_time=self._c_end, uncompressed_crc=zlib.crc32(data),
-                      uncompressed_size=len(data))
-        chunk_start = self._pos
-        record = _record(chunk)
-        self._write(record)
-        index_start = self._pos
-        offsets: dict[int, int] = {}
-        index_parts: list[bytes] = []
-        length = 0
-        for cid, runs in self._index.items():
-            logs = np.concatenate([np.asarray(t, np.uint64) for t, _ in runs])
-            where = np.concatenate([np.asarray(o, np.uint64) for _, o in runs])
-            pairs = np.empty((logs.shape[0], 2), "<u8")
-            pairs[:, 0] = logs
-            pairs[:, 1] = where
-            body = pairs.tobytes()
-            offsets[cid] = index_start + length
-            part = _INDEX_HEADER.pack(Opcode.MESSAGE_INDEX, 6 + len(body), cid, len(body)) + body
-            index_parts.append(part)
-            length += len(part)
-        self._write(b"".join(index_parts))
-        self._chunk_indexes.append(ChunkIndex(
-            message_start_time=self._c_start, message_end_time=self._c_end, chunk_start_offset=chunk_start,
-            chunk_length=len(record), message_index_offsets=offsets, message_index_length=length,
-            compression=compression, compressed_size=len(packed), uncompressed_size=len(data)))
-        self._reset_chunk()
-
-    def flush(self) -> None:
-        """Finish the chunk in progress and flush the stream (as ``Writer.flush``)."""
-        self._finalize()
-        self._stream.flush()
-
-    def finish(self) -> None:
-        """The last chunk, the data end, the summary and the footer (as ``Writer.finish``)."""
-        self._finalize()
-        self._write(_record(DataEnd(0)))
-        summary_start = self._pos
-        groups: list[tuple[int, list[Any]]] = [
-            (Opcode.SCHEMA, list(self._schemas.values())),
-            (Opcode.CHANNEL, list(self._channels.values())),
-            (Opcode.STATISTICS, [Statistics(
-                attachment_count=0, channel_count=len(self._channels),
-                channel_message_counts=dict(self._channel_counts), chunk_count=self._chunk_count,
-                message_count=self._message_count, message_end_time=self._end_time,
-                message_start_time=self._start_time, metadata_count=0, schema_count=len(self._schemas))]),
-            (Opcode.CHUNK_INDEX, self._chunk_indexes),
-            (Opcode.ATTACHMENT_INDEX, []),
-            (Opcode.METADATA_INDEX, []),
-        ]
-        parts: list[bytes] = []
-        size = 0
-        offsets: list[SummaryOffset] = []
-        for opcode, records in groups:
-            start = size
-            for r in records:
-                b = _record(r)
-                parts.append(b)
-                size += len(b)
-            offsets.append(SummaryOffset(group_opcode=opcode, group_start=summary_start + start,
-                                         group_length=size - start))
-        summary_offset_start = summary_start + size
-        parts += [_record(o) for o in offsets]
-        summary = b"".join(parts)
-        crc = zlib.crc32(summary)
-        crc = zlib.crc32(struct.pack("<BQQQ", Opcode.FOOTER, 8 + 8 + 4,
-                                     0 if not summary else summary_start, summary_offset_start), crc)
-        self._write(summary)
-        self._write(_record(Footer(summary_start=0 if not summary else summary_start,
-                                   summary_offset_start=summary_offset_start, summary_crc=crc)))
-        self._write(MCAP_MAGIC)
-
-
-_MSG_HEADER = struct.Struct("<BQHIQQ")
-_INDEX_HEADER = struct.Struct("<BQHI")

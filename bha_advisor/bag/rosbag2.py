@@ -19,11 +19,10 @@ from pathlib import Path
 from typing import Any
 
 import yaml
-from mcap.reader import SeekingReader
 
-from bha_advisor.bag.bags import MESSAGE_ENCODING, QOS_KEY, TYPE_HASH_KEY, BagError, why
+from bha_advisor.bag.bags import MESSAGE_ENCODING, QOS_KEY, TYPE_HASH_KEY, BagError, open_bag
+from bha_advisor.bag.mcap_format import read_summary
 from bha_advisor.io.atomic import write_text
-from bha_advisor.io.files import InputFileError, open_regular
 from bha_advisor.msgs.qos import QosError, parse_profiles
 
 METADATA_NAME = "metadata.yaml"
@@ -42,18 +41,12 @@ class _FileSummary:
 
 
 def _summary(path: Path) -> _FileSummary:
-    try:
-        fh = open_regular(path, "bag")
-    except InputFileError as exc:
-        raise BagError(str(exc)) from None
-    try:
-        with fh:
-            summary = SeekingReader(fh).get_summary()
-    except Exception as exc:  # whatever the mcap reader raises on a file without a clean summary
-        raise BagError(f"{path}: no readable MCAP summary: {why(exc)}") from None
-    if summary is None or summary.statistics is None:
-        raise BagError(f"{path}: the MCAP file has no summary statistics")
+    fh, buf = open_bag(path)
+    with fh, buf:
+        summary = read_summary(buf)
     stats = summary.statistics
+    if stats is None:
+        raise BagError(f"{path}: no readable MCAP summary (no intact summary section with statistics)")
     topics = []
     for cid, ch in sorted(summary.channels.items()):
         schema = summary.schemas.get(ch.schema_id)

@@ -96,11 +96,11 @@ def write_advisories(path: Path, cols: AdvisoryColumns) -> None:
     """Write the advisory columns as Advisory messages on ADVISORY_TOPIC (log time = stamp).
 
     Encoded in bulk by :func:`bha_advisor.bag.bulk.encode_advisories` (byte-identical to the
-    per-message encoder) and laid out in bulk by ``BagWriter(bulk=True).write_raw_many`` (the
+    per-message encoder) and laid out in bulk by ``BagWriter.write_raw_many`` (the
     file the per-message writer writes); tested in tests/test_bulk_io.py and, through whole
     replays, tests/test_batch_replay.py.
     """
-    with BagWriter(path, bulk=True) as writer:
+    with BagWriter(path) as writer:
         writer.write_raw_many(ADVISORY_TOPIC, ADVISORY_TYPE, encode_advisories(cols), cols.stamp_ns)
 
 

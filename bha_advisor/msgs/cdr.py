@@ -1,56 +1,34 @@
-"""A compiled CDR (little-endian, XCDR1) encoder for ROS 2 message schemas.
+"""A compiled CDR (little-endian, XCDR1) encoder and flat decoder for ROS 2 message schemas.
 
-``bags.encode`` used to call mcap-ros2-support's generic encoder, which walks the schema for
-every message (about 190 us for an Advisory). This module compiles a schema once into a flat
-list of field writers (about 20 us per Advisory). It covers what ROS 2 .msg files use:
-primitives, strings, nested messages, and fixed, bounded or unbounded arrays of those. The
-bytes equal mcap-ros2-support's (``tests/test_cdr.py``), alignment padding included (zeros).
+A schema is compiled once, from its field table (:func:`bha_advisor.msgs.fields.message_fields`),
+into a flat list of field writers (about 20 us per Advisory, where a generic encoder that
+walks the schema for every message, as mcap-ros2-support's, takes about 190 us). It covers
+what ROS 2 .msg files use: primitives, strings, nested messages, and fixed, bounded or
+unbounded arrays of those. The bytes equal mcap-ros2-support's (``tests/test_cdr.py``),
+alignment padding included (zeros).
 """
 
 from __future__ import annotations
 
 import itertools
 import operator
-import re
 import struct
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
 from bha_advisor.errors import BhaAdvisorError
-from bha_advisor.msgs.msgdef import parse_msg
+from bha_advisor.msgs.fields import FIXED, SCALAR, STRING, Field, leaves, message_fields
 
 ENCAPSULATION_CDR_LE = b"\x00\x01\x00\x00"  # CDR, little endian, options 0
-SEPARATOR = "=" * 80
 _PRIM = {  # name: (struct code, size)
     "bool": ("?", 1), "byte": ("B", 1), "char": ("B", 1), "uint8": ("B", 1), "int8": ("b", 1),
     "uint16": ("H", 2), "int16": ("h", 2), "uint32": ("I", 4), "int32": ("i", 4),
     "uint64": ("Q", 8), "int64": ("q", 8), "float32": ("f", 4), "float64": ("d", 8),
 }
-_ARRAY = re.compile(r"^(?P<base>[^\[]+)(\[(?P<bound><=)?(?P<n>\d*)\])?$")
 _U32 = struct.Struct("<I")
 
 Writer = Callable[[bytearray, Any], None]
-
-
-def parse_schema(root: str, text: str) -> dict[str, list[tuple[str, str]]]:
-    """{type name: [(field type, field name), ...]} for a rosbag2-style schema text."""
-    sections = text.split(SEPARATOR + "\n")
-    out: dict[str, list[tuple[str, str]]] = {}
-    pkg = root.split("/")[0]
-    for k, sec in enumerate(sections):
-        lines = sec.splitlines()
-        name = root if k == 0 else lines[0].removeprefix("MSG: ").strip()
-        body = lines if k == 0 else lines[1:]
-        fields = [(f.type, f.name) for f in parse_msg("\n".join(body)).fields]  # constants are not sent
-        key = name if "/" in name else f"{pkg}/{name}"
-        out[_short(key)] = fields
-    return out
-
-
-def _short(type_name: str) -> str:
-    parts = type_name.split("/")
-    return f"{parts[0]}/{parts[-1]}"
 
 
 class EncodeError(BhaAdvisorError, ValueError):
@@ -230,6 +208,13 @@ class _Run:
                                  in zip(self.paths, self.codes, self.convs, vals, strict=True)]))
 
 
+def _prim(f: Field) -> tuple[str, int]:
+    """The struct code and size of a primitive field."""
+    if f.type not in _PRIM:
+        raise ValueError(f"unsupported field type {f.type!r} (field {f.name})")
+    return _PRIM[f.type]
+
+
 def compile_encoder(root: str, text: str) -> Callable[[Any], bytes]:
     """An encoder (dict or object -> CDR bytes) for the schema of type ``root``.
 
@@ -237,21 +222,18 @@ def compile_encoder(root: str, text: str) -> Callable[[Any], bytes]:
     (across message boundaries) are packed by one struct call (:class:`_Run`); strings and
     arrays are written field by field.
     """
-    types = parse_schema(root, text)
-    pkg_of_root = root.split("/")[0]
 
-    def element(tname: str, pkg: str) -> Writer:
-        if tname in _PRIM:
-            return _prim_writer(*_PRIM[tname])
-        if tname == "string" or tname.startswith("string<="):
+    def element(f: Field) -> Writer:
+        if f.is_message:
+            return flat(f.fields, (), [])
+        if f.type == STRING:
             return _write_string
-        full = tname if "/" in tname else f"{pkg}/{tname}"
-        return flat(_short(full), (), [])
+        return _prim_writer(*_prim(f))
 
-    def array_writer(m: re.Match[str], pkg: str) -> Writer:
-        elem = element(m["base"], pkg)
-        fixed = bool(m["n"]) and not m["bound"]
-        limit = int(m["n"]) if m["n"] else None
+    def array_writer(f: Field) -> Writer:
+        elem = element(f)
+        fixed = f.array == FIXED
+        limit = f.length
 
         def write_array(buf: bytearray, v: Any) -> None:
             seq = list(v)
@@ -269,29 +251,24 @@ def compile_encoder(root: str, text: str) -> Callable[[Any], bytes]:
 
         return write_array
 
-    def flat(short: str, prefix: tuple[str, ...], ops: list[Writer | _Run], top: bool = True) -> Writer:
-        """Append the writers of message ``short`` (fields under ``prefix``) to ``ops``."""
-        pkg = short.split("/")[0]
-        for ftype, fname in types[short]:
-            path = (*prefix, fname)
-            m = _ARRAY.match(ftype)
-            if m is None:
-                raise ValueError(f"unsupported field type {ftype!r}")
-            base = m["base"]
-            if m.group(2) is not None:
-                w: Writer = array_writer(m, pkg)
-            elif base in _PRIM:
+    def flat(fields: tuple[Field, ...], prefix: tuple[str, ...], ops: list[Writer | _Run],
+             top: bool = True) -> Writer:
+        """Append the writers of ``fields`` (under ``prefix``) to ``ops``."""
+        for f in fields:
+            path = (*prefix, f.name)
+            if f.array != SCALAR:
+                w: Writer = array_writer(f)
+            elif f.type == STRING:
+                w = _write_string
+            elif f.is_message:
+                flat(f.fields, path, ops, top=False)
+                continue
+            else:
                 run = ops[-1] if ops and isinstance(ops[-1], _Run) else None
                 if run is None:
                     run = _Run()
                     ops.append(run)
-                run.add(path, *_PRIM[base])
-                continue
-            elif base == "string" or base.startswith("string<="):
-                w = _write_string
-            else:
-                full = base if "/" in base else f"{pkg}/{base}"
-                flat(_short(full), path, ops, top=False)
+                run.add(path, *_prim(f))
                 continue
             ops.append(_field(w, _getter(path), path))
         if not top:
@@ -304,7 +281,7 @@ def compile_encoder(root: str, text: str) -> Callable[[Any], bytes]:
 
         return write_msg
 
-    top = flat(_short(root if "/" in root else f"{pkg_of_root}/{root}"), (), [])
+    top = flat(message_fields(root, text), (), [])
 
     def encode(v: Any) -> bytes:
         buf = bytearray(ENCAPSULATION_CDR_LE)
@@ -333,30 +310,18 @@ def compile_flat_decoder(root: str, text: str) -> FlatDecoder | None:
     Primitives and strings, nested messages flattened; each run of primitives is unpacked by
     one struct call (one Struct per start phase modulo 8, as the encoder's runs).
     """
-    types_ = parse_schema(root, text)
-    leaves: list[tuple[tuple[str, ...], tuple[str, int] | None]] = []  # None: a string
-
-    def walk(short: str, prefix: tuple[str, ...]) -> bool:
-        pkg = short.split("/")[0]
-        for ftype, fname in types_.get(short, ()):
-            m = _ARRAY.match(ftype)
-            if m is None or m.group(2) is not None:
-                return False
-            base, path = m["base"], (*prefix, fname)
-            if base in _PRIM:
-                leaves.append((path, _PRIM[base]))
-            elif base == "string" or base.startswith("string<="):
-                leaves.append((path, None))
-            else:
-                full = _short(base if "/" in base else f"{pkg}/{base}")
-                if full not in types_ or not walk(full, path):
-                    return False
-        return True
-
-    if not walk(_short(root if "/" in root else f"{root.split('/')[0]}/{root}"), ()) or not leaves:
+    try:
+        flat = leaves(message_fields(root, text))
+    except ValueError:  # an array of messages, or a type the text does not define
         return None
+    if not flat or any(leaf.array != SCALAR for leaf in flat):
+        return None
+    if any(leaf.type != STRING and leaf.type not in _PRIM for leaf in flat):
+        return None
+    table: list[tuple[tuple[str, ...], tuple[str, int] | None]] = [  # None: a string
+        (leaf.path, None if leaf.type == STRING else _PRIM[leaf.type]) for leaf in flat]
     runs: list[_Run | None] = []  # None: a string
-    for path, code in leaves:
+    for path, code in table:
         if code is None:
             runs.append(None)
             continue
@@ -385,5 +350,5 @@ def compile_flat_decoder(root: str, text: str) -> FlatDecoder | None:
                 pos += st.size
         return tuple(vals)
 
-    return FlatDecoder(tuple(".".join(p) for p, _ in leaves), decode,
-                       tuple(None if c is None else c[0] for _, c in leaves))
+    return FlatDecoder(tuple(".".join(p) for p, _ in table), decode,
+                       tuple(None if c is None else c[0] for _, c in table))

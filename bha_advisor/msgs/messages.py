@@ -6,12 +6,18 @@ alike, and import nothing from ROS.
 
 from __future__ import annotations
 
+import dataclasses
+import functools
 import math
+import operator
 from collections.abc import Callable
 from typing import Any
 
 from bha_advisor.msgs.cdr import compile_flat_decoder
-from bha_advisor.twin.advisor import SteeringSample, SurveySample, WobSample
+from bha_advisor.msgs.fields import SCALAR, leaves, message_fields
+from bha_advisor.twin.advisor import Advisory, SteeringSample, SurveySample, WobSample
+from bha_advisor.twin.calibration_names import PARAMETER_NAMES
+from bha_advisor.twin.columns import AdvisoryRecord, advisory_record
 from bha_advisor.twin.samples_continuous import ContinuousInclinationSample
 from bha_advisor.units import NS_PER_S
 
@@ -72,43 +78,51 @@ def continuous_from_msg(m: Any) -> ContinuousInclinationSample:
                                        float(m.azimuth_rad), stamp_problem(t, "continuous_inclination"))
 
 
-_SAMPLE_LEAVES: dict[str, tuple[tuple[str, ...], Callable[[tuple[Any, ...]], Any]]] = {
-    # the leaves of each input message, in CDR order, and the sample made from them: the same
-    # fields and conversions as wob_from_msg, steering_from_msg, survey_from_msg and
-    # continuous_from_msg (tested)
-    WOB_TYPE: (("header.stamp.sec", "header.stamp.nanosec", "header.frame_id", "wob_n", "bit_depth_m"),
-               lambda t: WobSample(t[0] * NS_PER_S + t[1], t[3], t[4],
-                                   stamp_parts_problem(t[0], t[1], "wob"))),
-    STEERING_TYPE: (("header.stamp.sec", "header.stamp.nanosec", "header.frame_id", "force_n",
-                     "toolface_rad"),
-                    lambda t: SteeringSample(t[0] * NS_PER_S + t[1], t[3], t[4],
-                                             stamp_parts_problem(t[0], t[1], "steering"))),
-    SURVEY_TYPE: (("header.stamp.sec", "header.stamp.nanosec", "header.frame_id", "md_m", "inclination_rad",
-                   "azimuth_rad"),
-                  lambda t: SurveySample(t[0] * NS_PER_S + t[1], t[3], t[4], t[5],
-                                        stamp_parts_problem(t[0], t[1], "survey"))),
-    CONTINUOUS_TYPE: (("header.stamp.sec", "header.stamp.nanosec", "header.frame_id", "md_m",
-                       "inclination_rad", "azimuth_rad"),
-                      lambda t: ContinuousInclinationSample(
-                          t[0] * NS_PER_S + t[1], t[3], t[4], t[5],
-                          stamp_parts_problem(t[0], t[1], "continuous_inclination"))),
+_SAMPLES: dict[str, tuple[Callable[..., Any], str]] = {
+    # input type: (its sample class, the label of its stamp problems)
+    WOB_TYPE: (WobSample, "wob"),
+    STEERING_TYPE: (SteeringSample, "steering"),
+    SURVEY_TYPE: (SurveySample, "survey"),
+    CONTINUOUS_TYPE: (ContinuousInclinationSample, "continuous_inclination"),
 }
+
+
+@functools.cache
+def _sample_maker(type_name: str) -> tuple[tuple[str, ...], Callable[[tuple[Any, ...]], Any]]:
+    """The leaves of an input message as msg_defs/ defines it, and the sample made from them.
+
+    The sample's fields between ``stamp_ns`` and ``stamp_problem`` are message fields of the
+    same names (as ``wob_from_msg`` and the others read them).
+    """
+    cls, label = _SAMPLES[type_name]
+    paths = tuple(leaf.name for leaf in leaves(message_fields(type_name)))
+    sec, nsec = paths.index("header.stamp.sec"), paths.index("header.stamp.nanosec")
+    names = [f.name for f in dataclasses.fields(cls)]  # type: ignore[arg-type]
+    at = [paths.index(n) for n in names[1:-1]]
+    values: Callable[[tuple[Any, ...]], Any] = (operator.itemgetter(*at) if len(at) > 1
+                                                 else lambda t: (t[at[0]],))
+
+    def make(t: tuple[Any, ...]) -> Any:
+        s, ns = t[sec], t[nsec]
+        return cls(s * NS_PER_S + ns, *values(t), stamp_parts_problem(s, ns, label))
+
+    return paths, make
 
 
 def sample_decoder(type_name: str, schema: str) -> Callable[[bytes], Any] | None:
     """A fast CDR bytes -> sample decoder for an input type whose bag schema has exactly the
-    expected fields (else None: decode the message and use ``*_from_msg``).
+    fields of its msg_defs/ definition (else None: decode the message and use ``*_from_msg``).
 
     It raises ``struct.error``/``UnicodeDecodeError`` on malformed bytes; the caller then
     falls back to the generic decoder, so errors stay the generic decoder's.
     """
-    want = _SAMPLE_LEAVES.get(type_name)
-    if want is None:
+    if type_name not in _SAMPLES:
         return None
+    paths, make = _sample_maker(type_name)
     flat = compile_flat_decoder(type_name, schema)
-    if flat is None or flat.paths != want[0]:
+    if flat is None or flat.paths != paths:
         return None
-    make, dec = want[1], flat.decode
+    dec = flat.decode
 
     def decode_sample(data: bytes) -> Any:
         return make(dec(data))
@@ -145,99 +159,40 @@ def time_dict(ns: int) -> dict[str, int]:
     return {"sec": sec, "nanosec": nsec}
 
 
-def advisory_fields(a: Any) -> dict[str, Any]:
-    """The fields of bha_advisor_msgs/Advisory for an Advisory, as plain values.
+TIME_TYPE = "builtin_interfaces/Time"
+_PLAIN, _TIME, _LIST = 0, 1, 2
 
-    Nested header and stamps are dicts; every float field is a float (never an int), and
-    unknown values are NaN. ``ros_convert.advisory_to_msg`` and the bag writer both use it.
+
+@functools.cache
+def _advisory_kinds() -> tuple[tuple[str, int], ...]:
+    """(field name, how its value is given) of each Advisory field but the header (the table)."""
+    out = []
+    for f in message_fields(ADVISORY_TYPE):
+        if f.name != "header":
+            out.append((f.name, _TIME if f.type == TIME_TYPE else _LIST if f.array != SCALAR else _PLAIN))
+    return tuple(out)
+
+
+def record_fields(r: AdvisoryRecord) -> dict[str, Any]:
+    """The fields of bha_advisor_msgs/Advisory for an advisory record, as plain values.
+
+    The header and the stamps are dicts (``header_dict``, ``time_dict``), the reasons a list;
+    the field names are the message's (:mod:`bha_advisor.msgs.fields`).
     """
-    nan = math.nan
-    p = a.prediction
-    s = a.steering
-    i = a.inputs
-    return {
-        "header": header_dict(a.stamp_ns),
-        "status": int(a.status),
-        "validity_mask": int(a.flags),
-        "reasons": list(a.reasons),
-        "formulation": a.formulation,
-        "upper_condition": a.upper,
-        "curvature_per_m": float(p.curvature_per_m) if p else nan,
-        "build_rate_deg_per_30m": float(p.build_rate_deg_per_30m) if p else nan,
-        "build_rate_deg_per_100ft": float(p.build_rate_deg_per_100ft) if p else nan,
-        "dls_deg_per_30m": float(p.dls_deg_per_30m) if p else nan,
-        "dls_deg_per_100ft": float(p.dls_deg_per_100ft) if p else nan,
-        "tendency": p.tendency if p else "",
-        "region": int(p.region) if p else 0,
-        "bit_tilt_rad": float(p.bit_tilt_rad) if p else nan,
-        "penetration_inclination_rad": float(p.penetration_inclination_rad) if p else nan,
-        "overgauge": float(p.overgauge) if p else nan,
-        "chord_inclination_rad": float(a.chord_inclination_rad),
-        "target_build_rate_deg_per_30m": float(a.target_build_rate_deg_per_30m),
-        "recommended_force_n": float(s.force_n) if s else nan,
-        "recommended_force_clamped": bool(s.clamped) if s else False,
-        "achievable_min_deg_per_30m": float(s.achievable_min_deg_per_30m) if s else nan,
-        "achievable_max_deg_per_30m": float(s.achievable_max_deg_per_30m) if s else nan,
-        "actuator_force_max_n": float(a.actuator_force_max_n),
-        "measured_build_rate_deg_per_30m": float(a.measured_build_rate_deg_per_30m),
-        "predicted_build_rate_at_survey_deg_per_30m": float(a.predicted_build_rate_at_survey_deg_per_30m),
-        "wob_n": float(i.wob.wob_n) if i.wob else nan,
-        "wob_stamp": time_dict(i.wob.stamp_ns if i.wob else 0),
-        "wob_age_s": float(i.wob_age_s),
-        "force_n": float(i.steering.force_n) if i.steering else nan,
-        "force_stamp": time_dict(i.steering.stamp_ns if i.steering else 0),
-        "force_age_s": float(i.force_age_s),
-        "survey_md_m": float(i.survey.md_m) if i.survey else nan,
-        "survey_inclination_rad": float(i.survey.inclination_rad) if i.survey else nan,
-        "survey_azimuth_rad": float(i.survey.azimuth_rad) if i.survey else nan,
-        "survey_stamp": time_dict(i.survey.stamp_ns if i.survey else 0),
-        "survey_age_s": float(i.survey_age_s),
-        **twin_fields(a),
-    }
-
-
-TWIN_PARAMETER_FIELDS = ("calibration_steering_gain", "calibration_gravity_gain",
-                         "calibration_build_bias_deg_per_30m", "calibration_walk_bias_deg_per_30m")
-
-
-def twin_fields(a: Any) -> dict[str, Any]:
-    """The twin's fields of bha_advisor_msgs/Advisory (docs/model.md §8-10): NaN/0 when it is off."""
-    nan = math.nan
-    t = a.twin
-    p = a.physics
-    wob = a.inputs.wob
-    out: dict[str, Any] = {
-        "calibration_mode": t.calibration_mode if t else "off",
-        "physics_build_rate_deg_per_30m": float(p.build_rate_deg_per_30m) if p else nan,
-        "calibrated_build_rate_deg_per_30m": float(a.prediction.build_rate_deg_per_30m) if t else nan,
-        "calibrated_build_rate_sigma_deg_per_30m": float(t.build_rate_sigma_deg_per_30m) if t else nan,
-        "right_rate_deg_per_30m": float(t.right_rate_deg_per_30m) if t else nan,
-        "turn_rate_deg_per_30m": float(t.turn_rate_deg_per_30m) if t else nan,
-        "total_dls_deg_per_30m": float(t.total_dls_deg_per_30m) if t else nan,
-        "curvature_toolface_rad": float(t.effective_toolface_rad) if t else nan,
-        "target_turn_rate_deg_per_30m": float(t.target_turn_rate_deg_per_30m) if t else nan,
-        "recommended_force_magnitude_n": float(t.recommended_force_magnitude_n) if t else nan,
-        "recommended_toolface_rad": float(t.recommended_toolface_rad) if t else nan,
-        "recommended_3d_clamped": bool(t.recommended_clamped) if t else False,
-        "achieved_build_rate_deg_per_30m": float(t.achieved_build_rate_deg_per_30m) if t else nan,
-        "achieved_right_rate_deg_per_30m": float(t.achieved_right_rate_deg_per_30m) if t else nan,
-        "bit_depth_m": float(wob.bit_depth_m) if wob else nan,
-        "calibration_updates": int(t.updates) if t else 0,
-        "calibration_outliers": int(t.outliers) if t else 0,
-    }
-    for where, st in (("at_bit", t.bit if t else None), ("ahead", t.ahead if t else None)):
-        out[f"projected_md_{where}_m"] = float(st.md_m) if st else nan
-        out[f"projected_inclination_{where}_rad"] = float(st.inclination_rad) if st else nan
-        out[f"projected_inclination_{where}_sigma_rad"] = float(st.inclination_sigma_rad) if st else nan
-        out[f"projected_azimuth_{where}_rad"] = float(st.azimuth_rad) if st else nan
-        out[f"projected_azimuth_{where}_sigma_rad"] = float(st.azimuth_sigma_rad) if st else nan
-        out[f"projected_tvd_{where}_m"] = float(st.tvd_m) if st else nan
-        out[f"projected_north_{where}_m"] = float(st.north_m) if st else nan
-        out[f"projected_east_{where}_m"] = float(st.east_m) if st else nan
-    for k, name in enumerate(TWIN_PARAMETER_FIELDS):
-        out[name] = float(t.parameters[k]) if t else nan
-        out[f"{name}_sigma"] = float(t.sigmas[k]) if t else nan
+    out: dict[str, Any] = {"header": header_dict(r.stamp_ns)}
+    for name, kind in _advisory_kinds():
+        v = getattr(r, name)
+        out[name] = v if kind == _PLAIN else time_dict(v) if kind == _TIME else list(v)
     return out
+
+
+def advisory_fields(a: Advisory) -> dict[str, Any]:
+    """The fields of bha_advisor_msgs/Advisory for an Advisory (:func:`record_fields` of its record).
+
+    Every float field is a float (never an int), and unknown values are NaN.
+    ``ros_convert.advisory_to_msg`` and the bag writer both use it.
+    """
+    return record_fields(advisory_record(a))
 
 
 def calibration_fields(state: Any, mode: str, assembly_hash: str, state_path: str = "",
@@ -249,7 +204,7 @@ def calibration_fields(state: Any, mode: str, assembly_hash: str, state_path: st
     return {
         "header": header_dict(stamp_ns),
         "mode": mode,
-        "names": ["steering_gain", "gravity_gain", "build_bias_deg_per_30m", "walk_bias_deg_per_30m"],
+        "names": list(PARAMETER_NAMES),
         "values": [float(v) for v in state.values()],
         "sigmas": [float(v) for v in state.sigmas()],
         "covariance": [float(v) for v in state.covariance.ravel()],

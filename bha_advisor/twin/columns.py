@@ -6,21 +6,25 @@ replay of a long bag works on whole arrays instead: :class:`InputColumns` holds 
 sample of a bag in replay order (stably sorted by stamp), :class:`AdvisoryColumns` every
 advisory to be written, one array per field of ``bha_advisor_msgs/Advisory``.
 
-These two classes are the contract between the bulk reader and writer (``io/bulk.py``) and the
-batch advisor (``twin/batch.py``). They hold no logic beyond the conversions to and from the
-sample objects, which define their meaning.
+These classes are the contract between the bulk reader and encoder (``bag/bulk.py``) and the
+batch advisor (``twin/batch.py``). :class:`AdvisoryRecord` is one advisory as the message's
+flat record; the advisory columns are its fields.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import NewType
 
 import numpy as np
 import numpy.typing as npt
 
-from bha_advisor.twin.advisor import SteeringSample, SurveySample, WobSample
+from bha_advisor.twin.advisor import Advisory, SteeringSample, SurveySample, WobSample
+from bha_advisor.twin.calibration_names import N_PARAMETERS
+from bha_advisor.twin.projection import NAN_STATION
 
 KIND_WOB = 0
 KIND_STEERING = 1
@@ -93,14 +97,209 @@ class InputColumns:
         return cls(kind, stamp, v0, v1, v2, problems)
 
 
-# The numeric fields of bha_advisor_msgs/Advisory that AdvisoryColumns.numbers holds, by
-# dtype. The three input stamps are int64 ns (the encoder splits them into sec/nanosec as
-# bha_advisor.msgs.messages.time_dict does); the header stamp is AdvisoryColumns.stamp_ns.
-ADVISORY_UINT8 = ("status", "region")
-ADVISORY_UINT32 = ("validity_mask", "calibration_updates", "calibration_outliers")
-ADVISORY_BOOL = ("recommended_force_clamped", "recommended_3d_clamped")
-ADVISORY_STAMPS = ("wob_stamp", "force_stamp", "survey_stamp")
-ADVISORY_STRINGS = ("formulation", "upper_condition", "tendency", "calibration_mode")
+UInt8 = NewType("UInt8", int)
+UInt32 = NewType("UInt32", int)
+StampNs = NewType("StampNs", int)  # a builtin_interfaces/Time as integer nanoseconds
+
+
+@dataclass(frozen=True, slots=True)
+class AdvisoryRecord:
+    """One advisory as the flat record of ``bha_advisor_msgs/Advisory``: one attribute per field.
+
+    The attributes are the message's fields in .msg order, with the header as ``stamp_ns``
+    (its frame_id is empty) and each builtin_interfaces/Time as integer ns; the types say the
+    field types (float: float64, :data:`UInt8`, :data:`UInt32`, bool, str, tuple[str, ...]:
+    string[]). ``tests/test_msg_fields.py`` checks them, name by name and type by type,
+    against ``Advisory.msg``. :func:`advisory_record` makes one from an
+    :class:`~bha_advisor.twin.advisor.Advisory`; the column names below are its fields.
+    """
+
+    stamp_ns: StampNs
+    status: UInt8
+    validity_mask: UInt32
+    reasons: tuple[str, ...]
+    formulation: str
+    upper_condition: str
+    curvature_per_m: float
+    build_rate_deg_per_30m: float
+    build_rate_deg_per_100ft: float
+    dls_deg_per_30m: float
+    dls_deg_per_100ft: float
+    tendency: str
+    region: UInt8
+    bit_tilt_rad: float
+    penetration_inclination_rad: float
+    overgauge: float
+    chord_inclination_rad: float
+    target_build_rate_deg_per_30m: float
+    recommended_force_n: float
+    recommended_force_clamped: bool
+    achievable_min_deg_per_30m: float
+    achievable_max_deg_per_30m: float
+    actuator_force_max_n: float
+    measured_build_rate_deg_per_30m: float
+    predicted_build_rate_at_survey_deg_per_30m: float
+    wob_n: float
+    wob_stamp: StampNs
+    wob_age_s: float
+    force_n: float
+    force_stamp: StampNs
+    force_age_s: float
+    survey_md_m: float
+    survey_inclination_rad: float
+    survey_azimuth_rad: float
+    survey_stamp: StampNs
+    survey_age_s: float
+    calibration_mode: str
+    physics_build_rate_deg_per_30m: float
+    calibrated_build_rate_deg_per_30m: float
+    calibrated_build_rate_sigma_deg_per_30m: float
+    right_rate_deg_per_30m: float
+    turn_rate_deg_per_30m: float
+    total_dls_deg_per_30m: float
+    curvature_toolface_rad: float
+    target_turn_rate_deg_per_30m: float
+    recommended_force_magnitude_n: float
+    recommended_toolface_rad: float
+    recommended_3d_clamped: bool
+    achieved_build_rate_deg_per_30m: float
+    achieved_right_rate_deg_per_30m: float
+    bit_depth_m: float
+    projected_md_at_bit_m: float
+    projected_inclination_at_bit_rad: float
+    projected_inclination_at_bit_sigma_rad: float
+    projected_azimuth_at_bit_rad: float
+    projected_azimuth_at_bit_sigma_rad: float
+    projected_tvd_at_bit_m: float
+    projected_north_at_bit_m: float
+    projected_east_at_bit_m: float
+    projected_md_ahead_m: float
+    projected_inclination_ahead_rad: float
+    projected_inclination_ahead_sigma_rad: float
+    projected_azimuth_ahead_rad: float
+    projected_azimuth_ahead_sigma_rad: float
+    projected_tvd_ahead_m: float
+    projected_north_ahead_m: float
+    projected_east_ahead_m: float
+    calibration_steering_gain: float
+    calibration_steering_gain_sigma: float
+    calibration_gravity_gain: float
+    calibration_gravity_gain_sigma: float
+    calibration_build_bias_deg_per_30m: float
+    calibration_build_bias_deg_per_30m_sigma: float
+    calibration_walk_bias_deg_per_30m: float
+    calibration_walk_bias_deg_per_30m_sigma: float
+    calibration_updates: UInt32
+    calibration_outliers: UInt32
+
+
+def advisory_record(a: Advisory) -> AdvisoryRecord:
+    """The flat record of an advisory: every float a float (NaN when unknown), stamps in ns."""
+    nan = math.nan
+    p = a.prediction
+    s = a.steering
+    i = a.inputs
+    t = a.twin
+    ph = a.physics
+    wob = i.wob
+    bit = t.bit if t else NAN_STATION
+    ahead = t.ahead if t else NAN_STATION
+    par = [float(v) for v in t.parameters] if t else [nan] * N_PARAMETERS
+    sig = [float(v) for v in t.sigmas] if t else [nan] * N_PARAMETERS
+    return AdvisoryRecord(
+        stamp_ns=StampNs(a.stamp_ns),
+        status=UInt8(int(a.status)),
+        validity_mask=UInt32(int(a.flags)),
+        reasons=tuple(a.reasons),
+        formulation=a.formulation,
+        upper_condition=a.upper,
+        curvature_per_m=float(p.curvature_per_m) if p else nan,
+        build_rate_deg_per_30m=float(p.build_rate_deg_per_30m) if p else nan,
+        build_rate_deg_per_100ft=float(p.build_rate_deg_per_100ft) if p else nan,
+        dls_deg_per_30m=float(p.dls_deg_per_30m) if p else nan,
+        dls_deg_per_100ft=float(p.dls_deg_per_100ft) if p else nan,
+        tendency=p.tendency if p else "",
+        region=UInt8(int(p.region) if p else 0),
+        bit_tilt_rad=float(p.bit_tilt_rad) if p else nan,
+        penetration_inclination_rad=float(p.penetration_inclination_rad) if p else nan,
+        overgauge=float(p.overgauge) if p else nan,
+        chord_inclination_rad=float(a.chord_inclination_rad),
+        target_build_rate_deg_per_30m=float(a.target_build_rate_deg_per_30m),
+        recommended_force_n=float(s.force_n) if s else nan,
+        recommended_force_clamped=bool(s.clamped) if s else False,
+        achievable_min_deg_per_30m=float(s.achievable_min_deg_per_30m) if s else nan,
+        achievable_max_deg_per_30m=float(s.achievable_max_deg_per_30m) if s else nan,
+        actuator_force_max_n=float(a.actuator_force_max_n),
+        measured_build_rate_deg_per_30m=float(a.measured_build_rate_deg_per_30m),
+        predicted_build_rate_at_survey_deg_per_30m=float(a.predicted_build_rate_at_survey_deg_per_30m),
+        wob_n=float(wob.wob_n) if wob else nan,
+        wob_stamp=StampNs(wob.stamp_ns if wob else 0),
+        wob_age_s=float(i.wob_age_s),
+        force_n=float(i.steering.force_n) if i.steering else nan,
+        force_stamp=StampNs(i.steering.stamp_ns if i.steering else 0),
+        force_age_s=float(i.force_age_s),
+        survey_md_m=float(i.survey.md_m) if i.survey else nan,
+        survey_inclination_rad=float(i.survey.inclination_rad) if i.survey else nan,
+        survey_azimuth_rad=float(i.survey.azimuth_rad) if i.survey else nan,
+        survey_stamp=StampNs(i.survey.stamp_ns if i.survey else 0),
+        survey_age_s=float(i.survey_age_s),
+        calibration_mode=t.calibration_mode if t else "off",
+        physics_build_rate_deg_per_30m=float(ph.build_rate_deg_per_30m) if ph else nan,
+        calibrated_build_rate_deg_per_30m=float(p.build_rate_deg_per_30m) if t and p else nan,
+        calibrated_build_rate_sigma_deg_per_30m=float(t.build_rate_sigma_deg_per_30m) if t else nan,
+        right_rate_deg_per_30m=float(t.right_rate_deg_per_30m) if t else nan,
+        turn_rate_deg_per_30m=float(t.turn_rate_deg_per_30m) if t else nan,
+        total_dls_deg_per_30m=float(t.total_dls_deg_per_30m) if t else nan,
+        curvature_toolface_rad=float(t.effective_toolface_rad) if t else nan,
+        target_turn_rate_deg_per_30m=float(t.target_turn_rate_deg_per_30m) if t else nan,
+        recommended_force_magnitude_n=float(t.recommended_force_magnitude_n) if t else nan,
+        recommended_toolface_rad=float(t.recommended_toolface_rad) if t else nan,
+        recommended_3d_clamped=bool(t.recommended_clamped) if t else False,
+        achieved_build_rate_deg_per_30m=float(t.achieved_build_rate_deg_per_30m) if t else nan,
+        achieved_right_rate_deg_per_30m=float(t.achieved_right_rate_deg_per_30m) if t else nan,
+        bit_depth_m=float(wob.bit_depth_m) if wob else nan,
+        projected_md_at_bit_m=float(bit.md_m),
+        projected_inclination_at_bit_rad=float(bit.inclination_rad),
+        projected_inclination_at_bit_sigma_rad=float(bit.inclination_sigma_rad),
+        projected_azimuth_at_bit_rad=float(bit.azimuth_rad),
+        projected_azimuth_at_bit_sigma_rad=float(bit.azimuth_sigma_rad),
+        projected_tvd_at_bit_m=float(bit.tvd_m),
+        projected_north_at_bit_m=float(bit.north_m),
+        projected_east_at_bit_m=float(bit.east_m),
+        projected_md_ahead_m=float(ahead.md_m),
+        projected_inclination_ahead_rad=float(ahead.inclination_rad),
+        projected_inclination_ahead_sigma_rad=float(ahead.inclination_sigma_rad),
+        projected_azimuth_ahead_rad=float(ahead.azimuth_rad),
+        projected_azimuth_ahead_sigma_rad=float(ahead.azimuth_sigma_rad),
+        projected_tvd_ahead_m=float(ahead.tvd_m),
+        projected_north_ahead_m=float(ahead.north_m),
+        projected_east_ahead_m=float(ahead.east_m),
+        calibration_steering_gain=par[0],
+        calibration_steering_gain_sigma=sig[0],
+        calibration_gravity_gain=par[1],
+        calibration_gravity_gain_sigma=sig[1],
+        calibration_build_bias_deg_per_30m=par[2],
+        calibration_build_bias_deg_per_30m_sigma=sig[2],
+        calibration_walk_bias_deg_per_30m=par[3],
+        calibration_walk_bias_deg_per_30m_sigma=sig[3],
+        calibration_updates=UInt32(int(t.updates) if t else 0),
+        calibration_outliers=UInt32(int(t.outliers) if t else 0),
+    )
+
+
+def _fields_of(kind: str) -> tuple[str, ...]:
+    return tuple(f.name for f in dataclasses.fields(AdvisoryRecord)[1:] if f.type == kind)
+
+
+# The fields of AdvisoryRecord (the message's, but the header) by type: the columns of
+# AdvisoryColumns. The header stamp is AdvisoryColumns.stamp_ns; the three input stamps are
+# int64 ns columns.
+ADVISORY_FLOAT = _fields_of("float")
+ADVISORY_UINT8 = _fields_of("UInt8")
+ADVISORY_UINT32 = _fields_of("UInt32")
+ADVISORY_BOOL = _fields_of("bool")
+ADVISORY_STAMPS = _fields_of("StampNs")
+ADVISORY_STRINGS = _fields_of("str")
 
 
 @dataclass(frozen=True)
