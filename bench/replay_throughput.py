@@ -78,11 +78,11 @@ def main() -> int:
         stages: dict[str, list[float]] = {}
         for _ in range(REPEATS):
             wall, _c, (cols, _counts) = _timed(lambda: read_columns(bag, BagReadReport(str(bag))))
-            stages.setdefault("read (io/bulk.read_input_columns)", []).append(wall)
+            stages.setdefault("read (bag/bulk.read_input_columns)", []).append(wall)
             wall, _c, br = _timed(lambda c=cols: advise_batch(model, settings, c))  # type: ignore[misc]
             stages.setdefault("advise (twin/batch.advise_batch)", []).append(wall)
             wall, _c, data = _timed(lambda b=br: encode_advisories(b.advisories))  # type: ignore[misc]
-            stages.setdefault("encode (io/bulk.encode_advisories)", []).append(wall)
+            stages.setdefault("encode (bag/bulk.encode_advisories)", []).append(wall)
 
             def write(b: Any = br, d: list[bytes] = data) -> None:
                 with BagWriter(Path(tmp) / "stage.mcap") as bw:

@@ -64,7 +64,7 @@ def read_columns_per_message(bag: str | Path, report: BagReadReport) -> tuple[In
 
 
 def _field_rows(cols: AdvisoryColumns) -> list[dict[str, Any]]:
-    """Each advisory as the dict ``io/messages.advisory_fields`` gives (for the row encoder)."""
+    """Each advisory as the dict ``msgs/messages.advisory_fields`` gives (for the row encoder)."""
     lists: dict[str, list[Any]] = {n: cols.numbers[n].tolist() for n in
                                    (*ADVISORY_FLOAT, *ADVISORY_UINT8, *ADVISORY_UINT32, *ADVISORY_BOOL,
                                     *ADVISORY_STAMPS)}
