@@ -246,8 +246,28 @@ def test_flips_inside_chunks_are_read_in_bulk_with_the_same_damage(
     bad = d / "bad.mcap"
     bad.write_bytes(bytes(data))
     _, rep = assert_same_read(bad)
-    if bytes(data) != original:  # (two flips of one byte may cancel)
-        assert rep.damage is not None and "corrupt chunk" in rep.damage.reason
+    # damage exactly when a chunk's records changed (two flips of one byte may cancel, and a
+    # flip in compressed data may decompress to the same records)
+    changed = [_records_of(compression, bytes(data[a:a + n])) != _records_of(compression, original[a:a + n])
+               for a, n in spans]
+    assert (rep.damage is not None) == any(changed)
+    if rep.damage is not None:
+        assert "corrupt chunk" in rep.damage.reason and rep.damaged_regions == sum(changed)
+
+
+def _records_of(compression: str, data: bytes) -> bytes | None:
+    """A chunk's records as the compression library gives them (None: it refuses the data)."""
+    import lz4.frame  # type: ignore[import-untyped]
+    import zstandard
+
+    try:
+        if compression == "zstd":
+            return bytes(zstandard.ZstdDecompressor().decompress(data, max_output_size=1 << 20))
+        if compression == "lz4":
+            return bytes(lz4.frame.decompress(data))
+    except Exception:  # whatever the library raises on damaged data
+        return None
+    return data
 
 
 def test_an_unchunked_bag_is_read_as_load_inputs(tmp_path: Path) -> None:
