@@ -309,3 +309,26 @@ def test_published_station_is_the_mixture_of_the_twin_and_constant_rate() -> Non
     want = w * station.inclination_sigma_rad**2 + (1.0 - w) * cr[1] ** 2 + w * (1.0 - w) * spread
     assert pub.inclination_sigma_rad == pytest.approx(math.sqrt(want))
     assert (pub.md_m, pub.tvd_m) == (station.md_m, station.tvd_m) or math.isnan(station.tvd_m)
+
+
+def test_summary_coverage_and_z_rms_by_hand() -> None:
+    """Four intervals with errors of 0.5, 1, 3 and 1 sigma (inclination; azimuth exact)."""
+    from bha_advisor.twin.hindcast import HindcastRecord
+
+    sig = 0.01
+    recs = []
+    for k, z in enumerate((0.5, 1.0, 3.0, 1.0)):
+        preds = (0.5 + z * sig, 0.5, 0.5 + 2.0 * z * sig, 0.5 + z * sig)
+        recs.append(HindcastRecord(1000.0 + 30 * k, 1030.0 + 30 * k, 0.5, 1.0, preds, (1.0,) * 4,
+                                   (sig,) * 4, (sig,) * 4))
+    h = summarize(recs)
+    assert h["intervals"] == 4
+    # inclination: 3 of 4 inside 2 sigma; azimuth: 4 of 4 (errors 0)
+    assert h["coverage_2sigma_by_predictor"]["calibrated"] == pytest.approx(7 / 8)
+    assert h["z_rms"]["calibrated"] == pytest.approx(math.sqrt((0.25 + 1 + 9 + 1) / 8))
+    assert h["rms_inclination_error_deg"]["published"] == pytest.approx(
+        math.sqrt((0.25 + 1 + 9 + 1) / 4) * sig * DEG_PER_RAD)
+    pub = h["against_constant_rate"]["published"]
+    assert pub["sign_test_inclination"]["closer"] == 4  # half the constant-rate error each time
+    assert pub["rms_ratio_inclination"]["ratio"] == pytest.approx(0.5)
+    assert pub["verdict"].startswith(WITHIN_NOISE)
