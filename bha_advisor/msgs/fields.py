@@ -104,19 +104,38 @@ def schema_text(type_name: str) -> str:
     return "\n".join(parts) + "\n"
 
 
+def schema_sections(root: str, text: str) -> dict[str, str]:
+    """{``pkg/Name``: .msg text} of each message of a rosbag2-style schema.
+
+    The text of ``root`` comes first, then each ``MSG: pkg/Name`` section after a line of 80
+    ``=``; a name without a package is in the root's package, and the first definition of a
+    name wins.
+    """
+    pkg = root.split("/")[0]
+    out: dict[str, str] = {}
+    name = short_type(root if "/" in root else f"{pkg}/{root}")
+    lines: list[str] = []
+    for line in text.splitlines():
+        if line.strip() == SEPARATOR:
+            if name:
+                out.setdefault(name, "\n".join(lines))
+            name, lines = "", []
+            continue
+        if not name:
+            if line.startswith("MSG: "):
+                given = line[5:].strip()
+                name = short_type(given if "/" in given else f"{pkg}/{given}")
+            continue
+        lines.append(line)
+    if name:
+        out.setdefault(name, "\n".join(lines))
+    return out
+
+
 def parse_schema(root: str, text: str) -> dict[str, list[tuple[str, str]]]:
     """{``pkg/Name``: [(field type, field name), ...]} of each message of a schema text."""
-    sections = text.split(SEPARATOR + "\n")
-    out: dict[str, list[tuple[str, str]]] = {}
-    pkg = root.split("/")[0]
-    for k, sec in enumerate(sections):
-        lines = sec.splitlines()
-        name = root if k == 0 else lines[0].removeprefix("MSG: ").strip()
-        body = lines if k == 0 else lines[1:]
-        fields = [(f.type, f.name) for f in parse_msg("\n".join(body)).fields]  # constants are not sent
-        key = name if "/" in name else f"{pkg}/{name}"
-        out[short_type(key)] = fields
-    return out
+    return {name: [(f.type, f.name) for f in parse_msg(body).fields]  # constants are not sent
+            for name, body in schema_sections(root, text).items()}
 
 
 @dataclass(frozen=True)

@@ -21,10 +21,10 @@ from collections.abc import Mapping
 from typing import Any
 
 from bha_advisor.errors import BhaAdvisorError
+from bha_advisor.msgs import fields
 from bha_advisor.msgs.msgdef import base_type, is_primitive, parse_msg
 
 RIHS01_PREFIX = "RIHS01_"
-SEPARATOR = "=" * 80
 MAX_REFERENCED_TYPES = 1000  # types one schema may reference
 _PRIMITIVE_IDS = {  # the .msg type -> type_description_interfaces/msg/FieldType (via its IDL type)
     "int8": 2, "uint8": 3, "char": 3, "int16": 4, "uint16": 5, "int32": 6, "uint32": 7,
@@ -58,23 +58,8 @@ def full_name(type_name: str, package: str) -> str:
 
 def schema_sections(type_name: str, schema: str) -> dict[str, str]:
     """{``pkg/msg/Name``: .msg text} of a rosbag2-style schema (the type, then ``MSG:`` sections)."""
-    out: dict[str, str] = {}
-    name = full_name(type_name, type_name.split("/")[0])
-    lines: list[str] = []
-    for line in schema.splitlines():
-        if line.strip() == SEPARATOR:
-            out.setdefault(name, "\n".join(lines))
-            name, lines = "", []
-            continue
-        if not name:
-            if line.startswith("MSG: "):
-                given = line[5:].strip()
-                name = full_name(given, given.split("/")[0])
-            continue
-        lines.append(line)
-    if name:
-        out.setdefault(name, "\n".join(lines))
-    return out
+    sections = fields.schema_sections(type_name, schema)
+    return {full_name(name, name.split("/")[0]): text for name, text in sections.items()}
 
 
 def _field_type(field_type: str, package: str) -> dict[str, Any]:
