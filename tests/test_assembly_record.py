@@ -196,3 +196,14 @@ def test_a_corrupt_state_is_exit_2(tmp_path: Path) -> None:
     res = _cli("replay", str(REPO / "bags" / "synthetic.mcap"), "--out", str(tmp_path / "r"),
                "--calibration-state", str(state))
     assert res.returncode == 2 and str(state) in res.stderr and "Traceback" not in res.stderr, res.stderr
+
+
+@pytest.mark.slow
+def test_a_fleet_replay_names_each_bags_params_file(tmp_path: Path) -> None:
+    res = _cli("replay", "bags/synthetic.mcap", "bags/volve_f9a_8in.mcap", "--out", str(tmp_path / "f"))
+    assert res.returncode == 0, res.stderr
+    assert f"synthetic.mcap: params {CASE_STUDY_CONFIG}" in res.stdout
+    assert "volve_f9a_8in.mcap: params bags/volve_f9a_8in_params.yaml" in res.stdout
+    rec = json.loads((tmp_path / "f" / "volve_f9a_8in" / "summary.json").read_text())["params"]
+    assert rec["file"] == "bags/volve_f9a_8in_params.yaml" and rec["sha256"] == hashlib.sha256(
+        (REPO / "bags" / "volve_f9a_8in_params.yaml").read_bytes()).hexdigest()
