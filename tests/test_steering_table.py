@@ -280,3 +280,17 @@ def test_steering_file_binary_fifo_and_missing_are_refused_by_name(tmp_path: Pat
         read_steering(fifo)  # refused before anything blocks
     with pytest.raises(InputFileError, match="steering table"):
         read_steering(tmp_path / "none.csv")
+
+
+def test_import_never_overwrites_the_steering_table(tmp_path: Path) -> None:
+    log, lmap = _log(tmp_path)
+    table = tmp_path / "s.csv"
+    table.write_text(HEADER + "520,50,90,a\n")
+    before = table.read_bytes()
+    with pytest.raises(InvalidInputError, match="steering table"):
+        import_well(XML, log, table, log_map=lmap, force_max_n=8000.0, steering=table)
+    res = subprocess.run([sys.executable, "-m", "bha_advisor.cli", "import", "--surveys", str(XML), "--log",
+                          str(log), "--log-map", str(lmap), "--steering", str(table), "--params", str(PARAMS),
+                          "--out", str(table)], capture_output=True, text=True, check=False)
+    assert res.returncode == 2 and "Traceback" not in res.stderr
+    assert table.read_bytes() == before
