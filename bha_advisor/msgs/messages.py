@@ -160,29 +160,32 @@ def time_dict(ns: int) -> dict[str, int]:
 
 
 TIME_TYPE = "builtin_interfaces/Time"
-_PLAIN, _TIME, _LIST = 0, 1, 2
 
 
 @functools.cache
-def _advisory_kinds() -> tuple[tuple[str, int], ...]:
-    """(field name, how its value is given) of each Advisory field but the header (the table)."""
-    out = []
-    for f in message_fields(ADVISORY_TYPE):
-        if f.name != "header":
-            out.append((f.name, _TIME if f.type == TIME_TYPE else _LIST if f.array != SCALAR else _PLAIN))
-    return tuple(out)
+def _advisory_plan() -> tuple[tuple[str, ...], Callable[[Any], Any], tuple[str, ...], tuple[str, ...]]:
+    """The Advisory fields but the header (the table), one getter of them all from a record,
+    and the names of the Time fields and of the arrays among them."""
+    fields = [f for f in message_fields(ADVISORY_TYPE) if f.name != "header"]
+    names = tuple(f.name for f in fields)
+    times = tuple(f.name for f in fields if f.type == TIME_TYPE)
+    arrays = tuple(f.name for f in fields if f.array != SCALAR)
+    return names, operator.attrgetter(*names), times, arrays
 
 
 def record_fields(r: AdvisoryRecord) -> dict[str, Any]:
     """The fields of bha_advisor_msgs/Advisory for an advisory record, as plain values.
 
     The header and the stamps are dicts (``header_dict``, ``time_dict``), the reasons a list;
-    the field names are the message's (:mod:`bha_advisor.msgs.fields`).
+    the field names are the message's (:mod:`bha_advisor.msgs.fields`), in its order.
     """
+    names, values, times, arrays = _advisory_plan()
     out: dict[str, Any] = {"header": header_dict(r.stamp_ns)}
-    for name, kind in _advisory_kinds():
-        v = getattr(r, name)
-        out[name] = v if kind == _PLAIN else time_dict(v) if kind == _TIME else list(v)
+    out.update(zip(names, values(r), strict=True))
+    for name in times:
+        out[name] = time_dict(out[name])
+    for name in arrays:
+        out[name] = list(out[name])
     return out
 
 

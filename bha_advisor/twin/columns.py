@@ -102,7 +102,7 @@ UInt32 = NewType("UInt32", int)
 StampNs = NewType("StampNs", int)  # a builtin_interfaces/Time as integer nanoseconds
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(slots=True)
 class AdvisoryRecord:
     """One advisory as the flat record of ``bha_advisor_msgs/Advisory``: one attribute per field.
 
