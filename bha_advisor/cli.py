@@ -290,6 +290,9 @@ def build_parser() -> argparse.ArgumentParser:
     rp.add_argument("--calibration-state-mismatch", choices=MISMATCH_CHOICES, default="error",
                     help="a state of another assembly (or unreadable): error (exit 2, the default) or "
                          "prior (warn and start from the prior)")
+    rp.add_argument("--plan", default=None,
+                    help="well plan (WITSML 1.4.1 trajectory or CSV of md, inclination, azimuth): the "
+                         "summary records each survey's distance to it and the arc back (advisor.plan_file)")
     _add_engine(rp)
     cb = sub.add_parser("calibrate", help="batch-fit the calibration over a bag; write the state")
     cb.add_argument("bag")
@@ -557,6 +560,8 @@ def _replay(args: argparse.Namespace) -> int:
     params = _params(params_for_bag(bag, args.params, PARAMS_FILE))
     if args.calibration is not None:
         params["calibration.mode"] = args.calibration
+    if args.plan is not None:
+        params["advisor.plan_file"] = args.plan
     _check_state(args.calibration_state, params, args.calibration_state_mismatch)
     result = replay(bag, args.out, params, progress=args.progress, rerun_path=args.rerun,
                     calibration_state=args.calibration_state,

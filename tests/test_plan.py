@@ -26,6 +26,8 @@ from bha_advisor.well.plan import (
     offset_from_plan,
     plan_from_stations,
     point_at,
+    sigma_along,
+    station_position_sigmas,
     unit_tangent,
 )
 
@@ -268,3 +270,20 @@ def test_one_station_plan_is_refused(tmp_path: Path) -> None:
     p.write_text("md [m],inc [deg],azi [deg]\n100,10,20\n200,180,20\n")
     with pytest.raises(InvalidInputError, match="inclination"):
         read_plan(p)
+
+
+def test_station_position_sigma_of_a_straight_horizontal_well_closed_form() -> None:
+    """Straight at 90 deg, spacing L: station k moves by (L/2)(1 + 2 (k - 1) + 1) per unit
+    inclination error pattern, so var_k along h = sigma^2 L^2 (4k - 2) / 4 (k >= 1)."""
+    n, spacing, sig = 8, 30.0, 0.002
+    md = np.arange(n) * spacing
+    inc = np.full(n, math.pi / 2)
+    azi = np.full(n, 0.4)
+    cov = station_position_sigmas(md, inc, azi, sig, 0.0)
+    h, r = high_right(math.pi / 2, 0.4)
+    assert sigma_along(cov[0], h) != sigma_along(cov[0], h)  # the tie-in: no sigma (NaN)
+    for k in range(1, n):
+        assert sigma_along(cov[k], h) == pytest.approx(sig * spacing * math.sqrt(4 * k - 2) / 2, rel=1e-6)
+        assert math.isnan(sigma_along(cov[k], r))
+    cov_r = station_position_sigmas(md, inc, azi, 0.0, sig)  # cross-axial: the same along r
+    assert sigma_along(cov_r[5], r) == pytest.approx(sig * spacing * math.sqrt(18) / 2, rel=1e-6)

@@ -48,6 +48,8 @@ bha_advisor:
       max_stamp_lead_s: 86400.0       # a stamp further ahead of the newest input is refused
       max_wall_clock_lead_s: 31622400.0   # live node: 366 d ahead of the wall clock (0: no check)
       stamp_resync_after: 10          # consecutive refused stamps on one input before a resync
+      plan_file: ""                   # well plan (WITSML trajectory or CSV md/inc/azi; "" = none): docs/plan.md
+      plan_look_ahead_m: 30.0         # the arc back reaches the plan's direction this far ahead
     topics:
       wob: wob
       steering: rss_command

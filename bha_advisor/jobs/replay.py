@@ -26,7 +26,9 @@ from typing import Any, TextIO
 from bha_advisor.bag.bags import BagReadReport, BagWriter, read_messages
 from bha_advisor.bag.bags import why as _why
 from bha_advisor.bag.rosbag2 import METADATA_NAME, write_metadata
+from bha_advisor.importers.plan import read_plan
 from bha_advisor.io.atomic import atomic_dir, refuse_same_file, staged_path
+from bha_advisor.jobs.plan_block import PLAN_KEY, plan_block, plan_table
 from bha_advisor.model.dimensional import StationaryModel
 from bha_advisor.msgs.messages import (
     ADVISORY_TYPE,
@@ -58,6 +60,7 @@ from bha_advisor.twin.calibration import CalibrationState
 from bha_advisor.twin.publish import ChangeGate
 from bha_advisor.twin.samples_continuous import ContinuousInclinationSample
 from bha_advisor.twin.settings import AdvisorSettings
+from bha_advisor.well.plan import WellPlan
 
 ADVISORY_TOPIC = "/advisory"
 INPUT_TYPES: dict[str, Callable[[Any], WobSample | SteeringSample | SurveySample]] = {
@@ -107,6 +110,7 @@ class ReplayResult:
     hindcast: dict[str, Any] = field(default_factory=dict)
     hindcast_intervals: list[dict[str, Any]] = field(default_factory=list)
     params: dict[str, Any] = field(default_factory=dict)  # params_record: file, hash, assembly, state
+    plan: dict[str, Any] = field(default_factory=dict)  # with advisor.plan_file: jobs/plan_block.py
 
     def scores(self) -> dict[str, dict[str, float]]:
         out: dict[str, dict[str, float]] = {}
@@ -155,6 +159,7 @@ class ReplayResult:
             **({"calibration": self.calibration, "hindcast": self.hindcast,
                 "hindcast_intervals": self.hindcast_intervals} if self.calibration else {}),
             **({RECORD_KEY: self.params} if self.params else {}),
+            **({PLAN_KEY: self.plan} if self.plan else {}),
             "elapsed_s": self.elapsed_s,
         }
 
@@ -191,6 +196,8 @@ class ReplayResult:
                 lines.append(f"  {name:<26}{pv['value']:>+10.4f} +/- {pv['sigma']:.4f}")
         if self.hindcast:
             lines.append(hindcast.table(self.hindcast))
+        if self.plan:
+            lines.append(plan_table(self.plan))
         return "\n".join(lines)
 
 
@@ -367,6 +374,9 @@ class _Setup:
     out: Path
     t0: float
     record: dict[str, Any] = field(default_factory=dict)
+    plan: WellPlan | None = None  # advisor.plan_file, read before anything runs
+    plan_file: str = ""
+    look_ahead_m: float = math.nan
 
 
 def _setup(bag: str | Path, out_dir: str | Path, params: dict[str, Any] | None,
@@ -390,7 +400,10 @@ def _setup(bag: str | Path, out_dir: str | Path, params: dict[str, Any] | None,
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     record = params_record(params, calibration_state, start is not None, settings.calibration_mode)
-    return _Setup(model, settings, key, start, out, t0, record)
+    plan_file = str(values["advisor.plan_file"])
+    plan = read_plan(plan_file) if plan_file else None
+    return _Setup(model, settings, key, start, out, t0, record, plan, plan_file,
+                  float(values["advisor.plan_look_ahead_m"]))
 
 
 def _read_report(bag: str | Path, report: BagReadReport, counts: Counter[str], inputs: int,
@@ -462,6 +475,10 @@ def finish(result: ReplayResult, setup: _Setup, twin: SurveyAssimilator,
         write_state(state_out, twin.state, setup.key)
     result.elapsed_s = time.perf_counter() - setup.t0
     result.params = setup.record
+    if setup.plan is not None:
+        cal = settings.twin.calibration
+        result.plan = plan_block(setup.plan, setup.plan_file, result.bag, setup.look_ahead_m,
+                                 cal.inclination_sigma_rad, cal.cross_axial_sigma_rad)
     (setup.out / SUMMARY_NAME).write_text(json.dumps(result.to_json(), indent=2, allow_nan=True))
     (setup.out / SUMMARY_TEXT).write_text(result.table() + "\n")
     return result

@@ -174,6 +174,12 @@ PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec("advisor.stamp_resync_after", 10, "messages",
               "consecutive out-of-order or too-far-ahead stamps on one input before 'now' is "
               "resynchronised to that input's stamps", 1, 1000000),
+    ParamSpec("advisor.plan_file", "", "", "well plan: a WITSML 1.4.1 trajectory or a CSV of md, "
+              "inclination, azimuth ('' = none); replay reports the distance to it and the arc back "
+              "(docs/plan.md)",
+              read_only=True, may_be_empty=True),
+    ParamSpec("advisor.plan_look_ahead_m", 30.0, "m", "the arc back to the plan reaches the plan's direction "
+              "this far ahead along the plan", 1.0, 1000.0),
     # Topics and QoS: fixed at start-up.
     ParamSpec("topics.wob", "wob", "", "input: bha_advisor_msgs/WeightOnBit", read_only=True),
     ParamSpec(

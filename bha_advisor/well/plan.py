@@ -26,6 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from bha_advisor.errors import InvalidInputError
+from bha_advisor.well.geometry import MIN_SIN_INCLINATION
 from bha_advisor.well.survey import SurveyPath, minimum_curvature
 
 SMALL_ARC_RAD = 1e-4  # below this dogleg an interval's coefficients use their series
@@ -276,3 +277,48 @@ def arc_back(plan: WellPlan, plan_md_m: float, bit_inclination_rad: float, bit_a
     inc1, azi1 = attitude_of(t1)
     beta, curvature, toolface = arc_between(bit_inclination_rad, bit_azimuth_rad, inc1, azi1, look_ahead_m)
     return ArcBack(look_ahead_m, min(target_md, float(plan.md_m[-1])), inc1, azi1, beta, curvature, toolface)
+
+
+ANGLE_STEP_RAD = 1e-7  # rad: the finite-difference step of the position sensitivities
+
+
+def station_position_sigmas(md_m: np.ndarray, inclination_rad: np.ndarray, azimuth_rad: np.ndarray,
+                            inclination_sigma_rad: float, cross_axial_sigma_rad: float) -> np.ndarray:
+    """1 σ covariance (n × 3 × 3, NED, m²) of minimum-curvature station positions.
+
+    Each station's inclination and azimuth carry independent noise (σθ, and σ_cross / sin θ in
+    azimuth, the azimuth noise floored as :func:`bha_advisor.well.geometry.march` floors
+    sin θ); the first station's position is the tie-in (exact). Propagated linearly, the
+    sensitivities by central differences of :func:`minimum_curvature`.
+    """
+    md = np.asarray(md_m, dtype=float)
+    inc = np.asarray(inclination_rad, dtype=float)
+    azi = np.asarray(azimuth_rad, dtype=float)
+    n = md.size
+    cov = np.zeros((n, 3, 3))
+    sig_a = cross_axial_sigma_rad / np.maximum(np.sin(inc), MIN_SIN_INCLINATION)
+
+    def pos(i: np.ndarray, a: np.ndarray) -> np.ndarray:
+        p = minimum_curvature(md, i, a)
+        return np.stack([p.north_m, p.east_m, p.tvd_m], axis=1)
+
+    for j in range(n):
+        for arr, sig in ((0, inclination_sigma_rad), (1, float(sig_a[j]))):
+            hi_i, lo_i, hi_a, lo_a = inc.copy(), inc.copy(), azi.copy(), azi.copy()
+            if arr == 0:  # one-sided at the ends of [0, pi)
+                lo_i[j] = max(float(inc[j]) - ANGLE_STEP_RAD, 0.0)
+                hi_i[j] = min(float(inc[j]) + ANGLE_STEP_RAD, math.pi - ANGLE_STEP_RAD)
+                width = float(hi_i[j] - lo_i[j])
+            else:
+                hi_a[j] += ANGLE_STEP_RAD
+                lo_a[j] -= ANGLE_STEP_RAD
+                width = 2.0 * ANGLE_STEP_RAD
+            jac = (pos(hi_i, hi_a) - pos(lo_i, lo_a)) / width  # n × 3: d position / d angle
+            cov += sig * sig * jac[:, :, None] * jac[:, None, :]
+    return cov
+
+
+def sigma_along(covariance: np.ndarray, direction: np.ndarray) -> float:
+    """1 σ (m) of a position along a unit direction; NaN where it is zero (no σ)."""
+    var = float(direction @ covariance @ direction)
+    return math.sqrt(var) if var > 0.0 else math.nan
