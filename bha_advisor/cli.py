@@ -539,7 +539,7 @@ def _replay_fleet(args: argparse.Namespace) -> int:
             print(f"bha-advisor replay: {printable(o.error or '')}", file=sys.stderr)
     print(finite_json(result.to_json()) if args.json else result.table())
     for o in result.outcomes:  # the params file each bag ran with
-        _say(f"{Path(o.bag).name}: params {o.params_path or 'the built-in defaults (no file)'}",
+        _say(f"params of {Path(o.bag).name}: {o.params_path or 'the built-in defaults (no file)'}",
              file=sys.stderr if args.json else sys.stdout)
     return 1 if result.failed else 0
 
