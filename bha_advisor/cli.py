@@ -523,6 +523,8 @@ def _replay_fleet(args: argparse.Namespace) -> int:
         if value is not None and (problem := timeout_problem(option, value)):
             raise FleetError(problem)
     overrides = {} if args.calibration is None else {"calibration.mode": args.calibration}
+    if args.plan is not None:  # one plan for every bag: the sections of one well
+        overrides["advisor.plan_file"] = args.plan
     for bag in args.bags:
         _check_state(args.calibration_state, _params(params_for_bag(bag, args.params, PARAMS_FILE)),
                      args.calibration_state_mismatch)

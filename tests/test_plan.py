@@ -287,3 +287,31 @@ def test_station_position_sigma_of_a_straight_horizontal_well_closed_form() -> N
         assert math.isnan(sigma_along(cov[k], r))
     cov_r = station_position_sigmas(md, inc, azi, 0.0, sig)  # cross-axial: the same along r
     assert sigma_along(cov_r[5], r) == pytest.approx(sig * spacing * math.sqrt(18) / 2, rel=1e-6)
+
+
+@settings(max_examples=60, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), spread=st.floats(0.0, 50.0), look=st.floats(1.0, 200.0),
+       bit_inc=st.floats(0.0, 3.0), bit_azi=st.floats(-7.0, 7.0))
+def test_geometry_properties(seed: int, spread: float, look: float, bit_inc: float, bit_azi: float) -> None:
+    """Any plan and point: the offset is normal to the plan inside it and reproduces the point;
+    the arc back's end tangent is the plan's at the target md."""
+    rng = np.random.default_rng(seed)
+    md, inc, azi = random_plan(rng, int(rng.integers(2, 15)))
+    plan = plan_from_stations(md, inc, azi)
+    on, _ = point_at(plan, float(rng.uniform(md[0], md[-1])))
+    q = on + rng.normal(0.0, 1.0, 3) * spread
+    off = offset_from_plan(plan, q)
+    pos, t = point_at(plan, off.plan_md_m)
+    h, r = high_right(off.plan_inclination_rad, off.plan_azimuth_rad)
+    assert np.allclose(pos + off.high_m * h + off.right_m * r + off.along_m * t, q, atol=1e-6)
+    if md[0] < off.plan_md_m < md[-1]:
+        assert abs(off.along_m) < 1e-6
+    assert off.distance_m <= float(np.linalg.norm(q - on)) + 1e-9
+    arc = arc_back(plan, off.plan_md_m, bit_inc, bit_azi, look)
+    assert 0.0 <= arc.dogleg_rad <= math.pi and -math.pi <= arc.toolface_rad <= math.pi
+    t0 = unit_tangent(bit_inc, bit_azi)
+    hb, rb = high_right(bit_inc, bit_azi)
+    g, b = arc.toolface_rad, arc.dogleg_rad
+    end = math.cos(b) * t0 + math.sin(b) * (math.cos(g) * hb + math.sin(g) * rb)
+    if b < math.pi - 1e-6:  # at 180 deg every toolface turns the bit round
+        assert np.allclose(end, point_at(plan, off.plan_md_m + look)[1], atol=1e-6)

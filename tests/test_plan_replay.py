@@ -93,3 +93,17 @@ def test_reconstructed_plans_are_labelled_and_read(plan: str) -> None:
     p = read_plan(BAGS / plan)
     assert p.md_m[0] == 0.0 and p.md_m.size > 10
     assert plan in (BAGS / "README.md").read_text()
+
+
+def test_fleet_replay_gives_every_bag_the_plan(tmp_path: Path) -> None:
+    plan = BAGS / "volve_f9a_plan_reconstructed.xml"
+    bags = [BAGS / "volve_f9a_12in.mcap", BAGS / "volve_f9a_8in.mcap"]
+    run = subprocess.run([sys.executable, "-m", "bha_advisor.cli", "replay", *map(str, bags), "--out",
+                          str(tmp_path), "--plan", str(plan)], capture_output=True, text=True, timeout=900,
+                         check=False)
+    assert run.returncode == 0, run.stderr
+    for bag in bags:
+        summary = next(tmp_path.rglob(f"*{bag.stem}*/summary.json"))
+        block = json.loads(summary.read_text())["plan"]
+        assert block["file"] == str(plan)
+        assert [s["md_m"] for s in block["stations"]] == list(rosbags_surveys(bag)[:, 0])
