@@ -81,7 +81,8 @@ def test_cli_plan_flag_and_refusals(tmp_path: Path) -> None:
     assert not (tmp_path / "b" / "summary.json").exists()
     missing = subprocess.run([*cli, "--out", str(tmp_path / "c"), "--plan", str(tmp_path / "none.csv")],
                              capture_output=True, text=True, timeout=600, check=False)
-    assert missing.returncode != 0 and "no such file" in missing.stderr and "Traceback" not in missing.stderr
+    assert missing.returncode != 0 and "Traceback" not in missing.stderr
+    assert f"plan file {tmp_path / 'none.csv'}: no such file" in missing.stderr
 
 
 @pytest.mark.parametrize("plan", ["volve_f9a_plan_reconstructed.xml", "volve_f10_plan_reconstructed.xml"])

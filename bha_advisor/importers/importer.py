@@ -47,8 +47,9 @@ def detect_log_format(text: str) -> str:
     return "csv"
 
 
-def read_surveys(path: str | Path, fmt: str = "auto") -> SurveyList:
-    """Parse a survey file (WITSML trajectory or CSV) of at most MAX_SURVEY_BYTES.
+def read_surveys(path: str | Path, fmt: str = "auto", what: str = "survey file") -> SurveyList:
+    """Parse a survey file (WITSML trajectory or CSV) of at most MAX_SURVEY_BYTES; ``what``
+    names it in the errors.
 
     Raises:
         InputFileError: not a regular file (a FIFO, a folder), unreadable or too large.
@@ -58,7 +59,7 @@ def read_surveys(path: str | Path, fmt: str = "auto") -> SurveyList:
     from bha_advisor.importers.witsml import parse_trajectory
 
     p = Path(path)
-    text = read_text(p, "survey file", MAX_SURVEY_BYTES)
+    text = read_text(p, what, MAX_SURVEY_BYTES)
     fmt = detect_surveys_format(text) if fmt == "auto" else fmt
     if fmt == "witsml":
         return parse_trajectory(text, p.name)

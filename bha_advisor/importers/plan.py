@@ -32,4 +32,4 @@ def read_plan(path: str | Path, fmt: str = "auto") -> WellPlan:
         InputFileError: not a regular file, unreadable or too large.
         InvalidInputError: anything wrong inside, naming the file and the field.
     """
-    return plan_from_surveys(read_surveys(path, fmt))
+    return plan_from_surveys(read_surveys(path, fmt, "plan file"))
