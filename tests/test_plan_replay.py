@@ -108,3 +108,30 @@ def test_fleet_replay_gives_every_bag_the_plan(tmp_path: Path) -> None:
         block = json.loads(summary.read_text())["plan"]
         assert block["file"] == str(plan)
         assert [s["md_m"] for s in block["stations"]] == list(rosbags_surveys(bag)[:, 0])
+
+
+def test_bit_projection_against_the_plan_with_the_twin_on(tmp_path: Path) -> None:
+    """Synthetic: the bit is at the survey when it arrives, so the twin's projected position (its
+    own minimum curvature) must give the station's entry; Volve F-9 A: the bit 15 m ahead."""
+    syn = {"advisor.plan_file": str(BAGS / "synthetic_plan.csv"), "calibration.mode": "online"}
+    block = replay(BAGS / "synthetic.mcap", tmp_path / "s", syn).plan
+    for s in block["stations"]:
+        b = s["bit"]
+        assert b["md_m"] == pytest.approx(s["md_m"], abs=1e-9)
+        for key in ("high_m", "right_m", "plan_md_m", "arc_back_dls_deg_per_30m"):
+            assert b[key] == pytest.approx(s[key], abs=1e-6), key
+    volve = {"advisor.plan_file": str(BAGS / "volve_f9a_plan_reconstructed.xml"),
+             "calibration.mode": "online"}
+    res = replay(BAGS / "volve_f9a_12in.mcap", tmp_path / "v", volve)
+    with AnyReader([tmp_path / "v" / "advisories.mcap"]) as reader:
+        advs = [reader.deserialize(raw, c.msgtype) for c, _, raw in reader.messages()]
+    first = {}
+    for a in advs:
+        if a.survey_md_m not in first and math.isfinite(a.projected_tvd_at_bit_m):
+            first[a.survey_md_m] = a.projected_md_at_bit_m
+    stations = res.plan["stations"]
+    assert [s["bit"]["md_m"] for s in stations] == [first[s["md_m"]] for s in stations]
+    assert all(s["bit"]["md_m"] >= s["md_m"] for s in stations)
+    assert any(s["bit"]["md_m"] > s["md_m"] + 10.0 for s in stations)
+    assert all(s["bit"]["high_sigma"] == s["bit"]["high_sigma"] for s in stations[1:])
+    assert "the bit projected from it" in res.table()

@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 
 from bha_advisor.bag.bags import BagReadReport, read_messages
-from bha_advisor.msgs.messages import SURVEY_TYPE, survey_from_msg
+from bha_advisor.msgs.messages import ADVISORY_TYPE, SURVEY_TYPE, survey_from_msg
 from bha_advisor.text import printable
 from bha_advisor.units import DEG_PER_RAD, DLS_COURSE_30M_M
 from bha_advisor.well.plan import (
@@ -60,9 +60,55 @@ def bag_stations(bag: str | Path) -> tuple[list[tuple[float, float, float]], dic
     return out, left
 
 
+def bit_projections(advisories: Path) -> dict[float, Any]:
+    """Per survey md, the first advisory of a replay that projects from it to the bit with a position."""
+    out: dict[float, Any] = {}
+    for m in read_messages(advisories, BagReadReport(str(advisories))):
+        if m.type_name != ADVISORY_TYPE:
+            continue
+        with contextlib.suppress(Exception):  # the replay's own file: a record it cannot decode is left out
+            a = m.decode()
+            if a.survey_md_m not in out and all(math.isfinite(v) for v in (
+                    a.projected_md_at_bit_m, a.projected_north_at_bit_m, a.projected_tvd_at_bit_m,
+                    a.projected_inclination_at_bit_rad, a.projected_azimuth_at_bit_rad)):
+                out[a.survey_md_m] = a
+    return out
+
+
+def _bit_entry(plan: WellPlan, a: Any, station_md_m: float, origin: np.ndarray, cov: np.ndarray,
+               look_ahead_m: float) -> dict[str, Any]:
+    """The projected bit against the plan: the twin's position moved into the plan's frame, its σ
+    the station's plus the projected angle σ over the projected length (half of it, as a chord)."""
+    q = origin + np.array([a.projected_north_at_bit_m, a.projected_east_at_bit_m, a.projected_tvd_at_bit_m])
+    inc, azi = float(a.projected_inclination_at_bit_rad), float(a.projected_azimuth_at_bit_rad)
+    bare = offset_from_plan(plan, q)
+    h, r = high_right(bare.plan_inclination_rad, bare.plan_azimuth_rad)
+    half = 0.5 * max(float(a.projected_md_at_bit_m) - station_md_m, 0.0)
+    sh = math.sqrt(float(h @ cov @ h) + (half * float(a.projected_inclination_at_bit_sigma_rad)) ** 2)
+    sr = math.sqrt(float(r @ cov @ r)
+                   + (half * float(a.projected_azimuth_at_bit_sigma_rad) * math.sin(inc)) ** 2)
+    off = offset_from_plan(plan, q, sh if sh > 0.0 else math.nan, sr if sr > 0.0 else math.nan)
+    arc = arc_back(plan, off.plan_md_m, inc, azi, look_ahead_m)
+    return {"md_m": float(a.projected_md_at_bit_m), "inclination_deg": inc * DEG_PER_RAD,
+            "azimuth_deg": (azi * DEG_PER_RAD) % FULL_TURN_DEG, "plan_md_m": off.plan_md_m,
+            "high_m": off.high_m, "right_m": off.right_m, "along_m": off.along_m,
+            "distance_m": off.distance_m, "high_sigma": off.high_sigma, "right_sigma": off.right_sigma,
+            "distance_sigma": off.distance_sigma,
+            "arc_back_dls_deg_per_30m": arc.curvature_per_m * DEG_PER_RAD * DLS_COURSE_30M_M,
+            "arc_back_toolface_deg": (arc.toolface_rad * DEG_PER_RAD) % FULL_TURN_DEG}
+
+
 def plan_block(plan: WellPlan, plan_file: str, bag: str | Path, look_ahead_m: float,
-               inclination_sigma_rad: float, cross_axial_sigma_rad: float) -> dict[str, Any]:
-    """The block: the plan file, the tie-in, and one entry per usable survey station."""
+               inclination_sigma_rad: float, cross_axial_sigma_rad: float,
+               advisories: Path | None = None,
+               twin_tie_in: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> dict[str, Any]:
+    """The block: the plan file, the tie-in, and one entry per usable survey station.
+
+    With the replay's ``advisories`` (the twin on: a projection to the bit with a position),
+    each station's entry also has ``bit``: the bit projected from that survey when it arrived,
+    against the plan. ``twin_tie_in`` is where the twin placed the first station (TVD, north,
+    east; ``projection.tie_in_*``).
+    """
     stations, left = bag_stations(bag)
     block: dict[str, Any] = {"file": plan_file, "source": plan.source,
                              "plan_md_m": [float(plan.md_m[0]), float(plan.md_m[-1])],
@@ -79,6 +125,8 @@ def plan_block(plan: WellPlan, plan_file: str, bag: str | Path, look_ahead_m: fl
                        "station)")
     path = minimum_curvature(md, inc, azi, (float(tie[2]), float(tie[0]), float(tie[1])))
     cov = station_position_sigmas(md, inc, azi, inclination_sigma_rad, cross_axial_sigma_rad)
+    bits = bit_projections(advisories) if advisories is not None and advisories.exists() else {}
+    origin = tie - np.array([twin_tie_in[1], twin_tie_in[2], twin_tie_in[0]])
     for k in range(md.size):
         q = np.array([path.north_m[k], path.east_m[k], path.tvd_m[k]])
         bare = offset_from_plan(plan, q)
@@ -102,6 +150,8 @@ def plan_block(plan: WellPlan, plan_file: str, bag: str | Path, look_ahead_m: fl
             "arc_back_dls_deg_per_30m": arc.curvature_per_m * DEG_PER_RAD * DLS_COURSE_30M_M,
             "arc_back_toolface_deg": (arc.toolface_rad * DEG_PER_RAD) % FULL_TURN_DEG,
             "arc_back_target_md_m": arc.target_md_m,
+            **({"bit": _bit_entry(plan, bits[float(md[k])], float(md[k]), origin, cov[k], look_ahead_m)}
+               if float(md[k]) in bits else {}),
         })
     return block
 
@@ -129,4 +179,11 @@ def plan_table(block: dict[str, Any]) -> str:
         + (f", {s['along_m']:.1f} m beyond its end" if abs(s["along_m"]) > 0.01 else ""))
     lines.append(f"  arc back to the plan's direction in {block['look_ahead_m']:g} m: "
                  f"{s['arc_back_dls_deg_per_30m']:.2f}°/30 m at toolface {s['arc_back_toolface_deg']:.0f}°")
+    b = s.get("bit")
+    if b is not None:
+        lines.append(
+            f"  the bit projected from it, md {b['md_m']:.1f} m: {_side(b['high_m'], 'high', 'low')} "
+            f"({_in_sigma(b['high_sigma'])}), {_side(b['right_m'], 'right', 'left')} "
+            f"({_in_sigma(b['right_sigma'])}); arc back {b['arc_back_dls_deg_per_30m']:.2f}°/30 m "
+            f"at toolface {b['arc_back_toolface_deg']:.0f}°")
     return "\n".join(lines)

@@ -477,8 +477,11 @@ def finish(result: ReplayResult, setup: _Setup, twin: SurveyAssimilator,
     result.params = setup.record
     if setup.plan is not None:
         cal = settings.twin.calibration
+        twin_cfg = settings.twin
         result.plan = plan_block(setup.plan, setup.plan_file, result.bag, setup.look_ahead_m,
-                                 cal.inclination_sigma_rad, cal.cross_axial_sigma_rad)
+                                 cal.inclination_sigma_rad, cal.cross_axial_sigma_rad,
+                                 setup.out / ADVISORIES_NAME,  # the bit's projections, with the twin on
+                                 (twin_cfg.tie_in_tvd_m, twin_cfg.tie_in_north_m, twin_cfg.tie_in_east_m))
     (setup.out / SUMMARY_NAME).write_text(json.dumps(result.to_json(), indent=2, allow_nan=True))
     (setup.out / SUMMARY_TEXT).write_text(result.table() + "\n")
     return result
