@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import wellpathpy.mincurve as wellpathpy_mincurve  # the test extra (setup.py): an independent check
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -30,8 +31,6 @@ from bha_advisor.well.plan import (
     station_position_sigmas,
     unit_tangent,
 )
-
-wellpathpy_mincurve = pytest.importorskip("wellpathpy.mincurve")  # in the test extra (setup.py)
 
 TOL_M = 1e-6
 TOL_RAD = 1e-9

@@ -15,12 +15,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import wellpathpy.mincurve as wellpathpy_mincurve  # the test extra (setup.py): an independent check
 from rosbags.highlevel import AnyReader
 
 from bha_advisor.jobs.replay import replay
 from bha_advisor.units import DEG_PER_RAD, DLS_COURSE_30M_M
-
-wellpathpy_mincurve = pytest.importorskip("wellpathpy.mincurve")  # in the test extra (setup.py)
 
 ROOT = Path(__file__).resolve().parents[1]
 BAGS = ROOT / "bags"
