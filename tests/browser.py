@@ -39,7 +39,8 @@ CHROMIUM_FLAGS = [
     "--window-size=1600,1000",
 ]
 RENDER_WAIT_S = 15.0  # s the viewer gets to load and draw before the first screenshot
-MAX_RENDER_WAIT_S = 300.0  # s at most, when waiting for a predicate (a loaded machine is slow)
+MAX_RENDER_WAIT_S = 600.0  # s at most, when waiting for a predicate (at load 13-18 the synthetic
+# recording took 274 s to draw)
 RETRY_PERIOD_S = 5.0
 CALL_TIMEOUT_S = 300.0  # s a DevTools command may take (a screenshot while software GL draws, load 8)
 RECV_SLICE_S = 0.5  # s: the longest single socket wait

@@ -4,23 +4,32 @@ from __future__ import annotations
 
 import json
 import math
+import re
 import shutil
 import subprocess
 import sys
 from html.parser import HTMLParser
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
 from PIL import Image
 
-from bha_advisor.bag.bags import BagWriter
+from bha_advisor.bag.bags import BagWriter, read_all
 from bha_advisor.jobs.replay import replay
 from bha_advisor.msgs.messages import INPUT_TOPICS, sample_to_dict
 from bha_advisor.params.table import params_from_yaml
 from bha_advisor.twin.advisor import SteeringSample, WobSample
-from bha_advisor.units import DEG_PER_100FT_PER_DEG_PER_30M
-from bha_advisor.view.report import build_report
+from bha_advisor.units import DEG_PER_100FT_PER_DEG_PER_30M, unit_system
+from bha_advisor.view.report import (
+    PROJECTED_LABEL,
+    advisory_number_fields,
+    build_report,
+    depth_tracks_figure,
+    load_tracks,
+    well_path_figure,
+)
 
 REPO = Path(__file__).resolve().parents[1]
 BAG = REPO / "bags" / "synthetic.mcap"
@@ -115,7 +124,7 @@ def test_report_images_exist_and_tables_match_the_summary(replayed: Path, tmp_pa
     assert header["formulation / upper stabilizer"] == "consistent / blocked"
     assert header["software"].startswith("bha_advisor ")
     text = " ".join(page.text)
-    assert "not available: summary.json has no hindcast block" in text  # until the twin writes one
+    assert "not available: summary.json has no hindcast block" in text  # calibration off: no hindcast
 
 
 def test_field_units_scale_the_tables(replayed: Path, tmp_path: Path) -> None:
@@ -259,3 +268,82 @@ def test_report_files_are_readable(replayed: Path, tmp_path: Path) -> None:
     res = build_report(replayed, tmp_path / "rep")
     for p in [res.html_path, *res.images]:
         assert p.stat().st_mode & 0o444 == 0o444, p  # not mkstemp's 0600
+
+
+@pytest.fixture(scope="module")
+def online(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    out = tmp_path_factory.mktemp("online")
+    replay(BAG, out, {**PARAMS, "calibration.mode": "online"}, progress=False)
+    return out
+
+
+def _lines(ax: Any, label: str) -> list[np.ndarray]:
+    """The (n, 2) data of the lines of ``ax`` with that legend label."""
+    return [np.column_stack([ln.get_xdata(), ln.get_ydata()]) for ln in ax.lines if ln.get_label() == label]
+
+
+def test_the_well_path_draws_the_advisories_projection(online: Path) -> None:
+    """The projection line of the well-path figure is the last advisory's projected bit and
+    station ahead (fields decoded from the MCAP, compared to rel 1e-12), and the report tables
+    them; the sigma cone's ends lie (ahead length) x sigma from the station ahead."""
+    advisories = [m.decode() for m in read_all(online / "advisories.mcap")[0]]
+    last = [a for a in advisories if math.isfinite(a.projected_tvd_ahead_m)][-1]
+    tracks = load_tracks(online / "advisories.mcap")
+    fig, proj = well_path_figure(tracks, unit_system("si"))
+    assert proj is not None
+    section, plan = fig.axes[0], fig.axes[1]
+    az = tracks.surveys[-1, 2]
+    assert az == last.survey_azimuth_rad  # the section runs along the newest station
+    ends = [(getattr(last, f"projected_tvd_{w}_m"), getattr(last, f"projected_north_{w}_m"),
+             getattr(last, f"projected_east_{w}_m")) for w in ("at_bit", "ahead")]
+    (drawn,) = _lines(section, PROJECTED_LABEL)
+    want = np.array([[n * math.cos(az) + e * math.sin(az), t] for t, n, e in ends])
+    assert drawn == pytest.approx(want, rel=1e-12, abs=1e-9)
+    (drawn,) = _lines(plan, PROJECTED_LABEL)
+    assert drawn == pytest.approx(np.array([[e, n] for _, n, e in ends]), rel=1e-12, abs=1e-9)
+    length = last.projected_md_ahead_m - last.projected_md_at_bit_m
+    across_azimuth = last.projected_azimuth_ahead_sigma_rad * math.sin(last.projected_inclination_ahead_rad)
+    for ax, sigma in ((section, last.projected_inclination_ahead_sigma_rad), (plan, across_azimuth)):
+        cone = [ln for ln in ax.lines if ln.get_linestyle() == ":"]
+        assert len(cone) == 2
+        tip = _lines(ax, PROJECTED_LABEL)[0][1]
+        # in the plane of the view the cone's ends are at most (ahead length) x sigma from the station
+        gaps = [float(np.linalg.norm(np.column_stack([c.get_xdata(), c.get_ydata()])[1] - tip)) for c in cone]
+        assert gaps[0] == pytest.approx(gaps[1], rel=1e-9)
+        assert 0.0 < gaps[0] <= length * sigma * (1 + 1e-9)
+    fig, notes = depth_tracks_figure(tracks, unit_system("si"))
+    inclination, azimuth = fig.axes[4], fig.axes[5]
+    deg = 180.0 / math.pi
+    for ax, name in ((inclination, "inclination"), (azimuth, "azimuth")):
+        for where, label in (("at_bit", "projected at bit"), ("ahead", "projected ahead")):
+            (line,) = _lines(ax, label)
+            rows = [a for a in advisories if math.isfinite(getattr(a, f"projected_{name}_{where}_rad"))]
+            rows.sort(key=lambda a: getattr(a, f"projected_md_{where}_m"))
+            want = np.array([[getattr(a, f"projected_{name}_{where}_rad") * deg,
+                              getattr(a, f"projected_md_{where}_m")] for a in rows])
+            assert line == pytest.approx(want, rel=1e-12)
+    assert not [n for n in notes if "projected" in n or "toolface" in n]
+    res = build_report(online)
+    table = parse(res.html_path).tables["projection"]
+    assert [r[0] for r in table[1:]] == ["bit", "ahead"]
+    assert float(table[2][1]) == pytest.approx(last.projected_md_ahead_m, rel=1e-3)  # 4 significant digits
+    assert float(table[2][6]) == pytest.approx(last.projected_tvd_ahead_m, rel=1e-3)
+
+
+def test_calibration_off_draws_no_projection_and_says_so(replayed: Path) -> None:
+    tracks = load_tracks(replayed / "advisories.mcap")
+    _, proj = well_path_figure(tracks, unit_system("si"))
+    assert proj is None
+    text = " ".join(parse(build_report(replayed).html_path).text)
+    assert "the twin's projection: not in the advisories (calibration off)" in text
+    assert "projected inclination: not in the advisories (calibration off)" in text
+
+
+def test_the_report_columns_are_the_message_fields(replayed: Path) -> None:
+    """Every numeric scalar field of Advisory.msg is a column, and nothing else is."""
+    text = (REPO / "msg_defs" / "bha_advisor_msgs" / "msg" / "Advisory.msg").read_text()
+    names = set(re.findall(r"^(?:float64|uint32|uint8) ([a-z_0-9]+)\s*$", text, flags=re.M))
+    tracks = load_tracks(replayed / "advisories.mcap")
+    assert set(tracks.columns) == names == set(advisory_number_fields())
+    advisories = [m.decode() for m in read_all(replayed / "advisories.mcap")[0]]
+    assert tracks.columns["wob_n"].tolist() == pytest.approx([a.wob_n for a in advisories], nan_ok=True)

@@ -59,21 +59,29 @@ def _report(folder: Path) -> tuple[subprocess.CompletedProcess[str], str]:
     return res, page
 
 
-@pytest.mark.parametrize("name", ["summary.json", "advisories.mcap", "bag"])
+@pytest.mark.parametrize("name", ["summary.json", "advisories.mcap"])
 def test_a_fifo_is_named_in_the_report_not_waited_on(replayed: Path, tmp_path: Path, name: str) -> None:
     folder = _copy(replayed, tmp_path)
-    fifo = tmp_path / "pipe"
-    os.mkfifo(fifo)
-    if name == "bag":  # the input bag named inside the summary
-        summary = json.loads((folder / "summary.json").read_text())
-        summary["bag"] = str(fifo)
-        (folder / "summary.json").write_text(json.dumps(summary))
-    else:
-        (folder / name).unlink()
-        os.mkfifo(folder / name)
+    (folder / name).unlink()
+    os.mkfifo(folder / name)
     res, page = _report(folder)
     assert res.returncode == 0, res.stderr
     assert "FIFO" in res.stderr and "FIFO" in page, res.stderr
+
+
+def test_the_input_bag_is_named_never_opened(replayed: Path, tmp_path: Path) -> None:
+    """The report draws the advisories only: a FIFO named as the input bag is never opened
+    (opening it would block until the timeout) and appears only as the header's bag."""
+    folder = _copy(replayed, tmp_path)
+    fifo = tmp_path / "pipe"
+    os.mkfifo(fifo)
+    summary = json.loads((folder / "summary.json").read_text())
+    summary["bag"] = str(fifo)
+    (folder / "summary.json").write_text(json.dumps(summary))
+    res, page = _report(folder)
+    assert res.returncode == 0, res.stderr
+    assert "FIFO" not in res.stderr and "FIFO" not in page
+    assert f"<td>{fifo}</td>" in page and "tracks.png" in page
 
 
 def test_a_summary_over_the_limit_is_refused_before_reading(replayed: Path, tmp_path: Path) -> None:

@@ -12,6 +12,7 @@ import sys
 import time
 import warnings
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -23,8 +24,10 @@ from rosutil import Harness, start_node, stop_node
 
 from bha_advisor.bag.bags import read_all
 from bha_advisor.jobs.replay import replay
+from bha_advisor.model import tendency
 from bha_advisor.params.table import build_from_params, params_from_yaml
 from bha_advisor.view import rerun_sink as rs
+from bha_advisor.view import tendency_image as ti
 
 REPO = Path(__file__).resolve().parents[1]
 BAG = REPO / "bags" / "synthetic.mcap"
@@ -47,6 +50,12 @@ ALL_ENTITIES = {
     rs.BUILD_PHYSICS,
     rs.BUILD_CAL_HI,
     rs.INC_PROJECTED,
+    rs.INC_AHEAD,
+    rs.AZI_SURVEYED,
+    rs.AZI_PROJECTED,
+    rs.AZI_AHEAD_HI,
+    rs.TOOLFACE_CURVATURE,
+    rs.TOOLFACE_RECOMMENDED,
     rs.TURN_PREDICTED,
     f"{rs.CALIBRATION}/steering_gain",
     f"{rs.CALIBRATION}/gravity_gain_plus_sigma",
@@ -61,8 +70,12 @@ ALL_ENTITIES = {
     f"{rs.PLAN}/grid",
     f"{rs.PATH3D}/grid",
     f"{rs.PATH3D}/north",
-    f"{rs.SECTION}/band",
-    f"{rs.SECTION}/target",
+    rs.SECTION_BAND,
+    rs.SECTION_STATIONS,
+    rs.PLAN_BAND,
+    rs.PLAN_STATIONS,
+    rs.PATH_BAND,
+    rs.PATH_STATIONS,
     rs.MAP_IMAGE,
     rs.MAP_POINT,
     rs.LOG,
@@ -159,17 +172,17 @@ def test_log_has_one_short_entry_per_change_of_status_or_flags(recording: tuple[
 
 def test_tendency_map_marks_the_case_study_in_region_one() -> None:
     model, _ = build_from_params(params_from_yaml(PARAMS_FILE))
-    tmap = rs.tendency_map(model)
-    regions = rs.tendency_regions(model)
-    assert regions.shape == (rs.MAP_SIZE, rs.MAP_SIZE)
+    tmap = ti.tendency_map(model)
+    regions = tendency.tendency_grid(model).region
+    assert regions.shape == (tendency.GRID_SIZE, tendency.GRID_SIZE)
     assert len(set(regions.ravel().tolist())) >= 3  # several regions are drawn
-    x, y = tmap.pixel(*rs.operating_point(model, 6.0))
-    assert tuple(tmap.image[int(y), int(x)]) == tuple(rs.REGION_COLORS[1])  # the case study is in Region I
+    x, y = tmap.pixel(*tendency.operating_point(model, 6.0))
+    assert tuple(tmap.image[int(y), int(x)]) == tuple(ti.REGION_COLORS[1])  # the case study is in Region I
     # the axes' corners map to the plot's corners: the region colours lie inside them, not outside
-    x0, y0 = tmap.pixel(rs.MAP_K1[0], 10 ** rs.MAP_LOG_ETA_PSI[0])
-    x1, y1 = tmap.pixel(rs.MAP_K1[1], 10 ** rs.MAP_LOG_ETA_PSI[1])
+    x0, y0 = tmap.pixel(tendency.K1_RANGE[0], 10 ** tendency.LOG_ETA_PSI_RANGE[0])
+    x1, y1 = tmap.pixel(tendency.K1_RANGE[1], 10 ** tendency.LOG_ETA_PSI_RANGE[1])
     inside = tmap.image[int(y1) + 2 : int(y0) - 2, int(x0) + 2 : int(x1) - 2].reshape(-1, 3)
-    colours = {tuple(c) for c in rs.REGION_COLORS[1:].tolist()}
+    colours = {tuple(c) for c in ti.REGION_COLORS[1:].tolist()}
     share = np.mean([tuple(c) in colours for c in inside[::37].tolist()])
     assert share > 0.8  # the legend covers a corner
     assert tuple(tmap.image[int(y0) + 30, int(x0) + 30]) not in colours  # below the plot: the axis label area
@@ -185,6 +198,7 @@ def test_grid_and_nice_step() -> None:
 # show: the data drawn inside the view's visible range, not only a non-empty panel.
 ROW1, ROW2, ROW3 = (0.08, 0.26), (0.32, 0.48), (0.56, 0.80)
 BOTTOM = (0.0, 0.1875, 0.375, 0.5625, 0.75, 1.0)  # column shares 3:3:3:3:4
+ROW1_TRACKS, ROW2_TRACKS = 5, 6
 
 
 def _track(col: int, row: tuple[float, float], cols: int = 4) -> tuple[float, float, float, float]:
@@ -197,19 +211,22 @@ def _bottom(col: int) -> tuple[float, float, float, float]:
 
 
 PANELS: dict[str, tuple[tuple[float, float, float, float], list[int]]] = {
-    "WOB": (_track(0, ROW1), rs.ORANGE),
-    "RSS force": (_track(1, ROW1), rs.BLUE),
-    "build rate": (_track(2, ROW1), rs.RED),
-    "turn rate": (_track(3, ROW1), rs.RED),
-    "inclination": (_track(0, ROW2, 5), rs.RED),
-    "bit tilt": (_track(1, ROW2, 5), rs.PURPLE),
-    "overgauge": (_track(2, ROW2, 5), rs.BROWN),
-    "calibration": (_track(3, ROW2, 5), rs.PURPLE),  # the walk bias (the gains overlap near 1)
-    "alarms": (_track(4, ROW2, 5), rs.ALARM_COLORS[rs.Status.WARN]),
+    "WOB": (_track(0, ROW1, ROW1_TRACKS), rs.ORANGE),
+    "RSS force": (_track(1, ROW1, ROW1_TRACKS), rs.BLUE),
+    "toolface": (_track(2, ROW1, ROW1_TRACKS), rs.ORANGE),  # the hole curvature's (the twin's)
+    "build rate": (_track(3, ROW1, ROW1_TRACKS), rs.RED),
+    "turn rate": (_track(4, ROW1, ROW1_TRACKS), rs.RED),
+    "inclination": (_track(0, ROW2, ROW2_TRACKS), rs.RED),
+    "azimuth": (_track(1, ROW2, ROW2_TRACKS), rs.ORANGE),  # projected at the bit
+    "bit tilt": (_track(2, ROW2, ROW2_TRACKS), rs.PURPLE),
+    "overgauge": (_track(3, ROW2, ROW2_TRACKS), rs.BROWN),
+    "calibration": (_track(4, ROW2, ROW2_TRACKS), rs.PURPLE),  # the walk bias (the gains overlap near 1)
+    "alarms": (_track(5, ROW2, ROW2_TRACKS), rs.ALARM_COLORS[rs.Status.WARN]),
     "vertical section": (_bottom(0), rs.BLUE),
+    "vertical section projection": (_bottom(0), rs.ORANGE),
     "plan view": (_bottom(1), rs.BLUE),
     "3D path": (_bottom(2), rs.BLUE),
-    "tendency map": (_bottom(3), [int(c) for c in rs.REGION_COLORS[1]]),
+    "tendency map": (_bottom(3), [int(c) for c in ti.REGION_COLORS[1]]),
 }
 MIN_DATA_PIXELS = 25  # pixels of the panel's data colour (within COLOUR_TOLERANCE)
 COLOUR_TOLERANCE = 40.0
@@ -368,3 +385,115 @@ def test_calibrated_band_and_projection_are_the_twins(recording: tuple[Path, Pat
     )  # type: ignore[union-attr]
     gain = [v[0] for v in column(chunks[f"{rs.CALIBRATION}/steering_gain"], "Scalars:scalars")]  # type: ignore[index]
     assert gain == pytest.approx([t.parameters[0] if t else nan for t in twins], rel=1e-12, nan_ok=True)  # type: ignore[union-attr]
+
+
+DEG = 180.0 / math.pi
+FLOAT32_REL = 1e-6  # Rerun stores positions as float32 (2^-24 relative), scalars as float64
+FLOAT32_ABS_M = 1e-4  # near the tie-in, where positions are ~0
+
+
+def _rows(chunks: list[object], name: str) -> tuple[list[int], list[object]]:
+    """(md_cm, value) of every row of an entity's chunks, in row order."""
+    return [int(v) for v in column(chunks, rs.MD_TIMELINE)], column(chunks, name)  # type: ignore[call-overload]
+
+
+def _fields(a: object, where: str) -> np.ndarray:
+    return np.array([getattr(a, f"projected_{k}_{where}_m") for k in ("tvd", "north", "east")])
+
+
+def test_projection_drawn_is_the_advisories(recording: tuple[Path, Path]) -> None:
+    """The well-path projection and the projected tracks read back from the .rrd equal the
+    projection fields of the advisories written beside it (decoded from the MCAP).
+
+    Positions: float32 in Rerun (rel 1e-6, abs 1e-4 m); angles and md: float64 (rel 1e-12).
+    """
+    rrd, mcap = recording
+    chunks = read_rrd(rrd)
+    advisories = [m.decode() for m in read_all(mcap)[0]]
+    carried = [a for a in advisories if math.isfinite(a.projected_tvd_ahead_m)]
+    assert len(carried) > 0.99 * len(advisories)  # calibration online: all but the first carry one
+
+    def md_cm(a: Any) -> int:
+        return round((a.bit_depth_m if math.isfinite(a.bit_depth_m) else a.survey_md_m) * 100)
+
+    # the well-path panels draw the last advisory of each metre drilled
+    drawn = [a for a, b in itertools.pairwise([*carried, None])
+             if b is None or md_cm(a) // rs.PROJECTION_ROW_STEP_CM != md_cm(b) // rs.PROJECTION_ROW_STEP_CM]
+    assert 100 < len(drawn) < len(carried) / 5
+    md, strips = _rows(chunks[rs.PATH_AHEAD], "LineStrips3D:strips")
+    assert len(strips) == len(drawn)
+    assert md == [md_cm(a) for a in drawn]
+    for a, row in zip(drawn, strips, strict=True):
+        (line,) = row  # type: ignore[misc]
+        want = [[e, n, -t] for t, n, e in (_fields(a, "at_bit"), _fields(a, "ahead"))]
+        assert np.asarray(line) == pytest.approx(np.asarray(want), rel=FLOAT32_REL, abs=FLOAT32_ABS_M)
+    _, section = _rows(chunks[rs.SECTION_AHEAD], "LineStrips2D:strips")
+    for a, row in zip(drawn, section, strict=True):
+        (line,) = row  # type: ignore[misc]
+        az = a.survey_azimuth_rad  # the section runs along the newest station's azimuth
+        ends = (_fields(a, "at_bit"), _fields(a, "ahead"))
+        want = [[n * math.cos(az) + e * math.sin(az), t] for t, n, e in ends]
+        assert np.asarray(line) == pytest.approx(np.asarray(want), rel=FLOAT32_REL, abs=FLOAT32_ABS_M)
+    # the sigma cone: from the bit to the station ahead moved across the hole by
+    # (ahead length) x sigma (inclination pair first, then azimuth)
+    _, band = _rows(chunks[rs.PATH_BAND], "LineStrips3D:strips")
+    for a, row in zip(drawn[::97], band[::97], strict=True):
+        lines = np.asarray(row)
+        assert lines.shape == (4, 2, 3)
+        bit = np.array([a.projected_east_at_bit_m, a.projected_north_at_bit_m, -a.projected_tvd_at_bit_m])
+        ahead = np.array([a.projected_east_ahead_m, a.projected_north_ahead_m, -a.projected_tvd_ahead_m])
+        length = a.projected_md_ahead_m - a.projected_md_at_bit_m
+        th, az = a.projected_inclination_ahead_rad, a.projected_azimuth_ahead_rad
+        tangent = np.array([math.sin(th) * math.sin(az), math.sin(th) * math.cos(az), -math.cos(th)])
+        offsets = [length * a.projected_inclination_ahead_sigma_rad] * 2 + [
+            length * a.projected_azimuth_ahead_sigma_rad * math.sin(a.projected_inclination_ahead_rad)] * 2
+        for line, offset in zip(lines, offsets, strict=True):
+            assert line[0] == pytest.approx(bit, rel=FLOAT32_REL, abs=FLOAT32_ABS_M)
+            assert np.linalg.norm(line[1] - ahead) == pytest.approx(offset, rel=1e-3, abs=FLOAT32_ABS_M)
+            assert abs(np.dot(line[1] - ahead, tangent)) <= 1e-3 * offset + FLOAT32_ABS_M  # across the hole
+    # the projected inclination and azimuth tracks: at the bit at the advisory's md, ahead at its own
+    for entity, name, where, sign in (
+        (rs.INC_AHEAD, "inclination", "ahead", 0.0),
+        (rs.INC_AHEAD_HI, "inclination", "ahead", 1.0),
+        (rs.AZI_AHEAD_LO, "azimuth", "ahead", -1.0),
+        (rs.AZI_PROJ_HI, "azimuth", "at_bit", 1.0),
+    ):
+        at, values = _rows(chunks[entity], "Scalars:scalars")
+        got = [v[0] for v in values]  # type: ignore[index]
+        key = f"projected_{name}_{where}"
+        rows = drawn if where == "ahead" else carried
+        want = [(getattr(a, f"{key}_rad") + sign * getattr(a, f"{key}_sigma_rad")) * DEG for a in rows]
+        if where == "ahead":  # the advisories of the well-path panels, at the md of the station ahead
+            assert at == [round(a.projected_md_ahead_m * 100) for a in drawn]
+            assert got == pytest.approx(want, rel=1e-12)
+        else:  # one row per advisory (NaN without a projection)
+            assert [g for g in got if g == g] == pytest.approx(want, rel=1e-12)
+    tf = [v[0] for v in column(chunks[rs.TOOLFACE_CURVATURE], "Scalars:scalars")]  # type: ignore[index]
+    assert tf == pytest.approx([a.curvature_toolface_rad * DEG for a in advisories], rel=1e-12, nan_ok=True)
+    rec = [v[0] for v in column(chunks[rs.TOOLFACE_RECOMMENDED], "Scalars:scalars")]  # type: ignore[index]
+    want_rec = [a.recommended_toolface_rad * DEG for a in advisories]
+    assert rec == pytest.approx(want_rec, rel=1e-12, nan_ok=True)
+
+
+def test_thinned_rows_keep_the_last_of_each_run() -> None:
+    md = np.array([5.0, 50.0, 150.0, math.nan, 160.0, 99.0, 420.0])
+    assert rs.thinned_rows(md).tolist() == [1, 4, 5, 6]  # a run ends where the next row is in another metre
+
+
+def test_projection_columns_of_a_known_station() -> None:
+    """A hand-computed projection: straight down from the tie-in, 30 m to the station ahead."""
+    from bha_advisor.view.path_drawing import DrawnProjection, DrawnStation
+
+    bit = DrawnStation(100.0, 0.0, 0.01, 0.0, 0.0, 100.0, 0.0, 0.0)
+    ahead = DrawnStation(130.0, 0.0, 0.01, 0.0, 0.02, 130.0, 0.0, 0.0)
+    pc = rs.projection_columns([None, DrawnProjection(bit, ahead)], [math.nan, 0.0])
+    assert pc.rows.tolist() == [1]
+    four = [DrawnProjection(bit, ahead)] * 4
+    thinned = rs.projection_columns(four, [0.0] * 4, np.array([10.0, 90.0, 120.0, 150.0]))
+    assert thinned.rows.tolist() == [1, 3]  # the last of each metre
+    assert pc.path_line[0].tolist() == [[0.0, 0.0, -100.0], [0.0, 0.0, -130.0]]
+    assert pc.section_line[0].tolist() == [[0.0, 100.0], [0.0, 130.0]]
+    # vertical hole: the inclination sigma moves the end north by 30 m x 0.01; the azimuth's is x sin(0) = 0
+    want = np.array([[0.0, -0.3, -130.0], [0.0, 0.3, -130.0], [0.0, 0.0, -130.0], [0.0, 0.0, -130.0]])
+    assert pc.path_band[0, :, 1, :] == pytest.approx(want, abs=1e-12)
+    assert (pc.path_band[0, :, 0, :] == pc.path_line[0, 0]).all()  # every sigma line starts at the bit

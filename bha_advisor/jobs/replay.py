@@ -510,9 +510,10 @@ def _replay_into(
 
     sink = None
     if rerun_path is not None:
-        from bha_advisor.view.rerun_sink import RerunSink  # rerun-sdk is heavy: import only when asked
+        from bha_advisor.view.rerun_sink import RerunSink, tie_in_of  # rerun-sdk is heavy: only when asked
 
-        sink = RerunSink.to_file(model, rerun_path, recording_id=Path(bag).stem)
+        sink = RerunSink.to_file(model, rerun_path, recording_id=Path(bag).stem,
+                                 tie_in=tie_in_of(setup.settings.twin))
         sink.add_continuous(continuous_samples(bag))  # drawn only: the twin does not read them
     with BagWriter(out / advisories_name) as writer:
 

@@ -313,10 +313,11 @@ class AdvisorCore:
         self._rerun: Any = None
         mode = str(values["rerun.mode"])
         if mode != "off":
-            from bha_advisor.view.rerun_sink import LiveRerun  # rerun-sdk is heavy: imported only when asked
+            from bha_advisor.view.rerun_sink import LiveRerun, tie_in_of  # rerun-sdk is heavy: on request
 
             target = str(values["rerun.url" if mode == "connect" else "rerun.path"])
-            self._rerun = LiveRerun(model, mode, target, warn=self._log.warn)
+            self._rerun = LiveRerun(model, mode, target, warn=self._log.warn,
+                                    tie_in=tie_in_of(self.advisor.twin.config))
 
     def name(self, endpoint: Endpoint) -> str:
         """The endpoint's name on this node (a topic parameter's value, else the table's name)."""

@@ -7,7 +7,7 @@ and writes it as SVG (vector, for a paper) and as a PNG at :data:`DPI`, with the
 it as JSON beside them, and ``figures.json``: every figure of the list with its files, and
 each figure not reproduced with the reason (:data:`NOT_DONE`). The tendency regions I-IV have
 one colour table and one legend in every figure that draws them (Fig. 25, 26 and 31): the
-colours of :data:`~bha_advisor.view.rerun_sink.REGION_COLORS`, the ones Rerun draws.
+colours of :data:`~bha_advisor.view.tendency_image.REGION_COLORS`, the ones Rerun draws.
 
 Part III (a BHA without RSS, Φ = 0) uses the general solve with the first stabilizer at k1 and
 the rest of the beam split as the RSS geometry (k4 = k2, Λ = k2 + k3/2); with Φ = 0 only k1
@@ -198,7 +198,7 @@ def region_colormap() -> Any:
     """The regions' colours (boundary, I-IV) as a matplotlib colormap indexed by region 0-4."""
     from matplotlib.colors import ListedColormap
 
-    from bha_advisor.view.rerun_sink import REGION_COLORS
+    from bha_advisor.view.tendency_image import REGION_COLORS
 
     return ListedColormap(REGION_COLORS / 255.0, name="regions")
 
@@ -207,7 +207,8 @@ def region_legend(fig: Any) -> Any:
     """The one legend of the regions: below the panels, outside the data."""
     from matplotlib.patches import Patch
 
-    from bha_advisor.view.rerun_sink import REGION_COLORS, REGION_NAMES
+    from bha_advisor.model.tendency import REGION_NAMES
+    from bha_advisor.view.tendency_image import REGION_COLORS
 
     handles = [Patch(color=REGION_COLORS[r] / 255.0, label=REGION_NAMES[r]) for r in range(len(REGION_NAMES))]
     return fig.legend(handles=handles, loc="outside lower center", ncols=len(handles), fontsize=8,
@@ -359,13 +360,10 @@ def _case_models() -> dict[str, Any]:
 
 
 def fig31(out: Path) -> FigureOutput:
-    from bha_advisor.view.rerun_sink import (
-        MAP_K1,
-        MAP_LOG_ETA_PSI,
-        MAP_SIZE,
-        operating_point,
-        tendency_regions,
-    )
+    from bha_advisor.model.tendency import GRID_SIZE as MAP_SIZE
+    from bha_advisor.model.tendency import K1_RANGE as MAP_K1
+    from bha_advisor.model.tendency import LOG_ETA_PSI_RANGE as MAP_LOG_ETA_PSI
+    from bha_advisor.model.tendency import operating_point, tendency_regions
 
     fig, axes = _figure(
         1, 2, f"Fig. 31: drilling tendency of the case-study assembly, WOB {CASE_WOB_FIG34_T:g} t "

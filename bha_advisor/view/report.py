@@ -2,17 +2,23 @@
 
 ``build_report(replay_dir)`` reads ``advisories.mcap`` and ``summary.json`` of a replay and
 writes ``report.html`` with drilling-log depth tracks (depth down: WOB, force and toolface,
-build and turn rate, inclination, flags), the vertical section and plan view with the
-projection, the interval scores and the hindcast, the calibration parameters over depth and a
-header (well, bag, assembly, formulation, software version). matplotlib draws the PNGs (Agg,
-no display); the HTML has no external resources and references the PNGs beside it.
+build and turn rate, inclination, azimuth, flags), the vertical section and plan view with the
+twin's projection, the interval scores and the hindcast, the calibration parameters over depth
+and a header (well, bag, assembly, formulation, software version). matplotlib draws the PNGs
+(Agg, no display); the HTML has no external resources and references the PNGs beside it.
+
+Every curve is a field of the advisories, read by the names of ``Advisory.msg``
+(:func:`advisory_number_fields`): the report computes no physics and does not open the input
+bag. The projection is the twin's, as the advisories carry it: the inclination and azimuth at
+the bit and ahead with their 1 sigma at their own md, and in the well path the projected
+positions with the sigma cone of :mod:`bha_advisor.view.path_drawing`. With calibration off
+the advisories carry no projection, and the report says so.
 
 Whatever is missing (no summary, a corrupt one, a value of the wrong shape, an input that is
-not a regular file, no advisories, a bag without surveys, no calibration yet) is said in the
+not a regular file, no advisories, a bag without surveys, no calibration) is said in the
 report where the section would be: never a traceback. The summary is read within
 :data:`MAX_SUMMARY_BYTES` and by shape (:func:`summary_number`, :func:`summary_object`,
-:func:`summary_list` name the key path of a value they cannot use). Quantities other parts of
-the twin add to the advisory messages are drawn when present. The files are drawn in a
+:func:`summary_list` name the key path of a value they cannot use). The files are drawn in a
 temporary folder beside the report folder and swapped in only when all are written
 (:func:`~bha_advisor.io.atomic.atomic_dir`), so a report that cannot be written whole fails
 (:class:`~bha_advisor.io.atomic.OutputError`) and leaves the earlier one.
@@ -26,20 +32,31 @@ import math
 import os
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
+from functools import cache
 from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from bha_advisor.bag.bags import BagError, read_all, read_messages
+from bha_advisor.bag.bags import msg_text, read_all
 from bha_advisor.errors import BhaAdvisorError, bounded_repr
 from bha_advisor.io.atomic import OutputError, atomic_dir
 from bha_advisor.io.files import InputFileError, check_regular, read_bounded
-from bha_advisor.msgs.messages import ADVISORY_TYPE, STEERING_TYPE, WOB_TYPE, stamp_ns
+from bha_advisor.msgs.messages import ADVISORY_TYPE
+from bha_advisor.msgs.msgdef import base_type, parse_msg
 from bha_advisor.twin.advisor import AdvisoryFlag
+from bha_advisor.twin.calibration import PARAMETER_NAMES
 from bha_advisor.units import DEG_PER_RAD, DLS_COURSE_30M_M, UnitSystem, unit_system
 from bha_advisor.view.output import write_png, write_readable
+from bha_advisor.view.path_drawing import (
+    AZIMUTH_CONE,
+    INCLINATION_CONE,
+    DrawnProjection,
+    DrawnStation,
+    plan_xy,
+    section_xy,
+)
 from bha_advisor.well.survey import minimum_curvature
 
 REPORT_NAME = "report.html"
@@ -55,9 +72,11 @@ ADVISORIES_NAME = "advisories.mcap"
 SUMMARY_NAME = "summary.json"
 DPI = 110
 TRACK_HEIGHT_IN = 8.0
-PROJECTION_AHEAD_M = 100.0  # m projected ahead of the last survey
-PROJECTION_STEP_M = 5.0
-CALIBRATION_PARAMETERS = ("steering_gain", "gravity_gain", "build_bias_deg_per_30m", "walk_bias_deg_per_30m")
+CALIBRATION_PARAMETERS = PARAMETER_NAMES
+NUMBER_TYPES = frozenset({"float32", "float64", "int8", "uint8", "int16", "uint16", "int32", "uint32",
+                          "int64", "uint64"})
+PROJECTED_LABEL = "projected (twin)"  # the line from the bit to the station ahead in the well path
+SIGMA_LABEL = "±1σ direction ahead"  # the sigma cone in the well path
 HINDCAST_PREDICTORS = ("calibrated", "uncalibrated", "constant_rate")
 FLAG_NAMES = tuple(f.name for f in AdvisoryFlag if f.value and f.name)
 
@@ -126,18 +145,25 @@ def software_version() -> str:
         return __version__
 
 
-def _num(m: Any, *names: str) -> float:
-    """The first of the message attributes ``names`` that is a number, else NaN."""
-    for n in names:
-        v = getattr(m, n, None)
-        if isinstance(v, int | float) and not isinstance(v, bool):
-            return float(v)
+@cache
+def advisory_number_fields() -> tuple[str, ...]:
+    """The names of the numeric scalar fields of ``Advisory.msg``, in file order (from msg_defs/)."""
+    fields = parse_msg(msg_text(ADVISORY_TYPE)).fields
+    return tuple(f.name for f in fields if "[" not in f.type and base_type(f.type) in NUMBER_TYPES)
+
+
+def _num(m: Any, name: str) -> float:
+    """The message field ``name`` as a float (NaN when the message does not carry it)."""
+    v = getattr(m, name, None)
+    if isinstance(v, int | float) and not isinstance(v, bool):
+        return float(v)
     return math.nan
 
 
 @dataclass
 class Tracks:
-    """The advisories as columns (SI, and the message's deg/30 m fields), with their depth."""
+    """The advisories as columns named as the message fields (SI, and the deg/30 m fields), with
+    their depth."""
 
     md_m: np.ndarray
     depth_source: str
@@ -152,61 +178,8 @@ class Tracks:
         return c is not None and bool(np.isfinite(c).any())
 
 
-ADVISORY_COLUMNS: dict[str, tuple[str, ...]] = {  # column -> message fields, first present wins
-    "wob_n": ("wob_n",),
-    "force_n": ("force_n",),
-    "recommended_force_n": ("recommended_force_n",),
-    "force_max_n": ("actuator_force_max_n",),
-    "toolface_rad": ("command_toolface_rad",),  # else the commanded toolface from the input bag
-    "build": ("build_rate_deg_per_30m",),
-    "physics_build": ("physics_build_rate_deg_per_30m", "uncalibrated_build_rate_deg_per_30m"),
-    "calibrated_build": ("calibrated_build_rate_deg_per_30m",),
-    "calibrated_build_sigma": ("calibrated_build_rate_sigma_deg_per_30m", "build_rate_sigma_deg_per_30m"),
-    "turn": ("turn_rate_deg_per_30m",),
-    "target_build": ("target_build_rate_deg_per_30m",),
-    "target_turn": ("target_turn_rate_deg_per_30m",),
-    "measured_build": ("measured_build_rate_deg_per_30m",),
-    "chord_inclination_rad": ("chord_inclination_rad",),
-    "projected_inclination_rad": ("projected_inclination_at_bit_rad", "projected_inclination_rad"),
-    "projected_inclination_sigma_rad": (
-        "projected_inclination_at_bit_sigma_rad",
-        "projected_inclination_sigma_rad",
-    ),
-    "survey_md_m": ("survey_md_m",),
-    "bit_depth_m": ("bit_depth_m",),
-    **{f"cal_{p}": (p, f"calibration_{p}") for p in CALIBRATION_PARAMETERS},
-    **{f"cal_{p}_sigma": (f"{p}_sigma", f"calibration_{p}_sigma") for p in CALIBRATION_PARAMETERS},
-}
-
-
-def inputs_from_bag(bag: Path) -> tuple[dict[int, float], dict[int, float]]:
-    """WOB stamp -> bit depth (m) and steering stamp -> toolface (rad) from the input bag.
-
-    Empty maps when the bag cannot be read (the report then says what it used instead).
-
-    Raises:
-        InputFileError: the bag is not a regular file (a FIFO is refused, not waited on).
-    """
-    depth: dict[int, float] = {}
-    toolface: dict[int, float] = {}
-    check_regular(bag, "input bag")
-    try:
-        for m in read_messages(bag, topics=None):
-            if m.type_name == WOB_TYPE:
-                d = m.decode()
-                depth[stamp_ns(d.header.stamp)] = float(d.bit_depth_m)
-            elif m.type_name == STEERING_TYPE:
-                d = m.decode()
-                toolface[stamp_ns(d.header.stamp)] = float(d.toolface_rad)
-    except (BagError, OSError, ValueError):
-        return {}, {}
-    return depth, toolface
-
-
-def load_tracks(advisories: Path, bag: Path | None, missing: list[str] | None = None) -> Tracks:
-    """Columns of every advisory in the MCAP; depth = bit depth (from the message or the input bag).
-
-    What could not be read of the input bag is appended to ``missing``.
+def load_tracks(advisories: Path) -> Tracks:
+    """Columns of every advisory in the MCAP; depth = the bit depth, else the latest survey md.
 
     Raises:
         BagError: the advisories file cannot be read.
@@ -216,28 +189,14 @@ def load_tracks(advisories: Path, bag: Path | None, missing: list[str] | None = 
     msgs, _ = read_all(advisories)
     decoded = [m.decode() for m in msgs if m.type_name == ADVISORY_TYPE]
     cols = {
-        c: np.array([_num(d, *names) for d in decoded], dtype=float) for c, names in ADVISORY_COLUMNS.items()
+        name: np.array([_num(d, name) for d in decoded], dtype=float) for name in advisory_number_fields()
     }
     flags = np.array([int(getattr(d, "validity_mask", 0)) for d in decoded], dtype=np.uint32)
     md = cols["bit_depth_m"].copy()
     source = "bit depth (advisory)"
-    if bag is not None and bag.exists():
-        try:
-            depth_of, toolface_of = inputs_from_bag(bag)
-        except InputFileError as exc:
-            depth_of, toolface_of = {}, {}
-            if missing is not None:
-                missing.append(f"the input bag named in {SUMMARY_NAME}: {exc}")
-        if not np.isfinite(md).any():
-            md = np.array([depth_of.get(stamp_ns(d.wob_stamp), math.nan) for d in decoded], dtype=float)
-            source = f"bit depth of the WOB sample (from {bag.name})"
-        if not np.isfinite(cols["toolface_rad"]).any():
-            cols["toolface_rad"] = np.array(
-                [toolface_of.get(stamp_ns(d.force_stamp), math.nan) for d in decoded], dtype=float
-            )
     if not np.isfinite(md).any():
         md = cols["survey_md_m"].copy()
-        source = "latest survey md (no bit depth available)"
+        source = "latest survey md (no bit depth in the advisories)"
     else:
         md = np.where(np.isfinite(md), md, cols["survey_md_m"])
     seen: dict[float, tuple[float, float, float]] = {}
@@ -260,6 +219,22 @@ def load_tracks(advisories: Path, bag: Path | None, missing: list[str] | None = 
         str(getattr(first, "upper_condition", "")) if first else "",
         surveys,
     )
+
+
+def _station(t: Tracks, k: int, where: str) -> DrawnStation:
+    c = t.columns
+    return DrawnStation(*(float(c[f"projected_{q}_{where}{unit}"][k]) for q, unit in (
+        ("md", "_m"), ("inclination", "_rad"), ("inclination", "_sigma_rad"), ("azimuth", "_rad"),
+        ("azimuth", "_sigma_rad"), ("tvd", "_m"), ("north", "_m"), ("east", "_m"))))  # fmt: skip
+
+
+def last_projection(t: Tracks) -> DrawnProjection | None:
+    """The twin's projection of the last advisory that carries a drawable one (None: none does)."""
+    for k in range(len(t.md_m) - 1, -1, -1):
+        p = DrawnProjection(_station(t, k, "at_bit"), _station(t, k, "ahead"))
+        if p.drawable():
+            return p
+    return None
 
 
 @dataclass
@@ -300,16 +275,49 @@ def _table(header: Iterable[str], rows: Iterable[Iterable[object]], cls: str = "
     return f'<table class="{cls}"><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>'
 
 
+def _projected_track(ax: Any, t: Tracks, quantity: str, u: UnitSystem) -> bool:
+    """The twin's projected ``quantity`` ("inclination" or "azimuth") ±1σ at the bit and ahead,
+    each at its own md; False when the advisories carry none."""
+    drawn = False
+    for where, color, label in (("at_bit", "tab:orange", "projected at bit"),
+                                ("ahead", "tab:purple", "projected ahead")):
+        v = t.columns[f"projected_{quantity}_{where}_rad"]
+        sd = t.columns[f"projected_{quantity}_{where}_sigma_rad"]
+        md = t.columns[f"projected_md_{where}_m"]
+        ok = np.isfinite(v) & np.isfinite(sd) & np.isfinite(md)
+        if not ok.any():
+            continue
+        order = np.argsort(md[ok], kind="stable")
+        y = md[ok][order] * u.depth_per_m
+        x, s = v[ok][order] * DEG_PER_RAD, sd[ok][order] * DEG_PER_RAD
+        ax.plot(x, y, color=color, lw=1, label=label)
+        ax.fill_betweenx(y, x - s, x + s, color=color, alpha=0.25, label=f"{label} ±1σ")
+        drawn = True
+    return drawn
+
+
 def depth_tracks(t: Tracks, u: UnitSystem, out: Path) -> Section:
-    """WOB, force/toolface, build, turn, inclination and flags side by side, depth down."""
-    ok = np.isfinite(t.md_m)
-    if not ok.any():
+    """WOB, force/toolface, build, turn, inclination, azimuth and flags side by side, depth down."""
+    if not np.isfinite(t.md_m).any():
         return Section("Depth tracks", _na("no advisory has a depth (no WOB bit depth and no survey)"))
+    fig, notes = depth_tracks_figure(t, u)
+    name = _save(fig, out / TRACKS_PNG)
+    body = f'<img src="{name}" alt="depth tracks">'
+    body += f"<p>Depth: {html.escape(t.depth_source)}.</p>"
+    body += "".join(_na(n) for n in notes)
+    return Section("Depth tracks", body, [name])
+
+
+def depth_tracks_figure(t: Tracks, u: UnitSystem) -> tuple[Any, list[str]]:
+    """The depth tracks' figure (axes: WOB, force and toolface, build, turn, inclination, azimuth,
+    flags) and what they could not draw. ``t`` has at least one advisory with a depth."""
+    ok = np.isfinite(t.md_m)
     md = t.md_m[ok] * u.depth_per_m
     c = {k: v[ok] for k, v in t.columns.items()}
+    okt = Tracks(t.md_m[ok], t.depth_source, c, t.flags[ok], t.formulation, t.upper, t.surveys)
     flags = t.flags[ok]
-    fig = _figure(15.0, TRACK_HEIGHT_IN)
-    axes = fig.subplots(1, 6, sharey=True)
+    fig = _figure(17.0, TRACK_HEIGHT_IN)
+    axes = fig.subplots(1, 7, sharey=True)
     rate = u.rate_per_deg_per_30m
     notes: list[str] = []
 
@@ -321,40 +329,46 @@ def depth_tracks(t: Tracks, u: UnitSystem, out: Path) -> Section:
     ax = axes[1]
     ax.plot(c["force_n"] * u.steer_force_per_n, md, color="tab:blue", lw=1, label="commanded")
     ax.plot(c["recommended_force_n"] * u.steer_force_per_n, md, color="tab:green", lw=1, label="recommended")
-    fmax = c["force_max_n"] * u.steer_force_per_n
+    fmax = c["actuator_force_max_n"] * u.steer_force_per_n
     ax.plot(fmax, md, color="grey", lw=0.8, ls="--", label="±F max")
     ax.plot(-fmax, md, color="grey", lw=0.8, ls="--")
     ax.set_xlabel(f"RSS force ({u.steer_force})")
     _legend(ax)
-    if t.has("toolface_rad"):
+    toolfaces = [(n, label, color) for n, label, color in (
+        ("curvature_toolface_rad", "hole curvature toolface", "tab:purple"),
+        ("recommended_toolface_rad", "recommended toolface", "tab:olive"),
+    ) if t.has(n)]  # fmt: skip
+    if toolfaces:
         tw = ax.twiny()
-        tw.plot(c["toolface_rad"] * DEG_PER_RAD, md, color="tab:purple", lw=0.8, ls=":")
-        tw.set_xlabel("commanded toolface (deg)", color="tab:purple")
+        for n, label, color in toolfaces:
+            tw.plot(c[n] * DEG_PER_RAD, md, color=color, lw=0.8, ls=":", label=label)
+        tw.set_xlabel("toolface (deg, dotted)", color="tab:purple")
+        tw.legend(loc="lower right", fontsize=7)
     else:
-        notes.append("toolface: none commanded (planar steering, NaN toolface in the bag)")
+        notes.append("toolface: not in the advisories (the twin's toolfaces need calibration online)")
 
     ax = axes[2]
-    ax.plot(c["build"] * rate, md, color="tab:blue", lw=1, label="predicted")
-    if t.has("physics_build"):
-        ax.plot(c["physics_build"] * rate, md, color="grey", lw=1, label="physics only")
-    if t.has("calibrated_build") and t.has("calibrated_build_sigma"):
-        lo = (c["calibrated_build"] - c["calibrated_build_sigma"]) * rate
-        hi = (c["calibrated_build"] + c["calibrated_build_sigma"]) * rate
-        ax.fill_betweenx(md, lo, hi, color="tab:purple", alpha=0.25, label="calibrated ±1σ")
+    ax.plot(c["build_rate_deg_per_30m"] * rate, md, color="tab:blue", lw=1, label="predicted")
+    if t.has("physics_build_rate_deg_per_30m"):
+        ax.plot(c["physics_build_rate_deg_per_30m"] * rate, md, color="grey", lw=1, label="physics only")
+    if t.has("calibrated_build_rate_deg_per_30m") and t.has("calibrated_build_rate_sigma_deg_per_30m"):
+        cal, sd = c["calibrated_build_rate_deg_per_30m"], c["calibrated_build_rate_sigma_deg_per_30m"]
+        ax.fill_betweenx(md, (cal - sd) * rate, (cal + sd) * rate, color="tab:purple", alpha=0.25,
+                         label="calibrated ±1σ")
     else:
-        notes.append("calibrated build rate ±σ: not in the advisories (calibration off or not available)")
-    meas = _measured_points(c["measured_build"], c["survey_md_m"] * u.depth_per_m)
+        notes.append("calibrated build rate ±σ: not in the advisories (calibration off)")
+    meas = _measured_points(c["measured_build_rate_deg_per_30m"], c["survey_md_m"] * u.depth_per_m)
     if meas is not None:
         ax.plot(meas[1] * rate, meas[0], "o", color="tab:red", ms=4, label="measured (surveys)")
-    ax.plot(c["target_build"] * rate, md, color="tab:green", lw=1, label="target")
+    ax.plot(c["target_build_rate_deg_per_30m"] * rate, md, color="tab:green", lw=1, label="target")
     ax.set_xlabel(f"build rate ({u.rate})")
     _legend(ax)
 
     ax = axes[3]
-    if t.has("turn"):
-        ax.plot(c["turn"] * rate, md, color="tab:blue", lw=1, label="predicted")
+    if t.has("turn_rate_deg_per_30m"):
+        ax.plot(c["turn_rate_deg_per_30m"] * rate, md, color="tab:blue", lw=1, label="predicted")
     else:
-        notes.append("predicted turn rate: not in the advisories (planar model)")
+        notes.append("predicted turn rate: not in the advisories (calibration off)")
     turn = measured_turn(t.surveys)
     if len(turn):
         ax.plot(turn[:, 1] * rate, turn[:, 0] * u.depth_per_m, "o", color="tab:red", ms=4, label="measured")
@@ -362,29 +376,19 @@ def depth_tracks(t: Tracks, u: UnitSystem, out: Path) -> Section:
     ax.set_xlabel(f"turn rate ({u.rate}, > 0 right)")
     _legend(ax)
 
-    ax = axes[4]
-    ax.plot(c["chord_inclination_rad"] * DEG_PER_RAD, md, color="tab:blue", lw=1, label="model chord θm")
-    if t.has("projected_inclination_rad"):
-        p = c["projected_inclination_rad"] * DEG_PER_RAD
-        ax.plot(p, md, color="tab:orange", lw=1, label="projected at bit")
-        if t.has("projected_inclination_sigma_rad"):
-            s = c["projected_inclination_sigma_rad"] * DEG_PER_RAD
-            ax.fill_betweenx(md, p - s, p + s, color="tab:orange", alpha=0.25, label="±1σ")
-    else:
-        notes.append("projected inclination: not in the advisories")
-    if len(t.surveys):
-        ax.plot(
-            t.surveys[:, 1] * DEG_PER_RAD,
-            t.surveys[:, 0] * u.depth_per_m,
-            "o",
-            color="tab:red",
-            ms=4,
-            label="surveyed",
-        )
-    ax.set_xlabel("inclination (deg)")
-    _legend(ax)
+    for ax, quantity, column in ((axes[4], "inclination", 1), (axes[5], "azimuth", 2)):
+        if quantity == "inclination":
+            chord = c["chord_inclination_rad"] * DEG_PER_RAD
+            ax.plot(chord, md, color="tab:blue", lw=1, label="model chord θm")
+        if not _projected_track(ax, okt, quantity, u):
+            notes.append(f"projected {quantity}: not in the advisories (calibration off)")
+        if len(t.surveys):
+            ax.plot(t.surveys[:, column] * DEG_PER_RAD, t.surveys[:, 0] * u.depth_per_m, "o",
+                    color="tab:red", ms=4, label="surveyed")
+        ax.set_xlabel(f"{quantity} (deg)")
+        _legend(ax)
 
-    ax = axes[5]
+    ax = axes[6]
     raised = [k for k, _ in enumerate(FLAG_NAMES) if np.any(flags & np.uint32(_flag_value(k)))]
     for row, k in enumerate(raised):
         on = (flags & np.uint32(_flag_value(k))) != 0
@@ -397,11 +401,7 @@ def depth_tracks(t: Tracks, u: UnitSystem, out: Path) -> Section:
     for a in axes:
         a.grid(True, alpha=0.3)
     axes[0].invert_yaxis()
-    name = _save(fig, out / TRACKS_PNG)
-    body = f'<img src="{name}" alt="depth tracks">'
-    body += f"<p>Depth: {html.escape(t.depth_source)}.</p>"
-    body += "".join(_na(n) for n in notes)
-    return Section("Depth tracks", body, [name])
+    return fig, notes
 
 
 def _legend(ax: Any) -> None:
@@ -431,43 +431,40 @@ def measured_turn(surveys: np.ndarray) -> np.ndarray:
     return np.column_stack([surveys[1:, 0], rate])
 
 
-def well_path(t: Tracks, u: UnitSystem, out: Path) -> Section:
-    """Vertical section and plan view of the surveyed path, with the projection ahead."""
-    if len(t.surveys) < 2:
-        return Section(
-            "Well path", _na(f"{len(t.surveys)} survey station(s) in the advisories: a path needs two")
-        )
+def well_path_figure(t: Tracks, u: UnitSystem) -> tuple[Any, DrawnProjection | None]:
+    """The vertical section and plan view: the surveyed path and the twin's last projection.
+
+    The projection drawn (label :data:`PROJECTED_LABEL`) is the line from the projected bit to
+    the projected station ahead, at the positions the last advisory that carries them gives;
+    the sigma cone (label :data:`SIGMA_LABEL`) is :meth:`DrawnProjection.sigma_lines`.
+    """
     s = t.surveys
     path = minimum_curvature(s[:, 0], s[:, 1], s[:, 2])
-    k = np.flatnonzero(np.isfinite(t.columns["build"]))
-    curv = t.columns["build"][k[-1]] / (DEG_PER_RAD * DLS_COURSE_30M_M) if len(k) else 0.0
-    ahead_md = s[-1, 0] + np.arange(0.0, PROJECTION_AHEAD_M + 1e-9, PROJECTION_STEP_M)
-    ahead_inc = np.clip(s[-1, 1] + curv * (ahead_md - s[-1, 0]), 0.0, math.pi * 0.999)
-    ahead = minimum_curvature(
-        ahead_md,
-        ahead_inc,
-        np.full_like(ahead_md, s[-1, 2]),
-        tie_in=(path.tvd_m[-1], path.north_m[-1], path.east_m[-1]),
-    )
-    az = float(s[-1, 2])
+    surveyed = np.column_stack([path.tvd_m, path.north_m, path.east_m])
+    proj = last_projection(t)
+    az = float(s[-1, 2])  # the section runs along the newest station's azimuth
     f = u.depth_per_m
-
-    def vs(p: Any) -> np.ndarray:
-        return np.asarray((p.north_m * math.cos(az) + p.east_m * math.sin(az)) * f)
-
     fig = _figure(11.0, 5.0)
     a1, a2 = fig.subplots(1, 2)
-    a1.plot(vs(path), path.tvd_m * f, color="tab:blue", label="surveyed")
-    a1.plot(
-        vs(ahead), ahead.tvd_m * f, color="tab:orange", ls="--", label=f"projected {PROJECTION_AHEAD_M:.0f} m"
-    )
-    a1.plot(vs(path), path.tvd_m * f, "o", color="tab:blue", ms=3)
+    sec = section_xy(surveyed, az) * f
+    a1.plot(sec[:, 0], sec[:, 1], color="tab:blue", label="surveyed")
+    a1.plot(sec[:, 0], sec[:, 1], "o", color="tab:blue", ms=3)
+    pl = plan_xy(surveyed) * f
+    a2.plot(pl[:, 0], -pl[:, 1], color="tab:blue", label="surveyed")
+    if proj is not None:
+        cone = proj.sigma_lines()
+        for ax, lines, xy in ((a1, cone[INCLINATION_CONE], lambda p: section_xy(p, az) * f),
+                              (a2, cone[AZIMUTH_CONE], lambda p: plan_xy(p) * [f, -f])):
+            line = xy(proj.line())
+            ax.plot(line[:, 0], line[:, 1], "o-", color="tab:orange", ms=3, label=PROJECTED_LABEL)
+            for k, c in enumerate(lines):
+                end = xy(c)
+                ax.plot(end[:, 0], end[:, 1], color="tab:orange", lw=0.8, ls=":",
+                        label=SIGMA_LABEL if k == 0 else None)
     a1.invert_yaxis()
     a1.set_xlabel(f"vertical section along {az * DEG_PER_RAD:.1f} deg ({u.depth})")
     a1.set_ylabel(f"TVD below the first station ({u.depth})")
     a1.set_title("Vertical section")
-    a2.plot(path.east_m * f, path.north_m * f, color="tab:blue", label="surveyed")
-    a2.plot(ahead.east_m * f, ahead.north_m * f, color="tab:orange", ls="--", label="projected")
     a2.set_xlabel(f"east ({u.depth})")
     a2.set_ylabel(f"north ({u.depth})")
     a2.set_title("Plan view")
@@ -477,19 +474,35 @@ def well_path(t: Tracks, u: UnitSystem, out: Path) -> Section:
         a.legend(loc="best", fontsize=8)
     step = max(1, len(s) // 6)
     for i in range(0, len(s), step):
-        a1.annotate(
-            f"{s[i, 0] * f:.0f}",
-            (vs(path)[i], path.tvd_m[i] * f),
-            fontsize=7,
-            xytext=(4, 0),
-            textcoords="offset points",
+        a1.annotate(f"{s[i, 0] * f:.0f}", (sec[i, 0], sec[i, 1]), fontsize=7, xytext=(4, 0),
+                    textcoords="offset points")
+    return fig, proj
+
+
+def well_path(t: Tracks, u: UnitSystem, out: Path) -> Section:
+    """Vertical section and plan view of the surveyed path, with the twin's projection."""
+    if len(t.surveys) < 2:
+        return Section(
+            "Well path", _na(f"{len(t.surveys)} survey station(s) in the advisories: a path needs two")
         )
+    s = t.surveys
+    f = u.depth_per_m
+    fig, proj = well_path_figure(t, u)
     name = _save(fig, out / WELL_PATH_PNG)
     body = f'<img src="{name}" alt="vertical section and plan">'
-    body += (
-        f"<p>{len(s)} stations, md {s[0, 0] * f:.1f} to {s[-1, 0] * f:.1f} {u.depth}; projection from the "
-        f"last station at the last predicted build rate.</p>"
-    )
+    body += f"<p>{len(s)} stations, md {s[0, 0] * f:.1f} to {s[-1, 0] * f:.1f} {u.depth}.</p>"
+    if proj is None:
+        body += _na("the twin's projection: not in the advisories (calibration off)")
+    else:
+        rows = [
+            (where, st.md_m * f, st.inclination_rad * DEG_PER_RAD, st.inclination_sigma_rad * DEG_PER_RAD,
+             st.azimuth_rad * DEG_PER_RAD, st.azimuth_sigma_rad * DEG_PER_RAD, st.tvd_m * f, st.north_m * f,
+             st.east_m * f)
+            for where, st in (("bit", proj.bit), ("ahead", proj.ahead))
+        ]
+        body += "<p>The twin's projection in the last advisory that carries one:</p>"
+        body += _table(["station", f"md ({u.depth})", "inclination (deg)", "σ", "azimuth (deg)", "σ",
+                        f"TVD ({u.depth})", f"north ({u.depth})", f"east ({u.depth})"], rows, "projection")
     return Section("Well path", body, [name])
 
 
@@ -631,16 +644,16 @@ def calibration(summary: dict[str, Any], t: Tracks | None, u: UnitSystem, out: P
     else:
         body += _na("summary.json has no calibration block (calibration off or not available)")
     images = []
-    have = [p for p in CALIBRATION_PARAMETERS if t is not None and t.has(f"cal_{p}")]
+    have = [p for p in CALIBRATION_PARAMETERS if t is not None and t.has(f"calibration_{p}")]
     if t is not None and have:
         md = t.md_m * u.depth_per_m
         fig = _figure(3.0 * len(have), TRACK_HEIGHT_IN * 0.7)
         axes = np.atleast_1d(fig.subplots(1, len(have), sharey=True))
         for ax, p in zip(axes, have, strict=True):
-            v = t.columns[f"cal_{p}"]
+            v = t.columns[f"calibration_{p}"]
             ax.plot(v, md, color="tab:purple")
-            if t.has(f"cal_{p}_sigma"):
-                s = t.columns[f"cal_{p}_sigma"]
+            if t.has(f"calibration_{p}_sigma"):
+                s = t.columns[f"calibration_{p}_sigma"]
                 ax.fill_betweenx(md, v - s, v + s, color="tab:purple", alpha=0.25)
             ax.set_xlabel(p)
             ax.grid(True, alpha=0.3)
@@ -739,21 +752,20 @@ def _build_in(src: Path, out: Path, stage: Path, u: UnitSystem) -> ReportResult:
     bag_text = bag_value if isinstance(bag_value, str) and "\x00" not in bag_value else ""
     if bag_value and not bag_text:
         missing.append(f"{SUMMARY_NAME} key bag = {bounded_repr(bag_value)}: expected a path")
-    bag = Path(bag_text) if bag_text else None
     tracks: Tracks | None = None
     adv = src / ADVISORIES_NAME
     if not adv.exists():
         missing.append(f"{ADVISORIES_NAME} is missing")
     else:
         try:
-            tracks = load_tracks(adv, bag, missing)
+            tracks = load_tracks(adv)
         except (BhaAdvisorError, ValueError, OSError) as exc:
             missing.append(f"{ADVISORIES_NAME} is unreadable ({exc})")
     if tracks is not None and not len(tracks.md_m):
         missing.append(f"{ADVISORIES_NAME} holds no advisory")
         tracks = None
     if tracks is not None and len(tracks.surveys) == 0:
-        missing.append("the bag has no survey station: no well path, no measured build or turn rate")
+        missing.append("the advisories carry no survey station: no well path, no measured build or turn rate")
     sections: list[Section] = []
     if tracks is not None:
         tk = tracks

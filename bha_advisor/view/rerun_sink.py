@@ -12,15 +12,21 @@ neither (before any depth is known) is logged on the ``time`` timeline only, nev
 ``time`` (timestamp, the advisory stamp) is the second timeline.
 
 Panels (one quantity per axis, units in every title): WOB; RSS force with the actuator
-limits; build rate and turn rate; inclination; bit tilt; overgauge; an alarm strip with one
-row per raised flag; vertical section and plan view with grid, depth labels, the projection
-with its band and the target path; a 3D path (east, north, up) with a reference grid and a
+limits; toolface; build rate and turn rate; inclination and azimuth; bit tilt; overgauge;
+the calibration parameters; an alarm strip with one row per raised flag; vertical section and
+plan view with grid and depth labels; a 3D path (east, north, up) with a reference grid and a
 north arrow; the tendency map with labelled axes, region legend and operating point; and a
 log with one entry per change of status or flag set.
 
-Quantities that other parts of the twin add to the advisory (calibrated build rate and its
-sigma, turn rate, projected inclination) are drawn when the advisory carries them; until
-then their series are simply absent (see :func:`optional`).
+The view draws what the advisories carry and computes no physics. The projection is the
+twin's (:class:`~bha_advisor.twin.advisor.TwinView`): the inclination and azimuth at the bit
+and ahead of it with their 1 sigma, drawn at their own md, and in the well-path panels the
+projected positions, the line from the bit to the station ahead and the sigma cone of
+:mod:`bha_advisor.view.path_drawing`, on the md timeline for the last advisory of each metre
+drilled. With
+calibration off the advisories carry no projection and none is drawn. The surveyed path is
+the stations' minimum curvature from ``tie_in`` (the twin's ``projection.tie_in_*``), so
+that it and the twin's positions share one frame.
 """
 
 from __future__ import annotations
@@ -33,18 +39,30 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
 from urllib.parse import urlparse
 
 import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
-from bha_advisor.model.dimensional import StationaryModel, region_of
-from bha_advisor.model.stationary import solve_dimensionless
+from bha_advisor.model.dimensional import StationaryModel
+from bha_advisor.model.tendency import operating_point
 from bha_advisor.twin.advisor import Advisory, AdvisoryFlag, Status
+from bha_advisor.twin.assimilation import TwinConfig
+from bha_advisor.twin.calibration import PARAMETER_NAMES
+from bha_advisor.twin.projection import ProjectedStation
 from bha_advisor.twin.samples_continuous import ContinuousInclinationSample
 from bha_advisor.units import DEG_PER_RAD, DLS_COURSE_30M_M, N_PER_KN, NS_PER_S
+from bha_advisor.view.path_drawing import (
+    AZIMUTH_CONE,
+    INCLINATION_CONE,
+    DrawnProjection,
+    DrawnStation,
+    enu,
+    plan_xy,
+    section_xy,
+)
+from bha_advisor.view.tendency_image import tendency_map
 from bha_advisor.well.survey import minimum_curvature
 
 APP_ID = "bha_advisor"
@@ -57,6 +75,9 @@ FORCE = "tracks/force/command_kn"
 FORCE_RECOMMENDED = "tracks/force/recommended_kn"
 FORCE_MAX = "tracks/force/limit_plus_kn"
 FORCE_MIN = "tracks/force/limit_minus_kn"
+TOOLFACE_COMMANDED = "tracks/toolface/commanded_deg"
+TOOLFACE_CURVATURE = "tracks/toolface/curvature_deg"
+TOOLFACE_RECOMMENDED = "tracks/toolface/recommended_deg"
 BUILD_PREDICTED = "tracks/build/predicted_deg_per_30m"
 BUILD_PHYSICS = "tracks/build/physics_deg_per_30m"
 BUILD_CAL_HI = "tracks/build/calibrated_plus_sigma_deg_per_30m"
@@ -72,6 +93,16 @@ INC_CHORD = "tracks/inclination/chord_deg"
 INC_PROJECTED = "tracks/inclination/projected_at_bit_deg"
 INC_PROJ_HI = "tracks/inclination/projected_plus_sigma_deg"
 INC_PROJ_LO = "tracks/inclination/projected_minus_sigma_deg"
+INC_AHEAD = "tracks/inclination/projected_ahead_deg"
+INC_AHEAD_HI = "tracks/inclination/projected_ahead_plus_sigma_deg"
+INC_AHEAD_LO = "tracks/inclination/projected_ahead_minus_sigma_deg"
+AZI_SURVEYED = "tracks/azimuth/surveyed_deg"
+AZI_PROJECTED = "tracks/azimuth/projected_at_bit_deg"
+AZI_PROJ_HI = "tracks/azimuth/projected_plus_sigma_deg"
+AZI_PROJ_LO = "tracks/azimuth/projected_minus_sigma_deg"
+AZI_AHEAD = "tracks/azimuth/projected_ahead_deg"
+AZI_AHEAD_HI = "tracks/azimuth/projected_ahead_plus_sigma_deg"
+AZI_AHEAD_LO = "tracks/azimuth/projected_ahead_minus_sigma_deg"
 TILT = "tracks/tilt/bit_tilt_deg"
 OVERGAUGE = "tracks/overgauge/overgauge"
 ALARMS = "alarms"
@@ -79,11 +110,17 @@ SECTION = "well/section"
 PLAN = "well/plan"
 PATH3D = "well/path3d"
 SECTION_SURVEYED = f"{SECTION}/surveyed"
-SECTION_AHEAD = f"{SECTION}/projected"
+SECTION_AHEAD = f"{SECTION}/projected"  # per advisory: the line from the bit to the station ahead
+SECTION_BAND = f"{SECTION}/band"  # per advisory: the inclination sigma cone
+SECTION_STATIONS = f"{SECTION}/projected_stations"  # per advisory: the bit and the station ahead
 PLAN_SURVEYED = f"{PLAN}/surveyed"
 PLAN_AHEAD = f"{PLAN}/projected"
+PLAN_BAND = f"{PLAN}/band"  # the azimuth sigma cone
+PLAN_STATIONS = f"{PLAN}/projected_stations"
 PATH_SURVEYED = f"{PATH3D}/surveyed"
 PATH_AHEAD = f"{PATH3D}/projected"
+PATH_BAND = f"{PATH3D}/band"  # both cones
+PATH_STATIONS = f"{PATH3D}/projected_stations"
 MAP_IMAGE = "tendency/regions"
 MAP_POINT = "tendency/operating_point"
 LOG = "advisories/log"
@@ -104,6 +141,9 @@ SERIES: dict[str, tuple[str, list[int]]] = {
     FORCE_RECOMMENDED: ("recommended", GREEN),
     FORCE_MAX: ("+F max", GREY),
     FORCE_MIN: ("-F max", GREY),
+    TOOLFACE_COMMANDED: ("commanded", BLUE),
+    TOOLFACE_CURVATURE: ("hole curvature", ORANGE),
+    TOOLFACE_RECOMMENDED: ("recommended", GREEN),
     BUILD_PREDICTED: ("predicted", BLUE),
     BUILD_PHYSICS: ("physics only", GREY),
     BUILD_CAL_HI: ("calibrated +1 sigma", PURPLE),
@@ -115,48 +155,50 @@ SERIES: dict[str, tuple[str, list[int]]] = {
     INC_PROJECTED: ("projected at bit", ORANGE),
     INC_PROJ_HI: ("projected +1 sigma", GREY),
     INC_PROJ_LO: ("projected -1 sigma", GREY),
+    AZI_PROJECTED: ("projected at bit", ORANGE),
+    AZI_PROJ_HI: ("projected +1 sigma", GREY),
+    AZI_PROJ_LO: ("projected -1 sigma", GREY),
     TILT: ("bit tilt", PURPLE),
     OVERGAUGE: ("overgauge", BROWN),
 }
 CALIBRATION = "tracks/calibration"
-CAL_NAMES = ("steering_gain", "gravity_gain", "build_bias_deg_per_30m", "walk_bias_deg_per_30m")
+CAL_NAMES = PARAMETER_NAMES
 CAL_COLORS = (BLUE, ORANGE, GREEN, PURPLE)
 for _name, _color in zip(CAL_NAMES, CAL_COLORS, strict=True):
     SERIES[f"{CALIBRATION}/{_name}"] = (_name, _color)
     SERIES[f"{CALIBRATION}/{_name}_plus_sigma"] = (f"{_name} +1 sigma", GREY)
     SERIES[f"{CALIBRATION}/{_name}_minus_sigma"] = (f"{_name} -1 sigma", GREY)
 SCALAR_ENTITIES = tuple(SERIES)
+# Series drawn at the md of the station ahead of the bit (its own timeline position), for the
+# advisories the well-path panels draw (the last of each metre drilled).
+AHEAD_SERIES: dict[str, tuple[str, list[int]]] = {
+    INC_AHEAD: ("projected ahead", PURPLE),
+    INC_AHEAD_HI: ("projected ahead +1 sigma", GREY),
+    INC_AHEAD_LO: ("projected ahead -1 sigma", GREY),
+    AZI_AHEAD: ("projected ahead", PURPLE),
+    AZI_AHEAD_HI: ("projected ahead +1 sigma", GREY),
+    AZI_AHEAD_LO: ("projected ahead -1 sigma", GREY),
+}
+AHEAD_ENTITIES = tuple(AHEAD_SERIES)
 # Survey-indexed points (one per station or interval).
 POINT_SERIES: dict[str, tuple[str, list[int]]] = {
     BUILD_MEASURED: ("measured (surveys)", RED),
     TURN_MEASURED: ("measured (surveys)", RED),
     INC_SURVEYED: ("surveyed", RED),
     INC_CONTINUOUS: ("continuous (MWD)", GREEN),
+    AZI_SURVEYED: ("surveyed", RED),
 }
 # One alarm-strip row per flag, in bit order.
 ALARM_FLAGS = tuple(f for f in AdvisoryFlag if f.value and f.name)
 ALARM_COLORS = {Status.OK: [120, 120, 120], Status.WARN: [218, 165, 32], Status.ERROR: [214, 39, 40]}
 
-PROJECTION_AHEAD_M = 100.0  # m drawn ahead of the last survey along the predicted curvature
-PROJECTION_STEP_M = 5.0
 DEPTH_LABEL_STEP_M = 100.0  # m: md labels on the well path at multiples of this (or more)
 DEPTH_LABELS = 4  # about this many md labels along the path
 UI_LINE, UI_THIN, UI_POINT = -1.5, -0.5, -3.0  # negative radii are UI points in Rerun
 BAND = [255, 200, 150]  # colour of the projection band
 GRID_LINES = 6  # about this many grid lines per axis of the section and plan views
-MAP_SIZE = 160  # pixels per side of the tendency map
-MAP_K1 = (0.0, 0.4)  # k1 axis (Table 5 range)
-MAP_LOG_ETA_PSI = (-1.0, 3.0)  # log10(eta Psi) axis, 0.1 to 1000
-REGION_COLORS = np.array(
-    [[90, 90, 90], [46, 139, 87], [70, 130, 180], [205, 92, 92], [218, 165, 32]], dtype=np.uint8
-)  # boundary, I, II, III, IV
-REGION_NAMES = (
-    "boundary",
-    "I: C_Phi>0, C_w>0",
-    "II: C_Phi>0, C_w<0",
-    "III: C_Phi<0, C_w<0",
-    "IV: C_Phi<0, C_w>0",
-)
+STATION_RADIUS = -4.0  # UI points: the projected stations
+PROJECTION_ROW_STEP_CM = 100  # the well-path projection: the last advisory of each metre of md drilled
 LEVEL: dict[Status, str] = {  # Rerun's TextLogLevel values
     Status.OK: "INFO",
     Status.WARN: "WARN",
@@ -164,19 +206,6 @@ LEVEL: dict[Status, str] = {  # Rerun's TextLogLevel values
 }
 RANGE_PERCENTILES = (1.0, 99.0)  # the track ranges cover these percentiles of the values drawn
 LEGEND_HEADROOM = 0.45  # fraction of the data span kept free above the data for the legend
-
-
-def optional(obj: object, *names: str) -> float:
-    """The first of ``names`` that ``obj`` carries as a number, else NaN.
-
-    The twin's calibration and projection add fields to advisories and predictions; the
-    view draws them when they are there and leaves their series empty otherwise.
-    """
-    for n in names:
-        v = getattr(obj, n, None)
-        if isinstance(v, int | float) and not isinstance(v, bool):
-            return float(v)
-    return math.nan
 
 
 def _whole() -> list[rrb.VisibleTimeRange]:
@@ -205,9 +234,11 @@ def _series(
 TRACK_TITLES = {  # view origin -> title (units in every one)
     "tracks/wob": "WOB (kN) over md (cm)",
     "tracks/force": "RSS force (kN), limits ±F max, over md (cm)",
+    "tracks/toolface": "Toolface (deg, 0 high side, > 0 right) over md (cm)",
     "tracks/build": "Build rate (deg/30 m) over md (cm)",
     "tracks/turn": "Turn rate d(azimuth)/ds (deg/30 m, > 0 right) over md (cm)",
-    "tracks/inclination": "Inclination (deg) over md (cm)",
+    "tracks/inclination": "Inclination (deg): projected ±1σ at the bit and ahead, over md (cm)",
+    "tracks/azimuth": "Azimuth (deg): projected ±1σ at the bit and ahead, over md (cm)",
     "tracks/tilt": "Bit tilt (deg) over md (cm)",
     "tracks/overgauge": "Overgauge (dimensionless) over md (cm)",
     ALARMS: "Alarms: one row per raised flag, over md (cm)",
@@ -232,12 +263,22 @@ def blueprint(y_ranges: dict[str, tuple[float, float]] | None = None) -> rrb.Blu
     return rrb.Blueprint(
         rrb.Vertical(
             rrb.Horizontal(
-                *(track(o) for o in ("tracks/wob", "tracks/force", "tracks/build", "tracks/turn"))
+                *(
+                    track(o)
+                    for o in ("tracks/wob", "tracks/force", "tracks/toolface", "tracks/build", "tracks/turn")
+                )
             ),
             rrb.Horizontal(
                 *(
                     track(o)
-                    for o in ("tracks/inclination", "tracks/tilt", "tracks/overgauge", CALIBRATION, ALARMS)
+                    for o in (
+                        "tracks/inclination",
+                        "tracks/azimuth",
+                        "tracks/tilt",
+                        "tracks/overgauge",
+                        CALIBRATION,
+                        ALARMS,
+                    )
                 )
             ),
             rrb.Horizontal(
@@ -267,101 +308,6 @@ def md_of(a: Advisory) -> float:
     if i.wob is not None and math.isfinite(i.wob.bit_depth_m):
         return i.wob.bit_depth_m
     return i.survey.md_m if i.survey is not None else math.nan
-
-
-def tendency_regions(model: StationaryModel) -> np.ndarray:
-    """Region (0-4) on the MAP_SIZE^2 grid over (k1, eta Psi); rows from the top (largest eta Psi).
-
-    The region is the sign pair of d(kappa)/d(Phi) and d(kappa)/d(sin theta_m) (thesis §3.1),
-    computed with the model's own formulation and upper condition; k2, k4 and the actuator
-    keep their proportions of the rest of the assembly.
-    """
-    k1 = np.linspace(*MAP_K1, MAP_SIZE + 1)[1:][None, :]
-    eta_psi = 10 ** np.linspace(MAP_LOG_ETA_PSI[1], MAP_LOG_ETA_PSI[0], MAP_SIZE)[:, None]
-    rest = 1.0 - model.k1
-    k2 = model.k2 / rest * (1.0 - k1)
-    k4 = model.k4 / rest * (1.0 - k1)
-    k3 = 1.0 - k1 - k2 - k4
-    lam = k4 + (model.lam - model.k4) / model.k3 * k3
-    pi_c = eta_psi / model.eta * model.upsilon
-    first = model.assembly.first_stabilizer
-
-    def kappa(phi: float, theta: float) -> np.ndarray:
-        sol = solve_dimensionless(
-            k1, k2, k3, k4, lam, model.eta, model.chi, pi_c, model.upsilon, phi, theta,
-            upper=model.upper, formulation=model.formulation, first_stabilizer=first,
-        )  # fmt: skip
-        return np.asarray(sol.kappa)
-
-    by_phi = kappa(1.0, 0.0)  # the force term alone: sign of C_Phi,kappa
-    by_sin = kappa(0.0, math.pi / 2)  # the gravity term alone: sign of C_w,kappa
-    return np.asarray(region_of(by_phi, by_sin))  # the model's vectorised region_of
-
-
-@dataclass(frozen=True)
-class TendencyMap:
-    """The tendency map as an RGB image with its axes, and the data-to-pixel mapping."""
-
-    image: np.ndarray  # (H, W, 3) uint8
-    origin_px: tuple[float, float]  # pixel of (MAP_K1[0], 10**MAP_LOG_ETA_PSI[0])
-    px_per_k1: float
-    px_per_decade: float  # pixels per decade of eta Psi, upwards (pixel y decreases)
-
-    def pixel(self, k1: float, eta_psi: float) -> tuple[float, float]:
-        """Pixel (x, y) of an operating point; eta Psi clamped to the map's range."""
-        e = min(max(math.log10(max(eta_psi, 1e-300)), MAP_LOG_ETA_PSI[0]), MAP_LOG_ETA_PSI[1])
-        return (
-            self.origin_px[0] + (k1 - MAP_K1[0]) * self.px_per_k1,
-            self.origin_px[1] - (e - MAP_LOG_ETA_PSI[0]) * self.px_per_decade,
-        )
-
-
-def tendency_map(model: StationaryModel) -> TendencyMap:
-    """The regions I-IV drawn by matplotlib with labelled axes (k1, eta Psi) and a region legend."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-    from matplotlib.patches import Patch
-
-    region = tendency_regions(model)
-    fig = Figure(figsize=(4.4, 3.6), dpi=100)
-    canvas = FigureCanvasAgg(fig)
-    ax = fig.add_axes((0.17, 0.14, 0.78, 0.76))
-    ax.imshow(
-        REGION_COLORS[region],
-        extent=(MAP_K1[0], MAP_K1[1], *MAP_LOG_ETA_PSI),
-        aspect="auto",
-        interpolation="nearest",
-    )
-    ax.set_xlim(*MAP_K1)
-    ax.set_ylim(*MAP_LOG_ETA_PSI)
-    decades = list(range(int(MAP_LOG_ETA_PSI[0]), int(MAP_LOG_ETA_PSI[1]) + 1))
-    ax.set_yticks(decades, [f"$10^{{{e}}}$" for e in decades])
-    ax.set_xlabel("k1 = l1 / l  (bit to first stabilizer)")
-    ax.set_ylabel("eta Psi (log)")
-    ax.set_title(f"{model.formulation} formulation, upper stabilizer {model.upper}", fontsize=9)
-    ax.legend(
-        handles=[Patch(color=REGION_COLORS[r] / 255.0, label=REGION_NAMES[r]) for r in range(1, 5)],
-        loc="upper right",
-        fontsize=7,
-        framealpha=0.9,
-    )
-    canvas.draw()  # type: ignore[no-untyped-call]
-    rgba = canvas.buffer_rgba()  # type: ignore[no-untyped-call]
-    img = np.asarray(rgba)[..., :3].copy()
-    h = img.shape[0]
-    x0, y0 = ax.transData.transform((MAP_K1[0], MAP_LOG_ETA_PSI[0]))
-    x1, y1 = ax.transData.transform((MAP_K1[1], MAP_LOG_ETA_PSI[1]))
-    return TendencyMap(
-        img,
-        (float(x0), float(h - y0)),
-        float((x1 - x0) / (MAP_K1[1] - MAP_K1[0])),
-        float((y1 - y0) / (MAP_LOG_ETA_PSI[1] - MAP_LOG_ETA_PSI[0])),
-    )
-
-
-def operating_point(model: StationaryModel, pi_c: float) -> tuple[float, float]:
-    """The operating point (k1, eta Psi) of the model at a steering number Pi_c."""
-    return model.k1, model.eta * pi_c / model.upsilon
 
 
 def nice_step(span: float, lines: int = GRID_LINES) -> float:
@@ -395,8 +341,12 @@ class _Buffer:
     md: list[float] = field(default_factory=list)  # cm, NaN without a depth
     t: list[float] = field(default_factory=list)
     values: dict[str, list[float]] = field(default_factory=lambda: {e: [] for e in SCALAR_ENTITIES})
+    ahead_md: list[float] = field(default_factory=list)  # cm of the station ahead, NaN without one
+    ahead: dict[str, list[float]] = field(default_factory=lambda: {e: [] for e in AHEAD_ENTITIES})
     alarms: dict[AdvisoryFlag, list[float]] = field(default_factory=lambda: {f: [] for f in ALARM_FLAGS})
     map_points: list[tuple[float, float]] = field(default_factory=list)
+    projections: list[DrawnProjection | None] = field(default_factory=list)
+    section_azimuth_rad: list[float] = field(default_factory=list)  # the VS azimuth in force
 
 
 @dataclass(frozen=True)
@@ -407,9 +357,168 @@ class _Station:
     t_s: float
 
 
+def tie_in_of(twin: TwinConfig) -> tuple[float, float, float]:
+    """(TVD, north, east) of the twin's first survey station (m): the frame of its positions."""
+    return twin.tie_in_tvd_m, twin.tie_in_north_m, twin.tie_in_east_m
+
+
 def wrap_angle(a: float) -> float:
     """An angle difference wrapped to (-pi, pi]."""
     return math.remainder(a, 2.0 * math.pi)
+
+
+def _drawn(st: ProjectedStation) -> DrawnStation:
+    return DrawnStation(st.md_m, st.inclination_rad, st.inclination_sigma_rad, st.azimuth_rad,
+                        st.azimuth_sigma_rad, st.tvd_m, st.north_m, st.east_m)
+
+
+def projection_of(a: Advisory) -> DrawnProjection | None:
+    """The twin's projection an advisory carries, as drawn (None: it carries none it can draw)."""
+    if a.twin is None:
+        return None
+    p = DrawnProjection(_drawn(a.twin.bit), _drawn(a.twin.ahead))
+    return p if p.drawable() else None
+
+
+def track_values(a: Advisory) -> dict[str, float]:
+    """The value of every depth-track series at the advisory (units of the track titles).
+
+    Each is a field of the advisory: the inputs used, the prediction, the steering advice and
+    the twin's rates, toolfaces, projection and parameters (NaN where it carries none).
+    """
+    nan = math.nan
+    p, s, i, tw = a.prediction, a.steering, a.inputs, a.twin
+    fmax = a.actuator_force_max_n / N_PER_KN
+    cal = a.calibrated_build_rate_deg_per_30m
+    cal_sigma = a.calibrated_build_rate_sigma_deg_per_30m
+    bit = tw.bit if tw is not None else None
+    proj = bit.inclination_rad * DEG_PER_RAD if bit is not None else nan
+    proj_sigma = bit.inclination_sigma_rad * DEG_PER_RAD if bit is not None else nan
+    azi = bit.azimuth_rad * DEG_PER_RAD if bit is not None else nan
+    azi_sigma = bit.azimuth_sigma_rad * DEG_PER_RAD if bit is not None else nan
+    if tw is not None and math.isfinite(tw.target_turn_rate_deg_per_30m):
+        turn_target = tw.target_turn_rate_deg_per_30m
+    else:
+        turn_target = s.target_turn_deg_per_30m if s is not None else nan
+    if tw is not None:
+        recommended_n, recommended_tf = tw.recommended_force_magnitude_n, tw.recommended_toolface_rad
+        curvature_tf, turn = tw.effective_toolface_rad, tw.turn_rate_deg_per_30m
+    else:
+        recommended_n = s.force_n if s is not None else nan
+        recommended_tf = s.toolface_rad if s is not None else nan
+        curvature_tf = p.curvature_toolface_rad if p is not None else nan
+        turn = p.turn_rate_deg_per_30m if p is not None else nan
+    row = {
+        WOB: i.wob.wob_n / N_PER_KN if i.wob else nan,
+        FORCE: i.steering.force_n / N_PER_KN if i.steering else nan,
+        FORCE_RECOMMENDED: recommended_n / N_PER_KN,
+        FORCE_MAX: fmax,
+        FORCE_MIN: -fmax,
+        TOOLFACE_COMMANDED: i.steering.toolface_rad * DEG_PER_RAD if i.steering else nan,
+        TOOLFACE_CURVATURE: curvature_tf * DEG_PER_RAD,
+        TOOLFACE_RECOMMENDED: recommended_tf * DEG_PER_RAD,
+        BUILD_PREDICTED: p.build_rate_deg_per_30m if p else nan,
+        BUILD_PHYSICS: tw.physics_build_rate_deg_per_30m if tw is not None else nan,
+        BUILD_CAL_HI: cal + cal_sigma,
+        BUILD_CAL_LO: cal - cal_sigma,
+        BUILD_TARGET: a.target_build_rate_deg_per_30m,
+        TURN_PREDICTED: turn,
+        TURN_TARGET: turn_target,
+        INC_CHORD: a.chord_inclination_rad * DEG_PER_RAD,
+        INC_PROJECTED: proj,
+        INC_PROJ_HI: proj + proj_sigma,
+        INC_PROJ_LO: proj - proj_sigma,
+        AZI_PROJECTED: azi,
+        AZI_PROJ_HI: azi + azi_sigma,
+        AZI_PROJ_LO: azi - azi_sigma,
+        TILT: p.bit_tilt_rad * DEG_PER_RAD if p else nan,
+        OVERGAUGE: p.overgauge if p else nan,
+    }
+    for k, n in enumerate(CAL_NAMES):
+        v, sd = (tw.parameters[k], tw.sigmas[k]) if tw is not None else (nan, nan)
+        row[f"{CALIBRATION}/{n}"] = v
+        row[f"{CALIBRATION}/{n}_plus_sigma"] = v + sd
+        row[f"{CALIBRATION}/{n}_minus_sigma"] = v - sd
+    return row
+
+
+def ahead_values(a: Advisory) -> tuple[float, dict[str, float]]:
+    """The md (m) of the station ahead and the values of its series there (deg; NaN: none)."""
+    nan = math.nan
+    ahead = a.twin.ahead if a.twin is not None else None
+    if ahead is None:
+        return nan, dict.fromkeys(AHEAD_ENTITIES, nan)
+    inc, inc_s = ahead.inclination_rad * DEG_PER_RAD, ahead.inclination_sigma_rad * DEG_PER_RAD
+    azi, azi_s = ahead.azimuth_rad * DEG_PER_RAD, ahead.azimuth_sigma_rad * DEG_PER_RAD
+    return ahead.md_m, {
+        INC_AHEAD: inc, INC_AHEAD_HI: inc + inc_s, INC_AHEAD_LO: inc - inc_s,
+        AZI_AHEAD: azi, AZI_AHEAD_HI: azi + azi_s, AZI_AHEAD_LO: azi - azi_s,
+    }  # fmt: skip
+
+
+@dataclass(frozen=True)
+class ProjectionColumns:
+    """The well-path projection of a run of advisories as Rerun logs it: one row per advisory
+    drawn (:func:`projection_columns`), in (row, point, coordinate) arrays."""
+
+    rows: np.ndarray  # indices of those advisories in the run
+    section_line: np.ndarray  # (n, 2, 2) VS, TVD of the bit and the station ahead
+    section_band: np.ndarray  # (n, 2, 2, 2) the two inclination sigma lines
+    plan_line: np.ndarray  # (n, 2, 2) east, -north
+    plan_band: np.ndarray  # (n, 2, 2, 2) the two azimuth sigma lines
+    path_line: np.ndarray  # (n, 2, 3) east, north, up
+    path_band: np.ndarray  # (n, 4, 2, 3) all four sigma lines
+
+
+def thinned_rows(md_cm: np.ndarray, step_cm: int = PROJECTION_ROW_STEP_CM) -> np.ndarray:
+    """Indices of the last row of each run of consecutive rows in one ``step_cm`` bin of md
+    (rows without an md are left out)."""
+    ok = np.flatnonzero(np.isfinite(md_cm))
+    if not len(ok):
+        return ok
+    bins = np.floor(md_cm[ok] / step_cm)
+    last = np.append(bins[1:] != bins[:-1], True)
+    return np.asarray(ok[last], dtype=np.int64)
+
+
+def projection_columns(projections: list[DrawnProjection | None], section_azimuth_rad: list[float],
+                       md_cm: np.ndarray | None = None) -> ProjectionColumns:
+    """The arrays :class:`RerunSink` sends for the projections of a run of advisories.
+
+    With ``md_cm`` (the advisories' md timeline), only the advisories that carry a projection
+    and are the last of their metre of md (:func:`thinned_rows`) are drawn: the well-path panels
+    show one projection per metre drilled, the depth tracks every advisory.
+    """
+    have = np.array([p is not None for p in projections], dtype=bool)
+    if md_cm is not None:
+        md = np.where(have, np.asarray(md_cm, dtype=float), np.nan)
+        rows = thinned_rows(md)
+    else:
+        rows = np.flatnonzero(have)
+    rows = rows.astype(np.int64)
+    sec_l, sec_b, pl_l, pl_b, p3_l, p3_b = [], [], [], [], [], []
+    for k in rows:
+        p = projections[int(k)]
+        assert p is not None
+        az = section_azimuth_rad[int(k)]
+        line = p.line()
+        cone = p.sigma_lines()
+        sec_l.append(section_xy(line, az))
+        sec_b.append([section_xy(c, az) for c in cone[INCLINATION_CONE]])
+        pl_l.append(plan_xy(line))
+        pl_b.append([plan_xy(c) for c in cone[AZIMUTH_CONE]])
+        p3_l.append(enu(line))
+        p3_b.append([enu(c) for c in cone])
+    n = len(rows)
+    return ProjectionColumns(
+        rows,
+        np.asarray(sec_l, dtype=float).reshape(n, 2, 2),
+        np.asarray(sec_b, dtype=float).reshape(n, 2, 2, 2),
+        np.asarray(pl_l, dtype=float).reshape(n, 2, 2),
+        np.asarray(pl_b, dtype=float).reshape(n, 2, 2, 2),
+        np.asarray(p3_l, dtype=float).reshape(n, 2, 3),
+        np.asarray(p3_b, dtype=float).reshape(n, 4, 2, 3),
+    )
 
 
 class RerunSink:
@@ -420,19 +529,24 @@ class RerunSink:
         recording: A RecordingStream already connected or saving.
         fit_legends: At close, send a blueprint whose track ranges leave room for the
             legends above the data (for recordings written to a file).
+        tie_in: (TVD, north, east) of the first survey station (m): the twin's
+            ``projection.tie_in_*``, so that the surveyed path and the projection share a frame.
     """
 
     def __init__(
-        self, model: StationaryModel, recording: rr.RecordingStream, fit_legends: bool = False
+        self,
+        model: StationaryModel,
+        recording: rr.RecordingStream,
+        fit_legends: bool = False,
+        tie_in: tuple[float, float, float] = (0.0, 0.0, 0.0),
     ) -> None:
         self.rec = recording
         self.model = model
         self.fit_legends = fit_legends
+        self.tie_in = tie_in
         self._buf = _Buffer()
         self._last_state: tuple[Status, AdvisoryFlag] | None = None
         self._stations: list[_Station] = []
-        self._errors: list[float] = []  # predicted - measured build rate per interval (deg/30 m)
-        self._last_predicted = math.nan
         self._seen_flags: set[AdvisoryFlag] = set()
         self._extent: dict[str, list[float]] = {}  # view origin -> finite values drawn (for the ranges)
         self.rows = 0
@@ -441,15 +555,21 @@ class RerunSink:
         self._log_static()
 
     @classmethod
-    def to_file(cls, model: StationaryModel, path: str | Path, recording_id: str = "replay") -> RerunSink:
+    def to_file(
+        cls,
+        model: StationaryModel,
+        path: str | Path,
+        recording_id: str = "replay",
+        tie_in: tuple[float, float, float] = (0.0, 0.0, 0.0),
+    ) -> RerunSink:
         rec = rr.RecordingStream(APP_ID, recording_id=recording_id)
         Path(path).parent.mkdir(parents=True, exist_ok=True)
         rec.save(str(path), default_blueprint=blueprint())
-        return cls(model, rec, fit_legends=True)
+        return cls(model, rec, fit_legends=True, tie_in=tie_in)
 
     def _log_static(self) -> None:
         r = self.rec
-        for entity, (name, color) in SERIES.items():
+        for entity, (name, color) in (SERIES | AHEAD_SERIES).items():
             width = 1.0 if "sigma" in entity or "limit" in entity else 2.0
             r.log(entity, rr.SeriesLines(colors=[color], names=[name], widths=[width]), static=True)
         for entity, (name, color) in POINT_SERIES.items():
@@ -475,60 +595,19 @@ class RerunSink:
         b = self._buf
         md_m = md_of(a)
         t = a.stamp_ns / NS_PER_S
-        p, s, i = a.prediction, a.steering, a.inputs
-        b.md.append(float(round(md_m * CM_PER_M)) if math.isfinite(md_m) else math.nan)
-        b.t.append(t)
+        p, i = a.prediction, a.inputs
         nan = math.nan
-        fmax = a.actuator_force_max_n / N_PER_KN
-        tw = a.twin  # the twin's calibration and projection (None: physics only, as before)
-        cal = p.build_rate_deg_per_30m if (p is not None and tw is not None) else nan
-        cal_sigma = tw.build_rate_sigma_deg_per_30m if tw is not None else nan
-        proj = tw.bit.inclination_rad * DEG_PER_RAD if tw is not None else nan
-        proj_sigma = tw.bit.inclination_sigma_rad * DEG_PER_RAD if tw is not None else nan
-        if tw is not None and math.isfinite(tw.target_turn_rate_deg_per_30m):
-            turn_target = tw.target_turn_rate_deg_per_30m
-        else:
-            turn_target = optional(s, "target_turn_deg_per_30m") if s is not None else nan
-        row = {
-            WOB: i.wob.wob_n / N_PER_KN if i.wob else nan,
-            FORCE: i.steering.force_n / N_PER_KN if i.steering else nan,
-            FORCE_RECOMMENDED: (
-                tw.recommended_force_magnitude_n if tw is not None else s.force_n if s else nan
-            )
-            / N_PER_KN,
-            FORCE_MAX: fmax,
-            FORCE_MIN: -fmax,
-            BUILD_PREDICTED: p.build_rate_deg_per_30m if p else nan,
-            BUILD_PHYSICS: tw.physics_build_rate_deg_per_30m if tw is not None else nan,
-            BUILD_CAL_HI: cal + cal_sigma,
-            BUILD_CAL_LO: cal - cal_sigma,
-            BUILD_TARGET: a.target_build_rate_deg_per_30m,
-            TURN_PREDICTED: tw.turn_rate_deg_per_30m
-            if tw is not None
-            else optional(p, "turn_rate_deg_per_30m"),
-            TURN_TARGET: turn_target,
-            INC_CHORD: a.chord_inclination_rad * DEG_PER_RAD,
-            INC_PROJECTED: proj,
-            INC_PROJ_HI: proj + proj_sigma,
-            INC_PROJ_LO: proj - proj_sigma,
-            **{
-                f"{CALIBRATION}/{n}": (tw.parameters[k] if tw is not None else nan)
-                for k, n in enumerate(CAL_NAMES)
-            },
-            **{
-                f"{CALIBRATION}/{n}_plus_sigma": (tw.parameters[k] + tw.sigmas[k] if tw is not None else nan)
-                for k, n in enumerate(CAL_NAMES)
-            },
-            **{
-                f"{CALIBRATION}/{n}_minus_sigma": (tw.parameters[k] - tw.sigmas[k] if tw is not None else nan)
-                for k, n in enumerate(CAL_NAMES)
-            },
-            TILT: p.bit_tilt_rad * DEG_PER_RAD if p else nan,
-            OVERGAUGE: p.overgauge if p else nan,
-        }
-        for entity, v in row.items():
+        b.md.append(float(round(md_m * CM_PER_M)) if math.isfinite(md_m) else nan)
+        b.t.append(t)
+        for entity, v in track_values(a).items():
             b.values[entity].append(v)
             if math.isfinite(md_m) and "sigma" not in entity:  # bands may run off the range
+                self._widen(entity, v)
+        ahead_md_m, ahead = ahead_values(a)
+        b.ahead_md.append(float(round(ahead_md_m * CM_PER_M)) if math.isfinite(ahead_md_m) else nan)
+        for entity, v in ahead.items():
+            b.ahead[entity].append(v)
+            if math.isfinite(ahead_md_m) and "sigma" not in entity:
                 self._widen(entity, v)
         for k, f in enumerate(ALARM_FLAGS):
             raised = f in a.flags
@@ -545,8 +624,8 @@ class RerunSink:
             self._last_state = state
         if i.survey is not None and (not self._stations or i.survey.md_m > self._stations[-1].md_m):
             self._on_survey(a, t)
-        if p is not None:
-            self._last_predicted = p.build_rate_deg_per_30m
+        b.projections.append(projection_of(a))
+        b.section_azimuth_rad.append(self._stations[-1].azimuth_rad if self._stations else nan)
         self.rows += 1
 
     def add_continuous(self, samples: list[ContinuousInclinationSample]) -> None:
@@ -602,72 +681,35 @@ class RerunSink:
         r.set_time(MD_TIMELINE, sequence=round(st.md_m * CM_PER_M))
         r.set_time("time", timestamp=t)
         r.log(INC_SURVEYED, rr.Scalars(st.inclination_rad * DEG_PER_RAD))
+        r.log(AZI_SURVEYED, rr.Scalars(st.azimuth_rad * DEG_PER_RAD))
         self._widen(INC_SURVEYED, st.inclination_rad * DEG_PER_RAD)
+        self._widen(AZI_SURVEYED, st.azimuth_rad * DEG_PER_RAD)
         if prev is not None:
             dmd = st.md_m - prev.md_m
             measured = a.measured_build_rate_deg_per_30m
             if math.isfinite(measured):
                 r.log(BUILD_MEASURED, rr.Scalars(measured))
                 self._widen(BUILD_MEASURED, measured)
-                if math.isfinite(self._last_predicted):
-                    self._errors.append(self._last_predicted - measured)
             turn = wrap_angle(st.azimuth_rad - prev.azimuth_rad) / dmd  # d(azimuth)/ds, as the model's
             r.log(TURN_MEASURED, rr.Scalars(turn * DEG_PER_RAD * DLS_COURSE_30M_M))
             self._widen(TURN_MEASURED, turn * DEG_PER_RAD * DLS_COURSE_30M_M)
-        p = a.prediction
-        self._log_path(p.curvature_per_m if p else 0.0, a)
+        self._log_path(projection_of(a))
 
-    def curvature_sigma_per_m(self, a: Advisory) -> float:
-        """1-sigma of the curvature drawn as the projection band (1/m).
+    def _log_path(self, projection: DrawnProjection | None) -> None:
+        """The surveyed path with its grid and depth labels, at the newest station.
 
-        The calibrated sigma when the advisory carries one; else the RMS of the predicted
-        minus measured build rate over the survey intervals so far (an honest empirical
-        spread); NaN before two intervals.
+        The grid covers the path and the projection of the advisory that brought the station.
         """
-        sigma = optional(a, "calibrated_build_rate_sigma_deg_per_30m", "build_rate_sigma_deg_per_30m")
-        if not math.isfinite(sigma) and len(self._errors) >= 2:
-            sigma = math.sqrt(sum(e * e for e in self._errors) / len(self._errors))
-        return sigma / (DEG_PER_RAD * DLS_COURSE_30M_M)
-
-    def _ahead(self, path: Any, last: _Station, curvature_per_m: float) -> Any:
-        ahead_md = last.md_m + np.arange(0.0, PROJECTION_AHEAD_M + 1e-9, PROJECTION_STEP_M)
-        ahead_inc = np.clip(
-            last.inclination_rad + curvature_per_m * (ahead_md - last.md_m), 0.0, math.pi * 0.999
-        )
-        return minimum_curvature(
-            ahead_md,
-            ahead_inc,
-            np.full_like(ahead_md, last.azimuth_rad),
-            tie_in=(path.tvd_m[-1], path.north_m[-1], path.east_m[-1]),
-        )
-
-    def _log_path(self, curvature_per_m: float, a: Advisory) -> None:
         if len(self._stations) < 2:
             return
         mds = np.array([s.md_m for s in self._stations])
         incs = np.array([s.inclination_rad for s in self._stations])
         azis = np.array([s.azimuth_rad for s in self._stations])
-        path = minimum_curvature(mds, incs, azis)
+        path = minimum_curvature(mds, incs, azis, tie_in=self.tie_in)
+        tne = np.column_stack([path.tvd_m, path.north_m, path.east_m])
+        extra = [projection.line(), *projection.sigma_lines()] if projection is not None else []
         last = self._stations[-1]
-        ahead = self._ahead(path, last, curvature_per_m)
-        sigma = self.curvature_sigma_per_m(a)
-        band = (
-            [self._ahead(path, last, curvature_per_m + k * sigma) for k in (-1.0, 1.0)]
-            if math.isfinite(sigma)
-            else []
-        )
-        target = self._ahead(path, last, a.target_build_rate_deg_per_30m / (DEG_PER_RAD * DLS_COURSE_30M_M))
         az = float(azis[-1])  # vertical section along the current azimuth
-
-        def vs(p: Any) -> np.ndarray:
-            return np.column_stack([p.north_m * math.cos(az) + p.east_m * math.sin(az), p.tvd_m])
-
-        def plan(p: Any) -> np.ndarray:
-            return np.column_stack([p.east_m, -p.north_m])  # image y grows down: north up
-
-        def enu(p: Any) -> np.ndarray:
-            return np.column_stack([p.east_m, p.north_m, -p.tvd_m])
-
         label_step = max(DEPTH_LABEL_STEP_M, nice_step(float(mds[-1] - mds[0]), DEPTH_LABELS))
         labels_at = np.searchsorted(
             mds, np.arange(math.ceil(mds[0] / label_step) * label_step, mds[-1] + 1e-9, label_step)
@@ -677,9 +719,12 @@ class RerunSink:
         r = self.rec
         r.set_time(MD_TIMELINE, sequence=round(last.md_m * CM_PER_M))
         r.set_time("time", timestamp=last.t_s)
-        for origin, proj, y_sign in ((SECTION, vs, 1.0), (PLAN, plan, -1.0)):
-            pts = [proj(path), proj(ahead), proj(target), *(proj(x) for x in band)]
-            allp = np.vstack(pts)
+        views: tuple[tuple[str, Callable[[np.ndarray], np.ndarray], float], ...] = (
+            (SECTION, lambda x: section_xy(x, az), 1.0),
+            (PLAN, plan_xy, -1.0),
+        )
+        for origin, proj, y_sign in views:
+            allp = np.vstack([proj(tne), *(proj(x) for x in extra)])
             lines, gpos, glabels = grid_2d(allp[:, 0], allp[:, 1], y_sign)
             r.log(
                 f"{origin}/grid",
@@ -691,47 +736,24 @@ class RerunSink:
                     gpos, labels=glabels, radii=[UI_THIN], colors=[[160, 160, 160]], show_labels=True
                 ),
             )
-            r.log(
-                f"{origin}/surveyed",
-                rr.LineStrips2D([proj(path)], colors=[BLUE], radii=[UI_LINE]),
-            )
-            r.log(
-                f"{origin}/projected",
-                rr.LineStrips2D([proj(ahead)], colors=[ORANGE], radii=[UI_LINE]),
-            )
-            r.log(
-                f"{origin}/target",
-                rr.LineStrips2D([proj(target)], colors=[GREEN], radii=[UI_THIN]),
-            )
-            if band:
-                r.log(
-                    f"{origin}/band",
-                    rr.LineStrips2D([proj(x) for x in band], colors=[BAND], radii=[UI_THIN]),
-                )
+            r.log(f"{origin}/surveyed", rr.LineStrips2D([proj(tne)], colors=[BLUE], radii=[UI_LINE]))
             r.log(
                 f"{origin}/depth_labels",
                 rr.Points2D(
-                    proj(path)[labels_at],
+                    proj(tne)[labels_at],
                     labels=label_text,
                     radii=[UI_POINT],
                     colors=[BLUE],
                     show_labels=True,
                 ),
             )
-        p3 = enu(path)
-        r.log(f"{PATH3D}/surveyed", rr.LineStrips3D([p3], colors=[BLUE], radii=[UI_LINE]))
-        r.log(f"{PATH3D}/projected", rr.LineStrips3D([enu(ahead)], colors=[ORANGE], radii=[UI_LINE]))
-        r.log(f"{PATH3D}/target", rr.LineStrips3D([enu(target)], colors=[GREEN], radii=[UI_THIN]))
-        if band:
-            r.log(
-                f"{PATH3D}/band",
-                rr.LineStrips3D([enu(x) for x in band], colors=[BAND], radii=[UI_THIN]),
-            )
+        p3 = enu(tne)
+        r.log(PATH_SURVEYED, rr.LineStrips3D([p3], colors=[BLUE], radii=[UI_LINE]))
         r.log(
             f"{PATH3D}/depth_labels",
             rr.Points3D(p3[labels_at], labels=label_text, radii=[UI_POINT], colors=[BLUE]),
         )
-        allp = np.vstack([p3, enu(ahead)])
+        allp = np.vstack([p3, *(enu(x) for x in extra)])
         lo, hi = allp.min(axis=0), allp.max(axis=0)
         step = nice_step(float(max(hi[0] - lo[0], hi[1] - lo[1], 1.0)))
         xs = np.arange(math.floor(lo[0] / step), math.ceil(hi[0] / step) + 1) * step
@@ -771,7 +793,70 @@ class RerunSink:
                 )
             if len(timeless):
                 self._send(b, timeless, [rr.TimeColumn("time", timestamp=t[timeless])])
+            self._send_projection(b, md, t)
         self._buf = _Buffer()
+
+    def _send_projection(self, b: _Buffer, md: np.ndarray, t: np.ndarray) -> None:
+        """The twin's projection of the last advisory of each metre drilled that carries one: in
+        the well-path panels, and the station ahead in the inclination and azimuth tracks (at
+        its own md)."""
+        pc = projection_columns(b.projections, b.section_azimuth_rad, md)
+        sel = pc.rows
+        if not len(sel):
+            return
+        ahead_md = np.asarray(b.ahead_md, dtype=float)[sel]
+        ahead_idx = [
+            rr.TimeColumn(MD_TIMELINE, sequence=ahead_md.astype(np.int64)),
+            rr.TimeColumn("time", timestamp=t[sel]),
+        ]
+        for entity, values in b.ahead.items():
+            col = np.asarray(values, dtype=float)[sel]
+            self.rec.send_columns(entity, indexes=ahead_idx, columns=rr.Scalars.columns(scalars=col))
+        idx = [
+            rr.TimeColumn(MD_TIMELINE, sequence=md[sel].astype(np.int64)),
+            rr.TimeColumn("time", timestamp=t[sel]),
+        ]
+        n = len(sel)
+
+        def strips2d(entity: str, lines: np.ndarray, color: list[int], radius: float) -> None:
+            per_row = lines.shape[1] if lines.ndim == 4 else 1
+            flat = lines.reshape(n * per_row, 2, 2)
+            cols = rr.LineStrips2D.columns(
+                strips=list(flat), colors=np.tile(color, (n * per_row, 1)), radii=np.full(n * per_row, radius)
+            ).partition(np.full(n, per_row))
+            self.rec.send_columns(entity, indexes=idx, columns=cols)
+
+        def strips3d(entity: str, lines: np.ndarray, color: list[int], radius: float) -> None:
+            per_row = lines.shape[1] if lines.ndim == 4 else 1
+            flat = lines.reshape(n * per_row, 2, 3)
+            cols = rr.LineStrips3D.columns(
+                strips=list(flat), colors=np.tile(color, (n * per_row, 1)), radii=np.full(n * per_row, radius)
+            ).partition(np.full(n, per_row))
+            self.rec.send_columns(entity, indexes=idx, columns=cols)
+
+        strips2d(SECTION_AHEAD, pc.section_line, ORANGE, UI_LINE)
+        strips2d(SECTION_BAND, pc.section_band, BAND, UI_THIN)
+        strips2d(PLAN_AHEAD, pc.plan_line, ORANGE, UI_LINE)
+        strips2d(PLAN_BAND, pc.plan_band, BAND, UI_THIN)
+        strips3d(PATH_AHEAD, pc.path_line, ORANGE, UI_LINE)
+        strips3d(PATH_BAND, pc.path_band, BAND, UI_THIN)
+        for entity, pts in ((SECTION_STATIONS, pc.section_line), (PLAN_STATIONS, pc.plan_line)):
+            self.rec.send_columns(
+                entity,
+                indexes=idx,
+                columns=rr.Points2D.columns(
+                    positions=pts.reshape(2 * n, 2), colors=np.tile(ORANGE, (2 * n, 1)),
+                    radii=np.full(2 * n, STATION_RADIUS),
+                ).partition(np.full(n, 2)),
+            )
+        self.rec.send_columns(
+            PATH_STATIONS,
+            indexes=idx,
+            columns=rr.Points3D.columns(
+                positions=pc.path_line.reshape(2 * n, 3), colors=np.tile(ORANGE, (2 * n, 1)),
+                radii=np.full(2 * n, STATION_RADIUS),
+            ).partition(np.full(n, 2)),
+        )
 
     def _send(self, b: _Buffer, sel: np.ndarray, idx: list[rr.TimeColumn]) -> None:
         for entity, values in b.values.items():
@@ -850,7 +935,9 @@ class LiveRerun:
     FLUSH_PERIOD_S = 0.5
     VIEWER_CHECK_PERIOD_S = 1.0  # s between probes of a connected viewer
 
-    def __init__(self, model: StationaryModel, mode: str, target: str, warn: Callable[[str], None]) -> None:
+    def __init__(self, model: StationaryModel, mode: str, target: str, warn: Callable[[str], None],
+                 tie_in: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> None:
+        self._tie_in = tie_in
         self._q: queue.Queue[Advisory | StationaryModel | None] = queue.Queue(self.QUEUE_DEPTH)
         self._warn = warn
         self.dropped = 0
@@ -887,7 +974,7 @@ class LiveRerun:
             else:
                 Path(target).parent.mkdir(parents=True, exist_ok=True)
                 rec.save(target, default_blueprint=blueprint())
-            self._sink = RerunSink(model, rec)
+            self._sink = RerunSink(model, rec, tie_in=self._tie_in)
             next_check = time.monotonic() + self.VIEWER_CHECK_PERIOD_S
             while True:
                 if mode == "connect" and time.monotonic() >= next_check:
