@@ -99,7 +99,8 @@ def test_panel_letters_run_in_reading_order(out: Path) -> None:
 def test_regions_have_one_colour_table_and_one_legend(out: Path) -> None:
     from matplotlib.collections import QuadMesh
 
-    from bha_advisor.view.rerun_sink import REGION_COLORS, REGION_NAMES
+    from bha_advisor.model.tendency import REGION_NAMES
+    from bha_advisor.view.tendency_image import REGION_COLORS
 
     want = [tuple(np.round(c / 255.0, 6)) for c in REGION_COLORS]
     for number in ("25", "26", "31"):

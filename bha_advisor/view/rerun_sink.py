@@ -197,7 +197,7 @@ DEPTH_LABELS = 4  # about this many md labels along the path
 UI_LINE, UI_THIN, UI_POINT = -1.5, -0.5, -3.0  # negative radii are UI points in Rerun
 BAND = [255, 200, 150]  # colour of the projection band
 GRID_LINES = 6  # about this many grid lines per axis of the section and plan views
-STATION_RADIUS = -4.0  # UI points: the projected stations
+STATION_RADIUS = -6.0  # UI points: the projected stations (visible at the scale of the whole well)
 PROJECTION_ROW_STEP_CM = 100  # the well-path projection: the last advisory of each metre of md drilled
 LEVEL: dict[Status, str] = {  # Rerun's TextLogLevel values
     Status.OK: "INFO",
