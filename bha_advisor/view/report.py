@@ -8,11 +8,12 @@ and a header (well, bag, assembly, formulation, software version). matplotlib dr
 (Agg, no display); the HTML has no external resources and references the PNGs beside it.
 
 Every curve is a field of the advisories, read by the names of ``Advisory.msg``
-(:func:`advisory_number_fields`): the report computes no physics and does not open the input
-bag. The projection is the twin's, as the advisories carry it: the inclination and azimuth at
-the bit and ahead with their 1 sigma at their own md, and in the well path the projected
-positions with the sigma cone of :mod:`bha_advisor.view.path_drawing`. With calibration off
-the advisories carry no projection, and the report says so.
+(:func:`advisory_number_fields`, from the field table of :mod:`bha_advisor.msgs.fields`): the
+report computes no physics and does not open the input bag. The projection is the twin's, as
+the advisories carry it: the inclination and azimuth at the bit and ahead with their 1 sigma at
+their own md, and in the well path the projected positions with the sigma cone of
+:mod:`bha_advisor.view.path_drawing`. With calibration off the advisories carry no projection,
+and the report says so.
 
 Whatever is missing (no summary, a corrupt one, a value of the wrong shape, an input that is
 not a regular file, no advisories, a bag without surveys, no calibration) is said in the
@@ -39,12 +40,12 @@ from typing import Any
 
 import numpy as np
 
-from bha_advisor.bag.bags import msg_text, read_all
+from bha_advisor.bag.bags import read_all
 from bha_advisor.errors import BhaAdvisorError, bounded_repr
 from bha_advisor.io.atomic import OutputError, atomic_dir
 from bha_advisor.io.files import InputFileError, check_regular, read_bounded
+from bha_advisor.msgs.fields import SCALAR, top_level
 from bha_advisor.msgs.messages import ADVISORY_TYPE
-from bha_advisor.msgs.msgdef import base_type, parse_msg
 from bha_advisor.twin.advisor import AdvisoryFlag
 from bha_advisor.twin.calibration import PARAMETER_NAMES
 from bha_advisor.units import DEG_PER_RAD, DLS_COURSE_30M_M, UnitSystem, unit_system
@@ -147,9 +148,10 @@ def software_version() -> str:
 
 @cache
 def advisory_number_fields() -> tuple[str, ...]:
-    """The names of the numeric scalar fields of ``Advisory.msg``, in file order (from msg_defs/)."""
-    fields = parse_msg(msg_text(ADVISORY_TYPE)).fields
-    return tuple(f.name for f in fields if "[" not in f.type and base_type(f.type) in NUMBER_TYPES)
+    """The names of the numeric scalar fields of ``Advisory.msg``, in file order (the field table
+    of :mod:`bha_advisor.msgs.fields`, generated from msg_defs/)."""
+    fields = top_level(ADVISORY_TYPE).values()
+    return tuple(f.name for f in fields if f.array == SCALAR and f.type in NUMBER_TYPES)
 
 
 def _num(m: Any, name: str) -> float:
