@@ -207,3 +207,26 @@ def test_a_fleet_replay_names_each_bags_params_file(tmp_path: Path) -> None:
     rec = json.loads((tmp_path / "f" / "volve_f9a_8in" / "summary.json").read_text())["params"]
     assert rec["file"] == "bags/volve_f9a_8in_params.yaml" and rec["sha256"] == hashlib.sha256(
         (REPO / "bags" / "volve_f9a_8in_params.yaml").read_bytes()).hexdigest()
+
+
+def test_the_report_names_the_assembly(tmp_path: Path) -> None:
+    from bha_advisor.jobs.replay import replay
+    from bha_advisor.view.report import build_report
+
+    replay(REPO / "bags" / "synthetic.mcap", tmp_path / "r", read_params_file(CASE_STUDY_CONFIG),
+           progress=False)
+    page = build_report(tmp_path / "r").html_path.read_text(encoding="utf-8")
+    sha = hashlib.sha256(CASE_STUDY_CONFIG.read_bytes()).hexdigest()
+    assert "<h2>Assembly</h2>" in page and f"params: {CASE_STUDY_CONFIG} (sha256 {sha[:12]}..." in page
+    assert "<td>assembly.od_m</td><td>0.18415 m</td>" in page and "not recorded" not in page
+    # a summary.json written by anyone: a bad params block is shown bounded or not at all
+    summary = tmp_path / "r" / "summary.json"
+    doc = json.loads(summary.read_text())
+    doc["params"] = {"file": "x" * 100_000, "assembly": {"bit.xi": {"value": "y" * 100_000}, "z": 3}}
+    summary.write_text(json.dumps(doc))
+    page = build_report(tmp_path / "r", tmp_path / "rep2").html_path.read_text(encoding="utf-8")
+    assert "<h2>Assembly</h2>" in page and "x" * 300 not in page and "y" * 300 not in page
+    doc["params"] = "not a record"
+    summary.write_text(json.dumps(doc))
+    page = build_report(tmp_path / "r", tmp_path / "rep3").html_path.read_text(encoding="utf-8")
+    assert "<h2>Assembly</h2>" not in page and "not recorded in summary.json" in page

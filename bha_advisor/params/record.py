@@ -79,11 +79,11 @@ def describe(record: Mapping[str, Any]) -> str:
     """One line naming the params file of a record, its hash and the state used."""
     file = record.get("file") or "the built-in defaults (no file)"
     sha = record.get("sha256")
-    line = f"params: {file}" + (f" (sha256 {sha[:12]}...)" if sha else "")
+    line = f"params: {file}" + (f" (sha256 {str(sha)[:12]}...)" if sha else "")
     state = record.get("calibration_state")
-    if state:
-        line += f"; calibration state {state['path']}"
-        line += "" if state["used"] else f" not used ({state['why_not']})"
+    if isinstance(state, Mapping):
+        line += f"; calibration state {state.get('path')}"
+        line += "" if state.get("used") else f" not used ({state.get('why_not')})"
     return line
 
 
@@ -92,10 +92,21 @@ def assembly_rows(record: Mapping[str, Any] | None) -> list[tuple[str, str]]:
     (a default the file did not give is marked). Empty without a record."""
     if not isinstance(record, Mapping) or not isinstance(record.get("assembly"), Mapping):
         return []
-    rows = [("params", describe(record))]
-    for name, p in record["assembly"].items():
+    rows = [("params", _bounded(describe(record)))]
+    for name, p in list(record["assembly"].items())[:MAX_ROWS]:  # a summary.json may be anyone's
         if not isinstance(p, Mapping):
             continue
-        unit = "" if p.get("unit") in ("", "1", "bool") else f" {p.get('unit')}"
-        rows.append((str(name), f"{p.get('value')}{unit}" + ("" if p.get("given") else " (default)")))
+        unit = "" if p.get("unit") in ("", "1", "bool") else f" {_bounded(p.get('unit'))}"
+        value = p.get("value")
+        shown = repr(value) if isinstance(value, (int, float)) else _bounded(value)
+        rows.append((_bounded(name), f"{shown}{unit}" + ("" if p.get("given") else " (default)")))
     return rows
+
+
+MAX_ROWS = 100  # rows of a record shown (the table has about 25)
+MAX_TEXT = 200  # characters of one value shown
+
+
+def _bounded(value: object) -> str:
+    text = value if isinstance(value, str) else repr(value)
+    return text if len(text) <= MAX_TEXT else text[:MAX_TEXT] + "..."

@@ -46,6 +46,7 @@ from bha_advisor.io.atomic import OutputError, atomic_dir
 from bha_advisor.io.files import InputFileError, check_regular, read_bounded
 from bha_advisor.msgs.fields import SCALAR, top_level
 from bha_advisor.msgs.messages import ADVISORY_TYPE
+from bha_advisor.params.record import assembly_rows
 from bha_advisor.twin.advisor import AdvisoryFlag
 from bha_advisor.twin.calibration import PARAMETER_NAMES
 from bha_advisor.units import DEG_PER_RAD, DLS_COURSE_30M_M, UnitSystem, unit_system
@@ -779,10 +780,13 @@ def _build_in(src: Path, out: Path, stage: Path, u: UnitSystem) -> ReportResult:
     sections.append(_guarded(missing, "Hindcast", lambda: hindcast(summary, u, stage)))
     sections.append(_guarded(missing, "Calibration", lambda: calibration(summary, tracks, u, stage)))
     well = Path(bag_text).stem if bag_text else src.name
+    assembly = assembly_rows(summary.get("params"))  # the params record: file, hash, every parameter
+    if assembly:
+        sections.insert(0, Section("Assembly", _table(["parameter", "value"], assembly)))
     header = [
         ("well", well),
         ("bag", bag_text or "unknown (no summary)"),
-        ("assembly", _short(summary.get("assembly", summary.get("params", "not recorded in summary.json")))),
+        ("assembly", assembly[0][1] if assembly else "not recorded in summary.json"),
         (
             "formulation / upper stabilizer",
             f"{tracks.formulation} / {tracks.upper}" if tracks is not None else "unknown (no advisories)",
