@@ -42,6 +42,8 @@ bha_advisor:
       force_stale_s: 600.0
       survey_stale_s: 1.0e+6
       max_input_rate_hz: 5000.0
+    calibration:
+      estimator: adaptive             # bias noise estimated online (docs/twin.md); or fixed
     topics:
       wob: wob
       steering: rss_command
