@@ -293,7 +293,6 @@ def build_parser() -> argparse.ArgumentParser:
     rp.add_argument("--plan", default=None,
                     help="well plan (WITSML 1.4.1 trajectory or CSV of md, inclination, azimuth): the "
                          "summary records each survey's distance to it and the arc back (advisor.plan_file)")
-    _add_engine(rp)
     cb = sub.add_parser("calibrate", help="batch-fit the calibration over a bag; write the state")
     cb.add_argument("bag")
     cb.add_argument("--params", default=None,
@@ -498,14 +497,6 @@ def _add_fleet(p: argparse.ArgumentParser) -> None:
                    help="seconds to wait for each bag's result on a Dask cluster (default 3600)")
 
 
-def _add_engine(p: argparse.ArgumentParser) -> None:
-    """The replay engine option (bha_advisor.jobs.batch or the per-message jobs.replay)."""
-    p.add_argument("--engine", choices=("batch", "message"), default=None,
-                   help="batch: the bag as columns through the batch advisor; message: every sample "
-                        "through the per-message advisor, as the node. The same outputs byte for byte; "
-                        "--rerun always uses the message engine (default: batch)")
-
-
 def _replay_fleet(args: argparse.Namespace) -> int:
     """Several bags (or --jobs/--dask): one folder per bag and a fleet summary; 1 if any failed."""
     from bha_advisor.jobs.fleet import (
@@ -532,8 +523,7 @@ def _replay_fleet(args: argparse.Namespace) -> int:
                        jobs=args.jobs, dask=args.dask,
                        connect_timeout_s=args.connect_timeout or CONNECT_TIMEOUT_S,
                        task_timeout_s=args.task_timeout or TASK_TIMEOUT_S,
-                       overrides=overrides, calibration_state=args.calibration_state,
-                       replay_engine=args.engine)
+                       overrides=overrides, calibration_state=args.calibration_state)
     for o in result.outcomes:
         for line in o.warnings.splitlines():
             print(printable(line), file=sys.stderr)
@@ -552,7 +542,7 @@ def _is_fleet(args: argparse.Namespace) -> bool:
 
 
 def _replay(args: argparse.Namespace) -> int:
-    from bha_advisor.jobs.replay import DEFAULT_ENGINE, replay
+    from bha_advisor.jobs.replay import replay
 
     if _is_fleet(args):
         return _replay_fleet(args)
@@ -566,8 +556,7 @@ def _replay(args: argparse.Namespace) -> int:
         params["advisor.plan_file"] = args.plan
     _check_state(args.calibration_state, params, args.calibration_state_mismatch)
     result = replay(bag, args.out, params, progress=args.progress, rerun_path=args.rerun,
-                    calibration_state=args.calibration_state,
-                    engine=args.engine or DEFAULT_ENGINE)
+                    calibration_state=args.calibration_state)
     if args.json:
         print(finite_json(result.to_json()))
     else:

@@ -1,11 +1,13 @@
-"""The batch replay equals the per-message one: same advisories.mcap bytes, summary and state.
+"""The replay's advisories equal the node's advisor, sample by sample, within a stated tolerance.
 
-Two levels. ``advise_batch`` against the reference (every sample through ``Advisor`` and the
-``ChangeGate``, the advisories turned into columns the same way), bit for bit on every
-column, for generated sample streams with bad data in any order (hypothesis). And the whole
-replay, ``--engine batch`` against ``--engine message``: every message of advisories.mcap
-(topic, log time, CDR bytes, in order), summary.json (all but ``elapsed_s``) and the state
-file, for every bundled bag with the calibration off and online, and for generated bags.
+:func:`bha_advisor.twin.rows.advise_rows` (the replay: the advisor's admission row by row,
+its evaluation in columns) against the reference: every sample through the node's
+``Advisor`` and the ``ChangeGate``, the advisories turned into columns. Flags, reasons,
+strings, stamps and the publish decisions are identical; every float field equal within
+:data:`REL_TOL` relative (numpy's sin, hypot and atan2 against math's differ in the last
+bits), NaN where the reference has NaN. For generated sample streams with bad data in any
+order (hypothesis), for every bundled bag with the calibration off and online, and for
+generated bags replayed to advisories.mcap (whose messages decode to those columns).
 """
 
 from __future__ import annotations
@@ -15,34 +17,38 @@ import json
 import math
 import random
 from pathlib import Path
+from types import SimpleNamespace
 from typing import Any
 
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, Phase, given, settings
 from hypothesis import strategies as st
-from mcap.reader import make_reader
 
 from bha_advisor import cli
-from bha_advisor.bag.bags import BagReadReport, BagWriter
-from bha_advisor.jobs.batch import read_columns
+from bha_advisor.bag.bags import BagReadReport, BagWriter, read_messages
+from bha_advisor.bag.bulk import read_input_columns
 from bha_advisor.jobs.fleet import params_for_bag, run_fleet
-from bha_advisor.jobs.replay import calibrate, replay
-from bha_advisor.model.dimensional import StationaryModel, dynamic_reasons, predict_arrays, static_reasons
+from bha_advisor.jobs.replay import calibrate, replay, score_columns
+from bha_advisor.model.dimensional import StationaryModel
 from bha_advisor.msgs.messages import INPUT_TOPICS, advisory_fields, sample_to_dict
 from bha_advisor.params.table import build_from_params, params_from_yaml
 from bha_advisor.twin.advisor import Advisor, SteeringSample, SurveySample, WobSample
-from bha_advisor.twin.batch import ADVISORY_FLOAT, BatchResult, _Block, advise_batch
 from bha_advisor.twin.columns import (
     ADVISORY_BOOL,
+    ADVISORY_FLOAT,
     ADVISORY_STAMPS,
     ADVISORY_STRINGS,
     ADVISORY_UINT8,
     ADVISORY_UINT32,
     AdvisoryColumns,
+    AdvisoryRecord,
     InputColumns,
+    advisory_columns,
+    advisory_record,
 )
 from bha_advisor.twin.publish import ChangeGate
+from bha_advisor.twin.rows import RowsResult, advise_rows
 from bha_advisor.twin.settings import AdvisorSettings
 from bha_advisor.twin.simulate import SimulationSpec, simulate
 from bha_advisor.units import NS_PER_S
@@ -50,16 +56,19 @@ from bha_advisor.units import NS_PER_S
 REPO = Path(__file__).resolve().parents[1]
 BAGS = REPO / "bags"
 Sample = WobSample | SteeringSample | SurveySample
+REL_TOL = 1e-12  # relative: the columns' floats against the advisor's
+ABS_TOL = 1e-300  # below this two floats are equal (a value of 0 against a denormal)
 
 
 # -- helpers ------------------------------------------------------------------------------------
 
 def reference_columns(model: StationaryModel, settings_: AdvisorSettings, samples: list[Sample],
                       calibration: Any = None) -> tuple[AdvisoryColumns, np.ndarray, Advisor]:
-    """The per-message reference: every sample through Advisor and the ChangeGate, as columns."""
+    """The reference: every sample through the node's Advisor and the ChangeGate, as columns."""
     advisor = Advisor(model, settings_, calibration)
     gate = ChangeGate()
-    block = _Block()
+    records: list[AdvisoryRecord] = []
+    has_pred: list[bool] = []
     for s in samples:
         if isinstance(s, WobSample):
             adv = advisor.on_wob(s)
@@ -68,78 +77,112 @@ def reference_columns(model: StationaryModel, settings_: AdvisorSettings, sample
         else:
             adv = advisor.on_survey(s)
         if gate.changed(adv):
-            block.add(adv)
-    cols, has_pred = block.columns()
-    return cols, has_pred, advisor
+            records.append(advisory_record(adv))
+            has_pred.append(adv.prediction is not None)
+    return advisory_columns(records), np.array(has_pred, dtype=np.bool_), advisor
+
+
+def floats_close(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Where two float columns agree: equal, both NaN, or within REL_TOL relative."""
+    with np.errstate(invalid="ignore", over="ignore"):
+        near = np.abs(a - b) <= REL_TOL * np.maximum(np.abs(a), np.abs(b)) + ABS_TOL
+    out: np.ndarray = (a == b) | (np.isnan(a) & np.isnan(b)) | near
+    return out
 
 
 def assert_columns_equal(a: AdvisoryColumns, b: AdvisoryColumns) -> None:
-    """Every column equal, floats bit for bit (NaN payloads and signed zeros included)."""
-    assert len(a) == len(b)
+    """Every column equal: floats within the tolerance, everything else exactly."""
+    assert len(a) == len(b), (len(a), len(b))
     assert a.stamp_ns.tolist() == b.stamp_ns.tolist()
     assert set(a.numbers) == set(b.numbers)
     for name, col in a.numbers.items():
         other = b.numbers[name]
         assert col.dtype == other.dtype, name
-        if col.tobytes() != other.tobytes():
-            k = next(i for i in range(len(col)) if col[i:i + 1].tobytes() != other[i:i + 1].tobytes())
+        ok = floats_close(col, other) if col.dtype == np.float64 else col == other
+        if not ok.all():
+            k = int(np.argmin(ok))
             raise AssertionError(f"{name} differs first at advisory {k}: {col[k]!r} vs {other[k]!r}; "
                                  f"reasons {a.reasons[k]} / {b.reasons[k]}")
     assert a.strings == b.strings
     assert a.reasons == b.reasons
 
 
-def check_batch(model: StationaryModel, settings_: AdvisorSettings, samples: list[Sample],
-                calibration: Any = None) -> BatchResult:
+def check_rows(model: StationaryModel, settings_: AdvisorSettings, samples: list[Sample],
+               calibration: Any = None) -> RowsResult:
+    """advise_rows against the reference; returns advise_rows' result."""
     ref, ref_pred, advisor = reference_columns(model, settings_, samples, calibration)
-    out = advise_batch(model, settings_, InputColumns.from_samples(samples), calibration)
+    out = advise_rows(model, settings_, InputColumns.from_samples(samples), calibration)
     assert_columns_equal(out.advisories, ref)
     assert out.has_prediction.tolist() == ref_pred.tolist()
     assert out.counters == advisor.counters
     assert out.resyncs == advisor.resyncs
-    assert _states_equal(out.twin.state, advisor.twin.state)
-    assert repr(out.twin.hindcasts) == repr(advisor.twin.hindcasts)  # exact, NaN included
-    assert out.rows_clean + out.rows_reference == len(samples)
+    assert_states_close(out.twin.state, advisor.twin.state)
+    assert len(out.twin.hindcasts) == len(advisor.twin.hindcasts)
+    for x, y in zip(out.twin.hindcasts, advisor.twin.hindcasts, strict=True):
+        assert_close(x.to_json(), y.to_json())
     return out
 
 
-def _states_equal(a: Any, b: Any) -> bool:
+def assert_close(a: Any, b: Any) -> None:
+    """Equal, floats (also inside tuples, lists, dicts and arrays) within the tolerance."""
+    if isinstance(a, dict):
+        assert list(a) == list(b)
+        for k in a:
+            assert_close(a[k], b[k])
+    elif isinstance(a, (list, tuple)):
+        assert len(a) == len(b)
+        for x, y in zip(a, b, strict=True):
+            assert_close(x, y)
+    elif isinstance(a, np.ndarray):
+        assert floats_close(a.astype(np.float64), np.asarray(b, np.float64)).all(), (a, b)
+    elif isinstance(a, float):
+        assert floats_close(np.array([a]), np.array([float(b)])).all(), (a, b)
+    elif dataclasses.is_dataclass(a) and not isinstance(a, type):
+        assert_states_close(a, b)
+    else:
+        assert a == b, (a, b)
+
+
+def assert_states_close(a: Any, b: Any) -> None:
     for f in dataclasses.fields(a):
-        x, y = getattr(a, f.name), getattr(b, f.name)
-        if isinstance(x, np.ndarray):
-            if x.tobytes() != y.tobytes():
-                return False
-        elif repr(x) != repr(y):  # exact for floats (NaN included), stations and tuples
-            return False
-    return True
+        assert_close(getattr(a, f.name), getattr(b, f.name))
 
 
-def bag_messages(path: Path) -> list[tuple[str, int, bytes]]:
-    with open(path, "rb") as fh:
-        return [(c.topic, m.log_time, m.data) for _s, c, m in make_reader(fh).iter_messages()]
+def decoded_columns(path: Path) -> tuple[list[int], list[dict[str, Any]]]:
+    """The log times and the fields of every advisory written."""
+    times, rows = [], []
+    for m in read_messages(path):
+        times.append(m.log_time_ns)
+        msg = m.decode()
+        rows.append({name: getattr(msg, name) for name in (*ADVISORY_FLOAT, *ADVISORY_UINT8, *ADVISORY_UINT32,
+                                                            *ADVISORY_BOOL)})
+    return times, rows
 
 
-def replay_both(bag: Path, tmp: Path, params: dict[str, Any] | None) -> dict[str, Any]:
-    """Replay with both engines; assert the outputs equal; return the batch summary."""
-    outs = {}
-    for engine in ("message", "batch"):
-        out = tmp / engine
-        state = tmp / f"{engine}_state.yaml"
-        replay(bag, out, params, progress=False, engine=engine, state_out=state)
-        summary = json.loads((out / "summary.json").read_text())
-        summary.pop("elapsed_s")
-        outs[engine] = (bag_messages(out / "advisories.mcap"), summary, state.read_text(),
-                        (out / "summary.txt").read_text())
-    msg, bat = outs["message"], outs["batch"]
-    assert len(bat[0]) == len(msg[0])
-    for k, (x, y) in enumerate(zip(msg[0], bat[0], strict=True)):
-        assert x == y, f"advisory {k} differs (log time {x[1]} / {y[1]})"
-    assert bat[1] == msg[1]
-    assert list(bat[1]) == list(msg[1])  # the same keys in the same order
-    assert json.dumps(bat[1]) == json.dumps(msg[1])  # and the same nested order and numbers
-    assert bat[2] == msg[2]
-    assert bat[3] == msg[3]
-    return bat[1]
+def replay_checked(bag: Path, tmp: Path, params: dict[str, Any] | None) -> dict[str, Any]:
+    """Replay ``bag``: its advisories equal the reference (check_rows on its samples), the file
+    holds exactly those, and the summary's counts and scores are the reference's; returns the summary."""
+    model, settings_ = build_from_params(params or {})
+    inputs, _ = read_input_columns(bag, BagReadReport(str(bag)))
+    rows = check_rows(model, settings_, inputs.samples())
+    out = tmp / "replay"
+    state = tmp / "state.yaml"
+    replay(bag, out, params, progress=False, state_out=state)
+    summary = json.loads((out / "summary.json").read_text())
+    times, written = decoded_columns(out / "advisories.mcap")
+    assert times == rows.advisories.stamp_ns.tolist()
+    for name in written[0] if written else ():
+        col = np.array([w[name] for w in written])
+        assert np.array_equal(col, rows.advisories.numbers[name], equal_nan=col.dtype.kind == "f"), name
+    ref, ref_pred, _ = reference_columns(model, settings_, inputs.samples())
+    flags, status, intervals = score_columns(SimpleNamespace(advisories=ref, has_prediction=ref_pred))
+    assert summary["flags"] == flags and list(summary["flags"]) == list(flags)
+    assert summary["status"] == status
+    assert_close([iv["predicted_deg_per_30m"] for iv in summary["intervals"]],
+                 [iv.predicted for iv in intervals])
+    assert summary["advisories"] == len(ref)
+    assert state.exists()
+    return dict(summary)
 
 
 def write_bag(path: Path, samples: list[Sample]) -> None:
@@ -155,6 +198,7 @@ def test_columns_carry_every_advisory_field() -> None:
     model, st_ = build_from_params({"calibration.mode": "online", "advisor.project_survey_to_bit": True})
     sim = simulate(model, SimulationSpec(length_m=90.0, sample_period_s=5.0, dropouts_s=()))
     cols, _, advisor = reference_columns(model, st_, sim.samples)
+    assert advisor.last is not None
     d = advisory_fields(advisor.last)
     numeric = {k for k, v in d.items() if isinstance(v, (float, int, bool, dict)) and k != "header"}
     assert set(cols.numbers) == numeric
@@ -170,7 +214,7 @@ def test_columns_carry_every_advisory_field() -> None:
         assert int(cols.numbers[name][last]) == t["sec"] * NS_PER_S + t["nanosec"]
 
 
-# -- advise_batch against the reference, generated streams --------------------------------------
+# -- advise_rows against the reference, generated streams --------------------------------------
 
 DEFAULT_PARAMS = REPO / "bha_advisor" / "config" / "advisor_params.yaml"
 MODEL_PARAMS = params_from_yaml(DEFAULT_PARAMS)
@@ -323,32 +367,32 @@ def scenarios(draw: st.DrawFn) -> tuple[dict[str, Any], SimulationSpec, list[str
 @settings(deadline=None, max_examples=25, suppress_health_check=[HealthCheck.too_slow],
           phases=NO_SHRINK)
 @given(scenarios())
-def test_advise_batch_equals_reference(
+def test_advise_rows_equals_reference(
         case: tuple[dict[str, Any], SimulationSpec, list[str], int, bool]) -> None:
     overrides, spec, ops, seed, sort = case
     model, st_ = build_from_params({**MODEL_PARAMS, **overrides})
     samples = corrupt(simulate(model, spec).samples, random.Random(seed), ops)
     if sort:  # the replay's order; unsorted streams exercise the order checks
         samples.sort(key=lambda s: s.stamp_ns)
-    check_batch(model, st_, samples)
+    check_rows(model, st_, samples)
 
 
 @settings(deadline=None, max_examples=25, suppress_health_check=[HealthCheck.too_slow],
           phases=NO_SHRINK)
 @given(scenarios())
-def test_advise_batch_online_equals_reference(
+def test_advise_rows_online_equals_reference(
         case: tuple[dict[str, Any], SimulationSpec, list[str], int, bool]) -> None:
-    """The online clean-run path (its rows, bit path, projection, 3D advice) against the reference."""
+    """The calibration online (regressor rows, bit path, projection, 3D advice) against the reference."""
     overrides, spec, ops, seed, sort = case
     model, st_ = build_from_params({**MODEL_PARAMS, **overrides, "calibration.mode": "online"})
     samples = corrupt(simulate(model, spec).samples, random.Random(seed), ops)
     if sort:
         samples.sort(key=lambda s: s.stamp_ns)
-    check_batch(model, st_, samples)
+    check_rows(model, st_, samples)
 
 
-def test_advise_batch_clean_stream_every_variant() -> None:
-    """Long clean streams (the fast path's case) in every mode, deterministic."""
+def test_advise_rows_clean_stream_every_variant() -> None:
+    """Long clean streams in every mode, deterministic."""
     online = {"calibration.mode": "online"}
     for overrides in ({}, {"advisor.project_survey_to_bit": True}, online,
                       {"target.turn_rate_deg_per_30m": 1.0}, {"advisor.target_build_rate_deg_per_30m": 25.0},
@@ -359,32 +403,30 @@ def test_advise_batch_clean_stream_every_variant() -> None:
         model, st_ = build_from_params({**MODEL_PARAMS, **overrides})
         for toolface in (math.nan, 0.7):
             samples = simulate(model, SimulationSpec(length_m=150.0, toolface_rad=toolface)).samples
-            out = check_batch(model, st_, samples)
-            # the clean-run path carries almost every row, calibration off and online
-            assert out.rows_clean > 0.95 * len(samples), (overrides, out.rows_clean)
+            out = check_rows(model, st_, samples)
+            assert len(out.advisories) > 0.5 * len(samples)
 
 
-def test_advise_batch_online_row_pruning(monkeypatch: pytest.MonkeyPatch) -> None:
-    """The rows a clean online run adds are pruned at MAX_ROWS as add_row prunes them."""
+def test_advise_rows_online_row_pruning(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The twin's regressor rows are pruned at MAX_ROWS as the advisor's are."""
     monkeypatch.setattr("bha_advisor.twin.assimilation.MAX_ROWS", 40)
     model, st_ = build_from_params({**MODEL_PARAMS, "calibration.mode": "online"})
     samples = simulate(model, SimulationSpec(length_m=60.0, survey_interval_m=30.0)).samples
-    out = check_batch(model, st_, samples)
-    assert out.rows_clean > 0.9 * len(samples)
+    out = check_rows(model, st_, samples)
     ref = Advisor(model, st_)
     for s in samples:
         ref.on_survey(s) if isinstance(s, SurveySample) else (
             ref.on_wob(s) if isinstance(s, WobSample) else ref.on_steering(s))
     assert 0 < len(out.twin.rows) <= 40
-    assert out.twin.rows == ref.twin.rows
+    assert_close(out.twin.rows, ref.twin.rows)
     assert out.twin.floor_m == ref.twin.floor_m
 
 
-def test_advise_batch_empty_and_single() -> None:
+def test_advise_rows_empty_and_single() -> None:
     model, st_ = build_from_params(MODEL_PARAMS)
-    check_batch(model, st_, [])
-    check_batch(model, st_, [WobSample(5, 150e3)])
-    check_batch(model, st_, [SurveySample(5, 1000.0, 0.5, 1.0)])
+    check_rows(model, st_, [])
+    check_rows(model, st_, [WobSample(5, 150e3)])
+    check_rows(model, st_, [SurveySample(5, 1000.0, 0.5, 1.0)])
 
 
 # -- whole replays: the bundled bags -----------------------------------------------------------
@@ -394,6 +436,10 @@ BUNDLED = [
     ("damaged.mcap", None),
     ("volve_f9a_12in.mcap", "volve_f9a_12in_params.yaml"),
     ("volve_f9a_8in.mcap", "volve_f9a_8in_params.yaml"),
+    ("volve_f9a_12in_rt.mcap", "volve_f9a_12in_params.yaml"),
+    ("volve_f9a_8in_rt.mcap", "volve_f9a_8in_params.yaml"),
+    ("volve_f10_17in.mcap", "volve_f10_17in_params.yaml"),
+    ("volve_f10_8in.mcap", "volve_f10_8in_params.yaml"),
 ]
 
 
@@ -402,30 +448,11 @@ BUNDLED = [
 def test_bundled_bags_equal(bag: str, params_file: str | None, calibration: str, tmp_path: Path) -> None:
     params = params_from_yaml(BAGS / params_file) if params_file else dict(MODEL_PARAMS)
     params["calibration.mode"] = calibration
-    summary = replay_both(BAGS / bag, tmp_path, params)
+    summary = replay_checked(BAGS / bag, tmp_path, params)
     assert summary["advisories"] > 100
     assert ("calibration" in summary) == (calibration == "online")
     if calibration == "online":
         assert summary["hindcast_intervals"]
-
-
-@pytest.mark.parametrize(("bag", "params_file", "share"), [
-    ("synthetic.mcap", None, 0.95), ("damaged.mcap", None, 0.95),
-    ("volve_f9a_12in.mcap", "volve_f9a_12in_params.yaml", 0.95),
-    ("volve_f9a_8in.mcap", "volve_f9a_8in_params.yaml", 0.95)])
-def test_bundled_bags_online_clean_path(bag: str, params_file: str | None, share: float) -> None:
-    """With the calibration online the clean-run path carries most rows, equal to the reference.
-
-    (Measured when this was written: 0.997 of the rows of the synthetic and the damaged bag,
-    0.999 of both Volve bags; the rest are surveys, bad samples and the rows just after them,
-    which the reference takes.)
-    """
-    params = params_from_yaml(BAGS / params_file) if params_file else dict(MODEL_PARAMS)
-    params["calibration.mode"] = "online"
-    model, st_ = build_from_params(params)
-    cols, _ = read_columns(BAGS / bag, BagReadReport(str(BAGS / bag)))
-    out = check_batch(model, st_, list(cols.samples()))
-    assert out.rows_clean > share * len(cols), (out.rows_clean, len(cols))
 
 
 # -- whole replays: generated bags with bad data ------------------------------------------------
@@ -441,61 +468,55 @@ def test_generated_bags_equal(case: tuple[dict[str, Any], SimulationSpec, list[s
                if not s.stamp_problem and 0 <= s.stamp_ns < 2**31 * NS_PER_S]  # what a bag can hold
     tmp = tmp_path_factory.mktemp("gen")
     write_bag(tmp / "gen.mcap", samples)
-    replay_both(tmp / "gen.mcap", tmp, {**MODEL_PARAMS, **overrides})
+    replay_checked(tmp / "gen.mcap", tmp, {**MODEL_PARAMS, **overrides})
 
 
 # -- the calibration start state, the fleet and the command line ---------------------------------
 
 def test_calibration_state_start_equal(tmp_path: Path) -> None:
-    """A replay started from a fitted state (``--calibration-state``), both modes, both engines."""
-    params = params_from_yaml(BAGS / "volve_f9a_8in_params.yaml")
+    """A replay started from a fitted state (``--calibration-state``) of the same assembly, both
+    modes, against the reference started from that state."""
+    from bha_advisor.params.calibration_state import assembly_hash, load_state
+    from bha_advisor.params.table import defaults
+
+    params = params_from_yaml(BAGS / "volve_f9a_12in_params.yaml")
+    bag = BAGS / "volve_f9a_12in.mcap"
+    inputs, _ = read_input_columns(bag, BagReadReport(str(bag)))
     state = tmp_path / "fit.yaml"
-    calibrate(BAGS / "volve_f9a_12in.mcap", state, params_from_yaml(BAGS / "volve_f9a_12in_params.yaml"))
+    model, st_ = build_from_params({**params, "calibration.mode": "online"})
+    half = inputs.samples()[: len(inputs) // 2]
+    fit = tmp_path / "half.mcap"
+    write_bag(fit, half)
+    calibrate(fit, state, params)
+    start = load_state(state, assembly_hash({**defaults(), **params}))
+    rest = inputs.samples()[len(inputs) // 2:]
     for mode in ("off", "online"):
-        outs = {}
-        for engine in ("message", "batch"):
-            out = tmp_path / f"{mode}-{engine}"
-            replay(BAGS / "volve_f9a_8in.mcap", out, {**params, "calibration.mode": mode}, progress=False,
-                   engine=engine, calibration_state=state, state_out=out.with_suffix(".yaml"))
-            summary = json.loads((out / "summary.json").read_text())
-            summary.pop("elapsed_s")
-            outs[engine] = (bag_messages(out / "advisories.mcap"), summary,
-                            out.with_suffix(".yaml").read_text())
-        assert outs["batch"] == outs["message"]
+        model, st_ = build_from_params({**params, "calibration.mode": mode})
+        check_rows(model, st_, rest, start if mode == "online" else None)
 
 
-def test_fleet_engines_equal(tmp_path: Path) -> None:
+def test_fleet_equals_single_replays(tmp_path: Path) -> None:
     bags = [BAGS / "synthetic.mcap", BAGS / "volve_f9a_8in.mcap", tmp_path / "missing.mcap"]
-    tables = {}
-    for engine in ("message", "batch"):
-        res = run_fleet(bags, tmp_path / engine, params=lambda b: params_for_bag(b, None, DEFAULT_PARAMS),
-                        replay_engine=engine)
-        assert [o.ok for o in res.outcomes] == [True, True, False]
-        for o in res.outcomes[:2]:
-            assert o.summary is not None
-            o.summary.pop("elapsed_s")
-        tables[engine] = [o.summary for o in res.outcomes]
-        for stem in ("synthetic", "volve_f9a_8in"):
-            tables[engine].append(bag_messages(tmp_path / engine / stem / "advisories.mcap"))
-    assert tables["batch"] == tables["message"]
+    res = run_fleet(bags, tmp_path / "fleet", params=lambda b: params_for_bag(b, None, DEFAULT_PARAMS))
+    assert [o.ok for o in res.outcomes] == [True, True, False]
+    for bag, o in zip(bags[:2], res.outcomes[:2], strict=True):
+        one = tmp_path / "one" / bag.stem
+        replay(bag, one, params_from_yaml(params_for_bag(bag, None, DEFAULT_PARAMS)), progress=False)
+        fleet_bag = tmp_path / "fleet" / bag.stem / "advisories.mcap"
+        assert (one / "advisories.mcap").read_bytes() == fleet_bag.read_bytes()
+        assert o.summary is not None and o.summary["advisories"] > 100
 
 
-def test_cli_engine_option(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    for engine in ("message", "batch"):
-        assert cli.main(["replay", str(BAGS / "synthetic.mcap"), "--out", str(tmp_path / engine),
-                         "--engine", engine, "--json"]) == 0
-    assert bag_messages(tmp_path / "batch" / "advisories.mcap") == bag_messages(
-        tmp_path / "message" / "advisories.mcap")
+def test_cli_has_no_engine_option(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    assert cli.main(["replay", str(BAGS / "synthetic.mcap"), "--out", str(tmp_path / "a"), "--json"]) == 0
     capsys.readouterr()
     with pytest.raises(SystemExit) as exc:
-        cli.main(["replay", str(BAGS / "synthetic.mcap"), "--out", str(tmp_path / "x"), "--engine", "fast"])
+        cli.main(["replay", str(BAGS / "synthetic.mcap"), "--out", str(tmp_path / "x"), "--engine", "batch"])
     assert exc.value.code == 2
     assert "--engine" in capsys.readouterr().err
-    with pytest.raises(ValueError, match="engine='fast'"):
-        replay(BAGS / "synthetic.mcap", tmp_path / "y", {}, engine="fast")
 
 
-# -- edges of the clean-run conditions, deterministic ---------------------------------------------
+# -- edges of the admission rules, deterministic ---------------------------------------------
 
 def _steady(n: int, period_ns: int, t0: int = 10 * NS_PER_S) -> list[Sample]:
     """A survey, then WOB and steering alternating every ``period_ns``."""
@@ -511,10 +532,9 @@ def _steady(n: int, period_ns: int, t0: int = 10 * NS_PER_S) -> list[Sample]:
 def test_rate_window_edges(spacing_ns: int) -> None:
     """Six stamps of one input exactly RATE_WINDOW_NS apart, and one ns either side; a low rate limit."""
     model, st_ = build_from_params({**MODEL_PARAMS, "advisor.max_input_rate_hz": 4.0})
-    check_batch(model, st_, _steady(400, spacing_ns))
+    check_rows(model, st_, _steady(400, spacing_ns))
     model, st_ = build_from_params(MODEL_PARAMS)
-    out = check_batch(model, st_, _steady(400, spacing_ns))
-    assert out.rows_clean > 300  # the clean-run path, from the first steering command on
+    check_rows(model, st_, _steady(400, spacing_ns))
 
 
 @pytest.mark.parametrize("gap_s", [10.0, 10.000000001, 9.999999999, 86400.0, 86400.000000001])
@@ -525,10 +545,10 @@ def test_stale_and_lead_edges(gap_s: float) -> None:
     gap = round(gap_s * NS_PER_S)
     cut = 150
     samples = samples[:cut] + [dataclasses.replace(s, stamp_ns=s.stamp_ns + gap) for s in samples[cut:]]
-    check_batch(model, st_, samples)
+    check_rows(model, st_, samples)
     # only the steering lags: it goes stale while WOB goes on
     lagged = [s for s in samples if not (isinstance(s, SteeringSample) and cut < samples.index(s) < cut + 40)]
-    check_batch(model, st_, lagged)
+    check_rows(model, st_, lagged)
 
 
 def test_resync_note_recency_edge() -> None:
@@ -539,14 +559,14 @@ def test_resync_note_recency_edge() -> None:
     after = [WobSample(base[-1].stamp_ns + 10**6 * NS_PER_S + 11 + k * NS_PER_S // 2, 150e3 + k, math.nan)
              for k in range(60)]
     after += [SteeringSample(after[-1].stamp_ns + 1, 1e3, math.nan)]
-    check_batch(model, st_, base + poison + after)
-    check_batch(model, st_, base + poison[:5] + base[-50:] + after)
+    check_rows(model, st_, base + poison + after)
+    check_rows(model, st_, base + poison[:5] + base[-50:] + after)
 
 
-def test_predict_arrays_equal_the_scalar_predict() -> None:
-    """Every field and reason of the vectorised planar predict against the scalar one, bit for bit,
+def test_solve_point_columns_equal_the_scalar_predict() -> None:
+    """The prediction's fields, flags and point reasons from columns against the scalar predict,
     over WOB from 0 to past buckling, forces beyond the actuator, inclinations 0..pi (both
-    formulations and upper conditions, and a model with bit offsets)."""
+    formulations and upper conditions, and a model with bit offsets): within REL_TOL."""
     rng = np.random.default_rng(5)
     for overrides in ({}, {"model.formulation": "thesis"}, {"model.upper": "free"},
                       {"bit.g0_n_m": 300.0, "bit.g2_n": -800.0}):
@@ -555,20 +575,18 @@ def test_predict_arrays_equal_the_scalar_predict() -> None:
         wob = np.concatenate([[0.0, model.bit.g1_n, 1e7], rng.uniform(0.0, 2e6, n)])
         force = np.concatenate([[0.0, -1e4, 7.5e3], rng.uniform(-2e4, 2e4, n)])
         inc = np.concatenate([[0.0, math.pi, 1e-9], rng.uniform(0.0, math.pi, n)])
-        p = predict_arrays(model, wob, force, inc)
-        rows = np.flatnonzero(p.dynamic)
-        assert rows.size > 100
-        dyn = dict(zip(rows.tolist(), dynamic_reasons(model, p, wob, force, rows), strict=True))
+        phi = force / model.w_ell_n
+        sol = model.solve_point(wob, phi, np.sin(inc))
+        tilt = np.abs(sol.beta)
+        flags, dynamic = model.point_flags(sol.pi, sol.pi_c, tilt, force, phi)
+        assert int(np.count_nonzero(dynamic)) > 100
         for k in range(wob.size):
             ref = model.predict(float(wob[k]), float(force[k]), float(inc[k]))
-            got = (p.curvature_per_m[k], p.build_rate_deg_per_30m[k], p.build_rate_deg_per_100ft[k],
-                   p.dls_deg_per_30m[k], p.dls_deg_per_100ft[k], p.bit_tilt_rad[k],
-                   p.penetration_inclination_rad[k], p.overgauge[k], p.curvature_per_newton_force[k],
-                   p.phi[k])
-            want = (ref.curvature_per_m, ref.build_rate_deg_per_30m, ref.build_rate_deg_per_100ft,
-                    ref.dls_deg_per_30m, ref.dls_deg_per_100ft, ref.bit_tilt_rad,
-                    ref.penetration_inclination_rad, ref.overgauge, ref.curvature_per_newton_force,
-                    ref.dimensionless.phi)
-            assert np.array(got).tobytes() == np.array(want).tobytes(), k
-            assert int(p.region[k]) == ref.region and int(p.flags[k]) == int(ref.flags), k
-            assert dyn.get(k, static_reasons(model)) == ref.reasons, k
+            got = np.array([sol.curvature_per_m[k], sol.curvature_per_newton_force[k], -sol.beta[k], phi[k]])
+            want = np.array([ref.curvature_per_m, ref.curvature_per_newton_force, ref.bit_tilt_rad,
+                             ref.dimensionless.phi])
+            assert floats_close(got, want).all(), k
+            assert int(flags[k]) == int(ref.flags), k
+            reasons = model.point_reasons(float(wob[k]), float(sol.pi[k]), float(sol.pi_c[k]), float(tilt[k]),
+                                          float(force[k]), float(phi[k]))
+            assert (*model._static_reasons, *reasons) == ref.reasons, k

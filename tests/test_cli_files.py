@@ -208,8 +208,6 @@ def _fifo(tmp: Path, name: str) -> Path:
 FIFO_INPUTS: dict[str, tuple[str, Callable[[Path, Path], list[str]]]] = {
     # name: (the FIFO's file name, (fifo, scratch) -> command line)
     "replay BAG": ("w.mcap", lambda f, t: ["replay", str(f), "--out", str(t / "o")]),
-    "replay BAG, message engine": ("w.mcap", lambda f, t: ["replay", str(f), "--engine", "message",
-                                                           "--out", str(t / "o")]),
     "replay --params": ("p.yaml", lambda f, t: ["replay", str(BAG), "--params", str(f),
                                                 "--out", str(t / "o")]),
     "calibrate BAG": ("w.mcap", lambda f, t: ["calibrate", str(f), "--out", str(t / "s.yaml")]),

@@ -4,7 +4,7 @@ A survey md or a bit depth beyond the deepest plausible well, or further ahead o
 reference than the bit can drill in the time since, is a rejected sample with a named reason
 (bha_advisor/twin/limits.py). The projection never marches through it (the work is counted
 on the twin's own integrator), a rejected station never becomes the reference, and both
-replay engines agree on every advisory (tests/test_batch_replay.py's helpers).
+replay equals the node's advisor on every advisory (tests/test_batch_replay.py's helpers).
 """
 
 from __future__ import annotations
@@ -19,7 +19,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from rosbags.highlevel import AnyReader
-from test_batch_replay import MODEL_PARAMS, NO_SHRINK, check_batch, replay_both, write_bag
+from test_batch_replay import MODEL_PARAMS, NO_SHRINK, check_rows, replay_checked, write_bag
 
 import bha_advisor.twin.projection as twin_projection
 from bha_advisor.params.table import build_from_params
@@ -89,7 +89,7 @@ def _advisories(bag: Path) -> list[Any]:
         return [reader.deserialize(raw, c.msgtype) for c, _, raw in reader.messages()]
 
 
-# -- replay, both engines, calibration off and online --------------------------------------------
+# -- replay, calibration off and online ----------------------------------------------------------
 
 CASES = {
     "survey md 1e308": lambda s: _poison_survey(s, 1e308),
@@ -108,8 +108,8 @@ def test_replay_rejects_the_poisoned_depth_by_name(case: str, calibration: str, 
     samples = CASES[case](clean)
     bag = tmp_path / "poisoned.mcap"
     write_bag(bag, samples)
-    summary = replay_both(bag, tmp_path, {"calibration.mode": calibration})  # the engines agree
-    advisories = _advisories(tmp_path / "batch" / "advisories.mcap")
+    summary = replay_checked(bag, tmp_path, {"calibration.mode": calibration})  # equal to the advisor
+    advisories = _advisories(tmp_path / "replay" / "advisories.mcap")
     reasons = [r for adv in advisories for r in adv.reasons]
     needle = JUMP if "ahead" in case else TOO_DEEP
     named = [r for r in reasons if needle in r and "sample rejected" in r]
@@ -119,7 +119,7 @@ def test_replay_rejects_the_poisoned_depth_by_name(case: str, calibration: str, 
     assert summary["flags"].get("SURVEY_MD_BACKWARDS", 0) == 0
     assert not any("does not increase" in r for r in reasons)
     # The twin never marched through the poisoned depth: no stretch longer than the well
-    # (60 m drilled) plus the look-ahead, on either engine.
+    # (60 m drilled) plus the look-ahead.
     if calibration == "online":
         assert march_lengths, "the twin projected nothing"
         assert max(march_lengths) <= SPEC.length_m + AHEAD_M + 1.0, max(march_lengths)
@@ -196,7 +196,7 @@ def test_one_march_is_bounded_whatever_the_length() -> None:
     assert MAX_MARCH_STEPS * 1.0 >= 2 * MAX_MD_M  # a plausible well still gets 1 m steps
 
 
-# -- generated poisoned streams: both engines equal, every poison rejected by name ----------------
+# -- generated poisoned streams: replay equal to the advisor, every poison rejected by name ---------
 
 POISON_MD = st.one_of(st.sampled_from([1e308, 1e12, 100_000.0, MAX_MD_M + 1.0, 5_000.0]),
                       st.floats(MAX_MD_M, 1e300, allow_nan=False))
@@ -226,7 +226,7 @@ def test_generated_poisoned_streams(calibration: str, poisons: list[tuple[str, i
     saved = twin_projection.march
     twin_projection.march = counting  # type: ignore[assignment]
     try:
-        out = check_batch(model, settings_, samples)  # the batch engine equals the reference
+        out = check_rows(model, settings_, samples)  # the replay equals the advisor
     finally:
         twin_projection.march = saved
     assert lengths == [] or max(lengths) <= SPEC.length_m + AHEAD_M + 1.0
@@ -242,10 +242,10 @@ def test_generated_poisoned_streams(calibration: str, poisons: list[tuple[str, i
 @given(calibration=st.sampled_from(["off", "online"]),
        poisons=st.lists(st.tuples(st.sampled_from(["survey", "wob"]), st.integers(0, 10**6), POISON_MD),
                         min_size=1, max_size=3))
-def test_generated_poisoned_bags_replay_alike_on_both_engines(
+def test_generated_poisoned_bags_replay_alike(
         tmp_path_factory: pytest.TempPathFactory, calibration: str,
         poisons: list[tuple[str, int, float]]) -> None:
-    """Poisoned bags (real MCAP files) replayed by both engines: the same files, every poison named."""
+    """Poisoned bags (real MCAP files) replayed: the advisor's advisories, every poison named."""
     _, _, samples = _well(calibration)
     for kind, where, md in poisons:
         want = SurveySample if kind == "survey" else WobSample
@@ -257,7 +257,7 @@ def test_generated_poisoned_bags_replay_alike_on_both_engines(
     tmp = tmp_path_factory.mktemp("bag")
     bag = tmp / "poisoned.mcap"
     write_bag(bag, samples)
-    summary = replay_both(bag, tmp, {"calibration.mode": calibration})
-    reasons = [r for adv in _advisories(tmp / "batch" / "advisories.mcap") for r in adv.reasons]
+    summary = replay_checked(bag, tmp, {"calibration.mode": calibration})
+    reasons = [r for adv in _advisories(tmp / "replay" / "advisories.mcap") for r in adv.reasons]
     assert any(TOO_DEEP in r and "sample rejected" in r for r in reasons)
     assert summary["flags"].get("SURVEY_MD_BACKWARDS", 0) == 0

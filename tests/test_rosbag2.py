@@ -213,11 +213,10 @@ def test_the_damaged_bag_carries_the_qos_in_its_readable_part() -> None:
         t: (offered_qos(ty),) for t, ty in INPUT_TOPICS.items()}
 
 
-@pytest.mark.parametrize("engine", ["batch", "message"])
-def test_a_replay_folder_is_a_rosbag2_bag(engine: str, tmp_path: Path) -> None:
-    out = tmp_path / engine
+def test_a_replay_folder_is_a_rosbag2_bag(tmp_path: Path) -> None:
+    out = tmp_path / "replay"
     replay(BAGS / "volve_f9a_8in.mcap", out, params_from_yaml(BAGS / "volve_f9a_8in_params.yaml"),
-           progress=False, engine=engine)
+           progress=False)
     ours, rep = read_all(out / "advisories.mcap")
     conns, count = read_folder(out)
     assert rep.complete and count == len(ours) > 100
@@ -236,11 +235,11 @@ def test_a_replay_folder_is_a_rosbag2_bag(engine: str, tmp_path: Path) -> None:
     assert topic["topic_metadata"]["offered_qos_profiles"] == [offered_qos(ADVISORY_TYPE).as_dict()]
 
 
-def test_both_engines_write_the_same_metadata(tmp_path: Path) -> None:
-    for engine in ("batch", "message"):
-        replay(BAGS / "synthetic.mcap", tmp_path / engine, {}, progress=False, engine=engine)
-    batch, message = ((tmp_path / e / METADATA_NAME).read_bytes() for e in ("batch", "message"))
-    assert batch == message
+def test_two_replays_write_the_same_metadata(tmp_path: Path) -> None:
+    for name in ("a", "b"):
+        replay(BAGS / "synthetic.mcap", tmp_path / name, {}, progress=False)
+    first, second = ((tmp_path / e / METADATA_NAME).read_bytes() for e in ("a", "b"))
+    assert first == second
 
 
 def test_simulate_writes_the_tables_qos(tmp_path: Path) -> None:

@@ -18,7 +18,7 @@ from bha_advisor.errors import SingularModelError
 from bha_advisor.params.table import build_from_params, params_from_yaml
 from bha_advisor.twin.advisor import Advisor, AdvisoryFlag, Status, SteeringSample, SurveySample, WobSample
 from bha_advisor.units import NS_PER_S
-from tests.test_batch_replay import check_batch
+from tests.test_batch_replay import check_rows
 
 PARAMS = Path(__file__).resolve().parents[1] / "bha_advisor" / "config" / "advisor_params.yaml"
 
@@ -61,7 +61,7 @@ def _connection_samples() -> list[WobSample | SteeringSample | SurveySample]:
 
 
 @pytest.mark.parametrize("mode", ["off", "online"])
-def test_advisor_and_batch_through_a_connection(mode: str) -> None:
+def test_advisor_and_replay_through_a_connection(mode: str) -> None:
     model, settings = build_from_params({**_params(False, "free"), "calibration.mode": mode})
     advisor = Advisor(model, settings)
     samples = _connection_samples()
@@ -80,4 +80,4 @@ def test_advisor_and_batch_through_a_connection(mode: str) -> None:
             assert adv.prediction is not None and math.isfinite(adv.prediction.curvature_per_m)
             assert not adv.flags & AdvisoryFlag.NO_PREDICTION
     assert seen_singular == 12
-    check_batch(model, settings, samples)  # the batch engine gives the same advisories
+    check_rows(model, settings, samples)  # the replay gives the same advisories

@@ -59,7 +59,7 @@ def _wait(cond: object, timeout_s: float = 60.0) -> bool:
 
 def test_a_replay_killed_with_sigkill_is_cleaned_up_by_the_next(tmp_path: Path) -> None:
     out = tmp_path / "out"
-    proc = subprocess.Popen([str(CLI), "replay", str(BAG), "--out", str(out), "--engine", "message"],
+    proc = subprocess.Popen([str(CLI), "replay", str(BAG), "--out", str(out)],
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:
         # Killed inside its work: once its temporary holds the marked lock file (a kill between

@@ -75,7 +75,6 @@ class BagJob:
     duplicate_of: str | None = None
     overrides: tuple[tuple[str, Any], ...] = ()  # parameters set over the file's (--calibration)
     calibration_state: str | None = None  # start the calibration from this state file
-    replay_engine: str | None = None  # "batch" or "message" (None: jobs.replay.DEFAULT_ENGINE)
 
 
 @dataclass(frozen=True)
@@ -218,8 +217,7 @@ def params_for_bag(bag: str | Path, explicit: str | None, default: str | Path) -
 
 
 def plan(bags: Sequence[str | Path], out_dir: str | Path, params: Callable[[str], str | None],
-         overrides: Mapping[str, Any] | None = None, calibration_state: str | None = None,
-         replay_engine: str | None = None) -> list[BagJob]:
+         overrides: Mapping[str, Any] | None = None, calibration_state: str | None = None) -> list[BagJob]:
     """One job per bag, in order: output folder ``out_dir/<stem>`` (``<stem>-2``... when two
     different bags share a stem); a bag given twice is marked as a duplicate of the first."""
     jobs: list[BagJob] = []
@@ -240,7 +238,7 @@ def plan(bags: Sequence[str | Path], out_dir: str | Path, params: Callable[[str]
         used.add(name)
         jobs.append(BagJob(bag, str(Path(out_dir) / name), params(bag),
                            overrides=tuple(sorted((overrides or {}).items())),
-                           calibration_state=calibration_state, replay_engine=replay_engine))
+                           calibration_state=calibration_state))
     return jobs
 
 
@@ -271,14 +269,13 @@ def replay_one(job: BagJob) -> BagOutcome:
         return BagOutcome(job.bag, job.out_dir, job.params_path, False, problem)
     warnings = io.StringIO()
     try:
-        from bha_advisor.jobs.replay import DEFAULT_ENGINE, replay
+        from bha_advisor.jobs.replay import replay
         from bha_advisor.params.table import read_params_file
 
         params = read_params_file(job.params_path) if job.params_path else {}
         params.update(job.overrides)
         result = replay(job.bag, job.out_dir, params, progress=False, stream=warnings,
-                        calibration_state=job.calibration_state,
-                        engine=job.replay_engine or DEFAULT_ENGINE)
+                        calibration_state=job.calibration_state)
         summary = json.loads((Path(job.out_dir) / "summary.json").read_text(encoding="utf-8"))
         del result
     except BhaAdvisorError as exc:
@@ -451,7 +448,6 @@ def run_fleet(
     task_timeout_s: float = TASK_TIMEOUT_S,
     overrides: Mapping[str, Any] | None = None,
     calibration_state: str | None = None,
-    replay_engine: str | None = None,
 ) -> FleetResult:
     """Replay every bag into ``out_dir/<stem>`` and write the fleet summary into ``out_dir``.
 
@@ -467,7 +463,6 @@ def run_fleet(
         task_timeout_s: How long to wait for each bag's result on a cluster.
         overrides: Parameters set over every bag's file (e.g. ``calibration.mode``).
         calibration_state: Start every bag's calibration from this state file.
-        replay_engine: "batch" or "message" for every bag (None: the replay's default).
 
     Raises:
         FleetError: bad ``jobs``, Dask asked for but not installed, or scheduler unreachable.
@@ -481,7 +476,7 @@ def run_fleet(
         raise FleetError("no bags given")
     t0 = time.perf_counter()
     out = Path(out_dir)
-    plan_ = plan(bags, out, params, overrides, calibration_state, replay_engine)
+    plan_ = plan(bags, out, params, overrides, calibration_state)
     if client is None and dask is not None:
         client, cluster = _dask_client(dask, jobs, connect_timeout_s)
         try:

@@ -1,6 +1,9 @@
-"""Offline replay: a bag's inputs, in stamp order, through the same pure Advisor as the node.
+"""Offline replay: a bag's inputs, in stamp order, through the same pure advisor as the node.
 
-Deterministic and as fast as the reader allows. Writes ``advisories.mcap`` (Advisory
+The bag is read into columns (:func:`bha_advisor.bag.bulk.read_input_columns`), advised by
+:func:`bha_advisor.twin.rows.advise_rows` (the node's admission, row by row, and its
+evaluation, in columns), and the advisories are encoded and written in bulk. Deterministic
+and as fast as the reader allows. Writes ``advisories.mcap`` (Advisory
 messages on ``/advisory``) with its rosbag2 ``metadata.yaml`` (the folder opens as a bag in
 rosbag2 and rosbags), ``summary.json`` and a readable table:
 message counts, advisories, flags, and the predicted build rate against the build rate
@@ -12,6 +15,7 @@ parameters with their sigma and the honest score of the twin (docs/model.md §7)
 from __future__ import annotations
 
 import contextlib
+import itertools
 import json
 import math
 import struct
@@ -23,8 +27,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, TextIO
 
+import numpy as np
+
 from bha_advisor.bag.bags import BagReadReport, BagWriter, read_messages
 from bha_advisor.bag.bags import why as _why
+from bha_advisor.bag.bulk import encode_advisories, read_input_columns
 from bha_advisor.bag.rosbag2 import METADATA_NAME, write_metadata
 from bha_advisor.importers.plan import read_plan
 from bha_advisor.io.atomic import atomic_dir, refuse_same_file, staged_path
@@ -36,7 +43,6 @@ from bha_advisor.msgs.messages import (
     STEERING_TYPE,
     SURVEY_TYPE,
     WOB_TYPE,
-    advisory_fields,
     continuous_from_msg,
     sample_decoder,
     steering_from_msg,
@@ -54,10 +60,20 @@ from bha_advisor.params.record import RECORD_KEY, params_record
 from bha_advisor.params.table import build_from_params, defaults
 from bha_advisor.text import printable
 from bha_advisor.twin import hindcast
-from bha_advisor.twin.advisor import Advisor, Advisory, AdvisoryFlag, SteeringSample, SurveySample, WobSample
+from bha_advisor.twin.advisor import (
+    Advisor,
+    Advisory,
+    AdvisoryFlag,
+    Status,
+    SteeringSample,
+    SurveySample,
+    WobSample,
+)
 from bha_advisor.twin.assimilation import SurveyAssimilator
 from bha_advisor.twin.calibration import CalibrationState
+from bha_advisor.twin.columns import AdvisoryColumns, InputColumns
 from bha_advisor.twin.publish import ChangeGate
+from bha_advisor.twin.rows import RowsResult, advise_rows
 from bha_advisor.twin.samples_continuous import ContinuousInclinationSample
 from bha_advisor.twin.settings import AdvisorSettings
 from bha_advisor.well.plan import WellPlan
@@ -70,8 +86,6 @@ INPUT_TYPES: dict[str, Callable[[Any], WobSample | SteeringSample | SurveySample
 }
 SECTION_FORCE_N = 100.0  # N: |mean force| below this is the "neutral" steering section
 PROGRESS_MIN_MESSAGES = 20000  # show a progress bar for bags at least this long
-ENGINES = ("batch", "message")  # bha_advisor.jobs.batch (columns) or the per-message Advisor
-DEFAULT_ENGINE = "batch"
 _FLAG_BITS = tuple((f.name, int(f)) for f in AdvisoryFlag if f.value and f.name)  # in enum order
 
 
@@ -287,6 +301,16 @@ def calibration_blocks(twin: SurveyAssimilator, mode: str) -> tuple[dict[str, An
             hindcast.summarize(twin.hindcasts))
 
 
+def write_advisories(path: Path, cols: AdvisoryColumns) -> None:
+    """Write the advisory columns as Advisory messages on ADVISORY_TOPIC (log time = stamp).
+
+    Encoded in bulk by :func:`bha_advisor.bag.bulk.encode_advisories` (byte-identical to the
+    per-message encoder) and laid out in bulk by ``BagWriter.write_raw_many``.
+    """
+    with BagWriter(path) as writer:
+        writer.write_raw_many(ADVISORY_TOPIC, ADVISORY_TYPE, encode_advisories(cols), cols.stamp_ns)
+
+
 SUMMARY_NAME = "summary.json"  # written last: its presence marks a complete replay folder
 ADVISORIES_NAME = "advisories.mcap"
 SUMMARY_TEXT = "summary.txt"
@@ -305,15 +329,8 @@ def replay(
     rerun_path: str | Path | None = None,
     calibration_state: str | Path | None = None,
     state_out: str | Path | None = None,
-    engine: str = DEFAULT_ENGINE,
 ) -> ReplayResult:
     """Replay a bag offline; write the advisories and the summary into ``out_dir``.
-
-    ``engine`` is "batch" (:mod:`bha_advisor.jobs.batch`: the bag as columns through
-    :func:`bha_advisor.twin.batch.advise_batch`) or "message" (every sample through the
-    per-message Advisor, as the node); both write the same files, byte for byte (but
-    ``elapsed_s``). A Rerun recording needs the Advisory objects: with ``rerun_path`` the
-    message engine is used.
 
     With ``rerun_path``, also write a Rerun recording (with its blueprint) of the replay.
     With ``calibration_state``, start the calibration from that state file (refused, with
@@ -346,18 +363,9 @@ def replay(
         rr: Path | None = None
         if rerun_path is not None:
             rr = tmp / Path(rerun_path).name if rerun_inside else stack.enter_context(staged_path(rerun_path))
-        if engine not in ENGINES:
-            raise ValueError(f"engine={engine!r}: one of {', '.join(ENGINES)}")
-        if engine == "batch" and rr is None:
-            from bha_advisor.jobs.batch import replay_batch_into
-
-            result = replay_batch_into(bag, tmp, params, progress=progress, stream=stream,
-                                       advisories_name=advisories_name,
-                                       calibration_state=calibration_state, state_out=state_out)
-        else:
-            result = _replay_into(bag, tmp, params, progress=progress, stream=stream,
-                                  advisories_name=advisories_name, rerun_path=rr,
-                                  calibration_state=calibration_state, state_out=state_out)
+        result = _replay_into(bag, tmp, params, progress=progress, stream=stream,
+                              advisories_name=advisories_name, rerun_path=rr,
+                              calibration_state=calibration_state, state_out=state_out)
         write_metadata(tmp, [advisories_name])  # the folder is a rosbag2 bag of the advisories
         return result
     raise AssertionError("unreachable")  # pragma: no cover  (mypy: ExitStack may swallow)
@@ -365,7 +373,7 @@ def replay(
 
 @dataclass
 class _Setup:
-    """What both engines start from: the model, settings, calibration start and the result."""
+    """What a replay starts from: the model, settings, calibration start and the output folder."""
 
     model: StationaryModel
     settings: AdvisorSettings
@@ -381,7 +389,7 @@ class _Setup:
 
 def _setup(bag: str | Path, out_dir: str | Path, params: dict[str, Any] | None,
            calibration_state: str | Path | None, stream: TextIO) -> _Setup:
-    """Parameters, the calibration start state and the output folder (shared by both engines)."""
+    """Parameters, the calibration start state and the output folder."""
     t0 = time.perf_counter()
     values = {**defaults(), **(params or {})}
     model, settings = build_from_params(params or {})
@@ -431,42 +439,59 @@ def section_of(mean_force_n: float) -> str:
     return "force +" if mean_force_n > 0 else "force -"
 
 
-class _Scores:
-    """Flag and status counts and the interval scores, one published advisory at a time."""
+def score_columns(br: RowsResult) -> tuple[dict[str, int], dict[str, int], list[IntervalScore]]:
+    """Flag and status counts and the interval scores of the published advisories.
 
-    def __init__(self) -> None:
-        self.flags: Counter[str] = Counter()
-        self.status: Counter[str] = Counter()
-        self.intervals: list[IntervalScore] = []
-        self.prev_survey: SurveySample | None = None
-        self.rates: list[float] = []
-        self.forces: list[float] = []
-
-    def add(self, adv: Advisory) -> None:
-        mask = int(adv.flags)
-        for name, bit in _FLAG_BITS:
-            if mask & bit:
-                self.flags[name] += 1
-        self.status[adv.status.name] += 1
-        survey = adv.inputs.survey
-        prev = self.prev_survey
-        if survey is not None and (prev is None or survey.md_m != prev.md_m):
-            if prev is not None and self.rates:
-                mean_f = sum(self.forces) / len(self.forces)
-                self.intervals.append(IntervalScore(prev.md_m, survey.md_m,
-                                                    adv.measured_build_rate_deg_per_30m,
-                                                    sum(self.rates) / len(self.rates), mean_f,
-                                                    section_of(mean_f)))
-            self.prev_survey = survey
-            self.rates, self.forces = [], []
-        if adv.prediction is not None and survey is not None:
-            self.rates.append(adv.prediction.build_rate_deg_per_30m)
-            self.forces.append(adv.inputs.steering.force_n if adv.inputs.steering else 0.0)
+    The same as the per-message replay's, counted the same way: the dicts in the order of the
+    first advisory raising each key, the interval means summed in order by ``sum``.
+    """
+    cols = br.advisories
+    mask = cols.numbers["validity_mask"].astype(np.int64)
+    first: list[tuple[int, int, str, int]] = []
+    for pos, (name, bit) in enumerate(_FLAG_BITS):
+        hit = (mask & bit) != 0
+        n = int(np.count_nonzero(hit))
+        if n:
+            first.append((int(np.argmax(hit)), pos, name, n))
+    flags = {name: n for _, _, name, n in sorted(first)}
+    status_codes = cols.numbers["status"]
+    st: list[tuple[int, str, int]] = []
+    for s in Status:
+        hit = status_codes == int(s)
+        n = int(np.count_nonzero(hit))
+        if n:
+            st.append((int(np.argmax(hit)), s.name, n))
+    status = {name: n for _, name, n in sorted(st)}
+    md = cols.numbers["survey_md_m"]
+    has_survey = ~np.isnan(md)  # a survey in use has a finite md (else it was rejected)
+    rows = np.flatnonzero(has_survey)
+    intervals: list[IntervalScore] = []
+    if rows.size:
+        smd = md[rows]
+        change = np.ones(rows.size, dtype=np.bool_)
+        change[1:] = smd[1:] != smd[:-1]
+        starts = rows[change].tolist()
+        used = br.has_prediction & has_survey
+        rate = cols.numbers["build_rate_deg_per_30m"]
+        force_n = cols.numbers["force_n"]
+        force = np.where(np.isnan(force_n), 0.0, force_n)  # NaN: steering never received, 0 N
+        measured = cols.numbers["measured_build_rate_deg_per_30m"].tolist()
+        mdl = md.tolist()
+        for a, b in itertools.pairwise(starts):
+            sel = used[a:b]
+            if not sel.any():
+                continue
+            rates = rate[a:b][sel].tolist()
+            forces = force[a:b][sel].tolist()
+            mean_f = sum(forces) / len(forces)
+            intervals.append(IntervalScore(mdl[a], mdl[b], measured[b], sum(rates) / len(rates), mean_f,
+                                           section_of(mean_f)))
+    return flags, status, intervals
 
 
 def finish(result: ReplayResult, setup: _Setup, twin: SurveyAssimilator,
            state_out: str | Path | None) -> ReplayResult:
-    """The calibration blocks, the state file and the summary (written last), for both engines."""
+    """The calibration blocks, the state file and the summary (written last)."""
     settings = setup.settings
     if settings.calibration_mode == "online":  # the blocks are the twin's: none with calibration off
         result.calibration, result.hindcast = calibration_blocks(twin, settings.calibration_mode)
@@ -494,44 +519,38 @@ def _replay_into(
     *,
     progress: bool | None = None,
     stream: TextIO = sys.stderr,
-    advisories_name: str = "advisories.mcap",
+    advisories_name: str = ADVISORIES_NAME,
     rerun_path: str | Path | None = None,
     calibration_state: str | Path | None = None,
     state_out: str | Path | None = None,
 ) -> ReplayResult:
-    """The per-message replay, writing into ``out_dir`` (the staging folder of :func:`replay`)."""
+    """The replay, writing into ``out_dir`` (the staging folder of :func:`replay`)."""
     setup = _setup(bag, out_dir, params, calibration_state, stream)
-    model, out = setup.model, setup.out
-    advisor = Advisor(model, setup.settings, setup.start)
     report = BagReadReport(str(bag))
-    samples, counts = load_inputs(bag, report)
-    result = _read_report(bag, report, counts, len(samples), stream)
-    scores = _Scores()
-
-    sink = None
+    inputs, counts = read_input_columns(bag, report)
+    result = _read_report(bag, report, counts, len(inputs), stream)
+    n = len(inputs)
+    show = (n >= PROGRESS_MIN_MESSAGES and stream.isatty()) if progress is None else progress
+    bar = _Progress(n, stream, show) if show else None
+    rows = advise_rows(setup.model, setup.settings, inputs, setup.start,
+                       on_progress=bar.update if bar is not None else None)
+    write_advisories(setup.out / advisories_name, rows.advisories)
+    result.advisories = len(rows.advisories)
+    result.flags, result.status, result.intervals = score_columns(rows)
     if rerun_path is not None:
-        from bha_advisor.view.rerun_sink import RerunSink, tie_in_of  # rerun-sdk is heavy: only when asked
+        _record_rerun(setup, inputs, rerun_path, bag)
+    return finish(result, setup, rows.twin, state_out)
 
-        sink = RerunSink.to_file(model, rerun_path, recording_id=Path(bag).stem,
-                                 tie_in=tie_in_of(setup.settings.twin))
-        sink.add_continuous(continuous_samples(bag))  # drawn only: the twin does not read them
-    with BagWriter(out / advisories_name) as writer:
 
-        def on_advisory(adv: Advisory) -> None:
-            if sink is not None:
-                sink.add(adv)
-            writer.write(ADVISORY_TOPIC, ADVISORY_TYPE, advisory_fields(adv), adv.stamp_ns)
-            result.advisories += 1
-            scores.add(adv)
+def _record_rerun(setup: _Setup, inputs: InputColumns, path: str | Path, bag: str | Path) -> None:
+    """A Rerun recording of the advisories (the sink draws Advisory objects: the advisor's, per row)."""
+    from bha_advisor.view.rerun_sink import RerunSink, tie_in_of  # rerun-sdk is heavy: only when asked
 
-        show = (len(samples) >= PROGRESS_MIN_MESSAGES and stream.isatty()) if progress is None else progress
-        feed(advisor, samples, on_advisory, _Progress(len(samples), stream, show))
-    if sink is not None:
-        sink.close()
-    result.flags = dict(scores.flags)
-    result.status = dict(scores.status)
-    result.intervals = scores.intervals
-    return finish(result, setup, advisor.twin, state_out)
+    sink = RerunSink.to_file(setup.model, path, recording_id=Path(bag).stem,
+                             tie_in=tie_in_of(setup.settings.twin))
+    sink.add_continuous(continuous_samples(bag))  # drawn only: the twin does not read them
+    feed(Advisor(setup.model, setup.settings, setup.start), inputs.samples(), sink.add)
+    sink.close()
 
 
 def calibrate(bag: str | Path, out: str | Path, params: dict[str, Any] | None = None,
@@ -553,17 +572,16 @@ def calibrate(bag: str | Path, out: str | Path, params: dict[str, Any] | None = 
     merged = {**(params or {}), "calibration.mode": "online"}
     values = {**defaults(), **merged}
     model, settings = build_from_params(merged)
-    advisor = Advisor(model, settings)
     report = BagReadReport(str(bag))
-    samples, counts = load_inputs(bag, report)
+    inputs, counts = read_input_columns(bag, report)
     if report.damage is not None:
         stream.write(f"bha-advisor calibrate: warning: {report.damage}; "
                      f"continuing with the {report.messages} messages read\n")
-    feed(advisor, samples, lambda _adv: None)
-    result = ReplayResult(bag=str(bag), messages=dict(counts), inputs=len(samples),
+    twin = advise_rows(model, settings, inputs).twin
+    result = ReplayResult(bag=str(bag), messages=dict(counts), inputs=len(inputs),
                           damage=None if report.damage is None else str(report.damage))
-    result.calibration, result.hindcast = calibration_blocks(advisor.twin, "online")
-    result.hindcast_intervals = [r.to_json() for r in advisor.twin.hindcasts]
-    write_state(out, advisor.twin.state, assembly_hash(values))
+    result.calibration, result.hindcast = calibration_blocks(twin, "online")
+    result.hindcast_intervals = [r.to_json() for r in twin.hindcasts]
+    write_state(out, twin.state, assembly_hash(values))
     result.elapsed_s = time.perf_counter() - t0
     return result

@@ -21,6 +21,7 @@ from ..units import (
     STANDARD_GRAVITY_M_PER_S2,
     dls_deg_per_30m_to_curvature,
 )
+from . import stationary as ops
 from .coefficients import check_options, matrix_terms
 from .stationary import ACTUATOR_POSITION_TOLERANCE, factorise, solve_factored
 from .toolface import (
@@ -351,6 +352,92 @@ def region_of(kappa_per_phi: Any, kappa_per_sin: Any) -> Any:
     return np.where((by_phi == 0.0) | (by_sin == 0.0), 0, region)
 
 
+class PointSolution(NamedTuple):
+    """The planar stationary solve at one or many operating points (floats or arrays).
+
+    ``curvature_per_m`` = kappa/ell, ``curvature_per_newton_force`` = dK/dF (1/(m N));
+    ``matrix`` is the factorised system (its ``det`` is 0 where the system is singular).
+    """
+
+    pi: Any
+    pi_c: Any
+    phi: Any
+    kappa: Any
+    beta: Any
+    kappa_phi: Any
+    beta_phi: Any
+    kappa_sin: Any
+    matrix: Any
+    curvature_per_m: Any
+    curvature_per_newton_force: Any
+
+
+def _below_g1(m: StationaryModel, pi: Any, pi_c: Any, tilt: Any, force_n: Any, phi: Any) -> Any:
+    return pi <= m.gamma1
+
+
+def _large_tilt(m: StationaryModel, pi: Any, pi_c: Any, tilt: Any, force_n: Any, phi: Any) -> Any:
+    return tilt > MAX_SMALL_BETA_RAD
+
+
+def _buckling(m: StationaryModel, pi: Any, pi_c: Any, tilt: Any, force_n: Any, phi: Any) -> Any:
+    return pi_c >= EULER_BUCKLING_FACTOR * m.upsilon
+
+
+def _force_beyond(m: StationaryModel, pi: Any, pi_c: Any, tilt: Any, force_n: Any, phi: Any) -> Any:
+    return ops.absolute(force_n) > m.force_max_n
+
+
+def _point_ranges(m: StationaryModel, pi: Any, pi_c: Any, phi: Any) -> tuple[tuple[str, Any], ...]:
+    return (("pi", pi), ("pi_c", pi_c), ("psi", pi_c / m.upsilon), ("abs_phi", ops.absolute(phi)))
+
+
+def _out_of_field(m: StationaryModel, pi: Any, pi_c: Any, tilt: Any, force_n: Any, phi: Any) -> Any:
+    hit: Any = False
+    for name, value in _point_ranges(m, pi, pi_c, phi):
+        rng = FIELD_RANGES[name]
+        hit = hit | ops.outside(value, rng.low, rng.high)
+    return hit
+
+
+def _text_below_g1(m: StationaryModel, w: float, pi: float, pi_c: float, tilt: float, f: float,
+                   phi: float) -> list[str]:
+    return [f"wob_n={w:.6g} <= G1={m.bit.g1_n:.6g} N: not in regime II, "
+            "model does not apply (Pi_c taken as 0)"]
+
+
+def _text_large_tilt(m: StationaryModel, w: float, pi: float, pi_c: float, tilt: float, f: float,
+                     phi: float) -> list[str]:
+    return [f"|beta|={tilt:.4g} rad > {MAX_SMALL_BETA_RAD:g}: small-angle model"]
+
+
+def _text_buckling(m: StationaryModel, w: float, pi: float, pi_c: float, tilt: float, f: float,
+                   phi: float) -> list[str]:
+    return [f"wob_n={w:.6g}: Pi_c={pi_c:.4g} >= pi^2 Upsilon={EULER_BUCKLING_FACTOR * m.upsilon:.4g} "
+            "(Euler buckling)"]
+
+
+def _text_force_beyond(m: StationaryModel, w: float, pi: float, pi_c: float, tilt: float, f: float,
+                       phi: float) -> list[str]:
+    return [f"force_n={f:.6g} beyond actuator limit +/-{m.force_max_n:.6g} N"]
+
+
+def _text_out_of_field(m: StationaryModel, w: float, pi: float, pi_c: float, tilt: float, f: float,
+                       phi: float) -> list[str]:
+    return out_of_range(dict(_point_ranges(m, pi, pi_c, phi)))
+
+
+# The point-dependent validity checks, in the order their reasons appear: (flag, the reason
+# texts of one point, the test on floats or arrays).
+POINT_CHECKS = (
+    (ValidityFlag.WOB_AT_OR_BELOW_G1, _text_below_g1, _below_g1),
+    (ValidityFlag.LARGE_BIT_ANGLE, _text_large_tilt, _large_tilt),
+    (ValidityFlag.BUCKLING, _text_buckling, _buckling),
+    (ValidityFlag.FORCE_BEYOND_LIMIT, _text_force_beyond, _force_beyond),
+    (ValidityFlag.OUT_OF_FIELD_RANGE, _text_out_of_field, _out_of_field),
+)
+
+
 class StationaryModel:
     """A compiled stationary model of one assembly and bit, with its options.
 
@@ -416,9 +503,68 @@ class StationaryModel:
         if math.isinf(toolface_rad):
             raise InvalidInputError("toolface_rad", toolface_rad, "a finite number or NaN (planar)")
 
-    def _pi_c(self, wob_n: float) -> tuple[float, float]:
+    def solve_point(self, wob_n: Any, phi: Any, sin_theta: Any) -> PointSolution:
+        """The planar stationary solve at operating points; inputs trusted, floats or arrays.
+
+        ``phi`` is the dimensionless force F/(w ell), ``sin_theta`` the sine of the chord
+        inclination. One code for one point and for a column of them: the scalar prediction
+        (:meth:`predict`) and a replay's columns evaluate the same expressions.
+
+        Raises:
+            SingularModelError: for floats, when the system is singular at this WOB (arrays
+                give inf/NaN there: :attr:`PointSolution.det` is 0).
+        """
         pi = wob_n / self.w_ell_n
-        return pi, max(pi - self.gamma1, 0.0)
+        pi_c = ops.maximum(pi - self.gamma1, 0.0)
+        t = self.terms
+        m = factorise(t, self.eta, self.chi, pi_c, self.upsilon)
+        array = ops.is_array(m.det)
+        if not array and m.det == 0.0:
+            raise self.singular_error(wob_n, pi_c)
+        if array:
+            with np.errstate(divide="ignore", invalid="ignore"):
+                return self._solve(m, pi, pi_c, phi, sin_theta)
+        return self._solve(m, pi, pi_c, phi, sin_theta)
+
+    def _solve(self, m: Any, pi: Any, pi_c: Any, phi: Any, sin_theta: Any) -> PointSolution:
+        t = self.terms
+        nb = self.gamma2 + t.fw * sin_theta + t.fr * phi
+        nk = self.gamma0 + t.mw * sin_theta + t.mr * phi
+        kappa, beta = solve_factored(m, nb, nk)
+        kappa_phi, beta_phi = solve_factored(m, t.fr, t.mr)
+        kappa_sin, _ = solve_factored(m, t.fw, t.mw)
+        ell = self.length_m
+        return PointSolution(pi, pi_c, phi, kappa, beta, kappa_phi, beta_phi, kappa_sin, m,
+                             kappa / ell, kappa_phi / (ell * self.w_ell_n))
+
+    def singular_error(self, wob_n: float, pi_c: float) -> SingularModelError:
+        """The error of a WOB at which the stationary system is singular (no prediction)."""
+        return SingularModelError(
+            "wob_n", wob_n, f"> G1 = {self.bit.g1_n:.6g} N for this assembly (first_stabilizer "
+            f"{str(self.assembly.first_stabilizer).lower()}, upper {self.upper})",
+            f"the stationary system is singular at Pi_c = {pi_c:.6g}: no prediction")
+
+    def point_flags(self, pi: Any, pi_c: Any, tilt: Any, force_n: Any, phi: Any) -> tuple[Any, Any]:
+        """(validity flags, whether a point-dependent reason applies); floats or arrays.
+
+        The flags are the model's static ones plus :data:`POINT_CHECKS`' for this point.
+        """
+        flags: Any = int(self._static_flags)
+        dynamic: Any = False
+        for flag, _, test in POINT_CHECKS:
+            hit = test(self, pi, pi_c, tilt, force_n, phi)
+            flags = flags | hit * int(flag)
+            dynamic = dynamic | hit
+        return flags, dynamic
+
+    def point_reasons(self, wob_n: float, pi: float, pi_c: float, tilt: float, force_n: float,
+                      phi: float) -> list[str]:
+        """The point-dependent reasons of one operating point (floats), from :data:`POINT_CHECKS`."""
+        out: list[str] = []
+        for _, text, test in POINT_CHECKS:
+            if test(self, pi, pi_c, tilt, force_n, phi):
+                out.extend(text(self, wob_n, pi, pi_c, tilt, force_n, phi))
+        return out
 
     def predict(self, wob_n: float, force_n: float, inclination_rad: float,
                 toolface_rad: float = math.nan) -> Prediction:
@@ -440,33 +586,23 @@ class StationaryModel:
         """
         self._validate_point(wob_n, force_n, inclination_rad, toolface_rad)
         planar = math.isnan(toolface_rad)
-        pi, pi_c = self._pi_c(wob_n)
         phi = force_n / self.w_ell_n
         if planar:
             phi_b, phi_r = phi, 0.0
         else:
             phi_b, phi_r = phi * math.cos(toolface_rad), phi * math.sin(toolface_rad)
         sin_t = math.sin(inclination_rad)
-        ups, t = self.upsilon, self.terms
+        ups = self.upsilon
         # One factorisation of the 2x2 serves the solve, dK/dPhi, dK/dsin and dK/dPi_c.
-        m = factorise(t, self.eta, self.chi, pi_c, ups)
-        if m.det == 0.0:
-            raise SingularModelError(
-                "wob_n", wob_n, f"> G1 = {self.bit.g1_n:.6g} N for this assembly (first_stabilizer "
-                f"{str(self.assembly.first_stabilizer).lower()}, upper {self.upper})",
-                f"the stationary system is singular at Pi_c = {pi_c:.6g}: no prediction")
-        nb = self.gamma2 + t.fw * sin_t + t.fr * phi_b
-        nk = self.gamma0 + t.mw * sin_t + t.mr * phi_b
-        kappa, beta = solve_factored(m, nb, nk)
-        kappa_phi, beta_phi = solve_factored(m, t.fr, t.mr)
-        kappa_sin, _ = solve_factored(m, t.fw, t.mw)
+        sol = self.solve_point(wob_n, phi_b, sin_t)
+        pi, pi_c, kappa, beta = sol.pi, sol.pi_c, sol.kappa, sol.beta
+        kappa_phi, beta_phi, kappa_sin = sol.kappa_phi, sol.beta_phi, sol.kappa_sin
         # d(kappa)/d(Pi_c) = M^-1 (eta beta, chi kappa): dM/dPi_c = -diag(eta, chi).
-        dkappa_dpic, _ = solve_factored(m, self.eta * beta, self.chi * kappa)
+        dkappa_dpic, _ = solve_factored(sol.matrix, self.eta * beta, self.chi * kappa)
         ell = self.length_m
-        k_per_m = kappa / ell
+        k_per_m = sol.curvature_per_m
         rate30 = k_per_m * DEG_PER_RAD * DLS_COURSE_30M_M
         rate100 = k_per_m * DEG_PER_RAD * DLS_COURSE_100FT_M
-        flags = self._static_flags
         reasons = list(self._static_reasons)
         if planar:
             kappa_r = beta_r = kr_per_m = 0.0
@@ -492,25 +628,11 @@ class StationaryModel:
             if self.gamma0 != 0.0 or self.gamma2 != 0.0:
                 reasons.append("bit offsets G0/G2 act in the build plane only: the toolface "
                                "superposition assumes Gamma0 = Gamma2 = 0")
-        if pi <= self.gamma1:
-            flags |= ValidityFlag.WOB_AT_OR_BELOW_G1
-            reasons.append(f"wob_n={wob_n:.6g} <= G1={self.bit.g1_n:.6g} N: not in regime II, "
-                           "model does not apply (Pi_c taken as 0)")
-        if tilt > MAX_SMALL_BETA_RAD:
-            flags |= ValidityFlag.LARGE_BIT_ANGLE
-            reasons.append(f"|beta|={tilt:.4g} rad > {MAX_SMALL_BETA_RAD:g}: small-angle model")
-        if pi_c >= EULER_BUCKLING_FACTOR * ups:
-            flags |= ValidityFlag.BUCKLING
-            reasons.append(f"wob_n={wob_n:.6g}: Pi_c={pi_c:.4g} >= pi^2 Upsilon="
-                           f"{EULER_BUCKLING_FACTOR * ups:.4g} (Euler buckling)")
-        if abs(force_n) > self.force_max_n:
-            flags |= ValidityFlag.FORCE_BEYOND_LIMIT
-            reasons.append(f"force_n={force_n:.6g} beyond actuator limit +/-{self.force_max_n:.6g} N")
         psi = pi_c / ups
-        dyn = out_of_range({"pi": pi, "pi_c": pi_c, "psi": psi, "abs_phi": abs(phi)})
-        if dyn:
-            flags |= ValidityFlag.OUT_OF_FIELD_RANGE
-            reasons.extend(dyn)
+        mask, dynamic = self.point_flags(pi, pi_c, tilt, force_n, phi)
+        flags = ValidityFlag(mask)
+        if dynamic:
+            reasons.extend(self.point_reasons(wob_n, pi, pi_c, tilt, force_n, phi))
         return Prediction(
             curvature_per_m=k_per_m,
             build_rate_deg_per_30m=rate30,
@@ -524,7 +646,7 @@ class StationaryModel:
             region=region_of(kappa_phi, kappa_sin),
             flags=flags,
             reasons=tuple(reasons),
-            curvature_per_newton_force=kappa_phi / (ell * self.w_ell_n),
+            curvature_per_newton_force=sol.curvature_per_newton_force,
             curvature_per_newton_wob=0.0 if pi <= self.gamma1 else dkappa_dpic / (ell * self.w_ell_n),
             dimensionless=DimensionlessNumbers(
                 upsilon=ups, pi=pi, gamma1=self.gamma1, pi_c=pi_c, psi=psi, phi=phi,
@@ -615,30 +737,21 @@ class StationaryModel:
         else:
             k_w = p.curvature_per_m - k_f * p.dimensionless.phi_build * self.w_ell_n
         fmax = self.force_max_n
-        to30 = DEG_PER_RAD * DLS_COURSE_30M_M
-        lo30, hi30 = sorted(((k_w - k_f * fmax) * to30, (k_w + k_f * fmax) * to30))
+        inv = planar_inverse(k_w, k_f, fmax, target)
+        lo30, hi30 = inv.achievable_min_deg_per_30m, inv.achievable_max_deg_per_30m
         flags = p.flags & ~ValidityFlag.FORCE_BEYOND_LIMIT
         reasons = [r for r in p.reasons if not r.startswith("force_n=")]
-        k_target = dls_deg_per_30m_to_curvature(target)
         if not math.isnan(target_turn_deg_per_30m):
             return self._steer_3d(p, k_w, k_f, target, target_turn_deg_per_30m, lo30, hi30,
                                   flags, reasons)
-        if k_f == 0.0:
-            raw = 0.0 if k_target == k_w else math.copysign(math.inf, k_target - k_w)
-        else:
-            raw = (k_target - k_w) / k_f
-        force = min(max(raw, -fmax), fmax)
-        clamped = force != raw
-        if clamped:
+        if inv.clamped:
             flags |= ValidityFlag.TARGET_UNREACHABLE
-            reasons.append(f"target_dls_deg_per_30m={target:.4g} outside achievable "
-                           f"[{lo30:.4g}, {hi30:.4g}] at +/-{fmax:.6g} N: force clamped")
+            reasons.append(clamp_reason(target, lo30, hi30, fmax))
         return SteeringAdvice(
-            force_n=force, unclamped_force_n=raw, clamped=clamped,
-            target_dls_deg_per_30m=target,
-            achieved_dls_deg_per_30m=(k_w + k_f * force) * to30,
+            force_n=inv.force_n, unclamped_force_n=inv.unclamped_force_n, clamped=inv.clamped,
+            target_dls_deg_per_30m=target, achieved_dls_deg_per_30m=inv.achieved_dls_deg_per_30m,
             achievable_min_deg_per_30m=lo30, achievable_max_deg_per_30m=hi30,
-            flags=flags, reasons=tuple(reasons), build_force_n=force,
+            flags=flags, reasons=tuple(reasons), build_force_n=inv.force_n,
         )
 
     def _steer_3d(self, p: Prediction, k_w: float, k_f: float, target: float, turn: float,
@@ -673,144 +786,45 @@ class StationaryModel:
         )
 
 
-# -- vectorised planar predict (the batch advisor) ----------------------------------------------
+class PlanarInverse(NamedTuple):
+    """The planar inverse at one or many points (floats or arrays): see :func:`planar_inverse`."""
 
-class PredictionArrays(NamedTuple):
-    """The fields of :meth:`StationaryModel.predict` (planar) for arrays of operating points.
+    achievable_min_deg_per_30m: Any
+    achievable_max_deg_per_30m: Any
+    unclamped_force_n: Any
+    force_n: Any
+    clamped: Any
+    achieved_dls_deg_per_30m: Any
 
-    Bit for bit the scalar method's, element by element: the same operations in the same
-    order (``np.sin`` equals ``math.sin`` on the platforms tested; tests/test_batch_replay.py
-    checks it through the advisories). ``flags`` are the validity bits; ``dynamic`` marks the
-    points whose reasons go beyond the model's static ones (then only the scalar method
-    formats them). ``phi`` is the dimensionless force, by which two predictions at the same
-    WOB and inclination differ.
+
+def planar_inverse(k_w: Any, k_f: Any, force_max_n: float, target_deg_per_30m: float) -> PlanarInverse:
+    """The force that reaches a target build rate, clamped to +/- ``force_max_n``; floats or arrays.
+
+    K = K_w + K_Phi F is affine in the force (docs/model.md §3): F* = (K_target - K_w)/K_Phi.
+    With K_Phi = 0 the unclamped force is 0 when K_w is the target, else infinite toward it.
     """
-
-    curvature_per_m: np.ndarray
-    build_rate_deg_per_30m: np.ndarray
-    build_rate_deg_per_100ft: np.ndarray
-    dls_deg_per_30m: np.ndarray
-    dls_deg_per_100ft: np.ndarray
-    bit_tilt_rad: np.ndarray
-    penetration_inclination_rad: np.ndarray
-    overgauge: np.ndarray
-    region: np.ndarray
-    curvature_per_newton_force: np.ndarray
-    phi: np.ndarray
-    flags: np.ndarray
-    dynamic: np.ndarray
-    pi: np.ndarray
-    pi_c: np.ndarray
-    tilt: np.ndarray
+    to30 = DEG_PER_RAD * DLS_COURSE_30M_M
+    end_a = (k_w - k_f * force_max_n) * to30
+    end_b = (k_w + k_f * force_max_n) * to30
+    swap = end_b < end_a
+    k_target = dls_deg_per_30m_to_curvature(target_deg_per_30m)
+    toward = k_target - k_w
+    toward_inf: Any
+    if ops.is_array(toward):
+        toward_inf = np.where(toward == 0.0, 0.0, np.copysign(math.inf, toward))
+    else:
+        toward_inf = 0.0 if toward == 0.0 else math.copysign(math.inf, toward)
+    raw = ops.divide(toward, k_f, toward_inf)
+    force = ops.clip(raw, -force_max_n, force_max_n)
+    return PlanarInverse(ops.where(swap, end_b, end_a), ops.where(swap, end_a, end_b), raw, force,
+                         force != raw, (k_w + k_f * force) * to30)
 
 
-def predict_arrays(model: StationaryModel, wob_n: np.ndarray, force_n: np.ndarray,
-                   inclination_rad: np.ndarray) -> PredictionArrays:
-    """:meth:`StationaryModel.predict` without a toolface, for float64 arrays of equal shape.
-
-    Inputs trusted: finite, WOB >= 0, inclination in [0, pi] (the caller screens them, as
-    the advisor does before the scalar call).
-    """
-    pi = wob_n / model.w_ell_n
-    pi_c = np.maximum(pi - model.gamma1, 0.0)
-    phi = force_n / model.w_ell_n
-    sin_t = np.sin(inclination_rad)
-    ups, t = model.upsilon, model.terms
-    m = factorise(t, model.eta, model.chi, pi_c, ups)
-    nb = model.gamma2 + t.fw * sin_t + t.fr * phi
-    nk = model.gamma0 + t.mw * sin_t + t.mr * phi
-    kappa, beta = solve_factored(m, nb, nk)
-    kappa_phi, _ = solve_factored(m, t.fr, t.mr)
-    kappa_sin, _ = solve_factored(m, t.fw, t.mw)
-    ell = model.length_m
-    k_per_m = kappa / ell
-    rate30 = k_per_m * DEG_PER_RAD * DLS_COURSE_30M_M
-    rate100 = k_per_m * DEG_PER_RAD * DLS_COURSE_100FT_M
-    tilt = np.abs(beta)
-    flags = np.full(wob_n.shape, int(model._static_flags), dtype=np.int64)
-    below = pi <= model.gamma1
-    large = tilt > MAX_SMALL_BETA_RAD
-    buckling = pi_c >= EULER_BUCKLING_FACTOR * ups
-    beyond = np.abs(force_n) > model.force_max_n
-    flags |= np.where(below, int(ValidityFlag.WOB_AT_OR_BELOW_G1), 0)
-    flags |= np.where(large, int(ValidityFlag.LARGE_BIT_ANGLE), 0)
-    flags |= np.where(buckling, int(ValidityFlag.BUCKLING), 0)
-    flags |= np.where(beyond, int(ValidityFlag.FORCE_BEYOND_LIMIT), 0)
-    outside = np.zeros(wob_n.shape, dtype=np.bool_)
-    for name, value in (("pi", pi), ("pi_c", pi_c), ("psi", pi_c / ups), ("abs_phi", np.abs(phi))):
-        rng = FIELD_RANGES[name]
-        outside |= ~((rng.low <= value) & (value <= rng.high))
-    flags |= np.where(outside, int(ValidityFlag.OUT_OF_FIELD_RANGE), 0)
-    kappa_phi_arr = np.broadcast_to(kappa_phi, wob_n.shape)
-    kappa_sin_arr = np.broadcast_to(kappa_sin, wob_n.shape)
-    return PredictionArrays(
-        curvature_per_m=k_per_m,
-        build_rate_deg_per_30m=rate30,
-        build_rate_deg_per_100ft=rate100,
-        dls_deg_per_30m=np.abs(rate30),
-        dls_deg_per_100ft=np.abs(rate100),
-        bit_tilt_rad=-beta,
-        penetration_inclination_rad=beta,
-        overgauge=model.bit.overgauge0 + (2.0 / math.pi) * model.nu * tilt,
-        region=region_of(kappa_phi_arr, kappa_sin_arr),
-        curvature_per_newton_force=kappa_phi_arr / (ell * model.w_ell_n),
-        phi=phi,
-        flags=flags,
-        dynamic=below | large | buckling | beyond | outside,
-        pi=pi,
-        pi_c=pi_c,
-        tilt=tilt,
-    )
-
-
-def singular_rows(model: StationaryModel, wob_n: np.ndarray) -> npt.NDArray[np.bool_]:
-    """Where :meth:`StationaryModel.predict` raises :class:`SingularModelError`: the system's
-    determinant is 0 at that WOB (the same arithmetic, so the same bits)."""
-    pi = wob_n / model.w_ell_n
-    pi_c = np.maximum(pi - model.gamma1, 0.0)
-    det = factorise(model.terms, model.eta, model.chi, pi_c, model.upsilon).det
-    return np.asarray(det == 0.0)
-
-
-def dynamic_reasons(model: StationaryModel, p: PredictionArrays, wob_n: np.ndarray, force_n: np.ndarray,
-                    rows: np.ndarray) -> list[tuple[str, ...]]:
-    """The reasons :meth:`StationaryModel.predict` (planar) gives at ``rows`` of ``p``.
-
-    The same texts, formats and order as the scalar method, formatted for those rows only
-    (the ones ``p.dynamic`` marks; the others carry the static reasons alone).
-    """
-    static = model._static_reasons
-    ups = model.upsilon
-    g1 = f"{model.bit.g1_n:.6g}"
-    euler = f"{EULER_BUCKLING_FACTOR * ups:.4g}"
-    fmax = f"{model.force_max_n:.6g}"
-    ranges = [(name, FIELD_RANGES[name]) for name in ("pi", "pi_c", "psi", "abs_phi")]
-    cols = [a[rows].tolist() for a in (wob_n, force_n, p.pi, p.pi_c, p.tilt, p.phi)]
-    out: list[tuple[str, ...]] = []
-    for w, f, pi, pi_c, tilt, phi in zip(*cols, strict=True):
-        reasons = list(static)
-        if pi <= model.gamma1:
-            reasons.append(f"wob_n={w:.6g} <= G1={g1} N: not in regime II, "
-                           "model does not apply (Pi_c taken as 0)")
-        if tilt > MAX_SMALL_BETA_RAD:
-            reasons.append(f"|beta|={tilt:.4g} rad > {MAX_SMALL_BETA_RAD:g}: small-angle model")
-        if pi_c >= EULER_BUCKLING_FACTOR * ups:
-            reasons.append(f"wob_n={w:.6g}: Pi_c={pi_c:.4g} >= pi^2 Upsilon={euler} (Euler buckling)")
-        if abs(f) > model.force_max_n:
-            reasons.append(f"force_n={f:.6g} beyond actuator limit +/-{fmax} N")
-        for (name, rng), value in zip(ranges, (pi, pi_c, pi_c / ups, abs(phi)), strict=True):
-            if not rng.low <= value <= rng.high:
-                reasons.append(f"{name}={value:.4g} outside field range [{rng.low:g}, {rng.high:g}]")
-        out.append(tuple(reasons))
-    return out
-
-
-def tendency_arrays(build_rate_deg_per_30m: np.ndarray, hold_band_deg_per_30m: float) -> list[str]:
-    """:func:`tendency_of` for an array."""
-    codes = np.where(build_rate_deg_per_30m > hold_band_deg_per_30m, 0,
-                     np.where(build_rate_deg_per_30m < -hold_band_deg_per_30m, 1, 2))
-    names = ("build", "drop", "hold")
-    return [names[c] for c in codes.tolist()]
+def clamp_reason(target_deg_per_30m: float, low_deg_per_30m: float, high_deg_per_30m: float,
+                 force_max_n: float) -> str:
+    """Why the planar inverse clamped its force."""
+    return (f"target_dls_deg_per_30m={target_deg_per_30m:.4g} outside achievable "
+            f"[{low_deg_per_30m:.4g}, {high_deg_per_30m:.4g}] at +/-{force_max_n:.6g} N: force clamped")
 
 
 def static_reasons(model: StationaryModel) -> tuple[str, ...]:

@@ -142,8 +142,8 @@ def _is_finite_fast(x: np.ndarray) -> bool:
     """True when x has no NaN/inf: one single-threaded sum instead of an elementwise mask.
 
     The sum of x is finite iff every element is, except that a sum beyond ~1.8e308
-    overflows; that rare case falls back to the exact elementwise test. (A BLAS dot product
-    was used before: faster on an idle machine, but its threads stall on a loaded one.)
+    overflows; that rare case falls back to the exact elementwise test. (Not a BLAS dot
+    product: faster on an idle machine, but its threads stall on a loaded one.)
     """
     flat = x.reshape(-1)
     with np.errstate(over="ignore", invalid="ignore"):
@@ -417,3 +417,85 @@ def _solve_blocked(
     if out is not None:
         return StationarySolution(kappa=out[0], beta=out[1])
     return StationarySolution(kappa=kappa.reshape(shape), beta=beta.reshape(shape))
+
+
+# -- operators that take floats or arrays -------------------------------------------------------
+# One evaluation serves a single operating point (floats: the node, where a one-element array
+# costs several times the scalar path) and a column of them (numpy arrays: a replay). The
+# arithmetic operators already work on both; these cover the functions that do not.
+
+def is_array(x: Any) -> bool:
+    """Whether ``x`` is a numpy array (else a float)."""
+    return isinstance(x, np.ndarray)
+
+
+def sin(x: Num) -> Num:
+    return np.sin(x) if is_array(x) else math.sin(x)
+
+
+def cos(x: Num) -> Num:
+    return np.cos(x) if is_array(x) else math.cos(x)
+
+
+def sqrt(x: Num) -> Num:
+    return np.sqrt(x) if is_array(x) else math.sqrt(x)
+
+
+def hypot(a: Num, b: Num) -> Num:
+    return np.hypot(a, b) if is_array(a) or is_array(b) else math.hypot(a, b)
+
+
+def atan2(a: Num, b: Num) -> Num:
+    return np.arctan2(a, b) if is_array(a) or is_array(b) else math.atan2(a, b)
+
+
+def absolute(x: Num) -> Num:
+    return np.abs(x) if is_array(x) else abs(x)
+
+
+def isnan(x: Num) -> Num:
+    return np.isnan(x) if is_array(x) else math.isnan(x)
+
+
+def isfinite(x: Num) -> Num:
+    return np.isfinite(x) if is_array(x) else math.isfinite(x)
+
+
+def where(cond: Any, a: Any, b: Any) -> Any:
+    """``a`` where ``cond`` holds, else ``b`` (a bool: one of them, unevaluated beyond that)."""
+    if is_array(cond):
+        return np.where(cond, a, b)
+    return a if cond else b
+
+
+def clip(x: Num, low: float, high: float) -> Num:
+    """``min(max(x, low), high)``; NaN stays NaN."""
+    if is_array(x):
+        return np.minimum(np.maximum(x, low), high)
+    return min(max(x, low), high)
+
+
+def maximum(x: Num, low: Num) -> Num:
+    """``max(x, low)`` elementwise."""
+    if is_array(x) or is_array(low):
+        return np.maximum(x, low)
+    return max(x, low)
+
+
+def outside(x: Num, low: float, high: float) -> Num:
+    """Whether ``x`` is outside [low, high] (NaN is outside)."""
+    if is_array(x):
+        return ~((low <= x) & (x <= high))
+    return not low <= x <= high
+
+
+def divide(a: Num, b: Num, when_zero: Num) -> Num:
+    """``a / b``, or ``when_zero`` where ``b`` is 0 (a float division by 0 raises)."""
+    if is_array(a) or is_array(b):
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return np.where(b == 0.0, when_zero, a / np.where(b == 0.0, 1.0, b))
+    return when_zero if b == 0.0 else a / b
+
+
+def logical_not(x: Any) -> Any:
+    return ~x if is_array(x) else not x

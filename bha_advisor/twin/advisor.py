@@ -37,17 +37,22 @@ import math
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
-from typing import Generic, TypeVar
+from typing import Any, Generic, NamedTuple, TypeVar
+
+import numpy as np
 
 from bha_advisor.errors import InvalidInputError, SingularModelError
+from bha_advisor.model import stationary as ops
 from bha_advisor.model.dimensional import Prediction, StationaryModel, SteeringAdvice, tendency_of
 from bha_advisor.model.validity import ValidityFlag
 from bha_advisor.twin.assimilation import Projection, SurveyAssimilator, TwinConfig
 from bha_advisor.twin.calibration import CalibrationState, Station
 from bha_advisor.twin.limits import (
+    DEPTH_JUMP_SLACK_M,
     IMPLAUSIBLE_DEPTH,
     MAX_PLAUSIBLE_ROP_M_PER_H,
     max_drilled_m,
+    steering_problem,
     survey_problem,
     wob_problem,
 )
@@ -94,6 +99,175 @@ class AdvisoryFlag(enum.IntFlag):
 
 # Conditions under which the model does not apply: the advisory is an ERROR.
 _ERROR_FLAGS = AdvisoryFlag.NO_PREDICTION | AdvisoryFlag.WOB_AT_OR_BELOW_G1 | AdvisoryFlag.BUCKLING
+
+
+# -- the evaluation: one code for one advisory (floats) and for a column of them (arrays) ----------
+
+TO30 = DEG_PER_RAD * DLS_COURSE_30M_M  # rad/m to deg/30 m
+
+
+def force_components(force_n: Any, toolface_rad: Any) -> tuple[Any, Any]:
+    """(build, right) components of the steering force; a NaN toolface is all build."""
+    if ops.is_array(toolface_rad):
+        planar = np.isnan(toolface_rad)
+        return (np.where(planar, force_n, force_n * np.cos(toolface_rad)),
+                np.where(planar, 0.0, force_n * np.sin(toolface_rad)))
+    if math.isnan(toolface_rad):
+        return force_n, 0.0
+    return force_n * math.cos(toolface_rad), force_n * math.sin(toolface_rad)
+
+
+def chord_inclination(model: StationaryModel, settings: AdvisorSettings, survey_md_m: Any,
+                      survey_inclination_rad: Any, bit_depth_m: Any, curvature_per_m: Any) -> Any:
+    """The BHA chord's inclination on the arc of ``curvature_per_m`` ahead of the survey."""
+    ahead = ops.isfinite(bit_depth_m) & (bit_depth_m >= survey_md_m)
+    dist = ops.where(ahead, bit_depth_m - survey_md_m, settings.sensor_to_bit_m)
+    return ops.clip(survey_inclination_rad + curvature_per_m * (dist - 0.5 * model.length_m), 0.0, math.pi)
+
+
+def calibrated_curvature(x: tuple[float, ...], curvature_per_m: Any, curvature_per_newton_force: Any,
+                         force_b: Any) -> Any:
+    """The calibrated build curvature (1/m): exactly the physics' at the prior."""
+    g_f, g_w, b_b = x[0], x[1], x[2]
+    k_fb = curvature_per_newton_force * force_b
+    return curvature_per_m + (g_w - 1.0) * (curvature_per_m - k_fb) + (g_f - 1.0) * k_fb + b_b
+
+
+def weight_terms(model: StationaryModel, wob_n: Any, k_w: Any, theta_m: Any) -> tuple[Any, Any]:
+    """(kw0, ks): the weight curvature Kw = kw0 + ks sin(theta) split at theta_m."""
+    kw0: Any = 0.0
+    if model.gamma0 != 0.0 or model.gamma2 != 0.0:
+        kw0 = model.solve_point(wob_n, 0.0, 0.0).curvature_per_m
+    sin_t = ops.sin(theta_m)
+    if not ops.is_array(sin_t):
+        if sin_t > SIN_EXACT_SPLIT:
+            return kw0, (k_w - kw0) / sin_t
+        return kw0, model.solve_point(wob_n, 0.0, 1.0).curvature_per_m - kw0
+    with np.errstate(divide="ignore", invalid="ignore"):
+        exact = (k_w - kw0) / sin_t
+    near = sin_t <= SIN_EXACT_SPLIT
+    if not near.any():
+        return kw0, exact
+    return kw0, np.where(near, model.solve_point(wob_n, 0.0, 1.0).curvature_per_m - kw0, exact)
+
+
+def calibrated_prediction(model: StationaryModel, p: Prediction, k_b: float, g_f: float) -> Prediction:
+    """The prediction with the calibrated build curvature (exactly p at the prior)."""
+    if k_b == p.curvature_per_m and g_f == 1.0:
+        return p
+    rate30 = k_b * DEG_PER_RAD * DLS_COURSE_30M_M
+    rate100 = k_b * DEG_PER_RAD * DLS_COURSE_100FT_M
+    # A field-for-field copy with the calibrated values: dataclasses.replace costs 10 us here.
+    out: Prediction = object.__new__(Prediction)
+    out.__dict__.update(p.__dict__)
+    out.__dict__.update(curvature_per_m=k_b, build_rate_deg_per_30m=rate30,
+                        build_rate_deg_per_100ft=rate100,
+                        dls_deg_per_30m=abs(rate30), dls_deg_per_100ft=abs(rate100),
+                        tendency=tendency_of(rate30, model.hold_band_deg_per_30m),
+                        curvature_per_newton_force=g_f * p.curvature_per_newton_force)
+    return out
+
+
+def quad(p: list[list[float]], q: list[float], j: tuple[Any, Any, Any, Any], extra_m: Any) -> Any:
+    """j (P + Q extra_m) j^T, for floats or arrays (P, Q: the twin's covariance and walk per metre)."""
+    s: Any = 0.0
+    for a in range(4):
+        ja = j[a]
+        if not ops.is_array(ja) and ja == 0.0:
+            continue  # a zero sensitivity adds nothing, whatever the covariance holds
+        row = p[a]
+        term = ja * (row[0] * j[0] + row[1] * j[1] + row[2] * j[2] + row[3] * j[3])
+        s = s + (np.where(ja == 0.0, 0.0, term) if ops.is_array(ja) else term)
+    walk = q[0] * j[0] ** 2 + q[1] * j[1] ** 2 + q[2] * j[2] ** 2 + q[3] * j[3] ** 2
+    if ops.is_array(extra_m):
+        return s + np.where(extra_m > 0.0, extra_m * walk, 0.0)
+    return s + extra_m * walk if extra_m > 0.0 else s
+
+
+def _wrap_angle(d: Any) -> Any:
+    """:func:`bha_advisor.well.geometry.wrap_angle` for floats or arrays."""
+    if not ops.is_array(d):
+        return wrap_angle(d)
+    r = np.fmod(d + math.pi, 2.0 * math.pi)
+    return np.where(r <= 0.0, r + 2.0 * math.pi, r) - math.pi
+
+
+class TwinFields(NamedTuple):
+    """The twin's part of advisories (floats or arrays): what :func:`twin_fields` gives."""
+
+    build_rate_sigma_deg_per_30m: Any
+    right_rate_deg_per_30m: Any
+    turn_rate_deg_per_30m: Any
+    total_dls_deg_per_30m: Any
+    effective_toolface_rad: Any
+    target_build_rate_deg_per_30m: Any
+    target_turn_rate_deg_per_30m: Any
+    recommended_force_magnitude_n: Any
+    recommended_toolface_rad: Any
+    clamped: Any
+    achieved_build_rate_deg_per_30m: Any
+    achieved_right_rate_deg_per_30m: Any
+    no_target: Any  # the attitude target is not ahead of the bit (a reason)
+    beyond_actuator: Any  # clamped with a right component (a reason)
+
+
+def twin_fields(st: AdvisorSettings, force_max_n: float, x: tuple[float, ...], p: list[list[float]],
+                q: list[float], state_md_m: float, k_b: Any, k_f: Any, force_b: Any, force_r: Any, k_w: Any,
+                theta_m: Any, bit_md_m: Any, proj_md_m: Any, proj_inclination_rad: Any,
+                proj_azimuth_rad: Any) -> TwinFields:
+    """Calibrated right rate and sigma, the target and the 3D inverse (docs/model.md §7-8).
+
+    ``k_b`` is the calibrated build curvature, ``k_f``/``k_w`` the physics' dK/dF and weight
+    curvature, ``bit_md_m`` the bit depth in use, ``proj_*`` the projected station at the bit.
+    """
+    g_f, b_r = x[0], x[3]
+    k_r = g_f * k_f * force_r + b_r
+    extra = ops.maximum(bit_md_m - state_md_m, 0.0) if math.isfinite(state_md_m) else 0.0
+    var_b = quad(p, q, (k_f * force_b, k_w, 1.0, 0.0), extra)
+    theta_bit = ops.where(ops.isfinite(proj_inclination_rad), proj_inclination_rad, theta_m)
+    sin_bit = ops.sin(theta_bit)
+    steep = sin_bit > MIN_SIN_INCLINATION
+    turn = ops.where(steep, ops.divide(k_r, sin_bit, NAN) * TO30, NAN)
+    no_target: Any = False
+    if st.target_mode == "attitude":
+        known = ops.isfinite(proj_md_m)
+        remaining = st.target_md_m - ops.where(known, proj_md_m, bit_md_m)
+        no_target = ops.logical_not(known) | (remaining < MIN_TARGET_DISTANCE_M)
+        far = ops.where(no_target, 1.0, remaining)
+        kb_t = ops.where(no_target, 0.0, (st.target_inclination_rad - proj_inclination_rad) / far)
+        mean = 0.5 * (st.target_inclination_rad + proj_inclination_rad)
+        kr_t = ops.where(no_target, 0.0,
+                         ops.sin(mean) * _wrap_angle(st.target_azimuth_rad - proj_azimuth_rad) / far)
+        target_build = kb_t * TO30
+        target_turn = kr_t / ops.maximum(sin_bit, MIN_SIN_INCLINATION) * TO30
+    else:
+        target_build = st.target_build_rate_deg_per_30m
+        target_turn = st.target_turn_rate_deg_per_30m
+        kb_t = target_build / TO30
+        kr_t = target_turn / TO30 * sin_bit
+    # The 3D inverse with the calibrated model: Phi_b, Phi_r, clamped on the magnitude.
+    k_fc = g_f * k_f
+    k_wc = k_b - k_fc * force_b
+    f_b = ops.divide(kb_t - k_wc, k_fc, math.inf)
+    f_r = ops.divide(kr_t - b_r, k_fc, math.inf)
+    mag = ops.hypot(f_b, f_r)
+    clamped = ops.logical_not(mag <= force_max_n)
+    scale = clamped & ops.isfinite(mag)
+    shrink = force_max_n / ops.where(scale, mag, 1.0)
+    f_b, f_r = (ops.where(scale, f_b * shrink, ops.where(clamped, force_max_n, f_b)),
+                ops.where(scale, f_r * shrink, ops.where(clamped, 0.0, f_r)))
+    return TwinFields(
+        ops.sqrt(ops.maximum(var_b, 0.0)) * TO30, k_r * TO30, turn, ops.hypot(k_b, k_r) * TO30,
+        ops.atan2(k_r, k_b), target_build, target_turn, ops.hypot(f_b, f_r), ops.atan2(f_r, f_b), clamped,
+        (k_wc + k_fc * f_b) * TO30, (b_r + k_fc * f_r) * TO30, no_target, clamped & (f_r != 0.0))
+
+
+def beyond_actuator_reason(tw: TwinFields, force_max_n: float) -> str:
+    """Why the 3D inverse clamped its force (the fields of one advisory, floats)."""
+    return REASONS["beyond_actuator"].format(
+        build=tw.target_build_rate_deg_per_30m, turn=tw.target_turn_rate_deg_per_30m, fmax=force_max_n,
+        ach_b=tw.achieved_build_rate_deg_per_30m, ach_r=tw.achieved_right_rate_deg_per_30m,
+        toolface_deg=math.degrees(tw.recommended_toolface_rad))
 
 
 class Status(enum.IntEnum):
@@ -258,7 +432,6 @@ def _fmt(value: float) -> str:
     return f"{value:.6g}"
 
 
-@dataclass
 class _RateTracker:
     """Input rate from the median stamp interval of the last samples within one second.
 
@@ -266,28 +439,60 @@ class _RateTracker:
     burst: runs of consecutive samples still show their true spacing. Samples older than
     RATE_WINDOW_NS before the newest do not count, so the rate falls back as soon as the
     burst is over. Identical stamps give an infinite rate.
+
+    The stamps held are in order (an older stamp is rejected before it gets here). The median
+    is only computed when it may be below the interval of ``max_rate_hz``: ``short`` counts the
+    intervals held that are that short (or nearly); while no more than half of the fewest
+    intervals a rate is estimated from are short, the median is longer, and the rate within
+    the limit.
     """
 
-    stamps: deque[int] = field(default_factory=lambda: deque(maxlen=RATE_SAMPLES))
-    rate: float = 0.0
+    __slots__ = ("_fresh", "_rate", "short", "short_ns", "stamps")
+
+    def __init__(self, max_rate_hz: float) -> None:
+        self.stamps: deque[int] = deque(maxlen=RATE_SAMPLES)
+        self.short = 0
+        self.short_ns = math.ceil(NS_PER_S / max_rate_hz) + 1 if max_rate_hz > 0.0 else INT32_MAX * NS_PER_S
+        self._rate = 0.0
+        self._fresh = True
+
+    def retune(self, max_rate_hz: float) -> None:
+        """Count the short intervals again for a new limit (the stamps are kept)."""
+        fresh = _RateTracker(max_rate_hz)
+        for t in self.stamps:
+            fresh.add(t)
+        self.short, self.short_ns, self._fresh = fresh.short, fresh.short_ns, False
 
     def add(self, stamp_ns: int) -> None:
-        self.stamps.append(stamp_ns)
-        self.refresh()
+        st = self.stamps
+        if st:
+            if len(st) == RATE_SAMPLES and st[1] - st[0] <= self.short_ns:
+                self.short -= 1  # the oldest interval leaves with the oldest stamp
+            if stamp_ns - st[-1] <= self.short_ns:
+                self.short += 1
+        st.append(stamp_ns)
+        self._fresh = False
 
-    def refresh(self) -> None:
-        """The rate as of the newest stamp held (what :meth:`add` of it computes)."""
+    def high(self, max_rate_hz: float) -> bool:
+        """Whether the rate exceeds ``max_rate_hz`` (the limit the tracker was made for)."""
+        if 2 * self.short <= RATE_MIN_INTERVALS + 1:
+            return False
+        return self.rate_hz() > max_rate_hz
+
+    def rate_hz(self) -> float:
+        """The rate as of the newest stamp held (Hz; 0 until enough recent stamps)."""
+        if self._fresh:
+            return self._rate
+        self._fresh = True
         stamp_ns = self.stamps[-1]
         recent = [t for t in self.stamps if stamp_ns - t <= RATE_WINDOW_NS]
         if len(recent) <= RATE_MIN_INTERVALS:
-            self.rate = 0.0
-            return
-        intervals = sorted(b - a for a, b in itertools.pairwise(recent))
-        mid = intervals[len(intervals) // 2]
-        self.rate = math.inf if mid <= 0 else NS_PER_S / mid
-
-    def rate_hz(self) -> float:
-        return self.rate
+            self._rate = 0.0
+        else:
+            intervals = sorted(b - a for a, b in itertools.pairwise(recent))
+            mid = intervals[len(intervals) // 2]
+            self._rate = math.inf if mid <= 0 else NS_PER_S / mid
+        return self._rate
 
 
 @dataclass
@@ -298,7 +503,7 @@ class _Input(Generic[S]):
     sample: S | None = None
     rejection: str = ""
     rejection_flag: AdvisoryFlag = AdvisoryFlag.NONE
-    rate: _RateTracker = field(default_factory=_RateTracker)
+    rate: _RateTracker = field(default_factory=lambda: _RateTracker(0.0))
     received: int = 0
     rejected: int = 0
     stamp_rejections: int = 0  # consecutive rejections for the stamp (order or lead)
@@ -307,6 +512,81 @@ class _Input(Generic[S]):
     resync_at_ns: int = 0
     depth_rejections: int = 0  # consecutive rejections for an implausible depth (jump or backwards)
     depth_note: str = ""  # why this sample's depth became the reference (shown in the next advisory)
+
+
+# The advisory's own reason texts, formatted where they are raised (the model's are
+# bha_advisor.model.dimensional.POINT_CHECKS).
+REASONS = {
+    "missing": "{name} never received{extra}",
+    "stale": "{name} stale: stamp {age:.3f} s older than the newest input (limit {limit:g} s)",
+    "rate": "{name} input rate {rate:.0f} Hz (by stamps) exceeds {limit:.0f} Hz",
+    "no_target": ("target md_m={target:.6g} is not ahead of the bit (md {md:.6g} m): no attitude target, "
+                  "holding the current direction"),
+    "beyond_actuator": ("target build {build:+.4g}, turn {turn:+.4g} deg/30 m beyond the actuator at "
+                        "{fmax:.6g} N: closest achievable build {ach_b:+.4g}, right {ach_r:+.4g} deg/30 m "
+                        "at toolface {toolface_deg:.1f} deg"),
+}
+MISSING_EXTRA = {"steering": ", 0 N assumed"}  # else ": no prediction"
+
+
+@dataclass(frozen=True, slots=True)
+class InputNote:
+    """What an input's state adds to every advisory until it changes (see :func:`input_reasons`).
+
+    ``state`` is the rejection (or the note of a new depth reference) with its flag, ``resync``
+    the note of the last resynchronisation and its stamp, ``rate`` the high-rate reason.
+    """
+
+    name: str
+    state_flag: AdvisoryFlag
+    state: str
+    resync: str
+    resync_at_ns: int
+    rate: str
+
+
+def input_note(inp: _Input[Any], max_rate_hz: float) -> InputNote:
+    """The note of one input's present state."""
+    if inp.rejection:
+        flag, text = inp.rejection_flag, inp.rejection
+    elif inp.depth_note:  # the advisory after a run of rejected depths
+        flag, text = AdvisoryFlag.INPUT_REJECTED, inp.depth_note
+    else:
+        flag, text = AdvisoryFlag.NONE, ""
+    rate = ""
+    if inp.rate.high(max_rate_hz):
+        rate = REASONS["rate"].format(name=inp.name, rate=inp.rate.rate_hz(), limit=max_rate_hz)
+    return InputNote(inp.name, flag, text, inp.resync_note, inp.resync_at_ns, rate)
+
+
+def input_reasons(note: InputNote, resync_recent: bool, missing: bool, age_s: float,
+                  limit_s: float) -> tuple[AdvisoryFlag, list[str]]:
+    """The flags and reasons one input adds to an advisory, in their order.
+
+    ``resync_recent``: the input's sample is within its staleness limit of its last
+    resynchronisation (by its own stamps); ``missing``: never received; ``age_s``: the age
+    of its sample (stale beyond ``limit_s``).
+    """
+    flags = note.state_flag
+    out = [note.state] if note.state else []
+    if resync_recent:
+        flags |= AdvisoryFlag.STAMP_OUT_OF_ORDER  # a WARN while the resync is recent
+        out.append(note.resync)
+    if note.rate:
+        flags |= AdvisoryFlag.INPUT_RATE_HIGH
+        out.append(note.rate)
+    return flags | missing_or_stale(note.name, missing, age_s, limit_s, out), out
+
+
+def missing_or_stale(name: str, missing: bool, age_s: float, limit_s: float, out: list[str]) -> AdvisoryFlag:
+    """The flag of an input never received or stale (NONE: neither); its reason appended to ``out``."""
+    if missing:
+        out.append(REASONS["missing"].format(name=name, extra=MISSING_EXTRA.get(name, ": no prediction")))
+        return AdvisoryFlag.INPUT_MISSING
+    if age_s > limit_s:
+        out.append(REASONS["stale"].format(name=name, age=age_s, limit=limit_s))
+        return AdvisoryFlag.INPUT_STALE
+    return AdvisoryFlag.NONE
 
 
 class Advisor:
@@ -322,13 +602,15 @@ class Advisor:
         self.model = model
         self.settings = settings
         self.twin = SurveyAssimilator(self._twin_config(model, settings), calibration)
-        self._wob: _Input[WobSample] = _Input("wob")
-        self._steer: _Input[SteeringSample] = _Input("steering")
-        self._survey: _Input[SurveySample] = _Input("survey")
+        hz = settings.max_input_rate_hz
+        self._wob: _Input[WobSample] = _Input("wob", rate=_RateTracker(hz))
+        self._steer: _Input[SteeringSample] = _Input("steering", rate=_RateTracker(hz))
+        self._survey: _Input[SurveySample] = _Input("survey", rate=_RateTracker(hz))
         self._prev_survey: SurveySample | None = None
         self._hole_m = -math.inf  # the deepest accepted bit depth (m)
         self._hole_stamp_ns = 0  # the stamp of the last accepted WOB sample with a bit depth
         self._now_ns: int | None = None
+        self._lead_ns = int(settings.max_stamp_lead_s * NS_PER_S)
         self._measured_rate = NAN
         self._predicted_at_survey = NAN
         self._last: Advisory | None = None
@@ -342,6 +624,9 @@ class Advisor:
         """Swap the model and settings, keeping every input; returns the new advisory."""
         self.model = model
         self.settings = settings
+        self._lead_ns = int(settings.max_stamp_lead_s * NS_PER_S)
+        for inp in self.inputs:
+            inp.rate.retune(settings.max_input_rate_hz)
         self.twin.reconfigure(self._twin_config(model, settings))
         return self._advise()
 
@@ -354,6 +639,22 @@ class Advisor:
         """Forget what the twin learnt (back to the prior); returns the new advisory."""
         self.twin.reset()
         return self._advise()
+
+    @property
+    def now_ns(self) -> int | None:
+        """The newest stamp accepted on any input (ns; None before the first)."""
+        return self._now_ns
+
+    @property
+    def survey_rates(self) -> tuple[float, float]:
+        """(measured build rate of the last survey interval, the predicted rate in force when
+        its station arrived), deg/30 m (NaN until known)."""
+        return self._measured_rate, self._predicted_at_survey
+
+    @property
+    def inputs(self) -> tuple[_Input[WobSample], _Input[SteeringSample], _Input[SurveySample]]:
+        """The state of each input (WOB, steering, survey): read it, do not change it."""
+        return self._wob, self._steer, self._survey
 
     @property
     def counters(self) -> dict[str, tuple[int, int]]:
@@ -375,11 +676,15 @@ class Advisor:
     def _stamp_problem(self, inp: _Input[S], stamp_ns: int) -> tuple[str, AdvisoryFlag]:
         """Why a stamp cannot be accepted on this input ("" if it can), and the flag."""
         st = self.settings
+        now, last = self._now_ns, inp.sample
+        if (STAMP_MIN_NS <= stamp_ns <= STAMP_MAX_NS and self.wall_clock_ns is None  # the common case
+                and (now is None or stamp_ns - now <= self._lead_ns)
+                and (last is None or stamp_ns >= last.stamp_ns)):
+            return "", AdvisoryFlag.NONE
         if not STAMP_MIN_NS <= stamp_ns <= STAMP_MAX_NS:
             return (f"{inp.name}.header.stamp={stamp_ns} ns is outside builtin_interfaces/Time "
                     f"(sec in [0, {INT32_MAX}])", AdvisoryFlag.INPUT_REJECTED)
-        lead_ns = int(st.max_stamp_lead_s * NS_PER_S)
-        if self._now_ns is not None and stamp_ns - self._now_ns > lead_ns:
+        if self._now_ns is not None and stamp_ns - self._now_ns > self._lead_ns:
             return (f"{inp.name}.header.stamp={stamp_ns} ns is {(stamp_ns - self._now_ns) / NS_PER_S:.6g} s "
                     f"ahead of the newest input (limit advisor.max_stamp_lead_s = {st.max_stamp_lead_s:g} s)",
                     AdvisoryFlag.STAMP_OUT_OF_ORDER)
@@ -398,7 +703,7 @@ class Advisor:
         """Take this input's stamps as the truth: drop its history and recompute "now"."""
         old_now = self._now_ns
         inp.sample = None
-        inp.rate = _RateTracker()
+        inp.rate = _RateTracker(self.settings.max_input_rate_hz)
         stamps = [i.sample.stamp_ns for i in (self._wob, self._steer, self._survey)
                   if i is not inp and i.sample is not None]
         # The other inputs keep their values, but a stamp far ahead of this one (the poisoned
@@ -459,6 +764,23 @@ class Advisor:
 
     def on_wob(self, s: WobSample) -> Advisory:
         """Take one WOB sample; returns the advisory after it."""
+        self.take_wob(s)
+        return self._advise()
+
+    def on_steering(self, s: SteeringSample) -> Advisory:
+        """Take one steering command; returns the advisory after it."""
+        self.take_steering(s)
+        return self._advise()
+
+    def on_survey(self, s: SurveySample) -> Advisory:
+        """Take one survey station; returns the advisory after it."""
+        before = self._last
+        self.take_survey(s, before.prediction.build_rate_deg_per_30m
+                         if before is not None and before.prediction else NAN)
+        return self._advise()
+
+    def take_wob(self, s: WobSample) -> None:
+        """Admit one WOB sample (or record why not), without an advisory."""
         problem = wob_problem(s.wob_n, s.bit_depth_m)
         jump = note = ""
         if not problem and math.isfinite(s.bit_depth_m):
@@ -475,17 +797,18 @@ class Advisor:
                 self._hole_stamp_ns = s.stamp_ns
         elif jump:  # a jump is always the rejection's reason
             inp.depth_rejections += 1
-        return self._advise()
 
     def _depth_jump(self, inp: _Input[S], name: str, md_m: float, stamp_ns: int, ref_md_m: float,
                     ref_stamp_ns: int, ref_what: str) -> tuple[str, str]:
         """(why ``md_m`` is further ahead of its reference than the bit can drill, or "";
         the note when it is taken as the new reference instead, or "")."""
+        ahead = md_m - ref_md_m
+        if ahead <= DEPTH_JUMP_SLACK_M:  # within the slack: drillable whatever the time since
+            return "", ""
         if not math.isfinite(ref_md_m) or stamp_ns < ref_stamp_ns:  # older: the stamp rules judge it
             return "", ""
         elapsed_s = (stamp_ns - ref_stamp_ns) / NS_PER_S
         allowed = max_drilled_m(elapsed_s)
-        ahead = md_m - ref_md_m
         if ahead <= allowed:
             return "", ""
         what = (f"{name}={_fmt(md_m)} m is {_fmt(ahead)} m beyond {ref_what} ({_fmt(ref_md_m)} m), more than "
@@ -502,19 +825,18 @@ class Advisor:
                         f"{DEPTH_RESYNC_AFTER})")
         return what, ""
 
-    def on_steering(self, s: SteeringSample) -> Advisory:
-        """Take one steering command; returns the advisory after it."""
-        problem = ""
-        if not math.isfinite(s.force_n):
-            problem = f"force_n={_fmt(s.force_n)} is not finite"
-        elif math.isinf(s.toolface_rad):
-            problem = f"toolface_rad={_fmt(s.toolface_rad)} is not finite (NaN when not given)"
+    def take_steering(self, s: SteeringSample) -> None:
+        """Admit one steering command (or record why not), without an advisory."""
+        problem = steering_problem(s.force_n, s.toolface_rad)
         if self._admit(self._steer, s.stamp_ns, problem, stamp_problem=s.stamp_problem):
             self._steer.sample = s
-        return self._advise()
 
-    def on_survey(self, s: SurveySample) -> Advisory:
-        """Take one survey station; returns the advisory after it."""
+    def take_survey(self, s: SurveySample, predicted_build_rate_deg_per_30m: float) -> None:
+        """Admit one survey station (or record why not), without an advisory.
+
+        ``predicted_build_rate_deg_per_30m`` is the predicted build rate of the advisory before
+        it (NaN: none), kept as the prediction in force when the station arrived.
+        """
         problem = survey_problem(s.md_m, s.inclination_rad, s.azimuth_rad)
         flag = AdvisoryFlag.INPUT_REJECTED
         last = self._survey.sample
@@ -529,7 +851,6 @@ class Advisor:
             else:
                 depth, note = self._depth_jump(inp, "survey.md_m", s.md_m, s.stamp_ns, last.md_m,
                                                last.stamp_ns, "the last station")
-        before = self._last
         if self._admit(inp, s.stamp_ns, problem or depth, flag, stamp_problem=s.stamp_problem):
             inp.depth_rejections = 0
             inp.depth_note = note
@@ -540,14 +861,12 @@ class Advisor:
                 self._prev_survey = last
                 self._measured_rate = ((s.inclination_rad - last.inclination_rad) / (s.md_m - last.md_m)
                                        * DEG_PER_RAD * DLS_COURSE_30M_M)
-            self._predicted_at_survey = (before.prediction.build_rate_deg_per_30m
-                                         if before is not None and before.prediction else NAN)
+            self._predicted_at_survey = predicted_build_rate_deg_per_30m
             inp.sample = s
             if self.twin.config.online:
                 self.twin.on_survey(Station(s.md_m, s.inclination_rad, s.azimuth_rad, s.stamp_ns))
         elif depth:
             inp.depth_rejections += 1
-        return self._advise()
 
     # -- the advisory -------------------------------------------------------------------------
 
@@ -556,134 +875,48 @@ class Advisor:
             return NAN
         return (self._now_ns - sample.stamp_ns) / NS_PER_S
 
-    def _chord_inclination(self, survey: SurveySample, wob: WobSample, p: Prediction,
-                           curvature_per_m: float | None = None) -> float:
-        if math.isfinite(wob.bit_depth_m) and wob.bit_depth_m >= survey.md_m:
-            dist = wob.bit_depth_m - survey.md_m
-        else:
-            dist = self.settings.sensor_to_bit_m
-        k = p.curvature_per_m if curvature_per_m is None else curvature_per_m
-        theta = survey.inclination_rad + k * (dist - 0.5 * self.model.length_m)
-        return min(max(theta, 0.0), math.pi)
-
-    def _terms(self, p: Prediction, wob_n: float, force_b: float,
-               theta_m: float) -> tuple[float, float, float]:
-        """(Kw, kw0, ks): the weight curvature at theta_m and its split Kw = kw0 + ks sin(theta)."""
-        model = self.model
-        k_w = p.curvature_per_m - p.curvature_per_newton_force * force_b
-        kw0 = 0.0
-        if model.gamma0 != 0.0 or model.gamma2 != 0.0:
-            kw0 = model.predict(wob_n, 0.0, 0.0).curvature_per_m
-        sin_t = math.sin(theta_m)
-        if sin_t > SIN_EXACT_SPLIT:
-            ks = (k_w - kw0) / sin_t
-        else:
-            ks = model.predict(wob_n, 0.0, 0.5 * math.pi).curvature_per_m - kw0
-        return k_w, kw0, ks
-
-    def _calibrated_curvature(self, p: Prediction, force_b: float) -> float:
-        """The calibrated build curvature (1/m): exactly p's at the prior."""
-        g_f, g_w, b_b, _ = self.twin.x
-        k_f = p.curvature_per_newton_force
-        k_w = p.curvature_per_m - k_f * force_b
-        return p.curvature_per_m + (g_w - 1.0) * k_w + (g_f - 1.0) * k_f * force_b + b_b
-
-    def _calibrated(self, p: Prediction, force_b: float, theta_m: float) -> Prediction:
-        """The prediction with the calibrated build curvature (exactly p at the prior)."""
-        g_f = self.twin.x[0]
-        k_b = self._calibrated_curvature(p, force_b)
-        if k_b == p.curvature_per_m and g_f == 1.0:
-            return p
-        rate30 = k_b * DEG_PER_RAD * DLS_COURSE_30M_M
-        rate100 = k_b * DEG_PER_RAD * DLS_COURSE_100FT_M
-        # A field-for-field copy with the calibrated values: dataclasses.replace costs 10 us here.
-        out: Prediction = object.__new__(Prediction)
-        out.__dict__.update(p.__dict__)
-        out.__dict__.update(curvature_per_m=k_b, build_rate_deg_per_30m=rate30,
-                            build_rate_deg_per_100ft=rate100,
-                            dls_deg_per_30m=abs(rate30), dls_deg_per_100ft=abs(rate100),
-                            tendency=tendency_of(rate30, self.model.hold_band_deg_per_30m),
-                            curvature_per_newton_force=g_f * p.curvature_per_newton_force)
-        return out
-
     def _twin_view(self, physics: Prediction, wob: WobSample, survey: SurveySample, force_b: float,
                    force_r: float, theta_m: float) -> tuple[TwinView, Prediction, float, list[str]]:
         """The twin's part of an advisory: calibrated rates, projection, target and 3D advice."""
         st = self.settings
         twin = self.twin
-        online = twin.config.online
-        k_w, kw0, ks = self._terms(physics, wob.wob_n, force_b, theta_m)
+        model = self.model
+        x = twin.x
         k_f = physics.curvature_per_newton_force
+        k_phys = physics.curvature_per_m
+        k_w = k_phys - k_f * force_b
+        kw0, ks = weight_terms(model, wob.wob_n, k_w, theta_m)
         row = Row(self._now_ns or 0, wob.bit_depth_m, kw0, ks, k_f * force_b, k_f * force_r)
         twin.add_row(row)
-        prediction = self._calibrated(physics, force_b, theta_m) if online else physics
-        g_f, _, _, b_r = twin.x
-        k_b = prediction.curvature_per_m
-        k_r = g_f * k_f * force_r + b_r
+        k_b = calibrated_curvature(x, k_phys, k_f, force_b)
+        prediction = calibrated_prediction(model, physics, k_b, x[0])
         bit_md = wob.bit_depth_m if math.isfinite(wob.bit_depth_m) else survey.md_m + st.sensor_to_bit_m
         proj: Projection = twin.project(row, bit_md)
-        extra = max(bit_md - twin.state.md_m, 0.0) if math.isfinite(twin.state.md_m) else 0.0
-        var_b = twin.quad((k_f * force_b, k_w, 1.0, 0.0), extra)
-        to30 = DEG_PER_RAD * DLS_COURSE_30M_M
         bit = proj.bit
-        theta_bit = bit.inclination_rad if math.isfinite(bit.inclination_rad) else theta_m
-        sin_bit = math.sin(theta_bit)
-        turn = k_r / sin_bit * to30 if sin_bit > MIN_SIN_INCLINATION else NAN
+        p, q = twin.quad_matrices()
+        tw = twin_fields(st, model.force_max_n, x, p, q, twin.state.md_m, k_b, k_f, force_b, force_r, k_w,
+                         theta_m, bit_md, bit.md_m, bit.inclination_rad, bit.azimuth_rad)
         reasons: list[str] = []
-        # The target as build and right curvature.
-        if st.target_mode == "attitude":
-            remaining = st.target_md_m - (bit.md_m if math.isfinite(bit.md_m) else bit_md)
-            if not math.isfinite(bit.md_m) or remaining < MIN_TARGET_DISTANCE_M:
-                reasons.append(f"target md_m={st.target_md_m:.6g} is not ahead of the bit (md "
-                               f"{bit_md:.6g} m): no attitude target, holding the current direction")
-                kb_t, kr_t = 0.0, 0.0
-            else:
-                kb_t = (st.target_inclination_rad - bit.inclination_rad) / remaining
-                mean = 0.5 * (st.target_inclination_rad + bit.inclination_rad)
-                kr_t = math.sin(mean) * wrap_angle(st.target_azimuth_rad - bit.azimuth_rad) / remaining
-            target_build = kb_t * to30
-            target_turn = kr_t / max(sin_bit, MIN_SIN_INCLINATION) * to30
-        else:
-            target_build = st.target_build_rate_deg_per_30m
-            target_turn = st.target_turn_rate_deg_per_30m
-            kb_t = target_build / to30
-            kr_t = target_turn / to30 * sin_bit
-        # The 3D inverse with the calibrated model: Phi_b, Phi_r, clamped on the magnitude.
-        k_fc = g_f * k_f if online else k_f
-        k_wc = k_b - k_fc * force_b
-        fmax = self.model.force_max_n
-        if k_fc != 0.0:
-            f_b = (kb_t - k_wc) / k_fc
-            f_r = (kr_t - (b_r if online else 0.0)) / k_fc
-        else:
-            f_b = f_r = math.inf
-        mag = math.hypot(f_b, f_r)
-        clamped = not mag <= fmax
-        if clamped and math.isfinite(mag):
-            f_b, f_r = f_b * fmax / mag, f_r * fmax / mag
-        elif clamped:
-            f_b, f_r = fmax, 0.0
-        ach_b = (k_wc + k_fc * f_b) * to30
-        ach_r = ((b_r if online else 0.0) + k_fc * f_r) * to30
-        if clamped and f_r != 0.0:
-            reasons.append(f"target build {target_build:+.4g}, turn {target_turn:+.4g} deg/30 m beyond the "
-                           f"actuator at {fmax:.6g} N: closest achievable build {ach_b:+.4g}, right "
-                           f"{ach_r:+.4g} deg/30 m at toolface {math.degrees(math.atan2(f_r, f_b)):.1f} deg")
+        if tw.no_target:
+            reasons.append(REASONS["no_target"].format(target=st.target_md_m, md=bit_md))
+        if tw.beyond_actuator:
+            reasons.append(beyond_actuator_reason(tw, model.force_max_n))
         values, sigmas = twin.reported
         view = TwinView(
-            calibration_mode="online" if online else "off",
+            calibration_mode="online",
             physics_build_rate_deg_per_30m=physics.build_rate_deg_per_30m,
-            build_rate_sigma_deg_per_30m=math.sqrt(max(var_b, 0.0)) * to30,
-            right_rate_deg_per_30m=k_r * to30, turn_rate_deg_per_30m=turn,
-            total_dls_deg_per_30m=math.hypot(k_b, k_r) * to30,
-            effective_toolface_rad=math.atan2(k_r, k_b),
+            build_rate_sigma_deg_per_30m=tw.build_rate_sigma_deg_per_30m,
+            right_rate_deg_per_30m=tw.right_rate_deg_per_30m, turn_rate_deg_per_30m=tw.turn_rate_deg_per_30m,
+            total_dls_deg_per_30m=tw.total_dls_deg_per_30m, effective_toolface_rad=tw.effective_toolface_rad,
             bit=bit if math.isfinite(bit.md_m) else NAN_STATION, ahead=proj.ahead,
             parameters=values, sigmas=sigmas, updates=twin.state.updates, outliers=twin.state.outliers,
-            target_build_rate_deg_per_30m=target_build, target_turn_rate_deg_per_30m=target_turn,
-            recommended_force_magnitude_n=math.hypot(f_b, f_r),
-            recommended_toolface_rad=math.atan2(f_r, f_b), recommended_clamped=clamped,
-            achieved_build_rate_deg_per_30m=ach_b, achieved_right_rate_deg_per_30m=ach_r)
-        return view, prediction, target_build, reasons
+            target_build_rate_deg_per_30m=tw.target_build_rate_deg_per_30m,
+            target_turn_rate_deg_per_30m=tw.target_turn_rate_deg_per_30m,
+            recommended_force_magnitude_n=tw.recommended_force_magnitude_n,
+            recommended_toolface_rad=tw.recommended_toolface_rad, recommended_clamped=tw.clamped,
+            achieved_build_rate_deg_per_30m=tw.achieved_build_rate_deg_per_30m,
+            achieved_right_rate_deg_per_30m=tw.achieved_right_rate_deg_per_30m)
+        return view, prediction, tw.target_build_rate_deg_per_30m, reasons
 
     def _advise(self) -> Advisory:
         st = self.settings
@@ -696,29 +929,19 @@ class Advisor:
         for inp, limit, age in ((self._wob, st.wob_stale_s, inputs.wob_age_s),
                                 (self._steer, st.force_stale_s, inputs.force_age_s),
                                 (self._survey, st.survey_stale_s, inputs.survey_age_s)):
-            if inp.rejection:
-                flags |= inp.rejection_flag
-                reasons.append(inp.rejection)
-            elif inp.depth_note:  # the advisory after a run of rejected depths
-                flags |= AdvisoryFlag.INPUT_REJECTED
-                reasons.append(inp.depth_note)
-            if inp.resync_note and inp.sample is not None and (  # recent by the input's own stamps
-                    inp.sample.stamp_ns - inp.resync_at_ns <= limit * NS_PER_S):
-                flags |= AdvisoryFlag.STAMP_OUT_OF_ORDER  # a WARN while the resync is recent
-                reasons.append(inp.resync_note)
-            rate = inp.rate.rate_hz()
-            if rate > st.max_input_rate_hz:
-                flags |= AdvisoryFlag.INPUT_RATE_HIGH
-                reasons.append(f"{inp.name} input rate {rate:.0f} Hz (by stamps) exceeds "
-                               f"{st.max_input_rate_hz:.0f} Hz")
-            if inp.sample is None:
-                flags |= AdvisoryFlag.INPUT_MISSING
-                extra = ", 0 N assumed" if inp is self._steer else ": no prediction"
-                reasons.append(f"{inp.name} never received{extra}")
-            elif age > limit:
-                flags |= AdvisoryFlag.INPUT_STALE
-                reasons.append(f"{inp.name} stale: stamp {age:.3f} s older than the newest input "
-                               f"(limit {limit:g} s)")
+            sample = inp.sample
+            quiet = not (inp.rejection or inp.depth_note or inp.resync_note)
+            if quiet and not inp.rate.high(st.max_input_rate_hz):  # nothing to say but missing or stale
+                flags |= missing_or_stale(inp.name, sample is None, age, limit, reasons)
+                continue
+            note = input_note(inp, st.max_input_rate_hz)
+            if sample is None:
+                f, parts = input_reasons(note, False, True, NAN, limit)
+            else:
+                recent = bool(note.resync) and sample.stamp_ns - note.resync_at_ns <= limit * NS_PER_S
+                f, parts = input_reasons(note, recent, False, age, limit)
+            flags |= f
+            reasons.extend(parts)
         prediction: Prediction | None = None
         physics: Prediction | None = None
         advice: SteeringAdvice | None = None
@@ -729,22 +952,24 @@ class Advisor:
         if wob is None or survey is None:
             flags |= AdvisoryFlag.NO_PREDICTION
         else:
-            force = steer.force_n if steer else 0.0
-            toolface = steer.toolface_rad if steer else NAN
-            force_b, force_r = ((force, 0.0) if math.isnan(toolface)
-                                else (force * math.cos(toolface), force * math.sin(toolface)))
+            force_b, force_r = force_components(steer.force_n if steer else 0.0,
+                                                steer.toolface_rad if steer else NAN)
+            online = self.twin.config.online
             try:
                 physics = model.predict(wob.wob_n, force_b, survey.inclination_rad)
                 theta_m = survey.inclination_rad
                 if st.project_survey_to_bit:
-                    k_first = (self._calibrated_curvature(physics, force_b) if self.twin.config.online
-                               else None)
-                    theta_m = self._chord_inclination(survey, wob, physics, k_first)
+                    k_first = physics.curvature_per_m
+                    if online:
+                        k_first = calibrated_curvature(self.twin.x, k_first,
+                                                       physics.curvature_per_newton_force, force_b)
+                    theta_m = chord_inclination(model, st, survey.md_m, survey.inclination_rad,
+                                                wob.bit_depth_m, k_first)
                     physics = model.predict(wob.wob_n, force_b, theta_m)
-                if self.twin.config.online:
+                if online:
                     twin, prediction, target_build, twin_reasons = self._twin_view(
                         physics, wob, survey, force_b, force_r, theta_m)
-                else:  # calibration off: the physics-only advisory, as before the twin
+                else:  # calibration off: the physics-only advisory
                     prediction, twin_reasons = physics, []
                 advice = model.steer_from(prediction, target_build)
             except InvalidInputError as exc:  # inputs are screened above; a last line of defence
@@ -784,80 +1009,3 @@ class Advisor:
         )
         self._last = adv
         return adv
-
-    # -- batch support (bha_advisor/twin/batch.py) ----------------------------------------------
-
-    def fast_forward(self, wob: WobSample | None, steering: SteeringSample | None,
-                     stamps: tuple[list[int], list[int]], now_ns: int,
-                     hole: tuple[float, int] | None = None) -> Advisory:
-        """Take a whole run of clean WOB and steering samples at once (the batch advisor's).
-
-        ``wob``/``steering`` are the run's last sample of each input (None: none in the run),
-        ``stamps`` every stamp of the run per input (WOB, steering) in order, ``now_ns`` the
-        newest, ``hole`` the deepest bit depth and the stamp of the run's last WOB sample with
-        a bit depth (None: no bit depth in the run). The caller guarantees what makes the run
-        clean (see twin/batch.py): every sample valid and accepted (in order, within the stamp
-        lead, no stamp problem, no implausible depth), each
-        input's rate after each of its samples within ``max_input_rate_hz``, and no survey.
-        With the calibration off an advisory changes nothing but :attr:`last`; online each
-        adds a regressor row, so the caller has added those of the run's rows but the last to
-        the twin (``SurveyAssimilator.commit_rows``), and the advisory returned adds the last.
-        The state is then exactly what :meth:`on_wob`/:meth:`on_steering` one
-        by one would leave; returns the advisory of that state (the run's last), which becomes
-        :attr:`last`. The per-message methods are not changed by it.
-        """
-        for inp, sample, st in ((self._wob, wob, stamps[0]), (self._steer, steering, stamps[1])):
-            if not st:
-                continue
-            inp.received += len(st)
-            inp.stamp_rejections = 0
-            inp.rejection = ""
-            inp.rejection_flag = AdvisoryFlag.NONE
-            inp.depth_rejections = 0
-            inp.depth_note = ""
-            inp.rate.stamps.extend(st[-RATE_SAMPLES:])
-            inp.rate.refresh()
-            inp.sample = sample
-        if hole is not None:
-            self._hole_m, self._hole_stamp_ns = max(self._hole_m, hole[0]), hole[1]
-        if self._now_ns is None or now_ns > self._now_ns:
-            self._now_ns = now_ns
-        return self._advise()
-
-    def run_state(self) -> RunState:
-        """What the batch advisor needs to know of the state before a run (read only)."""
-        inputs = (self._wob, self._steer, self._survey)
-        return RunState(
-            now_ns=self._now_ns, wob=self._wob.sample, steering=self._steer.sample,
-            survey=self._survey.sample, rejected=any(i.rejection or i.depth_note for i in inputs),
-            resync=tuple((i.resync_note, i.resync_at_ns) for i in inputs),
-            rate_stamps=(list(self._wob.rate.stamps), list(self._steer.rate.stamps)),
-            rates_hz=tuple(i.rate.rate_hz() for i in inputs),
-            measured_build_rate_deg_per_30m=self._measured_rate,
-            predicted_build_rate_at_survey_deg_per_30m=self._predicted_at_survey,
-            online=self.twin.config.online, wall_clock=self.wall_clock_ns is not None,
-            hole_m=self._hole_m)
-
-
-@dataclass(frozen=True)
-class RunState:
-    """A read-only view of an :class:`Advisor`'s state, for the batch advisor (twin/batch.py).
-
-    ``resync`` and ``rates_hz`` are per input (WOB, steering, survey); ``rate_stamps`` the
-    stamps the rate trackers of WOB and steering hold; ``rejected`` also when an input's last
-    depth became a new reference (its note is in the next advisory).
-    """
-
-    now_ns: int | None
-    wob: WobSample | None
-    steering: SteeringSample | None
-    survey: SurveySample | None
-    rejected: bool
-    resync: tuple[tuple[str, int], ...]
-    rate_stamps: tuple[list[int], list[int]]
-    rates_hz: tuple[float, ...]
-    measured_build_rate_deg_per_30m: float
-    predicted_build_rate_at_survey_deg_per_30m: float
-    online: bool
-    wall_clock: bool
-    hole_m: float = -math.inf  # the deepest accepted bit depth (m)

@@ -6,9 +6,9 @@ replay of a long bag works on whole arrays instead: :class:`InputColumns` holds 
 sample of a bag in replay order (stably sorted by stamp), :class:`AdvisoryColumns` every
 advisory to be written, one array per field of ``bha_advisor_msgs/Advisory``.
 
-These classes are the contract between the bulk reader and encoder (``bag/bulk.py``) and the
-batch advisor (``twin/batch.py``). :class:`AdvisoryRecord` is one advisory as the message's
-flat record; the advisory columns are its fields.
+These classes are the contract between the bulk reader and encoder (``bag/bulk.py``) and
+:func:`bha_advisor.twin.rows.advise_rows`. :class:`AdvisoryRecord` is one advisory as the
+message's flat record; the advisory columns are its fields.
 """
 
 from __future__ import annotations
@@ -322,3 +322,41 @@ class AdvisoryColumns:
 
     def __len__(self) -> int:
         return int(self.stamp_ns.shape[0])
+
+
+_DTYPES: dict[str, type] = {
+    **{n: np.float64 for n in ADVISORY_FLOAT}, **{n: np.uint8 for n in ADVISORY_UINT8},
+    **{n: np.uint32 for n in ADVISORY_UINT32}, **{n: np.bool_ for n in ADVISORY_BOOL},
+    **{n: np.int64 for n in ADVISORY_STAMPS},
+}
+_ORDER = tuple(_DTYPES)
+
+
+def empty_advisory_columns() -> AdvisoryColumns:
+    """No advisories."""
+    return AdvisoryColumns(np.zeros(0, np.int64), {name: np.zeros(0, _DTYPES[name]) for name in _ORDER},
+                           {name: [] for name in ADVISORY_STRINGS}, [])
+
+
+def advisory_columns(records: Sequence[AdvisoryRecord]) -> AdvisoryColumns:
+    """Advisory records as columns."""
+    if not records:
+        return empty_advisory_columns()
+    return AdvisoryColumns(
+        np.array([r.stamp_ns for r in records], dtype=np.int64),
+        {name: np.array([getattr(r, name) for r in records], dtype=_DTYPES[name]) for name in _ORDER},
+        {name: [getattr(r, name) for r in records] for name in ADVISORY_STRINGS},
+        [r.reasons for r in records])
+
+
+def concat_columns(blocks: Sequence[AdvisoryColumns]) -> AdvisoryColumns:
+    """Blocks of advisory columns, one after the other."""
+    if not blocks:
+        return empty_advisory_columns()
+    if len(blocks) == 1:
+        return blocks[0]
+    numbers: dict[str, np.ndarray] = {name: np.concatenate([b.numbers[name] for b in blocks])
+                                      for name in _ORDER}
+    strings = {name: [s for b in blocks for s in b.strings[name]] for name in ADVISORY_STRINGS}
+    return AdvisoryColumns(np.concatenate([b.stamp_ns for b in blocks]), numbers, strings,
+                           [r for b in blocks for r in b.reasons])

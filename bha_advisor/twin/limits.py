@@ -2,7 +2,7 @@
 
 One home for these rules: the advisor rejects a sample whose :func:`wob_problem`,
 :func:`steering_problem` or :func:`survey_problem` is not empty (the last good value stays in
-use), the batch engine screens the same WOB rows out of its clean runs, and the WITS bridge
+use), and the WITS bridge
 drops such a value at the edge, by the same reason, before it is ever published.
 
 Every function takes SI values (N, m, rad) and returns ``""`` for a good value, else the
@@ -53,6 +53,8 @@ def max_drilled_m(elapsed_s: float) -> float:
 
 def wob_problem(wob_n: float, bit_depth_m: float) -> str:
     """Why a WOB sample is refused (``""``: it is good). ``bit_depth_m`` is NaN when unknown."""
+    if 0.0 <= wob_n < math.inf and (bit_depth_m != bit_depth_m or 0.0 <= bit_depth_m <= MAX_MD_M):
+        return ""  # the common case, decided without a call per test
     if not math.isfinite(wob_n):
         return f"wob_n={fmt(wob_n)} is not finite"
     if wob_n < 0.0:

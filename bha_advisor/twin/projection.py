@@ -19,14 +19,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
 from bha_advisor.well.geometry import MIN_SIN_INCLINATION, march, wrap_azimuth
 
 
-@dataclass(frozen=True, slots=True)
-class Row:
+class Row(NamedTuple):
     """One regressor row: where and when, and the model terms in force (1/m)."""
 
     stamp_ns: int

@@ -21,6 +21,9 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any, overload
+
+import numpy as np
 
 MAX_STEP_M = 1.0  # m: the longest integration step of a projection
 MAX_MARCH_STEPS = 100_000  # steps of one march at most (longer stretches take longer steps): bounded work
@@ -52,21 +55,31 @@ class Attitude:
     azimuth_rad: float
 
 
+@overload
+def march(inclination_rad: float, azimuth_rad: float, length_m: float, a_per_m: float, b_per_m: float,
+          c_per_m: float, max_step_m: float = MAX_STEP_M) -> tuple[float, float, float, float]: ...
+@overload
+def march(inclination_rad: np.ndarray, azimuth_rad: np.ndarray, length_m: np.ndarray,
+          a_per_m: np.ndarray | float, b_per_m: np.ndarray | float, c_per_m: np.ndarray | float,
+          max_step_m: float = MAX_STEP_M) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]: ...
 def march(
-    inclination_rad: float,
-    azimuth_rad: float,
-    length_m: float,
-    a_per_m: float,
-    b_per_m: float,
-    c_per_m: float,
+    inclination_rad: Any,
+    azimuth_rad: Any,
+    length_m: Any,
+    a_per_m: Any,
+    b_per_m: Any,
+    c_per_m: Any,
     max_step_m: float = MAX_STEP_M,
-) -> tuple[float, float, float, float]:
+) -> Any:
     """Integrate theta' = a + b sin(theta), alpha' = c / sin(theta) over ``length_m``.
 
     Returns (inclination, azimuth, integral of sin(theta) ds, integral of 1/sin(theta) ds);
     the two integrals are what a linear sensitivity to a, b and c needs. The inclination is
-    kept in [0, pi]; the azimuth is not wrapped (wrap it once at the end).
+    kept in [0, pi]; the azimuth is not wrapped (wrap it once at the end). Floats, or arrays
+    (which broadcast) for many stretches at once: the same steps, element by element.
     """
+    if isinstance(length_m, np.ndarray) or isinstance(inclination_rad, np.ndarray):
+        return _march_columns(inclination_rad, azimuth_rad, length_m, a_per_m, b_per_m, c_per_m, max_step_m)
     if length_m <= 0.0:
         return inclination_rad, azimuth_rad, 0.0, 0.0
     if length_m <= max_step_m:  # one step: the common case of a new sample a few cm deeper
@@ -96,18 +109,69 @@ def march(
     return th, azimuth_rad + c_per_m * int_inv, int_sin, int_inv
 
 
+def _march_columns(inclination_rad: Any, azimuth_rad: Any, length_m: Any, a_per_m: Any, b_per_m: Any,
+                   c_per_m: Any, max_step_m: float) -> Any:
+    """:func:`march` of arrays: the one-step and the stepped stretches, each in columns."""
+    th0, az0, length, a, b, c = (np.array(v, dtype=np.float64) for v in np.broadcast_arrays(
+        inclination_rad, azimuth_rad, length_m, a_per_m, b_per_m, c_per_m))
+    th, az = th0.copy(), az0.copy()
+    int_sin, int_inv = np.zeros_like(th), np.zeros_like(th)
+    floor = MIN_SIN_INCLINATION
+    one = (length > 0.0) & (length <= max_step_m)
+    if one.any():
+        t, ln, aa, bb = th0[one], length[one], a[one], b[one]
+        s = np.sin(t + 0.5 * ln * (aa + bb * np.sin(t)))
+        inv = 1.0 / np.maximum(s, floor)
+        th[one] = np.minimum(np.maximum(t + ln * (aa + bb * s), 0.0), math.pi)
+        az[one] = az0[one] + ln * c[one] * inv
+        int_sin[one], int_inv[one] = ln * s, ln * inv
+    many = length > max_step_m
+    if many.any():
+        steps = np.minimum(np.maximum(1, np.ceil(length / max_step_m - 1e-9)), MAX_MARCH_STEPS)
+        for n in np.unique(steps[many]).tolist():
+            sel = many & (steps == n)
+            h = length[sel] / n
+            ha, hb, half_a, half_b = h * a[sel], h * b[sel], 0.5 * h * a[sel], 0.5 * h * b[sel]
+            t = th0[sel]
+            acc_sin, acc_inv = np.zeros_like(t), np.zeros_like(t)
+            for _ in range(int(n)):
+                s = np.sin(t + half_a + half_b * np.sin(t))  # sin(theta) at the step's midpoint
+                t = np.minimum(np.maximum(t + (ha + hb * s), 0.0), math.pi)
+                acc_sin += s
+                acc_inv += 1.0 / np.maximum(s, floor)
+            acc_sin *= h
+            acc_inv *= h
+            th[sel], az[sel] = t, az0[sel] + c[sel] * acc_inv
+            int_sin[sel], int_inv[sel] = acc_sin, acc_inv
+    return th, az, int_sin, int_inv
+
+
+@overload
+def min_curvature_step(tvd_m: float, north_m: float, east_m: float, md1_m: float, inc1_rad: float,
+                       azi1_rad: float, md2_m: float, inc2_rad: float,
+                       azi2_rad: float) -> tuple[float, float, float]: ...
+@overload
+def min_curvature_step(tvd_m: Any, north_m: Any, east_m: Any, md1_m: Any, inc1_rad: Any, azi1_rad: Any,
+                       md2_m: np.ndarray, inc2_rad: np.ndarray,
+                       azi2_rad: np.ndarray) -> tuple[Any, Any, Any]: ...
 def min_curvature_step(
-    tvd_m: float,
-    north_m: float,
-    east_m: float,
-    md1_m: float,
-    inc1_rad: float,
-    azi1_rad: float,
-    md2_m: float,
-    inc2_rad: float,
-    azi2_rad: float,
-) -> tuple[float, float, float]:
-    """Position (TVD, north, east) of station 2 from station 1 by minimum curvature (m)."""
+    tvd_m: Any,
+    north_m: Any,
+    east_m: Any,
+    md1_m: Any,
+    inc1_rad: Any,
+    azi1_rad: Any,
+    md2_m: Any,
+    inc2_rad: Any,
+    azi2_rad: Any,
+) -> Any:
+    """Position (TVD, north, east) of station 2 from station 1 by minimum curvature (m).
+
+    Floats, or arrays (which broadcast) for many steps at once.
+    """
+    if any(isinstance(v, np.ndarray) for v in (md2_m, inc2_rad, azi2_rad, md1_m, inc1_rad, azi1_rad, tvd_m)):
+        return _min_curvature_columns(tvd_m, north_m, east_m, md1_m, inc1_rad, azi1_rad, md2_m, inc2_rad,
+                                      azi2_rad)
     h = (
         math.sin(0.5 * (inc2_rad - inc1_rad)) ** 2
         + math.sin(inc1_rad) * math.sin(inc2_rad) * math.sin(0.5 * (azi2_rad - azi1_rad)) ** 2
@@ -123,6 +187,22 @@ def min_curvature_step(
         north_m + half * (s1 * math.cos(azi1_rad) + s2 * math.cos(azi2_rad)),
         east_m + half * (s1 * math.sin(azi1_rad) + s2 * math.sin(azi2_rad)),
     )
+
+
+def _min_curvature_columns(tvd_m: Any, north_m: Any, east_m: Any, md1_m: Any, inc1_rad: Any,
+                           azi1_rad: Any, md2_m: Any, inc2_rad: Any, azi2_rad: Any) -> tuple[Any, Any, Any]:
+    """:func:`min_curvature_step` of arrays."""
+    h = (np.sin(0.5 * (inc2_rad - inc1_rad)) ** 2
+         + np.sin(inc1_rad) * np.sin(inc2_rad) * np.sin(0.5 * (azi2_rad - azi1_rad)) ** 2)
+    dog = 2.0 * np.arcsin(np.sqrt(np.minimum(np.maximum(h, 0.0), 1.0)))
+    small = dog < SMALL_DOGLEG_RAD
+    with np.errstate(divide="ignore", invalid="ignore"):
+        rf = np.where(small, 1.0 + dog * dog / 12.0 + dog**4 / 120.0, 2.0 / dog * np.tan(0.5 * dog))
+    half = 0.5 * (md2_m - md1_m) * rf
+    s1, s2 = np.sin(inc1_rad), np.sin(inc2_rad)
+    return (tvd_m + half * (np.cos(inc1_rad) + np.cos(inc2_rad)),
+            north_m + half * (s1 * np.cos(azi1_rad) + s2 * np.cos(azi2_rad)),
+            east_m + half * (s1 * np.sin(azi1_rad) + s2 * np.sin(azi2_rad)))
 
 
 def interval_rates(
