@@ -95,6 +95,9 @@ class AdvisoryFlag(enum.IntFlag):
     NO_PREDICTION = 1 << 22
     CALIBRATION_OUTLIER = 1 << 24
     CALIBRATION_APPROXIMATE = 1 << 25
+    STEERING_NO_RESPONSE = 1 << 26
+    OFF_PLAN = 1 << 27
+    SURVEY_REJECTED = 1 << 28
 
 
 # Conditions under which the model does not apply: the advisory is an ERROR.

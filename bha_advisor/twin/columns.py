@@ -191,6 +191,26 @@ class AdvisoryRecord:
     calibration_walk_bias_deg_per_30m_sigma: float
     calibration_updates: UInt32
     calibration_outliers: UInt32
+    advice: str
+    target_source: str
+    tool_rated_dls_deg_per_30m: float
+    recommended_steering_ratio_pct: float
+    required_steering_ratio_pct: float
+    plan_inclination_at_bit_rad: float
+    plan_azimuth_at_bit_rad: float
+    plan_offset_high_m: float
+    plan_offset_right_m: float
+    plan_offset_sigma: float
+    plan_arc_dls_deg_per_30m: float
+    plan_arc_toolface_rad: float
+    plan_arc_length_m: float
+    tvd_datum: str
+    published_twin_weight: float
+    bias_noise_deg_per_30m_per_sqrt_m: float
+    continuous_md_m: float
+    continuous_inclination_rad: float
+    continuous_azimuth_rad: float
+    continuous_updates: UInt32
 
 
 def advisory_record(a: Advisory) -> AdvisoryRecord:
@@ -284,6 +304,26 @@ def advisory_record(a: Advisory) -> AdvisoryRecord:
         calibration_walk_bias_deg_per_30m_sigma=sig[3],
         calibration_updates=UInt32(int(t.updates) if t else 0),
         calibration_outliers=UInt32(int(t.outliers) if t else 0),
+        advice="",
+        target_source="",
+        tool_rated_dls_deg_per_30m=nan,
+        recommended_steering_ratio_pct=nan,
+        required_steering_ratio_pct=nan,
+        plan_inclination_at_bit_rad=nan,
+        plan_azimuth_at_bit_rad=nan,
+        plan_offset_high_m=nan,
+        plan_offset_right_m=nan,
+        plan_offset_sigma=nan,
+        plan_arc_dls_deg_per_30m=nan,
+        plan_arc_toolface_rad=nan,
+        plan_arc_length_m=nan,
+        tvd_datum="",
+        published_twin_weight=nan,
+        bias_noise_deg_per_30m_per_sqrt_m=nan,
+        continuous_md_m=nan,
+        continuous_inclination_rad=nan,
+        continuous_azimuth_rad=nan,
+        continuous_updates=UInt32(0),
     )
 
 

@@ -376,6 +376,7 @@ def _evaluate(advisor: Advisor, inputs: InputColumns, block: list[tuple[int, int
         "region": np.zeros(m, np.uint8),
         "calibration_updates": np.where(twin_on, twin.state.updates, 0).astype(np.uint32),
         "calibration_outliers": np.where(twin_on, twin.state.outliers, 0).astype(np.uint32),
+        "continuous_updates": np.zeros(m, np.uint32),
         "recommended_force_clamped": np.zeros(m, np.bool_), "recommended_3d_clamped": np.zeros(m, np.bool_),
         "wob_stamp": w_stamp, "force_stamp": s_stamp, "survey_stamp": v_stamp,
     }
@@ -455,6 +456,8 @@ def _evaluate(advisor: Advisor, inputs: InputColumns, block: list[tuple[int, int
     strings["tendency"] = [names[c] for c in codes[out].tolist()]
     mode = ["online" if t else "off" for t in twin_on[out].tolist()]
     strings["calibration_mode"] = mode
+    for name in ("advice", "target_source", "tvd_datum"):
+        strings[name] = [""] * out.size
     assert set(strings) == set(ADVISORY_STRINGS)
     numbers = {name: col[out] for name, col in num.items()}
     numbers.update({name: col[out] for name, col in ints.items()})

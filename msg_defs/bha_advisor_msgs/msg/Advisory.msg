@@ -84,6 +84,12 @@ float64 survey_age_s
 # the recommended force above are the calibrated model's.
 uint32 FLAG_CALIBRATION_OUTLIER=16777216
 uint32 FLAG_CALIBRATION_APPROXIMATE=33554432
+# The commanded steering has no effect the surveys can see (they disagree with it at n sigma).
+uint32 FLAG_STEERING_NO_RESPONSE=67108864
+# The projection at the bit is further from the well plan than n sigma of its position.
+uint32 FLAG_OFF_PLAN=134217728
+# Survey quality control refused a station (named in the reasons).
+uint32 FLAG_SURVEY_REJECTED=268435456
 string calibration_mode
 float64 physics_build_rate_deg_per_30m
 float64 calibrated_build_rate_deg_per_30m
@@ -132,3 +138,36 @@ float64 calibration_walk_bias_deg_per_30m
 float64 calibration_walk_bias_deg_per_30m_sigma
 uint32 calibration_updates
 uint32 calibration_outliers
+
+# The advice in the driller's words: one line built from the fields below, and what it steers to
+# ("plan", "build_rate" or "attitude"; "" without a prediction).
+string advice
+string target_source
+# A point-the-bit tool commanded as a steering ratio (0-100 %) at recommended_toolface_rad: its
+# rated curvature at 100 %, the ratio to downlink (clamped to 0-100) and the ratio the target
+# needs (unclamped: > 100 when the target is beyond the tool).
+float64 tool_rated_dls_deg_per_30m
+float64 recommended_steering_ratio_pct
+float64 required_steering_ratio_pct
+# The well plan at the bit's projected md (NaN without a plan): its attitude, the projected bit's
+# offset from it (> 0: above the plan, right of it) and that distance in units of its 1 sigma;
+# the one circular arc from the bit's attitude back to the plan's (DLS, toolface, length).
+float64 plan_inclination_at_bit_rad
+float64 plan_azimuth_at_bit_rad
+float64 plan_offset_high_m
+float64 plan_offset_right_m
+float64 plan_offset_sigma
+float64 plan_arc_dls_deg_per_30m
+float64 plan_arc_toolface_rad
+float64 plan_arc_length_m
+# What projected_tvd_* are measured from (a datum named in the plan or params, or "" when unknown).
+string tvd_datum
+# The published projection's model-average weight of the twin (1 - the constant rate's), and
+# the bias process noise q_b adapted online (NaN with the fixed estimator).
+float64 published_twin_weight
+float64 bias_noise_deg_per_30m_per_sqrt_m
+# The latest continuous inclination/azimuth assimilated, and how many were.
+float64 continuous_md_m
+float64 continuous_inclination_rad
+float64 continuous_azimuth_rad
+uint32 continuous_updates
