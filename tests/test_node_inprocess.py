@@ -7,15 +7,25 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
+from rcl_interfaces.msg import Log
 from rclpy.parameter import Parameter
-from rosutil import Harness
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rosutil import PARAMS_FILE, Harness
 
 from bha_advisor.errors import ConfigError
-from bha_advisor.params.table import ParameterError, build_from_params
+from bha_advisor.params.table import (
+    ASSEMBLY_REQUIRED,
+    ParameterError,
+    build_from_params,
+    read_params_file,
+)
 from bha_advisor.ros.node import AdvisorNode, ros_parameter_arguments
 from bha_advisor.twin.advisor import AdvisoryFlag
 
 INC = math.pi / 8
+# /rosout as rclpy publishes it (transient local, depth 1000): a late subscriber gets what was logged.
+ROSOUT_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
+                        durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
 @pytest.fixture
@@ -89,12 +99,94 @@ def _params_file(tmp_path: Path, text: str) -> str:
 
 @pytest.mark.parametrize("section", ["/**", "/bha_advisor", "bha_advisor"])
 def test_params_file_sections_the_node_reads(section: str, tmp_path: Path) -> None:
+    """A second file gives one value over the shipped one: together they hold the assembly."""
     path = _params_file(tmp_path, f"{section}:\n  ros__parameters:\n    bit:\n      xi: 12.0\n")
     h = Harness()
     try:
-        node = AdvisorNode(context=h.context, cli_args=["--ros-args", "--params-file", path], argv=[])
+        node = AdvisorNode(context=h.context, argv=[],
+                           cli_args=["--ros-args", "--params-file", str(PARAMS_FILE), "--params-file", path])
         assert node.get_parameter("bit.xi").value == 12.0 and node.advisor.model.eta == pytest.approx(12.0)
+        assert node.params_warnings == []
         node.destroy_node()
+    finally:
+        h.close()
+
+
+def _shipped_without(key: str) -> str:
+    """The shipped params file with the line of one parameter (``section.name``) left out."""
+    section, name = key.split(".")
+    lines = PARAMS_FILE.read_text(encoding="utf-8").splitlines(keepends=True)
+    start = lines.index(f"    {section}:\n")
+    drop = next(i for i in range(start + 1, len(lines)) if lines[i].startswith(f"      {name}:"))
+    return "".join(lines[:drop] + lines[drop + 1:])
+
+
+@pytest.mark.parametrize("key", ASSEMBLY_REQUIRED)
+def test_params_file_missing_a_parameter_of_the_assembly_is_refused_by_name(key: str, tmp_path: Path) -> None:
+    path = _params_file(tmp_path, _shipped_without(key))
+    h = Harness()
+    try:
+        with pytest.raises(ConfigError) as err:
+            AdvisorNode(context=h.context, cli_args=["--ros-args", "--params-file", path], argv=[])
+        assert err.value.key == key and path in str(err.value) and "given in full" in str(err.value)
+        # the CLI's reader refuses it with the same words
+        with pytest.raises(ConfigError) as cli:
+            read_params_file(path)
+        assert str(cli.value) == str(err.value)
+        # the parameter given with -p (a number) or as an override completes it
+        value = read_params_file(PARAMS_FILE)[key]
+        given = ({"parameter_overrides": [Parameter(key, value=value)]} if isinstance(value, bool)
+                 else {"cli_args": ["--ros-args", "--params-file", path, "-p", f"{key}:={value!r}"]})
+        node = AdvisorNode(context=h.context, argv=["--ros-args", "--params-file", path], **given)
+        node_value = node.get_parameter(key).value
+        node.destroy_node()
+        assert node_value == value
+    finally:
+        h.close()
+
+
+def test_params_file_leaving_out_an_intended_default_is_named_in_a_warning(tmp_path: Path) -> None:
+    """The default is used, and the warning names the file, the parameter and the value; it goes
+    to the node's log (read back from /rosout)."""
+    path = _params_file(tmp_path, _shipped_without("assembly.youngs_modulus_pa"))
+    h = Harness()
+    logged: list[Log] = []
+    h.node.create_subscription(Log, "/rosout", logged.append, ROSOUT_QOS)
+    try:
+        node = AdvisorNode(context=h.context, cli_args=["--ros-args", "--params-file", path], argv=[])
+        expected = f"{path}: 'assembly.youngs_modulus_pa' not given: using 210000000000.0 Pa"
+        assert node.params_warnings == [expected]
+        assert node.advisor.model.assembly.youngs_modulus_pa == 210e9
+        assert h.wait_for(lambda: any(m.msg == expected and m.name == "bha_advisor" for m in logged), 30.0)
+        node.destroy_node()
+    finally:
+        h.close()
+
+
+def test_node_without_a_params_file_says_whose_assembly_it_runs() -> None:
+    h = Harness()
+    try:
+        node = AdvisorNode(context=h.context, argv=[])
+        assert len(node.params_warnings) == 1
+        assert "no params file" in node.params_warnings[0] and "case study" in node.params_warnings[0]
+        node.destroy_node()
+    finally:
+        h.close()
+
+
+@pytest.mark.parametrize(("text", "key"), [
+    ("bha_advisor:\n  ros__parameters:\n    bit:\n", "bit"),
+    ("bha_advisor:\n  ros__parameters:\n    assembly: {}\n", "assembly"),
+    ("bha_advisor:\n  ros__parameters: {}\n", "bha_advisor.ros__parameters"),
+])
+def test_params_file_with_an_empty_section_is_refused_with_the_file_name(text: str, key: str,
+                                                                          tmp_path: Path) -> None:
+    path = _params_file(tmp_path, text)
+    h = Harness()
+    try:
+        with pytest.raises(ConfigError) as err:
+            AdvisorNode(context=h.context, cli_args=["--ros-args", "--params-file", path], argv=[])
+        assert err.value.key == key and str(err.value).startswith(path) and "empty section" in str(err.value)
     finally:
         h.close()
 

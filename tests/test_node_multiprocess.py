@@ -167,7 +167,10 @@ def test_burst_of_10000_messages(live: tuple[Harness, subprocess.Popen[str]]) ->
      "no section applies to node /bha_advisor"),
     ("bha_advisor:\n  ros__parameters:\n    bit:\n      xi: 75\n", "'bit.xi'"),
     ("bha_advisor:\n  ros__parameters:\n    assembly:\n      length_m: 500.0\n", "assembly.length_m"),
-    ("bha_advisor:\n  ros__parameters:\n    assembly:\n      lambda3_m: 2.0\n", "k1+k2+k3+k4"),
+    (PARAMS_FILE.read_text(encoding="utf-8").replace("lambda3_m: 4.191", "lambda3_m: 2.0"), "k1+k2+k3+k4"),
+    (PARAMS_FILE.read_text(encoding="utf-8").replace("      od_m: 0.18415", ""),
+     "key 'assembly.od_m' = '<missing>': the assembly must be given in full: missing assembly.od_m"),
+    ("bha_advisor:\n  ros__parameters:\n    bit:\n", "empty section"),
     ("bha_advisor:\n  ros__parameters:\n    assembly:\n      lenght_m: 7.0\n", "'assembly.lenght_m'"),
     ("bha_advisor:\n  ros__parameters:\n    model:\n      upper: hinged\n", "'model.upper'"),
 ])

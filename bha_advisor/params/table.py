@@ -501,6 +501,26 @@ def _check_ros_type(name: str, value: Any, source: str) -> None:
                           "needs a decimal point (the node would refuse an integer)")
 
 
+def refuse_empty_sections(doc: Any, source: str) -> None:
+    """Refuse an empty section in any node's ``ros__parameters`` of a ROS params document.
+
+    What can be checked before the node has its name: rcl refuses a section without a value
+    with a parser message and takes an empty mapping as nothing given; this names the file and
+    the section either way, as :func:`ros_sections` does for the node's own sections.
+
+    Raises:
+        ConfigError: naming the file and the empty section.
+    """
+    if not is_ros_document(doc):
+        return
+    for key, section in doc.items():
+        params = section.get(_ROS_KEY) if isinstance(section, dict) else None
+        if isinstance(params, dict) and not params:
+            raise ConfigError(source, f"{key}.{_ROS_KEY}", params, "empty section: give the parameters")
+        if isinstance(params, dict):
+            _flatten("", params, {}, source)
+
+
 def is_ros_document(doc: Any) -> bool:
     """Whether a parsed document is in the ROS params form (node -> ros__parameters)."""
     return isinstance(doc, dict) and any(isinstance(v, dict) and _ROS_KEY in v for v in doc.values())
@@ -603,8 +623,14 @@ class ParamsFile(dict[str, Any]):
 
     def warnings(self) -> list[str]:
         """One line per defaulted parameter: its name, the value used and the unit."""
-        return [f"{self.path}: '{name}' not given: using {value!r} {SPECS[name].unit}".rstrip()
-                for name, value in self.defaulted]
+        return default_warnings(self.path, self.defaulted)
+
+
+def default_warnings(source: str, defaulted: tuple[tuple[str, ParamValue], ...]) -> list[str]:
+    """One line per parameter a params file left out and took the default of: the file, the
+    name, the value used and the unit."""
+    return [f"{source}: '{name}' not given: using {value!r} {SPECS[name].unit}".rstrip()
+            for name, value in defaulted]
 
 
 MISSING_SHOWN = 6  # missing parameters named in one error line (the rest are counted)

@@ -38,6 +38,7 @@ from bha_advisor.ros.node import (
     AdvisorCore,
     Endpoint,
     declare_parameters,
+    precheck_params_files,
     run,
     usage,
     validate_change,
@@ -69,9 +70,14 @@ class LifecycleAdvisorNode(LifecycleNode):
                  argv: Sequence[str] | None = None) -> None:
         """``argv``: the process arguments rclpy was initialised with (default ``sys.argv``),
         searched with ``cli_args`` for params files and ``-p`` names to check."""
+        precheck_params_files(cli_args or [])
         super().__init__(NODE_NAME, context=context, cli_args=cli_args,
                          parameter_overrides=parameter_overrides)
-        declare_parameters(self, cli_args, parameter_overrides or [], argv)
+        try:
+            self.params_warnings = declare_parameters(self, cli_args, parameter_overrides or [], argv)
+        except BaseException:
+            LifecycleNode.destroy_node(self)  # type: ignore[no-untyped-call]  # refused: nothing left registered
+            raise
         self.core: AdvisorCore | None = None
         self.add_on_set_parameters_callback(self._validate_parameters)
         self.add_post_set_parameters_callback(self._apply_parameters)

@@ -54,6 +54,7 @@ from bha_advisor.params.calibration_state import (
     load_state,
     write_state,
 )
+from bha_advisor.params.config import CASE_STUDY_CONFIG
 from bha_advisor.params.safeyaml import read_yaml
 from bha_advisor.params.table import (
     NODE_NAME,
@@ -63,8 +64,11 @@ from bha_advisor.params.table import (
     ParameterError,
     ParamSpec,
     build_from_params,
+    check_complete,
     check_value,
+    default_warnings,
     params_from_yaml,
+    refuse_empty_sections,
 )
 from bha_advisor.ros.convert import (
     advisory_to_msg,
@@ -192,6 +196,18 @@ def ros_parameter_arguments(argv: Sequence[str]) -> tuple[list[str], list[str]]:
     return files, names
 
 
+def precheck_params_files(args: Sequence[str]) -> None:
+    """The project's strict reader on every ``--params-file`` among ROS arguments, before rcl
+    parses them: rcl keeps duplicate keys, expands aliases and reports an empty section only by
+    its parser's line number (:func:`~bha_advisor.params.table.refuse_empty_sections`).
+
+    Raises:
+        ConfigError: naming the file and the key.
+    """
+    for path in ros_parameter_arguments(args)[0]:
+        refuse_empty_sections(read_yaml(path), path)
+
+
 def check_parameter_names(names: Sequence[str], source: str) -> None:
     """Refuse a parameter name the table does not know (rcl would ignore a typo silently)."""
     unknown = sorted(set(names) - set(SPECS) - NODE_ONLY_PARAMS)
@@ -213,22 +229,35 @@ def _descriptor(spec: ParamSpec) -> ParameterDescriptor:
 
 
 def declare_parameters(node: Node, cli_args: Sequence[str] | None, overrides: Sequence[Parameter],
-                       argv: Sequence[str] | None) -> None:
+                       argv: Sequence[str] | None) -> list[str]:
     """Declare the advisor's table and the node's own parameters, then check every name given.
 
     ``argv``: the process arguments rclpy was initialised with (default ``sys.argv``), searched
     with ``cli_args`` for params files and ``-p`` names.
 
+    Params files give the assembly in full, as every command's reader requires
+    (:func:`~bha_advisor.params.table.check_complete`): what the files, ``-p`` and the overrides
+    give together must hold every parameter of ``ASSEMBLY_REQUIRED``. Without a params file the
+    node runs the package's parameters (the thesis case study), and says so.
+
+    Returns:
+        The warnings, each also logged: the parameters whose default is intended that the files
+        left out, with the value used, or that no params file was given.
+
     Raises:
-        ConfigError: a params file that cannot be read or has no section for this node.
+        ConfigError: a params file that cannot be read, has no section for this node, or leaves
+            out a parameter of the assembly (named, with the files).
         ParameterError: an unknown name, or an executor that is not one of :data:`EXECUTORS`.
     """
     for spec in (*PARAMS, *NODE_PARAMS):
         node.declare_parameter(spec.name, spec.default, _descriptor(spec))
     files, names = ros_parameter_arguments([*(cli_args or []), *(sys.argv if argv is None else argv)])
     fqn = node.get_fully_qualified_name()
+    given: dict[str, Any] = {}
     for path in files:
-        check_parameter_names(list(params_from_yaml(path, fqn)), path)
+        values = params_from_yaml(path, fqn)
+        check_parameter_names(list(values), path)
+        given.update(values)
     own = [n.split(":", 1)[1] if ":" in n and n.split(":", 1)[0] in (node.get_name(), fqn) else n
            for n in names if ":" not in n or n.split(":", 1)[0] in (node.get_name(), fqn)]
     check_parameter_names(own, "--ros-args -p")
@@ -236,6 +265,18 @@ def declare_parameters(node: Node, cli_args: Sequence[str] | None, overrides: Se
     executor = node.get_parameter(EXECUTOR_PARAM.name).value
     if executor not in EXECUTORS:
         raise ParameterError(EXECUTOR_PARAM.name, executor, "must be events or single")
+    if files:
+        for name in (*own, *(p.name for p in overrides)):
+            if name in SPECS:
+                given[name] = node.get_parameter(name).value
+        source = ", ".join(files)
+        warnings = default_warnings(source, check_complete(given, source))
+    else:
+        warnings = [f"no params file given: the assembly is the package's ({CASE_STUDY_CONFIG.name}, "
+                    "the thesis case study) with any -p given; give the rig's with --params-file"]
+    for line in warnings:
+        node.get_logger().warn(line)  # type: ignore[no-untyped-call]
+    return warnings
 
 
 def parameter_values(node: Node, changes: Sequence[Parameter] = ()) -> dict[str, Any]:
@@ -479,10 +520,15 @@ class AdvisorNode(Node):
                  argv: Sequence[str] | None = None) -> None:
         """``argv``: the process arguments rclpy was initialised with (default ``sys.argv``),
         searched with ``cli_args`` for params files and ``-p`` names to check."""
+        precheck_params_files(cli_args or [])
         super().__init__(NODE_NAME, context=context, cli_args=cli_args,
                          parameter_overrides=parameter_overrides)
-        declare_parameters(self, cli_args, parameter_overrides or [], argv)
-        self.core = AdvisorCore(self, self.create_publisher)
+        try:
+            self.params_warnings = declare_parameters(self, cli_args, parameter_overrides or [], argv)
+            self.core = AdvisorCore(self, self.create_publisher)
+        except BaseException:
+            Node.destroy_node(self)  # type: ignore[no-untyped-call]  # refused: nothing left registered
+            raise
         self.add_on_set_parameters_callback(self._validate_parameters)
         self.add_post_set_parameters_callback(self._apply_parameters)
         self.core.open()
@@ -569,9 +615,8 @@ def run(program: str, make_node: Callable[[Sequence[str]], Node], help_text: Cal
     stop = threading.Event()
     use_loopback_by_default()  # before the first DDS participant: sockets on 127.0.0.1
     process_args = sys.argv if args is None else args
-    try:  # the project's strict reader first: rcl keeps duplicate keys and expands aliases
-        for path in ros_parameter_arguments(process_args)[0]:
-            read_yaml(path)
+    try:
+        precheck_params_files(process_args)
     except BhaAdvisorError as exc:
         print(f"{program}: error: {exc}", file=sys.stderr)
         return 2
