@@ -96,7 +96,7 @@ def main() -> int:
         if seen[0] % args.every:
             return
         t = time.strftime("%Y-%m-%d %H:%M:%S", time.gmtime(a.header.stamp.sec))
-        advice = str(getattr(a, "advice", ""))
+        advice = str(a.advice)
         bit = bit_depth_text(a.bit_depth_m, a.survey_md_m, sensor_to_bit_m)
         print(f"{t}  status {a.status}  bit {bit}  WOB {a.wob_n / KN:6.1f} kN  "
               f"F {a.force_n / KN:+5.2f} kN  build {a.build_rate_deg_per_30m:+7.3f} deg/30m  "
