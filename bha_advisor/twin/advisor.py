@@ -31,7 +31,6 @@ survey inclination, then at the projected theta_m (K is O(1e-4)/m, one step is e
 
 from __future__ import annotations
 
-import enum
 import itertools
 import math
 from collections import deque
@@ -45,6 +44,9 @@ from bha_advisor.errors import InvalidInputError, SingularModelError
 from bha_advisor.model import stationary as ops
 from bha_advisor.model.dimensional import Prediction, StationaryModel, SteeringAdvice, tendency_of
 from bha_advisor.model.validity import ValidityFlag
+from bha_advisor.twin.alarms import AdvisoryFlag as AdvisoryFlag  # re-exported: the advisory's flags
+from bha_advisor.twin.alarms import Status as Status
+from bha_advisor.twin.alarms import status_of
 from bha_advisor.twin.assimilation import Projection, SurveyAssimilator, TwinConfig
 from bha_advisor.twin.calibration import CalibrationState, Station
 from bha_advisor.twin.limits import (
@@ -70,38 +72,6 @@ STAMP_MAX_NS = INT32_MAX * NS_PER_S + NS_PER_S - 1  # the last representable Tim
 SIN_EXACT_SPLIT = 1e-6  # sin(theta_m) above which Kw/sin(theta) gives the gravity coefficient directly
 MIN_TARGET_DISTANCE_M = 1.0  # m: an attitude target closer than this ahead of the bit is not steered to
 DEPTH_RESYNC_AFTER = 10  # consecutive depth rejections of one input after which its depth is the reference
-
-
-class AdvisoryFlag(enum.IntFlag):
-    """Validity bits of an advisory: the model's (bits 0-6) plus the inputs' (16+).
-
-    The values equal the FLAG_* constants of bha_advisor_msgs/Advisory.
-    """
-
-    NONE = 0
-    WOB_AT_OR_BELOW_G1 = int(ValidityFlag.WOB_AT_OR_BELOW_G1)
-    LARGE_BIT_ANGLE = int(ValidityFlag.LARGE_BIT_ANGLE)
-    SHORT_BIT_TO_STABILIZER = int(ValidityFlag.SHORT_BIT_TO_STABILIZER)
-    BUCKLING = int(ValidityFlag.BUCKLING)
-    OUT_OF_FIELD_RANGE = int(ValidityFlag.OUT_OF_FIELD_RANGE)
-    FORCE_BEYOND_LIMIT = int(ValidityFlag.FORCE_BEYOND_LIMIT)
-    TARGET_UNREACHABLE = int(ValidityFlag.TARGET_UNREACHABLE)
-    INPUT_REJECTED = 1 << 16
-    INPUT_MISSING = 1 << 17
-    INPUT_STALE = 1 << 18
-    STAMP_OUT_OF_ORDER = 1 << 19
-    SURVEY_MD_BACKWARDS = 1 << 20
-    INPUT_RATE_HIGH = 1 << 21
-    NO_PREDICTION = 1 << 22
-    CALIBRATION_OUTLIER = 1 << 24
-    CALIBRATION_APPROXIMATE = 1 << 25
-    STEERING_NO_RESPONSE = 1 << 26
-    OFF_PLAN = 1 << 27
-    SURVEY_REJECTED = 1 << 28
-
-
-# Conditions under which the model does not apply: the advisory is an ERROR.
-_ERROR_FLAGS = AdvisoryFlag.NO_PREDICTION | AdvisoryFlag.WOB_AT_OR_BELOW_G1 | AdvisoryFlag.BUCKLING
 
 
 # -- the evaluation: one code for one advisory (floats) and for a column of them (arrays) ----------
@@ -271,14 +241,6 @@ def beyond_actuator_reason(tw: TwinFields, force_max_n: float) -> str:
         build=tw.target_build_rate_deg_per_30m, turn=tw.target_turn_rate_deg_per_30m, fmax=force_max_n,
         ach_b=tw.achieved_build_rate_deg_per_30m, ach_r=tw.achieved_right_rate_deg_per_30m,
         toolface_deg=math.degrees(tw.recommended_toolface_rad))
-
-
-class Status(enum.IntEnum):
-    """Advisory level, the same numbers as diagnostic_msgs/DiagnosticStatus."""
-
-    OK = 0
-    WARN = 1
-    ERROR = 2
 
 
 @dataclass(frozen=True, slots=True)
@@ -1000,7 +962,7 @@ class Advisor:
             if rep.approximate:
                 flags |= AdvisoryFlag.CALIBRATION_APPROXIMATE
             reasons.append(rep.reason)
-        status = Status.ERROR if flags & _ERROR_FLAGS else (Status.WARN if flags else Status.OK)
+        status = status_of(flags)
         adv = Advisory(
             stamp_ns=self._now_ns or 0, status=status, flags=flags, reasons=tuple(reasons),
             formulation=model.formulation, upper=model.upper,

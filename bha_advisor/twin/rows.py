@@ -43,7 +43,6 @@ from bha_advisor.twin.advisor import (
     Advisor,
     AdvisoryFlag,
     InputNote,
-    Status,
     SteeringSample,
     SurveySample,
     WobSample,
@@ -57,6 +56,7 @@ from bha_advisor.twin.advisor import (
     twin_fields,
     weight_terms,
 )
+from bha_advisor.twin.alarms import status_column
 from bha_advisor.twin.assimilation import SurveyAssimilator
 from bha_advisor.twin.calibration import CalibrationState
 from bha_advisor.twin.columns import (
@@ -76,7 +76,6 @@ from bha_advisor.well.geometry import march, min_curvature_step
 
 NAN = math.nan
 PROGRESS_ROWS = 1000  # rows admitted between two progress calls
-_ERROR = int(AdvisoryFlag.NO_PREDICTION | AdvisoryFlag.WOB_AT_OR_BELOW_G1 | AdvisoryFlag.BUCKLING)
 _TU = int(AdvisoryFlag.TARGET_UNREACHABLE)
 _NOPRED = int(AdvisoryFlag.NO_PREDICTION)
 _STATION = ("md_m", "inclination_rad", "inclination_sigma_rad", "azimuth_rad", "azimuth_sigma_rad",
@@ -327,8 +326,7 @@ def _evaluate(advisor: Advisor, inputs: InputColumns, block: list[tuple[int, int
         flags |= ((int(AdvisoryFlag.CALIBRATION_OUTLIER) if rep.status == "outlier" else 0)
                   | (int(AdvisoryFlag.CALIBRATION_APPROXIMATE) if rep.approximate else 0))
         tail = (rep.reason,)
-    status = np.where((flags & _ERROR) != 0, int(Status.ERROR), np.where(flags != 0, int(Status.WARN),
-                                                                          int(Status.OK)))
+    status = status_column(flags)
 
     # the numbers of every row (NaN where unknown)
     nan_col = np.full(m, NAN)
