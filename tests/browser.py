@@ -23,7 +23,9 @@ from contextlib import closing
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import websocket
+from PIL import Image
 
 RERUN = Path(sys.executable).with_name("rerun")
 CHROMIUM_FLAGS = [
@@ -38,10 +40,12 @@ CHROMIUM_FLAGS = [
     "--disable-sync",
     "--window-size=1600,1000",
 ]
-RENDER_WAIT_S = 15.0  # s the viewer gets to load and draw before the first screenshot
-MAX_RENDER_WAIT_S = 600.0  # s at most, when waiting for a predicate (at load 13-18 the synthetic
-# recording took 274 s to draw)
-RETRY_PERIOD_S = 5.0
+MAX_RENDER_WAIT_S = 600.0  # s at most for the viewer to start and draw what is waited for (at
+# load 13-18 the synthetic recording took 274 s to draw): a bound on a condition, not a pause
+RETRY_PERIOD_S = 5.0  # s between screenshots while the predicate refuses them
+POLL_PERIOD_S = 0.5  # s between checks that the viewer's app has started
+APP_STARTED_JS = "window._handle !== undefined"  # the viewer's index.html sets it in on_app_started
+MIN_DRAWN_FRACTION = 0.005  # of the pixels away from the page's one background colour: the app drew
 CALL_TIMEOUT_S = 300.0  # s a DevTools command may take (a screenshot while software GL draws, load 8)
 RECV_SLICE_S = 0.5  # s: the longest single socket wait
 STARTUP_TIMEOUT_S = 30.0
@@ -135,6 +139,10 @@ class DevTools:
                 continue
         return None
 
+    def evaluate(self, expression: str) -> Any:
+        """The value of a JavaScript expression in the page."""
+        return self.call("Runtime.evaluate", expression=expression, returnByValue=True)["result"].get("value")
+
     def pump(self, seconds: float) -> None:
         end = time.monotonic() + seconds
         while (msg := self._recv(end)) is not None:
@@ -157,14 +165,26 @@ class DevTools:
         self.ws.close()
 
 
+def viewer_drawn(png: Path) -> bool:
+    """The page is more than its background: at least MIN_DRAWN_FRACTION of the pixels differ
+    from the most common colour (a page before the app's first frame is one colour)."""
+    rgb = np.asarray(Image.open(png).convert("RGB"), dtype=np.uint32).reshape(-1, 3)
+    packed = (rgb[:, 0] << 16) | (rgb[:, 1] << 8) | rgb[:, 2]
+    _, counts = np.unique(packed, return_counts=True)
+    return bool(1.0 - counts.max() / len(packed) >= MIN_DRAWN_FRACTION)
+
+
 def screenshot(
     rrd: Path | None, png: Path, log_dir: Path, until: Callable[[Path], bool] | None = None
 ) -> list[str]:
     """Serve ``rrd`` (or nothing: the empty viewer), render it, save ``png``; return console errors.
 
-    With ``until``, screenshots are retaken every RETRY_PERIOD_S (up to MAX_RENDER_WAIT_S)
-    until the predicate accepts one: the viewer streams the recording in before drawing it,
-    which takes longer on a loaded machine.
+    Waits on conditions, each bounded by MAX_RENDER_WAIT_S from the navigation: the viewer's
+    app has started (its page says so), then screenshots are retaken every RETRY_PERIOD_S until
+    ``until`` accepts one (by default ``viewer_drawn``: the app has drawn its frame). The viewer
+    streams the recording in before drawing it, which takes longer on a loaded machine. The
+    last screenshot is kept when the bound passes, for the caller's assertions to name what
+    is missing.
     """
     chromium = ensure_chromium()
     web_port, grpc_port, dbg_port = free_port(), free_port(), free_port()
@@ -214,12 +234,17 @@ def screenshot(
             if rrd:
                 url += f"?url=rerun%2Bhttp%3A%2F%2F127.0.0.1%3A{grpc_port}%2Fproxy"
             dt.call("Page.navigate", url=url)
-            dt.pump(RENDER_WAIT_S)
-            deadline = time.monotonic() + MAX_RENDER_WAIT_S - RENDER_WAIT_S
+            deadline = time.monotonic() + MAX_RENDER_WAIT_S
+            while not dt.evaluate(APP_STARTED_JS):
+                if time.monotonic() > deadline:
+                    errors = dt.console_errors()
+                    raise TimeoutError(f"the Rerun viewer did not start in {MAX_RENDER_WAIT_S:g} s: {errors}")
+                dt.pump(POLL_PERIOD_S)
+            accept = until or viewer_drawn
             while True:
                 shot = dt.call("Page.captureScreenshot", format="png")
                 png.write_bytes(base64.b64decode(shot["data"]))
-                if until is None or until(png) or time.monotonic() > deadline:
+                if accept(png) or time.monotonic() > deadline:
                     return dt.console_errors()
                 dt.pump(RETRY_PERIOD_S)
         finally:
