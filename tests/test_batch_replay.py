@@ -110,6 +110,12 @@ def assert_columns_equal(a: AdvisoryColumns, b: AdvisoryColumns) -> None:
 def check_rows(model: StationaryModel, settings_: AdvisorSettings, samples: list[Sample],
                calibration: Any = None) -> RowsResult:
     """advise_rows against the reference; returns advise_rows' result."""
+    return check_rows_reference(model, settings_, samples, calibration)[0]
+
+
+def check_rows_reference(model: StationaryModel, settings_: AdvisorSettings, samples: list[Sample],
+                         calibration: Any = None) -> tuple[RowsResult, AdvisoryColumns, np.ndarray]:
+    """advise_rows against the reference; returns advise_rows' result and the reference columns."""
     ref, ref_pred, advisor = reference_columns(model, settings_, samples, calibration)
     out = advise_rows(model, settings_, InputColumns.from_samples(samples), calibration)
     assert_columns_equal(out.advisories, ref)
@@ -120,7 +126,7 @@ def check_rows(model: StationaryModel, settings_: AdvisorSettings, samples: list
     assert len(out.twin.hindcasts) == len(advisor.twin.hindcasts)
     for x, y in zip(out.twin.hindcasts, advisor.twin.hindcasts, strict=True):
         assert_close(x.to_json(), y.to_json())
-    return out
+    return out, ref, ref_pred
 
 
 def assert_close(a: Any, b: Any) -> None:
@@ -164,7 +170,7 @@ def replay_checked(bag: Path, tmp: Path, params: dict[str, Any] | None) -> dict[
     holds exactly those, and the summary's counts and scores are the reference's; returns the summary."""
     model, settings_ = build_from_params(params or {})
     inputs, _ = read_input_columns(bag, BagReadReport(str(bag)))
-    rows = check_rows(model, settings_, inputs.samples())
+    rows, ref, ref_pred = check_rows_reference(model, settings_, inputs.samples())
     out = tmp / "replay"
     state = tmp / "state.yaml"
     replay(bag, out, params, progress=False, state_out=state)
@@ -174,7 +180,6 @@ def replay_checked(bag: Path, tmp: Path, params: dict[str, Any] | None) -> dict[
     for name in written[0] if written else ():
         col = np.array([w[name] for w in written])
         assert np.array_equal(col, rows.advisories.numbers[name], equal_nan=col.dtype.kind == "f"), name
-    ref, ref_pred, _ = reference_columns(model, settings_, inputs.samples())
     flags, status, intervals = score_columns(SimpleNamespace(advisories=ref, has_prediction=ref_pred))
     assert summary["flags"] == flags and list(summary["flags"]) == list(flags)
     assert summary["status"] == status
@@ -443,12 +448,35 @@ BUNDLED = [
 ]
 
 
+LARGE = ("volve_f10_17in.mcap", "volve_f10_8in.mcap")  # whole: slow; their slices run in the quick loop
+SLICE_SURVEYS = 4  # a slice of a bag: its samples up to its fourth survey station
+
+
 @pytest.mark.parametrize("calibration", ["off", "online"])
-@pytest.mark.parametrize(("bag", "params_file"), BUNDLED)
+@pytest.mark.parametrize(("bag", "params_file"), [
+    pytest.param(b, p, marks=pytest.mark.slow) if b in LARGE else (b, p) for b, p in BUNDLED])
 def test_bundled_bags_equal(bag: str, params_file: str | None, calibration: str, tmp_path: Path) -> None:
     params = params_from_yaml(BAGS / params_file) if params_file else dict(MODEL_PARAMS)
     params["calibration.mode"] = calibration
     summary = replay_checked(BAGS / bag, tmp_path, params)
+    assert summary["advisories"] > 100
+    assert ("calibration" in summary) == (calibration == "online")
+    if calibration == "online":
+        assert summary["hindcast_intervals"]
+
+
+@pytest.mark.parametrize("calibration", ["off", "online"])
+@pytest.mark.parametrize(("bag", "params_file"), [(b, p) for b, p in BUNDLED if b in LARGE])
+def test_bundled_bag_slices_equal(bag: str, params_file: str, calibration: str, tmp_path: Path) -> None:
+    """The whole-bag check of test_bundled_bags_equal on the first SLICE_SURVEYS stations of a
+    large bag, written as a bag of its own: the same real rows, a few intervals."""
+    params = {**params_from_yaml(BAGS / params_file), "calibration.mode": calibration}
+    inputs, _ = read_input_columns(BAGS / bag, BagReadReport(bag))
+    samples = inputs.samples()
+    stations = [i for i, s in enumerate(samples) if isinstance(s, SurveySample)]
+    assert len(stations) > SLICE_SURVEYS
+    write_bag(tmp_path / "slice.mcap", samples[: stations[SLICE_SURVEYS - 1] + 1])
+    summary = replay_checked(tmp_path / "slice.mcap", tmp_path, params)
     assert summary["advisories"] > 100
     assert ("calibration" in summary) == (calibration == "online")
     if calibration == "online":

@@ -72,6 +72,9 @@ def test_faults_are_deterministic_and_as_asked(samples: list[Sample]) -> None:
     assert all(f.time_from_wits for f in frames)  # the time is never nulled
 
 
+CLIENT_WAIT_S = 60.0  # s at most for the client to read every connection to its end
+
+
 def _client(port: int, connections: list[bytes], stop: threading.Event) -> None:
     """A raw TCP client that reconnects until the server is gone, keeping each connection's bytes."""
     while not stop.is_set():
@@ -105,7 +108,9 @@ def test_dropped_connections_resend_the_cut_frame_whole(samples: list[Sample]) -
     th = threading.Thread(target=_client, args=(server.address[1], conns, stop), daemon=True)
     th.start()
     rep = server.serve()
-    time.sleep(0.5)
+    end = time.monotonic() + CLIENT_WAIT_S
+    while len(conns) < rep.connections and time.monotonic() < end:  # the client read each to its end
+        time.sleep(0.01)
     stop.set()
     th.join(5)
     # a drop every 40 frames sent on one connection; the last connection ends cleanly
