@@ -561,12 +561,15 @@ def _replay(args: argparse.Namespace) -> int:
         print(finite_json(result.to_json()))
     else:
         print(result.table() if args.units == "si" else _scores_in_units(result, args.units))
-    from bha_advisor.params.record import describe
+    from bha_advisor.params.record import describe, params_record
 
-    _say(describe(result.params), file=sys.stderr if args.json else sys.stdout)
+    out = sys.stderr if args.json else sys.stdout
+    _say(describe(result.params), file=out)
+    if params.get("calibration.mode") == "online":
+        _say(f"projected TVD: {params_record(params)['tvd_datum']}", file=out)
     written = f"{args.out}/advisories.mcap, metadata.yaml, summary.json, summary.txt"
     written += f" and {args.rerun}" if args.rerun else ""
-    _say(f"wrote {written}", file=sys.stderr if args.json else sys.stdout)
+    _say(f"wrote {written}", file=out)
     return 0
 
 

@@ -252,3 +252,22 @@ def test_a_change_another_callback_rejects_changes_nothing(rig: tuple[Harness, A
     assert node.advisor.model.formulation == "consistent"
     assert node.get_parameter("model.formulation").value == "consistent"
     assert not any(a.formulation == "thesis" for a in h.advisories)
+
+
+def test_node_advisory_names_its_tvd_datum() -> None:
+    """The node's advisory carries projection.tvd_datum in words, the TVDs below it."""
+    h = Harness()
+    node = AdvisorNode(context=h.context, argv=[], parameter_overrides=[
+        Parameter("calibration.mode", value="online"), Parameter("projection.tvd_datum", value="RKB"),
+        Parameter("projection.tie_in_tvd_m", value=500.0)])
+    h.add(node)
+    try:
+        h.wait_subscribers()
+        h.send_wob(1.0, 150e3)
+        h.send_survey(1.2, 1500.0, INC)
+        adv = h.wait_advisory(lambda a: a.survey_md_m == 1500.0 and math.isfinite(a.projected_tvd_at_bit_m))
+        assert adv.tvd_datum == "TVD below RKB (first station at 500.00 m)"
+        assert adv.projected_tvd_at_bit_m > 500.0
+    finally:
+        node.destroy_node()
+        h.close()

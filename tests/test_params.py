@@ -28,6 +28,7 @@ from bha_advisor.params.table import (
     check_value,
     params_from_yaml,
     section_floats,
+    tvd_datum_text,
 )
 from bha_advisor.twin.assimilation import TwinConfig
 from bha_advisor.twin.calibration import CalibrationConfig
@@ -83,6 +84,11 @@ def test_specs_and_defaults_agree() -> None:
     _, settings = build_from_params({})
     for f in dataclasses.fields(AdvisorSettings):
         if f.name == "twin":  # built from calibration.* and projection.*: checked below
+            continue
+        if f.name == "tvd_datum":  # words built from projection.tvd_datum and the tie-in TVD
+            words = tvd_datum_text(str(SPECS["projection.tvd_datum"].default),
+                                   float(SPECS["projection.tie_in_tvd_m"].default))
+            assert words == f.default == settings.tvd_datum
             continue
         name, factor = SETTING_PARAMS.get(f.name, (f"advisor.{f.name}", 1.0))
         spec = SPECS[name]  # every setting has its parameter

@@ -86,6 +86,7 @@ bha_advisor:
       tie_in_tvd_m: 0.0               # position of the first survey station received
       tie_in_north_m: 0.0
       tie_in_east_m: 0.0
+      tvd_datum: ""                   # what tie_in_tvd_m is measured from (RKB, MSL); "" = below the first station
     target:
       mode: rate                      # rate (advisor.target_build_rate + turn_rate) or attitude
       turn_rate_deg_per_30m: 0.0

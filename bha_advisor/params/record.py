@@ -2,8 +2,8 @@
 
 The record names the params file and the SHA-256 of its bytes, lists the assembly (every
 parameter of the assembly, actuator, bit and model sections, with its unit and whether the
-file gave it), its hash (the one a calibration state is bound to) and the calibration state
-the run started from (or why it did not).
+file gave it), its hash (the one a calibration state is bound to), the calibration state
+the run started from (or why it did not) and what the projected TVDs are measured from.
 """
 
 from __future__ import annotations
@@ -18,7 +18,7 @@ from bha_advisor.params.calibration_state import (
     assembly_hash,
     load_state,
 )
-from bha_advisor.params.table import PARAMS, ParamsFile, defaults
+from bha_advisor.params.table import PARAMS, ParamsFile, defaults, tvd_datum_text
 from bha_advisor.twin.calibration import CalibrationState
 
 RECORD_KEY = "params"  # the block of summary.json holding the record
@@ -62,6 +62,8 @@ def params_record(params: Mapping[str, Any] | None, calibration_state: str | Pat
         "assembly": {p.name: {"value": values[p.name], "unit": p.unit, "given": p.name in given}
                      for p in PARAMS if p.name.startswith(HASHED_PREFIXES)},
         "calibration_state": state,
+        "tvd_datum": tvd_datum_text(str(values["projection.tvd_datum"]),
+                                    float(values["projection.tie_in_tvd_m"])),
     }
 
 

@@ -20,7 +20,12 @@ from bha_advisor.params.safeyaml import read_yaml, read_yaml_bytes
 from bha_advisor.twin.assimilation import TwinConfig
 from bha_advisor.twin.calibration import ESTIMATORS, CalibrationConfig
 from bha_advisor.twin.calibration_names import PRIOR_FIELDS, SIGMA_FIELDS
-from bha_advisor.twin.settings import CALIBRATION_MODES, TARGET_MODES, AdvisorSettings
+from bha_advisor.twin.settings import (
+    CALIBRATION_MODES,
+    TARGET_MODES,
+    TVD_BELOW_FIRST_STATION,
+    AdvisorSettings,
+)
 from bha_advisor.units import M_PER_FT, M_PER_IN, N_PER_KN, RAD_PER_DEG, dls_deg_per_30m_to_curvature
 
 ParamValue = float | int | bool | str
@@ -262,6 +267,10 @@ TWIN_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec("projection.tie_in_tvd_m", 0.0, "m", "TVD of the first survey station received", -1e5, 1e5),
     ParamSpec("projection.tie_in_north_m", 0.0, "m", "north of the first survey station received", -1e6, 1e6),
     ParamSpec("projection.tie_in_east_m", 0.0, "m", "east of the first survey station received", -1e6, 1e6),
+    ParamSpec("projection.tvd_datum", "", "", "the datum projection.tie_in_tvd_m and so every projected "
+              "TVD is measured from, e.g. 'RKB' or 'MSL' ('' = none: the TVDs are below the first survey "
+              "station, and projection.tie_in_tvd_m must be 0); the advisory's tvd_datum says which",
+              may_be_empty=True),
     ParamSpec("target.mode", "rate", "", "rate: the build and turn rates; attitude: inclination and azimuth "
               "at target.md_m", choices=TARGET_MODES),
     ParamSpec("target.turn_rate_deg_per_30m", 0.0, "deg/30 m", "target turn rate (> 0 turns right)",
@@ -761,6 +770,24 @@ def rated_steering_gain(v: Mapping[str, Any], model: StationaryModel) -> float:
     return rated / k_full if k_full > 0.0 and math.isfinite(k_full) else math.nan
 
 
+def tvd_datum_text(datum: str, tie_in_tvd_m: float) -> str:
+    """What the projected TVDs are measured from, in words: ``TVD below RKB (first station at
+    491.20 m)`` for a named datum, :data:`TVD_BELOW_FIRST_STATION` without one.
+
+    Raises:
+        ParameterError: a tie-in TVD other than 0 with no datum named (below what?), or a datum
+            name that is only blanks.
+    """
+    if datum and not datum.strip():
+        raise ParameterError("projection.tvd_datum", datum, "must name the datum (e.g. RKB, MSL) or be ''")
+    if not datum:
+        if tie_in_tvd_m != 0.0:
+            raise ParameterError("projection.tvd_datum", datum, f"name the datum projection.tie_in_tvd_m = "
+                                 f"{tie_in_tvd_m:g} m is measured from (e.g. RKB, MSL)")
+        return TVD_BELOW_FIRST_STATION
+    return f"TVD below {datum.strip()} (first station at {tie_in_tvd_m:.2f} m)"
+
+
 def _twin_settings(v: Mapping[str, Any], model: StationaryModel | None = None) -> dict[str, Any]:
     twin = TwinConfig(
         online=v["calibration.mode"] == "online", ahead_m=float(v["projection.ahead_m"]),
@@ -769,10 +796,11 @@ def _twin_settings(v: Mapping[str, Any], model: StationaryModel | None = None) -
         tie_in_east_m=float(v["projection.tie_in_east_m"]), calibration=calibration_config(v),
         rated_steering_gain=math.nan if model is None else rated_steering_gain(v, model))
     mode = str(v["target.mode"])
+    datum = tvd_datum_text(str(v["projection.tvd_datum"]), float(v["projection.tie_in_tvd_m"]))
     if mode == "attitude" and float(v["target.md_m"]) <= 0.0:
         raise ParameterError("target.md_m", v["target.md_m"], "must be > 0 m with target.mode attitude")
     return {
-        "calibration_mode": str(v["calibration.mode"]), "twin": twin, "target_mode": mode,
+        "calibration_mode": str(v["calibration.mode"]), "twin": twin, "target_mode": mode, "tvd_datum": datum,
         "target_turn_rate_deg_per_30m": float(v["target.turn_rate_deg_per_30m"]),
         "target_md_m": float(v["target.md_m"]),
         "target_inclination_rad": float(v["target.inclination_deg"]) * RAD_PER_DEG,

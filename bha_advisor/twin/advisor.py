@@ -326,6 +326,7 @@ class TwinView:
     recommended_clamped: bool
     achieved_build_rate_deg_per_30m: float
     achieved_right_rate_deg_per_30m: float
+    tvd_datum: str = ""  # what bit.tvd_m and ahead.tvd_m are measured from (AdvisorSettings.tvd_datum)
 
 
 @dataclass(frozen=True)
@@ -880,7 +881,7 @@ class Advisor:
             recommended_force_magnitude_n=tw.recommended_force_magnitude_n,
             recommended_toolface_rad=tw.recommended_toolface_rad, recommended_clamped=tw.clamped,
             achieved_build_rate_deg_per_30m=tw.achieved_build_rate_deg_per_30m,
-            achieved_right_rate_deg_per_30m=tw.achieved_right_rate_deg_per_30m)
+            achieved_right_rate_deg_per_30m=tw.achieved_right_rate_deg_per_30m, tvd_datum=st.tvd_datum)
         return view, prediction, tw.target_build_rate_deg_per_30m, reasons
 
     def _advise(self) -> Advisory:

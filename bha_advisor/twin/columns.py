@@ -317,7 +317,7 @@ def advisory_record(a: Advisory) -> AdvisoryRecord:
         plan_arc_dls_deg_per_30m=nan,
         plan_arc_toolface_rad=nan,
         plan_arc_length_m=nan,
-        tvd_datum="",
+        tvd_datum=t.tvd_datum if t else "",
         published_twin_weight=nan,
         bias_noise_deg_per_30m_per_sqrt_m=nan,
         continuous_md_m=nan,

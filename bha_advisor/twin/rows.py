@@ -454,8 +454,9 @@ def _evaluate(advisor: Advisor, inputs: InputColumns, block: list[tuple[int, int
     strings["tendency"] = [names[c] for c in codes[out].tolist()]
     mode = ["online" if t else "off" for t in twin_on[out].tolist()]
     strings["calibration_mode"] = mode
-    for name in ("advice", "target_source", "tvd_datum"):
+    for name in ("advice", "target_source"):
         strings[name] = [""] * out.size
+    strings["tvd_datum"] = [st.tvd_datum if t else "" for t in twin_on[out].tolist()]
     assert set(strings) == set(ADVISORY_STRINGS)
     numbers = {name: col[out] for name, col in num.items()}
     numbers.update({name: col[out] for name, col in ints.items()})

@@ -12,6 +12,7 @@ from bha_advisor.twin.assimilation import TwinConfig
 
 CALIBRATION_MODES = ("off", "online")  # off: physics-only advisories, no twin
 TARGET_MODES = ("rate", "attitude")  # rate: build + turn rate; attitude: inclination + azimuth at an md
+TVD_BELOW_FIRST_STATION = "TVD below the first station"  # the twin's TVDs without a datum
 
 
 @dataclass(frozen=True)
@@ -36,3 +37,4 @@ class AdvisorSettings:
     target_md_m: float = 0.0
     target_inclination_rad: float = 0.0
     target_azimuth_rad: float = 0.0
+    tvd_datum: str = TVD_BELOW_FIRST_STATION  # what the projected TVDs are measured from, in words
