@@ -41,10 +41,8 @@ def run(*args: str) -> None:
 
 
 def make_damaged(src: Path, dst: Path) -> None:
-    from mcap.records import Chunk
-    from mcap.stream_reader import StreamReader
-
     from bha_advisor.bag.bags import BagWriter, read_all
+    from bha_advisor.bag.mcap_format import Chunk, top_records
 
     msgs, _ = read_all(src)
     with tempfile.TemporaryDirectory() as tmp:
@@ -54,12 +52,7 @@ def make_damaged(src: Path, dst: Path) -> None:
                 w.write_raw(m.topic, m.type_name, m.data, m.log_time_ns, m.publish_time_ns, m.schema,
                             m.channel_metadata)
         data = bytearray(small.read_bytes())
-        chunk_ends = []
-        with open(small, "rb") as fh:
-            reader = StreamReader(fh, emit_chunks=True)
-            for rec in reader.records:
-                if isinstance(rec, Chunk):
-                    chunk_ends.append(reader._stream.count)
+        chunk_ends = [end for _, end, rec in top_records(data) if isinstance(rec, Chunk)]
     end = next(e for e in chunk_ends if e >= CORRUPT_AT * len(data))
     for k in range(end - 264, end - 200):  # flip message bytes inside that chunk: its CRC fails
         data[k] ^= 0xFF

@@ -35,6 +35,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, TypeVar
 
+from bha_advisor.bag.mcap_format import MAGIC
 from bha_advisor.errors import BhaAdvisorError, ConfigError
 from bha_advisor.io.atomic import OutputError, write_text
 from bha_advisor.io.files import InputFileError, open_regular
@@ -56,7 +57,6 @@ def timeout_problem(option: str, value: float) -> str:
         return f"{option}={value:g}: must be a number of seconds > 0 and at most {MAX_TIMEOUT_S:g} (a week)"
     return ""
 TLS_KEYS = ("distributed.comm.tls.ca-file", "distributed.comm.tls.client.cert")  # a tls:// client's files
-MCAP_MAGIC = b"\x89MCAP0\r\n"
 PARAMS_SUFFIX = "_params.yaml"  # a bag's own parameter file beside it: <stem>_params.yaml
 BLOCKS = ("calibration", "hindcast")  # optional summary blocks copied into the fleet summary
 
@@ -245,12 +245,12 @@ def plan(bags: Sequence[str | Path], out_dir: str | Path, params: Callable[[str]
 def _check_bag(bag: str) -> str | None:
     try:  # a FIFO or a device is refused by name, never waited on
         with open_regular(bag, "bag") as fh:
-            head = fh.read(len(MCAP_MAGIC))
+            head = fh.read(len(MAGIC))
     except InputFileError as exc:
         return f"{bag}: {exc.reason}"
     except OSError as exc:
         return f"{bag}: cannot be read: {exc.strerror}"
-    if head != MCAP_MAGIC:
+    if head != MAGIC:
         return f"{bag}: not an MCAP file (starts with {head[:8]!r}, not the MCAP magic)"
     return None
 

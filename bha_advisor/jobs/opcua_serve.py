@@ -29,6 +29,7 @@ from asyncua import Server, ua
 from asyncua.common.callback import CallbackType, ServerItemCallback
 
 from bha_advisor.bag.bags import BagReadReport
+from bha_advisor.params.table import SPECS
 from bha_advisor.rig.opcua_map import DEFAULT_MAP_FILE, NS_PER_US, NodeRef, OpcuaMap, load_map
 from bha_advisor.rig.opcua_sim import Faults, OpcuaServeError, Write, build_writes
 from bha_advisor.rig.wits_sim import is_loopback, samples_from_bag
@@ -214,7 +215,7 @@ def run_opcua_serve(bag: str | Path, *, url: str = DEFAULT_URL, rate: float = 1.
     """
     if not rate > 0.0:
         raise OpcuaServeError(f"--rate {rate}: must be > 0")
-    force_max_n = float((params or {}).get("actuator.force_max_n", 7.5e3))
+    force_max_n = float((params or {}).get("actuator.force_max_n", SPECS["actuator.force_max_n"].default))
     opcua_map = load_map(map_file or DEFAULT_MAP_FILE)
     faults = Faults(nan_every, bad_type_every, bad_status_every, restart_every, remove_node, seed)
     report = BagReadReport(str(bag))

@@ -10,6 +10,7 @@ from pathlib import Path
 from typing import Any
 
 from bha_advisor.bag.bags import BagReadReport
+from bha_advisor.params.table import SPECS
 from bha_advisor.rig.wits_map import DEFAULT_MAP_FILE, load_map
 from bha_advisor.rig.wits_sim import (
     MAX_CLIENTS,
@@ -33,7 +34,7 @@ def run_wits_serve(bag: str | Path, *, host: str = "127.0.0.1", port: int = 5000
     """
     if not 0 <= port <= 65535:
         raise ServeError(f"--port {port}: must be 0-65535")
-    force_max_n = float((params or {}).get("actuator.force_max_n", 7.5e3))
+    force_max_n = float((params or {}).get("actuator.force_max_n", SPECS["actuator.force_max_n"].default))
     wits_map = load_map(map_file or DEFAULT_MAP_FILE)
     faults = Faults(split=split, garbage_every=garbage_every, drop_every=drop_every, null_every=null_every,
                     seed=seed)

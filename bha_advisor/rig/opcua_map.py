@@ -44,9 +44,8 @@ from typing import Any
 
 from bha_advisor.errors import ConfigError
 from bha_advisor.model.rss_command import full_command_force_n
-from bha_advisor.params.safeyaml import read_yaml
 from bha_advisor.rig.wits_map import FIELDS as WITS_FIELDS
-from bha_advisor.rig.wits_map import Sample
+from bha_advisor.rig.wits_map import MappedField, Sample, load_mapping, refuse_force_and_ratio, unit_and_scale
 from bha_advisor.twin.advisor import SteeringSample, SurveySample, WobSample
 
 PACKAGE_CONFIG_DIR = Path(__file__).resolve().parents[1] / "config"
@@ -125,20 +124,10 @@ def parse_node_id(text: object) -> NodeRef:
 
 
 @dataclass(frozen=True)
-class Channel:
-    """One mapped field: its node, the unit named in the file, its scale and SI factor."""
+class Channel(MappedField):
+    """One mapped field, by its OPC UA node."""
 
-    field: str
-    node: NodeRef
-    unit: str
-    scale: float = 1.0
-    factor: float = 1.0
-
-    def to_si(self, raw: float) -> float:
-        return raw * self.scale * self.factor
-
-    def from_si(self, si: float) -> float:
-        return si / (self.scale * self.factor)
+    node: NodeRef = field(kw_only=True)
 
 
 @dataclass(frozen=True)
@@ -179,18 +168,8 @@ def parse_map(raw: Any, source: str = "<memory>") -> OpcuaMap:
         if node.text in seen:
             raise ConfigError(source, f"{key}.node", node.text, f"already the node of {seen[node.text]}")
         seen[node.text] = name
-        units, _ = FIELDS[name]
-        unit = spec["unit"]
-        if not isinstance(unit, str) or unit.upper() not in units:
-            raise ConfigError(source, f"{key}.unit", unit, f"unknown unit for {name}; expected one of "
-                              + ", ".join(units))
-        scale = spec.get("scale", 1.0)
-        if isinstance(scale, bool) or not isinstance(scale, (int, float)) or not math.isfinite(scale) \
-                or scale == 0.0:
-            raise ConfigError(source, f"{key}.scale", scale, "must be a finite non-zero number")
-        channels[name] = Channel(name, node, unit.upper(), float(scale), units[unit.upper()])
-    if "steering_force" in channels and "steering_ratio" in channels:
-        raise ConfigError(source, "nodes", "steering_force and steering_ratio", "map one of them, not both")
+        channels[name] = Channel(name, *unit_and_scale(source, key, name, spec), node=node)
+    refuse_force_and_ratio(source, "nodes", channels)
     for group, (mains, comps) in GROUPS.items():
         if not any(m in channels for m in mains):
             orphans = [c for c in comps if c in channels]
@@ -205,12 +184,8 @@ def parse_map(raw: Any, source: str = "<memory>") -> OpcuaMap:
 
 
 def load_map(path: str | Path = DEFAULT_MAP_FILE) -> OpcuaMap:
-    """Read and validate a mapping file with the project's strict YAML reader (:mod:`safeyaml`).
-
-    Raises:
-        ConfigError: unreadable file, YAML error (a duplicate key included), or bad content.
-    """
-    return parse_map(read_yaml(path), str(path))
+    """Read and validate an OPC UA mapping file (:func:`~bha_advisor.rig.wits_map.load_mapping`)."""
+    return load_mapping(path, "OPC UA map", parse_map)
 
 
 def wire_stamp_ns(stamp_ns: int) -> int:

@@ -21,10 +21,10 @@ used by the rig simulator.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Callable, Container, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 from bha_advisor.errors import ConfigError
 from bha_advisor.io.files import InputFileError, check_regular
@@ -40,6 +40,7 @@ DEFAULT_MAP_FILE = PACKAGE_CONFIG_DIR / "wits_map.yaml"
 PERCENT = 0.01  # fraction per %
 
 Sample = WobSample | SteeringSample | SurveySample
+MapT = TypeVar("MapT")
 
 _LENGTH = {"M": 1.0, "F": M_PER_FT}
 _FORCE = {"N": 1.0, "KN": N_PER_KN, "KDN": N_PER_KDN, "KLB": N_PER_KLB}
@@ -62,10 +63,11 @@ _MULTI = {"date", "time"}  # fields that may have a code in several records
 
 
 @dataclass(frozen=True)
-class Channel:
-    """One mapped code: the field, the unit named in the file, its scale and SI factor."""
+class MappedField:
+    """One mapped field of a rig mapping: the unit named in the file, its scale and the unit's
+    factor to SI, ``SI = raw * scale * factor``. The WITS and OPC UA channels are it with their
+    own address (a code, a node id)."""
 
-    code: str
     field: str
     unit: str
     scale: float = 1.0
@@ -76,6 +78,56 @@ class Channel:
 
     def from_si(self, si: float) -> float:
         return si / (self.scale * self.factor)
+
+
+def unit_and_scale(source: str, key: str, name: str, spec: Mapping[str, Any]) -> tuple[str, float, float]:
+    """The unit (as :data:`FIELDS` spells it), scale and SI factor of one mapped field's spec.
+
+    Raises:
+        ConfigError: a unit the field does not accept, or a scale that is not a finite non-zero
+            number (naming ``<key>.unit`` or ``<key>.scale`` and the value).
+    """
+    units, _ = FIELDS[name]
+    unit = spec["unit"]
+    if not isinstance(unit, str) or unit.upper() not in units:
+        raise ConfigError(source, f"{key}.unit", unit, f"unknown unit for {name}; expected one of "
+                          + ", ".join(units))
+    scale = spec.get("scale", 1.0)
+    if isinstance(scale, bool) or not isinstance(scale, (int, float)) or not math.isfinite(scale) \
+            or scale == 0.0:
+        raise ConfigError(source, f"{key}.scale", scale, "must be a finite non-zero number")
+    return unit.upper(), float(scale), units[unit.upper()]
+
+
+def refuse_force_and_ratio(source: str, key: str, mapped: Container[str]) -> None:
+    """A steering command is a force or a ratio, not both.
+
+    Raises:
+        ConfigError: both are mapped.
+    """
+    if "steering_force" in mapped and "steering_ratio" in mapped:
+        raise ConfigError(source, key, "steering_force and steering_ratio", "map one of them, not both")
+
+
+def load_mapping(path: str | Path, what: str, parse: Callable[[Any, str], MapT]) -> MapT:
+    """Read and validate a mapping file with the project's strict YAML reader (:mod:`safeyaml`).
+
+    Raises:
+        ConfigError: unreadable file or not a regular file (a FIFO, a folder), YAML error (a
+            duplicate key included), or bad content.
+    """
+    try:  # a FIFO or a device is refused by name, never waited on
+        check_regular(path, what)
+    except InputFileError as exc:
+        raise ConfigError(str(path), "<file>", str(path), f"cannot be read: {exc.reason}") from None
+    return parse(read_yaml(path), str(path))
+
+
+@dataclass(frozen=True)
+class Channel(MappedField):
+    """One mapped field, by its WITS code."""
+
+    code: str = field(kw_only=True)
 
 
 @dataclass(frozen=True)
@@ -122,15 +174,7 @@ def parse_map(raw: Any, source: str = "<memory>") -> WitsMap:
         if not isinstance(name, str) or name not in FIELDS:
             raise ConfigError(source, f"{key}.field", name, "unknown field; expected one of "
                               + ", ".join(FIELDS))
-        units, _ = FIELDS[name]
-        unit = spec["unit"]
-        if not isinstance(unit, str) or unit.upper() not in units:
-            raise ConfigError(source, f"{key}.unit", unit, f"unknown unit for {name}; expected one of "
-                              + ", ".join(units))
-        scale = spec.get("scale", 1.0)
-        if isinstance(scale, bool) or not isinstance(scale, (int, float)) or not math.isfinite(scale) \
-                or scale == 0.0:
-            raise ConfigError(source, f"{key}.scale", scale, "must be a finite non-zero number")
+        unit, scale, factor = unit_and_scale(source, key, name, spec)
         item = DATE_ITEM if name == "date" else TIME_ITEM
         if name in _MULTI and (scale != 1.0 or code[2:] != item):
             raise ConfigError(source, key, spec, f"{name} must be item {item} of a record (RR05 date, "
@@ -142,25 +186,14 @@ def parse_map(raw: Any, source: str = "<memory>") -> WitsMap:
         if name not in _MULTI and name in by_field:
             raise ConfigError(source, f"{key}.field", name, f"already mapped from code {by_field[name]}")
         by_field[name] = code
-        channels[code] = Channel(code, name, unit.upper(), float(scale), units[unit.upper()])
-    if "steering_force" in by_field and "steering_ratio" in by_field:
-        raise ConfigError(source, "codes", "steering_force and steering_ratio",
-                          "map one of them, not both")
+        channels[code] = Channel(name, unit, scale, factor, code=code)
+    refuse_force_and_ratio(source, "codes", by_field)
     return WitsMap(channels, source)
 
 
 def load_map(path: str | Path = DEFAULT_MAP_FILE) -> WitsMap:
-    """Read and validate a mapping file with the project's strict YAML reader (:mod:`safeyaml`).
-
-    Raises:
-        ConfigError: unreadable file or not a regular file (a FIFO, a folder), YAML error (a
-            duplicate key included), or bad content.
-    """
-    try:  # a FIFO or a device is refused by name, never waited on
-        check_regular(path, "WITS map")
-    except InputFileError as exc:
-        raise ConfigError(str(path), "<file>", str(path), f"cannot be read: {exc.reason}") from None
-    return parse_map(read_yaml(path), str(path))
+    """Read and validate a WITS mapping file (:func:`load_mapping`)."""
+    return load_mapping(path, "WITS map", parse_map)
 
 
 

@@ -33,7 +33,7 @@ from collections import deque
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 from bha_advisor.bag.bags import BagReadReport, read_messages
 from bha_advisor.errors import BhaAdvisorError
@@ -48,6 +48,8 @@ from bha_advisor.msgs.messages import (
 from bha_advisor.rig.wits import DATE_ITEM, TIME_ITEM, WitsFrame, WitsItem, WitsParser, serialize
 from bha_advisor.rig.wits_map import Sample, WitsDecoder, WitsMap, encode_sample
 from bha_advisor.units import NS_PER_S
+
+T = TypeVar("T")
 
 UNKNOWN_CODE = "9999"  # the code of the injected unknown item (record 99 is unused by the spec)
 ACCEPT_POLL_S = 0.05  # s: the longest the selector waits, so the stop flag and due frames are seen
@@ -406,15 +408,22 @@ class WitsServer:
             self.log(f"client {peer} connected ({len(self._clients)} of at most {self.max_clients}); "
                      f"from frame {min(idx + 1, len(self.units))} of {len(self.units)}")
 
-    def _read(self, c: _Client) -> None:
-        """Count what the client sent (heartbeats); its close ends its connection."""
+    def _socket_call(self, c: _Client, call: Callable[[], T]) -> T | None:
+        """One non-blocking socket call of a client: its result, or None when it would block or
+        failed (the client is then lost: logged and forgotten)."""
         try:
-            data = c.sock.recv(READ_CHUNK_BYTES)
+            return call()
         except (BlockingIOError, InterruptedError):
-            return
+            return None
         except OSError as exc:
             self.log(f"client {c.peer} lost: {exc.strerror or exc}")
             self._forget(c)
+            return None
+
+    def _read(self, c: _Client) -> None:
+        """Count what the client sent (heartbeats); its close ends its connection."""
+        data = self._socket_call(c, lambda: c.sock.recv(READ_CHUNK_BYTES))
+        if data is None:
             return
         if not data:
             if c.draining_until is None:
@@ -426,13 +435,8 @@ class WitsServer:
     def _write(self, c: _Client) -> None:
         while c.queue:
             piece, pause = c.queue[0]
-            try:
-                n = c.sock.send(piece)
-            except (BlockingIOError, InterruptedError):
-                return
-            except OSError as exc:
-                self.log(f"client {c.peer} lost: {exc.strerror or exc}")
-                self._forget(c)
+            n = self._socket_call(c, lambda: c.sock.send(piece))  # noqa: B023 (called at once)
+            if n is None:
                 return
             c.since = time.monotonic()
             c.queued -= n

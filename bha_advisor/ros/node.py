@@ -596,6 +596,15 @@ def usage(program: str = "bha_advisor_node", summary: str = "", extra: Sequence[
     return "\n".join(lines)
 
 
+def spin_until_stopped(node: Node, executor: Any, stop: threading.Event) -> None:
+    """Spin ``node`` on ``executor`` until ``stop`` is set or the context shuts down; a stop
+    request waits at most :data:`SPIN_SLICE_S`."""
+    executor.add_node(node)
+    while not stop.is_set() and ok():
+        executor.spin_once(timeout_sec=SPIN_SLICE_S)
+    node.get_logger().info("shutting down")  # type: ignore[no-untyped-call]
+
+
 def run(program: str, make_node: Callable[[Sequence[str]], Node], help_text: Callable[[], str],
         args: list[str] | None = None) -> int:
     """The entry point of a node program: --help, the strict params check, spin until stopped.
@@ -641,10 +650,7 @@ def run(program: str, make_node: Callable[[Sequence[str]], Node], help_text: Cal
             executor = EventsExecutor()
         else:
             executor = SingleThreadedExecutor()
-        executor.add_node(node)
-        while not stop.is_set() and ok():
-            executor.spin_once(timeout_sec=SPIN_SLICE_S)
-        node.get_logger().info("shutting down")  # type: ignore[no-untyped-call]
+        spin_until_stopped(node, executor, stop)
         return 0
     finally:
         if executor is not None:

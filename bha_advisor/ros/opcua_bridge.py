@@ -24,7 +24,6 @@ import asyncio
 import contextlib
 import logging
 import sys
-import threading
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -37,33 +36,29 @@ from asyncua import Client, ua
 from asyncua.common.subscription import DataChangeEvent, StatusChangeEvent
 from asyncua.crypto.security_policies import SecurityPolicyBasic256Sha256
 from rclpy.context import Context
-from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from bha_advisor.params.table import SPECS, ParameterError
+from bha_advisor.params.table import ParameterError
 from bha_advisor.rig.opcua_map import DEFAULT_MAP_FILE, NS_PER_US, Assembler, NodeRef, load_map
 from bha_advisor.rig.wits_map import Sample
 from bha_advisor.ros.rig_source import (
-    ERROR,
     OK,
+    SAMPLE_PARAMS,
     WARN,
     BridgeParam,
-    SamplePublishers,
-    check_param_names,
-    descriptor,
+    RigBridge,
     run_bridge,
 )
 
 NODE_NAME = "bha_advisor_opcua_bridge"
 DIAGNOSTIC_NAME = "bha_advisor: opcua bridge"
-DIAGNOSTICS_PERIOD_S = 1.0  # s
 DEFAULT_URL = "opc.tcp://127.0.0.1:4840/bha_advisor/rig"
 SECURITY = ("None", "Basic256Sha256")
 EVENT_WAIT_S = 0.1  # s: the longest wait for a notification, so stop and hold are seen
 DRAIN_WAIT_S = 0.001  # s: events already queued come at once; this ends a batch
 MAX_BATCH = 100000  # events of one batch at most
 DISCONNECT_TIMEOUT_S = 2.0  # s
-WARN_THROTTLE_S = 5.0  # s between repeated warnings of one kind
+STOP_MARGIN_S = 3.0  # s beyond the disconnect the client thread gets to end at stop
 EPOCH = datetime(1970, 1, 1, tzinfo=UTC)
 EVERY_WRITE = ua.DataChangeTrigger.StatusValueTimestamp  # a new source timestamp is a change too
 FIRST_HANDLE = 1  # client handles of the monitored items: FIRST_HANDLE + index in the mapping
@@ -87,16 +82,10 @@ BRIDGE_PARAMS: tuple[BridgeParam, ...] = (
     BridgeParam("opcua.reconnect_max_s", 30.0, "longest reconnect delay [s]", 0.01, 3600.0),
     BridgeParam("opcua.error_after_s", 30.0, "link down this long: ERROR (before: WARN) [s]", 0.0, 86400.0),
     BridgeParam("opcua.stale_after_s", 10.0, "no value this long while connected: WARN [s]", 0.01, 86400.0),
-    BridgeParam("actuator.force_max_n", float(SPECS["actuator.force_max_n"].default),
-                "force of a 100 % steering ratio [N]", 1.0, 1e6),
-    BridgeParam("topics.wob", "wob", "WOB topic"),
-    BridgeParam("topics.steering", "rss_command", "steering command topic"),
-    BridgeParam("topics.survey", "survey", "survey topic"),
-    BridgeParam("qos.input_depth", 100, "queue depth of the WOB and steering publishers", 1, 100000),
+    *SAMPLE_PARAMS,
 )
 
 
-BRIDGE_PARAM_NAMES = frozenset(p.name for p in BRIDGE_PARAMS)
 OPCUA_PREFIX = "opcua."
 
 
@@ -133,7 +122,7 @@ class LinkLostError(Exception):
     """The server is gone (a status change, a lost transport)."""
 
 
-class OpcuaBridge(Node):
+class OpcuaBridge(RigBridge):
     """The bridge node. Raises ParameterError/ConfigError at construction for bad settings."""
 
     def __init__(self, *, context: Context | None = None, cli_args: list[str] | None = None,
@@ -141,38 +130,20 @@ class OpcuaBridge(Node):
                  argv: Sequence[str] | None = None) -> None:
         """``argv``: the process arguments rclpy was initialised with (default ``sys.argv``),
         searched with ``cli_args`` for params files and ``-p`` names to check."""
-        super().__init__(NODE_NAME, context=context, cli_args=cli_args,
-                         parameter_overrides=parameter_overrides)
-        for p in BRIDGE_PARAMS:
-            self.declare_parameter(p.name, p.default, descriptor(p))
-        check_param_names([*(cli_args or []), *(sys.argv if argv is None else argv)],
-                          [p.name for p in parameter_overrides or []],
-                          (self.get_name(), self.get_fully_qualified_name()), OPCUA_PREFIX,
-                          BRIDGE_PARAM_NAMES, NODE_NAME)
+        super().__init__(NODE_NAME, BRIDGE_PARAMS, OPCUA_PREFIX, context=context, cli_args=cli_args,
+                         parameter_overrides=parameter_overrides, argv=argv)
         self.cfg = self._read_config()
         self.map = load_map(self.cfg.map_file)
         self.assembler = Assembler(self.map, self.cfg.force_max_n, self.cfg.hold_s)
         self._fields = list(self.map.channels)
-        self._pubs = SamplePublishers(self, str(self.get_parameter("topics.wob").value),
-                                      str(self.get_parameter("topics.steering").value),
-                                      str(self.get_parameter("topics.survey").value),
-                                      int(self.get_parameter("qos.input_depth").value))
-        self._lock = threading.Lock()
-        self.connected = False
-        self.reconnects = 0
         self.sessions = 0
         self.missing: dict[str, str] = {}  # field -> why its node could not be monitored
-        self.last_error = ""
-        self._down_since: float | None = time.monotonic()
         self._last_value: float | None = None
         self._diag_values = 0
         self._diag_t = time.monotonic()
         self._refused_seen = 0
-        self._stop = threading.Event()
         self._loop: asyncio.AbstractEventLoop | None = None
-        self.create_timer(DIAGNOSTICS_PERIOD_S, self.publish_diagnostics)
-        self._thread = threading.Thread(target=self._thread_main, name="opcua-client", daemon=True)
-        self._thread.start()
+        self.start_worker(self._thread_main, "opcua-client", DISCONNECT_TIMEOUT_S + STOP_MARGIN_S)
         self.get_logger().info(f"subscribing to {self.cfg.url} (security {self.cfg.security}), "  # type: ignore[no-untyped-call]
                                f"mapping {self.map.source}")
 
@@ -214,7 +185,7 @@ class OpcuaBridge(Node):
         try:
             asyncio.run(self._run())
         except Exception as exc:  # never a traceback: note and end the thread
-            self._note_error(f"OPC UA client stopped: {exc!r}")
+            self.note_error(f"OPC UA client stopped: {exc!r}")
 
     async def _run(self) -> None:
         self._loop = asyncio.get_running_loop()
@@ -224,11 +195,11 @@ class OpcuaBridge(Node):
             try:
                 await self._session()
             except (TimeoutError, OSError, ua.UaError, LinkLostError) as exc:
-                self._note_error(f"OPC UA link: {type(exc).__name__}: {exc}")
+                self.note_error(f"OPC UA link: {type(exc).__name__}: {exc}")
             except Exception as exc:  # never let the client die: note and go on
-                self._note_error(f"unexpected error in the OPC UA client: {exc!r}")
+                self.note_error(f"unexpected error in the OPC UA client: {exc!r}")
             self._set_connected(False)
-            self._publish(self._flush(force=True))
+            self.publish_samples(self._flush(force=True))
             if self._stop.is_set():
                 return
             if self.sessions > sessions:  # it had subscribed: start the backoff again
@@ -276,7 +247,7 @@ class OpcuaBridge(Node):
                     if isinstance(ev, DataChangeEvent):
                         samples += self._on_value(handles, ev)
                 samples += self._flush()
-                self._publish(sorted(samples, key=lambda s: s.stamp_ns))
+                self.publish_samples(sorted(samples, key=lambda s: s.stamp_ns))
                 for ev in batch:
                     if isinstance(ev, StatusChangeEvent) and not ev.notification.Status.is_good():
                         raise LinkLostError(f"subscription status {ev.notification.Status.name}")
@@ -356,21 +327,11 @@ class OpcuaBridge(Node):
         with self._lock:
             return self.assembler.flush_due(float("inf") if force else time.monotonic())
 
-    def _publish(self, samples: list[Sample]) -> None:
-        for s in samples:
-            error = self._pubs.publish(s)
-            if error:
-                self._note_error(error)
-
     def _set_connected(self, up: bool) -> None:
         if up != self.connected or not up:
             self.connected = up
             self._down_since = None if up else (self._down_since or time.monotonic())
         self.publish_diagnostics()
-
-    def _note_error(self, text: str) -> None:
-        self.last_error = text
-        self.get_logger().warn(text, throttle_duration_sec=WARN_THROTTLE_S)  # type: ignore[no-untyped-call]
 
     # -- diagnostics ----------------------------------------------------------------------------
 
@@ -378,10 +339,7 @@ class OpcuaBridge(Node):
         """(level, message) of the link now."""
         now = time.monotonic()
         if not self.connected:
-            down = now - (self._down_since or now)
-            level = ERROR if down >= self.cfg.error_after_s else WARN
-            why = f": {self.last_error}" if self.last_error else ""
-            return level, f"OPC UA link down for {down:.1f} s{why}"
+            return self.link_down_status("OPC UA", self.cfg.error_after_s)
         with self._lock:
             missing = dict(self.missing)
             refused = sum(self.assembler.stats.refused.values())
@@ -417,14 +375,6 @@ class OpcuaBridge(Node):
                       "sessions": str(self.sessions), "reconnects": str(self.reconnects),
                       "publish_errors": str(self._pubs.errors)}
         self._pubs.diagnostics(level, DIAGNOSTIC_NAME, NODE_NAME, message, values)
-
-    def stop(self) -> None:
-        self._stop.set()
-        self._thread.join(timeout=DISCONNECT_TIMEOUT_S + 3.0)
-
-    def destroy_node(self) -> None:
-        self.stop()
-        super().destroy_node()  # type: ignore[no-untyped-call]
 
 
 def main(args: list[str] | None = None) -> int:

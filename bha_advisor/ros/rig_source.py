@@ -7,7 +7,9 @@ raises) a sample that cannot become a message (a stamp outside builtin_interface
 whose first sample of each topic waits until every subscriber acknowledged it
 (:class:`bha_advisor.ros.matching.DeliveryGate`: nothing published after it is lost or
 reordered at a subscriber matched before).
-:func:`run_bridge` is their console-script loop: loopback DDS by default, exit 2 on bad
+:class:`RigBridge` is the node both are: the parameters, the publishers, the link state,
+the worker thread, the error log and the link-down status. :func:`run_bridge` is their
+console-script loop: loopback DDS by default, exit 2 on bad
 settings, SIGINT/SIGTERM stop it cleanly. :func:`check_param_names` refuses a misspelt
 parameter of a bridge's own prefix, from the command line, overrides or a params file.
 """
@@ -18,7 +20,8 @@ import difflib
 import signal
 import sys
 import threading
-from collections.abc import Callable, Sequence
+import time
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -26,26 +29,29 @@ import rclpy
 from bha_advisor_msgs.msg import SteeringCommand, SurveyStation, WeightOnBit
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rclpy.signals import SignalHandlerOptions
-from rclpy.utilities import ok, try_shutdown
+from rclpy.utilities import try_shutdown
 
 from bha_advisor.errors import BhaAdvisorError
 from bha_advisor.params.safeyaml import read_yaml
-from bha_advisor.params.table import ParameterError
+from bha_advisor.params.table import SPECS, ParameterError
 from bha_advisor.rig.wits_map import Sample
 from bha_advisor.ros.convert import steering_to_msg, survey_to_msg, wob_to_msg
 from bha_advisor.ros.dds import use_loopback_by_default
 from bha_advisor.ros.matching import DeliveryGate, wait_for_subscribers
-from bha_advisor.ros.node import ros_parameter_arguments
+from bha_advisor.ros.node import ros_parameter_arguments, spin_until_stopped
 from bha_advisor.ros.profiles import DIAGNOSTICS_QOS, SURVEY_QOS, input_qos
 from bha_advisor.twin.advisor import SteeringSample, SurveySample, WobSample
 
 DIAGNOSTICS_TOPIC = "/diagnostics"
-SPIN_SLICE_S = 0.1  # s
 MATCH_WAIT_S = 10.0  # s the inputs get to find a subscriber, and a subscriber to acknowledge a first sample
 OK, WARN, ERROR = 0, 1, 2  # diagnostic_msgs/DiagnosticStatus levels
+DIAGNOSTICS_PERIOD_S = 1.0  # s
+WARN_THROTTLE_S = 5.0  # s between repeated warnings of one kind
 ROS_PARAMS_KEY = "ros__parameters"
 
 
@@ -171,6 +177,93 @@ class SamplePublishers:
             pass
 
 
+# The parameters of the samples a bridge publishes, the same on both bridges.
+SAMPLE_PARAMS: tuple[BridgeParam, ...] = (
+    BridgeParam("actuator.force_max_n", float(SPECS["actuator.force_max_n"].default),
+                "force of a 100 % steering ratio [N]", 1.0, 1e6),
+    BridgeParam("topics.wob", "wob", "WOB topic"),
+    BridgeParam("topics.steering", "rss_command", "steering command topic"),
+    BridgeParam("topics.survey", "survey", "survey topic"),
+    BridgeParam("qos.input_depth", 100, "queue depth of the WOB and steering publishers", 1, 100000),
+)
+
+
+class RigBridge(Node):
+    """What the two bridges share: their declared parameters (a misspelt one of their prefix
+    refused), the sample publishers, the link state, the worker thread and the diagnostics timer.
+
+    A bridge gives its node name, its parameters (ending with :data:`SAMPLE_PARAMS`) and their
+    prefix; it starts its worker with :meth:`start_worker` once it is configured.
+    """
+
+    def __init__(self, node_name: str, params: Sequence[BridgeParam], prefix: str, *,
+                 context: Context | None, cli_args: list[str] | None,
+                 parameter_overrides: list[Parameter] | None, argv: Sequence[str] | None) -> None:
+        """``argv``: the process arguments rclpy was initialised with (default ``sys.argv``),
+        searched with ``cli_args`` for params files and ``-p`` names to check."""
+        super().__init__(node_name, context=context, cli_args=cli_args,
+                         parameter_overrides=parameter_overrides)
+        for p in params:
+            self.declare_parameter(p.name, p.default, descriptor(p))
+        check_param_names([*(cli_args or []), *(sys.argv if argv is None else argv)],
+                          [p.name for p in parameter_overrides or []],
+                          (self.get_name(), self.get_fully_qualified_name()), prefix,
+                          frozenset(p.name for p in params), node_name)
+        self._pubs = SamplePublishers(self, str(self.get_parameter("topics.wob").value),
+                                      str(self.get_parameter("topics.steering").value),
+                                      str(self.get_parameter("topics.survey").value),
+                                      int(self.get_parameter("qos.input_depth").value))
+        self._lock = threading.Lock()
+        self.connected = False
+        self.reconnects = 0
+        self.last_error = ""
+        self._down_since: float | None = time.monotonic()
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self._stop_wait_s = 0.0
+
+    def start_worker(self, target: Callable[[], None], name: str, stop_wait_s: float) -> None:
+        """Start the diagnostics timer and the worker thread (joined for ``stop_wait_s`` at stop)."""
+        self.create_timer(DIAGNOSTICS_PERIOD_S, self.publish_diagnostics)
+        self._stop_wait_s = stop_wait_s
+        self._thread = threading.Thread(target=target, name=name, daemon=True)
+        self._thread.start()
+
+    def publish_diagnostics(self) -> None:
+        """The bridge's status on ``/diagnostics`` (each bridge says its own)."""
+        raise NotImplementedError
+
+    def publish_samples(self, samples: Iterable[Sample]) -> None:
+        """Publish each sample; one that cannot be is counted and logged, never raised."""
+        for s in samples:
+            error = self._pubs.publish(s)
+            if error:
+                self.note_error(error)
+
+    def note_error(self, text: str) -> None:
+        """Keep the error for the diagnostics and log it (throttled)."""
+        self.last_error = text
+        self.get_logger().warn(text, throttle_duration_sec=WARN_THROTTLE_S)  # type: ignore[no-untyped-call]
+
+    def link_down_status(self, link: str, error_after_s: float) -> tuple[int, str]:
+        """(level, message) of a link that is down: WARN, ERROR once down ``error_after_s``."""
+        now = time.monotonic()
+        down = now - (self._down_since or now)
+        level = ERROR if down >= error_after_s else WARN
+        why = f": {self.last_error}" if self.last_error else ""
+        return level, f"{link} link down for {down:.1f} s{why}"
+
+    def stop(self) -> None:
+        """Ask the worker to stop and wait for it (bounded)."""
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout=self._stop_wait_s)
+
+    def destroy_node(self) -> None:
+        self.stop()
+        super().destroy_node()  # type: ignore[no-untyped-call]
+
+
 def run_bridge(make: Callable[[], Node], node_name: str, args: list[str] | None = None) -> int:
     """Run a bridge node until SIGINT/SIGTERM: exit 0, or 2 on bad settings (one line, no traceback)."""
     stop = threading.Event()
@@ -192,10 +285,7 @@ def run_bridge(make: Callable[[], Node], node_name: str, args: list[str] | None 
             print(f"{node_name}: error: {exc}", file=sys.stderr)
             return 2
         executor = SingleThreadedExecutor()
-        executor.add_node(node)
-        while not stop.is_set() and ok():
-            executor.spin_once(timeout_sec=SPIN_SLICE_S)
-        node.get_logger().info("shutting down")  # type: ignore[no-untyped-call]
+        spin_until_stopped(node, executor, stop)
         return 0
     finally:
         if node is not None:

@@ -25,7 +25,6 @@ from __future__ import annotations
 
 import socket
 import sys
-import threading
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -33,31 +32,29 @@ from pathlib import Path
 from typing import Any, BinaryIO, Protocol
 
 from rclpy.context import Context
-from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from bha_advisor.params.table import SPECS, ParameterError
+from bha_advisor.params.table import ParameterError
 from bha_advisor.rig.wits import Garbled, WitsFrame, WitsItem, WitsParser, parse_value, serialize
-from bha_advisor.rig.wits_map import DEFAULT_MAP_FILE, Sample, WitsDecoder, load_map
+from bha_advisor.rig.wits_map import DEFAULT_MAP_FILE, WitsDecoder, load_map
 from bha_advisor.ros.matching import unmatched_message
 from bha_advisor.ros.rig_source import (
     ERROR,
     MATCH_WAIT_S,
     OK,
+    SAMPLE_PARAMS,
     WARN,
+    WARN_THROTTLE_S,
     BridgeParam,
-    SamplePublishers,
-    check_param_names,
-    descriptor,
+    RigBridge,
     run_bridge,
 )
 
 NODE_NAME = "bha_advisor_wits_bridge"
 DIAGNOSTIC_NAME = "bha_advisor: wits bridge"
-DIAGNOSTICS_PERIOD_S = 1.0  # s
+STOP_WAIT_S = 5.0  # s the reader thread gets to end at stop
 READ_TIMEOUT_S = 0.1  # s: the longest a blocking read waits, so a stop request is seen quickly
 READ_CHUNK_BYTES = 65536
-WARN_THROTTLE_S = 5.0  # s between repeated warnings of one kind
 SOURCES = ("tcp", "serial", "file")
 
 
@@ -77,14 +74,8 @@ BRIDGE_PARAMS: tuple[BridgeParam, ...] = (
     BridgeParam("wits.serial_port", "/dev/ttyUSB0", "serial device (wits.source serial)"),
     BridgeParam("wits.baud", 9600, "serial speed, 8N1 [baud]", 50, 4_000_000),
     BridgeParam("wits.file", "-", "file to read (wits.source file; '-' is stdin)"),
-    BridgeParam("actuator.force_max_n", float(SPECS["actuator.force_max_n"].default),
-                "force of a 100 % steering ratio [N]", 1.0, 1e6),
-    BridgeParam("topics.wob", "wob", "WOB topic"),
-    BridgeParam("topics.steering", "rss_command", "steering command topic"),
-    BridgeParam("topics.survey", "survey", "survey topic"),
-    BridgeParam("qos.input_depth", 100, "queue depth of the WOB and steering publishers", 1, 100000),
+    *SAMPLE_PARAMS,
 )
-BRIDGE_PARAM_NAMES = frozenset(p.name for p in BRIDGE_PARAMS)
 WITS_PREFIX = "wits."
 DROP_KINDS = ("wob", "steering", "survey")
 
@@ -130,16 +121,6 @@ def heartbeat_frame(items_text: str) -> bytes:
     if not items:
         raise ParameterError("wits.heartbeat_items", items_text, "needs at least one item")
     return serialize(items)
-
-
-def check_bridge_names(argv: Sequence[str], override_names: Sequence[str], node_names: Sequence[str]) -> None:
-    """Refuse a ``wits.*`` parameter the bridge does not declare (:func:`check_param_names`).
-
-    Raises:
-        ParameterError: naming the unknown parameter and the closest known one.
-        ConfigError: a params file that cannot be read.
-    """
-    check_param_names(argv, override_names, node_names, WITS_PREFIX, BRIDGE_PARAM_NAMES, NODE_NAME)
 
 
 class Link(Protocol):
@@ -207,7 +188,7 @@ class FileLink:
             self.fh.close()
 
 
-class WitsBridge(Node):
+class WitsBridge(RigBridge):
     """The bridge node. Raises ParameterError/ConfigError at construction for bad settings."""
 
     def __init__(self, *, context: Context | None = None, cli_args: list[str] | None = None,
@@ -215,36 +196,19 @@ class WitsBridge(Node):
                  argv: Sequence[str] | None = None) -> None:
         """``argv``: the process arguments rclpy was initialised with (default ``sys.argv``),
         searched with ``cli_args`` for params files and ``-p`` names to check."""
-        super().__init__(NODE_NAME, context=context, cli_args=cli_args,
-                         parameter_overrides=parameter_overrides)
-        for p in BRIDGE_PARAMS:
-            self.declare_parameter(p.name, p.default, descriptor(p))
-        check_bridge_names([*(cli_args or []), *(sys.argv if argv is None else argv)],
-                           [p.name for p in parameter_overrides or []],
-                           (self.get_name(), self.get_fully_qualified_name()))
+        super().__init__(NODE_NAME, BRIDGE_PARAMS, WITS_PREFIX, context=context, cli_args=cli_args,
+                         parameter_overrides=parameter_overrides, argv=argv)
         self.cfg = self._read_config()
         wits_map = load_map(self.cfg.map_file)
         self.parser = WitsParser(wits_map.known)
         self.decoder = WitsDecoder(wits_map, self.cfg.force_max_n)
-        self._pubs = SamplePublishers(self, str(self.get_parameter("topics.wob").value),
-                                      str(self.get_parameter("topics.steering").value),
-                                      str(self.get_parameter("topics.survey").value),
-                                      int(self.get_parameter("qos.input_depth").value))
-        self._lock = threading.Lock()
-        self.connected = False
         self.ended = False  # a file source reached its end
         self.open_failed = False  # ... or could not be opened
-        self.reconnects = 0
-        self.last_error = ""
-        self._down_since: float | None = time.monotonic()
         self._last_frame: float | None = None
         self._diag_frames = 0
         self._diag_drops = 0  # samples dropped out of range since the last diagnostics
         self._diag_t = time.monotonic()
-        self._stop = threading.Event()
-        self.create_timer(DIAGNOSTICS_PERIOD_S, self.publish_diagnostics)
-        self._thread = threading.Thread(target=self._run, name="wits-reader", daemon=True)
-        self._thread.start()
+        self.start_worker(self._run, "wits-reader", STOP_WAIT_S)
         where = (f"{self.cfg.host}:{self.cfg.port}" if self.cfg.source == "tcp" else
                  self.cfg.serial_port if self.cfg.source == "serial" else self.cfg.file)
         self.get_logger().info(f"reading WITS0 from {self.cfg.source} {where}, mapping {wits_map.source}")  # type: ignore[no-untyped-call]
@@ -285,7 +249,7 @@ class WitsBridge(Node):
             try:
                 link = self._open()
             except (OSError, ValueError) as exc:  # pyserial raises SerialException (an OSError)
-                self._note_error(f"cannot open the WITS source: {exc}")
+                self.note_error(f"cannot open the WITS source: {exc}")
                 if self.cfg.source == "file":
                     self.open_failed = True
                     self.ended = True
@@ -298,9 +262,9 @@ class WitsBridge(Node):
             try:
                 self._pump(link)
             except OSError as exc:
-                self._note_error(f"WITS link lost: {exc}")
+                self.note_error(f"WITS link lost: {exc}")
             except Exception as exc:  # never let the reader die: count and go on
-                self._note_error(f"unexpected error in the WITS reader: {exc!r}")
+                self.note_error(f"unexpected error in the WITS reader: {exc!r}")
             finally:
                 link.close()
                 with self._lock:
@@ -326,7 +290,7 @@ class WitsBridge(Node):
                 continue
             if not data:
                 if self.cfg.source != "file":
-                    self._note_error("the WITS server closed the connection")
+                    self.note_error("the WITS server closed the connection")
                 return
             self.feed(data, time.time_ns())
 
@@ -348,13 +312,7 @@ class WitsBridge(Node):
         for d in drops:
             self._diag_drops += 1
             self.get_logger().warn(d.reason, throttle_duration_sec=WARN_THROTTLE_S)  # type: ignore[no-untyped-call]
-        for s in samples:
-            self._publish(s)
-
-    def _publish(self, s: Sample) -> None:
-        error = self._pubs.publish(s)
-        if error:
-            self._note_error(error)
+        self.publish_samples(samples)
 
     @property
     def publish_errors(self) -> int:
@@ -365,10 +323,6 @@ class WitsBridge(Node):
         self._down_since = None if up else time.monotonic()
         self.publish_diagnostics()
 
-    def _note_error(self, text: str) -> None:
-        self.last_error = text
-        self.get_logger().warn(text, throttle_duration_sec=WARN_THROTTLE_S)  # type: ignore[no-untyped-call]
-
     # -- diagnostics ----------------------------------------------------------------------------
 
     def status(self) -> tuple[int, str]:
@@ -377,10 +331,7 @@ class WitsBridge(Node):
         if self.ended:
             return (ERROR, self.last_error) if self.open_failed else (OK, "WITS file read to its end")
         if not self.connected:
-            down = now - (self._down_since or now)
-            level = ERROR if down >= self.cfg.error_after_s else WARN
-            why = f": {self.last_error}" if self.last_error else ""
-            return level, f"WITS link down for {down:.1f} s{why}"
+            return self.link_down_status("WITS", self.cfg.error_after_s)
         if self._last_frame is None or now - self._last_frame > self.cfg.stale_after_s:
             return WARN, "connected, no WITS frame for " + (
                 "ever" if self._last_frame is None else f"{now - self._last_frame:.1f} s")
@@ -417,14 +368,6 @@ class WitsBridge(Node):
                   "reconnects": str(self.reconnects), "publish_errors": str(self.publish_errors),
                   **self._pubs.subscriber_counts()}
         self._pubs.diagnostics(level, DIAGNOSTIC_NAME, NODE_NAME, message, values)
-
-    def stop(self) -> None:
-        self._stop.set()
-        self._thread.join(timeout=5.0)
-
-    def destroy_node(self) -> None:
-        self.stop()
-        super().destroy_node()  # type: ignore[no-untyped-call]
 
 
 def main(args: list[str] | None = None) -> int:
