@@ -73,11 +73,8 @@ class LifecycleAdvisorNode(LifecycleNode):
         precheck_params_files(cli_args or [])
         super().__init__(NODE_NAME, context=context, cli_args=cli_args,
                          parameter_overrides=parameter_overrides)
-        try:
-            self.params_warnings = declare_parameters(self, cli_args, parameter_overrides or [], argv)
-        except BaseException:
-            LifecycleNode.destroy_node(self)  # type: ignore[no-untyped-call]  # refused: nothing left registered
-            raise
+        self.params_warnings = declare_parameters(self, cli_args, parameter_overrides or [], argv,
+                                                  lambda: LifecycleNode.destroy_node(self))  # type: ignore[no-untyped-call]
         self.core: AdvisorCore | None = None
         self.add_on_set_parameters_callback(self._validate_parameters)
         self.add_post_set_parameters_callback(self._apply_parameters)

@@ -229,7 +229,7 @@ def _descriptor(spec: ParamSpec) -> ParameterDescriptor:
 
 
 def declare_parameters(node: Node, cli_args: Sequence[str] | None, overrides: Sequence[Parameter],
-                       argv: Sequence[str] | None) -> list[str]:
+                       argv: Sequence[str] | None, destroy: Callable[[], object]) -> list[str]:
     """Declare the advisor's table and the node's own parameters, then check every name given.
 
     ``argv``: the process arguments rclpy was initialised with (default ``sys.argv``), searched
@@ -240,6 +240,9 @@ def declare_parameters(node: Node, cli_args: Sequence[str] | None, overrides: Se
     give together must hold every parameter of ``ASSEMBLY_REQUIRED``. Without a params file the
     node runs the package's parameters (the thesis case study), and says so.
 
+    A refused node is destroyed with ``destroy`` (its class's own ``destroy_node``, which needs
+    nothing built after this) before the error goes up: nothing of it stays registered.
+
     Returns:
         The warnings, each also logged: the parameters whose default is intended that the files
         left out, with the value used, or that no params file was given.
@@ -249,6 +252,18 @@ def declare_parameters(node: Node, cli_args: Sequence[str] | None, overrides: Se
             out a parameter of the assembly (named, with the files).
         ParameterError: an unknown name, or an executor that is not one of :data:`EXECUTORS`.
     """
+    try:
+        warnings = _declare_and_check(node, cli_args, overrides, argv)
+    except BaseException:
+        destroy()
+        raise
+    for line in warnings:
+        node.get_logger().warn(line)  # type: ignore[no-untyped-call]
+    return warnings
+
+
+def _declare_and_check(node: Node, cli_args: Sequence[str] | None, overrides: Sequence[Parameter],
+                       argv: Sequence[str] | None) -> list[str]:
     for spec in (*PARAMS, *NODE_PARAMS):
         node.declare_parameter(spec.name, spec.default, _descriptor(spec))
     files, names = ros_parameter_arguments([*(cli_args or []), *(sys.argv if argv is None else argv)])
@@ -274,8 +289,6 @@ def declare_parameters(node: Node, cli_args: Sequence[str] | None, overrides: Se
     else:
         warnings = [f"no params file given: the assembly is the package's ({CASE_STUDY_CONFIG.name}, "
                     "the thesis case study) with any -p given; give the rig's with --params-file"]
-    for line in warnings:
-        node.get_logger().warn(line)  # type: ignore[no-untyped-call]
     return warnings
 
 
@@ -523,12 +536,9 @@ class AdvisorNode(Node):
         precheck_params_files(cli_args or [])
         super().__init__(NODE_NAME, context=context, cli_args=cli_args,
                          parameter_overrides=parameter_overrides)
-        try:
-            self.params_warnings = declare_parameters(self, cli_args, parameter_overrides or [], argv)
-            self.core = AdvisorCore(self, self.create_publisher)
-        except BaseException:
-            Node.destroy_node(self)  # type: ignore[no-untyped-call]  # refused: nothing left registered
-            raise
+        self.params_warnings = declare_parameters(self, cli_args, parameter_overrides or [], argv,
+                                                  lambda: Node.destroy_node(self))  # type: ignore[no-untyped-call]
+        self.core = AdvisorCore(self, self.create_publisher)
         self.add_on_set_parameters_callback(self._validate_parameters)
         self.add_post_set_parameters_callback(self._apply_parameters)
         self.core.open()
