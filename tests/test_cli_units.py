@@ -12,6 +12,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from bha_advisor.cli import main
+from bha_advisor.params.table import SPECS
 from bha_advisor.units import (
     DEG_PER_100FT_PER_DEG_PER_30M,
     DEG_PER_RAD,
@@ -134,3 +135,12 @@ def test_case_study_prints_wob_as_a_force_and_labelled_rates(capsys: pytest.Capt
                         .split()[2])
     assert field_first == pytest.approx(si_first * DEG_PER_100FT_PER_DEG_PER_30M, abs=2e-4)
     assert math.isfinite(si_first)
+
+
+def test_headline_in_the_units_of_a_field_input(capsys: pytest.CaptureFixture[str]) -> None:
+    """A WOB typed in klbf below G1: the ERROR headline states the WOB and G1 in klbf, exit 0."""
+    code, out, _ = run(capsys, "predict", "--wob-klbf", "1", "--rss-force-klbf", "0", *INC)
+    first = out.splitlines()[0]
+    assert code == 0 and first.startswith("ERROR: ") and "threshold G1" in first, first
+    g1_klbf = float(SPECS["bit.g1_n"].default) / N_PER_KLB  # the shipped case study's G1
+    assert "1 klbf" in first and f"{g1_klbf:.4g} klbf" in first and "kN" not in first, first
