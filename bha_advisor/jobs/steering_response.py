@@ -1,6 +1,7 @@
 """``bha-advisor steering-response``: is the tool responding to its recorded commands? (bag in, text out)
 
-The bag's inputs go through :class:`bha_advisor.twin.response.ResponseTracker`: the steering
+The bag's inputs go through :class:`bha_advisor.twin.response.ResponseMonitor` (the check an
+advisor runs; :class:`bha_advisor.twin.response.ResponseTracker` inside): the steering
 commands are read back as settings (the ratio is |force| / ``actuator.force_max_n``, the
 inverse of the importers' conversion; a zero force with no toolface is a setting not
 recorded, what the importers publish when the data have none), each held from the bit depth
@@ -25,8 +26,7 @@ from bha_advisor.twin.response import (
     DEFAULT_CONFIG,
     STEERING_NO_RESPONSE,
     ResponseConfig,
-    ResponseTracker,
-    Station,
+    ResponseMonitor,
 )
 from bha_advisor.units import curvature_to_dls_deg_per_30m
 
@@ -40,22 +40,16 @@ def check_bag(bag: str | Path, params: Mapping[str, Any], cfg: ResponseConfig = 
         BagError, ServeError: the bag cannot be read or holds no inputs.
     """
     model, _ = build_from_params(params)
-    tracker = ResponseTracker(model.force_max_n, rated_curvature_per_m(params), cfg)
-    wob_n = math.nan
+    monitor = ResponseMonitor(model, rated_curvature_per_m(params), cfg)
     rows: list[dict[str, Any]] = []
     deg30 = curvature_to_dls_deg_per_30m
     for s in samples_from_bag(bag):
         if isinstance(s, WobSample):
-            tracker.bit_depth(s.bit_depth_m)
-            if math.isfinite(s.wob_n):
-                wob_n = s.wob_n
+            monitor.wob(s.wob_n, s.bit_depth_m)
         elif isinstance(s, SteeringSample):
-            tracker.steering(s.force_n, s.toolface_rad)
+            monitor.steering(s.force_n, s.toolface_rad)
         elif isinstance(s, SurveySample):
-            base = 0.0
-            if math.isfinite(wob_n) and wob_n >= 0.0 and 0.0 <= s.inclination_rad <= math.pi:
-                base = float(model.curvature_terms(wob_n, s.inclination_rad).weight_per_m)
-            v = tracker.survey(Station(s.md_m, s.inclination_rad, s.azimuth_rad), (base, 0.0))
+            v = monitor.survey(s.md_m, s.inclination_rad, s.azimuth_rad)
             if v is None:
                 continue
             rows.append({"survey_md_m": s.md_m, "stamp_ns": s.stamp_ns, "window_from_m": v.window_from_m,

@@ -24,6 +24,12 @@ number of intervals, so one interval is judged with the prior scatter alone; alo
 command, also the tool's delivery: its rating within ``rating_sd_fraction`` (1 sigma) of |K_c|.
 The reason says it in words: "commanded 342°/100 % since 1405 m: expected +2.9 deg/30 m
 build, -0.9 right; measured -0.6 ± 0.4 build, ...".
+
+**In the advisor.** :class:`ResponseMonitor` is the check an advisor runs on the inputs it
+admits (the bit depth of each WOB sample, each steering command, each survey station), with
+the assembly's own tendency from the model at zero force (:func:`assembly_tendency_per_m`);
+its verdict at a survey holds until the next survey. ``bha-advisor steering-response`` runs
+the same monitor over a bag, so the command and the advisories say the same.
 """
 
 from __future__ import annotations
@@ -33,6 +39,7 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
+from ..model.dimensional import StationaryModel
 from ..model.rss_command import RssCommand, command_ratio, commanded_curvature_per_m, wrap_toolface_rad
 from ..units import DEG_PER_RAD, RAD_PER_DEG, curvature_to_dls_deg_per_30m, dls_deg_per_30m_to_curvature
 
@@ -300,3 +307,77 @@ class ResponseTracker:
         while len(self.segments) > 1 and self.segments[0].md_to_m < keep_from:
             self.segments.pop(0)
         return check_response(self.stations, self.segments, self.rated_curvature_per_m, base_per_m, self.cfg)
+
+
+def assembly_tendency_per_m(model: StationaryModel, wob_n: float, inclination_rad: float) -> tuple[float, float]:
+    """The assembly's own (build, right) curvature at zero command (1/m): the model's weight
+    curvature K_w at ``wob_n`` and the station's inclination, no right-plane tendency; (0, 0)
+    when the WOB is not known (NaN, negative) or the inclination is outside [0, pi]."""
+    if not (math.isfinite(wob_n) and wob_n >= 0.0 and 0.0 <= inclination_rad <= math.pi):
+        return 0.0, 0.0
+    k_w = float(model.curvature_terms(wob_n, inclination_rad).weight_per_m)
+    return (k_w if math.isfinite(k_w) else 0.0), 0.0
+
+
+class ResponseMonitor:
+    """The tool-response check of one advisor (see the module docstring).
+
+    Fed the admitted inputs: :meth:`wob` (the WOB and bit depth of each WOB sample),
+    :meth:`steering` (each command), :meth:`survey` (each station). ``verdict`` is the one
+    of the last survey (None: no judged window), ``no_response`` and ``reason`` what the
+    advisory carries. Without a rating (``rated_curvature_per_m`` not a finite positive
+    number) nothing is judged.
+    """
+
+    def __init__(self, model: StationaryModel, rated_curvature_per_m: float,
+                 cfg: ResponseConfig = DEFAULT_CONFIG) -> None:
+        self.model = model
+        self.tracker = ResponseTracker(model.force_max_n, rated_curvature_per_m, cfg)
+        self.wob_n = math.nan
+        self.verdict: ResponseVerdict | None = None
+        self.verdicts = 0  # surveys that ended a judged window
+        self.flagged = 0  # of which the tool was not responding
+
+    @property
+    def active(self) -> bool:
+        """Whether the tool has a rating to judge its response by."""
+        rated = self.tracker.rated_curvature_per_m
+        return math.isfinite(rated) and rated > 0.0
+
+    def reconfigure(self, model: StationaryModel, rated_curvature_per_m: float) -> None:
+        """A new model or rating; the stations and settings seen are kept."""
+        self.model = model
+        self.tracker.force_max_n = model.force_max_n
+        self.tracker.rated_curvature_per_m = rated_curvature_per_m
+
+    def wob(self, wob_n: float, bit_depth_m: float) -> None:
+        """An admitted WOB sample (N) with its bit depth (m; NaN: unknown)."""
+        if math.isfinite(wob_n):
+            self.wob_n = wob_n
+        self.tracker.bit_depth(bit_depth_m)
+
+    def steering(self, force_n: float, toolface_rad: float) -> None:
+        """An admitted steering command (N, rad)."""
+        self.tracker.steering(force_n, toolface_rad)
+
+    def survey(self, md_m: float, inclination_rad: float, azimuth_rad: float) -> ResponseVerdict | None:
+        """An admitted station: the verdict on the window it ends (None: none, or no rating)."""
+        if not self.active:
+            self.verdict = None
+            return None
+        base = assembly_tendency_per_m(self.model, self.wob_n, inclination_rad)
+        self.verdict = self.tracker.survey(Station(md_m, inclination_rad, azimuth_rad), base)
+        if self.verdict is not None:
+            self.verdicts += 1
+            self.flagged += int(self.verdict.no_response)
+        return self.verdict
+
+    @property
+    def no_response(self) -> bool:
+        """The last survey's window says the tool is not responding."""
+        return self.verdict is not None and self.verdict.no_response
+
+    @property
+    def reason(self) -> str:
+        """The reason in words of a window that is not responding (``""`` otherwise)."""
+        return self.verdict.reason if self.verdict is not None and self.verdict.no_response else ""
