@@ -32,7 +32,7 @@ from bha_advisor.jobs.replay import feed
 from bha_advisor.params.calibration_state import CalibrationStateError, assembly_hash, load_state, write_state
 from bha_advisor.params.table import PRIOR_NOMINAL_WOB_N, build_from_params, defaults
 from bha_advisor.twin.advisor import Advisor, SurveySample
-from bha_advisor.twin.assimilation import SurveyAssimilator, TwinConfig
+from bha_advisor.twin.assimilation import UNEXPLAINED_BIAS_NOISE, SurveyAssimilator, TwinConfig
 from bha_advisor.twin.calibration import (
     BIAS_NOISE_GRID_DEG_PER_30M_PER_SQRT_M,
     GRAVITY_GAIN_MAX,
@@ -120,6 +120,25 @@ def test_walking_bias_is_recovered_by_q_hat() -> None:
 def test_steady_truth_gives_a_small_q_hat() -> None:
     q_hat = mismatch().twin.bias_noise_deg_per_30m_per_sqrt_m
     assert q_hat <= 0.03, q_hat  # a steady truth: far below the Volve sections' 0.12
+    # the physics explains this hole: no note in the summary or the advisories
+    adv = mismatch()
+    assert adv.twin.physics_note() == "" and adv.last is not None
+    assert not any("not explaining" in r for r in adv.last.reasons)
+    assert adv.last.twin is not None and adv.last.twin.bias_noise_deg_per_30m_per_sqrt_m == q_hat
+
+
+def test_a_fast_walking_bias_is_said_in_words() -> None:
+    """Biases walking at 0.3 deg/30 m per sqrt(m) (a formation that keeps changing, or unrecorded
+    steering): q_hat at or above UNEXPLAINED_BIAS_NOISE, and the advisory says the physics is not
+    explaining the hole, naming q_hat and the threshold."""
+    adv = run(SimulationSpec(length_m=600.0, start_inclination_deg=60.0, survey_noise_deg=NOISE_DEG,
+                             sample_period_s=60.0, bias_walk_deg_per_30m_per_sqrt_m=0.3))
+    q_hat = adv.twin.bias_noise_deg_per_30m_per_sqrt_m
+    assert q_hat >= UNEXPLAINED_BIAS_NOISE, q_hat
+    assert adv.last is not None
+    notes = [r for r in adv.last.reasons if "the physics is not explaining the hole" in r]
+    assert len(notes) == 1 and f"the biases walk by {q_hat:.3g} deg/30 m per sqrt(m), at least" in notes[0]
+    assert adv.twin.estimator_block()["physics_note"] in notes[0]
 
 
 def test_mismatch_recovered_within_3_sigma_and_gravity_gain_in_range() -> None:
@@ -137,6 +156,7 @@ def test_mismatch_published_hindcast_beats_physics_and_holds_its_sigma() -> None
     h = summarize(mismatch().twin.hindcasts)
     rms = h["rms_inclination_error_deg"]
     assert rms["published"] <= 0.5 * rms["uncalibrated"]
+    assert rms["published"] <= rms["constant_rate"], rms
     assert 0.85 <= h["coverage_2sigma_by_predictor"]["published"] <= 1.0
     assert 0.5 <= h["z_rms"]["published"] <= 1.5
 
@@ -178,7 +198,7 @@ def test_survey_qc_names_each_bad_station_and_keeps_the_state_finite() -> None:
     ]
     for s, words in bad:
         rep = twin.on_survey(s)
-        assert rep.status == "outlier" and words in rep.reason, rep.reason
+        assert rep.status == "rejected" and words in rep.reason, rep.reason
         assert twin.rejected_stations[-1] == (s.md_m, rep.reason) or math.isnan(s.md_m)
         assert _finite_state(twin)
     assert twin.state.rejected == len(bad) and len(twin.rejected_stations) == len(bad)
@@ -199,7 +219,7 @@ def test_a_repeat_in_a_straight_hold_is_a_measurement() -> None:
     twin = _assimilator()
     for k in range(4):
         rep = twin.on_survey(Station(1000.0 + 30.0 * k, 0.5, 1.0, 60 * k))
-        assert rep.status != "outlier", rep.reason
+        assert rep.status == "updated" or k == 0, rep.reason
     assert twin.state.rejected == 0
 
 

@@ -794,7 +794,8 @@ def _twin_settings(v: Mapping[str, Any], model: StationaryModel | None = None) -
         tie_in_tvd_m=float(v["projection.tie_in_tvd_m"]),
         tie_in_north_m=float(v["projection.tie_in_north_m"]),
         tie_in_east_m=float(v["projection.tie_in_east_m"]), calibration=calibration_config(v),
-        rated_steering_gain=math.nan if model is None else rated_steering_gain(v, model))
+        rated_steering_gain=math.nan if model is None else rated_steering_gain(v, model),
+        rated_curvature_per_m=rated_curvature_per_m(v))
     mode = str(v["target.mode"])
     datum = tvd_datum_text(str(v["projection.tvd_datum"]), float(v["projection.tie_in_tvd_m"]))
     if mode == "attitude" and float(v["target.md_m"]) <= 0.0:

@@ -59,6 +59,7 @@ from bha_advisor.twin.limits import (
     wob_problem,
 )
 from bha_advisor.twin.projection import NAN_STATION, ProjectedStation, Row
+from bha_advisor.twin.response import ResponseMonitor
 from bha_advisor.twin.settings import AdvisorSettings
 from bha_advisor.units import DEG_PER_RAD, DLS_COURSE_30M_M, DLS_COURSE_100FT_M, NS_PER_S
 from bha_advisor.well.geometry import MIN_SIN_INCLINATION, wrap_angle
@@ -327,6 +328,8 @@ class TwinView:
     achieved_build_rate_deg_per_30m: float
     achieved_right_rate_deg_per_30m: float
     tvd_datum: str = ""  # what bit.tvd_m and ahead.tvd_m are measured from (AdvisorSettings.tvd_datum)
+    published_twin_weight: float = NAN  # the twin's weight in the published average (constant rate: 1 - it)
+    bias_noise_deg_per_30m_per_sqrt_m: float = NAN  # q_hat (NaN with the fixed estimator)
 
 
 @dataclass(frozen=True)
@@ -568,6 +571,7 @@ class Advisor:
         self.model = model
         self.settings = settings
         self.twin = SurveyAssimilator(self._twin_config(model, settings), calibration)
+        self.response = ResponseMonitor(model, self._rated_curvature(settings))
         hz = settings.max_input_rate_hz
         self._wob: _Input[WobSample] = _Input("wob", rate=_RateTracker(hz))
         self._steer: _Input[SteeringSample] = _Input("steering", rate=_RateTracker(hz))
@@ -594,12 +598,18 @@ class Advisor:
         for inp in self.inputs:
             inp.rate.retune(settings.max_input_rate_hz)
         self.twin.reconfigure(self._twin_config(model, settings))
+        self.response.reconfigure(model, self._rated_curvature(settings))
         return self._advise()
 
     @staticmethod
     def _twin_config(model: StationaryModel, settings: AdvisorSettings) -> TwinConfig:
         return replace(settings.twin, online=settings.calibration_mode == "online",
                        chord_offset_m=0.5 * model.length_m)
+
+    @staticmethod
+    def _rated_curvature(settings: AdvisorSettings) -> float:
+        """The rating the tool-response check judges by: the twin's (calibration online), else none."""
+        return settings.twin.rated_curvature_per_m if settings.calibration_mode == "online" else NAN
 
     def reset_calibration(self) -> Advisory:
         """Forget what the twin learnt (back to the prior); returns the new advisory."""
@@ -758,6 +768,7 @@ class Advisor:
             inp.sample = s
             inp.depth_rejections = 0
             inp.depth_note = note
+            self.response.wob(s.wob_n, s.bit_depth_m)
             if math.isfinite(s.bit_depth_m):
                 self._hole_m = s.bit_depth_m if note else max(self._hole_m, s.bit_depth_m)
                 self._hole_stamp_ns = s.stamp_ns
@@ -796,6 +807,7 @@ class Advisor:
         problem = steering_problem(s.force_n, s.toolface_rad)
         if self._admit(self._steer, s.stamp_ns, problem, stamp_problem=s.stamp_problem):
             self._steer.sample = s
+            self.response.steering(s.force_n, s.toolface_rad)
 
     def take_survey(self, s: SurveySample, predicted_build_rate_deg_per_30m: float) -> None:
         """Admit one survey station (or record why not), without an advisory.
@@ -830,7 +842,9 @@ class Advisor:
             self._predicted_at_survey = predicted_build_rate_deg_per_30m
             inp.sample = s
             if self.twin.config.online:
-                self.twin.on_survey(Station(s.md_m, s.inclination_rad, s.azimuth_rad, s.stamp_ns))
+                rep = self.twin.on_survey(Station(s.md_m, s.inclination_rad, s.azimuth_rad, s.stamp_ns))
+                if rep.status != "rejected":  # the tool's response is judged on the stations the QC kept
+                    self.response.survey(s.md_m, s.inclination_rad, s.azimuth_rad)
         elif depth:
             inp.depth_rejections += 1
 
@@ -881,7 +895,8 @@ class Advisor:
             recommended_force_magnitude_n=tw.recommended_force_magnitude_n,
             recommended_toolface_rad=tw.recommended_toolface_rad, recommended_clamped=tw.clamped,
             achieved_build_rate_deg_per_30m=tw.achieved_build_rate_deg_per_30m,
-            achieved_right_rate_deg_per_30m=tw.achieved_right_rate_deg_per_30m, tvd_datum=st.tvd_datum)
+            achieved_right_rate_deg_per_30m=tw.achieved_right_rate_deg_per_30m, tvd_datum=st.tvd_datum,
+            published_twin_weight=twin.twin_weight, bias_noise_deg_per_30m_per_sqrt_m=twin.adapted_bias_noise)
         return view, prediction, tw.target_build_rate_deg_per_30m, reasons
 
     def _advise(self) -> Advisory:
@@ -960,9 +975,14 @@ class Advisor:
         if rep is not None and rep.reason and self.twin.config.online:
             if rep.status == "outlier":
                 flags |= AdvisoryFlag.CALIBRATION_OUTLIER
+            if rep.status == "rejected":
+                flags |= AdvisoryFlag.SURVEY_REJECTED
             if rep.approximate:
                 flags |= AdvisoryFlag.CALIBRATION_APPROXIMATE
             reasons.append(rep.reason)
+        if self.response.no_response:
+            flags |= AdvisoryFlag.STEERING_NO_RESPONSE
+            reasons.append(self.response.reason)
         status = status_of(flags)
         adv = Advisory(
             stamp_ns=self._now_ns or 0, status=status, flags=flags, reasons=tuple(reasons),

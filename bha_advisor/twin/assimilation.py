@@ -96,6 +96,9 @@ class TwinConfig:
     # The steering gain the tool's rating implies (rated curvature at full command over the
     # model's at full force; NaN: none). The adaptive estimator's prior is N(it, it^2).
     rated_steering_gain: float = math.nan
+    # The tool's rated curvature at 100 % steering ratio (1/m; NaN: none): what the tool-response
+    # check (twin/response.py) expects of a command.
+    rated_curvature_per_m: float = math.nan
 
     def __post_init__(self) -> None:
         if not 0.0 <= self.average_forgetting <= 1.0:
@@ -199,6 +202,12 @@ class SurveyAssimilator:
         return self.state.bias_noise_deg_per_30m_per_sqrt_m(self.config.calibration)
 
     @property
+    def adapted_bias_noise(self) -> float:
+        """q_hat as the adaptive estimator adapted it (NaN with the fixed estimator)."""
+        cfg = self.config.calibration
+        return self.state.bias_noise_deg_per_30m_per_sqrt_m(cfg) if cfg.estimator == "adaptive" else math.nan
+
+    @property
     def twin_weight(self) -> float:
         """The twin's weight in the published average (constant rate has 1 minus it)."""
         return self.state.twin_weight()
@@ -218,17 +227,25 @@ class SurveyAssimilator:
         }
 
     def physics_note(self) -> str:
-        """In words, when the surveys say the physics is not explaining the hole (``""``: it is)."""
-        w_cr = 1.0 - self.twin_weight
+        """In words, when the surveys say the physics is not explaining the hole (``""``: it is):
+        the twin's weight in the published projection below 1 - UNEXPLAINED_WEIGHT, or (adaptive)
+        the biases walking by UNEXPLAINED_BIAS_NOISE or more; each named with its threshold."""
+        w = self.twin_weight
         q = self.bias_noise_deg_per_30m_per_sqrt_m
         if len(self.hindcasts) < MIN_INTERVALS_FOR_NOTE:
             return ""
-        if w_cr < UNEXPLAINED_WEIGHT and not (self.config.calibration.estimator == "adaptive"
-                                              and q >= UNEXPLAINED_BIAS_NOISE):
+        parts = []
+        if 1.0 - w >= UNEXPLAINED_WEIGHT:
+            parts.append(f"the twin weighs {w:.2f} in the published projection, at most "
+                         f"{1.0 - UNEXPLAINED_WEIGHT:.2g} (constant rate {1.0 - w:.2f})")
+        if self.config.calibration.estimator == "adaptive" and q >= UNEXPLAINED_BIAS_NOISE:
+            parts.append(f"the biases walk by {q:.3g} deg/30 m per sqrt(m), at least "
+                         f"{UNEXPLAINED_BIAS_NOISE:g} (a steady formation tendency walks < "
+                         f"{STEADY_BIAS_NOISE:g}; the twin weighs {w:.2f} in the published projection)")
+        if not parts:
             return ""
-        return (f"the physics is not explaining the hole: constant rate weighs {w_cr:.2f} in the published "
-                f"projection and the biases walk by {q:.3g} deg/30 m per sqrt(m) (a steady formation "
-                f"tendency walks < {STEADY_BIAS_NOISE:g}); most often the steering is not recorded")
+        return ("the physics is not explaining the hole: " + " and ".join(parts)
+                + "; most often the steering is not recorded")
 
     def quad(self, j: tuple[float, float, float, float], extra_m: float) -> float:
         """j (P + Q extra_m) j^T in plain floats (the per-advisory variance, no numpy)."""
@@ -348,7 +365,7 @@ class SurveyAssimilator:
             self.rejected_stations.append((new.md_m, reason))
         self.state = replace(self.state, outliers=self.state.outliers + 1, rejected=self.state.rejected + 1)
         last = self.state.last_station
-        report = UpdateReport(last.md_m if last is not None else math.nan, new.md_m, "outlier", reason)
+        report = UpdateReport(last.md_m if last is not None else math.nan, new.md_m, "rejected", reason)
         self.reports.append(report)
         self.last_report = report
         return report

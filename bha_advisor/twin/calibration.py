@@ -390,7 +390,8 @@ def interval_regressors(
 
 @dataclass(frozen=True)
 class UpdateReport:
-    """What one survey did to the filter. ``status``: "updated", "outlier", "skipped"."""
+    """What one survey did to the filter. ``status``: "updated", "outlier" (gated out),
+    "skipped", or "rejected" (refused by the survey quality control before the filter)."""
 
     md_from_m: float
     md_to_m: float

@@ -28,7 +28,8 @@ build, -0.9 right; measured -0.6 ± 0.4 build, ...".
 **In the advisor.** :class:`ResponseMonitor` is the check an advisor runs on the inputs it
 admits (the bit depth of each WOB sample, each steering command, each survey station), with
 the assembly's own tendency from the model at zero force (:func:`assembly_tendency_per_m`);
-its verdict at a survey holds until the next survey. ``bha-advisor steering-response`` runs
+its verdict at a survey holds until the next survey, or until a new setting is downlinked (the
+verdict was on the one before). ``bha-advisor steering-response`` runs
 the same monitor over a bag, so the command and the advisories say the same.
 """
 
@@ -238,12 +239,13 @@ def check_response(stations: Sequence[Station], segments: Sequence[Segment], rat
 
 
 def setting_of(force_n: float, toolface_rad: float, force_max_n: float) -> RssCommand | None:
-    """The setting a steering command carries: ratio |F| / force_max_n at the toolface (a NaN
-    toolface with a non-zero force: the build plane, 0 for F > 0, pi for F < 0). A zero force
-    with no toolface is a setting not recorded (None); at a toolface it is neutral."""
+    """The setting a steering command carries: ratio |F| / force_max_n (at most 1) at the
+    toolface (a NaN toolface with a non-zero force: the build plane, 0 for F > 0, pi for F < 0).
+    A zero force with no toolface is a setting not recorded (None); at a toolface it is neutral."""
     if force_n == 0.0 and math.isnan(toolface_rad):
         return None
-    ratio = command_ratio(force_n, force_max_n)
+    # A force beyond the actuator's (the advisory says so) asks no more of the tool than 100 %.
+    ratio = min(command_ratio(force_n, force_max_n), 1.0)
     if math.isnan(toolface_rad):
         return RssCommand(ratio, 0.0 if force_n >= 0.0 else math.pi)
     return RssCommand(ratio, wrap_toolface_rad(toolface_rad if force_n >= 0.0 else toolface_rad + math.pi))
@@ -309,7 +311,8 @@ class ResponseTracker:
         return check_response(self.stations, self.segments, self.rated_curvature_per_m, base_per_m, self.cfg)
 
 
-def assembly_tendency_per_m(model: StationaryModel, wob_n: float, inclination_rad: float) -> tuple[float, float]:
+def assembly_tendency_per_m(model: StationaryModel, wob_n: float, inclination_rad: float
+                            ) -> tuple[float, float]:
     """The assembly's own (build, right) curvature at zero command (1/m): the model's weight
     curvature K_w at ``wob_n`` and the station's inclination, no right-plane tendency; (0, 0)
     when the WOB is not known (NaN, negative) or the inclination is outside [0, pi]."""
@@ -335,6 +338,7 @@ class ResponseMonitor:
         self.tracker = ResponseTracker(model.force_max_n, rated_curvature_per_m, cfg)
         self.wob_n = math.nan
         self.verdict: ResponseVerdict | None = None
+        self.holds = False  # the verdict's setting is still the one in force
         self.verdicts = 0  # surveys that ended a judged window
         self.flagged = 0  # of which the tool was not responding
 
@@ -349,6 +353,8 @@ class ResponseMonitor:
         self.model = model
         self.tracker.force_max_n = model.force_max_n
         self.tracker.rated_curvature_per_m = rated_curvature_per_m
+        if not self.active:
+            self.verdict = None
 
     def wob(self, wob_n: float, bit_depth_m: float) -> None:
         """An admitted WOB sample (N) with its bit depth (m; NaN: unknown)."""
@@ -357,8 +363,11 @@ class ResponseMonitor:
         self.tracker.bit_depth(bit_depth_m)
 
     def steering(self, force_n: float, toolface_rad: float) -> None:
-        """An admitted steering command (N, rad)."""
+        """An admitted steering command (N, rad); a new setting ends the verdict's hold."""
+        before = len(self.tracker.segments)
         self.tracker.steering(force_n, toolface_rad)
+        if len(self.tracker.segments) != before:
+            self.holds = False
 
     def survey(self, md_m: float, inclination_rad: float, azimuth_rad: float) -> ResponseVerdict | None:
         """An admitted station: the verdict on the window it ends (None: none, or no rating)."""
@@ -367,6 +376,7 @@ class ResponseMonitor:
             return None
         base = assembly_tendency_per_m(self.model, self.wob_n, inclination_rad)
         self.verdict = self.tracker.survey(Station(md_m, inclination_rad, azimuth_rad), base)
+        self.holds = self.verdict is not None
         if self.verdict is not None:
             self.verdicts += 1
             self.flagged += int(self.verdict.no_response)
@@ -374,10 +384,11 @@ class ResponseMonitor:
 
     @property
     def no_response(self) -> bool:
-        """The last survey's window says the tool is not responding."""
-        return self.verdict is not None and self.verdict.no_response
+        """The last survey's window says the tool is not responding, and its setting still holds."""
+        return self.holds and self.verdict is not None and self.verdict.no_response
 
     @property
     def reason(self) -> str:
-        """The reason in words of a window that is not responding (``""`` otherwise)."""
+        """The reason in words of the last survey's window when it is not responding (``""``
+        otherwise), whether or not its setting still holds."""
         return self.verdict.reason if self.verdict is not None and self.verdict.no_response else ""

@@ -96,6 +96,7 @@ _R_BEYOND = 1024
 _R_POINT = 2048  # point-dependent model reasons
 _R_BAD_THETA = 4096  # the chord inclination is not a number: the prediction refuses it
 _R_BAD_TARGET = 8192  # the target is not a number: the inverse refuses it
+_R_NO_RESPONSE = 16384  # the tool is not responding to the setting in force (twin/response.py)
 _VALUE_BITS = (_R_SINGULAR | _R_CLAMP | _R_NO_TARGET | _R_BEYOND | _R_POINT  # texts with values in them
                | _R_BAD_THETA | _R_BAD_TARGET)
 _REJECTED = int(AdvisoryFlag.NO_PREDICTION | AdvisoryFlag.INPUT_REJECTED)
@@ -147,7 +148,7 @@ def advise_rows(model: StationaryModel, settings: AdvisorSettings, inputs: Input
     sigs: list[tuple[object, ...]] = [(), (), ()]
     revisions: list[tuple[InputNote, ...]] = [tuple(notes)]
     pub = _Publisher()
-    block: list[tuple[int, int, int, int, int]] = []
+    block: list[tuple[int, int, int, int, int, int]] = []
     cur_w = cur_s = cur_v = -1
     last_rate = NAN  # the predicted build rate of the last advisory (NaN: none)
     n = len(kinds)
@@ -185,7 +186,8 @@ def advise_rows(model: StationaryModel, settings: AdvisorSettings, inputs: Input
             if note != notes[k]:
                 notes[k] = note
                 revisions.append(tuple(notes))
-        block.append((cur_w, cur_s, cur_v, advisor.now_ns or 0, len(revisions) - 1))
+        block.append((cur_w, cur_s, cur_v, advisor.now_ns or 0, len(revisions) - 1,
+                      int(advisor.response.no_response)))
         if on_progress is not None and (i + 1) % PROGRESS_ROWS == 0:
             on_progress(i + 1)
     if block:
@@ -203,7 +205,7 @@ def _take(a: np.ndarray, idx: np.ndarray, have: np.ndarray, missing: float) -> n
     return out
 
 
-def _evaluate(advisor: Advisor, inputs: InputColumns, block: list[tuple[int, int, int, int, int]],
+def _evaluate(advisor: Advisor, inputs: InputColumns, block: list[tuple[int, int, int, int, int, int]],
               revisions: list[tuple[InputNote, ...]], pub: _Publisher) -> float:
     """Evaluate one block of admitted rows; publish the changed ones. Returns the last row's
     predicted build rate (NaN: no prediction)."""
@@ -214,6 +216,7 @@ def _evaluate(advisor: Advisor, inputs: InputColumns, block: list[tuple[int, int
     rows = np.array(block, dtype=np.int64)
     m = rows.shape[0]
     iw, i_s, iv, now, rev = rows[:, 0], rows[:, 1], rows[:, 2], rows[:, 3], rows[:, 4]
+    no_response = rows[:, 5] != 0
     have_w, have_s, have_v = iw >= 0, i_s >= 0, iv >= 0
     stamp = inputs.stamp_ns
     v0, v1, v2 = inputs.value0, inputs.value1, inputs.value2
@@ -321,11 +324,16 @@ def _evaluate(advisor: Advisor, inputs: InputColumns, block: list[tuple[int, int
         recipe[sel] |= rb
     flags[~(have_w & have_v)] |= _NOPRED
     rep = twin.last_report
-    tail: tuple[str, ...] = ()
+    tail: tuple[tuple[int, str], ...] = ()  # (recipe bit, 0: every row; the reason)
     if online and rep is not None and rep.reason:
         flags |= ((int(AdvisoryFlag.CALIBRATION_OUTLIER) if rep.status == "outlier" else 0)
+                  | (int(AdvisoryFlag.SURVEY_REJECTED) if rep.status == "rejected" else 0)
                   | (int(AdvisoryFlag.CALIBRATION_APPROXIMATE) if rep.approximate else 0))
-        tail = (rep.reason,)
+        tail = ((0, rep.reason),)
+    if no_response.any():
+        flags |= np.where(no_response, int(AdvisoryFlag.STEERING_NO_RESPONSE), 0)
+        recipe |= np.where(no_response, _R_NO_RESPONSE, 0)
+        tail = (*tail, (_R_NO_RESPONSE, advisor.response.reason))
     status = status_column(flags)
 
     # the numbers of every row (NaN where unknown)
@@ -357,6 +365,8 @@ def _evaluate(advisor: Advisor, inputs: InputColumns, block: list[tuple[int, int
             for kk, name in enumerate(_PARAMETER_FIELDS):
                 put(name, okv(np.full(sel.size, values[kk])))
                 put(f"{name}_sigma", okv(np.full(sel.size, sigmas[kk])))
+            put("published_twin_weight", okv(np.full(sel.size, twin.twin_weight)))
+            put("bias_noise_deg_per_30m_per_sqrt_m", okv(np.full(sel.size, twin.adapted_bias_noise)))
     else:
         num["target_build_rate_deg_per_30m"] = np.full(m, float(st.target_build_rate_deg_per_30m))
     num["actuator_force_max_n"] = np.full(m, fmax)
@@ -406,7 +416,8 @@ def _evaluate(advisor: Advisor, inputs: InputColumns, block: list[tuple[int, int
                      "target_turn_rate_deg_per_30m", "recommended_force_magnitude_n",
                      "recommended_toolface_rad", "achieved_build_rate_deg_per_30m",
                      "achieved_right_rate_deg_per_30m",
-                     "physics_build_rate_deg_per_30m", *_STATION_FIELDS,
+                     "physics_build_rate_deg_per_30m", "published_twin_weight",
+                     "bias_noise_deg_per_30m_per_sqrt_m", *_STATION_FIELDS,
                      *(f"{n}{s}" for n in _PARAMETER_FIELDS for s in ("", "_sigma"))):
             content.append(num[name])
         content += [ints["calibration_updates"].astype(np.float64),
@@ -468,7 +479,7 @@ def _evaluate(advisor: Advisor, inputs: InputColumns, block: list[tuple[int, int
 
 def _reasons(r: int, recipe: np.ndarray, rev: np.ndarray, revisions: list[tuple[InputNote, ...]],
              ages: list[np.ndarray], limits: tuple[float, float, float], p: _Prediction,
-             pos_in_sel: np.ndarray, tw: Any, tail: tuple[str, ...], model: StationaryModel,
+             pos_in_sel: np.ndarray, tw: Any, tail: tuple[tuple[int, str], ...], model: StationaryModel,
              st: AdvisorSettings) -> tuple[str, ...]:
     """The reasons of row ``r`` of a block, in the advisor's order, from its recipe."""
     bits = int(recipe[r])
@@ -499,7 +510,7 @@ def _reasons(r: int, recipe: np.ndarray, rev: np.ndarray, revisions: list[tuple[
         if bits & _R_BEYOND:
             parts.append(beyond_actuator_reason(type(tw)(*(np.broadcast_to(v, p.wob.shape)[q].item()
                                                            for v in tw)), fmax))
-    parts.extend(tail)
+    parts.extend(text for bit, text in tail if not bit or bits & bit)
     return tuple(parts)
 
 
