@@ -22,6 +22,7 @@ from bha_advisor.jobs.replay import feed, replay
 from bha_advisor.jobs.steering_response import check_bag
 from bha_advisor.params.table import PRIOR_NOMINAL_WOB_N, build_from_params, params_from_yaml
 from bha_advisor.twin.advisor import Advisor, Advisory, AdvisoryFlag, SurveySample
+from bha_advisor.twin.columns import advisory_record
 from bha_advisor.twin.simulate import SimulationSpec, simulate
 from bha_advisor.units import DEG_PER_RAD, DLS_COURSE_30M_M
 
@@ -133,6 +134,12 @@ def test_a_tool_at_its_rating_is_not_flagged_and_one_rated_far_above_is() -> Non
     flagged = [a for a in advs if a.flags & AdvisoryFlag.STEERING_NO_RESPONSE]
     assert flagged and all(any("less than commanded" in r for r in a.reasons) for a in flagged)
     assert all(a.twin is None or 0.0 <= a.twin.published_twin_weight <= 1.0 for a in advs)
+    # the node publishes what advisory_record gives: the flag and the fields are in it
+    rec = advisory_record(flagged[-1])
+    assert rec.validity_mask & NO_RESPONSE and any("less than commanded" in r for r in rec.reasons)
+    twin = flagged[-1].twin
+    assert twin is not None and rec.published_twin_weight == twin.published_twin_weight
+    assert rec.bias_noise_deg_per_30m_per_sqrt_m == twin.bias_noise_deg_per_30m_per_sqrt_m
 
 
 def test_calibration_off_judges_nothing() -> None:
