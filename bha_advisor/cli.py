@@ -169,6 +169,8 @@ def _add_view_parsers(sub: Any) -> None:
     rp.add_argument("--out", default=None, help="report folder (default: REPLAY_DIR/report)")
     rp.add_argument("--units", choices=UNIT_SYSTEMS, default="si",
                     help="si (m, kN, deg/30 m) or field (ft, klbf, deg/100 ft)")
+    rp.add_argument("--plan", default=None,
+                    help="well plan to draw (default: the file the replay's summary names)")
     for name in ("play", "record"):
         sub.choices[name].add_argument("--quiet", action="store_true",
                                        help="no progress line (default: shown on a terminal)")
@@ -186,7 +188,7 @@ def _add_view_parsers(sub: Any) -> None:
 def _report(args: argparse.Namespace) -> int:
     from bha_advisor.view.report import build_report
 
-    res = build_report(args.replay_dir, args.out, args.units)
+    res = build_report(args.replay_dir, args.out, args.units, args.plan)
     for m in res.missing:
         print(f"bha-advisor report: not in the report: {m}", file=sys.stderr)
     _say(f"wrote {res.html_path} ({len(res.images)} images beside it, units {args.units})")
@@ -851,7 +853,8 @@ def _report_files(args: argparse.Namespace) -> Files:
     images: list[str] = []
     with contextlib.suppress(OSError):  # the report's images are PNGs in its folder
         images = [e.name for e in os.scandir(out) if e.name.endswith(".png")]
-    return [src / ADVISORIES_NAME, src / SUMMARY_NAME], _in_folder(out, [REPORT_NAME, *images])
+    plan = [Path(args.plan)] if args.plan else []
+    return [src / ADVISORIES_NAME, src / SUMMARY_NAME, *plan], _in_folder(out, [REPORT_NAME, *images])
 
 
 def _bag_params(bag: str, explicit: str | None) -> str:

@@ -312,7 +312,7 @@ def test_the_well_path_draws_the_advisories_projection(online: Path) -> None:
         assert gaps[0] == pytest.approx(gaps[1], rel=1e-9)
         assert 0.0 < gaps[0] <= length * sigma * (1 + 1e-9)
     fig, notes = depth_tracks_figure(tracks, unit_system("si"))
-    inclination, azimuth = fig.axes[4], fig.axes[5]
+    inclination, azimuth = fig.axes[6], fig.axes[7]
     deg = 180.0 / math.pi
     for ax, name in ((inclination, "inclination"), (azimuth, "azimuth")):
         for where, label in (("at_bit", "projected at bit"), ("ahead", "projected ahead")):

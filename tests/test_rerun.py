@@ -26,11 +26,13 @@ from bha_advisor.bag.bags import read_all
 from bha_advisor.jobs.replay import replay
 from bha_advisor.model import tendency
 from bha_advisor.params.table import build_from_params, params_from_yaml
+from bha_advisor.twin.alarms import Severity
 from bha_advisor.view import rerun_sink as rs
 from bha_advisor.view import tendency_image as ti
 
 REPO = Path(__file__).resolve().parents[1]
 BAG = REPO / "bags" / "synthetic.mcap"
+PLAN_FILE = REPO / "bags" / "synthetic_plan.csv"  # the plan the synthetic bag follows
 PARAMS_FILE = REPO / "bha_advisor" / "config" / "advisor_params.yaml"
 RERUN = Path(sys.executable).with_name("rerun")
 ALL_ENTITIES = {
@@ -38,7 +40,7 @@ ALL_ENTITIES = {
     rs.FORCE,
     rs.FORCE_RECOMMENDED,
     rs.FORCE_MAX,
-    rs.FORCE_MIN,
+    rs.RATIO_FULL,
     rs.BUILD_PREDICTED,
     rs.BUILD_TARGET,
     rs.BUILD_MEASURED,
@@ -79,6 +81,13 @@ ALL_ENTITIES = {
     rs.MAP_IMAGE,
     rs.MAP_POINT,
     rs.LOG,
+    rs.ADVICE,
+    rs.SECTION_WELL_PLAN,
+    rs.PLAN_WELL_PLAN,
+    rs.PATH_WELL_PLAN,
+    rs.SECTION_PLAN_STATIONS,
+    rs.PLAN_PLAN_STATIONS,
+    rs.PATH_PLAN_STATIONS,
 }
 # The sandbox has no DNS: the web viewer's own fetches of external resources fail. Those
 # are the only console errors tolerated; anything else fails the browser test.
@@ -121,7 +130,8 @@ def column(chunks: list[object], name: str) -> list[object]:
 @pytest.fixture(scope="module")
 def recording(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
     out = tmp_path_factory.mktemp("rr")
-    params = {**params_from_yaml(PARAMS_FILE), "calibration.mode": "online"}  # the twin's panels too
+    params = {**params_from_yaml(PARAMS_FILE), "calibration.mode": "online",  # the twin's panels too
+              "advisor.plan_file": str(PLAN_FILE)}  # and the plan's
     replay(BAG, out, params, progress=False, rerun_path=out / "replay.rrd")
     return out / "replay.rrd", out / "advisories.mcap"
 
@@ -195,41 +205,57 @@ def test_grid_and_nice_step() -> None:
 
 
 # Plot areas of the blueprint (fractions of the 1600 x 1000 page) and a colour each one must
-# show: the data drawn inside the view's visible range, not only a non-empty panel.
-ROW1, ROW2, ROW3 = (0.08, 0.26), (0.32, 0.48), (0.56, 0.80)
-BOTTOM = (0.0, 0.1875, 0.375, 0.5625, 0.75, 1.0)  # column shares 3:3:3:3:4
-ROW1_TRACKS, ROW2_TRACKS = 5, 6
+# show: the data drawn inside the view's visible range, not only a non-empty panel. Columns
+# from the blueprint's own shares (rs.ROW1, rs.ROW2, rs.ROW3).
+ROW1, ROW2, ROW3 = (0.08, 0.23), (0.29, 0.44), (0.51, 0.80)  # row shares 3:3:5
+ADVICE_ROWS = (0.50, 0.66)  # the advice panel: the upper part (3:2) of the last column of the bottom row
+LOG_ROWS = (0.71, 0.80)
 
 
-def _track(col: int, row: tuple[float, float], cols: int = 4) -> tuple[float, float, float, float]:
-    w = 1.0 / cols
-    return (w * col + 0.02, row[0], w * (col + 1) - 0.01, row[1])
+def _column(row: tuple[tuple[str, int], ...], origin: str, rows: tuple[float, float],
+            pad: tuple[float, float] = (0.02, 0.01)) -> tuple[float, float, float, float]:
+    """The plot box of ``origin`` in a row of (origin, share), inset by ``pad`` of the page width."""
+    total = sum(share for _, share in row)
+    k = [o for o, _ in row].index(origin)
+    x0 = sum(share for _, share in row[:k]) / total
+    x1 = x0 + row[k][1] / total
+    return (x0 + pad[0], rows[0], x1 - pad[1], rows[1])
 
 
-def _bottom(col: int) -> tuple[float, float, float, float]:
-    return (BOTTOM[col] + 0.01, ROW3[0], BOTTOM[col + 1] - 0.01, ROW3[1])
+def _track(origin: str) -> tuple[float, float, float, float]:
+    in_row1 = origin in dict(rs.ROW1)
+    return _column(rs.ROW1 if in_row1 else rs.ROW2, origin, ROW1 if in_row1 else ROW2)
+
+
+def _bottom(origin: str, rows: tuple[float, float] = ROW3) -> tuple[float, float, float, float]:
+    return _column(rs.ROW3[:-1], origin, rows, (0.01, 0.01))
 
 
 PANELS: dict[str, tuple[tuple[float, float, float, float], list[int]]] = {
-    "WOB": (_track(0, ROW1, ROW1_TRACKS), rs.ORANGE),
-    "RSS force": (_track(1, ROW1, ROW1_TRACKS), rs.BLUE),
-    "toolface": (_track(2, ROW1, ROW1_TRACKS), rs.ORANGE),  # the hole curvature's (the twin's)
-    "build rate": (_track(3, ROW1, ROW1_TRACKS), rs.RED),
-    "turn rate": (_track(4, ROW1, ROW1_TRACKS), rs.RED),
-    "inclination": (_track(0, ROW2, ROW2_TRACKS), rs.RED),
-    "azimuth": (_track(1, ROW2, ROW2_TRACKS), rs.ORANGE),  # projected at the bit
-    "bit tilt": (_track(2, ROW2, ROW2_TRACKS), rs.PURPLE),
-    "overgauge": (_track(3, ROW2, ROW2_TRACKS), rs.BROWN),
-    "calibration": (_track(4, ROW2, ROW2_TRACKS), rs.PURPLE),  # the walk bias (the gains overlap near 1)
-    "alarms": (_track(5, ROW2, ROW2_TRACKS), rs.ALARM_COLORS[rs.Status.WARN]),
-    "vertical section": (_bottom(0), rs.BLUE),
-    "vertical section projection": (_bottom(0), rs.ORANGE),
-    "plan view": (_bottom(1), rs.BLUE),
-    "3D path": (_bottom(2), rs.BLUE),
-    "tendency map": (_bottom(3), [int(c) for c in ti.REGION_COLORS[1]]),
+    "WOB": (_track("tracks/wob"), rs.ORANGE),
+    "RSS force": (_track("tracks/force"), rs.BLUE),
+    "toolface": (_track("tracks/toolface"), rs.ORANGE),  # the hole curvature's (the twin's)
+    "build rate": (_track("tracks/build"), rs.RED),
+    "turn rate": (_track("tracks/turn"), rs.RED),
+    "inclination": (_track("tracks/inclination"), rs.RED),
+    "azimuth": (_track("tracks/azimuth"), rs.ORANGE),  # projected at the bit
+    "bit tilt": (_track("tracks/tilt"), rs.PURPLE),
+    "overgauge": (_track("tracks/overgauge"), rs.BROWN),
+    "calibration": (_track(rs.CALIBRATION), rs.PURPLE),  # the walk bias (the gains overlap near 1)
+    "alarms": (_track(rs.ALARMS), rs.ALARM_COLORS[Severity.WARN]),  # INPUT_MISSING, INPUT_STALE
+    "vertical section": (_bottom(rs.SECTION), rs.BLUE),
+    "vertical section projection": (_bottom(rs.SECTION), rs.ORANGE),
+    "vertical section plan": (_bottom(rs.SECTION), rs.PLAN_COLOR),
+    "plan view": (_bottom(rs.PLAN), rs.BLUE),
+    "plan view plan": (_bottom(rs.PLAN), rs.PLAN_COLOR),
+    "3D path": (_bottom(rs.PATH3D), rs.BLUE),
+    "3D path plan": (_bottom(rs.PATH3D), rs.PLAN_COLOR),
+    "tendency map": (_bottom("tendency"), [int(c) for c in ti.REGION_COLORS[1]]),
 }
 MIN_DATA_PIXELS = 25  # pixels of the panel's data colour (within COLOUR_TOLERANCE)
 COLOUR_TOLERANCE = 40.0
+TEXT_DARKNESS = 110.0  # a pixel of text: every channel below this (dark text on the light theme)
+MIN_ADVICE_TEXT_PIXELS = 1500  # the advice's lines of text; the viewer's "(empty)" placeholder has far fewer
 
 
 def _crop(png: Path, box: tuple[float, float, float, float]) -> np.ndarray:
@@ -237,6 +263,10 @@ def _crop(png: Path, box: tuple[float, float, float, float]) -> np.ndarray:
     h, w, _ = im.shape
     x0, y0, x1, y1 = box
     return im[int(y0 * h) : int(y1 * h), int(x0 * w) : int(x1 * w)]
+
+
+def _text_pixels(png: Path, box: tuple[float, float, float, float]) -> int:
+    return int((_crop(png, box) < TEXT_DARKNESS).all(axis=2).sum())
 
 
 def _data_pixels(png: Path, box: tuple[float, float, float, float], colour: list[int]) -> int:
@@ -250,7 +280,8 @@ def test_view_renders_in_a_real_browser(recording: tuple[Path, Path], tmp_path: 
     view, empty = tmp_path / "view.png", tmp_path / "empty.png"
 
     def drawn(png: Path) -> bool:
-        return all(_data_pixels(png, box, c) >= MIN_DATA_PIXELS for box, c in PANELS.values())
+        return (all(_data_pixels(png, box, c) >= MIN_DATA_PIXELS for box, c in PANELS.values())
+                and _text_pixels(png, _bottom("advice", ADVICE_ROWS)) >= MIN_ADVICE_TEXT_PIXELS)
 
     errors = screenshot(rrd, view, tmp_path, until=drawn)
     screenshot(None, empty, tmp_path)
@@ -262,8 +293,11 @@ def test_view_renders_in_a_real_browser(recording: tuple[Path, Path], tmp_path: 
         n, blank = _data_pixels(view, box, colour), _data_pixels(empty, box, colour)
         assert n >= MIN_DATA_PIXELS, f"{name}: no data drawn in its visible range ({n} pixels of {colour})"
         assert blank < MIN_DATA_PIXELS, f"{name}: the empty viewer has the colour too ({blank})"
-    log = _crop(view, (BOTTOM[4] + 0.01, ROW3[0], 0.99, ROW3[1]))
+    log = _crop(view, _bottom("advice", LOG_ROWS))
     assert log.std() > 10.0, "advisory log: nothing drawn"
+    advice = _text_pixels(view, _bottom("advice", ADVICE_ROWS))
+    assert advice >= MIN_ADVICE_TEXT_PIXELS, f"advice panel: {advice} pixels of text"
+    assert _text_pixels(empty, _bottom("advice", ADVICE_ROWS)) < MIN_ADVICE_TEXT_PIXELS
 
 
 def _start_sink(path: Path, port: int, tmp: Path) -> subprocess.Popen[bytes]:
@@ -468,10 +502,12 @@ def test_projection_drawn_is_the_advisories(recording: tuple[Path, Path]) -> Non
             assert got == pytest.approx(want, rel=1e-12)
         else:  # one row per advisory (NaN without a projection)
             assert [g for g in got if g == g] == pytest.approx(want, rel=1e-12)
+    # toolfaces in [0, 360) deg (view/advice.py's convention, the report's too)
     tf = [v[0] for v in column(chunks[rs.TOOLFACE_CURVATURE], "Scalars:scalars")]  # type: ignore[index]
-    assert tf == pytest.approx([a.curvature_toolface_rad * DEG for a in advisories], rel=1e-12, nan_ok=True)
+    assert tf == pytest.approx([(a.curvature_toolface_rad * DEG) % 360.0 for a in advisories], rel=1e-12,
+                               nan_ok=True)
     rec = [v[0] for v in column(chunks[rs.TOOLFACE_RECOMMENDED], "Scalars:scalars")]  # type: ignore[index]
-    want_rec = [a.recommended_toolface_rad * DEG for a in advisories]
+    want_rec = [(a.recommended_toolface_rad * DEG) % 360.0 for a in advisories]
     assert rec == pytest.approx(want_rec, rel=1e-12, nan_ok=True)
 
 
@@ -497,3 +533,24 @@ def test_projection_columns_of_a_known_station() -> None:
     want = np.array([[0.0, -0.3, -130.0], [0.0, 0.3, -130.0], [0.0, 0.0, -130.0], [0.0, 0.0, -130.0]])
     assert pc.path_band[0, :, 1, :] == pytest.approx(want, abs=1e-12)
     assert (pc.path_band[0, :, 0, :] == pc.path_line[0, 0]).all()  # every sigma line starts at the bit
+
+
+def test_alarm_rows_are_coloured_by_severity(recording: tuple[Path, Path]) -> None:
+    """Each alarm row's colour is its flag's severity's (twin/alarms.SEVERITY), its legend names both."""
+    from bha_advisor.twin.alarms import SEVERITY, AdvisoryFlag
+    from bha_advisor.view.advice import SEVERITY_RGB
+
+    rrd, _ = recording
+    chunks = read_rrd(rrd)
+    rows = [e for e in chunks if e.startswith(f"{rs.ALARMS}/")]
+    assert {"INPUT_MISSING", "NO_PREDICTION"} <= {e.rsplit("/", 1)[1] for e in rows}
+    seen = set()
+    for entity in rows:
+        flag = AdvisoryFlag[entity.rsplit("/", 1)[1]]
+        colours = column(chunks[entity], "SeriesLines:colors")
+        names = column(chunks[entity], "SeriesLines:names")
+        r, g, b = SEVERITY_RGB[SEVERITY[flag]]
+        assert colours[0] == [(r << 24) | (g << 16) | (b << 8) | 0xFF], entity  # RGBA packed
+        assert names[0] == [f"{rs.ALARM_FLAGS.index(flag)}: {flag.name} ({SEVERITY[flag].name})"]
+        seen.add(SEVERITY[flag])
+    assert len(seen) >= 2

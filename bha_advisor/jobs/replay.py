@@ -547,7 +547,7 @@ def _record_rerun(setup: _Setup, inputs: InputColumns, path: str | Path, bag: st
     from bha_advisor.view.rerun_sink import RerunSink, tie_in_of  # rerun-sdk is heavy: only when asked
 
     sink = RerunSink.to_file(setup.model, path, recording_id=Path(bag).stem,
-                             tie_in=tie_in_of(setup.settings.twin))
+                             tie_in=tie_in_of(setup.settings.twin), plan=setup.plan)
     sink.add_continuous(continuous_samples(bag))  # drawn only: the twin does not read them
     feed(Advisor(setup.model, setup.settings, setup.start), inputs.samples(), sink.add)
     sink.close()

@@ -9,16 +9,26 @@ inclination (the vertical section shows it) and along the azimuth (the plan view
 Nothing here projects: every point is a field of the advisory or this small-angle drawing of
 its sigma.
 
+The well plan (:func:`drawn_plan`) is drawn in the same frame: the plan's minimum-curvature
+path (:mod:`bha_advisor.well.plan`), moved so that its point at the first survey station's md
+lies on that station (the tie of the replay's ``plan`` block,
+:mod:`bha_advisor.jobs.plan_block`: a bag carries no absolute position), from that md to the
+plan's end; its stations as they are and the arcs between them sampled every
+:data:`PLAN_STEP_M`.
+
 Coordinates: the vertical section is (VS along an azimuth, TVD down), the plan view
 (east, -north) because image y grows down, the 3D view (east, north, up).
 """
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass
 
 import numpy as np
+
+from bha_advisor.well.plan import WellPlan, point_at
 
 POSITION_FIELDS = ("tvd_m", "north_m", "east_m")
 
@@ -102,3 +112,47 @@ def enu(points: np.ndarray) -> np.ndarray:
 
 INCLINATION_CONE = slice(0, 2)  # the sigma lines the vertical section draws
 AZIMUTH_CONE = slice(2, 4)  # the sigma lines the plan view draws
+
+
+PLAN_STEP_M = 10.0  # m: the plan's arcs are drawn through points at most this far apart in md
+
+
+@dataclass(frozen=True, slots=True)
+class DrawnPlan:
+    """The plan as the views draw it, in their frame: (TVD, north, east) in m."""
+
+    station_md_m: np.ndarray  # (k,) the plan file's stations drawn (md >= the tie md)
+    stations: np.ndarray  # (k, 3) their positions
+    md_m: np.ndarray  # (m,) the points of the line
+    line: np.ndarray  # (m, 3) the plan's path through them (tie point, arcs sampled, stations)
+
+    def until(self, md_m: float) -> DrawnPlan:
+        """The part of the plan at or above ``md_m`` (at least its first two points)."""
+        n = max(int(np.searchsorted(self.md_m, md_m, side="right")), 2)
+        k = int(np.searchsorted(self.station_md_m, md_m, side="right"))
+        return DrawnPlan(self.station_md_m[:k], self.stations[:k], self.md_m[:n], self.line[:n])
+
+
+def drawn_plan(plan: WellPlan, tie_md_m: float,
+               tie_in: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> DrawnPlan | None:
+    """The plan from ``tie_md_m`` to its end, its point at ``tie_md_m`` placed at ``tie_in``
+    (TVD, north, east of the first survey station); None when the tie md is beyond the plan's end
+    or not finite."""
+    md = plan.md_m
+    end = float(md[-1])
+    if not (math.isfinite(tie_md_m) and tie_md_m < end):
+        return None
+    start = max(tie_md_m, float(md[0]))
+    knots = np.unique(np.concatenate([[start], md[md > start]]))
+    pts = [start]
+    for a, b in itertools.pairwise(knots):
+        n = max(1, math.ceil((float(b) - float(a)) / PLAN_STEP_M))
+        pts += [float(a) + (float(b) - float(a)) * j / n for j in range(1, n)] + [float(b)]
+    line_md = np.array(pts)
+    tie_ned, _ = point_at(plan, tie_md_m)
+    shift = np.array(tie_in, dtype=float) - np.array([tie_ned[2], tie_ned[0], tie_ned[1]])
+    ned = np.array([point_at(plan, float(m))[0] for m in line_md])
+    line = ned[:, [2, 0, 1]] + shift
+    keep = md >= start
+    stations = plan.positions[keep][:, [2, 0, 1]] + shift
+    return DrawnPlan(md[keep].copy(), stations, line_md, line)

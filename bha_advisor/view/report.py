@@ -1,19 +1,23 @@
 """The well report: a self-contained HTML page and its PNGs, from a replay's outputs.
 
-``build_report(replay_dir)`` reads ``advisories.mcap`` and ``summary.json`` of a replay and
-writes ``report.html`` with drilling-log depth tracks (depth down: WOB, force and toolface,
-build and turn rate, inclination, azimuth, flags), the vertical section and plan view with the
-twin's projection, the interval scores and the hindcast, the calibration parameters over depth
-and a header (well, bag, assembly, formulation, software version). matplotlib draws the PNGs
-(Agg, no display); the HTML has no external resources and references the PNGs beside it.
+``build_report(replay_dir)`` reads ``advisories.mcap`` and ``summary.json`` of a replay (and
+the plan file its summary names) and writes ``report.html`` with a first box (the well, the
+assembly, the latest advice, the projection against the plan, the scores), drilling-log depth
+tracks (depth down: WOB, force magnitude, steering ratio, toolface, build and turn rate,
+inclination, azimuth, flags coloured by severity), the vertical section and plan view with the
+twin's projection and the plan, the offsets from the plan, the interval scores and the
+hindcast, the calibration parameters over depth and a header (well, bag, assembly,
+formulation, software version). matplotlib draws the PNGs (Agg, no display); the HTML has no
+external resources and references the PNGs beside it.
 
 Every curve is a field of the advisories, read by the names of ``Advisory.msg``
 (:func:`advisory_number_fields`, from the field table of :mod:`bha_advisor.msgs.fields`): the
-report computes no physics and does not open the input bag. The projection is the twin's, as
-the advisories carry it: the inclination and azimuth at the bit and ahead with their 1 sigma at
-their own md, and in the well path the projected positions with the sigma cone of
-:mod:`bha_advisor.view.path_drawing`. With calibration off the advisories carry no projection,
-and the report says so.
+report computes no physics and does not open the input bag. Forces and toolfaces follow
+:mod:`bha_advisor.view.advice` (magnitude, and toolface in [0, 360) deg), as Rerun draws them.
+The projection is the twin's, as the advisories carry it: the inclination and azimuth at the
+bit and ahead with their 1 sigma at their own md, and in the well path the projected positions
+with the sigma cone of :mod:`bha_advisor.view.path_drawing`. With calibration off the
+advisories carry no projection, and the report says so.
 
 Whatever is missing (no summary, a corrupt one, a value of the wrong shape, an input that is
 not a regular file, no advisories, a bag without surveys, no calibration) is said in the
@@ -42,23 +46,40 @@ import numpy as np
 
 from bha_advisor.bag.bags import read_all
 from bha_advisor.errors import BhaAdvisorError, bounded_repr
+from bha_advisor.importers.plan import read_plan
 from bha_advisor.io.atomic import OutputError, atomic_dir
 from bha_advisor.io.files import InputFileError, check_regular, read_bounded
+from bha_advisor.jobs.plan_block import PLAN_KEY
 from bha_advisor.msgs.fields import SCALAR, top_level
 from bha_advisor.msgs.messages import ADVISORY_TYPE
 from bha_advisor.params.record import assembly_rows
+from bha_advisor.text import printable
 from bha_advisor.twin.advisor import AdvisoryFlag
+from bha_advisor.twin.alarms import SEVERITY, Severity
 from bha_advisor.twin.calibration import PARAMETER_NAMES
 from bha_advisor.units import DEG_PER_RAD, DLS_COURSE_30M_M, UnitSystem, unit_system
+from bha_advisor.view.advice import (
+    FULL_TURN_DEG,
+    RATIO_FULL_PCT,
+    advice_rows,
+    advice_summary,
+    force_polar,
+    recommended_polar,
+    severity_hex,
+    side,
+    toolface_deg,
+)
 from bha_advisor.view.output import write_png, write_readable
 from bha_advisor.view.path_drawing import (
     AZIMUTH_CONE,
     INCLINATION_CONE,
     DrawnProjection,
     DrawnStation,
+    drawn_plan,
     plan_xy,
     section_xy,
 )
+from bha_advisor.well.plan import WellPlan
 from bha_advisor.well.survey import minimum_curvature
 
 REPORT_NAME = "report.html"
@@ -79,6 +100,20 @@ NUMBER_TYPES = frozenset({"float32", "float64", "int8", "uint8", "int16", "uint1
                           "int64", "uint64"})
 PROJECTED_LABEL = "projected (twin)"  # the line from the bit to the station ahead in the well path
 SIGMA_LABEL = "±1σ direction ahead"  # the sigma cone in the well path
+PLAN_LABEL = "plan"  # the well plan's path in the well path
+PLAN_STATIONS_LABEL = "plan stations"
+PLAN_COLOR = "#00c878"  # the plan's green (Rerun's PLAN_COLOR)
+ASSEMBLY_HEADLINE = (  # params key, name, scale to the unit printed, unit: the first box's assembly line
+    ("assembly.od_m", "collar OD", 1000.0, "mm"),
+    ("bit.radius_m", "bit diameter", 2000.0, "mm"),
+    ("assembly.length_m", "length", 1.0, "m"),
+    ("actuator.force_max_n", "F max", 1e-3, "kN"),
+    ("actuator.rated_dls_deg_per_30m", "rated", 1.0, "deg/30 m at 100 %"),
+)
+HINDCAST_HEADLINE = ("published", "calibrated", "constant_rate")
+COMMANDED_LABEL = "commanded"  # the labels of both views' force, ratio and toolface series
+RECOMMENDED_LABEL = "recommended"
+TOOLFACE_TICKS_DEG = (0, 90, 180, 270, 360)
 HINDCAST_PREDICTORS = ("calibrated", "uncalibrated", "constant_rate")
 FLAG_NAMES = tuple(f.name for f in AdvisoryFlag if f.value and f.name)
 
@@ -175,6 +210,7 @@ class Tracks:
     formulation: str
     upper: str
     surveys: np.ndarray  # (n, 3): md (m), inclination (rad), azimuth (rad), unique increasing md
+    latest: Any = None  # the last advisory with a depth, decoded (the first box's advice)
 
     def has(self, name: str) -> bool:
         c = self.columns.get(name)
@@ -213,6 +249,7 @@ def load_tracks(advisories: Path) -> Tracks:
         keep = np.concatenate([[True], np.diff(surveys[:, 0]) > 0])
         surveys = surveys[keep]
     first = decoded[0] if decoded else None
+    with_depth = np.flatnonzero(np.isfinite(md))
     return Tracks(
         md,
         source,
@@ -221,6 +258,7 @@ def load_tracks(advisories: Path) -> Tracks:
         str(getattr(first, "formulation", "")) if first else "",
         str(getattr(first, "upper_condition", "")) if first else "",
         surveys,
+        decoded[int(with_depth[-1])] if len(with_depth) else None,
     )
 
 
@@ -300,7 +338,7 @@ def _projected_track(ax: Any, t: Tracks, quantity: str, u: UnitSystem) -> bool:
 
 
 def depth_tracks(t: Tracks, u: UnitSystem, out: Path) -> Section:
-    """WOB, force/toolface, build, turn, inclination, azimuth and flags side by side, depth down."""
+    """WOB, force, ratio, toolface, build, turn, inclination, azimuth and flags side by side, depth down."""
     if not np.isfinite(t.md_m).any():
         return Section("Depth tracks", _na("no advisory has a depth (no WOB bit depth and no survey)"))
     fig, notes = depth_tracks_figure(t, u)
@@ -312,15 +350,16 @@ def depth_tracks(t: Tracks, u: UnitSystem, out: Path) -> Section:
 
 
 def depth_tracks_figure(t: Tracks, u: UnitSystem) -> tuple[Any, list[str]]:
-    """The depth tracks' figure (axes: WOB, force and toolface, build, turn, inclination, azimuth,
-    flags) and what they could not draw. ``t`` has at least one advisory with a depth."""
+    """The depth tracks' figure (axes: WOB, force magnitude, steering ratio, toolface, build, turn,
+    inclination, azimuth, flags) and what they could not draw. ``t`` has at least one advisory
+    with a depth."""
     ok = np.isfinite(t.md_m)
     md = t.md_m[ok] * u.depth_per_m
     c = {k: v[ok] for k, v in t.columns.items()}
     okt = Tracks(t.md_m[ok], t.depth_source, c, t.flags[ok], t.formulation, t.upper, t.surveys)
     flags = t.flags[ok]
-    fig = _figure(17.0, TRACK_HEIGHT_IN)
-    axes = fig.subplots(1, 7, sharey=True)
+    fig = _figure(21.0, TRACK_HEIGHT_IN)
+    axes = fig.subplots(1, 9, sharey=True)
     rate = u.rate_per_deg_per_30m
     notes: list[str] = []
 
@@ -329,28 +368,47 @@ def depth_tracks_figure(t: Tracks, u: UnitSystem) -> tuple[Any, list[str]]:
     ax.set_xlabel(f"WOB ({u.force})")
     ax.set_ylabel(f"md ({u.depth}), bit depth")
 
-    ax = axes[1]
-    ax.plot(c["force_n"] * u.steer_force_per_n, md, color="tab:blue", lw=1, label="commanded")
-    ax.plot(c["recommended_force_n"] * u.steer_force_per_n, md, color="tab:green", lw=1, label="recommended")
-    fmax = c["actuator_force_max_n"] * u.steer_force_per_n
-    ax.plot(fmax, md, color="grey", lw=0.8, ls="--", label="±F max")
-    ax.plot(-fmax, md, color="grey", lw=0.8, ls="--")
+    ax = axes[1]  # force magnitudes (>= 0); their toolfaces in the toolface track (view/advice.py)
+    commanded, _ = force_polar(c["force_n"], np.nan)
+    recommended, recommended_tf = recommended_polar(
+        c["recommended_force_n"], c["recommended_force_magnitude_n"], c["recommended_toolface_rad"])
+    ax.plot(commanded * u.steer_force_per_n, md, color="tab:blue", lw=1, label=COMMANDED_LABEL)
+    ax.plot(recommended * u.steer_force_per_n, md, color="tab:green", lw=1, label=RECOMMENDED_LABEL)
+    ax.plot(c["actuator_force_max_n"] * u.steer_force_per_n, md, color="grey", lw=0.8, ls="--",
+            label="F max")
     ax.set_xlabel(f"RSS force ({u.steer_force})")
     _legend(ax)
-    toolfaces = [(n, label, color) for n, label, color in (
-        ("curvature_toolface_rad", "hole curvature toolface", "tab:purple"),
-        ("recommended_toolface_rad", "recommended toolface", "tab:olive"),
-    ) if t.has(n)]  # fmt: skip
-    if toolfaces:
-        tw = ax.twiny()
-        for n, label, color in toolfaces:
-            tw.plot(c[n] * DEG_PER_RAD, md, color=color, lw=0.8, ls=":", label=label)
-        tw.set_xlabel("toolface (deg, dotted)", color="tab:purple")
-        tw.legend(loc="lower right", fontsize=7)
-    else:
-        notes.append("toolface: not in the advisories (the twin's toolfaces need calibration online)")
 
     ax = axes[2]
+    if t.has("recommended_steering_ratio_pct"):
+        ax.plot(c["recommended_steering_ratio_pct"], md, color="tab:green", lw=1, label=RECOMMENDED_LABEL)
+        if t.has("required_steering_ratio_pct"):
+            ax.plot(c["required_steering_ratio_pct"], md, color="tab:orange", lw=0.8, ls=":",
+                    label="required (unclamped)")
+        ax.axvline(RATIO_FULL_PCT, color="grey", lw=0.8, ls="--", label="100 % (tool rating)")
+        _legend(ax)
+    else:
+        ax.text(0.5, 0.5, "no steering ratio\nin the advisories", transform=ax.transAxes, ha="center",
+                fontsize=8)
+        notes.append("steering ratio: not in the advisories")
+    ax.set_xlabel("steering ratio (%)")
+
+    ax = axes[3]
+    ax.plot(recommended_tf, md, ".", color="tab:green", ms=1.5, label=RECOMMENDED_LABEL)
+    if t.has("curvature_toolface_rad"):
+        ax.plot(toolface_deg(c["curvature_toolface_rad"]), md, ".", color="tab:purple", ms=1.5,
+                label="hole curvature")
+    else:
+        notes.append("hole curvature toolface: not in the advisories (the twin's, calibration online)")
+    if t.has("plan_arc_toolface_rad"):
+        ax.plot(toolface_deg(c["plan_arc_toolface_rad"]), md, ".", color="black", ms=1.0,
+                label="arc back to the plan")
+    ax.set_xlim(0.0, FULL_TURN_DEG)
+    ax.set_xticks(TOOLFACE_TICKS_DEG)
+    ax.set_xlabel("toolface (deg, 0 high side, 90 right)")
+    _legend(ax)
+
+    ax = axes[4]
     ax.plot(c["build_rate_deg_per_30m"] * rate, md, color="tab:blue", lw=1, label="predicted")
     if t.has("physics_build_rate_deg_per_30m"):
         ax.plot(c["physics_build_rate_deg_per_30m"] * rate, md, color="grey", lw=1, label="physics only")
@@ -367,7 +425,7 @@ def depth_tracks_figure(t: Tracks, u: UnitSystem) -> tuple[Any, list[str]]:
     ax.set_xlabel(f"build rate ({u.rate})")
     _legend(ax)
 
-    ax = axes[3]
+    ax = axes[5]
     if t.has("turn_rate_deg_per_30m"):
         ax.plot(c["turn_rate_deg_per_30m"] * rate, md, color="tab:blue", lw=1, label="predicted")
     else:
@@ -379,7 +437,7 @@ def depth_tracks_figure(t: Tracks, u: UnitSystem) -> tuple[Any, list[str]]:
     ax.set_xlabel(f"turn rate ({u.rate}, > 0 right)")
     _legend(ax)
 
-    for ax, quantity, column in ((axes[4], "inclination", 1), (axes[5], "azimuth", 2)):
+    for ax, quantity, column in ((axes[6], "inclination", 1), (axes[7], "azimuth", 2)):
         if quantity == "inclination":
             chord = c["chord_inclination_rad"] * DEG_PER_RAD
             ax.plot(chord, md, color="tab:blue", lw=1, label="model chord θm")
@@ -391,14 +449,21 @@ def depth_tracks_figure(t: Tracks, u: UnitSystem) -> tuple[Any, list[str]]:
         ax.set_xlabel(f"{quantity} (deg)")
         _legend(ax)
 
-    ax = axes[6]
+    ax = axes[8]
     raised = [k for k, _ in enumerate(FLAG_NAMES) if np.any(flags & np.uint32(_flag_value(k)))]
+    shown: set[Severity] = set()
     for row, k in enumerate(raised):
         on = (flags & np.uint32(_flag_value(k))) != 0
-        ax.scatter(np.full(on.sum(), row), md[on], marker="s", s=6, color="tab:red")
+        severity = SEVERITY[AdvisoryFlag[FLAG_NAMES[k]]]
+        ax.scatter(np.full(on.sum(), row), md[on], marker="s", s=6, color=severity_hex(severity),
+                   label=severity.name if severity not in shown else None)
+        shown.add(severity)
     ax.set_xticks(range(len(raised)), [FLAG_NAMES[k] for k in raised], rotation=90, fontsize=7)
+    for tick, k in zip(ax.get_xticklabels(), raised, strict=True):
+        tick.set_color(severity_hex(SEVERITY[AdvisoryFlag[FLAG_NAMES[k]]]))
     ax.set_xlim(-0.5, max(len(raised), 1) - 0.5)
-    ax.set_xlabel("flags raised")
+    ax.set_xlabel("flags raised, by severity")
+    _legend(ax)
     if not raised:
         ax.text(0.5, 0.5, "no flag raised", transform=ax.transAxes, ha="center")
     for a in axes:
@@ -434,12 +499,17 @@ def measured_turn(surveys: np.ndarray) -> np.ndarray:
     return np.column_stack([surveys[1:, 0], rate])
 
 
-def well_path_figure(t: Tracks, u: UnitSystem) -> tuple[Any, DrawnProjection | None]:
-    """The vertical section and plan view: the surveyed path and the twin's last projection.
+def well_path_figure(t: Tracks, u: UnitSystem, plan: WellPlan | None = None,
+                     plan_stations: list[dict[str, Any]] | None = None
+                     ) -> tuple[Any, DrawnProjection | None]:
+    """The vertical section and plan view: the surveyed path, the twin's last projection and the
+    plan; with the plan block's stations, a third panel of the offsets from the plan over md.
 
     The projection drawn (label :data:`PROJECTED_LABEL`) is the line from the projected bit to
     the projected station ahead, at the positions the last advisory that carries them gives;
-    the sigma cone (label :data:`SIGMA_LABEL`) is :meth:`DrawnProjection.sigma_lines`.
+    the sigma cone (label :data:`SIGMA_LABEL`) is :meth:`DrawnProjection.sigma_lines`. The plan
+    (label :data:`PLAN_LABEL`, its stations :data:`PLAN_STATIONS_LABEL`) is
+    :func:`~bha_advisor.view.path_drawing.drawn_plan` tied at the first survey station.
     """
     s = t.surveys
     path = minimum_curvature(s[:, 0], s[:, 1], s[:, 2])
@@ -447,13 +517,21 @@ def well_path_figure(t: Tracks, u: UnitSystem) -> tuple[Any, DrawnProjection | N
     proj = last_projection(t)
     az = float(s[-1, 2])  # the section runs along the newest station's azimuth
     f = u.depth_per_m
-    fig = _figure(11.0, 5.0)
-    a1, a2 = fig.subplots(1, 2)
+    drawn = drawn_plan(plan, float(s[0, 0])) if plan is not None else None
+    offsets = bool(plan_stations)
+    fig = _figure(16.5 if offsets else 11.0, 5.0)
+    axes = fig.subplots(1, 3 if offsets else 2)
+    a1, a2 = axes[0], axes[1]
     sec = section_xy(surveyed, az) * f
     a1.plot(sec[:, 0], sec[:, 1], color="tab:blue", label="surveyed")
     a1.plot(sec[:, 0], sec[:, 1], "o", color="tab:blue", ms=3)
     pl = plan_xy(surveyed) * f
     a2.plot(pl[:, 0], -pl[:, 1], color="tab:blue", label="surveyed")
+    if drawn is not None:
+        for ax, xy in ((a1, lambda p: section_xy(p, az) * f), (a2, lambda p: plan_xy(p) * [f, -f])):
+            line, st = xy(drawn.line), xy(drawn.stations)
+            ax.plot(line[:, 0], line[:, 1], color=PLAN_COLOR, lw=1.2, ls="--", label=PLAN_LABEL)
+            ax.plot(st[:, 0], st[:, 1], "s", color=PLAN_COLOR, ms=2.5, label=PLAN_STATIONS_LABEL)
     if proj is not None:
         cone = proj.sigma_lines()
         for ax, lines, xy in ((a1, cone[INCLINATION_CONE], lambda p: section_xy(p, az) * f),
@@ -479,18 +557,52 @@ def well_path_figure(t: Tracks, u: UnitSystem) -> tuple[Any, DrawnProjection | N
     for i in range(0, len(s), step):
         a1.annotate(f"{s[i, 0] * f:.0f}", (sec[i, 0], sec[i, 1]), fontsize=7, xytext=(4, 0),
                     textcoords="offset points")
+    if offsets:
+        _plan_offsets(axes[2], plan_stations or [], u)
     return fig, proj
 
 
-def well_path(t: Tracks, u: UnitSystem, out: Path) -> Section:
-    """Vertical section and plan view of the surveyed path, with the twin's projection."""
+def _plan_offsets(ax: Any, stations: list[dict[str, Any]], u: UnitSystem) -> None:
+    """High (> 0 above) and right (> 0 right) of the plan per survey station (the plan block),
+    and of the bit projected from each survey where the block has it."""
+    f = u.depth_per_m
+
+    def col(rows: list[dict[str, Any]], key: str, where: str) -> np.ndarray:
+        return np.array([summary_number(r.get(key), f"plan.stations[{i}].{where}{key}")
+                         for i, r in enumerate(rows)], dtype=float)
+
+    md = col(stations, "md_m", "") * f
+    for key, color, label in (("high_m", "tab:red", "high of the plan"),
+                              ("right_m", "tab:blue", "right of the plan")):
+        ax.plot(col(stations, key, "") * f, md, "o-", color=color, ms=3, lw=1, label=f"survey: {label}")
+    bits = [summary_object(r.get("bit"), f"plan.stations[{i}].bit") for i, r in enumerate(stations)]
+    bits = [b for b in bits if b]
+    if bits:
+        bmd = col(bits, "md_m", "bit.") * f
+        for key, color in (("high_m", "tab:red"), ("right_m", "tab:blue")):
+            ax.plot(col(bits, key, "bit.") * f, bmd, "x", color=color, ms=5,
+                    label=f"projected bit: {key.split('_')[0]}")
+    ax.axvline(0.0, color=PLAN_COLOR, lw=1.2, ls="--", label=PLAN_LABEL)
+    ax.invert_yaxis()
+    ax.set_xlabel(f"offset from the plan ({u.depth}): > 0 high / right")
+    ax.set_ylabel(f"md ({u.depth})")
+    ax.set_title("Against the plan")
+    ax.grid(True, alpha=0.3)
+    ax.legend(loc="best", fontsize=7)
+
+
+def well_path(t: Tracks, u: UnitSystem, out: Path, plan: WellPlan | None = None,
+              plan_block: dict[str, Any] | None = None) -> Section:
+    """Vertical section and plan view of the surveyed path, with the twin's projection and the plan."""
     if len(t.surveys) < 2:
         return Section(
             "Well path", _na(f"{len(t.surveys)} survey station(s) in the advisories: a path needs two")
         )
     s = t.surveys
     f = u.depth_per_m
-    fig, proj = well_path_figure(t, u)
+    stations = summary_list((plan_block or {}).get("stations"), "plan.stations")
+    stations = [summary_object(r, f"plan.stations[{i}]") for i, r in enumerate(stations)]
+    fig, proj = well_path_figure(t, u, plan, stations)
     name = _save(fig, out / WELL_PATH_PNG)
     body = f'<img src="{name}" alt="vertical section and plan">'
     body += f"<p>{len(s)} stations, md {s[0, 0] * f:.1f} to {s[-1, 0] * f:.1f} {u.depth}.</p>"
@@ -669,6 +781,112 @@ def calibration(summary: dict[str, Any], t: Tracks | None, u: UnitSystem, out: P
     return Section("Calibration", body, images)
 
 
+def load_plan(summary: dict[str, Any],
+              plan_file: str | Path | None) -> tuple[WellPlan | None, str, str | None]:
+    """The plan to draw: ``plan_file`` if given, else the file the replay's plan block names
+    (read from the current folder when relative, as the replay read it).
+
+    Returns (plan or None, its file name or "", what went wrong or None); no plan anywhere is
+    not a problem.
+    """
+    name = str(plan_file) if plan_file is not None else ""
+    if not name:
+        block = summary.get(PLAN_KEY)
+        value = block.get("file") if isinstance(block, dict) else None
+        if value is None:
+            return None, "", None
+        if not isinstance(value, str) or "\x00" in value or not value:
+            return None, "", f"{SUMMARY_NAME} key {PLAN_KEY}.file = {bounded_repr(value)}: expected a path"
+        name = value
+    try:
+        return read_plan(name), name, None
+    except (BhaAdvisorError, OSError, ValueError) as exc:
+        return None, name, f"the plan {printable(name)} cannot be drawn: {exc}"
+
+
+def _number_row(block: dict[str, Any], key: str, where: str) -> float:
+    return summary_number(block.get(key), f"{where}.{key}")
+
+
+def _offset_text(entry: dict[str, Any], where: str, u: UnitSystem, arc: bool) -> str:
+    """One plan-block entry in words: md, high/low, right/left, σ and the arc back."""
+    f = u.depth_per_m
+
+    def n(key: str) -> float:
+        return _number_row(entry, key, where)
+
+    text = (f"md {n('md_m') * f:.1f} {u.depth}: {side(n('high_m') * f, 'high', 'low', u.depth)}, "
+            f"{side(n('right_m') * f, 'right', 'left', u.depth)} ({n('distance_sigma'):.1f} σ)")
+    if arc:
+        text += (f"; arc back {n('arc_back_dls_deg_per_30m') * u.rate_per_deg_per_30m:.2f} {u.rate} "
+                 f"at toolface {n('arc_back_toolface_deg'):.0f}°")
+    return text
+
+
+def first_box(summary: dict[str, Any], t: Tracks | None, u: UnitSystem, well: str, plan_name: str,
+              plan_block: dict[str, Any]) -> Section:
+    """The first box: the well, the assembly, the latest advice, the projection against the plan
+    and the scores, each row from summary.json or the last advisory with a depth."""
+    rows: list[tuple[str, str]] = [("well", well)]
+    params = summary_object(summary.get("params"), "params")
+    given = summary_object(params.get("assembly"), "params.assembly")
+    named = assembly_rows(params) if params else []  # its first row names the file and its hash
+    assembly = named[0][1] if named else "not recorded in summary.json"
+    parts = []
+    for key, what, scale, unit in ASSEMBLY_HEADLINE:
+        entry = summary_object(given.get(key), f"params.assembly.{key}")
+        v = summary_number(entry.get("value"), f"params.assembly.{key}.value") if entry else math.nan
+        if math.isfinite(v):
+            parts.append(f"{what} {v * scale:.4g} {unit}")
+    rows.append(("assembly", assembly + (f": {', '.join(parts)}" if parts else "")))
+    state = params.get("calibration_state")
+    rows.append(("calibration state", printable(str(state)) if state else "none (the prior)"))
+    if t is not None and t.latest is not None:
+        adv = advice_summary(t.latest)
+        rows += [("latest advice" if what == "advice" else what, value) for what, value in advice_rows(
+            adv, u.steer_force_per_n, u.steer_force, u.depth_per_m, u.depth)]
+    else:
+        rows.append(("latest advice", "not available: no advisory with a depth"))
+    if plan_block:
+        rows.append(("plan", f"{printable(plan_name or str(plan_block.get('file', '')))} "
+                              f"({_short(plan_block.get('source', ''))})"))
+        stations = summary_list(plan_block.get("stations"), f"{PLAN_KEY}.stations")
+        if stations:
+            k = len(stations) - 1
+            last = summary_object(stations[k], f"{PLAN_KEY}.stations[{k}]")
+            where = f"{PLAN_KEY}.stations[{k}]"
+            rows.append(("against the plan at the last survey", _offset_text(last, where, u, arc=True)))
+            bit = summary_object(last.get("bit"), f"{where}.bit")
+            if bit:
+                rows.append(("the bit projected from it", _offset_text(bit, f"{where}.bit", u, arc=True)))
+    else:
+        rows.append(("plan", "none (the replay ran without advisor.plan_file)"))
+    sc = summary_object(summary_object(summary.get("scores"), "scores").get("all"), "scores.all")
+    if sc:
+        r = u.rate_per_deg_per_30m
+        rows.append(("build-rate score (all intervals)",
+                     f"{_short(sc.get('intervals'))} intervals: MAE "
+                     f"{_number_row(sc, 'mae_deg_per_30m', 'scores.all') * r:.3f}, RMS "
+                     f"{_number_row(sc, 'rms_deg_per_30m', 'scores.all') * r:.3f}, bias "
+                     f"{_number_row(sc, 'bias_deg_per_30m', 'scores.all') * r:+.3f} {u.rate}"))
+    h = summary_object(summary.get("hindcast"), "hindcast")
+    if h:
+        inc = summary_object(h.get("rms_inclination_error_deg"), "hindcast.rms_inclination_error_deg")
+        got = [(p, summary_number(inc.get(p), f"hindcast.rms_inclination_error_deg.{p}"))
+               for p in HINDCAST_HEADLINE if p in inc]
+        rows.append(("hindcast RMS inclination error", ", ".join(f"{p} {v:.3f}°" for p, v in got)
+                     + f"; 2σ coverage {_short(h.get('coverage_2sigma', 'n/a'))}"))
+    status = summary_object(summary.get("status"), "status")
+    if status:
+        n = sum(summary_number(v, f"status.{k}") for k, v in status.items())
+        rows.append(("status", ", ".join(
+            f"{k} {summary_number(v, f'status.{k}'):.0f}"
+            + (f" ({100.0 * summary_number(v, f'status.{k}') / n:.1f} %)" if n > 0 else "")
+            for k, v in status.items())))
+    body = _table(["", ""], rows, "first")
+    return Section("At a glance", body)
+
+
 CSS = """body{font-family:sans-serif;margin:1.5em;max-width:1400px}img{max-width:100%;border:1px solid #ccc}
 table{border-collapse:collapse;margin:.5em 0}td,th{border:1px solid #bbb;padding:.2em .6em;text-align:right}
 th{background:#eee}.na{color:#a05a00}.missing{color:#b00;font-weight:bold}"""
@@ -717,7 +935,8 @@ def _guarded(missing: list[str], title: str, make: Callable[[], Section]) -> Sec
 
 
 def build_report(
-    replay_dir: str | Path, out_dir: str | Path | None = None, units: str = "si"
+    replay_dir: str | Path, out_dir: str | Path | None = None, units: str = "si",
+    plan_file: str | Path | None = None,
 ) -> ReportResult:
     """Write ``report.html`` and its PNGs for a replay folder; returns where and what is missing.
 
@@ -741,16 +960,25 @@ def build_report(
             os.chmod(stage, FOLDER_MODE)
         except OSError as exc:
             raise OutputError(f"report folder {out}: cannot be written: {exc.strerror or exc}") from None
-        result = _build_in(src, out, stage, u)
+        result = _build_in(src, out, stage, u, plan_file)
     return result
 
 
-def _build_in(src: Path, out: Path, stage: Path, u: UnitSystem) -> ReportResult:
+def _build_in(src: Path, out: Path, stage: Path, u: UnitSystem,
+              plan_file: str | Path | None = None) -> ReportResult:
     """The report of ``src`` drawn in ``stage`` (which :func:`atomic_dir` moves onto ``out``)."""
     missing: list[str] = []
     summary, problem = load_summary(src / SUMMARY_NAME)
     if problem:
         missing.append(problem)
+    plan, plan_name, plan_problem = load_plan(summary, plan_file)
+    if plan_problem:
+        missing.append(plan_problem)
+    try:
+        plan_block = summary_object(summary.get(PLAN_KEY), PLAN_KEY)
+    except SummaryError as exc:
+        missing.append(str(exc))
+        plan_block = {}
     bag_value = summary.get("bag", "")
     bag_text = bag_value if isinstance(bag_value, str) and "\x00" not in bag_value else ""
     if bag_value and not bag_text:
@@ -773,7 +1001,7 @@ def _build_in(src: Path, out: Path, stage: Path, u: UnitSystem) -> ReportResult:
     if tracks is not None:
         tk = tracks
         sections.append(_guarded(missing, "Depth tracks", lambda: depth_tracks(tk, u, stage)))
-        sections.append(_guarded(missing, "Well path", lambda: well_path(tk, u, stage)))
+        sections.append(_guarded(missing, "Well path", lambda: well_path(tk, u, stage, plan, plan_block)))
     else:
         sections.append(Section("Depth tracks and well path", _na("no advisories to draw")))
     sections.append(_guarded(missing, "Scores", lambda: scores(summary, u, stage)))
@@ -783,6 +1011,8 @@ def _build_in(src: Path, out: Path, stage: Path, u: UnitSystem) -> ReportResult:
     assembly = assembly_rows(summary.get("params"))  # the params record: file, hash, every parameter
     if assembly:
         sections.insert(0, Section("Assembly", _table(["parameter", "value"], assembly)))
+    sections.insert(0, _guarded(missing, "At a glance", lambda: first_box(
+        summary, tracks, u, Path(bag_text).stem if bag_text else src.name, plan_name, plan_block)))
     header = [
         ("well", well),
         ("bag", bag_text or "unknown (no summary)"),

@@ -1,4 +1,4 @@
-"""The Rerun view of the advisor: depth tracks, well path, alarms, tendency map, advisory log.
+"""The Rerun view of the advisor: depth tracks, well path and plan, alarms, tendency map, advice.
 
 Advisories are buffered and sent in columns (``send_columns``) on :meth:`RerunSink.flush`,
 so a replay of thousands of advisories costs a few calls, and the live node flushes from a
@@ -6,27 +6,31 @@ background thread (:class:`LiveRerun`) so that Rerun can never slow or stop it.
 
 Depth. Rerun 0.41 timelines are integer sequences or times and carry no unit, so the depth
 timeline is ``md_cm``: the bit's measured depth in **centimetres** (1234.56 m reads
-``#123 456``), and every depth-indexed panel says "over md (cm)" in its title. An advisory
-is placed at the bit depth of its WOB sample, else at the latest survey md; an advisory with
-neither (before any depth is known) is logged on the ``time`` timeline only, never at md 0.
-``time`` (timestamp, the advisory stamp) is the second timeline.
+``#123 456``); it is the x axis of every depth track. An advisory is placed at the bit depth
+of its WOB sample, else at the latest survey md; an advisory with neither (before any depth
+is known) is logged on the ``time`` timeline only, never at md 0. ``time`` (timestamp, the
+advisory stamp) is the second timeline.
 
-Panels (one quantity per axis, units in every title): WOB; RSS force with the actuator
-limits; toolface; build rate and turn rate; inclination and azimuth; bit tilt; overgauge;
-the calibration parameters; an alarm strip with one row per raised flag; vertical section and
-plan view with grid and depth labels; a 3D path (east, north, up) with a reference grid and a
-north arrow; the tendency map with labelled axes, region legend and operating point; and a
-log with one entry per change of status or flag set.
+Panels (one quantity per axis, units in every title, each title short enough for its column:
+:func:`title_widths`): WOB; RSS force magnitude with the actuator limit; steering ratio;
+toolface (deg in [0, 360), 0 high side, 90 right: :mod:`bha_advisor.view.advice`, the
+report's convention); build rate and turn rate; inclination and azimuth; bit tilt; overgauge;
+the calibration parameters; an alarm strip with one row per raised flag, coloured by its
+severity (:data:`bha_advisor.twin.alarms.SEVERITY`); vertical section and plan view with grid
+and depth labels and the well plan; a 3D path (east, north, up) with the plan, a reference
+grid and a north arrow; the tendency map with labelled axes, region legend and operating
+point; the advice in words (a text panel that follows the md cursor); and a log with one
+entry per change of status or flag set.
 
 The view draws what the advisories carry and computes no physics. The projection is the
 twin's (:class:`~bha_advisor.twin.advisor.TwinView`): the inclination and azimuth at the bit
 and ahead of it with their 1 sigma, drawn at their own md, and in the well-path panels the
 projected positions, the line from the bit to the station ahead and the sigma cone of
 :mod:`bha_advisor.view.path_drawing`, on the md timeline for the last advisory of each metre
-drilled. With
-calibration off the advisories carry no projection and none is drawn. The surveyed path is
-the stations' minimum curvature from ``tie_in`` (the twin's ``projection.tie_in_*``), so
-that it and the twin's positions share one frame.
+drilled. With calibration off the advisories carry no projection and none is drawn. The
+surveyed path is the stations' minimum curvature from ``tie_in`` (the twin's
+``projection.tie_in_*``), so that it and the twin's positions share one frame; the plan is
+tied to the first survey station in that frame (:func:`~bha_advisor.view.path_drawing.drawn_plan`).
 """
 
 from __future__ import annotations
@@ -48,21 +52,35 @@ import rerun.blueprint as rrb
 from bha_advisor.model.dimensional import StationaryModel
 from bha_advisor.model.tendency import operating_point
 from bha_advisor.twin.advisor import Advisory, AdvisoryFlag, Status
+from bha_advisor.twin.alarms import SEVERITY
 from bha_advisor.twin.assimilation import TwinConfig
 from bha_advisor.twin.calibration import PARAMETER_NAMES
+from bha_advisor.twin.columns import AdvisoryRecord, advisory_record
 from bha_advisor.twin.projection import ProjectedStation
 from bha_advisor.twin.samples_continuous import ContinuousInclinationSample
 from bha_advisor.units import DEG_PER_RAD, DLS_COURSE_30M_M, N_PER_KN, NS_PER_S
+from bha_advisor.view.advice import (
+    RATIO_FULL_PCT,
+    SEVERITY_RGB,
+    advice_markdown,
+    advice_summary,
+    force_polar,
+    recommended_polar,
+    toolface_deg,
+)
 from bha_advisor.view.path_drawing import (
     AZIMUTH_CONE,
     INCLINATION_CONE,
+    DrawnPlan,
     DrawnProjection,
     DrawnStation,
+    drawn_plan,
     enu,
     plan_xy,
     section_xy,
 )
 from bha_advisor.view.tendency_image import tendency_map
+from bha_advisor.well.plan import WellPlan
 from bha_advisor.well.survey import minimum_curvature
 
 APP_ID = "bha_advisor"
@@ -71,10 +89,12 @@ CM_PER_M = 100  # the md timeline counts centimetres
 
 # Entity paths (one constant per thing drawn), grouped by panel (the group is the view origin).
 WOB = "tracks/wob/wob_kn"
-FORCE = "tracks/force/command_kn"
+FORCE = "tracks/force/command_kn"  # magnitudes (>= 0); their toolfaces in the toolface track
 FORCE_RECOMMENDED = "tracks/force/recommended_kn"
-FORCE_MAX = "tracks/force/limit_plus_kn"
-FORCE_MIN = "tracks/force/limit_minus_kn"
+FORCE_MAX = "tracks/force/limit_kn"
+RATIO_RECOMMENDED = "tracks/ratio/recommended_pct"  # the steering ratio to set (0-100 %)
+RATIO_REQUIRED = "tracks/ratio/required_pct"  # unclamped: > 100 % beyond the tool
+RATIO_FULL = "tracks/ratio/full_pct"  # 100 %: the tool's rated curvature
 TOOLFACE_COMMANDED = "tracks/toolface/commanded_deg"
 TOOLFACE_CURVATURE = "tracks/toolface/curvature_deg"
 TOOLFACE_RECOMMENDED = "tracks/toolface/recommended_deg"
@@ -121,6 +141,14 @@ PATH_SURVEYED = f"{PATH3D}/surveyed"
 PATH_AHEAD = f"{PATH3D}/projected"
 PATH_BAND = f"{PATH3D}/band"  # both cones
 PATH_STATIONS = f"{PATH3D}/projected_stations"
+WELL_PLAN = "well_plan"  # the well plan's path (advisor.plan_file), in each well-path view
+SECTION_WELL_PLAN = f"{SECTION}/{WELL_PLAN}"
+PLAN_WELL_PLAN = f"{PLAN}/{WELL_PLAN}"
+PATH_WELL_PLAN = f"{PATH3D}/{WELL_PLAN}"
+SECTION_PLAN_STATIONS = f"{SECTION}/{WELL_PLAN}_stations"  # the plan file's stations
+PLAN_PLAN_STATIONS = f"{PLAN}/{WELL_PLAN}_stations"
+PATH_PLAN_STATIONS = f"{PATH3D}/{WELL_PLAN}_stations"
+ADVICE = "advice/text"  # the advice in words, a text panel that follows the md timeline
 MAP_IMAGE = "tendency/regions"
 MAP_POINT = "tendency/operating_point"
 LOG = "advisories/log"
@@ -139,8 +167,10 @@ SERIES: dict[str, tuple[str, list[int]]] = {
     WOB: ("WOB", ORANGE),
     FORCE: ("commanded", BLUE),
     FORCE_RECOMMENDED: ("recommended", GREEN),
-    FORCE_MAX: ("+F max", GREY),
-    FORCE_MIN: ("-F max", GREY),
+    FORCE_MAX: ("F max", GREY),
+    RATIO_RECOMMENDED: ("recommended", GREEN),
+    RATIO_REQUIRED: ("required (unclamped)", ORANGE),
+    RATIO_FULL: ("100 % (tool rating)", GREY),
     TOOLFACE_COMMANDED: ("commanded", BLUE),
     TOOLFACE_CURVATURE: ("hole curvature", ORANGE),
     TOOLFACE_RECOMMENDED: ("recommended", GREEN),
@@ -190,12 +220,14 @@ POINT_SERIES: dict[str, tuple[str, list[int]]] = {
 }
 # One alarm-strip row per flag, in bit order.
 ALARM_FLAGS = tuple(f for f in AdvisoryFlag if f.value and f.name)
-ALARM_COLORS = {Status.OK: [120, 120, 120], Status.WARN: [218, 165, 32], Status.ERROR: [214, 39, 40]}
+ALARM_COLORS = {sev: list(rgb) for sev, rgb in SEVERITY_RGB.items()}  # by the flag's severity
 
 DEPTH_LABEL_STEP_M = 100.0  # m: md labels on the well path at multiples of this (or more)
 DEPTH_LABELS = 4  # about this many md labels along the path
 UI_LINE, UI_THIN, UI_POINT = -1.5, -0.5, -3.0  # negative radii are UI points in Rerun
 BAND = [255, 200, 150]  # colour of the projection band
+PLAN_COLOR = [0, 200, 120]  # the well plan in the well-path panels (a green of its own)
+PLAN_AHEAD_SHOWN_M = 100.0  # m: the plan is drawn to this far beyond the newest station
 GRID_LINES = 6  # about this many grid lines per axis of the section and plan views
 STATION_RADIUS = -6.0  # UI points: the projected stations (visible at the scale of the whole well)
 PROJECTION_ROW_STEP_CM = 100  # the well-path projection: the last advisory of each metre of md drilled
@@ -231,26 +263,60 @@ def _series(
     )
 
 
-TRACK_TITLES = {  # view origin -> title (units in every one)
-    "tracks/wob": "WOB (kN) over md (cm)",
-    "tracks/force": "RSS force (kN), limits ±F max, over md (cm)",
-    "tracks/toolface": "Toolface (deg, 0 high side, > 0 right) over md (cm)",
-    "tracks/build": "Build rate (deg/30 m) over md (cm)",
-    "tracks/turn": "Turn rate d(azimuth)/ds (deg/30 m, > 0 right) over md (cm)",
-    "tracks/inclination": "Inclination (deg): projected ±1σ at the bit and ahead, over md (cm)",
-    "tracks/azimuth": "Azimuth (deg): projected ±1σ at the bit and ahead, over md (cm)",
-    "tracks/tilt": "Bit tilt (deg) over md (cm)",
-    "tracks/overgauge": "Overgauge (dimensionless) over md (cm)",
-    ALARMS: "Alarms: one row per raised flag, over md (cm)",
-    CALIBRATION: "Calibration ±1σ grey: steering gain blue, gravity gain orange, build bias green, "
-    "walk bias purple (deg/30 m), over md (cm)",
+RATIO = "tracks/ratio"
+TRACK_TITLES = {  # view origin -> title (units in every one; short enough for its column)
+    "tracks/wob": "WOB (kN)",
+    "tracks/force": "RSS force (kN)",
+    RATIO: "Steering ratio (%)",
+    "tracks/toolface": "Toolface (°, 90 right)",
+    "tracks/build": "Build (°/30 m)",
+    "tracks/turn": "Turn (°/30 m, > 0 right)",
+    "tracks/inclination": "Inclination (°)",
+    "tracks/azimuth": "Azimuth (°)",
+    "tracks/tilt": "Tilt (°)",
+    "tracks/overgauge": "Overgauge",
+    ALARMS: "Alarms by severity",
+    CALIBRATION: "gΦ blue, gw orange, bb green, br purple ±1σ",
 }
 SINGLE_SERIES = {"tracks/wob", "tracks/tilt", "tracks/overgauge"}  # the title says it all: no legend
 NO_LEGEND = SINGLE_SERIES | {CALIBRATION}  # the calibration title names its colours
+SPATIAL_TITLES = {
+    SECTION: "Section (m), TVD down",
+    PLAN: "Plan (m), north up",
+    PATH3D: "3D (m): east, north, up",
+    "tendency": "Tendency: k1, ηΨ (log)",
+    "advice": "Advice at the bit",
+    "advisories": "Advisory log (changes)",
+}
+# The layout: rows of (view origin, column share); the last column of the bottom row holds the
+# advice panel above the log. The x axis of every track is the md timeline (cm).
+ROW1 = (("tracks/wob", 4), ("tracks/force", 4), (RATIO, 4), ("tracks/toolface", 5), ("tracks/build", 4),
+        ("tracks/turn", 5))
+ROW2 = (("tracks/inclination", 4), ("tracks/azimuth", 4), ("tracks/tilt", 3), ("tracks/overgauge", 3),
+        (CALIBRATION, 7), (ALARMS, 5))
+ROW3 = ((SECTION, 3), (PLAN, 3), (PATH3D, 3), ("tendency", 3), ("advice", 4), ("advisories", 4))
+ROW_SHARES = (3, 3, 5)
+TEXT_ROW_SHARES = (3, 2)  # advice above the log in the last column
+VIEWER_WIDTH_PX = 1600  # the window the titles are fitted to (the browser test's)
+TITLE_CHAR_PX = 7.0  # the viewer's title font: about this many pixels per character (measured)
+TITLE_PAD_PX = 120.0  # the title bar's icon and buttons (measured on the 0.41 web viewer)
+
+
+def title_widths() -> dict[str, tuple[str, float]]:
+    """Every view's title and the width of its column (px) at VIEWER_WIDTH_PX."""
+    titles = TRACK_TITLES | SPATIAL_TITLES
+    out: dict[str, tuple[str, float]] = {}
+    for row in (ROW1, ROW2, ROW3[:-1]):
+        total = sum(share for _, share in row)
+        for origin, share in row:
+            out[origin] = (titles[origin], VIEWER_WIDTH_PX * share / total)
+    total = sum(share for _, share in ROW3[:-1])
+    out["advisories"] = (titles["advisories"], VIEWER_WIDTH_PX * ROW3[-2][1] / total)
+    return out
 
 
 def blueprint(y_ranges: dict[str, tuple[float, float]] | None = None) -> rrb.Blueprint:
-    """The layout: two rows of depth tracks, then the well views, the map and the log.
+    """The layout: two rows of depth tracks, then the well views, the map, the advice and the log.
 
     ``y_ranges`` (view origin -> (min, max)) fixes the vertical range of tracks so that the
     legend sits in free space above the data; without it, Rerun fits the data.
@@ -260,42 +326,24 @@ def blueprint(y_ranges: dict[str, tuple[float, float]] | None = None) -> rrb.Blu
     def track(origin: str) -> rrb.TimeSeriesView:
         return _series(origin, TRACK_TITLES[origin], yr.get(origin), legend=origin not in NO_LEGEND)
 
+    t = SPATIAL_TITLES
     return rrb.Blueprint(
         rrb.Vertical(
+            rrb.Horizontal(*(track(o) for o, _ in ROW1), column_shares=[s for _, s in ROW1]),
+            rrb.Horizontal(*(track(o) for o, _ in ROW2), column_shares=[s for _, s in ROW2]),
             rrb.Horizontal(
-                *(
-                    track(o)
-                    for o in ("tracks/wob", "tracks/force", "tracks/toolface", "tracks/build", "tracks/turn")
-                )
-            ),
-            rrb.Horizontal(
-                *(
-                    track(o)
-                    for o in (
-                        "tracks/inclination",
-                        "tracks/azimuth",
-                        "tracks/tilt",
-                        "tracks/overgauge",
-                        CALIBRATION,
-                        ALARMS,
-                    )
-                )
-            ),
-            rrb.Horizontal(
-                rrb.Spatial2DView(
-                    origin=SECTION, name="Vertical section (m): VS right, TVD down", time_ranges=None
+                rrb.Spatial2DView(origin=SECTION, name=t[SECTION], time_ranges=None),
+                rrb.Spatial2DView(origin=PLAN, name=t[PLAN]),
+                rrb.Spatial3DView(origin=PATH3D, name=t[PATH3D], line_grid=rrb.LineGrid3D(visible=False)),
+                rrb.Spatial2DView(origin="tendency", name=t["tendency"]),
+                rrb.Vertical(
+                    rrb.TextDocumentView(origin="advice", name=t["advice"]),
+                    rrb.TextLogView(origin="advisories", name=t["advisories"]),
+                    row_shares=list(TEXT_ROW_SHARES),
                 ),
-                rrb.Spatial2DView(origin=PLAN, name="Plan view (m): east right, north up"),
-                rrb.Spatial3DView(
-                    origin=PATH3D,
-                    name="Well path 3D (m): east, north, up",
-                    line_grid=rrb.LineGrid3D(visible=False),
-                ),
-                rrb.Spatial2DView(origin="tendency", name="Tendency map: k1 right, eta Psi up (log)"),
-                rrb.TextLogView(origin="advisories", name="Advisory log (changes only)"),
-                column_shares=[3, 3, 3, 3, 4],
+                column_shares=[s for _, s in ROW3[:-1]],
             ),
-            row_shares=[3, 3, 4],
+            row_shares=list(ROW_SHARES),
         ),
         rrb.TimePanel(timeline=MD_TIMELINE),
         collapse_panels=True,
@@ -347,6 +395,7 @@ class _Buffer:
     map_points: list[tuple[float, float]] = field(default_factory=list)
     projections: list[DrawnProjection | None] = field(default_factory=list)
     section_azimuth_rad: list[float] = field(default_factory=list)  # the VS azimuth in force
+    records: list[AdvisoryRecord] = field(default_factory=list)  # the message records (advice panel)
 
 
 @dataclass(frozen=True)
@@ -380,12 +429,14 @@ def projection_of(a: Advisory) -> DrawnProjection | None:
     return p if p.drawable() else None
 
 
-def track_values(a: Advisory) -> dict[str, float]:
+def track_values(a: Advisory, record: AdvisoryRecord | None = None) -> dict[str, float]:
     """The value of every depth-track series at the advisory (units of the track titles).
 
     Each is a field of the advisory: the inputs used, the prediction, the steering advice and
-    the twin's rates, toolfaces, projection and parameters (NaN where it carries none).
+    the twin's rates, toolfaces, projection and parameters (NaN where it carries none). The
+    steering ratio is read from its message record (``record``, made when not given).
     """
+    rec = record if record is not None else advisory_record(a)
     nan = math.nan
     p, s, i, tw = a.prediction, a.steering, a.inputs, a.twin
     fmax = a.actuator_force_max_n / N_PER_KN
@@ -400,23 +451,29 @@ def track_values(a: Advisory) -> dict[str, float]:
         turn_target = tw.target_turn_rate_deg_per_30m
     else:
         turn_target = s.target_turn_deg_per_30m if s is not None else nan
+    # the message's fields: the planar advice's signed force, the twin's magnitude and toolface
+    recommended_n, recommended_tf = recommended_polar(
+        s.force_n if s is not None else nan,
+        tw.recommended_force_magnitude_n if tw is not None else nan,
+        tw.recommended_toolface_rad if tw is not None else nan)
+    commanded_n, commanded_tf = (force_polar(i.steering.force_n, i.steering.toolface_rad)
+                                 if i.steering else (nan, nan))
     if tw is not None:
-        recommended_n, recommended_tf = tw.recommended_force_magnitude_n, tw.recommended_toolface_rad
         curvature_tf, turn = tw.effective_toolface_rad, tw.turn_rate_deg_per_30m
     else:
-        recommended_n = s.force_n if s is not None else nan
-        recommended_tf = s.toolface_rad if s is not None else nan
         curvature_tf = p.curvature_toolface_rad if p is not None else nan
         turn = p.turn_rate_deg_per_30m if p is not None else nan
     row = {
         WOB: i.wob.wob_n / N_PER_KN if i.wob else nan,
-        FORCE: i.steering.force_n / N_PER_KN if i.steering else nan,
+        FORCE: commanded_n / N_PER_KN,
         FORCE_RECOMMENDED: recommended_n / N_PER_KN,
         FORCE_MAX: fmax,
-        FORCE_MIN: -fmax,
-        TOOLFACE_COMMANDED: i.steering.toolface_rad * DEG_PER_RAD if i.steering else nan,
-        TOOLFACE_CURVATURE: curvature_tf * DEG_PER_RAD,
-        TOOLFACE_RECOMMENDED: recommended_tf * DEG_PER_RAD,
+        RATIO_RECOMMENDED: _field(rec, "recommended_steering_ratio_pct"),
+        RATIO_REQUIRED: _field(rec, "required_steering_ratio_pct"),
+        RATIO_FULL: RATIO_FULL_PCT,
+        TOOLFACE_COMMANDED: commanded_tf,
+        TOOLFACE_CURVATURE: toolface_deg(curvature_tf),
+        TOOLFACE_RECOMMENDED: recommended_tf,
         BUILD_PREDICTED: p.build_rate_deg_per_30m if p else nan,
         BUILD_PHYSICS: tw.physics_build_rate_deg_per_30m if tw is not None else nan,
         BUILD_CAL_HI: cal + cal_sigma,
@@ -440,6 +497,12 @@ def track_values(a: Advisory) -> dict[str, float]:
         row[f"{CALIBRATION}/{n}_plus_sigma"] = v + sd
         row[f"{CALIBRATION}/{n}_minus_sigma"] = v - sd
     return row
+
+
+def _field(rec: AdvisoryRecord, name: str) -> float:
+    """A float field of the message record (NaN when it has none of that name)."""
+    v = getattr(rec, name, math.nan)
+    return float(v) if isinstance(v, int | float) else math.nan
 
 
 def ahead_values(a: Advisory) -> tuple[float, dict[str, float]]:
@@ -531,6 +594,8 @@ class RerunSink:
             legends above the data (for recordings written to a file).
         tie_in: (TVD, north, east) of the first survey station (m): the twin's
             ``projection.tie_in_*``, so that the surveyed path and the projection share a frame.
+        plan: The well plan (``advisor.plan_file``), drawn in the well-path panels from the
+            first survey station on (:func:`~bha_advisor.view.path_drawing.drawn_plan`).
     """
 
     def __init__(
@@ -539,11 +604,14 @@ class RerunSink:
         recording: rr.RecordingStream,
         fit_legends: bool = False,
         tie_in: tuple[float, float, float] = (0.0, 0.0, 0.0),
+        plan: WellPlan | None = None,
     ) -> None:
         self.rec = recording
         self.model = model
         self.fit_legends = fit_legends
         self.tie_in = tie_in
+        self.plan = plan
+        self.drawn_plan: DrawnPlan | None = None  # once the first survey station ties it
         self._buf = _Buffer()
         self._last_state: tuple[Status, AdvisoryFlag] | None = None
         self._stations: list[_Station] = []
@@ -561,11 +629,12 @@ class RerunSink:
         path: str | Path,
         recording_id: str = "replay",
         tie_in: tuple[float, float, float] = (0.0, 0.0, 0.0),
+        plan: WellPlan | None = None,
     ) -> RerunSink:
         rec = rr.RecordingStream(APP_ID, recording_id=recording_id)
         Path(path).parent.mkdir(parents=True, exist_ok=True)
         rec.save(str(path), default_blueprint=blueprint())
-        return cls(model, rec, fit_legends=True, tie_in=tie_in)
+        return cls(model, rec, fit_legends=True, tie_in=tie_in, plan=plan)
 
     def _log_static(self) -> None:
         r = self.rec
@@ -578,15 +647,13 @@ class RerunSink:
         r.log(PATH3D, rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
 
     def _alarm_style(self, f: AdvisoryFlag) -> None:
-        level = (
-            Status.ERROR
-            if f & (AdvisoryFlag.NO_PREDICTION | AdvisoryFlag.WOB_AT_OR_BELOW_G1 | AdvisoryFlag.BUCKLING)
-            else Status.WARN
-        )
+        """The flag's row: coloured by its severity, the legend naming both."""
+        severity = SEVERITY[f]
         k = ALARM_FLAGS.index(f)
         self.rec.log(
             f"{ALARMS}/{f.name}",
-            rr.SeriesLines(colors=[ALARM_COLORS[level]], names=[f"{k}: {f.name}"], widths=[6.0]),
+            rr.SeriesLines(colors=[ALARM_COLORS[severity]], names=[f"{k}: {f.name} ({severity.name})"],
+                           widths=[6.0]),
             static=True,
         )
 
@@ -599,7 +666,9 @@ class RerunSink:
         nan = math.nan
         b.md.append(float(round(md_m * CM_PER_M)) if math.isfinite(md_m) else nan)
         b.t.append(t)
-        for entity, v in track_values(a).items():
+        record = advisory_record(a)
+        b.records.append(record)
+        for entity, v in track_values(a, record).items():
             b.values[entity].append(v)
             if math.isfinite(md_m) and "sigma" not in entity:  # bands may run off the range
                 self._widen(entity, v)
@@ -676,6 +745,8 @@ class RerunSink:
         assert sv is not None
         st = _Station(sv.md_m, sv.inclination_rad, sv.azimuth_rad, t)
         prev = self._stations[-1] if self._stations else None
+        if prev is None and self.plan is not None:
+            self.drawn_plan = drawn_plan(self.plan, st.md_m, self.tie_in)
         self._stations.append(st)
         r = self.rec
         r.set_time(MD_TIMELINE, sequence=round(st.md_m * CM_PER_M))
@@ -709,12 +780,15 @@ class RerunSink:
         tne = np.column_stack([path.tvd_m, path.north_m, path.east_m])
         extra = [projection.line(), *projection.sigma_lines()] if projection is not None else []
         last = self._stations[-1]
+        plan = self.drawn_plan.until(last.md_m + PLAN_AHEAD_SHOWN_M) if self.drawn_plan is not None else None
+        if plan is not None:
+            extra.append(plan.line)
         az = float(azis[-1])  # vertical section along the current azimuth
         label_step = max(DEPTH_LABEL_STEP_M, nice_step(float(mds[-1] - mds[0]), DEPTH_LABELS))
         labels_at = np.searchsorted(
             mds, np.arange(math.ceil(mds[0] / label_step) * label_step, mds[-1] + 1e-9, label_step)
         )
-        labels_at = np.unique(np.append(np.clip(labels_at, 0, len(mds) - 1), len(mds) - 1))
+        labels_at = np.unique(np.clip(labels_at, 0, len(mds) - 1))  # the projection is at the newest
         label_text = [f"md {mds[k]:.0f} m" for k in labels_at]
         r = self.rec
         r.set_time(MD_TIMELINE, sequence=round(last.md_m * CM_PER_M))
@@ -737,6 +811,11 @@ class RerunSink:
                 ),
             )
             r.log(f"{origin}/surveyed", rr.LineStrips2D([proj(tne)], colors=[BLUE], radii=[UI_LINE]))
+            if plan is not None:
+                r.log(f"{origin}/{WELL_PLAN}", rr.LineStrips2D(
+                    [proj(plan.line)], colors=[PLAN_COLOR], radii=[UI_LINE], labels=["plan"], draw_order=5.0))
+                r.log(f"{origin}/{WELL_PLAN}_stations", rr.Points2D(
+                    proj(plan.stations), colors=[PLAN_COLOR], radii=[UI_POINT], draw_order=5.0))
             r.log(
                 f"{origin}/depth_labels",
                 rr.Points2D(
@@ -749,6 +828,10 @@ class RerunSink:
             )
         p3 = enu(tne)
         r.log(PATH_SURVEYED, rr.LineStrips3D([p3], colors=[BLUE], radii=[UI_LINE]))
+        if plan is not None:
+            r.log(PATH_WELL_PLAN, rr.LineStrips3D([enu(plan.line)], colors=[PLAN_COLOR], radii=[UI_LINE],
+                                                  labels=["plan"]))
+            r.log(PATH_PLAN_STATIONS, rr.Points3D(enu(plan.stations), colors=[PLAN_COLOR], radii=[UI_POINT]))
         r.log(
             f"{PATH3D}/depth_labels",
             rr.Points3D(p3[labels_at], labels=label_text, radii=[UI_POINT], colors=[BLUE]),
@@ -794,7 +877,23 @@ class RerunSink:
             if len(timeless):
                 self._send(b, timeless, [rr.TimeColumn("time", timestamp=t[timeless])])
             self._send_projection(b, md, t)
+            self._send_advice(b, md, t)
         self._buf = _Buffer()
+
+    def _send_advice(self, b: _Buffer, md: np.ndarray, t: np.ndarray) -> None:
+        """The advice panel: the advice of the last advisory of each metre drilled (and of the
+        last advisory of the run), at its md, so that the panel follows the time cursor."""
+        sel = thinned_rows(md)
+        if not len(sel):
+            return
+        texts = [advice_markdown(advice_summary(b.records[int(k)]), Status(b.records[int(k)].status).name)
+                 for k in sel]
+        self.rec.send_columns(
+            ADVICE,
+            indexes=[rr.TimeColumn(MD_TIMELINE, sequence=md[sel].astype(np.int64)),
+                     rr.TimeColumn("time", timestamp=t[sel])],
+            columns=rr.TextDocument.columns(text=texts, media_type=[rr.MediaType.MARKDOWN] * len(texts)),
+        )
 
     def _send_projection(self, b: _Buffer, md: np.ndarray, t: np.ndarray) -> None:
         """The twin's projection of the last advisory of each metre drilled that carries one: in
@@ -936,8 +1035,9 @@ class LiveRerun:
     VIEWER_CHECK_PERIOD_S = 1.0  # s between probes of a connected viewer
 
     def __init__(self, model: StationaryModel, mode: str, target: str, warn: Callable[[str], None],
-                 tie_in: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> None:
+                 tie_in: tuple[float, float, float] = (0.0, 0.0, 0.0), plan: WellPlan | None = None) -> None:
         self._tie_in = tie_in
+        self._plan = plan
         self._q: queue.Queue[Advisory | StationaryModel | None] = queue.Queue(self.QUEUE_DEPTH)
         self._warn = warn
         self.dropped = 0
@@ -974,7 +1074,7 @@ class LiveRerun:
             else:
                 Path(target).parent.mkdir(parents=True, exist_ok=True)
                 rec.save(target, default_blueprint=blueprint())
-            self._sink = RerunSink(model, rec, tie_in=self._tie_in)
+            self._sink = RerunSink(model, rec, tie_in=self._tie_in, plan=self._plan)
             next_check = time.monotonic() + self.VIEWER_CHECK_PERIOD_S
             while True:
                 if mode == "connect" and time.monotonic() >= next_check:
