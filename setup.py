@@ -59,6 +59,7 @@ setup(
         "fleet": ["dask[distributed]>=2026.8,<2027"],
         "test": [
             "pytest>=8,<10",
+            "pytest-xdist>=3.8,<4",  # the quick loop on both cores: pytest -m "not slow" -n 2 (docs/tests.md)
             "ruff==0.17.7",
             "mypy==2.4.1",
             "types-PyYAML>=6,<7",

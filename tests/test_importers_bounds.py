@@ -284,6 +284,7 @@ def test_a_witsml_log_streams_its_rows_and_wants_its_curve_list_first() -> None:
         parse_log(head + rows + lists + "</logData></log></logs>", "l.xml")
 
 
+@pytest.mark.slow  # a 20 MB log imported in a child process; the CSV importer has quick tests of its own
 def test_import_memory_grows_with_the_log_by_a_few_bytes_per_byte(tmp_path: Path) -> None:
     """Peak RSS (the child's ru_maxrss from wait4) above a one-row import, for a 20 MB CSV log.
 

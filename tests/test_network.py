@@ -155,6 +155,7 @@ def test_bridge_sockets_are_all_on_loopback_without_a_profile_in_the_environment
     assert not bad, f"bha_advisor_wits_bridge listens beyond loopback: {bad}"
 
 
+@pytest.mark.slow  # the same opt-out, quick on the node: test_node_without_the_profile_would_listen_...
 def test_bridge_with_dds_network_uses_the_fast_dds_defaults() -> None:
     """The check can fail: BHA_ADVISOR_DDS=network opts out, and Fast DDS binds beyond loopback."""
     socks = _bridge_sockets("network")
