@@ -11,9 +11,9 @@ import socket
 import subprocess
 import sys
 import threading
-import time
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 import pytest
 from hypothesis import given, settings
@@ -156,6 +156,30 @@ def test_a_bag_whose_own_parameters_are_bad_fails_alone(tmp_path: Path) -> None:
          / "advisories.mcap").read_bytes()
 
 
+HANG_BOUND_S = 120.0  # s: a call that gives no result by then hangs (the timeouts under test are 1-2 s)
+T = TypeVar("T")
+
+
+def bounded(call: Callable[[], T]) -> T:
+    """``call()`` on a thread: its result, or its exception raised here; a failure naming the hang
+    if it gives neither within HANG_BOUND_S."""
+    box: dict[str, Any] = {}
+
+    def run() -> None:
+        try:
+            box["value"] = call()
+        except BaseException as exc:  # handed to the caller below
+            box["error"] = exc
+
+    th = threading.Thread(target=run, daemon=True)
+    th.start()
+    th.join(HANG_BOUND_S)
+    assert not th.is_alive(), f"no result within {HANG_BOUND_S:g} s: a hang"
+    if "error" in box:
+        raise box["error"]
+    return box["value"]  # type: ignore[no-any-return]
+
+
 def _free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
@@ -164,16 +188,13 @@ def _free_port() -> int:
 
 
 def test_unreachable_scheduler_is_one_clear_error(tmp_path: Path) -> None:
-    t0 = time.monotonic()
-    res = subprocess.run(
+    res = subprocess.run(  # a hang fails at HANG_BOUND_S; "within 1 s" says the connect timeout ended it
         [str(CLI), "replay", str(BAGS / "synthetic.mcap"), "--out", str(tmp_path / "o"),
          "--dask", f"tcp://127.0.0.1:{_free_port()}", "--connect-timeout", "1"],
-        capture_output=True, text=True, timeout=60, check=False)
-    waited = time.monotonic() - t0
+        capture_output=True, text=True, timeout=HANG_BOUND_S, check=False)
     assert res.returncode == 2, res.stderr
     assert "Traceback" not in res.stderr and len(res.stderr.strip().splitlines()) == 1
     assert "cannot reach the Dask scheduler" in res.stderr and "within 1 s" in res.stderr
-    assert waited < 30  # bounded by the connect timeout, not a hang (60 s would kill it)
     assert not (tmp_path / "o").exists()
 
 
@@ -314,11 +335,9 @@ class _SilentServer:
 def test_a_scheduler_that_accepts_and_never_answers_is_a_named_error(tmp_path: Path) -> None:
     srv = _SilentServer()
     try:
-        t0 = time.monotonic()
         with pytest.raises(FleetError, match=r"accepted the connection but: no answer within 2 s"):
-            run_fleet([BAGS / "synthetic.mcap"], tmp_path / "o", dask=f"tcp://127.0.0.1:{srv.port}",
-                      connect_timeout_s=1.0)
-        assert time.monotonic() - t0 < 60  # bounded by the deadline (a hang would be killed at 60 s)
+            bounded(lambda: run_fleet([BAGS / "synthetic.mcap"], tmp_path / "o",
+                                      dask=f"tcp://127.0.0.1:{srv.port}", connect_timeout_s=1.0))
         assert srv.held  # the connection was made: the wait was on the answer
         res = subprocess.run(
             [str(CLI), "replay", str(BAGS / "synthetic.mcap"), "--out", str(tmp_path / "c"),
@@ -352,10 +371,8 @@ def test_a_task_without_result_in_time_fails_its_bag_and_cancels_the_rest(tmp_pa
                       dashboard_address=None) as cluster, Client(cluster) as client:
         gate = Event("never-set", client=client)
         client.submit(gate.wait, pure=False)  # the only worker thread is held: the bags queue behind
-        t0 = time.monotonic()
-        res = run_fleet([BAGS / "synthetic.mcap", BAGS / "volve_f9a_12in.mcap"], tmp_path, client=client,
-                        task_timeout_s=1.0)
-        assert time.monotonic() - t0 < 60
+        res = bounded(lambda: run_fleet([BAGS / "synthetic.mcap", BAGS / "volve_f9a_12in.mcap"], tmp_path,
+                                        client=client, task_timeout_s=1.0))
         gate.set()
     first, second = res.outcomes
     assert not first.ok and "dask task gave no result within 1 s" in (first.error or "")

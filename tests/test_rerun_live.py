@@ -6,7 +6,6 @@ A real ``rerun --save`` gRPC server on 127.0.0.1, SIGKILLed while the real node 
 from __future__ import annotations
 
 import signal
-import time
 from pathlib import Path
 
 from browser import free_port, kill_group
@@ -38,7 +37,6 @@ def test_a_killed_viewer_is_reported_with_the_dropped_count(tmp_path: Path) -> N
         assert h.wait_for(lambda: (_diag(h, "rerun") or "").startswith("on ("), 10.0), _diag(h, "rerun")
         kill_group(sink, signal.SIGKILL)
         sink.wait(10)
-        time.sleep(0.1)
         k = 0
 
         def reported() -> bool:
