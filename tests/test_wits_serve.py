@@ -11,6 +11,8 @@ from collections.abc import Callable
 from pathlib import Path
 
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 
 from bha_advisor.cli import main
 from bha_advisor.rig.wits import WitsFrame, WitsItem, WitsParser, parse_all, serialize
@@ -284,3 +286,22 @@ def test_connections_beyond_the_cap_are_refused_by_name_and_idle_ones_cut_off() 
 def test_bad_limits_are_refused() -> None:
     with pytest.raises(ServeError, match="--max-clients 0"):
         WitsServer([], max_clients=0)
+
+
+@given(st.sampled_from([("wits", "garbage_every"), ("wits", "drop_every"), ("wits", "null_every"),
+                        ("opcua", "nan_every"), ("opcua", "bad_type_every"), ("opcua", "bad_status_every"),
+                        ("opcua", "restart_every")]), st.integers(-10**6, 10**6))
+def test_fault_counts_of_both_rig_simulators(which: tuple[str, str], count: int) -> None:
+    """A negative fault count is refused naming the command-line option and the value; 0 and
+    above are taken as given."""
+    from bha_advisor.rig import opcua_sim, wits_sim
+
+    kind, name = which
+    faults, error = ((wits_sim.Faults, wits_sim.ServeError) if kind == "wits"
+                     else (opcua_sim.Faults, opcua_sim.OpcuaServeError))
+    if count < 0:
+        with pytest.raises(error) as err:
+            faults(**{name: count})
+        assert str(err.value) == f"--{name.replace('_', '-')} {count}: must be >= 0"
+    else:
+        assert getattr(faults(**{name: count}), name) == count

@@ -29,6 +29,7 @@ from dataclasses import dataclass
 from bha_advisor.errors import BhaAdvisorError
 from bha_advisor.rig.opcua_map import GROUPS, NS_PER_US, Assembler, OpcuaMap, sample_writes, wire_stamp_ns
 from bha_advisor.rig.wits_map import Sample
+from bha_advisor.rig.wits_sim import refuse_negative_counts
 from bha_advisor.units import NS_PER_S
 
 BAD_TYPE_VALUE = "not a number"  # the string of the wrong-type fault
@@ -51,9 +52,8 @@ class Faults:
     seed: int = 1
 
     def __post_init__(self) -> None:
-        for name in ("nan_every", "bad_type_every", "bad_status_every", "restart_every"):
-            if getattr(self, name) < 0:
-                raise OpcuaServeError(f"--{name.replace('_', '-')} {getattr(self, name)}: must be >= 0")
+        refuse_negative_counts(self, ("nan_every", "bad_type_every", "bad_status_every", "restart_every"),
+                               OpcuaServeError)
 
 
 @dataclass(frozen=True)

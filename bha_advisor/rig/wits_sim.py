@@ -71,6 +71,17 @@ class ServeError(BhaAdvisorError):
     """The simulator cannot run: bad bag, bad options, or the address cannot be bound."""
 
 
+def refuse_negative_counts(faults: object, names: Sequence[str], error: type[Exception]) -> None:
+    """A rig simulator's fault counts (``every n-th``) are >= 0: else ``error`` naming the option.
+
+    Raises:
+        error: the first negative count, as ``--name-of-option VALUE: must be >= 0``.
+    """
+    for name in names:
+        if getattr(faults, name) < 0:
+            raise error(f"--{name.replace('_', '-')} {getattr(faults, name)}: must be >= 0")
+
+
 @dataclass(frozen=True)
 class Faults:
     """What to inject (0 = never). See the module docstring."""
@@ -82,9 +93,7 @@ class Faults:
     seed: int = 1
 
     def __post_init__(self) -> None:
-        for name in ("garbage_every", "drop_every", "null_every"):
-            if getattr(self, name) < 0:
-                raise ServeError(f"--{name.replace('_', '-')} {getattr(self, name)}: must be >= 0")
+        refuse_negative_counts(self, ("garbage_every", "drop_every", "null_every"), ServeError)
 
 
 @dataclass(frozen=True)
