@@ -49,6 +49,7 @@ from bha_advisor.twin.columns import (
 )
 from bha_advisor.twin.publish import ChangeGate
 from bha_advisor.twin.rows import RowsResult, advise_rows
+from bha_advisor.twin.samples_continuous import ContinuousInclinationSample
 from bha_advisor.twin.settings import AdvisorSettings
 from bha_advisor.twin.simulate import SimulationSpec, simulate
 from bha_advisor.units import NS_PER_S
@@ -74,6 +75,11 @@ def reference_columns(model: StationaryModel, settings_: AdvisorSettings, sample
             adv = advisor.on_wob(s)
         elif isinstance(s, SteeringSample):
             adv = advisor.on_steering(s)
+        elif isinstance(s, ContinuousInclinationSample):
+            c_adv = advisor.on_continuous(s)
+            if c_adv is None:  # nothing an advisory shows changed: the node publishes nothing
+                continue
+            adv = c_adv
         else:
             adv = advisor.on_survey(s)
         if gate.changed(adv):

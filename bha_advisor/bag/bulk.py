@@ -43,9 +43,11 @@ from bha_advisor.msgs.cdr import ENCAPSULATION_CDR_LE, compile_flat_decoder
 from bha_advisor.msgs.fields import SCALAR, SEQUENCE, STRING, leaves, message_fields
 from bha_advisor.msgs.messages import (
     ADVISORY_TYPE,
+    CONTINUOUS_TYPE,
     STEERING_TYPE,
     SURVEY_TYPE,
     WOB_TYPE,
+    continuous_from_msg,
     header_dict,
     sample_decoder,
     stamp_parts_problem,
@@ -58,21 +60,24 @@ from bha_advisor.twin.advisor import SteeringSample, SurveySample, WobSample
 from bha_advisor.twin.columns import (
     INT64_MAX,
     INT64_MIN,
+    KIND_CONTINUOUS,
     KIND_STEERING,
     KIND_SURVEY,
     KIND_WOB,
     AdvisoryColumns,
     InputColumns,
 )
+from bha_advisor.twin.samples_continuous import ContinuousInclinationSample
 from bha_advisor.units import NS_PER_S
 
-Sample = WobSample | SteeringSample | SurveySample
+Sample = WobSample | SteeringSample | SurveySample | ContinuousInclinationSample
 
 _INPUTS: dict[str, tuple[int, str, int, Callable[[Any], Sample]]] = {
     # type: (kind, the topic label of stamp problems, float64 fields after the header, converter)
     WOB_TYPE: (KIND_WOB, "wob", 2, wob_from_msg),
     STEERING_TYPE: (KIND_STEERING, "steering", 2, steering_from_msg),
     SURVEY_TYPE: (KIND_SURVEY, "survey", 3, survey_from_msg),
+    CONTINUOUS_TYPE: (KIND_CONTINUOUS, "continuous_inclination", 3, continuous_from_msg),
 }
 _U32 = struct.Struct("<I")
 _CDR_LE_U32 = _U32.unpack(ENCAPSULATION_CDR_LE)[0]

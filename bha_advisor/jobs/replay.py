@@ -71,7 +71,7 @@ from bha_advisor.twin.advisor import (
 )
 from bha_advisor.twin.assimilation import SurveyAssimilator
 from bha_advisor.twin.calibration import CalibrationState
-from bha_advisor.twin.columns import AdvisoryColumns, InputColumns
+from bha_advisor.twin.columns import KIND_CONTINUOUS, AdvisoryColumns, InputColumns
 from bha_advisor.twin.publish import ChangeGate
 from bha_advisor.twin.rows import RowsResult, advise_rows
 from bha_advisor.twin.samples_continuous import ContinuousInclinationSample
@@ -79,10 +79,12 @@ from bha_advisor.twin.settings import AdvisorSettings
 from bha_advisor.well.plan import WellPlan
 
 ADVISORY_TOPIC = "/advisory"
-INPUT_TYPES: dict[str, Callable[[Any], WobSample | SteeringSample | SurveySample]] = {
+InputSample = WobSample | SteeringSample | SurveySample | ContinuousInclinationSample
+INPUT_TYPES: dict[str, Callable[[Any], InputSample]] = {
     WOB_TYPE: wob_from_msg,
     STEERING_TYPE: steering_from_msg,
     SURVEY_TYPE: survey_from_msg,
+    CONTINUOUS_TYPE: continuous_from_msg,
 }
 SECTION_FORCE_N = 100.0  # N: |mean force| below this is the "neutral" steering section
 PROGRESS_MIN_MESSAGES = 20000  # show a progress bar for bags at least this long
@@ -125,6 +127,10 @@ class ReplayResult:
     hindcast_intervals: list[dict[str, Any]] = field(default_factory=list)
     params: dict[str, Any] = field(default_factory=dict)  # params_record: file, hash, assembly, state
     plan: dict[str, Any] = field(default_factory=dict)  # with advisor.plan_file: jobs/plan_block.py
+    # With continuous readings assimilated: the twin's account of them, and the hindcast of
+    # the same bag replayed without them (the survey-to-survey scores, comparable).
+    continuous: dict[str, Any] = field(default_factory=dict)
+    hindcast_without_continuous: dict[str, Any] = field(default_factory=dict)
 
     def scores(self) -> dict[str, dict[str, float]]:
         out: dict[str, dict[str, float]] = {}
@@ -172,6 +178,9 @@ class ReplayResult:
             ],
             **({"calibration": self.calibration, "hindcast": self.hindcast,
                 "hindcast_intervals": self.hindcast_intervals} if self.calibration else {}),
+            **({"continuous": self.continuous} if self.continuous else {}),
+            **({"hindcast_without_continuous": self.hindcast_without_continuous}
+               if self.hindcast_without_continuous else {}),
             **({RECORD_KEY: self.params} if self.params else {}),
             **({PLAN_KEY: self.plan} if self.plan else {}),
             "elapsed_s": self.elapsed_s,
@@ -210,6 +219,9 @@ class ReplayResult:
                 lines.append(f"  {name:<26}{pv['value']:>+10.4f} +/- {pv['sigma']:.4f}")
         if self.hindcast:
             lines.append(hindcast.table(self.hindcast))
+        if self.hindcast_without_continuous:
+            lines.append("without the continuous inclination:")
+            lines.append(hindcast.table(self.hindcast_without_continuous))
         if self.plan:
             lines.append(plan_table(self.plan))
         return "\n".join(lines)
@@ -233,11 +245,9 @@ class _Progress:
             self.stream.flush()
 
 
-def load_inputs(
-    bag: str | Path, report: BagReadReport
-) -> tuple[list[WobSample | SteeringSample | SurveySample], Counter[str]]:
+def load_inputs(bag: str | Path, report: BagReadReport) -> tuple[list[InputSample], Counter[str]]:
     """Decode the input messages of a bag (tolerating damage), sorted by stamp (stable)."""
-    samples: list[WobSample | SteeringSample | SurveySample] = []
+    samples: list[InputSample] = []
     counts: Counter[str] = Counter()
     fast: dict[tuple[str, str], Callable[[bytes], Any] | None] = {}
     for m in read_messages(bag, report):
@@ -272,7 +282,7 @@ def continuous_samples(bag: str | Path) -> list[ContinuousInclinationSample]:
 
 def feed(
     advisor: Advisor,
-    samples: list[WobSample | SteeringSample | SurveySample],
+    samples: list[InputSample],
     on_advisory: Callable[[Advisory], None],
     progress: _Progress | None = None,
 ) -> None:
@@ -282,10 +292,11 @@ def feed(
         WobSample: advisor.on_wob,
         SteeringSample: advisor.on_steering,
         SurveySample: advisor.on_survey,
+        ContinuousInclinationSample: advisor.on_continuous,  # None: nothing an advisory shows changed
     }
     for k, s in enumerate(samples, 1):
         adv = handlers[type(s)](s)  # type: ignore[operator]
-        if gate.changed(adv):
+        if adv is not None and gate.changed(adv):
             on_advisory(adv)
         if progress is not None and k % 1000 == 0:
             progress.update(k)
@@ -537,9 +548,24 @@ def _replay_into(
     write_advisories(setup.out / advisories_name, rows.advisories)
     result.advisories = len(rows.advisories)
     result.flags, result.status, result.intervals = score_columns(rows)
+    if setup.settings.calibration_mode == "online" and bool((inputs.kind == KIND_CONTINUOUS).any()):
+        result.continuous = rows.twin.continuous_block()
+        if setup.settings.twin.continuous.mode == "assimilate":
+            surveys_only = advise_rows(setup.model, setup.settings, without_kind(inputs, KIND_CONTINUOUS),
+                                       setup.start).twin
+            result.hindcast_without_continuous = hindcast.summarize(surveys_only.hindcasts)
     if rerun_path is not None:
         _record_rerun(setup, inputs, rerun_path, bag)
     return finish(result, setup, rows.twin, state_out)
+
+
+def without_kind(inputs: InputColumns, kind: int) -> InputColumns:
+    """The rows of ``inputs`` of every other kind, in their order (stamp problems kept)."""
+    keep = inputs.kind != kind
+    index = np.cumsum(keep) - 1
+    problems = {int(index[i]): t for i, t in inputs.stamp_problems.items() if keep[i]}
+    return InputColumns(inputs.kind[keep], inputs.stamp_ns[keep], inputs.value0[keep], inputs.value1[keep],
+                        inputs.value2[keep], problems)
 
 
 def _record_rerun(setup: _Setup, inputs: InputColumns, path: str | Path, bag: str | Path) -> None:
@@ -548,7 +574,7 @@ def _record_rerun(setup: _Setup, inputs: InputColumns, path: str | Path, bag: st
 
     sink = RerunSink.to_file(setup.model, path, recording_id=Path(bag).stem,
                              tie_in=tie_in_of(setup.settings.twin), plan=setup.plan)
-    sink.add_continuous(continuous_samples(bag))  # drawn only: the twin does not read them
+    sink.add_continuous(continuous_samples(bag))  # every reading drawn, the kept ones and the others
     feed(Advisor(setup.model, setup.settings, setup.start), inputs.samples(), sink.add)
     sink.close()
 

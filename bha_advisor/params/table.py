@@ -20,6 +20,7 @@ from bha_advisor.params.safeyaml import read_yaml, read_yaml_bytes
 from bha_advisor.twin.assimilation import TwinConfig
 from bha_advisor.twin.calibration import ESTIMATORS, CalibrationConfig
 from bha_advisor.twin.calibration_names import PRIOR_FIELDS, SIGMA_FIELDS
+from bha_advisor.twin.samples_continuous import CONTINUOUS_MODES, ContinuousConfig
 from bha_advisor.twin.settings import (
     CALIBRATION_MODES,
     TARGET_MODES,
@@ -191,6 +192,8 @@ PARAMS: tuple[ParamSpec, ...] = (
         "topics.steering", "rss_command", "", "input: bha_advisor_msgs/SteeringCommand", read_only=True
     ),
     ParamSpec("topics.survey", "survey", "", "input: bha_advisor_msgs/SurveyStation", read_only=True),
+    ParamSpec("topics.continuous_inclination", "continuous_inclination", "",
+              "input: bha_advisor_msgs/ContinuousInclination", read_only=True),
     ParamSpec("topics.advisory", "advisory", "", "output: bha_advisor_msgs/Advisory", read_only=True),
     ParamSpec(
         "rerun.mode",
@@ -263,6 +266,19 @@ TWIN_PARAMS: tuple[ParamSpec, ...] = (
               "F-9 A 12 1/4 in alone)", 1e-3, 10.0),
     ParamSpec("calibration.bias_noise_prior_decades", 0.5, "1", "adaptive estimator: spread of that "
               "hyperprior, in decades (log10) of the bias noise", 0.01, 10.0),
+    ParamSpec("continuous.mode", "assimilate", "", "assimilate: MWD continuous inclination/azimuth moves the "
+              "calibration between surveys (with calibration.mode online); off: the readings are not used",
+              choices=CONTINUOUS_MODES),
+    ParamSpec("continuous.inclination_sigma_deg", 0.5, "deg", "continuous inclination noise (noisier than a "
+              "survey: 0.2-0.3 by tool specifications, 0.5 on the Volve F-9 A readings)", 1e-4, 10.0),
+    ParamSpec("continuous.azimuth_sigma_deg", 3.0, "deg", "continuous cross-axial direction noise (the "
+              "azimuth sigma is this / sin(inclination); 3 on the Volve F-9 A readings)", 1e-4, 30.0),
+    ParamSpec("continuous.interval_m", 10.0, "m", "sensor depth one continuous observation spans at least "
+              "(its two readings)", 0.5, 1000.0),
+    ParamSpec("continuous.min_spacing_m", 0.1, "m", "readings closer than this in sensor depth to the last "
+              "kept one are dropped (the rate limit)", 1e-3, 100.0),
+    ParamSpec("continuous.spike_deg", 5.0, "deg", "a reading further than this (plus 10 deg/30 m over the "
+              "distance) from the last kept reading or survey is a spike, not assimilated", 0.1, 180.0),
     ParamSpec("projection.ahead_m", 30.0, "m", "projection length ahead of the bit", 0.0, 1000.0),
     ParamSpec("projection.tie_in_tvd_m", 0.0, "m", "TVD of the first survey station received", -1e5, 1e5),
     ParamSpec("projection.tie_in_north_m", 0.0, "m", "north of the first survey station received", -1e6, 1e6),
@@ -742,6 +758,8 @@ CALIBRATION_FIELDS = (*PRIOR_FIELDS, *SIGMA_FIELDS, "process_gain_per_sqrt_m",
                       "process_bias_deg_per_30m_per_sqrt_m", "survey_inclination_sigma_deg",
                       "survey_azimuth_sigma_deg", "gate_sigma", "estimator",
                       "bias_noise_prior_deg_per_30m_per_sqrt_m", "bias_noise_prior_decades")
+CONTINUOUS_FLOAT_FIELDS = ("inclination_sigma_deg", "azimuth_sigma_deg", "interval_m", "min_spacing_m",
+                           "spike_deg")  # the ContinuousConfig fields after its mode
 CALIBRATION_CHOICE_FIELDS = ("estimator",)  # read as text, the others as floats
 
 
@@ -795,7 +813,9 @@ def _twin_settings(v: Mapping[str, Any], model: StationaryModel | None = None) -
         tie_in_north_m=float(v["projection.tie_in_north_m"]),
         tie_in_east_m=float(v["projection.tie_in_east_m"]), calibration=calibration_config(v),
         rated_steering_gain=math.nan if model is None else rated_steering_gain(v, model),
-        rated_curvature_per_m=rated_curvature_per_m(v))
+        rated_curvature_per_m=rated_curvature_per_m(v),
+        continuous=ContinuousConfig(str(v["continuous.mode"]),
+                                    **section_floats(v, "continuous", CONTINUOUS_FLOAT_FIELDS)))
     mode = str(v["target.mode"])
     datum = tvd_datum_text(str(v["projection.tvd_datum"]), float(v["projection.tie_in_tvd_m"]))
     if mode == "attitude" and float(v["target.md_m"]) <= 0.0:

@@ -28,7 +28,7 @@ from typing import Any, Protocol
 import rclpy
 from bha_advisor_msgs.msg import Advisory as AdvisoryMsg
 from bha_advisor_msgs.msg import CalibrationState as CalibrationStateMsg
-from bha_advisor_msgs.msg import SteeringCommand, SurveyStation, WeightOnBit
+from bha_advisor_msgs.msg import ContinuousInclination, SteeringCommand, SurveyStation, WeightOnBit
 from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
 from rclpy.context import Context
@@ -46,7 +46,7 @@ from std_srvs.srv import Trigger
 
 from bha_advisor.errors import BhaAdvisorError
 from bha_advisor.io.atomic import OutputError
-from bha_advisor.msgs.messages import calibration_fields
+from bha_advisor.msgs.messages import calibration_fields, continuous_from_msg
 from bha_advisor.params.calibration_state import (
     CalibrationStateError,
     assembly_hash,
@@ -128,6 +128,8 @@ STEERING_IN = Endpoint(SUBSCRIBES, SteeringCommand, "reliable, volatile, depth q
                        param="topics.steering")
 SURVEY_IN = Endpoint(SUBSCRIBES, SurveyStation, "reliable, transient local (latched), depth 10",
                      param="topics.survey")
+CONTINUOUS_IN = Endpoint(SUBSCRIBES, ContinuousInclination, "reliable, volatile, depth qos.input_depth",
+                         param="topics.continuous_inclination")
 ADVISORY_OUT = Endpoint(PUBLISHES, AdvisoryMsg, "reliable, transient local: the newest qos.advisory_depth "
                         "latched; on each change", param="topics.advisory")
 CALIBRATION_OUT = Endpoint(PUBLISHES, CalibrationStateMsg, "reliable, transient local (latched); on each "
@@ -136,8 +138,8 @@ DIAGNOSTICS_OUT = Endpoint(PUBLISHES, DiagnosticArray, "reliable, depth 10; 1 Hz
                            "status", name="/diagnostics")
 RESET_CALIBRATION = Endpoint(SERVICE, Trigger, "the calibration back to the prior (rows and stations kept)",
                              name="~/reset_calibration")
-INTERFACE: tuple[Endpoint, ...] = (WOB_IN, STEERING_IN, SURVEY_IN, ADVISORY_OUT, CALIBRATION_OUT,
-                                   DIAGNOSTICS_OUT, RESET_CALIBRATION)
+INTERFACE: tuple[Endpoint, ...] = (WOB_IN, STEERING_IN, SURVEY_IN, CONTINUOUS_IN, ADVISORY_OUT,
+                                   CALIBRATION_OUT, DIAGNOSTICS_OUT, RESET_CALIBRATION)
 # What rclpy creates on every node (listed by --help; the tests compare with the live graph).
 ROS_INTERFACE: tuple[Endpoint, ...] = (
     Endpoint(PUBLISHES, "rcl_interfaces/msg/Log", "rclpy: the node's log", name="/rosout"),
@@ -388,6 +390,8 @@ class AdvisorCore:
             node.create_subscription(STEERING_IN.type, self.name(STEERING_IN), self._on_steering,
                                      input_qos(depth)),
             node.create_subscription(SURVEY_IN.type, self.name(SURVEY_IN), self._on_survey, SURVEY_QOS),
+            node.create_subscription(CONTINUOUS_IN.type, self.name(CONTINUOUS_IN), self._on_continuous,
+                                     input_qos(depth)),
         ]
         self._service = node.create_service(RESET_CALIBRATION.type, RESET_CALIBRATION.name, self._on_reset)
         self._timer = node.create_timer(DIAGNOSTICS_PERIOD_S, self._publish_diagnostics)
@@ -441,6 +445,13 @@ class AdvisorCore:
         self._last_input_wall = time.monotonic()
         self._emit(self.advisor.on_survey(survey_from_msg(msg)))
         self._calibration_changed()
+
+    def _on_continuous(self, msg: ContinuousInclination) -> None:
+        self._last_input_wall = time.monotonic()
+        adv = self.advisor.on_continuous(continuous_from_msg(msg))
+        if adv is not None:  # None: the reading changed nothing an advisory shows
+            self._emit(adv)
+            self._calibration_changed()
 
     # -- calibration: the topic, the state file, the reset ---------------------------------------
 

@@ -60,6 +60,7 @@ from bha_advisor.twin.limits import (
 )
 from bha_advisor.twin.projection import NAN_STATION, ProjectedStation, Row
 from bha_advisor.twin.response import ResponseMonitor
+from bha_advisor.twin.samples_continuous import ContinuousInclinationSample
 from bha_advisor.twin.settings import AdvisorSettings
 from bha_advisor.units import DEG_PER_RAD, DLS_COURSE_30M_M, DLS_COURSE_100FT_M, NS_PER_S
 from bha_advisor.well.geometry import MIN_SIN_INCLINATION, wrap_angle
@@ -330,6 +331,11 @@ class TwinView:
     tvd_datum: str = ""  # what bit.tvd_m and ahead.tvd_m are measured from (AdvisorSettings.tvd_datum)
     published_twin_weight: float = NAN  # the twin's weight in the published average (constant rate: 1 - it)
     bias_noise_deg_per_30m_per_sqrt_m: float = NAN  # q_hat (NaN with the fixed estimator)
+    # the continuous reading that closed the last interval assimilated, and the updates so far
+    continuous_md_m: float = NAN
+    continuous_inclination_rad: float = NAN
+    continuous_azimuth_rad: float = NAN
+    continuous_updates: int = 0
 
 
 @dataclass(frozen=True)
@@ -755,6 +761,19 @@ class Advisor:
                          if before is not None and before.prediction else NAN)
         return self._advise()
 
+    def on_continuous(self, s: ContinuousInclinationSample) -> Advisory | None:
+        """Take one continuous inclination reading; the advisory after it, or None when the
+        reading changes nothing an advisory shows (the last advisory stands)."""
+        return self._advise() if self.take_continuous(s) else None
+
+    def take_continuous(self, s: ContinuousInclinationSample) -> bool:
+        """Give one continuous reading to the twin (it judges and assimilates it; "now" is the
+        advisory inputs' and does not move); whether an advisory would change."""
+        verdict = self.twin.judge_continuous(s)
+        visible = self.twin.continuous_visible(verdict)
+        self.twin.take_continuous(verdict)
+        return visible
+
     def take_wob(self, s: WobSample) -> None:
         """Admit one WOB sample (or record why not), without an advisory."""
         problem = wob_problem(s.wob_n, s.bit_depth_m)
@@ -882,6 +901,7 @@ class Advisor:
         if tw.beyond_actuator:
             reasons.append(beyond_actuator_reason(tw, model.force_max_n))
         values, sigmas = twin.reported
+        used = twin.continuous_used
         view = TwinView(
             calibration_mode="online",
             physics_build_rate_deg_per_30m=physics.build_rate_deg_per_30m,
@@ -896,7 +916,11 @@ class Advisor:
             recommended_toolface_rad=tw.recommended_toolface_rad, recommended_clamped=tw.clamped,
             achieved_build_rate_deg_per_30m=tw.achieved_build_rate_deg_per_30m,
             achieved_right_rate_deg_per_30m=tw.achieved_right_rate_deg_per_30m, tvd_datum=st.tvd_datum,
-            published_twin_weight=twin.twin_weight, bias_noise_deg_per_30m_per_sqrt_m=twin.adapted_bias_noise)
+            published_twin_weight=twin.twin_weight, bias_noise_deg_per_30m_per_sqrt_m=twin.adapted_bias_noise,
+            continuous_md_m=used.md_m if used else NAN,
+            continuous_inclination_rad=used.inclination_rad if used else NAN,
+            continuous_azimuth_rad=used.azimuth_rad if used else NAN,
+            continuous_updates=twin.continuous_updates)
         return view, prediction, tw.target_build_rate_deg_per_30m, reasons
 
     def _advise(self) -> Advisory:
@@ -983,6 +1007,10 @@ class Advisor:
         if self.response.no_response:
             flags |= AdvisoryFlag.STEERING_NO_RESPONSE
             reasons.append(self.response.reason)
+        kind, text = self.twin.continuous_note
+        if text:
+            flags |= AdvisoryFlag.INPUT_RATE_HIGH if kind == "rate" else AdvisoryFlag.INPUT_REJECTED
+            reasons.append(text)
         status = status_of(flags)
         adv = Advisory(
             stamp_ns=self._now_ns or 0, status=status, flags=flags, reasons=tuple(reasons),

@@ -16,6 +16,15 @@ assimilator, in this order:
 
 Between surveys each new row advances the projection to the bit incrementally, so an
 advisory only integrates the stretch ahead of the bit.
+
+Continuous inclination (docs/twin.md, "Continuous inclination"): each MWD reading is judged
+(:func:`~bha_advisor.twin.samples_continuous.judge_reading`: stamp, value, rate limit, spike)
+and a kept reading at least ``continuous.interval_m`` of sensor depth beyond the open
+interval's first reading closes that interval: an observation of the same kind as a survey
+pair (the interval-mean update over the regressors the bit drilled there), with the readings'
+own noise. It moves the calibration between surveys (and so the projection to the bit); the
+hindcast stays survey to survey: each interval is projected with the calibration as the
+previous survey left it, so its scores compare with and without continuous readings.
 """
 
 from __future__ import annotations
@@ -30,11 +39,18 @@ from bha_advisor.errors import InvalidInputError
 from bha_advisor.twin.calibration import (
     LOG_SCORE_CAP,
     MIN_INTERVAL_M,
+    SMALL_INCLINATION_RAD,
     CalibrationConfig,
     CalibrationState,
+    FilterBank,
+    IntervalRegressors,
     Station,
     UpdateReport,
+    clip_gravity_gain,
+    design,
+    interval_mean_update,
     interval_regressors,
+    new_bank,
     prior_state,
     rated_steering_prior,
     update,
@@ -48,9 +64,20 @@ from bha_advisor.twin.projection import (
     azimuth_sigma,
     march_rows,
 )
+from bha_advisor.twin.samples_continuous import (
+    AZIMUTH_DROPPED,
+    LEFT_BEHIND,
+    LEFT_OFF,
+    USED,
+    ContinuousConfig,
+    ContinuousInclinationSample,
+    Reading,
+    Verdict,
+    judge_reading,
+)
 from bha_advisor.twin.survey_qc import check_station
 from bha_advisor.units import DEG_PER_RAD
-from bha_advisor.well.geometry import MIN_SIN_INCLINATION, min_curvature_step, wrap_angle
+from bha_advisor.well.geometry import MIN_SIN_INCLINATION, interval_rates, min_curvature_step, wrap_angle
 
 MAX_ROWS = 500_000  # regressor rows kept at most (oldest dropped first): bounded memory
 MAX_NAMED_REJECTIONS = 1000  # rejected stations named at most (all are counted)
@@ -62,6 +89,7 @@ UNEXPLAINED_WEIGHT = 0.8
 UNEXPLAINED_BIAS_NOISE = 0.1
 STEADY_BIAS_NOISE = 0.03
 MIN_INTERVALS_FOR_NOTE = 2
+NOT_ASSIMILATED = "kept, interval not assimilated: no bit depth drilled in it"
 
 
 def log_normal_density(error: float, sigma: float) -> float:
@@ -99,6 +127,7 @@ class TwinConfig:
     # The tool's rated curvature at 100 % steering ratio (1/m; NaN: none): what the tool-response
     # check (twin/response.py) expects of a command.
     rated_curvature_per_m: float = math.nan
+    continuous: ContinuousConfig = field(default_factory=ContinuousConfig)
 
     def __post_init__(self) -> None:
         if not 0.0 <= self.average_forgetting <= 1.0:
@@ -150,6 +179,16 @@ class SurveyAssimilator:
         self._prev_row: Row | None = None
         self._x = self._parameters_in_use()
         self._refresh_covariance()
+        # continuous readings: the last kept one, the first of the open interval, what the
+        # advisories show (the last reading an update used, the note until the next kept one)
+        self.continuous_counts: dict[str, int] = {}
+        self.continuous_updates = 0
+        self.continuous_used: Reading | None = None
+        self.continuous_note: tuple[str, str] = ("", "")  # (kind: "rejected" or "rate", reason)
+        self._c_last: Reading | None = None
+        self._c_anchor: Reading | None = None
+        self._c_nis: list[float] = [0.0, 0.0]  # sum of squared normalised innovations, count
+        self._pre_continuous: CalibrationState | None = None  # the state the last survey left
         if self.state.last_station is not None:
             self.stations = [self.state.last_station]
             self._start_path(self.state.last_station)
@@ -170,6 +209,7 @@ class SurveyAssimilator:
         """Back to the prior; the rows and stations are kept."""
         last = self.stations[-1] if self.stations else None
         self.state = replace(self.prior, last_station=last, md_m=last.md_m if last else math.nan)
+        self._pre_continuous = None
         self._x = self._parameters_in_use()
         self._refresh_covariance()
         if last is not None:
@@ -179,13 +219,15 @@ class SurveyAssimilator:
         """New mode, look-ahead or filter settings; the state, rows and stations are kept."""
         self.config = config
         self.prior = prior_state(self._prior_config())
+        self._pre_continuous = None
         self._x = self._parameters_in_use()
         self._refresh_covariance()
         if self.stations:
             self._start_path(self.stations[-1])
 
-    def _parameters_in_use(self) -> tuple[float, ...]:
-        return tuple(float(v) for v in (self.state.mean if self.config.online else self.prior.mean))
+    def _parameters_in_use(self, state: CalibrationState | None = None) -> tuple[float, ...]:
+        st = self.state if state is None else state
+        return tuple(float(v) for v in (st.mean if self.config.online else self.prior.mean))
 
     def _refresh_covariance(self) -> None:
         self.reported = (
@@ -303,8 +345,9 @@ class SurveyAssimilator:
         if len(self.stations) < 2 or self.stations[-1] != prev:
             return None
         cfg = self.config.calibration
+        base = self._pre_continuous if self._pre_continuous is not None else self.state
         length = new.md_m - prev.md_m
-        q_per_m = self.state.process_per_m(cfg)
+        q_per_m = base.process_per_m(cfg)
         sig_t = cfg.inclination_sigma_rad
         sig_x = cfg.cross_axial_sigma_rad
         az_prev = azimuth_sigma(sig_x, prev.inclination_rad)
@@ -313,7 +356,7 @@ class SurveyAssimilator:
         preds_a: list[float] = []
         sigs_i: list[float] = []
         sigs_a: list[float] = []
-        for x, cov0 in ((self._x, self.state.covariance_at(prev.md_m, cfg)),
+        for x, cov0 in ((self._parameters_in_use(base), base.covariance_at(prev.md_m, cfg)),
                         (tuple(float(v) for v in self.prior.mean), self.prior.covariance)):
             path = Path(prev.md_m, prev.inclination_rad, prev.azimuth_rad)
             march_rows(path, self.rows, x, new.md_m, self.floor_m)
@@ -326,7 +369,7 @@ class SurveyAssimilator:
             sigs_a.append(math.sqrt(sa * sa + az_prev**2 + az_new**2))
         # constant rate: the last interval's rates held, its sigma from the same bias noise, and
         # the noise of the new station
-        cr = self.constant_rate(new.md_m)
+        cr = self.constant_rate(new.md_m, base)
         if cr is None:
             return None
         preds_i.append(cr[0])
@@ -344,7 +387,7 @@ class SurveyAssimilator:
         sigs_a.append(sma)
         return HindcastRecord(
             prev.md_m, new.md_m, new.inclination_rad, new.azimuth_rad, tuple(preds_i), tuple(preds_a),
-            tuple(sigs_i), tuple(sigs_a), w, self.bias_noise_deg_per_30m_per_sqrt_m)
+            tuple(sigs_i), tuple(sigs_a), w, base.bias_noise_deg_per_30m_per_sqrt_m(cfg))
 
     def _score_average(self, rec: HindcastRecord) -> None:
         """The published average's weights after the interval: forget, then add the log
@@ -428,6 +471,7 @@ class SurveyAssimilator:
                     new.azimuth_rad,
                 )
         self.state = state
+        self._pre_continuous = None
         self._x = self._parameters_in_use()
         self._refresh_covariance()
         note = self.physics_note() if self.config.online else ""
@@ -459,12 +503,98 @@ class SurveyAssimilator:
         self.floor_m = deepest
         del rows[:keep_from]
 
+    # -- continuous readings --------------------------------------------------------------
+
+    def judge_continuous(self, s: ContinuousInclinationSample) -> Verdict:
+        """The verdict on one continuous reading (:func:`judge_reading`); nothing is changed."""
+        if not (self.config.online and self.config.continuous.mode == "assimilate"):
+            return Verdict(LEFT_OFF)
+        st = self.stations[-1] if self.stations else None
+        survey = None if st is None else (st.md_m, st.inclination_rad, st.azimuth_rad)
+        return judge_reading(s, self.config.continuous, self._c_last, survey)
+
+    def _note_after(self, v: Verdict) -> tuple[str, str]:
+        if v.outcome == USED:
+            return ("", "")
+        if v.outcome in (LEFT_BEHIND, LEFT_OFF):
+            return self.continuous_note
+        return (v.note_kind, v.reason)
+
+    def _closes(self, v: Verdict) -> bool:
+        """Whether the kept reading of ``v`` closes the open interval."""
+        r, a = v.reading, self._c_anchor
+        if r is None or a is None or (self.stations and a.md_m < self.stations[-1].md_m):
+            return False
+        return r.md_m - a.md_m >= self.config.continuous.interval_m
+
+    def continuous_visible(self, v: Verdict) -> bool:
+        """Whether taking ``v`` changes what an advisory shows (the calibration, the continuous
+        fields or the reasons): the advisor then advises, and a replay block ends before it."""
+        return self._note_after(v) != self.continuous_note or self._closes(v)
+
+    def take_continuous(self, v: Verdict) -> None:
+        """Take the verdict of :meth:`judge_continuous`: count it, keep the reading, and when it
+        closes the open interval, assimilate the interval."""
+        counts = self.continuous_counts
+        counts[v.outcome] = counts.get(v.outcome, 0) + 1
+        if v.azimuth_dropped:
+            counts[AZIMUTH_DROPPED] = counts.get(AZIMUTH_DROPPED, 0) + 1
+        closes = self._closes(v)
+        self.continuous_note = self._note_after(v)
+        r = v.reading
+        if r is None:
+            return
+        self._c_last = r
+        if closes and self._c_anchor is not None:
+            if not self._assimilate(self._c_anchor, r):
+                counts[NOT_ASSIMILATED] = counts.get(NOT_ASSIMILATED, 0) + 1
+            self._c_anchor = r
+        elif not closes and (self._c_anchor is None or (self.stations and self._c_anchor.md_m
+                                                         < self.stations[-1].md_m)):
+            self._c_anchor = r
+
+    def _assimilate(self, a: Reading, b: Reading) -> bool:
+        """The interval-mean update of the continuous interval a -> b (False: no bit depth in it)."""
+        depth, stamp, kfb, kw0, ks, kfr = self._arrays()
+        th = np.interp(depth - self.config.chord_offset_m, [a.md_m, b.md_m],
+                       [a.inclination_rad, b.inclination_rad])
+        reg = interval_regressors(depth, stamp, kfb, kw0 + ks * np.sin(th), kfr, a.md_m, b.md_m,
+                                  a.stamp_ns, b.stamp_ns, self.floor_m)
+        if reg is None or reg.approximate:  # the stamps' fallback is too loose for metres of hole
+            return False
+        if self._pre_continuous is None:
+            self._pre_continuous = self.state
+        state, nis = continuous_update(self.state, a, b, reg, self.config.calibration, self.config.continuous)
+        self._c_nis[0] += sum(z * z for z in nis)
+        self._c_nis[1] += len(nis)
+        self.state = state
+        self.continuous_updates += 1
+        self.continuous_used = b
+        self._x = self._parameters_in_use()
+        self._refresh_covariance()
+        if self.stations:
+            self._start_path(self.stations[-1])
+        return True
+
+    def continuous_block(self) -> dict[str, Any]:
+        """The ``continuous`` block of summary.json: configuration, readings by verdict, updates,
+        and the RMS of the normalised innovations (near 1 when the readings' noise is right)."""
+        c = self.config.continuous
+        n = self._c_nis[1]
+        return {"mode": c.mode, "inclination_sigma_deg": c.inclination_sigma_deg,
+                "azimuth_sigma_deg": c.azimuth_sigma_deg, "interval_m": c.interval_m,
+                "min_spacing_m": c.min_spacing_m, "spike_deg": c.spike_deg,
+                "readings": dict(sorted(self.continuous_counts.items())), "updates": self.continuous_updates,
+                "innovation_z_rms": math.sqrt(self._c_nis[0] / n) if n else math.nan}
+
     # -- projection -----------------------------------------------------------------------
 
-    def constant_rate(self, md_m: float) -> tuple[float, float, float, float] | None:
+    def constant_rate(self, md_m: float, state: CalibrationState | None = None
+                      ) -> tuple[float, float, float, float] | None:
         """The driller's projection to ``md_m`` from the last survey: the last interval's build and
         turn held; (inclination, its sigma, azimuth, its sigma) in rad, the sigmas from the bias
-        noise in use (docs/model.md §7). None without two stations or ahead of the last."""
+        noise of ``state`` (None: the one in use; docs/model.md §7). None without two stations or
+        ahead of the last."""
         if len(self.stations) < 2:
             return None
         before, last = self.stations[-2], self.stations[-1]
@@ -473,7 +603,7 @@ class SurveyAssimilator:
         if not (d_prev > 0.0 and length >= 0.0):
             return None
         cfg = self.config.calibration
-        q_b = math.sqrt(float(self.state.process_per_m(cfg)[2, 2]))
+        q_b = math.sqrt(float((self.state if state is None else state).process_per_m(cfg)[2, 2]))
         walk = length * length * (d_prev + length) / 3.0
         lead, back = 1.0 + length / d_prev, length / d_prev
         sig_t = cfg.inclination_sigma_rad
@@ -634,3 +764,50 @@ class SurveyAssimilator:
         st0 = self.stations[-1]
         return (st0, cfg.inclination_sigma_rad, azimuth_sigma(cfg.cross_axial_sigma_rad, st0.inclination_rad),
                 self.position, self.state.md_m)
+
+
+def continuous_update(state: CalibrationState, a: Reading, b: Reading, reg: IntervalRegressors,
+                      cfg: CalibrationConfig, ccfg: ContinuousConfig) -> tuple[CalibrationState, list[float]]:
+    """The interval-mean update of one continuous interval a -> b (docs/model.md §7): both rows
+    when both readings have an azimuth, else the build row alone; R from the readings' own noise.
+
+    Every filter of the adaptive bank is updated and scored (so the readings inform q_hat), and
+    the gravity gain kept in range, as for a survey; the fixed estimator takes the update
+    ungated (the spike check is the readings' gate). The state's md moves to b; the survey
+    chain (last station, update counts, history) is left as it is. Returns the new state and
+    the selected filter's normalised innovations.
+    """
+    length = b.md_m - a.md_m
+    h = design(reg)
+    sig = math.sqrt(2.0) / length
+    if a.azimuth_rad == a.azimuth_rad and b.azimuth_rad == b.azimuth_rad:
+        z = np.array(interval_rates(a.md_m, a.inclination_rad, a.azimuth_rad, b.md_m, b.inclination_rad,
+                                    b.azimuth_rad, SMALL_INCLINATION_RAD))
+        r = np.diag([(sig * ccfg.inclination_sigma_rad) ** 2, (sig * ccfg.cross_axial_sigma_rad) ** 2])
+    else:
+        h = h[:1]
+        z = np.array([(b.inclination_rad - a.inclination_rad) / length])
+        r = np.array([[(sig * ccfg.inclination_sigma_rad) ** 2]])
+    grow = max(a.md_m - state.md_m, 0.0) if math.isfinite(state.md_m) else 0.0
+    if cfg.estimator == "adaptive":
+        bank = state.bank if state.bank is not None else new_bank(state.mean, state.covariance, cfg)
+        means = np.empty_like(bank.means)
+        covs = np.empty_like(bank.covariances)
+        ll = bank.log_likelihood.copy()
+        nis: list[float] = []
+        for j in range(bank.q_deg_per_30m_per_sqrt_m.size):
+            q = cfg.process_per_m(float(bank.q_deg_per_30m_per_sqrt_m[j]))
+            x1, p1, nu, s, lj = interval_mean_update(bank.means[j], bank.covariances[j] + q * grow, q, length,
+                                                     h, z, r)
+            means[j], _ = clip_gravity_gain(x1, p1)
+            covs[j] = p1
+            ll[j] += lj if math.isfinite(lj) else -LOG_SCORE_CAP
+            if j == bank.selected:
+                nis = [float(nu[k] / math.sqrt(s[k, k])) for k in range(nu.size)]
+        sel = int(np.argmax(ll + cfg.log_hyperprior(bank.q_deg_per_30m_per_sqrt_m)))
+        new = FilterBank(bank.q_deg_per_30m_per_sqrt_m, means, covs, ll, sel)
+        return replace(state, mean=means[sel], covariance=covs[sel], md_m=b.md_m, bank=new), nis
+    q = state.process_per_m(cfg)
+    x1, p1, nu, s, _ = interval_mean_update(state.mean, state.covariance_at(a.md_m, cfg), q, length, h, z, r)
+    return (replace(state, mean=x1, covariance=p1, md_m=b.md_m),
+            [float(nu[k] / math.sqrt(s[k, k])) for k in range(nu.size)])

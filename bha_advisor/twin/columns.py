@@ -25,13 +25,15 @@ import numpy.typing as npt
 from bha_advisor.twin.advisor import Advisory, SteeringSample, SurveySample, WobSample
 from bha_advisor.twin.calibration_names import N_PARAMETERS
 from bha_advisor.twin.projection import NAN_STATION
+from bha_advisor.twin.samples_continuous import ContinuousInclinationSample
 
 KIND_WOB = 0
 KIND_STEERING = 1
 KIND_SURVEY = 2
+KIND_CONTINUOUS = 3
 INT64_MIN, INT64_MAX = -(2**63), 2**63 - 1
 
-Sample = WobSample | SteeringSample | SurveySample
+Sample = WobSample | SteeringSample | SurveySample | ContinuousInclinationSample
 
 
 @dataclass(frozen=True)
@@ -40,7 +42,7 @@ class InputColumns:
 
     ``value0``/``value1``/``value2`` are, by ``kind``:
     WOB ``(wob_n, bit_depth_m, NaN)``; steering ``(force_n, toolface_rad, NaN)``;
-    survey ``(md_m, inclination_rad, azimuth_rad)``.
+    survey and continuous inclination ``(md_m, inclination_rad, azimuth_rad)``.
 
     ``stamp_problems`` maps a row to its sample's ``stamp_problem`` text (rows without one are
     absent). A stamp with a problem is never used by the advisor (the sample is rejected on
@@ -68,6 +70,8 @@ class InputColumns:
             return WobSample(t, a, b, problem)
         if k == KIND_STEERING:
             return SteeringSample(t, a, b, problem)
+        if k == KIND_CONTINUOUS:
+            return ContinuousInclinationSample(t, a, b, float(self.value2[i]), problem)
         return SurveySample(t, a, b, float(self.value2[i]), problem)
 
     def samples(self) -> list[Sample]:
@@ -92,6 +96,8 @@ class InputColumns:
                 kind[i], v0[i], v1[i] = KIND_WOB, s.wob_n, s.bit_depth_m
             elif isinstance(s, SteeringSample):
                 kind[i], v0[i], v1[i] = KIND_STEERING, s.force_n, s.toolface_rad
+            elif isinstance(s, ContinuousInclinationSample):
+                kind[i], v0[i], v1[i], v2[i] = KIND_CONTINUOUS, s.md_m, s.inclination_rad, s.azimuth_rad
             else:
                 kind[i], v0[i], v1[i], v2[i] = KIND_SURVEY, s.md_m, s.inclination_rad, s.azimuth_rad
         return cls(kind, stamp, v0, v1, v2, problems)
@@ -320,10 +326,10 @@ def advisory_record(a: Advisory) -> AdvisoryRecord:
         tvd_datum=t.tvd_datum if t else "",
         published_twin_weight=t.published_twin_weight if t else nan,
         bias_noise_deg_per_30m_per_sqrt_m=t.bias_noise_deg_per_30m_per_sqrt_m if t else nan,
-        continuous_md_m=nan,
-        continuous_inclination_rad=nan,
-        continuous_azimuth_rad=nan,
-        continuous_updates=UInt32(0),
+        continuous_md_m=t.continuous_md_m if t else nan,
+        continuous_inclination_rad=t.continuous_inclination_rad if t else nan,
+        continuous_azimuth_rad=t.continuous_azimuth_rad if t else nan,
+        continuous_updates=UInt32(t.continuous_updates if t else 0),
     )
 
 

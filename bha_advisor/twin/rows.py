@@ -62,6 +62,7 @@ from bha_advisor.twin.calibration import CalibrationState
 from bha_advisor.twin.columns import (
     ADVISORY_FLOAT,
     ADVISORY_STRINGS,
+    KIND_CONTINUOUS,
     KIND_STEERING,
     KIND_WOB,
     AdvisoryColumns,
@@ -70,6 +71,7 @@ from bha_advisor.twin.columns import (
     empty_advisory_columns,
 )
 from bha_advisor.twin.projection import Row
+from bha_advisor.twin.samples_continuous import ContinuousInclinationSample
 from bha_advisor.twin.settings import AdvisorSettings
 from bha_advisor.units import DEG_PER_RAD, DLS_COURSE_30M_M, DLS_COURSE_100FT_M, NS_PER_S
 from bha_advisor.well.geometry import march, min_curvature_step
@@ -83,6 +85,7 @@ _STATION = ("md_m", "inclination_rad", "inclination_sigma_rad", "azimuth_rad", "
 _STATION_FIELDS = tuple(f"projected_{q}_{where}_{u}" for where in ("at_bit", "ahead") for q, u in (
     ("md", "m"), ("inclination", "rad"), ("inclination", "sigma_rad"), ("azimuth", "rad"),
     ("azimuth", "sigma_rad"), ("tvd", "m"), ("north", "m"), ("east", "m")))
+_CONTINUOUS_FIELDS = ("continuous_md_m", "continuous_inclination_rad", "continuous_azimuth_rad")
 _PARAMETER_FIELDS = ("calibration_steering_gain", "calibration_gravity_gain",
                      "calibration_build_bias_deg_per_30m", "calibration_walk_bias_deg_per_30m")
 # The recipe bits of a row's reasons (beside the revision of the input notes and the stale ages).
@@ -168,6 +171,20 @@ def advise_rows(model: StationaryModel, settings: AdvisorSettings, inputs: Input
             inp = s_inp
             if s_inp.sample is ss:
                 cur_s = i
+        elif k == KIND_CONTINUOUS:  # the twin's: a row only when an advisory changes (as the node)
+            cs = ContinuousInclinationSample(t, a0[i], a1[i], a2[i], problem)
+            verdict = advisor.twin.judge_continuous(cs)
+            visible = advisor.twin.continuous_visible(verdict)
+            if visible and block:
+                last_rate = _evaluate(advisor, inputs, block, revisions, pub)
+                block = []
+            advisor.twin.take_continuous(verdict)
+            if visible:
+                block.append((cur_w, cur_s, cur_v, advisor.now_ns or 0, len(revisions) - 1,
+                              int(advisor.response.no_response)))
+            if on_progress is not None and (i + 1) % PROGRESS_ROWS == 0:
+                on_progress(i + 1)
+            continue
         else:
             if block:
                 last_rate = _evaluate(advisor, inputs, block, revisions, pub)
@@ -334,6 +351,10 @@ def _evaluate(advisor: Advisor, inputs: InputColumns, block: list[tuple[int, int
         flags |= np.where(no_response, int(AdvisoryFlag.STEERING_NO_RESPONSE), 0)
         recipe |= np.where(no_response, _R_NO_RESPONSE, 0)
         tail = (*tail, (_R_NO_RESPONSE, advisor.response.reason))
+    c_kind, c_text = twin.continuous_note
+    if c_text:
+        flags |= int(AdvisoryFlag.INPUT_RATE_HIGH if c_kind == "rate" else AdvisoryFlag.INPUT_REJECTED)
+        tail = (*tail, (0, c_text))
     status = status_column(flags)
 
     # the numbers of every row (NaN where unknown)
@@ -367,6 +388,11 @@ def _evaluate(advisor: Advisor, inputs: InputColumns, block: list[tuple[int, int
                 put(f"{name}_sigma", okv(np.full(sel.size, sigmas[kk])))
             put("published_twin_weight", okv(np.full(sel.size, twin.twin_weight)))
             put("bias_noise_deg_per_30m_per_sqrt_m", okv(np.full(sel.size, twin.adapted_bias_noise)))
+            used = twin.continuous_used
+            if used is not None:
+                c_values = (used.md_m, used.inclination_rad, used.azimuth_rad)
+                for name, value in zip(_CONTINUOUS_FIELDS, c_values, strict=True):
+                    put(name, okv(np.full(sel.size, value)))
     else:
         num["target_build_rate_deg_per_30m"] = np.full(m, float(st.target_build_rate_deg_per_30m))
     num["actuator_force_max_n"] = np.full(m, fmax)
@@ -384,7 +410,7 @@ def _evaluate(advisor: Advisor, inputs: InputColumns, block: list[tuple[int, int
         "region": np.zeros(m, np.uint8),
         "calibration_updates": np.where(twin_on, twin.state.updates, 0).astype(np.uint32),
         "calibration_outliers": np.where(twin_on, twin.state.outliers, 0).astype(np.uint32),
-        "continuous_updates": np.zeros(m, np.uint32),
+        "continuous_updates": np.where(twin_on, twin.continuous_updates, 0).astype(np.uint32),
         "recommended_force_clamped": np.zeros(m, np.bool_), "recommended_3d_clamped": np.zeros(m, np.bool_),
         "wob_stamp": w_stamp, "force_stamp": s_stamp, "survey_stamp": v_stamp,
     }
@@ -420,7 +446,9 @@ def _evaluate(advisor: Advisor, inputs: InputColumns, block: list[tuple[int, int
                      "bias_noise_deg_per_30m_per_sqrt_m", *_STATION_FIELDS,
                      *(f"{n}{s}" for n in _PARAMETER_FIELDS for s in ("", "_sigma"))):
             content.append(num[name])
-        content += [ints["calibration_updates"].astype(np.float64),
+        content += [*(num[name] for name in _CONTINUOUS_FIELDS),
+                    ints["continuous_updates"].astype(np.float64),
+                    ints["calibration_updates"].astype(np.float64),
                     ints["calibration_outliers"].astype(np.float64),
                     ints["recommended_3d_clamped"].astype(np.float64)]
         if st.target_mode == "attitude":
