@@ -28,10 +28,14 @@ from bha_advisor.twin.advisor import Advisor, AdvisoryFlag, SurveySample, WobSam
 from bha_advisor.twin.columns import InputColumns
 from bha_advisor.twin.rows import advise_rows
 from bha_advisor.twin.samples_continuous import (
+    CONTINUOUS_RESYNC_AFTER,
+    LEFT_BACK,
     LEFT_DENSE,
+    LEFT_JUMP,
     LEFT_ORDER,
     LEFT_SPIKE,
     LEFT_VALUE,
+    RESYNC,
     USED,
     ContinuousInclinationSample,
 )
@@ -249,6 +253,27 @@ def test_bad_readings_are_named_and_never_reach_the_state(sample: ContinuousIncl
     assert a is not None and a.flags & AdvisoryFlag.INPUT_REJECTED
     assert any(words in r for r in a.reasons), a.reasons
     assert adv.twin.continuous_counts[outcome] == 1 and adv.twin.state is before
+
+
+def test_a_depth_jump_is_left_out_and_a_run_behind_the_reference_resynchronises() -> None:
+    adv = fed_advisor({"continuous.interval_m": 2.0})
+    adv.on_continuous(reading(250, 1001.0, 30.0))
+    a = adv.on_continuous(reading(251, 41001.0, 30.0))  # 40 km in 1 s
+    assert a is not None and a.flags & AdvisoryFlag.INPUT_REJECTED
+    assert any("implausible depth jump" in r and "41001 m" in r for r in a.reasons)
+    assert adv.twin.continuous_counts[LEFT_JUMP] == 1
+    kept = adv.on_continuous(reading(252, 1001.5, 30.05))  # the readings carry on
+    assert kept is not None and adv.twin.continuous_counts[USED] == 2
+    # a wrong reference far ahead (reached at a plausible pace), then readings far behind it
+    adv.on_continuous(reading(4000, 1900.0, 30.0))
+    for k in range(CONTINUOUS_RESYNC_AFTER):
+        last = adv.on_continuous(reading(4001 + k, 1002.0 + 0.5 * k, 30.1))
+    assert adv.twin.continuous_counts[LEFT_BACK] == CONTINUOUS_RESYNC_AFTER - 1
+    assert adv.twin.continuous_counts[RESYNC] == 1
+    assert last is not None and any("taken as the new depth reference" in r for r in last.reasons)
+    nxt = adv.on_continuous(reading(4100, 1009.0, 30.2))
+    assert nxt is not None and not nxt.flags & AdvisoryFlag.INPUT_REJECTED
+    assert adv.twin.continuous_used is not None and adv.twin.continuous_used.md_m == 1009.0
 
 
 def test_an_azimuth_out_of_range_keeps_the_inclination_only() -> None:

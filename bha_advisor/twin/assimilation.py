@@ -66,8 +66,10 @@ from bha_advisor.twin.projection import (
 )
 from bha_advisor.twin.samples_continuous import (
     AZIMUTH_DROPPED,
+    LEFT_BACK,
     LEFT_BEHIND,
     LEFT_OFF,
+    RESYNC,
     USED,
     ContinuousConfig,
     ContinuousInclinationSample,
@@ -187,6 +189,7 @@ class SurveyAssimilator:
         self.continuous_note: tuple[str, str] = ("", "")  # (kind: "rejected" or "rate", reason)
         self._c_last: Reading | None = None
         self._c_anchor: Reading | None = None
+        self._c_behind = 0  # readings in a row left out as far behind the last kept one
         self._c_nis: list[float] = [0.0, 0.0]  # sum of squared normalised innovations, count
         self._pre_continuous: CalibrationState | None = None  # the state the last survey left
         if self.state.last_station is not None:
@@ -510,12 +513,14 @@ class SurveyAssimilator:
         if not (self.config.online and self.config.continuous.mode == "assimilate"):
             return Verdict(LEFT_OFF)
         st = self.stations[-1] if self.stations else None
-        survey = None if st is None else (st.md_m, st.inclination_rad, st.azimuth_rad)
-        return judge_reading(s, self.config.continuous, self._c_last, survey)
+        survey = None if st is None else (st.md_m, st.inclination_rad, st.azimuth_rad, st.stamp_ns)
+        return judge_reading(s, self.config.continuous, self._c_last, survey, self._c_behind)
 
     def _note_after(self, v: Verdict) -> tuple[str, str]:
         if v.outcome == USED:
             return ("", "")
+        if v.outcome == RESYNC:
+            return (v.note_kind, v.reason)
         if v.outcome in (LEFT_BEHIND, LEFT_OFF):
             return self.continuous_note
         return (v.note_kind, v.reason)
@@ -539,12 +544,16 @@ class SurveyAssimilator:
         counts[v.outcome] = counts.get(v.outcome, 0) + 1
         if v.azimuth_dropped:
             counts[AZIMUTH_DROPPED] = counts.get(AZIMUTH_DROPPED, 0) + 1
-        closes = self._closes(v)
+        closes = self._closes(v) and v.outcome == USED
         self.continuous_note = self._note_after(v)
+        self._c_behind = self._c_behind + 1 if v.outcome == LEFT_BACK else 0
         r = v.reading
         if r is None:
             return
         self._c_last = r
+        if v.outcome == RESYNC:  # a new depth reference: no interval to the old one
+            self._c_anchor = r
+            return
         if closes and self._c_anchor is not None:
             if not self._assimilate(self._c_anchor, r):
                 counts[NOT_ASSIMILATED] = counts.get(NOT_ASSIMILATED, 0) + 1

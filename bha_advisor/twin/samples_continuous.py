@@ -8,9 +8,12 @@ the sensor's depth at the reading, never the bit's.
 :func:`judge_reading` is the one home of the rules a reading must pass before the twin uses
 it (pure, no state changed): a valid stamp after the last kept reading, finite values in
 range, at least ``min_spacing_m`` of sensor depth beyond the last kept reading (the rate
-limit: a 1 kHz stream costs one comparison per reading and nothing is held), and not a spike
-(an inclination further from its reference, the last kept reading or the last survey, than
-``spike_deg`` plus :data:`MAX_CONTINUOUS_DLS_DEG_PER_30M` times the distance).
+limit: a 1 kHz stream costs one comparison per reading and nothing is held), not further ahead
+than the bit can drill since the last kept reading or survey (the advisor's depth rule of
+:mod:`bha_advisor.twin.limits`), and not a spike (an inclination further from its reference,
+the last kept reading or the last survey, than ``spike_deg`` plus
+:data:`MAX_CONTINUOUS_DLS_DEG_PER_30M` times the distance). :data:`CONTINUOUS_RESYNC_AFTER`
+readings in a row far behind the last kept one make the newest the new reference.
 """
 
 from __future__ import annotations
@@ -19,14 +22,23 @@ import math
 from dataclasses import dataclass
 
 from bha_advisor.errors import InvalidInputError
-from bha_advisor.twin.limits import MAX_MD_M
-from bha_advisor.units import DEG_PER_RAD, DLS_COURSE_30M_M, RAD_PER_DEG
+from bha_advisor.twin.limits import (
+    DEPTH_JUMP_SLACK_M,
+    IMPLAUSIBLE_DEPTH,
+    MAX_MD_M,
+    MAX_PLAUSIBLE_ROP_M_PER_H,
+    max_drilled_m,
+)
+from bha_advisor.units import DEG_PER_RAD, DLS_COURSE_30M_M, NS_PER_S, RAD_PER_DEG
 from bha_advisor.well.geometry import wrap_angle
 
 # deg/30 m: no hole curves faster between a reference and a reading (about twice the rating of
 # the strongest point-the-bit tools); with spike_deg it is a reading's allowance from its reference.
 MAX_CONTINUOUS_DLS_DEG_PER_30M = 10.0
 CONTINUOUS_MODES = ("assimilate", "off")
+# Readings in a row this far behind the last kept one after which the newest is the new
+# reference (a wrong reference cannot stop the readings for the rest of the well).
+CONTINUOUS_RESYNC_AFTER = 10
 TWO_PI = 2.0 * math.pi
 
 # The verdicts of a reading (the keys of the twin's counts, in summary.json).
@@ -37,6 +49,9 @@ LEFT_VALUE = "left out: md or inclination not a number in range"
 LEFT_DENSE = "dropped: within continuous.min_spacing_m of the last kept reading, or behind it (rate limit)"
 LEFT_BEHIND = "not used: behind the last survey station"
 LEFT_SPIKE = "left out: spike"
+LEFT_JUMP = "left out: md further ahead than the bit can drill (implausible depth jump)"
+LEFT_BACK = "left out: md more than the slack behind the last kept reading"
+RESYNC = "kept as the new depth reference"
 LEFT_OFF = "not used: continuous.mode off or calibration off"
 AZIMUTH_DROPPED = "azimuth not used (not a number in [0, 360) deg, or a spike)"
 
@@ -127,9 +142,10 @@ def allowance_rad(spike_deg: float, distance_m: float) -> float:
 
 
 def judge_reading(s: ContinuousInclinationSample, cfg: ContinuousConfig, last: Reading | None,
-                  survey: tuple[float, float, float] | None) -> Verdict:
-    """The verdict on one reading, given the last kept reading and the last survey station
-    (md, inclination, azimuth); nothing is changed. Never raises on any float or stamp."""
+                  survey: tuple[float, float, float, int] | None, behind_run: int = 0) -> Verdict:
+    """The verdict on one reading, given the last kept reading, the last survey station (md,
+    inclination, azimuth, stamp) and how many readings in a row were left out as behind the
+    last kept one; nothing is changed. Never raises on any float or stamp."""
     name = "continuous_inclination"
     if s.stamp_problem:
         return Verdict(LEFT_STAMP, None, f"{s.stamp_problem}: reading left out", "rejected")
@@ -146,6 +162,25 @@ def judge_reading(s: ContinuousInclinationSample, cfg: ContinuousConfig, last: R
     if last is not None and s.stamp_ns <= last.stamp_ns:
         return Verdict(LEFT_ORDER, None, f"{name}.header.stamp={s.stamp_ns} ns is not after the last kept "
                        f"reading's {last.stamp_ns} ns (out of order): reading left out", "rejected")
+    depth_ref = (last.md_m, last.stamp_ns, "the last kept reading") if last is not None else (
+        None if survey is None else (survey[0], survey[3], "the last survey"))
+    if depth_ref is not None:
+        ahead = md - depth_ref[0]
+        elapsed_s = (s.stamp_ns - depth_ref[1]) / NS_PER_S
+        allowed = max_drilled_m(elapsed_s)
+        if ahead > allowed:
+            return Verdict(LEFT_JUMP, None, (
+                f"{name}.md_m={md:.6g} m is {ahead:.6g} m beyond {depth_ref[2]} ({depth_ref[0]:.6g} m), more "
+                f"than the {allowed:.6g} m drillable in {elapsed_s:.6g} s at {MAX_PLAUSIBLE_ROP_M_PER_H:g} "
+                f"m/h: {IMPLAUSIBLE_DEPTH} jump; reading left out"), "rejected")
+    if last is not None and md < last.md_m - DEPTH_JUMP_SLACK_M:
+        text = (f"{name}.md_m={md:.6g} m is more than {DEPTH_JUMP_SLACK_M:g} m behind the last kept reading "
+                f"({last.md_m:.6g} m)")
+        if behind_run + 1 >= CONTINUOUS_RESYNC_AFTER:
+            return Verdict(RESYNC, Reading(s.stamp_ns, md, inc, math.nan), (
+                f"{text}: taken as the new depth reference after {behind_run + 1} such readings in a row "
+                f"(CONTINUOUS_RESYNC_AFTER = {CONTINUOUS_RESYNC_AFTER})"), "rejected")
+        return Verdict(LEFT_BACK, None, f"{text}: reading left out", "rejected")
     if last is not None and md < last.md_m + cfg.min_spacing_m:
         return Verdict(LEFT_DENSE, None, f"{name}: readings within continuous.min_spacing_m = "
                        f"{cfg.min_spacing_m:g} m of sensor depth beyond the last kept one (or behind it) are "
