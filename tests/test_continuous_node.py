@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterator
+from typing import Any
 
 import pytest
 from bha_advisor_msgs.msg import ContinuousInclination
@@ -99,8 +100,13 @@ def test_the_node_assimilates_readings_as_the_pure_advisor(rig: tuple[Harness, A
     outs = [ref.on_continuous(r) for r in readings]
     last = [a for a in outs if a is not None][-1]
     assert last.twin is not None and last.twin.continuous_updates == twin.continuous_updates > 5
-    adv = h.wait_advisory(lambda a: a.continuous_updates == twin.continuous_updates, WAIT_S)
-    assert adv.continuous_md_m == last.twin.continuous_md_m == twin.continuous_used.md_m  # type: ignore[union-attr]
+    def final() -> list[object]:  # the advisory after the last update (latched: depth 1)
+        return [a for a in h.advisories if a.continuous_updates == twin.continuous_updates]
+
+    assert h.wait_for(lambda: bool(final()), WAIT_S)
+    adv: Any = final()[-1]
+    assert twin.continuous_used is not None
+    assert adv.continuous_md_m == last.twin.continuous_md_m == twin.continuous_used.md_m
     assert adv.continuous_inclination_rad == last.twin.continuous_inclination_rad
     assert adv.calibration_build_bias_deg_per_30m == last.twin.parameters[2]
     assert list(twin.state.mean) == list(ref.twin.state.mean)
@@ -114,15 +120,18 @@ def test_the_node_names_a_spike_and_a_nan_reading(rig: tuple[Harness, AdvisorNod
     wobs, survey, readings = samples()
     send_survey_then_wob(h, node, survey, wobs)
     start = len(h.advisories)
-    for r in readings[:16]:  # up to the NaN at 1008 m (the spike is at 1006 m)
-        h.publish(pub, msg_from_fields(ContinuousInclination, sample_to_dict(r)[1]))
 
     def naming(words: str) -> list[object]:
         return [a for a in h.advisories[start:] if any(words in x for x in a.reasons)]
 
-    assert h.wait_for(lambda: bool(naming("spike, not assimilated")), WAIT_S)
-    assert h.wait_for(lambda: bool(naming("continuous_inclination.inclination_rad=nan")), WAIT_S)
-    for words in ("spike, not assimilated", "continuous_inclination.inclination_rad=nan"):
+    twin = node.advisor.twin
+    expect = {1006.0: "spike, not assimilated", 1008.0: "continuous_inclination.inclination_rad=nan"}
+    for k, r in enumerate(readings[:16]):  # up to the NaN at 1008 m (the spike is at 1006 m)
+        h.publish(pub, msg_from_fields(ContinuousInclination, sample_to_dict(r)[1]))
+        assert h.wait_for(lambda k=k: judged(twin) == k + 1, WAIT_S)
+        if r.md_m in expect:  # the advisory depth is 1: read it before the next reading replaces it
+            assert h.wait_for(lambda r=r: bool(naming(expect[r.md_m])), WAIT_S), expect[r.md_m]
+    for words in expect.values():
         for a in naming(words):
             assert a.validity_mask & AdvisoryFlag.INPUT_REJECTED  # type: ignore[attr-defined]
             assert math.isfinite(a.calibration_build_bias_deg_per_30m)  # type: ignore[attr-defined]
