@@ -166,6 +166,47 @@ def test_the_node_path_equals_the_replay_path_with_readings_and_bad_ones() -> No
     assert model is not None
 
 
+BAD_READINGS = ("spike", "nan", "inf_md", "older", "azimuth", "burst", "jump", "negative", "drop_wob")
+
+
+@settings(max_examples=8, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.integers(0, 1000), st.sampled_from([1, 3]), st.lists(st.sampled_from(BAD_READINGS), max_size=6),
+       st.sampled_from([1.0, 4.0]), st.booleans(), st.randoms(use_true_random=False))
+def test_the_replay_path_equals_the_node_path_for_any_stream_of_readings(
+        seed: int, every: int, ops: list[str], interval_m: float, fixed: bool, rnd: Any) -> None:
+    spec = SimulationSpec(length_m=30.0, survey_interval_m=10.0, sample_period_s=5.0, dropouts_s=(),
+                          seed=seed)
+    _, samples, _ = with_readings(spec, every=every, sigma_deg=0.2, seed=seed)
+    out = list(samples)
+    idx = [i for i, x in enumerate(out) if isinstance(x, ContinuousInclinationSample)]
+    for op in ops:
+        i = rnd.choice(idx)
+        r = out[i]
+        if op == "drop_wob":
+            gap = (r.stamp_ns, r.stamp_ns + 60 * NS_PER_S)
+            out = [x for x in out if not (isinstance(x, WobSample) and gap[0] < x.stamp_ns < gap[1])]
+            idx = [i for i, x in enumerate(out) if isinstance(x, ContinuousInclinationSample)]
+            continue
+        out[i] = {"spike": dataclasses.replace(r, inclination_rad=r.inclination_rad + 30.0 * RAD_PER_DEG),
+                  "nan": dataclasses.replace(r, inclination_rad=math.nan),
+                  "inf_md": dataclasses.replace(r, md_m=math.inf),
+                  "older": dataclasses.replace(r, stamp_ns=max(r.stamp_ns - 100 * NS_PER_S, 0)),
+                  "azimuth": dataclasses.replace(r, azimuth_rad=rnd.choice([1e9, -1.0, math.nan])),
+                  "jump": dataclasses.replace(r, md_m=r.md_m + 5e3),
+                  "negative": dataclasses.replace(r, stamp_ns=-7),
+                  "burst": r}[op]
+        if op == "burst":
+            out[i + 1:i + 1] = [dataclasses.replace(r, stamp_ns=r.stamp_ns + k * 1_000_000,
+                                                    md_m=r.md_m + k * 1e-3) for k in range(1, 150)]
+            idx = [i for i, x in enumerate(out) if isinstance(x, ContinuousInclinationSample)]
+    out.sort(key=lambda x: x.stamp_ns)
+    params = {**ONLINE, "continuous.interval_m": interval_m,
+              **({"calibration.estimator": "fixed"} if fixed else {})}
+    m, st_ = build_from_params(params)
+    result = check_rows(m, st_, out)
+    assert np.isfinite(result.twin.state.mean).all() and np.isfinite(result.twin.state.covariance).all()
+
+
 # -- bad input --------------------------------------------------------------------------------------
 
 def fed_advisor(params: dict[str, Any] | None = None) -> Advisor:
