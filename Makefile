@@ -32,7 +32,8 @@ $(STAMP): setup.py setup.cfg package.xml Makefile $(MSGS)
 demo: $(STAMP)
 	mkdir -p $(OUT)
 	$(PY) -m bha_advisor.cli case-study --out $(OUT)/case_study.json > $(OUT)/case_study.txt
-	$(PY) -m bha_advisor.cli replay bags/synthetic.mcap --calibration online --out $(OUT)/synthetic --rerun $(OUT)/synthetic.rrd
+	$(PY) -m bha_advisor.cli replay bags/synthetic.mcap --calibration online --out $(OUT)/synthetic \
+	  --params bags/synthetic_params.yaml --rerun $(OUT)/synthetic.rrd
 	$(PY) -m bha_advisor.cli replay bags/volve_f9a_12in.mcap --calibration online --out $(OUT)/volve_f9a_12in \
 	  --params bags/volve_f9a_12in_params.yaml --rerun $(OUT)/volve_f9a_12in.rrd
 	$(PY) -m bha_advisor.cli replay bags/volve_f9a_8in.mcap --calibration online --out $(OUT)/volve_f9a_8in \

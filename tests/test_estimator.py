@@ -30,7 +30,7 @@ from hypothesis import strategies as st
 
 from bha_advisor.jobs.replay import feed
 from bha_advisor.params.calibration_state import CalibrationStateError, assembly_hash, load_state, write_state
-from bha_advisor.params.table import PRIOR_NOMINAL_WOB_N, build_from_params, defaults
+from bha_advisor.params.table import build_from_params, defaults
 from bha_advisor.twin.advisor import Advisor, SurveySample
 from bha_advisor.twin.assimilation import UNEXPLAINED_BIAS_NOISE, SurveyAssimilator, TwinConfig
 from bha_advisor.twin.calibration import (
@@ -38,6 +38,7 @@ from bha_advisor.twin.calibration import (
     GRAVITY_GAIN_MAX,
     GRAVITY_GAIN_MIN,
     PARAMETER_NAMES,
+    PRIOR_NOMINAL_WOB_N,
     CalibrationConfig,
     Station,
     clip_gravity_gain,

@@ -28,8 +28,9 @@ from test_batch_replay import write_bag
 from bha_advisor.jobs.replay import feed, replay
 from bha_advisor.params.calibration_state import assembly_hash, write_state
 from bha_advisor.params.record import full_values
-from bha_advisor.params.table import PRIOR_NOMINAL_WOB_N, build_from_params
+from bha_advisor.params.table import build_from_params
 from bha_advisor.twin.advisor import Advisor, Advisory, AdvisoryFlag, SteeringSample, SurveySample, WobSample
+from bha_advisor.twin.calibration import PRIOR_NOMINAL_WOB_N
 from bha_advisor.twin.simulate import SimulationSpec, simulate
 from bha_advisor.units import DEG_PER_RAD, DLS_COURSE_30M_M, RAD_PER_DEG
 

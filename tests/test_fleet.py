@@ -85,9 +85,10 @@ def test_sequential_fleet_reports_every_bag(sequential: tuple[list[Path], FleetR
         o = by_name[name]
         assert o.ok and o.summary is not None and o.summary["damage"] is None
         assert o.summary["scores"]["all"]["intervals"] > 0
-    # the Volve bags were replayed with their own parameter files
+    # the bags were replayed with their own parameter files, a bag without one with the package's
     assert by_name["volve_f9a_8in.mcap"].params_path == str(BAGS / "volve_f9a_8in_params.yaml")
-    assert by_name["synthetic.mcap"].params_path == str(PARAMS_FILE)
+    assert by_name["synthetic.mcap"].params_path == str(BAGS / "synthetic_params.yaml")
+    assert by_name["damaged.mcap"].params_path == str(PARAMS_FILE)
     fleet = json.loads((Path(res.outcomes[0].out_dir).parent / FLEET_JSON).read_text())
     assert fleet["bags"] == len(bags) and fleet["failed"] == 1 and fleet["replayed"] == len(bags) - 1
     assert fleet["inputs"] == sum(o.summary["inputs"] for o in res.outcomes if o.summary)

@@ -20,8 +20,9 @@ import pytest
 from bha_advisor.bag.bags import read_all
 from bha_advisor.jobs.replay import feed, replay
 from bha_advisor.jobs.steering_response import check_bag
-from bha_advisor.params.table import PRIOR_NOMINAL_WOB_N, build_from_params, params_from_yaml
+from bha_advisor.params.table import build_from_params, params_from_yaml
 from bha_advisor.twin.advisor import Advisor, Advisory, AdvisoryFlag, SurveySample
+from bha_advisor.twin.calibration import PRIOR_NOMINAL_WOB_N
 from bha_advisor.twin.columns import advisory_record
 from bha_advisor.twin.simulate import SimulationSpec, simulate
 from bha_advisor.units import DEG_PER_RAD, DLS_COURSE_30M_M

@@ -29,7 +29,7 @@ def test_the_bundled_params_of_a_bag() -> None:
     demo = _demo()
     own, origin = demo.bundled_params(REPO / "bags" / "volve_f9a_12in.mcap")
     assert own == REPO / "bags" / "volve_f9a_12in_params.yaml" and origin == "the bag's own"
-    package, origin = demo.bundled_params(REPO / "bags" / "synthetic.mcap")
+    package, origin = demo.bundled_params(REPO / "bags" / "damaged.mcap")  # no damaged_params.yaml
     assert package == CASE_STUDY_CONFIG and "package" in origin
     assert read_params_file(package).warnings() == []  # every parameter of the assembly given
     assert read_params_file(own)["actuator.force_max_n"] == 20000.0  # the bridge's ratio -> force

@@ -2,7 +2,9 @@
 
 Usage: .venv/bin/python tools/make_bags.py [--golden | --golden-only]
 
-- bags/synthetic.mcap: `bha-advisor simulate` with the shipped case-study params.
+- bags/synthetic.mcap: `bha-advisor simulate` with the shipped case-study params, and
+  bags/synthetic_params.yaml, its own params: the shipped file with the rating of the truth's
+  tool (`twin.simulate.truth_rated_dls_deg_per_30m`, from the same physics).
 - bags/volve_f9a_12in.mcap, bags/volve_f9a_8in.mcap: `bha-advisor import` of the raw WITSML
   1.4.1 trajectory and the USROP depth log from ../shared/data/real with the log map
   bags/volve_usrop_map.yaml (split at the 12 1/4 -> 8 1/2 in bit change at 883 m MD).
@@ -17,6 +19,7 @@ Usage: .venv/bin/python tools/make_bags.py [--golden | --golden-only]
 
 from __future__ import annotations
 
+import re
 import subprocess
 import sys
 import tempfile
@@ -34,6 +37,38 @@ VOLVE_12IN_FROM_MD_M = 491.0  # m: where the USROP log (and volve_f9a_12in.mcap)
 VOLVE_8IN_RT_FROM_MD_M = 900.0  # m: the 8 1/2 in real-time log has no WOB or ROP above 900.07 m
 CORRUPT_AT = 0.70  # fraction of the file where one chunk is corrupted
 TRUNCATE_AT = 0.90  # fraction of the file kept
+
+
+SYNTHETIC_PARAMS_HEADER = """\
+# The synthetic truth bag synthetic.mcap: written by tools/make_bags.py (do not edit). The
+# case-study assembly the truth drilled with (bha_advisor/config/advisor_params.yaml, every
+# value as there) and the rating its tool has: the truth's steering gain ({gain:g}) times the
+# model's curvature at full force for this assembly at 100 kN WOB, horizontal
+# (bha_advisor.twin.simulate.truth_rated_dls_deg_per_30m): {rated:.4f} deg/30 m at 100 %, where
+# the package's default is a real point-the-bit tool's {default:g} deg/30 m.
+"""
+RATED_LINE = re.compile(r"^(\s*rated_dls_deg_per_30m:\s*)(\S+)(.*)$", re.MULTILINE)
+
+
+def write_synthetic_params(dst: Path) -> float:
+    """bags/synthetic_params.yaml: the shipped params with the synthetic truth's rating; returns it."""
+    from bha_advisor.params.config import CASE_STUDY_CONFIG
+    from bha_advisor.params.table import build_from_params, params_from_yaml
+    from bha_advisor.twin.simulate import SimulationSpec, truth_rated_dls_deg_per_30m
+
+    shipped = CASE_STUDY_CONFIG.read_text(encoding="utf-8")
+    model, _ = build_from_params(params_from_yaml(CASE_STUDY_CONFIG))
+    spec = SimulationSpec()
+    rated = truth_rated_dls_deg_per_30m(model, spec)
+    default = float(params_from_yaml(CASE_STUDY_CONFIG)["actuator.rated_dls_deg_per_30m"])
+    body = shipped[shipped.index("bha_advisor:"):]
+    body, n = RATED_LINE.subn(
+        lambda m: f"{m.group(1)}{rated!r}   # the truth's tool (see the top of this file)", body)
+    if n != 1:
+        raise SystemExit(f"{CASE_STUDY_CONFIG}: expected one rated_dls_deg_per_30m line, found {n}")
+    dst.write_text(SYNTHETIC_PARAMS_HEADER.format(gain=spec.steering_gain, rated=rated, default=default)
+                   + body, encoding="utf-8")
+    return rated
 
 
 def run(*args: str) -> None:
@@ -82,6 +117,7 @@ def main() -> int:
         return 0
     BAGS.mkdir(exist_ok=True)
     run("simulate", "--out", str(BAGS / "synthetic.mcap"))
+    write_synthetic_params(BAGS / "synthetic_params.yaml")
     log = REAL / "volve-usrop" / "USROP_A_0_F-9A_depth.csv"
     surveys = REAL / "volve-f0nzie" / "F-9A_trajectory_witsml141.xml"
     volve = ["import", "--surveys", str(surveys), "--log", str(log),

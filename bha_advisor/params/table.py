@@ -18,7 +18,7 @@ from bha_advisor.model.coefficients import FORMULATIONS, UPPER_CONDITIONS
 from bha_advisor.model.dimensional import Assembly, Bit, StationaryModel
 from bha_advisor.params.safeyaml import read_yaml, read_yaml_bytes
 from bha_advisor.twin.assimilation import TwinConfig
-from bha_advisor.twin.calibration import ESTIMATORS, CalibrationConfig
+from bha_advisor.twin.calibration import ESTIMATORS, CalibrationConfig, full_force_curvature_per_m
 from bha_advisor.twin.calibration_names import PRIOR_FIELDS, SIGMA_FIELDS
 from bha_advisor.twin.samples_continuous import CONTINUOUS_MODES, ContinuousConfig
 from bha_advisor.twin.settings import (
@@ -751,9 +751,6 @@ def build_from_params(values: Mapping[str, Any]) -> tuple[StationaryModel, Advis
 BIT_FIELDS = ("radius_m", "gauge_height_m", "xi", "g1_n", "g0_n_m", "g2_n", "overgauge0")
 ADVISOR_FLOAT_FIELDS = ("target_build_rate_deg_per_30m", "sensor_to_bit_m", "wob_stale_s", "force_stale_s",
                         "survey_stale_s", "max_input_rate_hz", "max_stamp_lead_s", "max_wall_clock_lead_s")
-# The WOB (N) at which the model's curvature at full force scales the steering gain's prior (it
-# falls by about 2x from 20 to 200 kN; the prior's sigma is its mean, so 2x is inside 1 sigma).
-PRIOR_NOMINAL_WOB_N = 100e3
 CALIBRATION_FIELDS = (*PRIOR_FIELDS, *SIGMA_FIELDS, "process_gain_per_sqrt_m",
                       "process_bias_deg_per_30m_per_sqrt_m", "survey_inclination_sigma_deg",
                       "survey_azimuth_sigma_deg", "gate_sigma", "estimator",
@@ -781,9 +778,9 @@ def calibration_config(v: Mapping[str, Any]) -> CalibrationConfig:
 
 def rated_steering_gain(v: Mapping[str, Any], model: StationaryModel) -> float:
     """The steering gain the tool's rating implies: ``actuator.rated_dls_deg_per_30m`` over the
-    model's curvature at full force at :data:`PRIOR_NOMINAL_WOB_N` (NaN when that is not > 0)."""
-    k_full = (model.predict(PRIOR_NOMINAL_WOB_N, 0.0, 0.5 * math.pi).curvature_per_newton_force
-              * model.force_max_n)
+    model's curvature at full force (:func:`~bha_advisor.twin.calibration.full_force_curvature_per_m`;
+    NaN when that is not > 0)."""
+    k_full = full_force_curvature_per_m(model)
     rated = dls_deg_per_30m_to_curvature(float(v["actuator.rated_dls_deg_per_30m"]))
     return rated / k_full if k_full > 0.0 and math.isfinite(k_full) else math.nan
 

@@ -49,6 +49,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from bha_advisor.errors import InvalidInputError
+from bha_advisor.model.dimensional import StationaryModel
 from bha_advisor.twin.calibration_names import N_PARAMETERS as N_PARAMETERS  # re-exported
 from bha_advisor.twin.calibration_names import PARAMETER_NAMES as PARAMETER_NAMES  # re-exported
 from bha_advisor.units import DEG_PER_RAD, DLS_COURSE_30M_M, RAD_PER_DEG
@@ -68,6 +69,10 @@ GRAVITY_GAIN_MIN = 0.0  # no assembly has a negative weight curvature (288 varia
 GRAVITY_GAIN_MAX = 2.5
 LOG_SCORE_CAP = 700.0  # |log-score difference| beyond this is a weight of 0 or 1 (exp overflows)
 PSD_FLOOR = 0.0  # eigenvalues of an updated covariance are clipped at this (round-off only)
+# The WOB (N) at which the model's curvature at full force scales the steering gain's prior (it
+# falls by about 2x from 20 to 200 kN; the prior's sigma is its mean, so 2x is inside 1 sigma).
+PRIOR_NOMINAL_WOB_N = 100e3
+HORIZONTAL_RAD = 0.5 * math.pi  # the inclination the full-force curvature is taken at
 
 
 @dataclass(frozen=True)
@@ -182,6 +187,15 @@ class CalibrationConfig:
     @property
     def cross_axial_sigma_rad(self) -> float:
         return self.survey_azimuth_sigma_deg * RAD_PER_DEG
+
+
+def full_force_curvature_per_m(model: StationaryModel) -> float:
+    """The model's curvature at full force (``force_max_n``) for the assembly at
+    :data:`PRIOR_NOMINAL_WOB_N`, horizontal (1/m): what a tool's rated curvature at 100 % is
+    divided by for the steering gain it implies, and what a tool that drills the physics exactly
+    (steering gain 1) is rated at."""
+    p = model.predict(PRIOR_NOMINAL_WOB_N, 0.0, HORIZONTAL_RAD)
+    return float(p.curvature_per_newton_force * model.force_max_n)
 
 
 def rated_steering_prior(config: CalibrationConfig, rated_steering_gain: float) -> CalibrationConfig:

@@ -24,6 +24,7 @@ import numpy as np
 from bha_advisor.errors import InvalidInputError
 from bha_advisor.model.dimensional import StationaryModel
 from bha_advisor.twin.advisor import SteeringSample, SurveySample, WobSample
+from bha_advisor.twin.calibration import full_force_curvature_per_m
 from bha_advisor.twin.calibration_names import PARAMETER_NAMES
 from bha_advisor.units import (
     DEG_PER_RAD,
@@ -82,6 +83,14 @@ class Simulation:
 
     samples: list[WobSample | SteeringSample | SurveySample] = field(default_factory=list)
     truth: list[dict[str, float]] = field(default_factory=list)
+
+
+def truth_rated_dls_deg_per_30m(model: StationaryModel, spec: SimulationSpec = SimulationSpec()) -> float:
+    """The rating (deg/30 m at 100 % steering ratio, ``actuator.rated_dls_deg_per_30m``) of the
+    tool the synthetic well drills with: its true steering gain times the model's curvature at
+    full force (:func:`~bha_advisor.twin.calibration.full_force_curvature_per_m`), so that the
+    rating's implied steering gain is the truth's."""
+    return curvature_to_dls_deg_per_30m(spec.steering_gain * full_force_curvature_per_m(model))
 
 
 def _applied(spec: SimulationSpec, frac: float) -> tuple[float, float]:
