@@ -677,9 +677,6 @@ def _opcua_serve(args: argparse.Namespace) -> int:
 
 
 FAR_OUTSIDE_FACTOR = 10.0  # a governing number beyond 10x its field range (or below 1/10 of it): no answer
-DYNAMIC_NUMBERS = ("pi", "pi_c", "psi", "abs_phi")  # the numbers of the operating point (Table 5)
-NUMBER_WORDS = {"pi": "WOB (Pi)", "pi_c": "WOB beyond G1 (Pi_c)", "psi": "WOB over stiffness (Psi)",
-                "abs_phi": "RSS force (|Phi|)"}
 
 
 def prediction_status(p: Prediction, model: Any, wob_n: float, units: str) -> tuple[str, str]:
@@ -689,7 +686,7 @@ def prediction_status(p: Prediction, model: Any, wob_n: float, units: str) -> tu
     than FAR_OUTSIDE_FACTOR outside its field range). WARN: an answer outside the verified
     range (any other flag). OK: the tendency.
     """
-    from bha_advisor.model.validity import FIELD_RANGES, ValidityFlag
+    from bha_advisor.model.validity import FIELD_RANGES, ValidityFlag, out_of_range
 
     u = unit_system(units)
     d = p.dimensionless
@@ -704,14 +701,14 @@ def prediction_status(p: Prediction, model: Any, wob_n: float, units: str) -> tu
     values = {"pi": d.pi, "pi_c": d.pi_c, "psi": d.psi, "abs_phi": abs(d.phi)}
     outside = [(n, v) for n, v in values.items()
                if not FIELD_RANGES[n].low <= v <= FIELD_RANGES[n].high]
-    words = ", ".join(f"{NUMBER_WORDS[n]} = {v:.3g} (field {FIELD_RANGES[n].low:g}-{FIELD_RANGES[n].high:g})"
-                      for n, v in outside)
+    said = out_of_range(dict(outside))  # the model's reasons for these numbers, said in the headline
+    words = ", ".join(said)
     if any(v > FIELD_RANGES[n].high * FAR_OUTSIDE_FACTOR or v < FIELD_RANGES[n].low / FAR_OUTSIDE_FACTOR
            for n, v in outside):
         return "ERROR", f"far outside the verified field range: {words}: no tendency"
     tendency = f"{p.tendency} (region {p.region or 'boundary'}), {_rate(p.build_rate_deg_per_30m, units)}"
     if p.flags:
-        worded = (*(f"{n}=" for n in DYNAMIC_NUMBERS), "force_n=", "|beta|=")  # said in words above
+        worded = ("steering force ", "bit tilt ")  # the model's reasons said in words above
         problems = ([f"outside the verified field range: {words}"] if words else [])
         if p.flags & ValidityFlag.FORCE_BEYOND_LIMIT:
             limit = _force(model.force_max_n, units).lstrip("+")
@@ -719,7 +716,7 @@ def prediction_status(p: Prediction, model: Any, wob_n: float, units: str) -> tu
         if p.flags & ValidityFlag.LARGE_BIT_ANGLE:
             tilt = degrees(p.bit_tilt_magnitude_rad)
             problems.append(f"bit tilt {tilt:.3g} deg beyond the small-angle model")
-        problems += [r for r in p.reasons if not r.startswith(worded)]
+        problems += [r for r in p.reasons if r not in said and not r.startswith(worded)]
         return "WARN", f"{tendency}; " + "; ".join(problems)
     return "OK", tendency
 

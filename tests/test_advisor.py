@@ -141,7 +141,7 @@ def test_wob_at_or_below_g1_is_an_error_advisory() -> None:
     a = primed()
     adv = a.on_wob(WobSample(s(3), 5e3))
     assert adv.flags & AdvisoryFlag.WOB_AT_OR_BELOW_G1 and adv.status == Status.ERROR
-    assert any("wob_n=5000" in r for r in adv.reasons)
+    assert any("weight on bit 5 kN" in r for r in adv.reasons)
     assert a.on_wob(WobSample(s(4), WOB)).status == Status.OK
 
 

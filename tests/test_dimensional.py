@@ -115,7 +115,7 @@ def test_wob_and_force_sensitivities_match_finite_differences(model: StationaryM
 def test_flag_wob_at_or_below_g1(model: StationaryModel) -> None:
     p = model.predict(CFG.bit.g1_n, 0.0, INC)
     assert p.flags & ValidityFlag.WOB_AT_OR_BELOW_G1
-    assert any("wob_n=10000" in r and "G1" in r for r in p.reasons)
+    assert any("weight on bit 10 kN" in r and "G1" in r for r in p.reasons)
     assert p.dimensionless.pi_c == 0.0 and math.isfinite(p.curvature_per_m)
 
 
@@ -124,14 +124,14 @@ def test_flag_large_bit_angle() -> None:
     m = StationaryModel(asm, CFG.bit)
     p = m.predict(20e3, 5e5, INC)
     assert abs(p.penetration_inclination_rad) > 0.05
-    assert p.flags & ValidityFlag.LARGE_BIT_ANGLE and any("|beta|" in r for r in p.reasons)
+    assert p.flags & ValidityFlag.LARGE_BIT_ANGLE and any("|β|" in r for r in p.reasons)
 
 
 def test_flag_short_bit_to_stabilizer() -> None:
     asm = dataclasses.replace(CFG.assembly, lambda1_m=0.1, lambda3_m=CFG.assembly.lambda3_m
                               + CFG.assembly.lambda1_m - 0.1, actuator_from_upper_stabilizer_m=None)
     p = StationaryModel(asm, CFG.bit).predict(15e4, 0.0, INC)
-    assert p.flags & ValidityFlag.SHORT_BIT_TO_STABILIZER and any(r.startswith("k1=") for r in p.reasons)
+    assert p.flags & ValidityFlag.SHORT_BIT_TO_STABILIZER and any("(k1 = " in r for r in p.reasons)
 
 
 def test_flag_buckling(model: StationaryModel) -> None:
@@ -145,13 +145,13 @@ def test_flag_buckling(model: StationaryModel) -> None:
 
 def test_flag_out_of_field_range(model: StationaryModel) -> None:
     p = model.predict(3e6, 0.0, INC)  # Pi ~ 208 > 63.5
-    assert p.flags & ValidityFlag.OUT_OF_FIELD_RANGE and any(r.startswith("pi=") for r in p.reasons)
+    assert p.flags & ValidityFlag.OUT_OF_FIELD_RANGE and any("(Π = 208" in r for r in p.reasons)
     assert not model.predict(15 * N_PER_TONNE_FORCE, 0.0, INC).flags & ValidityFlag.OUT_OF_FIELD_RANGE
 
 
 def test_flag_force_beyond_limit(model: StationaryModel) -> None:
     p = model.predict(15e4, -8e3, INC)
-    assert p.flags & ValidityFlag.FORCE_BEYOND_LIMIT and any("force_n=-8000" in r for r in p.reasons)
+    assert p.flags & ValidityFlag.FORCE_BEYOND_LIMIT and any("steering force -8 kN" in r for r in p.reasons)
 
 
 def test_buoyancy_option_scales_weight() -> None:

@@ -69,6 +69,7 @@ from bha_advisor.twin.advisor import (
     SurveySample,
     WobSample,
 )
+from bha_advisor.twin.alarms import alarm_block
 from bha_advisor.twin.assimilation import SurveyAssimilator
 from bha_advisor.twin.calibration import CalibrationState
 from bha_advisor.twin.columns import KIND_CONTINUOUS, AdvisoryColumns, InputColumns
@@ -131,6 +132,7 @@ class ReplayResult:
     # the same bag replayed without them (the survey-to-survey scores, comparable).
     continuous: dict[str, Any] = field(default_factory=dict)
     hindcast_without_continuous: dict[str, Any] = field(default_factory=dict)
+    alarms: dict[str, Any] = field(default_factory=dict)  # twin/alarms.alarm_block of the advisories
 
     def scores(self) -> dict[str, dict[str, float]]:
         out: dict[str, dict[str, float]] = {}
@@ -183,6 +185,7 @@ class ReplayResult:
                if self.hindcast_without_continuous else {}),
             **({RECORD_KEY: self.params} if self.params else {}),
             **({PLAN_KEY: self.plan} if self.plan else {}),
+            **({"alarms": self.alarms} if self.alarms else {}),
             "elapsed_s": self.elapsed_s,
         }
 
@@ -500,6 +503,14 @@ def score_columns(br: RowsResult) -> tuple[dict[str, int], dict[str, int], list[
     return flags, status, intervals
 
 
+def alarm_figures(cols: AdvisoryColumns) -> dict[str, Any]:
+    """The alarm block of the summary (:func:`bha_advisor.twin.alarms.alarm_block`): the md of
+    an advisory is its bit depth, else its survey md."""
+    n = cols.numbers
+    md = np.where(np.isfinite(n["bit_depth_m"]), n["bit_depth_m"], n["survey_md_m"])
+    return alarm_block(n["validity_mask"], n["status"], md)
+
+
 def finish(result: ReplayResult, setup: _Setup, twin: SurveyAssimilator,
            state_out: str | Path | None) -> ReplayResult:
     """The calibration blocks, the state file and the summary (written last)."""
@@ -554,6 +565,7 @@ def _replay_into(
             surveys_only = advise_rows(setup.model, setup.settings, without_kind(inputs, KIND_CONTINUOUS),
                                        setup.start).twin
             result.hindcast_without_continuous = hindcast.summarize(surveys_only.hindcasts)
+    result.alarms = alarm_figures(rows.advisories)
     if rerun_path is not None:
         _record_rerun(setup, inputs, rerun_path, bag)
     return finish(result, setup, rows.twin, state_out)

@@ -37,7 +37,12 @@ from .validity import (
     MAX_SMALL_BETA_RAD,
     MIN_K1,
     ValidityFlag,
+    below_g1_text,
+    buckling_text,
+    force_beyond_text,
+    large_tilt_text,
     out_of_range,
+    short_k1_text,
 )
 
 STEEL_YOUNGS_MODULUS_PA = 210e9  # Pa (docs/model.md §1)
@@ -402,24 +407,22 @@ def _out_of_field(m: StationaryModel, pi: Any, pi_c: Any, tilt: Any, force_n: An
 
 def _text_below_g1(m: StationaryModel, w: float, pi: float, pi_c: float, tilt: float, f: float,
                    phi: float) -> list[str]:
-    return [f"wob_n={w:.6g} <= G1={m.bit.g1_n:.6g} N: not in regime II, "
-            "model does not apply (Pi_c taken as 0)"]
+    return [below_g1_text(w, m.bit.g1_n)]
 
 
 def _text_large_tilt(m: StationaryModel, w: float, pi: float, pi_c: float, tilt: float, f: float,
                      phi: float) -> list[str]:
-    return [f"|beta|={tilt:.4g} rad > {MAX_SMALL_BETA_RAD:g}: small-angle model"]
+    return [large_tilt_text(tilt)]
 
 
 def _text_buckling(m: StationaryModel, w: float, pi: float, pi_c: float, tilt: float, f: float,
                    phi: float) -> list[str]:
-    return [f"wob_n={w:.6g}: Pi_c={pi_c:.4g} >= pi^2 Upsilon={EULER_BUCKLING_FACTOR * m.upsilon:.4g} "
-            "(Euler buckling)"]
+    return [buckling_text(w, pi_c, EULER_BUCKLING_FACTOR * m.upsilon)]
 
 
 def _text_force_beyond(m: StationaryModel, w: float, pi: float, pi_c: float, tilt: float, f: float,
                        phi: float) -> list[str]:
-    return [f"force_n={f:.6g} beyond actuator limit +/-{m.force_max_n:.6g} N"]
+    return [force_beyond_text(f, m.force_max_n)]
 
 
 def _text_out_of_field(m: StationaryModel, w: float, pi: float, pi_c: float, tilt: float, f: float,
@@ -489,7 +492,7 @@ class StationaryModel:
         self._static_flags = ValidityFlag.OUT_OF_FIELD_RANGE if self._static_reasons else ValidityFlag.NONE
         if assembly.first_stabilizer and self.k1 < MIN_K1:
             self._static_flags |= ValidityFlag.SHORT_BIT_TO_STABILIZER
-            self._static_reasons += (f"k1={self.k1:.4g} < {MIN_K1:g}: stabilizer and bit act as one tool",)
+            self._static_reasons += (short_k1_text(self.k1),)
 
     def _validate_point(self, wob_n: float, force_n: float, inclination_rad: float,
                         toolface_rad: float = math.nan) -> None:

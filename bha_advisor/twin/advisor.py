@@ -36,6 +36,7 @@ import math
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
+from functools import partial
 from typing import Any, Generic, NamedTuple, TypeVar
 
 import numpy as np
@@ -45,8 +46,8 @@ from bha_advisor.model import stationary as ops
 from bha_advisor.model.dimensional import Prediction, StationaryModel, SteeringAdvice, tendency_of
 from bha_advisor.model.validity import ValidityFlag
 from bha_advisor.twin.alarms import AdvisoryFlag as AdvisoryFlag  # re-exported: the advisory's flags
+from bha_advisor.twin.alarms import AlarmHold, Excess, held_reasons, point_excess, status_of
 from bha_advisor.twin.alarms import Status as Status
-from bha_advisor.twin.alarms import status_of
 from bha_advisor.twin.assimilation import Projection, SurveyAssimilator, TwinConfig
 from bha_advisor.twin.calibration import CalibrationState, Station
 from bha_advisor.twin.limits import (
@@ -590,6 +591,7 @@ class Advisor:
         self._measured_rate = NAN
         self._predicted_at_survey = NAN
         self._last: Advisory | None = None
+        self.alarms = AlarmHold()  # the hysteresis of the flags raised near a limit
         # Live only: the node sets this to the wall clock (ns since the epoch); the pure
         # advisor never reads a clock itself, so a replay stays deterministic.
         self.wall_clock_ns: Callable[[], int] | None = None
@@ -949,6 +951,7 @@ class Advisor:
             reasons.extend(parts)
         prediction: Prediction | None = None
         physics: Prediction | None = None
+        excess: Excess = None
         advice: SteeringAdvice | None = None
         twin: TwinView | None = None
         target_build = st.target_build_rate_deg_per_30m
@@ -988,6 +991,10 @@ class Advisor:
                 reasons.append(str(exc))
         if prediction is not None and advice is not None:
             flags |= AdvisoryFlag(int(prediction.flags) | int(advice.flags & ValidityFlag.TARGET_UNREACHABLE))
+            if physics is not None:
+                d = physics.dimensionless
+                excess = partial(point_excess, model, d.pi, d.pi_c, physics.bit_tilt_magnitude_rad, force_b,
+                                 d.phi)  # evaluated only when a flag is held
             reasons.extend(prediction.reasons)
             if advice.clamped:
                 reasons.append(advice.reasons[-1])
@@ -1011,6 +1018,10 @@ class Advisor:
         if text:
             flags |= AdvisoryFlag.INPUT_RATE_HIGH if kind == "rate" else AdvisoryFlag.INPUT_REJECTED
             reasons.append(text)
+        held = self.alarms.step(flags, excess, wob.bit_depth_m if wob is not None else NAN)
+        if held:
+            flags |= held
+            reasons.extend(held_reasons(held))
         status = status_of(flags)
         adv = Advisory(
             stamp_ns=self._now_ns or 0, status=status, flags=flags, reasons=tuple(reasons),

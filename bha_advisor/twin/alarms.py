@@ -17,13 +17,18 @@ when only INFO flags (or none) are raised.
 from __future__ import annotations
 
 import enum
-from collections.abc import Mapping
+import math
+from collections.abc import Callable, Mapping
 from types import MappingProxyType
 from typing import Any, NamedTuple
 
 import numpy as np
 
-from bha_advisor.model.validity import ValidityFlag
+from bha_advisor.model import stationary as ops
+from bha_advisor.model.dimensional import StationaryModel
+from bha_advisor.model.validity import EULER_BUCKLING_FACTOR, FIELD_RANGES, MAX_SMALL_BETA_RAD, ValidityFlag
+
+NAN = math.nan
 
 
 class AdvisoryFlag(enum.IntFlag):
@@ -192,3 +197,269 @@ def worst_severity(flags: int) -> Severity | None:
         if flags & flag and (worst is None or sev > worst):
             worst = sev
     return worst
+
+
+# -- the alarm block of a replay's summary -----------------------------------------------------
+
+WARN_FRACTION_TARGET = 0.20  # at most this share of the advisories WARN
+SWITCHES_PER_10M_TARGET = 1.0  # no flag switching on or off more than this often per 10 m, on average
+SWITCH_COURSE_M = 10.0  # m: the course length switches are counted over
+
+
+def alarm_block(flags: Any, status: Any, md_m: Any) -> dict[str, Any]:
+    """The alarm figures of a sequence of advisories (in publication order).
+
+    ``flags``/``status`` are the advisories' masks and status levels, ``md_m`` the md of each
+    (the bit depth, else the survey md; NaN unknown). Gives the share of advisories per status
+    and per flag, the share of the hole drilled (the deepest md's advance) under each status,
+    and per flag its switches (on or off, from off before the first advisory) per
+    :data:`SWITCH_COURSE_M` of the md range the advisories span, with the targets.
+    """
+    f = np.asarray(flags, dtype=np.int64)
+    s = np.asarray(status, dtype=np.int64)
+    md = np.asarray(md_m, dtype=np.float64)
+    n = int(f.shape[0])
+    known = md[np.isfinite(md)]
+    span_m = float(known.max() - known.min()) if known.size else 0.0
+    per_status = {st.name: (float(np.count_nonzero(s == int(st))) / n if n else 0.0) for st in Status}
+    # the hole drilled between two advisories was drilled under the first one
+    hole = np.fmax.accumulate(md) if n else md
+    step = np.zeros(n)
+    if n > 1:
+        step[1:] = np.nan_to_num(np.diff(hole), nan=0.0)
+    drilled = float(step.sum())
+    under = np.roll(s, 1)
+    per_drilled = {st.name: (float(step[under == int(st)].sum()) / drilled if drilled > 0.0 else 0.0)
+                   for st in Status}
+    per_flag: dict[str, dict[str, Any]] = {}
+    for flag in AdvisoryFlag:
+        if not flag.value or flag.name is None:
+            continue
+        on = (f & int(flag)) != 0
+        raised = int(np.count_nonzero(on))
+        switches = int(np.count_nonzero(on[1:] != on[:-1])) + int(bool(n and on[0]))
+        if not raised:
+            continue
+        per_flag[flag.name] = {
+            "severity": SEVERITY[flag].name if flag in SEVERITY else "WARN",
+            "fraction": raised / n,
+            "switches": switches,
+            "switches_per_10m": switches / span_m * SWITCH_COURSE_M if span_m > 0.0 else math.inf,
+        }
+    worst = max((v["switches_per_10m"] for v in per_flag.values()), default=0.0)
+    return {
+        "advisories": n,
+        "md_span_m": span_m,
+        "status_fraction": per_status,
+        "drilled_m": drilled,
+        "status_fraction_of_drilled": per_drilled,
+        "flags": per_flag,
+        "targets": {
+            "warn_fraction_max": WARN_FRACTION_TARGET,
+            "switches_per_10m_max": SWITCHES_PER_10M_TARGET,
+            "warn_fraction_met": per_status["WARN"] <= WARN_FRACTION_TARGET,
+            "switches_met": worst <= SWITCHES_PER_10M_TARGET,
+        },
+    }
+
+
+# -- hysteresis: a flag raised by a value near its limit does not switch on every sample --------
+
+HOLD_BAND_FRACTION = 0.05  # of the limit: a raised flag is held while its value is this close inside
+CLEAR_RUN_M = 1.0  # m drilled: ... and clears once the value has stayed further inside over this md
+
+
+def _beyond_high(value: Any, limit: Any) -> Any:
+    """How far ``value`` is beyond a high limit, as a share of the limit (> 0: beyond)."""
+    return ops.divide(value - limit, ops.absolute(limit), NAN)
+
+
+def _beyond_low(value: Any, limit: Any) -> Any:
+    """How far ``value`` is below a low limit, as a share of the limit (> 0: beyond)."""
+    return ops.divide(limit - value, ops.absolute(limit), NAN)
+
+
+def _beyond_range(value: Any, low: float, high: float) -> Any:
+    """How far ``value`` is outside [low, high], as a share of the limit it crosses (a zero low
+    limit is never crossed from above)."""
+    up = _beyond_high(value, high)
+    if low == 0.0:
+        return up
+    return _larger(up, _beyond_low(value, low))
+
+
+def _larger(a: Any, b: Any) -> Any:
+    """The larger of two shares, NaN if either is (floats or arrays)."""
+    if ops.is_array(a) or ops.is_array(b):
+        return np.maximum(a, b)
+    return a if a != a or a >= b else b
+
+
+def point_excess(model: StationaryModel, pi: Any, pi_c: Any, tilt: Any, force_n: Any,
+                 phi: Any) -> dict[AdvisoryFlag, Any]:
+    """Per flag of :data:`HELD_FLAGS`, how far the operating point is beyond that flag's limit,
+    as a share of the limit (> 0: beyond; floats or arrays).
+
+    The limits are the model's validity tests (:data:`bha_advisor.model.dimensional.POINT_CHECKS`):
+    W <= G1, |beta| > MAX_SMALL_BETA_RAD, Pi_c >= pi^2 Upsilon, |F| > the tool's force, and the
+    field ranges of the operating point's numbers (Pi, Pi_c, Psi, |Phi|).
+    """
+    field: Any = None
+    for name, value in (("pi", pi), ("pi_c", pi_c), ("psi", ops.divide(pi_c, model.upsilon, NAN)),
+                        ("abs_phi", ops.absolute(phi))):
+        rng = FIELD_RANGES[name]
+        e = _beyond_range(value, rng.low, rng.high)
+        field = e if field is None else _larger(field, e)
+    return {
+        AdvisoryFlag.WOB_AT_OR_BELOW_G1: _beyond_low(pi, model.gamma1),
+        AdvisoryFlag.LARGE_BIT_ANGLE: _beyond_high(tilt, MAX_SMALL_BETA_RAD),
+        AdvisoryFlag.BUCKLING: _beyond_high(pi_c, EULER_BUCKLING_FACTOR * model.upsilon),
+        AdvisoryFlag.FORCE_BEYOND_LIMIT: _beyond_high(ops.absolute(force_n), model.force_max_n),
+        AdvisoryFlag.OUT_OF_FIELD_RANGE: field,
+    }
+
+
+HELD_FLAGS = (AdvisoryFlag.WOB_AT_OR_BELOW_G1, AdvisoryFlag.LARGE_BIT_ANGLE, AdvisoryFlag.BUCKLING,
+              AdvisoryFlag.FORCE_BEYOND_LIMIT, AdvisoryFlag.OUT_OF_FIELD_RANGE)
+HELD_MASK = int(sum(int(f) for f in HELD_FLAGS))
+HELD_WORDS: Mapping[AdvisoryFlag, str] = MappingProxyType({
+    AdvisoryFlag.WOB_AT_OR_BELOW_G1: "weight on bit at or below G1",
+    AdvisoryFlag.LARGE_BIT_ANGLE: "bit tilt beyond the small-angle model",
+    AdvisoryFlag.BUCKLING: "weight on bit at the buckling load",
+    AdvisoryFlag.FORCE_BEYOND_LIMIT: "steering force beyond the tool's rating",
+    AdvisoryFlag.OUT_OF_FIELD_RANGE: "outside the verified field range",
+})
+
+
+def held_reasons(held: int) -> list[str]:
+    """The reasons of the flags held by the hysteresis (their value is back inside the limit)."""
+    band = f"{HOLD_BAND_FRACTION * 100:g} %"
+    return [f"{HELD_WORDS[f]}: held (back inside the limit by less than {band}, or for less than "
+            f"{CLEAR_RUN_M:g} m drilled)" for f in HELD_FLAGS if held & int(f)]
+
+
+# The shares beyond each held flag's limit (:func:`point_excess`), or a function giving them.
+Excess = Mapping[AdvisoryFlag, Any] | Callable[[], Mapping[AdvisoryFlag, Any] | None] | None
+
+
+class AlarmHold:
+    """The hysteresis of :data:`HELD_FLAGS`, one state per advisor (the node's and the replay's).
+
+    A flag is raised as soon as the model raises it. Once raised, it stays raised (held) while
+    its value is within :data:`HOLD_BAND_FRACTION` of the limit on the inside, and clears when
+    its value has stayed further inside than that over :data:`CLEAR_RUN_M` of hole drilled
+    (the deepest bit depth so far). Without a bit depth the band alone holds it; a row with no
+    value (no prediction) clears it at once. :meth:`step` takes one advisory,
+    :meth:`columns` a column of them in order: the same state machine.
+    """
+
+    __slots__ = ("hole_m", "on", "run_from_m")
+
+    def __init__(self) -> None:
+        self.on = 0  # the flags held or raised at the last row
+        self.run_from_m = dict.fromkeys(HELD_FLAGS, NAN)  # drilled md where the clearing run began
+        self.hole_m = NAN  # the deepest md so far
+
+    def step(self, flags: int, excess: Excess, md_m: float) -> int:
+        """The flags held (to be added to ``flags``) at one advisory with the bit at ``md_m``
+        (NaN: unknown); ``excess`` is :func:`point_excess` or a function giving it, called only
+        when a flag is to be judged (None: no prediction)."""
+        if md_m == md_m and not md_m <= self.hole_m:  # a NaN md leaves the hole as it is
+            self.hole_m = md_m
+        raw = flags & HELD_MASK
+        if not self.on & ~raw:  # nothing raised before that the model does not raise now
+            for f in HELD_FLAGS:
+                self.run_from_m[f] = NAN
+            self.on = raw
+            return 0
+        shares = excess() if callable(excess) else excess
+        hole = self.hole_m
+        held = 0
+        for f in HELD_FLAGS:
+            bit = int(f)
+            if raw & bit or not self.on & bit:
+                self.run_from_m[f] = NAN
+                continue
+            e = NAN if shares is None else float(shares[f])
+            if e > -HOLD_BAND_FRACTION:  # within the band: held, the run starts again
+                self.run_from_m[f] = NAN
+                held |= bit
+                continue
+            if e != e:  # no value: nothing to hold
+                self.run_from_m[f] = NAN
+                continue
+            start = self.run_from_m[f]
+            if start != start:
+                start = self.run_from_m[f] = hole
+            if hole - start < CLEAR_RUN_M:  # NaN (no bit depth): clears
+                held |= bit
+            else:
+                self.run_from_m[f] = NAN
+        self.on = raw | held
+        return held
+
+    def columns(self, flags: Any, excess: Excess, md_m: Any) -> Any:
+        """:meth:`step` over a column of advisories in order: the held flags of each (int64)."""
+        f = np.asarray(flags, dtype=np.int64)
+        n = f.shape[0]
+        md = np.asarray(md_m, dtype=np.float64)
+        hole = np.fmax.accumulate(np.concatenate([[self.hole_m], md]))[1:]
+        held = np.zeros(n, np.int64)
+        if n == 0:
+            return held
+        idx = np.arange(n)
+        shares: Mapping[AdvisoryFlag, Any] | None = None
+        for fl in HELD_FLAGS:
+            bit = int(fl)
+            raw = (f & bit) != 0
+            on0 = bool(self.on & bit)
+            if not on0 and not raw.any():
+                continue
+            if shares is None:
+                shares = excess() if callable(excess) else excess
+            e = (np.full(n, NAN) if shares is None
+                 else np.broadcast_to(np.asarray(shares[fl], np.float64), (n,)))
+            near = ~raw & (e > -HOLD_BAND_FRACTION)
+            void = ~raw & np.isnan(e)
+            inside = ~raw & ~near & ~void
+            # the start of the run of "inside" rows each row belongs to, and its drilled md
+            start = np.maximum.accumulate(np.where(~inside, idx, -1)) + 1
+            start_md = hole[np.minimum(start, n - 1)]
+            carry = self.run_from_m[fl]
+            if on0 and carry == carry:
+                start_md = np.where(start == 0, carry, start_md)
+            clear = void | (inside & ~((hole - start_md) < CLEAR_RUN_M))
+            last_raise = np.maximum.accumulate(np.where(raw, idx, -1 if on0 else -3))
+            last_clear = np.maximum.accumulate(np.where(clear, idx, -2))
+            on = last_raise > last_clear
+            held |= np.where(on & ~raw, bit, 0)
+            if on[-1] and inside[-1]:
+                self.run_from_m[fl] = float(start_md[-1])
+            else:
+                self.run_from_m[fl] = NAN
+            self.on = (self.on & ~bit) | (bit if on[-1] else 0)
+        self.hole_m = float(hole[-1])
+        return held
+
+
+def block_excess(model: StationaryModel, n: int, rows: Any, valid: Any, pi: Any, pi_c: Any, tilt: Any,
+                 force_n: Any, phi: Any) -> dict[AdvisoryFlag, Any]:
+    """:func:`point_excess` of the operating points at ``rows`` of a column of ``n`` advisories
+    (NaN at the other rows, and where not ``valid``: no prediction)."""
+    out: dict[AdvisoryFlag, Any] = {}
+    for flag, e in point_excess(model, pi, pi_c, tilt, force_n, phi).items():
+        col = np.full(n, NAN)
+        col[rows] = np.where(valid, e, NAN)
+        out[flag] = col
+    return out
+
+
+def severity_table() -> str:
+    """The Markdown table of every flag's severity, meaning and action, in the order of gravity
+    (docs/limits.md holds it; tests/test_alarms.py checks the two agree)."""
+    lines = ["| flag | severity | status | meaning | action |", "|---|---|---|---|---|"]
+    order = sorted(ALARMS.items(), key=lambda kv: (-int(kv[1].severity), int(kv[0])))
+    for flag, a in order:
+        lines.append(f"| `{flag.name}` | {a.severity.name} | {STATUS_OF_SEVERITY[a.severity].name} | "
+                     f"{a.meaning} | {a.action} |")
+    return "\n".join(lines)

@@ -26,6 +26,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
+from functools import partial
 from typing import Any
 
 import numpy as np
@@ -56,7 +57,7 @@ from bha_advisor.twin.advisor import (
     twin_fields,
     weight_terms,
 )
-from bha_advisor.twin.alarms import status_column
+from bha_advisor.twin.alarms import Excess, block_excess, held_reasons, status_column
 from bha_advisor.twin.assimilation import SurveyAssimilator
 from bha_advisor.twin.calibration import CalibrationState
 from bha_advisor.twin.columns import (
@@ -100,6 +101,7 @@ _R_POINT = 2048  # point-dependent model reasons
 _R_BAD_THETA = 4096  # the chord inclination is not a number: the prediction refuses it
 _R_BAD_TARGET = 8192  # the target is not a number: the inverse refuses it
 _R_NO_RESPONSE = 16384  # the tool is not responding to the setting in force (twin/response.py)
+_R_HELD = 32768  # flags held by the hysteresis (twin/alarms.AlarmHold)
 _VALUE_BITS = (_R_SINGULAR | _R_CLAMP | _R_NO_TARGET | _R_BEYOND | _R_POINT  # texts with values in them
                | _R_BAD_THETA | _R_BAD_TARGET)
 _REJECTED = int(AdvisoryFlag.NO_PREDICTION | AdvisoryFlag.INPUT_REJECTED)
@@ -355,6 +357,12 @@ def _evaluate(advisor: Advisor, inputs: InputColumns, block: list[tuple[int, int
     if c_text:
         flags |= int(AdvisoryFlag.INPUT_RATE_HIGH if c_kind == "rate" else AdvisoryFlag.INPUT_REJECTED)
         tail = (*tail, (0, c_text))
+    excess: Excess = None  # evaluated only when a flag is held
+    if sel.size:
+        excess = partial(block_excess, model, m, sel, ~p.singular, p.pi, p.pi_c, p.tilt, p.force_b, p.phi)
+    held = advisor.alarms.columns(flags, excess, depth_all)
+    flags |= held
+    recipe |= np.where(held != 0, _R_HELD, 0)
     status = status_column(flags)
 
     # the numbers of every row (NaN where unknown)
@@ -426,7 +434,8 @@ def _evaluate(advisor: Advisor, inputs: InputColumns, block: list[tuple[int, int
                                  *(stale_ids[:, j].astype(np.float64) for j in range(3)),
                                  num["wob_n"], have_s.astype(np.float64), np.where(have_s, force_all, 0.0),
                                  num["chord_inclination_rad"], num["target_build_rate_deg_per_30m"],
-                                 num["measured_build_rate_deg_per_30m"], md_all, inc_all, az_all]
+                                 num["measured_build_rate_deg_per_30m"], md_all, inc_all, az_all,
+                                 held.astype(np.float64)]
     for name in ("curvature_per_m", "build_rate_deg_per_30m", "bit_tilt_rad", "overgauge",
                  "recommended_force_n", "achievable_min_deg_per_30m", "achievable_max_deg_per_30m"):
         content.append(num[name])
@@ -473,17 +482,17 @@ def _evaluate(advisor: Advisor, inputs: InputColumns, block: list[tuple[int, int
     pos_in_sel[sel] = np.arange(sel.size)
     reasons: list[tuple[str, ...]] = [()] * out.size
     plain = (recipe[out] & _VALUE_BITS) == 0
-    keys = np.column_stack([recipe_key[out], stale_ids[out]])
+    keys = np.column_stack([recipe_key[out], stale_ids[out], held[out]])
     if plain.any():
         _, first_of, inverse = np.unique(keys[plain], axis=0, return_index=True, return_inverse=True)
         rows_plain = out[plain]
         table = [_reasons(int(rows_plain[k]), recipe, rev, revisions, ages, limits, p, pos_in_sel, tw, tail,
-                          model, st) for k in first_of.tolist()]
+                          model, st, held) for k in first_of.tolist()]
         for slot, u in zip(np.flatnonzero(plain).tolist(), inverse.reshape(-1).tolist(), strict=True):
             reasons[slot] = table[u]
     for slot in np.flatnonzero(~plain).tolist():
         reasons[slot] = _reasons(int(out[slot]), recipe, rev, revisions, ages, limits, p, pos_in_sel, tw,
-                                 tail, model, st)
+                                 tail, model, st, held)
     strings: dict[str, list[str]] = {"formulation": [model.formulation] * out.size,
                                      "upper_condition": [model.upper] * out.size}
     codes = np.full(m, 3, np.int64)  # "" where no prediction
@@ -508,7 +517,7 @@ def _evaluate(advisor: Advisor, inputs: InputColumns, block: list[tuple[int, int
 def _reasons(r: int, recipe: np.ndarray, rev: np.ndarray, revisions: list[tuple[InputNote, ...]],
              ages: list[np.ndarray], limits: tuple[float, float, float], p: _Prediction,
              pos_in_sel: np.ndarray, tw: Any, tail: tuple[tuple[int, str], ...], model: StationaryModel,
-             st: AdvisorSettings) -> tuple[str, ...]:
+             st: AdvisorSettings, held: np.ndarray) -> tuple[str, ...]:
     """The reasons of row ``r`` of a block, in the advisor's order, from its recipe."""
     bits = int(recipe[r])
     parts: list[str] = []
@@ -539,6 +548,8 @@ def _reasons(r: int, recipe: np.ndarray, rev: np.ndarray, revisions: list[tuple[
             parts.append(beyond_actuator_reason(type(tw)(*(np.broadcast_to(v, p.wob.shape)[q].item()
                                                            for v in tw)), fmax))
     parts.extend(text for bit, text in tail if not bit or bits & bit)
+    if bits & _R_HELD:
+        parts.extend(held_reasons(int(held[r])))
     return tuple(parts)
 
 
