@@ -75,8 +75,8 @@ def test_everything_drawn_fits_inside_its_figure(out: Path) -> None:
     ``bbox_inches='tight'`` would crop to) lies inside the page: nothing is clipped."""
     tol_in = 0.01
     for number, fig in FIGS.items():
+        fig.draw_without_rendering()  # the layout of a draw, without rasterizing the maps again
         renderer = fig.canvas.get_renderer()
-        fig.draw(renderer)
         w_in, h_in = fig.get_size_inches()
         tight = fig.get_tightbbox(renderer)  # inches
         assert tight.x0 >= -tol_in and tight.y0 >= -tol_in, (number, tight)

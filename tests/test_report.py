@@ -24,6 +24,7 @@ from bha_advisor.twin.advisor import SteeringSample, WobSample
 from bha_advisor.units import DEG_PER_100FT_PER_DEG_PER_30M, unit_system
 from bha_advisor.view.report import (
     PROJECTED_LABEL,
+    ReportResult,
     advisory_number_fields,
     build_report,
     depth_tracks_figure,
@@ -86,6 +87,12 @@ def replayed(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return out
 
 
+@pytest.fixture(scope="module")
+def report(replayed: Path, tmp_path_factory: pytest.TempPathFactory) -> ReportResult:
+    """The report of the calibration-off replay, built once for the tests that only read it."""
+    return build_report(replayed, tmp_path_factory.mktemp("rep"))
+
+
 def _assert_images_drawn(page: _Page, folder: Path) -> None:
     assert page.images
     for src in page.images:
@@ -95,8 +102,8 @@ def _assert_images_drawn(page: _Page, folder: Path) -> None:
         assert px.std() > 10.0, f"{src} is blank"
 
 
-def test_report_images_exist_and_tables_match_the_summary(replayed: Path, tmp_path: Path) -> None:
-    res = build_report(replayed, tmp_path / "rep")
+def test_report_images_exist_and_tables_match_the_summary(replayed: Path, report: ReportResult) -> None:
+    res = report
     assert res.missing == []
     page = parse(res.html_path)
     _assert_images_drawn(page, res.html_path.parent)
@@ -242,11 +249,9 @@ def test_report_output_is_atomic_and_never_the_input(replayed: Path, tmp_path: P
     assert math.isfinite(res.html_path.stat().st_size)
 
 
-def test_online_calibration_report_tables_the_twin(tmp_path: Path) -> None:
-    out = tmp_path / "online"
-    replay(BAG, out, {**PARAMS, "calibration.mode": "online"}, progress=False)
-    summary = json.loads((out / "summary.json").read_text())
-    res = build_report(out)
+def test_online_calibration_report_tables_the_twin(online: Path, online_report: ReportResult) -> None:
+    summary = json.loads((online / "summary.json").read_text())
+    res = online_report
     page = parse(res.html_path)
     assert {"hindcast_errors.png", "calibration.png"} <= set(page.images)  # the advisories carry the twin
     _assert_images_drawn(page, res.html_path.parent)
@@ -264,8 +269,8 @@ def test_online_calibration_report_tables_the_twin(tmp_path: Path) -> None:
         )
 
 
-def test_report_files_are_readable(replayed: Path, tmp_path: Path) -> None:
-    res = build_report(replayed, tmp_path / "rep")
+def test_report_files_are_readable(report: ReportResult) -> None:
+    res = report
     for p in [res.html_path, *res.images]:
         assert p.stat().st_mode & 0o444 == 0o444, p  # not mkstemp's 0600
 
@@ -277,12 +282,18 @@ def online(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return out
 
 
+@pytest.fixture(scope="module")
+def online_report(online: Path) -> ReportResult:
+    """The report of the calibration-online replay (in its folder), built once for the tests that read it."""
+    return build_report(online)
+
+
 def _lines(ax: Any, label: str) -> list[np.ndarray]:
     """The (n, 2) data of the lines of ``ax`` with that legend label."""
     return [np.column_stack([ln.get_xdata(), ln.get_ydata()]) for ln in ax.lines if ln.get_label() == label]
 
 
-def test_the_well_path_draws_the_advisories_projection(online: Path) -> None:
+def test_the_well_path_draws_the_advisories_projection(online: Path, online_report: ReportResult) -> None:
     """The projection line of the well-path figure is the last advisory's projected bit and
     station ahead (fields decoded from the MCAP, compared to rel 1e-12), and the report tables
     them; the sigma cone's ends lie (ahead length) x sigma from the station ahead."""
@@ -323,18 +334,18 @@ def test_the_well_path_draws_the_advisories_projection(online: Path) -> None:
                               getattr(a, f"projected_md_{where}_m")] for a in rows])
             assert line == pytest.approx(want, rel=1e-12)
     assert not [n for n in notes if "projected" in n or "toolface" in n]
-    res = build_report(online)
+    res = online_report
     table = parse(res.html_path).tables["projection"]
     assert [r[0] for r in table[1:]] == ["bit", "ahead"]
     assert float(table[2][1]) == pytest.approx(last.projected_md_ahead_m, rel=1e-3)  # 4 significant digits
     assert float(table[2][6]) == pytest.approx(last.projected_tvd_ahead_m, rel=1e-3)
 
 
-def test_calibration_off_draws_no_projection_and_says_so(replayed: Path) -> None:
+def test_calibration_off_draws_no_projection_and_says_so(replayed: Path, report: ReportResult) -> None:
     tracks = load_tracks(replayed / "advisories.mcap")
     _, proj = well_path_figure(tracks, unit_system("si"))
     assert proj is None
-    text = " ".join(parse(build_report(replayed).html_path).text)
+    text = " ".join(parse(report.html_path).text)
     assert "the twin's projection: not in the advisories (calibration off)" in text
     assert "projected inclination: not in the advisories (calibration off)" in text
 
