@@ -51,6 +51,7 @@ bha_advisor:
       wob: wob
       steering: rss_command
       survey: survey
+      continuous_inclination: continuous_inclination
       advisory: advisory
     qos:
       input_depth: 100
@@ -75,9 +76,16 @@ bha_advisor:
       survey_inclination_sigma_deg: 0.1
       survey_azimuth_sigma_deg: 0.1
       gate_sigma: 4.0
-      estimator: fixed                # or adaptive: bias noise estimated online, no gate
+      estimator: adaptive             # or fixed: a fixed bias noise and a 4 sigma gate
       bias_noise_prior_deg_per_30m_per_sqrt_m: 0.3   # adaptive: centre of the bias noise's hyperprior
       bias_noise_prior_decades: 0.5   # adaptive: its spread (log-normal, decades)
+    continuous:                       # MWD continuous inclination/azimuth (docs/twin.md)
+      mode: assimilate                # or off: the readings are not used
+      inclination_sigma_deg: 0.5      # its own noise: noisier than a survey (0.2-0.3 by specification)
+      azimuth_sigma_deg: 3.0          # cross-axial direction noise (read while rotating)
+      interval_m: 10.0                # one observation spans at least this much sensor depth
+      min_spacing_m: 0.1              # rate limit: readings closer than this are dropped
+      spike_deg: 5.0                  # beyond this (+ 10 deg/30 m over the distance): a spike
     projection:
       ahead_m: 30.0                   # projection ahead of the bit
       tie_in_tvd_m: 0.0               # position of the first survey station received

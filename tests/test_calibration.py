@@ -1,4 +1,6 @@
-"""Calibration against surveys (docs/model.md §7): a truth it was not given, gating, bad input.
+"""The fixed estimator's calibration against surveys (docs/model.md §7, ``calibration.estimator:
+fixed``): a truth it was not given, gating, bad input. (The adaptive estimator, the package
+default, against the same truth: tests/test_estimator.py.)
 
 The synthetic truth drills with a mismatch the advisor's physics does not know (steering
 gain 1.8, gravity gain 1.5, build bias +0.5, walk bias -0.4 deg/30 m) and survey noise of
@@ -43,7 +45,7 @@ TRUTH = {
     "walk_bias_deg_per_30m": -0.4,
 }
 NOISE_DEG = 0.1
-BASE = {"advisor.project_survey_to_bit": True, "calibration.mode": "online"}
+BASE = {"advisor.project_survey_to_bit": True, "calibration.mode": "online", "calibration.estimator": "fixed"}
 
 
 @cache
@@ -159,8 +161,9 @@ def test_near_vertical_turn_comes_from_the_dogleg() -> None:
     assert z[0] == 0.0 and z[1] == pytest.approx(0.01 * math.sqrt(2.0) / 30.0, rel=1e-4)
 
 
-def test_no_bit_depth_falls_back_to_stamps_and_is_flagged() -> None:
-    model, settings_ = build_from_params({"calibration.mode": "online"})
+@pytest.mark.parametrize("estimator", ["fixed", "adaptive"])
+def test_no_bit_depth_falls_back_to_stamps_and_is_flagged(estimator: str) -> None:
+    model, settings_ = build_from_params({"calibration.mode": "online", "calibration.estimator": estimator})
     a = Advisor(model, settings_)
     ns = 1_000_000_000
     a.on_survey(SurveySample(0, 1000.0, 0.5, 1.0))
@@ -172,6 +175,9 @@ def test_no_bit_depth_falls_back_to_stamps_and_is_flagged() -> None:
     assert rep is not None and rep.status == "updated" and rep.approximate
     assert adv.flags & AdvisoryFlag.CALIBRATION_APPROXIMATE
     assert any("no bit depth" in r and "approximate" in r for r in adv.reasons)
+    # the chord inclination without a bit depth is the interval's: a finite update
+    assert np.isfinite(a.twin.state.mean).all() and np.isfinite(a.twin.state.covariance).all()
+    assert all(math.isfinite(v) for v in rep.innovation_sigmas)
 
 
 def test_no_samples_at_all_is_skipped_and_named() -> None:

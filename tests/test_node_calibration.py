@@ -10,18 +10,31 @@ import math
 import os
 import signal
 import subprocess
+from collections.abc import Sequence
 from pathlib import Path
 
 import pytest
 from bha_advisor_msgs.msg import CalibrationState
-from rosutil import Harness, params_for_any_node, start_node, stop_node
+from rosutil import PARAMS_FILE, Harness, params_for_any_node, start_node, stop_node
 from std_srvs.srv import Trigger
 
+from bha_advisor.model.dimensional import StationaryModel
 from bha_advisor.params.calibration_state import load_state
+from bha_advisor.params.table import build_from_params, params_from_yaml, rated_steering_gain
 from bha_advisor.ros.profiles import LATCHED_QOS
+from bha_advisor.units import curvature_to_dls_deg_per_30m
 
 INC = 0.6
 WOB = 150e3
+FORCE_N = 5e3  # the steering force commanded while drilling (_learn)
+MEASURED_BUILD_DEG_PER_30M = 1.5  # what the surveys of _learn show: 1.5 deg over each 30 m
+
+
+def _build_deg_per_30m(values: Sequence[float], model: StationaryModel) -> float:
+    """The build rate a calibration state (g_Phi, g_w, b_b deg/30 m, ...) predicts where _learn drilled."""
+    t = model.curvature_terms(WOB, INC + math.radians(1.5))
+    k = values[0] * t.per_force_per_m_n * FORCE_N + values[1] * t.weight_per_m
+    return curvature_to_dls_deg_per_30m(k) + values[2]
 
 
 def _remaps(tag: str) -> list[str]:
@@ -62,11 +75,12 @@ class CalHarness(Harness):
 
 
 def _learn(h: CalHarness) -> None:
-    """Two survey intervals that build far more than the physics: the twin must learn."""
+    """Two survey intervals that build other than the prior predicts (with the shipped rating,
+    6 deg/30 m at 100 %, 5 kN commands 4 deg/30 m; the physics alone 0.1): the twin must learn."""
     h.send_survey(1.0, 1000.0, INC)
-    h.drill(2.0, 1000.0, 35, 5e3)
-    h.send_survey(40.0, 1030.0, INC + math.radians(1.5))
-    h.drill(41.0, 1035.0, 30, 5e3)
+    h.drill(2.0, 1000.0, 35, FORCE_N)
+    h.send_survey(40.0, 1030.0, INC + math.radians(MEASURED_BUILD_DEG_PER_30M))
+    h.drill(41.0, 1035.0, 30, FORCE_N)
     h.send_survey(80.0, 1060.0, INC + math.radians(3.0))
 
 
@@ -85,7 +99,10 @@ def test_calibration_topic_state_file_restart_and_reset(tmp_path: Path, executor
                                      "walk_bias_deg_per_30m"]
         _learn(h)
         learnt = h.wait_state(lambda s: s.updates == 2)
-        assert learnt.values[2] > 0.5  # the build bias took up the unexplained build (deg/30 m)
+        model, _ = build_from_params(params_from_yaml(PARAMS_FILE))
+        prior_miss = abs(_build_deg_per_30m(first.values, model) - MEASURED_BUILD_DEG_PER_30M)
+        learnt_miss = abs(_build_deg_per_30m(learnt.values, model) - MEASURED_BUILD_DEG_PER_30M)
+        assert prior_miss > 1.0 and learnt_miss < 0.25 * prior_miss, (prior_miss, learnt_miss)
         assert learnt.last_station_md_m == 1060.0 and len(learnt.covariance) == 16
         saved = load_state(state_file, learnt.assembly_hash)
         assert saved.updates == 2
@@ -106,7 +123,8 @@ def test_calibration_topic_state_file_restart_and_reset(tmp_path: Path, executor
         fut = h.reset.call_async(Trigger.Request())
         assert h.wait_for(fut.done, 10.0) and fut.result().success
         reset = h.wait_state(lambda s: s.updates == 0)
-        assert reset.values[2] == 0.0 and reset.values[0] == 1.0
+        assert list(reset.values) == list(first.values) and reset.values[2] == 0.0  # the prior again
+        assert reset.values[0] == pytest.approx(rated_steering_gain(params_from_yaml(PARAMS_FILE), model))
     finally:
         h.close()
         code, out = stop_node(proc, signal.SIGINT)

@@ -79,7 +79,7 @@ bha_advisor:
       survey_inclination_sigma_deg: 0.1
       survey_azimuth_sigma_deg: 0.1
       gate_sigma: 4.0
-      estimator: fixed                # or adaptive: bias noise estimated online, no gate
+      estimator: adaptive             # or fixed: a fixed bias noise and a 4 sigma gate
       bias_noise_prior_deg_per_30m_per_sqrt_m: 0.3   # adaptive: centre of the bias noise's hyperprior
       bias_noise_prior_decades: 0.5   # adaptive: its spread (log-normal, decades)
     continuous:                       # MWD continuous inclination/azimuth (docs/twin.md)

@@ -258,9 +258,9 @@ TWIN_PARAMS: tuple[ParamSpec, ...] = (
               "azimuth sigma is this / sin(inclination))", 1e-4, 10.0),
     ParamSpec("calibration.gate_sigma", 4.0, "1", "innovations beyond this many sigma are outliers "
               "(fixed estimator)", 1.0, 100.0),
-    ParamSpec("calibration.estimator", "fixed", "", "fixed: the bias noise above and the gate; adaptive: the "
-              "bias noise estimated online (a bank of filters, grid maximum likelihood), interval-mean "
-              "update, no gate, gravity gain kept in [0, 2.5]", choices=ESTIMATORS),
+    ParamSpec("calibration.estimator", "adaptive", "", "fixed: the bias noise above and the gate; "
+              "adaptive: the bias noise estimated online (a bank of filters, grid maximum likelihood), "
+              "interval-mean update, no gate, gravity gain kept in [0, 2.5]", choices=ESTIMATORS),
     ParamSpec("calibration.bias_noise_prior_deg_per_30m_per_sqrt_m", 0.3, "deg/30 m/sqrt(m)",
               "adaptive estimator: centre of the log-normal hyperprior of the bias noise (tuned on the Volve "
               "F-9 A 12 1/4 in alone)", 1e-3, 10.0),

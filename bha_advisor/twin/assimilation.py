@@ -445,6 +445,8 @@ class SurveyAssimilator:
                     [prev.md_m, new.md_m],
                     [prev.inclination_rad, new.inclination_rad],
                 )
+                # no bit depth (the stamps fallback): the interval's mean inclination
+                th = np.where(np.isnan(th), 0.5 * (prev.inclination_rad + new.inclination_rad), th)
                 reg = interval_regressors(
                     depth,
                     stamp,

@@ -372,7 +372,8 @@ def interval_regressors(
 
     Falls back to the samples between the two survey stamps, weighted by the time each was in
     force, when the bit depths cover less than :data:`MIN_DEPTH_COVERAGE` of the interval
-    (no bit depth); that result is flagged approximate. None when no sample is in either.
+    (no bit depth); that result is flagged approximate. Samples without a prediction (a
+    non-finite regressor) are left out. None when no predicted sample is in either.
     """
     dmd = md2_m - md1_m
     w = depth_weights(bit_depth_m, md1_m, md2_m, floor_m)
@@ -391,6 +392,17 @@ def interval_regressors(
         scale = dmd / total  # reported as md covered, assuming a steady rate of penetration
     else:
         scale = 1.0
+    # A sample with no prediction (no WOB yet, out of the model's range) is no regressor.
+    finite = np.isfinite(k_force_build) & np.isfinite(k_weight) & np.isfinite(k_force_right)
+    if not finite.all():
+        w = np.where(finite, w, 0.0)
+        predicted = float(w.sum())
+        if predicted <= 0.0:
+            return None
+        scale *= predicted / total
+        total = predicted
+        k_force_build, k_weight, k_force_right = (np.where(finite, k, 0.0)
+                                                  for k in (k_force_build, k_weight, k_force_right))
     used = int(np.count_nonzero(w))
     return IntervalRegressors(
         k_force_build=float(np.dot(w, k_force_build) / total),
