@@ -120,8 +120,7 @@ def test_wits_serve_bridge_node_equals_offline_replay(tmp_path: Path, faults: Fa
     # The bridge's first sample of each topic then waits for both acknowledgements, so no
     # sample may be lost at the start.
     bridge = subprocess.Popen([str(BRIDGE_EXE), "--ros-args", "-p", f"wits.port:={port}",
-                               "-p", "wits.reconnect_min_s:=0.05", "-p", "wits.reconnect_max_s:=0.2",
-                               "-p", "qos.input_depth:=10000"],
+                               "-p", "wits.reconnect_min_s:=0.05", "-p", "wits.reconnect_max_s:=0.2"],
                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     serve: subprocess.Popen[str] | None = None
     try:

@@ -95,8 +95,20 @@ def sensor_input(depth: int = INPUT_DEPTH) -> QosSpec:
     return QosSpec("reliable", "volatile", depth=depth)
 
 
+def live_input() -> QosSpec:
+    """The WOB and steering link of a live rig (bridge to node): reliable, volatile, keep all.
+
+    Nothing is dropped between the bridge and the node: a reader that falls behind stops
+    acknowledging once its queue holds the DDS's resource limit (Fast DDS: 5,000 samples by
+    default), the writer's queue fills to the same bound and the bridge's next publish waits
+    (it stops reading the rig link, so TCP holds the rig back). Memory stays bounded on both ends.
+    """
+    return QosSpec("reliable", "volatile", history="keep_all", depth=0)
+
+
 LATCHED = advisory(1)
 SURVEY = QosSpec("reliable", "transient_local", depth=SURVEY_DEPTH)
+SURVEY_IN = QosSpec("reliable", "transient_local", history="keep_all")  # the node keeps every station sent
 DIAGNOSTICS = QosSpec("reliable", "volatile", depth=DIAGNOSTICS_DEPTH)
 
 _BY_TYPE = {  # the QoS the advisor and its tools offer, by message type

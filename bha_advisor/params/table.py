@@ -219,7 +219,7 @@ PARAMS: tuple[ParamSpec, ...] = (
         "qos.input_depth",
         100,
         "messages",
-        "queue depth of the WOB and steering subscriptions",
+        "queue depth of the continuous inclination subscription (WOB and steering keep all)",
         1,
         100000,
         read_only=True,

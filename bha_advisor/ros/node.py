@@ -79,7 +79,14 @@ from bha_advisor.ros.convert import (
     wob_from_msg,
 )
 from bha_advisor.ros.dds import use_loopback_by_default
-from bha_advisor.ros.profiles import DIAGNOSTICS_QOS, LATCHED_QOS, SURVEY_QOS, advisory_qos, input_qos
+from bha_advisor.ros.profiles import (
+    DIAGNOSTICS_QOS,
+    LATCHED_QOS,
+    LIVE_INPUT_QOS,
+    SURVEY_IN_QOS,
+    advisory_qos,
+    input_qos,
+)
 from bha_advisor.twin.advisor import Advisor, Advisory
 from bha_advisor.twin.publish import ChangeGate
 
@@ -123,10 +130,10 @@ class Endpoint:
         return f"{pkg}/{kind}/{self.type.__name__}"
 
 
-WOB_IN = Endpoint(SUBSCRIBES, WeightOnBit, "reliable, volatile, depth qos.input_depth", param="topics.wob")
-STEERING_IN = Endpoint(SUBSCRIBES, SteeringCommand, "reliable, volatile, depth qos.input_depth",
+WOB_IN = Endpoint(SUBSCRIBES, WeightOnBit, "reliable, volatile, keep all", param="topics.wob")
+STEERING_IN = Endpoint(SUBSCRIBES, SteeringCommand, "reliable, volatile, keep all",
                        param="topics.steering")
-SURVEY_IN = Endpoint(SUBSCRIBES, SurveyStation, "reliable, transient local (latched), depth 10",
+SURVEY_IN = Endpoint(SUBSCRIBES, SurveyStation, "reliable, transient local (latched), keep all",
                      param="topics.survey")
 CONTINUOUS_IN = Endpoint(SUBSCRIBES, ContinuousInclination, "reliable, volatile, depth qos.input_depth",
                          param="topics.continuous_inclination")
@@ -386,10 +393,10 @@ class AdvisorCore:
         node = self._node
         depth = int(node.get_parameter("qos.input_depth").value)
         self._subscriptions = [
-            node.create_subscription(WOB_IN.type, self.name(WOB_IN), self._on_wob, input_qos(depth)),
+            node.create_subscription(WOB_IN.type, self.name(WOB_IN), self._on_wob, LIVE_INPUT_QOS),
             node.create_subscription(STEERING_IN.type, self.name(STEERING_IN), self._on_steering,
-                                     input_qos(depth)),
-            node.create_subscription(SURVEY_IN.type, self.name(SURVEY_IN), self._on_survey, SURVEY_QOS),
+                                     LIVE_INPUT_QOS),
+            node.create_subscription(SURVEY_IN.type, self.name(SURVEY_IN), self._on_survey, SURVEY_IN_QOS),
             node.create_subscription(CONTINUOUS_IN.type, self.name(CONTINUOUS_IN), self._on_continuous,
                                      input_qos(depth)),
         ]

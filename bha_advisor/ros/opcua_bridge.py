@@ -131,7 +131,8 @@ class OpcuaBridge(RigBridge):
         """``argv``: the process arguments rclpy was initialised with (default ``sys.argv``),
         searched with ``cli_args`` for params files and ``-p`` names to check."""
         super().__init__(NODE_NAME, BRIDGE_PARAMS, OPCUA_PREFIX, context=context, cli_args=cli_args,
-                         parameter_overrides=parameter_overrides, argv=argv)
+                         parameter_overrides=parameter_overrides, argv=argv,
+                         lossless=False)  # the server samples its variables: nothing to hold back
         self.cfg = self._read_config()
         self.map = load_map(self.cfg.map_file)
         self.assembler = Assembler(self.map, self.cfg.force_max_n, self.cfg.hold_s)
@@ -373,7 +374,7 @@ class OpcuaBridge(RigBridge):
                       "survey_repeats": str(st.survey_repeats), "overflow": str(st.overflow),
                       **{f"missing.{k}": v for k, v in sorted(self.missing.items())},
                       "sessions": str(self.sessions), "reconnects": str(self.reconnects),
-                      "publish_errors": str(self._pubs.errors)}
+                      "publish_errors": str(self._pubs.errors), **self._pubs.flow_values()}
         self._pubs.diagnostics(level, DIAGNOSTIC_NAME, NODE_NAME, message, values)
 
 

@@ -45,6 +45,10 @@ def input_qos(depth: int) -> QoSProfile:
     return profile(table.sensor_input(depth))
 
 
+LIVE_INPUT_QOS = profile(table.live_input())
+"""WOB and steering from a rig bridge to the node: lossless, the publisher waits (bounded queues)."""
+SURVEY_IN_QOS = profile(table.SURVEY_IN)
+"""The node's survey subscription: keeps every station it is sent (a few per hour), latched ones too."""
 LATCHED_QOS = profile(table.LATCHED)
 SURVEY_QOS = profile(table.SURVEY)
 DIAGNOSTICS_QOS = profile(table.DIAGNOSTICS)

@@ -44,7 +44,7 @@ from bha_advisor.ros.convert import steering_to_msg, survey_to_msg, wob_to_msg
 from bha_advisor.ros.dds import use_loopback_by_default
 from bha_advisor.ros.matching import DeliveryGate, wait_for_subscribers
 from bha_advisor.ros.node import ros_parameter_arguments, spin_until_stopped
-from bha_advisor.ros.profiles import DIAGNOSTICS_QOS, SURVEY_QOS, input_qos
+from bha_advisor.ros.profiles import DIAGNOSTICS_QOS, LIVE_INPUT_QOS, SURVEY_QOS, input_qos
 from bha_advisor.twin.advisor import SteeringSample, SurveySample, WobSample
 
 DIAGNOSTICS_TOPIC = "/diagnostics"
@@ -124,14 +124,22 @@ class SamplePublishers:
     """The ``wob``, steering and ``survey`` publishers of a bridge, and ``/diagnostics``."""
 
     def __init__(self, node: Node, wob_topic: str, steering_topic: str, survey_topic: str,
-                 depth: int) -> None:
-        self._wob = node.create_publisher(WeightOnBit, wob_topic, input_qos(depth))
-        self._steer = node.create_publisher(SteeringCommand, steering_topic, input_qos(depth))
+                 stop: threading.Event, *, lossless: bool, depth: int) -> None:
+        """``lossless``: WOB and steering keep all (:data:`LIVE_INPUT_QOS`) and a publish waits
+        while a subscriber's queue is full, else keep last ``depth``. ``stop``: set when the
+        bridge stops; a waiting publish gives up then."""
+        qos = LIVE_INPUT_QOS if lossless else input_qos(depth)
+        self._wob = node.create_publisher(WeightOnBit, wob_topic, qos)
+        self._steer = node.create_publisher(SteeringCommand, steering_topic, qos)
+        self._lossless = lossless
         self._survey = node.create_publisher(SurveyStation, survey_topic, SURVEY_QOS)
         self._diag = node.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, DIAGNOSTICS_QOS)
         self._node = node
+        self._stop = stop
         self._gate = DeliveryGate(MATCH_WAIT_S)
         self.errors = 0  # samples that could not be published
+        self.waits = 0  # publishes that found the queue toward a subscriber full and waited
+        self.wait_s = 0.0  # s those publishes waited
 
     def wait_for_subscribers(self, stop: threading.Event | None = None) -> list[str]:
         """Wait (up to MATCH_WAIT_S) until each input has a subscriber; the topics without one."""
@@ -155,14 +163,48 @@ class SamplePublishers:
                 pub, msg = self._survey, survey_to_msg(s)
             else:
                 return ""
-            acknowledged = self._gate.publish(pub, msg)
         except Exception as exc:  # e.g. a stamp outside builtin_interfaces/Time's range
+            self.errors += 1
+            return f"cannot publish {type(s).__name__} stamped {s.stamp_ns} ns: {exc}"
+        try:
+            acknowledged = self._publish_waiting(pub, msg)
+        except Exception as exc:  # the bridge stops, or the context is shut down, while it waits
             self.errors += 1
             return f"cannot publish {type(s).__name__} stamped {s.stamp_ns} ns: {exc}"
         if not acknowledged:
             return (f"{pub.topic_name}: a subscriber did not acknowledge the first sample "
                     f"within {MATCH_WAIT_S:g} s")
         return ""
+
+    def _publish_waiting(self, pub: Any, msg: Any) -> bool:
+        """Publish, waiting while the keep-all queue toward a subscriber is full.
+
+        A full queue makes the DDS write block for its reliability max_blocking_time and then
+        fail; the write is tried again until it goes through, the bridge stops or the context
+        shuts down (then the last error is raised). Every wait is counted for the diagnostics.
+        """
+        t0 = 0.0
+        while True:
+            try:
+                acknowledged = self._gate.publish(pub, msg)
+            except RuntimeError:  # rclpy's RCLError: the write timed out (or failed)
+                if not self._lossless or self._stop.is_set() or not self._node.context.ok():
+                    raise
+                if not t0:
+                    t0 = time.monotonic()
+                    self.waits += 1
+                    self._node.get_logger().warn(  # type: ignore[no-untyped-call]
+                        f"{pub.topic_name}: a subscriber is not keeping up; publishing waits (the rig "
+                        "link is read no further meanwhile)", throttle_duration_sec=WARN_THROTTLE_S)
+                continue
+            if t0:
+                self.wait_s += time.monotonic() - t0
+            return acknowledged
+
+    def flow_values(self) -> dict[str, str]:
+        """The diagnostics' publish-wait counters and each input's matched subscriptions."""
+        return {"publish_waits": str(self.waits), "publish_wait_s": f"{self.wait_s:.1f}",
+                **self.subscriber_counts()}
 
     def diagnostics(self, level: int, name: str, hardware_id: str, message: str,
                     values: dict[str, str]) -> None:
@@ -184,7 +226,8 @@ SAMPLE_PARAMS: tuple[BridgeParam, ...] = (
     BridgeParam("topics.wob", "wob", "WOB topic"),
     BridgeParam("topics.steering", "rss_command", "steering command topic"),
     BridgeParam("topics.survey", "survey", "survey topic"),
-    BridgeParam("qos.input_depth", 100, "queue depth of the WOB and steering publishers", 1, 100000),
+    BridgeParam("qos.input_depth", 100, "queue depth of the WOB and steering publishers (keep last; "
+                "the WITS bridge keeps all)", 1, 100000),
 )
 
 
@@ -198,11 +241,14 @@ class RigBridge(Node):
 
     def __init__(self, node_name: str, params: Sequence[BridgeParam], prefix: str, *,
                  context: Context | None, cli_args: list[str] | None,
-                 parameter_overrides: list[Parameter] | None, argv: Sequence[str] | None) -> None:
+                 parameter_overrides: list[Parameter] | None, argv: Sequence[str] | None,
+                 lossless: bool) -> None:
         """``argv``: the process arguments rclpy was initialised with (default ``sys.argv``),
-        searched with ``cli_args`` for params files and ``-p`` names to check."""
+        searched with ``cli_args`` for params files and ``-p`` names to check. ``lossless``: see
+        :class:`SamplePublishers` (a stream source that TCP can hold back)."""
         super().__init__(node_name, context=context, cli_args=cli_args,
                          parameter_overrides=parameter_overrides)
+        self._stop = threading.Event()
         for p in params:
             self.declare_parameter(p.name, p.default, descriptor(p))
         check_param_names([*(cli_args or []), *(sys.argv if argv is None else argv)],
@@ -211,14 +257,14 @@ class RigBridge(Node):
                           frozenset(p.name for p in params), node_name)
         self._pubs = SamplePublishers(self, str(self.get_parameter("topics.wob").value),
                                       str(self.get_parameter("topics.steering").value),
-                                      str(self.get_parameter("topics.survey").value),
-                                      int(self.get_parameter("qos.input_depth").value))
+                                      str(self.get_parameter("topics.survey").value), self._stop,
+                                      lossless=lossless,
+                                      depth=int(self.get_parameter("qos.input_depth").value))
         self._lock = threading.Lock()
         self.connected = False
         self.reconnects = 0
         self.last_error = ""
         self._down_since: float | None = time.monotonic()
-        self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self._stop_wait_s = 0.0
 

@@ -197,7 +197,8 @@ class WitsBridge(RigBridge):
         """``argv``: the process arguments rclpy was initialised with (default ``sys.argv``),
         searched with ``cli_args`` for params files and ``-p`` names to check."""
         super().__init__(NODE_NAME, BRIDGE_PARAMS, WITS_PREFIX, context=context, cli_args=cli_args,
-                         parameter_overrides=parameter_overrides, argv=argv)
+                         parameter_overrides=parameter_overrides, argv=argv,
+                         lossless=True)  # a stalled bridge holds the rig back through TCP
         self.cfg = self._read_config()
         wits_map = load_map(self.cfg.map_file)
         self.parser = WitsParser(wits_map.known)
@@ -366,7 +367,7 @@ class WitsBridge(RigBridge):
                   **{f"dropped.{k}": str(ds.dropped.get(k, 0)) for k in DROP_KINDS},
                   "last_dropped": ds.last_dropped,
                   "reconnects": str(self.reconnects), "publish_errors": str(self.publish_errors),
-                  **self._pubs.subscriber_counts()}
+                  **self._pubs.flow_values()}
         self._pubs.diagnostics(level, DIAGNOSTIC_NAME, NODE_NAME, message, values)
 
 
