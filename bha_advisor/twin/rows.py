@@ -128,6 +128,9 @@ class _Publisher:
 
     def __init__(self) -> None:
         self.last: list[float] | None = None
+        # one id per stale-age text across blocks: the first row of a block compares with the
+        # last row of the one before (a block may end without a change of content)
+        self.stale_texts: dict[str, int] = {}
         self.blocks: list[AdvisoryColumns] = []
         self.has_prediction: list[np.ndarray] = []
 
@@ -262,7 +265,7 @@ def _evaluate(advisor: Advisor, inputs: InputColumns, block: list[tuple[int, int
     flags = np.zeros(m, np.int64)
     recipe = np.zeros(m, np.int64)
     stale_ids = np.zeros((m, 3), np.int64)
-    stale_texts: dict[str, int] = {}
+    stale_texts = pub.stale_texts
     for j, (have, smp, limit) in enumerate(zip((have_w, have_s, have_v), (w_stamp, s_stamp, v_stamp), limits,
                                                strict=True)):
         flags |= note_flags[rev_of, j]
