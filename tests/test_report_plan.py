@@ -88,6 +88,9 @@ def test_drawn_plan_is_the_plan_files_stations(tie_md_m: float) -> None:
         (k,) = np.flatnonzero(d.md_m == md)
         assert np.abs(d.line[k] - pos).max() < 1e-9
     assert np.diff(d.md_m).max() <= PLAN_STEP_M + 1e-9 and (np.diff(d.md_m) > 0).all()
+    cut = d.until(tie_md_m + 100.0)  # Rerun draws the plan to 100 m beyond the newest station
+    assert cut.md_m.max() <= tie_md_m + 100.0 and cut.station_md_m.max() <= tie_md_m + 100.0
+    assert np.array_equal(cut.line, d.line[: len(cut.md_m)]) and len(cut.md_m) >= 2
     assert drawn_plan(read_plan(F9A_PLAN), float(ref[-1, 0]) + 1.0) is None  # tied beyond its end
     assert drawn_plan(read_plan(F9A_PLAN), math.nan) is None
 

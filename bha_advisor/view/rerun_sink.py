@@ -227,6 +227,8 @@ DEPTH_LABELS = 4  # about this many md labels along the path
 UI_LINE, UI_THIN, UI_POINT = -1.5, -0.5, -3.0  # negative radii are UI points in Rerun
 BAND = [255, 200, 150]  # colour of the projection band
 PLAN_COLOR = [0, 200, 120]  # the well plan in the well-path panels (a green of its own)
+PLAN_LINE = -3.5  # UI points: wider than the surveyed path, so it shows on both sides of it
+PLAN_DRAW_ORDER = 15.0  # under the surveyed path and the projection (Rerun's default 2D line order: 20)
 PLAN_AHEAD_SHOWN_M = 100.0  # m: the plan is drawn to this far beyond the newest station
 GRID_LINES = 6  # about this many grid lines per axis of the section and plan views
 STATION_RADIUS = -6.0  # UI points: the projected stations (visible at the scale of the whole well)
@@ -813,9 +815,10 @@ class RerunSink:
             r.log(f"{origin}/surveyed", rr.LineStrips2D([proj(tne)], colors=[BLUE], radii=[UI_LINE]))
             if plan is not None:
                 r.log(f"{origin}/{WELL_PLAN}", rr.LineStrips2D(
-                    [proj(plan.line)], colors=[PLAN_COLOR], radii=[UI_LINE], labels=["plan"], draw_order=5.0))
+                    [proj(plan.line)], colors=[PLAN_COLOR], radii=[PLAN_LINE], labels=["plan"],
+                    draw_order=PLAN_DRAW_ORDER))
                 r.log(f"{origin}/{WELL_PLAN}_stations", rr.Points2D(
-                    proj(plan.stations), colors=[PLAN_COLOR], radii=[UI_POINT], draw_order=5.0))
+                    proj(plan.stations), colors=[PLAN_COLOR], radii=[UI_POINT], draw_order=PLAN_DRAW_ORDER))
             r.log(
                 f"{origin}/depth_labels",
                 rr.Points2D(
@@ -829,7 +832,7 @@ class RerunSink:
         p3 = enu(tne)
         r.log(PATH_SURVEYED, rr.LineStrips3D([p3], colors=[BLUE], radii=[UI_LINE]))
         if plan is not None:
-            r.log(PATH_WELL_PLAN, rr.LineStrips3D([enu(plan.line)], colors=[PLAN_COLOR], radii=[UI_LINE],
+            r.log(PATH_WELL_PLAN, rr.LineStrips3D([enu(plan.line)], colors=[PLAN_COLOR], radii=[PLAN_LINE],
                                                   labels=["plan"]))
             r.log(PATH_PLAN_STATIONS, rr.Points3D(enu(plan.stations), colors=[PLAN_COLOR], radii=[UI_POINT]))
         r.log(
