@@ -426,76 +426,82 @@ def _solve_blocked(
 
 def is_array(x: Any) -> bool:
     """Whether ``x`` is a numpy array (else a float)."""
-    return isinstance(x, np.ndarray)
+    return isinstance(x, _ARRAY)
+
+
+# Each helper tests ``isinstance(x, _ARRAY)`` itself rather than calling is_array: the float
+# path runs once per operation of every advisory the node makes, where a Python call costs
+# as much as the operation.
+_ARRAY = np.ndarray
 
 
 def sin(x: Num) -> Num:
-    return np.sin(x) if is_array(x) else math.sin(x)
+    return np.sin(x) if isinstance(x, _ARRAY) else math.sin(x)
 
 
 def cos(x: Num) -> Num:
-    return np.cos(x) if is_array(x) else math.cos(x)
+    return np.cos(x) if isinstance(x, _ARRAY) else math.cos(x)
 
 
 def sqrt(x: Num) -> Num:
-    return np.sqrt(x) if is_array(x) else math.sqrt(x)
+    return np.sqrt(x) if isinstance(x, _ARRAY) else math.sqrt(x)
 
 
 def hypot(a: Num, b: Num) -> Num:
-    return np.hypot(a, b) if is_array(a) or is_array(b) else math.hypot(a, b)
+    return np.hypot(a, b) if isinstance(a, _ARRAY) or isinstance(b, _ARRAY) else math.hypot(a, b)
 
 
 def atan2(a: Num, b: Num) -> Num:
-    return np.arctan2(a, b) if is_array(a) or is_array(b) else math.atan2(a, b)
+    return np.arctan2(a, b) if isinstance(a, _ARRAY) or isinstance(b, _ARRAY) else math.atan2(a, b)
 
 
 def absolute(x: Num) -> Num:
-    return np.abs(x) if is_array(x) else abs(x)
+    return np.abs(x) if isinstance(x, _ARRAY) else abs(x)
 
 
 def isnan(x: Num) -> Num:
-    return np.isnan(x) if is_array(x) else math.isnan(x)
+    return np.isnan(x) if isinstance(x, _ARRAY) else math.isnan(x)
 
 
 def isfinite(x: Num) -> Num:
-    return np.isfinite(x) if is_array(x) else math.isfinite(x)
+    return np.isfinite(x) if isinstance(x, _ARRAY) else math.isfinite(x)
 
 
 def where(cond: Any, a: Any, b: Any) -> Any:
     """``a`` where ``cond`` holds, else ``b`` (a bool: one of them, unevaluated beyond that)."""
-    if is_array(cond):
+    if isinstance(cond, _ARRAY):
         return np.where(cond, a, b)
     return a if cond else b
 
 
 def clip(x: Num, low: float, high: float) -> Num:
     """``min(max(x, low), high)``; NaN stays NaN."""
-    if is_array(x):
+    if isinstance(x, _ARRAY):
         return np.minimum(np.maximum(x, low), high)
     return min(max(x, low), high)
 
 
 def maximum(x: Num, low: Num) -> Num:
     """``max(x, low)`` elementwise."""
-    if is_array(x) or is_array(low):
+    if isinstance(x, _ARRAY) or isinstance(low, _ARRAY):
         return np.maximum(x, low)
     return max(x, low)
 
 
 def outside(x: Num, low: float, high: float) -> Num:
     """Whether ``x`` is outside [low, high] (NaN is outside)."""
-    if is_array(x):
+    if isinstance(x, _ARRAY):
         return ~((low <= x) & (x <= high))
     return not low <= x <= high
 
 
 def divide(a: Num, b: Num, when_zero: Num) -> Num:
     """``a / b``, or ``when_zero`` where ``b`` is 0 (a float division by 0 raises)."""
-    if is_array(a) or is_array(b):
+    if isinstance(a, _ARRAY) or isinstance(b, _ARRAY):
         with np.errstate(divide="ignore", invalid="ignore"):
             return np.where(b == 0.0, when_zero, a / np.where(b == 0.0, 1.0, b))
     return when_zero if b == 0.0 else a / b
 
 
 def logical_not(x: Any) -> Any:
-    return ~x if is_array(x) else not x
+    return ~x if isinstance(x, _ARRAY) else not x

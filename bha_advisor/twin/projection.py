@@ -23,7 +23,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from bha_advisor.well.geometry import MIN_SIN_INCLINATION, march, wrap_azimuth
+from bha_advisor.well.geometry import MAX_STEP_M, MIN_SIN_INCLINATION, march, wrap_azimuth
 
 
 class Row(NamedTuple):
@@ -130,24 +130,66 @@ def march_rows(
     Row i is in force from the deepest depth reached up to it to the next row's (as
     :func:`bha_advisor.twin.calibration.depth_weights`). Stretches the rows do not cover
     (before the first, after the last) use the nearest row's terms.
+
+    The same arithmetic as :meth:`Path.advance` stretch by stretch; the one-step stretches (rows
+    a few cm apart, the common case) are integrated here on local floats (the step of
+    :func:`~bha_advisor.well.geometry.march`), the longer ones by :meth:`Path.advance`.
     """
-    if not rows:
+    n = len(rows)
+    if not n:
         return
+    g_f, g_w, b_b, b_r = x[0], x[1], x[2], x[3]
+    md, th, az = path.md_m, path.inclination_rad, path.azimuth_rad
+    s_fb, s_w, s_len, s_fr, s_inv = path.s_fb, path.s_w, path.s_len, path.s_fr, path.s_inv
+    sin, pi, floor, one_step = math.sin, math.pi, MIN_SIN_INCLINATION, MAX_STEP_M
     deepest = floor_m
-    for k, row in enumerate(rows):
-        d = row.bit_depth_m
-        if d == d and d > deepest:  # d == d: not NaN
-            deepest = d
-        if k == 0 and path.md_m < deepest:  # the first row also covers the stretch before it
-            path.advance(min(deepest, to_md_m), x, row.kw0, row.ks, row.k_force_build, row.k_force_right)
-        nxt = rows[k + 1].bit_depth_m if k + 1 < len(rows) else math.nan
+    row = rows[0]
+    d = row[1]
+    if d == d and d > deepest:  # d == d: not NaN
+        deepest = d
+    if md < deepest:  # the first row also covers the stretch before it
+        path.advance(min(deepest, to_md_m), x, row[2], row[3], row[4], row[5])
+        md, th, az = path.md_m, path.inclination_rad, path.azimuth_rad
+        s_fb, s_w, s_len, s_fr, s_inv = path.s_fb, path.s_w, path.s_len, path.s_fr, path.s_inv
+    for k in range(n):
+        if k:
+            d = row[1]
+            if d == d and d > deepest:
+                deepest = d
+        nxt = rows[k + 1][1] if k + 1 < n else math.nan
         end = min(max(deepest, nxt) if nxt == nxt else deepest, to_md_m)
-        if end > path.md_m:
-            path.advance(end, x, row.kw0, row.ks, row.k_force_build, row.k_force_right)
-        if path.md_m >= to_md_m:
-            return
-    last = rows[-1]
-    if path.md_m < to_md_m:
+        length = end - md
+        if length > 0.0:
+            _, _, kw0, ks, kfb, kfr = row
+            if length <= one_step:
+                a = g_w * kw0 + g_f * kfb + b_b
+                b = g_w * ks
+                c = g_f * kfr + b_r
+                s = sin(th + 0.5 * length * (a + b * sin(th)))
+                th = min(max(th + length * (a + b * s), 0.0), pi)
+                inv = 1.0 / max(s, floor)
+                az = az + length * c * inv
+                i_inv = length * inv
+                md = end
+                s_fb += kfb * length
+                s_w += kw0 * length + ks * (length * s)
+                s_len += length
+                s_fr += kfr * i_inv
+                s_inv += i_inv
+            else:
+                path.md_m, path.inclination_rad, path.azimuth_rad = md, th, az
+                path.s_fb, path.s_w, path.s_len, path.s_fr, path.s_inv = s_fb, s_w, s_len, s_fr, s_inv
+                path.advance(end, x, kw0, ks, kfb, kfr)
+                md, th, az = path.md_m, path.inclination_rad, path.azimuth_rad
+                s_fb, s_w, s_len, s_fr, s_inv = path.s_fb, path.s_w, path.s_len, path.s_fr, path.s_inv
+        if md >= to_md_m:
+            break
+        if k + 1 < n:
+            row = rows[k + 1]
+    path.md_m, path.inclination_rad, path.azimuth_rad = md, th, az
+    path.s_fb, path.s_w, path.s_len, path.s_fr, path.s_inv = s_fb, s_w, s_len, s_fr, s_inv
+    if md < to_md_m:
+        last = rows[-1]
         path.advance(to_md_m, x, last.kw0, last.ks, last.k_force_build, last.k_force_right)
 
 

@@ -169,23 +169,25 @@ def min_curvature_step(
 
     Floats, or arrays (which broadcast) for many steps at once.
     """
-    if any(isinstance(v, np.ndarray) for v in (md2_m, inc2_rad, azi2_rad, md1_m, inc1_rad, azi1_rad, tvd_m)):
+    array = np.ndarray
+    if (isinstance(md2_m, array) or isinstance(inc2_rad, array) or isinstance(azi2_rad, array)
+            or isinstance(md1_m, array) or isinstance(inc1_rad, array) or isinstance(azi1_rad, array)
+            or isinstance(tvd_m, array)):
         return _min_curvature_columns(tvd_m, north_m, east_m, md1_m, inc1_rad, azi1_rad, md2_m, inc2_rad,
                                       azi2_rad)
-    h = (
-        math.sin(0.5 * (inc2_rad - inc1_rad)) ** 2
-        + math.sin(inc1_rad) * math.sin(inc2_rad) * math.sin(0.5 * (azi2_rad - azi1_rad)) ** 2
-    )
+    sin = math.sin
+    s1, s2 = sin(inc1_rad), sin(inc2_rad)
+    h = sin(0.5 * (inc2_rad - inc1_rad)) ** 2 + s1 * s2 * sin(0.5 * (azi2_rad - azi1_rad)) ** 2
     dog = 2.0 * math.asin(math.sqrt(min(max(h, 0.0), 1.0)))
     rf = (
         1.0 + dog * dog / 12.0 + dog**4 / 120.0 if dog < SMALL_DOGLEG_RAD else 2.0 / dog * math.tan(0.5 * dog)
     )
     half = 0.5 * (md2_m - md1_m) * rf
-    s1, s2 = math.sin(inc1_rad), math.sin(inc2_rad)
+    cos = math.cos
     return (
-        tvd_m + half * (math.cos(inc1_rad) + math.cos(inc2_rad)),
-        north_m + half * (s1 * math.cos(azi1_rad) + s2 * math.cos(azi2_rad)),
-        east_m + half * (s1 * math.sin(azi1_rad) + s2 * math.sin(azi2_rad)),
+        tvd_m + half * (cos(inc1_rad) + cos(inc2_rad)),
+        north_m + half * (s1 * cos(azi1_rad) + s2 * cos(azi2_rad)),
+        east_m + half * (s1 * sin(azi1_rad) + s2 * sin(azi2_rad)),
     )
 
 
