@@ -63,6 +63,7 @@ from bha_advisor.twin.projection import (
     Row,
     azimuth_sigma,
     march_rows,
+    track_rows,
 )
 from bha_advisor.twin.samples_continuous import (
     AZIMUTH_DROPPED,
@@ -327,15 +328,13 @@ class SurveyAssimilator:
         rows.append(row)
 
     def _arrays(self) -> tuple[np.ndarray, ...]:
-        rows = self.rows
-        return (
-            np.fromiter((r.bit_depth_m for r in rows), float, len(rows)),
-            np.fromiter((r.stamp_ns for r in rows), np.int64, len(rows)),
-            np.fromiter((r.k_force_build for r in rows), float, len(rows)),
-            np.fromiter((r.kw0 for r in rows), float, len(rows)),
-            np.fromiter((r.ks for r in rows), float, len(rows)),
-            np.fromiter((r.k_force_right for r in rows), float, len(rows)),
-        )
+        """The rows as columns: depth, stamp, KPhi Phi_b, kw0, ks, KPhi Phi_r."""
+        if not self.rows:
+            empty = np.zeros(0)
+            return empty, np.zeros(0, np.int64), empty, empty, empty, empty
+        stamp, depth, kw0, ks, kfb, kfr = zip(*self.rows, strict=True)
+        return (np.array(depth, float), np.array(stamp, np.int64), np.array(kfb, float), np.array(kw0, float),
+                np.array(ks, float), np.array(kfr, float))
 
     # -- surveys --------------------------------------------------------------------------
 
@@ -493,18 +492,18 @@ class SurveyAssimilator:
         """Drop the rows whose span ended before the station (by depth and by stamp)."""
         rows = self.rows
         deepest = self.floor_m
-        keep_from = len(rows)
-        for k in range(len(rows)):
-            d = rows[k].bit_depth_m
-            nxt = rows[k + 1] if k + 1 < len(rows) else None
-            d_next = max(deepest, d if d == d else -math.inf)
-            if nxt is not None and nxt.bit_depth_m == nxt.bit_depth_m:
-                d_next = max(d_next, nxt.bit_depth_m)
-            if nxt is None or d_next > st.md_m or nxt.stamp_ns > st.stamp_ns:
+        md, stamp = st.md_m, st.stamp_ns
+        keep_from = max(len(rows) - 1, 0)  # the last row's span has no end
+        for k in range(len(rows) - 1):
+            d = rows[k][1]
+            reached = d if d > deepest else deepest  # False for NaN: the deepest depth up to row k
+            nxt = rows[k + 1]
+            d_next = nxt[1]
+            end = d_next if d_next > reached else reached  # where row k's span ends
+            if end > md or nxt[0] > stamp:
                 keep_from = k
                 break
-            if d == d and d > deepest:
-                deepest = d
+            deepest = reached
         self.floor_m = deepest
         del rows[:keep_from]
 
@@ -722,37 +721,23 @@ class SurveyAssimilator:
 
     def track_rows(
         self, rows: list[Row], bit_md_m: list[float]
-    ) -> tuple[list[tuple[float, ...]], tuple[Path | None, float, Row | None]]:
+    ) -> tuple[list[list[float]], tuple[Path | None, float, Row | None]]:
         """What :meth:`add_row` then :meth:`project` of each row in turn start from; nothing changes.
 
-        Returns, per row, the bit path :meth:`project` advances to the bit (md, inclination,
-        azimuth, s_fb, s_w, s_len, s_fr, s_inv, already at ``bit_md_m`` when that is deeper),
-        and the state (path, deepest depth, previous row) after all rows but the last, for
-        :meth:`commit_rows`. The same arithmetic as :meth:`add_row`, in the same order.
+        Returns the bit path :meth:`project` advances to the bit for each row, as eight columns
+        (md, inclination, azimuth, s_fb, s_w, s_len, s_fr, s_inv, already at ``bit_md_m`` when
+        that is deeper; empty without a bit path), and the state (path, deepest depth, previous
+        row) after all rows but the last, for :meth:`commit_rows`
+        (:func:`bha_advisor.twin.projection.track_rows`: the arithmetic of :meth:`add_row`).
         """
-        x = self._x
-        path = self._path.copy() if self._path is not None else None
-        deepest = self._deepest
-        prev = self._prev_row
-        out: list[tuple[float, ...]] = []
-        after: tuple[Path | None, float, Row | None] = (self._path, deepest, prev)
-        last = len(rows) - 1
-        for k, row in enumerate(rows):
-            deepest = _deepen(path, x, deepest, prev, row)
-            prev = row
-            if k == last - 1:
-                after = (path.copy() if path is not None else None, deepest, prev)
-            if path is None:
-                out.append(())
-                continue
-            cur = path
-            b = bit_md_m[k]
-            if b == b and b > path.md_m:
-                cur = path.copy()
-                cur.advance(b, x, row.kw0, row.ks, row.k_force_build, row.k_force_right)
-            out.append((cur.md_m, cur.inclination_rad, cur.azimuth_rad, cur.s_fb, cur.s_w, cur.s_len,
-                        cur.s_fr, cur.s_inv))
-        return out, after
+        if self._path is None:
+            deepest, prev = self._deepest, self._prev_row
+            for row in rows[:-1]:
+                deepest = _deepen(None, self._x, deepest, prev, row)
+                prev = row
+            return [[] for _ in range(8)], (None, deepest, prev)
+        cols, after = track_rows(self._path, rows, bit_md_m, self._x, self._deepest, self._prev_row)
+        return cols, after if after is not None else (self._path, self._deepest, self._prev_row)
 
     def commit_rows(self, rows: list[Row], after: tuple[Path | None, float, Row | None]) -> None:
         """:meth:`add_row` of each row, given the state :meth:`track_rows` computed after them."""

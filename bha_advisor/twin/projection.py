@@ -151,13 +151,21 @@ def march_rows(
         path.advance(min(deepest, to_md_m), x, row[2], row[3], row[4], row[5])
         md, th, az = path.md_m, path.inclination_rad, path.azimuth_rad
         s_fb, s_w, s_len, s_fr, s_inv = path.s_fb, path.s_w, path.s_len, path.s_fr, path.s_inv
+    final = n - 1
     for k in range(n):
         if k:
+            row = rows[k]
             d = row[1]
             if d == d and d > deepest:
                 deepest = d
-        nxt = rows[k + 1][1] if k + 1 < n else math.nan
-        end = min(max(deepest, nxt) if nxt == nxt else deepest, to_md_m)
+        # the stretch's end: min(max(deepest, next depth), to_md_m), the next depth when known
+        end = deepest
+        if k < final:
+            nxt = rows[k + 1][1]
+            if nxt > end:  # False for NaN
+                end = nxt
+        if to_md_m < end:
+            end = to_md_m
         length = end - md
         if length > 0.0:
             _, _, kw0, ks, kfb, kfr = row
@@ -166,8 +174,10 @@ def march_rows(
                 b = g_w * ks
                 c = g_f * kfr + b_r
                 s = sin(th + 0.5 * length * (a + b * sin(th)))
-                th = min(max(th + length * (a + b * s), 0.0), pi)
-                inv = 1.0 / max(s, floor)
+                th = th + length * (a + b * s)
+                th = 0.0 if 0.0 > th else th  # min(max(th, 0), pi), as march
+                th = pi if pi < th else th
+                inv = 1.0 / (floor if floor > s else s)
                 az = az + length * c * inv
                 i_inv = length * inv
                 md = end
@@ -184,8 +194,6 @@ def march_rows(
                 s_fb, s_w, s_len, s_fr, s_inv = path.s_fb, path.s_w, path.s_len, path.s_fr, path.s_inv
         if md >= to_md_m:
             break
-        if k + 1 < n:
-            row = rows[k + 1]
     path.md_m, path.inclination_rad, path.azimuth_rad = md, th, az
     path.s_fb, path.s_w, path.s_len, path.s_fr, path.s_inv = s_fb, s_w, s_len, s_fr, s_inv
     if md < to_md_m:
@@ -206,3 +214,101 @@ def station(
     return ProjectedStation(
         path.md_m, path.inclination_rad, st, wrap_azimuth(path.azimuth_rad), sa, tvd, north, east
     )
+
+
+def track_rows(
+    path: Path, rows: list[Row], bit_md_m: list[float], x: np.ndarray | tuple[float, ...], deepest_m: float,
+    prev: Row | None,
+) -> tuple[list[list[float]], tuple[Path, float, Row | None] | None]:
+    """The bit path of each row in turn, as the assimilator's ``add_row`` then ``project`` build it.
+
+    A row at a new deepest bit depth first advances ``path`` there with the previous row's
+    terms (the ones in force while the bit drilled to it); then the row's bit path is that
+    path, advanced to ``bit_md_m`` of the row with the row's terms when that is deeper (not
+    kept). ``path`` is not changed. Returns the bit paths as eight columns (md, inclination,
+    azimuth, s_fb, s_w, s_len, s_fr, s_inv) and the (path, deepest depth, previous row) after
+    every row but the last (None with one row: the state given). The same arithmetic as
+    :meth:`Path.advance`; the one-step stretches on local floats, as :func:`march_rows`.
+    """
+    g_f, g_w, b_b, b_r = x[0], x[1], x[2], x[3]
+    md, th, az = path.md_m, path.inclination_rad, path.azimuth_rad
+    s_fb, s_w, s_len, s_fr, s_inv = path.s_fb, path.s_w, path.s_len, path.s_fr, path.s_inv
+    sin, pi, floor, one_step = math.sin, math.pi, MIN_SIN_INCLINATION, MAX_STEP_M
+    cols: list[list[float]] = [[], [], [], [], [], [], [], []]
+    o_md, o_th, o_az, o_fb, o_w, o_len, o_fr, o_inv = cols
+    after: tuple[Path, float, Row | None] | None = None
+    deepest = deepest_m
+    n = len(rows)
+    for k in range(n):
+        row = rows[k]
+        d = row[1]
+        if d == d and d > deepest:  # d == d: not NaN
+            if prev is not None and d > md:
+                _, _, kw0, ks, kfb, kfr = prev
+                length = d - md
+                if length <= one_step:
+                    a = g_w * kw0 + g_f * kfb + b_b
+                    b = g_w * ks
+                    s = sin(th + 0.5 * length * (a + b * sin(th)))
+                    th = th + length * (a + b * s)
+                    th = 0.0 if 0.0 > th else th  # min(max(th, 0), pi), as march
+                    th = pi if pi < th else th
+                    inv = 1.0 / (floor if floor > s else s)
+                    az = az + length * (g_f * kfr + b_r) * inv
+                    i_inv = length * inv
+                    s_fb += kfb * length
+                    s_w += kw0 * length + ks * (length * s)
+                    s_len += length
+                    s_fr += kfr * i_inv
+                    s_inv += i_inv
+                    md = d
+                else:
+                    p = Path(md, th, az, s_fb, s_w, s_len, s_fr, s_inv)
+                    p.advance(d, x, kw0, ks, kfb, kfr)
+                    md, th, az = p.md_m, p.inclination_rad, p.azimuth_rad
+                    s_fb, s_w, s_len, s_fr, s_inv = p.s_fb, p.s_w, p.s_len, p.s_fr, p.s_inv
+            deepest = d
+        prev = row
+        if k == n - 2:
+            after = (Path(md, th, az, s_fb, s_w, s_len, s_fr, s_inv), deepest, prev)
+        bit = bit_md_m[k]
+        if bit == bit and bit > md:
+            _, _, kw0, ks, kfb, kfr = row
+            length = bit - md
+            if length <= one_step:
+                a = g_w * kw0 + g_f * kfb + b_b
+                b = g_w * ks
+                s = sin(th + 0.5 * length * (a + b * sin(th)))
+                inv = 1.0 / (floor if floor > s else s)
+                i_inv = length * inv
+                t_bit = th + length * (a + b * s)
+                t_bit = 0.0 if 0.0 > t_bit else t_bit
+                o_md.append(bit)
+                o_th.append(pi if pi < t_bit else t_bit)
+                o_az.append(az + length * (g_f * kfr + b_r) * inv)
+                o_fb.append(s_fb + kfb * length)
+                o_w.append(s_w + (kw0 * length + ks * (length * s)))
+                o_len.append(s_len + length)
+                o_fr.append(s_fr + kfr * i_inv)
+                o_inv.append(s_inv + i_inv)
+                continue
+            p = Path(md, th, az, s_fb, s_w, s_len, s_fr, s_inv)
+            p.advance(bit, x, kw0, ks, kfb, kfr)
+            o_md.append(p.md_m)
+            o_th.append(p.inclination_rad)
+            o_az.append(p.azimuth_rad)
+            o_fb.append(p.s_fb)
+            o_w.append(p.s_w)
+            o_len.append(p.s_len)
+            o_fr.append(p.s_fr)
+            o_inv.append(p.s_inv)
+            continue
+        o_md.append(md)
+        o_th.append(th)
+        o_az.append(az)
+        o_fb.append(s_fb)
+        o_w.append(s_w)
+        o_len.append(s_len)
+        o_fr.append(s_fr)
+        o_inv.append(s_inv)
+    return cols, after

@@ -570,7 +570,7 @@ def _project(twin: SurveyAssimilator, stamp_ns: np.ndarray, depth: np.ndarray, k
     if idx.size == 0:
         return out
     cols = [a[idx].tolist() for a in (stamp_ns, depth, kw0, ks, kfb, kfr)]
-    rows = [Row(*v) for v in zip(*cols, strict=True)]
+    rows = [tuple.__new__(Row, v) for v in zip(*cols, strict=True)]
     if not twin.has_bit_path():  # no station yet: no projection
         for row in rows:
             twin.add_row(row)
@@ -578,7 +578,7 @@ def _project(twin: SurveyAssimilator, stamp_ns: np.ndarray, depth: np.ndarray, k
     tracked, after = twin.track_rows(rows, bit_md[idx].tolist())
     twin.commit_rows(rows[:-1], after)
     twin.add_row(rows[-1])
-    path = np.array(tracked, dtype=np.float64).T  # md, inc, azi, s_fb, s_w, s_len, s_fr, s_inv
+    path = np.array(tracked, dtype=np.float64)  # md, inc, azi, s_fb, s_w, s_len, s_fr, s_inv
     st0, sig_i0, sig_a0, pos0, state_md = twin.projection_start()
     pp, qq = twin.quad_matrices()
     x = twin.x
