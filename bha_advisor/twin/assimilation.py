@@ -638,8 +638,8 @@ class SurveyAssimilator:
         inc, s_inc = mixture(w, twin.inclination_rad, twin.inclination_sigma_rad, cr[0], cr[1])
         a_cr = twin.azimuth_rad + wrap_angle(cr[2] - twin.azimuth_rad)
         azi, s_azi = mixture(w, twin.azimuth_rad, twin.azimuth_sigma_rad, a_cr, cr[3])
-        return replace(twin, inclination_rad=inc, inclination_sigma_rad=s_inc,
-                       azimuth_rad=azi % (2.0 * math.pi), azimuth_sigma_rad=s_azi)
+        return twin._replace(inclination_rad=inc, inclination_sigma_rad=s_inc,
+                             azimuth_rad=azi % (2.0 * math.pi), azimuth_sigma_rad=s_azi)
 
     def project(self, current: Row, bit_md_m: float) -> Projection:
         """The projection at the bit (through the recorded rows) and ahead (current inputs)."""

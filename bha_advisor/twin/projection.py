@@ -37,9 +37,12 @@ class Row(NamedTuple):
     k_force_right: float
 
 
-@dataclass(frozen=True, slots=True)
-class ProjectedStation:
-    """A projected station with 1 sigma (rad) and its position (m, NaN when unknown)."""
+class ProjectedStation(NamedTuple):
+    """A projected station with 1 sigma (rad) and its position (m, NaN when unknown).
+
+    A named tuple: two are made for every advisory, and a tuple is built in a quarter of the
+    time of a frozen dataclass.
+    """
 
     md_m: float
     inclination_rad: float
