@@ -59,7 +59,7 @@ from bha_advisor.twin.limits import (
     survey_problem,
     wob_problem,
 )
-from bha_advisor.twin.projection import NAN_STATION, ProjectedStation, Row
+from bha_advisor.twin.projection import NAN_STATION, ProjectedStation, Row, quad
 from bha_advisor.twin.response import ResponseMonitor
 from bha_advisor.twin.samples_continuous import ContinuousInclinationSample
 from bha_advisor.twin.settings import AdvisorSettings
@@ -142,22 +142,6 @@ def calibrated_prediction(model: StationaryModel, p: Prediction, k_b: float, g_f
                         tendency=tendency_of(rate30, model.hold_band_deg_per_30m),
                         curvature_per_newton_force=g_f * p.curvature_per_newton_force)
     return out
-
-
-def quad(p: list[list[float]], q: list[float], j: tuple[Any, Any, Any, Any], extra_m: Any) -> Any:
-    """j (P + Q extra_m) j^T, for floats or arrays (P, Q: the twin's covariance and walk per metre)."""
-    s: Any = 0.0
-    for a in range(4):
-        ja = j[a]
-        if not ops.is_array(ja) and ja == 0.0:
-            continue  # a zero sensitivity adds nothing, whatever the covariance holds
-        row = p[a]
-        term = ja * (row[0] * j[0] + row[1] * j[1] + row[2] * j[2] + row[3] * j[3])
-        s = s + (np.where(ja == 0.0, 0.0, term) if ops.is_array(ja) else term)
-    walk = q[0] * j[0] ** 2 + q[1] * j[1] ** 2 + q[2] * j[2] ** 2 + q[3] * j[3] ** 2
-    if ops.is_array(extra_m):
-        return s + np.where(extra_m > 0.0, extra_m * walk, 0.0)
-    return s + extra_m * walk if extra_m > 0.0 else s
 
 
 def _wrap_angle(d: Any) -> Any:

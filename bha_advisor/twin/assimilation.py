@@ -63,6 +63,7 @@ from bha_advisor.twin.projection import (
     Row,
     azimuth_sigma,
     march_rows,
+    station_fields,
     track_rows,
 )
 from bha_advisor.twin.samples_continuous import (
@@ -292,20 +293,6 @@ class SurveyAssimilator:
             return ""
         return ("the physics is not explaining the hole: " + " and ".join(parts)
                 + "; most often the steering is not recorded")
-
-    def quad(self, j: tuple[float, float, float, float], extra_m: float) -> float:
-        """j (P + Q extra_m) j^T in plain floats (the per-advisory variance, no numpy)."""
-        p = self._p
-        s = 0.0
-        for a in range(4):
-            ja = j[a]
-            if ja:
-                row = p[a]
-                s += ja * (row[0] * j[0] + row[1] * j[1] + row[2] * j[2] + row[3] * j[3])
-        if extra_m > 0.0:
-            q = self._q
-            s += extra_m * (q[0] * j[0] ** 2 + q[1] * j[1] ** 2 + q[2] * j[2] ** 2 + q[3] * j[3] ** 2)
-        return s
 
     # -- rows -----------------------------------------------------------------------------
 
@@ -687,35 +674,16 @@ class SurveyAssimilator:
         start: tuple[float, float, float, float, float, float] | None = None,
     ) -> ProjectedStation:
         """A projected station; its position by minimum curvature from the survey at pos0, or from
-        ``start`` = (md, inc, azi, tvd, north, east)."""
-        third = max(path.md_m - st0.md_m, 0.0) / 3.0 + max(st0.md_m - self.state.md_m, 0.0)
-        var_i = self.quad((path.s_fb, path.s_w, path.s_len, 0.0), third) + sig_i0 * sig_i0
-        var_a = self.quad((path.s_fr, 0.0, 0.0, path.s_inv), third) + sig_a0 * sig_a0
-        pos = (math.nan, math.nan, math.nan)
+        ``start`` = (md, inc, azi, tvd, north, east) (:func:`~bha_advisor.twin.projection.station_fields`)."""
+        origin: tuple[float, float, float, float, float, float] | None = None
         if start is not None:
             md1, i1, a1, tvd, north, east = start
-            pos = min_curvature_step(
-                tvd, north, east, md1, i1, a1, path.md_m, path.inclination_rad, path.azimuth_rad
-            )
+            origin = (tvd, north, east, md1, i1, a1)
         elif pos0 is not None:
-            pos = min_curvature_step(
-                *pos0,
-                st0.md_m,
-                st0.inclination_rad,
-                st0.azimuth_rad,
-                path.md_m,
-                path.inclination_rad,
-                path.azimuth_rad,
-            )
-        two_pi = 2.0 * math.pi
-        return ProjectedStation(
-            path.md_m,
-            path.inclination_rad,
-            math.sqrt(max(var_i, 0.0)),
-            path.azimuth_rad % two_pi,
-            math.sqrt(max(var_a, 0.0)),
-            *pos,
-        )
+            origin = (pos0[0], pos0[1], pos0[2], st0.md_m, st0.inclination_rad, st0.azimuth_rad)
+        return ProjectedStation(*station_fields(
+            (path.md_m, path.inclination_rad, path.azimuth_rad, path.s_fb, path.s_w, path.s_len, path.s_fr,
+             path.s_inv), st0.md_m, self.state.md_m, sig_i0, sig_a0, self._p, self._q, origin))
 
     # -- batch support (bha_advisor/twin/batch.py) ------------------------------------------
 
@@ -751,7 +719,8 @@ class SurveyAssimilator:
         return self._path is not None and bool(self.stations)
 
     def quad_matrices(self) -> tuple[list[list[float]], list[float]]:
-        """The covariance and the random walk per metre that :meth:`quad` uses (plain floats)."""
+        """The covariance and the random walk per metre of the sigmas, plain floats
+        (:func:`~bha_advisor.twin.projection.quad`)."""
         return self._p, self._q
 
     def projection_start(self) -> tuple[Station, float, float, tuple[float, float, float] | None, float]:

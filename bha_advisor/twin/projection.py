@@ -19,11 +19,19 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 
-from bha_advisor.well.geometry import MAX_STEP_M, MIN_SIN_INCLINATION, march, wrap_azimuth
+from bha_advisor.model import stationary as ops
+from bha_advisor.well.geometry import (
+    MAX_STEP_M,
+    MIN_SIN_INCLINATION,
+    TWO_PI,
+    march,
+    min_curvature_step,
+    wrap_azimuth,
+)
 
 
 class Row(NamedTuple):
@@ -118,6 +126,63 @@ class Path:
         var_t = float(jt @ covariance @ jt) + start_inclination_sigma_rad**2
         var_a = float(ja @ covariance @ ja) + start_azimuth_sigma_rad**2
         return math.sqrt(max(var_t, 0.0)), math.sqrt(max(var_a, 0.0))
+
+
+def quad(p: list[list[float]], q: list[float], j: tuple[Any, Any, Any, Any], extra_m: Any) -> Any:
+    """j (P + Q extra_m) j^T for floats or arrays (P, Q: the twin's covariance and walk per metre).
+
+    A zero sensitivity adds nothing, whatever the covariance holds; the walk only for
+    ``extra_m`` > 0. Floats take plain arithmetic (the node's path, once per advisory).
+    """
+    j0, j1, j2, j3 = j
+    if not (isinstance(j0, np.ndarray) or isinstance(j1, np.ndarray) or isinstance(j2, np.ndarray)
+            or isinstance(j3, np.ndarray) or isinstance(extra_m, np.ndarray)):
+        s = 0.0
+        for a in range(4):
+            ja = j[a]
+            if ja:
+                row = p[a]
+                s += ja * (row[0] * j0 + row[1] * j1 + row[2] * j2 + row[3] * j3)
+        if extra_m > 0.0:
+            s += extra_m * (q[0] * j0**2 + q[1] * j1**2 + q[2] * j2**2 + q[3] * j3**2)
+        return s
+    sa: Any = 0.0
+    for a in range(4):
+        ja = j[a]
+        if not isinstance(ja, np.ndarray) and ja == 0.0:
+            continue
+        row = p[a]
+        term = ja * (row[0] * j0 + row[1] * j1 + row[2] * j2 + row[3] * j3)
+        sa = sa + (np.where(ja == 0.0, 0.0, term) if isinstance(ja, np.ndarray) else term)
+    walk = q[0] * j0**2 + q[1] * j1**2 + q[2] * j2**2 + q[3] * j3**2
+    return sa + np.where(extra_m > 0.0, extra_m * walk, 0.0)
+
+
+def station_fields(
+    path: tuple[Any, Any, Any, Any, Any, Any, Any, Any], st0_md_m: float, state_md_m: float,
+    sig_i0: float, sig_a0: float, p: list[list[float]], q: list[float],
+    origin: tuple[Any, Any, Any, Any, Any, Any] | None,
+) -> tuple[Any, Any, Any, Any, Any, Any, Any, Any]:
+    """The projected station at the end of a path (floats) or of many (arrays).
+
+    ``path`` is (md, inclination, azimuth, s_fb, s_w, s_len, s_fr, s_inv); the sigmas from the
+    covariance ``p`` grown by the walk ``q`` over a third of the length projected from the
+    station at ``st0_md_m`` (plus the stretch from the calibration's md, ``state_md_m``, to it),
+    with the station's own ``sig_i0``/``sig_a0``. The position by minimum curvature from
+    ``origin`` = (tvd, north, east, md, inclination, azimuth) (None: NaN). Returns
+    (md, inclination, its sigma, azimuth in [0, 2 pi), its sigma, tvd, north, east).
+    """
+    md, inc, azi, s_fb, s_w, s_len, s_fr, s_inv = path
+    third = ops.maximum(md - st0_md_m, 0.0) / 3.0 + max(st0_md_m - state_md_m, 0.0)
+    var_i = quad(p, q, (s_fb, s_w, s_len, 0.0), third) + sig_i0 * sig_i0
+    var_a = quad(p, q, (s_fr, 0.0, 0.0, s_inv), third) + sig_a0 * sig_a0
+    if origin is None:
+        nan = np.full(md.shape, math.nan) if isinstance(md, np.ndarray) else math.nan
+        tvd = north = east = nan
+    else:
+        tvd, north, east = min_curvature_step(*origin, md, inc, azi)
+    return (md, inc, ops.sqrt(ops.maximum(var_i, 0.0)), azi % TWO_PI, ops.sqrt(ops.maximum(var_a, 0.0)),
+            tvd, north, east)
 
 
 def azimuth_sigma(cross_axial_sigma_rad: float, inclination_rad: float) -> float:

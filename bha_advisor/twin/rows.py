@@ -53,7 +53,6 @@ from bha_advisor.twin.advisor import (
     force_components,
     input_note,
     input_reasons,
-    quad,
     twin_fields,
     weight_terms,
 )
@@ -71,11 +70,11 @@ from bha_advisor.twin.columns import (
     concat_columns,
     empty_advisory_columns,
 )
-from bha_advisor.twin.projection import Row
+from bha_advisor.twin.projection import Row, station_fields
 from bha_advisor.twin.samples_continuous import ContinuousInclinationSample
 from bha_advisor.twin.settings import AdvisorSettings
 from bha_advisor.units import DEG_PER_RAD, DLS_COURSE_30M_M, DLS_COURSE_100FT_M, NS_PER_S
-from bha_advisor.well.geometry import march, min_curvature_step
+from bha_advisor.well.geometry import march
 
 NAN = math.nan
 PROGRESS_ROWS = 1000  # rows admitted between two progress calls
@@ -602,16 +601,8 @@ def _station(path: np.ndarray, st0_md_m: float, sig_i0: float, sig_a0: float, st
              pp: list[list[float]], qq: list[float], pos: Any, start: Any) -> np.ndarray:
     """Projected stations (8 x n) at the ends of paths, positions by minimum curvature from ``pos``
     at ``start`` = (md, inclination, azimuth) (None: no position)."""
-    md, inc, azi = path[0], path[1], path[2]
-    third = np.maximum(md - st0_md_m, 0.0) / 3.0 + max(st0_md_m - state_md_m, 0.0)
-    var_i = quad(pp, qq, (path[3], path[4], path[5], 0.0), third) + sig_i0 * sig_i0
-    var_a = quad(pp, qq, (path[6], 0.0, 0.0, path[7]), third) + sig_a0 * sig_a0
-    if pos is None or start is None:
-        where = (np.full(md.shape, NAN),) * 3
-    else:
-        where = min_curvature_step(pos[0], pos[1], pos[2], start[0], start[1], start[2], md, inc, azi)
-    return np.vstack([md, inc, np.sqrt(np.maximum(var_i, 0.0)), azi % (2.0 * math.pi),
-                      np.sqrt(np.maximum(var_a, 0.0)), *where])
+    origin = None if pos is None or start is None else (*pos, *start)
+    return np.vstack(station_fields(tuple(path), st0_md_m, state_md_m, sig_i0, sig_a0, pp, qq, origin))
 
 
 class _Prediction:
