@@ -41,6 +41,7 @@ RATE = 1000.0  # as test_wits_e2e: 10 h of drilling in 36 s
 FAULTS = Faults(nan_every=11, bad_type_every=17, bad_status_every=23, seed=5)
 HOLD_S = "30.0"  # s: a main value waits for its companions however loaded the machine
 NS = 1_000_000_000
+CATCH_UP_S = 300.0  # s the bridge and the node get to work through what the server sent (a bound)
 SERVE_TIMEOUT_S = 300.0  # s: each server (re)start takes seconds on a loaded machine
 
 
@@ -150,7 +151,18 @@ def test_opcua_serve_bridge_node_equals_offline_replay(tmp_path: Path, faults: F
             h.spin_for(0.1)
         serve_out, serve_err = serve.communicate(timeout=10)
         assert serve.returncode == 0, serve_out + serve_err
-        h.spin_for(2.0)
+        # The bridge and the node may be far behind the server on a loaded machine: wait until
+        # this test has every sample the bridge counts as published and the node has advised
+        # on the last inputs.
+        last = _key(offline_msgs[-1].decode())
+
+        def caught_up() -> bool:
+            st = _diag_values(h.diagnostics)
+            return (all(int(st.get(f"published.{name}", "-1")) == len(got[kind])
+                        for kind, name in (("wob", "wob"), ("steer", "steering"), ("survey", "survey")))
+                    and bool(live) and _key(live[-1]) == last)
+
+        h.wait_for(caught_up, CATCH_UP_S)
         diag = _diag_values(h.diagnostics)
     finally:
         h.close()
