@@ -28,6 +28,7 @@ from hypothesis import strategies as st
 from bha_advisor import cli
 from bha_advisor.bag.bags import BagReadReport, BagWriter, read_messages
 from bha_advisor.bag.bulk import read_input_columns
+from bha_advisor.importers.plan import read_plan
 from bha_advisor.jobs.fleet import params_for_bag, run_fleet
 from bha_advisor.jobs.replay import calibrate, replay, score_columns
 from bha_advisor.model.dimensional import StationaryModel
@@ -624,3 +625,39 @@ def test_solve_point_columns_equal_the_scalar_predict() -> None:
             reasons = model.point_reasons(float(wob[k]), float(sol.pi[k]), float(sol.pi_c[k]), float(tilt[k]),
                                           float(force[k]), float(phi[k]))
             assert (*model._static_reasons, *reasons) == ref.reasons, k
+
+
+# -- the plan inside the advisor: the node's advisor and the replay agree ---------------------
+
+PLANNED = [
+    ("synthetic.mcap", None, "synthetic_plan.csv"),
+    ("volve_f9a_12in.mcap", "volve_f9a_12in_params.yaml", "volve_f9a_plan_reconstructed.xml"),
+    ("volve_f10_17in.mcap", "volve_f10_17in_params.yaml", "volve_f10_plan_reconstructed.xml"),
+]
+
+
+@pytest.mark.parametrize(("bag", "params_file", "plan_file"), PLANNED)
+def test_bundled_bags_with_a_plan_equal(bag: str, params_file: str | None, plan_file: str,
+                                        tmp_path: Path) -> None:
+    """With advisor.plan_file the replay's advisories (file included) equal the node's advisor's,
+    and the plan is their target wherever the projected bit is on the plan's md range."""
+    params = params_from_yaml(BAGS / params_file) if params_file else dict(MODEL_PARAMS)
+    params["calibration.mode"] = "online"
+    params["advisor.plan_file"] = str(BAGS / plan_file)
+    model, settings_ = build_from_params(params)
+    settings_ = dataclasses.replace(settings_, plan=read_plan(BAGS / plan_file))
+    inputs, _ = read_input_columns(BAGS / bag, BagReadReport(str(BAGS / bag)))
+    rows = check_rows(model, settings_, inputs.samples())
+    cols = rows.advisories
+    on_plan = np.array([s == "plan" for s in cols.strings["target_source"]])
+    assert on_plan.sum() > 0.5 * len(cols)
+    assert np.isfinite(cols.numbers["plan_arc_dls_deg_per_30m"][on_plan]).all()
+    error = cols.numbers["status"] == 2  # no advice: the line says why
+    assert all(a.startswith("plan ") for a, p, e in zip(cols.strings["advice"], on_plan, error, strict=True)
+               if p and not e)
+    replay(BAGS / bag, tmp_path / "replay", params, progress=False)
+    times, written = decoded_columns(tmp_path / "replay" / "advisories.mcap")
+    assert times == cols.stamp_ns.tolist()
+    for name in written[0]:
+        col = np.array([w[name] for w in written])
+        assert np.array_equal(col, cols.numbers[name], equal_nan=col.dtype.kind == "f"), name

@@ -94,10 +94,12 @@ def test_engineer_form_equals_ros_form(units: dict[str, str], tmp_path: Path) ->
 
 
 def _flat(obj: object) -> tuple[object, ...]:
-    """The fields of a (nested) settings dataclass as one flat tuple."""
+    """The fields of a (nested) settings dataclass as one flat tuple (a plan not read: left out)."""
     out: list[object] = []
     for f in dataclasses.fields(obj):  # type: ignore[arg-type]
         v = getattr(obj, f.name)
+        if v is None:
+            continue
         out.extend(_flat(v) if dataclasses.is_dataclass(v) else (v,))
     return tuple(out)
 

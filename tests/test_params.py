@@ -90,6 +90,9 @@ def test_specs_and_defaults_agree() -> None:
                                    float(SPECS["projection.tie_in_tvd_m"].default))
             assert words == f.default == settings.tvd_datum
             continue
+        if f.name == "plan":  # the plan read from advisor.plan_file by the replay and the node (None: "")
+            assert f.default is None and SPECS["advisor.plan_file"].default == ""
+            continue
         name, factor = SETTING_PARAMS.get(f.name, (f"advisor.{f.name}", 1.0))
         spec = SPECS[name]  # every setting has its parameter
         default = spec.default * factor if factor != 1.0 else spec.default  # type: ignore[operator]

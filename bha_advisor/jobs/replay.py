@@ -23,7 +23,7 @@ import sys
 import time
 from collections import Counter
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, TextIO
 
@@ -424,6 +424,8 @@ def _setup(bag: str | Path, out_dir: str | Path, params: dict[str, Any] | None,
     record = params_record(params, calibration_state, start is not None, settings.calibration_mode)
     plan_file = str(values["advisor.plan_file"])
     plan = read_plan(plan_file) if plan_file else None
+    if plan is not None:
+        settings = replace(settings, plan=plan)
     return _Setup(model, settings, key, start, out, t0, record, plan, plan_file,
                   float(values["advisor.plan_look_ahead_m"]))
 

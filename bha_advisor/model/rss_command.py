@@ -13,16 +13,22 @@ The tool's rating K_rated is its curvature at r = 1 (``actuator.rated_dls_deg_pe
   rated curvature at full command over the model's curvature at full force (MODEL.md §11). A
   force of r K_rated / K_Phi would put the rating into the force as well and count it twice.
 
-This module is the one home of that conversion; the importers and the tool-response check
-use it. Every function takes floats.
+- **The setting for a required curvature.** To bring the curvature to a required (K_b, K_r),
+  the tool adds D = required - own tendency: ratio = |D| / K_rated at toolface atan2(D_r, D_b).
+  A ratio above 1 is beyond the tool; the best it reaches is full command in that toolface
+  (own + K_rated D/|D|, the point of the reachable disc nearest the required curvature).
+
+This module is the one home of that conversion; the importers, the tool-response check and the
+advisor use it. :func:`steering_setting` takes floats or numpy arrays; the others floats.
 """
 
 from __future__ import annotations
 
 import math
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 from ..errors import InvalidInputError
+from . import stationary as ops
 
 RATIO_MIN = 0.0  # fraction: the tool in neutral (no net steering)
 RATIO_MAX = 1.0  # fraction: 100 %, the tool's rated curvature
@@ -78,3 +84,39 @@ def commanded_curvature_per_m(command: RssCommand, rated_curvature_per_m: float)
     """(K_b, K_r) in 1/m that the command asks of the tool, beyond the assembly's own tendency."""
     k = command.ratio * rated_curvature_per_m
     return k * math.cos(command.toolface_rad), k * math.sin(command.toolface_rad)
+
+
+class SteeringSetting(NamedTuple):
+    """The setting that brings the curvature to a required one (floats or arrays).
+
+    ``required_ratio`` is unclamped (> 1: beyond the tool, by that factor); ``ratio`` is the one
+    to downlink, clamped to [0, 1]; ``toolface_rad`` in (-pi, pi] (0 high side, pi/2 right; 0
+    when nothing is to be added). ``reach_build_per_m``/``reach_right_per_m`` is the curvature
+    that setting gives (the required one when within the tool, else the nearest reachable).
+    NaN throughout where the inputs are not finite or the rating is not > 0.
+    """
+
+    required_ratio: Any
+    ratio: Any
+    toolface_rad: Any
+    reach_build_per_m: Any
+    reach_right_per_m: Any
+
+
+def steering_setting(required_build_per_m: Any, required_right_per_m: Any, own_build_per_m: Any,
+                     own_right_per_m: Any, rated_curvature_per_m: float) -> SteeringSetting:
+    """The ratio and toolface of a point-the-bit tool rated at ``rated_curvature_per_m`` (1/m at 100 %)
+    that turn the assembly's own curvature (build, right; 1/m) into the required one."""
+    d_b = required_build_per_m - own_build_per_m
+    d_r = required_right_per_m - own_right_per_m
+    size = ops.hypot(d_b, d_r)
+    rated_ok = math.isfinite(rated_curvature_per_m) and rated_curvature_per_m > 0.0
+    rated = rated_curvature_per_m if rated_ok else math.nan
+    need = size / rated
+    ratio = ops.clip(need, RATIO_MIN, RATIO_MAX)
+    toolface = ops.atan2(d_r, d_b)
+    toolface = ops.where(toolface == -math.pi, math.pi, toolface)
+    shrink = ops.where(need > RATIO_MAX, RATIO_MAX / ops.where(need > RATIO_MAX, need, 1.0), 1.0)
+    known = ops.isfinite(need)
+    return SteeringSetting(need, ratio, ops.where(known, toolface, math.nan),
+                           own_build_per_m + d_b * shrink, own_right_per_m + d_r * shrink)

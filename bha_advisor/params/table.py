@@ -181,11 +181,13 @@ PARAMS: tuple[ParamSpec, ...] = (
               "consecutive out-of-order or too-far-ahead stamps on one input before 'now' is "
               "resynchronised to that input's stamps", 1, 1000000),
     ParamSpec("advisor.plan_file", "", "", "well plan: a WITSML 1.4.1 trajectory or a CSV of md, "
-              "inclination, azimuth ('' = none); replay reports the distance to it and the arc back "
-              "(docs/plan.md)",
+              "inclination, azimuth ('' = none); with the twin on it is the target (the arc back to it), "
+              "and replay reports the distance to it (docs/plan.md)",
               read_only=True, may_be_empty=True),
     ParamSpec("advisor.plan_look_ahead_m", 30.0, "m", "the arc back to the plan reaches the plan's direction "
               "this far ahead along the plan", 1.0, 1000.0),
+    ParamSpec("advisor.off_plan_sigma", 3.0, "1", "FLAG_OFF_PLAN when the projected bit is further from the "
+              "plan than this many sigma of its position", 0.1, 100.0),
     # Topics and QoS: fixed at start-up.
     ParamSpec("topics.wob", "wob", "", "input: bha_advisor_msgs/WeightOnBit", read_only=True),
     ParamSpec(
@@ -750,7 +752,8 @@ def build_from_params(values: Mapping[str, Any]) -> tuple[StationaryModel, Advis
 
 BIT_FIELDS = ("radius_m", "gauge_height_m", "xi", "g1_n", "g0_n_m", "g2_n", "overgauge0")
 ADVISOR_FLOAT_FIELDS = ("target_build_rate_deg_per_30m", "sensor_to_bit_m", "wob_stale_s", "force_stale_s",
-                        "survey_stale_s", "max_input_rate_hz", "max_stamp_lead_s", "max_wall_clock_lead_s")
+                        "survey_stale_s", "max_input_rate_hz", "max_stamp_lead_s", "max_wall_clock_lead_s",
+                        "plan_look_ahead_m", "off_plan_sigma")
 CALIBRATION_FIELDS = (*PRIOR_FIELDS, *SIGMA_FIELDS, "process_gain_per_sqrt_m",
                       "process_bias_deg_per_30m_per_sqrt_m", "survey_inclination_sigma_deg",
                       "survey_azimuth_sigma_deg", "gate_sigma", "estimator",

@@ -44,6 +44,7 @@ import numpy as np
 from bha_advisor.errors import InvalidInputError, SingularModelError
 from bha_advisor.model import stationary as ops
 from bha_advisor.model.dimensional import Prediction, StationaryModel, SteeringAdvice, tendency_of
+from bha_advisor.model.rss_command import SteeringSetting, steering_setting
 from bha_advisor.model.validity import ValidityFlag
 from bha_advisor.twin.alarms import AdvisoryFlag as AdvisoryFlag  # re-exported: the advisory's flags
 from bha_advisor.twin.alarms import AlarmHold, Excess, held_reasons, point_excess, status_of
@@ -59,11 +60,17 @@ from bha_advisor.twin.limits import (
     survey_problem,
     wob_problem,
 )
+from bha_advisor.twin.plan_target import PlanFields, PlanFrame, plan_fields_at, plan_frame
 from bha_advisor.twin.projection import NAN_STATION, ProjectedStation, Row, quad
 from bha_advisor.twin.response import ResponseMonitor
 from bha_advisor.twin.samples_continuous import ContinuousInclinationSample
 from bha_advisor.twin.settings import AdvisorSettings
-from bha_advisor.units import DEG_PER_RAD, DLS_COURSE_30M_M, DLS_COURSE_100FT_M, NS_PER_S
+from bha_advisor.units import (
+    DEG_PER_RAD,
+    DLS_COURSE_30M_M,
+    DLS_COURSE_100FT_M,
+    NS_PER_S,
+)
 from bha_advisor.well.geometry import MIN_SIN_INCLINATION, wrap_angle
 
 RATE_SAMPLES = 33  # latest stamps kept per input for its rate
@@ -169,16 +176,21 @@ class TwinFields(NamedTuple):
     achieved_right_rate_deg_per_30m: Any
     no_target: Any  # the attitude target is not ahead of the bit (a reason)
     beyond_actuator: Any  # clamped with a right component (a reason)
+    tool: SteeringSetting  # the point-the-bit tool's ratio and toolface for the same target
+    on_plan: Any  # the target is the arc back to the plan
 
 
 def twin_fields(st: AdvisorSettings, force_max_n: float, x: tuple[float, ...], p: list[list[float]],
                 q: list[float], state_md_m: float, k_b: Any, k_f: Any, force_b: Any, force_r: Any, k_w: Any,
                 theta_m: Any, bit_md_m: Any, proj_md_m: Any, proj_inclination_rad: Any,
-                proj_azimuth_rad: Any) -> TwinFields:
+                proj_azimuth_rad: Any, plan_per_m: tuple[Any, Any] | None = None) -> TwinFields:
     """Calibrated right rate and sigma, the target and the 3D inverse (docs/model.md §7-8).
 
     ``k_b`` is the calibrated build curvature, ``k_f``/``k_w`` the physics' dK/dF and weight
     curvature, ``bit_md_m`` the bit depth in use, ``proj_*`` the projected station at the bit.
+    ``plan_per_m`` is the arc back to the plan (build, right curvature, 1/m): the target where
+    it is finite. The tool's setting is the ratio and toolface that add, to the twin's own
+    curvature at zero command (build k_b - g_f k_f F_b, right b_r), what reaches the target.
     """
     g_f, b_r = x[0], x[3]
     k_r = g_f * k_f * force_r + b_r
@@ -205,6 +217,15 @@ def twin_fields(st: AdvisorSettings, force_max_n: float, x: tuple[float, ...], p
         target_turn = st.target_turn_rate_deg_per_30m
         kb_t = target_build / TO30
         kr_t = target_turn / TO30 * sin_bit
+    on_plan: Any = False
+    if plan_per_m is not None:
+        on_plan = ops.isfinite(plan_per_m[0]) & ops.isfinite(plan_per_m[1])
+        kb_t = ops.where(on_plan, plan_per_m[0], kb_t)
+        kr_t = ops.where(on_plan, plan_per_m[1], kr_t)
+        target_build = ops.where(on_plan, plan_per_m[0] * TO30, target_build)
+        target_turn = ops.where(on_plan, plan_per_m[1] / ops.maximum(sin_bit, MIN_SIN_INCLINATION) * TO30,
+                                target_turn)
+        no_target = ops.where(on_plan, False, no_target)
     # The 3D inverse with the calibrated model: Phi_b, Phi_r, clamped on the magnitude.
     k_fc = g_f * k_f
     k_wc = k_b - k_fc * force_b
@@ -216,10 +237,12 @@ def twin_fields(st: AdvisorSettings, force_max_n: float, x: tuple[float, ...], p
     shrink = force_max_n / ops.where(scale, mag, 1.0)
     f_b, f_r = (ops.where(scale, f_b * shrink, ops.where(clamped, force_max_n, f_b)),
                 ops.where(scale, f_r * shrink, ops.where(clamped, 0.0, f_r)))
+    tool = steering_setting(kb_t, kr_t, k_wc, b_r, st.twin.rated_curvature_per_m)
     return TwinFields(
         ops.sqrt(ops.maximum(var_b, 0.0)) * TO30, k_r * TO30, turn, ops.hypot(k_b, k_r) * TO30,
-        ops.atan2(k_r, k_b), target_build, target_turn, ops.hypot(f_b, f_r), ops.atan2(f_r, f_b), clamped,
-        (k_wc + k_fc * f_b) * TO30, (b_r + k_fc * f_r) * TO30, no_target, clamped & (f_r != 0.0))
+        ops.atan2(k_r, k_b), target_build, target_turn, ops.hypot(f_b, f_r), tool.toolface_rad, clamped,
+        (k_wc + k_fc * f_b) * TO30, (b_r + k_fc * f_r) * TO30, no_target, clamped & (f_r != 0.0), tool,
+        on_plan)
 
 
 def beyond_actuator_reason(tw: TwinFields, force_max_n: float) -> str:
@@ -228,6 +251,40 @@ def beyond_actuator_reason(tw: TwinFields, force_max_n: float) -> str:
         build=tw.target_build_rate_deg_per_30m, turn=tw.target_turn_rate_deg_per_30m, fmax=force_max_n,
         ach_b=tw.achieved_build_rate_deg_per_30m, ach_r=tw.achieved_right_rate_deg_per_30m,
         toolface_deg=math.degrees(tw.recommended_toolface_rad))
+
+
+def planar_setting(st: AdvisorSettings, curvature_per_m: Any, curvature_per_newton_force: Any, force_b: Any,
+                   target_build_rate_deg_per_30m: Any) -> SteeringSetting:
+    """The tool's setting without the twin: the target build rate from the physics' own curvature
+    at zero command (k - dK/dF F_b), no right component."""
+    own = curvature_per_m - curvature_per_newton_force * force_b
+    return steering_setting(target_build_rate_deg_per_30m / TO30, 0.0 * own, own, 0.0 * own,
+                            st.twin.rated_curvature_per_m)
+
+
+def target_source(st: AdvisorSettings, on_plan: bool) -> str:
+    """What the advice steers to: "plan", else "attitude" (twin on, attitude mode) or "build_rate"."""
+    if on_plan:
+        return "plan"
+    return "attitude" if st.target_mode == "attitude" and st.calibration_mode == "online" else "build_rate"
+
+
+def off_plan_reason(plan: PlanFields, md_m: float, limit_sigma: float) -> str:
+    """Why FLAG_OFF_PLAN is raised (one advisory's plan fields, floats)."""
+    return REASONS["off_plan"].format(md=md_m, dist=math.hypot(plan.high_m, plan.right_m),
+                                      high=abs(plan.high_m), hl="high" if plan.high_m >= 0.0 else "low",
+                                      right=abs(plan.right_m), rl="right" if plan.right_m >= 0.0 else "left",
+                                      sigma=plan.sigma, limit=limit_sigma)
+
+
+class TwinSteer(NamedTuple):
+    """The twin's steering part of one advisory: the tool's setting, the target's source, the
+    plan's part (None: no plan) and the flags they raise."""
+
+    tool: SteeringSetting
+    source: str
+    plan: PlanFields | None
+    flags: AdvisoryFlag
 
 
 @dataclass(frozen=True, slots=True)
@@ -349,6 +406,12 @@ class Advisory:
     predicted_build_rate_at_survey_deg_per_30m: float = NAN
     physics: Prediction | None = None
     twin: TwinView | None = None
+    # The point-the-bit tool's setting for the target (rated curvature tool_rated_dls_deg_per_30m),
+    # what the target is ("plan", "build_rate", "attitude"), and the plan's part (None: no plan).
+    tool: SteeringSetting | None = None
+    tool_rated_dls_deg_per_30m: float = NAN
+    target_source: str = ""
+    plan: PlanFields | None = None
 
     # What the twin adds, under the names the views and the message use (NaN when off).
     @property
@@ -482,6 +545,8 @@ REASONS = {
     "rate": "{name} input rate {rate:.0f} Hz (by stamps) exceeds {limit:.0f} Hz",
     "no_target": ("target md_m={target:.6g} is not ahead of the bit (md {md:.6g} m): no attitude target, "
                   "holding the current direction"),
+    "off_plan": ("projected bit {dist:.2f} m off the plan at md {md:.1f} m ({high:.2f} m {hl}, {right:.2f} m "
+                 "{rl}): {sigma:.2f} sigma of its position, beyond advisor.off_plan_sigma = {limit:g}"),
     "beyond_actuator": ("target build {build:+.4g}, turn {turn:+.4g} deg/30 m beyond the actuator at "
                         "{fmax:.6g} N: closest achievable build {ach_b:+.4g}, right {ach_r:+.4g} deg/30 m "
                         "at toolface {toolface_deg:.1f} deg"),
@@ -576,6 +641,10 @@ class Advisor:
         self._predicted_at_survey = NAN
         self._last: Advisory | None = None
         self.alarms = AlarmHold()  # the hysteresis of the flags raised near a limit
+        # The twin's accepted stations since its tie-in (md, inclination, azimuth), for the plan.
+        self._tied: tuple[list[float], list[float], list[float]] = ([], [], [])
+        self._tie_in: tuple[float, float, float] | None = None
+        self._plan_frame: PlanFrame | None = None
         # Live only: the node sets this to the wall clock (ns since the epoch); the pure
         # advisor never reads a clock itself, so a replay stays deterministic.
         self.wall_clock_ns: Callable[[], int] | None = None
@@ -591,6 +660,7 @@ class Advisor:
             inp.rate.retune(settings.max_input_rate_hz)
         self.twin.reconfigure(self._twin_config(model, settings))
         self.response.reconfigure(model, self._rated_curvature(settings))
+        self._plan_frame = None
         return self._advise()
 
     @staticmethod
@@ -847,11 +917,36 @@ class Advisor:
             self._predicted_at_survey = predicted_build_rate_deg_per_30m
             inp.sample = s
             if self.twin.config.online:
-                rep = self.twin.on_survey(Station(s.md_m, s.inclination_rad, s.azimuth_rad, s.stamp_ns))
+                station = Station(s.md_m, s.inclination_rad, s.azimuth_rad, s.stamp_ns)
+                rep = self.twin.on_survey(station)
                 if rep.status != "rejected":  # the tool's response is judged on the stations the QC kept
                     self.response.survey(s.md_m, s.inclination_rad, s.azimuth_rad)
+                self._track_tie_in(station)
         elif depth:
             inp.depth_rejections += 1
+
+    def _track_tie_in(self, station: Station) -> None:
+        """Keep the twin's accepted stations from its tie-in on (the plan's frame and position sigma)."""
+        twin = self.twin
+        if twin.position is None or not twin.stations or twin.stations[-1] is not station:
+            return
+        if self._tie_in is None:
+            self._tie_in = twin.position
+        for column, v in zip(self._tied, (station.md_m, station.inclination_rad, station.azimuth_rad),
+                             strict=True):
+            column.append(v)
+        self._plan_frame = None
+
+    def plan_frame(self) -> PlanFrame | None:
+        """The plan in the twin's frame (None: no plan, or no station tied in yet)."""
+        plan = self.settings.plan
+        if plan is None or self._tie_in is None:
+            return None
+        if self._plan_frame is None:
+            cal = self.twin.config.calibration
+            self._plan_frame = plan_frame(plan, *self._tied, self._tie_in, cal.inclination_sigma_rad,
+                                          cal.cross_axial_sigma_rad)
+        return self._plan_frame
 
     # -- the advisory -------------------------------------------------------------------------
 
@@ -861,8 +956,10 @@ class Advisor:
         return (self._now_ns - sample.stamp_ns) / NS_PER_S
 
     def _twin_view(self, physics: Prediction, wob: WobSample, survey: SurveySample, force_b: float,
-                   force_r: float, theta_m: float) -> tuple[TwinView, Prediction, float, list[str]]:
-        """The twin's part of an advisory: calibrated rates, projection, target and 3D advice."""
+                   force_r: float, theta_m: float
+                   ) -> tuple[TwinView, Prediction, float, list[str], TwinSteer]:
+        """The twin's part of an advisory: calibrated rates, projection, target and 3D advice;
+        the tool's setting, the target's source, the plan's part and the flags they raise."""
         st = self.settings
         twin = self.twin
         model = self.model
@@ -879,13 +976,22 @@ class Advisor:
         proj: Projection = twin.project(row, bit_md)
         bit = proj.bit
         p, q = twin.quad_matrices()
+        frame = self.plan_frame() if twin.has_bit_path() else None
+        plan = None
+        if frame is not None:
+            plan = plan_fields_at(frame, st.plan_look_ahead_m, twin.stations[-1].md_m, bit.md_m, bit.north_m,
+                                  bit.east_m, bit.tvd_m, bit.inclination_rad, bit.azimuth_rad,
+                                  bit.inclination_sigma_rad, bit.azimuth_sigma_rad)
         tw = twin_fields(st, model.force_max_n, x, p, q, twin.state.md_m, k_b, k_f, force_b, force_r, k_w,
-                         theta_m, bit_md, bit.md_m, bit.inclination_rad, bit.azimuth_rad)
+                         theta_m, bit_md, bit.md_m, bit.inclination_rad, bit.azimuth_rad,
+                         None if plan is None else (plan.build_per_m, plan.right_per_m))
         reasons: list[str] = []
         if tw.no_target:
             reasons.append(REASONS["no_target"].format(target=st.target_md_m, md=bit_md))
         if tw.beyond_actuator:
             reasons.append(beyond_actuator_reason(tw, model.force_max_n))
+        if plan is not None and plan.sigma > st.off_plan_sigma:
+            reasons.append(off_plan_reason(plan, bit.md_m, st.off_plan_sigma))
         values, sigmas = twin.reported
         used = twin.continuous_used
         view = TwinView(
@@ -907,7 +1013,12 @@ class Advisor:
             continuous_inclination_rad=used.inclination_rad if used else NAN,
             continuous_azimuth_rad=used.azimuth_rad if used else NAN,
             continuous_updates=twin.continuous_updates)
-        return view, prediction, tw.target_build_rate_deg_per_30m, reasons
+        flags = AdvisoryFlag.TARGET_UNREACHABLE if tw.clamped and (tw.no_target or tw.beyond_actuator) else \
+            AdvisoryFlag.NONE
+        if plan is not None and plan.sigma > st.off_plan_sigma:
+            flags |= AdvisoryFlag.OFF_PLAN
+        steer = TwinSteer(tw.tool, target_source(st, bool(tw.on_plan)), plan, flags)
+        return view, prediction, tw.target_build_rate_deg_per_30m, reasons, steer
 
     def _advise(self) -> Advisory:
         st = self.settings
@@ -938,6 +1049,10 @@ class Advisor:
         excess: Excess = None
         advice: SteeringAdvice | None = None
         twin: TwinView | None = None
+        tool: SteeringSetting | None = None
+        plan: PlanFields | None = None
+        source = ""
+        twin_flags = AdvisoryFlag.NONE
         target_build = st.target_build_rate_deg_per_30m
         twin_reasons: list[str] = []
         theta_m = NAN
@@ -959,14 +1074,18 @@ class Advisor:
                                                 wob.bit_depth_m, k_first)
                     physics = model.predict(wob.wob_n, force_b, theta_m)
                 if online:
-                    twin, prediction, target_build, twin_reasons = self._twin_view(
-                        physics, wob, survey, force_b, force_r, theta_m)
+                    twin, prediction, target_build, twin_reasons, (tool, source, plan, twin_flags) = \
+                        self._twin_view(physics, wob, survey, force_b, force_r, theta_m)
                 else:  # calibration off: the physics-only advisory
                     prediction, twin_reasons = physics, []
+                    tool = planar_setting(st, prediction.curvature_per_m,
+                                          prediction.curvature_per_newton_force, force_b, target_build)
+                    source = target_source(st, False)
                 advice = model.steer_from(prediction, target_build)
             except InvalidInputError as exc:  # inputs are screened above; a last line of defence
                 prediction = advice = physics = None
-                twin = None
+                twin = tool = plan = None
+                source = ""
                 # A singular system (no first stabilizer, free upper end, WOB <= G1) is the
                 # model's limit at a good input, not a rejected sample.
                 flags |= AdvisoryFlag.NO_PREDICTION
@@ -984,8 +1103,7 @@ class Advisor:
                 reasons.append(advice.reasons[-1])
             if twin is not None:
                 reasons.extend(twin_reasons)
-                if twin.recommended_clamped and twin_reasons:
-                    flags |= AdvisoryFlag.TARGET_UNREACHABLE
+                flags |= twin_flags
         rep = self.twin.last_report
         if rep is not None and rep.reason and self.twin.config.online:
             if rep.status == "outlier":
@@ -1014,7 +1132,9 @@ class Advisor:
             actuator_force_max_n=model.force_max_n, inputs=inputs, prediction=prediction, steering=advice,
             chord_inclination_rad=theta_m, measured_build_rate_deg_per_30m=self._measured_rate,
             predicted_build_rate_at_survey_deg_per_30m=self._predicted_at_survey,
-            physics=physics, twin=twin,
+            physics=physics, twin=twin, tool=tool if prediction is not None else None,
+            tool_rated_dls_deg_per_30m=st.twin.rated_curvature_per_m * TO30, target_source=source,
+            plan=plan if prediction is not None else None,
         )
         self._last = adv
         return adv

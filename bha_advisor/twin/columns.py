@@ -22,6 +22,7 @@ from typing import NewType
 import numpy as np
 import numpy.typing as npt
 
+from bha_advisor.twin.advice import advice_line
 from bha_advisor.twin.advisor import Advisory, SteeringSample, SurveySample, WobSample
 from bha_advisor.twin.calibration_names import N_PARAMETERS
 from bha_advisor.twin.projection import NAN_STATION
@@ -32,6 +33,7 @@ KIND_STEERING = 1
 KIND_SURVEY = 2
 KIND_CONTINUOUS = 3
 INT64_MIN, INT64_MAX = -(2**63), 2**63 - 1
+PERCENT = 100.0  # a ratio (fraction) in %
 
 Sample = WobSample | SteeringSample | SurveySample | ContinuousInclinationSample
 
@@ -232,7 +234,9 @@ def advisory_record(a: Advisory) -> AdvisoryRecord:
     ahead = t.ahead if t else NAN_STATION
     par = [float(v) for v in t.parameters] if t else [nan] * N_PARAMETERS
     sig = [float(v) for v in t.sigmas] if t else [nan] * N_PARAMETERS
-    return AdvisoryRecord(
+    tool = a.tool
+    pl = a.plan
+    record = AdvisoryRecord(
         stamp_ns=StampNs(a.stamp_ns),
         status=UInt8(int(a.status)),
         validity_mask=UInt32(int(a.flags)),
@@ -279,7 +283,7 @@ def advisory_record(a: Advisory) -> AdvisoryRecord:
         curvature_toolface_rad=float(t.effective_toolface_rad) if t else nan,
         target_turn_rate_deg_per_30m=float(t.target_turn_rate_deg_per_30m) if t else nan,
         recommended_force_magnitude_n=float(t.recommended_force_magnitude_n) if t else nan,
-        recommended_toolface_rad=float(t.recommended_toolface_rad) if t else nan,
+        recommended_toolface_rad=float(tool.toolface_rad) if tool else nan,
         recommended_3d_clamped=bool(t.recommended_clamped) if t else False,
         achieved_build_rate_deg_per_30m=float(t.achieved_build_rate_deg_per_30m) if t else nan,
         achieved_right_rate_deg_per_30m=float(t.achieved_right_rate_deg_per_30m) if t else nan,
@@ -311,18 +315,18 @@ def advisory_record(a: Advisory) -> AdvisoryRecord:
         calibration_updates=UInt32(int(t.updates) if t else 0),
         calibration_outliers=UInt32(int(t.outliers) if t else 0),
         advice="",
-        target_source="",
-        tool_rated_dls_deg_per_30m=nan,
-        recommended_steering_ratio_pct=nan,
-        required_steering_ratio_pct=nan,
-        plan_inclination_at_bit_rad=nan,
-        plan_azimuth_at_bit_rad=nan,
-        plan_offset_high_m=nan,
-        plan_offset_right_m=nan,
-        plan_offset_sigma=nan,
-        plan_arc_dls_deg_per_30m=nan,
-        plan_arc_toolface_rad=nan,
-        plan_arc_length_m=nan,
+        target_source=a.target_source,
+        tool_rated_dls_deg_per_30m=float(a.tool_rated_dls_deg_per_30m),
+        recommended_steering_ratio_pct=float(tool.ratio) * PERCENT if tool else nan,
+        required_steering_ratio_pct=float(tool.required_ratio) * PERCENT if tool else nan,
+        plan_inclination_at_bit_rad=float(pl.inclination_rad) if pl else nan,
+        plan_azimuth_at_bit_rad=float(pl.azimuth_rad) if pl else nan,
+        plan_offset_high_m=float(pl.high_m) if pl else nan,
+        plan_offset_right_m=float(pl.right_m) if pl else nan,
+        plan_offset_sigma=float(pl.sigma) if pl else nan,
+        plan_arc_dls_deg_per_30m=float(pl.arc_dls_deg_per_30m) if pl else nan,
+        plan_arc_toolface_rad=float(pl.arc_toolface_rad) if pl else nan,
+        plan_arc_length_m=float(pl.arc_length_m) if pl else nan,
         tvd_datum=t.tvd_datum if t else "",
         published_twin_weight=t.published_twin_weight if t else nan,
         bias_noise_deg_per_30m_per_sqrt_m=t.bias_noise_deg_per_30m_per_sqrt_m if t else nan,
@@ -331,6 +335,8 @@ def advisory_record(a: Advisory) -> AdvisoryRecord:
         continuous_azimuth_rad=t.continuous_azimuth_rad if t else nan,
         continuous_updates=UInt32(t.continuous_updates if t else 0),
     )
+    record.advice = advice_line(record)
+    return record
 
 
 def _fields_of(kind: str) -> tuple[str, ...]:

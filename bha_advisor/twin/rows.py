@@ -39,13 +39,16 @@ from bha_advisor.model.dimensional import (
     planar_inverse,
     region_of,
 )
+from bha_advisor.twin.advice import advice_line
 from bha_advisor.twin.advisor import (
     REASONS,
+    TO30,
     Advisor,
     AdvisoryFlag,
     InputNote,
     SteeringSample,
     SurveySample,
+    TwinFields,
     WobSample,
     beyond_actuator_reason,
     calibrated_curvature,
@@ -53,6 +56,9 @@ from bha_advisor.twin.advisor import (
     force_components,
     input_note,
     input_reasons,
+    off_plan_reason,
+    planar_setting,
+    target_source,
     twin_fields,
     weight_terms,
 )
@@ -65,11 +71,13 @@ from bha_advisor.twin.columns import (
     KIND_CONTINUOUS,
     KIND_STEERING,
     KIND_WOB,
+    PERCENT,
     AdvisoryColumns,
     InputColumns,
     concat_columns,
     empty_advisory_columns,
 )
+from bha_advisor.twin.plan_target import PlanFields, plan_fields
 from bha_advisor.twin.projection import Row, station_fields
 from bha_advisor.twin.samples_continuous import ContinuousInclinationSample
 from bha_advisor.twin.settings import AdvisorSettings
@@ -101,8 +109,12 @@ _R_BAD_THETA = 4096  # the chord inclination is not a number: the prediction ref
 _R_BAD_TARGET = 8192  # the target is not a number: the inverse refuses it
 _R_NO_RESPONSE = 16384  # the tool is not responding to the setting in force (twin/response.py)
 _R_HELD = 32768  # flags held by the hysteresis (twin/alarms.AlarmHold)
+_R_OFF_PLAN = 65536  # the projected bit is off the plan
+RECIPE_BITS = 20  # the recipe bits above (< 2**RECIPE_BITS) beside the revision in a row's key
 _VALUE_BITS = (_R_SINGULAR | _R_CLAMP | _R_NO_TARGET | _R_BEYOND | _R_POINT  # texts with values in them
-               | _R_BAD_THETA | _R_BAD_TARGET)
+               | _R_BAD_THETA | _R_BAD_TARGET | _R_OFF_PLAN)
+_OFF_PLAN = int(AdvisoryFlag.OFF_PLAN)
+_TWIN_FLOATS = 14  # the leading fields of TwinFields that are numbers (the reason of one row takes them)
 _REJECTED = int(AdvisoryFlag.NO_PREDICTION | AdvisoryFlag.INPUT_REJECTED)
 
 
@@ -318,14 +330,28 @@ def _evaluate(advisor: Advisor, inputs: InputColumns, block: list[tuple[int, int
             bit_md = np.where(np.isfinite(depth), depth, md + st.sensor_to_bit_m)
             proj = _project(twin, now[sel], depth, kw0, ks, p.k_f * force_b, p.k_f * force_r, bit_md, ok)
             pp, qq = twin.quad_matrices()
+            frame = advisor.plan_frame()
+            plan_per_m = None
+            if frame is not None:
+                start_md = twin.stations[-1].md_m if twin.stations else NAN
+                p.plan = plan_fields(frame, st.plan_look_ahead_m, start_md, proj[0], proj[6], proj[7],
+                                     proj[5], proj[1], proj[3], proj[2], proj[4])
+                plan_per_m = (p.plan.build_per_m, p.plan.right_per_m)
             tw = twin_fields(st, fmax, x, pp, qq, twin.state.md_m, k_b, p.k_f, force_b, force_r, k_w, theta,
-                             bit_md, proj[0], proj[1], proj[3])
+                             bit_md, proj[0], proj[1], proj[3], plan_per_m)
+            p.tool = tw.tool
+            p.on_plan = np.broadcast_to(tw.on_plan, k_b.shape)
             known = np.isfinite(proj[0])
             proj[:8] = np.where(known, proj[:8], NAN)
             target = tw.target_build_rate_deg_per_30m
         p.calibrated(model, k_b, kfc)
         if online:
             p.twin(tw, proj, bit_md)
+        else:
+            p.tool = planar_setting(st, k_b, kfc, force_b, st.target_build_rate_deg_per_30m)
+        p.numbers.update(recommended_steering_ratio_pct=p.tool.ratio * PERCENT,
+                         required_steering_ratio_pct=p.tool.required_ratio * PERCENT,
+                         recommended_toolface_rad=p.tool.toolface_rad)
         bad_target = ok & ~np.isfinite(target)
         p.bad_target = bad_target
         ok = ok & ~bad_target
@@ -338,6 +364,10 @@ def _evaluate(advisor: Advisor, inputs: InputColumns, block: list[tuple[int, int
         if online:
             pf |= np.where(tw.clamped & (tw.no_target | tw.beyond_actuator), _TU, 0)
             rb |= np.where(tw.no_target, _R_NO_TARGET, 0) | np.where(tw.beyond_actuator, _R_BEYOND, 0)
+            if p.plan is not None:
+                off = p.plan.sigma > st.off_plan_sigma
+                pf |= np.where(off, _OFF_PLAN, 0)
+                rb |= np.where(off, _R_OFF_PLAN, 0)
         pf = np.where(ok, pf, np.where(singular, _NOPRED, _REJECTED))
         why = np.where(singular, _R_SINGULAR, np.where(bad_theta, _R_BAD_THETA, _R_BAD_TARGET))
         rb = np.where(ok, rb, why)
@@ -406,6 +436,7 @@ def _evaluate(advisor: Advisor, inputs: InputColumns, block: list[tuple[int, int
     else:
         num["target_build_rate_deg_per_30m"] = np.full(m, float(st.target_build_rate_deg_per_30m))
     num["actuator_force_max_n"] = np.full(m, fmax)
+    num["tool_rated_dls_deg_per_30m"] = np.full(m, st.twin.rated_curvature_per_m * TO30)
     num["measured_build_rate_deg_per_30m"] = np.full(m, measured)
     num["predicted_build_rate_at_survey_deg_per_30m"] = np.full(m, predicted_at_survey)
     num["wob_n"], num["wob_age_s"], num["bit_depth_m"] = wob_all, ages[0], depth_all
@@ -431,7 +462,7 @@ def _evaluate(advisor: Advisor, inputs: InputColumns, block: list[tuple[int, int
             ints["recommended_3d_clamped"][sel] = ok & tw.clamped
 
     # publish on change: what content_key holds, NaN equal to NaN
-    recipe_key = rev * (1 << 16) + recipe
+    recipe_key = rev * (1 << RECIPE_BITS) + recipe
     content: list[np.ndarray] = [flags.astype(np.float64), recipe_key.astype(np.float64),
                                  *(stale_ids[:, j].astype(np.float64) for j in range(3)),
                                  num["wob_n"], have_s.astype(np.float64), np.where(have_s, force_all, 0.0),
@@ -504,12 +535,17 @@ def _evaluate(advisor: Advisor, inputs: InputColumns, block: list[tuple[int, int
     strings["tendency"] = [names[c] for c in codes[out].tolist()]
     mode = ["online" if t else "off" for t in twin_on[out].tolist()]
     strings["calibration_mode"] = mode
-    for name in ("advice", "target_source"):
-        strings[name] = [""] * out.size
+    sources = np.full(m, 0, np.int64)  # "" where no prediction
+    if sel.size:
+        sources[sel] = np.where(p.singular, 0, np.where(p.on_plan, 1, 2))
+    source_names = ("", "plan", target_source(st, False))
+    strings["target_source"] = [source_names[c] for c in sources[out].tolist()]
     strings["tvd_datum"] = [st.tvd_datum if t else "" for t in twin_on[out].tolist()]
-    assert set(strings) == set(ADVISORY_STRINGS)
     numbers = {name: col[out] for name, col in num.items()}
     numbers.update({name: col[out] for name, col in ints.items()})
+    strings["advice"] = [""] * out.size
+    strings["advice"] = [advice_line(_RowView(numbers, strings, reasons, k)) for k in range(out.size)]
+    assert set(strings) == set(ADVISORY_STRINGS)
     pub.blocks.append(AdvisoryColumns(now[out], numbers, strings, reasons))
     pub.has_prediction.append(has_pred[out])
     rate_last = num["build_rate_deg_per_30m"][-1]
@@ -547,8 +583,11 @@ def _reasons(r: int, recipe: np.ndarray, rev: np.ndarray, revisions: list[tuple[
         if bits & _R_NO_TARGET:
             parts.append(REASONS["no_target"].format(target=st.target_md_m, md=float(p.bit_md[q])))
         if bits & _R_BEYOND:
-            parts.append(beyond_actuator_reason(type(tw)(*(np.broadcast_to(v, p.wob.shape)[q].item()
-                                                           for v in tw)), fmax))
+            one = [np.broadcast_to(v, p.wob.shape)[q].item() for v in tw[:_TWIN_FLOATS]]
+            parts.append(beyond_actuator_reason(TwinFields._make([*one, tw.tool, False]), fmax))
+        if bits & _R_OFF_PLAN and p.plan is not None:
+            plan_q = PlanFields(*(float(v[q]) for v in p.plan))
+            parts.append(off_plan_reason(plan_q, float(p.proj_md[q]), st.off_plan_sigma))
     parts.extend(text for bit, text in tail if not bit or bits & bit)
     if bits & _R_HELD:
         parts.extend(held_reasons(int(held[r])))
@@ -605,6 +644,20 @@ def _station(path: np.ndarray, st0_md_m: float, sig_i0: float, sig_a0: float, st
     return np.vstack(station_fields(tuple(path), st0_md_m, state_md_m, sig_i0, sig_a0, pp, qq, origin))
 
 
+class _RowView:
+    """One published row of a block's columns, its fields as attributes (what advice_line reads)."""
+
+    def __init__(self, numbers: dict[str, np.ndarray], strings: dict[str, list[str]],
+                 reasons: list[tuple[str, ...]], k: int) -> None:
+        self._numbers, self._strings, self._k = numbers, strings, k
+        self.reasons = reasons[k]
+
+    def __getattr__(self, name: str) -> Any:
+        if name in self._numbers:
+            return self._numbers[name][self._k].item()
+        return self._strings[name][self._k]
+
+
 class _Prediction:
     """The columns of a block's predictions (rows with WOB and survey), filled step by step."""
 
@@ -613,6 +666,10 @@ class _Prediction:
         self.numbers: dict[str, Any] = {}
         self.bad_target: Any = False
         self.chord: Any = None
+        self.plan: PlanFields | None = None
+        self.on_plan: Any = np.zeros(n, np.bool_)
+        self.tool: Any = None
+        self.proj_md: Any = None
 
     def fill(self, model: StationaryModel, sol: Any, wob: np.ndarray, force_b: np.ndarray, phi: np.ndarray,
              theta: np.ndarray, singular: np.ndarray) -> None:
@@ -652,6 +709,14 @@ class _Prediction:
 
     def twin(self, tw: Any, proj: np.ndarray, bit_md: np.ndarray) -> None:
         self.bit_md = bit_md
+        self.proj_md = proj[0]
+        if self.plan is not None:
+            pl = self.plan
+            self.numbers.update(
+                plan_inclination_at_bit_rad=pl.inclination_rad, plan_azimuth_at_bit_rad=pl.azimuth_rad,
+                plan_offset_high_m=pl.high_m, plan_offset_right_m=pl.right_m, plan_offset_sigma=pl.sigma,
+                plan_arc_dls_deg_per_30m=pl.arc_dls_deg_per_30m, plan_arc_toolface_rad=pl.arc_toolface_rad,
+                plan_arc_length_m=pl.arc_length_m)
         self.numbers["calibrated_build_rate_deg_per_30m"] = self.numbers["build_rate_deg_per_30m"]
         self.numbers.update(
             calibrated_build_rate_sigma_deg_per_30m=tw.build_rate_sigma_deg_per_30m,

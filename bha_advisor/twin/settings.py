@@ -9,10 +9,13 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from bha_advisor.twin.assimilation import TwinConfig
+from bha_advisor.well.plan import WellPlan
 
 CALIBRATION_MODES = ("off", "online")  # off: physics-only advisories, no twin
 TARGET_MODES = ("rate", "attitude")  # rate: build + turn rate; attitude: inclination + azimuth at an md
 TVD_BELOW_FIRST_STATION = "TVD below the first station"  # the twin's TVDs without a datum
+DEFAULT_PLAN_LOOK_AHEAD_M = 30.0  # m: the arc back reaches the plan's direction this far along it
+DEFAULT_OFF_PLAN_SIGMA = 3.0  # the projected bit is off the plan beyond this many sigma of its position
 
 
 @dataclass(frozen=True)
@@ -38,3 +41,7 @@ class AdvisorSettings:
     target_inclination_rad: float = 0.0
     target_azimuth_rad: float = 0.0
     tvd_datum: str = TVD_BELOW_FIRST_STATION  # what the projected TVDs are measured from, in words
+    # The well plan (None: none): with the twin on, the target is the plan (docs/plan.md).
+    plan: WellPlan | None = field(default=None, compare=False)
+    plan_look_ahead_m: float = DEFAULT_PLAN_LOOK_AHEAD_M
+    off_plan_sigma: float = DEFAULT_OFF_PLAN_SIGMA

@@ -126,6 +126,68 @@ def point_at(plan: WellPlan, md_m: float) -> tuple[np.ndarray, np.ndarray]:
     return _on_interval(plan, k, s)
 
 
+def points_at(plan: WellPlan, md_m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`point_at` of an array of md: positions and unit tangents (each n x 3), NaN md -> NaN.
+
+    The same arcs in columns: interval by ``searchsorted``, the coefficients of
+    :func:`_coefficients` with their series below :data:`SMALL_ARC_RAD`.
+    """
+    md = np.asarray(md_m, dtype=float)
+    mds = plan.md_m
+    known = np.isfinite(md)
+    k = np.clip(np.searchsorted(mds, np.where(known, md, mds[0]), side="right") - 1, 0, mds.size - 2)
+    length = mds[k + 1] - mds[k]
+    s = np.clip((np.where(known, md, mds[0]) - mds[k]) / length, 0.0, 1.0)
+    beta = plan.path.dogleg_rad[k + 1]
+    small = beta < SMALL_ARC_RAD
+    bb = np.where(small, SMALL_ARC_RAD, beta)
+    sb = s * bb
+    b2 = beta * beta
+    a = np.where(small, s * (1.0 - s * s * b2 / 6.0), np.sin(sb) / bb)
+    b = np.where(small, 0.5 * s * s * (1.0 + (1.0 - s * s) * b2 / 12.0),
+                 (1.0 - np.cos(sb)) / (bb * np.sin(bb)))
+    c = np.where(small, 1.0 - 0.5 * s * s * b2, np.cos(sb))
+    d = np.where(small, s * (1.0 + (1.0 - s * s) * b2 / 6.0), np.sin(sb) / np.sin(bb))
+    t1, t2 = plan.tangents[k], plan.tangents[k + 1]
+    w = t2 - np.cos(beta)[:, None] * t1
+    pos = plan.positions[k] + length[:, None] * (a[:, None] * t1 + b[:, None] * w)
+    t = c[:, None] * t1 + d[:, None] * w
+    t = t / np.linalg.norm(t, axis=1)[:, None]
+    pos[~known] = np.nan
+    t[~known] = np.nan
+    return pos, t
+
+
+def frames_of(inclination_rad: np.ndarray, azimuth_rad: np.ndarray) -> tuple[np.ndarray, ...]:
+    """:func:`unit_tangent` and :func:`high_right` of arrays of attitudes: t, h, r (each n x 3)."""
+    si, ci = np.sin(inclination_rad), np.cos(inclination_rad)
+    sa, ca = np.sin(azimuth_rad), np.cos(azimuth_rad)
+    t = np.stack([si * ca, si * sa, ci], axis=1)
+    h = np.stack([ci * ca, ci * sa, -si], axis=1)
+    r = np.stack([-sa, ca, np.zeros_like(sa)], axis=1)
+    return t, h, r
+
+
+def attitudes_of(t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`attitude_of` of unit tangents (n x 3): inclination, azimuth in [0, 2 pi) (0 when vertical)."""
+    horizontal = np.hypot(t[:, 0], t[:, 1])
+    inc = np.arctan2(horizontal, t[:, 2])
+    azi = np.where(horizontal > 0.0, np.arctan2(t[:, 1], t[:, 0]) % (2.0 * math.pi), 0.0)
+    return inc, azi
+
+
+def arcs_between(t0: np.ndarray, h0: np.ndarray, r0: np.ndarray, t1: np.ndarray,
+                 length_m: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`arc_between` in columns, from the frames (n x 3) at the start: dogleg, curvature, toolface."""
+    cos_b = np.einsum("ij,ij->i", t0, t1)
+    p = t1 - cos_b[:, None] * t0
+    sin_b = np.linalg.norm(p, axis=1)
+    beta = np.arctan2(sin_b, cos_b)
+    toolface = np.where(sin_b > 0.0, np.arctan2(np.einsum("ij,ij->i", p, r0), np.einsum("ij,ij->i", p, h0)),
+                        0.0)
+    return beta, beta / length_m, toolface
+
+
 def _closest_on_interval(plan: WellPlan, k: int, q: np.ndarray) -> tuple[float, float]:
     """(fraction, squared distance) of the point of interval k nearest to q."""
     t1, t2 = plan.tangents[k], plan.tangents[k + 1]
