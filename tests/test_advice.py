@@ -45,7 +45,8 @@ curv = st.floats(-5 * RATED, 5 * RATED, allow_nan=False)
 
 @settings(max_examples=200, deadline=None)
 @given(rb=curv, rr=curv, ob=curv, orr=curv)
-def test_setting_reaches_the_target_or_the_nearest_reachable(rb: float, rr: float, ob: float, orr: float) -> None:
+def test_setting_reaches_the_target_or_the_nearest_reachable(rb: float, rr: float, ob: float,
+                                                             orr: float) -> None:
     s = steering_setting(rb, rr, ob, orr, RATED)
     need = math.hypot(rb - ob, rr - orr) / RATED
     assert s.required_ratio == pytest.approx(need, rel=1e-12, abs=1e-15)
@@ -95,7 +96,8 @@ def slerp_attitude(md: np.ndarray, inc: np.ndarray, azi: np.ndarray, at: float) 
     k = int(np.searchsorted(md, at, side="right") - 1)
     k = min(max(k, 0), md.size - 2)
     s = (at - md[k]) / (md[k + 1] - md[k])
-    t1 = np.array([math.sin(inc[k]) * math.cos(azi[k]), math.sin(inc[k]) * math.sin(azi[k]), math.cos(inc[k])])
+    t1 = np.array([math.sin(inc[k]) * math.cos(azi[k]), math.sin(inc[k]) * math.sin(azi[k]),
+                   math.cos(inc[k])])
     t2 = np.array([math.sin(inc[k + 1]) * math.cos(azi[k + 1]), math.sin(inc[k + 1]) * math.sin(azi[k + 1]),
                    math.cos(inc[k + 1])])
     b = math.acos(min(1.0, float(np.dot(t1, t2))))
@@ -281,9 +283,11 @@ def test_off_plan_flag_is_raised_exactly_beyond_the_limit(limit: float) -> None:
 def _fields(**over: Any) -> SimpleNamespace:
     base: dict[str, Any] = dict(
         status=1, reasons=(), recommended_steering_ratio_pct=35.2, required_steering_ratio_pct=35.2,
-        recommended_toolface_rad=95.0 * RAD_PER_DEG, tool_rated_dls_deg_per_30m=6.0, target_source="build_rate",
+        recommended_toolface_rad=95.0 * RAD_PER_DEG, tool_rated_dls_deg_per_30m=6.0,
+        target_source="build_rate",
         target_build_rate_deg_per_30m=0.0, target_turn_rate_deg_per_30m=0.0,
-        projected_inclination_at_bit_rad=59.4 * RAD_PER_DEG, projected_inclination_at_bit_sigma_rad=0.6 * RAD_PER_DEG,
+        projected_inclination_at_bit_rad=59.4 * RAD_PER_DEG,
+        projected_inclination_at_bit_sigma_rad=0.6 * RAD_PER_DEG,
         projected_azimuth_at_bit_rad=192.0 * RAD_PER_DEG, projected_md_at_bit_m=2310.0,
         survey_inclination_rad=59.1 * RAD_PER_DEG, survey_azimuth_rad=192.0 * RAD_PER_DEG,
         plan_inclination_at_bit_rad=59.1 * RAD_PER_DEG, plan_azimuth_at_bit_rad=192.0 * RAD_PER_DEG,
@@ -296,7 +300,8 @@ def test_the_line_says_the_setting_the_target_and_the_projection() -> None:
     assert advice_line(_fields()) == ("hold 59.4° / 192°: set 35 % at 95° (right); tool rated 6.0°/30 m; "
                                       "projection at bit 59.4° ± 0.6°")
     plan = advice_line(_fields(target_source="plan"))
-    assert plan.startswith("plan 59.1° / 192° at 2,310 m: bit 1.2 m high, 0.4 m left (0.8 σ): set 35 % at 95°")
+    assert plan.startswith("plan 59.1° / 192° at 2,310 m: bit 1.2 m high, 0.4 m left (0.8 σ): "
+                           "set 35 % at 95°")
     beyond = advice_line(_fields(recommended_steering_ratio_pct=100.0, required_steering_ratio_pct=140.4,
                                  target_build_rate_deg_per_30m=8.0))
     assert beyond.startswith("build +8.0°/30 m from 59.4° / 192°: set 100 % at 95° (right), beyond the tool: "
