@@ -12,7 +12,7 @@ import math
 import os
 import sys
 from collections.abc import Callable, Iterable, Sequence
-from dataclasses import asdict
+from dataclasses import asdict, replace
 from pathlib import Path
 from typing import Any, TextIO
 
@@ -22,6 +22,7 @@ from bha_advisor.model.coefficients import FORMULATIONS, UPPER_CONDITIONS
 from bha_advisor.model.dimensional import Prediction, SteeringAdvice
 from bha_advisor.params.config import CASE_STUDY_CONFIG, load_config
 from bha_advisor.text import printable
+from bha_advisor.twin.advice_point import point_advice
 from bha_advisor.units import (
     FIELD_INPUT_SUFFIXES,
     FORCE_INPUT_UNITS,
@@ -745,6 +746,9 @@ def _predict(args: argparse.Namespace) -> int:
         ("bit tilt magnitude", f"{degrees(p.bit_tilt_magnitude_rad):.4f} deg"),
     ]
     print(f"{status}: {headline}")
+    line = point_advice(model, cfg.settings, wob_n, _force_n(args, "rss-force"), toolface,
+                        _inclination_rad(args.inclination_deg))
+    print(f"advice: {line}")
     tendency = f"{p.tendency} (region {p.region or 'boundary'})" if status != "ERROR" else \
         "none: the model does not apply here (see the first line)"
     _print_table(_with_units_row([
@@ -802,6 +806,8 @@ def _steer(args: argparse.Namespace) -> int:
          f"{_rate(s.target_turn_deg_per_30m, units)} / {_rate(s.achieved_turn_deg_per_30m, units)}"),
     ]
     print(f"{status}: {headline}")
+    target = replace(cfg.settings, target_build_rate_deg_per_30m=s.target_dls_deg_per_30m)
+    print(f"advice: {point_advice(model, target, wob_n, 0.0, math.nan, inclination_rad)}")
     _print_table(_with_units_row([
         ("config", cfg.source),
         ("command force", _force(s.force_n, units) + ("  (clamped)" if s.clamped else "")),

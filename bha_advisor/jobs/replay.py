@@ -60,6 +60,7 @@ from bha_advisor.params.record import RECORD_KEY, params_record
 from bha_advisor.params.table import build_from_params, defaults
 from bha_advisor.text import printable
 from bha_advisor.twin import hindcast
+from bha_advisor.twin.advice import ADVICE_KEY, advice_block, advice_table
 from bha_advisor.twin.advisor import (
     Advisor,
     Advisory,
@@ -133,6 +134,7 @@ class ReplayResult:
     continuous: dict[str, Any] = field(default_factory=dict)
     hindcast_without_continuous: dict[str, Any] = field(default_factory=dict)
     alarms: dict[str, Any] = field(default_factory=dict)  # twin/alarms.alarm_block of the advisories
+    advice: dict[str, Any] = field(default_factory=dict)  # twin/advice.advice_block
 
     def scores(self) -> dict[str, dict[str, float]]:
         out: dict[str, dict[str, float]] = {}
@@ -186,6 +188,7 @@ class ReplayResult:
             **({RECORD_KEY: self.params} if self.params else {}),
             **({PLAN_KEY: self.plan} if self.plan else {}),
             **({"alarms": self.alarms} if self.alarms else {}),
+            **({ADVICE_KEY: self.advice} if self.advice else {}),
             "elapsed_s": self.elapsed_s,
         }
 
@@ -227,6 +230,8 @@ class ReplayResult:
             lines.append(hindcast.table(self.hindcast_without_continuous))
         if self.plan:
             lines.append(plan_table(self.plan))
+        if self.advice:
+            lines.append(advice_table(self.advice))
         return "\n".join(lines)
 
 
@@ -568,6 +573,8 @@ def _replay_into(
                                        setup.start).twin
             result.hindcast_without_continuous = hindcast.summarize(surveys_only.hindcasts)
     result.alarms = alarm_figures(rows.advisories)
+    result.advice = advice_block(rows.advisories.numbers["survey_md_m"].tolist(),
+                                 rows.advisories.strings["advice"])
     if rerun_path is not None:
         _record_rerun(setup, inputs, rerun_path, bag)
     return finish(result, setup, rows.twin, state_out)

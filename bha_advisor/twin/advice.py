@@ -94,3 +94,28 @@ def advice_line(a: Any) -> str:
     if _finite(inc, sig):
         parts.append(f"projection at bit {inc * DEG_PER_RAD:.1f}° ± {sig * DEG_PER_RAD:.1f}°")
     return "; ".join(parts)
+
+
+ADVICE_KEY = "advice"  # the block's name in a replay's summary.json
+
+
+def advice_block(survey_md_m: list[float], advice: list[str]) -> dict[str, Any]:
+    """The advice of a replay: the last advisory's line, and the first line after each new survey.
+
+    ``survey_md_m``/``advice`` are the published advisories' survey md (NaN: none yet) and lines.
+    """
+    at: list[dict[str, Any]] = []
+    seen = math.nan
+    for md, line in zip(survey_md_m, advice, strict=True):
+        if math.isfinite(md) and md != seen:
+            seen = md
+            at.append({"survey_md_m": md, "advice": line})
+    return {"last": advice[-1] if advice else "", "at_surveys": at}
+
+
+def advice_table(block: dict[str, Any]) -> str:
+    """The block as text: one line per survey, then the last advisory's."""
+    lines = ["advice at each survey (the first advisory after it):"]
+    lines += [f"  {e['survey_md_m']:>9.1f} m  {e['advice']}" for e in block["at_surveys"]]
+    lines.append(f"advice (last advisory): {block['last']}")
+    return "\n".join(lines)
