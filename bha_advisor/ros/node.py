@@ -22,7 +22,7 @@ import sys
 import threading
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any, Protocol
 
 import rclpy
@@ -45,6 +45,7 @@ from rclpy.utilities import ok, try_shutdown
 from std_srvs.srv import Trigger
 
 from bha_advisor.errors import BhaAdvisorError
+from bha_advisor.importers.plan import read_plan
 from bha_advisor.io.atomic import OutputError
 from bha_advisor.msgs.messages import calibration_fields, continuous_from_msg
 from bha_advisor.params.calibration_state import (
@@ -89,6 +90,7 @@ from bha_advisor.ros.profiles import (
 )
 from bha_advisor.twin.advisor import Advisor, Advisory
 from bha_advisor.twin.publish import ChangeGate
+from bha_advisor.well.plan import WellPlan
 
 DIAGNOSTICS_PERIOD_S = 1.0  # s, the 1 Hz diagnostics heartbeat
 WARN_THROTTLE_S = 5.0  # s between repeated warnings of one kind
@@ -340,6 +342,8 @@ class AdvisorCore:
         self._log: _Logger = node.get_logger()  # type: ignore[no-untyped-call]
         values = parameter_values(node)
         model, settings = build_from_params(values)
+        self._plan = _read_plan_param(str(values["advisor.plan_file"]))  # read-only: read once
+        settings = replace(settings, plan=self._plan)
         self._assembly = assembly_hash(values)
         self._state_path = str(values["calibration.state_path"])
         start = None
@@ -502,8 +506,10 @@ class AdvisorCore:
         """Publish the advisory if it changed; diagnostics too if its status changed."""
         if not self._open or not self._gate.changed(adv):
             return
-        self._pub.publish(advisory_to_msg(adv))
+        msg = advisory_to_msg(adv)
+        self._pub.publish(msg)
         self._published += 1
+        self._log.info(f"advice: {msg.advice}", throttle_duration_sec=WARN_THROTTLE_S)
         if self._rerun is not None:
             self._rerun.submit(adv)  # never blocks; drops (and counts) when the view lags
         status_key = (adv.status, adv.flags, adv.reasons)
@@ -533,6 +539,7 @@ class AdvisorCore:
         """After a validated change: reconfigure and publish; a new assembly resets the calibration."""
         values = parameter_values(self._node)
         model, settings = build_from_params(values)
+        settings = replace(settings, plan=self._plan)
         if self._rerun is not None:
             self._rerun.submit(model)
         self._emit(self.advisor.reconfigure(model, settings))
@@ -541,6 +548,16 @@ class AdvisorCore:
             self._assembly = new_assembly
             self._emit(self.advisor.reset_calibration())
             self._calibration_changed(force=True)
+
+
+def _read_plan_param(path: str) -> WellPlan | None:
+    """The plan of ``advisor.plan_file`` ('' = none); a file that cannot be read refuses the parameters."""
+    if not path:
+        return None
+    try:
+        return read_plan(path)
+    except BhaAdvisorError as exc:
+        raise ParameterError("advisor.plan_file", path, str(exc)) from None
 
 
 class AdvisorNode(Node):
