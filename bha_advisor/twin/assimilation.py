@@ -189,6 +189,7 @@ class SurveyAssimilator:
         self.continuous_updates = 0
         self.continuous_used: Reading | None = None
         self.continuous_note: tuple[str, str] = ("", "")  # (kind: "rejected" or "rate", reason)
+        self.continuous_note_revision = 0  # changes of the note (a replay compares advisories by it)
         self._c_last: Reading | None = None
         self._c_anchor: Reading | None = None
         self._c_behind = 0  # readings in a row left out as far behind the last kept one
@@ -533,7 +534,10 @@ class SurveyAssimilator:
         if v.azimuth_dropped:
             counts[AZIMUTH_DROPPED] = counts.get(AZIMUTH_DROPPED, 0) + 1
         closes = self._closes(v) and v.outcome == USED
-        self.continuous_note = self._note_after(v)
+        note = self._note_after(v)
+        if note != self.continuous_note:
+            self.continuous_note_revision += 1
+        self.continuous_note = note
         self._c_behind = self._c_behind + 1 if v.outcome == LEFT_BACK else 0
         r = v.reading
         if r is None:

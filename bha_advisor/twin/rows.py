@@ -488,7 +488,8 @@ def _evaluate(advisor: Advisor, inputs: InputColumns, block: list[tuple[int, int
                      "bias_noise_deg_per_30m_per_sqrt_m", *_STATION_FIELDS,
                      *(f"{n}{s}" for n in _PARAMETER_FIELDS for s in ("", "_sigma"))):
             content.append(num[name])
-        content += [*(num[name] for name in _CONTINUOUS_FIELDS),
+        content += [np.full(m, float(twin.continuous_note_revision)),
+                    *(num[name] for name in _CONTINUOUS_FIELDS),
                     ints["continuous_updates"].astype(np.float64),
                     ints["calibration_updates"].astype(np.float64),
                     ints["calibration_outliers"].astype(np.float64),
