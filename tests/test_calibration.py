@@ -115,7 +115,7 @@ def _interval(x: np.ndarray, k_fb: float, k_w: float, k_fr: float) -> tuple[floa
 
 
 def test_gating_rejects_an_injected_outlier() -> None:
-    cfg = CalibrationConfig()
+    cfg = CalibrationConfig(estimator="fixed")
     state = update(prior_state(cfg), Station(1000.0, 0.5, 1.0, 0), None, cfg)[0]
     reg = IntervalRegressors(1e-4, 5e-5, 0.0, 30.0, 100, False)
     x = state.mean
@@ -135,7 +135,7 @@ def test_gating_rejects_an_injected_outlier() -> None:
 
 
 def test_short_interval_is_skipped_and_named() -> None:
-    cfg = CalibrationConfig()
+    cfg = CalibrationConfig(estimator="fixed")
     state = update(prior_state(cfg), Station(1000.0, 0.5, 1.0, 0), None, cfg)[0]
     reg = IntervalRegressors(1e-4, 5e-5, 0.0, 0.5, 3, False)
     after, rep = update(state, Station(1000.5, 0.51, 1.0, 1), reg, cfg)
@@ -145,7 +145,7 @@ def test_short_interval_is_skipped_and_named() -> None:
 
 
 def test_azimuth_wrap_across_north_is_a_small_turn() -> None:
-    cfg = CalibrationConfig()
+    cfg = CalibrationConfig(estimator="fixed")
     prev = Station(1000.0, 0.5, 359.9 * RAD_PER_DEG, 0)
     new = Station(1030.0, 0.5, 0.1 * RAD_PER_DEG, 1)
     z, _ = measurement(prev, new, cfg)
@@ -155,7 +155,7 @@ def test_azimuth_wrap_across_north_is_a_small_turn() -> None:
 
 
 def test_near_vertical_turn_comes_from_the_dogleg() -> None:
-    cfg = CalibrationConfig()
+    cfg = CalibrationConfig(estimator="fixed")
     z, _ = measurement(Station(0.0, 0.01, 0.0, 0), Station(30.0, 0.01, math.pi / 2, 1), cfg)
     # Two directions 0.01 rad from vertical, 90 deg apart: a dogleg of 0.01*sqrt(2) rad, all turn.
     assert z[0] == 0.0 and z[1] == pytest.approx(0.01 * math.sqrt(2.0) / 30.0, rel=1e-4)
@@ -181,7 +181,7 @@ def test_no_bit_depth_falls_back_to_stamps_and_is_flagged(estimator: str) -> Non
 
 
 def test_no_samples_at_all_is_skipped_and_named() -> None:
-    cfg = CalibrationConfig()
+    cfg = CalibrationConfig(estimator="fixed")
     state = update(prior_state(cfg), Station(1000.0, 0.5, 1.0, 0), None, cfg)[0]
     after, rep = update(state, Station(1030.0, 0.5, 1.0, 1), None, cfg)
     assert rep.status == "skipped" and "no samples drilled" in rep.reason and after.updates == 0
@@ -238,7 +238,7 @@ def test_depth_weights_are_the_new_hole_inside_the_interval(
     )
 )
 def test_filter_keeps_the_covariance_symmetric_and_positive(steps: list[tuple[float, ...]]) -> None:
-    cfg = CalibrationConfig()
+    cfg = CalibrationConfig(estimator="fixed")
     state = update(prior_state(cfg), Station(0.0, 1.0, 1.0, 0), None, cfg)[0]
     md, inc, azi = 0.0, 1.0, 1.0
     for k, (kfb, kw, kfr, dinc, dazi) in enumerate(steps, 1):
@@ -256,7 +256,7 @@ def test_filter_keeps_the_covariance_symmetric_and_positive(steps: list[tuple[fl
 
 @given(st.floats(1e-5, 1e-3), st.floats(-1e-3, 1e-3), st.floats(1e-5, 1e-3))
 def test_an_exact_measurement_leaves_the_mean_unchanged(kfb: float, kw: float, kfr: float) -> None:
-    cfg = CalibrationConfig()
+    cfg = CalibrationConfig(estimator="fixed")
     state = update(prior_state(cfg), Station(1000.0, 1.0, 1.0, 0), None, cfg)[0]
     kb, kr = _interval(state.mean, kfb, kw, kfr)
     new = Station(1030.0, 1.0 + kb * 30.0, 1.0 + kr * 30.0 / math.sin(1.0 + kb * 15.0), 1)

@@ -18,7 +18,8 @@ the filter is exact for the linear model:
   right curvature, with sigma_x the cross-axial direction noise (the station azimuth sigma
   is sigma_x / sin(theta), and the right curvature is sin(theta) d(alpha)/ds);
 
-Two estimators share the state and the observation (``CalibrationConfig.estimator``):
+Two estimators share the state and the observation (``CalibrationConfig.estimator``, adaptive by
+default, as in the parameter table):
 
 - ``fixed``: fixed process noise; each component is gated: an innovation beyond
   ``gate_sigma`` times its predicted sigma is an outlier and not used. The components are
@@ -99,7 +100,7 @@ class CalibrationConfig:
     survey_inclination_sigma_deg: float = 0.1
     survey_azimuth_sigma_deg: float = 0.1
     gate_sigma: float = 4.0
-    estimator: str = "fixed"
+    estimator: str = "adaptive"
     # The adaptive estimator's hyperprior on q_b: log-normal, centred here, sd in decades. The
     # centre was tuned on the Volve F-9 A 12 1/4 in section alone (tools/tune_estimator.py:
     # lowest published RMS of 0.03, 0.07, 0.14, 0.3) and tested unchanged on the 8 1/2 in.
