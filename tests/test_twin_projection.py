@@ -30,9 +30,11 @@ QUIET = {"wob_noise_n": 0.0, "force_noise_n": 0.0, "survey_noise_deg": 0.0, "dro
 
 
 def told(**extra: object) -> dict[str, object]:
-    """Parameters of a twin whose prior is the truth and that does not move from it."""
+    """Parameters of a twin whose prior is the truth and that does not move from it (the fixed
+    estimator with zero process noise: the adaptive one learns its bias noise)."""
     p: dict[str, object] = {
         "calibration.mode": "online",
+        "calibration.estimator": "fixed",
         "calibration.process_gain_per_sqrt_m": 0.0,
         "calibration.process_bias_deg_per_30m_per_sqrt_m": 0.0,
     }
