@@ -47,6 +47,7 @@ bha_advisor:
       stamp_resync_after: 10          # consecutive refused stamps on one input before a resync
       plan_file: ""                   # well plan (WITSML trajectory or CSV md/inc/azi; "" = none): docs/plan.md
       plan_look_ahead_m: 30.0         # the arc back reaches the plan's direction this far ahead
+      off_plan_sigma: 3.0             # FLAG_OFF_PLAN beyond this many sigma of the projected bit position
     topics:
       wob: wob
       steering: rss_command

@@ -46,13 +46,14 @@ def md_at(t: float) -> float:
     return 1000.0 + 0.1 * t
 
 
-def _good(h: Harness, t: float, wob: float = 150e3, force: float = 3e3, md: float | None = None):
+def _good(h: Harness, t: float, wob: float = 150e3, force: float = 3e3, md: float | None = None,
+          timeout_s: float = 10.0):
     md = md_at(t) if md is None else md
     h.send_wob(t, wob)
     h.send_steer(t + 0.01, force)
     h.send_survey(t + 0.02, md, INC)
     return h.wait_advisory(lambda a: a.wob_n == wob and a.force_n == force and a.survey_md_m == md
-                           and a.survey_stamp.sec == int(t + 0.02) and a.validity_mask == 0)
+                           and a.survey_stamp.sec == int(t + 0.02) and a.validity_mask == 0, timeout_s)
 
 
 def test_advisory_equals_model(live: tuple[Harness, subprocess.Popen[str]]) -> None:
@@ -70,14 +71,16 @@ def test_advisory_equals_model(live: tuple[Harness, subprocess.Popen[str]]) -> N
     assert proc.poll() is None
 
 
+BURST_CATCH_UP_S = 180.0  # s a node starved of CPU gets to work through a 10,000-sample burst
+
 # (input, value(s), expected flag, a substring of the reason). Stamps run forward from 100 s.
 BAD = [
     ("wob", (math.nan,), AdvisoryFlag.INPUT_REJECTED, "wob_n=nan"),
     ("wob", (math.inf,), AdvisoryFlag.INPUT_REJECTED, "wob_n=inf"),
     ("wob", (-2e4,), AdvisoryFlag.INPUT_REJECTED, "wob_n=-20000"),
-    ("wob", (8e3,), AdvisoryFlag.WOB_AT_OR_BELOW_G1, "wob_n=8000"),
+    ("wob", (8e3,), AdvisoryFlag.WOB_AT_OR_BELOW_G1, "weight on bit 8 kN"),
     ("steer", (math.nan,), AdvisoryFlag.INPUT_REJECTED, "force_n=nan"),
-    ("steer", (9e3,), AdvisoryFlag.FORCE_BEYOND_LIMIT, "force_n=9000"),
+    ("steer", (9e3,), AdvisoryFlag.FORCE_BEYOND_LIMIT, "steering force +9 kN"),
     ("survey", (5.0, math.nan), AdvisoryFlag.INPUT_REJECTED, "survey.inclination_rad=nan"),
     ("survey", (5.0, -0.2), AdvisoryFlag.INPUT_REJECTED, "survey.inclination_rad=-0.2"),
     ("survey", (5.0, 45.0), AdvisoryFlag.INPUT_REJECTED, "degrees sent as radians"),
@@ -155,7 +158,9 @@ def test_burst_of_10000_messages(live: tuple[Harness, subprocess.Popen[str]]) ->
     assert any("wob input rate" in r for r in flagged.reasons)
     h.spin_for(1.0)
     assert proc.poll() is None
-    good = _good(h, 5100.0, wob=152e3)
+    # The WOB input is reliable keep-all (msgs/qos.live_input): the node takes every sample of
+    # the burst before the next good triplet, so the bound is for a loaded machine.
+    good = _good(h, 5100.0, wob=152e3, timeout_s=BURST_CATCH_UP_S)
     assert good.build_rate_deg_per_30m == MODEL.predict(152e3, 3e3, INC).build_rate_deg_per_30m
 
 
