@@ -202,7 +202,7 @@ def test_a_corrupt_state_is_exit_2(tmp_path: Path) -> None:
 def test_a_fleet_replay_names_each_bags_params_file(tmp_path: Path) -> None:
     res = _cli("replay", "bags/synthetic.mcap", "bags/volve_f9a_8in.mcap", "--out", str(tmp_path / "f"))
     assert res.returncode == 0, res.stderr
-    assert f"params of synthetic.mcap: {CASE_STUDY_CONFIG}" in res.stdout
+    assert "params of synthetic.mcap: bags/synthetic_params.yaml" in res.stdout  # the bag's own file
     assert "params of volve_f9a_8in.mcap: bags/volve_f9a_8in_params.yaml" in res.stdout
     rec = json.loads((tmp_path / "f" / "volve_f9a_8in" / "summary.json").read_text())["params"]
     assert rec["file"] == "bags/volve_f9a_8in_params.yaml" and rec["sha256"] == hashlib.sha256(
